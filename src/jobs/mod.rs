@@ -1,0 +1,3 @@
+//! Jobs: the worker pool, job lifecycle, ensembles and storage.
+
+pub mod ensemble;

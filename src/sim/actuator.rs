@@ -1,0 +1,217 @@
+//! The actuator between the controller output v and the plant input u: backlash-like
+//! hysteresis, eqs. (6)–(8), and the actuator fault, eqs. (5)/(83).
+
+use super::expr::Expression;
+
+/// Backlash-like hysteresis (Su et al. 2000), eq. (6) with the absolute value restored
+/// (SPEC 4.1): d rho/dt = alpha |dv/dt| (c v - rho) + B1 dv/dt, c > B1 > 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Backlash {
+    pub alpha: f64,
+    pub c: f64,
+    pub b1: f64,
+}
+
+impl Backlash {
+    /// One exact update of rho for v moving linearly from `v_prev` to `v` (SPEC 2.3).
+    ///
+    /// With w = rho - c v the model reads dw/dv = -alpha sign(dv/dt) w + (B1 - c) sign(dv/dt),
+    /// linear in w along a monotone piece of v, so
+    /// w' = w e + (B1 - c) s (1 - e) / alpha with s = sign(dv), e = exp(-alpha |dv|).
+    /// The update depends only on the values of v, not on time: the model is
+    /// rate-independent.
+    #[inline]
+    pub fn update(&self, rho: f64, v_prev: f64, v: f64) -> f64 {
+        let dv = v - v_prev;
+        let w = rho - self.c * v_prev;
+        let w_next = if self.alpha == 0.0 {
+            w + (self.b1 - self.c) * dv
+        } else {
+            let s = if dv > 0.0 {
+                1.0
+            } else if dv < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+            let e = (-self.alpha * dv.abs()).exp();
+            w * e + (self.b1 - self.c) * s * (1.0 - e) / self.alpha
+        };
+        self.c * v + w_next
+    }
+}
+
+/// The hysteresis stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hysteresis {
+    Backlash(Backlash),
+    /// rho = v.
+    None,
+}
+
+/// Actuator fault (83): from `onset` on, u = kappa(t) rho(v) + omega(t, x).
+#[derive(Debug, Clone)]
+pub struct Fault {
+    pub onset: f64,
+    /// kappa(t), compiled against the environment `[t, x1, .., xn, u]`.
+    pub effectiveness: Expression,
+    /// omega(t, x), compiled against the same environment.
+    pub bias: Expression,
+    pub hysteresis_before_onset: bool,
+}
+
+/// Hysteresis state and fault model together.
+#[derive(Debug, Clone)]
+pub struct Actuator {
+    pub hysteresis: Hysteresis,
+    pub fault: Option<Fault>,
+    /// rho just before t = 0 (with v = 0 then).
+    pub rho0: f64,
+}
+
+/// The actuator's running state: the previous v and the hysteresis output rho.
+#[derive(Debug, Clone, Copy)]
+pub struct ActuatorState {
+    pub v_prev: f64,
+    pub rho: f64,
+}
+
+impl Actuator {
+    /// The state just before t = 0: v_prev = 0 and rho = rho0 (SPEC 2.3).
+    pub fn initial_state(&self) -> ActuatorState {
+        ActuatorState {
+            v_prev: 0.0,
+            rho: match self.hysteresis {
+                Hysteresis::Backlash(_) => self.rho0,
+                Hysteresis::None => 0.0,
+            },
+        }
+    }
+
+    /// Moves the hysteresis from the previous v to `v` and returns (rho, u) at time `t`;
+    /// `env` is `[t, x1, .., xn, u]` with the current t and x (its u slot is unused here).
+    #[inline]
+    pub fn apply(&self, state: &mut ActuatorState, v: f64, t: f64, env: &[f64]) -> (f64, f64) {
+        let rho = match &self.hysteresis {
+            Hysteresis::Backlash(b) => b.update(state.rho, state.v_prev, v),
+            Hysteresis::None => v,
+        };
+        state.v_prev = v;
+        state.rho = rho;
+        let u = match &self.fault {
+            None => rho,
+            Some(fault) if t < fault.onset => {
+                if fault.hysteresis_before_onset {
+                    rho
+                } else {
+                    v
+                }
+            }
+            Some(fault) => fault.effectiveness.eval(env) * rho + fault.bias.eval(env),
+        };
+        (rho, u)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PAPER: Backlash = Backlash {
+        alpha: 1.0,
+        c: 3.1635,
+        b1: 0.345,
+    };
+
+    /// On a monotone increasing input, (6) is the linear ODE d rho/dv = alpha (c v - rho) + B1,
+    /// whose solution from rho(v0) = rho0 is
+    /// rho(v) = c v - (c - B1)/alpha + (rho0 - c v0 + (c - B1)/alpha) exp(-alpha (v - v0)).
+    /// Many small updates must land on it, and so must one large update.
+    #[test]
+    fn monotone_input_follows_the_closed_form() {
+        let (v0, rho0) = (-0.4, 0.7);
+        let closed = |v: f64, h: &Backlash| {
+            let k = (h.c - h.b1) / h.alpha;
+            h.c * v - k + (rho0 - h.c * v0 + k) * (-h.alpha * (v - v0)).exp()
+        };
+        for h in [
+            PAPER,
+            Backlash {
+                alpha: 4.0,
+                c: 2.0,
+                b1: 1.5,
+            },
+        ] {
+            let mut rho = rho0;
+            let mut v = v0;
+            for k in 1..=3000 {
+                let next = v0 + k as f64 * 1e-3;
+                rho = h.update(rho, v, next);
+                v = next;
+                let exact = closed(v, &h);
+                assert!((rho - exact).abs() < 1e-12, "v = {v}: {rho} vs {exact}");
+            }
+            let one_step = h.update(rho0, v0, v);
+            assert!((one_step - closed(v, &h)).abs() < 1e-12);
+        }
+        // Decreasing input: the mirror image, rho = c v + (c - B1)/alpha + ... exp(alpha (v - v0)).
+        let h = PAPER;
+        let k = (h.c - h.b1) / h.alpha;
+        let rho = h.update(rho0, v0, v0 - 1.5);
+        let exact = h.c * (v0 - 1.5) + k + (rho0 - h.c * v0 - k) * (-h.alpha * 1.5).exp();
+        assert!((rho - exact).abs() < 1e-12);
+    }
+
+    /// Under a periodic input the loop's branches converge to c v -/+ (c - B1)/alpha:
+    /// the ascending branch lies below c v, the descending one above, and the loop closes.
+    #[test]
+    fn periodic_input_traces_the_backlash_loop() {
+        let h = Backlash {
+            alpha: 1.0,
+            c: 3.1635,
+            b1: 0.345,
+        };
+        let k = (h.c - h.b1) / h.alpha;
+        let amplitude = 12.0;
+        let mut rho = 0.0;
+        let mut v_prev = 0.0;
+        let steps_per_period = 4000;
+        let mut up_gap_at_top = 0.0;
+        let mut down_gap_at_bottom = 0.0;
+        let mut rho_at_zero_rising = Vec::new();
+        for period in 0..6 {
+            for k_step in 1..=steps_per_period {
+                let phase = k_step as f64 / steps_per_period as f64 * std::f64::consts::TAU;
+                let v = amplitude * phase.sin();
+                rho = h.update(rho, v_prev, v);
+                if period == 5 {
+                    // Near the crest the ascending branch has run for a long way.
+                    if k_step == steps_per_period / 4 - 1 {
+                        up_gap_at_top = rho - h.c * v;
+                    }
+                    if k_step == 3 * steps_per_period / 4 - 1 {
+                        down_gap_at_bottom = rho - h.c * v;
+                    }
+                }
+                if k_step == steps_per_period {
+                    rho_at_zero_rising.push(rho);
+                }
+                v_prev = v;
+            }
+        }
+        assert!((up_gap_at_top + k).abs() < 1e-3, "ascending gap {up_gap_at_top}");
+        assert!((down_gap_at_bottom - k).abs() < 1e-3, "descending gap {down_gap_at_bottom}");
+        // The loop is periodic: rho at the same phase repeats once transients die out.
+        let n = rho_at_zero_rising.len();
+        assert!((rho_at_zero_rising[n - 1] - rho_at_zero_rising[n - 2]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn update_is_rate_independent() {
+        // Splitting a monotone move into pieces gives the same result as one move.
+        let h = PAPER;
+        let whole = h.update(0.2, 0.0, 1.0);
+        let halves = h.update(h.update(0.2, 0.0, 0.5), 0.5, 1.0);
+        assert!((whole - halves).abs() < 1e-14);
+    }
+}

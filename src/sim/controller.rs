@@ -1,0 +1,226 @@
+//! The controller: error coordinates (20), virtual controls (30)/(45), the real control
+//! (65) and the adaptive laws (70), for any order n.
+
+use super::rbf::Network;
+use super::reference::ReferenceValue;
+
+/// A named signal feeding a network input (SPEC 5.1). Indexes are 0-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Signal {
+    X(usize),
+    Yd,
+    YdDot,
+    YdDdot,
+    Theta(usize),
+    Z(usize),
+}
+
+impl Signal {
+    /// Parses a signal name for network `j` (0-based) of a plant of order `n`.
+    pub fn parse(name: &str, n: usize, j: usize) -> Result<Signal, String> {
+        let indexed = |prefix: &str| -> Option<usize> {
+            name.strip_prefix(prefix)
+                .and_then(|rest| rest.parse::<usize>().ok())
+                .filter(|&k| k >= 1 && !name[prefix.len()..].starts_with('0'))
+        };
+        let signal = match name {
+            "yd" => Signal::Yd,
+            "yd_dot" => Signal::YdDot,
+            "yd_ddot" => Signal::YdDdot,
+            _ => {
+                if let Some(k) = indexed("theta") {
+                    Signal::Theta(k - 1)
+                } else if let Some(k) = indexed("x") {
+                    Signal::X(k - 1)
+                } else if let Some(k) = indexed("z") {
+                    Signal::Z(k - 1)
+                } else {
+                    return Err(format!(
+                        "unknown signal `{name}`: use x1..x{n}, yd, yd_dot, yd_ddot, theta1..theta{n} or z1..z{}",
+                        j + 1
+                    ));
+                }
+            }
+        };
+        match signal {
+            Signal::X(k) | Signal::Theta(k) if k >= n => {
+                Err(format!("`{name}` does not exist for a plant of order {n}"))
+            }
+            Signal::Z(k) if k > j => Err(format!(
+                "`{name}` is not known yet when network {} is evaluated: use z1..z{}",
+                j + 1,
+                j + 1
+            )),
+            s => Ok(s),
+        }
+    }
+}
+
+/// One step's gains: lambda, sigma, gamma, kb for each channel.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    pub beta: f64,
+    pub lambda: Vec<f64>,
+    pub sigma: Vec<f64>,
+    pub gamma: Vec<f64>,
+    pub kb: Vec<f64>,
+    pub networks: Vec<Network>,
+    pub inputs: Vec<Vec<Signal>>,
+}
+
+/// Everything the controller computes in one evaluation.
+#[derive(Debug, Clone)]
+pub struct ControlOutput {
+    /// z_1..z_n, eq. (20).
+    pub z: Vec<f64>,
+    /// alpha_1..alpha_{n-1}.
+    pub alpha: Vec<f64>,
+    /// The real control v, eq. (65).
+    pub v: f64,
+    /// d theta_j / dt, eq. (70).
+    pub theta_dot: Vec<f64>,
+    /// kb_i - |z_i| for each i.
+    pub margin: Vec<f64>,
+}
+
+impl ControlOutput {
+    pub fn new(n: usize) -> ControlOutput {
+        ControlOutput {
+            z: vec![0.0; n],
+            alpha: vec![0.0; n.saturating_sub(1)],
+            v: 0.0,
+            theta_dot: vec![0.0; n],
+            margin: vec![0.0; n],
+        }
+    }
+}
+
+/// |z_i| reached its barrier kb_i: the law (30)/(45)/(65) is undefined there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BarrierCrossed {
+    /// 0-based channel i.
+    pub channel: usize,
+    pub z: f64,
+    pub kb: f64,
+}
+
+/// The odd-root power sign(z) |z|^p.
+#[inline]
+pub fn pw(z: f64, p: f64) -> f64 {
+    if p == 1.0 {
+        z
+    } else {
+        z.signum() * z.abs().powf(p)
+    }
+}
+
+impl Controller {
+    /// Evaluates the whole law at one instant from x, theta and the reference, filling
+    /// `out`. Stops at the first channel whose error has reached its barrier.
+    #[inline]
+    pub fn evaluate(
+        &self,
+        x: &[f64],
+        theta: &[f64],
+        reference: &ReferenceValue,
+        out: &mut ControlOutput,
+    ) -> Result<(), BarrierCrossed> {
+        let n = x.len();
+        let finite_power = 4.0 * self.beta - 3.0;
+        let barrier_power = 1.0 - self.beta;
+        let mut inputs = [0.0f64; 16];
+        out.z[0] = x[0] - reference.yd;
+        for i in 0..n {
+            let z = out.z[i];
+            let kb = self.kb[i];
+            out.margin[i] = kb - z.abs();
+            if !(z.abs() < kb) {
+                return Err(BarrierCrossed { channel: i, z, kb });
+            }
+            let z2 = z * z;
+            let z3 = z2 * z;
+            let kb2 = kb * kb;
+            let d = kb2 * kb2 - z2 * z2;
+            let signals = &self.inputs[i];
+            for (slot, signal) in inputs.iter_mut().zip(signals) {
+                *slot = match *signal {
+                    Signal::X(k) => x[k],
+                    Signal::Yd => reference.yd,
+                    Signal::YdDot => reference.yd_dot,
+                    Signal::YdDdot => reference.yd_ddot,
+                    Signal::Theta(k) => theta[k],
+                    Signal::Z(k) => out.z[k],
+                };
+            }
+            let p = self.networks[i].norm_sq(&inputs[..signals.len()]);
+            let gamma2 = self.gamma[i] * self.gamma[i];
+            let finite_time = if barrier_power == 0.0 {
+                self.lambda[i] * pw(z, finite_power)
+            } else {
+                self.lambda[i] * pw(z, finite_power) * d.powf(barrier_power)
+            };
+            // Eqs. (30)/(45): alpha_i; eq. (65): v is the same without the last term.
+            let mut law = -finite_time - z3 / (2.0 * d) - z3 * theta[i] * p / (2.0 * gamma2 * d);
+            if i + 1 < n {
+                law -= 3.0 * z / (4.0 * d.cbrt());
+                out.alpha[i] = law;
+                out.z[i + 1] = x[i + 1] - law;
+            } else {
+                out.v = law;
+            }
+            // Eq. (70).
+            let z6 = z3 * z3;
+            out.theta_dot[i] = -self.sigma[i] * theta[i] + z6 * p / (2.0 * gamma2 * d * d);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signal_names() {
+        assert_eq!(Signal::parse("x2", 2, 1), Ok(Signal::X(1)));
+        assert_eq!(Signal::parse("theta1", 2, 1), Ok(Signal::Theta(0)));
+        assert_eq!(Signal::parse("yd_dot", 2, 0), Ok(Signal::YdDot));
+        assert!(Signal::parse("x3", 2, 1).is_err());
+        assert!(Signal::parse("z2", 2, 0).is_err());
+        assert!(Signal::parse("x01", 2, 0).is_err());
+        assert!(Signal::parse("speed", 2, 0).is_err());
+    }
+
+    /// With the printed x(0) = (0.5, 0.5), alpha_1(0) = -3.62 and z_2(0) = 4.12 (SPEC 4.3),
+    /// computed here by hand from (30) with theta = 0.
+    #[test]
+    fn printed_initial_state_gives_the_documented_z2() {
+        let beta = 118.0 / 121.0;
+        let d: f64 = 1.1f64.powi(4) - 0.5f64.powi(4);
+        let by_hand = -6.0 * 0.5f64.powf(4.0 * beta - 3.0) * d.powf(1.0 - beta)
+            - 0.125 / (2.0 * d)
+            - 3.0 * 0.5 / (4.0 * d.cbrt());
+        let controller = Controller {
+            beta,
+            lambda: vec![6.0, 4.0],
+            sigma: vec![0.01, 0.01],
+            gamma: vec![0.3, 0.3],
+            kb: vec![1.1, 100.0],
+            networks: vec![
+                Network::grid(2, -5.0, 5.0, 7, 2.0),
+                Network::grid(3, -5.0, 5.0, 7, 2.0),
+            ],
+            inputs: vec![
+                vec![Signal::X(0), Signal::Yd],
+                vec![Signal::X(0), Signal::X(1), Signal::Theta(0)],
+            ],
+        };
+        let mut out = ControlOutput::new(2);
+        controller
+            .evaluate(&[0.5, 0.5], &[0.0, 0.0], &ReferenceValue::default(), &mut out)
+            .unwrap();
+        assert!((out.alpha[0] - by_hand).abs() < 1e-14);
+        assert!((out.alpha[0] + 3.62).abs() < 0.005);
+        assert!((out.z[1] - 4.12).abs() < 0.005);
+    }
+}

@@ -1,0 +1,24 @@
+//! The paper's closed loop (SPEC 2): plant, reference, RBF networks, actuator, controller,
+//! stepper, metrics, spec validation and presets.
+//!
+//! This module knows nothing of async, HTTP or storage. It takes a validated [`Spec`],
+//! steps it deterministically for its seed, and reports samples to an [`Observer`].
+
+pub mod actuator;
+pub mod controller;
+pub mod expr;
+pub mod plant;
+pub mod presets;
+pub mod rbf;
+pub mod reference;
+pub mod result;
+pub mod spec;
+pub mod stepper;
+pub mod validate;
+
+pub use result::{column_names, EndedAt, StateViolation, Status, Summary, Warning};
+pub use spec::SpecInput;
+pub use stepper::{member_seed, simulate, Flow, Observer, Outcome, Recorder};
+pub use validate::{
+    apply_set, parse_document, prepare, resolve_request, validate, Limits, Problem, Resolved, Spec,
+};

@@ -1,0 +1,251 @@
+//! Gaussian RBF networks and the squared norm ||P(Z)||^2 that enters the law (Remark 4).
+//!
+//! Node k: P_k(Z) = exp(-||Z - c_k||^2 / eta^2), so P_k^2 = exp(-a ||Z - c_k||^2) with
+//! a = 2 / eta^2. On a tensor grid the sum over all nodes factorises exactly:
+//!
+//!     ||P(Z)||^2 = prod_axes sum_points exp(-a (Z_axis - g)^2).
+//!
+//! The per-axis sum is evaluated from the grid point nearest to Z_axis outwards with the
+//! exact recurrence of consecutive Gaussian terms, so an axis costs two `exp` calls
+//! instead of one per point.
+
+/// Centres of a network.
+#[derive(Debug, Clone)]
+pub enum Centres {
+    /// `per_axis` points from `lo` to `hi` on each of `dims` axes.
+    Grid(GridAxis),
+    /// One centre per row, row-major, `dims` values each.
+    List { dims: usize, values: Vec<f64> },
+}
+
+/// One axis of a uniform grid with its precomputed recurrence factors.
+#[derive(Debug, Clone)]
+pub struct GridAxis {
+    pub dims: usize,
+    pub lo: f64,
+    pub spacing: f64,
+    pub points: usize,
+    /// q_m = exp(-a (2m - 1) h^2) for m = 1..points-1 (index m - 1).
+    steps: Vec<f64>,
+}
+
+/// A network: its width and centres.
+#[derive(Debug, Clone)]
+pub struct Network {
+    /// a = 2 / eta^2.
+    a: f64,
+    pub width: f64,
+    pub centres: Centres,
+}
+
+impl Network {
+    /// A network on a tensor grid of `per_axis` points from `lo` to `hi` on each of `dims` axes.
+    pub fn grid(dims: usize, lo: f64, hi: f64, per_axis: usize, width: f64) -> Network {
+        let a = 2.0 / (width * width);
+        let spacing = if per_axis > 1 {
+            (hi - lo) / (per_axis - 1) as f64
+        } else {
+            0.0
+        };
+        let steps = (1..per_axis)
+            .map(|m| (-a * (2 * m - 1) as f64 * spacing * spacing).exp())
+            .collect();
+        Network {
+            a,
+            width,
+            centres: Centres::Grid(GridAxis {
+                dims,
+                lo,
+                spacing,
+                points: per_axis,
+                steps,
+            }),
+        }
+    }
+
+    /// A network on an explicit list of centres, each of length `dims`.
+    pub fn list(dims: usize, centres: &[Vec<f64>], width: f64) -> Network {
+        Network {
+            a: 2.0 / (width * width),
+            width,
+            centres: Centres::List {
+                dims,
+                values: centres.iter().flatten().copied().collect(),
+            },
+        }
+    }
+
+    /// Number of input axes.
+    pub fn dims(&self) -> usize {
+        match &self.centres {
+            Centres::Grid(g) => g.dims,
+            Centres::List { dims, .. } => *dims,
+        }
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        match &self.centres {
+            Centres::Grid(g) => g.points.pow(g.dims as u32),
+            Centres::List { dims, values } => values.len() / (*dims).max(1),
+        }
+    }
+
+    /// ||P(Z)||^2 (Remark 4): factorised on a grid, the direct sum on a list.
+    #[inline]
+    pub fn norm_sq(&self, z: &[f64]) -> f64 {
+        match &self.centres {
+            Centres::Grid(g) => {
+                let mut product = 1.0;
+                for &value in z {
+                    product *= self.axis_sum(g, value);
+                }
+                product
+            }
+            Centres::List { dims, values } => direct_sum(self.a, *dims, values, z),
+        }
+    }
+
+    /// ||P(Z)||^2 as the plain sum over every node, whatever the centres (the reference
+    /// against which the factorisation is tested and benchmarked).
+    pub fn norm_sq_direct(&self, z: &[f64]) -> f64 {
+        match &self.centres {
+            Centres::Grid(g) => {
+                let nodes = g.points.pow(g.dims as u32);
+                let mut sum = 0.0;
+                for node in 0..nodes {
+                    let mut rest = node;
+                    let mut dist = 0.0;
+                    for &value in z {
+                        let k = rest % g.points;
+                        rest /= g.points;
+                        let d = value - (g.lo + k as f64 * g.spacing);
+                        dist += d * d;
+                    }
+                    sum += (-self.a * dist).exp();
+                }
+                sum
+            }
+            Centres::List { dims, values } => direct_sum(self.a, *dims, values, z),
+        }
+    }
+
+    /// sum_k exp(-a (value - g_k)^2) over one grid axis.
+    #[inline]
+    fn axis_sum(&self, g: &GridAxis, value: f64) -> f64 {
+        let a = self.a;
+        if g.points == 1 || g.spacing == 0.0 {
+            let d = value - g.lo;
+            return g.points as f64 * (-a * d * d).exp();
+        }
+        let last = g.points - 1;
+        let position = ((value - g.lo) / g.spacing).round();
+        let nearest = if position.is_nan() || position <= 0.0 {
+            0
+        } else if position >= last as f64 {
+            last
+        } else {
+            position as usize
+        };
+        let d = value - (g.lo + nearest as f64 * g.spacing);
+        let centre = (-a * d * d).exp();
+        if centre == 0.0 || !centre.is_finite() {
+            // Every other node is farther away than the nearest one, so its term is
+            // smaller still: the sum is zero to double precision (or NaN for NaN input).
+            return centre;
+        }
+        let ratio = (2.0 * a * d * g.spacing).exp();
+        let mut sum = centre;
+        // Towards higher grid points: term_m = term_{m-1} * ratio * q_m.
+        let mut term = centre;
+        for step in &g.steps[..last - nearest] {
+            term *= ratio * step;
+            sum += term;
+        }
+        // Towards lower grid points: term_m = term_{m-1} / ratio * q_m.
+        let inverse = 1.0 / ratio;
+        let mut term = centre;
+        for step in &g.steps[..nearest] {
+            term *= inverse * step;
+            sum += term;
+        }
+        if sum.is_finite() {
+            sum
+        } else {
+            // Spacing far wider than the width: fall back to the plain sum on this axis.
+            (0..g.points)
+                .map(|k| {
+                    let d = value - (g.lo + k as f64 * g.spacing);
+                    (-a * d * d).exp()
+                })
+                .sum()
+        }
+    }
+}
+
+fn direct_sum(a: f64, dims: usize, values: &[f64], z: &[f64]) -> f64 {
+    values
+        .chunks_exact(dims.max(1))
+        .map(|centre| {
+            let dist: f64 = centre
+                .iter()
+                .zip(z)
+                .map(|(c, v)| (v - c) * (v - c))
+                .sum();
+            (-a * dist).exp()
+        })
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The factorised norm equals the direct sum over all 7^3 nodes of the paper's second
+    /// network, on random inputs inside, near and far outside the grid.
+    #[test]
+    fn factorised_norm_equals_direct_sum() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        for (dims, per_axis, width) in [(2, 7, 2.0), (3, 7, 2.0), (3, 5, 0.7), (1, 1, 1.0)] {
+            let net = Network::grid(dims, -5.0, 5.0, per_axis, width);
+            for _ in 0..2000 {
+                let scale = [1.0, 6.0, 20.0][rng.random_range(0..3)];
+                let z: Vec<f64> = (0..dims)
+                    .map(|_| rng.random_range(-scale..scale))
+                    .collect();
+                let fast = net.norm_sq(&z);
+                let direct = net.norm_sq_direct(&z);
+                let tolerance = 1e-12 * direct.abs() + 1e-300;
+                assert!(
+                    (fast - direct).abs() <= tolerance,
+                    "z = {z:?}: factorised {fast:e} vs direct {direct:e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn explicit_list_of_the_grid_gives_the_same_norm() {
+        let grid = Network::grid(2, -5.0, 5.0, 7, 2.0);
+        let mut centres = Vec::new();
+        for j in 0..7 {
+            for i in 0..7 {
+                centres.push(vec![-5.0 + i as f64 * 10.0 / 6.0, -5.0 + j as f64 * 10.0 / 6.0]);
+            }
+        }
+        let list = Network::list(2, &centres, 2.0);
+        assert_eq!(list.nodes(), 49);
+        for z in [[0.3, -0.2], [4.9, 5.5], [-7.0, 1.0]] {
+            let (a, b) = (grid.norm_sq(&z), list.norm_sq(&z));
+            assert!((a - b).abs() <= 1e-12 * b, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn single_node_is_a_gaussian() {
+        let net = Network::list(1, &[vec![1.0]], 2.0);
+        // P^2 = exp(-2 (z - c)^2 / eta^2) = exp(-2 * 4 / 4) at z = 3.
+        assert!((net.norm_sq(&[3.0]) - (-2.0f64).exp()).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,582 @@
+// backstep dashboard: configure a job, run it, watch it stream, compare runs.
+import { h, $, fmt, clone, mergePatch, patchHasNull, parsePath, joinPath, parentPath, download, shortId, timeAgo, sub, isObj } from './util.js';
+import { api, ApiError, normalizePresets, normalizePreset, FINISHED, EARLY } from './api.js';
+import { renderForm, refreshValues, structureKey, plantOrder } from './form.js';
+import { PlotBoard, PALETTE } from './plots.js';
+import { renderSummary, renderCompareTable, renderHistory, endedText } from './tables.js';
+
+const S = {
+  presets: [],
+  presetName: null,
+  presetSpec: null,
+  spec: null,
+  structure: '',
+  validateSeq: 0,
+  validateTimer: 0,
+  run: null,          // the run on screen (single-run view)
+  compare: null,      // runs in the overlay view
+  ws: null,
+  history: [],
+  total: 0,
+  selected: new Set(),
+  submittedId: null,
+  errors: [],
+  consoleNotes: [],
+};
+
+const big = localStorage.getItem('backstep.big') === '1';
+document.body.classList.toggle('big', big);
+const board = new PlotBoard($('#plots'), { big });
+
+// Exposed for the browser tests and for curious students in the devtools console.
+window.__backstep = {
+  state: S,
+  board,
+  stats: () => board.stats(),
+  redraws: () => board.redraws,
+  bench: (frames) => board.bench(frames),
+  ready: false,
+};
+
+// ---- presets and the form ---------------------------------------------------------------
+
+async function loadPresets() {
+  const sel = $('#preset');
+  try {
+    S.presets = normalizePresets(await api.presets());
+  } catch (e) {
+    showGeneral(`Could not load presets: ${e.message}`);
+    S.presets = [];
+  }
+  sel.replaceChildren(h('option', { value: '' }, '— custom (no preset) —'),
+    ...S.presets.map((p) => h('option', { value: p.name, title: p.description }, p.description ? `${p.name} — ${p.description}` : p.name)));
+}
+
+async function choosePreset(name, { keepSpec = false } = {}) {
+  S.presetName = name || null;
+  $('#preset').value = name || '';
+  if (!name) { S.presetSpec = null; if (!keepSpec) setSpec(S.spec || {}); return; }
+  try {
+    S.presetSpec = normalizePreset(await api.preset(name));
+  } catch (e) {
+    showGeneral(`Could not load preset ${name}: ${e.message}`);
+    return;
+  }
+  const p = S.presets.find((x) => x.name === name);
+  $('#preset-desc').textContent = p && p.description ? p.description : '';
+  if (!keepSpec) setSpec(clone(S.presetSpec));
+  else updateRequestPreview();
+}
+
+function setSpec(spec) {
+  S.spec = spec;
+  S.structure = structureKey(spec);
+  renderForm($('#form'), S.spec, onFormChange);
+  syncJson();
+  validateSoon(0);
+}
+
+function onFormChange(structural) {
+  const key = structureKey(S.spec);
+  if (structural || key !== S.structure) {
+    S.structure = key;
+    renderForm($('#form'), S.spec, onFormChange);
+  }
+  syncJson();
+  validateSoon();
+}
+
+function syncJson() {
+  const ta = $('#json');
+  if (document.activeElement !== ta) ta.value = JSON.stringify(S.spec, null, 2);
+  $('#json-error').textContent = '';
+  updateRequestPreview();
+}
+
+function onJsonInput() {
+  let parsed;
+  try {
+    parsed = JSON.parse($('#json').value);
+  } catch (e) {
+    $('#json-error').textContent = `Not valid JSON yet: ${e.message}`;
+    return;
+  }
+  if (!isObj(parsed)) { $('#json-error').textContent = 'The spec must be a JSON object'; return; }
+  $('#json-error').textContent = '';
+  S.spec = parsed;
+  const key = structureKey(parsed);
+  if (key !== S.structure) { S.structure = key; renderForm($('#form'), S.spec, onFormChange); } else refreshValues($('#form'), S.spec);
+  updateRequestPreview();
+  validateSoon();
+}
+
+/** What Run sends: the preset plus a merge patch when that expresses the edit, else the full spec. */
+function requestBody() {
+  if (S.presetName && S.presetSpec) {
+    const patch = mergePatch(S.presetSpec, S.spec);
+    if (!patch) return { preset: S.presetName };
+    if (!patchHasNull(patch)) return { preset: S.presetName, overrides: patch };
+  }
+  return clone(S.spec);
+}
+
+function updateRequestPreview() {
+  const body = requestBody();
+  const el = $('#request-preview');
+  if (body.preset) {
+    el.textContent = body.overrides
+      ? `Run sends preset "${body.preset}" with overrides ${JSON.stringify(body.overrides)}`
+      : `Run sends preset "${body.preset}" unchanged`;
+  } else el.textContent = 'Run sends the full spec above.';
+  $('#changed-count').textContent = body.overrides ? `${countLeaves(body.overrides)} changed` : body.preset ? 'preset values' : 'custom spec';
+}
+
+function countLeaves(o) {
+  return isObj(o) ? Object.values(o).reduce((a, v) => a + countLeaves(v), 0) : 1;
+}
+
+// ---- validation and problems beside fields ----------------------------------------------
+
+function validateSoon(delay = 350) {
+  clearTimeout(S.validateTimer);
+  S.validateTimer = setTimeout(validate, delay);
+}
+
+async function validate() {
+  const seq = ++S.validateSeq;
+  const body = requestBody();
+  try {
+    const res = await api.validate(body);
+    if (seq !== S.validateSeq) return;
+    showProblems([], (res && res.warnings) || []);
+  } catch (e) {
+    if (seq !== S.validateSeq) return;
+    if (e instanceof ApiError && e.status === 422) showProblems(e.details, [], e.body && e.body.error && e.body.error.message);
+    else if (e instanceof ApiError && e.status === 404) showProblems([], [], null, 'This server has no /api/validate; problems show when you press Run.');
+    else showProblems([], [], null, `Validation failed: ${e.message}`);
+  }
+}
+
+/** Find the form element for a path, walking up to a parent field when needed. */
+function locate(path) {
+  let p = path.replace(/^(overrides|spec)\./, '');
+  while (p) {
+    const input = document.querySelector(`#form [data-path="${CSS.escape(p)}"]`);
+    if (input) return { field: input.closest('.field, .subhead'), input };
+    const field = document.querySelector(`#form [data-field="${CSS.escape(p)}"]`);
+    if (field) return { field, input: null };
+    p = parentPath(p);
+  }
+  return null;
+}
+
+function showProblems(errors, warnings, message, note) {
+  S.errors = errors;
+  S.warnings = warnings;
+  for (const el of document.querySelectorAll('#form .has-error, #form .has-warn, #form .invalid')) el.classList.remove('has-error', 'has-warn', 'invalid');
+  for (const el of document.querySelectorAll('#form .field-error, #form .field-warn')) el.replaceChildren();
+  const general = [];
+  for (const d of errors) {
+    const loc = locate(d.path || '');
+    if (!loc || !loc.field) { general.push(d); continue; }
+    loc.field.classList.add('has-error');
+    if (loc.input) loc.input.classList.add('invalid');
+    const box = loc.field.querySelector('.field-error');
+    box.append(h('div', { class: 'problem', dataset: { path: d.path } }, h('code', null, d.path), ' ', d.reason));
+    const sec = loc.field.closest('details');
+    if (sec) sec.open = true;
+  }
+  for (const w of warnings) {
+    const loc = w.path ? locate(w.path) : null;
+    if (loc && loc.field) {
+      loc.field.classList.add('has-warn');
+      loc.field.querySelector('.field-warn').append(h('div', { class: 'problem' }, '⚠ ', w.message));
+    }
+  }
+  const box = $('#validation');
+  box.replaceChildren();
+  if (errors.length) {
+    box.append(h('div', { class: 'errors' },
+      h('strong', null, `✖ ${errors.length} problem${errors.length > 1 ? 's' : ''} — the run cannot start`),
+      message && errors.length === 0 ? h('div', null, message) : null,
+      h('ul', null, errors.map((d) => h('li', null, h('a', { href: '#', onclick: (ev) => { ev.preventDefault(); focusPath(d.path); } }, h('code', null, d.path || '(spec)')), ' ', d.reason)))));
+  } else if (message) box.append(h('div', { class: 'errors' }, message));
+  if (warnings.length) {
+    box.append(h('div', { class: 'warnings' }, h('strong', null, `⚠ ${warnings.length} warning${warnings.length > 1 ? 's' : ''} (the run can start)`),
+      h('ul', null, warnings.map((w) => h('li', null, w.path ? h('code', null, w.path) : null, ' ', w.message)))));
+  }
+  if (!errors.length && !warnings.length && !message) box.append(h('div', { class: 'ok' }, note || '✔ Spec is valid'));
+  $('#run').disabled = false;
+  box.querySelectorAll('.general').forEach((x) => x.remove());
+  if (general.length) box.prepend(h('div', { class: 'errors general' }, general.map((d) => h('div', null, h('code', null, d.path || '(spec)'), ' ', d.reason))));
+}
+
+function focusPath(path) {
+  const loc = locate(path || '');
+  if (!loc) return;
+  const el = loc.input || loc.field;
+  el.scrollIntoView({ block: 'center', behavior: 'smooth' });
+  if (loc.input) loc.input.focus();
+}
+
+function showGeneral(msg) {
+  $('#validation').prepend(h('div', { class: 'errors general' }, msg));
+}
+
+// ---- running and streaming ----------------------------------------------------------------
+
+async function runJob() {
+  const btn = $('#run');
+  btn.disabled = true;
+  clearTimeout(S.validateTimer);
+  try {
+    const job = await api.submit(requestBody());
+    S.submittedId = job.id;
+    S.submittedJob = job;
+    showProblems([], job.warnings || []);
+    location.hash = `#/jobs/${job.id}`;
+  } catch (e) {
+    if (e instanceof ApiError && e.status === 422) showProblems(e.details, [], e.body && e.body.error && e.body.error.message);
+    else if (e instanceof ApiError && e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
+    else showGeneral(`Could not start the run: ${e.message}`);
+  } finally {
+    btn.disabled = false;
+  }
+}
+
+function runLabel(job) {
+  const beta = job.spec && job.spec.controller && job.spec.controller.beta;
+  const b = typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : '';
+  return `${job.preset || 'custom'} #${shortId(job.id)}${b}`;
+}
+
+function newRun(job) {
+  return {
+    id: job.id, job, label: runLabel(job), spec: job.spec || null, status: job.status,
+    names: null, cols: { t: [] }, samples: 0, summary: job.summary || null, final: FINISHED.has(job.status),
+    error: job.error || null,
+  };
+}
+
+function closeStream() {
+  if (S.ws) { S.ws.onclose = null; S.ws.onmessage = null; S.ws.onerror = null; try { S.ws.close(); } catch { /* closed */ } S.ws = null; }
+}
+
+async function openJob(id) {
+  closeStream();
+  S.compare = null;
+  document.body.dataset.view = 'run';
+  let job;
+  try {
+    job = S.submittedJob && S.submittedJob.id === id ? S.submittedJob : await api.job(id);
+  } catch (e) {
+    setRunHeader(null);
+    $('#status-line').textContent = e.status === 404 ? `No job with id ${id} on this server.` : `Could not load job ${id}: ${e.message}`;
+    return;
+  }
+  const own = S.submittedId === id;
+  S.submittedJob = null;
+  if (!own && job.spec) {
+    // Reopened from a URL or the history: show its configuration so it can be tweaked and rerun.
+    if (job.preset) await choosePreset(job.preset, { keepSpec: true }); else { S.presetName = null; S.presetSpec = null; $('#preset').value = ''; }
+    setSpec(clone(job.spec));
+  }
+  const run = newRun(job);
+  S.run = run;
+  setRunHeader(run);
+  renderBanner(run);
+  renderSummaryBox(run);
+  if (run.final) await loadTrajectory(run);
+  else { board.setRuns([run]); stream(run); }
+  updateStatus(run);
+}
+
+async function loadTrajectory(run) {
+  try {
+    const tr = await api.trajectory(run.id);
+    run.names = tr.names || Object.keys(tr.columns);
+    run.cols = tr.columns;
+    run.samples = (tr.columns.t || []).length;
+  } catch (e) {
+    $('#status-line').textContent = `Could not load the trajectory: ${e.message}`;
+  }
+  if (S.run === run) { board.setRuns([run]); updateStatus(run); }
+}
+
+function stream(run) {
+  const ws = new WebSocket(api.streamUrl(run.id));
+  S.ws = ws;
+  run.t0 = performance.now();
+  ws.onmessage = (ev) => {
+    let msg;
+    try { msg = JSON.parse(ev.data); } catch { return; }
+    if (S.run !== run) return;
+    if (msg.type === 'hello') {
+      run.names = msg.names || run.names;
+      if (msg.job) { run.job = { ...run.job, ...msg.job }; run.status = msg.job.status; if (msg.job.spec) run.spec = msg.job.spec; }
+      const cols = {};
+      for (const name of run.names) cols[name] = [];
+      run.cols = cols;
+      run.samples = 0;
+      board.setRuns([run]);
+    } else if (msg.type === 'samples') {
+      const start = msg.start ?? run.samples;
+      const c = msg.columns || {};
+      const len = (c.t || []).length;
+      const skip = Math.max(0, run.samples - start); // never repeat a sample
+      if (start > run.samples) console.warn(`stream gap: expected ${run.samples}, got ${start}`);
+      for (const [name, arr] of Object.entries(c)) {
+        if (!run.cols[name]) run.cols[name] = [];
+        const dst = run.cols[name];
+        for (let i = skip; i < arr.length; i++) dst.push(arr[i]);
+      }
+      run.samples += Math.max(0, len - skip);
+      if (run.status === 'queued') run.status = 'running';
+      board.dirty();
+      scheduleStatus(run);
+    } else if (msg.type === 'final') {
+      run.final = true;
+      run.status = msg.status;
+      run.summary = msg.summary || run.summary;
+      run.error = msg.error || null;
+      run.wall = performance.now() - run.t0;
+      finishRun(run);
+    }
+  };
+  ws.onerror = () => { /* onclose follows */ };
+  ws.onclose = () => {
+    if (S.ws === ws) S.ws = null;
+    if (!run.final && S.run === run) {
+      // The socket went away before the final frame: fetch what the server has.
+      $('#status-line').textContent = 'Stream closed early; loading the stored result…';
+      api.job(run.id).then((job) => {
+        run.job = job; run.status = job.status; run.summary = job.summary; run.final = FINISHED.has(job.status);
+        if (run.final) { finishRun(run); loadTrajectory(run); } else setTimeout(() => { if (S.run === run) stream(run); }, 1000);
+      }).catch((e) => { $('#status-line').textContent = `Lost the stream: ${e.message}`; });
+    }
+  };
+}
+
+function finishRun(run) {
+  closeStream();
+  board.dirty();
+  setRunHeader(run);
+  updateStatus(run);
+  renderBanner(run);
+  renderSummaryBox(run);
+  loadHistory();
+  // The job object after the end carries the authoritative summary and timestamps.
+  api.job(run.id).then((job) => {
+    if (S.run !== run) return;
+    run.job = job;
+    if (job.summary) run.summary = job.summary;
+    renderSummaryBox(run);
+    renderBanner(run);
+    board.dirty();
+  }).catch(() => {});
+}
+
+let statusPending = false;
+function scheduleStatus(run) {
+  if (statusPending) return;
+  statusPending = true;
+  requestAnimationFrame(() => { statusPending = false; updateStatus(run); });
+}
+
+function updateStatus(run) {
+  if (!run) return;
+  const tEnd = run.spec && run.spec.sim ? run.spec.sim.t_end : null;
+  const t = run.cols.t && run.cols.t.length ? run.cols.t[run.cols.t.length - 1] : 0;
+  const frac = tEnd ? Math.min(1, t / tEnd) : run.final ? 1 : 0;
+  const fill = $('#progress-fill');
+  fill.style.width = `${(run.final && !run.summary?.ended_at ? 1 : frac) * 100}%`;
+  fill.className = run.final ? (EARLY.has(run.status) ? 'early' : 'done') : 'live';
+  $('#progress').setAttribute('aria-valuenow', String(Math.round(frac * 100)));
+  const parts = [h('span', { class: `badge st-${run.status}` }, run.status.replace('_', ' '))];
+  parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
+  if (run.final && run.summary && run.summary.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
+  if (board.redrawTimes.length > 2 && !run.final) {
+    const tt = board.redrawTimes;
+    const span = (tt[tt.length - 1] - tt[0]) / 1000;
+    if (span > 0) parts.push(` · ${Math.round((tt.length - 1) / span)} redraws/s`);
+  }
+  $('#status-line').replaceChildren(...parts);
+}
+
+function setRunHeader(run) {
+  const title = $('#run-title');
+  const actions = $('#run-actions');
+  actions.replaceChildren();
+  if (!run) { title.textContent = 'No run yet'; return; }
+  title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
+  const link = `${location.origin}${location.pathname}#/jobs/${run.id}`;
+  actions.append(
+    h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
+    h('button', { type: 'button', class: 'btn', title: 'The full resolved spec as JSON', onclick: () => download(`backstep-spec-${shortId(run.id)}.json`, new Blob([JSON.stringify(run.spec || run.job.spec, null, 2)], { type: 'application/json' })) }, '⬇ Spec JSON'),
+    h('a', { class: 'btn', href: `#/jobs/${run.id}`, id: 'permalink', title: 'Link that reopens this run' }, '🔗 Link'),
+    h('button', { type: 'button', class: 'btn', title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
+  );
+  const prev = S.history.find((j) => j.id !== run.id && FINISHED.has(j.status));
+  if (prev) actions.append(h('a', { class: 'btn', href: `#/compare/${prev.id},${run.id}`, title: 'Overlay this run with the previous one' }, `⧉ Compare with #${shortId(prev.id)}`));
+  if (!run.final) actions.append(h('button', { type: 'button', class: 'btn danger', onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
+}
+
+async function copyText(text, btn) {
+  try { await navigator.clipboard.writeText(text); btn.textContent = 'Copied ✔'; } catch { window.prompt('Copy this link:', text); }
+  setTimeout(() => { btn.textContent = 'Copy link'; }, 1500);
+}
+
+function renderBanner(run) {
+  const b = $('#banner');
+  const early = run && run.final && (EARLY.has(run.status) || (run.summary && run.summary.ended_at));
+  const sv = run && run.final && run.summary && run.summary.state_violation;
+  if (!early && !sv) { b.hidden = true; b.replaceChildren(); return; }
+  b.hidden = false;
+  b.className = early ? 'banner bad' : 'banner warn';
+  const parts = [];
+  if (early) parts.push(h('strong', null, `Run ended early: ${run.status.replace('_', ' ')}`), ' — ', endedText(run.summary && run.summary.ended_at, run.error));
+  if (sv) parts.push(h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(sv.value)} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`));
+  b.replaceChildren(...parts);
+}
+
+function renderSummaryBox(run) {
+  const box = $('#summary');
+  box.replaceChildren(h('h2', null, 'Summary'));
+  if (!run) return;
+  if (!run.summary) { box.append(h('p', { class: 'muted' }, run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')); return; }
+  box.append(renderSummary(run.summary, run.spec));
+}
+
+// ---- history and comparison -------------------------------------------------------------
+
+async function loadHistory() {
+  try {
+    const res = await api.jobs(50, 0);
+    S.history = res.jobs || [];
+    S.total = res.total ?? S.history.length;
+  } catch (e) {
+    $('#history-body').replaceChildren(h('p', { class: 'muted' }, `Could not load the run history: ${e.message}`));
+    return;
+  }
+  renderHistoryBox();
+  if (S.run) setRunHeader(S.run);
+  clearTimeout(S.historyTimer);
+  if (S.history.some((j) => !FINISHED.has(j.status))) S.historyTimer = setTimeout(loadHistory, 3000);
+}
+
+function renderHistoryBox() {
+  for (const id of [...S.selected]) if (!S.history.some((j) => j.id === id)) S.selected.delete(id);
+  const onToggle = (id, on) => { if (on) S.selected.add(id); else S.selected.delete(id); updateCompareButton(); };
+  $('#history-body').replaceChildren(renderHistory(S.history, S.selected, onToggle, S.run && S.run.id));
+  $('#history-count').textContent = `${S.history.length}${S.total > S.history.length ? ` of ${S.total}` : ''}`;
+  updateCompareButton();
+}
+
+function updateCompareButton() {
+  const btn = $('#compare-btn');
+  btn.disabled = S.selected.size < 2;
+  btn.textContent = `⧉ Overlay selected (${S.selected.size})`;
+}
+
+async function openCompare(ids) {
+  closeStream();
+  document.body.dataset.view = 'compare';
+  S.run = null;
+  $('#banner').hidden = true;
+  $('#run-title').textContent = `Comparing ${ids.length} runs`;
+  $('#run-actions').replaceChildren(h('a', { class: 'btn', href: `#/compare/${ids.join(',')}` }, '🔗 Link to this comparison'));
+  $('#status-line').textContent = 'Loading runs…';
+  $('#progress-fill').style.width = '0%';
+  let runs;
+  try {
+    runs = await Promise.all(ids.map(async (id) => {
+      const [job, tr] = await Promise.all([api.job(id), api.trajectory(id)]);
+      const run = newRun(job);
+      run.names = tr.names || Object.keys(tr.columns);
+      run.cols = tr.columns;
+      run.samples = (tr.columns.t || []).length;
+      run.final = true;
+      return run;
+    }));
+  } catch (e) {
+    $('#status-line').textContent = `Could not load the runs: ${e.message}`;
+    return;
+  }
+  S.compare = runs;
+  runs.forEach((r, i) => { r.color = PALETTE[i % PALETTE.length]; });
+  $('#status-line').replaceChildren(...runs.flatMap((r, i) => [h('span', { class: 'swatch', style: `background:${r.color}` }), ` ${r.label} `, h('span', { class: `badge st-${r.status}` }, r.status.replace('_', ' ')), i < runs.length - 1 ? '  ·  ' : '']));
+  $('#progress-fill').style.width = '100%';
+  $('#progress-fill').className = 'done';
+  board.setRuns(runs);
+  const box = $('#summary');
+  box.replaceChildren(h('h2', null, 'Metrics side by side'), renderCompareTable(runs));
+  for (const id of ids) S.selected.add(id);
+  renderHistoryBox();
+}
+
+// ---- routing -----------------------------------------------------------------------------
+
+function route() {
+  const hash = location.hash;
+  let m = hash.match(/^#\/jobs\/([^/?#]+)/);
+  const q = new URLSearchParams(location.search);
+  if (!m && q.get('job')) m = [null, q.get('job')];
+  if (m) return openJob(decodeURIComponent(m[1]));
+  const c = hash.match(/^#\/compare\/([^/?#]+)/);
+  if (c) return openCompare(decodeURIComponent(c[1]).split(',').filter(Boolean));
+  closeStream();
+  S.run = null;
+  S.compare = null;
+  document.body.dataset.view = 'idle';
+  setRunHeader(null);
+  $('#banner').hidden = true;
+  $('#status-line').textContent = 'Pick a preset, change a gain if you like, and press Run. Drag on a plot to zoom, double-click to reset.';
+  $('#progress-fill').style.width = '0%';
+  board.destroy();
+  board.runs = [];
+  $('#plots').append(h('div', { class: 'card empty' }, h('p', null, 'The five plots of the paper appear here while a run streams in:'),
+    h('ol', null, h('li', null, 'y and y_d'), h('li', null, 'z₁ with the barrier ±kb₁'), h('li', null, 'each state x_i with its constraint ±kc_i'),
+      h('li', null, 'the adaptive parameters θ_i'), h('li', null, 'the control v and the plant input u, fault onset marked'))));
+  renderSummaryBox(null);
+  return undefined;
+}
+
+// ---- start -------------------------------------------------------------------------------
+
+async function main() {
+  $('#preset').addEventListener('change', (ev) => choosePreset(ev.target.value));
+  $('#reset').addEventListener('click', () => choosePreset(S.presetName));
+  $('#json').addEventListener('input', onJsonInput);
+  $('#json').addEventListener('blur', syncJson);
+  $('#run').addEventListener('click', runJob);
+  $('#compare-btn').addEventListener('click', () => { location.hash = `#/compare/${[...S.selected].join(',')}`; });
+  $('#history-refresh').addEventListener('click', loadHistory);
+  $('#big').checked = big;
+  $('#big').addEventListener('change', (ev) => {
+    document.body.classList.toggle('big', ev.target.checked);
+    localStorage.setItem('backstep.big', ev.target.checked ? '1' : '0');
+    board.big = ev.target.checked;
+    if (board.runs.length) board.setRuns(board.runs);
+  });
+  document.addEventListener('keydown', (ev) => { if ((ev.ctrlKey || ev.metaKey) && ev.key === 'Enter') { ev.preventDefault(); runJob(); } });
+  window.addEventListener('hashchange', route);
+
+  await loadPresets();
+  const routed = /^#\/jobs\//.test(location.hash) || new URLSearchParams(location.search).get('job');
+  if (!routed) {
+    const first = S.presets.find((p) => p.name === 'example1') || S.presets[0];
+    if (first) await choosePreset(first.name); else setSpec({});
+  }
+  await loadHistory();
+  await route();
+  if (!S.spec) {
+    const first = S.presets.find((p) => p.name === 'example1') || S.presets[0];
+    if (first) await choosePreset(first.name); else setSpec({});
+  }
+  window.__backstep.ready = true;
+  document.body.dataset.ready = '1';
+}
+
+main();
+
+export { parsePath, joinPath, plantOrder };

@@ -1,0 +1,324 @@
+// The spec form (SPEC 5.1), grouped as the spec is. The spec object is the single source of
+// truth; every input carries data-path (e.g. "controller.kb[1]") so server problems can be
+// shown beside the field they name.
+import { h, $$, getPath, setPath, sub, clone } from './util.js';
+
+const MODELS = {
+  example1: { model: 'example1' },
+  manipulator: { model: 'manipulator', mass: 1.0, length: 0.25, gravity: 9.8, damping: 0.0 },
+  custom: {
+    model: 'custom',
+    drift: ['x1^2 + 5*x2 + 0.5*sin(x1^2)', 'x2^2*sin(x2^2) + 3*u + sin(u^2)'],
+    diffusion: ['sin(x1)', 'cos(x1*x2)'],
+  },
+};
+
+const SIGNALS = (n) => [
+  ...Array.from({ length: n }, (_, i) => `x${i + 1}`), 'yd', 'yd_dot', 'yd_ddot',
+  ...Array.from({ length: n }, (_, i) => `theta${i + 1}`), ...Array.from({ length: n }, (_, i) => `z${i + 1}`),
+];
+
+/** Arrays sized to the plant order, with the value used when the order grows. */
+const PER_STATE = [
+  ['constraints.kc', 2.0], ['controller.lambda', 4], ['controller.sigma', 0.01], ['controller.gamma', 0.3],
+  ['controller.kb', 1.5], ['controller.theta0', 0], ['sim.x0', 0],
+];
+
+export function plantOrder(spec) {
+  const p = spec && spec.plant;
+  if (p && p.model === 'custom' && Array.isArray(p.drift)) return Math.max(1, p.drift.length);
+  if (p && (p.model === 'example1' || p.model === 'manipulator')) return 2;
+  const kb = spec && spec.controller && spec.controller.kb;
+  return Array.isArray(kb) && kb.length ? kb.length : 2;
+}
+
+/** Resize every per-state array (and the networks) to n, keeping what is there. */
+export function resizeToOrder(spec, n) {
+  for (const [path, dflt] of PER_STATE) {
+    const a = getPath(spec, path);
+    if (!Array.isArray(a)) continue;
+    while (a.length > n) a.pop();
+    while (a.length < n) a.push(a.length ? a[a.length - 1] : dflt);
+  }
+  const c = spec.controller;
+  if (c && Array.isArray(c.networks)) {
+    while (c.networks.length > n) c.networks.pop();
+    while (c.networks.length < n) {
+      const j = c.networks.length + 1;
+      const last = c.networks[c.networks.length - 1];
+      const net = last ? clone(last) : { width: 2.0, grid: { lo: -5, hi: 5, per_axis: 7 } };
+      net.inputs = j === 1 ? ['x1', 'yd'] : [...Array.from({ length: j }, (_, i) => `x${i + 1}`), `theta${j - 1}`];
+      c.networks.push(net);
+    }
+  }
+  const p = spec.plant;
+  if (p && p.model === 'custom') {
+    for (const k of ['drift', 'diffusion']) {
+      if (!Array.isArray(p[k])) p[k] = [];
+      while (p[k].length > n) p[k].pop();
+      while (p[k].length < n) p[k].push('0');
+    }
+  }
+}
+
+// ---- field descriptors -------------------------------------------------------------------
+// type: num | int | text | expr | select | bool | list (comma-separated names)
+const F = (key, label, unit, help, type = 'num', extra = {}) => ({ key, label, unit, help, type, ...extra });
+
+function sections(spec, n) {
+  const plant = spec.plant || {};
+  const hyst = (spec.actuator && spec.actuator.hysteresis) || {};
+  const fault = spec.actuator ? spec.actuator.fault : null;
+  const S = [];
+
+  const plantFields = [F('plant.model', 'model', '', 'Plant: example1 = eq. (82); manipulator = single-link arm, eqs. (89)/(90); custom = your expressions', 'select', { options: Object.keys(MODELS), structural: true })];
+  if (plant.model === 'manipulator') {
+    plantFields.push(
+      F('plant.mass', 'mass m', 'kg', 'Link mass'),
+      F('plant.length', 'length l', 'm', 'Link length; inertia I = (4/3) m l²'),
+      F('plant.gravity', 'gravity g', 'm/s²', 'Gravitational acceleration'),
+      F('plant.damping', 'damping d', 'N·m·s/rad', 'Viscous friction on x2'),
+    );
+  } else if (plant.model === 'custom') {
+    plantFields.push(
+      { key: 'plant.drift', label: 'drift f_i', unit: 'expr', help: 'dx_i = f_i dt + ψ_i dw. f_i uses x1..x(i+1); the last also u. Ops + - * / ^, sin cos tan exp ln sqrt abs tanh sign min max', type: 'exprs', count: n, names: (i) => `f${sub(i + 1)}` },
+      { key: 'plant.diffusion', label: 'diffusion ψ_i', unit: 'expr', help: 'Noise gain of channel i; uses x1..x_i', type: 'exprs', count: n, names: (i) => `ψ${sub(i + 1)}` },
+      { key: '_order', label: 'order n', unit: '', help: 'Number of states; every per-state array follows', type: 'order', value: n },
+    );
+  }
+  S.push({ id: 'plant', title: 'Plant', help: 'Pure-feedback stochastic system, eq. (1); y = x1', fields: plantFields });
+
+  S.push({
+    id: 'reference', title: 'Reference', help: 'y_d(t) = offset + Σ a_k sin(ω_k t + φ_k), section 2.2',
+    fields: [
+      F('reference.offset', 'offset', 'y units', 'Constant part of y_d'),
+      { key: 'reference.sines', label: 'sines', unit: '', help: 'Amplitude a_k, frequency ω_k (rad/s), phase φ_k (rad)', type: 'sines' },
+    ],
+  });
+
+  S.push({
+    id: 'constraints', title: 'Constraints', help: 'Full state constraints |x_i| < kc_i',
+    fields: [F('constraints.kc', 'kc', 'state units', 'State bound kc_i; the plots draw ±kc_i', 'num', { array: n })],
+  });
+
+  const nets = (spec.controller && spec.controller.networks) || [];
+  S.push({
+    id: 'controller', title: 'Controller', help: 'Virtual controls (20), (30), (45), law (65), adaptation (70)',
+    fields: [
+      F('controller.beta', 'beta β', '', 'Finite-time power, 0 < β ≤ 1. Paper 118/121 ≈ 0.97521; β = 1 is the asymptotic baseline', 'num', { presets: [['118/121', 118 / 121], ['1 (baseline)', 1]] }),
+      F('controller.lambda', 'lambda λ', '', 'Gain of the finite-time term of α_i', 'num', { array: n }),
+      F('controller.sigma', 'sigma σ', '1/s', 'Leakage of the θ_j adaptation law (70)', 'num', { array: n }),
+      F('controller.gamma', 'gamma γ', '', 'Neural approximation design constant γ_j', 'num', { array: n }),
+      F('controller.kb', 'kb', 'z units', 'Barrier |z_i| < kb_i; crossing it ends the run', 'num', { array: n }),
+      F('controller.theta0', 'theta(0)', '', 'Initial adaptive parameters θ_j(0)', 'num', { array: n }),
+      ...nets.flatMap((net, j) => [
+        { key: `controller.networks[${j}]`, type: 'heading', label: `RBF network ${j + 1} (for θ${sub(j + 1)})` },
+        F(`controller.networks[${j}].inputs`, 'inputs Z', 'signals', `Comma-separated: ${SIGNALS(n).join(', ')}`, 'list'),
+        F(`controller.networks[${j}].width`, 'width η', '', 'Gaussian width of every node'),
+        ...(net.grid ? [
+          F(`controller.networks[${j}].grid.lo`, 'grid lo', '', 'Lowest centre on every input axis'),
+          F(`controller.networks[${j}].grid.hi`, 'grid hi', '', 'Highest centre on every input axis'),
+          F(`controller.networks[${j}].grid.per_axis`, 'per axis', 'nodes', `Centres per axis (nodes = per_axis^${(net.inputs || []).length || 'inputs'})`, 'int'),
+        ] : [{ key: `controller.networks[${j}]`, type: 'note', label: 'explicit centres: edit them in the raw JSON view' }]),
+      ]),
+    ],
+  });
+
+  const actFields = [
+    F('actuator.hysteresis.model', 'hysteresis', '', 'Backlash-like hysteresis (6)–(8), or none', 'select', { options: ['backlash_like', 'none'], structural: true }),
+  ];
+  if (hyst.model !== 'none') {
+    actFields.push(
+      F('actuator.hysteresis.alpha', 'alpha α', '', 'Rate of approach to the c·v line (≥ 0)'),
+      F('actuator.hysteresis.c', 'c', '', 'Slope of the backlash; needs c > B1 > 0'),
+      F('actuator.hysteresis.b1', 'B1', '', 'Backlash offset parameter B1'),
+      F('actuator.hysteresis.rho0', 'rho(0)', '', 'Initial hysteresis output ρ'),
+    );
+  }
+  actFields.push({ key: 'actuator.fault', label: 'fault', unit: '', help: 'Actuator fault (5)/(83): u = κ(t) ρ(v) + ω(t, x) after the onset', type: 'toggle' });
+  if (fault) {
+    actFields.push(
+      F('actuator.fault.onset', 'onset t_f', 's', 'Before it u = v; marked on the control plot'),
+      F('actuator.fault.effectiveness', 'effectiveness κ(t)', 'expr', 'In (0, 1]; e.g. 0.2 + 0.8*exp(-0.2*t)', 'expr'),
+      F('actuator.fault.bias', 'bias ω(t, x)', 'expr', 'Additive fault; e.g. cos(x1)^2*x2', 'expr'),
+      F('actuator.fault.hysteresis_before_onset', 'hysteresis before onset', '', 'u = ρ(v) before t_f instead of u = v', 'bool'),
+    );
+  }
+  S.push({ id: 'actuator', title: 'Actuator', help: 'Hysteresis and faults, section 2.3', fields: actFields });
+
+  S.push({
+    id: 'noise', title: 'Noise', help: 'Brownian motion w scaled by the intensity',
+    fields: [
+      F('noise.intensity', 'intensity', '', '1 = the model as written; 0 = deterministic'),
+      F('noise.seed', 'seed', '', 'Random seed; same seed = same Brownian path', 'int'),
+      F('noise.channels', 'channels', '', 'One w shared by every channel, or one per channel', 'select', { options: ['shared', 'independent'] }),
+    ],
+  });
+
+  S.push({
+    id: 'sim', title: 'Simulation', help: 'Euler–Maruyama with zero-order hold, section 2.5',
+    fields: [
+      F('sim.t_end', 't_end', 's', 'Simulated time'),
+      F('sim.dt', 'dt', 's', 'Integration step'),
+      F('sim.sample_dt', 'sample_dt', 's', 'Recording interval; a multiple of dt'),
+      F('sim.x0', 'x(0)', 'state units', 'Initial state; needs |z_i(0)| < kb_i', 'num', { array: n }),
+      F('sim.scheme', 'scheme', '', 'Time stepping scheme', 'select', { options: ['euler_maruyama'] }),
+      F('sim.on_state_violation', 'on state violation', '', 'Keep running and record it, or stop the run at |x_i| ≥ kc_i', 'select', { options: ['record', 'stop'] }),
+    ],
+  });
+  return S;
+}
+
+// ---- rendering --------------------------------------------------------------------------
+
+function parseValue(type, raw) {
+  if (type === 'num' || type === 'int') {
+    const s = raw.trim();
+    if (s === '') return null;
+    // Allow simple fractions like 118/121 for beta.
+    const frac = s.match(/^(-?[\d.]+(?:e-?\d+)?)\s*\/\s*([\d.]+(?:e-?\d+)?)$/i);
+    const v = frac ? Number(frac[1]) / Number(frac[2]) : Number(s);
+    return Number.isFinite(v) ? v : s; // keep bad text: the server names the problem
+  }
+  if (type === 'list') return raw.split(/[\s,]+/).filter(Boolean);
+  return raw;
+}
+
+const show = (v) => (v == null ? '' : Array.isArray(v) ? v.join(', ') : String(v));
+
+/**
+ * Render the form for `spec` into `root`. onChange(structural) is called after each edit;
+ * structural edits (model, order, fault on/off, sines) need a re-render.
+ */
+export function renderForm(root, spec, onChange) {
+  const n = plantOrder(spec);
+  const open = new Set($$('details.section', root).filter((d) => !d.open).map((d) => d.dataset.section));
+  root.replaceChildren();
+  for (const sec of sections(spec, n)) {
+    const det = h('details', { class: 'section', dataset: { section: sec.id }, open: !open.has(sec.id) },
+      h('summary', null, h('span', { class: 'sec-title' }, sec.title), h('span', { class: 'sec-help' }, sec.help)));
+    for (const f of sec.fields) det.append(renderField(f, spec, n, onChange));
+    root.append(det);
+  }
+}
+
+function input(path, type, value, onInput, attrs = {}) {
+  const el = h('input', {
+    type: 'text', value: show(value), spellcheck: 'false', autocomplete: 'off',
+    inputmode: type === 'num' ? 'decimal' : type === 'int' ? 'numeric' : null,
+    class: `in in-${type}`, dataset: { path }, ...attrs,
+  });
+  el.addEventListener('input', () => onInput(el));
+  return el;
+}
+
+function fieldShell(f, ...controls) {
+  return h('div', { class: `field field-${f.type}`, dataset: { field: f.key } },
+    h('label', { class: 'flabel', title: f.help }, f.label, f.unit ? h('span', { class: 'unit' }, f.unit) : null),
+    h('div', { class: 'controls' }, ...controls),
+    f.help ? h('div', { class: 'help' }, f.help) : null,
+    h('div', { class: 'field-warn', role: 'status' }),
+    h('div', { class: 'field-error', role: 'alert' }));
+}
+
+function renderField(f, spec, n, onChange) {
+  const set = (path, type) => (el) => { setPath(spec, path, parseValue(type, el.value)); onChange(false); };
+  switch (f.type) {
+    case 'heading': return h('div', { class: 'subhead', dataset: { field: f.key } }, f.label, h('div', { class: 'field-error', role: 'alert' }));
+    case 'note': return h('div', { class: 'note' }, f.label);
+    case 'select': {
+      const cur = getPath(spec, f.key);
+      const opts = [...f.options];
+      if (cur != null && !opts.includes(cur)) opts.push(cur);
+      const sel = h('select', { class: 'in', dataset: { path: f.key } }, opts.map((o) => h('option', { value: o, selected: o === cur }, o)));
+      sel.addEventListener('change', () => {
+        if (f.key === 'plant.model') {
+          spec.plant = clone(MODELS[sel.value]);
+          resizeToOrder(spec, plantOrder(spec));
+        } else if (f.key === 'actuator.hysteresis.model') {
+          spec.actuator.hysteresis = sel.value === 'none' ? { model: 'none' }
+            : { model: 'backlash_like', alpha: 1.0, c: 3.1635, b1: 0.345, rho0: 0.0 };
+        } else setPath(spec, f.key, sel.value);
+        onChange(!!f.structural);
+      });
+      return fieldShell(f, sel);
+    }
+    case 'bool': {
+      const cb = h('input', { type: 'checkbox', class: 'in', checked: !!getPath(spec, f.key), dataset: { path: f.key } });
+      cb.addEventListener('change', () => { setPath(spec, f.key, cb.checked); onChange(false); });
+      return fieldShell(f, cb);
+    }
+    case 'toggle': {
+      const on = getPath(spec, f.key) != null;
+      const cb = h('input', { type: 'checkbox', class: 'in', checked: on, dataset: { path: f.key } });
+      cb.addEventListener('change', () => {
+        spec.actuator = spec.actuator || {};
+        spec.actuator.fault = cb.checked
+          ? { onset: 10.0, effectiveness: '0.2 + 0.8*exp(-0.2*t)', bias: 'cos(x1)^2*x2', hysteresis_before_onset: false }
+          : null;
+        onChange(true);
+      });
+      return fieldShell(f, h('label', { class: 'inline' }, cb, on ? ' enabled' : ' off (u = v)'));
+    }
+    case 'order': {
+      const minus = h('button', { type: 'button', class: 'small', disabled: n <= 1, onclick: () => { resizeToOrder(spec, n - 1); onChange(true); } }, '− state');
+      const plus = h('button', { type: 'button', class: 'small', disabled: n >= 6, onclick: () => { resizeToOrder(spec, n + 1); onChange(true); } }, '+ state');
+      return fieldShell(f, h('span', { class: 'order' }, `n = ${n}`), minus, plus);
+    }
+    case 'exprs': {
+      const arr = getPath(spec, f.key) || [];
+      const rows = Array.from({ length: f.count }, (_, i) => h('div', { class: 'expr-row' },
+        h('span', { class: 'idx' }, f.names(i)),
+        input(`${f.key}[${i}]`, 'expr', arr[i], set(`${f.key}[${i}]`, 'expr'), { class: 'in in-expr' })));
+      return fieldShell(f, h('div', { class: 'exprs' }, rows));
+    }
+    case 'sines': {
+      const sines = getPath(spec, f.key) || [];
+      const rows = sines.map((s, k) => h('div', { class: 'sine-row' },
+        h('span', { class: 'idx' }, `k=${k + 1}`),
+        ...[['amplitude', 'a'], ['frequency', 'ω rad/s'], ['phase', 'φ rad']].map(([key, lab]) => h('label', { class: 'mini' },
+          h('span', null, lab), input(`${f.key}[${k}].${key}`, 'num', s[key], set(`${f.key}[${k}].${key}`, 'num')))),
+        h('button', { type: 'button', class: 'small', title: 'Remove this sine', onclick: () => { sines.splice(k, 1); onChange(true); } }, '×')));
+      const add = h('button', { type: 'button', class: 'small', onclick: () => {
+        setPath(spec, f.key, [...sines, { amplitude: 0.5, frequency: 1.0, phase: 0.0 }]); onChange(true);
+      } }, '+ sine');
+      return fieldShell(f, h('div', { class: 'sines' }, rows, add));
+    }
+    default: {
+      if (f.array) {
+        const arr = getPath(spec, f.key);
+        const cells = Array.from({ length: f.array }, (_, i) => h('label', { class: 'cell' },
+          h('span', { class: 'idx' }, `${sub(i + 1)}`),
+          input(`${f.key}[${i}]`, f.type, Array.isArray(arr) ? arr[i] : undefined, (el) => {
+            let a = getPath(spec, f.key);
+            if (!Array.isArray(a)) { a = Array(f.array).fill(null); setPath(spec, f.key, a); }
+            a[i] = parseValue(f.type, el.value);
+            onChange(false);
+          }, { 'aria-label': `${f.label} ${i + 1}` })));
+        return fieldShell(f, h('div', { class: 'cells' }, cells));
+      }
+      const el = input(f.key, f.type, getPath(spec, f.key), set(f.key, f.type), { 'aria-label': f.label });
+      const extra = (f.presets || []).map(([lab, v]) => h('button', { type: 'button', class: 'small', title: `Set ${f.label} = ${v}`, onclick: () => { setPath(spec, f.key, v); el.value = String(v); onChange(false); } }, lab));
+      return fieldShell(f, el, ...extra);
+    }
+  }
+}
+
+/** Update input values from the spec without rebuilding (after a JSON edit that kept structure). */
+export function refreshValues(root, spec) {
+  for (const el of $$('[data-path]', root)) {
+    if (el === document.activeElement) continue;
+    const v = getPath(spec, el.dataset.path);
+    if (el.type === 'checkbox') el.checked = el.dataset.path === 'actuator.fault' ? v != null : !!v;
+    else if (el.tagName === 'SELECT') el.value = v;
+    else el.value = show(v);
+  }
+}
+
+/** Structure fingerprint: when it changes, the form must be rebuilt. */
+export function structureKey(spec) {
+  const p = spec.plant || {};
+  return JSON.stringify([p.model, plantOrder(spec), (spec.reference && spec.reference.sines || []).length,
+    spec.actuator && spec.actuator.fault != null, spec.actuator && spec.actuator.hysteresis && spec.actuator.hysteresis.model,
+    (spec.controller && spec.controller.networks || []).map((nt) => !!nt.grid)]);
+}

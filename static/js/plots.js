@@ -1,0 +1,413 @@
+// The five plots of the paper's figures, drawn with uPlot (window.uPlot, loaded from
+// /vendor/uplot). One board holds one or more runs; with several runs they overlay.
+import { h, fmt, sub } from './util.js';
+
+const uPlot = window.uPlot;
+export const PALETTE = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599', '#8d6e00', '#495057'];
+const VAR = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599'];
+const DASHES = [[], [8, 4], [2, 3], [10, 3, 2, 3]];
+const REASON = { barrier_crossed: 'barrier crossed', diverged: 'diverged', state_violation: 'state violation', cancelled: 'cancelled', failed: 'failed', interrupted: 'interrupted' };
+
+export function orderOf(run) {
+  const names = run.names || Object.keys(run.cols || {});
+  return names.filter((s) => /^x\d+$/.test(s)).length || 1;
+}
+
+const lastOf = (a) => (a && a.length ? a[a.length - 1] : null);
+
+/** Card and chart definitions for a set of runs. */
+function defineCards(runs) {
+  const multi = runs.length > 1;
+  const n = Math.max(...runs.map(orderOf));
+  const rc = (r) => PALETTE[r % PALETTE.length];
+  const lab = (run, s) => (multi ? `${s} · ${run.label}` : s);
+  const S = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
+  const spec = (run) => run.spec || {};
+  const earlyMarks = (chartFilter) => () => runs.flatMap((run, r) => {
+    const e = run.summary && run.summary.ended_at;
+    if (!e || e.time == null || (chartFilter && !chartFilter(e))) return [];
+    const what = REASON[e.reason] || e.reason || 'ended';
+    const ch = e.channel != null ? ` (${e.reason === 'barrier_crossed' ? 'z' : 'x'}${sub(e.channel)})` : '';
+    return [{ t: e.time, stroke: multi ? rc(r) : '#c92a2a', width: 2, dash: [], label: `${what}${ch} t=${fmt(e.time, 4)} s`, kind: 'early' }];
+  });
+  const bound = (getter, name) => () => {
+    const out = [];
+    const seen = new Set();
+    runs.forEach((run, r) => {
+      const v = getter(spec(run));
+      if (typeof v !== 'number' || seen.has(v)) return;
+      seen.add(v);
+      const stroke = multi && runs.length > 1 && seen.size > 1 ? rc(r) : '#c92a2a';
+      out.push({ v, stroke, label: `+${name} = ${fmt(v)}` }, { v: -v, stroke, label: `−${name}` });
+    });
+    return out;
+  };
+  const arr = (o, p, i) => { const a = p.reduce((x, k) => (x == null ? x : x[k]), o); return Array.isArray(a) ? a[i] : undefined; };
+
+  const cards = [];
+  cards.push({
+    id: 'y', title: 'Output y and reference y_d', fig: 'figs. 2, 7',
+    charts: [{
+      ylabel: 'y',
+      series: [S(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [6, 4], width: 1.4 }),
+        ...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), multi ? rc(r) : VAR[0], { width: 2 }))],
+      bounds: () => [], vmarks: earlyMarks(),
+    }],
+  });
+  cards.push({
+    id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: 'figs. 3, 8',
+    charts: [{
+      ylabel: 'z₁',
+      series: runs.map((run, r) => S(r, 'z1', lab(run, 'z₁ = y − y_d'), multi ? rc(r) : VAR[0], { width: 2 })),
+      bounds: bound((s) => arr(s, ['controller', 'kb'], 0), 'kb₁'), vmarks: earlyMarks(),
+    }],
+  });
+  cards.push({
+    id: 'x', title: 'States x_i and constraints ±kc_i', fig: 'figs. 4, 9',
+    charts: Array.from({ length: n }, (_, i) => ({
+      ylabel: `x${sub(i + 1)}`,
+      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `x${i + 1}`, lab(run, `x${sub(i + 1)}`), multi ? rc(runs.indexOf(run)) : VAR[i % VAR.length], { width: 2 })),
+      bounds: bound((s) => arr(s, ['constraints', 'kc'], i), `kc${sub(i + 1)}`),
+      vmarks: () => [...earlyMarks()(), ...runs.flatMap((run, r) => {
+        const v = run.summary && run.summary.state_violation;
+        if (!v || v.channel !== i + 1 || v.time == null) return [];
+        return [{ t: v.time, stroke: multi ? rc(r) : '#e67700', width: 1.5, dash: [4, 3], label: `|x${sub(i + 1)}| ≥ kc at ${fmt(v.time, 4)} s`, kind: 'violation' }];
+      })],
+    })),
+  });
+  cards.push({
+    id: 'theta', title: 'Adaptive parameters θ_i', fig: 'figs. 5, 10',
+    charts: [{
+      ylabel: 'θ',
+      series: runs.flatMap((run, r) => Array.from({ length: orderOf(run) }, (_, i) => S(r, `theta${i + 1}`, lab(run, `θ${sub(i + 1)}`),
+        multi ? rc(r) : VAR[i % VAR.length], { dash: multi ? DASHES[i % DASHES.length] : [], width: 1.8 }))),
+      bounds: () => [], vmarks: earlyMarks(),
+    }],
+  });
+  cards.push({
+    id: 'u', title: 'Control v and plant input u', fig: 'figs. 6, 11',
+    charts: [{
+      ylabel: 'v, u',
+      series: runs.flatMap((run, r) => [
+        S(r, 'v', lab(run, 'v (controller)'), multi ? rc(r) : VAR[0], { dash: multi ? [6, 3] : [], width: 1.4 }),
+        S(r, 'u', lab(run, 'u (after fault + hysteresis)'), multi ? rc(r) : VAR[1], { width: 1.6 }),
+        S(r, 'rho', lab(run, 'ρ (hysteresis output)'), multi ? rc(r) : VAR[2], { dash: [2, 3], width: 1.2, show: false }),
+      ]),
+      bounds: () => [],
+      vmarks: () => [...runs.flatMap((run, r) => {
+        const f = spec(run).actuator && spec(run).actuator.fault;
+        if (!f || typeof f.onset !== 'number') return [];
+        if (r > 0 && runs.slice(0, r).some((o) => (spec(o).actuator || {}).fault && spec(o).actuator.fault.onset === f.onset)) return [];
+        return [{ t: f.onset, stroke: '#862e9c', width: 2, dash: [6, 4], label: `fault onset t_f = ${fmt(f.onset)} s`, kind: 'fault' }];
+      }), ...earlyMarks()()],
+    }],
+  });
+  return cards;
+}
+
+export class PlotBoard {
+  constructor(root, { big = false } = {}) {
+    this.root = root;
+    this.big = big;
+    this.cards = [];
+    this.runs = [];
+    this.zoom = null;
+    this.applying = false;
+    this.redraws = 0;
+    this.redrawTimes = [];
+    this.pending = false;
+    this.ro = new ResizeObserver(() => this.resize());
+    this.ro.observe(root);
+  }
+
+  destroy() {
+    for (const c of this.allCharts()) c.u.destroy();
+    this.cards = [];
+    this.root.replaceChildren();
+  }
+
+  allCharts() { return this.cards.flatMap((c) => c.charts); }
+
+  /** Upper end of the time axis: t_end, or just past an early end when every run stopped early. */
+  tMax() {
+    let tEnd = 0;
+    let allEarly = this.runs.length > 0;
+    let lastT = 0;
+    for (const run of this.runs) {
+      const te = run.spec && run.spec.sim && run.spec.sim.t_end;
+      if (typeof te === 'number') tEnd = Math.max(tEnd, te);
+      const lt = lastOf(run.cols && run.cols.t);
+      if (lt != null) lastT = Math.max(lastT, lt);
+      if (!(run.final && run.summary && run.summary.ended_at)) allEarly = false;
+    }
+    if (allEarly && lastT > 0) return Math.min(tEnd || Infinity, lastT * 1.15 + 0.05);
+    return Math.max(tEnd, lastT) || 1;
+  }
+
+  setRuns(runs) {
+    this.destroy();
+    this.runs = runs;
+    this.zoom = null;
+    this.cards = defineCards(runs);
+    const width = this.chartWidth();
+    for (const card of this.cards) {
+      const body = h('div', { class: 'card-body' });
+      const pngBtn = h('button', { type: 'button', class: 'small', title: 'Save this plot as PNG', onclick: () => this.savePng(card) }, 'PNG');
+      card.el = h('section', { class: 'card plot-card', dataset: { plot: card.id } },
+        h('header', { class: 'card-head' }, h('h3', null, card.title), h('span', { class: 'fig' }, card.fig), pngBtn),
+        body);
+      this.root.append(card.el);
+      for (const chart of card.charts) {
+        chart.el = h('div', { class: 'chart' });
+        body.append(chart.el);
+        chart.static = null;
+        chart.u = new uPlot(this.options(chart, width, card.charts.length), this.chartData(chart), chart.el);
+      }
+    }
+    this.redrawNow();
+  }
+
+  chartWidth() { return Math.max(320, (this.root.querySelector('.card-body') || this.root).clientWidth - (this.root.querySelector('.card-body') ? 0 : 34)); }
+
+  chartHeight(count) {
+    const base = this.big ? 330 : 250;
+    return count > 1 ? Math.round(base * 0.78) : base;
+  }
+
+  options(chart, width, count) {
+    const big = this.big;
+    const font = `${big ? 17 : 12}px system-ui, sans-serif`;
+    const labelFont = `600 ${big ? 18 : 13}px system-ui, sans-serif`;
+    const axis = { stroke: '#343a40', font, labelFont, grid: { stroke: '#e9ecef', width: 1 }, ticks: { stroke: '#ced4da', width: 1 } };
+    const board = this;
+    return {
+      width, height: this.chartHeight(count),
+      pxAlign: 0,
+      cursor: { sync: { key: 'backstep', setSeries: false }, drag: { x: true, y: false, setScale: true }, points: { size: big ? 9 : 6 } },
+      legend: { live: true },
+      scales: {
+        x: { time: false, range: (u, min, max) => this.xRange(u, min, max) },
+        y: { range: (u, min, max) => this.yRange(chart, min, max) },
+      },
+      axes: [
+        { ...axis, label: 't (s)', size: big ? 56 : 44 },
+        { ...axis, label: chart.ylabel, size: big ? 78 : 62, values: (u, vals) => vals.map((v) => fmt(v, 3)) },
+      ],
+      series: [
+        { label: 't', value: (u, v) => (v == null ? '—' : `${v.toFixed(2)} s`) },
+        ...chart.series.map((s) => ({
+          label: s.label, stroke: s.stroke, width: (big ? 1.4 : 1) * s.width, dash: s.dash && s.dash.length ? s.dash : undefined,
+          spanGaps: true, points: { show: false }, show: s.show !== false,
+          value: (u, v) => (v == null ? '—' : fmt(v, 5)),
+        })),
+      ],
+      hooks: {
+        draw: [(u) => board.drawMarks(u, chart)],
+        setScale: [(u, key) => board.onScale(u, key)],
+      },
+    };
+  }
+
+  xRange(u, min, max) {
+    const tm = this.tMax();
+    if (min == null || max == null) return [0, tm];
+    const d = u.data && u.data[0];
+    if (d && d.length && min === d[0] && max === d[d.length - 1]) return [Math.min(min, 0), Math.max(max, tm)];
+    return [min, max];
+  }
+
+  yRange(chart, min, max) {
+    let lo = min;
+    let hi = max;
+    for (const b of chart.bounds()) {
+      lo = lo == null ? b.v : Math.min(lo, b.v);
+      hi = hi == null ? b.v : Math.max(hi, b.v);
+    }
+    if (lo == null || hi == null || !Number.isFinite(lo) || !Number.isFinite(hi)) return [-1, 1];
+    if (hi - lo < 1e-12) { const a = Math.abs(hi) || 1; return [lo - 0.1 * a, hi + 0.1 * a]; }
+    const pad = (hi - lo) * 0.06;
+    return [lo - pad, hi + pad];
+  }
+
+  onScale(u, key) {
+    if (key !== 'x' || this.applying) return;
+    const { min, max } = u.scales.x;
+    const full = min <= 1e-9 && max >= this.tMax() - 1e-9;
+    this.zoom = full ? null : [min, max];
+    this.applying = true;
+    try {
+      for (const c of this.allCharts()) {
+        if (c.u === u) continue;
+        c.u.setScale('x', this.zoom ? { min: this.zoom[0], max: this.zoom[1] } : { min: 0, max: this.tMax() });
+      }
+    } finally { this.applying = false; }
+  }
+
+  /** uPlot data for one chart: live arrays for a single run, a joined table for several. */
+  chartData(chart) {
+    if (this.runs.length === 1) {
+      const cols = this.runs[0].cols;
+      const t = cols.t || [];
+      return [t, ...chart.series.map((s) => cols[s.col] || [])];
+    }
+    if (chart.static) return chart.static;
+    const byRun = new Map();
+    chart.series.forEach((s, i) => { if (!byRun.has(s.r)) byRun.set(s.r, []); byRun.get(s.r).push([s, i]); });
+    const tables = [];
+    const order = [];
+    for (const [r, list] of byRun) {
+      const cols = this.runs[r].cols;
+      tables.push([cols.t || [], ...list.map(([s]) => cols[s.col] || [])]);
+      order.push(...list.map(([, i]) => i));
+    }
+    const joined = uPlot.join(tables);
+    const data = [joined[0]];
+    order.forEach((seriesIdx, k) => { data[seriesIdx + 1] = joined[k + 1]; });
+    chart.static = data;
+    return data;
+  }
+
+  /** Ask for a redraw on the next animation frame (many samples batches, one redraw). */
+  dirty() {
+    if (this.pending) return;
+    this.pending = true;
+    requestAnimationFrame(() => { this.pending = false; this.redrawNow(); });
+  }
+
+  redrawNow() {
+    this.applying = true;
+    try {
+      for (const c of this.allCharts()) {
+        const data = this.chartData(c);
+        if (this.zoom) {
+          c.u.setData(data, false);
+          c.u.setScale('x', { min: this.zoom[0], max: this.zoom[1] });
+        } else c.u.setData(data);
+      }
+    } finally { this.applying = false; }
+    this.redraws++;
+    const now = performance.now();
+    this.redrawTimes.push(now);
+    if (this.redrawTimes.length > 120) this.redrawTimes.shift();
+  }
+
+  resize() {
+    if (!this.cards.length) return;
+    for (const card of this.cards) {
+      const w = card.el.querySelector('.card-body').clientWidth;
+      for (const c of card.charts) {
+        const height = this.chartHeight(card.charts.length);
+        if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) c.u.setSize({ width: Math.max(300, w), height });
+      }
+    }
+  }
+
+  drawMarks(u, chart) {
+    const ctx = u.ctx;
+    const { left, top, width, height } = u.bbox;
+    const dpr = uPlot.pxRatio;
+    const fontPx = Math.round((this.big ? 15 : 11) * dpr);
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(left, top, width, height);
+    ctx.clip();
+    ctx.font = `600 ${fontPx}px system-ui, sans-serif`;
+    for (const b of chart.bounds()) {
+      const y = u.valToPos(b.v, 'y', true);
+      ctx.strokeStyle = b.stroke;
+      ctx.lineWidth = 1.5 * dpr;
+      ctx.setLineDash([7 * dpr, 5 * dpr]);
+      ctx.beginPath(); ctx.moveTo(left, y); ctx.lineTo(left + width, y); ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.fillStyle = b.stroke;
+      ctx.textAlign = 'right';
+      ctx.textBaseline = b.v >= 0 ? 'bottom' : 'top';
+      ctx.fillText(b.label, left + width - 6 * dpr, y + (b.v >= 0 ? -2 : 2) * dpr);
+    }
+    let k = 0;
+    for (const m of chart.vmarks()) {
+      const x = u.valToPos(m.t, 'x', true);
+      if (x < left - 1 || x > left + width + 1) continue;
+      ctx.strokeStyle = m.stroke;
+      ctx.lineWidth = m.width * dpr;
+      ctx.setLineDash((m.dash || []).map((d) => d * dpr));
+      ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
+      ctx.setLineDash([]);
+      const tw = ctx.measureText(m.label).width;
+      const right = x + tw + 10 * dpr > left + width;
+      const ty = top + (6 + k * (fontPx / dpr + 6)) * dpr;
+      ctx.fillStyle = 'rgba(255,255,255,0.85)';
+      ctx.fillRect(right ? x - tw - 8 * dpr : x + 3 * dpr, ty - 1 * dpr, tw + 5 * dpr, fontPx + 3 * dpr);
+      ctx.fillStyle = m.stroke;
+      ctx.textAlign = right ? 'right' : 'left';
+      ctx.textBaseline = 'top';
+      ctx.fillText(m.label, right ? x - 5 * dpr : x + 5 * dpr, ty);
+      k++;
+    }
+    ctx.restore();
+  }
+
+  /** Points per series, for tests and the status line. */
+  stats() {
+    return this.cards.map((card) => ({
+      plot: card.id,
+      charts: card.charts.map((c) => c.u.series.slice(1).map((s, i) => ({
+        label: s.label,
+        points: (c.u.data[i + 1] || []).reduce((acc, v) => acc + (v != null && Number.isFinite(v) ? 1 : 0), 0),
+      }))),
+    }));
+  }
+
+  /** Redraw everything `frames` times in a row; answers ms per redraw. */
+  bench(frames = 20) {
+    const t0 = performance.now();
+    for (let i = 0; i < frames; i++) this.redrawNow();
+    return (performance.now() - t0) / frames;
+  }
+
+  savePng(card) {
+    const dpr = uPlot.pxRatio;
+    const pad = 16 * dpr;
+    const titleH = (this.big ? 30 : 24) * dpr;
+    const canvases = card.charts.map((c) => c.u.ctx.canvas);
+    const legendRows = card.charts.map((c) => c.u.series.slice(1).filter((s) => s.show));
+    const rowH = (this.big ? 22 : 18) * dpr;
+    const w = Math.max(...canvases.map((cv) => cv.width)) + 2 * pad;
+    const hgt = pad + titleH + canvases.reduce((a, cv, i) => a + cv.height + rowH * Math.ceil(legendRows[i].length / 3) + 8 * dpr, 0) + pad;
+    const out = document.createElement('canvas');
+    out.width = w; out.height = hgt;
+    const ctx = out.getContext('2d');
+    ctx.fillStyle = '#fff'; ctx.fillRect(0, 0, w, hgt);
+    ctx.fillStyle = '#212529';
+    ctx.font = `600 ${(this.big ? 20 : 16) * dpr}px system-ui, sans-serif`;
+    ctx.textBaseline = 'top';
+    const labels = this.runs.map((r) => r.label).join('  vs  ');
+    ctx.fillText(`${card.title} — ${labels}`, pad, pad);
+    let y = pad + titleH;
+    canvases.forEach((cv, i) => {
+      ctx.drawImage(cv, pad, y);
+      y += cv.height + 4 * dpr;
+      ctx.font = `${(this.big ? 15 : 12) * dpr}px system-ui, sans-serif`;
+      const colW = (w - 2 * pad) / 3;
+      legendRows[i].forEach((s, k) => {
+        const x = pad + (k % 3) * colW;
+        const yy = y + Math.floor(k / 3) * rowH;
+        ctx.strokeStyle = typeof s.stroke === 'function' ? s.stroke(card.charts[i].u, k + 1) : s.stroke;
+        ctx.lineWidth = 3 * dpr;
+        ctx.beginPath(); ctx.moveTo(x, yy + rowH / 2); ctx.lineTo(x + 22 * dpr, yy + rowH / 2); ctx.stroke();
+        ctx.fillStyle = '#212529';
+        ctx.textBaseline = 'middle';
+        ctx.fillText(s.label, x + 28 * dpr, yy + rowH / 2);
+      });
+      y += rowH * Math.ceil(legendRows[i].length / 3) + 4 * dpr;
+    });
+    return new Promise((resolve) => out.toBlob((blob) => {
+      const name = `backstep-${card.id}-${this.runs.map((r) => String(r.id).slice(0, 8)).join('-')}.png`;
+      const url = URL.createObjectURL(blob);
+      const a = h('a', { href: url, download: name, style: 'display:none' });
+      document.body.append(a); a.click(); a.remove();
+      setTimeout(() => URL.revokeObjectURL(url), 5000);
+      resolve(name);
+    }, 'image/png'));
+  }
+}
