@@ -22,3 +22,6 @@ pub use stepper::{member_seed, simulate, Flow, Observer, Outcome, Recorder};
 pub use validate::{
     apply_set, parse_document, prepare, resolve_request, validate, Limits, Problem, Resolved, Spec,
 };
+
+#[cfg(test)]
+mod tests;
