@@ -413,11 +413,11 @@ function setRunHeader(run) {
   actions.append(
     h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
     h('button', { type: 'button', class: 'btn', title: 'The full resolved spec as JSON', onclick: () => download(`backstep-spec-${shortId(run.id)}.json`, new Blob([JSON.stringify(run.spec || run.job.spec, null, 2)], { type: 'application/json' })) }, '⬇ Spec JSON'),
-    h('a', { class: 'btn', href: `#/jobs/${run.id}`, id: 'permalink', title: 'Link that reopens this run' }, '🔗 Link'),
+    h('a', { class: 'btn', href: `#/jobs/${run.id}`, id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     h('button', { type: 'button', class: 'btn', title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   );
   const prev = S.history.find((j) => j.id !== run.id && FINISHED.has(j.status));
-  if (prev) actions.append(h('a', { class: 'btn', href: `#/compare/${prev.id},${run.id}`, title: 'Overlay this run with the previous one' }, `⧉ Compare with #${shortId(prev.id)}`));
+  if (prev) actions.append(h('a', { class: 'btn', href: `#/compare/${prev.id},${run.id}`, title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
   if (!run.final) actions.append(h('button', { type: 'button', class: 'btn danger', onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }
 
@@ -475,7 +475,7 @@ function renderHistoryBox() {
 function updateCompareButton() {
   const btn = $('#compare-btn');
   btn.disabled = S.selected.size < 2;
-  btn.textContent = `⧉ Overlay selected (${S.selected.size})`;
+  btn.textContent = `Overlay selected (${S.selected.size})`;
 }
 
 async function openCompare(ids) {
@@ -484,7 +484,7 @@ async function openCompare(ids) {
   S.run = null;
   $('#banner').hidden = true;
   $('#run-title').textContent = `Comparing ${ids.length} runs`;
-  $('#run-actions').replaceChildren(h('a', { class: 'btn', href: `#/compare/${ids.join(',')}` }, '🔗 Link to this comparison'));
+  $('#run-actions').replaceChildren(h('a', { class: 'btn', href: `#/compare/${ids.join(',')}` }, 'Link to this comparison'));
   $('#status-line').textContent = 'Loading runs…';
   $('#progress-fill').style.width = '0%';
   let runs;
@@ -558,6 +558,13 @@ async function main() {
     board.big = ev.target.checked;
     if (board.runs.length) board.setRuns(board.runs);
   });
+  const setCfg = (hidden) => {
+    document.body.classList.toggle('cfg-hidden', hidden);
+    $('#cfg-toggle').textContent = hidden ? 'Show config' : 'Hide config';
+    localStorage.setItem('backstep.cfgHidden', hidden ? '1' : '0');
+  };
+  setCfg(localStorage.getItem('backstep.cfgHidden') === '1');
+  $('#cfg-toggle').addEventListener('click', () => setCfg(!document.body.classList.contains('cfg-hidden')));
   document.addEventListener('keydown', (ev) => { if ((ev.ctrlKey || ev.metaKey) && ev.key === 'Enter') { ev.preventDefault(); runJob(); } });
   window.addEventListener('hashchange', route);
 

@@ -38,7 +38,7 @@ function defineCards(runs) {
       if (typeof v !== 'number' || seen.has(v)) return;
       seen.add(v);
       const stroke = multi && runs.length > 1 && seen.size > 1 ? rc(r) : '#c92a2a';
-      out.push({ v, stroke, label: `+${name} = ${fmt(v)}` }, { v: -v, stroke, label: `−${name}` });
+      out.push({ v, stroke, label: `+${name} = ${fmt(v)}` }, { v: -v, stroke, label: `−${name} = −${fmt(v)}` });
     });
     return out;
   };
@@ -171,7 +171,7 @@ export class PlotBoard {
 
   chartHeight(count) {
     const base = this.big ? 330 : 250;
-    return count > 1 ? Math.round(base * 0.78) : base;
+    return count > 1 ? Math.round(base * 0.86) : base;
   }
 
   options(chart, width, count) {
@@ -191,7 +191,7 @@ export class PlotBoard {
       },
       axes: [
         { ...axis, label: 't (s)', size: big ? 56 : 44 },
-        { ...axis, label: chart.ylabel, size: big ? 78 : 62, values: (u, vals) => vals.map((v) => fmt(v, 3)) },
+        { ...axis, label: chart.ylabel, size: big ? 78 : 62, space: big ? 34 : 26, values: (u, vals) => vals.map((v) => fmt(v, 3)) },
       ],
       series: [
         { label: 't', value: (u, v) => (v == null ? '—' : `${v.toFixed(2)} s`) },
@@ -225,7 +225,7 @@ export class PlotBoard {
     }
     if (lo == null || hi == null || !Number.isFinite(lo) || !Number.isFinite(hi)) return [-1, 1];
     if (hi - lo < 1e-12) { const a = Math.abs(hi) || 1; return [lo - 0.1 * a, hi + 0.1 * a]; }
-    const pad = (hi - lo) * 0.06;
+    const pad = (hi - lo) * 0.08;
     return [lo - pad, hi + pad];
   }
 
@@ -319,10 +319,15 @@ export class PlotBoard {
       ctx.setLineDash([7 * dpr, 5 * dpr]);
       ctx.beginPath(); ctx.moveTo(left, y); ctx.lineTo(left + width, y); ctx.stroke();
       ctx.setLineDash([]);
+      // Label inside the band: below the upper line, above the lower one.
+      const tw = ctx.measureText(b.label).width;
+      const ty = b.v >= 0 ? y + 3 * dpr : y - 3 * dpr - fontPx;
+      ctx.fillStyle = 'rgba(255,255,255,0.85)';
+      ctx.fillRect(left + width - tw - 10 * dpr, ty - 1 * dpr, tw + 6 * dpr, fontPx + 2 * dpr);
       ctx.fillStyle = b.stroke;
       ctx.textAlign = 'right';
-      ctx.textBaseline = b.v >= 0 ? 'bottom' : 'top';
-      ctx.fillText(b.label, left + width - 6 * dpr, y + (b.v >= 0 ? -2 : 2) * dpr);
+      ctx.textBaseline = 'top';
+      ctx.fillText(b.label, left + width - 7 * dpr, ty);
     }
     let k = 0;
     for (const m of chart.vmarks()) {

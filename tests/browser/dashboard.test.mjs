@@ -1,0 +1,286 @@
+// Browser tests of the dashboard (issue 4) in headless Chromium against the real server.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import fs from 'node:fs';
+import path from 'node:path';
+import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, repoRoot } from './helpers.mjs';
+
+let server;
+let browser;
+const runs = {}; // name -> job id
+
+before(async () => {
+  server = await startServer();
+  browser = await launchBrowser();
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  if (server) await server.stop();
+});
+
+function allSeriesPoints(stats) {
+  return stats.flatMap((p) => p.charts.flatMap((c) => c.map((s) => ({ plot: p.plot, ...s }))));
+}
+
+async function runPreset(page, preset) {
+  await page.selectOption('#preset', preset);
+  await page.waitForFunction((p) => window.__backstep.state.presetName === p && window.__backstep.state.spec, preset);
+  await page.click('#run');
+  await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
+  await waitFinal(page);
+  return page.evaluate(() => window.__backstep.state.run.id);
+}
+
+test('the page loads with no console errors and offers the presets', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  const { body: presets } = await getJSON(`${server.url}/api/presets`);
+  const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
+  const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
+  assert.deepEqual(options.sort(), names.sort());
+  // Every section of SPEC 5.1 is in the form, in the spec's order.
+  const sections = await page.$$eval('#form details.section', (ds) => ds.map((d) => d.dataset.section));
+  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim']);
+  // Arrays are sized to the plant order (2 for example1).
+  for (const p of ['constraints.kc', 'controller.lambda', 'controller.kb', 'sim.x0']) {
+    assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);
+  }
+  // The raw JSON view shows the preset's spec.
+  const json = JSON.parse(await page.inputValue('#json'));
+  const { body: preset } = await getJSON(`${server.url}/api/presets/example1`);
+  assert.deepEqual(json, preset.spec && !preset.plant ? preset.spec : preset);
+  await page.waitForSelector('#validation .ok, #validation .warnings');
+  await screenshot(page, '01-start');
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('running example1 draws all five plots with every streamed point and the API metrics', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  const id = await runPreset(page, 'example1');
+  runs.example1 = id;
+  const { status, body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  assert.equal(status, 200);
+  assert.ok(job.summary, 'the job has a summary');
+  const samples = job.summary.samples ?? 5001;
+  if (job.status === 'completed') assert.equal(samples, 5001);
+  await page.waitForFunction((n) => window.__backstep.state.run.samples === n, samples);
+  // Let the last animation frame redraw.
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  const stats = await page.evaluate(() => window.__backstep.stats());
+  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  assert.equal(stats[2].charts.length, 2, 'one state chart per x_i');
+  const series = allSeriesPoints(stats);
+  assert.ok(series.length >= 9, `series: ${series.length}`);
+  for (const s of series) assert.equal(s.points, samples, `${s.plot} / ${s.label}`);
+  assert.equal(await page.locator('.plot-card canvas').count(), 6);
+  // Every metric of the API's summary is in the table with the same value.
+  for (const [key, value] of Object.entries(job.summary)) {
+    const cell = page.locator(`#summary-table tr[data-metric="${key}"]`);
+    assert.equal(await cell.count(), 1, `row for ${key}`);
+    assert.deepEqual(JSON.parse(await cell.getAttribute('data-value')), value, key);
+  }
+  const oi = await page.locator('#summary-table tr[data-metric="output_index"] td').innerText();
+  assert.ok(oi.length > 0);
+  // Downloads: CSV link points at the API, spec JSON and PNG produce files.
+  assert.equal(await page.getAttribute('#run-actions a[download$=".csv"]', 'href'), `/api/jobs/${id}/trajectory?format=csv`);
+  const csv = await fetch(`${server.url}/api/jobs/${id}/trajectory?format=csv`).then((r) => r.text());
+  assert.equal(csv.trim().split('\n').length, samples + 1);
+  const [specDl] = await Promise.all([page.waitForEvent('download'), page.click('text=⬇ Spec JSON')]);
+  const specText = fs.readFileSync(await specDl.path(), 'utf8');
+  assert.deepEqual(JSON.parse(specText), job.spec);
+  const [pngDl] = await Promise.all([page.waitForEvent('download'), page.click('.plot-card[data-plot="z1"] button:has-text("PNG")')]);
+  assert.match(pngDl.suggestedFilename(), /\.png$/);
+  const png = fs.readFileSync(await pngDl.path());
+  assert.equal(png.subarray(1, 4).toString(), 'PNG');
+  // History lists the run.
+  await page.waitForSelector(`#history-table tr[data-job="${id}"]`);
+  await screenshot(page, '02-example1-run');
+  await page.locator('.plot-card[data-plot="x"]').screenshot({ path: path.join(repoRoot, 'tests/browser/output/02b-states.png') });
+  // Hover read-out: moving over a plot fills the legend with values.
+  await page.locator('.plot-card[data-plot="y"]').scrollIntoViewIfNeeded();
+  await page.evaluate(() => window.scrollBy(0, -80)); // clear of the sticky header
+  const box = await page.locator('.plot-card[data-plot="y"] .u-over').boundingBox();
+  await page.mouse.move(box.x + box.width * 0.35, box.y + box.height / 2);
+  await page.mouse.move(box.x + box.width * 0.4, box.y + box.height / 2, { steps: 3 });
+  await page.waitForFunction(() => [...document.querySelectorAll('.plot-card[data-plot="y"] .u-legend .u-value')].some((v) => /\d/.test(v.textContent)));
+  const legend = await page.locator('.plot-card[data-plot="y"] .u-legend .u-value').allInnerTexts();
+  assert.ok(legend.some((v) => /\d/.test(v) && v !== '—'), `legend: ${legend}`);
+  // Zoom: drag over 20% of the time axis narrows every plot's x range.
+  await page.mouse.move(box.x + box.width * 0.2, box.y + box.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.4, box.y + box.height / 2, { steps: 5 });
+  await page.mouse.up();
+  const zoom = await page.evaluate(() => window.__backstep.board.zoom);
+  assert.ok(zoom && zoom[1] - zoom[0] < 20, `zoom ${zoom}`);
+  const ranges = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => c.u.scales.x.max - c.u.scales.x.min));
+  for (const r of ranges) assert.ok(Math.abs(r - (zoom[1] - zoom[0])) < 1e-6);
+  await screenshot(page, '03-example1-zoomed', { fullPage: false });
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('redraws of a 5001-sample run stay well above 10 per second', async () => {
+  assert.ok(runs.example1, 'needs the example1 run');
+  const page = await newPage(browser);
+  await openDashboard(page, `${server.url}/#/jobs/${runs.example1}`);
+  await waitFinal(page);
+  const ms = await page.evaluate(() => window.__backstep.bench(20));
+  assert.ok(ms < 100, `one full redraw took ${ms.toFixed(1)} ms`);
+  await page.context().close();
+});
+
+test('an invalid field shows the server message beside it', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.waitForSelector('#validation .ok, #validation .warnings');
+  const { status, body } = await getJSON(`${server.url}/api/validate`, {
+    method: 'POST', headers: { 'content-type': 'application/json' },
+    body: JSON.stringify({ preset: 'example1', overrides: { controller: { kb: [1.1, -1] } } }),
+  });
+  assert.equal(status, 422);
+  const detail = body.error.details.find((d) => d.path === 'controller.kb[1]');
+  assert.ok(detail, `server details: ${JSON.stringify(body.error.details)}`);
+  await page.fill('[data-path="controller.kb[1]"]', '-1');
+  const field = page.locator('.field[data-field="controller.kb"]');
+  await page.waitForSelector('.field[data-field="controller.kb"] .field-error .problem');
+  const text = await field.locator('.field-error').innerText();
+  assert.ok(text.includes(detail.reason), `beside the field: ${text}; server: ${detail.reason}`);
+  assert.ok(await page.locator('[data-path="controller.kb[1]"].invalid').count() === 1);
+  assert.match(await page.inputValue('#json'), /-1/);
+  // Pressing Run shows the same problem and starts nothing.
+  const before = (await getJSON(`${server.url}/api/jobs`)).body.total;
+  await page.click('#run');
+  await page.waitForSelector('#validation .errors');
+  assert.equal((await getJSON(`${server.url}/api/jobs`)).body.total, before);
+  await field.scrollIntoViewIfNeeded();
+  await screenshot(page, '04-invalid-field', { fullPage: false });
+  // Fixing it clears the message.
+  await page.fill('[data-path="controller.kb[1]"]', '1.74');
+  await page.waitForSelector('.field[data-field="controller.kb"] .field-error .problem', { state: 'detached' });
+  assert.deepEqual(page.problems.filter((p) => !/status of 422/.test(p)), []);
+  await page.context().close();
+});
+
+test('a shared run URL reopens that run in a new page', async () => {
+  assert.ok(runs.example1, 'needs the example1 run');
+  const page = await newPage(browser);
+  await openDashboard(page, `${server.url}/#/jobs/${runs.example1}`);
+  await waitFinal(page);
+  const st = await page.evaluate(() => ({ id: window.__backstep.state.run.id, samples: window.__backstep.state.run.samples }));
+  assert.equal(st.id, runs.example1);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
+  assert.equal(st.samples, job.summary.samples ?? 5001);
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  for (const s of allSeriesPoints(await page.evaluate(() => window.__backstep.stats()))) assert.equal(s.points, st.samples, s.label);
+  assert.deepEqual(JSON.parse(await page.getAttribute('#summary-table tr[data-metric="output_index"]', 'data-value')), job.summary.output_index);
+  assert.match(await page.innerText('#run-title'), new RegExp(runs.example1.slice(0, 8)));
+  // The form shows the run's spec, so it can be tweaked and rerun.
+  assert.deepEqual(JSON.parse(await page.inputValue('#json')), job.spec);
+  // The ?job= form of the link works too.
+  const page2 = await newPage(browser);
+  await openDashboard(page2, `${server.url}/?job=${runs.example1}`);
+  await waitFinal(page2);
+  assert.equal(await page2.evaluate(() => window.__backstep.state.run.id), runs.example1);
+  await screenshot(page, '05-shared-url');
+  assert.deepEqual(page.problems, []);
+  assert.deepEqual(page2.problems, []);
+  await page.context().close();
+  await page2.context().close();
+});
+
+test('two runs overlay on the same plots with metrics side by side', async () => {
+  assert.ok(runs.example1, 'needs the example1 run');
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  // The asymptotic baseline: beta = 1.
+  await page.click('.field[data-field="controller.beta"] button:has-text("baseline")');
+  await page.waitForFunction(() => window.__backstep.state.spec.controller.beta === 1);
+  await page.click('#run');
+  await page.waitForFunction((prev) => { const r = window.__backstep.state.run; return r && r.id !== prev && r.final; }, runs.example1, { timeout: 120_000 });
+  const baseline = await page.evaluate(() => window.__backstep.state.run.id);
+  const { body: jb } = await getJSON(`${server.url}/api/jobs/${baseline}`);
+  assert.equal(jb.spec.controller.beta, 1);
+  // Select both in the history and overlay them.
+  await page.waitForSelector(`#history-table tr[data-job="${runs.example1}"]`);
+  for (const id of [runs.example1, baseline]) {
+    const cb = page.locator(`#history-table tr[data-job="${id}"] input[type=checkbox]`);
+    if (!(await cb.isChecked())) await cb.check();
+  }
+  await page.click('#compare-btn');
+  await page.waitForFunction(() => window.__backstep.state.compare && window.__backstep.state.compare.length === 2);
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  const stats = await page.evaluate(() => window.__backstep.stats());
+  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  const z1 = stats[1].charts[0];
+  assert.equal(z1.length, 2, 'z1 of both runs');
+  const { body: ja } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
+  for (const s of z1) assert.ok(s.points === ja.summary.samples || s.points === jb.summary.samples, `${s.label}: ${s.points}`);
+  const heads = await page.$$eval('#compare-table thead th.run-col', (ths) => ths.length);
+  assert.equal(heads, 2);
+  const cells = await page.$$eval('#compare-table tr[data-metric="output_index"] td[data-value]', (tds) => tds.map((td) => JSON.parse(td.dataset.value)));
+  const byId = await page.evaluate(() => window.__backstep.state.compare.map((r) => r.id));
+  const expect = { [runs.example1]: ja.summary.output_index, [baseline]: jb.summary.output_index };
+  assert.deepEqual(cells, byId.map((id) => expect[id]));
+  assert.match(await page.innerText('#compare-table'), /controller\.beta/);
+  await screenshot(page, '06-overlay');
+  // The comparison has its own URL.
+  const url = page.url();
+  const page2 = await newPage(browser);
+  await openDashboard(page2, url);
+  await page2.waitForFunction(() => window.__backstep.state.compare && window.__backstep.state.compare.length === 2);
+  assert.deepEqual(page.problems, []);
+  assert.deepEqual(page2.problems, []);
+  await page.context().close();
+  await page2.context().close();
+});
+
+test('example2 and the projector view render readably', async () => {
+  const page = await newPage(browser, { width: 1280, height: 800 });
+  await openDashboard(page, server.url);
+  const id = await runPreset(page, 'example2');
+  assert.ok(id);
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  await screenshot(page, '07-example2-laptop');
+  await page.check('#big');
+  await page.waitForFunction(() => document.body.classList.contains('big'));
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  await screenshot(page, '08-example2-projector', { fullPage: false });
+  const stats = await page.evaluate(() => window.__backstep.stats());
+  assert.equal(stats.length, 5);
+  await page.uncheck('#big');
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('the printed example is rejected with the numbers shown beside the field', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  const { body: presets } = await getJSON(`${server.url}/api/presets`);
+  const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
+  if (!names.includes('example1-printed')) return;
+  await page.selectOption('#preset', 'example1-printed');
+  await page.waitForSelector('#validation .errors');
+  const n = await page.locator('#form .field.has-error, #form .subhead.has-error').count();
+  const general = await page.locator('#validation .errors.general').count();
+  assert.ok(n + general >= 1);
+  await screenshot(page, '09-printed-rejected', { fullPage: false });
+  await page.context().close();
+});
+
+test("the page's own JS and CSS stay under 100 KB", () => {
+  const dir = path.join(repoRoot, 'static');
+  let total = 0;
+  const walk = (d) => {
+    for (const e of fs.readdirSync(d, { withFileTypes: true })) {
+      const p = path.join(d, e.name);
+      if (e.isDirectory()) walk(p);
+      else if (/\.(m?js|css)$/.test(e.name)) total += fs.statSync(p).size;
+    }
+  };
+  walk(dir);
+  assert.ok(total < 100 * 1024, `static JS+CSS is ${total} bytes`);
+});

@@ -1,0 +1,126 @@
+// Shared helpers for the browser tests: start the real server on a free port with a fresh
+// data folder, launch Debian's headless Chromium through playwright-core, collect console
+// problems, and save screenshots under tests/browser/output/.
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import net from 'node:net';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+export const repoRoot = path.resolve(here, '..', '..');
+export const outputDir = path.join(here, 'output');
+
+export function freePort() {
+  return new Promise((resolve, reject) => {
+    const srv = net.createServer();
+    srv.unref();
+    srv.on('error', reject);
+    srv.listen(0, '127.0.0.1', () => {
+      const { port } = srv.address();
+      srv.close(() => resolve(port));
+    });
+  });
+}
+
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+/**
+ * Start `backstep serve` (BACKSTEP_BIN, default target/debug/backstep) on a free port with a
+ * temporary --data folder and wait for GET /api/health. BACKSTEP_URL instead points the tests
+ * at a server that is already running (nothing is started or stopped then).
+ */
+export async function startServer() {
+  if (process.env.BACKSTEP_URL) {
+    return { url: process.env.BACKSTEP_URL.replace(/\/$/, ''), stop: async () => {}, log: () => '' };
+  }
+  const bin = process.env.BACKSTEP_BIN || path.join(repoRoot, 'target', 'debug', 'backstep');
+  if (!fs.existsSync(bin)) throw new Error(`server binary ${bin} is missing: run \`cargo build\` first (or set BACKSTEP_BIN / BACKSTEP_URL)`);
+  const port = await freePort();
+  const data = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
+  let log = '';
+  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data], {
+    cwd: repoRoot, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn' },
+  });
+  child.stdout.on('data', (d) => { log += d; });
+  child.stderr.on('data', (d) => { log += d; });
+  let exited = null;
+  child.on('exit', (code, sig) => { exited = { code, sig }; });
+  const url = `http://127.0.0.1:${port}`;
+  const deadline = Date.now() + 60_000;
+  for (;;) {
+    if (exited) throw new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`);
+    try {
+      const res = await fetch(`${url}/api/health`);
+      if (res.status === 200) break;
+    } catch { /* not up yet */ }
+    if (Date.now() > deadline) { child.kill('SIGKILL'); throw new Error(`server did not answer /api/health within 60 s:\n${log}`); }
+    await sleep(100);
+  }
+  const stop = async () => {
+    if (exited) return;
+    child.kill('SIGTERM');
+    for (let i = 0; i < 50 && !exited; i++) await sleep(100);
+    if (!exited) child.kill('SIGKILL');
+    fs.rmSync(data, { recursive: true, force: true });
+  };
+  return { url, stop, log: () => log };
+}
+
+export async function launchBrowser() {
+  const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
+  return chromium.launch({
+    executablePath,
+    headless: true,
+    args: ['--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-quic', '--no-first-run',
+      '--disable-component-update', '--disable-sync', '--disable-dev-shm-usage'],
+  });
+}
+
+/** A new page whose console errors, page errors and failed requests are collected. */
+export async function newPage(browser, { width = 1440, height = 1000 } = {}) {
+  const context = await browser.newContext({ viewport: { width, height }, acceptDownloads: true });
+  const page = await context.newPage();
+  const problems = [];
+  page.on('console', (msg) => { if (msg.type() === 'error') problems.push(`console.error: ${msg.text()}`); });
+  page.on('pageerror', (err) => problems.push(`pageerror: ${err.message}`));
+  page.on('requestfailed', (req) => {
+    const f = req.failure();
+    // Downloads and aborted navigations are not page problems.
+    if (f && !/ERR_ABORTED/.test(f.errorText)) problems.push(`requestfailed: ${req.url()} ${f.errorText}`);
+  });
+  page.problems = problems;
+  return page;
+}
+
+export async function screenshot(page, name, opts = {}) {
+  fs.mkdirSync(outputDir, { recursive: true });
+  const file = path.join(outputDir, `${name}.png`);
+  if (opts.fullPage !== false) await page.evaluate(() => window.scrollTo(0, 0));
+  await page.screenshot({ path: file, fullPage: true, ...opts });
+  return file;
+}
+
+export async function getJSON(url, init) {
+  const res = await fetch(url, init);
+  const text = await res.text();
+  let body = null;
+  try { body = JSON.parse(text); } catch { body = text; }
+  return { status: res.status, body };
+}
+
+/** Open the page and wait until the dashboard has loaded its presets. */
+export async function openDashboard(page, url) {
+  await page.goto(url);
+  await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true, null, { timeout: 30_000 });
+}
+
+/** Wait for the run on screen to reach a final status. */
+export async function waitFinal(page, timeout = 120_000) {
+  await page.waitForFunction(() => {
+    const r = window.__backstep && window.__backstep.state.run;
+    return r && r.final && r.summary;
+  }, null, { timeout });
+}
