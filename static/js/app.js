@@ -1,7 +1,7 @@
 // backstep dashboard: configure a job, run it, watch it stream, compare runs.
 import { h, $, fmt, clone, mergePatch, patchHasNull, parsePath, joinPath, parentPath, download, shortId, timeAgo, sub, isObj } from './util.js';
 import { api, ApiError, normalizePresets, normalizePreset, FINISHED, EARLY } from './api.js';
-import { renderForm, refreshValues, structureKey, plantOrder } from './form.js';
+import { renderForm, structureKey, plantOrder } from './form.js';
 import { PlotBoard, PALETTE } from './plots.js';
 import { renderSummary, renderCompareTable, renderHistory, endedText } from './tables.js';
 
@@ -104,8 +104,9 @@ function onJsonInput() {
   if (!isObj(parsed)) { $('#json-error').textContent = 'The spec must be a JSON object'; return; }
   $('#json-error').textContent = '';
   S.spec = parsed;
-  const key = structureKey(parsed);
-  if (key !== S.structure) { S.structure = key; renderForm($('#form'), S.spec, onFormChange); } else refreshValues($('#form'), S.spec);
+  // A new spec object: rebuild the form so every input edits this object.
+  S.structure = structureKey(parsed);
+  renderForm($('#form'), S.spec, onFormChange);
   updateRequestPreview();
   validateSoon();
 }
@@ -442,6 +443,7 @@ function renderBanner(run) {
 function renderSummaryBox(run) {
   const box = $('#summary');
   box.replaceChildren(h('h2', null, 'Summary'));
+  box.hidden = !run;
   if (!run) return;
   if (!run.summary) { box.append(h('p', { class: 'muted' }, run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')); return; }
   box.append(renderSummary(run.summary, run.spec));
@@ -503,12 +505,18 @@ async function openCompare(ids) {
     return;
   }
   S.compare = runs;
-  runs.forEach((r, i) => { r.color = PALETTE[i % PALETTE.length]; });
+  const onePreset = new Set(runs.map((r) => r.job.preset)).size === 1;
+  runs.forEach((r, i) => {
+    r.color = PALETTE[i % PALETTE.length];
+    if (onePreset) r.label = r.label.replace(/^\S+ /, ''); // the preset is in the title already
+  });
+  if (onePreset) $('#run-title').textContent = `Comparing ${ids.length} runs of ${runs[0].job.preset || 'a custom spec'}`;
   $('#status-line').replaceChildren(...runs.flatMap((r, i) => [h('span', { class: 'swatch', style: `background:${r.color}` }), ` ${r.label} `, h('span', { class: `badge st-${r.status}` }, r.status.replace('_', ' ')), i < runs.length - 1 ? '  ·  ' : '']));
   $('#progress-fill').style.width = '100%';
   $('#progress-fill').className = 'done';
   board.setRuns(runs);
   const box = $('#summary');
+  box.hidden = false;
   box.replaceChildren(h('h2', null, 'Metrics side by side'), renderCompareTable(runs));
   for (const id of ids) S.selected.add(id);
   renderHistoryBox();

@@ -304,17 +304,6 @@ function renderField(f, spec, n, onChange) {
   }
 }
 
-/** Update input values from the spec without rebuilding (after a JSON edit that kept structure). */
-export function refreshValues(root, spec) {
-  for (const el of $$('[data-path]', root)) {
-    if (el === document.activeElement) continue;
-    const v = getPath(spec, el.dataset.path);
-    if (el.type === 'checkbox') el.checked = el.dataset.path === 'actuator.fault' ? v != null : !!v;
-    else if (el.tagName === 'SELECT') el.value = v;
-    else el.value = show(v);
-  }
-}
-
 /** Structure fingerprint: when it changes, the form must be rebuilt. */
 export function structureKey(spec) {
   const p = spec.plant || {};

@@ -89,7 +89,7 @@ function defineCards(runs) {
     charts: [{
       ylabel: 'v, u',
       series: runs.flatMap((run, r) => [
-        S(r, 'v', lab(run, 'v (controller)'), multi ? rc(r) : VAR[0], { dash: multi ? [6, 3] : [], width: 1.4 }),
+        S(r, 'v', lab(run, 'v (controller)'), multi ? rc(r) : VAR[0], { dash: multi ? [6, 3] : [], width: 1.4, show: !multi }),
         S(r, 'u', lab(run, 'u (after fault + hysteresis)'), multi ? rc(r) : VAR[1], { width: 1.6 }),
         S(r, 'rho', lab(run, 'ρ (hysteresis output)'), multi ? rc(r) : VAR[2], { dash: [2, 3], width: 1.2, show: false }),
       ]),

@@ -132,6 +132,33 @@ test('redraws of a 5001-sample run stay well above 10 per second', async () => {
   await page.context().close();
 });
 
+test('a custom plant sizes every per-state array to its order', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  await page.selectOption('[data-path="plant.model"]', 'custom');
+  assert.equal(await page.locator('[data-path^="plant.drift["]').count(), 2);
+  await page.click('button:has-text("+ state")');
+  for (const p of ['plant.drift', 'plant.diffusion', 'constraints.kc', 'controller.lambda', 'controller.sigma', 'controller.gamma', 'controller.kb', 'controller.theta0', 'sim.x0']) {
+    assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 3, p);
+  }
+  const spec = JSON.parse(await page.inputValue('#json'));
+  assert.equal(spec.controller.networks.length, 3);
+  assert.deepEqual(spec.controller.networks[2].inputs, ['x1', 'x2', 'x3', 'theta2']);
+  assert.equal(spec.sim.x0.length, 3);
+  // Editing the raw JSON updates the form.
+  spec.controller.kb[2] = 2.5;
+  await page.click('#rawjson summary');
+  await page.fill('#json', JSON.stringify(spec, null, 2));
+  await page.waitForFunction(() => document.querySelector('[data-path="controller.kb[2]"]').value === '2.5');
+  await page.click('button:has-text("− state")');
+  assert.equal(await page.locator('[data-path^="controller.kb["]').count(), 2);
+  await page.waitForSelector('#validation .ok, #validation .warnings, #validation .errors');
+  await screenshot(page, '11-custom-plant', { fullPage: false });
+  assert.deepEqual(page.problems.filter((p) => !/status of 422/.test(p)), []);
+  await page.context().close();
+});
+
 test('an invalid field shows the server message beside it', async () => {
   const page = await newPage(browser);
   await openDashboard(page, server.url);
@@ -236,6 +263,40 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   assert.deepEqual(page2.problems, []);
   await page.context().close();
   await page2.context().close();
+});
+
+test('a run that crosses its barrier shows the early-end banner and a marker on every plot', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  // Noise intensity 1 (the model as printed) drives z2 across its barrier for most seeds (SPEC 4.4).
+  let job = null;
+  for (const seed of [4, 2, 3, 5]) {
+    await page.fill('[data-path="noise.intensity"]', '1');
+    await page.fill('[data-path="noise.seed"]', String(seed));
+    await page.waitForFunction((sd) => window.__backstep.state.spec.noise.seed === sd, seed);
+    const prev = await page.evaluate(() => window.__backstep.state.run && window.__backstep.state.run.id);
+    await page.click('#run');
+    await page.waitForFunction((p) => { const r = window.__backstep.state.run; return r && r.id !== p && r.final && r.summary; }, prev, { timeout: 120_000 });
+    const id = await page.evaluate(() => window.__backstep.state.run.id);
+    job = (await getJSON(`${server.url}/api/jobs/${id}`)).body;
+    if (job.summary && job.summary.ended_at) break;
+  }
+  assert.ok(job.summary.ended_at, 'one of the seeds ends early');
+  const e = job.summary.ended_at;
+  await page.waitForSelector('#banner:not([hidden])');
+  const banner = await page.innerText('#banner');
+  assert.match(banner, /ended early/i);
+  assert.match(banner, new RegExp(e.reason.replace('_', ' ')));
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  const marks = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => c.vmarks().filter((m) => m.kind === 'early').map((m) => m.t)));
+  for (const m of marks) assert.deepEqual(m, [e.time]);
+  const samples = await page.evaluate(() => window.__backstep.state.run.samples);
+  assert.equal(samples, job.summary.samples);
+  for (const s of allSeriesPoints(await page.evaluate(() => window.__backstep.stats()))) assert.equal(s.points, samples, s.label);
+  await screenshot(page, '10-early-end');
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
 });
 
 test('example2 and the projector view render readably', async () => {
