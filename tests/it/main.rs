@@ -2,3 +2,4 @@
 //! driven as a user would.
 
 mod cli;
+mod ensemble;

@@ -1,0 +1,324 @@
+//! Ensembles and paired comparisons (SPEC 5.5): seed derivation, statistics on cases with
+//! a known answer, independence from the thread count, and common random numbers.
+
+use std::sync::atomic::AtomicBool;
+
+use backstep::jobs::ensemble::{member_spec, run_ensemble, student_t_975, wilson};
+use backstep::sim::{self, Limits, Recorder, Spec, Status};
+use serde_json::{json, Value};
+
+/// A preset with a merge patch applied, validated.
+fn preset_spec(name: &str, patch: Value) -> Spec {
+    let body = json!({"preset": name, "overrides": patch});
+    sim::prepare(&body, &Limits::default())
+        .unwrap_or_else(|p| panic!("{p:?}"))
+        .0
+}
+
+fn full_spec(document: Value) -> Spec {
+    let input = sim::parse_document(&document).unwrap_or_else(|p| panic!("{p:?}"));
+    sim::validate(input, &Limits::default()).unwrap_or_else(|p| panic!("{p:?}"))
+}
+
+fn run(spec: &Spec, threads: usize) -> (Status, Value) {
+    let cancel = AtomicBool::new(false);
+    let report = run_ensemble(spec, threads, &|_, _| {}, &cancel);
+    (report.status, report.statistics)
+}
+
+/// Example 1 over 5 s, with the beta = 1 baseline as a variant.
+fn short_example1(runs: usize) -> Spec {
+    preset_spec(
+        "example1",
+        json!({"sim": {"t_end": 5.0}, "ensemble": {"runs": runs, "seed": 7},
+               "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]}),
+    )
+}
+
+fn number(value: &Value) -> f64 {
+    value
+        .as_f64()
+        .unwrap_or_else(|| panic!("not a number: {value}"))
+}
+
+#[test]
+fn a_member_rerun_alone_equals_its_run_inside_the_ensemble() {
+    let spec = short_example1(3);
+    let (status, statistics) = run(&spec, 2);
+    assert_eq!(status, Status::Completed);
+    for variant in ["base", "beta1"] {
+        let alone: Vec<f64> = (0..3)
+            .map(|k| {
+                let member = member_spec(&spec, variant, k).unwrap();
+                assert_eq!(member.seed, sim::member_seed(7, k as u64));
+                assert!(member.input.ensemble.is_none() && member.variants.is_empty());
+                sim::simulate(&member, &mut ()).summary.output_index
+            })
+            .collect();
+        assert!(alone[0] != alone[1], "members run on different paths");
+        let stats = &statistics["variants"][variant]["output_index"];
+        let mean = alone.iter().sum::<f64>() / 3.0;
+        assert_eq!(number(&stats["mean"]), mean, "{variant}");
+        assert_eq!(
+            number(&stats["min"]),
+            alone.iter().copied().fold(f64::MAX, f64::min)
+        );
+        assert_eq!(
+            number(&stats["max"]),
+            alone.iter().copied().fold(f64::MIN, f64::max)
+        );
+    }
+    assert!(member_spec(&spec, "base", 3).is_none());
+    assert!(member_spec(&spec, "nope", 0).is_none());
+
+    // A one-member ensemble's band is that member's trajectory on the band grid.
+    let spec = preset_spec(
+        "example1",
+        json!({"sim": {"t_end": 2.0}, "ensemble": {"runs": 1, "seed": 11}}),
+    );
+    let (_, statistics) = run(&spec, 1);
+    let mut recorder = Recorder::default();
+    sim::simulate(&member_spec(&spec, "base", 0).unwrap(), &mut recorder);
+    let band = &statistics["bands"]["base"];
+    let t = band["t"].as_array().unwrap();
+    assert_eq!(t.len(), 201, "every sample of a 2 s run is on the grid");
+    for (p, time) in t.iter().enumerate() {
+        assert_eq!(number(time), recorder.columns[0][p]);
+        let e = (recorder.columns[2][p] - recorder.columns[1][p]) as f32 as f64;
+        assert_eq!(number(&band["e"]["mean"][p]), e);
+        assert_eq!(number(&band["e"]["q95"][p]), e);
+        let u = *recorder.columns.last().unwrap().get(p).unwrap() as f32 as f64;
+        assert_eq!(number(&band["u"]["q05"][p]), u);
+    }
+}
+
+#[test]
+fn an_ensemble_of_a_deterministic_run_has_no_spread() {
+    let spec = preset_spec(
+        "example1",
+        json!({"sim": {"t_end": 3.0}, "noise": {"intensity": 0.0},
+               "ensemble": {"runs": 4, "seed": 3}}),
+    );
+    let (_, statistics) = run(&spec, 2);
+    let alone = sim::simulate(&spec, &mut ()).summary;
+    let stats = &statistics["variants"]["base"];
+    for (metric, value) in [
+        ("output_index", alone.output_index),
+        ("control_effort_index", alone.control_effort_index),
+        ("iae", alone.iae),
+    ] {
+        let s = &stats[metric];
+        assert_eq!(number(&s["mean"]), value, "{metric}");
+        assert_eq!(number(&s["sd"]), 0.0, "{metric}");
+        assert_eq!(s["ci95"], json!([value, value]), "{metric}");
+        assert_eq!(number(&s["min"]), value);
+        assert_eq!(number(&s["max"]), value);
+    }
+    assert_eq!(stats["p_barrier_crossed"]["p"], json!(0.0));
+    assert_eq!(stats["status_counts"]["completed"], json!(4));
+    let band = &statistics["bands"]["base"]["x2"];
+    assert_eq!(band["q05"], band["q95"]);
+}
+
+/// dx = -x dt + s dW with u ignored, x(0) = 1, y_d = 0: Euler–Maruyama gives exactly
+/// E[x_k] = a^k and Var[x_k] = s^2 dt (1 - a^(2k)) / (1 - a^2) with a = 1 - dt (the
+/// continuous process: e^(-t) and s^2 (1 - e^(-2t)) / 2). Sampling only t = 0 and t = T
+/// makes the output index 1 + x(T)^2, with mean 1 + a^(2N) + Var[x_N].
+#[test]
+fn the_mean_of_an_ornstein_uhlenbeck_state_matches_its_closed_form() {
+    let (dt, t_end, s, runs): (f64, f64, f64, usize) = (0.001, 1.0, 0.5, 400);
+    let spec = full_spec(json!({
+        "plant": {"model": "custom", "drift": ["-x1 + 0*u"], "diffusion": ["0.5"]},
+        "reference": {"offset": 0.0, "sines": []},
+        "controller": {"beta": 1.0, "lambda": [1.0], "sigma": [0.01], "gamma": [0.3],
+                       "kb": [100.0], "theta0": [0.0],
+                       "networks": [{"inputs": ["x1"], "width": 2.0,
+                                     "grid": {"lo": -1.0, "hi": 1.0, "per_axis": 3}}]},
+        "actuator": {"hysteresis": {"model": "none"}, "fault": null},
+        "noise": {"intensity": 1.0, "seed": 1},
+        "sim": {"t_end": t_end, "dt": dt, "sample_dt": t_end, "x0": [1.0]},
+        "ensemble": {"runs": runs, "seed": 2024}
+    }));
+    let (_, statistics) = run(&spec, 2);
+    let steps = (t_end / dt).round() as i32;
+    let a: f64 = 1.0 - dt;
+    let mean = a.powi(steps);
+    let variance = s * s * dt * (1.0 - a.powi(2 * steps)) / (1.0 - a * a);
+    let expected = 1.0 + mean * mean + variance;
+    let ci = &statistics["variants"]["base"]["output_index"]["ci95"];
+    let (lo, hi) = (number(&ci[0]), number(&ci[1]));
+    assert!(
+        lo < expected && expected < hi,
+        "{expected} outside [{lo}, {hi}]"
+    );
+    assert!(hi - lo < 0.1, "the interval is informative: [{lo}, {hi}]");
+
+    // The band mean of x1 at T against E[x_N], within 3 standard errors.
+    let band = &statistics["bands"]["base"];
+    assert_eq!(band["t"], json!([0.0, 1.0]));
+    let band_mean = number(&band["x1"]["mean"][1]);
+    let standard_error = (variance / runs as f64).sqrt();
+    assert!(
+        (band_mean - mean).abs() < 3.0 * standard_error,
+        "{band_mean} vs {mean} (se {standard_error})"
+    );
+    // The median of a Gaussian is its mean too.
+    let median = number(&band["x1"]["q50"][1]);
+    assert!(
+        (median - mean).abs() < 4.0 * standard_error,
+        "{median} vs {mean}"
+    );
+}
+
+#[test]
+fn the_thread_count_does_not_change_the_statistics() {
+    let spec = short_example1(5);
+    let (_, one) = run(&spec, 1);
+    let (_, two) = run(&spec, 2);
+    let (_, three) = run(&spec, 3);
+    assert_eq!(one, two);
+    assert_eq!(one, three);
+}
+
+#[test]
+fn a_variant_identical_to_the_base_has_a_zero_paired_difference() {
+    let spec = preset_spec(
+        "example1",
+        json!({"sim": {"t_end": 5.0}, "ensemble": {"runs": 4, "seed": 5},
+               "compare": [{"name": "same", "overrides": {}},
+                           {"name": "beta1", "overrides": {"controller": {"beta": 1.0}}},
+                           {"name": "nudged", "overrides": {"controller": {"lambda": [6.01, 4.0]}}}]}),
+    );
+    let (_, statistics) = run(&spec, 2);
+    let differences = statistics["differences"].as_array().unwrap();
+    assert_eq!(differences.len(), 6, "every pair of the four variants");
+    let same = &differences[0];
+    assert_eq!(
+        (same["a"].as_str(), same["b"].as_str()),
+        (Some("base"), Some("same"))
+    );
+    for metric in ["output_index", "control_effort_index", "iae"] {
+        assert_eq!(same[metric]["mean"], json!(0.0), "{metric}");
+        assert_eq!(same[metric]["ci95"], json!([0.0, 0.0]), "{metric}");
+    }
+    let beta1 = &differences[1];
+    assert_eq!(beta1["b"], "beta1");
+    assert!(number(&beta1["output_index"]["mean"]) != 0.0);
+    // A slightly nudged gain on the same paths differs from the base far less than the
+    // members differ from each other; on independent paths the difference would spread
+    // sqrt(2) times as much as one variant.
+    let nudged = &differences[2];
+    assert_eq!(nudged["b"], "nudged");
+    let sd_difference = number(&nudged["output_index"]["sd"]);
+    let sd_base = number(&statistics["variants"]["base"]["output_index"]["sd"]);
+    assert!(
+        sd_difference > 0.0 && sd_difference < 0.1 * sd_base,
+        "{sd_difference} vs {sd_base}"
+    );
+}
+
+#[test]
+fn early_ending_members_are_counted_and_cancellation_stops_the_job() {
+    // At the printed intensity most Example 1 paths cross the barrier within seconds (SPEC 4.4).
+    let spec = preset_spec(
+        "example1",
+        json!({"sim": {"t_end": 5.0}, "noise": {"intensity": 1.0},
+               "ensemble": {"runs": 8, "seed": 1}}),
+    );
+    let (status, statistics) = run(&spec, 2);
+    assert_eq!(status, Status::Completed);
+    assert_eq!(statistics["runs"], json!(8));
+    let base = &statistics["variants"]["base"];
+    let crossed = base["p_barrier_crossed"]["k"].as_u64().unwrap();
+    assert!(crossed > 0, "{base}");
+    assert_eq!(
+        base["output_index"]["n"],
+        json!(8),
+        "ended members keep their metrics"
+    );
+    let members = statistics["bands"]["base"]["members"].as_array().unwrap();
+    assert_eq!(members[0], json!(8));
+    assert_eq!(members.last().unwrap(), &json!(8 - crossed));
+
+    let cancel = AtomicBool::new(true);
+    let report = run_ensemble(&short_example1(4), 2, &|_, _| {}, &cancel);
+    assert_eq!(report.status, Status::Cancelled);
+    assert_eq!(report.statistics["runs"], json!(0));
+}
+
+#[test]
+fn intervals_match_their_tables() {
+    // Student t 97.5% quantiles (table and expansion) and a Wilson interval by hand.
+    assert!((student_t_975(10) - 2.228139).abs() < 1e-6);
+    assert!((student_t_975(31) - 2.039513).abs() < 1e-5);
+    assert!((student_t_975(99) - 1.984217).abs() < 1e-5);
+    assert!((student_t_975(1000) - 1.962339).abs() < 1e-5);
+    let (p, lo, hi) = wilson(0, 10).unwrap();
+    assert_eq!((p, lo), (0.0, 0.0));
+    assert!((hi - 0.277_532).abs() < 1e-5, "{hi}");
+    let (_, lo, hi) = wilson(5, 10).unwrap();
+    assert!((lo - 0.236_593).abs() < 1e-5 && (hi - 0.763_407).abs() < 1e-5);
+}
+
+#[test]
+fn progress_is_reported_and_ends_with_every_member() {
+    let spec = short_example1(3);
+    let calls = std::sync::Mutex::new(Vec::new());
+    let cancel = AtomicBool::new(false);
+    let report = run_ensemble(
+        &spec,
+        2,
+        &|done, running| {
+            assert!(
+                running.get("bands").is_none(),
+                "running statistics carry no bands"
+            );
+            calls.lock().unwrap().push((done, running["runs"].clone()));
+        },
+        &cancel,
+    );
+    assert_eq!(report.status, Status::Completed);
+    let calls = calls.into_inner().unwrap();
+    assert_eq!(calls.last(), Some(&(3, json!(3))));
+    assert!(calls.windows(2).all(|w| w[0].0 <= w[1].0));
+}
+
+#[test]
+fn simulate_prints_ensemble_statistics_and_bands() {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(["simulate", "--preset", "example1", "--set", "sim.t_end=1"])
+        .args([
+            "--set",
+            r#"ensemble={"runs":3,"seed":7}"#,
+            "--format",
+            "summary",
+        ])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let statistics: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(statistics["runs"], json!(3));
+    assert_eq!(statistics["status"], "completed");
+    assert!(statistics["variants"]["base"]["output_index"]["ci95"].is_array());
+    assert!(statistics.get("bands").is_none());
+
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(["simulate", "--preset", "example1", "--set", "sim.t_end=1"])
+        .args([
+            "--set",
+            r#"ensemble={"runs":3,"seed":7}"#,
+            "--format",
+            "csv",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8(output.stdout).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.starts_with("variant,t,members,e_mean,e_q05,e_q50,e_q95,x1_mean"),
+        "{header}"
+    );
+    assert!(header.ends_with("u_q95"), "{header}");
+    assert_eq!(lines.count(), 101, "one row per sample of a 1 s run");
+}
