@@ -55,12 +55,14 @@ function defineCards(runs) {
     }],
   });
   cards.push({
-    id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: 'figs. 3, 8',
-    charts: [{
-      ylabel: 'z₁',
-      series: runs.map((run, r) => S(r, 'z1', lab(run, 'z₁ = y − y_d'), multi ? rc(r) : VAR[0], { width: 2 })),
-      bounds: bound((s) => arr(s, ['controller', 'kb'], 0), 'kb₁'), vmarks: earlyMarks(),
-    }],
+    id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: 'figs. 3, 8; below: z₂…zₙ',
+    charts: Array.from({ length: n }, (_, i) => ({
+      ylabel: `z${sub(i + 1)}`,
+      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `z${i + 1}`, lab(run, i ? `z${sub(i + 1)} = x${sub(i + 1)} − α${sub(i)}` : 'z₁ = y − y_d'),
+        multi ? rc(runs.indexOf(run)) : VAR[i % VAR.length], { width: i ? 1.6 : 2 })),
+      bounds: bound((s) => arr(s, ['controller', 'kb'], i), `kb${sub(i + 1)}`), vmarks: earlyMarks(),
+      minor: i > 0,
+    })),
   });
   cards.push({
     id: 'x', title: 'States x_i and constraints ±kc_i', fig: 'figs. 4, 9',
@@ -161,7 +163,7 @@ export class PlotBoard {
         chart.el = h('div', { class: 'chart' });
         body.append(chart.el);
         chart.static = null;
-        chart.u = new uPlot(this.options(chart, width, card.charts.length), this.chartData(chart), chart.el);
+        chart.u = new uPlot(this.options(chart, width, chart.minor ? 3 : card.id === 'z1' ? 1 : card.charts.length), this.chartData(chart), chart.el);
       }
     }
     this.redrawNow();
@@ -171,7 +173,7 @@ export class PlotBoard {
 
   chartHeight(count) {
     const base = this.big ? 330 : 250;
-    return count > 1 ? Math.round(base * 0.86) : base;
+    return count > 2 ? Math.round(base * 0.7) : count > 1 ? Math.round(base * 0.86) : base;
   }
 
   options(chart, width, count) {
@@ -296,7 +298,7 @@ export class PlotBoard {
     for (const card of this.cards) {
       const w = card.el.querySelector('.card-body').clientWidth;
       for (const c of card.charts) {
-        const height = this.chartHeight(card.charts.length);
+        const height = this.chartHeight(c.minor ? 3 : card.id === 'z1' ? 1 : card.charts.length);
         if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) c.u.setSize({ width: Math.max(300, w), height });
       }
     }

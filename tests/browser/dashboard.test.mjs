@@ -75,7 +75,8 @@ test('running example1 draws all five plots with every streamed point and the AP
   const series = allSeriesPoints(stats);
   assert.ok(series.length >= 9, `series: ${series.length}`);
   for (const s of series) assert.equal(s.points, samples, `${s.plot} / ${s.label}`);
-  assert.equal(await page.locator('.plot-card canvas').count(), 6);
+  assert.equal(await page.locator('.plot-card canvas').count(), 7);
+  assert.equal(stats[1].charts.length, 2, 'z1, then z2');
   // Every metric of the API's summary is in the table with the same value.
   for (const [key, value] of Object.entries(job.summary)) {
     const cell = page.locator(`#summary-table tr[data-metric="${key}"]`);
@@ -244,6 +245,7 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u']);
   const z1 = stats[1].charts[0];
   assert.equal(z1.length, 2, 'z1 of both runs');
+  assert.match(z1[0].label, /z₁/);
   const { body: ja } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
   for (const s of z1) assert.ok(s.points === ja.summary.samples || s.points === jb.summary.samples, `${s.label}: ${s.points}`);
   const heads = await page.$$eval('#compare-table thead th.run-col', (ths) => ths.length);
@@ -295,6 +297,7 @@ test('a run that crosses its barrier shows the early-end banner and a marker on 
   assert.equal(samples, job.summary.samples);
   for (const s of allSeriesPoints(await page.evaluate(() => window.__backstep.stats()))) assert.equal(s.points, samples, s.label);
   await screenshot(page, '10-early-end');
+  await page.locator('.plot-card[data-plot="z1"]').screenshot({ path: path.join(repoRoot, 'tests/browser/output/10b-early-end-errors.png') });
   assert.deepEqual(page.problems, []);
   await page.context().close();
 });
