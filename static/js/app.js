@@ -237,8 +237,10 @@ async function runJob() {
     showProblems([], job.warnings || []);
     location.hash = `#/jobs/${job.id}`;
   } catch (e) {
-    if (e instanceof ApiError && e.status === 422) showProblems(e.details, [], e.body && e.body.error && e.body.error.message);
-    else if (e instanceof ApiError && e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
+    if (e instanceof ApiError && e.status === 422) {
+      showProblems(e.details, [], e.body && e.body.error && e.body.error.message);
+      if (e.details.length) focusPath(e.details[0].path);
+    } else if (e instanceof ApiError && e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
     else showGeneral(`Could not start the run: ${e.message}`);
   } finally {
     btn.disabled = false;

@@ -184,7 +184,6 @@ export class PlotBoard {
     const board = this;
     return {
       width, height: this.chartHeight(count),
-      pxAlign: 0,
       cursor: { sync: { key: 'backstep', setSeries: false }, drag: { x: true, y: false, setScale: true }, points: { size: big ? 9 : 6 } },
       legend: { live: true },
       scales: {
@@ -365,11 +364,16 @@ export class PlotBoard {
     }));
   }
 
-  /** Redraw everything `frames` times in a row; answers ms per redraw. */
-  bench(frames = 20) {
-    const t0 = performance.now();
-    for (let i = 0; i < frames; i++) this.redrawNow();
-    return (performance.now() - t0) / frames;
+  /** Redraw everything `frames` times (uPlot draws in a microtask); answers ms per full redraw. */
+  async bench(frames = 20) {
+    let total = 0;
+    for (let i = 0; i < frames; i++) {
+      const t0 = performance.now();
+      this.redrawNow();
+      await new Promise((r) => setTimeout(r, 0));
+      total += performance.now() - t0;
+    }
+    return total / frames;
   }
 
   savePng(card) {
