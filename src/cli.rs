@@ -22,6 +22,9 @@ pub enum Command {
     Serve(crate::http::ServeArgs),
     /// Run one simulation (or ensemble) without a server and print the result.
     Simulate(SimulateArgs),
+    /// Reproduce the paper's Tables 1 and 2 and Figures 2-11 as paired ensembles, written
+    /// to docs/REPRODUCTION.md and docs/figures/.
+    Reproduce(crate::report::ReproduceArgs),
     /// List the presets, or print one preset's full spec.
     Presets {
         /// A preset name; omit to list the names.
@@ -66,6 +69,7 @@ pub fn run(cli: Cli) -> i32 {
         Some(Command::Serve(args)) => crate::http::serve_blocking(args),
         Some(Command::Presets { name }) => presets(name),
         Some(Command::Simulate(args)) => simulate(args),
+        Some(Command::Reproduce(args)) => crate::report::run(args),
     }
 }
 

@@ -295,6 +295,7 @@ async function openJob(id) {
 }
 
 async function loadTrajectory(run) {
+  run.via = run.via ? `${run.via}+trajectory` : 'trajectory';
   try {
     const tr = await api.trajectory(run.id);
     run.names = tr.names || Object.keys(tr.columns);
@@ -307,6 +308,7 @@ async function loadTrajectory(run) {
 }
 
 function stream(run) {
+  run.via = 'stream';
   const ws = new WebSocket(api.streamUrl(run.id));
   S.ws = ws;
   run.t0 = performance.now();

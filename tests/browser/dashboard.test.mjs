@@ -19,6 +19,17 @@ after(async () => {
   if (server) await server.stop();
 });
 
+/** Deep equality with numbers equal to 1e-12 relative (the stored spec may round the last digit). */
+function assertClose(actual, expected, where = '') {
+  if (typeof expected === 'number' && typeof actual === 'number') {
+    assert.ok(Math.abs(actual - expected) <= 1e-12 * Math.max(1, Math.abs(expected)), `${where}: ${actual} vs ${expected}`);
+  } else if (expected && typeof expected === 'object') {
+    assert.equal(typeof actual, 'object', where);
+    assert.deepEqual(Object.keys(actual).sort(), Object.keys(expected).sort(), where);
+    for (const k of Object.keys(expected)) assertClose(actual[k], expected[k], `${where}.${k}`);
+  } else assert.deepEqual(actual, expected, where);
+}
+
 function allSeriesPoints(stats) {
   return stats.flatMap((p) => p.charts.flatMap((c) => c.map((s) => ({ plot: p.plot, ...s }))));
 }
@@ -67,6 +78,7 @@ test('running example1 draws all five plots with every streamed point and the AP
   const samples = job.summary.samples ?? 5001;
   if (job.status === 'completed') assert.equal(samples, 5001);
   await page.waitForFunction((n) => window.__backstep.state.run.samples === n, samples);
+  assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'stream', 'the samples came over the websocket');
   // Let the last animation frame redraw.
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   const stats = await page.evaluate(() => window.__backstep.stats());
@@ -91,7 +103,7 @@ test('running example1 draws all five plots with every streamed point and the AP
   assert.equal(csv.trim().split('\n').length, samples + 1);
   const [specDl] = await Promise.all([page.waitForEvent('download'), page.click('text=⬇ Spec JSON')]);
   const specText = fs.readFileSync(await specDl.path(), 'utf8');
-  assert.deepEqual(JSON.parse(specText), job.spec);
+  assertClose(JSON.parse(specText), job.spec, 'spec');
   const [pngDl] = await Promise.all([page.waitForEvent('download'), page.click('.plot-card[data-plot="z1"] button:has-text("PNG")')]);
   assert.match(pngDl.suggestedFilename(), /\.png$/);
   const png = fs.readFileSync(await pngDl.path());
@@ -183,7 +195,7 @@ test('an invalid field shows the server message beside it', async () => {
   await page.click('#run');
   await page.waitForSelector('#validation .errors');
   assert.equal((await getJSON(`${server.url}/api/jobs`)).body.total, before);
-  await field.scrollIntoViewIfNeeded();
+  await field.evaluate((el) => el.scrollIntoView({ block: 'center' }));
   await screenshot(page, '04-invalid-field', { fullPage: false });
   // Fixing it clears the message.
   await page.fill('[data-path="controller.kb[1]"]', '1.74');
@@ -199,6 +211,7 @@ test('a shared run URL reopens that run in a new page', async () => {
   await waitFinal(page);
   const st = await page.evaluate(() => ({ id: window.__backstep.state.run.id, samples: window.__backstep.state.run.samples }));
   assert.equal(st.id, runs.example1);
+  assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'trajectory');
   const { body: job } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
   assert.equal(st.samples, job.summary.samples ?? 5001);
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
