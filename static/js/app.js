@@ -1,7 +1,7 @@
 // backstep dashboard: configure a job, run it, watch it stream, compare runs.
-import { h, $, fmt, clone, mergePatch, patchHasNull, parsePath, joinPath, parentPath, download, shortId, timeAgo, sub, isObj } from './util.js';
+import { h, $, fmt, clone, mergePatch, patchHasNull, parentPath, download, shortId, timeAgo, sub, isObj } from './util.js';
 import { api, ApiError, normalizePresets, normalizePreset, FINISHED, EARLY } from './api.js';
-import { renderForm, structureKey, plantOrder } from './form.js';
+import { renderForm, structureKey } from './form.js';
 import { PlotBoard, PALETTE } from './plots.js';
 import { renderSummary, renderCompareTable, renderHistory, endedText } from './tables.js';
 
@@ -339,6 +339,9 @@ function stream(run) {
       if (run.status === 'queued') run.status = 'running';
       board.dirty();
       scheduleStatus(run);
+    } else if (msg.type === 'ensemble_progress') {
+      run.ensemble = { done: msg.done, runs: msg.runs };
+      scheduleStatus(run);
     } else if (msg.type === 'final') {
       run.final = true;
       run.status = msg.status;
@@ -399,6 +402,7 @@ function updateStatus(run) {
   $('#progress').setAttribute('aria-valuenow', String(Math.round(frac * 100)));
   const parts = [h('span', { class: `badge st-${run.status}` }, run.status.replace('_', ' '))];
   parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
+  if (run.ensemble) parts.push(` · ensemble ${run.ensemble.done}/${run.ensemble.runs} members`);
   if (run.final && run.summary && run.summary.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
   if (board.redrawTimes.length > 2 && !run.final) {
     const tt = board.redrawTimes;
@@ -457,7 +461,7 @@ function renderSummaryBox(run) {
 
 async function loadHistory() {
   try {
-    const res = await api.jobs(50, 0);
+    const res = await api.jobs(S.historyLimit || 50, 0);
     S.history = res.jobs || [];
     S.total = res.total ?? S.history.length;
   } catch (e) {
@@ -474,6 +478,9 @@ function renderHistoryBox() {
   for (const id of [...S.selected]) if (!S.history.some((j) => j.id === id)) S.selected.delete(id);
   const onToggle = (id, on) => { if (on) S.selected.add(id); else S.selected.delete(id); updateCompareButton(); };
   $('#history-body').replaceChildren(renderHistory(S.history, S.selected, onToggle, S.run && S.run.id));
+  if (S.total > S.history.length) {
+    $('#history-body').append(h('button', { type: 'button', class: 'btn', onclick: () => { S.historyLimit = (S.historyLimit || 50) + 50; loadHistory(); } }, `Show more (${S.total - S.history.length} older)`));
+  }
   $('#history-count').textContent = `${S.history.length}${S.total > S.history.length ? ` of ${S.total}` : ''}`;
   updateCompareButton();
 }
@@ -598,4 +605,3 @@ async function main() {
 
 main();
 
-export { parsePath, joinPath, plantOrder };

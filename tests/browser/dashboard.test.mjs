@@ -135,6 +135,43 @@ test('running example1 draws all five plots with every streamed point and the AP
   await page.context().close();
 });
 
+test('a slow run plots live while it streams, and the form stays responsive', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  // A 100x finer step makes the run take a few seconds of server time.
+  await page.fill('[data-path="sim.dt"]', '0.00001');
+  await page.waitForFunction(() => window.__backstep.state.spec.sim.dt === 0.00001);
+  await page.click('#run');
+  await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
+  const seen = [];
+  for (let i = 0; i < 40; i++) {
+    const st = await page.evaluate(() => {
+      const r = window.__backstep.state.run;
+      const pts = window.__backstep.stats()[0].charts[0].map((x) => x.points);
+      return { samples: r.samples, final: r.final, pts, width: document.getElementById('progress-fill').style.width };
+    });
+    if (st.final) break;
+    seen.push(st);
+    if (i === 2) {
+      const t0 = Date.now();
+      await page.fill('[data-path="noise.seed"]', '7');
+      assert.ok(Date.now() - t0 < 1000, 'typing while streaming is not blocked');
+    }
+    await page.waitForTimeout(100);
+  }
+  await waitFinal(page);
+  const partial = seen.filter((st) => st.samples > 0 && st.samples < 5001);
+  assert.ok(partial.length >= 2, `saw ${partial.length} intermediate states: ${JSON.stringify(seen.map((x) => x.samples))}`);
+  // The plots keep up with the stream: what is drawn is close to what has arrived.
+  assert.ok(partial.some((st) => st.pts.every((p) => p > 0 && p <= st.samples)));
+  assert.ok(partial.some((st) => st.width !== '0%' && st.width !== '100%'), 'the progress bar moves');
+  const redraws = await page.evaluate(() => window.__backstep.redraws());
+  assert.ok(redraws >= partial.length, `redraws ${redraws}`);
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
 test('redraws of a 5001-sample run stay well above 10 per second', async () => {
   assert.ok(runs.example1, 'needs the example1 run');
   const page = await newPage(browser);
