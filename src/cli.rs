@@ -30,6 +30,8 @@ pub enum Command {
         /// A preset name; omit to list the names.
         name: Option<String>,
     },
+    /// Print the OpenAPI description of the HTTP API as YAML (`api/openapi.yaml`).
+    Openapi,
 }
 
 /// Output formats of `simulate`.
@@ -70,6 +72,10 @@ pub fn run(cli: Cli) -> i32 {
         Some(Command::Presets { name }) => presets(name),
         Some(Command::Simulate(args)) => simulate(args),
         Some(Command::Reproduce(args)) => crate::report::run(args),
+        Some(Command::Openapi) => {
+            print!("{}", crate::http::openapi_yaml());
+            0
+        }
     }
 }
 

@@ -1,3 +1,643 @@
 //! Jobs: the worker pool, job lifecycle, ensembles and storage.
+//!
+//! A job is stored when it is accepted, queued in a bounded [`queue::Queue`], run by one of
+//! a fixed number of worker threads (never on the async runtime), and stored again with
+//! its summary and trajectory when it ends. While it is queued or running it lives in
+//! memory as a [`LiveJob`]; afterwards only the store has it.
+//!
+//! Crash safety: a job found `running` at start-up is run again (same spec and seed, so the
+//! same result); one found `running` after two attempts is marked `failed`. A graceful
+//! shutdown leaves queued jobs `queued` and stops the running ones as `interrupted`; both
+//! are queued again on the next start.
 
 pub mod ensemble;
+pub mod live;
+pub mod metrics;
+pub mod queue;
+pub mod store;
+
+use std::collections::HashMap;
+use std::panic::AssertUnwindSafe;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tokio::sync::watch;
+use uuid::Uuid;
+
+pub use live::{LiveJob, SampleBuffer};
+pub use store::{Columns, JobRecord, Store};
+
+use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, Status, Summary};
+use live::{STOP_CANCEL, STOP_INTERRUPT, STOP_NONE};
+use metrics::{Gauges, Metrics};
+use queue::Queue;
+
+/// How the job service runs.
+#[derive(Debug, Clone)]
+pub struct JobsConfig {
+    /// Worker threads, each running one job at a time.
+    pub workers: usize,
+    /// Jobs that may wait for a worker before submissions are answered 503.
+    pub queue_capacity: usize,
+    /// How long a shutdown lets running jobs finish before interrupting them.
+    pub grace: Duration,
+    /// Limits on what one job may ask for.
+    pub limits: Limits,
+}
+
+impl Default for JobsConfig {
+    fn default() -> Self {
+        JobsConfig {
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            queue_capacity: 256,
+            grace: Duration::from_secs(8),
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// Why a submission was not accepted.
+#[derive(Debug, thiserror::Error)]
+pub enum SubmitError {
+    #[error("the spec was rejected")]
+    Invalid(Vec<Problem>),
+    #[error("the queue is full ({capacity} jobs waiting)")]
+    QueueFull { capacity: usize },
+    #[error("the server is shutting down")]
+    ShuttingDown,
+    #[error("storing the job: {0}")]
+    Storage(#[from] sqlx::Error),
+}
+
+/// The milliseconds since the Unix epoch, now.
+pub fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as i64)
+}
+
+/// The job service: shared by every handler; cheap to clone.
+#[derive(Clone)]
+pub struct Jobs {
+    inner: Arc<Inner>,
+}
+
+impl std::fmt::Debug for Jobs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Jobs")
+            .field("config", &self.inner.config)
+            .finish_non_exhaustive()
+    }
+}
+
+struct Inner {
+    config: JobsConfig,
+    store: Store,
+    live: Mutex<HashMap<Uuid, Arc<LiveJob>>>,
+    queue: Queue,
+    metrics: Metrics,
+    accepting: AtomicBool,
+    runtime: tokio::runtime::Handle,
+    workers: Mutex<Vec<std::thread::JoinHandle<()>>>,
+    shutting_down: watch::Sender<bool>,
+}
+
+impl Jobs {
+    /// Opens the store in `data`, queues the jobs a previous process left unfinished and
+    /// starts the workers. Must be called inside a tokio runtime.
+    pub async fn start(config: JobsConfig, data: &Path) -> anyhow::Result<Jobs> {
+        let store = Store::open(data).await?;
+        let jobs = Jobs {
+            inner: Arc::new(Inner {
+                queue: Queue::new(config.queue_capacity),
+                config,
+                store,
+                live: Mutex::new(HashMap::new()),
+                metrics: Metrics::default(),
+                accepting: AtomicBool::new(true),
+                runtime: tokio::runtime::Handle::current(),
+                workers: Mutex::new(Vec::new()),
+                shutting_down: watch::Sender::new(false),
+            }),
+        };
+        jobs.recover().await?;
+        let mut workers = jobs.inner.workers.lock().expect("workers lock");
+        for index in 0..jobs.inner.config.workers.max(1) {
+            let inner = Arc::clone(&jobs.inner);
+            let handle = std::thread::Builder::new()
+                .name(format!("backstep-worker-{index}"))
+                .spawn(move || worker(inner))?;
+            workers.push(handle);
+        }
+        drop(workers);
+        Ok(jobs)
+    }
+
+    pub fn config(&self) -> &JobsConfig {
+        &self.inner.config
+    }
+
+    /// Queues again what a previous process left unfinished.
+    async fn recover(&self) -> anyhow::Result<()> {
+        let unfinished = self.inner.store.unfinished().await?;
+        let (mut requeued, mut failed) = (0, 0);
+        for mut record in unfinished {
+            let id = record.id;
+            let verdict = if record.status == Status::Running && record.attempts >= 2 {
+                Err(format!(
+                    "the server stopped while this job was running, {} times; not trying again",
+                    record.attempts
+                ))
+            } else {
+                let input = (*record
+                    .spec
+                    .clone()
+                    .expect("unfinished jobs carry their spec"))
+                .clone();
+                sim::validate(input, &self.inner.config.limits).map_err(|problems| {
+                    let reasons: Vec<String> = problems.iter().map(ToString::to_string).collect();
+                    format!(
+                        "the stored spec does not pass validation any more: {}",
+                        reasons.join("; ")
+                    )
+                })
+            };
+            match verdict {
+                Ok(spec) => {
+                    if record.status == Status::Running {
+                        tracing::warn!(%id, attempts = record.attempts, "re-running a job that was running when the server stopped");
+                    }
+                    self.inner.store.mark_queued(id).await?;
+                    record.status = Status::Queued;
+                    record.started_at = None;
+                    let job = Arc::new(LiveJob::new(record, spec));
+                    self.inner
+                        .live
+                        .lock()
+                        .expect("live lock")
+                        .insert(id, Arc::clone(&job));
+                    self.inner.queue.push_unbounded(job);
+                    requeued += 1;
+                }
+                Err(reason) => {
+                    tracing::error!(%id, %reason, "marking a recovered job failed");
+                    let finish = store::Finish {
+                        status: Status::Failed,
+                        finished_at: Some(now_ms()),
+                        summary: None,
+                        statistics: None,
+                        error: Some(&reason),
+                        attempts: record.attempts,
+                        samples: 0,
+                        last_t: None,
+                        trajectory: None,
+                    };
+                    self.inner.store.finish(id, &finish).await?;
+                    failed += 1;
+                }
+            }
+        }
+        if requeued + failed > 0 {
+            tracing::info!(requeued, failed, "recovered unfinished jobs");
+        }
+        Ok(())
+    }
+
+    /// Checks a job body without running it.
+    pub fn validate(&self, body: &Value) -> Result<(Spec, Option<String>), Vec<Problem>> {
+        sim::prepare(body, &self.inner.config.limits)
+    }
+
+    /// Accepts a job: validates, stores and queues it.
+    pub async fn submit(&self, body: &Value) -> Result<JobRecord, SubmitError> {
+        if !self.inner.accepting.load(Ordering::Acquire) {
+            return Err(SubmitError::ShuttingDown);
+        }
+        let (spec, preset) = self.validate(body).map_err(SubmitError::Invalid)?;
+        let Some(place) = self.inner.queue.reserve() else {
+            self.inner.metrics.rejected_queue_full();
+            return Err(if self.inner.accepting.load(Ordering::Acquire) {
+                SubmitError::QueueFull {
+                    capacity: self.inner.queue.capacity(),
+                }
+            } else {
+                SubmitError::ShuttingDown
+            });
+        };
+        let record = JobRecord {
+            id: Uuid::new_v4(),
+            status: Status::Queued,
+            preset,
+            created_at: now_ms(),
+            started_at: None,
+            finished_at: None,
+            spec: Some(Arc::new(spec.input.clone())),
+            warnings: spec.warnings.clone(),
+            t_end: spec.t_end,
+            summary: None,
+            statistics: None,
+            error: None,
+            attempts: 0,
+            samples: 0,
+            last_t: None,
+            runs: None,
+        };
+        self.inner.store.insert(&record).await?;
+        let job = Arc::new(LiveJob::new(record, spec));
+        let snapshot = job.snapshot(true);
+        self.inner
+            .live
+            .lock()
+            .expect("live lock")
+            .insert(job.id(), Arc::clone(&job));
+        place.push(job);
+        self.inner.metrics.submitted();
+        tracing::debug!(id = %snapshot.id, "job queued");
+        Ok(snapshot)
+    }
+
+    /// A job that is queued or running.
+    pub fn live(&self, id: Uuid) -> Option<Arc<LiveJob>> {
+        self.inner.live.lock().expect("live lock").get(&id).cloned()
+    }
+
+    /// One job with its spec.
+    pub async fn get(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
+        match self.live(id) {
+            Some(job) => Ok(Some(job.snapshot(true))),
+            None => self.inner.store.get(id).await,
+        }
+    }
+
+    /// A page of jobs, newest first, and the total; live jobs show their current state.
+    pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+        let (mut jobs, total) = self.inner.store.list(limit, offset).await?;
+        for record in &mut jobs {
+            if let Some(job) = self.live(record.id) {
+                *record = job.snapshot(false);
+            }
+        }
+        Ok((jobs, total))
+    }
+
+    /// Cancels a queued or running job and answers it as it ended; a job that has ended
+    /// already is answered unchanged. None when there is no such job.
+    pub async fn cancel(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
+        let Some(job) = self.live(id) else {
+            return self.inner.store.get(id).await;
+        };
+        let was_queued = {
+            let mut state = job.state();
+            match state.status {
+                Status::Queued => {
+                    state.status = Status::Cancelled;
+                    state.finished_at = Some(now_ms());
+                    true
+                }
+                Status::Running => {
+                    job.request_stop(STOP_CANCEL);
+                    false
+                }
+                _ => false,
+            }
+        };
+        if was_queued {
+            self.inner.queue.remove(id);
+            job.samples.close();
+            self.inner.metrics.finished(Status::Cancelled, None, 0, 0);
+            let finished_at = job.state().finished_at;
+            let attempts = job.state().attempts;
+            let finish = store::Finish {
+                status: Status::Cancelled,
+                finished_at,
+                summary: None,
+                statistics: None,
+                error: None,
+                attempts,
+                samples: 0,
+                last_t: None,
+                trajectory: None,
+            };
+            self.inner.store.finish(id, &finish).await?;
+            self.inner.live.lock().expect("live lock").remove(&id);
+        } else {
+            // The worker stops at its next sample; wait for the final state it sets.
+            let mut changes = job.samples.subscribe();
+            let _ = tokio::time::timeout(Duration::from_secs(5), async {
+                while !job.samples.is_closed() {
+                    if changes.changed().await.is_err() {
+                        break;
+                    }
+                }
+            })
+            .await;
+        }
+        Ok(Some(job.snapshot(true)))
+    }
+
+    /// The samples of a job: live ones so far, or the stored trajectory. None when there is
+    /// no such job; an ensemble job has an empty trajectory.
+    pub async fn trajectory(&self, id: Uuid) -> sqlx::Result<Option<(JobRecord, Columns)>> {
+        if let Some(job) = self.live(id) {
+            return Ok(Some((job.snapshot(true), job.samples.snapshot())));
+        }
+        let Some(record) = self.inner.store.get(id).await? else {
+            return Ok(None);
+        };
+        let columns = match self.inner.store.trajectory(id).await? {
+            Some(columns) => columns,
+            None => {
+                let n = record
+                    .spec
+                    .as_ref()
+                    .map_or(1, |spec| spec.sim.x0.len().max(1));
+                Columns(vec![Vec::new(); sim::column_names(n).len()])
+            }
+        };
+        Ok(Some((record, columns)))
+    }
+
+    /// The Prometheus text of `/metrics`.
+    pub async fn metrics_text(&self) -> sqlx::Result<String> {
+        let gauges = Gauges {
+            jobs_by_status: self.inner.store.count_by_status().await?,
+            queue_depth: self.inner.queue.depth(),
+            queue_capacity: self.inner.queue.capacity(),
+            workers: self.inner.config.workers,
+        };
+        Ok(self.inner.metrics.render(&gauges))
+    }
+
+    pub fn queue_depth(&self) -> usize {
+        self.inner.queue.depth()
+    }
+
+    pub fn running(&self) -> usize {
+        self.inner.metrics.running()
+    }
+
+    pub fn is_accepting(&self) -> bool {
+        self.inner.accepting.load(Ordering::Acquire)
+    }
+
+    /// Becomes true when the service shuts down; streams close then.
+    pub fn shutdown_signal(&self) -> watch::Receiver<bool> {
+        self.inner.shutting_down.subscribe()
+    }
+
+    /// Stops taking jobs, lets the running ones finish for the grace period, interrupts
+    /// the rest (they run again on the next start), stops the workers and closes the store.
+    pub async fn shutdown(&self) {
+        let inner = &self.inner;
+        if !inner.accepting.swap(false, Ordering::AcqRel) {
+            return;
+        }
+        inner.queue.close();
+        let deadline = Instant::now() + inner.config.grace;
+        while inner.metrics.running() > 0 && Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        let interrupted: Vec<Arc<LiveJob>> = inner
+            .live
+            .lock()
+            .expect("live lock")
+            .values()
+            .filter(|job| job.state().status == Status::Running)
+            .cloned()
+            .collect();
+        for job in &interrupted {
+            job.request_stop(STOP_INTERRUPT);
+        }
+        if !interrupted.is_empty() {
+            tracing::warn!(
+                count = interrupted.len(),
+                "interrupting running jobs; they run again on the next start"
+            );
+        }
+        let workers: Vec<_> = inner
+            .workers
+            .lock()
+            .expect("workers lock")
+            .drain(..)
+            .collect();
+        let joined = tokio::task::spawn_blocking(move || {
+            for worker in workers {
+                let _ = worker.join();
+            }
+        });
+        if tokio::time::timeout(Duration::from_secs(30), joined)
+            .await
+            .is_err()
+        {
+            tracing::error!("workers did not stop within 30 s");
+        }
+        let queued = inner.live.lock().expect("live lock").len();
+        if queued > 0 {
+            tracing::info!(queued, "jobs left queued for the next start");
+        }
+        inner.shutting_down.send_replace(true);
+        inner.store.close().await;
+    }
+}
+
+/// Samples are published to readers in batches of at most this many...
+const FLUSH_SAMPLES: usize = 256;
+/// ...or at least this often, whichever comes first. The first sample goes at once.
+const FLUSH_INTERVAL: Duration = Duration::from_millis(4);
+
+/// Feeds the samples of a run into its job's shared buffer and stops the run on request.
+struct BufferObserver<'a> {
+    job: &'a LiveJob,
+    pending: Vec<Vec<f64>>,
+    last_flush: Instant,
+    published: bool,
+}
+
+impl BufferObserver<'_> {
+    fn flush(&mut self) {
+        self.job.samples.append(&mut self.pending);
+        self.last_flush = Instant::now();
+        self.published = true;
+    }
+}
+
+impl Observer for BufferObserver<'_> {
+    fn sample(&mut self, sample: &[f64]) -> Flow {
+        if self.pending.is_empty() {
+            self.pending = vec![Vec::with_capacity(FLUSH_SAMPLES); sample.len()];
+        }
+        for (column, &value) in self.pending.iter_mut().zip(sample) {
+            column.push(value);
+        }
+        if !self.published
+            || self.pending[0].len() >= FLUSH_SAMPLES
+            || self.last_flush.elapsed() >= FLUSH_INTERVAL
+        {
+            self.flush();
+        }
+        if self.job.stop.load(Ordering::Relaxed) == STOP_NONE {
+            Flow::Continue
+        } else {
+            Flow::Stop
+        }
+    }
+}
+
+/// What one run produced.
+struct RunResult {
+    status: Status,
+    summary: Option<Summary>,
+    statistics: Option<Value>,
+    error: Option<String>,
+}
+
+fn execute(job: &LiveJob) -> RunResult {
+    if job.is_ensemble() {
+        return ensemble_run(job);
+    }
+    let mut observer = BufferObserver {
+        job,
+        pending: Vec::new(),
+        last_flush: Instant::now(),
+        published: false,
+    };
+    let outcome = sim::simulate(&job.spec, &mut observer);
+    observer.flush();
+    RunResult {
+        status: outcome.status,
+        summary: Some(outcome.summary),
+        statistics: None,
+        error: None,
+    }
+}
+
+/// An ensemble or comparison on one worker; progress goes to the job's readers.
+fn ensemble_run(job: &LiveJob) -> RunResult {
+    let on_progress = |done: usize, statistics: &Value| {
+        {
+            let mut state = job.state();
+            let runs = state.runs.map_or(0, |(_, runs)| runs);
+            state.runs = Some((done, runs));
+            state.statistics = Some(statistics.clone());
+            state.progress_version += 1;
+        }
+        job.samples.notify();
+    };
+    let report = ensemble::run_ensemble(&job.spec, 1, &on_progress, &job.halt);
+    RunResult {
+        status: report.status,
+        summary: None,
+        statistics: Some(report.statistics),
+        error: None,
+    }
+}
+
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    if let Some(text) = panic.downcast_ref::<&str>() {
+        (*text).to_string()
+    } else if let Some(text) = panic.downcast_ref::<String>() {
+        text.clone()
+    } else {
+        "unknown panic".into()
+    }
+}
+
+/// One worker thread: takes jobs from the queue until it closes.
+fn worker(inner: Arc<Inner>) {
+    while let Some(job) = inner.queue.pop() {
+        run_job(&inner, &job);
+    }
+}
+
+fn run_job(inner: &Inner, job: &LiveJob) {
+    let id = job.id();
+    let started_at = now_ms();
+    let attempts = {
+        let mut state = job.state();
+        if state.status != Status::Queued {
+            return;
+        }
+        state.status = Status::Running;
+        state.started_at = Some(started_at);
+        state.attempts += 1;
+        state.attempts
+    };
+    job.samples.notify();
+    inner.metrics.run_started();
+    if let Err(error) = inner
+        .runtime
+        .block_on(inner.store.mark_running(id, started_at, attempts))
+    {
+        tracing::error!(%id, %error, "storing the start of a run");
+    }
+    tracing::debug!(%id, attempts, "run started");
+    let began = Instant::now();
+    let result = std::panic::catch_unwind(AssertUnwindSafe(|| execute(job)));
+    let seconds = began.elapsed().as_secs_f64();
+    inner.metrics.run_ended();
+
+    let interrupted = job.stop.load(Ordering::Acquire) == STOP_INTERRUPT;
+    let (status, summary, statistics, error) = match result {
+        Ok(run) if interrupted && run.status == Status::Cancelled => {
+            (Status::Interrupted, None, None, None)
+        }
+        Ok(run) => (run.status, run.summary, run.statistics, run.error),
+        Err(panic) => {
+            // A panic is deterministic for a spec and seed: running again would repeat it.
+            let message = format!("internal error: {}", panic_message(&*panic));
+            tracing::error!(%id, %message, "run panicked");
+            (Status::Failed, None, None, Some(message))
+        }
+    };
+    let finished_at = now_ms();
+    let attempts = if status == Status::Interrupted {
+        // An interruption by a shutdown is not a failed attempt.
+        attempts - 1
+    } else {
+        attempts
+    };
+    {
+        let mut state = job.state();
+        state.status = status;
+        state.finished_at = (status != Status::Interrupted).then_some(finished_at);
+        state.summary = summary.clone();
+        state.statistics = statistics.clone();
+        state.error = error.clone();
+        state.attempts = attempts;
+    }
+    job.samples.close();
+    let steps = summary.as_ref().map_or(0, |s| s.steps);
+    inner
+        .metrics
+        .finished(status, Some(seconds), steps, job.samples.len() as u64);
+
+    let keep_samples = status != Status::Interrupted && !job.is_ensemble();
+    let trajectory = keep_samples.then(|| job.samples.snapshot());
+    let finish = store::Finish {
+        status,
+        finished_at: (status != Status::Interrupted).then_some(finished_at),
+        summary: summary.as_ref(),
+        statistics: statistics.as_ref(),
+        error: error.as_deref(),
+        attempts,
+        samples: if keep_samples {
+            job.samples.len() as u64
+        } else {
+            0
+        },
+        last_t: if keep_samples {
+            job.samples.last_t()
+        } else {
+            None
+        },
+        trajectory: trajectory.as_ref(),
+    };
+    if let Err(error) = inner.runtime.block_on(inner.store.finish(id, &finish)) {
+        tracing::error!(%id, %error, "storing the end of a run");
+    }
+    inner.live.lock().expect("live lock").remove(&id);
+    tracing::info!(%id, status = status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");
+}

@@ -1,0 +1,1304 @@
+openapi: 3.1.0
+info:
+  title: backstep
+  description: 'Simulation service for adaptive neural finite-time control of stochastic pure-feedback systems (SPEC 5.4). Shapes: docs/wire.md.'
+  license:
+    name: MIT
+  version: 0.1.0
+paths:
+  /api/health:
+    get:
+      tags:
+      - operations
+      summary: Liveness and load.
+      operationId: health
+      responses:
+        '200':
+          description: The service is up
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+  /api/jobs:
+    get:
+      tags:
+      - jobs
+      summary: List jobs, newest first, without their specs.
+      operationId: list
+      parameters:
+      - name: limit
+        in: query
+        description: At most this many jobs (default 50, at most 1000).
+        required: false
+        schema:
+          type: integer
+          format: int32
+          minimum: 0
+      - name: offset
+        in: query
+        description: Skip this many of the newest jobs first (default 0).
+        required: false
+        schema:
+          type: integer
+          format: int32
+          minimum: 0
+      responses:
+        '200':
+          description: A page of jobs and the total
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobList'
+        '400':
+          description: Malformed query parameters
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+    post:
+      tags:
+      - jobs
+      summary: 'Submit a job: a full spec or a preset with overrides. Answers at once with the queued job.'
+      operationId: submit
+      requestBody:
+        description: A full spec (SPEC 5.1) or {"preset", "overrides"}
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/JobRequest'
+        required: true
+      responses:
+        '202':
+          description: Accepted and queued
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobView'
+        '400':
+          description: Malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: Body over 256 KiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: No JSON content type
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: Invalid spec (`invalid_spec`) or over a limit (`limit_exceeded`), every problem with its field path
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: Queue full or shutting down; see Retry-After
+          headers:
+            Retry-After:
+              schema:
+                type: integer
+                format: int64
+                minimum: 0
+              description: Seconds to wait before trying again
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/jobs/{id}:
+    get:
+      tags:
+      - jobs
+      summary: One job, with its spec.
+      operationId: get
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: string
+          format: uuid
+      responses:
+        '200':
+          description: The job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobView'
+        '404':
+          description: No such job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+    delete:
+      tags:
+      - jobs
+      summary: |-
+        Cancel a queued or running job (within 100 ms); what was computed is kept. A job that
+        has ended already is answered unchanged.
+      operationId: cancel
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: string
+          format: uuid
+      responses:
+        '200':
+          description: The job as it ended (status `cancelled` unless it had ended before)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobView'
+        '404':
+          description: No such job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/jobs/{id}/stream:
+    get:
+      tags:
+      - jobs
+      summary: |-
+        Stream a job over a websocket: `hello`, then `samples` frames from sample 0 with no gap
+        or repeat, `ensemble_progress` frames for ensembles, and one `final` frame.
+      operationId: stream
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: string
+          format: uuid
+      responses:
+        '101':
+          description: Switching to the websocket protocol; text frames of type `hello` (HelloFrame), `samples` (SamplesFrame), `ensemble_progress` (EnsembleProgressFrame) and `final` (FinalFrame)
+        '400':
+          description: Not a websocket upgrade request
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: No such job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/jobs/{id}/trajectory:
+    get:
+      tags:
+      - jobs
+      summary: 'The trajectory: every sample computed so far, as JSON columns or CSV.'
+      operationId: trajectory
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: string
+          format: uuid
+      - name: format
+        in: query
+        description: '`json` (default) or `csv`.'
+        required: false
+        schema:
+          $ref: '#/components/schemas/TrajectoryFormat'
+      responses:
+        '200':
+          description: The columns of SPEC 5.2
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Trajectory'
+            text/csv:
+              schema:
+                type: string
+        '400':
+          description: Unknown format
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: No such job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/presets:
+    get:
+      tags:
+      - presets
+      summary: The presets (SPEC 3).
+      operationId: presets
+      responses:
+        '200':
+          description: Every preset
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PresetList'
+  /api/presets/{name}:
+    get:
+      tags:
+      - presets
+      summary: One preset with its full spec.
+      operationId: preset
+      parameters:
+      - name: name
+        in: path
+        description: Preset name
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: The preset
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PresetDetail'
+        '404':
+          description: No such preset
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/validate:
+    post:
+      tags:
+      - jobs
+      summary: Check a job body without running it.
+      operationId: validate
+      requestBody:
+        description: The same body as POST /api/jobs
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/JobRequest'
+        required: true
+      responses:
+        '200':
+          description: 'Valid: the resolved spec and its warnings'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Validated'
+        '400':
+          description: Malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: Body over 256 KiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: Invalid spec or over a limit
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /metrics:
+    get:
+      tags:
+      - operations
+      summary: 'Prometheus metrics: jobs by status, queue depth, run durations, simulated steps.'
+      operationId: metrics
+      responses:
+        '200':
+          description: Prometheus text exposition format 0.0.4
+          content:
+            text/plain; version=0.0.4:
+              schema:
+                type: string
+components:
+  schemas:
+    ActuatorInput:
+      type: object
+      description: Hysteresis and fault between v and u.
+      properties:
+        fault:
+          oneOf:
+          - $ref: '#/components/schemas/FaultInput'
+            description: Actuator fault (5)/(83); null for a healthy actuator.
+          - type: 'null'
+        hysteresis:
+          $ref: '#/components/schemas/HysteresisInput'
+          description: Backlash-like hysteresis (6)–(8), or none.
+      additionalProperties: false
+    ConstraintsInput:
+      type: object
+      description: 'State constraints of the paper: |x_i| < kc_i.'
+      required:
+      - kc
+      properties:
+        kc:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Bounds kc_1..kc_n on |x_i| (units of x_i), each > 0.
+      additionalProperties: false
+    ControllerInput:
+      type: object
+      description: Gains of the virtual controls (30)/(45), the real control (65) and the adaptive laws (70).
+      required:
+      - lambda
+      - sigma
+      - gamma
+      - kb
+      - networks
+      properties:
+        beta:
+          type: number
+          format: double
+          description: Finite-time exponent beta in (0, 1]; 1 gives the asymptotic baseline law.
+        gamma:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Design constants gamma_i > 0 of the network terms.
+        kb:
+          type: array
+          items:
+            type: number
+            format: double
+          description: 'Barriers kb_i > 0 on the error coordinates: |z_i| < kb_i.'
+        lambda:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Gains lambda_i > 0 of the finite-time terms.
+        networks:
+          type: array
+          items:
+            $ref: '#/components/schemas/NetworkInput'
+          description: 'RBF network j = 1..n: its inputs Z_j, width and centres.'
+        sigma:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Leakage sigma_i >= 0 of the adaptive laws (70).
+        theta0:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+          description: Initial adaptive parameters theta_i(0) (default 0).
+      additionalProperties: false
+    EndedAt:
+      type: object
+      description: Where and why a run ended before t_end.
+      required:
+      - time
+      - reason
+      properties:
+        bound:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The bound it reached (kb_i or kc_i).
+        channel:
+          type:
+          - integer
+          - 'null'
+          description: 1-based channel (z_i, x_i or theta_i), when one is to blame.
+          minimum: 0
+        reason:
+          $ref: '#/components/schemas/Status'
+          description: '`barrier_crossed`, `diverged`, `state_violation` or `cancelled`.'
+        time:
+          type: number
+          format: double
+          description: Time [s] of the step at which the run ended.
+        value:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The offending value (null when it was not finite).
+    EnsembleInput:
+      type: object
+      description: A Monte Carlo ensemble.
+      required:
+      - runs
+      properties:
+        runs:
+          type: integer
+          description: Number of members N >= 1.
+          minimum: 0
+        seed:
+          type: integer
+          format: int64
+          description: Ensemble seed S; member k uses a seed derived from S and k.
+          minimum: 0
+      additionalProperties: false
+    EnsembleProgressFrame:
+      type: object
+      description: 'Websocket frame of ensemble jobs: how many members are done, and the statistics so far.'
+      required:
+      - type
+      - done
+      - runs
+      - statistics
+      properties:
+        done:
+          type: integer
+          minimum: 0
+        runs:
+          type: integer
+          minimum: 0
+        statistics:
+          type: object
+        type:
+          type: string
+          description: '`ensemble_progress`.'
+    ErrorBody:
+      type: object
+      description: The body of every error answer.
+      required:
+      - error
+      properties:
+        error:
+          $ref: '#/components/schemas/ErrorInfo'
+    ErrorDetail:
+      type: object
+      description: One problem, where it is and why.
+      required:
+      - path
+      - reason
+      properties:
+        path:
+          type: string
+          description: 'Field path: dotted fields with bracketed 0-based indexes, e.g. `controller.kb[1]`.'
+        reason:
+          type: string
+    ErrorInfo:
+      type: object
+      description: What went wrong.
+      required:
+      - code
+      - message
+      - details
+      properties:
+        code:
+          type: string
+          description: |-
+            `malformed_json`, `invalid_spec`, `limit_exceeded`, `not_found`,
+            `payload_too_large`, `unsupported_media_type`, `bad_request`, `method_not_allowed`,
+            `queue_full`, `shutting_down` or `internal`.
+        details:
+          type: array
+          items:
+            $ref: '#/components/schemas/ErrorDetail'
+          description: One entry per problem, with its field path (empty for errors without one).
+        message:
+          type: string
+          description: One sentence for a person.
+    FaultInput:
+      type: object
+      description: 'Actuator fault: u = effectiveness(t) rho(v) + bias(t, x) from the onset on.'
+      required:
+      - onset
+      - effectiveness
+      - bias
+      properties:
+        bias:
+          type: string
+          description: Additive fault omega(t, x), an expression in t and x1..xn.
+        effectiveness:
+          type: string
+          description: Effectiveness kappa(t) in (0, 1], an expression in t.
+        hysteresis_before_onset:
+          type: boolean
+          description: Apply the hysteresis before the onset too (u = rho(v) instead of u = v).
+        onset:
+          type: number
+          format: double
+          description: Onset time t_f [s]; before it u = v.
+      additionalProperties: false
+    FinalFrame:
+      type: object
+      description: 'Websocket frame 3: once, last; then the server closes the socket.'
+      required:
+      - type
+      - status
+      properties:
+        error:
+          type:
+          - string
+          - 'null'
+        statistics:
+          type:
+          - object
+          - 'null'
+          description: Ensemble statistics; null for single runs.
+        status:
+          $ref: '#/components/schemas/Status'
+        summary:
+          oneOf:
+          - $ref: '#/components/schemas/Summary'
+          - type: 'null'
+        type:
+          type: string
+          description: '`final`.'
+    GridInput:
+      type: object
+      description: '`per_axis` evenly spaced points from `lo` to `hi` on every input axis.'
+      required:
+      - lo
+      - hi
+      - per_axis
+      properties:
+        hi:
+          type: number
+          format: double
+          description: Highest grid value on every axis.
+        lo:
+          type: number
+          format: double
+          description: Lowest grid value on every axis.
+        per_axis:
+          type: integer
+          description: Number of points on every axis (>= 1).
+          minimum: 0
+      additionalProperties: false
+    Health:
+      type: object
+      description: '`GET /api/health`.'
+      required:
+      - status
+      - version
+      - workers
+      - running
+      - queue_depth
+      - queue_capacity
+      properties:
+        queue_capacity:
+          type: integer
+          minimum: 0
+        queue_depth:
+          type: integer
+          minimum: 0
+        running:
+          type: integer
+          minimum: 0
+        status:
+          type: string
+          description: '`ok`, or `shutting_down`.'
+        version:
+          type: string
+        workers:
+          type: integer
+          minimum: 0
+    HelloFrame:
+      type: object
+      description: 'Websocket frame 1: once, first.'
+      required:
+      - type
+      - job
+      - names
+      properties:
+        job:
+          $ref: '#/components/schemas/JobView'
+        names:
+          type: array
+          items:
+            type: string
+        type:
+          type: string
+          description: '`hello`.'
+    HysteresisInput:
+      oneOf:
+      - type: object
+        description: d rho/dt = alpha |dv/dt| (c v - rho) + b1 dv/dt, with c > b1 > 0.
+        required:
+        - alpha
+        - c
+        - b1
+        - model
+        properties:
+          alpha:
+            type: number
+            format: double
+            description: Rate alpha >= 0 at which rho approaches c v.
+          b1:
+            type: number
+            format: double
+            description: Slope b1 inside the loop, 0 < b1 < c.
+          c:
+            type: number
+            format: double
+            description: Slope c of the branches.
+          model:
+            type: string
+            enum:
+            - backlash_like
+          rho0:
+            type: number
+            format: double
+            description: rho just before t = 0.
+      - type: object
+        description: rho = v.
+        required:
+        - model
+        properties:
+          model:
+            type: string
+            enum:
+            - none
+      description: The hysteresis model.
+    JobList:
+      type: object
+      description: A page of jobs, newest first.
+      required:
+      - jobs
+      - total
+      properties:
+        jobs:
+          type: array
+          items:
+            $ref: '#/components/schemas/JobView'
+          description: The jobs, without their specs.
+        total:
+          type: integer
+          format: int64
+          description: Jobs in the database.
+          minimum: 0
+    JobRequest:
+      oneOf:
+      - $ref: '#/components/schemas/PresetJob'
+      - $ref: '#/components/schemas/SpecInput'
+      description: |-
+        A job body: a full spec, or a preset with a merge patch (documentation only; the
+        handlers read the body as JSON and resolve it with `sim::prepare`).
+    JobView:
+      type: object
+      description: 'A job: its spec, state, progress and, once it ended, its summary.'
+      required:
+      - id
+      - status
+      - created_at
+      - warnings
+      - progress
+      properties:
+        created_at:
+          type: string
+          description: RFC 3339, UTC, milliseconds.
+        error:
+          type:
+          - string
+          - 'null'
+          description: Why a `failed` job failed.
+        finished_at:
+          type:
+          - string
+          - 'null'
+        id:
+          type: string
+          format: uuid
+        preset:
+          type:
+          - string
+          - 'null'
+          description: The preset the job started from, if any.
+        progress:
+          $ref: '#/components/schemas/Progress'
+        spec:
+          oneOf:
+          - $ref: '#/components/schemas/SpecInput'
+            description: The full resolved spec (presets and overrides applied); absent in listings.
+          - type: 'null'
+        started_at:
+          type:
+          - string
+          - 'null'
+        statistics:
+          type:
+          - object
+          - 'null'
+          description: Ensemble statistics (SPEC 5.5); null for single runs.
+        status:
+          $ref: '#/components/schemas/Status'
+        summary:
+          oneOf:
+          - $ref: '#/components/schemas/Summary'
+            description: The metrics of SPEC 2.6 once the run ended.
+          - type: 'null'
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/Warning'
+          description: Warnings of the feasibility checks (SPEC 2.7).
+    NetworkInput:
+      type: object
+      description: One Gaussian RBF network P_j(Z_j) with nodes exp(-||Z - c_k||^2 / width^2).
+      required:
+      - inputs
+      - width
+      properties:
+        centres:
+          type:
+          - array
+          - 'null'
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+          description: Explicit centres, one list of input values a node (give this or `grid`).
+        grid:
+          oneOf:
+          - $ref: '#/components/schemas/GridInput'
+            description: Centres on a uniform tensor grid (give this or `centres`).
+          - type: 'null'
+        inputs:
+          type: array
+          items:
+            type: string
+          description: 'Input signals: x1..xn, yd, yd_dot, yd_ddot, theta1..thetan, z1..zj.'
+        width:
+          type: number
+          format: double
+          description: Node width eta > 0.
+      additionalProperties: false
+    NoiseChannels:
+      type: string
+      description: How the Brownian motion enters the channels.
+      enum:
+      - shared
+      - independent
+    NoiseInput:
+      type: object
+      description: The Brownian motion w of eq. (1).
+      properties:
+        channels:
+          $ref: '#/components/schemas/NoiseChannels'
+          description: '`shared`: one scalar w for every channel (as printed); `independent`: one per channel.'
+        intensity:
+          type: number
+          format: double
+          description: 'Scale of the Brownian increments: 1 is the model as written, 0 is deterministic.'
+        seed:
+          type: integer
+          format: int64
+          description: Seed of the random number generator; the same seed gives the same path.
+          minimum: 0
+      additionalProperties: false
+    OnStateViolation:
+      type: string
+      description: What a state-constraint violation does.
+      enum:
+      - record
+      - stop
+    PlantInput:
+      oneOf:
+      - type: object
+        description: |-
+          Example 1, eq. (82): second order, f1 = x1^2 + 5 x2 + 0.5 sin(x1^2),
+          f2 = x2^2 sin(x2^2) + 3u + sin(u^2), psi = (sin x1, cos(x1 x2)).
+        required:
+        - model
+        properties:
+          model:
+            type: string
+            enum:
+            - example1
+      - type: object
+        description: 'Example 2, eqs. (89)/(90): single-link arm, x1 angle [rad], x2 angular velocity [rad/s].'
+        required:
+        - model
+        properties:
+          damping:
+            type: number
+            format: double
+            description: Viscous damping d [N m s/rad].
+          gravity:
+            type: number
+            format: double
+            description: Gravitational acceleration g [m/s^2].
+          length:
+            type: number
+            format: double
+            description: Link length l [m].
+          mass:
+            type: number
+            format: double
+            description: Link mass m [kg].
+          model:
+            type: string
+            enum:
+            - manipulator
+      - type: object
+        description: |-
+          Any order 1..8: drift f_i and diffusion psi_i as expressions in t, x1..xn and u
+          (u in the last drift only). Drift i may use x1..x_{i+1}, diffusion i x1..x_i.
+        required:
+        - drift
+        - diffusion
+        - model
+        properties:
+          diffusion:
+            type: array
+            items:
+              type: string
+            description: Diffusion expressions psi_1..psi_n.
+          drift:
+            type: array
+            items:
+              type: string
+            description: Drift expressions f_1..f_n.
+          model:
+            type: string
+            enum:
+            - custom
+      description: The plant model.
+    PresetDetail:
+      type: object
+      description: '`GET /api/presets/{name}`.'
+      required:
+      - name
+      - description
+      - spec
+      properties:
+        description:
+          type: string
+        name:
+          type: string
+        spec:
+          $ref: '#/components/schemas/SpecInput'
+    PresetInfo:
+      type: object
+      description: A preset in the list.
+      required:
+      - name
+      - description
+      properties:
+        description:
+          type: string
+        name:
+          type: string
+    PresetJob:
+      type: object
+      description: A preset with overrides.
+      required:
+      - preset
+      properties:
+        overrides:
+          type:
+          - object
+          - 'null'
+          description: A JSON merge patch (RFC 7386) applied to the preset's spec.
+        preset:
+          type: string
+          description: A preset name (see `GET /api/presets`).
+      additionalProperties: false
+    PresetList:
+      type: object
+      description: '`GET /api/presets`.'
+      required:
+      - presets
+      properties:
+        presets:
+          type: array
+          items:
+            $ref: '#/components/schemas/PresetInfo'
+    Progress:
+      type: object
+      description: How far a job got.
+      required:
+      - t
+      - t_end
+      - samples
+      properties:
+        runs:
+          type:
+          - integer
+          - 'null'
+          description: Ensemble members asked for (ensemble jobs only).
+          minimum: 0
+        runs_done:
+          type:
+          - integer
+          - 'null'
+          description: Ensemble members done (ensemble jobs only).
+          minimum: 0
+        samples:
+          type: integer
+          format: int64
+          description: Samples computed so far.
+          minimum: 0
+        t:
+          type: number
+          format: double
+          description: Time [s] of the last computed sample.
+        t_end:
+          type: number
+          format: double
+    ReferenceInput:
+      type: object
+      description: y_d(t) = offset + sum_k amplitude_k sin(frequency_k t + phase_k).
+      properties:
+        offset:
+          type: number
+          format: double
+          description: Constant offset of y_d.
+        sines:
+          type: array
+          items:
+            $ref: '#/components/schemas/SineInput'
+          description: The sine terms.
+      additionalProperties: false
+    SamplesFrame:
+      type: object
+      description: |-
+        Websocket frame 2: samples `start`, `start + 1`, ... in column batches, in order, with
+        no gap and no repeat.
+      required:
+      - type
+      - start
+      - columns
+      properties:
+        columns:
+          type: object
+          description: One array per column name, all of the same length.
+        start:
+          type: integer
+          format: int64
+          minimum: 0
+        type:
+          type: string
+          description: '`samples`.'
+    Scheme:
+      type: string
+      description: The stepping scheme.
+      enum:
+      - euler_maruyama
+    SimInput:
+      type: object
+      description: Time stepping (SPEC 2.5).
+      required:
+      - x0
+      properties:
+        dt:
+          type: number
+          format: double
+          description: Step dt [s].
+        on_state_violation:
+          $ref: '#/components/schemas/OnStateViolation'
+          description: 'What a state-constraint violation |x_i| >= kc_i does: `record` it or `stop` the run.'
+        sample_dt:
+          type: number
+          format: double
+          description: Interval between recorded samples [s], a multiple of dt.
+        scheme:
+          $ref: '#/components/schemas/Scheme'
+          description: Integration scheme.
+        settling_band:
+          type: number
+          format: double
+          description: Band on |z1| for the settling time (default 0.05).
+        t_end:
+          type: number
+          format: double
+          description: End time [s].
+        x0:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Initial state x(0), one value per state.
+      additionalProperties: false
+    SineInput:
+      type: object
+      description: One sine term of the reference.
+      required:
+      - amplitude
+      - frequency
+      properties:
+        amplitude:
+          type: number
+          format: double
+          description: Amplitude a_k (units of x1).
+        frequency:
+          type: number
+          format: double
+          description: Angular frequency w_k [rad/s].
+        phase:
+          type: number
+          format: double
+          description: Phase phi_k [rad].
+      additionalProperties: false
+    SpecInput:
+      type: object
+      description: 'A full simulation spec: plant, reference, constraints, controller, actuator, noise, sim.'
+      required:
+      - plant
+      - reference
+      - controller
+      - sim
+      properties:
+        actuator:
+          $ref: '#/components/schemas/ActuatorInput'
+          description: Hysteresis and actuator fault between the controller output v and the plant input u.
+        compare:
+          type:
+          - array
+          - 'null'
+          items:
+            $ref: '#/components/schemas/VariantInput'
+          description: Variants run on the same noise paths as the base spec (SPEC 5.5).
+        constraints:
+          oneOf:
+          - $ref: '#/components/schemas/ConstraintsInput'
+            description: State constraints |x_i| < kc_i. Omit for no constraint check.
+          - type: 'null'
+        controller:
+          $ref: '#/components/schemas/ControllerInput'
+          description: Controller gains and networks, eqs. (30), (45), (65), (70).
+        ensemble:
+          oneOf:
+          - $ref: '#/components/schemas/EnsembleInput'
+            description: 'Monte Carlo: run the spec on N noise paths (SPEC 5.5).'
+          - type: 'null'
+        noise:
+          $ref: '#/components/schemas/NoiseInput'
+          description: The Brownian noise driving the diffusion terms.
+        plant:
+          $ref: '#/components/schemas/PlantInput'
+          description: 'The plant, eq. (1): a built-in model or drift and diffusion expressions.'
+        reference:
+          $ref: '#/components/schemas/ReferenceInput'
+          description: The reference y_d(t) to track, a sum of sines.
+        sim:
+          $ref: '#/components/schemas/SimInput'
+          description: Time stepping and initial state.
+      additionalProperties: false
+    StateViolation:
+      type: object
+      description: The first state-constraint violation and the time spent outside the constraints.
+      required:
+      - time
+      - channel
+      - value
+      - bound
+      - duration
+      properties:
+        bound:
+          type: number
+          format: double
+          description: kc_i.
+        channel:
+          type: integer
+          description: 1-based channel i of that first violation.
+          minimum: 0
+        duration:
+          type: number
+          format: double
+          description: Total time [s] during which some |x_i| >= kc_i.
+        time:
+          type: number
+          format: double
+          description: First time [s] with |x_i| >= kc_i.
+        value:
+          type: number
+          format: double
+          description: x_i then.
+    Status:
+      type: string
+      description: How a job or run stands or ended (SPEC 5.2).
+      enum:
+      - queued
+      - running
+      - completed
+      - barrier_crossed
+      - diverged
+      - state_violation
+      - cancelled
+      - failed
+      - interrupted
+    Summary:
+      type: object
+      description: The metrics of SPEC 2.6 and the run's bookkeeping (SPEC 5.2).
+      required:
+      - output_index
+      - control_effort_index
+      - ise
+      - iae
+      - max_abs_z
+      - max_abs_x
+      - min_barrier_margin
+      - max_abs_alpha
+      - alpha_bound
+      - steps
+      - samples
+      - wall_ms
+      - warnings
+      properties:
+        alpha_bound:
+          type: array
+          items:
+            type:
+            - number
+            - 'null'
+            format: double
+          description: The bound A_i = kc_i - kb_i that the theory asks |alpha_{i-1}| to stay below.
+        control_effort_index:
+          type: number
+          format: double
+          description: 'Eq. (88): sum over samples of u^2.'
+        ended_at:
+          oneOf:
+          - $ref: '#/components/schemas/EndedAt'
+            description: Set when the run ended before t_end.
+          - type: 'null'
+        iae:
+          type: number
+          format: double
+          description: sum over samples of |y - y_d| * sample_dt.
+        ise:
+          type: number
+          format: double
+          description: output_index * sample_dt.
+        max_abs_alpha:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Observed max |alpha_{i-1}|, i = 2..n (SPEC 2.7).
+        max_abs_x:
+          type: array
+          items:
+            type: number
+            format: double
+          description: max |x_i| over every step.
+        max_abs_z:
+          type: array
+          items:
+            type: number
+            format: double
+          description: max |z_i| over every step, i = 1..n.
+        min_barrier_margin:
+          type: array
+          items:
+            type: number
+            format: double
+          description: min (kb_i - |z_i|) over every step.
+        output_index:
+          type: number
+          format: double
+          description: 'Eq. (87): sum over samples of (y - y_d)^2.'
+        samples:
+          type: integer
+          format: int64
+          description: Samples recorded.
+          minimum: 0
+        settling_time:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: First time [s] after which |z_1| stays below the settling band; null if it never does.
+        state_violation:
+          oneOf:
+          - $ref: '#/components/schemas/StateViolation'
+            description: The first state-constraint violation, or null.
+          - type: 'null'
+        steps:
+          type: integer
+          format: int64
+          description: Steps taken.
+          minimum: 0
+        wall_ms:
+          type: number
+          format: double
+          description: Wall-clock time of the run [ms].
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/Warning'
+          description: Warnings of the feasibility checks.
+    Trajectory:
+      type: object
+      description: A trajectory as named columns, one value per recorded sample.
+      required:
+      - names
+      - columns
+      properties:
+        columns:
+          type: object
+          description: One array per name.
+        names:
+          type: array
+          items:
+            type: string
+          description: 'Column names in order: t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u.'
+    Validated:
+      type: object
+      description: The answer of `POST /api/validate`.
+      required:
+      - spec
+      - warnings
+      properties:
+        spec:
+          $ref: '#/components/schemas/SpecInput'
+          description: The full resolved spec.
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/Warning'
+    VariantInput:
+      type: object
+      description: A variant of the base spec, compared on the same noise paths.
+      required:
+      - name
+      properties:
+        name:
+          type: string
+          description: Variant name (not `base`).
+        overrides:
+          type: object
+          description: JSON merge patch applied to the base spec.
+      additionalProperties: false
+    Warning:
+      type: object
+      description: A warning from the feasibility checks of SPEC 2.7 (the run goes ahead).
+      required:
+      - path
+      - message
+      properties:
+        message:
+          type: string
+        path:
+          type: string
+tags:
+- name: jobs
+  description: Submit, follow, cancel and fetch simulation jobs
+- name: presets
+  description: The paper's examples as ready-made specs
+- name: operations
+  description: Health and metrics

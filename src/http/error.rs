@@ -1,0 +1,246 @@
+//! The one error type of the API, its JSON shape (docs/wire.md, "Errors"), and the
+//! extractors whose rejections turn into it.
+
+use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::request::Parts;
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use serde_json::Value;
+use utoipa::ToSchema;
+use uuid::Uuid;
+
+use crate::jobs::SubmitError;
+use crate::sim::Problem;
+
+/// The body of every error answer.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorBody {
+    pub error: ErrorInfo,
+}
+
+/// What went wrong.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorInfo {
+    /// `malformed_json`, `invalid_spec`, `limit_exceeded`, `not_found`,
+    /// `payload_too_large`, `unsupported_media_type`, `bad_request`, `method_not_allowed`,
+    /// `queue_full`, `shutting_down` or `internal`.
+    pub code: String,
+    /// One sentence for a person.
+    pub message: String,
+    /// One entry per problem, with its field path (empty for errors without one).
+    pub details: Vec<ErrorDetail>,
+}
+
+/// One problem, where it is and why.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ErrorDetail {
+    /// Field path: dotted fields with bracketed 0-based indexes, e.g. `controller.kb[1]`.
+    pub path: String,
+    pub reason: String,
+}
+
+/// An error answer of the API.
+#[derive(Debug)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub code: &'static str,
+    pub message: String,
+    pub details: Vec<ErrorDetail>,
+    /// Seconds for the `Retry-After` header of a 503.
+    pub retry_after: Option<u64>,
+}
+
+impl ApiError {
+    pub fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> ApiError {
+        ApiError {
+            status,
+            code,
+            message: message.into(),
+            details: Vec::new(),
+            retry_after: None,
+        }
+    }
+
+    pub fn not_found(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::NOT_FOUND, "not_found", message)
+    }
+
+    pub fn job_not_found(id: impl std::fmt::Display) -> ApiError {
+        ApiError::not_found(format!("no job `{id}`"))
+    }
+
+    pub fn bad_request(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::BAD_REQUEST, "bad_request", message)
+    }
+
+    /// 422 with every problem; `limit_exceeded` when a service limit is among them.
+    pub fn invalid(problems: Vec<Problem>) -> ApiError {
+        let limit = problems.iter().any(|p| p.limit);
+        let (code, lead) = if limit {
+            ("limit_exceeded", "the job exceeds a service limit")
+        } else {
+            ("invalid_spec", "the spec is invalid")
+        };
+        let message = match problems.as_slice() {
+            [only] => format!("{lead}: {only}"),
+            _ => format!("{lead}: {} problems", problems.len()),
+        };
+        ApiError {
+            details: problems
+                .into_iter()
+                .map(|p| ErrorDetail {
+                    path: p.path,
+                    reason: p.reason,
+                })
+                .collect(),
+            ..ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, code, message)
+        }
+    }
+
+    /// An opaque 500: the cause goes to the log, never to the client.
+    pub fn internal(cause: impl std::fmt::Display) -> ApiError {
+        tracing::error!(%cause, "internal error");
+        ApiError::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal",
+            "internal error; the server log has the details",
+        )
+    }
+
+    fn unavailable(code: &'static str, message: String, retry_after: u64) -> ApiError {
+        ApiError {
+            retry_after: Some(retry_after),
+            ..ApiError::new(StatusCode::SERVICE_UNAVAILABLE, code, message)
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let body = ErrorBody {
+            error: ErrorInfo {
+                code: self.code.to_string(),
+                message: self.message,
+                details: self.details,
+            },
+        };
+        let mut response = (self.status, axum::Json(body)).into_response();
+        if let Some(seconds) = self.retry_after {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(seconds));
+        }
+        response
+    }
+}
+
+impl From<sqlx::Error> for ApiError {
+    fn from(error: sqlx::Error) -> ApiError {
+        ApiError::internal(format!("database: {error}"))
+    }
+}
+
+impl From<SubmitError> for ApiError {
+    fn from(error: SubmitError) -> ApiError {
+        match error {
+            SubmitError::Invalid(problems) => ApiError::invalid(problems),
+            SubmitError::QueueFull { capacity } => ApiError::unavailable(
+                "queue_full",
+                format!("the job queue is full ({capacity} jobs waiting); try again shortly"),
+                1,
+            ),
+            SubmitError::ShuttingDown => ApiError::unavailable(
+                "shutting_down",
+                "the server is shutting down and takes no new jobs".into(),
+                5,
+            ),
+            SubmitError::Storage(error) => error.into(),
+        }
+    }
+}
+
+impl From<JsonRejection> for ApiError {
+    fn from(rejection: JsonRejection) -> ApiError {
+        match rejection {
+            JsonRejection::JsonSyntaxError(e) => ApiError::new(
+                StatusCode::BAD_REQUEST,
+                "malformed_json",
+                format!("the body is not valid JSON: {}", e.body_text()),
+            ),
+            JsonRejection::JsonDataError(e) => ApiError::new(
+                StatusCode::BAD_REQUEST,
+                "malformed_json",
+                format!("the body is not a JSON value: {}", e.body_text()),
+            ),
+            JsonRejection::MissingJsonContentType(_) => ApiError::new(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported_media_type",
+                "send the body with `Content-Type: application/json`",
+            ),
+            JsonRejection::BytesRejection(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                ApiError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    "payload_too_large",
+                    format!(
+                        "the body is larger than the limit of {} KiB",
+                        super::BODY_LIMIT / 1024
+                    ),
+                )
+            }
+            other => ApiError::bad_request(format!("reading the body: {}", other.body_text())),
+        }
+    }
+}
+
+/// A JSON body, any JSON value; its rejections are [`ApiError`]s.
+#[derive(Debug)]
+pub struct JsonBody(pub Value);
+
+impl<S: Send + Sync> FromRequest<S> for JsonBody {
+    type Rejection = ApiError;
+
+    async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let axum::Json(value) = axum::Json::<Value>::from_request(request, state).await?;
+        Ok(JsonBody(value))
+    }
+}
+
+/// The `{id}` of a job path; an id that is not a UUID names no job (404).
+#[derive(Debug, Clone, Copy)]
+pub struct JobId(pub Uuid);
+
+impl<S: Send + Sync> FromRequestParts<S> for JobId {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        match axum::extract::Path::<String>::from_request_parts(parts, state).await {
+            Ok(axum::extract::Path(text)) => Uuid::parse_str(&text)
+                .map(JobId)
+                .map_err(|_| ApiError::job_not_found(text)),
+            Err(PathRejection::FailedToDeserializePathParams(e)) => {
+                Err(ApiError::bad_request(e.body_text()))
+            }
+            Err(other) => Err(ApiError::internal(other.body_text())),
+        }
+    }
+}
+
+/// Query parameters; malformed ones are a 400 `bad_request`.
+#[derive(Debug)]
+pub struct QueryParams<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        axum::extract::Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|axum::extract::Query(value)| QueryParams(value))
+            .map_err(|rejection: QueryRejection| {
+                ApiError::bad_request(format!("query parameters: {}", rejection.body_text()))
+            })
+    }
+}

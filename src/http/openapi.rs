@@ -1,0 +1,53 @@
+//! The OpenAPI description generated from the handlers and wire types; `api/openapi.yaml`
+//! is this, committed (regenerate with `backstep openapi > api/openapi.yaml`).
+
+use utoipa::OpenApi;
+
+use super::error::{ErrorBody, ErrorDetail, ErrorInfo};
+use super::wire::*;
+use super::{routes, stream};
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "backstep",
+        description = "Simulation service for adaptive neural finite-time control of stochastic \
+            pure-feedback systems (SPEC 5.4). Shapes: docs/wire.md.",
+        license(name = "MIT")
+    ),
+    paths(
+        routes::submit,
+        routes::validate,
+        routes::list,
+        routes::get,
+        routes::cancel,
+        routes::trajectory,
+        stream::stream,
+        routes::presets,
+        routes::preset,
+        routes::health,
+        routes::metrics,
+    ),
+    components(schemas(
+        ErrorBody,
+        ErrorInfo,
+        ErrorDetail,
+        HelloFrame,
+        SamplesFrame,
+        EnsembleProgressFrame,
+        FinalFrame,
+    )),
+    tags(
+        (name = "jobs", description = "Submit, follow, cancel and fetch simulation jobs"),
+        (name = "presets", description = "The paper's examples as ready-made specs"),
+        (name = "operations", description = "Health and metrics"),
+    )
+)]
+pub struct ApiDoc;
+
+/// The description as YAML, as committed in `api/openapi.yaml`.
+pub fn openapi_yaml() -> String {
+    ApiDoc::openapi()
+        .to_yaml()
+        .expect("the OpenAPI description serialises")
+}

@@ -1,0 +1,195 @@
+//! `GET /api/jobs/{id}/stream`: the websocket of docs/wire.md. Each connection reads the
+//! job's shared sample buffer from its own cursor, so it first replays what was computed,
+//! then follows live, then sends the final frame. It holds at most one frame at a time and
+//! never blocks the run or other clients; a client that stops reading is dropped.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
+use axum::response::Response;
+use futures::{SinkExt, StreamExt};
+use tokio::sync::watch;
+
+use super::error::{ApiError, ErrorBody, JobId};
+use super::wire::{samples_frame, EnsembleProgressFrame, FinalFrame, HelloFrame, JobView};
+use super::AppState;
+use crate::jobs::{JobRecord, LiveJob, SampleBuffer};
+use crate::sim;
+
+/// The largest number of samples in one frame.
+pub const MAX_BATCH: usize = 1000;
+/// A client that does not take a frame within this time is disconnected.
+const SEND_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Where a stream reads from: a job in memory, or one that ended and was loaded.
+enum Source {
+    Live(Arc<LiveJob>),
+    Stored(Box<JobRecord>, Arc<SampleBuffer>),
+}
+
+impl Source {
+    fn buffer(&self) -> &SampleBuffer {
+        match self {
+            Source::Live(job) => &job.samples,
+            Source::Stored(_, buffer) => buffer,
+        }
+    }
+
+    fn record(&self) -> JobRecord {
+        match self {
+            Source::Live(job) => job.snapshot(true),
+            Source::Stored(record, _) => (**record).clone(),
+        }
+    }
+}
+
+/// Stream a job over a websocket: `hello`, then `samples` frames from sample 0 with no gap
+/// or repeat, `ensemble_progress` frames for ensembles, and one `final` frame.
+#[utoipa::path(get, path = "/api/jobs/{id}/stream", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses(
+        (status = 101, description = "Switching to the websocket protocol; text frames of type \
+            `hello` (HelloFrame), `samples` (SamplesFrame), `ensemble_progress` \
+            (EnsembleProgressFrame) and `final` (FinalFrame)"),
+        (status = 400, description = "Not a websocket upgrade request", body = ErrorBody),
+        (status = 404, description = "No such job", body = ErrorBody),
+    ))]
+pub async fn stream(
+    State(state): State<AppState>,
+    JobId(id): JobId,
+    upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let source = match state.jobs.live(id) {
+        Some(job) => Source::Live(job),
+        None => match state.jobs.trajectory(id).await? {
+            Some((record, columns)) => {
+                Source::Stored(Box::new(record), Arc::new(SampleBuffer::finished(columns)))
+            }
+            None => return Err(ApiError::job_not_found(id)),
+        },
+    };
+    let upgrade = upgrade.map_err(|rejection| {
+        ApiError::bad_request(format!(
+            "expected a websocket upgrade: {}",
+            rejection.body_text()
+        ))
+    })?;
+    let shutdown = state.jobs.shutdown_signal();
+    Ok(upgrade.on_upgrade(move |socket| async move {
+        if let Err(reason) = follow(socket, source, shutdown).await {
+            tracing::debug!(%id, reason, "stream ended early");
+        }
+    }))
+}
+
+async fn send(
+    sink: &mut futures::stream::SplitSink<WebSocket, Message>,
+    text: String,
+) -> Result<(), &'static str> {
+    match tokio::time::timeout(SEND_TIMEOUT, sink.send(Message::Text(text.into()))).await {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(_)) => Err("the client went away"),
+        Err(_) => Err("the client stopped reading"),
+    }
+}
+
+fn json<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).expect("frames serialise")
+}
+
+async fn follow(
+    socket: WebSocket,
+    source: Source,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<(), &'static str> {
+    let (mut sink, mut incoming) = socket.split();
+    let buffer = source.buffer();
+    let mut changes = buffer.subscribe();
+    let record = source.record();
+    let n = record.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
+    let names = sim::column_names(n);
+    let hello = HelloFrame {
+        kind: "hello".into(),
+        job: JobView::from(record),
+        names: names.clone(),
+    };
+    send(&mut sink, json(&hello)).await?;
+
+    let mut cursor = 0;
+    let mut progress_seen = 0;
+    loop {
+        changes.borrow_and_update();
+        // Read `closed` before the length: once closed, the length is final.
+        let closed = buffer.is_closed();
+        let len = buffer.len();
+        while cursor < len {
+            let end = len.min(cursor + MAX_BATCH);
+            let columns = buffer.read(cursor, end);
+            send(&mut sink, samples_frame(cursor, &names, &columns)).await?;
+            cursor = end;
+        }
+        if let Source::Live(job) = &source {
+            let progress = {
+                let state = job.state();
+                (state.progress_version != progress_seen).then(|| {
+                    progress_seen = state.progress_version;
+                    let (done, runs) = state.runs.unwrap_or((0, 0));
+                    EnsembleProgressFrame {
+                        kind: "ensemble_progress".into(),
+                        done,
+                        runs,
+                        statistics: state.statistics.clone().unwrap_or_default(),
+                    }
+                })
+            };
+            if let Some(frame) = progress {
+                send(&mut sink, json(&frame)).await?;
+            }
+        }
+        if closed {
+            let record = source.record();
+            let last = FinalFrame {
+                kind: "final".into(),
+                status: record.status,
+                summary: record.summary,
+                error: record.error,
+                statistics: record.statistics,
+            };
+            send(&mut sink, json(&last)).await?;
+            let _ = sink.send(Message::Close(None)).await;
+            return Ok(());
+        }
+        if buffer.len() > cursor {
+            continue;
+        }
+        if *shutdown.borrow_and_update() {
+            return going_away(&mut sink).await;
+        }
+        tokio::select! {
+            changed = changes.changed() => {
+                if changed.is_err() {
+                    return Err("the job went away");
+                }
+            }
+            message = incoming.next() => match message {
+                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return Err("the client closed"),
+                Some(Ok(_)) => {}
+            },
+            _ = shutdown.changed() => return going_away(&mut sink).await,
+        }
+    }
+}
+
+async fn going_away(
+    sink: &mut futures::stream::SplitSink<WebSocket, Message>,
+) -> Result<(), &'static str> {
+    let frame = CloseFrame {
+        code: axum::extract::ws::close_code::AWAY,
+        reason: "the server is shutting down".into(),
+    };
+    let _ = sink.send(Message::Close(Some(frame))).await;
+    Err("the server is shutting down")
+}

@@ -1,0 +1,320 @@
+//! The JSON shapes of the API and the websocket (docs/wire.md), with their schemas.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use utoipa::{IntoParams, ToSchema};
+use uuid::Uuid;
+
+use crate::jobs::JobRecord;
+use crate::sim::{SpecInput, Status, Summary, Warning};
+
+/// A job: its spec, state, progress and, once it ended, its summary.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct JobView {
+    pub id: Uuid,
+    pub status: Status,
+    /// The preset the job started from, if any.
+    pub preset: Option<String>,
+    /// RFC 3339, UTC, milliseconds.
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    /// The full resolved spec (presets and overrides applied); absent in listings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spec: Option<SpecInput>,
+    /// Warnings of the feasibility checks (SPEC 2.7).
+    pub warnings: Vec<Warning>,
+    pub progress: Progress,
+    /// The metrics of SPEC 2.6 once the run ended.
+    pub summary: Option<Summary>,
+    /// Ensemble statistics (SPEC 5.5); null for single runs.
+    #[schema(value_type = Option<Object>)]
+    pub statistics: Option<Value>,
+    /// Why a `failed` job failed.
+    pub error: Option<String>,
+}
+
+/// How far a job got.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Progress {
+    /// Time [s] of the last computed sample.
+    pub t: f64,
+    pub t_end: f64,
+    /// Samples computed so far.
+    pub samples: u64,
+    /// Ensemble members done (ensemble jobs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub runs_done: Option<usize>,
+    /// Ensemble members asked for (ensemble jobs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub runs: Option<usize>,
+}
+
+impl From<JobRecord> for JobView {
+    fn from(record: JobRecord) -> JobView {
+        JobView {
+            id: record.id,
+            status: record.status,
+            preset: record.preset,
+            created_at: rfc3339(record.created_at),
+            started_at: record.started_at.map(rfc3339),
+            finished_at: record.finished_at.map(rfc3339),
+            spec: record.spec.map(|spec| (*spec).clone()),
+            warnings: record.warnings,
+            progress: Progress {
+                t: record.last_t.unwrap_or(0.0),
+                t_end: record.t_end,
+                samples: record.samples,
+                runs_done: record.runs.map(|(done, _)| done),
+                runs: record.runs.map(|(_, runs)| runs),
+            },
+            summary: record.summary,
+            statistics: record.statistics,
+            error: record.error,
+        }
+    }
+}
+
+/// A page of jobs, newest first.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct JobList {
+    /// The jobs, without their specs.
+    pub jobs: Vec<JobView>,
+    /// Jobs in the database.
+    pub total: u64,
+}
+
+/// Paging of `GET /api/jobs`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct ListQuery {
+    /// At most this many jobs (default 50, at most 1000).
+    pub limit: Option<u32>,
+    /// Skip this many of the newest jobs first (default 0).
+    pub offset: Option<u32>,
+}
+
+/// The format of a trajectory.
+#[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum TrajectoryFormat {
+    #[default]
+    Json,
+    Csv,
+}
+
+/// Options of `GET /api/jobs/{id}/trajectory`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct TrajectoryQuery {
+    /// `json` (default) or `csv`.
+    pub format: Option<TrajectoryFormat>,
+}
+
+/// A trajectory as named columns, one value per recorded sample.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Trajectory {
+    /// Column names in order: t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u.
+    pub names: Vec<String>,
+    /// One array per name.
+    #[schema(value_type = Object)]
+    pub columns: Value,
+}
+
+/// A job body: a full spec, or a preset with a merge patch (documentation only; the
+/// handlers read the body as JSON and resolve it with `sim::prepare`).
+#[allow(dead_code)]
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum JobRequest {
+    Preset(PresetJob),
+    Spec(SpecInput),
+}
+
+/// A preset with overrides.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PresetJob {
+    /// A preset name (see `GET /api/presets`).
+    pub preset: String,
+    /// A JSON merge patch (RFC 7386) applied to the preset's spec.
+    #[schema(value_type = Option<Object>)]
+    pub overrides: Option<Value>,
+}
+
+/// The answer of `POST /api/validate`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Validated {
+    /// The full resolved spec.
+    pub spec: SpecInput,
+    pub warnings: Vec<Warning>,
+}
+
+/// A preset in the list.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct PresetInfo {
+    pub name: String,
+    pub description: String,
+}
+
+/// `GET /api/presets`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct PresetList {
+    pub presets: Vec<PresetInfo>,
+}
+
+/// `GET /api/presets/{name}`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct PresetDetail {
+    pub name: String,
+    pub description: String,
+    pub spec: SpecInput,
+}
+
+/// `GET /api/health`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Health {
+    /// `ok`, or `shutting_down`.
+    pub status: String,
+    pub version: String,
+    pub workers: usize,
+    pub running: usize,
+    pub queue_depth: usize,
+    pub queue_capacity: usize,
+}
+
+/// Websocket frame 1: once, first.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct HelloFrame {
+    /// `hello`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    pub job: JobView,
+    pub names: Vec<String>,
+}
+
+/// Websocket frame 2: samples `start`, `start + 1`, ... in column batches, in order, with
+/// no gap and no repeat.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SamplesFrame {
+    /// `samples`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    pub start: u64,
+    /// One array per column name, all of the same length.
+    #[schema(value_type = Object)]
+    pub columns: Value,
+}
+
+/// Websocket frame of ensemble jobs: how many members are done, and the statistics so far.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct EnsembleProgressFrame {
+    /// `ensemble_progress`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    pub done: usize,
+    pub runs: usize,
+    #[schema(value_type = Object)]
+    pub statistics: Value,
+}
+
+/// Websocket frame 3: once, last; then the server closes the socket.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct FinalFrame {
+    /// `final`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    pub status: Status,
+    pub summary: Option<Summary>,
+    pub error: Option<String>,
+    /// Ensemble statistics; null for single runs.
+    #[schema(value_type = Option<Object>)]
+    pub statistics: Option<Value>,
+}
+
+/// Writes `{"name": [values...], ...}` in column order; non-finite numbers become null.
+pub fn write_columns(out: &mut Vec<u8>, names: &[String], columns: &[Vec<f64>]) {
+    out.push(b'{');
+    for (k, (name, column)) in names.iter().zip(columns).enumerate() {
+        if k > 0 {
+            out.push(b',');
+        }
+        serde_json::to_writer(&mut *out, name).expect("write to a Vec");
+        out.push(b':');
+        serde_json::to_writer(&mut *out, column).expect("write to a Vec");
+    }
+    out.push(b'}');
+}
+
+/// A `samples` frame, written directly (the columns can be large).
+pub fn samples_frame(start: usize, names: &[String], columns: &[Vec<f64>]) -> String {
+    let samples = columns.first().map_or(0, Vec::len);
+    let mut out = Vec::with_capacity(64 + samples * columns.len() * 20);
+    out.extend_from_slice(
+        format!("{{\"type\":\"samples\",\"start\":{start},\"columns\":").as_bytes(),
+    );
+    write_columns(&mut out, names, columns);
+    out.push(b'}');
+    String::from_utf8(out).expect("JSON is UTF-8")
+}
+
+/// A trajectory body `{"names": [...], "columns": {...}}`.
+pub fn trajectory_json(names: &[String], columns: &[Vec<f64>]) -> Vec<u8> {
+    let samples = columns.first().map_or(0, Vec::len);
+    let mut out = Vec::with_capacity(64 + samples * columns.len() * 20);
+    out.extend_from_slice(b"{\"names\":");
+    serde_json::to_writer(&mut out, names).expect("write to a Vec");
+    out.extend_from_slice(b",\"columns\":");
+    write_columns(&mut out, names, columns);
+    out.push(b'}');
+    out
+}
+
+/// Milliseconds since the Unix epoch as RFC 3339 in UTC with milliseconds.
+pub fn rfc3339(ms: i64) -> String {
+    let seconds = ms.div_euclid(1000);
+    let millis = ms.rem_euclid(1000);
+    let days = seconds.div_euclid(86_400);
+    let second_of_day = seconds.rem_euclid(86_400);
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let day_of_era = z - era * 146_097;
+    let year_of_era =
+        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let mp = (5 * day_of_year + 2) / 153;
+    let day = day_of_year - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = year_of_era + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{millis:03}Z",
+        second_of_day / 3600,
+        second_of_day / 60 % 60,
+        second_of_day % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rfc3339_matches_known_dates() {
+        assert_eq!(rfc3339(0), "1970-01-01T00:00:00.000Z");
+        // 2000-02-29 is a leap day of a century divisible by 400.
+        assert_eq!(rfc3339(951_782_400_000), "2000-02-29T00:00:00.000Z");
+        assert_eq!(rfc3339(1_797_058_800_123), "2026-12-12T07:00:00.123Z");
+        assert_eq!(rfc3339(-1), "1969-12-31T23:59:59.999Z");
+    }
+
+    #[test]
+    fn columns_keep_their_order_and_null_non_finite_values() {
+        let names = vec!["t".to_string(), "a".to_string()];
+        let text = samples_frame(3, &names, &[vec![0.5, 1.0], vec![f64::NAN, -2.0]]);
+        assert_eq!(
+            text,
+            r#"{"type":"samples","start":3,"columns":{"t":[0.5,1.0],"a":[null,-2.0]}}"#
+        );
+    }
+}

@@ -1,0 +1,230 @@
+//! A job in memory while it is queued or running: its shared sample buffer, its state and
+//! the signals that stop it.
+//!
+//! The worker appends samples to one buffer per job; every reader (websocket, trajectory
+//! request) keeps its own cursor into it and waits on a `watch` channel for more. Readers
+//! never hold the lock while they send, so a slow reader never slows the run or anyone else.
+
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, RwLock};
+
+use serde_json::Value;
+use tokio::sync::watch;
+use uuid::Uuid;
+
+use super::store::{Columns, JobRecord};
+use crate::sim::{Spec, Status, Summary};
+
+/// The samples of one run, column by column, appended by one writer and read by many.
+#[derive(Debug)]
+pub struct SampleBuffer {
+    columns: RwLock<Vec<Vec<f64>>>,
+    /// Samples published so far; readers read up to here.
+    len: AtomicUsize,
+    /// Set once the job has its final state: no sample follows.
+    closed: AtomicBool,
+    /// Bumped on every publication, close and progress change.
+    changed: watch::Sender<u64>,
+}
+
+impl SampleBuffer {
+    /// An empty buffer of `columns` columns with room for `capacity` samples.
+    pub fn new(columns: usize, capacity: usize) -> SampleBuffer {
+        SampleBuffer {
+            columns: RwLock::new(vec![Vec::with_capacity(capacity); columns]),
+            len: AtomicUsize::new(0),
+            closed: AtomicBool::new(false),
+            changed: watch::Sender::new(0),
+        }
+    }
+
+    /// A closed buffer holding a stored trajectory.
+    pub fn finished(columns: Columns) -> SampleBuffer {
+        let len = columns.samples();
+        SampleBuffer {
+            columns: RwLock::new(columns.0),
+            len: AtomicUsize::new(len),
+            closed: AtomicBool::new(true),
+            changed: watch::Sender::new(0),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len.load(Ordering::Acquire)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn is_closed(&self) -> bool {
+        self.closed.load(Ordering::Acquire)
+    }
+
+    pub fn subscribe(&self) -> watch::Receiver<u64> {
+        self.changed.subscribe()
+    }
+
+    /// Appends the samples of `pending` (column-major) and wakes the readers.
+    pub fn append(&self, pending: &mut [Vec<f64>]) {
+        let added = pending.first().map_or(0, Vec::len);
+        if added == 0 {
+            return;
+        }
+        {
+            let mut columns = self.columns.write().expect("sample buffer lock");
+            for (column, new) in columns.iter_mut().zip(pending.iter_mut()) {
+                column.append(new);
+            }
+        }
+        self.len.fetch_add(added, Ordering::AcqRel);
+        self.notify();
+    }
+
+    /// Marks the end of the samples; the job's final state must be set before.
+    pub fn close(&self) {
+        self.closed.store(true, Ordering::Release);
+        self.notify();
+    }
+
+    pub fn notify(&self) {
+        self.changed.send_modify(|version| *version += 1);
+    }
+
+    /// Copies samples `from..to` of every column.
+    pub fn read(&self, from: usize, to: usize) -> Vec<Vec<f64>> {
+        let columns = self.columns.read().expect("sample buffer lock");
+        columns.iter().map(|c| c[from..to].to_vec()).collect()
+    }
+
+    /// The time of the last published sample (column 0 is t).
+    pub fn last_t(&self) -> Option<f64> {
+        let len = self.len();
+        if len == 0 {
+            return None;
+        }
+        let columns = self.columns.read().expect("sample buffer lock");
+        columns.first().and_then(|t| t.get(len - 1).copied())
+    }
+
+    /// Every published sample.
+    pub fn snapshot(&self) -> Columns {
+        let len = self.len();
+        Columns(self.read(0, len))
+    }
+}
+
+/// Why a running job is asked to stop.
+pub const STOP_NONE: u8 = 0;
+/// The user cancelled it (`DELETE`): it ends `cancelled` and keeps its samples.
+pub const STOP_CANCEL: u8 = 1;
+/// The server is shutting down: it ends `interrupted` and runs again on the next start.
+pub const STOP_INTERRUPT: u8 = 2;
+
+/// A spec with `ensemble` or `compare` runs as an ensemble (one member without `ensemble`).
+pub fn is_ensemble(spec: &Spec) -> bool {
+    spec.input.ensemble.is_some() || spec.input.compare.as_ref().is_some_and(|c| !c.is_empty())
+}
+
+/// The mutable part of a live job.
+#[derive(Debug, Clone)]
+pub struct JobState {
+    pub status: Status,
+    pub started_at: Option<i64>,
+    pub finished_at: Option<i64>,
+    pub summary: Option<Summary>,
+    pub statistics: Option<Value>,
+    pub error: Option<String>,
+    pub attempts: u32,
+    /// Ensemble members done and asked for.
+    pub runs: Option<(usize, usize)>,
+    /// Bumped on each ensemble progress report.
+    pub progress_version: u64,
+}
+
+/// A queued or running job.
+#[derive(Debug)]
+pub struct LiveJob {
+    /// The fixed part of the record (id, preset, spec, warnings, times of creation).
+    pub record: JobRecord,
+    /// The checked spec the worker runs.
+    pub spec: Arc<Spec>,
+    pub samples: SampleBuffer,
+    pub state: Mutex<JobState>,
+    /// Why the run should stop: [`STOP_NONE`], [`STOP_CANCEL`] or [`STOP_INTERRUPT`].
+    pub stop: AtomicU8,
+    /// Set with `stop`, for code that takes a plain flag (ensembles).
+    pub halt: AtomicBool,
+}
+
+impl LiveJob {
+    pub fn new(record: JobRecord, spec: Spec) -> LiveJob {
+        let columns = crate::sim::column_names(spec.n).len();
+        let capacity = if is_ensemble(&spec) {
+            0
+        } else {
+            spec.sample_count() as usize
+        };
+        let state = JobState {
+            status: Status::Queued,
+            started_at: None,
+            finished_at: None,
+            summary: None,
+            statistics: None,
+            error: None,
+            attempts: record.attempts,
+            runs: is_ensemble(&spec).then(|| (0, super::ensemble::member_count(&spec))),
+            progress_version: 0,
+        };
+        LiveJob {
+            record,
+            spec: Arc::new(spec),
+            samples: SampleBuffer::new(columns, capacity),
+            state: Mutex::new(state),
+            stop: AtomicU8::new(STOP_NONE),
+            halt: AtomicBool::new(false),
+        }
+    }
+
+    /// Asks the run to stop at its next sample. A cancel does not override an interrupt,
+    /// nor the reverse: the first reason holds.
+    pub fn request_stop(&self, reason: u8) {
+        let _ = self
+            .stop
+            .compare_exchange(STOP_NONE, reason, Ordering::AcqRel, Ordering::Acquire);
+        self.halt.store(true, Ordering::Release);
+    }
+
+    /// True for ensembles and comparisons, which run through `jobs::ensemble`.
+    pub fn is_ensemble(&self) -> bool {
+        is_ensemble(&self.spec)
+    }
+
+    pub fn id(&self) -> Uuid {
+        self.record.id
+    }
+
+    pub fn state(&self) -> std::sync::MutexGuard<'_, JobState> {
+        self.state.lock().expect("job state lock")
+    }
+
+    /// The job as a record, with the current state and progress.
+    pub fn snapshot(&self, with_spec: bool) -> JobRecord {
+        let state = self.state().clone();
+        let mut record = self.record.clone();
+        if !with_spec {
+            record.spec = None;
+        }
+        record.status = state.status;
+        record.started_at = state.started_at;
+        record.finished_at = state.finished_at;
+        record.summary = state.summary;
+        record.statistics = state.statistics;
+        record.error = state.error;
+        record.attempts = state.attempts;
+        record.samples = self.samples.len() as u64;
+        record.last_t = self.samples.last_t();
+        record.runs = state.runs;
+        record
+    }
+}

@@ -1,0 +1,346 @@
+//! Job storage: an embedded SQLite database in the data folder, created with its
+//! migrations on first start. Trajectories are one BLOB of little-endian f64 columns.
+
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use serde_json::Value;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{Row, SqlitePool};
+use uuid::Uuid;
+
+use crate::sim::{SpecInput, Status, Summary, Warning};
+
+/// What the store knows about one job. The spec is absent in listings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobRecord {
+    pub id: Uuid,
+    pub status: Status,
+    pub preset: Option<String>,
+    /// Milliseconds since the Unix epoch.
+    pub created_at: i64,
+    pub started_at: Option<i64>,
+    pub finished_at: Option<i64>,
+    pub spec: Option<std::sync::Arc<SpecInput>>,
+    pub warnings: Vec<Warning>,
+    pub t_end: f64,
+    pub summary: Option<Summary>,
+    pub statistics: Option<Value>,
+    pub error: Option<String>,
+    pub attempts: u32,
+    /// Samples computed so far.
+    pub samples: u64,
+    /// Time of the last computed sample.
+    pub last_t: Option<f64>,
+    /// Ensemble members done and asked for, for ensemble jobs.
+    pub runs: Option<(usize, usize)>,
+}
+
+/// A stored trajectory: the columns of `sim::column_names`, one value per sample.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Columns(pub Vec<Vec<f64>>);
+
+impl Columns {
+    pub fn samples(&self) -> usize {
+        self.0.first().map_or(0, Vec::len)
+    }
+
+    /// Column after column, little-endian f64.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut bytes = Vec::with_capacity(self.0.len() * self.samples() * 8);
+        for column in &self.0 {
+            for value in column {
+                bytes.extend_from_slice(&value.to_le_bytes());
+            }
+        }
+        bytes
+    }
+
+    pub fn decode(columns: usize, samples: usize, bytes: &[u8]) -> Option<Columns> {
+        if bytes.len() != columns * samples * 8 {
+            return None;
+        }
+        let values: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|chunk| f64::from_le_bytes(chunk.try_into().expect("8 bytes")))
+            .collect();
+        if samples == 0 {
+            return Some(Columns(vec![Vec::new(); columns]));
+        }
+        Some(Columns(
+            values.chunks(samples).map(<[f64]>::to_vec).collect(),
+        ))
+    }
+}
+
+/// How a job ended, as the store records it.
+#[derive(Debug, Clone)]
+pub struct Finish<'a> {
+    pub status: Status,
+    pub finished_at: Option<i64>,
+    pub summary: Option<&'a Summary>,
+    pub statistics: Option<&'a Value>,
+    pub error: Option<&'a str>,
+    pub attempts: u32,
+    pub samples: u64,
+    pub last_t: Option<f64>,
+    /// Stored when present; an interrupted job keeps none, since it will run again.
+    pub trajectory: Option<&'a Columns>,
+}
+
+/// The database of jobs.
+#[derive(Debug, Clone)]
+pub struct Store {
+    pool: SqlitePool,
+}
+
+fn json_text<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).expect("serialisable")
+}
+
+const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
+     t_end, summary, statistics, error, attempts, samples, last_t";
+
+impl Store {
+    /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
+    pub async fn open(data: &Path) -> anyhow::Result<Store> {
+        std::fs::create_dir_all(data)
+            .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
+        let options = SqliteConnectOptions::from_str("sqlite:")?
+            .filename(data.join("jobs.sqlite"))
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Normal)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_secs(10));
+        let pool = SqlitePoolOptions::new()
+            .max_connections(4)
+            .connect_with(options)
+            .await
+            .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", data.display()))?;
+        sqlx::migrate!()
+            .run(&pool)
+            .await
+            .map_err(|e| anyhow::anyhow!("migrating the database: {e}"))?;
+        Ok(Store { pool })
+    }
+
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+
+    pub async fn insert(&self, job: &JobRecord) -> sqlx::Result<()> {
+        let spec = job.spec.as_ref().expect("a new job has its spec");
+        sqlx::query(
+            "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(job.id.to_string())
+        .bind(job.status.as_str())
+        .bind(job.preset.as_deref())
+        .bind(job.created_at)
+        .bind(json_text(&**spec))
+        .bind(json_text(&job.warnings))
+        .bind(job.t_end)
+        .bind(job.attempts as i64)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    /// Records the start of a run; `attempts` counts this one.
+    pub async fn mark_running(&self, id: Uuid, started_at: i64, attempts: u32) -> sqlx::Result<()> {
+        sqlx::query(
+            "UPDATE jobs SET status = 'running', started_at = ?, attempts = ? WHERE id = ?",
+        )
+        .bind(started_at)
+        .bind(attempts as i64)
+        .bind(id.to_string())
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    /// Puts a job back in the queue (after a restart or a failed attempt).
+    pub async fn mark_queued(&self, id: Uuid) -> sqlx::Result<()> {
+        sqlx::query(
+            "UPDATE jobs SET status = 'queued', started_at = NULL, samples = 0, last_t = NULL \
+             WHERE id = ?",
+        )
+        .bind(id.to_string())
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    /// Stores how a job ended, with its trajectory, in one transaction.
+    pub async fn finish(&self, id: Uuid, finish: &Finish<'_>) -> sqlx::Result<()> {
+        let mut transaction = self.pool.begin().await?;
+        sqlx::query(
+            "UPDATE jobs SET status = ?, finished_at = ?, summary = ?, statistics = ?, error = ?, \
+             attempts = ?, samples = ?, last_t = ? WHERE id = ?",
+        )
+        .bind(finish.status.as_str())
+        .bind(finish.finished_at)
+        .bind(finish.summary.map(json_text))
+        .bind(finish.statistics.map(json_text))
+        .bind(finish.error)
+        .bind(finish.attempts as i64)
+        .bind(finish.samples as i64)
+        .bind(finish.last_t)
+        .bind(id.to_string())
+        .execute(&mut *transaction)
+        .await?;
+        if let Some(columns) = finish.trajectory {
+            sqlx::query(
+                "INSERT OR REPLACE INTO trajectories (job_id, columns, samples, data) \
+                 VALUES (?, ?, ?, ?)",
+            )
+            .bind(id.to_string())
+            .bind(columns.0.len() as i64)
+            .bind(columns.samples() as i64)
+            .bind(columns.encode())
+            .execute(&mut *transaction)
+            .await?;
+        }
+        transaction.commit().await?;
+        Ok(())
+    }
+
+    /// One job with its spec.
+    pub async fn get(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
+        let row = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "SELECT {LIST_COLUMNS}, spec FROM jobs WHERE id = ?"
+        )))
+        .bind(id.to_string())
+        .fetch_optional(&self.pool)
+        .await?;
+        row.map(|row| record(&row, true)).transpose()
+    }
+
+    /// A page of jobs, newest first, without their specs; and the total count.
+    pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+        let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "SELECT {LIST_COLUMNS} FROM jobs ORDER BY seq DESC LIMIT ? OFFSET ?"
+        )))
+        .bind(limit as i64)
+        .bind(offset as i64)
+        .fetch_all(&self.pool)
+        .await?;
+        let total: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs")
+            .fetch_one(&self.pool)
+            .await?;
+        let jobs = rows
+            .iter()
+            .map(|row| record(row, false))
+            .collect::<sqlx::Result<_>>()?;
+        Ok((jobs, total as u64))
+    }
+
+    /// Jobs that have not ended (queued, running or interrupted), oldest first, with specs.
+    pub async fn unfinished(&self) -> sqlx::Result<Vec<JobRecord>> {
+        let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "SELECT {LIST_COLUMNS}, spec FROM jobs \
+             WHERE status IN ('queued', 'running', 'interrupted') ORDER BY seq"
+        )))
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(|row| record(row, true)).collect()
+    }
+
+    /// The number of jobs in each status.
+    pub async fn count_by_status(&self) -> sqlx::Result<Vec<(String, u64)>> {
+        let rows = sqlx::query("SELECT status, COUNT(*) AS count FROM jobs GROUP BY status")
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter()
+            .map(|row| {
+                Ok((
+                    row.try_get("status")?,
+                    row.try_get::<i64, _>("count")? as u64,
+                ))
+            })
+            .collect()
+    }
+
+    pub async fn trajectory(&self, id: Uuid) -> sqlx::Result<Option<Columns>> {
+        let row = sqlx::query("SELECT columns, samples, data FROM trajectories WHERE job_id = ?")
+            .bind(id.to_string())
+            .fetch_optional(&self.pool)
+            .await?;
+        let Some(row) = row else { return Ok(None) };
+        let columns: i64 = row.try_get("columns")?;
+        let samples: i64 = row.try_get("samples")?;
+        let data: Vec<u8> = row.try_get("data")?;
+        Columns::decode(columns as usize, samples as usize, &data)
+            .map(Some)
+            .ok_or_else(|| sqlx::Error::Decode("trajectory blob of the wrong size".into()))
+    }
+}
+
+fn decode_json<T: serde::de::DeserializeOwned>(text: &str, column: &str) -> sqlx::Result<T> {
+    serde_json::from_str(text).map_err(|e| sqlx::Error::ColumnDecode {
+        index: column.to_string(),
+        source: Box::new(e),
+    })
+}
+
+fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRecord> {
+    let id: String = row.try_get("id")?;
+    let status: String = row.try_get("status")?;
+    let decode_error = |what: String| sqlx::Error::Decode(what.into());
+    let summary: Option<String> = row.try_get("summary")?;
+    let statistics: Option<String> = row.try_get("statistics")?;
+    let warnings: String = row.try_get("warnings")?;
+    let spec = if with_spec {
+        let text: String = row.try_get("spec")?;
+        Some(std::sync::Arc::new(decode_json::<SpecInput>(
+            &text, "spec",
+        )?))
+    } else {
+        None
+    };
+    let runs = None;
+    Ok(JobRecord {
+        id: Uuid::parse_str(&id).map_err(|e| decode_error(format!("job id `{id}`: {e}")))?,
+        status: Status::parse(&status)
+            .ok_or_else(|| decode_error(format!("job status `{status}`")))?,
+        preset: row.try_get("preset")?,
+        created_at: row.try_get("created_at")?,
+        started_at: row.try_get("started_at")?,
+        finished_at: row.try_get("finished_at")?,
+        spec,
+        warnings: decode_json(&warnings, "warnings")?,
+        t_end: row.try_get("t_end")?,
+        summary: summary
+            .map(|text| decode_json(&text, "summary"))
+            .transpose()?,
+        statistics: statistics
+            .map(|text| decode_json(&text, "statistics"))
+            .transpose()?,
+        error: row.try_get("error")?,
+        attempts: row.try_get::<i64, _>("attempts")? as u32,
+        samples: row.try_get::<i64, _>("samples")? as u64,
+        last_t: row.try_get("last_t")?,
+        runs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trajectory_blob_round_trips() {
+        let columns = Columns(vec![
+            vec![0.0, 0.5, -1.25],
+            vec![1e300, f64::MIN_POSITIVE, 3.0],
+        ]);
+        let bytes = columns.encode();
+        assert_eq!(bytes.len(), 2 * 3 * 8);
+        assert_eq!(Columns::decode(2, 3, &bytes), Some(columns));
+        assert_eq!(Columns::decode(2, 2, &bytes), None);
+        assert_eq!(Columns::decode(3, 0, &[]), Some(Columns(vec![vec![]; 3])));
+    }
+}
