@@ -107,6 +107,8 @@ test('running example1 draws all five plots with every streamed point and the AP
   const [pngDl] = await Promise.all([page.waitForEvent('download'), page.click('.plot-card[data-plot="z1"] button:has-text("PNG")')]);
   assert.match(pngDl.suggestedFilename(), /\.png$/);
   const png = fs.readFileSync(await pngDl.path());
+  fs.mkdirSync(path.join(repoRoot, 'tests/browser/output'), { recursive: true });
+  await pngDl.saveAs(path.join(repoRoot, 'tests/browser/output/02c-exported-z1.png'));
   assert.equal(png.subarray(1, 4).toString(), 'PNG');
   // History lists the run.
   await page.waitForSelector(`#history-table tr[data-job="${id}"]`);
@@ -168,6 +170,26 @@ test('a slow run plots live while it streams, and the form stays responsive', as
   assert.ok(partial.some((st) => st.width !== '0%' && st.width !== '100%'), 'the progress bar moves');
   const redraws = await page.evaluate(() => window.__backstep.redraws());
   assert.ok(redraws >= partial.length, `redraws ${redraws}`);
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('a running job can be cancelled from the page', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  await page.fill('[data-path="sim.dt"]', '0.00001');
+  await page.waitForFunction(() => window.__backstep.state.spec.sim.dt === 0.00001);
+  await page.click('#run');
+  await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 50 && !r.final; }, null, { timeout: 60_000 });
+  await page.click('#run-actions button:has-text("Cancel")');
+  await waitFinal(page);
+  const st = await page.evaluate(() => ({ status: window.__backstep.state.run.status, samples: window.__backstep.state.run.samples, id: window.__backstep.state.run.id }));
+  assert.equal(st.status, 'cancelled');
+  assert.ok(st.samples < 5001);
+  assert.match(await page.innerText('#banner'), /cancelled/);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${st.id}`);
+  assert.equal(job.status, 'cancelled');
   assert.deepEqual(page.problems, []);
   await page.context().close();
 });
