@@ -58,6 +58,9 @@ pub struct Fault {
     /// omega(t, x), compiled against the same environment.
     pub bias: Expression,
     pub hysteresis_before_onset: bool,
+    /// kappa(t_k) for every step k of the run, when the run is short enough to tabulate
+    /// it (kappa depends on t alone; the values are those of `effectiveness` at t_k).
+    pub kappa_table: Option<std::sync::Arc<[f64]>>,
 }
 
 /// Hysteresis state and fault model together.
@@ -88,10 +91,18 @@ impl Actuator {
         }
     }
 
-    /// Moves the hysteresis from the previous v to `v` and returns (rho, u) at time `t`;
-    /// `env` is `[t, x1, .., xn, u]` with the current t and x (its u slot is unused here).
+    /// Moves the hysteresis from the previous v to `v` and returns (rho, u) at step `step`,
+    /// time `t`; `env` is `[t, x1, .., xn, u]` with the current t and x (its u slot is
+    /// unused here).
     #[inline]
-    pub fn apply(&self, state: &mut ActuatorState, v: f64, t: f64, env: &[f64]) -> (f64, f64) {
+    pub fn apply(
+        &self,
+        state: &mut ActuatorState,
+        v: f64,
+        step: u64,
+        t: f64,
+        env: &[f64],
+    ) -> (f64, f64) {
         let rho = match &self.hysteresis {
             Hysteresis::Backlash(b) => b.update(state.rho, state.v_prev, v),
             Hysteresis::None => v,
@@ -107,7 +118,13 @@ impl Actuator {
                     v
                 }
             }
-            Some(fault) => fault.effectiveness.eval(env) * rho + fault.bias.eval(env),
+            Some(fault) => {
+                let kappa = match &fault.kappa_table {
+                    Some(table) => table[step as usize],
+                    None => fault.effectiveness.eval(env),
+                };
+                kappa * rho + fault.bias.eval(env)
+            }
         };
         (rho, u)
     }

@@ -66,6 +66,9 @@ pub struct Controller {
     pub kb: Vec<f64>,
     pub networks: Vec<Network>,
     pub inputs: Vec<Vec<Signal>>,
+    /// For input k of network i, an earlier (network, input) with the same signal and the
+    /// same grid axis, whose per-axis sum this step can reuse.
+    shared_axis: Vec<Vec<Option<(usize, usize)>>>,
 }
 
 /// Everything the controller computes in one evaluation.
@@ -81,7 +84,12 @@ pub struct ControlOutput {
     pub theta_dot: Vec<f64>,
     /// kb_i - |z_i| for each i.
     pub margin: Vec<f64>,
+    /// Per-axis sums of the grid networks this step, MAX_INPUTS slots per network.
+    axis_sums: Vec<f64>,
 }
+
+/// The largest number of inputs of one network.
+pub const MAX_INPUTS: usize = 16;
 
 impl ControlOutput {
     pub fn new(n: usize) -> ControlOutput {
@@ -91,6 +99,7 @@ impl ControlOutput {
             v: 0.0,
             theta_dot: vec![0.0; n],
             margin: vec![0.0; n],
+            axis_sums: vec![0.0; n * MAX_INPUTS],
         }
     }
 }
@@ -104,17 +113,41 @@ pub struct BarrierCrossed {
     pub kb: f64,
 }
 
-/// The odd-root power sign(z) |z|^p.
-#[inline]
-pub fn pw(z: f64, p: f64) -> f64 {
-    if p == 1.0 {
-        z
-    } else {
-        z.signum() * z.abs().powf(p)
-    }
-}
-
 impl Controller {
+    /// A controller with its gains, networks and the signals feeding each network.
+    pub fn new(
+        beta: f64,
+        gains: [Vec<f64>; 4],
+        networks: Vec<Network>,
+        inputs: Vec<Vec<Signal>>,
+    ) -> Controller {
+        let [lambda, sigma, gamma, kb] = gains;
+        let mut shared_axis = Vec::new();
+        for (i, signals) in inputs.iter().enumerate() {
+            let row = signals
+                .iter()
+                .map(|signal| {
+                    (0..i).find_map(|j| {
+                        let same = networks[i].is_grid() && networks[j].same_axes(&networks[i]);
+                        let m = inputs[j].iter().position(|s| s == signal)?;
+                        same.then_some((j, m))
+                    })
+                })
+                .collect();
+            shared_axis.push(row);
+        }
+        Controller {
+            beta,
+            lambda,
+            sigma,
+            gamma,
+            kb,
+            networks,
+            inputs,
+            shared_axis,
+        }
+    }
+
     /// Evaluates the whole law at one instant from x, theta and the reference, filling
     /// `out`. Stops at the first channel whose error has reached its barrier.
     #[inline]
@@ -128,7 +161,7 @@ impl Controller {
         let n = x.len();
         let finite_power = 4.0 * self.beta - 3.0;
         let barrier_power = 1.0 - self.beta;
-        let mut inputs = [0.0f64; 16];
+        let mut inputs = [0.0f64; MAX_INPUTS];
         out.z[0] = x[0] - reference.yd;
         for i in 0..n {
             let z = out.z[i];
@@ -142,27 +175,53 @@ impl Controller {
             let kb2 = kb * kb;
             let d = kb2 * kb2 - z2 * z2;
             let signals = &self.inputs[i];
-            for (slot, signal) in inputs.iter_mut().zip(signals) {
-                *slot = match *signal {
-                    Signal::X(k) => x[k],
-                    Signal::Yd => reference.yd,
-                    Signal::YdDot => reference.yd_dot,
-                    Signal::YdDdot => reference.yd_ddot,
-                    Signal::Theta(k) => theta[k],
-                    Signal::Z(k) => out.z[k],
-                };
-            }
-            let p = self.networks[i].norm_sq(&inputs[..signals.len()]);
-            let gamma2 = self.gamma[i] * self.gamma[i];
-            let finite_time = if barrier_power == 0.0 {
-                self.lambda[i] * pw(z, finite_power)
+            let network = &self.networks[i];
+            let value_of = |signal: Signal, z: &[f64]| match signal {
+                Signal::X(k) => x[k],
+                Signal::Yd => reference.yd,
+                Signal::YdDot => reference.yd_dot,
+                Signal::YdDdot => reference.yd_ddot,
+                Signal::Theta(k) => theta[k],
+                Signal::Z(k) => z[k],
+            };
+            let p = if network.is_grid() {
+                // Factorised norm; an axis already summed this step for an earlier network
+                // with the same signal and grid is reused.
+                let mut product = 1.0;
+                for (k, &signal) in signals.iter().enumerate() {
+                    let sum = match self.shared_axis[i][k] {
+                        Some((j, m)) => out.axis_sums[j * MAX_INPUTS + m],
+                        None => network.grid_axis_sum(value_of(signal, &out.z)),
+                    };
+                    out.axis_sums[i * MAX_INPUTS + k] = sum;
+                    product *= sum;
+                }
+                product
             } else {
-                self.lambda[i] * pw(z, finite_power) * d.powf(barrier_power)
+                for (slot, &signal) in inputs.iter_mut().zip(signals) {
+                    *slot = value_of(signal, &out.z);
+                }
+                network.norm_sq(&inputs[..signals.len()])
+            };
+            let gamma2 = self.gamma[i] * self.gamma[i];
+            // lambda_i pw(z, 4 beta - 3) D^(1 - beta), from logarithms: cheaper than two
+            // powers, and ln D serves the D^(1/3) of (30)/(45) too.
+            let ln_d = if barrier_power == 0.0 { 0.0 } else { d.ln() };
+            let finite_time = if barrier_power == 0.0 {
+                self.lambda[i] * z
+            } else {
+                let magnitude = (finite_power * z.abs().ln() + barrier_power * ln_d).exp();
+                self.lambda[i] * if z < 0.0 { -magnitude } else { magnitude }
             };
             // Eqs. (30)/(45): alpha_i; eq. (65): v is the same without the last term.
             let mut law = -finite_time - z3 / (2.0 * d) - z3 * theta[i] * p / (2.0 * gamma2 * d);
             if i + 1 < n {
-                law -= 3.0 * z / (4.0 * d.cbrt());
+                let cube_root = if barrier_power == 0.0 {
+                    d.cbrt()
+                } else {
+                    (ln_d * (1.0 / 3.0)).exp()
+                };
+                law -= 3.0 * z / (4.0 * cube_root);
                 out.alpha[i] = law;
                 out.z[i + 1] = x[i + 1] - law;
             } else {
@@ -200,21 +259,23 @@ mod tests {
         let by_hand = -6.0 * 0.5f64.powf(4.0 * beta - 3.0) * d.powf(1.0 - beta)
             - 0.125 / (2.0 * d)
             - 3.0 * 0.5 / (4.0 * d.cbrt());
-        let controller = Controller {
+        let controller = Controller::new(
             beta,
-            lambda: vec![6.0, 4.0],
-            sigma: vec![0.01, 0.01],
-            gamma: vec![0.3, 0.3],
-            kb: vec![1.1, 100.0],
-            networks: vec![
+            [
+                vec![6.0, 4.0],
+                vec![0.01, 0.01],
+                vec![0.3, 0.3],
+                vec![1.1, 100.0],
+            ],
+            vec![
                 Network::grid(2, -5.0, 5.0, 7, 2.0),
                 Network::grid(3, -5.0, 5.0, 7, 2.0),
             ],
-            inputs: vec![
+            vec![
                 vec![Signal::X(0), Signal::Yd],
                 vec![Signal::X(0), Signal::X(1), Signal::Theta(0)],
             ],
-        };
+        );
         let mut out = ControlOutput::new(2);
         controller
             .evaluate(&[0.5, 0.5], &[0.0, 0.0], &ReferenceValue::default(), &mut out)

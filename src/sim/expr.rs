@@ -16,6 +16,24 @@ pub struct BackstepOps;
 impl MakeOperators<f64> for BackstepOps {
     fn make<'a>() -> Vec<Operator<'a, f64>> {
         let mut ops = FloatOpsFactory::<f64>::make();
+        // Small whole exponents by repeated multiplication: x^2 is x*x, not powf.
+        ops.retain(|op| op.repr() != "^");
+        ops.push(Operator::make_bin(
+            "^",
+            BinOp {
+                apply: |a: f64, b: f64| {
+                    if b == 2.0 {
+                        a * a
+                    } else if b.fract() == 0.0 && b.abs() <= 16.0 {
+                        a.powi(b as i32)
+                    } else {
+                        a.powf(b)
+                    }
+                },
+                prio: 4,
+                is_commutative: false,
+            },
+        ));
         ops.push(Operator::make_unary("sign", |a: f64| {
             if a > 0.0 {
                 1.0

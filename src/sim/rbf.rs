@@ -25,6 +25,7 @@ pub struct GridAxis {
     pub lo: f64,
     pub spacing: f64,
     pub points: usize,
+    inverse_spacing: f64,
     /// q_m = exp(-a (2m - 1) h^2) for m = 1..points-1 (index m - 1).
     steps: Vec<f64>,
 }
@@ -58,6 +59,7 @@ impl Network {
                 lo,
                 spacing,
                 points: per_axis,
+                inverse_spacing: if spacing > 0.0 { 1.0 / spacing } else { 0.0 },
                 steps,
             }),
         }
@@ -89,6 +91,35 @@ impl Network {
             Centres::Grid(g) => g.points.pow(g.dims as u32),
             Centres::List { dims, values } => values.len() / (*dims).max(1),
         }
+    }
+
+    /// True when both networks are grids with the same width and axes, so that their
+    /// per-axis sums for the same input value are equal.
+    pub fn same_axes(&self, other: &Network) -> bool {
+        match (&self.centres, &other.centres) {
+            (Centres::Grid(a), Centres::Grid(b)) => {
+                self.width == other.width
+                    && a.lo == b.lo
+                    && a.spacing == b.spacing
+                    && a.points == b.points
+            }
+            _ => false,
+        }
+    }
+
+    /// The grid's per-axis sum at one input value (1 for a list network, whose norm is
+    /// not a product).
+    #[inline]
+    pub fn grid_axis_sum(&self, value: f64) -> f64 {
+        match &self.centres {
+            Centres::Grid(g) => self.axis_sum(g, value),
+            Centres::List { .. } => 1.0,
+        }
+    }
+
+    /// True for a tensor-grid network.
+    pub fn is_grid(&self) -> bool {
+        matches!(self.centres, Centres::Grid(_))
     }
 
     /// ||P(Z)||^2 (Remark 4): factorised on a grid, the direct sum on a list.
@@ -139,8 +170,9 @@ impl Network {
             return g.points as f64 * (-a * d * d).exp();
         }
         let last = g.points - 1;
-        let position = ((value - g.lo) / g.spacing).round();
-        let nearest = if position.is_nan() || position <= 0.0 {
+        // Index of the nearest grid point; NaN and values below the grid give 0.
+        let position = (value - g.lo) * g.inverse_spacing + 0.5;
+        let nearest = if !(position >= 1.0) {
             0
         } else if position >= last as f64 {
             last

@@ -124,7 +124,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         // 2. Hysteresis from v_{k-1} to v_k, then the fault model at t_k, x_k.
         env[0] = t;
         env[1..=n].copy_from_slice(&x);
-        let (rho, u) = spec.actuator.apply(&mut state, out.v, t, &env);
+        let (rho, u) = spec.actuator.apply(&mut state, out.v, k, t, &env);
         if !u.is_finite() || !out.v.is_finite() {
             status = Status::Diverged;
             ended_at = Some(EndedAt {

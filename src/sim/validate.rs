@@ -99,10 +99,13 @@ impl Default for Limits {
     }
 }
 
+/// Runs of up to this many steps tabulate the fault effectiveness kappa(t_k).
+pub const KAPPA_TABLE_STEPS: u64 = 2_000_000;
+
 /// The largest plant order.
 pub const MAX_ORDER: usize = 8;
 /// The largest number of inputs of one network.
-pub const MAX_NETWORK_INPUTS: usize = 16;
+pub const MAX_NETWORK_INPUTS: usize = super::controller::MAX_INPUTS;
 
 /// A spec that passed every check, with its parts compiled for the stepper.
 #[derive(Debug, Clone)]
@@ -694,6 +697,7 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
                     effectiveness,
                     bias,
                     hysteresis_before_onset: f.hysteresis_before_onset,
+                    kappa_table: None,
                 })
             }
             _ => fault_ok = false,
@@ -768,24 +772,48 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         }
     }
 
-    // The fault effectiveness must lie in (0, 1] over the run (Assumption 3).
-    if let (Some(f), true) = (&fault, c.problems.is_empty()) {
-        let start = f.onset.max(0.0);
-        if start <= s.t_end {
-            let count = (steps / sample_every).max(1);
+    // The fault effectiveness must lie in (0, 1] over the run (Assumption 3). It depends
+    // on t alone, so for runs of up to KAPPA_TABLE_STEPS steps it is tabulated at every
+    // step t_k = k dt (checked there, and looked up by the stepper); longer runs check it
+    // on the sample grid and evaluate it as they go.
+    if let (Some(f), true) = (&mut fault, c.problems.is_empty()) {
+        let kappa_at = |t: f64| {
+            let mut env = [0.0; MAX_ORDER + 2];
+            env[0] = t;
+            f.effectiveness.eval(&env)
+        };
+        let mut bad = None;
+        if steps <= KAPPA_TABLE_STEPS {
+            let table: Vec<f64> = (0..=steps)
+                .map(|k| {
+                    let t = k as f64 * s.dt;
+                    if t < f.onset {
+                        return f64::NAN;
+                    }
+                    let kappa = kappa_at(t);
+                    if bad.is_none() && !(kappa > 0.0 && kappa <= 1.0) {
+                        bad = Some((t, kappa));
+                    }
+                    kappa
+                })
+                .collect();
+            f.kappa_table = Some(table.into());
+        } else {
+            let count = steps / sample_every;
             for k in 0..=count {
-                let t = start + (s.t_end - start) * k as f64 / count as f64;
-                let mut env = [0.0; MAX_ORDER + 2];
-                env[0] = t;
-                let kappa = f.effectiveness.eval(&env);
-                if !(kappa > 0.0 && kappa <= 1.0) {
-                    c.fail(
-                        "actuator.fault.effectiveness",
-                        format!("must lie in (0, 1] from the onset to t_end; kappa({t}) = {kappa}"),
-                    );
+                let t = (k * sample_every) as f64 * s.dt;
+                let kappa = kappa_at(t);
+                if t >= f.onset && !(kappa > 0.0 && kappa <= 1.0) {
+                    bad = Some((t, kappa));
                     break;
                 }
             }
+        }
+        if let Some((t, kappa)) = bad {
+            c.fail(
+                "actuator.fault.effectiveness",
+                format!("must lie in (0, 1] from the onset to t_end; kappa({}) = {}", short(t), short(kappa)),
+            );
         }
     }
 
@@ -793,15 +821,17 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         return None;
     }
     let plant = plant?;
-    let controller = Controller {
-        beta: ctl.beta,
-        lambda: ctl.lambda.clone(),
-        sigma: ctl.sigma.clone(),
-        gamma: ctl.gamma.clone(),
-        kb: ctl.kb.clone(),
+    let controller = Controller::new(
+        ctl.beta,
+        [
+            ctl.lambda.clone(),
+            ctl.sigma.clone(),
+            ctl.gamma.clone(),
+            ctl.kb.clone(),
+        ],
         networks,
-        inputs: network_inputs,
-    };
+        network_inputs,
+    );
 
     // Feasibility at t = 0 (SPEC 2.7): the barrier functions need |z_i(0)| < kb_i.
     let mut out = ControlOutput::new(n);
