@@ -7,4 +7,5 @@
 pub mod cli;
 pub mod http;
 pub mod jobs;
+pub mod report;
 pub mod sim;
