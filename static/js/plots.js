@@ -19,7 +19,8 @@ const lastOf = (a) => (a && a.length ? a[a.length - 1] : null);
 function defineCards(runs) {
   const multi = runs.length > 1;
   const n = Math.max(...runs.map(orderOf));
-  const rc = (r) => PALETTE[r % PALETTE.length];
+  // Later runs slightly see-through, so an earlier run under them stays visible.
+  const rc = (r) => PALETTE[r % PALETTE.length] + (r ? 'c0' : '');
   const lab = (run, s) => (multi ? `${s} · ${run.label}` : s);
   const S = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
   const spec = (run) => run.spec || {};
