@@ -500,3 +500,14 @@ fn compare_variants_are_checked_as_whole_specs() {
     assert!(paths.contains(&"compare[0].name"), "{paths:?}");
     assert!(paths.contains(&"compare[0].overrides.controller.beta"), "{paths:?}");
 }
+
+/// A spec stored as JSON text and read back is the same spec, to the last bit: a job re-run
+/// from the database after a restart gives the same result.
+#[test]
+fn specs_round_trip_through_json_text_exactly() {
+    let spec = build(&preset_document("example1")).unwrap();
+    let text = serde_json::to_string(&spec.input).unwrap();
+    let back: SpecInput = serde_json::from_str(&text).unwrap();
+    assert_eq!(back, spec.input);
+    assert_eq!(back.controller.beta.to_bits(), (118.0f64 / 121.0).to_bits());
+}
