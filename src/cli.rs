@@ -184,7 +184,11 @@ fn simulate(args: SimulateArgs) -> i32 {
 }
 
 /// Writes columns as CSV: a header of names and one row per sample.
-pub fn write_csv(out: &mut impl Write, names: &[String], columns: &[Vec<f64>]) -> std::io::Result<()> {
+pub fn write_csv(
+    out: &mut impl Write,
+    names: &[String],
+    columns: &[Vec<f64>],
+) -> std::io::Result<()> {
     writeln!(out, "{}", names.join(","))?;
     let rows = columns.first().map_or(0, Vec::len);
     let mut line = String::new();

@@ -216,8 +216,14 @@ mod tests {
                 v_prev = v;
             }
         }
-        assert!((up_gap_at_top + k).abs() < 1e-3, "ascending gap {up_gap_at_top}");
-        assert!((down_gap_at_bottom - k).abs() < 1e-3, "descending gap {down_gap_at_bottom}");
+        assert!(
+            (up_gap_at_top + k).abs() < 1e-3,
+            "ascending gap {up_gap_at_top}"
+        );
+        assert!(
+            (down_gap_at_bottom - k).abs() < 1e-3,
+            "descending gap {down_gap_at_bottom}"
+        );
         // The loop is periodic: rho at the same phase repeats once transients die out.
         let n = rho_at_zero_rising.len();
         assert!((rho_at_zero_rising[n - 1] - rho_at_zero_rising[n - 2]).abs() < 1e-9);

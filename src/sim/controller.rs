@@ -167,7 +167,8 @@ impl Controller {
             let z = out.z[i];
             let kb = self.kb[i];
             out.margin[i] = kb - z.abs();
-            if !(z.abs() < kb) {
+            // NaN counts as crossed too: the law is undefined either way.
+            if z.abs().partial_cmp(&kb) != Some(std::cmp::Ordering::Less) {
                 return Err(BarrierCrossed { channel: i, z, kb });
             }
             let z2 = z * z;
@@ -278,7 +279,12 @@ mod tests {
         );
         let mut out = ControlOutput::new(2);
         controller
-            .evaluate(&[0.5, 0.5], &[0.0, 0.0], &ReferenceValue::default(), &mut out)
+            .evaluate(
+                &[0.5, 0.5],
+                &[0.0, 0.0],
+                &ReferenceValue::default(),
+                &mut out,
+            )
             .unwrap();
         assert!((out.alpha[0] - by_hand).abs() < 1e-14);
         assert!((out.alpha[0] + 3.62).abs() < 0.005);

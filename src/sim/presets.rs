@@ -12,15 +12,18 @@ pub struct Preset {
 pub const PRESETS: &[Preset] = &[
     Preset {
         name: "example1",
-        description: "Example 1, eq. (82), with the paper's gains; x(0) = (0, 0); noise intensity 0.1",
+        description:
+            "Example 1, eq. (82), with the paper's gains; x(0) = (0, 0); noise intensity 0.1",
     },
     Preset {
         name: "example1-printed",
-        description: "Example 1 exactly as printed: x(0) = (0.5, 0.5), intensity 1 (infeasible: z2(0) > kb2)",
+        description:
+            "Example 1 exactly as printed: x(0) = (0.5, 0.5), intensity 1 (infeasible: z2(0) > kb2)",
     },
     Preset {
         name: "example2",
-        description: "Example 2, the single-link manipulator of eq. (90); x(0) = (0, 0); intensity 1",
+        description:
+            "Example 2, the single-link manipulator of eq. (90); x(0) = (0, 0); intensity 1",
     },
     Preset {
         name: "example2-printed",

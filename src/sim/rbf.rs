@@ -172,7 +172,7 @@ impl Network {
         let last = g.points - 1;
         // Index of the nearest grid point; NaN and values below the grid give 0.
         let position = (value - g.lo) * g.inverse_spacing + 0.5;
-        let nearest = if !(position >= 1.0) {
+        let nearest = if position.is_nan() || position < 1.0 {
             0
         } else if position >= last as f64 {
             last
@@ -219,11 +219,7 @@ fn direct_sum(a: f64, dims: usize, values: &[f64], z: &[f64]) -> f64 {
     values
         .chunks_exact(dims.max(1))
         .map(|centre| {
-            let dist: f64 = centre
-                .iter()
-                .zip(z)
-                .map(|(c, v)| (v - c) * (v - c))
-                .sum();
+            let dist: f64 = centre.iter().zip(z).map(|(c, v)| (v - c) * (v - c)).sum();
             (-a * dist).exp()
         })
         .sum()
@@ -243,9 +239,7 @@ mod tests {
             let net = Network::grid(dims, -5.0, 5.0, per_axis, width);
             for _ in 0..2000 {
                 let scale = [1.0, 6.0, 20.0][rng.random_range(0..3)];
-                let z: Vec<f64> = (0..dims)
-                    .map(|_| rng.random_range(-scale..scale))
-                    .collect();
+                let z: Vec<f64> = (0..dims).map(|_| rng.random_range(-scale..scale)).collect();
                 let fast = net.norm_sq(&z);
                 let direct = net.norm_sq_direct(&z);
                 let tolerance = 1e-12 * direct.abs() + 1e-300;
@@ -263,7 +257,10 @@ mod tests {
         let mut centres = Vec::new();
         for j in 0..7 {
             for i in 0..7 {
-                centres.push(vec![-5.0 + i as f64 * 10.0 / 6.0, -5.0 + j as f64 * 10.0 / 6.0]);
+                centres.push(vec![
+                    -5.0 + i as f64 * 10.0 / 6.0,
+                    -5.0 + j as f64 * 10.0 / 6.0,
+                ]);
             }
         }
         let list = Network::list(2, &centres, 2.0);

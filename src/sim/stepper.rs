@@ -267,9 +267,9 @@ impl Metrics {
     /// Per-step bookkeeping; returns the first violated channel and its bound, if any.
     #[inline]
     fn step(&mut self, t: f64, x: &[f64], out: &ControlOutput) -> Option<(usize, f64)> {
-        for i in 0..x.len() {
+        for (i, xi) in x.iter().enumerate() {
             self.max_abs_z[i] = self.max_abs_z[i].max(out.z[i].abs());
-            self.max_abs_x[i] = self.max_abs_x[i].max(x[i].abs());
+            self.max_abs_x[i] = self.max_abs_x[i].max(xi.abs());
             self.min_margin[i] = self.min_margin[i].min(out.margin[i]);
         }
         for (max, alpha) in self.max_abs_alpha.iter_mut().zip(&out.alpha) {

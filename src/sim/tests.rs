@@ -51,7 +51,12 @@ fn euler_maruyama_has_strong_order_one_half() {
     let mut points = Vec::new();
     for level in 3..=8 {
         let dt = 0.5f64.powi(level);
-        let mut document = open_loop(&[&format!("{mu}*x1"), "0"], &[&format!("{s}*x1"), "1"], 1.0, dt);
+        let mut document = open_loop(
+            &[&format!("{mu}*x1"), "0"],
+            &[&format!("{s}*x1"), "1"],
+            1.0,
+            dt,
+        );
         document["sim"]["x0"] = json!([1.0, 0.0]);
         let mut total = 0.0;
         for seed in 0..paths {
@@ -148,11 +153,14 @@ fn deterministic_examples_stay_inside_every_barrier() {
         assert_eq!(outcome.status, Status::Completed, "{name}");
         assert_eq!(outcome.summary.samples, 5001);
         assert_eq!(recorder.columns[0].len(), 5001);
-        let kb = [1.1, 1.74];
-        for i in 0..2 {
-            assert!(outcome.summary.min_barrier_margin[i] > 0.0, "{name}: z{}", i + 1);
+        for (i, kb) in [1.1, 1.74].into_iter().enumerate() {
+            assert!(
+                outcome.summary.min_barrier_margin[i] > 0.0,
+                "{name}: z{}",
+                i + 1
+            );
             let z = &recorder.columns[4 + i];
-            assert!(z.iter().all(|v| v.abs() < kb[i]));
+            assert!(z.iter().all(|v| v.abs() < kb));
             let max = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             assert!(max <= outcome.summary.max_abs_z[i]);
         }
@@ -186,7 +194,10 @@ fn custom_expressions_of_example1_match_the_builtin_plant() {
     assert_eq!(b.status, Status::Completed);
     let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
     assert!(close(a.summary.output_index, b.summary.output_index));
-    assert!(close(a.summary.control_effort_index, b.summary.control_effort_index));
+    assert!(close(
+        a.summary.control_effort_index,
+        b.summary.control_effort_index
+    ));
     assert!(close(a.summary.iae, b.summary.iae));
     for i in 0..2 {
         assert!(close(a.summary.max_abs_x[i], b.summary.max_abs_x[i]));
@@ -223,7 +234,11 @@ fn state_violations_are_recorded_or_stop_the_run() {
     document["constraints"]["kc"] = json!([0.5, 2.0]);
     let (recorded, _) = run(&document);
     assert_eq!(recorded.status, Status::Completed);
-    let v = recorded.summary.state_violation.clone().expect("a violation");
+    let v = recorded
+        .summary
+        .state_violation
+        .clone()
+        .expect("a violation");
     assert_eq!(v.channel, 1);
     assert!(v.value.abs() >= 0.5);
     assert!(v.duration > 0.0 && v.duration < 50.0);
@@ -258,7 +273,10 @@ fn divergence_ends_the_run() {
     let mut document = open_loop(&["x1^2"], &["0"], 10.0, 0.01);
     document["controller"]["kb"] = json!([1e300]);
     let (outcome, _) = run(&document);
-    assert!(matches!(outcome.status, Status::Diverged | Status::BarrierCrossed));
+    assert!(matches!(
+        outcome.status,
+        Status::Diverged | Status::BarrierCrossed
+    ));
     assert!(outcome.summary.ended_at.unwrap().time < 2.0);
 }
 
@@ -288,9 +306,18 @@ fn general_order_runs() {
     });
     let (outcome, recorder) = run(&document);
     assert_eq!(recorder.columns.len(), column_names(4).len());
-    assert_eq!(outcome.status, Status::Completed, "{:?}", outcome.summary.ended_at);
+    assert_eq!(
+        outcome.status,
+        Status::Completed,
+        "{:?}",
+        outcome.summary.ended_at
+    );
     // It tracks: the error stays well below the reference's own amplitude.
-    assert!(outcome.summary.max_abs_z[0] < 0.1, "{:?}", outcome.summary.max_abs_z);
+    assert!(
+        outcome.summary.max_abs_z[0] < 0.1,
+        "{:?}",
+        outcome.summary.max_abs_z
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -307,7 +334,9 @@ fn rejected_at(document: &Value, path: &str) -> String {
 
 fn with(base: &Value, pointer: &str, value: Value) -> Value {
     let mut document = base.clone();
-    *document.pointer_mut(pointer).unwrap_or_else(|| panic!("{pointer}")) = value;
+    *document
+        .pointer_mut(pointer)
+        .unwrap_or_else(|| panic!("{pointer}")) = value;
     document
 }
 
@@ -324,29 +353,100 @@ fn every_rule_is_checked_with_its_path() {
         ("/controller/beta", json!(1.2), "controller.beta"),
         ("/controller/kb", json!([1.1]), "controller.kb"),
         ("/controller/theta0", json!([0.0]), "controller.theta0"),
-        ("/controller/networks/0/width", json!(0.0), "controller.networks[0].width"),
-        ("/controller/networks/0/inputs/1", json!("speed"), "controller.networks[0].inputs[1]"),
-        ("/controller/networks/0/inputs/1", json!("z2"), "controller.networks[0].inputs[1]"),
-        ("/controller/networks/1/inputs/2", json!("x3"), "controller.networks[1].inputs[2]"),
-        ("/controller/networks/0/inputs", json!([]), "controller.networks[0].inputs"),
-        ("/controller/networks/0/grid/per_axis", json!(0), "controller.networks[0].grid.per_axis"),
-        ("/controller/networks/0/grid/hi", json!(-6.0), "controller.networks[0].grid.hi"),
-        ("/controller/networks/0", json!({"inputs": ["x1"], "width": 1.0, "centres": [[0.0]],
-            "grid": {"lo": 0.0, "hi": 1.0, "per_axis": 2}}), "controller.networks[0]"),
-        ("/controller/networks/0", json!({"inputs": ["x1"], "width": 1.0, "centres": [[0.0, 1.0]]}),
-            "controller.networks[0].centres[0]"),
-        ("/controller/networks/0", json!({"inputs": ["x1"], "width": 1.0}), "controller.networks[0]"),
+        (
+            "/controller/networks/0/width",
+            json!(0.0),
+            "controller.networks[0].width",
+        ),
+        (
+            "/controller/networks/0/inputs/1",
+            json!("speed"),
+            "controller.networks[0].inputs[1]",
+        ),
+        (
+            "/controller/networks/0/inputs/1",
+            json!("z2"),
+            "controller.networks[0].inputs[1]",
+        ),
+        (
+            "/controller/networks/1/inputs/2",
+            json!("x3"),
+            "controller.networks[1].inputs[2]",
+        ),
+        (
+            "/controller/networks/0/inputs",
+            json!([]),
+            "controller.networks[0].inputs",
+        ),
+        (
+            "/controller/networks/0/grid/per_axis",
+            json!(0),
+            "controller.networks[0].grid.per_axis",
+        ),
+        (
+            "/controller/networks/0/grid/hi",
+            json!(-6.0),
+            "controller.networks[0].grid.hi",
+        ),
+        (
+            "/controller/networks/0",
+            json!({"inputs": ["x1"], "width": 1.0, "centres": [[0.0]],
+            "grid": {"lo": 0.0, "hi": 1.0, "per_axis": 2}}),
+            "controller.networks[0]",
+        ),
+        (
+            "/controller/networks/0",
+            json!({"inputs": ["x1"], "width": 1.0, "centres": [[0.0, 1.0]]}),
+            "controller.networks[0].centres[0]",
+        ),
+        (
+            "/controller/networks/0",
+            json!({"inputs": ["x1"], "width": 1.0}),
+            "controller.networks[0]",
+        ),
         ("/controller/networks", json!([]), "controller.networks"),
         ("/constraints/kc/1", json!(0.0), "constraints.kc[1]"),
         ("/constraints/kc", json!([1.5]), "constraints.kc"),
-        ("/actuator/hysteresis/b1", json!(0.0), "actuator.hysteresis.b1"),
-        ("/actuator/hysteresis/c", json!(0.3), "actuator.hysteresis.c"),
-        ("/actuator/hysteresis/alpha", json!(-1.0), "actuator.hysteresis.alpha"),
-        ("/actuator/fault/effectiveness", json!("1.5"), "actuator.fault.effectiveness"),
-        ("/actuator/fault/effectiveness", json!("0.2 + x1"), "actuator.fault.effectiveness"),
-        ("/actuator/fault/effectiveness", json!("-0.1 + 0*t"), "actuator.fault.effectiveness"),
-        ("/actuator/fault/bias", json!("cos(x3)"), "actuator.fault.bias"),
-        ("/actuator/fault/bias", json!("cos(x1"), "actuator.fault.bias"),
+        (
+            "/actuator/hysteresis/b1",
+            json!(0.0),
+            "actuator.hysteresis.b1",
+        ),
+        (
+            "/actuator/hysteresis/c",
+            json!(0.3),
+            "actuator.hysteresis.c",
+        ),
+        (
+            "/actuator/hysteresis/alpha",
+            json!(-1.0),
+            "actuator.hysteresis.alpha",
+        ),
+        (
+            "/actuator/fault/effectiveness",
+            json!("1.5"),
+            "actuator.fault.effectiveness",
+        ),
+        (
+            "/actuator/fault/effectiveness",
+            json!("0.2 + x1"),
+            "actuator.fault.effectiveness",
+        ),
+        (
+            "/actuator/fault/effectiveness",
+            json!("-0.1 + 0*t"),
+            "actuator.fault.effectiveness",
+        ),
+        (
+            "/actuator/fault/bias",
+            json!("cos(x3)"),
+            "actuator.fault.bias",
+        ),
+        (
+            "/actuator/fault/bias",
+            json!("cos(x1"),
+            "actuator.fault.bias",
+        ),
         ("/noise/intensity", json!(-0.1), "noise.intensity"),
         ("/sim/dt", json!(0.0), "sim.dt"),
         ("/sim/dt", json!(100.0), "sim.dt"),
@@ -356,15 +456,51 @@ fn every_rule_is_checked_with_its_path() {
         ("/sim/settling_band", json!(0.0), "sim.settling_band"),
         ("/sim/x0", json!([0.0]), "sim.x0"),
         ("/sim/x0", json!([0.0, 0.5, 1.0]), "sim.x0"),
-        ("/plant", json!({"model": "manipulator", "mass": 0.0}), "plant.mass"),
-        ("/plant", json!({"model": "manipulator", "length": -1.0}), "plant.length"),
-        ("/plant", json!({"model": "manipulator", "damping": -1.0}), "plant.damping"),
-        ("/plant", json!({"model": "custom", "drift": ["x3", "u"], "diffusion": ["0", "0"]}), "plant.drift[0]"),
-        ("/plant", json!({"model": "custom", "drift": ["x1 + u", "u"], "diffusion": ["0", "0"]}), "plant.drift[0]"),
-        ("/plant", json!({"model": "custom", "drift": ["x2", "u"], "diffusion": ["x2", "0"]}), "plant.diffusion[0]"),
-        ("/plant", json!({"model": "custom", "drift": ["x2", "u"], "diffusion": ["0"]}), "plant.diffusion"),
-        ("/plant", json!({"model": "custom", "drift": [], "diffusion": []}), "plant.drift"),
-        ("/plant", json!({"model": "custom", "drift": ["x2", "u +* 1"], "diffusion": ["0", "0"]}), "plant.drift[1]"),
+        (
+            "/plant",
+            json!({"model": "manipulator", "mass": 0.0}),
+            "plant.mass",
+        ),
+        (
+            "/plant",
+            json!({"model": "manipulator", "length": -1.0}),
+            "plant.length",
+        ),
+        (
+            "/plant",
+            json!({"model": "manipulator", "damping": -1.0}),
+            "plant.damping",
+        ),
+        (
+            "/plant",
+            json!({"model": "custom", "drift": ["x3", "u"], "diffusion": ["0", "0"]}),
+            "plant.drift[0]",
+        ),
+        (
+            "/plant",
+            json!({"model": "custom", "drift": ["x1 + u", "u"], "diffusion": ["0", "0"]}),
+            "plant.drift[0]",
+        ),
+        (
+            "/plant",
+            json!({"model": "custom", "drift": ["x2", "u"], "diffusion": ["x2", "0"]}),
+            "plant.diffusion[0]",
+        ),
+        (
+            "/plant",
+            json!({"model": "custom", "drift": ["x2", "u"], "diffusion": ["0"]}),
+            "plant.diffusion",
+        ),
+        (
+            "/plant",
+            json!({"model": "custom", "drift": [], "diffusion": []}),
+            "plant.drift",
+        ),
+        (
+            "/plant",
+            json!({"model": "custom", "drift": ["x2", "u +* 1"], "diffusion": ["0", "0"]}),
+            "plant.drift[1]",
+        ),
         ("/reference/offset", json!(5.0), "sim.x0"),
     ];
     for (pointer, value, path) in cases {
@@ -382,25 +518,45 @@ fn all_problems_are_reported_at_once() {
     document["noise"]["intensity"] = json!(-1.0);
     let problems = build(&document).unwrap_err();
     let paths: Vec<&str> = problems.iter().map(|p| p.path.as_str()).collect();
-    for path in ["controller.kb[0]", "controller.kb[1]", "sim.dt", "noise.intensity"] {
+    for path in [
+        "controller.kb[0]",
+        "controller.kb[1]",
+        "sim.dt",
+        "noise.intensity",
+    ] {
         assert!(paths.contains(&path), "{path} missing from {paths:?}");
     }
     assert_eq!(
-        rejected_at(&with(&preset_document("example1"), "/controller/kb/1", json!(-1.0)), "controller.kb[1]"),
+        rejected_at(
+            &with(
+                &preset_document("example1"),
+                "/controller/kb/1",
+                json!(-1.0)
+            ),
+            "controller.kb[1]"
+        ),
         "must be > 0 (got -1)"
     );
 }
 
 #[test]
 fn type_errors_and_unknown_fields_name_their_path() {
-    let document = with(&preset_document("example1"), "/controller/kb", json!("wide"));
+    let document = with(
+        &preset_document("example1"),
+        "/controller/kb",
+        json!("wide"),
+    );
     let problems = build(&document).unwrap_err();
     assert_eq!(problems[0].path, "controller.kb");
     let mut document = preset_document("example1");
     document["controller"]["gain"] = json!(3);
     let problems = build(&document).unwrap_err();
     assert_eq!(problems[0].path, "controller.gain");
-    assert!(problems[0].reason.contains("unknown field"), "{}", problems[0].reason);
+    assert!(
+        problems[0].reason.contains("unknown field"),
+        "{}",
+        problems[0].reason
+    );
     let mut document = preset_document("example1");
     document["plant"] = json!({"model": "pendulum"});
     let problems = build(&document).unwrap_err();
@@ -498,7 +654,10 @@ fn compare_variants_are_checked_as_whole_specs() {
     let problems = build(&document).unwrap_err();
     let paths: Vec<&str> = problems.iter().map(|p| p.path.as_str()).collect();
     assert!(paths.contains(&"compare[0].name"), "{paths:?}");
-    assert!(paths.contains(&"compare[0].overrides.controller.beta"), "{paths:?}");
+    assert!(
+        paths.contains(&"compare[0].overrides.controller.beta"),
+        "{paths:?}"
+    );
 }
 
 /// A spec stored as JSON text and read back is the same spec, to the last bit: a job re-run

@@ -260,7 +260,11 @@ pub fn apply_set(document: &mut Value, assignment: &str) -> Result<(), String> {
                     .entry(part.to_string())
                     .or_insert(Value::Null)
             }
-            _ => return Err(format!("`{path}`: `{part}` is inside a value, not an object")),
+            _ => {
+                return Err(format!(
+                    "`{path}`: `{part}` is inside a value, not an object"
+                ))
+            }
         };
         if last {
             *target = value;
@@ -469,9 +473,8 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
                 }
             }
             for (i, text) in diffusion.iter().enumerate().take(n) {
-                let allowed: Vec<(&str, usize)> = (0..=i + 1)
-                    .map(|slot| (env[slot].as_str(), slot))
-                    .collect();
+                let allowed: Vec<(&str, usize)> =
+                    (0..=i + 1).map(|slot| (env[slot].as_str(), slot)).collect();
                 let rule = format!("diffusion {} may use t and x1..x{} only", i + 1, i + 1);
                 let path = format!("plant.diffusion[{i}]");
                 if let Some(e) = compile(&mut c, &path, text, &allowed, &rule, limits) {
@@ -519,7 +522,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
     if c.finite("controller.beta", ctl.beta) && !(ctl.beta > 0.0 && ctl.beta <= 1.0) {
         c.fail(
             "controller.beta",
-            format!("must be in (0, 1] (got {}); 1 gives the baseline law", ctl.beta),
+            format!(
+                "must be in (0, 1] (got {}); 1 gives the baseline law",
+                ctl.beta
+            ),
         );
     }
     for (path, values, may_be_zero) in [
@@ -593,7 +599,13 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
                         ),
                     ));
                 }
-                Some(Network::grid(dims, grid.lo, grid.hi, grid.per_axis, net.width))
+                Some(Network::grid(
+                    dims,
+                    grid.lo,
+                    grid.hi,
+                    grid.per_axis,
+                    net.width,
+                ))
             }
             (None, Some(centres)) => {
                 if centres.is_empty() {
@@ -717,7 +729,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
     if s.t_end.is_finite() && s.dt.is_finite() && s.t_end > 0.0 && s.dt > 0.0 {
         let ratio = s.t_end / s.dt;
         if s.dt > s.t_end {
-            c.fail("sim.dt", format!("must be <= t_end = {} (got {})", s.t_end, s.dt));
+            c.fail(
+                "sim.dt",
+                format!("must be <= t_end = {} (got {})", s.t_end, s.dt),
+            );
         } else if ratio > limits.max_steps as f64 {
             c.problems.push(Problem::limit(
                 "sim.dt",
@@ -732,7 +747,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         if c.finite("sim.sample_dt", s.sample_dt) {
             let every = s.sample_dt / s.dt;
             if s.sample_dt <= 0.0 {
-                c.fail("sim.sample_dt", format!("must be > 0 (got {})", s.sample_dt));
+                c.fail(
+                    "sim.sample_dt",
+                    format!("must be > 0 (got {})", s.sample_dt),
+                );
             } else if every.round() < 1.0 || (every - every.round()).abs() > 1e-9 * every {
                 c.fail(
                     "sim.sample_dt",
@@ -767,7 +785,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         } else if e.runs > limits.max_runs {
             c.problems.push(Problem::limit(
                 "ensemble.runs",
-                format!("ensemble limit: at most {} runs (got {})", limits.max_runs, e.runs),
+                format!(
+                    "ensemble limit: at most {} runs (got {})",
+                    limits.max_runs, e.runs
+                ),
             ));
         }
     }
@@ -812,7 +833,11 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         if let Some((t, kappa)) = bad {
             c.fail(
                 "actuator.fault.effectiveness",
-                format!("must lie in (0, 1] from the onset to t_end; kappa({}) = {}", short(t), short(kappa)),
+                format!(
+                    "must lie in (0, 1] from the onset to t_end; kappa({}) = {}",
+                    short(t),
+                    short(kappa)
+                ),
             );
         }
     }
@@ -869,13 +894,13 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
                 ),
             });
         }
-        for i in 1..n {
-            if ctl.kb[i] > kc[i] {
+        for (i, (&kb, &kci)) in ctl.kb.iter().zip(kc).enumerate().skip(1) {
+            if kb > kci {
                 warnings.push(Warning {
                     path: format!("controller.kb[{i}]"),
                     message: format!(
                         "kb{} = {} > kc{} = {}: the guarantee |x{}| < kc{} needs kb{} = kc{} - A{} with |alpha{}| < A{}",
-                        i + 1, ctl.kb[i], i + 1, kc[i], i + 1, i + 1, i + 1, i + 1, i + 1, i, i + 1
+                        i + 1, kb, i + 1, kci, i + 1, i + 1, i + 1, i + 1, i + 1, i, i + 1
                     ),
                 });
             }
@@ -940,7 +965,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         for (k, variant) in variants.iter().enumerate() {
             let path = format!("compare[{k}]");
             if variant.name.trim().is_empty() || variant.name == "base" {
-                c.fail(format!("{path}.name"), "must be a non-empty name other than `base`");
+                c.fail(
+                    format!("{path}.name"),
+                    "must be a non-empty name other than `base`",
+                );
             } else if !seen.insert(variant.name.clone()) {
                 c.fail(
                     format!("{path}.name"),
@@ -948,7 +976,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
                 );
             }
             if !(variant.overrides.is_object() || variant.overrides.is_null()) {
-                c.fail(format!("{path}.overrides"), "must be an object (a JSON merge patch)");
+                c.fail(
+                    format!("{path}.overrides"),
+                    "must be an object (a JSON merge patch)",
+                );
                 continue;
             }
             let mut document = base.clone();

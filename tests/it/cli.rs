@@ -57,7 +57,13 @@ fn printed_preset_is_rejected_with_exit_status_2() {
 #[test]
 fn csv_has_every_column_and_sample() {
     let output = backstep(&[
-        "simulate", "--preset", "example1", "--set", "sim.t_end=5", "--format", "csv",
+        "simulate",
+        "--preset",
+        "example1",
+        "--set",
+        "sim.t_end=5",
+        "--format",
+        "csv",
     ]);
     assert!(output.status.success());
     let text = stdout(&output);
@@ -126,7 +132,12 @@ fn presets_are_listed_and_printed() {
     let names: Vec<String> = stdout(&output).lines().map(String::from).collect();
     assert_eq!(
         names,
-        ["example1", "example1-printed", "example2", "example2-printed"]
+        [
+            "example1",
+            "example1-printed",
+            "example2",
+            "example2-printed"
+        ]
     );
     let output = backstep(&["presets", "example2"]);
     let spec: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
