@@ -120,6 +120,18 @@ async fn follow(
 
     let mut cursor = 0;
     let mut progress_seen = 0;
+    if let Source::Stored(record, _) = &source {
+        // A late joiner of an ensemble gets its last progress, as it would have live.
+        if let (Some((done, runs)), Some(statistics)) = (record.runs, &record.statistics) {
+            let frame = EnsembleProgressFrame {
+                kind: "ensemble_progress".into(),
+                done,
+                runs,
+                statistics: statistics.clone(),
+            };
+            send(&mut sink, json(&frame)).await?;
+        }
+    }
     loop {
         changes.borrow_and_update();
         // Read `closed` before the length: once closed, the length is final.

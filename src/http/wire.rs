@@ -128,7 +128,7 @@ pub struct Trajectory {
 #[serde(untagged)]
 pub enum JobRequest {
     Preset(PresetJob),
-    Spec(SpecInput),
+    Spec(Box<SpecInput>),
 }
 
 /// A preset with overrides.

@@ -123,7 +123,16 @@ pub const STOP_INTERRUPT: u8 = 2;
 
 /// A spec with `ensemble` or `compare` runs as an ensemble (one member without `ensemble`).
 pub fn is_ensemble(spec: &Spec) -> bool {
-    spec.input.ensemble.is_some() || spec.input.compare.as_ref().is_some_and(|c| !c.is_empty())
+    ensemble_members(&spec.input).is_some()
+}
+
+/// The members of an ensemble or comparison; None for a single run.
+pub fn ensemble_members(input: &crate::sim::SpecInput) -> Option<usize> {
+    match (&input.ensemble, &input.compare) {
+        (Some(ensemble), _) => Some(ensemble.runs),
+        (None, Some(variants)) if !variants.is_empty() => Some(1),
+        _ => None,
+    }
 }
 
 /// The mutable part of a live job.

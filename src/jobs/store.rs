@@ -301,7 +301,17 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
     } else {
         None
     };
-    let runs = None;
+    let statistics: Option<Value> = statistics
+        .map(|text| decode_json(&text, "statistics"))
+        .transpose()?;
+    // Members done: the statistics say over how many members they were taken.
+    let runs = spec
+        .as_deref()
+        .and_then(super::live::ensemble_members)
+        .map(|runs| {
+            let done = statistics.as_ref().and_then(|s| s["runs"].as_u64());
+            (done.unwrap_or(0) as usize, runs)
+        });
     Ok(JobRecord {
         id: Uuid::parse_str(&id).map_err(|e| decode_error(format!("job id `{id}`: {e}")))?,
         status: Status::parse(&status)
@@ -316,9 +326,7 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
         summary: summary
             .map(|text| decode_json(&text, "summary"))
             .transpose()?,
-        statistics: statistics
-            .map(|text| decode_json(&text, "statistics"))
-            .transpose()?,
+        statistics,
         error: row.try_get("error")?,
         attempts: row.try_get::<i64, _>("attempts")? as u32,
         samples: row.try_get::<i64, _>("samples")? as u64,

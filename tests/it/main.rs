@@ -1,5 +1,10 @@
 //! The one integration test binary: the command line, the HTTP API and the websocket, each
 //! driven as a user would.
 
+mod api;
 mod cli;
 mod ensemble;
+mod helpers;
+mod openapi;
+mod persistence;
+mod stream;

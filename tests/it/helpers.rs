@@ -1,0 +1,237 @@
+//! `spawn_app()`: the real server in-process on port 0 with a temporary data folder, and
+//! small clients for its HTTP API and websocket.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use backstep::http::{self, Server, ServerConfig};
+use futures::StreamExt;
+use reqwest::StatusCode;
+use serde_json::{json, Value};
+use tempfile::TempDir;
+use tokio_tungstenite::tungstenite::Message;
+
+/// A running server and the folder its database lives in.
+pub struct TestApp {
+    pub addr: SocketAddr,
+    pub client: reqwest::Client,
+    pub data: TempDir,
+    server: Server,
+}
+
+/// A server with two workers, a queue of 64 and no shutdown grace.
+pub async fn spawn_app() -> TestApp {
+    spawn_app_with(None, |_| {}).await
+}
+
+/// A server on `data` (a new temporary folder if None), configured by `configure`.
+pub async fn spawn_app_with(
+    data: Option<TempDir>,
+    configure: impl FnOnce(&mut ServerConfig),
+) -> TestApp {
+    let data = data.unwrap_or_else(|| tempfile::tempdir().expect("a temporary folder"));
+    let mut config = ServerConfig::new("127.0.0.1:0", data.path());
+    config.jobs.workers = 2;
+    config.jobs.queue_capacity = 64;
+    config.jobs.grace = Duration::ZERO;
+    configure(&mut config);
+    let server = http::start(config).await.expect("the server starts");
+    TestApp {
+        addr: server.addr,
+        client: reqwest::Client::new(),
+        data,
+        server,
+    }
+}
+
+/// Example 1 with overrides.
+pub fn example1(overrides: Value) -> Value {
+    json!({"preset": "example1", "overrides": overrides})
+}
+
+/// Example 1 without noise running for `t_end` seconds with one sample a second: a long
+/// job with few samples (about 0.5 s of work per 1000 s).
+pub fn long_job(t_end: f64) -> Value {
+    example1(json!({"sim": {"t_end": t_end, "sample_dt": 1.0}, "noise": {"intensity": 0.0}}))
+}
+
+impl TestApp {
+    pub fn url(&self, path: &str) -> String {
+        format!("http://{}{path}", self.addr)
+    }
+
+    pub fn ws_url(&self, id: &str) -> String {
+        format!("ws://{}/api/jobs/{id}/stream", self.addr)
+    }
+
+    pub async fn post(&self, path: &str, body: &Value) -> reqwest::Response {
+        self.client
+            .post(self.url(path))
+            .json(body)
+            .send()
+            .await
+            .expect("POST")
+    }
+
+    /// GET as JSON: the status and the body.
+    pub async fn get(&self, path: &str) -> (StatusCode, Value) {
+        let response = self.client.get(self.url(path)).send().await.expect("GET");
+        let status = response.status();
+        (status, response.json().await.expect("a JSON body"))
+    }
+
+    pub async fn delete(&self, path: &str) -> (StatusCode, Value) {
+        let response = self
+            .client
+            .delete(self.url(path))
+            .send()
+            .await
+            .expect("DELETE");
+        let status = response.status();
+        (status, response.json().await.expect("a JSON body"))
+    }
+
+    /// Submits a job that must be accepted; answers the job object.
+    pub async fn submit(&self, body: &Value) -> Value {
+        let response = self.post("/api/jobs", body).await;
+        let status = response.status();
+        let job: Value = response.json().await.expect("a JSON body");
+        assert_eq!(status, StatusCode::ACCEPTED, "{job}");
+        job
+    }
+
+    pub async fn job(&self, id: &str) -> Value {
+        let (status, job) = self.get(&format!("/api/jobs/{id}")).await;
+        assert_eq!(status, StatusCode::OK, "{job}");
+        job
+    }
+
+    /// Polls the job until `done` holds for it (at most 20 s).
+    pub async fn wait_until(&self, id: &str, done: impl Fn(&Value) -> bool) -> Value {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            let job = self.job(id).await;
+            if done(&job) {
+                return job;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "job {id} did not get there: {job}"
+            );
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    }
+
+    /// Polls the job until it has ended.
+    pub async fn wait_finished(&self, id: &str) -> Value {
+        self.wait_until(id, |job| {
+            !matches!(job["status"].as_str(), Some("queued" | "running"))
+        })
+        .await
+    }
+
+    /// Polls the job until it runs and has at least one sample.
+    pub async fn wait_running(&self, id: &str) -> Value {
+        self.wait_until(id, |job| {
+            job["status"] == "running" && job["progress"]["samples"].as_u64() > Some(0)
+        })
+        .await
+    }
+
+    /// The trajectory as JSON.
+    pub async fn trajectory(&self, id: &str) -> Value {
+        let (status, body) = self.get(&format!("/api/jobs/{id}/trajectory")).await;
+        assert_eq!(status, StatusCode::OK, "{body}");
+        body
+    }
+
+    /// Graceful shutdown; answers the data folder for a restart.
+    pub async fn shutdown(self) -> TempDir {
+        self.server.shutdown().await;
+        self.data
+    }
+}
+
+/// Everything one websocket connection received.
+#[derive(Debug, Default)]
+pub struct Streamed {
+    pub hello: Value,
+    /// Column name -> every value received, in order.
+    pub columns: serde_json::Map<String, Value>,
+    pub samples: usize,
+    pub frames: usize,
+    pub progress: Vec<Value>,
+    pub last: Value,
+}
+
+/// Connects to a job's stream and reads it to the end, checking the frame protocol: one
+/// `hello` first, `samples` batches whose `start` is the count so far, one `final` last.
+pub async fn stream_all(url: &str) -> Streamed {
+    let (mut socket, _) = tokio_tungstenite::connect_async(url)
+        .await
+        .expect("the websocket connects");
+    let mut streamed = Streamed::default();
+    let deadline = Duration::from_secs(30);
+    loop {
+        let message = tokio::time::timeout(deadline, socket.next())
+            .await
+            .expect("a frame within 30 s");
+        let Some(message) = message else {
+            panic!("the socket closed before the final frame")
+        };
+        let text = match message.expect("a websocket message") {
+            Message::Text(text) => text,
+            Message::Close(_) => panic!("closed before the final frame"),
+            _ => continue,
+        };
+        let frame: Value = serde_json::from_str(&text).expect("a JSON frame");
+        match frame["type"].as_str() {
+            Some("hello") => {
+                assert_eq!(streamed.frames, 0, "hello comes first");
+                let names = frame["names"].as_array().expect("names").clone();
+                for name in names {
+                    let name = name.as_str().unwrap().to_string();
+                    streamed.columns.insert(name, Value::Array(Vec::new()));
+                }
+                streamed.hello = frame;
+            }
+            Some("samples") => {
+                assert!(streamed.frames > 0, "hello before samples");
+                assert_eq!(
+                    frame["start"].as_u64(),
+                    Some(streamed.samples as u64),
+                    "no gap, no repeat"
+                );
+                let columns = frame["columns"].as_object().expect("columns");
+                assert_eq!(columns.len(), streamed.columns.len(), "every column");
+                let mut length = None;
+                for (name, values) in columns {
+                    let values = values.as_array().expect("an array");
+                    assert!(!values.is_empty(), "no empty batches");
+                    assert!(length.is_none_or(|l| l == values.len()), "equal lengths");
+                    length = Some(values.len());
+                    streamed.columns[name]
+                        .as_array_mut()
+                        .expect("a known column")
+                        .extend(values.iter().cloned());
+                }
+                streamed.samples += length.unwrap_or(0);
+            }
+            Some("ensemble_progress") => streamed.progress.push(frame),
+            Some("final") => {
+                streamed.frames += 1;
+                streamed.last = frame;
+                break;
+            }
+            other => panic!("unknown frame type {other:?}"),
+        }
+        streamed.frames += 1;
+    }
+    // The server closes the socket after the final frame.
+    let closing = tokio::time::timeout(Duration::from_secs(5), socket.next()).await;
+    match closing {
+        Ok(None) | Ok(Some(Ok(Message::Close(_)))) | Ok(Some(Err(_))) => {}
+        other => panic!("expected the socket to close after the final frame: {other:?}"),
+    }
+    streamed
+}
