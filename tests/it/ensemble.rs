@@ -322,3 +322,43 @@ fn simulate_prints_ensemble_statistics_and_bands() {
     assert!(header.ends_with("u_q95"), "{header}");
     assert_eq!(lines.count(), 101, "one row per sample of a 1 s run");
 }
+
+#[test]
+fn reproduce_writes_the_report_and_its_figures() {
+    let out = tempfile::tempdir().unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(["reproduce", "--runs", "3", "--threads", "2", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let report = std::fs::read_to_string(out.path().join("REPRODUCTION.md")).unwrap();
+    for text in [
+        "| Output Index, eq. (87) | 7.7010 | 8.1984 |",
+        "| Control Effort Index, eq. (88) | 3045.0747 | 2630.9075 |",
+        "## The interpretations these numbers depend on",
+        "figures/example2-z1.svg",
+    ] {
+        assert!(report.contains(text), "{text} missing");
+    }
+    for example in ["example1", "example2"] {
+        for figure in ["y", "z1", "x2", "theta", "vu", "error-bands"] {
+            let path = out.path().join(format!("figures/{example}-{figure}.svg"));
+            let svg = std::fs::read_to_string(&path).unwrap();
+            assert!(
+                svg.starts_with("<svg") && svg.contains("<polyline"),
+                "{path:?}"
+            );
+        }
+        let statistics: Value = serde_json::from_str(
+            &std::fs::read_to_string(
+                out.path()
+                    .join(format!("figures/{example}-statistics.json")),
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        assert_eq!(statistics["runs"], json!(3));
+        assert_eq!(statistics["differences"][0]["b"], "beta1");
+    }
+}
