@@ -1,0 +1,242 @@
+//! A small load tool for a running `backstep serve` (not a criterion bench).
+//!
+//!   backstep serve --addr 127.0.0.1:8080 --data /tmp/load-data &
+//!   cargo bench --bench load -- [URL] [--latency N] [--clients C] [--seconds S]
+//!
+//! 1. Latency: N jobs one after another; for each, the time from sending `POST /api/jobs`
+//!    to the first websocket frame (`hello`) and to the first `samples` frame.
+//! 2. Throughput: C clients, each in a loop for S seconds: submit an `example1` job, follow
+//!    its stream to the final frame. Reports jobs/s, how busy the workers were (sum of the
+//!    runs' wall time over elapsed time and workers), failures and 503s. Every request has a
+//!    timeout, so a hang shows as a failure, not as a stuck tool.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use serde_json::{json, Value};
+use tokio_tungstenite::tungstenite::Message;
+
+struct Options {
+    base: String,
+    latency_jobs: usize,
+    clients: usize,
+    seconds: f64,
+}
+
+fn options() -> Options {
+    let mut options = Options {
+        base: "http://127.0.0.1:8080".into(),
+        latency_jobs: 200,
+        clients: 50,
+        seconds: 20.0,
+    };
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        let mut value = || args.next().expect("a value after the option");
+        match arg.as_str() {
+            "--latency" => options.latency_jobs = value().parse().expect("a count"),
+            "--clients" => options.clients = value().parse().expect("a count"),
+            "--seconds" => options.seconds = value().parse().expect("seconds"),
+            "--bench" => {}
+            url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
+            other => panic!("unknown argument {other}"),
+        }
+    }
+    options
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let rank = (p * (sorted.len() - 1) as f64).round() as usize;
+    sorted[rank]
+}
+
+fn describe(label: &str, values: &mut [f64]) {
+    values.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    println!(
+        "{label}: n = {}, p50 = {:.2} ms, p90 = {:.2} ms, p99 = {:.2} ms, max = {:.2} ms",
+        values.len(),
+        percentile(values, 0.5),
+        percentile(values, 0.9),
+        percentile(values, 0.99),
+        values.last().copied().unwrap_or(f64::NAN)
+    );
+}
+
+/// What following one job produced.
+struct Followed {
+    to_hello_ms: f64,
+    to_samples_ms: Option<f64>,
+    samples: u64,
+    wall_ms: f64,
+}
+
+#[derive(Debug)]
+enum Failure {
+    QueueFull,
+    Other(String),
+}
+
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Submits example1 and follows its stream to the final frame.
+async fn submit_and_follow(client: &reqwest::Client, base: &str) -> Result<Followed, Failure> {
+    let started = Instant::now();
+    let response = client
+        .post(format!("{base}/api/jobs"))
+        .json(&json!({"preset": "example1"}))
+        .timeout(TIMEOUT)
+        .send()
+        .await
+        .map_err(|e| Failure::Other(format!("POST: {e}")))?;
+    if response.status() == 503 {
+        return Err(Failure::QueueFull);
+    }
+    if response.status() != 202 {
+        return Err(Failure::Other(format!(
+            "POST answered {}",
+            response.status()
+        )));
+    }
+    let job: Value = response
+        .json()
+        .await
+        .map_err(|e| Failure::Other(format!("POST body: {e}")))?;
+    let id = job["id"].as_str().ok_or(Failure::Other("no id".into()))?;
+    let url = format!("{}/api/jobs/{id}/stream", base.replacen("http", "ws", 1));
+    let (mut socket, _) = tokio::time::timeout(TIMEOUT, tokio_tungstenite::connect_async(url))
+        .await
+        .map_err(|_| Failure::Other("websocket connect timed out".into()))?
+        .map_err(|e| Failure::Other(format!("websocket: {e}")))?;
+    let mut followed = Followed {
+        to_hello_ms: f64::NAN,
+        to_samples_ms: None,
+        samples: 0,
+        wall_ms: 0.0,
+    };
+    loop {
+        let message = tokio::time::timeout(TIMEOUT, socket.next())
+            .await
+            .map_err(|_| Failure::Other("no frame for 60 s".into()))?
+            .ok_or(Failure::Other("closed before the final frame".into()))?
+            .map_err(|e| Failure::Other(format!("websocket: {e}")))?;
+        let Message::Text(text) = message else {
+            continue;
+        };
+        let frame: Value =
+            serde_json::from_str(&text).map_err(|e| Failure::Other(format!("frame: {e}")))?;
+        let elapsed = started.elapsed().as_secs_f64() * 1e3;
+        match frame["type"].as_str() {
+            Some("hello") => followed.to_hello_ms = elapsed,
+            Some("samples") => {
+                followed.to_samples_ms.get_or_insert(elapsed);
+                followed.samples += frame["columns"]["t"].as_array().map_or(0, Vec::len) as u64;
+            }
+            Some("final") => {
+                if frame["status"] != "completed" {
+                    return Err(Failure::Other(format!("status {}", frame["status"])));
+                }
+                followed.wall_ms = frame["summary"]["wall_ms"].as_f64().unwrap_or(0.0);
+                return Ok(followed);
+            }
+            _ => {}
+        }
+    }
+}
+
+#[tokio::main]
+async fn main() {
+    let options = options();
+    let client = reqwest::Client::new();
+    let health: Value = client
+        .get(format!("{}/api/health", options.base))
+        .send()
+        .await
+        .expect("the server answers /api/health")
+        .json()
+        .await
+        .expect("health JSON");
+    let workers = health["workers"].as_u64().unwrap_or(1) as f64;
+    println!("server {} with {workers} workers", options.base);
+
+    let mut to_hello = Vec::new();
+    let mut to_samples = Vec::new();
+    for _ in 0..options.latency_jobs {
+        match submit_and_follow(&client, &options.base).await {
+            Ok(followed) => {
+                to_hello.push(followed.to_hello_ms);
+                to_samples.extend(followed.to_samples_ms);
+                assert_eq!(followed.samples, 5001, "every sample of example1");
+            }
+            Err(failure) => println!("latency job failed: {failure:?}"),
+        }
+    }
+    if options.latency_jobs > 0 {
+        describe("POST -> first websocket frame (hello)", &mut to_hello);
+        describe("POST -> first samples frame", &mut to_samples);
+    }
+
+    if options.clients == 0 {
+        return;
+    }
+    let done = Arc::new(AtomicU64::new(0));
+    let queue_full = Arc::new(AtomicU64::new(0));
+    let failed = Arc::new(AtomicU64::new(0));
+    let deadline = Instant::now() + Duration::from_secs_f64(options.seconds);
+    let started = Instant::now();
+    let mut tasks = Vec::new();
+    for _ in 0..options.clients {
+        let (client, base) = (client.clone(), options.base.clone());
+        let (done, queue_full, failed) = (done.clone(), queue_full.clone(), failed.clone());
+        tasks.push(tokio::spawn(async move {
+            let mut per_job = Vec::new();
+            let mut wall = 0.0;
+            while Instant::now() < deadline {
+                let began = Instant::now();
+                match submit_and_follow(&client, &base).await {
+                    Ok(followed) => {
+                        done.fetch_add(1, Ordering::Relaxed);
+                        wall += followed.wall_ms;
+                        per_job.push(began.elapsed().as_secs_f64() * 1e3);
+                    }
+                    Err(Failure::QueueFull) => {
+                        queue_full.fetch_add(1, Ordering::Relaxed);
+                        tokio::time::sleep(Duration::from_millis(100)).await;
+                    }
+                    Err(Failure::Other(reason)) => {
+                        failed.fetch_add(1, Ordering::Relaxed);
+                        eprintln!("job failed: {reason}");
+                    }
+                }
+            }
+            (per_job, wall)
+        }));
+    }
+    let mut per_job = Vec::new();
+    let mut wall_ms = 0.0;
+    for task in tasks {
+        let (times, wall) = task.await.expect("a client task");
+        per_job.extend(times);
+        wall_ms += wall;
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let jobs = done.load(Ordering::Relaxed);
+    println!(
+        "{} clients for {elapsed:.1} s: {jobs} jobs completed ({:.1} jobs/s, {:.0} samples/s \
+         streamed), {} failed, {} answered 503",
+        options.clients,
+        jobs as f64 / elapsed,
+        jobs as f64 * 5001.0 / elapsed,
+        failed.load(Ordering::Relaxed),
+        queue_full.load(Ordering::Relaxed)
+    );
+    println!(
+        "worker utilisation: {:.0}% (sum of run wall times / (elapsed x {workers} workers))",
+        100.0 * wall_ms / 1e3 / (elapsed * workers)
+    );
+    describe("submit -> final frame, under load", &mut per_job);
+}
