@@ -203,7 +203,7 @@ fn finding(example: &Example, statistics: &Value) -> String {
     let mut s = format!("- **{}** ({}):", example.title, example.table);
     for (label, metric, proposed, existing) in [
         (
-            "output index",
+            "Output index",
             "output_index",
             example.paper_proposed.0,
             example.paper_existing.0,
