@@ -28,10 +28,10 @@ pub struct SampleBuffer {
 }
 
 impl SampleBuffer {
-    /// An empty buffer of `columns` columns with room for `capacity` samples.
-    pub fn new(columns: usize, capacity: usize) -> SampleBuffer {
+    /// An empty buffer of `columns` columns; it takes memory only as samples arrive.
+    pub fn new(columns: usize) -> SampleBuffer {
         SampleBuffer {
-            columns: RwLock::new(vec![Vec::with_capacity(capacity); columns]),
+            columns: RwLock::new(vec![Vec::new(); columns]),
             len: AtomicUsize::new(0),
             closed: AtomicBool::new(false),
             changed: watch::Sender::new(0),
@@ -46,6 +46,15 @@ impl SampleBuffer {
             len: AtomicUsize::new(len),
             closed: AtomicBool::new(true),
             changed: watch::Sender::new(0),
+        }
+    }
+
+    /// Makes room for `samples` samples at once (when the run starts, not while it is
+    /// queued, so that a long queue holds no sample memory).
+    pub fn reserve(&self, samples: usize) {
+        let mut columns = self.columns.write().expect("sample buffer lock");
+        for column in columns.iter_mut() {
+            column.reserve_exact(samples.saturating_sub(column.len()));
         }
     }
 
@@ -169,11 +178,6 @@ pub struct LiveJob {
 impl LiveJob {
     pub fn new(record: JobRecord, spec: Spec) -> LiveJob {
         let columns = crate::sim::column_names(spec.n).len();
-        let capacity = if is_ensemble(&spec) {
-            0
-        } else {
-            spec.sample_count() as usize
-        };
         let state = JobState {
             status: Status::Queued,
             started_at: None,
@@ -188,7 +192,7 @@ impl LiveJob {
         LiveJob {
             record,
             spec: Arc::new(spec),
-            samples: SampleBuffer::new(columns, capacity),
+            samples: SampleBuffer::new(columns),
             state: Mutex::new(state),
             stop: AtomicU8::new(STOP_NONE),
             halt: AtomicBool::new(false),

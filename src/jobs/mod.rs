@@ -565,6 +565,9 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.attempts += 1;
         state.attempts
     };
+    if !job.is_ensemble() {
+        job.samples.reserve(job.spec.sample_count() as usize);
+    }
     job.samples.notify();
     inner.metrics.run_started();
     if let Err(error) = inner
