@@ -58,3 +58,4 @@ export function normalizePreset(data) {
 /** Terminal statuses. */
 export const FINISHED = new Set(['completed', 'barrier_crossed', 'diverged', 'state_violation', 'cancelled', 'failed', 'interrupted']);
 export const EARLY = new Set(['barrier_crossed', 'diverged', 'state_violation', 'cancelled', 'failed', 'interrupted']);
+export const REASON = { barrier_crossed: 'barrier crossed', diverged: 'diverged', state_violation: 'state violation', cancelled: 'cancelled', failed: 'failed', interrupted: 'interrupted' };

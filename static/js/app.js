@@ -4,6 +4,7 @@ import { api, ApiError, normalizePresets, normalizePreset, FINISHED, EARLY } fro
 import { renderForm, structureKey } from './form.js';
 import { PlotBoard, PALETTE } from './plots.js';
 import { renderSummary, renderCompareTable, renderHistory, endedText } from './tables.js';
+import { isEnsemble, bandRun, renderStatistics, renderDifferences, variantOrder } from './ensemble.js';
 
 const S = {
   presets: [],
@@ -21,7 +22,6 @@ const S = {
   selected: new Set(),
   submittedId: null,
   errors: [],
-  consoleNotes: [],
 };
 
 const big = localStorage.getItem('backstep.big') === '1';
@@ -199,7 +199,6 @@ function showProblems(errors, warnings, message, note) {
   if (errors.length) {
     box.append(h('div', { class: 'errors' },
       h('strong', null, `✖ ${errors.length} problem${errors.length > 1 ? 's' : ''} — the run cannot start`),
-      message && errors.length === 0 ? h('div', null, message) : null,
       h('ul', null, errors.map((d) => h('li', null, h('a', { href: '#', onclick: (ev) => { ev.preventDefault(); focusPath(d.path); } }, h('code', null, d.path || '(spec)')), ' ', d.reason)))));
   } else if (message) box.append(h('div', { class: 'errors' }, message));
   if (warnings.length) {
@@ -250,14 +249,16 @@ async function runJob() {
 function runLabel(job) {
   const beta = job.spec && job.spec.controller && job.spec.controller.beta;
   const b = typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : '';
-  return `${job.preset || 'custom'} #${shortId(job.id)}${b}`;
+  const e = job.spec && job.spec.ensemble;
+  const vs = (job.spec && job.spec.compare) || [];
+  return `${job.preset || 'custom'} #${shortId(job.id)}${b}${isEnsemble(job) ? ` · ensemble ×${e ? e.runs : 1}${vs.length ? `, ${vs.length + 1} variants` : ''}` : ''}`;
 }
 
 function newRun(job) {
   return {
     id: job.id, job, label: runLabel(job), spec: job.spec || null, status: job.status,
     names: null, cols: { t: [] }, samples: 0, summary: job.summary || null, final: FINISHED.has(job.status),
-    error: job.error || null,
+    error: job.error || null, ens: isEnsemble(job), stats: job.statistics || null,
   };
 }
 
@@ -289,7 +290,7 @@ async function openJob(id) {
   setRunHeader(run);
   renderBanner(run);
   renderSummaryBox(run);
-  if (run.final) await loadTrajectory(run);
+  if (run.ens) { drawBands(run); if (!run.final) stream(run); } else if (run.final) await loadTrajectory(run);
   else { board.setRuns([run]); stream(run); }
   updateStatus(run);
 }
@@ -316,7 +317,9 @@ function stream(run) {
     let msg;
     try { msg = JSON.parse(ev.data); } catch { return; }
     if (S.run !== run) return;
-    if (msg.type === 'hello') {
+    if (msg.type === 'hello' && run.ens) {
+      if (msg.job) { run.status = msg.job.status; run.stats = msg.job.statistics || run.stats; }
+    } else if (msg.type === 'hello') {
       run.names = msg.names || run.names;
       if (msg.job) { run.job = { ...run.job, ...msg.job }; run.status = msg.job.status; if (msg.job.spec) run.spec = msg.job.spec; }
       const cols = {};
@@ -341,12 +344,16 @@ function stream(run) {
       scheduleStatus(run);
     } else if (msg.type === 'ensemble_progress') {
       run.ensemble = { done: msg.done, runs: msg.runs };
+      if (msg.statistics) run.stats = msg.statistics;
+      if (run.status === 'queued') run.status = 'running';
       scheduleStatus(run);
+      renderSummaryBox(run);
     } else if (msg.type === 'final') {
       run.final = true;
       run.status = msg.status;
       run.summary = msg.summary || run.summary;
       run.error = msg.error || null;
+      if (msg.statistics) run.stats = msg.statistics;
       run.wall = performance.now() - run.t0;
       finishRun(run);
     }
@@ -359,7 +366,8 @@ function stream(run) {
       $('#status-line').textContent = 'Stream closed early; loading the stored result…';
       api.job(run.id).then((job) => {
         run.job = job; run.status = job.status; run.summary = job.summary; run.final = FINISHED.has(job.status);
-        if (run.final) { finishRun(run); loadTrajectory(run); } else setTimeout(() => { if (S.run === run) stream(run); }, 1000);
+        if (job.statistics) run.stats = job.statistics;
+        if (run.final) { finishRun(run); if (!run.ens) loadTrajectory(run); } else setTimeout(() => { if (S.run === run) stream(run); }, 1000);
       }).catch((e) => { $('#status-line').textContent = `Lost the stream: ${e.message}`; });
     }
   };
@@ -367,7 +375,7 @@ function stream(run) {
 
 function finishRun(run) {
   closeStream();
-  board.dirty();
+  if (run.ens) drawBands(run); else board.dirty();
   setRunHeader(run);
   updateStatus(run);
   renderBanner(run);
@@ -378,6 +386,7 @@ function finishRun(run) {
     if (S.run !== run) return;
     run.job = job;
     if (job.summary) run.summary = job.summary;
+    if (run.ens && job.statistics && !(run.stats && run.stats.bands)) { run.stats = job.statistics; drawBands(run); }
     renderSummaryBox(run);
     renderBanner(run);
     board.dirty();
@@ -395,21 +404,32 @@ function updateStatus(run) {
   if (!run) return;
   const tEnd = run.spec && run.spec.sim ? run.spec.sim.t_end : null;
   const t = run.cols.t && run.cols.t.length ? run.cols.t[run.cols.t.length - 1] : 0;
-  const frac = tEnd ? Math.min(1, t / tEnd) : run.final ? 1 : 0;
+  // An ensemble counts members done; a single run its simulated time.
+  const st = run.stats || {};
+  const N = run.ensemble ? run.ensemble.runs : st.requested_runs || (run.spec && run.spec.ensemble || {}).runs || 1;
+  const done = run.ensemble ? run.ensemble.done : st.runs ?? 0;
+  const frac = run.ens ? done / N : tEnd ? Math.min(1, t / tEnd) : run.final ? 1 : 0;
   const fill = $('#progress-fill');
-  fill.style.width = `${(run.final && !run.summary?.ended_at ? 1 : frac) * 100}%`;
+  fill.style.width = `${(run.final && !run.ens && !run.summary?.ended_at ? 1 : frac) * 100}%`;
   fill.className = run.final ? (EARLY.has(run.status) ? 'early' : 'done') : 'live';
   $('#progress').setAttribute('aria-valuenow', String(Math.round(frac * 100)));
   const parts = [h('span', { class: `badge st-${run.status}` }, run.status.replace('_', ' '))];
-  parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
-  if (run.ensemble) parts.push(` · ensemble ${run.ensemble.done}/${run.ensemble.runs} members`);
+  if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${variantOrder(st, run.spec).join(', ')}`);
+  else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
   if (run.final && run.summary && run.summary.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
-  if (board.redrawTimes.length > 2 && !run.final) {
+  if (board.redrawTimes.length > 2 && !run.final && !run.ens) {
     const tt = board.redrawTimes;
     const span = (tt[tt.length - 1] - tt[0]) / 1000;
     if (span > 0) parts.push(` · ${Math.round((tt.length - 1) / span)} redraws/s`);
   }
   $('#status-line').replaceChildren(...parts);
+}
+
+function drawBands(run) {
+  if (S.run !== run) return;
+  if (run.stats && run.stats.bands) { board.setRuns([bandRun(run)]); return; }
+  board.destroy();
+  $('#plots').append(h('div', { class: 'card empty' }, run.final ? 'This ensemble has no bands.' : 'The statistics fill in as members finish; the bands of y − y_d, x_i and u appear at the end.'));
 }
 
 function setRunHeader(run) {
@@ -419,13 +439,14 @@ function setRunHeader(run) {
   if (!run) { title.textContent = 'No run yet'; return; }
   title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   const link = `${location.origin}${location.pathname}#/jobs/${run.id}`;
-  actions.append(
-    h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
+  actions.append(run.ens
+    ? h('button', { type: 'button', class: 'btn', onclick: () => download(`backstep-statistics-${shortId(run.id)}.json`, new Blob([JSON.stringify(run.stats, null, 1)], { type: 'application/json' })) }, '⬇ Statistics JSON')
+    : h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
     h('button', { type: 'button', class: 'btn', title: 'The full resolved spec as JSON', onclick: () => download(`backstep-spec-${shortId(run.id)}.json`, new Blob([JSON.stringify(run.spec || run.job.spec, null, 2)], { type: 'application/json' })) }, '⬇ Spec JSON'),
     h('a', { class: 'btn', href: `#/jobs/${run.id}`, id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     h('button', { type: 'button', class: 'btn', title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   );
-  const prev = S.history.find((j) => j.id !== run.id && FINISHED.has(j.status));
+  const prev = !run.ens && S.history.find((j) => j.id !== run.id && FINISHED.has(j.status) && !j.statistics);
   if (prev) actions.append(h('a', { class: 'btn', href: `#/compare/${prev.id},${run.id}`, title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
   if (!run.final) actions.append(h('button', { type: 'button', class: 'btn danger', onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }
@@ -453,6 +474,12 @@ function renderSummaryBox(run) {
   box.replaceChildren(h('h2', null, 'Summary'));
   box.hidden = !run;
   if (!run) return;
+  if (run.ens) {
+    box.firstChild.textContent = 'Ensemble statistics';
+    if (!run.stats) { box.append(h('p', { class: 'muted' }, 'The statistics appear as members finish.')); return; }
+    box.append(renderStatistics(run.stats, run.spec), h('h2', null, 'Paired differences'), renderDifferences(run.stats));
+    return;
+  }
   if (!run.summary) { box.append(h('p', { class: 'muted' }, run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')); return; }
   box.append(renderSummary(run.summary, run.spec));
 }
@@ -553,9 +580,7 @@ function route() {
   $('#progress-fill').style.width = '0%';
   board.destroy();
   board.runs = [];
-  $('#plots').append(h('div', { class: 'card empty' }, h('p', null, 'The five plots of the paper appear here while a run streams in:'),
-    h('ol', null, h('li', null, 'y and y_d'), h('li', null, 'z₁ with the barrier ±kb₁'), h('li', null, 'each state x_i with its constraint ±kc_i'),
-      h('li', null, 'the adaptive parameters θ_i'), h('li', null, 'the control v and the plant input u, fault onset marked'))));
+  $('#plots').append($('#tpl-empty').content.cloneNode(true));
   renderSummaryBox(null);
   return undefined;
 }
@@ -589,16 +614,14 @@ async function main() {
 
   await loadPresets();
   const routed = /^#\/jobs\//.test(location.hash) || new URLSearchParams(location.search).get('job');
-  if (!routed) {
+  const pickFirst = async () => {
     const first = S.presets.find((p) => p.name === 'example1') || S.presets[0];
     if (first) await choosePreset(first.name); else setSpec({});
-  }
+  };
+  if (!routed) await pickFirst();
   await loadHistory();
   await route();
-  if (!S.spec) {
-    const first = S.presets.find((p) => p.name === 'example1') || S.presets[0];
-    if (first) await choosePreset(first.name); else setSpec({});
-  }
+  if (!S.spec) await pickFirst();
   window.__backstep.ready = true;
   document.body.dataset.ready = '1';
 }

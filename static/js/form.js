@@ -166,6 +166,13 @@ function sections(spec, n) {
       F('sim.on_state_violation', 'on state violation', '', 'Keep running and record it, or stop the run at |x_i| ≥ kc_i', 'select', { options: ['record', 'stop'] }),
     ],
   });
+  S.push({
+    id: 'ensemble', title: 'Ensemble', help: 'Monte Carlo over N noise paths; every variant runs on the same paths (SPEC 5.5)',
+    fields: [
+      { key: 'ensemble', label: 'runs N, seed S', help: 'Members, and the seed member k derives its own from; runs empty = a single run', type: 'ensemble' },
+      { key: 'compare', label: 'variants', unit: 'merge patch', help: 'Each: a name and a JSON merge patch on the spec above (the base)', type: 'variants' },
+    ],
+  });
   return S;
 }
 
@@ -283,6 +290,37 @@ function renderField(f, spec, n, onChange) {
         setPath(spec, f.key, [...sines, { amplitude: 0.5, frequency: 1.0, phase: 0.0 }]); onChange(true);
       } }, '+ sine');
       return fieldShell(f, h('div', { class: 'sines' }, rows, add));
+    }
+    case 'ensemble': {
+      const upd = () => {
+        const [runs, seed] = els.map((x) => parseValue('int', x.value));
+        if (runs == null) delete spec.ensemble; else spec.ensemble = seed == null ? { runs } : { runs, seed };
+        onChange(false);
+      };
+      const els = ['runs', 'seed'].map((k) => input(`ensemble.${k}`, 'int', (spec.ensemble || {})[k], upd, { placeholder: k === 'runs' ? 'none' : 'seed', 'aria-label': `ensemble ${k}` }));
+      return fieldShell(f, h('div', { class: 'cells' }, els.map((el, i) => h('label', { class: 'cell' }, h('span', { class: 'idx' }, 'NS'[i]), el))));
+    }
+    case 'variants': {
+      const list = spec.compare || [];
+      const set = (v) => { if (v.length) spec.compare = v; else delete spec.compare; onChange(true); };
+      const rows = list.map((v, k) => {
+        const ta = h('textarea', { class: 'in in-patch', rows: 2, spellcheck: 'false', dataset: { path: `compare[${k}].overrides` }, 'aria-label': `variant ${k + 1} patch` });
+        ta.value = JSON.stringify(v.overrides ?? {});
+        const msg = h('div', { class: 'patch-error' });
+        ta.addEventListener('input', () => {
+          try { v.overrides = JSON.parse(ta.value); msg.textContent = ''; onChange(false); } catch (err) { msg.textContent = `Not valid JSON yet: ${err.message}`; }
+          ta.classList.toggle('invalid', !!msg.textContent);
+        });
+        return h('div', { class: 'variant' }, h('div', { class: 'expr-row' },
+          input(`compare[${k}].name`, 'text', v.name, (el) => { v.name = el.value; onChange(false); }, { 'aria-label': `variant ${k + 1} name` }),
+          h('button', { type: 'button', class: 'small', title: 'Remove this variant', onclick: () => set(list.filter((x) => x !== v)) }, '×')), ta, msg);
+      });
+      return fieldShell(f, h('div', { class: 'variants' }, rows, h('div', null,
+        h('button', { type: 'button', class: 'small', onclick: () => set([...list, { name: `variant${list.length + 1}`, overrides: {} }]) }, '+ variant'), ' ',
+        h('button', { type: 'button', class: 'small', title: 'This spec against controller.beta = 1 on paired paths', onclick: () => {
+          if (!spec.ensemble) spec.ensemble = { runs: 20, seed: 1 };
+          set([{ name: 'beta_1', overrides: { controller: { beta: 1 } } }]);
+        } }, 'Example: finite-time vs β = 1'))));
     }
     default: {
       if (f.array) {

@@ -1,12 +1,12 @@
 // The five plots of the paper's figures, drawn with uPlot (window.uPlot, loaded from
 // /vendor/uplot). One board holds one or more runs; with several runs they overlay.
-import { h, fmt, sub } from './util.js';
+import { h, fmt, sub, download } from './util.js';
+import { REASON } from './api.js';
 
 const uPlot = window.uPlot;
 export const PALETTE = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599', '#8d6e00', '#495057'];
 const VAR = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599'];
 const DASHES = [[], [8, 4], [2, 3], [10, 3, 2, 3]];
-const REASON = { barrier_crossed: 'barrier crossed', diverged: 'diverged', state_violation: 'state violation', cancelled: 'cancelled', failed: 'failed', interrupted: 'interrupted' };
 
 export function orderOf(run) {
   const names = run.names || Object.keys(run.cols || {});
@@ -151,7 +151,8 @@ export class PlotBoard {
     this.destroy();
     this.runs = runs;
     this.zoom = null;
-    this.cards = defineCards(runs);
+    // A run may bring its own cards (the ensemble bands, ensemble.js).
+    this.cards = runs[0] && runs[0].cards ? runs[0].cards() : defineCards(runs);
     const width = this.chartWidth();
     for (const card of this.cards) {
       const body = h('div', { class: 'card-body' });
@@ -184,7 +185,7 @@ export class PlotBoard {
     const axis = { stroke: '#343a40', font, labelFont, grid: { stroke: '#e9ecef', width: 1 }, ticks: { stroke: '#ced4da', width: 1 } };
     const board = this;
     return {
-      width, height: this.chartHeight(count),
+      width, height: this.chartHeight(count), bands: chart.bands,
       cursor: { sync: { key: 'backstep', setSeries: false }, drag: { x: true, y: false, setScale: true }, points: { size: big ? 9 : 6 } },
       legend: { live: true },
       scales: {
@@ -415,10 +416,7 @@ export class PlotBoard {
     });
     return new Promise((resolve) => out.toBlob((blob) => {
       const name = `backstep-${card.id}-${this.runs.map((r) => String(r.id).slice(0, 8)).join('-')}.png`;
-      const url = URL.createObjectURL(blob);
-      const a = h('a', { href: url, download: name, style: 'display:none' });
-      document.body.append(a); a.click(); a.remove();
-      setTimeout(() => URL.revokeObjectURL(url), 5000);
+      download(name, blob);
       resolve(name);
     }, 'image/png'));
   }

@@ -1,8 +1,6 @@
 // Summary table (SPEC 2.6 / wire.md), side-by-side comparison and the run history.
 import { h, fmt, sub, shortId, timeAgo } from './util.js';
-import { FINISHED } from './api.js';
-
-const REASON = { barrier_crossed: 'barrier crossed', diverged: 'diverged', state_violation: 'state violation', cancelled: 'cancelled', failed: 'failed', interrupted: 'interrupted' };
+import { FINISHED, REASON } from './api.js';
 
 /** Metrics in display order: key, label, help, per-channel naming, lower-is-better. */
 export const METRICS = [
@@ -146,8 +144,13 @@ export function renderCompareTable(runs) {
 export function renderHistory(jobs, selected, onToggle, currentId) {
   if (!jobs.length) return h('p', { class: 'muted' }, 'No runs yet.');
   const rows = jobs.map((j) => {
-    const s = j.summary || {};
-    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !FINISHED.has(j.status), title: 'Select for overlay', 'aria-label': `select ${j.id}` });
+    // An ensemble row: its member and variant counts, the base variant's means (x̄).
+    const st = j.statistics;
+    const vs = Object.keys((st && st.variants) || {});
+    const b = st && st.variants && st.variants.base;
+    const s = b ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b[k] && b[k].mean])) : j.summary || {};
+    const pb = b && b.p_barrier_crossed;
+    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !FINISHED.has(j.status) || !!st, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
     cb.addEventListener('change', () => onToggle(j.id, cb.checked));
     const t = j.progress && j.progress.t_end ? ` ${Math.round((100 * j.progress.t) / j.progress.t_end)}%` : '';
     return h('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
@@ -155,12 +158,12 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
       h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
       h('td', { class: 'muted' }, timeAgo(j.created_at)),
       h('td', null, h('span', { class: `badge st-${j.status}` }, j.status.replace('_', ' ')), !FINISHED.has(j.status) ? t : ''),
-      h('td', null, j.preset || h('span', { class: 'muted' }, 'custom')),
-      h('td', { class: 'num' }, fmt(s.output_index)),
-      h('td', { class: 'num' }, fmt(s.control_effort_index)),
-      h('td', { class: 'num' }, s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary ? 'never' : '—'),
-      h('td', null, s.ended_at ? `${REASON[s.ended_at.reason] || s.ended_at.reason} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : ''),
-      h('td', null, FINISHED.has(j.status) ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
+      h('td', null, j.preset || h('span', { class: 'muted' }, 'custom'), st ? h('span', { class: 'badge ens', title: vs.join(', ') }, `ensemble ×${st.runs}${vs.length > 1 ? ` · ${vs.length} variants` : ''}`) : null),
+      h('td', { class: 'num' }, b ? 'x̄ ' : '', fmt(s.output_index)),
+      h('td', { class: 'num' }, b ? 'x̄ ' : '', fmt(s.control_effort_index)),
+      h('td', { class: 'num' }, s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'never' : '—'),
+      h('td', null, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${REASON[s.ended_at.reason] || s.ended_at.reason} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : ''),
+      h('td', null, FINISHED.has(j.status) && !st ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
   });
   return h('div', { class: 'table-wrap' }, h('table', { class: 'history', id: 'history-table' },
     h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),

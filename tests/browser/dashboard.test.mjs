@@ -50,9 +50,9 @@ test('the page loads with no console errors and offers the presets', async () =>
   const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
   const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
   assert.deepEqual(options.sort(), names.sort());
-  // Every section of SPEC 5.1 is in the form, in the spec's order.
+  // Every section of SPEC 5.1 is in the form, in the spec's order, then the ensemble of 5.5.
   const sections = await page.$$eval('#form details.section', (ds) => ds.map((d) => d.dataset.section));
-  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim']);
+  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble']);
   // Arrays are sized to the plant order (2 for example1).
   for (const p of ['constraints.kc', 'controller.lambda', 'controller.kb', 'sim.x0']) {
     assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);

@@ -1,0 +1,107 @@
+// Ensembles and paired comparisons (SPEC 5.5): band plots, statistics and paired differences.
+import { h, fmt, sub } from './util.js';
+import { PALETTE } from './plots.js';
+import { METRICS } from './tables.js';
+
+export const isEnsemble = (job) => !!(job && (job.statistics || (job.spec && (job.spec.ensemble || (job.spec.compare || []).length))));
+
+/** Variant names: base first, then the spec's compare order (the JSON object is sorted). */
+export function variantOrder(st, spec) {
+  const order = ['base', ...((spec && spec.compare) || []).map((c) => c.name)];
+  const have = st && st.variants ? Object.keys(st.variants) : order;
+  return [...order.filter((v) => have.includes(v)), ...have.filter((v) => !order.includes(v))];
+}
+
+const color = (k) => PALETTE[k % PALETTE.length];
+
+/** A pseudo run for PlotBoard: a column per variant, signal and quantile, and its own cards. */
+export function bandRun(run) {
+  const { bands } = run.stats;
+  const vs = variantOrder(run.stats, run.spec);
+  const cols = { t: bands[vs[0]].t };
+  for (const v of vs) for (const [sig, b] of Object.entries(bands[v])) if (b && b.mean) for (const q in b) cols[`${v}|${sig}|${q}`] = b[q];
+  const n = Object.keys(bands[vs[0]]).filter((s) => /^x\d+$/.test(s)).length;
+  return { ...run, cols, samples: cols.t.length, cards: () => bandCards(vs, run.spec || {}, n) };
+}
+
+function bandCards(vs, spec, n) {
+  // Per variant: the 95% and 5% edges with the band between them, the mean, the median dashed.
+  const chart = (ylabel, sig, lim, name) => ({
+    ylabel,
+    series: vs.flatMap((v, k) => [['q95', '95%', 0.8], ['q05', '5%', 0.8], ['mean', 'mean', 2.2], ['q50', 'median', 1.3, [5, 4]]]
+      .map(([q, l, width, dash]) => ({ col: `${v}|${sig}|${q}`, label: `${v} ${l}`, stroke: color(k) + (width < 1 ? '55' : k ? 'c0' : ''), width, dash }))),
+    bands: vs.map((v, k) => ({ series: [4 * k + 1, 4 * k + 2], fill: `${color(k)}24` })),
+    bounds: () => (typeof lim === 'number' ? [1, -1].map((s) => ({ v: s * lim, stroke: '#c92a2a', label: `${s > 0 ? '+' : '−'}${name} = ${fmt(s * lim)}` })) : []),
+    vmarks: () => (f && typeof f.onset === 'number' ? [{ t: f.onset, stroke: '#862e9c', width: 2, dash: [6, 4], label: `fault onset t_f = ${fmt(f.onset)} s` }] : []),
+  });
+  const f = spec.actuator && spec.actuator.fault;
+  const kb = (spec.controller && spec.controller.kb) || [];
+  const kc = (spec.constraints && spec.constraints.kc) || [];
+  const fig = `mean, median (dashed), 5–95% band · ${vs.join(' vs ')}`;
+  return [
+    { id: 'e', title: 'Tracking error y − y_d and barrier ±kb₁', fig, charts: [chart('y − y_d', 'e', kb[0], 'kb₁')] },
+    { id: 'x', title: 'States x_i and constraints ±kc_i', fig, charts: Array.from({ length: n }, (_, i) => chart(`x${sub(i + 1)}`, `x${i + 1}`, kc[i], `kc${sub(i + 1)}`)) },
+    { id: 'u', title: 'Plant input u', fig, charts: [chart('u', 'u')] },
+  ];
+}
+
+// ---- tables ------------------------------------------------------------------------------
+
+const EXTRA = { end_time: 'End time', state_violation_time: 'First violation time', state_violation_duration: 'Time outside kc' };
+const PROBS = [['p_barrier_crossed', 'P(barrier crossed)'], ['p_state_violation', 'P(state violation)'], ['p_diverged', 'P(diverged)']];
+
+/** [key, label, help, getter] for every metric in `obj`, in METRICS order, channels split. */
+function metricRows(obj) {
+  const keys = Object.keys(obj).filter((k) => !k.startsWith('p_') && obj[k] && typeof obj[k] === 'object' && 'mean' in ([obj[k]].flat()[0] || {}));
+  const rank = (k) => { const i = METRICS.findIndex((m) => m[0] === k); return i < 0 ? 99 : i; };
+  return keys.sort((a, b) => rank(a) - rank(b)).flatMap((key) => {
+    const m = METRICS[rank(key)] || [key, EXTRA[key] || key, ''];
+    const v = obj[key];
+    return Array.isArray(v) ? v.map((_, i) => [`${key}[${i}]`, `${m[1]} · ${typeof m[3] === 'function' ? m[3](i) : i + 1}`, m[2], (o) => o[key] && o[key][i]])
+      : [[key, m[1], m[2], (o) => o[key]]];
+  });
+}
+
+const ci = (c) => (Array.isArray(c) ? `[${fmt(c[0], 5)}, ${fmt(c[1], 5)}]` : '—');
+const J = (v) => JSON.stringify(v ?? null);
+const num = (text, data) => h('td', { class: 'num', dataset: data }, text);
+const table = (id, note, head, body) => h('div', { class: 'table-wrap' }, h('p', { class: 'muted small' }, note),
+  h('table', { class: 'metrics stats', id }, h('thead', null, h('tr', null, head.map((x) => h('th', null, x)))), h('tbody', null, body)));
+
+/** Per variant and metric: mean ± sd, 95% CI, min, max, n; the probabilities with Wilson intervals. */
+export function renderStatistics(st, spec) {
+  const vs = variantOrder(st, spec);
+  const base = st.variants[vs[0]] || {};
+  const body = [];
+  const group = (key, label, help, cells) => vs.forEach((v, k) => body.push(h('tr', { class: k ? null : 'first', dataset: { variant: v, metric: key } },
+    k ? null : h('th', { rowspan: vs.length, title: help }, label, h('div', { class: 'help' }, help)),
+    h('td', { class: 'var' }, h('span', { class: 'swatch', style: `background:${color(k)}` }), v), cells(st.variants[v] || {}))));
+  for (const [key, label, help, get] of metricRows(base)) {
+    group(key, label, help, (o) => {
+      const s = get(o) || {};
+      return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)), num(s.n)];
+    });
+  }
+  for (const [key, label] of PROBS) {
+    if (key in base) group(key, label, 'share of members', (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
+  }
+  const done = st.runs;
+  return table('stats-table', `Over ${done}${st.requested_runs > done ? ` of ${st.requested_runs}` : ''} member(s) per variant, all variants on the same noise paths. 95% CI: Student's t for means, Wilson for probabilities.`,
+    ['Metric', 'Variant', 'mean ± sd', '95% CI', 'min', 'max', 'n'], body);
+}
+
+/** Paired differences a − b with their 95% CI; bold where the CI excludes 0. */
+export function renderDifferences(st) {
+  const ds = st.differences || [];
+  if (!ds.length) return h('p', { class: 'muted' }, 'One variant only: add a variant to see paired differences.');
+  const body = ds.flatMap((d) => metricRows(d).map(([key, label, help, get], i, rows) => {
+    const s = get(d) || {};
+    const c = s.ci95;
+    const sig = Array.isArray(c) && (c[0] > 0 || c[1] < 0);
+    return h('tr', { class: `${sig ? 'sig' : ''}${i ? '' : ' first'}`, dataset: { a: d.a, b: d.b, metric: key, mean: J(s.mean), ci: J(c), excludes0: sig } },
+      i ? null : h('th', { rowspan: rows.length }, `${d.a} − ${d.b}`),
+      h('td', { title: help }, label), num(fmt(s.mean, 5)), num(ci(c)),
+      h('td', null, !c ? '—' : sig ? `✔ excludes 0: ${d.a} ${c[1] < 0 ? 'lower' : 'higher'}` : 'includes 0'));
+  }));
+  return table('diff-table', 'Member by member on the same noise path, a minus b. Bold: the 95% interval excludes 0.', ['a − b', 'Metric', 'mean', '95% CI', 'CI vs 0'], body);
+}

@@ -1,0 +1,234 @@
+// Browser tests of the ensemble view (issue 5, SPEC 5.5): a paired ensemble configured in the
+// form, its band plots, the statistics and paired-differences tables, the URL and the history.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard } from './helpers.mjs';
+
+let server;
+let browser;
+let ensembleId;
+
+before(async () => {
+  server = await startServer();
+  browser = await launchBrowser();
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  if (server) await server.stop();
+});
+
+const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+
+/** Wait until the ensemble on screen has finished and drawn its bands. */
+async function waitEnsemble(page, timeout = 120_000) {
+  await page.waitForFunction(() => {
+    const r = window.__backstep.state.run;
+    return r && r.final && r.stats && r.stats.bands && document.querySelector('#diff-table, #stats-table');
+  }, null, { timeout });
+  await frames(page);
+}
+
+/** Compare the table row's data and text with the API's statistics of one variant and metric. */
+async function checkStatRow(page, variant, metric, expected) {
+  const row = page.locator(`#stats-table tr[data-variant="${variant}"][data-metric="${metric}"]`);
+  assert.equal(await row.count(), 1, `${variant} ${metric} row`);
+  const mean = JSON.parse(await row.locator('td[data-mean]').getAttribute('data-mean'));
+  const ci = JSON.parse(await row.locator('td[data-ci]').getAttribute('data-ci'));
+  assert.equal(mean, expected.mean, `${variant} ${metric} mean`);
+  assert.deepEqual(ci, expected.ci95, `${variant} ${metric} ci95`);
+  // What is shown is that value to 5 significant digits.
+  const text = await row.innerText();
+  const five = (v) => String(Number(v.toPrecision(5)));
+  assert.ok(text.includes(five(expected.mean)), `${text} shows the mean ${expected.mean}`);
+  assert.ok(text.includes(five(expected.ci95[0])) && text.includes(five(expected.ci95[1])), `${text} shows the CI ${expected.ci95}`);
+}
+
+test('a paired ensemble through the form: bands, statistics and differences equal the API', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.selectOption('#preset', 'example1');
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1' && window.__backstep.state.spec);
+  await page.fill('[data-path="sim.t_end"]', '5');
+  // The one-click example sets the variant and a 20-member ensemble; then set the runs by hand.
+  await page.click('button:has-text("finite-time vs β = 1")');
+  await page.waitForSelector('[data-path="compare[0].overrides"]');
+  assert.equal(await page.inputValue('[data-path="compare[0].name"]'), 'beta_1');
+  assert.deepEqual(JSON.parse(await page.inputValue('[data-path="compare[0].overrides"]')), { controller: { beta: 1 } });
+  await page.fill('[data-path="ensemble.runs"]', '20');
+  await page.fill('[data-path="ensemble.seed"]', '7');
+  const spec = await page.evaluate(() => window.__backstep.state.spec);
+  assert.deepEqual(spec.ensemble, { runs: 20, seed: 7 });
+  await page.waitForSelector('#validation .ok, #validation .warnings');
+  await screenshot(page, 'e1-ensemble-form', { fullPage: false });
+  await page.click('#run');
+  await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
+  await waitEnsemble(page);
+  ensembleId = await page.evaluate(() => window.__backstep.state.run.id);
+
+  const { status, body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
+  assert.equal(status, 200);
+  assert.deepEqual(job.spec.ensemble, { runs: 20, seed: 7 });
+  assert.equal(job.spec.compare[0].overrides.controller.beta, 1);
+  const st = job.statistics;
+  assert.ok(st && st.bands && st.variants.base && st.variants.beta_1, 'the job carries statistics');
+
+  // Progress: every member done.
+  assert.match(await page.locator('#members').innerText(), /20 \/ 20 members done/);
+  assert.equal(await page.evaluate(() => document.querySelector('#progress-fill').style.width), '100%');
+
+  // Band plots: y − y_d, each x_i, u; every series has as many points as bands.t.
+  const plots = await page.evaluate(() => window.__backstep.stats());
+  assert.deepEqual(plots.map((p) => p.plot), ['e', 'x', 'u']);
+  assert.equal(plots[1].charts.length, 2, 'one chart per state');
+  const nT = st.bands.base.t.length;
+  for (const p of plots) {
+    for (const c of p.charts) {
+      assert.equal(c.length, 8, `${p.plot}: mean, median, 5% and 95% of two variants`);
+      for (const s of c) assert.equal(s.points, nT, `${p.plot} ${s.label}`);
+    }
+  }
+  // The plotted mean is the server's mean.
+  const plotted = await page.evaluate(() => {
+    const c = window.__backstep.board.cards[0].charts[0];
+    const i = c.u.series.findIndex((s) => s.label === 'beta_1 mean');
+    return { t: c.u.data[0], mean: c.u.data[i] };
+  });
+  assert.deepEqual(plotted.t, st.bands.base.t);
+  assert.deepEqual(plotted.mean, st.bands.beta_1.e.mean);
+  // Shaded 5–95% bands: one per variant on every chart.
+  const bands = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => (c.u.bands || []).length));
+  assert.ok(bands.every((n) => n === 2), `bands per chart: ${bands}`);
+
+  // The statistics table equals the API for output_index (and a few more).
+  for (const v of ['base', 'beta_1']) {
+    await checkStatRow(page, v, 'output_index', st.variants[v].output_index);
+    await checkStatRow(page, v, 'control_effort_index', st.variants[v].control_effort_index);
+    await checkStatRow(page, v, 'max_abs_x[1]', st.variants[v].max_abs_x[1]);
+    const p = page.locator(`#stats-table tr[data-variant="${v}"][data-metric="p_barrier_crossed"]`);
+    assert.deepEqual(JSON.parse(await p.locator('td[data-ci]').getAttribute('data-ci')), st.variants[v].p_barrier_crossed.ci95, 'Wilson interval');
+    assert.ok(await page.locator(`#stats-table tr[data-variant="${v}"][data-metric="p_state_violation"]`).count() === 1);
+  }
+
+  // Paired differences: base − beta_1, each marked whether its CI excludes 0.
+  const d = st.differences.find((x) => x.a === 'base' && x.b === 'beta_1');
+  for (const metric of ['output_index', 'control_effort_index']) {
+    const row = page.locator(`#diff-table tr[data-a="base"][data-b="beta_1"][data-metric="${metric}"]`);
+    assert.equal(await row.count(), 1);
+    assert.equal(JSON.parse(await row.getAttribute('data-mean')), d[metric].mean);
+    assert.deepEqual(JSON.parse(await row.getAttribute('data-ci')), d[metric].ci95);
+    const excludes = d[metric].ci95[0] > 0 || d[metric].ci95[1] < 0;
+    assert.equal(await row.getAttribute('data-excludes0'), String(excludes));
+    assert.match(await row.innerText(), excludes ? /excludes 0/ : /includes 0/);
+  }
+  await screenshot(page, 'e2-ensemble-view');
+  await page.addStyleTag({ content: '.top { position: static !important; }' });
+  await page.locator('#summary').screenshot({ path: 'tests/browser/output/e3-ensemble-tables.png' });
+
+  // The history shows the job as an ensemble, with no overlay checkbox.
+  await page.waitForSelector(`#history-table tr[data-job="${ensembleId}"] .badge.ens`);
+  const hist = page.locator(`#history-table tr[data-job="${ensembleId}"]`);
+  assert.match(await hist.innerText(), /ensemble ×20 · 2 variants/);
+  assert.ok(await hist.locator('input[type=checkbox]').isDisabled());
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('the job URL reopens the ensemble view', async () => {
+  assert.ok(ensembleId, 'the ensemble test ran first');
+  const page = await newPage(browser);
+  await page.goto(`${server.url}/#/jobs/${ensembleId}`);
+  await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
+  await waitEnsemble(page);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
+  await checkStatRow(page, 'base', 'output_index', job.statistics.variants.base.output_index);
+  assert.equal(await page.locator('#diff-table tr[data-metric="output_index"]').count(), 1);
+  const plots = await page.evaluate(() => window.__backstep.stats());
+  assert.equal(plots[0].charts[0][0].points, job.statistics.bands.base.t.length);
+  // The form shows the job's ensemble and variant, ready to re-run.
+  assert.equal(await page.inputValue('[data-path="ensemble.runs"]'), '20');
+  assert.equal(await page.inputValue('[data-path="compare[0].name"]'), 'beta_1');
+  await screenshot(page, 'e4-ensemble-reopened', { fullPage: false });
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('the ensemble streams its progress and running statistics', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  // 60 members of 20 s each take a few seconds: progress frames arrive before the end.
+  await page.click('#rawjson summary');
+  await page.fill('#json', JSON.stringify({ ...(await page.evaluate(() => window.__backstep.state.spec)), ensemble: { runs: 60, seed: 3 }, sim: { ...(await page.evaluate(() => window.__backstep.state.spec.sim)), t_end: 20 } }));
+  await page.waitForFunction(() => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === 60);
+  await page.click('#run');
+  await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
+  const seen = [];
+  const t0 = Date.now();
+  while (Date.now() - t0 < 120_000) {
+    const s = await page.evaluate(() => {
+      const r = window.__backstep.state.run;
+      return r && { done: r.ensemble && r.ensemble.done, final: r.final, rows: document.querySelectorAll('#stats-table tr[data-metric="output_index"]').length, w: document.querySelector('#progress-fill').style.width };
+    });
+    if (s) seen.push(s);
+    if (s && s.final) break;
+    await page.waitForTimeout(50);
+  }
+  const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < 60);
+  assert.ok(partial.length > 0, `progress before the end: ${JSON.stringify(seen.slice(-3))}`);
+  assert.ok(partial.some((s) => s.rows === 1 && s.w !== '0%' && s.w !== '100%'), 'running statistics and a moving bar');
+  await waitEnsemble(page);
+  // One variant: the statistics table, no differences.
+  assert.equal(await page.locator('#diff-table').count(), 0);
+  assert.match(await page.locator('#summary').innerText(), /add a variant/);
+  await screenshot(page, 'e5-single-variant', { fullPage: false });
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('variants editor: add, edit, remove; a bad patch is flagged and a server problem shows beside it', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await page.click('button:has-text("+ variant")');
+  await page.waitForSelector('[data-path="compare[0].overrides"]');
+  await page.fill('[data-path="compare[0].overrides"]', '{"controller": {');
+  await page.waitForSelector('[data-path="compare[0].overrides"].invalid');
+  await page.fill('[data-path="compare[0].overrides"]', '{"controller": {"beta": 7}}');
+  await page.waitForSelector('.field[data-field="compare"] .field-error .problem');
+  assert.match(await page.locator('.field[data-field="compare"] .field-error').innerText(), /compare\[0\]\.overrides\.controller\.beta/);
+  await page.screenshot({ path: 'tests/browser/output/e6-variant-error.png' });
+  await page.fill('[data-path="compare[0].name"]', 'base');
+  await page.waitForFunction(() => [...document.querySelectorAll('.problem')].some((p) => /compare\[0\]\.name/.test(p.textContent)));
+  await page.click('.variants button[title="Remove this variant"]');
+  await page.waitForFunction(() => !('compare' in window.__backstep.state.spec));
+  await page.waitForSelector('.field[data-field="compare"] .field-error .problem', { state: 'detached' });
+  // Runs empty again = a single run: no ensemble in the spec.
+  await page.fill('[data-path="ensemble.runs"]', '3');
+  await page.waitForFunction(() => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === 3);
+  await page.fill('[data-path="ensemble.runs"]', '');
+  await page.waitForFunction(() => !('ensemble' in window.__backstep.state.spec));
+  assert.deepEqual(page.problems.filter((p) => !/status of 422/.test(p)), []);
+  await page.context().close();
+});
+
+test('a comparison without an ensemble is one paired member: no intervals, no errors', async () => {
+  const { status, body: job } = await getJSON(`${server.url}/api/jobs`, {
+    method: 'POST', headers: { 'content-type': 'application/json' },
+    body: JSON.stringify({ preset: 'example1', overrides: { sim: { t_end: 2 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } }),
+  });
+  assert.equal(status, 202);
+  const page = await newPage(browser);
+  await page.goto(`${server.url}/#/jobs/${job.id}`);
+  await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
+  await waitEnsemble(page);
+  const { body: done } = await getJSON(`${server.url}/api/jobs/${job.id}`);
+  const row = page.locator('#stats-table tr[data-variant="beta_1"][data-metric="output_index"]');
+  assert.equal(JSON.parse(await row.locator('td[data-mean]').getAttribute('data-mean')), done.statistics.variants.beta_1.output_index.mean);
+  assert.equal(await page.locator('#diff-table tr[data-metric="output_index"]').count(), 1);
+  await page.check('#big');
+  await frames(page);
+  await screenshot(page, 'e7-compare-one-member-projector', { fullPage: false });
+  await page.uncheck('#big');
+  assert.equal((await page.evaluate(() => window.__backstep.stats())).length, 3, 'the projector view keeps the band plots');
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
