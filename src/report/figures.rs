@@ -36,6 +36,8 @@ pub struct Figure<'a> {
     pub bands: Vec<Band<'a>>,
     pub lines: Vec<Line<'a>>,
     pub bounds: Vec<Bound>,
+    /// Where the legend goes (out of the way of the curves).
+    pub legend: SeriesLabelPosition,
 }
 
 /// Colours of the report: finite-time law, baseline, reference, bounds.
@@ -91,7 +93,16 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
         (y_min, y_max) = (-1.0, 1.0);
     }
     let pad = ((y_max - y_min) * 0.06).max(1e-9);
-    let (y_lo, y_hi) = (y_min - pad, y_max + pad);
+    // Leave room for the legend above or below the curves, where it is placed.
+    let room = (y_max - y_min)
+        * 0.12
+        * (figure.lines.len() + figure.bands.len() + figure.bounds.len()) as f64;
+    let (y_lo, y_hi) = match figure.legend {
+        SeriesLabelPosition::LowerLeft | SeriesLabelPosition::LowerRight => {
+            (y_min - pad - room, y_max + pad)
+        }
+        _ => (y_min - pad, y_max + pad + room),
+    };
 
     let root = SVGBackend::new(path, (900, 380)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -146,7 +157,7 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(figure.legend.clone())
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))
         .label_font(("sans-serif", 13))

@@ -14,6 +14,7 @@ use serde_json::{json, Value};
 use crate::jobs::ensemble::{self, member_spec, run_ensemble};
 use crate::sim::{self, Limits, Recorder, Spec};
 use figures::{Band, Bound, Figure, Line};
+use plotters::prelude::SeriesLabelPosition;
 
 /// Arguments of `backstep reproduce`.
 #[derive(Debug, Clone, clap::Args)]
@@ -324,6 +325,7 @@ fn draw_figures(
                     line(true, "x1", "y, beta = 1", figures::BASELINE, false),
                 ],
                 bounds: vec![],
+                legend: SeriesLabelPosition::UpperRight,
             },
         ),
         (
@@ -354,6 +356,7 @@ fn draw_figures(
                     value: kb[0],
                     color: figures::BOUND,
                 }],
+                legend: SeriesLabelPosition::UpperRight,
             },
         ),
         (
@@ -376,6 +379,7 @@ fn draw_figures(
                     })
                     .into_iter()
                     .collect(),
+                legend: SeriesLabelPosition::UpperRight,
             },
         ),
         (
@@ -392,6 +396,7 @@ fn draw_figures(
                     line(true, "theta2", "theta2, beta = 1", figures::BOUND, true),
                 ],
                 bounds: vec![],
+                legend: SeriesLabelPosition::UpperLeft,
             },
         ),
         (
@@ -406,6 +411,7 @@ fn draw_figures(
                     line(false, "u", "u, finite-time law", figures::FINITE_TIME, false),
                 ],
                 bounds: vec![],
+                legend: SeriesLabelPosition::UpperRight,
             },
         ),
         (
@@ -447,6 +453,7 @@ fn draw_figures(
                     },
                 ],
                 bounds: vec![],
+                legend: SeriesLabelPosition::UpperRight,
             },
         ),
     ];
