@@ -397,17 +397,17 @@ impl Jobs {
         }
         inner.queue.close();
         let deadline = Instant::now() + inner.config.grace;
-        while inner.metrics.running() > 0 && Instant::now() < deadline {
+        let running = || -> Vec<Arc<LiveJob>> {
+            let live = inner.live.lock().expect("live lock");
+            live.values()
+                .filter(|job| job.state().status == Status::Running)
+                .cloned()
+                .collect()
+        };
+        while !running().is_empty() && Instant::now() < deadline {
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
-        let interrupted: Vec<Arc<LiveJob>> = inner
-            .live
-            .lock()
-            .expect("live lock")
-            .values()
-            .filter(|job| job.state().status == Status::Running)
-            .cloned()
-            .collect();
+        let interrupted = running();
         for job in &interrupted {
             job.request_stop(STOP_INTERRUPT);
         }
@@ -557,7 +557,8 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     let started_at = now_ms();
     let attempts = {
         let mut state = job.state();
-        if state.status != Status::Queued {
+        // Cancelled while queued; or taken just as a shutdown began: it stays queued.
+        if state.status != Status::Queued || !inner.accepting.load(Ordering::Acquire) {
             return;
         }
         state.status = Status::Running;

@@ -130,3 +130,21 @@ async fn a_shutdown_keeps_queued_jobs_and_interrupted_ones_run_again_on_start() 
     assert_eq!(done["status"], "completed");
     app.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shutdown_lets_a_running_job_finish_within_the_grace_period() {
+    let grace = |config: &mut backstep::http::ServerConfig| {
+        config.jobs.grace = std::time::Duration::from_secs(10);
+    };
+    let app = spawn_app_with(None, grace).await;
+    let job = app.submit(&long_job(500.0)).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    app.wait_running(&id).await;
+    let data = app.shutdown().await;
+
+    let app = spawn_app_with(Some(data), grace).await;
+    let done = app.job(&id).await;
+    assert_eq!(done["status"], "completed", "{done}");
+    assert_eq!(done["summary"]["samples"], 501);
+    app.shutdown().await;
+}
