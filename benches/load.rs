@@ -19,6 +19,9 @@ use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
 
 struct Options {
+    /// `cargo bench` passes `--bench`; `cargo test --all-targets` does not, and then the
+    /// tool does nothing (there is no server to load).
+    bench: bool,
     base: String,
     latency_jobs: usize,
     clients: usize,
@@ -27,6 +30,7 @@ struct Options {
 
 fn options() -> Options {
     let mut options = Options {
+        bench: false,
         base: "http://127.0.0.1:8080".into(),
         latency_jobs: 200,
         clients: 50,
@@ -39,7 +43,7 @@ fn options() -> Options {
             "--latency" => options.latency_jobs = value().parse().expect("a count"),
             "--clients" => options.clients = value().parse().expect("a count"),
             "--seconds" => options.seconds = value().parse().expect("seconds"),
-            "--bench" => {}
+            "--bench" => options.bench = true,
             url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
             other => panic!("unknown argument {other}"),
         }
@@ -151,6 +155,10 @@ async fn submit_and_follow(client: &reqwest::Client, base: &str) -> Result<Follo
 #[tokio::main]
 async fn main() {
     let options = options();
+    if !options.bench {
+        println!("load: a tool for a running server; run it with `cargo bench --bench load`");
+        return;
+    }
     let client = reqwest::Client::new();
     let health: Value = client
         .get(format!("{}/api/health", options.base))
