@@ -7,4 +7,5 @@ mod ensemble;
 mod helpers;
 mod openapi;
 mod persistence;
+mod process;
 mod stream;

@@ -1,0 +1,133 @@
+//! The `backstep serve` process itself: SIGTERM shuts it down gracefully, and a job that was
+//! running when the process was killed outright runs again on the next start.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{json, Value};
+
+/// Starts `backstep serve` on port 0 with `data`; answers the child and its base URL, read
+/// from its first JSON log line with an address.
+fn serve(data: &std::path::Path) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args([
+            "serve",
+            "--addr",
+            "127.0.0.1:0",
+            "--workers",
+            "1",
+            "--grace",
+            "0",
+        ])
+        .arg("--data")
+        .arg(data)
+        .env("BACKSTEP_LOG_FORMAT", "json")
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let addr = loop {
+        let line = lines.next().expect("a log line").expect("readable");
+        let entry: Value = serde_json::from_str(&line).expect("a JSON log line");
+        if let Some(addr) = entry["fields"]["addr"].as_str() {
+            break addr.to_string();
+        }
+    };
+    // Keep draining the log so the process never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    (child, format!("http://{addr}"))
+}
+
+async fn job(base: &str, id: &str) -> Value {
+    reqwest::get(format!("{base}/api/jobs/{id}"))
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap()
+}
+
+async fn wait_for(base: &str, id: &str, status: &str) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let job = job(base, id).await;
+        if job["status"] == status && job["progress"]["samples"].as_u64() > Some(0) {
+            return job;
+        }
+        assert!(Instant::now() < deadline, "never {status}: {job}");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+async fn submit(base: &str, body: &Value) -> String {
+    let client = reqwest::Client::new();
+    let job: Value = client
+        .post(format!("{base}/api/jobs"))
+        .json(body)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    job["id"].as_str().expect("an id").to_string()
+}
+
+fn long_job() -> Value {
+    json!({"preset": "example1", "overrides": {
+        "sim": {"t_end": 4000.0, "sample_dt": 1.0}, "noise": {"intensity": 0.0}}})
+}
+
+#[cfg(unix)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_stops_the_process_and_the_interrupted_job_runs_again_on_start() {
+    let data = tempfile::tempdir().unwrap();
+    let (child, base) = serve(data.path());
+    let id = submit(&base, &long_job()).await;
+    wait_for(&base, &id, "running").await;
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    assert!(output.status.success(), "exit status {:?}", output.status);
+
+    let (mut child, base) = serve(data.path());
+    let again = wait_for(&base, &id, "running").await;
+    assert!(again["summary"].is_null());
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_running_when_the_process_is_killed_runs_again_after_a_restart() {
+    let data = tempfile::tempdir().unwrap();
+    let (mut child, base) = serve(data.path());
+    let id = submit(&base, &long_job()).await;
+    let first = wait_for(&base, &id, "running").await;
+    // SIGKILL: no shutdown, the database says `running`.
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    let (mut child, base) = serve(data.path());
+    let again = wait_for(&base, &id, "running").await;
+    assert!(
+        again["started_at"].as_str() > first["started_at"].as_str(),
+        "a new run: {again}"
+    );
+    let client = reqwest::Client::new();
+    let cancelled: Value = client
+        .delete(format!("{base}/api/jobs/{id}"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(cancelled["status"], "cancelled");
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
