@@ -201,7 +201,10 @@ paths:
     get:
       tags:
       - jobs
-      summary: 'The trajectory: every sample computed so far, as JSON columns or CSV.'
+      summary: |-
+        The trajectory: every sample computed so far, as JSON columns or CSV. For an ensemble
+        job, its bands (`statistics.bands`, once it ended) or, with `member`, the trajectory of
+        that member of one variant, run again alone on its own seed.
       operationId: trajectory
       parameters:
       - name: id
@@ -217,9 +220,25 @@ paths:
         required: false
         schema:
           $ref: '#/components/schemas/TrajectoryFormat'
+      - name: member
+        in: query
+        description: |-
+          Ensemble jobs: the 0-based member whose trajectory to answer. The member is run
+          again alone, on its own seed, so it is the same as inside the ensemble. Without it,
+          an ensemble job answers its bands.
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      - name: variant
+        in: query
+        description: 'With `member`: the variant, `base` (default) or a `compare` name.'
+        required: false
+        schema:
+          type: string
       responses:
         '200':
-          description: The columns of SPEC 5.2
+          description: 'The columns of SPEC 5.2 (of one run, or of ensemble member `member`); for an ensemble job without `member`, its bands: JSON `statistics.bands` (an empty object until the job ends) or CSV (variant, t, members, then mean/q05/q50/q95 of e, x1..xn, u)'
           content:
             application/json:
               schema:
@@ -228,13 +247,19 @@ paths:
               schema:
                 type: string
         '400':
-          description: Unknown format
+          description: Unknown format, a malformed `member`, or `variant` without `member`
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
         '404':
-          description: No such job
+          description: No such job, or no such member or variant in it
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: The stored spec no longer passes validation (the service limits changed)
           content:
             application/json:
               schema:
@@ -441,6 +466,22 @@ components:
           - 'null'
           format: double
           description: The offending value (null when it was not finite).
+    EnsembleInfo:
+      type: object
+      description: The kind of an ensemble or comparison job, known from its submission on.
+      required:
+      - runs
+      - variants
+      properties:
+        runs:
+          type: integer
+          description: Members per variant (1 for a comparison without `ensemble`).
+          minimum: 0
+        variants:
+          type: array
+          items:
+            type: string
+          description: 'Variant names in order: `base`, then the `compare` names.'
     EnsembleInput:
       type: object
       description: A Monte Carlo ensemble.
@@ -709,6 +750,13 @@ components:
         created_at:
           type: string
           description: RFC 3339, UTC, milliseconds.
+        ensemble:
+          oneOf:
+          - $ref: '#/components/schemas/EnsembleInfo'
+            description: |-
+              For an ensemble or comparison (SPEC 5.5), its members per variant and its variant
+              names, from submission on; null for a single run.
+          - type: 'null'
         error:
           type:
           - string
@@ -741,7 +789,7 @@ components:
           type:
           - object
           - 'null'
-          description: Ensemble statistics (SPEC 5.5); null for single runs.
+          description: Ensemble statistics (SPEC 5.5); null for single runs. Listings leave out `bands`.
         status:
           $ref: '#/components/schemas/Status'
         summary:
@@ -945,7 +993,9 @@ components:
           type:
           - integer
           - 'null'
-          description: Ensemble members done (ensemble jobs only).
+          description: |-
+            Ensemble members done (ensemble jobs only; a member is done once every variant ran
+            it): updated while the job runs; at the end, the members the statistics cover.
           minimum: 0
         samples:
           type: integer

@@ -8,6 +8,7 @@ use axum::Json;
 use super::error::{ApiError, ErrorBody, JobId, JsonBody, QueryParams};
 use super::wire::*;
 use super::AppState;
+use crate::jobs::Columns;
 use crate::sim::{self, presets::PRESETS};
 
 /// The default and the largest page of `GET /api/jobs`.
@@ -114,50 +115,146 @@ pub async fn cancel(
     }
 }
 
-/// The trajectory: every sample computed so far, as JSON columns or CSV.
+/// The trajectory: every sample computed so far, as JSON columns or CSV. For an ensemble
+/// job, its bands (`statistics.bands`, once it ended) or, with `member`, the trajectory of
+/// that member of one variant, run again alone on its own seed.
 #[utoipa::path(get, path = "/api/jobs/{id}/trajectory", tag = "jobs",
     params(("id" = Uuid, Path, description = "Job id"), TrajectoryQuery),
     responses(
-        (status = 200, description = "The columns of SPEC 5.2",
+        (status = 200, description = "The columns of SPEC 5.2 (of one run, or of ensemble member \
+            `member`); for an ensemble job without `member`, its bands: JSON \
+            `statistics.bands` (an empty object until the job ends) or CSV (variant, t, members, \
+            then mean/q05/q50/q95 of e, x1..xn, u)",
          content((Trajectory = "application/json"), (String = "text/csv"))),
-        (status = 400, description = "Unknown format", body = ErrorBody),
-        (status = 404, description = "No such job", body = ErrorBody),
+        (status = 400, description = "Unknown format, a malformed `member`, or `variant` without `member`", body = ErrorBody),
+        (status = 404, description = "No such job, or no such member or variant in it", body = ErrorBody),
+        (status = 422, description = "The stored spec no longer passes validation (the service limits changed)", body = ErrorBody),
     ))]
 pub async fn trajectory(
     State(state): State<AppState>,
     JobId(id): JobId,
     QueryParams(query): QueryParams<TrajectoryQuery>,
 ) -> Result<Response, ApiError> {
+    let format = query.format.unwrap_or_default();
+    if let Some(member) = query.member {
+        let variant = query.variant.as_deref().unwrap_or("base");
+        return member_trajectory(&state, id, variant, member, format).await;
+    }
+    if query.variant.is_some() {
+        return Err(ApiError::bad_request(
+            "`variant` names the variant of a `member`: give `member` too",
+        ));
+    }
     let Some((record, columns)) = state.jobs.trajectory(id).await? else {
         return Err(ApiError::job_not_found(id));
     };
+    if record.ensemble.is_some() {
+        let statistics = record.statistics.unwrap_or(serde_json::Value::Null);
+        return tokio::task::spawn_blocking(move || bands_response(id, &statistics, format))
+            .await
+            .map_err(ApiError::internal);
+    }
     let n = record.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
     let names = sim::column_names(n);
-    let format = query.format.unwrap_or_default();
     // Serialising a long trajectory takes a while: keep it off the runtime's threads.
-    let response = tokio::task::spawn_blocking(move || match format {
+    tokio::task::spawn_blocking(move || columns_response(&names, &columns, format, &id.to_string()))
+        .await
+        .map_err(ApiError::internal)
+}
+
+/// Member `member` of `variant` of an ensemble job, run again alone.
+async fn member_trajectory(
+    state: &AppState,
+    id: uuid::Uuid,
+    variant: &str,
+    member: usize,
+    format: TrajectoryFormat,
+) -> Result<Response, ApiError> {
+    let Some(spec) = state.jobs.spec(id).await? else {
+        return Err(ApiError::job_not_found(id));
+    };
+    let spec = spec.map_err(ApiError::invalid)?;
+    let Some(info) = crate::jobs::ensemble::info(&spec) else {
+        return Err(ApiError::not_found(format!(
+            "job `{id}` is a single run: it has no members (leave out `member`)"
+        )));
+    };
+    if !info.variants.iter().any(|name| name == variant) {
+        return Err(ApiError::not_found(format!(
+            "job `{id}` has no variant `{variant}`: one of {}",
+            info.variants.join(", ")
+        )));
+    }
+    let Some(alone) = crate::jobs::ensemble::member_spec(&spec, variant, member) else {
+        return Err(ApiError::not_found(format!(
+            "job `{id}` has no member {member}: its members are 0 to {}",
+            info.runs - 1
+        )));
+    };
+    let names = sim::column_names(alone.n);
+    let columns = state.jobs.run_member(alone).await.map_err(|e| {
+        ApiError::internal(format!("re-running member {member} of `{variant}`: {e}"))
+    })?;
+    let name = format!("{id}-{variant}-{member}");
+    tokio::task::spawn_blocking(move || columns_response(&names, &columns, format, &name))
+        .await
+        .map_err(ApiError::internal)
+}
+
+/// Trajectory columns as JSON or as a CSV attachment `backstep-{name}.csv`.
+fn columns_response(
+    names: &[String],
+    columns: &Columns,
+    format: TrajectoryFormat,
+    name: &str,
+) -> Response {
+    match format {
         TrajectoryFormat::Json => (
             [(header::CONTENT_TYPE, "application/json")],
-            trajectory_json(&names, &columns.0),
+            trajectory_json(names, &columns.0),
         )
             .into_response(),
         TrajectoryFormat::Csv => {
             let mut out = Vec::new();
-            crate::cli::write_csv(&mut out, &names, &columns.0).expect("write to a Vec");
-            let disposition = format!("attachment; filename=\"backstep-{id}.csv\"");
+            crate::cli::write_csv(&mut out, names, &columns.0).expect("write to a Vec");
+            csv_response(out, name)
+        }
+    }
+}
+
+/// The bands of an ensemble job as JSON (`statistics.bands`, `{}` before the end) or CSV.
+fn bands_response(
+    id: uuid::Uuid,
+    statistics: &serde_json::Value,
+    format: TrajectoryFormat,
+) -> Response {
+    match format {
+        TrajectoryFormat::Json => {
+            let empty = serde_json::Value::Object(Default::default());
+            let bands = statistics.get("bands").unwrap_or(&empty);
             (
-                [
-                    (header::CONTENT_TYPE, "text/csv; charset=utf-8".to_string()),
-                    (header::CONTENT_DISPOSITION, disposition),
-                ],
-                out,
+                [(header::CONTENT_TYPE, "application/json")],
+                serde_json::to_vec(bands).expect("JSON serialises"),
             )
                 .into_response()
         }
-    })
-    .await
-    .map_err(ApiError::internal)?;
-    Ok(response)
+        TrajectoryFormat::Csv => {
+            let text = crate::jobs::ensemble::bands_csv(statistics);
+            csv_response(text.into_bytes(), &format!("{id}-bands"))
+        }
+    }
+}
+
+fn csv_response(body: Vec<u8>, name: &str) -> Response {
+    let disposition = format!("attachment; filename=\"backstep-{name}.csv\"");
+    (
+        [
+            (header::CONTENT_TYPE, "text/csv; charset=utf-8".to_string()),
+            (header::CONTENT_DISPOSITION, disposition),
+        ],
+        body,
+    )
+        .into_response()
 }
 
 /// The presets (SPEC 3).

@@ -5,7 +5,7 @@ use serde_json::Value;
 use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
 
-use crate::jobs::JobRecord;
+use crate::jobs::{EnsembleInfo, JobRecord};
 use crate::sim::{SpecInput, Status, Summary, Warning};
 
 /// A job: its spec, state, progress and, once it ended, its summary.
@@ -15,6 +15,9 @@ pub struct JobView {
     pub status: Status,
     /// The preset the job started from, if any.
     pub preset: Option<String>,
+    /// For an ensemble or comparison (SPEC 5.5), its members per variant and its variant
+    /// names, from submission on; null for a single run.
+    pub ensemble: Option<EnsembleInfo>,
     /// RFC 3339, UTC, milliseconds.
     pub created_at: String,
     pub started_at: Option<String>,
@@ -27,7 +30,7 @@ pub struct JobView {
     pub progress: Progress,
     /// The metrics of SPEC 2.6 once the run ended.
     pub summary: Option<Summary>,
-    /// Ensemble statistics (SPEC 5.5); null for single runs.
+    /// Ensemble statistics (SPEC 5.5); null for single runs. Listings leave out `bands`.
     #[schema(value_type = Option<Object>)]
     pub statistics: Option<Value>,
     /// Why a `failed` job failed.
@@ -42,7 +45,8 @@ pub struct Progress {
     pub t_end: f64,
     /// Samples computed so far.
     pub samples: u64,
-    /// Ensemble members done (ensemble jobs only).
+    /// Ensemble members done (ensemble jobs only; a member is done once every variant ran
+    /// it): updated while the job runs; at the end, the members the statistics cover.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub runs_done: Option<usize>,
     /// Ensemble members asked for (ensemble jobs only).
@@ -56,6 +60,7 @@ impl From<JobRecord> for JobView {
             id: record.id,
             status: record.status,
             preset: record.preset,
+            ensemble: record.ensemble,
             created_at: rfc3339(record.created_at),
             started_at: record.started_at.map(rfc3339),
             finished_at: record.finished_at.map(rfc3339),
@@ -109,6 +114,12 @@ pub enum TrajectoryFormat {
 pub struct TrajectoryQuery {
     /// `json` (default) or `csv`.
     pub format: Option<TrajectoryFormat>,
+    /// Ensemble jobs: the 0-based member whose trajectory to answer. The member is run
+    /// again alone, on its own seed, so it is the same as inside the ensemble. Without it,
+    /// an ensemble job answers its bands.
+    pub member: Option<usize>,
+    /// With `member`: the variant, `base` (default) or a `compare` name.
+    pub variant: Option<String>,
 }
 
 /// A trajectory as named columns, one value per recorded sample.

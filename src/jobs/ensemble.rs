@@ -67,6 +67,14 @@ pub fn member_count(spec: &Spec) -> usize {
     spec.input.ensemble.as_ref().map_or(1, |e| e.runs)
 }
 
+/// What kind of ensemble `spec` describes, for the job object; None for a single run.
+pub fn info(spec: &Spec) -> Option<super::store::EnsembleInfo> {
+    super::live::is_ensemble(spec).then(|| super::store::EnsembleInfo {
+        runs: member_count(spec),
+        variants: variant_names(spec),
+    })
+}
+
 /// Variant names in order: `base`, then the `compare` names.
 pub fn variant_names(spec: &Spec) -> Vec<String> {
     std::iter::once("base".to_string())

@@ -28,7 +28,7 @@ use tokio::sync::watch;
 use uuid::Uuid;
 
 pub use live::{LiveJob, SampleBuffer};
-pub use store::{Columns, JobRecord, Store};
+pub use store::{Columns, EnsembleInfo, JobRecord, Store};
 
 use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, Status, Summary};
 use live::{STOP_CANCEL, STOP_INTERRUPT, STOP_NONE};
@@ -103,6 +103,8 @@ struct Inner {
     runtime: tokio::runtime::Handle,
     workers: Mutex<Vec<std::thread::JoinHandle<()>>>,
     shutting_down: watch::Sender<bool>,
+    /// Member re-runs (trajectories on request) at once: one per worker.
+    member_runs: tokio::sync::Semaphore,
 }
 
 impl Jobs {
@@ -110,6 +112,7 @@ impl Jobs {
     /// starts the workers. Must be called inside a tokio runtime.
     pub async fn start(config: JobsConfig, data: &Path) -> anyhow::Result<Jobs> {
         let store = Store::open(data).await?;
+        let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
         let jobs = Jobs {
             inner: Arc::new(Inner {
                 queue: Queue::new(config.queue_capacity),
@@ -121,6 +124,7 @@ impl Jobs {
                 runtime: tokio::runtime::Handle::current(),
                 workers: Mutex::new(Vec::new()),
                 shutting_down: watch::Sender::new(false),
+                member_runs,
             }),
         };
         jobs.recover().await?;
@@ -244,6 +248,7 @@ impl Jobs {
             samples: 0,
             last_t: None,
             runs: None,
+            ensemble: ensemble::info(&spec),
         };
         self.inner.store.insert(&record).await?;
         let job = Arc::new(LiveJob::new(record, spec));
@@ -273,14 +278,55 @@ impl Jobs {
     }
 
     /// A page of jobs, newest first, and the total; live jobs show their current state.
+    /// Listings leave out the specs and the bands of the statistics (`GET` one job for them).
     pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
         let (mut jobs, total) = self.inner.store.list(limit, offset).await?;
         for record in &mut jobs {
             if let Some(job) = self.live(record.id) {
                 *record = job.snapshot(false);
             }
+            if let Some(Value::Object(statistics)) = &mut record.statistics {
+                statistics.remove("bands");
+            }
         }
         Ok((jobs, total))
+    }
+
+    /// The checked spec of a job (for re-running one of its members). None when there is
+    /// no such job; the problems when a stored spec no longer passes validation.
+    pub async fn spec(&self, id: Uuid) -> sqlx::Result<Option<Result<Arc<Spec>, Vec<Problem>>>> {
+        if let Some(job) = self.live(id) {
+            return Ok(Some(Ok(Arc::clone(&job.spec))));
+        }
+        let Some(record) = self.inner.store.get(id).await? else {
+            return Ok(None);
+        };
+        let input = (*record.spec.expect("a stored job has its spec")).clone();
+        Ok(Some(
+            sim::validate(input, &self.inner.config.limits).map(Arc::new),
+        ))
+    }
+
+    /// Runs one member of an ensemble alone (see [`ensemble::member_spec`]) off the async
+    /// threads, at most one per worker at a time, and answers its samples in the columns
+    /// of `sim::column_names`; a panic of the run is answered as an error.
+    pub async fn run_member(&self, member: Spec) -> Result<Columns, tokio::task::JoinError> {
+        let _permit = self
+            .inner
+            .member_runs
+            .acquire()
+            .await
+            .expect("the semaphore is never closed");
+        let columns = sim::column_names(member.n).len();
+        tokio::task::spawn_blocking(move || {
+            let mut recorder = sim::Recorder::default();
+            sim::simulate(&member, &mut recorder);
+            if recorder.columns.is_empty() {
+                recorder.columns = vec![Vec::new(); columns];
+            }
+            Columns(recorder.columns)
+        })
+        .await
     }
 
     /// Cancels a queued or running job and answers it as it ended; a job that has ended
@@ -494,9 +540,9 @@ struct RunResult {
     error: Option<String>,
 }
 
-fn execute(job: &LiveJob) -> RunResult {
+fn execute(job: &LiveJob, threads: usize) -> RunResult {
     if job.is_ensemble() {
-        return ensemble_run(job);
+        return ensemble_run(job, threads);
     }
     let mut observer = BufferObserver {
         job,
@@ -514,8 +560,10 @@ fn execute(job: &LiveJob) -> RunResult {
     }
 }
 
-/// An ensemble or comparison on one worker; progress goes to the job's readers.
-fn ensemble_run(job: &LiveJob) -> RunResult {
+/// An ensemble or comparison on `threads` threads (the worker count: members run in
+/// parallel across the pool's cores, and the results do not depend on the thread count);
+/// progress goes to the job's readers.
+fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
     let on_progress = |done: usize, statistics: &Value| {
         {
             let mut state = job.state();
@@ -526,7 +574,7 @@ fn ensemble_run(job: &LiveJob) -> RunResult {
         }
         job.samples.notify();
     };
-    let report = ensemble::run_ensemble(&job.spec, 1, &on_progress, &job.halt);
+    let report = ensemble::run_ensemble(&job.spec, threads, &on_progress, &job.halt);
     RunResult {
         status: report.status,
         summary: None,
@@ -579,7 +627,9 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     }
     tracing::debug!(%id, attempts, "run started");
     let began = Instant::now();
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| execute(job)));
+    let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+        execute(job, inner.config.workers.max(1))
+    }));
     let seconds = began.elapsed().as_secs_f64();
     inner.metrics.run_ended();
 

@@ -35,6 +35,17 @@ pub struct JobRecord {
     pub last_t: Option<f64>,
     /// Ensemble members done and asked for, for ensemble jobs.
     pub runs: Option<(usize, usize)>,
+    /// What kind of ensemble the job is; None for a single run.
+    pub ensemble: Option<EnsembleInfo>,
+}
+
+/// The kind of an ensemble or comparison job, known from its submission on.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+pub struct EnsembleInfo {
+    /// Members per variant (1 for a comparison without `ensemble`).
+    pub runs: usize,
+    /// Variant names in order: `base`, then the `compare` names.
+    pub variants: Vec<String>,
 }
 
 /// A stored trajectory: the columns of `sim::column_names`, one value per sample.
@@ -99,8 +110,9 @@ fn json_text<T: serde::Serialize>(value: &T) -> String {
     serde_json::to_string(value).expect("serialisable")
 }
 
+/// Every column but the spec and the statistics.
 const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
-     t_end, summary, statistics, error, attempts, samples, last_t";
+     t_end, summary, error, attempts, samples, last_t, ensemble";
 
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
@@ -133,8 +145,8 @@ impl Store {
     pub async fn insert(&self, job: &JobRecord) -> sqlx::Result<()> {
         let spec = job.spec.as_ref().expect("a new job has its spec");
         sqlx::query(
-            "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+            "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts, \
+             ensemble) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
         )
         .bind(job.id.to_string())
         .bind(job.status.as_str())
@@ -144,6 +156,7 @@ impl Store {
         .bind(json_text(&job.warnings))
         .bind(job.t_end)
         .bind(job.attempts as i64)
+        .bind(job.ensemble.as_ref().map(json_text))
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -211,7 +224,7 @@ impl Store {
     /// One job with its spec.
     pub async fn get(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, spec FROM jobs WHERE id = ?"
+            "SELECT {LIST_COLUMNS}, statistics, spec FROM jobs WHERE id = ?"
         )))
         .bind(id.to_string())
         .fetch_optional(&self.pool)
@@ -219,10 +232,12 @@ impl Store {
         row.map(|row| record(&row, true)).transpose()
     }
 
-    /// A page of jobs, newest first, without their specs; and the total count.
+    /// A page of jobs, newest first, without their specs nor the bands of their
+    /// statistics (SQLite drops them, so they are never parsed here); and the total count.
     pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS} FROM jobs ORDER BY seq DESC LIMIT ? OFFSET ?"
+            "SELECT {LIST_COLUMNS}, json_remove(statistics, '$.bands') AS statistics FROM jobs \
+             ORDER BY seq DESC LIMIT ? OFFSET ?"
         )))
         .bind(limit as i64)
         .bind(offset as i64)
@@ -241,7 +256,7 @@ impl Store {
     /// Jobs that have not ended (queued, running or interrupted), oldest first, with specs.
     pub async fn unfinished(&self) -> sqlx::Result<Vec<JobRecord>> {
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, spec FROM jobs \
+            "SELECT {LIST_COLUMNS}, statistics, spec FROM jobs \
              WHERE status IN ('queued', 'running', 'interrupted') ORDER BY seq"
         )))
         .fetch_all(&self.pool)
@@ -304,14 +319,15 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
     let statistics: Option<Value> = statistics
         .map(|text| decode_json(&text, "statistics"))
         .transpose()?;
+    let ensemble: Option<String> = row.try_get("ensemble")?;
+    let ensemble: Option<EnsembleInfo> = ensemble
+        .map(|text| decode_json(&text, "ensemble"))
+        .transpose()?;
     // Members done: the statistics say over how many members they were taken.
-    let runs = spec
-        .as_deref()
-        .and_then(super::live::ensemble_members)
-        .map(|runs| {
-            let done = statistics.as_ref().and_then(|s| s["runs"].as_u64());
-            (done.unwrap_or(0) as usize, runs)
-        });
+    let runs = ensemble.as_ref().map(|ensemble| {
+        let done = statistics.as_ref().and_then(|s| s["runs"].as_u64());
+        (done.unwrap_or(0) as usize, ensemble.runs)
+    });
     Ok(JobRecord {
         id: Uuid::parse_str(&id).map_err(|e| decode_error(format!("job id `{id}`: {e}")))?,
         status: Status::parse(&status)
@@ -332,6 +348,7 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
         samples: row.try_get::<i64, _>("samples")? as u64,
         last_t: row.try_get("last_t")?,
         runs,
+        ensemble,
     })
 }
 

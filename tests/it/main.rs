@@ -4,6 +4,7 @@
 mod api;
 mod cli;
 mod ensemble;
+mod ensemble_jobs;
 mod helpers;
 mod openapi;
 mod persistence;
