@@ -91,6 +91,18 @@ impl Actuator {
         }
     }
 
+    /// True when [`Actuator::apply`] at time `t` reads its environment (the fault model
+    /// after its onset); otherwise the environment may be left stale.
+    #[inline]
+    pub fn reads_env(&self, t: f64) -> bool {
+        match &self.fault {
+            None => false,
+            // The same test as `apply`: the fault acts unless t < onset.
+            Some(fault) if t < fault.onset => false,
+            Some(_) => true,
+        }
+    }
+
     /// Moves the hysteresis from the previous v to `v` and returns (rho, u) at step `step`,
     /// time `t`; `env` is `[t, x1, .., xn, u]` with the current t and x (its u slot is
     /// unused here).

@@ -66,9 +66,32 @@ pub struct Controller {
     pub kb: Vec<f64>,
     pub networks: Vec<Network>,
     pub inputs: Vec<Vec<Signal>>,
-    /// For input k of network i, an earlier (network, input) with the same signal and the
-    /// same grid axis, whose per-axis sum this step can reuse.
-    shared_axis: Vec<Vec<Option<(usize, usize)>>>,
+    /// Per-channel constants of the law, fixed for the run.
+    channels: Vec<Channel>,
+    /// The inputs of every network in order, with their reuse of earlier axis sums.
+    axes: Vec<Axis>,
+}
+
+/// Constants of channel i derived once from the gains, with the same rounding as the law
+/// computes them: kb^4 = (kb kb)(kb kb) and 2 gamma^2 = 2 (gamma gamma).
+#[derive(Debug, Clone)]
+struct Channel {
+    kb: f64,
+    kb4: f64,
+    lambda: f64,
+    sigma: f64,
+    two_gamma2: f64,
+    /// This network's inputs are `axes[first..first + count]`.
+    first: usize,
+    count: usize,
+}
+
+/// One network input: its signal and, for a grid axis already summed this step for an
+/// earlier network with the same signal and grid, the index of that sum in `axes`.
+#[derive(Debug, Clone, Copy)]
+struct Axis {
+    signal: Signal,
+    reuse: Option<usize>,
 }
 
 /// Everything the controller computes in one evaluation.
@@ -84,7 +107,7 @@ pub struct ControlOutput {
     pub theta_dot: Vec<f64>,
     /// kb_i - |z_i| for each i.
     pub margin: Vec<f64>,
-    /// Per-axis sums of the grid networks this step, MAX_INPUTS slots per network.
+    /// Per-axis sums of the grid networks this step, one per network input in order.
     axis_sums: Vec<f64>,
 }
 
@@ -122,20 +145,44 @@ impl Controller {
         inputs: Vec<Vec<Signal>>,
     ) -> Controller {
         let [lambda, sigma, gamma, kb] = gains;
-        let mut shared_axis = Vec::new();
+        // Offsets of each network's inputs in the flat list of axes.
+        let offsets: Vec<usize> = inputs
+            .iter()
+            .scan(0, |next, signals| {
+                let first = *next;
+                *next += signals.len();
+                Some(first)
+            })
+            .collect();
+        let mut axes = Vec::new();
         for (i, signals) in inputs.iter().enumerate() {
-            let row = signals
-                .iter()
-                .map(|signal| {
-                    (0..i).find_map(|j| {
-                        let same = networks[i].is_grid() && networks[j].same_axes(&networks[i]);
-                        let m = inputs[j].iter().position(|s| s == signal)?;
-                        same.then_some((j, m))
-                    })
-                })
-                .collect();
-            shared_axis.push(row);
+            for signal in signals {
+                let reuse = (0..i).find_map(|j| {
+                    let same = networks[i].is_grid() && networks[j].same_axes(&networks[i]);
+                    let m = inputs[j].iter().position(|s| s == signal)?;
+                    same.then_some(offsets[j] + m)
+                });
+                axes.push(Axis {
+                    signal: *signal,
+                    reuse,
+                });
+            }
         }
+        let channels = (0..kb.len().min(inputs.len()))
+            .map(|i| {
+                let kb2 = kb[i] * kb[i];
+                let gamma2 = gamma[i] * gamma[i];
+                Channel {
+                    kb: kb[i],
+                    kb4: kb2 * kb2,
+                    lambda: lambda[i],
+                    sigma: sigma[i],
+                    two_gamma2: 2.0 * gamma2,
+                    first: offsets[i],
+                    count: inputs[i].len(),
+                }
+            })
+            .collect();
         Controller {
             beta,
             lambda,
@@ -144,7 +191,8 @@ impl Controller {
             kb,
             networks,
             inputs,
-            shared_axis,
+            channels,
+            axes,
         }
     }
 
@@ -161,11 +209,16 @@ impl Controller {
         let n = x.len();
         let finite_power = 4.0 * self.beta - 3.0;
         let barrier_power = 1.0 - self.beta;
-        let mut inputs = [0.0f64; MAX_INPUTS];
         out.z[0] = x[0] - reference.yd;
-        for i in 0..n {
+        if out.axis_sums.len() < self.axes.len() {
+            out.axis_sums.resize(self.axes.len(), 0.0);
+        }
+        for (i, (channel, network)) in self.channels.iter().zip(&self.networks).enumerate() {
+            if i >= n {
+                break;
+            }
             let z = out.z[i];
-            let kb = self.kb[i];
+            let kb = channel.kb;
             out.margin[i] = kb - z.abs();
             // NaN counts as crossed too: the law is undefined either way.
             if z.abs().partial_cmp(&kb) != Some(std::cmp::Ordering::Less) {
@@ -173,10 +226,7 @@ impl Controller {
             }
             let z2 = z * z;
             let z3 = z2 * z;
-            let kb2 = kb * kb;
-            let d = kb2 * kb2 - z2 * z2;
-            let signals = &self.inputs[i];
-            let network = &self.networks[i];
+            let d = channel.kb4 - z2 * z2;
             let value_of = |signal: Signal, z: &[f64]| match signal {
                 Signal::X(k) => x[k],
                 Signal::Yd => reference.yd,
@@ -185,37 +235,40 @@ impl Controller {
                 Signal::Theta(k) => theta[k],
                 Signal::Z(k) => z[k],
             };
-            let p = if network.is_grid() {
+            let axes = &self.axes[channel.first..channel.first + channel.count];
+            let p = if let Some(grid) = network.grid_axis() {
                 // Factorised norm; an axis already summed this step for an earlier network
                 // with the same signal and grid is reused.
                 let mut product = 1.0;
-                for (k, &signal) in signals.iter().enumerate() {
-                    let sum = match self.shared_axis[i][k] {
-                        Some((j, m)) => out.axis_sums[j * MAX_INPUTS + m],
-                        None => network.grid_axis_sum(value_of(signal, &out.z)),
+                for (k, axis) in axes.iter().enumerate() {
+                    let sum = match axis.reuse {
+                        Some(at) => out.axis_sums[at],
+                        None => grid.sum(value_of(axis.signal, &out.z)),
                     };
-                    out.axis_sums[i * MAX_INPUTS + k] = sum;
+                    out.axis_sums[channel.first + k] = sum;
                     product *= sum;
                 }
                 product
             } else {
-                for (slot, &signal) in inputs.iter_mut().zip(signals) {
-                    *slot = value_of(signal, &out.z);
+                let mut inputs = [0.0f64; MAX_INPUTS];
+                for (slot, axis) in inputs.iter_mut().zip(axes) {
+                    *slot = value_of(axis.signal, &out.z);
                 }
-                network.norm_sq(&inputs[..signals.len()])
+                network.norm_sq(&inputs[..axes.len()])
             };
-            let gamma2 = self.gamma[i] * self.gamma[i];
+            let two_gamma2 = channel.two_gamma2;
             // lambda_i pw(z, 4 beta - 3) D^(1 - beta), from logarithms: cheaper than two
             // powers, and ln D serves the D^(1/3) of (30)/(45) too.
             let ln_d = if barrier_power == 0.0 { 0.0 } else { d.ln() };
             let finite_time = if barrier_power == 0.0 {
-                self.lambda[i] * z
+                channel.lambda * z
             } else {
                 let magnitude = (finite_power * z.abs().ln() + barrier_power * ln_d).exp();
-                self.lambda[i] * if z < 0.0 { -magnitude } else { magnitude }
+                channel.lambda * if z < 0.0 { -magnitude } else { magnitude }
             };
             // Eqs. (30)/(45): alpha_i; eq. (65): v is the same without the last term.
-            let mut law = -finite_time - z3 / (2.0 * d) - z3 * theta[i] * p / (2.0 * gamma2 * d);
+            let theta_i = theta[i];
+            let mut law = -finite_time - z3 / (2.0 * d) - z3 * theta_i * p / (two_gamma2 * d);
             if i + 1 < n {
                 let cube_root = if barrier_power == 0.0 {
                     d.cbrt()
@@ -230,7 +283,7 @@ impl Controller {
             }
             // Eq. (70).
             let z6 = z3 * z3;
-            out.theta_dot[i] = -self.sigma[i] * theta[i] + z6 * p / (2.0 * gamma2 * d * d);
+            out.theta_dot[i] = -channel.sigma * theta_i + z6 * p / (two_gamma2 * d * d);
         }
         Ok(())
     }

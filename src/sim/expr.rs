@@ -74,6 +74,8 @@ pub struct Expression {
     flat: Flat,
     /// For each exmex variable (in exmex's alphabetical order), its slot in the environment.
     slots: Vec<usize>,
+    /// Some(first slot) when the slots are consecutive, first, first + 1, ...
+    contiguous: Option<usize>,
 }
 
 /// Why an expression was rejected.
@@ -109,10 +111,16 @@ impl Expression {
                 None => return Err(ExprError::UnknownVariable(name.clone())),
             }
         }
+        let contiguous = slots
+            .iter()
+            .enumerate()
+            .all(|(k, &slot)| slot == slots[0] + k)
+            .then(|| slots.first().copied().unwrap_or(0));
         Ok(Expression {
             text: text.to_string(),
             flat,
             slots,
+            contiguous,
         })
     }
 
@@ -130,6 +138,12 @@ impl Expression {
     /// divergence with the time and channel.
     #[inline]
     pub fn eval(&self, env: &[f64]) -> f64 {
+        if let Some(start) = self.contiguous {
+            // The variables are env[start..start + n] in order: no copy needed.
+            if let Some(values) = env.get(start..start + self.slots.len()) {
+                return self.flat.eval(values).unwrap_or(f64::NAN);
+            }
+        }
         let mut values = [0.0f64; 12];
         let n = self.slots.len();
         for (value, slot) in values.iter_mut().zip(&self.slots) {

@@ -28,6 +28,13 @@ pub struct GridAxis {
     inverse_spacing: f64,
     /// q_m = exp(-a (2m - 1) h^2) for m = 1..points-1 (index m - 1).
     steps: Vec<f64>,
+    /// The grid points lo + k h, k = 0..points-1, exactly as the sum computes them.
+    nodes: Vec<f64>,
+    /// -a and 2 a (both exact from a), a = 2 / eta^2 of the owning network.
+    neg_a: f64,
+    two_a: f64,
+    /// points - 1 as a float.
+    last: f64,
 }
 
 /// A network: its width and centres.
@@ -51,6 +58,7 @@ impl Network {
         let steps = (1..per_axis)
             .map(|m| (-a * (2 * m - 1) as f64 * spacing * spacing).exp())
             .collect();
+        let nodes = (0..per_axis).map(|k| lo + k as f64 * spacing).collect();
         Network {
             a,
             width,
@@ -61,6 +69,10 @@ impl Network {
                 points: per_axis,
                 inverse_spacing: if spacing > 0.0 { 1.0 / spacing } else { 0.0 },
                 steps,
+                nodes,
+                neg_a: -a,
+                two_a: 2.0 * a,
+                last: per_axis.saturating_sub(1) as f64,
             }),
         }
     }
@@ -117,6 +129,15 @@ impl Network {
         }
     }
 
+    /// The grid axis of a tensor-grid network.
+    #[inline]
+    pub fn grid_axis(&self) -> Option<&GridAxis> {
+        match &self.centres {
+            Centres::Grid(g) => Some(g),
+            Centres::List { .. } => None,
+        }
+    }
+
     /// True for a tensor-grid network.
     pub fn is_grid(&self) -> bool {
         matches!(self.centres, Centres::Grid(_))
@@ -164,40 +185,53 @@ impl Network {
     /// sum_k exp(-a (value - g_k)^2) over one grid axis.
     #[inline]
     fn axis_sum(&self, g: &GridAxis, value: f64) -> f64 {
-        let a = self.a;
-        if g.points == 1 || g.spacing == 0.0 {
-            let d = value - g.lo;
-            return g.points as f64 * (-a * d * d).exp();
+        debug_assert_eq!(g.neg_a, -self.a);
+        g.sum(value)
+    }
+}
+
+impl GridAxis {
+    /// sum_k exp(-a (value - g_k)^2) over this axis.
+    #[inline]
+    pub fn sum(&self, value: f64) -> f64 {
+        let neg_a = self.neg_a;
+        if self.points == 1 || self.spacing == 0.0 {
+            let d = value - self.lo;
+            return self.points as f64 * (neg_a * d * d).exp();
         }
-        let last = g.points - 1;
+        let last = self.points - 1;
         // Index of the nearest grid point; NaN and values below the grid give 0.
-        let position = (value - g.lo) * g.inverse_spacing + 0.5;
+        let position = (value - self.lo) * self.inverse_spacing + 0.5;
         let nearest = if position.is_nan() || position < 1.0 {
             0
-        } else if position >= last as f64 {
+        } else if position >= self.last {
             last
         } else {
-            position as usize
+            // 1 <= position < last: the conversion truncates exactly as `as usize` would.
+            position as i64 as usize
         };
-        let d = value - (g.lo + nearest as f64 * g.spacing);
-        let centre = (-a * d * d).exp();
+        // nodes[k] is lo + k h, the same rounding as computing it here.
+        let d = value - self.nodes[nearest];
+        let centre = (neg_a * d * d).exp();
         if centre == 0.0 || !centre.is_finite() {
             // Every other node is farther away than the nearest one, so its term is
             // smaller still: the sum is zero to double precision (or NaN for NaN input).
             return centre;
         }
-        let ratio = (2.0 * a * d * g.spacing).exp();
+        // 2 a d h, in the order (2 a) d h.
+        let ratio = (self.two_a * d * self.spacing).exp();
         let mut sum = centre;
+        let (up, down) = (&self.steps[..last - nearest], &self.steps[..nearest]);
         // Towards higher grid points: term_m = term_{m-1} * ratio * q_m.
         let mut term = centre;
-        for step in &g.steps[..last - nearest] {
+        for step in up {
             term *= ratio * step;
             sum += term;
         }
         // Towards lower grid points: term_m = term_{m-1} / ratio * q_m.
         let inverse = 1.0 / ratio;
         let mut term = centre;
-        for step in &g.steps[..nearest] {
+        for step in down {
             term *= inverse * step;
             sum += term;
         }
@@ -205,10 +239,11 @@ impl Network {
             sum
         } else {
             // Spacing far wider than the width: fall back to the plain sum on this axis.
-            (0..g.points)
-                .map(|k| {
-                    let d = value - (g.lo + k as f64 * g.spacing);
-                    (-a * d * d).exp()
+            self.nodes
+                .iter()
+                .map(|node| {
+                    let d = value - node;
+                    (neg_a * d * d).exp()
                 })
                 .sum()
         }

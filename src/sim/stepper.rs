@@ -97,6 +97,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     let mut status = Status::Completed;
     let mut ended_at = None;
     let mut steps_taken = 0u64;
+    let mut until_sample = 0u64;
 
     for k in 0..=spec.steps {
         let t = k as f64 * dt;
@@ -122,8 +123,10 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             break;
         }
         // 2. Hysteresis from v_{k-1} to v_k, then the fault model at t_k, x_k.
-        env[0] = t;
-        env[1..=n].copy_from_slice(&x);
+        if spec.actuator.reads_env(t) {
+            env[0] = t;
+            env[1..=n].copy_from_slice(&x);
+        }
         let (rho, u) = spec.actuator.apply(&mut state, out.v, k, t, &env);
         if !u.is_finite() || !out.v.is_finite() {
             status = Status::Diverged;
@@ -150,7 +153,14 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             }
         }
         // 3. Record a sample.
-        if k % spec.sample_every == 0 {
+        // k is a multiple of sample_every exactly when the countdown is at zero.
+        let record = until_sample == 0;
+        until_sample = if record {
+            spec.sample_every - 1
+        } else {
+            until_sample - 1
+        };
+        if record {
             sample[0] = t;
             sample[1] = reference.yd;
             sample[2..2 + n].copy_from_slice(&x);
@@ -194,14 +204,17 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         }
         spec.plant
             .evaluate(t, &x, u, &mut env, &mut drift, &mut diffusion);
-        let mut bad = None;
-        for i in 0..n {
-            x[i] += drift[i] * dt + diffusion[i] * noise[i];
-            theta[i] += out.theta_dot[i] * dt;
-            if bad.is_none() && !(x[i].is_finite() && theta[i].is_finite()) {
-                bad = Some(i);
+        {
+            // Equal lengths up front, so that the update needs no bounds checks.
+            let (x, theta) = (&mut x[..n], &mut theta[..n]);
+            let (f, psi, dw) = (&drift[..n], &diffusion[..n], &noise[..n]);
+            let theta_dot = &out.theta_dot[..n];
+            for i in 0..n {
+                x[i] += f[i] * dt + psi[i] * dw[i];
+                theta[i] += theta_dot[i] * dt;
             }
         }
+        let bad = (0..n).find(|&i| !(x[i].is_finite() && theta[i].is_finite()));
         if let Some(i) = bad {
             status = Status::Diverged;
             steps_taken = k + 2;
@@ -224,6 +237,26 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         started.elapsed().as_secs_f64() * 1e3,
     );
     Outcome { status, summary }
+}
+
+/// max(extreme, value) for an extreme that is not NaN: a NaN value or a tie keeps it.
+#[inline(always)]
+fn larger(extreme: f64, value: f64) -> f64 {
+    if value > extreme {
+        value
+    } else {
+        extreme
+    }
+}
+
+/// min(extreme, value) for an extreme that is not NaN: a NaN value or a tie keeps it.
+#[inline(always)]
+fn smaller(extreme: f64, value: f64) -> f64 {
+    if value < extreme {
+        value
+    } else {
+        extreme
+    }
 }
 
 /// Accumulates the metrics of SPEC 2.6 as the run goes.
@@ -267,24 +300,31 @@ impl Metrics {
     /// Per-step bookkeeping; returns the first violated channel and its bound, if any.
     #[inline]
     fn step(&mut self, t: f64, x: &[f64], out: &ControlOutput) -> Option<(usize, f64)> {
-        for (i, xi) in x.iter().enumerate() {
-            self.max_abs_z[i] = self.max_abs_z[i].max(out.z[i].abs());
-            self.max_abs_x[i] = self.max_abs_x[i].max(xi.abs());
-            self.min_margin[i] = self.min_margin[i].min(out.margin[i]);
+        let n = x.len();
+        // Equal lengths up front, so that the loop below needs no bounds checks.
+        let (max_z, max_x, min_margin) = (
+            &mut self.max_abs_z[..n],
+            &mut self.max_abs_x[..n],
+            &mut self.min_margin[..n],
+        );
+        let (z, margin) = (&out.z[..n], &out.margin[..n]);
+        // The running extremes are never NaN (they start at 0 and infinity and only take
+        // values that compare), so these comparisons are f64::max and f64::min exactly:
+        // a NaN value leaves the extreme as it was, and a tie keeps it.
+        for i in 0..n {
+            max_z[i] = larger(max_z[i], z[i].abs());
+            max_x[i] = larger(max_x[i], x[i].abs());
+            min_margin[i] = smaller(min_margin[i], margin[i]);
         }
         for (max, alpha) in self.max_abs_alpha.iter_mut().zip(&out.alpha) {
-            *max = max.max(alpha.abs());
+            *max = larger(*max, alpha.abs());
         }
-        if out.z[0].abs() >= self.band {
+        if z[0].abs() >= self.band {
             self.last_outside_band = Some(t);
         }
-        let kc = self.kc.as_ref()?;
-        let (i, bound) = x
-            .iter()
-            .zip(kc)
-            .enumerate()
-            .find(|(_, (xi, kci))| xi.abs() >= **kci)
-            .map(|(i, (_, kci))| (i, *kci))?;
+        let kc = self.kc.as_deref()?;
+        let i = x.iter().zip(kc).position(|(xi, kci)| xi.abs() >= *kci)?;
+        let bound = kc[i];
         self.violation_steps += 1;
         if self.violation.is_none() {
             self.violation = Some(StateViolation {
