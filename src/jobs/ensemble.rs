@@ -308,6 +308,10 @@ impl Observer for BandObserver<'_> {
             self.next += 1;
         }
         self.index += 1;
+        self.check()
+    }
+
+    fn check(&mut self) -> Flow {
         if self.cancel.load(Ordering::Relaxed) {
             Flow::Stop
         } else {

@@ -524,6 +524,10 @@ impl Observer for BufferObserver<'_> {
         {
             self.flush();
         }
+        self.check()
+    }
+
+    fn check(&mut self) -> Flow {
         if self.job.stop.load(Ordering::Relaxed) == STOP_NONE {
             Flow::Continue
         } else {

@@ -21,7 +21,18 @@ pub enum Flow {
 /// [`super::column_names`]. Returning [`Flow::Stop`] ends the run as `cancelled`.
 pub trait Observer {
     fn sample(&mut self, sample: &[f64]) -> Flow;
+
+    /// Called every [`CHECK_EVERY`] steps whether or not a sample is due, so that a run
+    /// with sparse samples can still be stopped promptly. Returning [`Flow::Stop`] ends the
+    /// run as `cancelled`.
+    #[inline]
+    fn check(&mut self) -> Flow {
+        Flow::Continue
+    }
 }
+
+/// Steps between two calls of [`Observer::check`].
+pub const CHECK_EVERY: u64 = 4096;
 
 /// The no-op observer.
 impl Observer for () {
@@ -98,6 +109,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     let mut ended_at = None;
     let mut steps_taken = 0u64;
     let mut until_sample = 0u64;
+    let mut until_check = CHECK_EVERY;
 
     for k in 0..=spec.steps {
         let t = k as f64 * dt;
@@ -189,6 +201,21 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         // 4. Stop at t_end; otherwise one Euler–Maruyama step.
         if k == spec.steps {
             break;
+        }
+        until_check -= 1;
+        if until_check == 0 {
+            until_check = CHECK_EVERY;
+            if observer.check() == Flow::Stop {
+                status = Status::Cancelled;
+                ended_at = Some(EndedAt {
+                    time: t,
+                    reason: status,
+                    channel: None,
+                    value: None,
+                    bound: None,
+                });
+                break;
+            }
         }
         match spec.channels {
             NoiseChannels::Shared => {

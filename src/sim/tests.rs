@@ -670,3 +670,31 @@ fn specs_round_trip_through_json_text_exactly() {
     assert_eq!(back, spec.input);
     assert_eq!(back.controller.beta.to_bits(), (118.0f64 / 121.0).to_bits());
 }
+
+/// A run with one sample at each end can still be stopped between samples.
+#[test]
+fn observer_check_stops_a_run_between_samples() {
+    struct StopAfterChecks(u32);
+    impl Observer for StopAfterChecks {
+        fn sample(&mut self, _: &[f64]) -> Flow {
+            Flow::Continue
+        }
+        fn check(&mut self) -> Flow {
+            self.0 -= 1;
+            if self.0 == 0 {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            }
+        }
+    }
+    let mut document = preset_document("example1");
+    document["sim"]["sample_dt"] = json!(50.0);
+    let spec = build(&document).unwrap();
+    let outcome = simulate(&spec, &mut StopAfterChecks(3));
+    assert_eq!(outcome.status, Status::Cancelled);
+    assert_eq!(outcome.summary.samples, 1);
+    let stopped = outcome.summary.ended_at.unwrap().time;
+    let expected = (3 * stepper::CHECK_EVERY - 1) as f64 * 0.001;
+    assert!((stopped - expected).abs() < 1e-9, "{stopped} vs {expected}");
+}

@@ -339,11 +339,46 @@ async fn cancelling_a_running_job_stops_it_quickly_and_keeps_its_samples() {
     let trajectory = app.trajectory(id).await;
     let t = column(&trajectory, "t");
     assert_eq!(t.len() as u64, samples, "what was computed is kept");
-    assert_eq!(t.last().copied(), summary["ended_at"]["time"].as_f64());
+    // The run stopped at its next sample or its next check between samples (SPEC 2.5
+    // records no sample after the stop), so the last sample is at most one interval back.
+    let ended = summary["ended_at"]["time"].as_f64().unwrap();
+    let last = *t.last().unwrap();
+    assert!(
+        last <= ended && ended - last < 1.0,
+        "last sample {last}, ended {ended}"
+    );
     // Cancelling again answers the job as it is.
     let (status, again) = app.delete(&format!("/api/jobs/{id}")).await;
     assert_eq!(status, StatusCode::OK);
     assert_eq!(again["summary"], cancelled["summary"]);
+    app.shutdown().await;
+}
+
+/// A job that records a sample only at each end (sample_dt = t_end) is still cancelled
+/// promptly: the stepper asks its observer every few thousand steps.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancelling_a_job_with_sparse_samples_is_prompt_too() {
+    let app = spawn_app().await;
+    let job = app
+        .submit(&example1(
+            json!({"sim": {"t_end": 5000.0, "sample_dt": 5000.0},
+                                 "noise": {"intensity": 0.0}}),
+        ))
+        .await;
+    let id = job["id"].as_str().unwrap();
+    app.wait_running(id).await;
+    let asked = Instant::now();
+    let (status, cancelled) = app.delete(&format!("/api/jobs/{id}")).await;
+    let took = asked.elapsed();
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
+    assert!(
+        took < Duration::from_millis(100),
+        "the cancel took {took:?}"
+    );
+    let ended = cancelled["summary"]["ended_at"]["time"].as_f64().unwrap();
+    assert!(ended > 0.0 && ended < 5000.0, "{ended}");
+    assert_eq!(cancelled["summary"]["samples"], 1);
     app.shutdown().await;
 }
 
