@@ -76,6 +76,19 @@ pub struct EndedAt {
     pub bound: Option<f64>,
 }
 
+impl EndedAt {
+    /// An end that no single channel is to blame for (a cancellation, a non-finite control).
+    pub fn without_channel(time: f64, reason: Status) -> EndedAt {
+        EndedAt {
+            time,
+            reason,
+            channel: None,
+            value: None,
+            bound: None,
+        }
+    }
+}
+
 /// The first state-constraint violation and the time spent outside the constraints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct StateViolation {

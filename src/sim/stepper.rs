@@ -142,13 +142,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         let (rho, u) = spec.actuator.apply(&mut state, out.v, k, t, &env);
         if !u.is_finite() || !out.v.is_finite() {
             status = Status::Diverged;
-            ended_at = Some(EndedAt {
-                time: t,
-                reason: status,
-                channel: None,
-                value: None,
-                bound: None,
-            });
+            ended_at = Some(EndedAt::without_channel(t, status));
             break;
         }
         if let Some(violation) = metrics.step(t, &x, &out) {
@@ -188,13 +182,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             metrics.sample(x[0] - reference.yd, u);
             if observer.sample(&sample) == Flow::Stop {
                 status = Status::Cancelled;
-                ended_at = Some(EndedAt {
-                    time: t,
-                    reason: status,
-                    channel: None,
-                    value: None,
-                    bound: None,
-                });
+                ended_at = Some(EndedAt::without_channel(t, status));
                 break;
             }
         }
@@ -207,13 +195,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             until_check = CHECK_EVERY;
             if observer.check() == Flow::Stop {
                 status = Status::Cancelled;
-                ended_at = Some(EndedAt {
-                    time: t,
-                    reason: status,
-                    channel: None,
-                    value: None,
-                    bound: None,
-                });
+                ended_at = Some(EndedAt::without_channel(t, status));
                 break;
             }
         }
