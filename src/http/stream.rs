@@ -171,7 +171,12 @@ async fn follow(
                 statistics: record.statistics,
             };
             send(&mut sink, json(&last)).await?;
-            let _ = sink.send(Message::Close(None)).await;
+            // A normal closure (1000): the job ended and every frame was sent.
+            let frame = CloseFrame {
+                code: axum::extract::ws::close_code::NORMAL,
+                reason: "the job ended".into(),
+            };
+            let _ = sink.send(Message::Close(Some(frame))).await;
             return Ok(());
         }
         if buffer.len() > cursor {

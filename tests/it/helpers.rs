@@ -227,11 +227,13 @@ pub async fn stream_all(url: &str) -> Streamed {
         }
         streamed.frames += 1;
     }
-    // The server closes the socket after the final frame.
+    // The server closes the socket after the final frame, with a normal closure (1000).
     let closing = tokio::time::timeout(Duration::from_secs(5), socket.next()).await;
     match closing {
-        Ok(None) | Ok(Some(Ok(Message::Close(_)))) | Ok(Some(Err(_))) => {}
-        other => panic!("expected the socket to close after the final frame: {other:?}"),
+        Ok(Some(Ok(Message::Close(Some(frame))))) => {
+            assert_eq!(u16::from(frame.code), 1000, "a normal closure: {frame:?}")
+        }
+        other => panic!("expected a close frame after the final frame: {other:?}"),
     }
     streamed
 }
