@@ -698,3 +698,20 @@ fn observer_check_stops_a_run_between_samples() {
     let expected = (3 * stepper::CHECK_EVERY - 1) as f64 * 0.001;
     assert!((stopped - expected).abs() < 1e-9, "{stopped} vs {expected}");
 }
+
+#[test]
+fn numbers_in_messages_are_short() {
+    assert_eq!(validate::short(0.3999999999999999), "0.4");
+    assert_eq!(validate::short(1e-300), "1e-300");
+    assert_eq!(validate::short(2.5e12), "2.5e12");
+    assert_eq!(validate::short(-4.12022), "-4.12022");
+    let reason = rejected_at(
+        &with(
+            &preset_document("example1"),
+            "/sim/sample_dt",
+            json!(1e-300),
+        ),
+        "sim.sample_dt",
+    );
+    assert!(reason.len() < 120, "{reason}");
+}

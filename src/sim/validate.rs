@@ -19,6 +19,14 @@ pub fn short(value: f64) -> String {
     if value == 0.0 || !value.is_finite() {
         return format!("{value}");
     }
+    let magnitude = value.abs();
+    if !(1e-4..1e9).contains(&magnitude) {
+        // Scientific notation, mantissa without trailing zeros: 1e-300, 2.5e12.
+        let text = format!("{value:.5e}");
+        let (mantissa, exponent) = text.split_once('e').expect("an exponent");
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
+    }
     let digits = 6 - 1 - value.abs().log10().floor() as i32;
     let rounded = if digits > 0 {
         let scale = 10f64.powi(digits.min(15));
@@ -577,6 +585,15 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
             }
         }
         c.positive(&format!("{path}.width"), net.width);
+        if net.width > 0.0 && !(2.0 / (net.width * net.width)).is_finite() {
+            c.fail(
+                format!("{path}.width"),
+                format!(
+                    "is too small to compute with (got {}); use at least 1e-150",
+                    short(net.width)
+                ),
+            );
+        }
         let network = match (&net.grid, &net.centres) {
             (Some(grid), None) => {
                 let ok_lo = c.finite(&format!("{path}.grid.lo"), grid.lo);
@@ -755,8 +772,10 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
                 c.fail(
                     "sim.sample_dt",
                     format!(
-                        "must be a whole multiple of dt = {} (got {}, {every} steps)",
-                        s.dt, s.sample_dt
+                        "must be a whole multiple of dt = {} (got {}, {} steps)",
+                        short(s.dt),
+                        short(s.sample_dt),
+                        short(every)
                     ),
                 );
             } else {
@@ -862,6 +881,16 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
     let mut out = ControlOutput::new(n);
     if let Err(crossed) = controller.evaluate(&s.x0, &theta0, &reference.at(0.0), &mut out) {
         let i = crossed.channel + 1;
+        if !crossed.z.is_finite() {
+            c.fail(
+                "sim.x0",
+                format!(
+                    "the law is not finite at t = 0: z{i}(0) = {} (check the gains, network widths and grids of the earlier steps)",
+                    crossed.z
+                ),
+            );
+            return None;
+        }
         let mut reason = format!(
             "infeasible initial state: z{i}(0) = {:.4} lies outside its barrier, |z{i}(0)| must be < kb{i} = {}",
             crossed.z, crossed.kb
