@@ -1,10 +1,10 @@
 // backstep dashboard: configure a job, run it, watch it stream, compare runs.
-import { h, $, fmt, clone, mergePatch, patchHasNull, parentPath, download, shortId, timeAgo, sub, isObj } from './util.js';
-import { api, ApiError, normalizePresets, normalizePreset, FINISHED, EARLY } from './api.js';
+import { h, button, $, fmt, clone, mergePatch, applyPatch, patchHasNull, parentPath, downloadJSON, shortId, timeAgo, sub, isObj, badge, getPath, words } from './util.js';
+import { api, FINISHED, EARLY } from './api.js';
 import { renderForm, structureKey } from './form.js';
-import { PlotBoard, PALETTE } from './plots.js';
+import { PlotBoard, color } from './plots.js';
 import { renderSummary, renderCompareTable, renderHistory, endedText } from './tables.js';
-import { isEnsemble, bandRun, renderStatistics, renderDifferences, variantOrder } from './ensemble.js';
+import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
 
 const S = {
   presets: [],
@@ -14,19 +14,20 @@ const S = {
   structure: '',
   validateSeq: 0,
   validateTimer: 0,
-  run: null,          // the run on screen (single-run view)
+  run: null,          // the run on screen (single-run or ensemble view)
   compare: null,      // runs in the overlay view
   ws: null,
   history: [],
   total: 0,
   selected: new Set(),
   submittedId: null,
-  errors: [],
 };
 
 const big = localStorage.getItem('backstep.big') === '1';
 document.body.classList.toggle('big', big);
 const board = new PlotBoard($('#plots'), { big });
+// In the ensemble view: pick one member of one variant and plot its own trajectory.
+let picker = $('#runbar').appendChild(h('div'));
 
 // Exposed for the browser tests and for curious students in the devtools console.
 window.__backstep = {
@@ -43,10 +44,9 @@ window.__backstep = {
 async function loadPresets() {
   const sel = $('#preset');
   try {
-    S.presets = normalizePresets(await api.presets());
+    S.presets = (await api.presets()).presets || [];
   } catch (e) {
     showGeneral(`Could not load presets: ${e.message}`);
-    S.presets = [];
   }
   sel.replaceChildren(h('option', { value: '' }, '— custom (no preset) —'),
     ...S.presets.map((p) => h('option', { value: p.name, title: p.description }, p.description ? `${p.name} — ${p.description}` : p.name)));
@@ -57,31 +57,32 @@ async function choosePreset(name, { keepSpec = false } = {}) {
   $('#preset').value = name || '';
   if (!name) { S.presetSpec = null; if (!keepSpec) setSpec(S.spec || {}); return; }
   try {
-    S.presetSpec = normalizePreset(await api.preset(name));
+    S.presetSpec = (await api.preset(name)).spec;
   } catch (e) {
     showGeneral(`Could not load preset ${name}: ${e.message}`);
     return;
   }
   const p = S.presets.find((x) => x.name === name);
-  $('#preset-desc').textContent = p && p.description ? p.description : '';
+  $('#preset-desc').textContent = p?.description || '';
   if (!keepSpec) setSpec(clone(S.presetSpec));
   else updateRequestPreview();
 }
 
+/** Build the form anew, so every input edits S.spec (a new object, or a new structure). */
+function rebuild() {
+  S.structure = structureKey(S.spec);
+  renderForm($('#form'), S.spec, onFormChange);
+}
+
 function setSpec(spec) {
   S.spec = spec;
-  S.structure = structureKey(spec);
-  renderForm($('#form'), S.spec, onFormChange);
+  rebuild();
   syncJson();
   validateSoon(0);
 }
 
 function onFormChange(structural) {
-  const key = structureKey(S.spec);
-  if (structural || key !== S.structure) {
-    S.structure = key;
-    renderForm($('#form'), S.spec, onFormChange);
-  }
+  if (structural || structureKey(S.spec) !== S.structure) rebuild();
   syncJson();
   validateSoon();
 }
@@ -95,18 +96,17 @@ function syncJson() {
 
 function onJsonInput() {
   let parsed;
+  const msg = $('#json-error');
   try {
     parsed = JSON.parse($('#json').value);
   } catch (e) {
-    $('#json-error').textContent = `Not valid JSON yet: ${e.message}`;
+    msg.textContent = `Not valid JSON yet: ${e.message}`;
     return;
   }
-  if (!isObj(parsed)) { $('#json-error').textContent = 'The spec must be a JSON object'; return; }
-  $('#json-error').textContent = '';
+  msg.textContent = isObj(parsed) ? '' : 'The spec must be a JSON object';
+  if (msg.textContent) return;
   S.spec = parsed;
-  // A new spec object: rebuild the form so every input edits this object.
-  S.structure = structureKey(parsed);
-  renderForm($('#form'), S.spec, onFormChange);
+  rebuild();
   updateRequestPreview();
   validateSoon();
 }
@@ -123,12 +123,8 @@ function requestBody() {
 
 function updateRequestPreview() {
   const body = requestBody();
-  const el = $('#request-preview');
-  if (body.preset) {
-    el.textContent = body.overrides
-      ? `Run sends preset "${body.preset}" with overrides ${JSON.stringify(body.overrides)}`
-      : `Run sends preset "${body.preset}" unchanged`;
-  } else el.textContent = 'Run sends the full spec above.';
+  $('#request-preview').textContent = !body.preset ? 'Run sends the full spec above.'
+    : `Run sends preset "${body.preset}" ${body.overrides ? `with overrides ${JSON.stringify(body.overrides)}` : 'unchanged'}`;
   $('#changed-count').textContent = body.overrides ? `${countLeaves(body.overrides)} changed` : body.preset ? 'preset values' : 'custom spec';
 }
 
@@ -149,11 +145,11 @@ async function validate() {
   try {
     const res = await api.validate(body);
     if (seq !== S.validateSeq) return;
-    showProblems([], (res && res.warnings) || []);
+    showProblems([], res?.warnings || []);
   } catch (e) {
     if (seq !== S.validateSeq) return;
-    if (e instanceof ApiError && e.status === 422) showProblems(e.details, [], e.body && e.body.error && e.body.error.message);
-    else if (e instanceof ApiError && e.status === 404) showProblems([], [], null, 'This server has no /api/validate; problems show when you press Run.');
+    if (e.status === 422) showProblems(e.details, [], e.body?.error?.message);
+    else if (e.status === 404) showProblems([], [], null, 'This server has no /api/validate; problems show when you press Run.');
     else showProblems([], [], null, `Validation failed: ${e.message}`);
   }
 }
@@ -172,51 +168,47 @@ function locate(path) {
 }
 
 function showProblems(errors, warnings, message, note) {
-  S.errors = errors;
-  S.warnings = warnings;
   for (const el of document.querySelectorAll('#form .has-error, #form .has-warn, #form .invalid')) el.classList.remove('has-error', 'has-warn', 'invalid');
   for (const el of document.querySelectorAll('#form .field-error, #form .field-warn')) el.replaceChildren();
   const general = [];
   for (const d of errors) {
     const loc = locate(d.path || '');
-    if (!loc || !loc.field) { general.push(d); continue; }
+    if (!loc?.field) { general.push(d); continue; }
     loc.field.classList.add('has-error');
     if (loc.input) loc.input.classList.add('invalid');
-    const box = loc.field.querySelector('.field-error');
-    box.append(h('div', { class: 'problem', dataset: { path: d.path } }, h('code', null, d.path), ' ', d.reason));
+    loc.field.querySelector('.field-error').append(h('div', { class: 'problem', dataset: { path: d.path } }, h('code', null, d.path), ' ', d.reason));
     const sec = loc.field.closest('details');
     if (sec) sec.open = true;
   }
   for (const w of warnings) {
-    const loc = w.path ? locate(w.path) : null;
-    if (loc && loc.field) {
+    const loc = w.path && locate(w.path);
+    if (loc?.field) {
       loc.field.classList.add('has-warn');
       loc.field.querySelector('.field-warn').append(h('div', { class: 'problem' }, '⚠ ', w.message));
     }
   }
   const box = $('#validation');
+  const count = (a, what) => `${a.length} ${what}${a.length > 1 ? 's' : ''}`;
   box.replaceChildren();
   if (errors.length) {
     box.append(h('div', { class: 'errors' },
-      h('strong', null, `✖ ${errors.length} problem${errors.length > 1 ? 's' : ''} — the run cannot start`),
+      h('strong', null, `✖ ${count(errors, 'problem')} — the run cannot start`),
       h('ul', null, errors.map((d) => h('li', null, h('a', { href: '#', onclick: (ev) => { ev.preventDefault(); focusPath(d.path); } }, h('code', null, d.path || '(spec)')), ' ', d.reason)))));
   } else if (message) box.append(h('div', { class: 'errors' }, message));
   if (warnings.length) {
-    box.append(h('div', { class: 'warnings' }, h('strong', null, `⚠ ${warnings.length} warning${warnings.length > 1 ? 's' : ''} (the run can start)`),
+    box.append(h('div', { class: 'warnings' }, h('strong', null, `⚠ ${count(warnings, 'warning')} (the run can start)`),
       h('ul', null, warnings.map((w) => h('li', null, w.path ? h('code', null, w.path) : null, ' ', w.message)))));
   }
   if (!errors.length && !warnings.length && !message) box.append(h('div', { class: 'ok' }, note || '✔ Spec is valid'));
   $('#run').disabled = false;
-  box.querySelectorAll('.general').forEach((x) => x.remove());
   if (general.length) box.prepend(h('div', { class: 'errors general' }, general.map((d) => h('div', null, h('code', null, d.path || '(spec)'), ' ', d.reason))));
 }
 
 function focusPath(path) {
   const loc = locate(path || '');
   if (!loc) return;
-  const el = loc.input || loc.field;
-  el.scrollIntoView({ block: 'center', behavior: 'smooth' });
-  if (loc.input) loc.input.focus();
+  (loc.input || loc.field).scrollIntoView({ block: 'center', behavior: 'smooth' });
+  loc.input?.focus();
 }
 
 function showGeneral(msg) {
@@ -236,10 +228,10 @@ async function runJob() {
     showProblems([], job.warnings || []);
     location.hash = `#/jobs/${job.id}`;
   } catch (e) {
-    if (e instanceof ApiError && e.status === 422) {
-      showProblems(e.details, [], e.body && e.body.error && e.body.error.message);
+    if (e.status === 422) {
+      showProblems(e.details, [], e.body?.error?.message);
       if (e.details.length) focusPath(e.details[0].path);
-    } else if (e instanceof ApiError && e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
+    } else if (e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
     else showGeneral(`Could not start the run: ${e.message}`);
   } finally {
     btn.disabled = false;
@@ -247,19 +239,26 @@ async function runJob() {
 }
 
 function runLabel(job) {
-  const beta = job.spec && job.spec.controller && job.spec.controller.beta;
-  const b = typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : '';
-  const e = job.spec && job.spec.ensemble;
-  const vs = (job.spec && job.spec.compare) || [];
-  return `${job.preset || 'custom'} #${shortId(job.id)}${b}${isEnsemble(job) ? ` · ensemble ×${e ? e.runs : 1}${vs.length ? `, ${vs.length + 1} variants` : ''}` : ''}`;
+  const beta = getPath(job.spec, 'controller.beta');
+  const e = job.ensemble;
+  const k = e && e.variants.length;
+  return `${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}`;
 }
 
 function newRun(job) {
   return {
     id: job.id, job, label: runLabel(job), spec: job.spec || null, status: job.status,
     names: null, cols: { t: [] }, samples: 0, summary: job.summary || null, final: FINISHED.has(job.status),
-    error: job.error || null, ens: isEnsemble(job), stats: job.statistics || null,
+    error: job.error || null, ens: !!job.ensemble, stats: job.statistics || null,
   };
+}
+
+/** A trajectory answer into a run's columns. */
+function setTraj(run, tr) {
+  run.names = tr.names || Object.keys(tr.columns);
+  run.cols = tr.columns;
+  run.samples = (tr.columns.t || []).length;
+  return run;
 }
 
 function closeStream() {
@@ -272,7 +271,7 @@ async function openJob(id) {
   document.body.dataset.view = 'run';
   let job;
   try {
-    job = S.submittedJob && S.submittedJob.id === id ? S.submittedJob : await api.job(id);
+    job = S.submittedJob?.id === id ? S.submittedJob : await api.job(id);
   } catch (e) {
     setRunHeader(null);
     $('#status-line').textContent = e.status === 404 ? `No job with id ${id} on this server.` : `Could not load job ${id}: ${e.message}`;
@@ -282,11 +281,12 @@ async function openJob(id) {
   S.submittedJob = null;
   if (!own && job.spec) {
     // Reopened from a URL or the history: show its configuration so it can be tweaked and rerun.
-    if (job.preset) await choosePreset(job.preset, { keepSpec: true }); else { S.presetName = null; S.presetSpec = null; $('#preset').value = ''; }
+    await choosePreset(job.preset, { keepSpec: true });
     setSpec(clone(job.spec));
   }
   const run = newRun(job);
   S.run = run;
+  renderPicker(run);
   setRunHeader(run);
   renderBanner(run);
   renderSummaryBox(run);
@@ -298,10 +298,7 @@ async function openJob(id) {
 async function loadTrajectory(run) {
   run.via = run.via ? `${run.via}+trajectory` : 'trajectory';
   try {
-    const tr = await api.trajectory(run.id);
-    run.names = tr.names || Object.keys(tr.columns);
-    run.cols = tr.columns;
-    run.samples = (tr.columns.t || []).length;
+    setTraj(run, await api.trajectory(run.id));
   } catch (e) {
     $('#status-line').textContent = `Could not load the trajectory: ${e.message}`;
   }
@@ -312,19 +309,16 @@ function stream(run) {
   run.via = 'stream';
   const ws = new WebSocket(api.streamUrl(run.id));
   S.ws = ws;
-  run.t0 = performance.now();
   ws.onmessage = (ev) => {
     let msg;
     try { msg = JSON.parse(ev.data); } catch { return; }
     if (S.run !== run) return;
-    if (msg.type === 'hello' && run.ens) {
-      if (msg.job) { run.status = msg.job.status; run.stats = msg.job.statistics || run.stats; }
-    } else if (msg.type === 'hello') {
+    if (msg.type === 'hello') {
+      const j = msg.job;
+      if (j) { run.job = { ...run.job, ...j }; run.status = j.status; run.spec = j.spec || run.spec; run.stats = j.statistics || run.stats; }
+      if (run.ens) return;
       run.names = msg.names || run.names;
-      if (msg.job) { run.job = { ...run.job, ...msg.job }; run.status = msg.job.status; if (msg.job.spec) run.spec = msg.job.spec; }
-      const cols = {};
-      for (const name of run.names) cols[name] = [];
-      run.cols = cols;
+      run.cols = Object.fromEntries(run.names.map((name) => [name, []]));
       run.samples = 0;
       board.setRuns([run]);
     } else if (msg.type === 'samples') {
@@ -334,31 +328,28 @@ function stream(run) {
       const skip = Math.max(0, run.samples - start); // never repeat a sample
       if (start > run.samples) console.warn(`stream gap: expected ${run.samples}, got ${start}`);
       for (const [name, arr] of Object.entries(c)) {
-        if (!run.cols[name]) run.cols[name] = [];
-        const dst = run.cols[name];
+        const dst = (run.cols[name] ||= []);
         for (let i = skip; i < arr.length; i++) dst.push(arr[i]);
       }
       run.samples += Math.max(0, len - skip);
-      if (run.status === 'queued') run.status = 'running';
       board.dirty();
-      scheduleStatus(run);
     } else if (msg.type === 'ensemble_progress') {
       run.ensemble = { done: msg.done, runs: msg.runs };
-      if (msg.statistics) run.stats = msg.statistics;
+      run.stats = msg.statistics || run.stats;
+      renderSummaryBox(run);
+    }
+    if (/^(samples|ensemble_progress)$/.test(msg.type)) {
       if (run.status === 'queued') run.status = 'running';
       scheduleStatus(run);
-      renderSummaryBox(run);
     } else if (msg.type === 'final') {
       run.final = true;
       run.status = msg.status;
       run.summary = msg.summary || run.summary;
       run.error = msg.error || null;
-      if (msg.statistics) run.stats = msg.statistics;
-      run.wall = performance.now() - run.t0;
+      run.stats = msg.statistics || run.stats;
       finishRun(run);
     }
   };
-  ws.onerror = () => { /* onclose follows */ };
   ws.onclose = () => {
     if (S.ws === ws) S.ws = null;
     if (!run.final && S.run === run) {
@@ -386,7 +377,7 @@ function finishRun(run) {
     if (S.run !== run) return;
     run.job = job;
     if (job.summary) run.summary = job.summary;
-    if (run.ens && job.statistics && !(run.stats && run.stats.bands)) { run.stats = job.statistics; drawBands(run); }
+    if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
     renderSummaryBox(run);
     renderBanner(run);
     board.dirty();
@@ -402,21 +393,19 @@ function scheduleStatus(run) {
 
 function updateStatus(run) {
   if (!run) return;
-  const tEnd = run.spec && run.spec.sim ? run.spec.sim.t_end : null;
-  const t = run.cols.t && run.cols.t.length ? run.cols.t[run.cols.t.length - 1] : 0;
+  const tEnd = run.spec?.sim?.t_end;
+  const t = run.cols.t?.at(-1) ?? 0;
   // An ensemble counts members done; a single run its simulated time.
-  const st = run.stats || {};
-  const N = run.ensemble ? run.ensemble.runs : st.requested_runs || (run.spec && run.spec.ensemble || {}).runs || 1;
-  const done = run.ensemble ? run.ensemble.done : st.runs ?? 0;
-  const frac = run.ens ? done / N : tEnd ? Math.min(1, t / tEnd) : run.final ? 1 : 0;
-  const fill = $('#progress-fill');
-  fill.style.width = `${(run.final && !run.ens && !run.summary?.ended_at ? 1 : frac) * 100}%`;
-  fill.className = run.final ? (EARLY.has(run.status) ? 'early' : 'done') : 'live';
-  $('#progress').setAttribute('aria-valuenow', String(Math.round(frac * 100)));
-  const parts = [h('span', { class: `badge st-${run.status}` }, run.status.replace('_', ' '))];
-  if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${variantOrder(st, run.spec).join(', ')}`);
+  const e = run.ensemble || {};
+  const N = e.runs || run.job.ensemble?.runs || 1;
+  const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
+  progress(run.ens ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+    run.final ? (EARLY.has(run.status) ? 'early' : 'done') : 'live');
+  const parts = [badge(run.status)];
+  const m = run.member?.run;
+  if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
   else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
-  if (run.final && run.summary && run.summary.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
+  if (run.final && run.summary?.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
   if (board.redrawTimes.length > 2 && !run.final && !run.ens) {
     const tt = board.redrawTimes;
     const span = (tt[tt.length - 1] - tt[0]) / 1000;
@@ -425,9 +414,56 @@ function updateStatus(run) {
   $('#status-line').replaceChildren(...parts);
 }
 
+function progress(frac, cls = '') {
+  const fill = $('#progress-fill');
+  fill.style.width = `${frac * 100}%`;
+  fill.className = cls;
+  $('#progress').setAttribute('aria-valuenow', Math.round(frac * 100));
+}
+
+function renderPicker(run, err) {
+  const el = h('div', { id: 'member-pick', hidden: true });
+  picker.replaceWith(el);
+  picker = el;
+  if (!run?.ens) return;
+  el.hidden = false;
+  const e = run.job.ensemble;
+  const m = run.member;
+  const p = run.pick || {}; // the last member asked for, shown or not
+  const k = h('input', { type: 'number', class: 'in', id: 'member-k', min: 0, max: e.runs - 1, value: p.k ?? 0, 'aria-label': 'member index' });
+  const v = h('select', { id: 'member-variant', 'aria-label': 'variant' }, e.variants.map((x) => h('option', { selected: x === p.v }, x)));
+  el.append(...[h('span', { class: 'muted small' }, `One member's trajectory (0 … ${e.runs - 1}):`), ' member ', k, ' of ', v,
+    button('btn', { id: 'open-member', onclick: () => openMember(run, k.value.trim(), v.value) }, 'Open member'),
+    m?.run ? [h('a', { class: 'btn', href: api.csvUrl(run.id, m.q), download: `backstep-${shortId(run.id)}-${m.v}-${m.k}.csv`, title: "This member's trajectory as CSV" }, '⬇ Member CSV'),
+      button('btn', { onclick: () => { run.member = null; drawBands(run); renderPicker(run); updateStatus(run); } }, 'Back to bands')] : [],
+    m && !m.run && !err ? h('span', { class: 'muted' }, ' running it again…') : '',
+    err ? h('span', { class: 'error' }, ` ${err}`) : ''].flat());
+}
+
+/** Re-run member k of variant v (GET …/trajectory?member=k&variant=v) into the five single-run plots. */
+async function openMember(run, k, v) {
+  const m = { k, v, q: `member=${encodeURIComponent(k)}&variant=${encodeURIComponent(v)}` };
+  run.member = run.pick = m;
+  renderPicker(run);
+  try {
+    const tr = await api.trajectory(run.id, m.q);
+    if (S.run !== run || run.member !== m) return;
+    const over = ((run.spec.compare || []).find((c) => c.name === v) || {}).overrides;
+    m.run = setTraj({ id: run.id, label: `${run.label} · ${v} member ${k}`, spec: v === 'base' ? run.spec : applyPatch(run.spec, over || {}), final: true }, tr);
+    board.setRuns([m.run]);
+    renderPicker(run);
+  } catch (e) {
+    if (run.member !== m) return;
+    run.member = null;
+    drawBands(run);
+    renderPicker(run, e.message);
+  }
+  updateStatus(run);
+}
+
 function drawBands(run) {
-  if (S.run !== run) return;
-  if (run.stats && run.stats.bands) { board.setRuns([bandRun(run)]); return; }
+  if (S.run !== run || run.member) return;
+  if (run.stats?.bands) { board.setRuns([bandRun(run)]); return; }
   board.destroy();
   $('#plots').append(h('div', { class: 'card empty' }, run.final ? 'This ensemble has no bands.' : 'The statistics fill in as members finish; the bands of y − y_d, x_i and u appear at the end.'));
 }
@@ -436,19 +472,19 @@ function setRunHeader(run) {
   const title = $('#run-title');
   const actions = $('#run-actions');
   actions.replaceChildren();
-  if (!run) { title.textContent = 'No run yet'; return; }
+  if (!run) { title.textContent = 'No run yet'; renderPicker(null); return; }
   title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   const link = `${location.origin}${location.pathname}#/jobs/${run.id}`;
   actions.append(run.ens
-    ? h('button', { type: 'button', class: 'btn', onclick: () => download(`backstep-statistics-${shortId(run.id)}.json`, new Blob([JSON.stringify(run.stats, null, 1)], { type: 'application/json' })) }, '⬇ Statistics JSON')
+    ? button('btn', { onclick: () => downloadJSON(`backstep-statistics-${shortId(run.id)}.json`, run.stats, 1) }, '⬇ Statistics JSON')
     : h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
-    h('button', { type: 'button', class: 'btn', title: 'The full resolved spec as JSON', onclick: () => download(`backstep-spec-${shortId(run.id)}.json`, new Blob([JSON.stringify(run.spec || run.job.spec, null, 2)], { type: 'application/json' })) }, '⬇ Spec JSON'),
+    button('btn', { title: 'The full resolved spec as JSON', onclick: () => downloadJSON(`backstep-spec-${shortId(run.id)}.json`, run.spec || run.job.spec, 2) }, '⬇ Spec JSON'),
     h('a', { class: 'btn', href: `#/jobs/${run.id}`, id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
-    h('button', { type: 'button', class: 'btn', title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
+    button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   );
-  const prev = !run.ens && S.history.find((j) => j.id !== run.id && FINISHED.has(j.status) && !j.statistics);
+  const prev = !run.ens && S.history.find((j) => j.id !== run.id && FINISHED.has(j.status) && !j.ensemble);
   if (prev) actions.append(h('a', { class: 'btn', href: `#/compare/${prev.id},${run.id}`, title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
-  if (!run.final) actions.append(h('button', { type: 'button', class: 'btn danger', onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
+  if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }
 
 async function copyText(text, btn) {
@@ -458,30 +494,22 @@ async function copyText(text, btn) {
 
 function renderBanner(run) {
   const b = $('#banner');
-  const early = run && run.final && (EARLY.has(run.status) || (run.summary && run.summary.ended_at));
-  const sv = run && run.final && run.summary && run.summary.state_violation;
-  if (!early && !sv) { b.hidden = true; b.replaceChildren(); return; }
-  b.hidden = false;
+  const early = run?.final && (EARLY.has(run.status) || run.summary?.ended_at);
+  const sv = run?.final && run.summary?.state_violation;
+  b.hidden = !early && !sv;
   b.className = early ? 'banner bad' : 'banner warn';
-  const parts = [];
-  if (early) parts.push(h('strong', null, `Run ended early: ${run.status.replace('_', ' ')}`), ' — ', endedText(run.summary && run.summary.ended_at, run.error));
-  if (sv) parts.push(h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(sv.value)} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`));
-  b.replaceChildren(...parts);
+  b.replaceChildren(...(early ? [h('strong', null, `Run ended early: ${words(run.status)}`), ' — ', endedText(run.summary?.ended_at, run.error)] : []),
+    sv ? h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(sv.value)} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`) : '');
 }
 
 function renderSummaryBox(run) {
   const box = $('#summary');
-  box.replaceChildren(h('h2', null, 'Summary'));
+  const muted = (text) => h('p', { class: 'muted' }, text);
   box.hidden = !run;
-  if (!run) return;
-  if (run.ens) {
-    box.firstChild.textContent = 'Ensemble statistics';
-    if (!run.stats) { box.append(h('p', { class: 'muted' }, 'The statistics appear as members finish.')); return; }
-    box.append(renderStatistics(run.stats, run.spec), h('h2', null, 'Paired differences'), renderDifferences(run.stats));
-    return;
-  }
-  if (!run.summary) { box.append(h('p', { class: 'muted' }, run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')); return; }
-  box.append(renderSummary(run.summary, run.spec));
+  box.replaceChildren(...(!run ? [] : run.ens ? [h('h2', null, 'Ensemble statistics'), ...(run.stats
+    ? [renderStatistics(run.stats, run.job.ensemble.variants), h('h2', null, 'Paired differences'), renderDifferences(run.stats)]
+    : [muted('The statistics appear as members finish.')])]
+    : [h('h2', null, 'Summary'), run.summary ? renderSummary(run.summary, run.spec) : muted(run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')]));
 }
 
 // ---- history and comparison -------------------------------------------------------------
@@ -504,9 +532,9 @@ async function loadHistory() {
 function renderHistoryBox() {
   for (const id of [...S.selected]) if (!S.history.some((j) => j.id === id)) S.selected.delete(id);
   const onToggle = (id, on) => { if (on) S.selected.add(id); else S.selected.delete(id); updateCompareButton(); };
-  $('#history-body').replaceChildren(renderHistory(S.history, S.selected, onToggle, S.run && S.run.id));
+  $('#history-body').replaceChildren(renderHistory(S.history, S.selected, onToggle, S.run?.id));
   if (S.total > S.history.length) {
-    $('#history-body').append(h('button', { type: 'button', class: 'btn', onclick: () => { S.historyLimit = (S.historyLimit || 50) + 50; loadHistory(); } }, `Show more (${S.total - S.history.length} older)`));
+    $('#history-body').append(button('btn', { onclick: () => { S.historyLimit = (S.historyLimit || 50) + 50; loadHistory(); } }, `Show more (${S.total - S.history.length} older)`));
   }
   $('#history-count').textContent = `${S.history.length}${S.total > S.history.length ? ` of ${S.total}` : ''}`;
   updateCompareButton();
@@ -522,21 +550,17 @@ async function openCompare(ids) {
   closeStream();
   document.body.dataset.view = 'compare';
   S.run = null;
+  renderPicker(null);
   $('#banner').hidden = true;
   $('#run-title').textContent = `Comparing ${ids.length} runs`;
   $('#run-actions').replaceChildren(h('a', { class: 'btn', href: `#/compare/${ids.join(',')}` }, 'Link to this comparison'));
   $('#status-line').textContent = 'Loading runs…';
-  $('#progress-fill').style.width = '0%';
+  progress(0);
   let runs;
   try {
     runs = await Promise.all(ids.map(async (id) => {
       const [job, tr] = await Promise.all([api.job(id), api.trajectory(id)]);
-      const run = newRun(job);
-      run.names = tr.names || Object.keys(tr.columns);
-      run.cols = tr.columns;
-      run.samples = (tr.columns.t || []).length;
-      run.final = true;
-      return run;
+      return setTraj({ ...newRun(job), final: true }, tr);
     }));
   } catch (e) {
     $('#status-line').textContent = `Could not load the runs: ${e.message}`;
@@ -545,13 +569,12 @@ async function openCompare(ids) {
   S.compare = runs;
   const onePreset = new Set(runs.map((r) => r.job.preset)).size === 1;
   runs.forEach((r, i) => {
-    r.color = PALETTE[i % PALETTE.length];
+    r.color = color(i);
     if (onePreset) r.label = r.label.replace(/^\S+ /, ''); // the preset is in the title already
   });
   if (onePreset) $('#run-title').textContent = `Comparing ${ids.length} runs of ${runs[0].job.preset || 'a custom spec'}`;
-  $('#status-line').replaceChildren(...runs.flatMap((r, i) => [h('span', { class: 'swatch', style: `background:${r.color}` }), ` ${r.label} `, h('span', { class: `badge st-${r.status}` }, r.status.replace('_', ' ')), i < runs.length - 1 ? '  ·  ' : '']));
-  $('#progress-fill').style.width = '100%';
-  $('#progress-fill').className = 'done';
+  $('#status-line').replaceChildren(...runs.flatMap((r, i) => [h('span', { class: 'swatch', style: `background:${r.color}` }), ` ${r.label} `, badge(r.status), i < runs.length - 1 ? '  ·  ' : '']));
+  progress(1, 'done');
   board.setRuns(runs);
   const box = $('#summary');
   box.hidden = false;
@@ -577,7 +600,7 @@ function route() {
   setRunHeader(null);
   $('#banner').hidden = true;
   $('#status-line').textContent = 'Pick a preset, change a gain if you like, and press Run. Drag on a plot to zoom, double-click to reset.';
-  $('#progress-fill').style.width = '0%';
+  progress(0);
   board.destroy();
   board.runs = [];
   $('#plots').append($('#tpl-empty').content.cloneNode(true));
@@ -588,27 +611,27 @@ function route() {
 // ---- start -------------------------------------------------------------------------------
 
 async function main() {
-  $('#preset').addEventListener('change', (ev) => choosePreset(ev.target.value));
-  $('#reset').addEventListener('click', () => choosePreset(S.presetName));
-  $('#json').addEventListener('input', onJsonInput);
-  $('#json').addEventListener('blur', syncJson);
-  $('#run').addEventListener('click', runJob);
-  $('#compare-btn').addEventListener('click', () => { location.hash = `#/compare/${[...S.selected].join(',')}`; });
-  $('#history-refresh').addEventListener('click', loadHistory);
+  $('#preset').onchange = (ev) => choosePreset(ev.target.value);
+  $('#reset').onclick = () => choosePreset(S.presetName);
+  $('#json').oninput = onJsonInput;
+  $('#json').onblur = syncJson;
+  $('#run').onclick = runJob;
+  $('#compare-btn').onclick = () => { location.hash = `#/compare/${[...S.selected].join(',')}`; };
+  $('#history-refresh').onclick = loadHistory;
   $('#big').checked = big;
-  $('#big').addEventListener('change', (ev) => {
-    document.body.classList.toggle('big', ev.target.checked);
-    localStorage.setItem('backstep.big', ev.target.checked ? '1' : '0');
-    board.big = ev.target.checked;
+  $('#big').onchange = (ev) => {
+    const on = (board.big = ev.target.checked);
+    document.body.classList.toggle('big', on);
+    localStorage.setItem('backstep.big', on ? '1' : '0');
     if (board.runs.length) board.setRuns(board.runs);
-  });
+  };
   const setCfg = (hidden) => {
     document.body.classList.toggle('cfg-hidden', hidden);
     $('#cfg-toggle').textContent = hidden ? 'Show config' : 'Hide config';
     localStorage.setItem('backstep.cfgHidden', hidden ? '1' : '0');
   };
   setCfg(localStorage.getItem('backstep.cfgHidden') === '1');
-  $('#cfg-toggle').addEventListener('click', () => setCfg(!document.body.classList.contains('cfg-hidden')));
+  $('#cfg-toggle').onclick = () => setCfg(!document.body.classList.contains('cfg-hidden'));
   document.addEventListener('keydown', (ev) => { if ((ev.ctrlKey || ev.metaKey) && ev.key === 'Enter') { ev.preventDefault(); runJob(); } });
   window.addEventListener('hashchange', route);
 

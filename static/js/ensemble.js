@@ -1,25 +1,14 @@
 // Ensembles and paired comparisons (SPEC 5.5): band plots, statistics and paired differences.
-import { h, fmt, sub } from './util.js';
-import { PALETTE } from './plots.js';
+import { h, fmt, sub, getPath, words } from './util.js';
+import { color, faultMark, boundPair } from './plots.js';
 import { METRICS } from './tables.js';
-
-export const isEnsemble = (job) => !!(job && (job.statistics || (job.spec && (job.spec.ensemble || (job.spec.compare || []).length))));
-
-/** Variant names: base first, then the spec's compare order (the JSON object is sorted). */
-export function variantOrder(st, spec) {
-  const order = ['base', ...((spec && spec.compare) || []).map((c) => c.name)];
-  const have = st && st.variants ? Object.keys(st.variants) : order;
-  return [...order.filter((v) => have.includes(v)), ...have.filter((v) => !order.includes(v))];
-}
-
-const color = (k) => PALETTE[k % PALETTE.length];
 
 /** A pseudo run for PlotBoard: a column per variant, signal and quantile, and its own cards. */
 export function bandRun(run) {
   const { bands } = run.stats;
-  const vs = variantOrder(run.stats, run.spec);
+  const vs = run.job.ensemble.variants;
   const cols = { t: bands[vs[0]].t };
-  for (const v of vs) for (const [sig, b] of Object.entries(bands[v])) if (b && b.mean) for (const q in b) cols[`${v}|${sig}|${q}`] = b[q];
+  for (const v of vs) for (const [sig, b] of Object.entries(bands[v])) if (b?.mean) for (const q in b) cols[`${v}|${sig}|${q}`] = b[q];
   const n = Object.keys(bands[vs[0]]).filter((s) => /^x\d+$/.test(s)).length;
   return { ...run, cols, samples: cols.t.length, cards: () => bandCards(vs, run.spec || {}, n) };
 }
@@ -31,12 +20,12 @@ function bandCards(vs, spec, n) {
     series: vs.flatMap((v, k) => [['q95', '95%', 0.8], ['q05', '5%', 0.8], ['mean', 'mean', 2.2], ['q50', 'median', 1.3, [5, 4]]]
       .map(([q, l, width, dash]) => ({ col: `${v}|${sig}|${q}`, label: `${v} ${l}`, stroke: color(k) + (width < 1 ? '55' : k ? 'c0' : ''), width, dash }))),
     bands: vs.map((v, k) => ({ series: [4 * k + 1, 4 * k + 2], fill: `${color(k)}24` })),
-    bounds: () => (typeof lim === 'number' ? [1, -1].map((s) => ({ v: s * lim, stroke: '#c92a2a', label: `${s > 0 ? '+' : '−'}${name} = ${fmt(s * lim)}` })) : []),
-    vmarks: () => (f && typeof f.onset === 'number' ? [{ t: f.onset, stroke: '#862e9c', width: 2, dash: [6, 4], label: `fault onset t_f = ${fmt(f.onset)} s` }] : []),
+    bounds: () => (typeof lim === 'number' ? boundPair(lim, name) : []),
+    vmarks: () => (typeof f === 'number' ? [faultMark(f)] : []),
   });
-  const f = spec.actuator && spec.actuator.fault;
-  const kb = (spec.controller && spec.controller.kb) || [];
-  const kc = (spec.constraints && spec.constraints.kc) || [];
+  const f = getPath(spec, 'actuator.fault.onset');
+  const kb = getPath(spec, 'controller.kb') || [];
+  const kc = getPath(spec, 'constraints.kc') || [];
   const fig = `mean, median (dashed), 5–95% band · ${vs.join(' vs ')}`;
   return [
     { id: 'e', title: 'Tracking error y − y_d and barrier ±kb₁', fig, charts: [chart('y − y_d', 'e', kb[0], 'kb₁')] },
@@ -48,7 +37,7 @@ function bandCards(vs, spec, n) {
 // ---- tables ------------------------------------------------------------------------------
 
 const EXTRA = { end_time: 'End time', state_violation_time: 'First violation time', state_violation_duration: 'Time outside kc' };
-const PROBS = [['p_barrier_crossed', 'P(barrier crossed)'], ['p_state_violation', 'P(state violation)'], ['p_diverged', 'P(diverged)']];
+const PROBS = ['p_barrier_crossed', 'p_state_violation', 'p_diverged'];
 
 /** [key, label, help, getter] for every metric in `obj`, in METRICS order, channels split. */
 function metricRows(obj) {
@@ -69,8 +58,7 @@ const table = (id, note, head, body) => h('div', { class: 'table-wrap' }, h('p',
   h('table', { class: 'metrics stats', id }, h('thead', null, h('tr', null, head.map((x) => h('th', null, x)))), h('tbody', null, body)));
 
 /** Per variant and metric: mean ± sd, 95% CI, min, max, n; the probabilities with Wilson intervals. */
-export function renderStatistics(st, spec) {
-  const vs = variantOrder(st, spec);
+export function renderStatistics(st, vs) {
   const base = st.variants[vs[0]] || {};
   const body = [];
   const group = (key, label, help, cells) => vs.forEach((v, k) => body.push(h('tr', { class: k ? null : 'first', dataset: { variant: v, metric: key } },
@@ -82,8 +70,8 @@ export function renderStatistics(st, spec) {
       return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)), num(s.n)];
     });
   }
-  for (const [key, label] of PROBS) {
-    if (key in base) group(key, label, 'share of members', (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
+  for (const key of PROBS) {
+    if (key in base) group(key, `P(${words(key.slice(2))})`, 'share of members', (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
   }
   const done = st.runs;
   return table('stats-table', `Over ${done}${st.requested_runs > done ? ` of ${st.requested_runs}` : ''} member(s) per variant, all variants on the same noise paths. 95% CI: Student's t for means, Wilson for probabilities.`,

@@ -1,7 +1,7 @@
 // The spec form (SPEC 5.1), grouped as the spec is. The spec object is the single source of
 // truth; every input carries data-path (e.g. "controller.kb[1]") so server problems can be
 // shown beside the field they name.
-import { h, $$, getPath, setPath, sub, clone } from './util.js';
+import { h, button, getPath, setPath, sub, clone } from './util.js';
 
 const MODELS = {
   example1: { model: 'example1' },
@@ -25,38 +25,38 @@ const PER_STATE = [
 ];
 
 export function plantOrder(spec) {
-  const p = spec && spec.plant;
-  if (p && p.model === 'custom' && Array.isArray(p.drift)) return Math.max(1, p.drift.length);
-  if (p && (p.model === 'example1' || p.model === 'manipulator')) return 2;
-  const kb = spec && spec.controller && spec.controller.kb;
+  const p = spec?.plant;
+  if (p?.model === 'custom' && Array.isArray(p.drift)) return Math.max(1, p.drift.length);
+  if (['example1', 'manipulator'].includes(p?.model)) return 2;
+  const kb = spec?.controller?.kb;
   return Array.isArray(kb) && kb.length ? kb.length : 2;
+}
+
+/** Cut or grow array `a` to n entries; make(j) gives entry j. */
+function fit(a, n, make) {
+  a.length = Math.min(a.length, n);
+  while (a.length < n) a.push(make(a.length));
 }
 
 /** Resize every per-state array (and the networks) to n, keeping what is there. */
 export function resizeToOrder(spec, n) {
   for (const [path, dflt] of PER_STATE) {
     const a = getPath(spec, path);
-    if (!Array.isArray(a)) continue;
-    while (a.length > n) a.pop();
-    while (a.length < n) a.push(a.length ? a[a.length - 1] : dflt);
+    if (Array.isArray(a)) fit(a, n, (j) => (j ? a[j - 1] : dflt));
   }
   const c = spec.controller;
   if (c && Array.isArray(c.networks)) {
-    while (c.networks.length > n) c.networks.pop();
-    while (c.networks.length < n) {
-      const j = c.networks.length + 1;
-      const last = c.networks[c.networks.length - 1];
-      const net = last ? clone(last) : { width: 2.0, grid: { lo: -5, hi: 5, per_axis: 7 } };
-      net.inputs = j === 1 ? ['x1', 'yd'] : [...Array.from({ length: j }, (_, i) => `x${i + 1}`), `theta${j - 1}`];
-      c.networks.push(net);
-    }
+    fit(c.networks, n, (j) => {
+      const net = j ? clone(c.networks[j - 1]) : { width: 2.0, grid: { lo: -5, hi: 5, per_axis: 7 } };
+      net.inputs = j ? [...Array.from({ length: j + 1 }, (_, i) => `x${i + 1}`), `theta${j}`] : ['x1', 'yd'];
+      return net;
+    });
   }
   const p = spec.plant;
-  if (p && p.model === 'custom') {
+  if (p?.model === 'custom') {
     for (const k of ['drift', 'diffusion']) {
       if (!Array.isArray(p[k])) p[k] = [];
-      while (p[k].length > n) p[k].pop();
-      while (p[k].length < n) p[k].push('0');
+      fit(p[k], n, () => '0');
     }
   }
 }
@@ -67,9 +67,10 @@ const F = (key, label, unit, help, type = 'num', extra = {}) => ({ key, label, u
 
 function sections(spec, n) {
   const plant = spec.plant || {};
-  const hyst = (spec.actuator && spec.actuator.hysteresis) || {};
+  const hyst = spec.actuator?.hysteresis || {};
   const fault = spec.actuator ? spec.actuator.fault : null;
   const S = [];
+  const N = ['num', { array: n }]; // a number per state
 
   const plantFields = [F('plant.model', 'model', '', 'Plant: example1 = eq. (82); manipulator = single-link arm, eqs. (89)/(90); custom = your expressions', 'select', { options: Object.keys(MODELS), structural: true })];
   if (plant.model === 'manipulator') {
@@ -98,19 +99,19 @@ function sections(spec, n) {
 
   S.push({
     id: 'constraints', title: 'Constraints', help: 'Full state constraints |x_i| < kc_i',
-    fields: [F('constraints.kc', 'kc', 'state units', 'State bound kc_i; the plots draw ±kc_i', 'num', { array: n })],
+    fields: [F('constraints.kc', 'kc', 'state units', 'State bound kc_i; the plots draw ±kc_i', ...N)],
   });
 
-  const nets = (spec.controller && spec.controller.networks) || [];
+  const nets = spec.controller?.networks || [];
   S.push({
     id: 'controller', title: 'Controller', help: 'Virtual controls (20), (30), (45), law (65), adaptation (70)',
     fields: [
       F('controller.beta', 'beta β', '', 'Finite-time power, 0 < β ≤ 1. Paper 118/121 ≈ 0.97521; β = 1 is the asymptotic baseline', 'num', { presets: [['118/121', 118 / 121], ['1 (baseline)', 1]] }),
-      F('controller.lambda', 'lambda λ', '', 'Gain of the finite-time term of α_i', 'num', { array: n }),
-      F('controller.sigma', 'sigma σ', '1/s', 'Leakage of the θ_j adaptation law (70)', 'num', { array: n }),
-      F('controller.gamma', 'gamma γ', '', 'Neural approximation design constant γ_j', 'num', { array: n }),
-      F('controller.kb', 'kb', 'z units', 'Barrier |z_i| < kb_i; crossing it ends the run', 'num', { array: n }),
-      F('controller.theta0', 'theta(0)', '', 'Initial adaptive parameters θ_j(0)', 'num', { array: n }),
+      F('controller.lambda', 'lambda λ', '', 'Gain of the finite-time term of α_i', ...N),
+      F('controller.sigma', 'sigma σ', '1/s', 'Leakage of the θ_j adaptation law (70)', ...N),
+      F('controller.gamma', 'gamma γ', '', 'Neural approximation design constant γ_j', ...N),
+      F('controller.kb', 'kb', 'z units', 'Barrier |z_i| < kb_i; crossing it ends the run', ...N),
+      F('controller.theta0', 'theta(0)', '', 'Initial adaptive parameters θ_j(0)', ...N),
       ...nets.flatMap((net, j) => [
         { key: `controller.networks[${j}]`, type: 'heading', label: `RBF network ${j + 1} (for θ${sub(j + 1)})` },
         F(`controller.networks[${j}].inputs`, 'inputs Z', 'signals', `Comma-separated: ${SIGNALS(n).join(', ')}`, 'list'),
@@ -161,7 +162,7 @@ function sections(spec, n) {
       F('sim.t_end', 't_end', 's', 'Simulated time'),
       F('sim.dt', 'dt', 's', 'Integration step'),
       F('sim.sample_dt', 'sample_dt', 's', 'Recording interval; a multiple of dt'),
-      F('sim.x0', 'x(0)', 'state units', 'Initial state; needs |z_i(0)| < kb_i', 'num', { array: n }),
+      F('sim.x0', 'x(0)', 'state units', 'Initial state; needs |z_i(0)| < kb_i', ...N),
       F('sim.scheme', 'scheme', '', 'Time stepping scheme', 'select', { options: ['euler_maruyama'] }),
       F('sim.on_state_violation', 'on state violation', '', 'Keep running and record it, or stop the run at |x_i| ≥ kc_i', 'select', { options: ['record', 'stop'] }),
     ],
@@ -199,7 +200,7 @@ const show = (v) => (v == null ? '' : Array.isArray(v) ? v.join(', ') : String(v
  */
 export function renderForm(root, spec, onChange) {
   const n = plantOrder(spec);
-  const open = new Set($$('details.section', root).filter((d) => !d.open).map((d) => d.dataset.section));
+  const open = new Set([...root.querySelectorAll('details.section')].filter((d) => !d.open).map((d) => d.dataset.section));
   root.replaceChildren();
   for (const sec of sections(spec, n)) {
     const det = h('details', { class: 'section', dataset: { section: sec.id }, open: !open.has(sec.id) },
@@ -215,7 +216,7 @@ function input(path, type, value, onInput, attrs = {}) {
     inputmode: type === 'num' ? 'decimal' : type === 'int' ? 'numeric' : null,
     class: `in in-${type}`, dataset: { path }, ...attrs,
   });
-  el.addEventListener('input', () => onInput(el));
+  el.oninput = () => onInput(el);
   return el;
 }
 
@@ -237,8 +238,8 @@ function renderField(f, spec, n, onChange) {
       const cur = getPath(spec, f.key);
       const opts = [...f.options];
       if (cur != null && !opts.includes(cur)) opts.push(cur);
-      const sel = h('select', { class: 'in', dataset: { path: f.key } }, opts.map((o) => h('option', { value: o, selected: o === cur }, o)));
-      sel.addEventListener('change', () => {
+      const sel = h('select', { class: 'in', dataset: { path: f.key } }, opts.map((o) => h('option', { selected: o === cur }, o)));
+      sel.onchange = () => {
         if (f.key === 'plant.model') {
           spec.plant = clone(MODELS[sel.value]);
           resizeToOrder(spec, plantOrder(spec));
@@ -247,29 +248,29 @@ function renderField(f, spec, n, onChange) {
             : { model: 'backlash_like', alpha: 1.0, c: 3.1635, b1: 0.345, rho0: 0.0 };
         } else setPath(spec, f.key, sel.value);
         onChange(!!f.structural);
-      });
+      };
       return fieldShell(f, sel);
     }
     case 'bool': {
       const cb = h('input', { type: 'checkbox', class: 'in', checked: !!getPath(spec, f.key), dataset: { path: f.key } });
-      cb.addEventListener('change', () => { setPath(spec, f.key, cb.checked); onChange(false); });
+      cb.onchange = () => { setPath(spec, f.key, cb.checked); onChange(false); };
       return fieldShell(f, cb);
     }
     case 'toggle': {
       const on = getPath(spec, f.key) != null;
       const cb = h('input', { type: 'checkbox', class: 'in', checked: on, dataset: { path: f.key } });
-      cb.addEventListener('change', () => {
-        spec.actuator = spec.actuator || {};
+      cb.onchange = () => {
+        spec.actuator ||= {};
         spec.actuator.fault = cb.checked
           ? { onset: 10.0, effectiveness: '0.2 + 0.8*exp(-0.2*t)', bias: 'cos(x1)^2*x2', hysteresis_before_onset: false }
           : null;
         onChange(true);
-      });
+      };
       return fieldShell(f, h('label', { class: 'inline' }, cb, on ? ' enabled' : ' off (u = v)'));
     }
     case 'order': {
-      const minus = h('button', { type: 'button', class: 'small', disabled: n <= 1, onclick: () => { resizeToOrder(spec, n - 1); onChange(true); } }, '− state');
-      const plus = h('button', { type: 'button', class: 'small', disabled: n >= 6, onclick: () => { resizeToOrder(spec, n + 1); onChange(true); } }, '+ state');
+      const minus = button('small', { disabled: n <= 1, onclick: () => { resizeToOrder(spec, n - 1); onChange(true); } }, '− state');
+      const plus = button('small', { disabled: n >= 6, onclick: () => { resizeToOrder(spec, n + 1); onChange(true); } }, '+ state');
       return fieldShell(f, h('span', { class: 'order' }, `n = ${n}`), minus, plus);
     }
     case 'exprs': {
@@ -285,8 +286,8 @@ function renderField(f, spec, n, onChange) {
         h('span', { class: 'idx' }, `k=${k + 1}`),
         ...[['amplitude', 'a'], ['frequency', 'ω rad/s'], ['phase', 'φ rad']].map(([key, lab]) => h('label', { class: 'mini' },
           h('span', null, lab), input(`${f.key}[${k}].${key}`, 'num', s[key], set(`${f.key}[${k}].${key}`, 'num')))),
-        h('button', { type: 'button', class: 'small', title: 'Remove this sine', onclick: () => { sines.splice(k, 1); onChange(true); } }, '×')));
-      const add = h('button', { type: 'button', class: 'small', onclick: () => {
+        button('small', { title: 'Remove this sine', onclick: () => { sines.splice(k, 1); onChange(true); } }, '×')));
+      const add = button('small', { onclick: () => {
         setPath(spec, f.key, [...sines, { amplitude: 0.5, frequency: 1.0, phase: 0.0 }]); onChange(true);
       } }, '+ sine');
       return fieldShell(f, h('div', { class: 'sines' }, rows, add));
@@ -307,17 +308,17 @@ function renderField(f, spec, n, onChange) {
         const ta = h('textarea', { class: 'in in-patch', rows: 2, spellcheck: 'false', dataset: { path: `compare[${k}].overrides` }, 'aria-label': `variant ${k + 1} patch` });
         ta.value = JSON.stringify(v.overrides ?? {});
         const msg = h('div', { class: 'patch-error' });
-        ta.addEventListener('input', () => {
+        ta.oninput = () => {
           try { v.overrides = JSON.parse(ta.value); msg.textContent = ''; onChange(false); } catch (err) { msg.textContent = `Not valid JSON yet: ${err.message}`; }
           ta.classList.toggle('invalid', !!msg.textContent);
-        });
+        };
         return h('div', { class: 'variant' }, h('div', { class: 'expr-row' },
           input(`compare[${k}].name`, 'text', v.name, (el) => { v.name = el.value; onChange(false); }, { 'aria-label': `variant ${k + 1} name` }),
-          h('button', { type: 'button', class: 'small', title: 'Remove this variant', onclick: () => set(list.filter((x) => x !== v)) }, '×')), ta, msg);
+          button('small', { title: 'Remove this variant', onclick: () => set(list.filter((x) => x !== v)) }, '×')), ta, msg);
       });
       return fieldShell(f, h('div', { class: 'variants' }, rows, h('div', null,
-        h('button', { type: 'button', class: 'small', onclick: () => set([...list, { name: `variant${list.length + 1}`, overrides: {} }]) }, '+ variant'), ' ',
-        h('button', { type: 'button', class: 'small', title: 'This spec against controller.beta = 1 on paired paths', onclick: () => {
+        button('small', { onclick: () => set([...list, { name: `variant${list.length + 1}`, overrides: {} }]) }, '+ variant'), ' ',
+        button('small', { title: 'This spec against controller.beta = 1 on paired paths', onclick: () => {
           if (!spec.ensemble) spec.ensemble = { runs: 20, seed: 1 };
           set([{ name: 'beta_1', overrides: { controller: { beta: 1 } } }]);
         } }, 'Example: finite-time vs β = 1'))));
@@ -336,7 +337,7 @@ function renderField(f, spec, n, onChange) {
         return fieldShell(f, h('div', { class: 'cells' }, cells));
       }
       const el = input(f.key, f.type, getPath(spec, f.key), set(f.key, f.type), { 'aria-label': f.label });
-      const extra = (f.presets || []).map(([lab, v]) => h('button', { type: 'button', class: 'small', title: `Set ${f.label} = ${v}`, onclick: () => { setPath(spec, f.key, v); el.value = String(v); onChange(false); } }, lab));
+      const extra = (f.presets || []).map(([lab, v]) => button('small', { title: `Set ${f.label} = ${v}`, onclick: () => { setPath(spec, f.key, v); el.value = String(v); onChange(false); } }, lab));
       return fieldShell(f, el, ...extra);
     }
   }
@@ -345,7 +346,7 @@ function renderField(f, spec, n, onChange) {
 /** Structure fingerprint: when it changes, the form must be rebuilt. */
 export function structureKey(spec) {
   const p = spec.plant || {};
-  return JSON.stringify([p.model, plantOrder(spec), (spec.reference && spec.reference.sines || []).length,
-    spec.actuator && spec.actuator.fault != null, spec.actuator && spec.actuator.hysteresis && spec.actuator.hysteresis.model,
-    (spec.controller && spec.controller.networks || []).map((nt) => !!nt.grid)]);
+  return JSON.stringify([p.model, plantOrder(spec), (spec.reference?.sines || []).length,
+    spec.actuator?.fault != null, spec.actuator?.hysteresis?.model,
+    (spec.controller?.networks || []).map((nt) => !!nt.grid)]);
 }

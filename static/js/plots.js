@@ -1,49 +1,47 @@
 // The five plots of the paper's figures, drawn with uPlot (window.uPlot, loaded from
 // /vendor/uplot). One board holds one or more runs; with several runs they overlay.
-import { h, fmt, sub, download } from './util.js';
-import { REASON } from './api.js';
+import { h, button, fmt, sub, download, words, getPath } from './util.js';
 
 const uPlot = window.uPlot;
 export const PALETTE = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599', '#8d6e00', '#495057'];
-const VAR = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599'];
+export const color = (k) => PALETTE[k % PALETTE.length];
 const DASHES = [[], [8, 4], [2, 3], [10, 3, 2, 3]];
 
-export function orderOf(run) {
-  const names = run.names || Object.keys(run.cols || {});
-  return names.filter((s) => /^x\d+$/.test(s)).length || 1;
-}
+const orderOf = (run) => (run.names || Object.keys(run.cols || {})).filter((s) => /^x\d+$/.test(s)).length || 1;
 
-const lastOf = (a) => (a && a.length ? a[a.length - 1] : null);
+/** ±v as two dashed lines named ±name. */
+export const boundPair = (v, name, stroke = '#c92a2a') => [{ v, stroke, label: `+${name} = ${fmt(v)}` }, { v: -v, stroke, label: `−${name} = −${fmt(v)}` }];
+export const faultMark = (t) => ({ t, stroke: '#862e9c', width: 2, dash: [6, 4], label: `fault onset t_f = ${fmt(t)} s`, kind: 'fault' });
 
 /** Card and chart definitions for a set of runs. */
 function defineCards(runs) {
   const multi = runs.length > 1;
   const n = Math.max(...runs.map(orderOf));
   // Later runs slightly see-through, so an earlier run under them stays visible.
-  const rc = (r) => PALETTE[r % PALETTE.length] + (r ? 'c0' : '');
+  const rc = (r) => color(r) + (r ? 'c0' : '');
+  // Run r's colour when several overlay, else the colour of signal k.
+  const c = (r, k) => (multi ? rc(r) : color(k));
   const lab = (run, s) => (multi ? `${s} · ${run.label}` : s);
   const S = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
   const spec = (run) => run.spec || {};
-  const earlyMarks = (chartFilter) => () => runs.flatMap((run, r) => {
-    const e = run.summary && run.summary.ended_at;
-    if (!e || e.time == null || (chartFilter && !chartFilter(e))) return [];
-    const what = REASON[e.reason] || e.reason || 'ended';
+  const earlyMarks = () => runs.flatMap((run, r) => {
+    const e = run.summary?.ended_at;
+    if (!e || e.time == null) return [];
     const ch = e.channel != null ? ` (${e.reason === 'barrier_crossed' ? 'z' : 'x'}${sub(e.channel)})` : '';
-    return [{ t: e.time, stroke: multi ? rc(r) : '#c92a2a', width: 2, dash: [], label: `${what}${ch} t=${fmt(e.time, 4)} s`, kind: 'early' }];
+    return [{ t: e.time, stroke: multi ? rc(r) : '#c92a2a', width: 2, dash: [], label: `${words(e.reason || 'ended')}${ch} t=${fmt(e.time, 4)} s`, kind: 'early' }];
   });
-  const bound = (getter, name) => () => {
+  const bound = (path, name) => () => {
     const out = [];
     const seen = new Set();
     runs.forEach((run, r) => {
-      const v = getter(spec(run));
+      const v = getPath(spec(run), path);
       if (typeof v !== 'number' || seen.has(v)) return;
       seen.add(v);
-      const stroke = multi && runs.length > 1 && seen.size > 1 ? rc(r) : '#c92a2a';
-      out.push({ v, stroke, label: `+${name} = ${fmt(v)}` }, { v: -v, stroke, label: `−${name} = −${fmt(v)}` });
+      out.push(...boundPair(v, name, seen.size > 1 ? rc(r) : undefined));
     });
     return out;
   };
-  const arr = (o, p, i) => { const a = p.reduce((x, k) => (x == null ? x : x[k]), o); return Array.isArray(a) ? a[i] : undefined; };
+  const none = () => [];
 
   const cards = [];
   cards.push({
@@ -51,8 +49,8 @@ function defineCards(runs) {
     charts: [{
       ylabel: 'y',
       series: [S(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [6, 4], width: 1.4 }),
-        ...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), multi ? rc(r) : VAR[0], { width: 2 }))],
-      bounds: () => [], vmarks: earlyMarks(),
+        ...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), c(r, 0), { width: 2 }))],
+      bounds: none, vmarks: earlyMarks,
     }],
   });
   cards.push({
@@ -60,8 +58,8 @@ function defineCards(runs) {
     charts: Array.from({ length: n }, (_, i) => ({
       ylabel: `z${sub(i + 1)}`,
       series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `z${i + 1}`, lab(run, i ? `z${sub(i + 1)} = x${sub(i + 1)} − α${sub(i)}` : 'z₁ = y − y_d'),
-        multi ? rc(runs.indexOf(run)) : VAR[i % VAR.length], { width: i ? 1.6 : 2 })),
-      bounds: bound((s) => arr(s, ['controller', 'kb'], i), `kb${sub(i + 1)}`), vmarks: earlyMarks(),
+        c(runs.indexOf(run), i), { width: i ? 1.6 : 2 })),
+      bounds: bound(`controller.kb[${i}]`, `kb${sub(i + 1)}`), vmarks: earlyMarks,
       minor: i > 0,
     })),
   });
@@ -69,10 +67,10 @@ function defineCards(runs) {
     id: 'x', title: 'States x_i and constraints ±kc_i', fig: 'figs. 4, 9',
     charts: Array.from({ length: n }, (_, i) => ({
       ylabel: `x${sub(i + 1)}`,
-      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `x${i + 1}`, lab(run, `x${sub(i + 1)}`), multi ? rc(runs.indexOf(run)) : VAR[i % VAR.length], { width: 2 })),
-      bounds: bound((s) => arr(s, ['constraints', 'kc'], i), `kc${sub(i + 1)}`),
-      vmarks: () => [...earlyMarks()(), ...runs.flatMap((run, r) => {
-        const v = run.summary && run.summary.state_violation;
+      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `x${i + 1}`, lab(run, `x${sub(i + 1)}`), c(runs.indexOf(run), i), { width: 2 })),
+      bounds: bound(`constraints.kc[${i}]`, `kc${sub(i + 1)}`),
+      vmarks: () => [...earlyMarks(), ...runs.flatMap((run, r) => {
+        const v = run.summary?.state_violation;
         if (!v || v.channel !== i + 1 || v.time == null) return [];
         return [{ t: v.time, stroke: multi ? rc(r) : '#e67700', width: 1.5, dash: [4, 3], label: `|x${sub(i + 1)}| ≥ kc at ${fmt(v.time, 4)} s`, kind: 'violation' }];
       })],
@@ -83,8 +81,8 @@ function defineCards(runs) {
     charts: [{
       ylabel: 'θ',
       series: runs.flatMap((run, r) => Array.from({ length: orderOf(run) }, (_, i) => S(r, `theta${i + 1}`, lab(run, `θ${sub(i + 1)}`),
-        multi ? rc(r) : VAR[i % VAR.length], { dash: multi ? DASHES[i % DASHES.length] : [], width: 1.8 }))),
-      bounds: () => [], vmarks: earlyMarks(),
+        c(r, i), { dash: multi ? DASHES[i % DASHES.length] : [], width: 1.8 }))),
+      bounds: none, vmarks: earlyMarks,
     }],
   });
   cards.push({
@@ -92,17 +90,17 @@ function defineCards(runs) {
     charts: [{
       ylabel: 'v, u',
       series: runs.flatMap((run, r) => [
-        S(r, 'v', lab(run, 'v (controller)'), multi ? rc(r) : VAR[0], { dash: multi ? [6, 3] : [], width: 1.4, show: !multi }),
-        S(r, 'u', lab(run, 'u (after fault + hysteresis)'), multi ? rc(r) : VAR[1], { width: 1.6 }),
-        S(r, 'rho', lab(run, 'ρ (hysteresis output)'), multi ? rc(r) : VAR[2], { dash: [2, 3], width: 1.2, show: false }),
+        S(r, 'v', lab(run, 'v (controller)'), c(r, 0), { dash: multi ? [6, 3] : [], width: 1.4, show: !multi }),
+        S(r, 'u', lab(run, 'u (after fault + hysteresis)'), c(r, 1), { width: 1.6 }),
+        S(r, 'rho', lab(run, 'ρ (hysteresis output)'), c(r, 2), { dash: [2, 3], width: 1.2, show: false }),
       ]),
-      bounds: () => [],
+      bounds: none,
       vmarks: () => [...runs.flatMap((run, r) => {
-        const f = spec(run).actuator && spec(run).actuator.fault;
-        if (!f || typeof f.onset !== 'number') return [];
-        if (r > 0 && runs.slice(0, r).some((o) => (spec(o).actuator || {}).fault && spec(o).actuator.fault.onset === f.onset)) return [];
-        return [{ t: f.onset, stroke: '#862e9c', width: 2, dash: [6, 4], label: `fault onset t_f = ${fmt(f.onset)} s`, kind: 'fault' }];
-      }), ...earlyMarks()()],
+        const onset = (o) => getPath(spec(o), 'actuator.fault.onset');
+        const t = onset(run);
+        if (typeof t !== 'number' || runs.slice(0, r).some((o) => onset(o) === t)) return [];
+        return [faultMark(t)];
+      }), ...earlyMarks()],
     }],
   });
   return cards;
@@ -110,17 +108,9 @@ function defineCards(runs) {
 
 export class PlotBoard {
   constructor(root, { big = false } = {}) {
-    this.root = root;
-    this.big = big;
-    this.cards = [];
-    this.runs = [];
-    this.zoom = null;
-    this.applying = false;
-    this.redraws = 0;
-    this.redrawTimes = [];
-    this.pending = false;
-    this.ro = new ResizeObserver(() => this.resize());
-    this.ro.observe(root);
+    // zoom: the shared [min, max] of t, null for the full range.
+    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, redraws: 0, redrawTimes: [] });
+    new ResizeObserver(() => this.resize()).observe(root);
   }
 
   destroy() {
@@ -137,11 +127,11 @@ export class PlotBoard {
     let allEarly = this.runs.length > 0;
     let lastT = 0;
     for (const run of this.runs) {
-      const te = run.spec && run.spec.sim && run.spec.sim.t_end;
+      const te = run.spec?.sim?.t_end;
       if (typeof te === 'number') tEnd = Math.max(tEnd, te);
-      const lt = lastOf(run.cols && run.cols.t);
-      if (lt != null) lastT = Math.max(lastT, lt);
-      if (!(run.final && run.summary && run.summary.ended_at)) allEarly = false;
+      const t = run.cols?.t || [];
+      if (t.length) lastT = Math.max(lastT, t[t.length - 1]);
+      if (!(run.final && run.summary?.ended_at)) allEarly = false;
     }
     if (allEarly && lastT > 0) return Math.min(tEnd || Infinity, lastT * 1.15 + 0.05);
     return Math.max(tEnd, lastT) || 1;
@@ -152,11 +142,11 @@ export class PlotBoard {
     this.runs = runs;
     this.zoom = null;
     // A run may bring its own cards (the ensemble bands, ensemble.js).
-    this.cards = runs[0] && runs[0].cards ? runs[0].cards() : defineCards(runs);
+    this.cards = runs[0]?.cards ? runs[0].cards() : defineCards(runs);
     const width = this.chartWidth();
     for (const card of this.cards) {
       const body = h('div', { class: 'card-body' });
-      const pngBtn = h('button', { type: 'button', class: 'small', title: 'Save this plot as PNG', onclick: () => this.savePng(card) }, 'PNG');
+      const pngBtn = button('small', { title: 'Save this plot as PNG', onclick: () => this.savePng(card) }, 'PNG');
       card.el = h('section', { class: 'card plot-card', dataset: { plot: card.id } },
         h('header', { class: 'card-head' }, h('h3', null, card.title), h('span', { class: 'fig' }, card.fig), pngBtn),
         body);
@@ -165,27 +155,29 @@ export class PlotBoard {
         chart.el = h('div', { class: 'chart' });
         body.append(chart.el);
         chart.static = null;
-        chart.u = new uPlot(this.options(chart, width, chart.minor ? 3 : card.id === 'z1' ? 1 : card.charts.length), this.chartData(chart), chart.el);
+        chart.u = new uPlot(this.options(chart, width, this.chartHeight(card, chart)), this.chartData(chart), chart.el);
       }
     }
     this.redrawNow();
   }
 
-  chartWidth() { return Math.max(320, (this.root.querySelector('.card-body') || this.root).clientWidth - (this.root.querySelector('.card-body') ? 0 : 34)); }
+  chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(320, b ? b.clientWidth : this.root.clientWidth - 34); }
 
-  chartHeight(count) {
+  /** Charts share a card's height: minor ones (z₂…zₙ) and several in a card are lower. */
+  chartHeight(card, chart) {
+    const count = chart.minor ? 3 : card.id === 'z1' ? 1 : card.charts.length;
     const base = this.big ? 330 : 250;
-    return count > 2 ? Math.round(base * 0.7) : count > 1 ? Math.round(base * 0.86) : base;
+    return Math.round(base * (count > 2 ? 0.7 : count > 1 ? 0.86 : 1));
   }
 
-  options(chart, width, count) {
+  options(chart, width, height) {
     const big = this.big;
     const font = `${big ? 17 : 12}px system-ui, sans-serif`;
     const labelFont = `600 ${big ? 18 : 13}px system-ui, sans-serif`;
     const axis = { stroke: '#343a40', font, labelFont, grid: { stroke: '#e9ecef', width: 1 }, ticks: { stroke: '#ced4da', width: 1 } };
     const board = this;
     return {
-      width, height: this.chartHeight(count), bands: chart.bands,
+      width, height, bands: chart.bands,
       cursor: { sync: { key: 'backstep', setSeries: false }, drag: { x: true, y: false, setScale: true }, points: { size: big ? 9 : 6 } },
       legend: { live: true },
       scales: {
@@ -199,7 +191,7 @@ export class PlotBoard {
       series: [
         { label: 't', value: (u, v) => (v == null ? '—' : `${v.toFixed(2)} s`) },
         ...chart.series.map((s) => ({
-          label: s.label, stroke: s.stroke, width: (big ? 1.4 : 1) * s.width, dash: s.dash && s.dash.length ? s.dash : undefined,
+          label: s.label, stroke: s.stroke, width: (big ? 1.4 : 1) * s.width, dash: s.dash?.length ? s.dash : undefined,
           spanGaps: true, points: { show: false }, show: s.show !== false,
           value: (u, v) => (v == null ? '—' : fmt(v, 5)),
         })),
@@ -253,21 +245,8 @@ export class PlotBoard {
       const t = cols.t || [];
       return [t, ...chart.series.map((s) => cols[s.col] || [])];
     }
-    if (chart.static) return chart.static;
-    const byRun = new Map();
-    chart.series.forEach((s, i) => { if (!byRun.has(s.r)) byRun.set(s.r, []); byRun.get(s.r).push([s, i]); });
-    const tables = [];
-    const order = [];
-    for (const [r, list] of byRun) {
-      const cols = this.runs[r].cols;
-      tables.push([cols.t || [], ...list.map(([s]) => cols[s.col] || [])]);
-      order.push(...list.map(([, i]) => i));
-    }
-    const joined = uPlot.join(tables);
-    const data = [joined[0]];
-    order.forEach((seriesIdx, k) => { data[seriesIdx + 1] = joined[k + 1]; });
-    chart.static = data;
-    return data;
+    // Finished runs only: join once on the union of their times.
+    return (chart.static ||= uPlot.join(chart.series.map((s) => { const cols = this.runs[s.r].cols; return [cols.t || [], cols[s.col] || []]; })));
   }
 
   /** Ask for a redraw on the next animation frame (many samples batches, one redraw). */
@@ -289,8 +268,7 @@ export class PlotBoard {
       }
     } finally { this.applying = false; }
     this.redraws++;
-    const now = performance.now();
-    this.redrawTimes.push(now);
+    this.redrawTimes.push(performance.now());
     if (this.redrawTimes.length > 120) this.redrawTimes.shift();
   }
 
@@ -299,7 +277,7 @@ export class PlotBoard {
     for (const card of this.cards) {
       const w = card.el.querySelector('.card-body').clientWidth;
       for (const c of card.charts) {
-        const height = this.chartHeight(c.minor ? 3 : card.id === 'z1' ? 1 : card.charts.length);
+        const height = this.chartHeight(card, c);
         if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) c.u.setSize({ width: Math.max(300, w), height });
       }
     }
@@ -310,47 +288,40 @@ export class PlotBoard {
     const { left, top, width, height } = u.bbox;
     const dpr = uPlot.pxRatio;
     const fontPx = Math.round((this.big ? 15 : 11) * dpr);
+    const line = (m, x0, y0, x1, y1) => {
+      ctx.strokeStyle = m.stroke;
+      ctx.lineWidth = (m.width || 1.5) * dpr;
+      ctx.setLineDash((m.dash || [7, 5]).map((d) => d * dpr));
+      ctx.beginPath(); ctx.moveTo(x0, y0); ctx.lineTo(x1, y1); ctx.stroke();
+    };
+    // A label on a white box, left or right of x.
+    const label = (m, x, y, right) => {
+      const tw = ctx.measureText(m.label).width;
+      ctx.fillStyle = 'rgba(255,255,255,0.85)';
+      ctx.fillRect(right ? x - tw - 3 * dpr : x - 2 * dpr, y - dpr, tw + 5 * dpr, fontPx + 3 * dpr);
+      ctx.fillStyle = m.stroke;
+      ctx.textAlign = right ? 'right' : 'left';
+      ctx.fillText(m.label, x, y);
+    };
     ctx.save();
     ctx.beginPath();
     ctx.rect(left, top, width, height);
     ctx.clip();
     ctx.font = `600 ${fontPx}px system-ui, sans-serif`;
+    ctx.textBaseline = 'top';
     for (const b of chart.bounds()) {
       const y = u.valToPos(b.v, 'y', true);
-      ctx.strokeStyle = b.stroke;
-      ctx.lineWidth = 1.5 * dpr;
-      ctx.setLineDash([7 * dpr, 5 * dpr]);
-      ctx.beginPath(); ctx.moveTo(left, y); ctx.lineTo(left + width, y); ctx.stroke();
-      ctx.setLineDash([]);
-      // Label inside the band: below the upper line, above the lower one.
-      const tw = ctx.measureText(b.label).width;
-      const ty = b.v >= 0 ? y + 3 * dpr : y - 3 * dpr - fontPx;
-      ctx.fillStyle = 'rgba(255,255,255,0.85)';
-      ctx.fillRect(left + width - tw - 10 * dpr, ty - 1 * dpr, tw + 6 * dpr, fontPx + 2 * dpr);
-      ctx.fillStyle = b.stroke;
-      ctx.textAlign = 'right';
-      ctx.textBaseline = 'top';
-      ctx.fillText(b.label, left + width - 7 * dpr, ty);
+      line(b, left, y, left + width, y);
+      // Inside the band: below the upper line, above the lower one.
+      label(b, left + width - 7 * dpr, b.v >= 0 ? y + 3 * dpr : y - 3 * dpr - fontPx, true);
     }
     let k = 0;
     for (const m of chart.vmarks()) {
       const x = u.valToPos(m.t, 'x', true);
       if (x < left - 1 || x > left + width + 1) continue;
-      ctx.strokeStyle = m.stroke;
-      ctx.lineWidth = m.width * dpr;
-      ctx.setLineDash((m.dash || []).map((d) => d * dpr));
-      ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
-      ctx.setLineDash([]);
-      const tw = ctx.measureText(m.label).width;
-      const right = x + tw + 10 * dpr > left + width;
-      const ty = top + (6 + k * (fontPx / dpr + 6)) * dpr;
-      ctx.fillStyle = 'rgba(255,255,255,0.85)';
-      ctx.fillRect(right ? x - tw - 8 * dpr : x + 3 * dpr, ty - 1 * dpr, tw + 5 * dpr, fontPx + 3 * dpr);
-      ctx.fillStyle = m.stroke;
-      ctx.textAlign = right ? 'right' : 'left';
-      ctx.textBaseline = 'top';
-      ctx.fillText(m.label, right ? x - 5 * dpr : x + 5 * dpr, ty);
-      k++;
+      line(m, x, top, x, top + height);
+      const right = x + ctx.measureText(m.label).width + 10 * dpr > left + width;
+      label(m, right ? x - 5 * dpr : x + 5 * dpr, top + (6 + k++ * (fontPx / dpr + 6)) * dpr, right);
     }
     ctx.restore();
   }
@@ -380,44 +351,36 @@ export class PlotBoard {
 
   savePng(card) {
     const dpr = uPlot.pxRatio;
+    const big = this.big;
     const pad = 16 * dpr;
-    const titleH = (this.big ? 30 : 24) * dpr;
-    const canvases = card.charts.map((c) => c.u.ctx.canvas);
-    const legendRows = card.charts.map((c) => c.u.series.slice(1).filter((s) => s.show));
-    const rowH = (this.big ? 22 : 18) * dpr;
-    const w = Math.max(...canvases.map((cv) => cv.width)) + 2 * pad;
-    const hgt = pad + titleH + canvases.reduce((a, cv, i) => a + cv.height + rowH * Math.ceil(legendRows[i].length / 3) + 8 * dpr, 0) + pad;
-    const out = document.createElement('canvas');
-    out.width = w; out.height = hgt;
+    const rowH = (big ? 22 : 18) * dpr;
+    // Per chart: its canvas and the legend of its visible series, three to a row.
+    const parts = card.charts.map((c) => ({ u: c.u, cv: c.u.ctx.canvas, legend: c.u.series.slice(1).filter((s) => s.show) }));
+    for (const p of parts) p.h = p.cv.height + rowH * Math.ceil(p.legend.length / 3) + 8 * dpr;
+    const w = Math.max(...parts.map((p) => p.cv.width)) + 2 * pad;
+    const out = h('canvas', { width: w, height: 2 * pad + (big ? 30 : 24) * dpr + parts.reduce((a, p) => a + p.h, 0) });
     const ctx = out.getContext('2d');
-    ctx.fillStyle = '#fff'; ctx.fillRect(0, 0, w, hgt);
+    ctx.fillStyle = '#fff';
+    ctx.fillRect(0, 0, w, out.height);
     ctx.fillStyle = '#212529';
-    ctx.font = `600 ${(this.big ? 20 : 16) * dpr}px system-ui, sans-serif`;
+    ctx.font = `600 ${(big ? 20 : 16) * dpr}px system-ui, sans-serif`;
     ctx.textBaseline = 'top';
-    const labels = this.runs.map((r) => r.label).join('  vs  ');
-    ctx.fillText(`${card.title} — ${labels}`, pad, pad);
-    let y = pad + titleH;
-    canvases.forEach((cv, i) => {
+    ctx.fillText(`${card.title} — ${this.runs.map((r) => r.label).join('  vs  ')}`, pad, pad);
+    let y = pad + (big ? 30 : 24) * dpr;
+    ctx.font = `${(big ? 15 : 12) * dpr}px system-ui, sans-serif`;
+    ctx.textBaseline = 'middle';
+    for (const { u, cv, legend, h: ph } of parts) {
       ctx.drawImage(cv, pad, y);
-      y += cv.height + 4 * dpr;
-      ctx.font = `${(this.big ? 15 : 12) * dpr}px system-ui, sans-serif`;
-      const colW = (w - 2 * pad) / 3;
-      legendRows[i].forEach((s, k) => {
-        const x = pad + (k % 3) * colW;
-        const yy = y + Math.floor(k / 3) * rowH;
-        ctx.strokeStyle = typeof s.stroke === 'function' ? s.stroke(card.charts[i].u, k + 1) : s.stroke;
+      legend.forEach((s, k) => {
+        const x = pad + ((k % 3) * (w - 2 * pad)) / 3;
+        const yy = y + cv.height + 4 * dpr + (Math.floor(k / 3) + 0.5) * rowH;
+        ctx.strokeStyle = typeof s.stroke === 'function' ? s.stroke(u, u.series.indexOf(s)) : s.stroke;
         ctx.lineWidth = 3 * dpr;
-        ctx.beginPath(); ctx.moveTo(x, yy + rowH / 2); ctx.lineTo(x + 22 * dpr, yy + rowH / 2); ctx.stroke();
-        ctx.fillStyle = '#212529';
-        ctx.textBaseline = 'middle';
-        ctx.fillText(s.label, x + 28 * dpr, yy + rowH / 2);
+        ctx.beginPath(); ctx.moveTo(x, yy); ctx.lineTo(x + 22 * dpr, yy); ctx.stroke();
+        ctx.fillText(s.label, x + 28 * dpr, yy);
       });
-      y += rowH * Math.ceil(legendRows[i].length / 3) + 4 * dpr;
-    });
-    return new Promise((resolve) => out.toBlob((blob) => {
-      const name = `backstep-${card.id}-${this.runs.map((r) => String(r.id).slice(0, 8)).join('-')}.png`;
-      download(name, blob);
-      resolve(name);
-    }, 'image/png'));
+      y += ph;
+    }
+    out.toBlob((blob) => download(`backstep-${card.id}-${this.runs.map((r) => String(r.id).slice(0, 8)).join('-')}.png`, blob), 'image/png');
   }
 }

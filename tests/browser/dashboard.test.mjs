@@ -407,7 +407,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
-test("the page's own JS and CSS stay under 100 KB", () => {
+test("the page's own JS and CSS stay under 100 KB (100,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -418,5 +418,5 @@ test("the page's own JS and CSS stay under 100 KB", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 100 * 1024, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 100_000, `static JS+CSS is ${total} bytes`);
 });

@@ -153,13 +153,101 @@ test('the job URL reopens the ensemble view', async () => {
   await page.context().close();
 });
 
+test('one member opens in the five single-run plots: its trajectory, its CSV, its output index within the ensemble', async () => {
+  assert.ok(ensembleId, 'the ensemble test ran first');
+  const page = await newPage(browser);
+  await page.goto(`${server.url}/#/jobs/${ensembleId}`);
+  await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
+  await waitEnsemble(page);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
+  assert.deepEqual(job.ensemble, { runs: 20, variants: ['base', 'beta_1'] });
+  const member = 13;
+  const variant = 'beta_1';
+  await page.fill('#member-k', String(member));
+  await page.selectOption('#member-variant', variant);
+  await page.click('#open-member');
+  await page.waitForFunction(() => { const m = window.__backstep.state.run.member; return m && m.run; }, null, { timeout: 60_000 });
+  await frames(page);
+  const { status, body: tr } = await getJSON(`${server.url}/api/jobs/${ensembleId}/trajectory?member=${member}&variant=${variant}`);
+  assert.equal(status, 200);
+  const n = tr.columns.t.length;
+  assert.ok(n > 1, `the member has ${n} samples`);
+  // The normal five plots, every series with every sample of the member.
+  const plots = await page.evaluate(() => window.__backstep.stats());
+  assert.deepEqual(plots.map((p) => p.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  const plotted = await page.evaluate(() => {
+    const u = window.__backstep.board.cards[0].charts[0].u;
+    return { t: u.data[0], y: u.data[u.series.findIndex((s) => /^y = x/.test(s.label))] };
+  });
+  assert.equal(plotted.t.length, n, 'the plotted t column is the member trajectory');
+  assert.deepEqual(plotted.t, tr.columns.t);
+  assert.deepEqual(plotted.y, tr.columns.x1);
+  for (const p of plots) for (const c of p.charts) for (const s of c) assert.equal(s.points, n, `${p.plot} ${s.label}`);
+  // Its output index, Σ (y − y_d)² over the samples, lies within the ensemble's [min, max].
+  const oi = tr.columns.x1.reduce((a, y, i) => a + (y - tr.columns.yd[i]) ** 2, 0);
+  const { min, max } = job.statistics.variants[variant].output_index;
+  const tol = 1e-9 * Math.max(1, Math.abs(oi));
+  assert.ok(oi >= min - tol && oi <= max + tol, `output_index ${oi} outside [${min}, ${max}]`);
+  assert.match(await page.locator('#status-line').innerText(), new RegExp(`${variant} member ${member}, ${n} samples`));
+  // The member's CSV link.
+  const href = await page.getAttribute('#member-pick a[download$=".csv"]', 'href');
+  assert.equal(href, `/api/jobs/${ensembleId}/trajectory?member=${member}&variant=${variant}&format=csv`);
+  const csv = await fetch(`${server.url}${href}`).then((r) => r.text());
+  assert.equal(csv.trim().split('\n').length, n + 1);
+  await screenshot(page, 'e8-member-view');
+  await page.locator('#runbar').screenshot({ path: 'tests/browser/output/e8b-member-picker.png' });
+  // A member outside 0..N-1 is named in the picker; the bands come back.
+  await page.click('text=Back to bands');
+  await frames(page);
+  assert.deepEqual((await page.evaluate(() => window.__backstep.stats())).map((p) => p.plot), ['e', 'x', 'u']);
+  await page.fill('#member-k', '20');
+  await page.click('#open-member');
+  await page.waitForSelector('#member-pick .error');
+  assert.match(await page.innerText('#member-pick .error'), /not_found/);
+  assert.deepEqual((await page.evaluate(() => window.__backstep.stats())).map((p) => p.plot), ['e', 'x', 'u']);
+  await page.locator('#runbar').screenshot({ path: 'tests/browser/output/e9-member-error.png' });
+  assert.deepEqual(page.problems.filter((p) => !/status of 404/.test(p)), []);
+  await page.context().close();
+});
+
+test('a running ensemble shows its members done in the history', async () => {
+  const { status, body: job } = await getJSON(`${server.url}/api/jobs`, {
+    method: 'POST', headers: { 'content-type': 'application/json' },
+    body: JSON.stringify({ preset: 'example1', overrides: { sim: { t_end: 20 }, ensemble: { runs: 4000, seed: 5 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } }),
+  });
+  assert.equal(status, 202);
+  assert.deepEqual(job.ensemble, { runs: 4000, variants: ['base', 'beta_1'] });
+  const page = await newPage(browser);
+  try {
+    await openDashboard(page, server.url);
+    const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
+    await row.waitFor();
+    // Marked as an ensemble from the start (queued or running), then its members done.
+    assert.match(await row.innerText(), /ensemble ×4000 · 2 variants/);
+    await page.waitForFunction((id) => {
+      const m = document.querySelector(`#history-table tr[data-job="${id}"] .members`);
+      return m && /^ *[1-9]\d*\/4000 members$/.test(m.textContent);
+    }, job.id, { timeout: 60_000 });
+    const text = await row.locator('.members').innerText();
+    const { body: now } = await getJSON(`${server.url}/api/jobs/${job.id}`);
+    assert.equal(now.progress.runs, 4000);
+    assert.ok(Number(text.trim().split('/')[0]) <= now.progress.runs_done, `${text} vs ${now.progress.runs_done}`);
+    await row.scrollIntoViewIfNeeded();
+    await screenshot(page, 'e10-history-running-ensemble', { fullPage: false });
+    assert.deepEqual(page.problems, []);
+  } finally {
+    await getJSON(`${server.url}/api/jobs/${job.id}`, { method: 'DELETE' });
+    await page.context().close();
+  }
+});
+
 test('the ensemble streams its progress and running statistics', async () => {
   const page = await newPage(browser);
   await openDashboard(page, server.url);
-  // 60 members of 20 s each take a few seconds: progress frames arrive before the end.
+  // 400 members of 20 s each take about a second: progress frames arrive before the end.
   await page.click('#rawjson summary');
-  await page.fill('#json', JSON.stringify({ ...(await page.evaluate(() => window.__backstep.state.spec)), ensemble: { runs: 60, seed: 3 }, sim: { ...(await page.evaluate(() => window.__backstep.state.spec.sim)), t_end: 20 } }));
-  await page.waitForFunction(() => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === 60);
+  await page.fill('#json', JSON.stringify({ ...(await page.evaluate(() => window.__backstep.state.spec)), ensemble: { runs: 400, seed: 3 }, sim: { ...(await page.evaluate(() => window.__backstep.state.spec.sim)), t_end: 20 } }));
+  await page.waitForFunction(() => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === 400);
   await page.click('#run');
   await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
   const seen = [];
@@ -173,7 +261,7 @@ test('the ensemble streams its progress and running statistics', async () => {
     if (s && s.final) break;
     await page.waitForTimeout(50);
   }
-  const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < 60);
+  const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < 400);
   assert.ok(partial.length > 0, `progress before the end: ${JSON.stringify(seen.slice(-3))}`);
   assert.ok(partial.some((s) => s.rows === 1 && s.w !== '0%' && s.w !== '100%'), 'running statistics and a moving bar');
   await waitEnsemble(page);
