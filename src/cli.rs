@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand, ValueEnum};
 use serde_json::Value;
 
+use crate::jobs::csv::write_csv;
+use crate::jobs::ensemble;
 use crate::sim::{self, presets::PRESETS, Limits, Recorder};
 
 /// backstep: adaptive neural finite-time control of stochastic pure-feedback systems.
@@ -145,7 +147,7 @@ fn simulate(args: SimulateArgs) -> i32 {
         eprintln!("backstep: warning: {}: {}", warning.path, warning.message);
     }
     if spec.input.ensemble.is_some() {
-        return crate::jobs::ensemble::run_cli(&spec, args.format);
+        return simulate_ensemble(&spec, args.format);
     }
     let mut recorder = Recorder::default();
     let outcome = sim::simulate(&spec, &mut recorder);
@@ -183,40 +185,33 @@ fn simulate(args: SimulateArgs) -> i32 {
     0
 }
 
-/// Writes columns as CSV: a header of names and one row per sample.
-pub fn write_csv(
-    out: &mut impl Write,
-    names: &[String],
-    columns: &[Vec<f64>],
-) -> std::io::Result<()> {
-    writeln!(out, "{}", names.join(","))?;
-    let rows = columns.first().map_or(0, Vec::len);
-    let mut line = String::new();
-    for row in 0..rows {
-        line.clear();
-        for (k, column) in columns.iter().enumerate() {
-            if k > 0 {
-                line.push(',');
+/// `backstep simulate` for a spec with an ensemble: `summary` prints the statistics without
+/// bands, `json` with them, `csv` the bands (one row per variant and grid sample).
+fn simulate_ensemble(spec: &sim::Spec, format: Format) -> i32 {
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    let started = std::time::Instant::now();
+    let report = ensemble::run_ensemble(spec, ensemble::default_threads(), &|_, _| {}, &cancel);
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let mut statistics = report.statistics;
+    statistics["status"] = serde_json::json!(report.status);
+    statistics["wall_ms"] = serde_json::json!(wall_ms);
+    let text = match format {
+        Format::Summary => {
+            if let Some(map) = statistics.as_object_mut() {
+                map.remove("bands");
             }
-            line.push_str(&format_number(column[row]));
+            format!("{statistics}\n")
         }
-        writeln!(out, "{line}")?;
-    }
-    Ok(())
-}
-
-/// Shortest round-trip representation of a number.
-pub fn format_number(value: f64) -> String {
-    if value == 0.0 {
-        "0".into()
-    } else if value.is_finite() {
-        let magnitude = value.abs();
-        if !(1e-5..1e16).contains(&magnitude) {
-            format!("{value:e}")
-        } else {
-            format!("{value}")
+        Format::Json => format!("{statistics}\n"),
+        Format::Csv => ensemble::bands_csv(&statistics),
+    };
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("backstep: writing the output: {e}");
+            return 1;
         }
-    } else {
-        String::new()
     }
+    0
 }

@@ -216,7 +216,7 @@ fn columns_response(
             .into_response(),
         TrajectoryFormat::Csv => {
             let mut out = Vec::new();
-            crate::cli::write_csv(&mut out, names, &columns.0).expect("write to a Vec");
+            crate::jobs::csv::write_csv(&mut out, names, &columns.0).expect("write to a Vec");
             csv_response(out, name)
         }
     }

@@ -23,7 +23,6 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Map, Value};
 
-use crate::cli::Format;
 use crate::sim::{self, Flow, Observer, Spec, Status, Summary};
 
 /// The end of an ensemble job: `completed` or `cancelled`, and the statistics of SPEC 5.5
@@ -603,45 +602,14 @@ pub fn wilson(k: usize, n: usize) -> Option<(f64, f64, f64)> {
     Some((p, (centre - half).max(0.0), (centre + half).min(1.0)))
 }
 
-/// Threads for the command line: `BACKSTEP_THREADS`, else the available parallelism.
-pub fn cli_threads() -> usize {
+/// Threads for runs outside the service (the command line, `reproduce`):
+/// `BACKSTEP_THREADS`, else the available parallelism.
+pub fn default_threads() -> usize {
     std::env::var("BACKSTEP_THREADS")
         .ok()
         .and_then(|v| v.parse().ok())
         .filter(|&t| t >= 1)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-}
-
-/// `backstep simulate` for a spec with an ensemble: `summary` prints the statistics without
-/// bands, `json` with them, `csv` the bands (one row per variant and grid sample).
-pub fn run_cli(spec: &Spec, format: Format) -> i32 {
-    let cancel = AtomicBool::new(false);
-    let started = Instant::now();
-    let report = run_ensemble(spec, cli_threads(), &|_, _| {}, &cancel);
-    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    let mut statistics = report.statistics;
-    statistics["status"] = json!(report.status);
-    statistics["wall_ms"] = json!(wall_ms);
-    let text = match format {
-        Format::Summary => {
-            if let Some(map) = statistics.as_object_mut() {
-                map.remove("bands");
-            }
-            format!("{statistics}\n")
-        }
-        Format::Json => format!("{statistics}\n"),
-        Format::Csv => bands_csv(&statistics),
-    };
-    use std::io::Write;
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            eprintln!("backstep: writing the output: {e}");
-            return 1;
-        }
-    }
-    0
 }
 
 /// The bands as CSV: variant, t, members, then mean/q05/q50/q95 of e, x1..xn, u.
@@ -704,6 +672,6 @@ pub fn bands_csv(statistics: &Value) -> String {
 fn number(value: &Value) -> String {
     value
         .as_f64()
-        .map(crate::cli::format_number)
+        .map(crate::jobs::csv::format_number)
         .unwrap_or_default()
 }

@@ -10,6 +10,7 @@
 //! shutdown leaves queued jobs `queued` and stops the running ones as `interrupted`; both
 //! are queued again on the next start.
 
+pub mod csv;
 pub mod ensemble;
 pub mod live;
 pub mod metrics;

@@ -87,7 +87,7 @@ fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
     }
     let figure_dir = args.out.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(|e| format!("{}: {e}", figure_dir.display()))?;
-    let threads = args.threads.unwrap_or_else(ensemble::cli_threads);
+    let threads = args.threads.unwrap_or_else(ensemble::default_threads);
     let mut sections = String::new();
     let mut findings = String::new();
     let mut timings = Vec::new();
