@@ -281,9 +281,13 @@ impl Jobs {
     /// A page of jobs, newest first, and the total; live jobs show their current state.
     /// Listings leave out the specs and the bands of the statistics (`GET` one job for them).
     pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+        // The live jobs are taken before the store is read: a job that ends in between
+        // has its final row stored before it leaves the live set, so either its live
+        // state or its stored row is current, never a stale `running` row.
+        let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.live.lock().expect("live lock").clone();
         let (mut jobs, total) = self.inner.store.list(limit, offset).await?;
         for record in &mut jobs {
-            if let Some(job) = self.live(record.id) {
+            if let Some(job) = live.get(&record.id) {
                 *record = job.snapshot(false);
             }
             if let Some(Value::Object(statistics)) = &mut record.statistics {
