@@ -115,13 +115,36 @@ impl Actuator {
         t: f64,
         env: &[f64],
     ) -> (f64, f64) {
-        let rho = match &self.hysteresis {
-            Hysteresis::Backlash(b) => b.update(state.rho, state.v_prev, v),
-            Hysteresis::None => v,
-        };
+        let rho = self.advance(state, v);
+        (rho, self.output(v, rho, t, Some(step), env))
+    }
+
+    /// Moves the hysteresis from the previous v to `v` by the exact update of SPEC 2.3
+    /// (v may jump: the model is rate-independent) and returns rho.
+    #[inline]
+    pub fn advance(&self, state: &mut ActuatorState, v: f64) -> f64 {
+        let rho = self.rho_towards(state, v);
         state.v_prev = v;
         state.rho = rho;
-        let u = match &self.fault {
+        rho
+    }
+
+    /// rho if v moved from the state's v to `v`, without moving the state: the stages of a
+    /// continuous-time controller under `rk4` (SPEC 6.1).
+    #[inline]
+    pub fn rho_towards(&self, state: &ActuatorState, v: f64) -> f64 {
+        match &self.hysteresis {
+            Hysteresis::Backlash(b) => b.update(state.rho, state.v_prev, v),
+            Hysteresis::None => v,
+        }
+    }
+
+    /// The plant input u of the fault model (83) at time `t` for controller output `v` and
+    /// hysteresis output `rho`. `step` is Some(k) when t = t_k on the run's own grid (kappa
+    /// is then read from the table); `env` is `[t, x1, .., xn, u]` with the current t and x.
+    #[inline]
+    pub fn output(&self, v: f64, rho: f64, t: f64, step: Option<u64>, env: &[f64]) -> f64 {
+        match &self.fault {
             None => rho,
             Some(fault) if t < fault.onset => {
                 if fault.hysteresis_before_onset {
@@ -131,14 +154,13 @@ impl Actuator {
                 }
             }
             Some(fault) => {
-                let kappa = match &fault.kappa_table {
-                    Some(table) => table[step as usize],
-                    None => fault.effectiveness.eval(env),
+                let kappa = match (&fault.kappa_table, step) {
+                    (Some(table), Some(step)) => table[step as usize],
+                    _ => fault.effectiveness.eval(env),
                 };
                 kappa * rho + fault.bias.eval(env)
             }
-        };
-        (rho, u)
+        }
     }
 }
 

@@ -78,6 +78,8 @@ pub struct Controller {
 struct Channel {
     kb: f64,
     kb4: f64,
+    /// (1/4) ln kb^4, the constant part of the barrier function.
+    quarter_ln_kb4: f64,
     lambda: f64,
     sigma: f64,
     two_gamma2: f64,
@@ -107,6 +109,8 @@ pub struct ControlOutput {
     pub theta_dot: Vec<f64>,
     /// kb_i - |z_i| for each i.
     pub margin: Vec<f64>,
+    /// The barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
+    pub blf: f64,
     /// Per-axis sums of the grid networks this step, one per network input in order.
     axis_sums: Vec<f64>,
 }
@@ -122,6 +126,7 @@ impl ControlOutput {
             v: 0.0,
             theta_dot: vec![0.0; n],
             margin: vec![0.0; n],
+            blf: 0.0,
             axis_sums: vec![0.0; n * MAX_INPUTS],
         }
     }
@@ -175,6 +180,7 @@ impl Controller {
                 Channel {
                     kb: kb[i],
                     kb4: kb2 * kb2,
+                    quarter_ln_kb4: 0.25 * (kb2 * kb2).ln(),
                     lambda: lambda[i],
                     sigma: sigma[i],
                     two_gamma2: 2.0 * gamma2,
@@ -210,6 +216,7 @@ impl Controller {
         let finite_power = 4.0 * self.beta - 3.0;
         let barrier_power = 1.0 - self.beta;
         out.z[0] = x[0] - reference.yd;
+        out.blf = 0.0;
         if out.axis_sums.len() < self.axes.len() {
             out.axis_sums.resize(self.axes.len(), 0.0);
         }
@@ -260,6 +267,9 @@ impl Controller {
             // lambda_i pw(z, 4 beta - 3) D^(1 - beta), from logarithms: cheaper than two
             // powers, and ln D serves the D^(1/3) of (30)/(45) too.
             let ln_d = if barrier_power == 0.0 { 0.0 } else { d.ln() };
+            // V_i = (1/4) ln(kb^4 / D), from the ln D the law needs anyway.
+            out.blf +=
+                channel.quarter_ln_kb4 - 0.25 * if barrier_power == 0.0 { d.ln() } else { ln_d };
             let finite_time = if barrier_power == 0.0 {
                 channel.lambda * z
             } else {

@@ -129,6 +129,40 @@ impl Expression {
         self.flat.var_names()
     }
 
+    /// The partial derivative with respect to the variable `name`, symbolically (exmex),
+    /// bound to the same slots. A variable the expression does not use gives 0. Fails for
+    /// operators without a derivative rule (`abs`, `sign`, `min`, `max`).
+    pub fn partial(&self, name: &str) -> Result<Expression, String> {
+        let Some(index) = self.flat.var_names().iter().position(|v| v == name) else {
+            return Expression::compile("0", &[]).map_err(|e| e.to_string());
+        };
+        let derivative = self
+            .flat
+            .clone()
+            .partial(index)
+            .map_err(|e| format!("has no symbolic derivative in {name}: {e}"))?;
+        // The derivative takes the same parameters as the expression, by name.
+        let mut slots = Vec::new();
+        for var in derivative.var_names() {
+            let at = self.flat.var_names().iter().position(|v| v == var);
+            match at {
+                Some(at) => slots.push(self.slots[at]),
+                None => return Err(format!("derivative uses unknown variable `{var}`")),
+            }
+        }
+        let contiguous = slots
+            .iter()
+            .enumerate()
+            .all(|(k, &slot)| slot == slots[0] + k)
+            .then(|| slots.first().copied().unwrap_or(0));
+        Ok(Expression {
+            text: format!("d({})/d{name}", self.text),
+            flat: derivative,
+            slots,
+            contiguous,
+        })
+    }
+
     /// The text as the user wrote it.
     pub fn text(&self) -> &str {
         &self.text
@@ -239,6 +273,27 @@ mod tests {
         assert_eq!(e.eval(&[0.0, 5.0, 1.0, 0.0]), 4.0 - 1.0 + 2.0);
         let e = Expression::compile("tanh(0) + sqrt(4) + ln(exp(1))", &names).unwrap();
         assert!((e.eval(&[0.0; 4]) - 3.0).abs() < 1e-15);
+    }
+
+    /// Symbolic derivatives against closed forms, on the custom `^` and the slot layout.
+    #[test]
+    fn partial_derivatives_match_closed_forms() {
+        let names = env_names();
+        let e = Expression::compile("x2^2*sin(x1) + 3*u + sin(u^2)", &names).unwrap();
+        let env = [0.3, 0.7, -1.2, 0.9];
+        let d_u = e.partial("u").unwrap();
+        assert!((d_u.eval(&env) - (3.0 + 2.0 * 0.9 * (0.81f64).cos())).abs() < 1e-12);
+        let d_x1 = e.partial("x1").unwrap();
+        assert!((d_x1.eval(&env) - 1.44 * 0.7f64.cos()).abs() < 1e-12);
+        let d_x2 = e.partial("x2").unwrap();
+        assert!((d_x2.eval(&env) - 2.0 * -1.2 * 0.7f64.sin()).abs() < 1e-12);
+        assert_eq!(e.partial("t").unwrap().eval(&env), 0.0);
+        let cubic = Expression::compile("x1^3", &names).unwrap();
+        assert!((cubic.partial("x1").unwrap().eval(&env) - 3.0 * 0.49).abs() < 1e-12);
+        assert!(Expression::compile("abs(x1)", &names)
+            .unwrap()
+            .partial("x1")
+            .is_err());
     }
 
     #[test]

@@ -5,8 +5,10 @@
 //! steps it deterministically for its seed, and reports samples to an [`Observer`].
 
 pub mod actuator;
+pub mod brownian;
 pub mod controller;
 pub mod expr;
+pub mod numerics;
 pub mod plant;
 pub mod presets;
 pub mod rbf;

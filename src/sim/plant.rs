@@ -24,7 +24,175 @@ pub enum Plant {
     },
 }
 
+/// Symbolic derivatives of a custom plant, derived once (exmex) for the diagnostics of
+/// SPEC 6.4 and the Milstein scheme of SPEC 6.2.
+#[derive(Debug, Clone, Default)]
+pub struct PlantDerivatives {
+    /// d f_n / d u, or the reason it could not be derived.
+    pub control_gain: Option<Result<Expression, String>>,
+    /// d psi_i / d x_j for j <= i (row i holds i + 1 entries), when every one derives.
+    pub diffusion_jacobian: Option<Result<Vec<Vec<Expression>>, String>>,
+}
+
+impl PlantDerivatives {
+    /// The derivatives of a custom plant's expressions (nothing for a built-in plant, whose
+    /// derivatives are written out in [`Plant::control_gain`] and
+    /// [`Plant::diffusion_jacobian`]). `with_jacobian` derives the diffusion's Jacobian too.
+    pub fn derive(plant: &Plant, with_jacobian: bool) -> PlantDerivatives {
+        let Plant::Custom { drift, diffusion } = plant else {
+            return PlantDerivatives::default();
+        };
+        let n = drift.len();
+        let control_gain = Some(drift[n - 1].partial("u"));
+        let diffusion_jacobian = with_jacobian.then(|| {
+            let mut rows = Vec::with_capacity(n);
+            for (i, psi) in diffusion.iter().enumerate() {
+                let mut row = Vec::with_capacity(i + 1);
+                for j in 0..=i {
+                    let name = format!("x{}", j + 1);
+                    row.push(psi.partial(&name).map_err(|e| {
+                        format!(
+                            "plant.diffusion[{i}]: {e} (Milstein needs d psi{}/d x{})",
+                            i + 1,
+                            j + 1
+                        )
+                    })?);
+                }
+                rows.push(row);
+            }
+            Ok(rows)
+        });
+        PlantDerivatives {
+            control_gain,
+            diffusion_jacobian,
+        }
+    }
+}
+
 impl Plant {
+    /// d f_n / d u at (t, x, u): the control gain that Assumption 1 needs positive
+    /// (SPEC 6.4). Example 1, eq. (82): 3 + 2 u cos(u^2); the arm, eq. (90): 1 / I. None for a
+    /// custom plant whose last drift has no symbolic derivative.
+    #[inline]
+    pub fn control_gain(
+        &self,
+        derivatives: &PlantDerivatives,
+        t: f64,
+        x: &[f64],
+        u: f64,
+        env: &mut [f64],
+    ) -> Option<f64> {
+        match self {
+            Plant::Example1 => Some(3.0 + 2.0 * u * (u * u).cos()),
+            Plant::Manipulator { mass, length, .. } => {
+                Some(1.0 / (4.0 / 3.0 * mass * length * length))
+            }
+            Plant::Custom { .. } => {
+                let gain = derivatives.control_gain.as_ref()?.as_ref().ok()?;
+                let n = x.len();
+                env[SLOT_T] = t;
+                env[1..=n].copy_from_slice(x);
+                env[n + 1] = u;
+                Some(gain.eval(env))
+            }
+        }
+    }
+
+    /// Whether some psi_i depends on x_j, j != i: then the Milstein scheme with independent
+    /// channels needs Lévy areas (SPEC 6.2). Both built-in plants have psi_2 depending on x1.
+    pub fn diffusion_is_diagonal(&self) -> bool {
+        match self {
+            Plant::Example1 | Plant::Manipulator { .. } => false,
+            Plant::Custom { diffusion, .. } => diffusion.iter().enumerate().all(|(i, psi)| {
+                psi.variables()
+                    .iter()
+                    .all(|v| !v.starts_with('x') || *v == format!("x{}", i + 1))
+            }),
+        }
+    }
+
+    /// The lower-triangular Jacobian d psi_i / d x_j (j <= i) at (t, x), row-major into
+    /// `jacobian[i * n + j]`. The diffusion of a pure-feedback plant depends on x_1..x_i only.
+    #[inline]
+    pub fn diffusion_jacobian(
+        &self,
+        derivatives: &PlantDerivatives,
+        t: f64,
+        x: &[f64],
+        env: &mut [f64],
+        jacobian: &mut [f64],
+    ) {
+        match self {
+            Plant::Example1 => {
+                let (x1, x2) = (x[0], x[1]);
+                // psi1 = sin(x1), psi2 = cos(x1 x2).
+                let s = (x1 * x2).sin();
+                jacobian[0] = x1.cos();
+                jacobian[1] = 0.0;
+                jacobian[2] = -x2 * s;
+                jacobian[3] = -x1 * s;
+            }
+            Plant::Manipulator { .. } => {
+                let (x1, x2) = (x[0], x[1]);
+                // psi1 = 0.1 sin(x1^2), psi2 = 0.1 x2 cos(x1).
+                jacobian[0] = 0.2 * x1 * (x1 * x1).cos();
+                jacobian[1] = 0.0;
+                jacobian[2] = -0.1 * x2 * x1.sin();
+                jacobian[3] = 0.1 * x1.cos();
+            }
+            Plant::Custom { .. } => {
+                let n = x.len();
+                env[SLOT_T] = t;
+                env[1..=n].copy_from_slice(x);
+                let rows = match &derivatives.diffusion_jacobian {
+                    Some(Ok(rows)) => rows,
+                    _ => {
+                        jacobian[..n * n].fill(f64::NAN);
+                        return;
+                    }
+                };
+                for (i, row) in rows.iter().enumerate() {
+                    for j in 0..n {
+                        jacobian[i * n + j] = if j <= i { row[j].eval(env) } else { 0.0 };
+                    }
+                }
+            }
+        }
+    }
+
+    /// The drift f(t, x, u) alone (the stages of `rk4`).
+    #[inline]
+    pub fn drift(&self, t: f64, x: &[f64], u: f64, env: &mut [f64], drift: &mut [f64]) {
+        match self {
+            Plant::Example1 => {
+                let (x1, x2) = (x[0], x[1]);
+                let (x1s, x2s) = (x1 * x1, x2 * x2);
+                drift[0] = x1s + 5.0 * x2 + 0.5 * x1s.sin();
+                drift[1] = x2s * x2s.sin() + 3.0 * u + (u * u).sin();
+            }
+            Plant::Manipulator {
+                mass,
+                length,
+                gravity,
+                damping,
+            } => {
+                let (x1, x2) = (x[0], x[1]);
+                let inertia = 4.0 / 3.0 * mass * length * length;
+                drift[0] = x2;
+                drift[1] = (u - damping * x2 - mass * gravity * length * x1.cos()) / inertia;
+            }
+            Plant::Custom { drift: f, .. } => {
+                let n = x.len();
+                env[SLOT_T] = t;
+                env[1..=n].copy_from_slice(x);
+                env[n + 1] = u;
+                for i in 0..n {
+                    drift[i] = f[i].eval(env);
+                }
+            }
+        }
+    }
+
     /// The order n.
     pub fn order(&self) -> usize {
         match self {
@@ -82,6 +250,54 @@ impl Plant {
                     diffusion[i] = psi[i].eval(env);
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The written-out derivatives of the built-in plants against central differences of
+    /// their own drift and diffusion.
+    #[test]
+    fn builtin_derivatives_match_finite_differences() {
+        let plants = [
+            Plant::Example1,
+            Plant::Manipulator {
+                mass: 1.3,
+                length: 0.4,
+                gravity: 9.8,
+                damping: 0.2,
+            },
+        ];
+        let none = PlantDerivatives::default();
+        let (t, x, u) = (0.7, [0.4, -0.9], 1.3);
+        let h = 1e-6;
+        let mut env = [0.0; 4];
+        for plant in &plants {
+            let eval = |x: &[f64], u: f64| {
+                let (mut f, mut psi, mut env) = ([0.0; 2], [0.0; 2], [0.0; 4]);
+                plant.evaluate(t, x, u, &mut env, &mut f, &mut psi);
+                (f, psi)
+            };
+            let gain = plant.control_gain(&none, t, &x, u, &mut env).unwrap();
+            let numeric = (eval(&x, u + h).0[1] - eval(&x, u - h).0[1]) / (2.0 * h);
+            assert!((gain - numeric).abs() < 1e-6, "{gain} vs {numeric}");
+            let mut jacobian = [0.0; 4];
+            plant.diffusion_jacobian(&none, t, &x, &mut env, &mut jacobian);
+            for j in 0..2 {
+                let (mut up, mut down) = (x, x);
+                up[j] += h;
+                down[j] -= h;
+                for i in 0..2 {
+                    let numeric = (eval(&up, u).1[i] - eval(&down, u).1[i]) / (2.0 * h);
+                    assert!((jacobian[i * 2 + j] - numeric).abs() < 1e-6, "{i} {j}");
+                }
+            }
+            let mut f = [0.0; 2];
+            plant.drift(t, &x, u, &mut env, &mut f);
+            assert_eq!(f, eval(&x, u).0);
         }
     }
 }

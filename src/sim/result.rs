@@ -132,8 +132,19 @@ pub struct Summary {
     pub max_abs_alpha: Vec<f64>,
     /// The bound A_i = kc_i - kb_i that the theory asks |alpha_{i-1}| to stay below.
     pub alpha_bound: Vec<Option<f64>>,
-    /// First time [s] after which |z_1| stays below the settling band; null if it never does.
+    /// First time [s] after which |z_1| stays below the settling band, when it stays there
+    /// for at least `sim.settling_dwell` before t_end (SPEC 6.4); null otherwise.
     pub settling_time: Option<f64>,
+    /// Whether the run settled: completed with |z_1| inside the band for the dwell at the end.
+    pub settled: bool,
+    /// max over control instants of the barrier Lyapunov function
+    /// V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
+    pub max_blf: f64,
+    /// min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0
+    /// (SPEC 6.4); null when it cannot be derived (a custom drift with abs, sign, min, max).
+    pub min_control_gain: Option<f64>,
+    /// Time [s] of that minimum.
+    pub min_control_gain_time: Option<f64>,
     /// The first state-constraint violation, or null.
     pub state_violation: Option<StateViolation>,
     /// Steps taken.
@@ -149,13 +160,14 @@ pub struct Summary {
 }
 
 /// The trajectory column names of SPEC 5.2 for a plant of order n:
-/// t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u.
+/// t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u, and V, the
+/// barrier Lyapunov function of SPEC 6.4.
 pub fn column_names(n: usize) -> Vec<String> {
     let mut names = vec!["t".to_string(), "yd".to_string()];
     names.extend((1..=n).map(|i| format!("x{i}")));
     names.extend((1..=n).map(|i| format!("z{i}")));
     names.extend((1..n).map(|i| format!("alpha{i}")));
     names.extend((1..=n).map(|i| format!("theta{i}")));
-    names.extend(["v", "rho", "u"].map(String::from));
+    names.extend(["v", "rho", "u", "V"].map(String::from));
     names
 }

@@ -37,6 +37,19 @@ pub struct SpecInput {
     /// Variants run on the same noise paths as the base spec (SPEC 5.5).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub compare: Option<Vec<VariantInput>>,
+    /// A convergence study: the spec at dt, dt/2, ..., dt/2^levels on one Brownian path
+    /// (SPEC 6.3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub convergence: Option<ConvergenceInput>,
+}
+
+/// A convergence study in the step size (SPEC 6.3).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ConvergenceInput {
+    /// Halvings L of dt, 1..8: the study runs L + 1 step sizes with the same control_dt
+    /// and the same Brownian paths.
+    pub levels: u32,
 }
 
 /// The plant model.
@@ -266,9 +279,15 @@ pub struct SimInput {
     /// End time [s].
     #[serde(default = "default_t_end")]
     pub t_end: f64,
-    /// Step dt [s].
+    /// Integration step dt [s].
     #[serde(default = "default_dt")]
     pub dt: f64,
+    /// Control period [s] of the sampled-data controller (SPEC 6.1): v, rho and the
+    /// adaptive rates are computed at multiples of it and held in between. It must be dt
+    /// times a power of two (1, 2, 4, ...); 0 makes the controller continuous-time (part of
+    /// the right-hand side at every step and stage). Default: dt.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_dt: Option<f64>,
     /// Interval between recorded samples [s], a multiple of dt.
     #[serde(default = "default_sample_dt")]
     pub sample_dt: f64,
@@ -283,6 +302,10 @@ pub struct SimInput {
     /// Band on |z1| for the settling time (default 0.05).
     #[serde(default = "default_settling_band")]
     pub settling_band: f64,
+    /// How long [s] |z1| must stay inside the band at the end of a run for it to count as
+    /// settled (SPEC 6.4). Default: 10 % of t_end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settling_dwell: Option<f64>,
 }
 
 fn default_t_end() -> f64 {
@@ -302,9 +325,26 @@ fn default_settling_band() -> f64 {
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
-    /// Euler–Maruyama with a zero-order hold on the controller (SPEC 2.5).
+    /// Euler–Maruyama (SPEC 2.5): strong order 0.5 (1 for additive noise), weak order 1.
     #[default]
     EulerMaruyama,
+    /// Milstein (SPEC 6.2): Euler–Maruyama plus 1/2 sum_j (d psi_i/d x_j) psi_j (dW^2 - dt);
+    /// strong order 1. With independent channels the diffusion must be diagonal.
+    Milstein,
+    /// Classical four-stage Runge–Kutta on the drift, u re-evaluated at every stage, plus
+    /// psi(x_k) dW_k (SPEC 6.2): order 4 without noise where the loop is smooth.
+    Rk4,
+}
+
+impl Scheme {
+    /// The name in specs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Scheme::EulerMaruyama => "euler_maruyama",
+            Scheme::Milstein => "milstein",
+            Scheme::Rk4 => "rk4",
+        }
+    }
 }
 
 /// What a state-constraint violation does.

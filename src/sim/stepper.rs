@@ -1,13 +1,16 @@
-//! The closed loop stepped by Euler–Maruyama in exactly the order of SPEC 2.5, reporting
-//! samples to an [`Observer`] that can stop the run.
+//! The closed loop stepped in the order of SPEC 2.5 and 6.1 (a sampled-data or
+//! continuous-time controller; Euler–Maruyama, Milstein or Runge–Kutta, SPEC 6.2) on the
+//! run's Brownian path, reporting samples to an [`Observer`] that can stop the run.
 
-use rand::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
-use rand_pcg::Pcg64;
+// The stages index several equally long vectors by channel.
+#![allow(clippy::needless_range_loop)]
 
-use super::controller::ControlOutput;
-use super::result::{EndedAt, StateViolation, Status, Summary};
-use super::spec::{NoiseChannels, OnStateViolation};
+use super::actuator::ActuatorState;
+use super::brownian::BrownianPath;
+use super::controller::{BarrierCrossed, ControlOutput};
+use super::numerics::Control;
+use super::result::{EndedAt, StateViolation, Status, Summary, Warning};
+use super::spec::{OnStateViolation, Scheme};
 use super::validate::Spec;
 
 /// What an observer tells the simulator after a sample.
@@ -72,6 +75,8 @@ impl Observer for Recorder {
 pub struct Outcome {
     pub status: Status,
     pub summary: Summary,
+    /// x at the end of the run (the strong error of a convergence study).
+    pub final_state: Vec<f64>,
 }
 
 /// The noise seed of ensemble member k, derived from the ensemble seed S and k alone
@@ -87,12 +92,41 @@ pub fn member_seed(ensemble_seed: u64, member: u64) -> u64 {
 }
 
 /// Runs the closed loop of `spec` from t = 0 to t_end, or until it ends early.
+///
+/// The order of one integration step k (t_k = k dt) follows SPEC 2.5 and 6.1:
+/// 1. at a control instant (every step for m = 1 and for a continuous-time controller),
+///    y_d, z, alpha, v and theta' from x_k and theta_k; |z_i| >= kb_i ends the run;
+///    the hysteresis moves from the previous v to this one;
+/// 2. u_k by the fault model at t_k, x_k with the held rho (v before the onset); the state
+///    constraints are checked at every step;
+/// 3. a sample when k is a multiple of round(sample_dt / dt);
+/// 4. unless k = N, x_{k+1} by the scheme on the run's Brownian path and
+///    theta_{k+1} = theta_k + theta' dt (by the stages of `rk4` when the controller is
+///    continuous-time).
+///
+/// With m = 1 and `euler_maruyama` every operation is the v1 loop's, in the same order,
+/// so v1 results are reproduced bit for bit.
 pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     let started = std::time::Instant::now();
     let n = spec.n;
     let dt = spec.dt;
-    let sqrt_dt = dt.sqrt() * spec.intensity;
-    let mut rng = Pcg64::seed_from_u64(spec.seed);
+    let numerics = &spec.numerics;
+    let scheme = numerics.scheme;
+    let (continuous, control_every) = match numerics.control {
+        Control::Sampled { every } => (false, every),
+        Control::Continuous => (true, 1),
+    };
+    let mut path = BrownianPath::new(
+        spec.seed,
+        spec.channels,
+        n,
+        numerics.path_interval,
+        numerics.path_levels,
+        spec.intensity,
+    );
+    let substeps = path.substeps() as u64;
+    let shared = path.motions() == 1;
+    let noise_variance = spec.intensity * spec.intensity * dt;
 
     let mut x = spec.x0.clone();
     let mut theta = spec.theta0.clone();
@@ -101,8 +135,9 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     let mut drift = vec![0.0; n];
     let mut diffusion = vec![0.0; n];
     let mut env = vec![0.0; n + 2];
-    let mut sample = vec![0.0; 4 * n + 4];
+    let mut sample = vec![0.0; 4 * n + 5];
     let mut noise = vec![0.0; n];
+    let mut stages = Stages::new(n, scheme);
 
     let mut metrics = Metrics::new(spec);
     let mut status = Status::Completed;
@@ -110,40 +145,51 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     let mut steps_taken = 0u64;
     let mut until_sample = 0u64;
     let mut until_check = CHECK_EVERY;
+    let mut until_control = 0u64;
+    let mut substep = 0u64;
+    let mut rho = 0.0;
+    let mut reference = spec.reference.at(0.0);
 
     for k in 0..=spec.steps {
         let t = k as f64 * dt;
         steps_taken = k + 1;
-        // 1. Reference, error coordinates and the law at t_k.
-        let reference = spec.reference.at(t);
-        if let Err(crossed) = spec.controller.evaluate(&x, &theta, &reference, &mut out) {
-            let finite = crossed.z.is_finite();
-            let margin = &mut metrics.min_margin[crossed.channel];
-            *margin = margin.min(crossed.kb - crossed.z.abs());
-            status = if finite {
-                Status::BarrierCrossed
-            } else {
-                Status::Diverged
-            };
-            ended_at = Some(EndedAt {
-                time: t,
-                reason: status,
-                channel: Some(crossed.channel + 1),
-                value: finite.then_some(crossed.z),
-                bound: finite.then_some(crossed.kb),
-            });
-            break;
+        // 1. At a control instant: reference, error coordinates and the law at t_k, then
+        // the hysteresis from the previous v to this one.
+        let control_instant = until_control == 0;
+        until_control = if control_instant {
+            control_every - 1
+        } else {
+            until_control - 1
+        };
+        if control_instant {
+            reference = spec.reference.at(t);
+            if let Err(crossed) = spec.controller.evaluate(&x, &theta, &reference, &mut out) {
+                let (end, crossed_status) = barrier_end(t, &crossed);
+                let margin = &mut metrics.min_margin[crossed.channel];
+                *margin = margin.min(crossed.kb - crossed.z.abs());
+                status = crossed_status;
+                ended_at = Some(end);
+                break;
+            }
+            rho = spec.actuator.advance(&mut state, out.v);
+            metrics.control(t, &out);
         }
-        // 2. Hysteresis from v_{k-1} to v_k, then the fault model at t_k, x_k.
+        // 2. The fault model at t_k, x_k with the held rho.
         if spec.actuator.reads_env(t) {
             env[0] = t;
             env[1..=n].copy_from_slice(&x);
         }
-        let (rho, u) = spec.actuator.apply(&mut state, out.v, k, t, &env);
+        let u = spec.actuator.output(out.v, rho, t, Some(k), &env);
         if !u.is_finite() || !out.v.is_finite() {
             status = Status::Diverged;
             ended_at = Some(EndedAt::without_channel(t, status));
             break;
+        }
+        if let Some(gain) = spec
+            .plant
+            .control_gain(&numerics.derivatives, t, &x, u, &mut env)
+        {
+            metrics.control_gain(t, gain);
         }
         if let Some(violation) = metrics.step(t, &x, &out) {
             if spec.on_state_violation == OnStateViolation::Stop {
@@ -167,8 +213,13 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             until_sample - 1
         };
         if record {
+            let yd = if control_instant {
+                reference.yd
+            } else {
+                spec.reference.at(t).yd
+            };
             sample[0] = t;
-            sample[1] = reference.yd;
+            sample[1] = yd;
             sample[2..2 + n].copy_from_slice(&x);
             sample[2 + n..2 + 2 * n].copy_from_slice(&out.z);
             let mut at = 2 + 2 * n;
@@ -179,14 +230,15 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             sample[at] = out.v;
             sample[at + 1] = rho;
             sample[at + 2] = u;
-            metrics.sample(x[0] - reference.yd, u);
+            sample[at + 3] = out.blf;
+            metrics.sample(x[0] - yd, u);
             if observer.sample(&sample) == Flow::Stop {
                 status = Status::Cancelled;
                 ended_at = Some(EndedAt::without_channel(t, status));
                 break;
             }
         }
-        // 4. Stop at t_end; otherwise one Euler–Maruyama step.
+        // 4. Stop at t_end; otherwise one step of the scheme.
         if k == spec.steps {
             break;
         }
@@ -199,28 +251,78 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 break;
             }
         }
-        match spec.channels {
-            NoiseChannels::Shared => {
-                let dw: f64 = StandardNormal.sample(&mut rng);
-                noise.fill(dw * sqrt_dt);
-            }
-            NoiseChannels::Independent => {
-                for value in noise.iter_mut() {
-                    let dw: f64 = StandardNormal.sample(&mut rng);
-                    *value = dw * sqrt_dt;
-                }
+        if substep == 0 {
+            path.advance();
+        }
+        let within = substep as usize;
+        substep = if substep + 1 == substeps {
+            0
+        } else {
+            substep + 1
+        };
+        if shared {
+            noise.fill(path.increment(0, within));
+        } else {
+            for (channel, value) in noise.iter_mut().enumerate() {
+                *value = path.increment(channel, within);
             }
         }
         spec.plant
             .evaluate(t, &x, u, &mut env, &mut drift, &mut diffusion);
-        {
-            // Equal lengths up front, so that the update needs no bounds checks.
-            let (x, theta) = (&mut x[..n], &mut theta[..n]);
-            let (f, psi, dw) = (&drift[..n], &diffusion[..n], &noise[..n]);
-            let theta_dot = &out.theta_dot[..n];
-            for i in 0..n {
-                x[i] += f[i] * dt + psi[i] * dw[i];
-                theta[i] += theta_dot[i] * dt;
+        match scheme {
+            Scheme::EulerMaruyama | Scheme::Milstein => {
+                if scheme == Scheme::Milstein {
+                    milstein_correction(
+                        spec,
+                        t,
+                        &x,
+                        &diffusion,
+                        &noise,
+                        shared,
+                        noise_variance,
+                        &mut env,
+                        &mut stages,
+                    );
+                }
+                // Equal lengths up front, so that the update needs no bounds checks.
+                let (x, theta) = (&mut x[..n], &mut theta[..n]);
+                let (f, psi, dw) = (&drift[..n], &diffusion[..n], &noise[..n]);
+                let theta_dot = &out.theta_dot[..n];
+                for i in 0..n {
+                    x[i] += f[i] * dt + psi[i] * dw[i];
+                    theta[i] += theta_dot[i] * dt;
+                }
+                if scheme == Scheme::Milstein {
+                    for (xi, correction) in x.iter_mut().zip(&stages.correction) {
+                        *xi += correction;
+                    }
+                }
+            }
+            Scheme::Rk4 => {
+                let held = Held {
+                    v: out.v,
+                    rho,
+                    u,
+                    state,
+                };
+                let stepped = if continuous {
+                    stages.continuous(spec, k, t, &mut x, &mut theta, &out, held, &mut env)
+                } else {
+                    stages.sampled(spec, k, t, &mut x, &held, &mut env);
+                    for (theta, rate) in theta.iter_mut().zip(&out.theta_dot) {
+                        *theta += rate * dt;
+                    }
+                    Ok(())
+                };
+                if let Err((time, crossed)) = stepped {
+                    let (end, crossed_status) = barrier_end(time, &crossed);
+                    status = crossed_status;
+                    ended_at = Some(end);
+                    break;
+                }
+                for (xi, (psi, dw)) in x.iter_mut().zip(diffusion.iter().zip(&noise)) {
+                    *xi += psi * dw;
+                }
             }
         }
         let bad = (0..n).find(|&i| !(x[i].is_finite() && theta[i].is_finite()));
@@ -245,7 +347,191 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         steps_taken,
         started.elapsed().as_secs_f64() * 1e3,
     );
-    Outcome { status, summary }
+    Outcome {
+        status,
+        summary,
+        final_state: x,
+    }
+}
+
+/// The end of a run whose law met its barrier (or a non-finite error) at `time`.
+fn barrier_end(time: f64, crossed: &BarrierCrossed) -> (EndedAt, Status) {
+    let finite = crossed.z.is_finite();
+    let status = if finite {
+        Status::BarrierCrossed
+    } else {
+        Status::Diverged
+    };
+    let end = EndedAt {
+        time,
+        reason: status,
+        channel: Some(crossed.channel + 1),
+        value: finite.then_some(crossed.z),
+        bound: finite.then_some(crossed.kb),
+    };
+    (end, status)
+}
+
+/// Milstein's correction (SPEC 6.2) into `stages.correction`: with one shared Brownian
+/// motion (commutative noise) 1/2 sum_{j<=i} (d psi_i/d x_j) psi_j (dW^2 - q^2 dt); with
+/// independent channels (validation made the diffusion diagonal)
+/// 1/2 (d psi_i/d x_i) psi_i (dW_i^2 - q^2 dt). dW are the increments scaled by the
+/// intensity q, so q^2 dt is their variance.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn milstein_correction(
+    spec: &Spec,
+    t: f64,
+    x: &[f64],
+    psi: &[f64],
+    dw: &[f64],
+    shared: bool,
+    variance: f64,
+    env: &mut [f64],
+    stages: &mut Stages,
+) {
+    let n = x.len();
+    spec.plant
+        .diffusion_jacobian(&spec.numerics.derivatives, t, x, env, &mut stages.jacobian);
+    for i in 0..n {
+        let row = &stages.jacobian[i * n..i * n + n];
+        stages.correction[i] = if shared {
+            let sum: f64 = (0..=i).map(|j| row[j] * psi[j]).sum();
+            0.5 * sum * (dw[0] * dw[0] - variance)
+        } else {
+            0.5 * row[i] * psi[i] * (dw[i] * dw[i] - variance)
+        };
+    }
+}
+
+/// What a sampled-data controller holds over a control period, and the actuator state
+/// the stages of a continuous-time controller start from.
+#[derive(Debug, Clone, Copy)]
+struct Held {
+    v: f64,
+    rho: f64,
+    /// u_k at t_k, x_k (stage 1).
+    u: f64,
+    state: ActuatorState,
+}
+
+/// Scratch of the multi-stage schemes.
+struct Stages {
+    k: [Vec<f64>; 4],
+    k_theta: [Vec<f64>; 4],
+    x: Vec<f64>,
+    theta: Vec<f64>,
+    out: ControlOutput,
+    jacobian: Vec<f64>,
+    correction: Vec<f64>,
+}
+
+impl Stages {
+    fn new(n: usize, scheme: Scheme) -> Stages {
+        let size = if scheme == Scheme::Rk4 { n } else { 0 };
+        Stages {
+            k: std::array::from_fn(|_| vec![0.0; size]),
+            k_theta: std::array::from_fn(|_| vec![0.0; size]),
+            x: vec![0.0; size],
+            theta: vec![0.0; size],
+            out: ControlOutput::new(n),
+            jacobian: vec![0.0; n * n],
+            correction: vec![0.0; n],
+        }
+    }
+
+    /// The classical Runge–Kutta step of the drift with the controller's v, rho held and u
+    /// re-evaluated at every stage from the stage's time and state (SPEC 6.2); x becomes
+    /// x_k + dt/6 (k1 + 2 k2 + 2 k3 + k4).
+    fn sampled(
+        &mut self,
+        spec: &Spec,
+        k: u64,
+        t: f64,
+        x: &mut [f64],
+        held: &Held,
+        env: &mut [f64],
+    ) {
+        let n = x.len();
+        let dt = spec.dt;
+        let half = 0.5 * dt;
+        spec.plant.drift(t, x, held.u, env, &mut self.k[0]);
+        for stage in 1..4 {
+            let (step, at, grid) = match stage {
+                1 | 2 => (half, t + half, None),
+                _ => (dt, t + dt, Some(k + 1)),
+            };
+            for i in 0..n {
+                self.x[i] = x[i] + step * self.k[stage - 1][i];
+            }
+            env[0] = at;
+            env[1..=n].copy_from_slice(&self.x);
+            let u = spec.actuator.output(held.v, held.rho, at, grid, env);
+            let (before, after) = self.k.split_at_mut(stage);
+            let _ = before;
+            spec.plant.drift(at, &self.x, u, env, &mut after[0]);
+        }
+        for i in 0..n {
+            x[i] +=
+                dt / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+        }
+    }
+
+    /// The classical Runge–Kutta step of (x, theta) with the law in the right-hand side
+    /// (`control_dt = 0`, SPEC 6.1): at every stage the law is evaluated from the stage's
+    /// time, x and theta, rho is advanced by the exact update from v(t_k) to the stage's v
+    /// (without moving the committed state), and u follows from the fault model. Stage 1 is
+    /// the law already evaluated at t_k. A stage whose error meets its barrier ends the
+    /// step with that time and crossing.
+    #[allow(clippy::too_many_arguments)]
+    fn continuous(
+        &mut self,
+        spec: &Spec,
+        k: u64,
+        t: f64,
+        x: &mut [f64],
+        theta: &mut [f64],
+        out: &ControlOutput,
+        held: Held,
+        env: &mut [f64],
+    ) -> Result<(), (f64, BarrierCrossed)> {
+        let n = x.len();
+        let dt = spec.dt;
+        let half = 0.5 * dt;
+        spec.plant.drift(t, x, held.u, env, &mut self.k[0]);
+        self.k_theta[0].copy_from_slice(&out.theta_dot);
+        for stage in 1..4 {
+            let (step, at, grid) = match stage {
+                1 | 2 => (half, t + half, None),
+                _ => (dt, t + dt, Some(k + 1)),
+            };
+            for i in 0..n {
+                self.x[i] = x[i] + step * self.k[stage - 1][i];
+                self.theta[i] = theta[i] + step * self.k_theta[stage - 1][i];
+            }
+            let reference = spec.reference.at(at);
+            spec.controller
+                .evaluate(&self.x, &self.theta, &reference, &mut self.out)
+                .map_err(|crossed| (at, crossed))?;
+            let rho = spec.actuator.rho_towards(&held.state, self.out.v);
+            env[0] = at;
+            env[1..=n].copy_from_slice(&self.x);
+            let u = spec.actuator.output(self.out.v, rho, at, grid, env);
+            let (_, after) = self.k.split_at_mut(stage);
+            spec.plant.drift(at, &self.x, u, env, &mut after[0]);
+            self.k_theta[stage].copy_from_slice(&self.out.theta_dot);
+        }
+        for i in 0..n {
+            x[i] +=
+                dt / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+            theta[i] += dt / 6.0
+                * (self.k_theta[0][i]
+                    + 2.0 * self.k_theta[1][i]
+                    + 2.0 * self.k_theta[2][i]
+                    + self.k_theta[3][i]);
+        }
+        Ok(())
+    }
 }
 
 /// max(extreme, value) for an extreme that is not NaN: a NaN value or a tie keeps it.
@@ -280,10 +566,13 @@ struct Metrics {
     max_abs_alpha: Vec<f64>,
     kc: Option<Vec<f64>>,
     band: f64,
-    /// Time of the last step with |z1| >= band, if any.
+    /// Time of the last control instant with |z1| >= band, if any.
     last_outside_band: Option<f64>,
     violation: Option<StateViolation>,
     violation_steps: u64,
+    max_blf: f64,
+    /// The smallest control gain d f_n / d u seen, and its time.
+    min_gain: Option<(f64, f64)>,
 }
 
 impl Metrics {
@@ -303,6 +592,28 @@ impl Metrics {
             last_outside_band: None,
             violation: None,
             violation_steps: 0,
+            max_blf: 0.0,
+            min_gain: None,
+        }
+    }
+
+    /// Bookkeeping of a control instant: the settling band on z1 and the barrier
+    /// Lyapunov function (SPEC 6.4).
+    #[inline]
+    fn control(&mut self, t: f64, out: &ControlOutput) {
+        if out.z[0].abs() >= self.band {
+            self.last_outside_band = Some(t);
+        }
+        self.max_blf = larger(self.max_blf, out.blf);
+    }
+
+    /// The control gain d f_n / d u at one step (SPEC 6.4).
+    #[inline]
+    fn control_gain(&mut self, t: f64, gain: f64) {
+        match self.min_gain {
+            _ if gain.is_nan() => {}
+            Some((least, _)) if gain >= least => {}
+            _ => self.min_gain = Some((gain, t)),
         }
     }
 
@@ -327,9 +638,6 @@ impl Metrics {
         }
         for (max, alpha) in self.max_abs_alpha.iter_mut().zip(&out.alpha) {
             *max = larger(*max, alpha.abs());
-        }
-        if z[0].abs() >= self.band {
-            self.last_outside_band = Some(t);
         }
         let kc = self.kc.as_deref()?;
         let i = x.iter().zip(kc).position(|(xi, kci)| xi.abs() >= *kci)?;
@@ -363,11 +671,51 @@ impl Metrics {
         steps: u64,
         wall_ms: f64,
     ) -> Summary {
-        let settling_time = match (status, self.last_outside_band) {
+        // The first time after which |z1| stays in the band: one control period (or step)
+        // after the last control instant outside it. It counts only when the band held for
+        // the dwell at the end (SPEC 6.4).
+        let period = match spec.numerics.control {
+            Control::Sampled { every } => every as f64 * spec.dt,
+            Control::Continuous => spec.dt,
+        };
+        let entered = match (status, self.last_outside_band) {
             (Status::Completed, None) => Some(0.0),
-            (Status::Completed, Some(t)) if t < spec.t_end - 0.5 * spec.dt => Some(t + spec.dt),
+            (Status::Completed, Some(t)) if t < spec.t_end - 0.5 * spec.dt => Some(t + period),
             _ => None,
         };
+        let dwell = spec.numerics.settling_dwell;
+        let settling_time = entered.filter(|&time| spec.t_end - time >= dwell - 0.5 * spec.dt);
+        let mut warnings = spec.warnings.clone();
+        if let Some((gain, time)) = self.min_gain {
+            if gain <= 0.0 {
+                warnings.push(Warning {
+                    path: "plant".into(),
+                    message: format!(
+                        "the control gain d f{n}/d u reached {} at t = {}: Assumption 1 needs it > 0 (the sign of the control's effect changed)",
+                        super::validate::short(gain),
+                        super::validate::short(time),
+                        n = spec.n
+                    ),
+                });
+            }
+        }
+        if let Some(kc) = &spec.kc {
+            for i in 1..spec.n {
+                let bound = kc[i] - spec.controller.kb[i];
+                let seen = self.max_abs_alpha[i - 1];
+                if seen >= bound {
+                    warnings.push(Warning {
+                        path: format!("controller.kb[{i}]"),
+                        message: format!(
+                            "max |alpha{i}| = {} >= A{j} = kc{j} - kb{j} = {}: the guarantee |x{j}| < kc{j} does not follow from |z{j}| < kb{j}",
+                            super::validate::short(seen),
+                            super::validate::short(bound),
+                            j = i + 1
+                        ),
+                    });
+                }
+            }
+        }
         let violation = self.violation.map(|mut v| {
             v.duration = self.violation_steps as f64 * spec.dt;
             v
@@ -390,11 +738,15 @@ impl Metrics {
             max_abs_alpha: self.max_abs_alpha,
             alpha_bound,
             settling_time,
+            settled: settling_time.is_some(),
+            max_blf: self.max_blf,
+            min_control_gain: self.min_gain.map(|g| g.0),
+            min_control_gain_time: self.min_gain.map(|g| g.1),
             state_violation: violation,
             steps,
             samples: self.samples,
             wall_ms,
-            warnings: spec.warnings.clone(),
+            warnings,
             ended_at,
         }
     }

@@ -143,6 +143,8 @@ pub struct Spec {
     pub warnings: Vec<Warning>,
     /// Compared variants (name, checked spec), when the spec has `compare`.
     pub variants: Vec<(String, Spec)>,
+    /// Scheme, control timing, Brownian path and convergence levels (SPEC 6.1–6.3).
+    pub numerics: super::numerics::Numerics,
 }
 
 impl Spec {
@@ -527,11 +529,12 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
 
     // Controller.
     let ctl = &input.controller;
-    if c.finite("controller.beta", ctl.beta) && !(ctl.beta > 0.0 && ctl.beta <= 1.0) {
+    // The law has |z|^(4 beta - 3): the theorem needs 3/4 < beta <= 1 (SPEC 6.4).
+    if c.finite("controller.beta", ctl.beta) && !(ctl.beta > 0.75 && ctl.beta <= 1.0) {
         c.fail(
             "controller.beta",
             format!(
-                "must be in (0, 1] (got {}); 1 gives the baseline law",
+                "must be in (3/4, 1] (got {}): the law has |z|^(4 beta - 3); 1 gives the baseline law",
                 ctl.beta
             ),
         );
@@ -861,10 +864,23 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         }
     }
 
+    // Numerics: scheme, control period, Brownian path, convergence levels (SPEC 6.1–6.3).
+    let mut numeric_warnings = Vec::new();
+    let numerics = super::numerics::check(
+        input,
+        plant.as_ref(),
+        s.dt,
+        steps,
+        limits,
+        c.problems,
+        &mut numeric_warnings,
+    );
+
     if !c.problems.is_empty() || !fault_ok {
         return None;
     }
     let plant = plant?;
+    let numerics = numerics?;
     let controller = Controller::new(
         ctl.beta,
         [
@@ -908,7 +924,7 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
     }
 
     // Warnings (SPEC 2.7): the run goes ahead.
-    let mut warnings = Vec::new();
+    let mut warnings = numeric_warnings;
     if let Some(kc) = &kc {
         let bound = reference.bound();
         if ctl.kb[0] > kc[0] - bound {
@@ -970,6 +986,7 @@ fn validate_into(input: &SpecInput, limits: &Limits, problems: &mut Vec<Problem>
         settling_band: s.settling_band,
         warnings,
         variants: Vec::new(),
+        numerics,
     };
     spec.input.controller.theta0 = Some(spec.theta0.clone());
 
