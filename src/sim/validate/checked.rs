@@ -1,0 +1,93 @@
+//! The checked [`Spec`] that validation produces, the service [`Limits`] it checks against,
+//! and the constants that bound a spec.
+
+use crate::sim::actuator::Actuator;
+use crate::sim::controller::Controller;
+use crate::sim::plant::Plant;
+use crate::sim::reference::Reference;
+use crate::sim::result::Warning;
+use crate::sim::spec::{NoiseChannels, OnStateViolation, SpecInput};
+
+/// Limits on what one run may ask for. The service sets them from its configuration; the
+/// command line uses the defaults.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Steps per run, N = t_end / dt.
+    pub max_steps: u64,
+    /// Recorded samples per run.
+    pub max_samples: u64,
+    /// Nodes of one network.
+    pub max_nodes: u64,
+    /// Characters of one expression.
+    pub max_expression_len: usize,
+    /// Members of one ensemble.
+    pub max_runs: usize,
+    /// Variants of one comparison.
+    pub max_variants: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_steps: 20_000_000,
+            max_samples: 200_001,
+            max_nodes: 1_000_000,
+            max_expression_len: 1000,
+            max_runs: 10_000,
+            max_variants: 8,
+        }
+    }
+}
+
+/// Runs of up to this many steps tabulate the fault effectiveness kappa(t_k).
+pub const KAPPA_TABLE_STEPS: u64 = 2_000_000;
+
+/// The largest plant order.
+pub const MAX_ORDER: usize = 8;
+/// The largest number of inputs of one network.
+pub const MAX_NETWORK_INPUTS: usize = crate::sim::controller::MAX_INPUTS;
+
+/// A spec that passed every check, with its parts compiled for the stepper.
+#[derive(Debug, Clone)]
+pub struct Spec {
+    /// The spec as resolved (presets and overrides applied, defaults filled in).
+    pub input: SpecInput,
+    pub n: usize,
+    pub plant: Plant,
+    pub reference: Reference,
+    pub kc: Option<Vec<f64>>,
+    pub controller: Controller,
+    pub theta0: Vec<f64>,
+    pub actuator: Actuator,
+    pub intensity: f64,
+    pub seed: u64,
+    pub channels: NoiseChannels,
+    pub t_end: f64,
+    pub dt: f64,
+    /// N = round(t_end / dt).
+    pub steps: u64,
+    /// Record a sample every this many steps.
+    pub sample_every: u64,
+    pub sample_dt: f64,
+    pub x0: Vec<f64>,
+    pub on_state_violation: OnStateViolation,
+    pub settling_band: f64,
+    pub warnings: Vec<Warning>,
+    /// Compared variants (name, checked spec), when the spec has `compare`.
+    pub variants: Vec<(String, Spec)>,
+}
+
+impl Spec {
+    /// Number of samples a full run records.
+    pub fn sample_count(&self) -> u64 {
+        self.steps / self.sample_every + 1
+    }
+
+    /// The same spec with another noise seed (ensemble members).
+    pub fn with_seed(&self, seed: u64) -> Spec {
+        let mut spec = self.clone();
+        spec.seed = seed;
+        spec.input.noise.seed = seed;
+        spec
+    }
+}

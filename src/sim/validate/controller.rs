@@ -1,0 +1,188 @@
+//! Checks of the controller (SPEC 2.4, eqs. (20), (30), (45), (65), (70)): the gains
+//! beta, lambda, sigma, gamma, kb, the initial estimates theta(0) and the RBF networks.
+
+use crate::sim::controller::{Controller, Signal};
+use crate::sim::rbf::Network;
+use crate::sim::spec::ControllerInput;
+
+use super::{short, Checker, Limits, MAX_NETWORK_INPUTS};
+
+/// What the controller check compiled. The law itself is built by [`Self::build`] only once
+/// the whole spec has passed, since [`Controller::new`] trusts its gains and networks.
+pub(super) struct CheckedController {
+    /// theta(0), zeros when the spec leaves it out.
+    pub(super) theta0: Vec<f64>,
+    networks: Vec<Network>,
+    network_inputs: Vec<Vec<Signal>>,
+}
+
+impl CheckedController {
+    /// The law of eqs. (30), (45), (65) with the adaptive laws (20), (70).
+    pub(super) fn build(self, input: &ControllerInput) -> (Controller, Vec<f64>) {
+        let controller = Controller::new(
+            input.beta,
+            [
+                input.lambda.clone(),
+                input.sigma.clone(),
+                input.gamma.clone(),
+                input.kb.clone(),
+            ],
+            self.networks,
+            self.network_inputs,
+        );
+        (controller, self.theta0)
+    }
+}
+
+/// Checks the gains (0 < beta <= 1, lambda, gamma, kb > 0, sigma >= 0, one of each per
+/// state), theta(0), and one RBF network per step of the design (SPEC 2.4, 5.1).
+pub(super) fn check_controller(
+    input: &ControllerInput,
+    n: usize,
+    limits: &Limits,
+    c: &mut Checker,
+) -> CheckedController {
+    let ctl = input;
+    if c.finite("controller.beta", ctl.beta) && !(ctl.beta > 0.0 && ctl.beta <= 1.0) {
+        c.fail(
+            "controller.beta",
+            format!(
+                "must be in (0, 1] (got {}); 1 gives the baseline law",
+                ctl.beta
+            ),
+        );
+    }
+    for (path, values, may_be_zero) in [
+        ("controller.lambda", &ctl.lambda, false),
+        ("controller.sigma", &ctl.sigma, true),
+        ("controller.gamma", &ctl.gamma, false),
+        ("controller.kb", &ctl.kb, false),
+    ] {
+        if c.length(path, values, n) {
+            for (i, &v) in values.iter().enumerate() {
+                let p = format!("{path}[{i}]");
+                if may_be_zero {
+                    c.non_negative(&p, v);
+                } else {
+                    c.positive(&p, v);
+                }
+            }
+        }
+    }
+    let theta0 = ctl.theta0.clone().unwrap_or_else(|| vec![0.0; n]);
+    if c.length("controller.theta0", &theta0, n) {
+        c.each_finite("controller.theta0", &theta0);
+    }
+    let mut networks = Vec::new();
+    let mut network_inputs = Vec::new();
+    if ctl.networks.len() != n {
+        c.fail(
+            "controller.networks",
+            format!(
+                "must have {n} networks, one per step of the design (got {})",
+                ctl.networks.len()
+            ),
+        );
+    }
+    for (j, net) in ctl.networks.iter().enumerate().take(n) {
+        let path = format!("controller.networks[{j}]");
+        let dims = net.inputs.len();
+        let mut signals = Vec::new();
+        if dims == 0 || dims > MAX_NETWORK_INPUTS {
+            c.fail(
+                format!("{path}.inputs"),
+                format!("must name 1 to {MAX_NETWORK_INPUTS} signals (got {dims})"),
+            );
+        }
+        for (k, name) in net.inputs.iter().enumerate() {
+            match Signal::parse(name, n, j) {
+                Ok(s) => signals.push(s),
+                Err(reason) => c.fail(format!("{path}.inputs[{k}]"), reason),
+            }
+        }
+        c.positive(&format!("{path}.width"), net.width);
+        if net.width > 0.0 && !(2.0 / (net.width * net.width)).is_finite() {
+            c.fail(
+                format!("{path}.width"),
+                format!(
+                    "is too small to compute with (got {}); use at least 1e-150",
+                    short(net.width)
+                ),
+            );
+        }
+        let network = match (&net.grid, &net.centres) {
+            (Some(grid), None) => {
+                let ok_lo = c.finite(&format!("{path}.grid.lo"), grid.lo);
+                let ok_hi = c.finite(&format!("{path}.grid.hi"), grid.hi);
+                if grid.per_axis == 0 {
+                    c.fail(format!("{path}.grid.per_axis"), "must be >= 1");
+                } else if ok_lo && ok_hi && grid.per_axis > 1 && grid.lo >= grid.hi {
+                    c.fail(
+                        format!("{path}.grid.hi"),
+                        format!("must be > lo = {} (got {})", grid.lo, grid.hi),
+                    );
+                }
+                let nodes = (grid.per_axis as f64).powi(dims as i32);
+                if nodes > limits.max_nodes as f64 {
+                    c.over_limit(
+                        format!("{path}.grid.per_axis"),
+                        format!(
+                            "network node limit: at most {} nodes (per_axis^{dims} = {nodes})",
+                            limits.max_nodes
+                        ),
+                    );
+                }
+                Some(Network::grid(
+                    dims,
+                    grid.lo,
+                    grid.hi,
+                    grid.per_axis,
+                    net.width,
+                ))
+            }
+            (None, Some(centres)) => {
+                if centres.is_empty() {
+                    c.fail(format!("{path}.centres"), "must list at least one centre");
+                }
+                if centres.len() as u64 > limits.max_nodes {
+                    c.over_limit(
+                        format!("{path}.centres"),
+                        format!(
+                            "network node limit: at most {} nodes (got {})",
+                            limits.max_nodes,
+                            centres.len()
+                        ),
+                    );
+                }
+                for (k, centre) in centres.iter().enumerate() {
+                    let p = format!("{path}.centres[{k}]");
+                    if centre.len() != dims {
+                        c.fail(
+                            p,
+                            format!(
+                                "must have {dims} values, one per input (got {})",
+                                centre.len()
+                            ),
+                        );
+                    } else if centre.iter().any(|v| !v.is_finite()) {
+                        c.fail(p, "must be finite numbers");
+                    }
+                }
+                Some(Network::list(dims, centres, net.width))
+            }
+            _ => {
+                c.fail(path.clone(), "give exactly one of `grid` and `centres`");
+                None
+            }
+        };
+        if let Some(network) = network {
+            networks.push(network);
+        }
+        network_inputs.push(signals);
+    }
+    CheckedController {
+        theta0,
+        networks,
+        network_inputs,
+    }
+}

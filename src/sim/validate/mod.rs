@@ -1,0 +1,99 @@
+//! Turning what arrives into a checked [`Spec`]: preset resolution, merge patches,
+//! `--set` overrides, deserialisation with field paths, and one validation pass that
+//! collects every problem (SPEC 2.7, 5.1). Nothing after this module re-checks a spec.
+//!
+//! [`validate`] is the one entry point. It calls one check per part of the spec, in a fixed
+//! order; each check takes its part of the input (and n, the limits, the `Checker`),
+//! reports problems with their field paths, and returns what it compiled. The checks that
+//! need the whole spec to be sound (the kappa table, feasibility at t = 0, the variants)
+//! run only when nothing has been found before them.
+
+mod actuator;
+mod checked;
+mod controller;
+mod feasibility;
+mod plant;
+mod problems;
+mod resolve;
+mod timing;
+mod variants;
+
+pub use checked::{Limits, Spec, KAPPA_TABLE_STEPS, MAX_NETWORK_INPUTS, MAX_ORDER};
+pub use problems::{short, Problem};
+pub use resolve::{apply_set, parse_document, prepare, resolve_request, Resolved};
+
+use super::actuator::Actuator;
+use super::spec::SpecInput;
+use problems::Checker;
+
+/// Validates a deserialised spec and compiles it. Every problem is reported with its path.
+pub fn validate(input: SpecInput, limits: &Limits) -> Result<Spec, Vec<Problem>> {
+    let mut checker = Checker::default();
+    match check_spec(&input, limits, &mut checker) {
+        Some(spec) if checker.is_clean() => Ok(spec),
+        _ => Err(checker.into_problems()),
+    }
+}
+
+/// Runs the part checks in order and assembles the [`Spec`]; `None` when a problem was found.
+fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spec> {
+    // Every part is checked, so that one pass reports every problem; only an unknown plant
+    // order stops the pass here, since the other parts are sized by n.
+    let (n, plant) = plant::check_plant(&input.plant, limits, c)?;
+    let reference = plant::check_reference(&input.reference, c);
+    let kc = plant::check_constraints(input.constraints.as_ref(), n, c);
+    let controller = controller::check_controller(&input.controller, n, limits, c);
+    let mut actuator = actuator::check_actuator(&input.actuator, n, limits, c);
+    timing::check_noise(&input.noise, c);
+    let stepping = timing::check_stepping(&input.sim, n, limits, c);
+    timing::check_ensemble(input.ensemble.as_ref(), limits, c);
+
+    // The effectiveness table needs a sound time grid, so it waits for the checks above.
+    if let (
+        Some(Actuator {
+            fault: Some(fault), ..
+        }),
+        true,
+    ) = (&mut actuator, c.is_clean())
+    {
+        actuator::check_effectiveness(fault, &stepping, input.sim.dt, c);
+    }
+    if !c.is_clean() {
+        return None;
+    }
+    let (plant, actuator) = (plant?, actuator?);
+    let (controller, theta0) = controller.build(&input.controller);
+
+    let s = &input.sim;
+    if !feasibility::check_feasibility(&controller, &s.x0, &theta0, &reference, n, c) {
+        return None;
+    }
+    let warnings = feasibility::warnings(&input.controller, kc.as_deref(), &reference, &plant, n);
+    let variants = variants::check_variants(input, limits, c)?;
+
+    let mut spec = Spec {
+        input: input.clone(),
+        n,
+        plant,
+        reference,
+        kc,
+        controller,
+        theta0,
+        actuator,
+        intensity: input.noise.intensity,
+        seed: input.noise.seed,
+        channels: input.noise.channels,
+        t_end: s.t_end,
+        dt: s.dt,
+        steps: stepping.steps,
+        sample_every: stepping.sample_every,
+        sample_dt: s.sample_dt,
+        x0: s.x0.clone(),
+        on_state_violation: s.on_state_violation,
+        settling_band: s.settling_band,
+        warnings,
+        variants,
+    };
+    spec.input.controller.theta0 = Some(spec.theta0.clone());
+    Some(spec)
+}

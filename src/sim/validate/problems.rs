@@ -1,0 +1,185 @@
+//! What validation reports: [`Problem`] with its field path, [`short`] numbers for the
+//! messages, and the [`Checker`] that the part checks push problems into.
+
+use crate::sim::expr::{ExprError, Expression};
+
+use super::Limits;
+
+/// A number for a message: at most six significant digits.
+pub fn short(value: f64) -> String {
+    if value == 0.0 || !value.is_finite() {
+        return format!("{value}");
+    }
+    let magnitude = value.abs();
+    if !(1e-4..1e9).contains(&magnitude) {
+        // Scientific notation, mantissa without trailing zeros: 1e-300, 2.5e12.
+        let text = format!("{value:.5e}");
+        let (mantissa, exponent) = text.split_once('e').expect("an exponent");
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
+    }
+    let digits = 6 - 1 - value.abs().log10().floor() as i32;
+    let rounded = if digits > 0 {
+        let scale = 10f64.powi(digits.min(15));
+        (value * scale).round() / scale
+    } else {
+        value.round()
+    };
+    format!("{rounded}")
+}
+
+/// One problem with a spec: where, and why.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
+pub struct Problem {
+    /// Field path, e.g. `controller.kb[1]`.
+    pub path: String,
+    /// What is wrong, with the numbers.
+    pub reason: String,
+    /// True when the problem is a service limit rather than an invalid value.
+    #[serde(skip)]
+    pub limit: bool,
+}
+
+impl Problem {
+    pub fn new(path: impl Into<String>, reason: impl Into<String>) -> Problem {
+        Problem {
+            path: path.into(),
+            reason: reason.into(),
+            limit: false,
+        }
+    }
+
+    fn limit(path: impl Into<String>, reason: impl Into<String>) -> Problem {
+        Problem {
+            limit: true,
+            ..Problem::new(path, reason)
+        }
+    }
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.path.is_empty() {
+            write!(f, "{}", self.reason)
+        } else {
+            write!(f, "{}: {}", self.path, self.reason)
+        }
+    }
+}
+
+/// Collects the problems of one validation pass, in the order the part checks find them.
+#[derive(Debug, Default)]
+pub(super) struct Checker {
+    problems: Vec<Problem>,
+}
+
+impl Checker {
+    /// True while no problem has been found; later checks that need earlier parts to be
+    /// sound (the kappa table, feasibility at t = 0, the variants) run only then.
+    pub(super) fn is_clean(&self) -> bool {
+        self.problems.is_empty()
+    }
+
+    /// Every problem found, in order.
+    pub(super) fn into_problems(self) -> Vec<Problem> {
+        self.problems
+    }
+
+    /// Adds a problem that is already built (a variant's, with its path prefixed).
+    pub(super) fn push(&mut self, problem: Problem) {
+        self.problems.push(problem);
+    }
+
+    /// An invalid value.
+    pub(super) fn fail(&mut self, path: impl Into<String>, reason: impl Into<String>) {
+        self.problems.push(Problem::new(path, reason));
+    }
+
+    /// A value past a service limit ([`Limits`]) rather than an invalid one.
+    pub(super) fn over_limit(&mut self, path: impl Into<String>, reason: impl Into<String>) {
+        self.problems.push(Problem::limit(path, reason));
+    }
+
+    pub(super) fn finite(&mut self, path: &str, value: f64) -> bool {
+        if value.is_finite() {
+            true
+        } else {
+            self.fail(path, "must be a finite number");
+            false
+        }
+    }
+
+    pub(super) fn positive(&mut self, path: &str, value: f64) {
+        if self.finite(path, value) && value <= 0.0 {
+            self.fail(path, format!("must be > 0 (got {value})"));
+        }
+    }
+
+    pub(super) fn non_negative(&mut self, path: &str, value: f64) {
+        if self.finite(path, value) && value < 0.0 {
+            self.fail(path, format!("must be >= 0 (got {value})"));
+        }
+    }
+
+    /// Checks that `values` has `n` entries; returns true when it has.
+    pub(super) fn length(&mut self, path: &str, values: &[f64], n: usize) -> bool {
+        if values.len() == n {
+            true
+        } else {
+            self.fail(
+                path,
+                format!(
+                    "must have {n} entries, one per state (the plant has order {n}); got {}",
+                    values.len()
+                ),
+            );
+            false
+        }
+    }
+
+    pub(super) fn each_finite(&mut self, path: &str, values: &[f64]) {
+        for (i, &v) in values.iter().enumerate() {
+            self.finite(&format!("{path}[{i}]"), v);
+        }
+    }
+
+    pub(super) fn each_positive(&mut self, path: &str, values: &[f64]) {
+        for (i, &v) in values.iter().enumerate() {
+            self.positive(&format!("{path}[{i}]"), v);
+        }
+    }
+
+    /// Compiles an expression of SPEC 5.1 over the variables `allowed` (name, slot of the
+    /// environment); `rule` says which variables may be used when another one is.
+    pub(super) fn expression(
+        &mut self,
+        path: &str,
+        text: &str,
+        allowed: &[(&str, usize)],
+        rule: &str,
+        limits: &Limits,
+    ) -> Option<Expression> {
+        if text.chars().count() > limits.max_expression_len {
+            self.over_limit(
+                path,
+                format!(
+                    "expression length limit: at most {} characters (got {})",
+                    limits.max_expression_len,
+                    text.chars().count()
+                ),
+            );
+            return None;
+        }
+        match Expression::compile(text, allowed) {
+            Ok(e) => Some(e),
+            Err(ExprError::UnknownVariable(v)) => {
+                self.fail(path, format!("uses `{v}`; {rule}"));
+                None
+            }
+            Err(e) => {
+                self.fail(path, e.to_string());
+                None
+            }
+        }
+    }
+}

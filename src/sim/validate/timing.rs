@@ -1,0 +1,112 @@
+//! Checks of how a run is stepped and repeated: the noise intensity (SPEC 2.1), the time
+//! grid t_k = k dt with its samples and x(0) (SPEC 2.5), and the ensemble (SPEC 5.5).
+
+use crate::sim::spec::{EnsembleInput, NoiseInput, SimInput};
+
+use super::{short, Checker, Limits};
+
+/// The step counts that time stepping compiled: zero steps and every step when t_end, dt
+/// or sample_dt are unusable (a problem is reported then).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Stepping {
+    /// N = round(t_end / dt).
+    pub(super) steps: u64,
+    /// Record a sample every this many steps, round(sample_dt / dt).
+    pub(super) sample_every: u64,
+}
+
+/// Checks the noise: the Brownian increments are scaled by an intensity >= 0.
+pub(super) fn check_noise(input: &NoiseInput, c: &mut Checker) {
+    c.non_negative("noise.intensity", input.intensity);
+}
+
+/// Checks t_end, dt, sample_dt (a whole multiple of dt), the settling band and x(0), and
+/// the step and sample limits (SPEC 2.5, 2.7).
+pub(super) fn check_stepping(
+    input: &SimInput,
+    n: usize,
+    limits: &Limits,
+    c: &mut Checker,
+) -> Stepping {
+    let s = input;
+    c.positive("sim.t_end", s.t_end);
+    c.positive("sim.dt", s.dt);
+    c.positive("sim.settling_band", s.settling_band);
+    let mut steps = 0u64;
+    let mut sample_every = 1u64;
+    if s.t_end.is_finite() && s.dt.is_finite() && s.t_end > 0.0 && s.dt > 0.0 {
+        let ratio = s.t_end / s.dt;
+        if s.dt > s.t_end {
+            c.fail(
+                "sim.dt",
+                format!("must be <= t_end = {} (got {})", s.t_end, s.dt),
+            );
+        } else if ratio > limits.max_steps as f64 {
+            c.over_limit(
+                "sim.dt",
+                format!(
+                    "step limit: at most {} steps per run (t_end / dt = {ratio:.0})",
+                    limits.max_steps
+                ),
+            );
+        } else {
+            steps = ratio.round() as u64;
+        }
+        if c.finite("sim.sample_dt", s.sample_dt) {
+            let every = s.sample_dt / s.dt;
+            if s.sample_dt <= 0.0 {
+                c.fail(
+                    "sim.sample_dt",
+                    format!("must be > 0 (got {})", s.sample_dt),
+                );
+            } else if every.round() < 1.0 || (every - every.round()).abs() > 1e-9 * every {
+                c.fail(
+                    "sim.sample_dt",
+                    format!(
+                        "must be a whole multiple of dt = {} (got {}, {} steps)",
+                        short(s.dt),
+                        short(s.sample_dt),
+                        short(every)
+                    ),
+                );
+            } else {
+                sample_every = every.round() as u64;
+                let samples = steps / sample_every + 1;
+                if steps > 0 && samples > limits.max_samples {
+                    c.over_limit(
+                        "sim.sample_dt",
+                        format!(
+                            "sample limit: at most {} samples per run (got {samples})",
+                            limits.max_samples
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    if c.length("sim.x0", &s.x0, n) {
+        c.each_finite("sim.x0", &s.x0);
+    }
+    Stepping {
+        steps,
+        sample_every,
+    }
+}
+
+/// Checks the ensemble size: at least one run, at most the service limit. The variants of
+/// a comparison are checked as whole specs, by [`super::variants::check_variants`].
+pub(super) fn check_ensemble(input: Option<&EnsembleInput>, limits: &Limits, c: &mut Checker) {
+    if let Some(e) = input {
+        if e.runs == 0 {
+            c.fail("ensemble.runs", "must be >= 1");
+        } else if e.runs > limits.max_runs {
+            c.over_limit(
+                "ensemble.runs",
+                format!(
+                    "ensemble limit: at most {} runs (got {})",
+                    limits.max_runs, e.runs
+                ),
+            );
+        }
+    }
+}
