@@ -160,14 +160,14 @@ pub struct Summary {
 }
 
 /// The trajectory column names of SPEC 5.2 for a plant of order n:
-/// t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u, and V, the
-/// barrier Lyapunov function of SPEC 6.4.
+/// t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, V (the barrier Lyapunov
+/// function of SPEC 6.4), v, rho, u; u stays last.
 pub fn column_names(n: usize) -> Vec<String> {
     let mut names = vec!["t".to_string(), "yd".to_string()];
     names.extend((1..=n).map(|i| format!("x{i}")));
     names.extend((1..=n).map(|i| format!("z{i}")));
     names.extend((1..n).map(|i| format!("alpha{i}")));
     names.extend((1..=n).map(|i| format!("theta{i}")));
-    names.extend(["v", "rho", "u", "V"].map(String::from));
+    names.extend(["V", "v", "rho", "u"].map(String::from));
     names
 }

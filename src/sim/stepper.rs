@@ -227,10 +227,10 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             at += n - 1;
             sample[at..at + n].copy_from_slice(&theta);
             at += n;
-            sample[at] = out.v;
-            sample[at + 1] = rho;
-            sample[at + 2] = u;
-            sample[at + 3] = out.blf;
+            sample[at] = out.blf;
+            sample[at + 1] = out.v;
+            sample[at + 2] = rho;
+            sample[at + 3] = u;
             metrics.sample(x[0] - yd, u);
             if observer.sample(&sample) == Flow::Stop {
                 status = Status::Cancelled;
