@@ -715,3 +715,349 @@ fn numbers_in_messages_are_short() {
     );
     assert!(reason.len() < 120, "{reason}");
 }
+
+/// Mean absolute error at T = 1 of `scheme` on geometric Brownian motion
+/// dX = mu X dt + s X dW, X(0) = 1, exact X(T) = exp((mu - s^2/2) T + s W(T)), at
+/// dt = H / 2^level for each level, every level on the same Brownian paths: the control
+/// period H fixes the path intervals, and the levels bisect them (SPEC 6.1). The second
+/// channel (drift 0, diffusion 1) integrates W exactly, so each run carries its W(T).
+fn gbm_errors(scheme: &str, levels: std::ops::RangeInclusive<u32>, paths: u64) -> Vec<f64> {
+    let (mu, s) = (1.5, 1.0);
+    let coarse = 0.125;
+    levels
+        .map(|level| {
+            let dt = coarse / f64::from(1u32 << level);
+            let mut document = open_loop(
+                &[&format!("{mu}*x1"), "0"],
+                &[&format!("{s}*x1"), "1"],
+                1.0,
+                dt,
+            );
+            document["sim"]["x0"] = json!([1.0, 0.0]);
+            document["sim"]["control_dt"] = json!(coarse);
+            document["sim"]["scheme"] = json!(scheme);
+            let mut total = 0.0;
+            for seed in 0..paths {
+                document["noise"]["seed"] = json!(seed);
+                let (outcome, recorder) = run(&document);
+                assert_eq!(outcome.status, Status::Completed);
+                let x1 = *recorder.columns[2].last().unwrap();
+                let w = *recorder.columns[3].last().unwrap();
+                let exact = ((mu - s * s / 2.0) + s * w).exp();
+                total += (x1 - exact).abs();
+            }
+            total / paths as f64
+        })
+        .collect()
+}
+
+/// Least-squares slope of log2(error) against -log2(dt): the observed order.
+fn observed_order(errors: &[f64]) -> f64 {
+    let points: Vec<(f64, f64)> = errors
+        .iter()
+        .enumerate()
+        .map(|(level, e)| (level as f64, -e.log2()))
+        .collect();
+    let count = points.len() as f64;
+    let mean_x = points.iter().map(|p| p.0).sum::<f64>() / count;
+    let mean_y = points.iter().map(|p| p.1).sum::<f64>() / count;
+    points
+        .iter()
+        .map(|p| (p.0 - mean_x) * (p.1 - mean_y))
+        .sum::<f64>()
+        / points.iter().map(|p| (p.0 - mean_x).powi(2)).sum::<f64>()
+}
+
+/// On one Brownian path per seed at every step size, Milstein's strong error falls like dt
+/// (order 1) and Euler–Maruyama's like dt^0.5 (SPEC 6.2); both converge to the exact
+/// solution of the same path, which only holds if the levels share the path.
+#[test]
+fn milstein_has_strong_order_one_and_euler_maruyama_one_half_on_one_path() {
+    let levels = 2..=6;
+    let milstein = gbm_errors("milstein", levels.clone(), 300);
+    let euler = gbm_errors("euler_maruyama", levels, 300);
+    let (p_milstein, p_euler) = (observed_order(&milstein), observed_order(&euler));
+    assert!(
+        (p_milstein - 1.0).abs() < 0.15,
+        "Milstein order {p_milstein}: {milstein:?}"
+    );
+    assert!(
+        (p_euler - 0.5).abs() < 0.15,
+        "Euler–Maruyama order {p_euler}: {euler:?}"
+    );
+    // Error ratios between consecutive step sizes: 2 and sqrt(2).
+    for pair in milstein.windows(2) {
+        let ratio = pair[0] / pair[1];
+        assert!(
+            (1.6..2.5).contains(&ratio),
+            "Milstein ratio {ratio}: {milstein:?}"
+        );
+    }
+    assert!(milstein.last() < euler.last());
+}
+
+/// The classical Runge–Kutta scheme has order 4 on a smooth deterministic plant: the
+/// harmonic oscillator x1' = x2, x2' = -x1 from (1, 1), exactly x1(t) = cos t + sin t.
+#[test]
+fn rk4_has_order_four_on_a_smooth_plant() {
+    let errors: Vec<f64> = [0.1, 0.05, 0.025, 0.0125]
+        .iter()
+        .map(|&dt| {
+            let mut document = open_loop(&["x2", "-x1"], &["0", "0"], 2.0, dt);
+            document["noise"]["intensity"] = json!(0.0);
+            document["sim"]["scheme"] = json!("rk4");
+            let (outcome, recorder) = run(&document);
+            assert_eq!(outcome.status, Status::Completed);
+            let x1 = *recorder.columns[2].last().unwrap();
+            (x1 - (2f64.cos() + 2f64.sin())).abs()
+        })
+        .collect();
+    let order = observed_order(&errors);
+    assert!((order - 4.0).abs() < 0.2, "order {order}: {errors:?}");
+    // Euler–Maruyama on the same plant is first order, for contrast.
+    let mut document = open_loop(&["x2", "-x1"], &["0", "0"], 2.0, 0.0125);
+    document["noise"]["intensity"] = json!(0.0);
+    let (_, recorder) = run(&document);
+    let euler = (*recorder.columns[2].last().unwrap() - (2f64.cos() + 2f64.sin())).abs();
+    assert!(euler > 1e3 * errors[3]);
+}
+
+/// The continuous-time controller (control_dt = 0) under rk4 at dt = 5e-3 on noise-free
+/// Example 1 lands within 1e-3 (relative) of the limits of SPEC 6.2, output index 12.96043
+/// and control effort 6425.40, found independently by extrapolating Euler–Maruyama runs
+/// at dt = 1e-5 and 5e-6. Euler–Maruyama at dt = 1e-3 overstates both by more than 5 %.
+#[test]
+fn continuous_time_rk4_reaches_the_noise_free_limits() {
+    let mut document = preset_document("example1");
+    document["noise"]["intensity"] = json!(0.0);
+    document["sim"]["control_dt"] = json!(0.0);
+    document["sim"]["scheme"] = json!("rk4");
+    document["sim"]["dt"] = json!(0.005);
+    let (outcome, _) = run(&document);
+    assert_eq!(outcome.status, Status::Completed);
+    let s = &outcome.summary;
+    assert!(
+        (s.output_index / 12.96043 - 1.0).abs() < 1e-3,
+        "{}",
+        s.output_index
+    );
+    assert!(
+        (s.control_effort_index / 6425.40 - 1.0).abs() < 1e-3,
+        "{}",
+        s.control_effort_index
+    );
+    let mut v1 = preset_document("example1");
+    v1["noise"]["intensity"] = json!(0.0);
+    let (coarse, _) = run(&v1);
+    assert!(coarse.summary.output_index > 1.05 * 12.96043);
+    assert!(coarse.summary.control_effort_index > 1.05 * 6425.40);
+}
+
+/// control_dt = dt is the v1 loop exactly, and so is the continuous-time controller under
+/// Euler–Maruyama at level 0: the same samples, bit for bit.
+#[test]
+fn control_dt_equal_to_dt_and_continuous_euler_are_the_v1_loop() {
+    let document = preset_document("example1");
+    let (base, v1) = run(&document);
+    for control_dt in [json!(0.001), json!(0.0)] {
+        let mut other = document.clone();
+        other["sim"]["control_dt"] = control_dt;
+        let (outcome, recorder) = run(&other);
+        assert_eq!(recorder.columns, v1.columns);
+        assert_eq!(outcome.summary.output_index, base.summary.output_index);
+    }
+}
+
+/// Under a sampled-data controller v, rho, z and theta' are held over each control period
+/// while u follows t and x through the fault model (SPEC 6.1).
+#[test]
+fn sampled_data_controller_holds_v_between_control_instants() {
+    let mut document = preset_document("example1");
+    document["sim"]["t_end"] = json!(12.0);
+    document["sim"]["dt"] = json!(0.00025);
+    document["sim"]["sample_dt"] = json!(0.00025);
+    document["sim"]["control_dt"] = json!(0.001);
+    let spec = build(&document).unwrap();
+    let names = column_names(2);
+    let (_, recorder) = run(&document);
+    let col = |name: &str| &recorder.columns[names.iter().position(|n| n == name).unwrap()];
+    let (v, u, z2, t) = (col("v"), col("u"), col("z2"), col("t"));
+    assert_eq!(
+        spec.numerics.control,
+        numerics::Control::Sampled { every: 4 }
+    );
+    let mut u_moves = 0;
+    for k in 0..v.len() - 1 {
+        if (k + 1) % 4 != 0 {
+            assert_eq!(v[k], v[k + 1], "v moved inside a period at t = {}", t[k]);
+            assert_eq!(z2[k], z2[k + 1]);
+            if t[k] > 10.0 && u[k] != u[k + 1] {
+                u_moves += 1;
+            }
+        }
+    }
+    assert!(
+        u_moves > 1000,
+        "u is re-evaluated at every step after the fault: {u_moves}"
+    );
+}
+
+/// A run at dt/2 refines the run at dt on the same Brownian path: for dX = dW the state
+/// at every control instant is the same path value W(t_j) at every level (to rounding).
+#[test]
+fn finer_steps_refine_the_same_brownian_path() {
+    let paths: Vec<Vec<f64>> = [0.01, 0.005, 0.0025, 0.000625]
+        .iter()
+        .map(|&dt| {
+            let mut document = open_loop(&["0"], &["1"], 1.0, dt);
+            document["sim"]["control_dt"] = json!(0.01);
+            document["sim"]["sample_dt"] = json!(0.01);
+            let (_, recorder) = run(&document);
+            recorder.columns[2].clone()
+        })
+        .collect();
+    for path in &paths[1..] {
+        assert_eq!(path.len(), paths[0].len());
+        for (a, b) in path.iter().zip(&paths[0]) {
+            assert!((a - b).abs() < 1e-13, "{a} vs {b}");
+        }
+    }
+    // And the path is a Brownian one: W(1) - 1 is not zero.
+    assert!((paths[0].last().unwrap() - 1.0).abs() > 1e-6);
+}
+
+/// The numerical fields are checked with their paths (SPEC 6.1–6.3).
+#[test]
+fn numerics_rules_are_checked_with_their_paths() {
+    let mut base = preset_document("example1");
+    base["sim"]["control_dt"] = json!(0.001);
+    base["sim"]["settling_dwell"] = json!(5.0);
+    base["convergence"] = Value::Null;
+    let reason = rejected_at(
+        &with(&base, "/sim/control_dt", json!(0.003)),
+        "sim.control_dt",
+    );
+    assert!(reason.contains("power of two"), "{reason}");
+    assert!(
+        reason.contains("0.0015") && reason.contains("0.00075"),
+        "{reason}"
+    );
+    let reason = rejected_at(
+        &with(&base, "/sim/control_dt", json!(0.0005)),
+        "sim.control_dt",
+    );
+    assert!(reason.contains("power of two"), "{reason}");
+    rejected_at(
+        &with(&base, "/sim/control_dt", json!(-1.0)),
+        "sim.control_dt",
+    );
+    let independent = with(&base, "/noise/channels", json!("independent"));
+    let reason = rejected_at(
+        &with(&independent, "/sim/scheme", json!("milstein")),
+        "sim.scheme",
+    );
+    assert!(reason.contains("Levy areas"), "{reason}");
+    for levels in [0, 9] {
+        rejected_at(
+            &with(&base, "/convergence", json!({"levels": levels})),
+            "convergence.levels",
+        );
+    }
+    let mut long = with(&base, "/sim/dt", json!(1e-5));
+    long["sim"]["control_dt"] = json!(1e-5);
+    let reason = rejected_at(
+        &with(&long, "/convergence", json!({"levels": 5})),
+        "convergence.levels",
+    );
+    assert!(reason.contains("step limit"), "{reason}");
+    let reason = rejected_at(
+        &with(&base, "/controller/beta", json!(0.7)),
+        "controller.beta",
+    );
+    assert!(reason.contains("3/4"), "{reason}");
+    rejected_at(
+        &with(&base, "/sim/settling_dwell", json!(60.0)),
+        "sim.settling_dwell",
+    );
+    // Milstein on a custom plant whose diffusion has no symbolic derivative.
+    let mut custom = open_loop(&["0"], &["abs(x1)"], 1.0, 0.01);
+    custom["sim"]["scheme"] = json!("milstein");
+    rejected_at(&custom, "plant.diffusion[0]");
+    // Accepted: a power of two, the continuous-time controller, Milstein on shared noise.
+    for (pointer, value) in [
+        ("/sim/control_dt", json!(0.008)),
+        ("/sim/control_dt", json!(0.0)),
+        ("/sim/scheme", json!("milstein")),
+        ("/sim/scheme", json!("rk4")),
+        ("/convergence", json!({"levels": 3})),
+    ] {
+        assert!(build(&with(&base, pointer, value)).is_ok(), "{pointer}");
+    }
+}
+
+/// The diagnostics of SPEC 6.4 on Example 1: V is the barrier function of the sampled z,
+/// its maximum is the summary's max_blf; d f2/d u = 3 + 2u cos(u^2) turns negative after the
+/// fault and is warned about; max |alpha1| exceeds A2 = kc2 - kb2 = 0.26 and is warned about;
+/// a run that is still leaving the band near t_end has not settled.
+#[test]
+fn diagnostics_of_the_theorem_conditions() {
+    let document = preset_document("example1");
+    let (outcome, recorder) = run(&document);
+    let names = column_names(2);
+    let col = |name: &str| &recorder.columns[names.iter().position(|n| n == name).unwrap()];
+    let (z1, z2, big_v, u) = (col("z1"), col("z2"), col("V"), col("u"));
+    let blf = |z: f64, kb: f64| 0.25 * (kb.powi(4) / (kb.powi(4) - z.powi(4))).ln();
+    // V comes from the ln D the law computes anyway, so it is exact to an absolute
+    // rounding of a few ulp of ln kb^4, not relative to a tiny V.
+    for k in (0..z1.len()).step_by(97) {
+        let expected = blf(z1[k], 1.1) + blf(z2[k], 1.74);
+        assert!(
+            (big_v[k] - expected).abs() <= 1e-14,
+            "{k}: {} vs {expected}",
+            big_v[k]
+        );
+    }
+    let s = &outcome.summary;
+    let sampled_max = big_v.iter().fold(0.0f64, |m, v| m.max(*v));
+    assert!(s.max_blf >= sampled_max && s.max_blf > 0.0);
+    let gain = s.min_control_gain.unwrap();
+    let least_sampled = u
+        .iter()
+        .map(|u| 3.0 + 2.0 * u * (u * u).cos())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        gain <= least_sampled && gain < 0.0,
+        "{gain} {least_sampled}"
+    );
+    assert!(
+        s.min_control_gain_time.unwrap() >= 10.0,
+        "negative only after the fault"
+    );
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.path == "plant" && w.message.contains("Assumption 1")));
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.path == "controller.kb[1]" && w.message.contains("A2")));
+    assert!(s.max_abs_alpha[0] > 0.26);
+    assert!(!s.settled);
+    assert_eq!(s.settling_time, None);
+}
+
+/// Settling needs the dwell: a decay that enters the band at 2.99 s settles when the run
+/// lasts long enough after it, and not when it ends just after.
+#[test]
+fn settling_time_needs_the_dwell() {
+    let mut document = open_loop(&["-x1"], &["1"], 5.0, 0.01);
+    document["noise"]["intensity"] = json!(0.0);
+    document["sim"]["settling_dwell"] = json!(2.0);
+    let (outcome, _) = run(&document);
+    assert!(outcome.summary.settled);
+    assert!((outcome.summary.settling_time.unwrap() - 2.99).abs() < 1e-9);
+    document["sim"]["settling_dwell"] = json!(2.5);
+    let (outcome, _) = run(&document);
+    assert!(!outcome.summary.settled);
+    assert_eq!(outcome.summary.settling_time, None);
+}
