@@ -34,6 +34,44 @@ pub enum Command {
     },
     /// Print the OpenAPI description of the HTTP API as YAML (`api/openapi.yaml`).
     Openapi,
+    /// Run a convergence study (SPEC 6.3): the spec at dt, dt/2, ..., dt/2^L on the same
+    /// Brownian paths; prints observed orders, Richardson limits and the error at dt.
+    Converge(ConvergeArgs),
+}
+
+/// Output formats of `converge`.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ConvergeFormat {
+    /// The convergence object of SPEC 6.3 as one JSON line.
+    Summary,
+    /// Status, the convergence object and the resolved spec, pretty-printed.
+    Json,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ConvergeArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Halvings of dt (1..8); default: the spec's `convergence.levels`, else 3.
+    #[arg(long)]
+    pub levels: Option<u32>,
+    /// What to print.
+    #[arg(long, value_enum, default_value = "summary")]
+    pub format: ConvergeFormat,
+}
+
+/// Where a spec comes from: a preset or a file, with `--set` overrides.
+#[derive(Debug, clap::Args)]
+pub struct InputArgs {
+    /// Start from a preset (see `backstep presets`).
+    #[arg(long, conflicts_with = "spec", required_unless_present = "spec")]
+    pub preset: Option<String>,
+    /// Read the spec (or a {"preset", "overrides"} job) from a JSON file; `-` reads stdin.
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Override one field: PATH=JSON, PATH dotted with array indexes (controller.lambda.1=8).
+    #[arg(long = "set", value_name = "PATH=JSON")]
+    pub set: Vec<String>,
 }
 
 /// Output formats of `simulate`.
@@ -78,6 +116,7 @@ pub fn run(cli: Cli) -> i32 {
             print!("{}", crate::http::openapi_yaml());
             0
         }
+        Some(Command::Converge(args)) => converge(args),
     }
 }
 
@@ -213,5 +252,61 @@ fn simulate_ensemble(spec: &sim::Spec, format: Format) -> i32 {
             return 1;
         }
     }
+    0
+}
+
+/// `backstep converge`: a convergence study on this machine's threads.
+fn converge(args: ConvergeArgs) -> i32 {
+    let simulate_args = SimulateArgs {
+        preset: args.input.preset.clone(),
+        spec: args.input.spec.clone(),
+        set: args.input.set.clone(),
+        format: Format::Summary,
+    };
+    let checked = document(&simulate_args).and_then(|mut document| {
+        let levels = match (args.levels, document.pointer("/convergence/levels")) {
+            (Some(levels), _) => levels,
+            (None, Some(levels)) => levels
+                .as_u64()
+                .map_or(u32::MAX, |l| l.min(u32::MAX as u64) as u32),
+            (None, None) => 3,
+        };
+        document["convergence"] = serde_json::json!({ "levels": levels });
+        let input = sim::parse_document(&document).map_err(render_problems)?;
+        sim::validate(input, &Limits::default()).map_err(render_problems)
+    });
+    let spec = match checked {
+        Ok(spec) => spec,
+        Err(message) => {
+            eprintln!("backstep: {message}");
+            return EXIT_REJECTED;
+        }
+    };
+    for warning in &spec.warnings {
+        eprintln!("backstep: warning: {}: {}", warning.path, warning.message);
+    }
+    let levels = spec.numerics.convergence_levels.expect("validated levels");
+    let threads = std::env::var("BACKSTEP_THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    let report =
+        crate::study::convergence::run_convergence(&spec, levels, threads, &cancel, &|_, _| {});
+    let Some(convergence) = report.convergence else {
+        eprintln!("backstep: the study was cancelled");
+        return 1;
+    };
+    let mut out = std::io::stdout().lock();
+    let text = match args.format {
+        ConvergeFormat::Summary => serde_json::to_string(&convergence).expect("json"),
+        ConvergeFormat::Json => serde_json::to_string_pretty(&serde_json::json!({
+            "status": report.status,
+            "convergence": convergence,
+            "spec": spec.input,
+        }))
+        .expect("json"),
+    };
+    let _ = writeln!(out, "{text}");
     0
 }

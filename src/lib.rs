@@ -9,3 +9,4 @@ pub mod http;
 pub mod jobs;
 pub mod report;
 pub mod sim;
+pub mod study;

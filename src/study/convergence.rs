@@ -1,0 +1,295 @@
+//! Convergence studies in the step size (SPEC 6.3): the spec at dt, dt/2, ..., dt/2^L with
+//! the same control period and the same Brownian paths (and, with an ensemble, the same
+//! members), reduced to observed orders, Richardson extrapolations and the discretisation
+//! error of the spec's own dt.
+//!
+//! What this module decides where SPEC 6.3 is silent:
+//! - The metrics of a level are means over the members (every member counts, as in an
+//!   ensemble); `completed` says how many ran to t_end at that level.
+//! - The observed order of a metric comes from its three finest levels,
+//!   p = log2(|M_{L-2} - M_{L-1}| / |M_{L-1} - M_L|). When it cannot be observed (two
+//!   levels only, a difference of zero, or p not positive and finite) the finest value
+//!   stands in for the limit, and `extrapolation` says `finest` instead of `richardson`.
+//! - The strong error of a level is the RMS over the members that completed at both that
+//!   level and the finest of the Euclidean distance between their final states.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::sim::{self, Spec, Status, Summary};
+
+/// The metrics a convergence study follows, by their summary names.
+pub const CONVERGENCE_METRICS: [(&str, fn(&Summary) -> f64); 5] = [
+    ("output_index", |s| s.output_index),
+    ("control_effort_index", |s| s.control_effort_index),
+    ("ise", |s| s.ise),
+    ("iae", |s| s.iae),
+    ("max_blf", |s| s.max_blf),
+];
+
+/// One step size of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ConvergenceLevel {
+    /// Integration step [s] of this level: the spec's dt / 2^level.
+    pub dt: f64,
+    /// Integration steps of a full run at this level.
+    pub steps: u64,
+    /// Mean of each metric over the members at this level.
+    pub metrics: BTreeMap<String, f64>,
+    /// RMS over members of |x(t_end) - x_finest(t_end)|; null at the finest level (or when
+    /// no member completed at both levels).
+    pub strong_error: Option<f64>,
+    /// Members that ran to t_end at this level.
+    pub completed: usize,
+}
+
+/// How a metric's limit as dt -> 0 was estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Extrapolation {
+    /// Richardson extrapolation with the observed order.
+    Richardson,
+    /// The finest level's value (the order could not be observed).
+    Finest,
+}
+
+/// The result of a convergence study (SPEC 6.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Convergence {
+    /// The levels from the spec's dt (level 0) to the finest.
+    pub levels: Vec<ConvergenceLevel>,
+    /// Members run at every level (1 without an ensemble).
+    pub members: usize,
+    /// Observed order of each metric from the three finest levels (null when it cannot be
+    /// observed).
+    pub observed_order: BTreeMap<String, Option<f64>>,
+    /// The estimated limit of each metric as dt -> 0.
+    pub extrapolated: BTreeMap<String, f64>,
+    /// How each limit was estimated.
+    pub extrapolation: BTreeMap<String, Extrapolation>,
+    /// |value at the spec's dt - extrapolated| / |extrapolated| for each metric: the
+    /// relative discretisation error of the spec's own dt.
+    pub error_estimate: BTreeMap<String, f64>,
+}
+
+impl Convergence {
+    /// The relative discretisation error of `metric` at the spec's dt, if it was followed.
+    pub fn error_of(&self, metric: &str) -> Option<f64> {
+        self.error_estimate.get(metric).copied()
+    }
+}
+
+/// What one member produced at one level.
+#[derive(Debug, Clone)]
+struct Run {
+    summary: Summary,
+    status: Status,
+    final_state: Vec<f64>,
+}
+
+/// The end of a study: `completed`, or `cancelled` with no result.
+#[derive(Debug, Clone)]
+pub struct ConvergenceReport {
+    pub status: Status,
+    pub convergence: Option<Convergence>,
+}
+
+/// Runs the convergence study of `spec` (its `convergence.levels`, or `levels` when given)
+/// on `threads` threads. `progress(done, total)` is told of every member-level run that
+/// finishes; setting `cancel` stops the study (its result is then `cancelled`, without
+/// statistics: a partial study has no finest level to compare with).
+pub fn run_convergence(
+    spec: &Spec,
+    levels: u32,
+    threads: usize,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> ConvergenceReport {
+    let members = spec.input.ensemble.as_ref().map_or(1, |e| e.runs);
+    let specs: Vec<Spec> = (0..=levels).map(|level| spec.at_level(level)).collect();
+    let total = members * specs.len();
+    let seeds: Vec<u64> = (0..members)
+        .map(|k| match &spec.input.ensemble {
+            Some(e) => sim::member_seed(e.seed, k as u64),
+            None => spec.seed,
+        })
+        .collect();
+    // Work items: (member, level), finest levels first so long runs start early.
+    let items: Vec<(usize, usize)> = (0..specs.len())
+        .rev()
+        .flat_map(|level| (0..members).map(move |member| (member, level)))
+        .collect();
+    let results: Mutex<Vec<Option<Run>>> = Mutex::new(vec![None; total]);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, total.max(1)) {
+            scope.spawn(|| loop {
+                if cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                let at = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&(member, level)) = items.get(at) else {
+                    return;
+                };
+                let alone = specs[level].with_seed(seeds[member]);
+                let mut stop = |_: &[f64]| {
+                    if cancel.load(Ordering::Relaxed) {
+                        sim::Flow::Stop
+                    } else {
+                        sim::Flow::Continue
+                    }
+                };
+                let outcome = sim::simulate(&alone, &mut stop);
+                let run = Run {
+                    status: outcome.status,
+                    summary: outcome.summary,
+                    final_state: outcome.final_state,
+                };
+                results.lock().expect("results")[level * members + member] = Some(run);
+                let count = done.fetch_add(1, Ordering::Relaxed) + 1;
+                progress(count, total);
+            });
+        }
+    });
+    if cancel.load(Ordering::Relaxed) {
+        return ConvergenceReport {
+            status: Status::Cancelled,
+            convergence: None,
+        };
+    }
+    let results = results.into_inner().expect("results");
+    let runs: Vec<Vec<Run>> = (0..specs.len())
+        .map(|level| {
+            (0..members)
+                .map(|member| {
+                    results[level * members + member]
+                        .clone()
+                        .expect("every run")
+                })
+                .collect()
+        })
+        .collect();
+    ConvergenceReport {
+        status: Status::Completed,
+        convergence: Some(reduce(&specs, &runs)),
+    }
+}
+
+/// Reduces the runs of every level (`runs[level][member]`) to the study's result.
+fn reduce(specs: &[Spec], runs: &[Vec<Run>]) -> Convergence {
+    let finest = runs.len() - 1;
+    let members = runs[0].len();
+    let levels: Vec<ConvergenceLevel> = runs
+        .iter()
+        .zip(specs)
+        .enumerate()
+        .map(|(level, (level_runs, spec))| {
+            let metrics = CONVERGENCE_METRICS
+                .iter()
+                .map(|(name, read)| {
+                    let mean =
+                        level_runs.iter().map(|r| read(&r.summary)).sum::<f64>() / members as f64;
+                    (name.to_string(), mean)
+                })
+                .collect();
+            let strong_error = (level != finest)
+                .then(|| {
+                    let squares: Vec<f64> = level_runs
+                        .iter()
+                        .zip(&runs[finest])
+                        .filter(|(a, b)| {
+                            a.status == Status::Completed && b.status == Status::Completed
+                        })
+                        .map(|(a, b)| {
+                            a.final_state
+                                .iter()
+                                .zip(&b.final_state)
+                                .map(|(p, q)| (p - q) * (p - q))
+                                .sum::<f64>()
+                        })
+                        .collect();
+                    (!squares.is_empty())
+                        .then(|| (squares.iter().sum::<f64>() / squares.len() as f64).sqrt())
+                })
+                .flatten();
+            ConvergenceLevel {
+                dt: spec.dt,
+                steps: spec.steps,
+                metrics,
+                strong_error,
+                completed: level_runs
+                    .iter()
+                    .filter(|r| r.status == Status::Completed)
+                    .count(),
+            }
+        })
+        .collect();
+    let mut observed_order = BTreeMap::new();
+    let mut extrapolated = BTreeMap::new();
+    let mut extrapolation = BTreeMap::new();
+    let mut error_estimate = BTreeMap::new();
+    for (name, _) in CONVERGENCE_METRICS {
+        let values: Vec<f64> = levels.iter().map(|l| l.metrics[name]).collect();
+        let (order, limit, how) = extrapolate(&values);
+        let error = ((values[0] - limit) / limit).abs();
+        observed_order.insert(name.to_string(), order);
+        extrapolated.insert(name.to_string(), limit);
+        extrapolation.insert(name.to_string(), how);
+        error_estimate.insert(name.to_string(), error);
+    }
+    Convergence {
+        levels,
+        members,
+        observed_order,
+        extrapolated,
+        extrapolation,
+        error_estimate,
+    }
+}
+
+/// The observed order from the three finest values (each level halves dt) and the
+/// Richardson extrapolation M_L + (M_L - M_{L-1}) / (2^p - 1); the finest value when the
+/// order cannot be observed.
+pub fn extrapolate(values: &[f64]) -> (Option<f64>, f64, Extrapolation) {
+    let last = values.len() - 1;
+    let finest = values[last];
+    if values.len() < 3 {
+        return (None, finest, Extrapolation::Finest);
+    }
+    let (a, b, c) = (values[last - 2], values[last - 1], values[last]);
+    let order = ((a - b) / (b - c)).abs().log2();
+    if !(order.is_finite() && order > 0.0) || (a - b) * (b - c) < 0.0 {
+        return (None, finest, Extrapolation::Finest);
+    }
+    let limit = c + (c - b) / (2f64.powf(order) - 1.0);
+    (Some(order), limit, Extrapolation::Richardson)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On M(h) = M* + C h^p the observed order is p and Richardson recovers M* exactly (to
+    /// rounding), for several p; non-monotone or two-level data fall back to the finest.
+    #[test]
+    fn richardson_recovers_a_power_law_limit() {
+        for p in [0.5, 1.0, 2.0, 4.0] {
+            let values: Vec<f64> = (0..5)
+                .map(|level| 3.0 + 0.7 * (0.1 / f64::from(1 << level)).powf(p))
+                .collect();
+            let (order, limit, how) = extrapolate(&values);
+            assert_eq!(how, Extrapolation::Richardson);
+            assert!((order.unwrap() - p).abs() < 1e-9, "{order:?} vs {p}");
+            assert!((limit - 3.0).abs() < 1e-12, "{limit}");
+        }
+        let (order, limit, how) = extrapolate(&[1.0, 2.0, 1.5]);
+        assert_eq!((order, limit, how), (None, 1.5, Extrapolation::Finest));
+        let (order, _, how) = extrapolate(&[1.0, 1.2]);
+        assert_eq!((order, how), (None, Extrapolation::Finest));
+    }
+}
