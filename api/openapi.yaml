@@ -434,6 +434,20 @@ components:
             format: double
           description: Initial adaptive parameters theta_i(0) (default 0).
       additionalProperties: false
+    ConvergenceInput:
+      type: object
+      description: A convergence study in the step size (SPEC 6.3).
+      required:
+      - levels
+      properties:
+        levels:
+          type: integer
+          format: int32
+          description: |-
+            Halvings L of dt, 1..8: the study runs L + 1 step sizes with the same control_dt
+            and the same Brownian paths.
+          minimum: 0
+      additionalProperties: false
     EndedAt:
       type: object
       description: Where and why a run ended before t_end.
@@ -1048,16 +1062,28 @@ components:
       description: The stepping scheme.
       enum:
       - euler_maruyama
+      - milstein
+      - rk4
     SimInput:
       type: object
       description: Time stepping (SPEC 2.5).
       required:
       - x0
       properties:
+        control_dt:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            Control period [s] of the sampled-data controller (SPEC 6.1): v, rho and the
+            adaptive rates are computed at multiples of it and held in between. It must be dt
+            times a power of two (1, 2, 4, ...); 0 makes the controller continuous-time (part of
+            the right-hand side at every step and stage). Default: dt.
         dt:
           type: number
           format: double
-          description: Step dt [s].
+          description: Integration step dt [s].
         on_state_violation:
           $ref: '#/components/schemas/OnStateViolation'
           description: 'What a state-constraint violation |x_i| >= kc_i does: `record` it or `stop` the run.'
@@ -1072,6 +1098,14 @@ components:
           type: number
           format: double
           description: Band on |z1| for the settling time (default 0.05).
+        settling_dwell:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            How long [s] |z1| must stay inside the band at the end of a run for it to count as
+            settled (SPEC 6.4). Default: 10 % of t_end.
         t_end:
           type: number
           format: double
@@ -1130,6 +1164,13 @@ components:
         controller:
           $ref: '#/components/schemas/ControllerInput'
           description: Controller gains and networks, eqs. (30), (45), (65), (70).
+        convergence:
+          oneOf:
+          - $ref: '#/components/schemas/ConvergenceInput'
+            description: |-
+              A convergence study: the spec at dt, dt/2, ..., dt/2^levels on one Brownian path
+              (SPEC 6.3).
+          - type: 'null'
         ensemble:
           oneOf:
           - $ref: '#/components/schemas/EnsembleInput'
@@ -1204,6 +1245,8 @@ components:
       - min_barrier_margin
       - max_abs_alpha
       - alpha_bound
+      - settled
+      - max_blf
       - steps
       - samples
       - wall_ms
@@ -1252,12 +1295,32 @@ components:
             type: number
             format: double
           description: max |z_i| over every step, i = 1..n.
+        max_blf:
+          type: number
+          format: double
+          description: |-
+            max over control instants of the barrier Lyapunov function
+            V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
         min_barrier_margin:
           type: array
           items:
             type: number
             format: double
           description: min (kb_i - |z_i|) over every step.
+        min_control_gain:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0
+            (SPEC 6.4); null when it cannot be derived (a custom drift with abs, sign, min, max).
+        min_control_gain_time:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Time [s] of that minimum.
         output_index:
           type: number
           format: double
@@ -1267,12 +1330,17 @@ components:
           format: int64
           description: Samples recorded.
           minimum: 0
+        settled:
+          type: boolean
+          description: 'Whether the run settled: completed with |z_1| inside the band for the dwell at the end.'
         settling_time:
           type:
           - number
           - 'null'
           format: double
-          description: First time [s] after which |z_1| stays below the settling band; null if it never does.
+          description: |-
+            First time [s] after which |z_1| stays below the settling band, when it stays there
+            for at least `sim.settling_dwell` before t_end (SPEC 6.4); null otherwise.
         state_violation:
           oneOf:
           - $ref: '#/components/schemas/StateViolation'

@@ -848,6 +848,7 @@ fn continuous_time_rk4_reaches_the_noise_free_limits() {
     );
     let mut v1 = preset_document("example1");
     v1["noise"]["intensity"] = json!(0.0);
+    v1["sim"]["scheme"] = json!("euler_maruyama");
     let (coarse, _) = run(&v1);
     assert!(coarse.summary.output_index > 1.05 * 12.96043);
     assert!(coarse.summary.control_effort_index > 1.05 * 6425.40);
@@ -857,7 +858,9 @@ fn continuous_time_rk4_reaches_the_noise_free_limits() {
 /// Euler–Maruyama at level 0: the same samples, bit for bit.
 #[test]
 fn control_dt_equal_to_dt_and_continuous_euler_are_the_v1_loop() {
-    let document = preset_document("example1");
+    let mut document = preset_document("example1");
+    document["sim"]["scheme"] = json!("euler_maruyama");
+    document["sim"]["control_dt"] = Value::Null;
     let (base, v1) = run(&document);
     for control_dt in [json!(0.001), json!(0.0)] {
         let mut other = document.clone();

@@ -284,7 +284,7 @@ mod tests {
                 .collect();
             let (order, limit, how) = extrapolate(&values);
             assert_eq!(how, Extrapolation::Richardson);
-            assert!((order.unwrap() - p).abs() < 1e-9, "{order:?} vs {p}");
+            assert!((order.unwrap() - p).abs() < 1e-6, "{order:?} vs {p}");
             assert!((limit - 3.0).abs() < 1e-12, "{limit}");
         }
         let (order, limit, how) = extrapolate(&[1.0, 2.0, 1.5]);

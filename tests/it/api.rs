@@ -55,7 +55,7 @@ async fn a_job_runs_to_completion_and_its_trajectory_comes_as_json_and_csv() {
         .collect();
     assert_eq!(
         names,
-        ["t", "yd", "x1", "x2", "z1", "z2", "alpha1", "theta1", "theta2", "v", "rho", "u"]
+        ["t", "yd", "x1", "x2", "z1", "z2", "alpha1", "theta1", "theta2", "V", "v", "rho", "u"]
     );
     let t = column(&trajectory, "t");
     assert_eq!(t.len(), 5001);

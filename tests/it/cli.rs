@@ -70,14 +70,14 @@ fn csv_has_every_column_and_sample() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,yd,x1,x2,z1,z2,alpha1,theta1,theta2,v,rho,u"
+        "t,yd,x1,x2,z1,z2,alpha1,theta1,theta2,V,v,rho,u"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 501);
     for (k, row) in rows.iter().enumerate() {
-        assert_eq!(row.len(), 12);
+        assert_eq!(row.len(), 13);
         assert!((row[0] - k as f64 * 0.01).abs() < 1e-9);
         // z1 = x1 - yd and z2 = x2 - alpha1 in every row (SPEC 2.4).
         assert!((row[4] - (row[2] - row[1])).abs() < 1e-12);
