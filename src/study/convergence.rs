@@ -22,8 +22,11 @@ use utoipa::ToSchema;
 
 use crate::sim::{self, Spec, Status, Summary};
 
+/// Reads one metric from a run's summary.
+type Reader = fn(&Summary) -> f64;
+
 /// The metrics a convergence study follows, by their summary names.
-pub const CONVERGENCE_METRICS: [(&str, fn(&Summary) -> f64); 5] = [
+pub const CONVERGENCE_METRICS: [(&str, Reader); 5] = [
     ("output_index", |s| s.output_index),
     ("control_effort_index", |s| s.control_effort_index),
     ("ise", |s| s.ise),
