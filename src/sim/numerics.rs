@@ -177,6 +177,12 @@ pub fn check(
     };
 
     let mut convergence_levels = None;
+    if input.convergence.is_some() && input.compare.is_some() {
+        problems.push(Problem::new(
+            "convergence",
+            "a convergence study follows one spec: run each variant of `compare` as its own study",
+        ));
+    }
     if let Some(study) = &input.convergence {
         let levels = study.levels;
         if !(1..=MAX_CONVERGENCE_LEVELS).contains(&levels) {

@@ -1064,3 +1064,31 @@ fn settling_time_needs_the_dwell() {
     assert!(!outcome.summary.settled);
     assert_eq!(outcome.summary.settling_time, None);
 }
+
+/// The levels of a convergence study of a continuous-time controller bisect the steps of
+/// the spec's own dt (SPEC 6.1): for dX = dW the state on the level-0 grid is the same
+/// path value at every level, and the steps and sample counts scale with the level.
+#[test]
+fn convergence_levels_of_a_continuous_controller_share_the_path() {
+    let mut document = open_loop(&["0"], &["1"], 1.0, 0.01);
+    document["sim"]["control_dt"] = json!(0.0);
+    document["sim"]["sample_dt"] = json!(0.01);
+    document["convergence"] = json!({"levels": 3});
+    let spec = build(&document).unwrap();
+    let mut base = Recorder::default();
+    simulate(&spec.at_level(0), &mut base);
+    for level in 1..=3 {
+        let fine = spec.at_level(level);
+        assert_eq!(fine.steps, spec.steps << level);
+        assert_eq!(fine.dt, spec.dt / f64::from(1u32 << level));
+        let mut recorder = Recorder::default();
+        simulate(&fine, &mut recorder);
+        assert_eq!(recorder.columns[0].len(), base.columns[0].len());
+        for (a, b) in recorder.columns[2].iter().zip(&base.columns[2]) {
+            assert!((a - b).abs() < 1e-13, "level {level}: {a} vs {b}");
+        }
+    }
+    let mut compared = document.clone();
+    compared["compare"] = json!([{"name": "b", "overrides": {}}]);
+    rejected_at(&compared, "convergence");
+}

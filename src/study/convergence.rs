@@ -277,6 +277,58 @@ pub fn extrapolate(values: &[f64]) -> (Option<f64>, f64, Extrapolation) {
 mod tests {
     use super::*;
 
+    /// Euler–Maruyama on dx = -x dt from x(0) = 1 without noise: the output index is
+    /// sum_k x(t_k)^2 over samples at 0, 0.1, ..., 1, exactly sum_k exp(-0.2 k). The study
+    /// observes order 1, its Richardson limit is far closer to the exact sum than the
+    /// spec's dt is, and its error estimate is the true error at dt to within 5 %.
+    #[test]
+    fn a_study_of_exponential_decay_finds_order_one_and_the_exact_limit() {
+        let document = serde_json::json!({
+            "plant": {"model": "custom", "drift": ["-x1 + 0*u"], "diffusion": ["0"]},
+            "reference": {"sines": []},
+            "controller": {"lambda": [1.0], "sigma": [0.0], "gamma": [1.0], "kb": [1e3],
+                "networks": [{"inputs": ["x1"], "width": 1.0,
+                              "grid": {"lo": 0.0, "hi": 0.0, "per_axis": 1}}]},
+            "noise": {"intensity": 0.0},
+            "sim": {"t_end": 1.0, "dt": 0.01, "sample_dt": 0.1, "x0": [1.0],
+                    "scheme": "euler_maruyama"},
+            "convergence": {"levels": 4}
+        });
+        let input = sim::parse_document(&document).unwrap();
+        let spec = sim::validate(input, &sim::Limits::default()).unwrap();
+        let cancel = AtomicBool::new(false);
+        let seen = AtomicUsize::new(0);
+        let report = run_convergence(&spec, 4, 2, &cancel, &|_, total| {
+            assert_eq!(total, 5);
+            seen.fetch_add(1, Ordering::Relaxed);
+        });
+        assert_eq!(seen.load(Ordering::Relaxed), 5);
+        let study = report.convergence.unwrap();
+        let exact: f64 = (0..=10).map(|k| (-0.2 * k as f64).exp()).sum();
+        let order = study.observed_order["output_index"].unwrap();
+        assert!((order - 1.0).abs() < 0.05, "{order}");
+        let limit = study.extrapolated["output_index"];
+        let at_dt = study.levels[0].metrics["output_index"];
+        assert!(
+            (limit - exact).abs() < 0.02 * (at_dt - exact).abs(),
+            "{limit} vs {exact}"
+        );
+        let true_error = ((at_dt - exact) / exact).abs();
+        let estimate = study.error_of("output_index").unwrap();
+        assert!(
+            (estimate / true_error - 1.0).abs() < 0.05,
+            "{estimate} vs {true_error}"
+        );
+        assert_eq!(study.levels[4].dt, 0.01 / 16.0);
+        assert_eq!(study.levels[4].steps, 1600);
+        // Without noise every level ends at the same state to O(dt): strong errors shrink.
+        let strong: Vec<f64> = study.levels[..4]
+            .iter()
+            .map(|l| l.strong_error.unwrap())
+            .collect();
+        assert!(strong.windows(2).all(|w| w[1] < w[0]), "{strong:?}");
+    }
+
     /// On M(h) = M* + C h^p the observed order is p and Richardson recovers M* exactly (to
     /// rounding), for several p; non-monotone or two-level data fall back to the finest.
     #[test]
