@@ -184,7 +184,7 @@ paths:
           format: uuid
       responses:
         '101':
-          description: Switching to the websocket protocol; text frames of type `hello` (HelloFrame), `samples` (SamplesFrame), `ensemble_progress` (EnsembleProgressFrame) and `final` (FinalFrame)
+          description: Switching to the websocket protocol; text frames (Frame) of type `hello`, `samples`, `ensemble_progress` and `final`
         '400':
           description: Not a websocket upgrade request
           content:
@@ -369,6 +369,75 @@ components:
           $ref: '#/components/schemas/HysteresisInput'
           description: Backlash-like hysteresis (6)–(8), or none.
       additionalProperties: false
+    Band:
+      type: object
+      description: One quantity's band over the grid; NaN (null in JSON) where no member was running.
+      required:
+      - mean
+      - q05
+      - q50
+      - q95
+      properties:
+        mean:
+          type: array
+          items:
+            type:
+            - number
+            - 'null'
+            format: double
+          description: The mean over the members running at each grid sample.
+        q05:
+          type: array
+          items:
+            type:
+            - number
+            - 'null'
+            format: double
+          description: The 5% quantile.
+        q50:
+          type: array
+          items:
+            type:
+            - number
+            - 'null'
+            format: double
+          description: The median.
+        q95:
+          type: array
+          items:
+            type:
+            - number
+            - 'null'
+            format: double
+          description: The 95% quantile.
+    Bands:
+      type: object
+      description: The bands of one variant on the band grid; besides the keys listed, one band `x1` .. `xn` per state.
+      required:
+      - t
+      - members
+      - e
+      - u
+      properties:
+        e:
+          $ref: '#/components/schemas/Band'
+          description: The tracking error e = y - y_d.
+        members:
+          type: array
+          items:
+            type: integer
+          description: The members still running at each grid sample.
+        t:
+          type: array
+          items:
+            type: number
+          description: The time [s] of each grid sample.
+        u:
+          $ref: '#/components/schemas/Band'
+          description: The plant input u.
+      additionalProperties:
+        $ref: '#/components/schemas/Band'
+        description: The state x_i, under the key `xi`.
     ConstraintsInput:
       type: object
       description: 'State constraints of the paper: |x_i| < kc_i.'
@@ -434,6 +503,106 @@ components:
             format: double
           description: Initial adaptive parameters theta_i(0) (default 0).
       additionalProperties: false
+    Difference:
+      type: object
+      description: 'A paired difference between two variants, a minus b, member by member on common Brownian paths: every metric by its name.'
+      required:
+      - a
+      - b
+      - output_index
+      - control_effort_index
+      - ise
+      - iae
+      - settling_time
+      - state_violation_time
+      - state_violation_duration
+      - end_time
+      - max_abs_z
+      - max_abs_x
+      - min_barrier_margin
+      properties:
+        a:
+          type: string
+          description: The first variant.
+        b:
+          type: string
+          description: The second variant.
+        control_effort_index:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: 'Control Effort Index, eq. (88): sum over samples of u^2.'
+        end_time:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: 'Time [s] at which the run ended: t_end, or the time it ended early.'
+        iae:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: 'Integral of absolute error: sum over samples of |y - y_d| * sample_dt.'
+        ise:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: 'Integral of squared error: output_index * sample_dt.'
+        max_abs_alpha:
+          type: array
+          items:
+            $ref: '#/components/schemas/DifferenceSummary'
+          description: Observed max |alpha_i| over every step, i = 1..n-1 (SPEC 2.7). One entry per channel.
+        max_abs_x:
+          type: array
+          items:
+            $ref: '#/components/schemas/DifferenceSummary'
+          description: max |x_i| over every step, i = 1..n. One entry per channel.
+        max_abs_z:
+          type: array
+          items:
+            $ref: '#/components/schemas/DifferenceSummary'
+          description: max |z_i| over every step, i = 1..n. One entry per channel.
+        min_barrier_margin:
+          type: array
+          items:
+            $ref: '#/components/schemas/DifferenceSummary'
+          description: min (kb_i - |z_i|) over every step, i = 1..n. One entry per channel.
+        output_index:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: 'Output Index, eq. (87): sum over samples of (y - y_d)^2.'
+        settling_time:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: First time [s] after which |z_1| stays below the settling band; over the members that settle.
+        state_violation_duration:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: Total time [s] during which some |x_i| >= kc_i (0 without a violation).
+        state_violation_time:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: First time [s] with some |x_i| >= kc_i; over the members that violate a constraint.
+    DifferenceSummary:
+      type: object
+      description: |-
+        Mean, standard deviation and Student-t 95% interval of a paired difference a - b over
+        the members where both variants have the metric.
+      required:
+      - n
+      properties:
+        ci95:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+          description: Student-t 95% interval of the mean difference; null for fewer than two pairs.
+        mean:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The mean difference; null without pairs.
+        n:
+          type: integer
+          description: Members where both variants have the metric.
+          minimum: 0
+        sd:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Standard deviation of the differences (0 for one pair); null without pairs.
     EndedAt:
       type: object
       description: Where and why a run ended before t_end.
@@ -498,26 +667,6 @@ components:
           description: Ensemble seed S; member k uses a seed derived from S and k.
           minimum: 0
       additionalProperties: false
-    EnsembleProgressFrame:
-      type: object
-      description: 'Websocket frame of ensemble jobs: how many members are done, and the statistics so far.'
-      required:
-      - type
-      - done
-      - runs
-      - statistics
-      properties:
-        done:
-          type: integer
-          minimum: 0
-        runs:
-          type: integer
-          minimum: 0
-        statistics:
-          type: object
-        type:
-          type: string
-          description: '`ensemble_progress`.'
     ErrorBody:
       type: object
       description: The body of every error answer.
@@ -582,31 +731,102 @@ components:
           format: double
           description: Onset time t_f [s]; before it u = v.
       additionalProperties: false
-    FinalFrame:
-      type: object
-      description: 'Websocket frame 3: once, last; then the server closes the socket.'
-      required:
-      - type
-      - status
-      properties:
-        error:
+    Frame:
+      oneOf:
+      - type: object
+        description: 'Once, first: the job, and the names of the columns of the samples.'
+        required:
+        - job
+        - names
+        - type
+        properties:
+          job:
+            $ref: '#/components/schemas/JobView'
+          names:
+            type: array
+            items:
+              type: string
           type:
-          - string
-          - 'null'
-        statistics:
+            type: string
+            enum:
+            - hello
+      - type: object
+        description: |-
+          Samples `start`, `start + 1`, ... in column batches, in order, with no gap and no
+          repeat.
+        required:
+        - start
+        - columns
+        - type
+        properties:
+          columns:
+            type: object
+            description: |-
+              One array per column name, in the order of the names, all of the same length;
+              non-finite values are null.
+          start:
+            type: integer
+            description: The index of the first sample of the batch.
+            minimum: 0
           type:
-          - object
-          - 'null'
-          description: Ensemble statistics; null for single runs.
-        status:
-          $ref: '#/components/schemas/Status'
-        summary:
-          oneOf:
-          - $ref: '#/components/schemas/Summary'
-          - type: 'null'
-        type:
-          type: string
-          description: '`final`.'
+            type: string
+            enum:
+            - samples
+      - type: object
+        description: 'Ensemble jobs: how many members are done, and the statistics so far (without bands).'
+        required:
+        - done
+        - runs
+        - type
+        properties:
+          done:
+            type: integer
+            description: Members done.
+            minimum: 0
+          runs:
+            type: integer
+            description: Members asked for.
+            minimum: 0
+          statistics:
+            oneOf:
+            - $ref: '#/components/schemas/Statistics'
+              description: The statistics over the members done.
+            - type: 'null'
+          type:
+            type: string
+            enum:
+            - ensemble_progress
+      - type: object
+        description: 'Once, last: how the job ended.'
+        required:
+        - status
+        - type
+        properties:
+          error:
+            type:
+            - string
+            - 'null'
+            description: Why a `failed` job failed.
+          statistics:
+            oneOf:
+            - $ref: '#/components/schemas/Statistics'
+              description: Ensemble statistics; null for single runs.
+            - type: 'null'
+          status:
+            $ref: '#/components/schemas/JobStatus'
+          summary:
+            oneOf:
+            - $ref: '#/components/schemas/Summary'
+              description: The metrics of SPEC 2.6 of a single run; null for ensembles.
+            - type: 'null'
+          type:
+            type: string
+            enum:
+            - final
+      description: |-
+        A text frame of the websocket of `GET /api/jobs/{id}/stream`, tagged by `type`: one
+        `hello` first, then `samples` (and `ensemble_progress` for ensemble jobs) in order, and
+        one `final` last, after which the server closes the socket.
     GridInput:
       type: object
       description: '`per_axis` evenly spaced points from `lo` to `hi` on every input axis.'
@@ -656,23 +876,6 @@ components:
         workers:
           type: integer
           minimum: 0
-    HelloFrame:
-      type: object
-      description: 'Websocket frame 1: once, first.'
-      required:
-      - type
-      - job
-      - names
-      properties:
-        job:
-          $ref: '#/components/schemas/JobView'
-        names:
-          type: array
-          items:
-            type: string
-        type:
-          type: string
-          description: '`hello`.'
     HysteresisInput:
       oneOf:
       - type: object
@@ -737,6 +940,19 @@ components:
       description: |-
         A job body: a full spec, or a preset with a merge patch (documentation only; the
         handlers read the body as JSON and resolve it with `sim::prepare`).
+    JobStatus:
+      type: string
+      description: How a job stands or ended (SPEC 5.2).
+      enum:
+      - queued
+      - running
+      - completed
+      - barrier_crossed
+      - diverged
+      - state_violation
+      - cancelled
+      - failed
+      - interrupted
     JobView:
       type: object
       description: 'A job: its spec, state, progress and, once it ended, its summary.'
@@ -786,12 +1002,12 @@ components:
           - string
           - 'null'
         statistics:
-          type:
-          - object
-          - 'null'
-          description: Ensemble statistics (SPEC 5.5); null for single runs. Listings leave out `bands`.
+          oneOf:
+          - $ref: '#/components/schemas/Statistics'
+            description: Ensemble statistics (SPEC 5.5); null for single runs. Listings leave out `bands`.
+          - type: 'null'
         status:
-          $ref: '#/components/schemas/Status'
+          $ref: '#/components/schemas/JobStatus'
         summary:
           oneOf:
           - $ref: '#/components/schemas/Summary'
@@ -802,6 +1018,50 @@ components:
           items:
             $ref: '#/components/schemas/Warning'
           description: Warnings of the feasibility checks (SPEC 2.7).
+    MetricSummary:
+      type: object
+      description: |-
+        Mean, standard deviation, Student-t 95% interval, min and max of a metric over the
+        members that have it.
+      required:
+      - n
+      properties:
+        ci95:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+          description: Student-t 95% interval of the mean; null for fewer than two members.
+        max:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The largest value; null without members.
+        mean:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The mean; null without members.
+        min:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The smallest value; null without members.
+        n:
+          type: integer
+          description: Members that have the metric.
+          minimum: 0
+        sd:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Sample standard deviation (0 for one member); null without members.
     NetworkInput:
       type: object
       description: One Gaussian RBF network P_j(Z_j) with nodes exp(-||Z - c_k||^2 / width^2).
@@ -1009,6 +1269,35 @@ components:
         t_end:
           type: number
           format: double
+    Proportion:
+      type: object
+      description: A proportion k/n with its 95% Wilson score interval.
+      required:
+      - k
+      - n
+      properties:
+        ci95:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+          description: Wilson score 95% interval; null without members.
+        k:
+          type: integer
+          description: Members with the event.
+          minimum: 0
+        n:
+          type: integer
+          description: Members.
+          minimum: 0
+        p:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: k / n; null without members.
     ReferenceInput:
       type: object
       description: y_d(t) = offset + sum_k amplitude_k sin(frequency_k t + phase_k).
@@ -1023,26 +1312,6 @@ components:
             $ref: '#/components/schemas/SineInput'
           description: The sine terms.
       additionalProperties: false
-    SamplesFrame:
-      type: object
-      description: |-
-        Websocket frame 2: samples `start`, `start + 1`, ... in column batches, in order, with
-        no gap and no repeat.
-      required:
-      - type
-      - start
-      - columns
-      properties:
-        columns:
-          type: object
-          description: One array per column name, all of the same length.
-        start:
-          type: integer
-          format: int64
-          minimum: 0
-        type:
-          type: string
-          description: '`samples`.'
     Scheme:
       type: string
       description: The stepping scheme.
@@ -1178,19 +1447,59 @@ components:
           type: number
           format: double
           description: x_i then.
+    Statistics:
+      type: object
+      description: The statistics of a study over the members that finished.
+      required:
+      - differences
+      - requested_runs
+      - runs
+      - variants
+      properties:
+        bands:
+          type:
+          - object
+          - 'null'
+          description: |-
+            Per variant, the mean and 5/50/95% quantiles of e = y - y_d, each x_i and u at each
+            sample of the band grid. Only in the final statistics, and left out of listings.
+          additionalProperties:
+            $ref: '#/components/schemas/Bands'
+          propertyNames:
+            type: string
+        differences:
+          type: array
+          items:
+            $ref: '#/components/schemas/Difference'
+          description: |-
+            Every pair of variants (a before b in the order `base`, then the `compare` names),
+            a minus b, paired member by member.
+        requested_runs:
+          type: integer
+          description: Members asked for (per variant).
+          minimum: 0
+        runs:
+          type: integer
+          description: Members whose every variant finished, over which the statistics are taken.
+          minimum: 0
+        variants:
+          type: object
+          description: 'The statistics of each variant by name: `base` and the `compare` names.'
+          additionalProperties:
+            $ref: '#/components/schemas/VariantStatistics'
+          propertyNames:
+            type: string
     Status:
       type: string
-      description: How a job or run stands or ended (SPEC 5.2).
+      description: |-
+        How a run ended (SPEC 5.2). A job's lifecycle around its run (queued, running, failed,
+        interrupted) is the job service's.
       enum:
-      - queued
-      - running
       - completed
       - barrier_crossed
       - diverged
       - state_violation
       - cancelled
-      - failed
-      - interrupted
     Summary:
       type: object
       description: The metrics of SPEC 2.6 and the run's bookkeeping (SPEC 5.2).
@@ -1334,6 +1643,89 @@ components:
           type: object
           description: JSON merge patch applied to the base spec.
       additionalProperties: false
+    VariantStatistics:
+      type: object
+      description: 'The statistics of one variant: every metric by its name (an object, or an array over the channels), and how the members ended.'
+      required:
+      - p_barrier_crossed
+      - p_completed
+      - p_diverged
+      - p_state_violation
+      - status_counts
+      - output_index
+      - control_effort_index
+      - ise
+      - iae
+      - settling_time
+      - state_violation_time
+      - state_violation_duration
+      - end_time
+      - max_abs_z
+      - max_abs_x
+      - min_barrier_margin
+      properties:
+        control_effort_index:
+          $ref: '#/components/schemas/MetricSummary'
+          description: 'Control Effort Index, eq. (88): sum over samples of u^2.'
+        end_time:
+          $ref: '#/components/schemas/MetricSummary'
+          description: 'Time [s] at which the run ended: t_end, or the time it ended early.'
+        iae:
+          $ref: '#/components/schemas/MetricSummary'
+          description: 'Integral of absolute error: sum over samples of |y - y_d| * sample_dt.'
+        ise:
+          $ref: '#/components/schemas/MetricSummary'
+          description: 'Integral of squared error: output_index * sample_dt.'
+        max_abs_alpha:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetricSummary'
+          description: Observed max |alpha_i| over every step, i = 1..n-1 (SPEC 2.7). One entry per channel.
+        max_abs_x:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetricSummary'
+          description: max |x_i| over every step, i = 1..n. One entry per channel.
+        max_abs_z:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetricSummary'
+          description: max |z_i| over every step, i = 1..n. One entry per channel.
+        min_barrier_margin:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetricSummary'
+          description: min (kb_i - |z_i|) over every step, i = 1..n. One entry per channel.
+        output_index:
+          $ref: '#/components/schemas/MetricSummary'
+          description: 'Output Index, eq. (87): sum over samples of (y - y_d)^2.'
+        p_barrier_crossed:
+          $ref: '#/components/schemas/Proportion'
+          description: Members that ended because some |z_i| reached kb_i.
+        p_completed:
+          $ref: '#/components/schemas/Proportion'
+          description: Members that ran to t_end.
+        p_diverged:
+          $ref: '#/components/schemas/Proportion'
+          description: Members in which a value became non-finite.
+        p_state_violation:
+          $ref: '#/components/schemas/Proportion'
+          description: Members with some |x_i| >= kc_i at some step, whether they stopped there or not.
+        settling_time:
+          $ref: '#/components/schemas/MetricSummary'
+          description: First time [s] after which |z_1| stays below the settling band; over the members that settle.
+        state_violation_duration:
+          $ref: '#/components/schemas/MetricSummary'
+          description: Total time [s] during which some |x_i| >= kc_i (0 without a violation).
+        state_violation_time:
+          $ref: '#/components/schemas/MetricSummary'
+          description: First time [s] with some |x_i| >= kc_i; over the members that violate a constraint.
+        status_counts:
+          type: object
+          description: Members by how they ended (`completed`, `barrier_crossed`, ...); endings that no member had are left out.
+          additionalProperties:
+            type: integer
+            minimum: 0
     Warning:
       type: object
       description: A warning from the feasibility checks of SPEC 2.7 (the run goes ahead).

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand, ValueEnum};
 use serde_json::Value;
 
-use crate::jobs::csv::write_csv;
-use crate::jobs::ensemble;
+use crate::csv::write_csv;
 use crate::sim::{self, presets::PRESETS, Limits, Recorder};
+use crate::study;
 
 /// backstep: adaptive neural finite-time control of stochastic pure-feedback systems.
 #[derive(Debug, Parser)]
@@ -190,20 +190,24 @@ fn simulate(args: SimulateArgs) -> i32 {
 fn simulate_ensemble(spec: &sim::Spec, format: Format) -> i32 {
     let cancel = std::sync::atomic::AtomicBool::new(false);
     let started = std::time::Instant::now();
-    let report = ensemble::run_ensemble(spec, ensemble::default_threads(), &|_, _| {}, &cancel);
+    let mut report = study::run(spec, study::default_threads(), &|_, _| {}, &cancel);
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    let mut statistics = report.statistics;
-    statistics["status"] = serde_json::json!(report.status);
-    statistics["wall_ms"] = serde_json::json!(wall_ms);
     let text = match format {
-        Format::Summary => {
-            if let Some(map) = statistics.as_object_mut() {
-                map.remove("bands");
+        Format::Csv => report
+            .statistics
+            .bands
+            .as_ref()
+            .map_or_else(String::new, study::bands_csv),
+        Format::Summary | Format::Json => {
+            if format == Format::Summary {
+                report.statistics.bands = None;
             }
-            format!("{statistics}\n")
+            // The statistics and, beside them, how the study ended and how long it took.
+            let mut value = serde_json::to_value(&report.statistics).expect("json");
+            value["status"] = serde_json::json!(report.status);
+            value["wall_ms"] = serde_json::json!(wall_ms);
+            format!("{value}\n")
         }
-        Format::Json => format!("{statistics}\n"),
-        Format::Csv => ensemble::bands_csv(&statistics),
     };
     let stdout = std::io::stdout();
     let mut out = stdout.lock();

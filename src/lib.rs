@@ -1,11 +1,14 @@
 //! backstep: simulation of adaptive neural finite-time control of stochastic pure-feedback
 //! systems with full state constraints, actuator faults and backlash-like hysteresis.
 //!
-//! The dependencies point one way: `cli` and `http` use `jobs`, and `jobs` uses `sim`.
-//! [`sim`] is the paper's mathematics and nothing else.
+//! The dependencies point one way: `cli` uses `http` and `report`; `http` uses `jobs`;
+//! `jobs` and `report` use `study`, which runs many variants of a spec and reduces them to
+//! statistics; everything uses `sim`, the paper's mathematics and nothing else.
 
 pub mod cli;
+pub mod csv;
 pub mod http;
 pub mod jobs;
 pub mod report;
 pub mod sim;
+pub mod study;

@@ -32,10 +32,7 @@ use super::{routes, stream};
         ErrorBody,
         ErrorInfo,
         ErrorDetail,
-        HelloFrame,
-        SamplesFrame,
-        EnsembleProgressFrame,
-        FinalFrame,
+        Frame,
     )),
     tags(
         (name = "jobs", description = "Submit, follow, cancel and fetch simulation jobs"),

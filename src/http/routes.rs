@@ -1,5 +1,7 @@
 //! The handlers of SPEC 5.4, each documented for the OpenAPI description.
 
+use std::collections::BTreeMap;
+
 use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -8,8 +10,9 @@ use axum::Json;
 use super::error::{ApiError, ErrorBody, JobId, JsonBody, QueryParams};
 use super::wire::*;
 use super::AppState;
-use crate::jobs::Columns;
+use crate::jobs::{Columns, EnsembleInfo};
 use crate::sim::{self, presets::PRESETS};
+use crate::study::{self, Bands};
 
 /// The default and the largest page of `GET /api/jobs`.
 const DEFAULT_PAGE: u32 = 50;
@@ -149,8 +152,8 @@ pub async fn trajectory(
         return Err(ApiError::job_not_found(id));
     };
     if record.ensemble.is_some() {
-        let statistics = record.statistics.unwrap_or(serde_json::Value::Null);
-        return tokio::task::spawn_blocking(move || bands_response(id, &statistics, format))
+        let bands = record.statistics.and_then(|statistics| statistics.bands);
+        return tokio::task::spawn_blocking(move || bands_response(id, bands.as_ref(), format))
             .await
             .map_err(ApiError::internal);
     }
@@ -174,7 +177,7 @@ async fn member_trajectory(
         return Err(ApiError::job_not_found(id));
     };
     let spec = spec.map_err(ApiError::invalid)?;
-    let Some(info) = crate::jobs::ensemble::info(&spec) else {
+    let Some(info) = EnsembleInfo::of(&spec) else {
         return Err(ApiError::not_found(format!(
             "job `{id}` is a single run: it has no members (leave out `member`)"
         )));
@@ -185,7 +188,7 @@ async fn member_trajectory(
             info.variants.join(", ")
         )));
     }
-    let Some(alone) = crate::jobs::ensemble::member_spec(&spec, variant, member) else {
+    let Some(alone) = study::member_spec(&spec, variant, member) else {
         return Err(ApiError::not_found(format!(
             "job `{id}` has no member {member}: its members are 0 to {}",
             info.runs - 1
@@ -216,7 +219,7 @@ fn columns_response(
             .into_response(),
         TrajectoryFormat::Csv => {
             let mut out = Vec::new();
-            crate::jobs::csv::write_csv(&mut out, names, &columns.0).expect("write to a Vec");
+            crate::csv::write_csv(&mut out, names, &columns.0).expect("write to a Vec");
             csv_response(out, name)
         }
     }
@@ -225,21 +228,19 @@ fn columns_response(
 /// The bands of an ensemble job as JSON (`statistics.bands`, `{}` before the end) or CSV.
 fn bands_response(
     id: uuid::Uuid,
-    statistics: &serde_json::Value,
+    bands: Option<&BTreeMap<String, Bands>>,
     format: TrajectoryFormat,
 ) -> Response {
+    let empty = BTreeMap::new();
+    let bands = bands.unwrap_or(&empty);
     match format {
-        TrajectoryFormat::Json => {
-            let empty = serde_json::Value::Object(Default::default());
-            let bands = statistics.get("bands").unwrap_or(&empty);
-            (
-                [(header::CONTENT_TYPE, "application/json")],
-                serde_json::to_vec(bands).expect("JSON serialises"),
-            )
-                .into_response()
-        }
+        TrajectoryFormat::Json => (
+            [(header::CONTENT_TYPE, "application/json")],
+            serde_json::to_vec(bands).expect("JSON serialises"),
+        )
+            .into_response(),
         TrajectoryFormat::Csv => {
-            let text = crate::jobs::ensemble::bands_csv(statistics);
+            let text = study::bands_csv(bands);
             csv_response(text.into_bytes(), &format!("{id}-bands"))
         }
     }

@@ -14,7 +14,7 @@ use futures::{SinkExt, StreamExt};
 use tokio::sync::watch;
 
 use super::error::{ApiError, ErrorBody, JobId};
-use super::wire::{samples_frame, EnsembleProgressFrame, FinalFrame, HelloFrame, JobView};
+use super::wire::{samples_frame, Frame, JobView};
 use super::AppState;
 use crate::jobs::{JobRecord, LiveJob, SampleBuffer};
 use crate::sim;
@@ -51,9 +51,8 @@ impl Source {
 #[utoipa::path(get, path = "/api/jobs/{id}/stream", tag = "jobs",
     params(("id" = Uuid, Path, description = "Job id")),
     responses(
-        (status = 101, description = "Switching to the websocket protocol; text frames of type \
-            `hello` (HelloFrame), `samples` (SamplesFrame), `ensemble_progress` \
-            (EnsembleProgressFrame) and `final` (FinalFrame)"),
+        (status = 101, description = "Switching to the websocket protocol; text frames (Frame) \
+            of type `hello`, `samples`, `ensemble_progress` and `final`"),
         (status = 400, description = "Not a websocket upgrade request", body = ErrorBody),
         (status = 404, description = "No such job", body = ErrorBody),
     ))]
@@ -96,10 +95,6 @@ async fn send(
     }
 }
 
-fn json<T: serde::Serialize>(value: &T) -> String {
-    serde_json::to_string(value).expect("frames serialise")
-}
-
 async fn follow(
     socket: WebSocket,
     source: Source,
@@ -111,25 +106,23 @@ async fn follow(
     let record = source.record();
     let n = record.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
     let names = sim::column_names(n);
-    let hello = HelloFrame {
-        kind: "hello".into(),
-        job: JobView::from(record),
-        names: names.clone(),
+    let hello = Frame::Hello {
+        job: &JobView::from(record),
+        names: &names,
     };
-    send(&mut sink, json(&hello)).await?;
+    send(&mut sink, hello.to_json()).await?;
 
     let mut cursor = 0;
     let mut progress_seen = 0;
     if let Source::Stored(record, _) = &source {
         // A late joiner of an ensemble gets its last progress, as it would have live.
         if let (Some((done, runs)), Some(statistics)) = (record.runs, &record.statistics) {
-            let frame = EnsembleProgressFrame {
-                kind: "ensemble_progress".into(),
+            let frame = Frame::EnsembleProgress {
                 done,
                 runs,
-                statistics: statistics.clone(),
+                statistics: Some(statistics),
             };
-            send(&mut sink, json(&frame)).await?;
+            send(&mut sink, frame.to_json()).await?;
         }
     }
     loop {
@@ -148,29 +141,27 @@ async fn follow(
                 let state = job.state();
                 (state.progress_version != progress_seen).then(|| {
                     progress_seen = state.progress_version;
-                    let (done, runs) = state.runs.unwrap_or((0, 0));
-                    EnsembleProgressFrame {
-                        kind: "ensemble_progress".into(),
-                        done,
-                        runs,
-                        statistics: state.statistics.clone().unwrap_or_default(),
-                    }
+                    (state.runs.unwrap_or((0, 0)), state.statistics.clone())
                 })
             };
-            if let Some(frame) = progress {
-                send(&mut sink, json(&frame)).await?;
+            if let Some(((done, runs), statistics)) = progress {
+                let frame = Frame::EnsembleProgress {
+                    done,
+                    runs,
+                    statistics: statistics.as_ref(),
+                };
+                send(&mut sink, frame.to_json()).await?;
             }
         }
         if closed {
             let record = source.record();
-            let last = FinalFrame {
-                kind: "final".into(),
+            let last = Frame::Final {
                 status: record.status,
-                summary: record.summary,
-                error: record.error,
-                statistics: record.statistics,
+                summary: record.summary.as_ref(),
+                error: record.error.as_deref(),
+                statistics: record.statistics.as_ref(),
             };
-            send(&mut sink, json(&last)).await?;
+            send(&mut sink, last.to_json()).await?;
             // A normal closure (1000): the job ended and every frame was sent.
             let frame = CloseFrame {
                 code: axum::extract::ws::close_code::NORMAL,

@@ -1,18 +1,20 @@
 //! The JSON shapes of the API and the websocket (docs/wire.md), with their schemas.
 
-use serde::{Deserialize, Serialize};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Serialize, Serializer};
 use serde_json::Value;
 use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
 
-use crate::jobs::{EnsembleInfo, JobRecord};
-use crate::sim::{SpecInput, Status, Summary, Warning};
+use crate::jobs::{EnsembleInfo, JobRecord, JobStatus};
+use crate::sim::{SpecInput, Summary, Warning};
+use crate::study::Statistics;
 
 /// A job: its spec, state, progress and, once it ended, its summary.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct JobView {
     pub id: Uuid,
-    pub status: Status,
+    pub status: JobStatus,
     /// The preset the job started from, if any.
     pub preset: Option<String>,
     /// For an ensemble or comparison (SPEC 5.5), its members per variant and its variant
@@ -31,8 +33,7 @@ pub struct JobView {
     /// The metrics of SPEC 2.6 once the run ended.
     pub summary: Option<Summary>,
     /// Ensemble statistics (SPEC 5.5); null for single runs. Listings leave out `bands`.
-    #[schema(value_type = Option<Object>)]
-    pub statistics: Option<Value>,
+    pub statistics: Option<Statistics>,
     /// Why a `failed` job failed.
     pub error: Option<String>,
 }
@@ -194,90 +195,106 @@ pub struct Health {
     pub queue_capacity: usize,
 }
 
-/// Websocket frame 1: once, first.
+/// A text frame of the websocket of `GET /api/jobs/{id}/stream`, tagged by `type`: one
+/// `hello` first, then `samples` (and `ensemble_progress` for ensemble jobs) in order, and
+/// one `final` last, after which the server closes the socket.
+// A frame borrows what it shows: it is built to be written at once.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct HelloFrame {
-    /// `hello`.
-    #[serde(rename = "type")]
-    pub kind: String,
-    pub job: JobView,
-    pub names: Vec<String>,
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Frame<'a> {
+    /// Once, first: the job, and the names of the columns of the samples.
+    Hello {
+        job: &'a JobView,
+        names: &'a [String],
+    },
+    /// Samples `start`, `start + 1`, ... in column batches, in order, with no gap and no
+    /// repeat.
+    Samples {
+        /// The index of the first sample of the batch.
+        start: usize,
+        /// One array per column name, in the order of the names, all of the same length;
+        /// non-finite values are null.
+        #[schema(value_type = Object)]
+        columns: NamedColumns<'a>,
+    },
+    /// Ensemble jobs: how many members are done, and the statistics so far (without bands).
+    EnsembleProgress {
+        /// Members done.
+        done: usize,
+        /// Members asked for.
+        runs: usize,
+        /// The statistics over the members done.
+        statistics: Option<&'a Statistics>,
+    },
+    /// Once, last: how the job ended.
+    Final {
+        status: JobStatus,
+        /// The metrics of SPEC 2.6 of a single run; null for ensembles.
+        summary: Option<&'a Summary>,
+        /// Why a `failed` job failed.
+        error: Option<&'a str>,
+        /// Ensemble statistics; null for single runs.
+        statistics: Option<&'a Statistics>,
+    },
 }
 
-/// Websocket frame 2: samples `start`, `start + 1`, ... in column batches, in order, with
-/// no gap and no repeat.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct SamplesFrame {
-    /// `samples`.
-    #[serde(rename = "type")]
-    pub kind: String,
-    pub start: u64,
-    /// One array per column name, all of the same length.
-    #[schema(value_type = Object)]
-    pub columns: Value,
-}
-
-/// Websocket frame of ensemble jobs: how many members are done, and the statistics so far.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct EnsembleProgressFrame {
-    /// `ensemble_progress`.
-    #[serde(rename = "type")]
-    pub kind: String,
-    pub done: usize,
-    pub runs: usize,
-    #[schema(value_type = Object)]
-    pub statistics: Value,
-}
-
-/// Websocket frame 3: once, last; then the server closes the socket.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct FinalFrame {
-    /// `final`.
-    #[serde(rename = "type")]
-    pub kind: String,
-    pub status: Status,
-    pub summary: Option<Summary>,
-    pub error: Option<String>,
-    /// Ensemble statistics; null for single runs.
-    #[schema(value_type = Option<Object>)]
-    pub statistics: Option<Value>,
-}
-
-/// Writes `{"name": [values...], ...}` in column order; non-finite numbers become null.
-pub fn write_columns(out: &mut Vec<u8>, names: &[String], columns: &[Vec<f64>]) {
-    out.push(b'{');
-    for (k, (name, column)) in names.iter().zip(columns).enumerate() {
-        if k > 0 {
-            out.push(b',');
-        }
-        serde_json::to_writer(&mut *out, name).expect("write to a Vec");
-        out.push(b':');
-        serde_json::to_writer(&mut *out, column).expect("write to a Vec");
+impl Frame<'_> {
+    /// The frame's JSON text.
+    pub fn to_json(&self) -> String {
+        let capacity = match self {
+            Frame::Samples { columns, .. } => 64 + columns.samples() * columns.columns.len() * 20,
+            _ => 1024,
+        };
+        let mut out = Vec::with_capacity(capacity);
+        serde_json::to_writer(&mut out, self).expect("frames serialise");
+        String::from_utf8(out).expect("JSON is UTF-8")
     }
-    out.push(b'}');
 }
 
-/// A `samples` frame, written directly (the columns can be large).
+/// Columns with their names, serialised as `{"name": [values...], ...}` in column order
+/// (non-finite values as null) without copying them.
+#[derive(Debug, Clone, Copy)]
+pub struct NamedColumns<'a> {
+    pub names: &'a [String],
+    pub columns: &'a [Vec<f64>],
+}
+
+impl NamedColumns<'_> {
+    /// Samples per column.
+    pub fn samples(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+}
+
+impl Serialize for NamedColumns<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(self.columns.len()))?;
+        for (name, column) in self.names.iter().zip(self.columns) {
+            map.serialize_entry(name, column)?;
+        }
+        map.end()
+    }
+}
+
+/// A `samples` frame.
 pub fn samples_frame(start: usize, names: &[String], columns: &[Vec<f64>]) -> String {
-    let samples = columns.first().map_or(0, Vec::len);
-    let mut out = Vec::with_capacity(64 + samples * columns.len() * 20);
-    out.extend_from_slice(
-        format!("{{\"type\":\"samples\",\"start\":{start},\"columns\":").as_bytes(),
-    );
-    write_columns(&mut out, names, columns);
-    out.push(b'}');
-    String::from_utf8(out).expect("JSON is UTF-8")
+    Frame::Samples {
+        start,
+        columns: NamedColumns { names, columns },
+    }
+    .to_json()
 }
 
 /// A trajectory body `{"names": [...], "columns": {...}}`.
 pub fn trajectory_json(names: &[String], columns: &[Vec<f64>]) -> Vec<u8> {
-    let samples = columns.first().map_or(0, Vec::len);
-    let mut out = Vec::with_capacity(64 + samples * columns.len() * 20);
-    out.extend_from_slice(b"{\"names\":");
-    serde_json::to_writer(&mut out, names).expect("write to a Vec");
-    out.extend_from_slice(b",\"columns\":");
-    write_columns(&mut out, names, columns);
-    out.push(b'}');
+    #[derive(Serialize)]
+    struct Body<'a> {
+        names: &'a [String],
+        columns: NamedColumns<'a>,
+    }
+    let columns = NamedColumns { names, columns };
+    let mut out = Vec::with_capacity(64 + columns.samples() * columns.columns.len() * 20);
+    serde_json::to_writer(&mut out, &Body { names, columns }).expect("write to a Vec");
     out
 }
 

@@ -8,12 +8,13 @@
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
-use serde_json::Value;
 use tokio::sync::watch;
 use uuid::Uuid;
 
+use super::status::JobStatus;
 use super::store::{Columns, JobRecord};
-use crate::sim::{Spec, Status, Summary};
+use crate::sim::{Spec, Summary};
+use crate::study::Statistics;
 
 /// The samples of one run, column by column, appended by one writer and read by many.
 #[derive(Debug)]
@@ -130,28 +131,14 @@ pub const STOP_CANCEL: u8 = 1;
 /// The server is shutting down: it ends `interrupted` and runs again on the next start.
 pub const STOP_INTERRUPT: u8 = 2;
 
-/// A spec with `ensemble` or `compare` runs as an ensemble (one member without `ensemble`).
-pub fn is_ensemble(spec: &Spec) -> bool {
-    ensemble_members(&spec.input).is_some()
-}
-
-/// The members of an ensemble or comparison; None for a single run.
-pub fn ensemble_members(input: &crate::sim::SpecInput) -> Option<usize> {
-    match (&input.ensemble, &input.compare) {
-        (Some(ensemble), _) => Some(ensemble.runs),
-        (None, Some(variants)) if !variants.is_empty() => Some(1),
-        _ => None,
-    }
-}
-
 /// The mutable part of a live job.
 #[derive(Debug, Clone)]
 pub struct JobState {
-    pub status: Status,
+    pub status: JobStatus,
     pub started_at: Option<i64>,
     pub finished_at: Option<i64>,
     pub summary: Option<Summary>,
-    pub statistics: Option<Value>,
+    pub statistics: Option<Statistics>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Ensemble members done and asked for.
@@ -179,14 +166,14 @@ impl LiveJob {
     pub fn new(record: JobRecord, spec: Spec) -> LiveJob {
         let columns = crate::sim::column_names(spec.n).len();
         let state = JobState {
-            status: Status::Queued,
+            status: JobStatus::Queued,
             started_at: None,
             finished_at: None,
             summary: None,
             statistics: None,
             error: None,
             attempts: record.attempts,
-            runs: is_ensemble(&spec).then(|| (0, super::ensemble::member_count(&spec))),
+            runs: spec.is_ensemble().then(|| (0, spec.member_count())),
             progress_version: 0,
         };
         LiveJob {
@@ -208,9 +195,9 @@ impl LiveJob {
         self.halt.store(true, Ordering::Release);
     }
 
-    /// True for ensembles and comparisons, which run through `jobs::ensemble`.
+    /// True for ensembles and comparisons, which run as a study.
     pub fn is_ensemble(&self) -> bool {
-        is_ensemble(&self.spec)
+        self.spec.is_ensemble()
     }
 
     pub fn id(&self) -> Uuid {

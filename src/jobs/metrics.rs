@@ -5,7 +5,7 @@ use std::fmt::Write;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-use crate::sim::Status;
+use super::status::JobStatus;
 
 /// Upper bounds [s] of the run-duration histogram buckets.
 const DURATION_BUCKETS: [f64; 12] = [
@@ -62,7 +62,7 @@ impl Metrics {
     }
 
     /// Records a run that ended: its status, wall time [s], steps and samples.
-    pub fn finished(&self, status: Status, seconds: Option<f64>, steps: u64, samples: u64) {
+    pub fn finished(&self, status: JobStatus, seconds: Option<f64>, steps: u64, samples: u64) {
         *self
             .finished
             .lock()
@@ -196,6 +196,7 @@ impl Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::jobs::JobStatus as Status;
 
     #[test]
     fn histogram_buckets_are_cumulative() {

@@ -1,4 +1,5 @@
-//! Jobs: the worker pool, job lifecycle, ensembles and storage.
+//! Jobs: the worker pool, job lifecycle and storage. An ensemble or comparison job runs as
+//! a study ([`crate::study`]) on the pool's cores.
 //!
 //! A job is stored when it is accepted, queued in a bounded [`queue::Queue`], run by one of
 //! a fixed number of worker threads (never on the async runtime), and stored again with
@@ -10,11 +11,10 @@
 //! shutdown leaves queued jobs `queued` and stops the running ones as `interrupted`; both
 //! are queued again on the next start.
 
-pub mod csv;
-pub mod ensemble;
 pub mod live;
 pub mod metrics;
 pub mod queue;
+pub mod status;
 pub mod store;
 
 use std::collections::HashMap;
@@ -29,9 +29,11 @@ use tokio::sync::watch;
 use uuid::Uuid;
 
 pub use live::{LiveJob, SampleBuffer};
+pub use status::JobStatus;
 pub use store::{Columns, EnsembleInfo, JobRecord, Store};
 
-use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, Status, Summary};
+use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, Summary};
+use crate::study::{self, Statistics};
 use live::{STOP_CANCEL, STOP_INTERRUPT, STOP_NONE};
 use metrics::{Gauges, Metrics};
 use queue::Queue;
@@ -151,7 +153,7 @@ impl Jobs {
         let (mut requeued, mut failed) = (0, 0);
         for mut record in unfinished {
             let id = record.id;
-            let verdict = if record.status == Status::Running && record.attempts >= 2 {
+            let verdict = if record.status == JobStatus::Running && record.attempts >= 2 {
                 Err(format!(
                     "the server stopped while this job was running, {} times; not trying again",
                     record.attempts
@@ -172,11 +174,11 @@ impl Jobs {
             };
             match verdict {
                 Ok(spec) => {
-                    if record.status == Status::Running {
+                    if record.status == JobStatus::Running {
                         tracing::warn!(%id, attempts = record.attempts, "re-running a job that was running when the server stopped");
                     }
                     self.inner.store.mark_queued(id).await?;
-                    record.status = Status::Queued;
+                    record.status = JobStatus::Queued;
                     record.started_at = None;
                     let job = Arc::new(LiveJob::new(record, spec));
                     self.inner
@@ -190,7 +192,7 @@ impl Jobs {
                 Err(reason) => {
                     tracing::error!(%id, %reason, "marking a recovered job failed");
                     let finish = store::Finish {
-                        status: Status::Failed,
+                        status: JobStatus::Failed,
                         finished_at: Some(now_ms()),
                         summary: None,
                         statistics: None,
@@ -234,7 +236,7 @@ impl Jobs {
         };
         let record = JobRecord {
             id: Uuid::new_v4(),
-            status: Status::Queued,
+            status: JobStatus::Queued,
             preset,
             created_at: now_ms(),
             started_at: None,
@@ -249,7 +251,7 @@ impl Jobs {
             samples: 0,
             last_t: None,
             runs: None,
-            ensemble: ensemble::info(&spec),
+            ensemble: EnsembleInfo::of(&spec),
         };
         self.inner.store.insert(&record).await?;
         let job = Arc::new(LiveJob::new(record, spec));
@@ -290,8 +292,8 @@ impl Jobs {
             if let Some(job) = live.get(&record.id) {
                 *record = job.snapshot(false);
             }
-            if let Some(Value::Object(statistics)) = &mut record.statistics {
-                statistics.remove("bands");
+            if let Some(statistics) = &mut record.statistics {
+                statistics.bands = None;
             }
         }
         Ok((jobs, total))
@@ -312,7 +314,7 @@ impl Jobs {
         ))
     }
 
-    /// Runs one member of an ensemble alone (see [`ensemble::member_spec`]) off the async
+    /// Runs one member of an ensemble alone (see [`study::member_spec`]) off the async
     /// threads, at most one per worker at a time, and answers its samples in the columns
     /// of `sim::column_names`; a panic of the run is answered as an error.
     pub async fn run_member(&self, member: Spec) -> Result<Columns, tokio::task::JoinError> {
@@ -343,12 +345,12 @@ impl Jobs {
         let was_queued = {
             let mut state = job.state();
             match state.status {
-                Status::Queued => {
-                    state.status = Status::Cancelled;
+                JobStatus::Queued => {
+                    state.status = JobStatus::Cancelled;
                     state.finished_at = Some(now_ms());
                     true
                 }
-                Status::Running => {
+                JobStatus::Running => {
                     job.request_stop(STOP_CANCEL);
                     false
                 }
@@ -358,11 +360,13 @@ impl Jobs {
         if was_queued {
             self.inner.queue.remove(id);
             job.samples.close();
-            self.inner.metrics.finished(Status::Cancelled, None, 0, 0);
+            self.inner
+                .metrics
+                .finished(JobStatus::Cancelled, None, 0, 0);
             let finished_at = job.state().finished_at;
             let attempts = job.state().attempts;
             let finish = store::Finish {
-                status: Status::Cancelled,
+                status: JobStatus::Cancelled,
                 finished_at,
                 summary: None,
                 statistics: None,
@@ -451,7 +455,7 @@ impl Jobs {
         let running = || -> Vec<Arc<LiveJob>> {
             let live = inner.live.lock().expect("live lock");
             live.values()
-                .filter(|job| job.state().status == Status::Running)
+                .filter(|job| job.state().status == JobStatus::Running)
                 .cloned()
                 .collect()
         };
@@ -543,9 +547,9 @@ impl Observer for BufferObserver<'_> {
 
 /// What one run produced.
 struct RunResult {
-    status: Status,
+    status: JobStatus,
     summary: Option<Summary>,
-    statistics: Option<Value>,
+    statistics: Option<Statistics>,
     error: Option<String>,
 }
 
@@ -562,7 +566,7 @@ fn execute(job: &LiveJob, threads: usize) -> RunResult {
     let outcome = sim::simulate(&job.spec, &mut observer);
     observer.flush();
     RunResult {
-        status: outcome.status,
+        status: outcome.status.into(),
         summary: Some(outcome.summary),
         statistics: None,
         error: None,
@@ -573,7 +577,7 @@ fn execute(job: &LiveJob, threads: usize) -> RunResult {
 /// parallel across the pool's cores, and the results do not depend on the thread count);
 /// progress goes to the job's readers.
 fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
-    let on_progress = |done: usize, statistics: &Value| {
+    let on_progress = |done: usize, statistics: &Statistics| {
         {
             let mut state = job.state();
             let runs = state.runs.map_or(0, |(_, runs)| runs);
@@ -583,9 +587,9 @@ fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
         }
         job.samples.notify();
     };
-    let report = ensemble::run_ensemble(&job.spec, threads, &on_progress, &job.halt);
+    let report = study::run(&job.spec, threads, &on_progress, &job.halt);
     RunResult {
-        status: report.status,
+        status: report.status.into(),
         summary: None,
         statistics: Some(report.statistics),
         error: None,
@@ -615,10 +619,10 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     let attempts = {
         let mut state = job.state();
         // Cancelled while queued; or taken just as a shutdown began: it stays queued.
-        if state.status != Status::Queued || !inner.accepting.load(Ordering::Acquire) {
+        if state.status != JobStatus::Queued || !inner.accepting.load(Ordering::Acquire) {
             return;
         }
-        state.status = Status::Running;
+        state.status = JobStatus::Running;
         state.started_at = Some(started_at);
         state.attempts += 1;
         state.attempts
@@ -644,19 +648,19 @@ fn run_job(inner: &Inner, job: &LiveJob) {
 
     let interrupted = job.stop.load(Ordering::Acquire) == STOP_INTERRUPT;
     let (status, summary, statistics, error) = match result {
-        Ok(run) if interrupted && run.status == Status::Cancelled => {
-            (Status::Interrupted, None, None, None)
+        Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
+            (JobStatus::Interrupted, None, None, None)
         }
         Ok(run) => (run.status, run.summary, run.statistics, run.error),
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
             tracing::error!(%id, %message, "run panicked");
-            (Status::Failed, None, None, Some(message))
+            (JobStatus::Failed, None, None, Some(message))
         }
     };
     let finished_at = now_ms();
-    let attempts = if status == Status::Interrupted {
+    let attempts = if status == JobStatus::Interrupted {
         // An interruption by a shutdown is not a failed attempt.
         attempts - 1
     } else {
@@ -665,7 +669,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     {
         let mut state = job.state();
         state.status = status;
-        state.finished_at = (status != Status::Interrupted).then_some(finished_at);
+        state.finished_at = (status != JobStatus::Interrupted).then_some(finished_at);
         state.summary = summary.clone();
         state.statistics = statistics.clone();
         state.error = error.clone();
@@ -677,11 +681,11 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         .metrics
         .finished(status, Some(seconds), steps, job.samples.len() as u64);
 
-    let keep_samples = status != Status::Interrupted && !job.is_ensemble();
+    let keep_samples = status != JobStatus::Interrupted && !job.is_ensemble();
     let trajectory = keep_samples.then(|| job.samples.snapshot());
     let finish = store::Finish {
         status,
-        finished_at: (status != Status::Interrupted).then_some(finished_at),
+        finished_at: (status != JobStatus::Interrupted).then_some(finished_at),
         summary: summary.as_ref(),
         statistics: statistics.as_ref(),
         error: error.as_deref(),

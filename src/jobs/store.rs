@@ -5,18 +5,19 @@ use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
-use serde_json::Value;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Row, SqlitePool};
 use uuid::Uuid;
 
-use crate::sim::{SpecInput, Status, Summary, Warning};
+use super::status::JobStatus;
+use crate::sim::{Spec, SpecInput, Summary, Warning};
+use crate::study::Statistics;
 
 /// What the store knows about one job. The spec is absent in listings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JobRecord {
     pub id: Uuid,
-    pub status: Status,
+    pub status: JobStatus,
     pub preset: Option<String>,
     /// Milliseconds since the Unix epoch.
     pub created_at: i64,
@@ -26,7 +27,7 @@ pub struct JobRecord {
     pub warnings: Vec<Warning>,
     pub t_end: f64,
     pub summary: Option<Summary>,
-    pub statistics: Option<Value>,
+    pub statistics: Option<Statistics>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Samples computed so far.
@@ -46,6 +47,16 @@ pub struct EnsembleInfo {
     pub runs: usize,
     /// Variant names in order: `base`, then the `compare` names.
     pub variants: Vec<String>,
+}
+
+impl EnsembleInfo {
+    /// What kind of ensemble `spec` describes; None for a single run.
+    pub fn of(spec: &Spec) -> Option<EnsembleInfo> {
+        spec.is_ensemble().then(|| EnsembleInfo {
+            runs: spec.member_count(),
+            variants: spec.variant_names(),
+        })
+    }
 }
 
 /// A stored trajectory: the columns of `sim::column_names`, one value per sample.
@@ -88,10 +99,10 @@ impl Columns {
 /// How a job ended, as the store records it.
 #[derive(Debug, Clone)]
 pub struct Finish<'a> {
-    pub status: Status,
+    pub status: JobStatus,
     pub finished_at: Option<i64>,
     pub summary: Option<&'a Summary>,
-    pub statistics: Option<&'a Value>,
+    pub statistics: Option<&'a Statistics>,
     pub error: Option<&'a str>,
     pub attempts: u32,
     pub samples: u64,
@@ -316,7 +327,7 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
     } else {
         None
     };
-    let statistics: Option<Value> = statistics
+    let statistics: Option<Statistics> = statistics
         .map(|text| decode_json(&text, "statistics"))
         .transpose()?;
     let ensemble: Option<String> = row.try_get("ensemble")?;
@@ -325,12 +336,12 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
         .transpose()?;
     // Members done: the statistics say over how many members they were taken.
     let runs = ensemble.as_ref().map(|ensemble| {
-        let done = statistics.as_ref().and_then(|s| s["runs"].as_u64());
-        (done.unwrap_or(0) as usize, ensemble.runs)
+        let done = statistics.as_ref().map_or(0, |s| s.runs);
+        (done, ensemble.runs)
     });
     Ok(JobRecord {
         id: Uuid::parse_str(&id).map_err(|e| decode_error(format!("job id `{id}`: {e}")))?,
-        status: Status::parse(&status)
+        status: JobStatus::parse(&status)
             .ok_or_else(|| decode_error(format!("job status `{status}`")))?,
         preset: row.try_get("preset")?,
         created_at: row.try_get("created_at")?,

@@ -9,10 +9,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use serde_json::{json, Value};
+use serde_json::json;
 
-use crate::jobs::ensemble::{self, member_spec, run_ensemble};
 use crate::sim::{self, Limits, Recorder, Spec};
+use crate::study::{
+    self, member_spec, Bands, Channels, Difference, DifferenceSummary, Metric, MetricSummary,
+    Proportion, Statistics, VariantStatistics,
+};
 use figures::{Band, Bound, Figure, Line};
 use plotters::prelude::SeriesLabelPosition;
 
@@ -87,18 +90,20 @@ fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
     }
     let figure_dir = args.out.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(|e| format!("{}: {e}", figure_dir.display()))?;
-    let threads = args.threads.unwrap_or_else(ensemble::default_threads);
+    let threads = args.threads.unwrap_or_else(study::default_threads);
     let mut sections = String::new();
     let mut findings = String::new();
+    let mut verdicts = Vec::new();
     let mut timings = Vec::new();
     for example in &EXAMPLES {
         let started = Instant::now();
         let (section, finding) = reproduce_example(example, args, threads, &figure_dir)?;
         timings.push((example.preset, started.elapsed().as_secs_f64()));
         sections.push_str(&section);
-        findings.push_str(&finding);
+        findings.push_str(&finding.text);
+        verdicts.extend(finding.verdicts);
     }
-    let text = document(args, &findings, &sections);
+    let text = document(args, &findings, &verdicts, &sections);
     let path = args.out.join("REPRODUCTION.md");
     std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     for (preset, seconds) in timings {
@@ -130,15 +135,18 @@ fn reproduce_example(
     args: &ReproduceArgs,
     threads: usize,
     figure_dir: &Path,
-) -> Result<(String, String), String> {
+) -> Result<(String, Finding), String> {
     let spec = example_spec(example.preset, args.runs, args.seed)?;
     let cancel = AtomicBool::new(false);
-    let progress = |done: usize, _: &Value| {
+    let progress = |done: usize, _: &Statistics| {
         eprint!("\rbackstep: {}: {done}/{} paths", example.preset, args.runs);
     };
-    let report = run_ensemble(&spec, threads, &progress, &cancel);
+    let report = study::run(&spec, threads, &progress, &cancel);
     eprintln!();
-    let statistics = report.statistics;
+    // The statistics are kept beside the report without the bands, which the figures show.
+    let mut statistics = report.statistics;
+    let bands = statistics.bands.take().unwrap_or_default();
+    let compared = Compared::of(&statistics)?;
 
     // The representative path: the member whose finite-time output index is the median.
     let mut indexed: Vec<(f64, usize)> = (0..args.runs)
@@ -159,10 +167,16 @@ fn reproduce_example(
     let (_, baseline_columns) = record(BASELINE);
     let names = sim::column_names(spec.n);
 
+    let variant_bands = |variant: &str| {
+        bands
+            .get(variant)
+            .ok_or_else(|| format!("{}: no bands of `{variant}`", example.preset))
+    };
     let written = draw_figures(
         example,
         &spec,
-        &statistics,
+        (variant_bands(sim::BASE)?, variant_bands(BASELINE)?),
+        statistics.runs,
         &names,
         &base_columns,
         &baseline_columns,
@@ -170,80 +184,145 @@ fn reproduce_example(
         figure_dir,
     )?;
 
-    // Keep the statistics beside the report (without the bands, which the figures show).
-    let mut kept = statistics.clone();
-    if let Some(map) = kept.as_object_mut() {
-        map.remove("bands");
-    }
     let json_path = figure_dir.join(format!("{}-statistics.json", example.preset));
-    let json_text = serde_json::to_string_pretty(&kept).expect("json") + "\n";
+    let json_text = serde_json::to_string_pretty(&statistics).expect("json") + "\n";
     std::fs::write(&json_path, json_text).map_err(|e| format!("{}: {e}", json_path.display()))?;
 
     let section = section(
         example,
         &spec,
-        &statistics,
+        &compared,
+        statistics.runs,
         args,
         representative,
         median_index,
         &base_outcome.summary,
         &written,
     );
-    Ok((section, finding(example, &statistics)))
+    Ok((section, finding(example, &compared, statistics.runs)))
+}
+
+/// The statistics the report sets side by side: the finite-time law (`base`), the
+/// baseline, and their paired difference (None if the study has no such pair).
+struct Compared<'a> {
+    base: &'a VariantStatistics,
+    baseline: &'a VariantStatistics,
+    difference: Option<&'a Difference>,
+}
+
+impl Compared<'_> {
+    fn of(statistics: &Statistics) -> Result<Compared<'_>, String> {
+        let variant = |name: &str| {
+            statistics
+                .variants
+                .get(name)
+                .ok_or_else(|| format!("the statistics have no variant `{name}`"))
+        };
+        Ok(Compared {
+            base: variant(sim::BASE)?,
+            baseline: variant(BASELINE)?,
+            difference: statistics.differences.iter().find(|d| d.b == BASELINE),
+        })
+    }
+
+    /// A metric (channel `channel` of a per-channel one) of the base, the baseline and the
+    /// difference.
+    fn metric(&self, metric: Metric, channel: Option<usize>) -> [Option<Estimate>; 3] {
+        [
+            pick(self.base.metric(metric), channel).map(Estimate::from),
+            pick(self.baseline.metric(metric), channel).map(Estimate::from),
+            pick(self.difference.and_then(|d| d.metric(metric)), channel).map(Estimate::from),
+        ]
+    }
+}
+
+/// A scalar metric's statistics, or one channel's.
+fn pick<T>(statistics: Option<&Channels<T>>, channel: Option<usize>) -> Option<&T> {
+    match channel {
+        None => statistics?.scalar(),
+        Some(i) => statistics?.channel(i),
+    }
+}
+
+/// What a cell of the report shows of a statistic: the mean, its 95% interval and the
+/// count it was taken over.
+#[derive(Debug, Clone, Copy)]
+struct Estimate {
+    mean: Option<f64>,
+    ci95: Option<[f64; 2]>,
+    n: usize,
+}
+
+impl From<&MetricSummary> for Estimate {
+    fn from(summary: &MetricSummary) -> Estimate {
+        Estimate {
+            mean: summary.mean,
+            ci95: summary.ci95,
+            n: summary.n,
+        }
+    }
+}
+
+impl From<&DifferenceSummary> for Estimate {
+    fn from(summary: &DifferenceSummary) -> Estimate {
+        Estimate {
+            mean: summary.mean,
+            ci95: summary.ci95,
+            n: summary.n,
+        }
+    }
+}
+
+/// One bullet of the findings, and the verdicts on the paper's orderings it states.
+struct Finding {
+    text: String,
+    verdicts: Vec<Verdict>,
 }
 
 /// One bullet of the findings: both indices against the paper's, and the orderings.
-fn finding(example: &Example, statistics: &Value) -> String {
-    let base = &statistics["variants"]["base"];
-    let baseline = &statistics["variants"][BASELINE];
-    let difference = statistics["differences"]
-        .as_array()
-        .and_then(|d| d.iter().find(|d| d["b"] == BASELINE))
-        .cloned()
-        .unwrap_or(Value::Null);
+fn finding(example: &Example, compared: &Compared, runs: usize) -> Finding {
     let mut s = format!("- **{}** ({}):", example.title, example.table);
+    let mut verdicts = Vec::new();
     for (label, metric, proposed, existing) in [
         (
             "Output index",
-            "output_index",
+            Metric::OutputIndex,
             example.paper_proposed.0,
             example.paper_existing.0,
         ),
         (
             "Control effort index",
-            "control_effort_index",
+            Metric::ControlEffortIndex,
             example.paper_proposed.1,
             example.paper_existing.1,
         ),
     ] {
-        let ours = base[metric]["mean"].as_f64().unwrap_or(f64::NAN);
-        let theirs = baseline[metric]["mean"].as_f64().unwrap_or(f64::NAN);
+        let [ours, theirs, difference] = compared.metric(metric, None);
+        let mean = |e: Option<Estimate>| e.and_then(|e| e.mean).unwrap_or(f64::NAN);
+        let verdict = Verdict::of(proposed - existing, difference.and_then(|d| d.ci95));
+        verdicts.push(verdict);
         let _ = write!(
             s,
             " {label} {} (finite-time) vs {} (beta = 1), paper {proposed:.4} vs {existing:.4}; \
              paired difference {}: the paper's ordering {}.",
-            digits(ours),
-            digits(theirs),
-            with_interval(&difference[metric]),
-            verdict(proposed - existing, &difference[metric])
-                .split(" (")
-                .next()
-                .unwrap_or("")
-                .replace("**", "")
+            digits(mean(ours)),
+            digits(mean(theirs)),
+            with_interval(difference),
+            verdict.word()
         );
     }
-    let crossed = |v: &Value| v["p_barrier_crossed"]["k"].as_u64().unwrap_or(0);
-    let violated = |v: &Value| v["p_state_violation"]["k"].as_u64().unwrap_or(0);
+    let crossed = |v: &VariantStatistics| v.p_barrier_crossed.k;
+    let violated = |v: &VariantStatistics| v.p_state_violation.k;
     let _ = writeln!(
         s,
         " Barrier crossings {} and {}, state violations {} and {} of {} paths.",
-        crossed(base),
-        crossed(baseline),
-        violated(base),
-        violated(baseline),
-        statistics["runs"]
+        crossed(compared.base),
+        crossed(compared.baseline),
+        violated(compared.base),
+        violated(compared.baseline),
+        runs
     );
-    s
+    Finding { text: s, verdicts }
 }
 
 /// A column of a recorded run by name.
@@ -252,41 +331,27 @@ fn column<'a>(names: &[String], columns: &'a [Vec<f64>], name: &str) -> &'a [f64
     &columns[k]
 }
 
-/// A band series (mean, q05, ...) as numbers, NaN where no member was running.
-fn band_series(statistics: &Value, variant: &str, name: &str, which: &str) -> Vec<f64> {
-    statistics["bands"][variant][name][which]
-        .as_array()
-        .map(|list| {
-            list.iter()
-                .map(|v| v.as_f64().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
 #[allow(clippy::too_many_arguments)]
 fn draw_figures(
     example: &Example,
     spec: &Spec,
-    statistics: &Value,
+    (base_bands, baseline_bands): (&Bands, &Bands),
+    runs: usize,
     names: &[String],
     base: &[Vec<f64>],
     baseline: &[Vec<f64>],
     representative: usize,
     figure_dir: &Path,
 ) -> Result<Vec<(String, String)>, String> {
-    let band_t: Vec<f64> = statistics["bands"]["base"]["t"]
-        .as_array()
-        .map(|l| l.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
-        .unwrap_or_default();
+    let band_t = &base_bands.t;
     let t = column(names, base, "t");
     let t_baseline = column(names, baseline, "t");
-    let runs = statistics["runs"].as_u64().unwrap_or(0);
-    let band = |name: &str, label: &str| Band {
+    // The 5-95% band of one quantity of the finite-time law (empty if there is none).
+    let band = |quantity: Option<&study::Band>, label: &str| Band {
         label: format!("{label}: 5-95% of {runs} paths"),
-        t: &band_t,
-        lo: band_series(statistics, "base", name, "q05"),
-        hi: band_series(statistics, "base", name, "q95"),
+        t: band_t,
+        lo: quantity.map_or_else(Vec::new, |q| q.q05.clone()),
+        hi: quantity.map_or_else(Vec::new, |q| q.q95.clone()),
         color: figures::FINITE_TIME,
     };
     // A recorded column of the finite-time run (`base`) or of the baseline's.
@@ -318,7 +383,7 @@ fn draw_figures(
             Figure {
                 title: format!("{}: y and y_d ({path_note}; cf. paper Fig. {fig_y})", prefix),
                 y_label: "y = x1".into(),
-                bands: vec![band("x1", "y, finite-time")],
+                bands: vec![band(base_bands.x.first(), "y, finite-time")],
                 lines: vec![
                     line(false, "yd", "y_d", figures::REFERENCE, true),
                     line(false, "x1", "y, finite-time law", figures::FINITE_TIME, false),
@@ -334,7 +399,7 @@ fn draw_figures(
             Figure {
                 title: format!("{prefix}: tracking error z1 = y - y_d ({path_note}; cf. Fig. {fig_z})"),
                 y_label: "z1".into(),
-                bands: vec![band("e", "z1, finite-time")],
+                bands: vec![band(Some(&base_bands.e), "z1, finite-time")],
                 lines: vec![
                     Line {
                         label: "z1, finite-time law".into(),
@@ -365,7 +430,7 @@ fn draw_figures(
             Figure {
                 title: format!("{prefix}: state x2 ({path_note}; cf. Fig. {fig_x})"),
                 y_label: "x2".into(),
-                bands: vec![band("x2", "x2, finite-time")],
+                bands: vec![band(base_bands.x.get(1), "x2, finite-time")],
                 lines: vec![
                     line(false, "x2", "x2, finite-time law", figures::FINITE_TIME, false),
                     line(true, "x2", "x2, beta = 1", figures::BASELINE, false),
@@ -405,7 +470,7 @@ fn draw_figures(
             Figure {
                 title: format!("{prefix}: controller output v and plant input u ({path_note}; cf. Fig. {fig_u})"),
                 y_label: "v, u".into(),
-                bands: vec![band("u", "u, finite-time")],
+                bands: vec![band(Some(&base_bands.u), "u, finite-time")],
                 lines: vec![
                     line(false, "v", "v, finite-time law", figures::SECOND, false),
                     line(false, "u", "u, finite-time law", figures::FINITE_TIME, false),
@@ -423,31 +488,31 @@ fn draw_figures(
                 bands: vec![
                     Band {
                         label: "finite-time law, 5-95%".into(),
-                        t: &band_t,
-                        lo: band_series(statistics, "base", "e", "q05"),
-                        hi: band_series(statistics, "base", "e", "q95"),
+                        t: band_t,
+                        lo: base_bands.e.q05.clone(),
+                        hi: base_bands.e.q95.clone(),
                         color: figures::FINITE_TIME,
                     },
                     Band {
                         label: "beta = 1, 5-95%".into(),
-                        t: &band_t,
-                        lo: band_series(statistics, BASELINE, "e", "q05"),
-                        hi: band_series(statistics, BASELINE, "e", "q95"),
+                        t: band_t,
+                        lo: baseline_bands.e.q05.clone(),
+                        hi: baseline_bands.e.q95.clone(),
                         color: figures::BASELINE,
                     },
                 ],
                 lines: vec![
                     Line {
                         label: "finite-time law, median".into(),
-                        t: &band_t,
-                        y: band_series(statistics, "base", "e", "q50"),
+                        t: band_t,
+                        y: base_bands.e.q50.clone(),
                         color: figures::FINITE_TIME,
                         dashed: false,
                     },
                     Line {
                         label: "beta = 1, median".into(),
-                        t: &band_t,
-                        y: band_series(statistics, BASELINE, "e", "q50"),
+                        t: band_t,
+                        y: baseline_bands.e.q50.clone(),
                         color: figures::BASELINE,
                         dashed: false,
                     },
@@ -466,16 +531,21 @@ fn draw_figures(
 }
 
 /// "mean [lo, hi]" of a statistic with a sensible number of digits.
-fn with_interval(stat: &Value) -> String {
-    match (stat["mean"].as_f64(), stat["ci95"].as_array()) {
-        (Some(mean), Some(ci)) => format!(
-            "{} [{}, {}]",
-            digits(mean),
-            digits(ci[0].as_f64().unwrap_or(f64::NAN)),
-            digits(ci[1].as_f64().unwrap_or(f64::NAN))
-        ),
-        (Some(mean), None) => digits(mean),
+fn with_interval(estimate: Option<Estimate>) -> String {
+    match estimate.map(|e| (e.mean, e.ci95)) {
+        Some((Some(mean), Some([lo, hi]))) => {
+            format!("{} [{}, {}]", digits(mean), digits(lo), digits(hi))
+        }
+        Some((Some(mean), None)) => digits(mean),
         _ => "n/a".into(),
+    }
+}
+
+/// "mean [lo, hi] (n = N)"; "n/a" for a statistic the study does not have.
+fn with_n(estimate: Option<Estimate>) -> String {
+    match estimate {
+        Some(e) => format!("{} (n = {})", with_interval(estimate), e.n),
+        None => "n/a".into(),
     }
 }
 
@@ -490,40 +560,67 @@ fn digits(value: f64) -> String {
     }
 }
 
-fn probability(stat: &Value) -> String {
-    match (stat["p"].as_f64(), stat["ci95"].as_array()) {
-        (Some(p), Some(ci)) => format!(
-            "{:.3} [{:.3}, {:.3}] ({} of {})",
-            p,
-            ci[0].as_f64().unwrap_or(f64::NAN),
-            ci[1].as_f64().unwrap_or(f64::NAN),
-            stat["k"],
-            stat["n"]
+fn probability(proportion: &Proportion) -> String {
+    match (proportion.p, proportion.ci95) {
+        (Some(p), Some([lo, hi])) => format!(
+            "{p:.3} [{lo:.3}, {hi:.3}] ({} of {})",
+            proportion.k, proportion.n
         ),
         _ => "n/a".into(),
     }
 }
 
-/// Whether the paper's ordering (the sign of proposed - existing) holds for a paired
-/// difference interval.
-fn verdict(paper_difference: f64, difference: &Value) -> String {
-    let ci = difference["ci95"].as_array();
-    let (lo, hi) = match ci {
-        Some(ci) => (
-            ci[0].as_f64().unwrap_or(f64::NAN),
-            ci[1].as_f64().unwrap_or(f64::NAN),
-        ),
-        None => return "n/a".into(),
-    };
-    let paper = if paper_difference < 0.0 { "<" } else { ">" };
-    if (paper_difference < 0.0 && hi < 0.0) || (paper_difference > 0.0 && lo > 0.0) {
-        format!("**holds** (paper: proposed {paper} existing; the paired interval excludes 0)")
-    } else if lo <= 0.0 && hi >= 0.0 {
+/// Whether the paper's ordering of the two methods (the sign of proposed - existing) holds
+/// for the 95% interval of a paired difference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Verdict {
+    /// The interval excludes 0 on the paper's side.
+    Holds,
+    /// The interval contains 0.
+    NotResolved,
+    /// The interval excludes 0 on the other side.
+    Reversed,
+    /// There is no interval (fewer than two paths).
+    NotAvailable,
+}
+
+impl Verdict {
+    fn of(paper_difference: f64, ci95: Option<[f64; 2]>) -> Verdict {
+        let Some([lo, hi]) = ci95 else {
+            return Verdict::NotAvailable;
+        };
+        if (paper_difference < 0.0 && hi < 0.0) || (paper_difference > 0.0 && lo > 0.0) {
+            Verdict::Holds
+        } else if lo <= 0.0 && hi >= 0.0 {
+            Verdict::NotResolved
+        } else {
+            Verdict::Reversed
+        }
+    }
+
+    /// The verdict in a word or two, as the findings state it.
+    fn word(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::NotResolved => "not resolved",
+            Verdict::Reversed => "reversed",
+            Verdict::NotAvailable => "n/a",
+        }
+    }
+
+    /// The verdict with its reason, as a table cell.
+    fn cell(self, paper_difference: f64) -> String {
+        let paper = if paper_difference < 0.0 { "<" } else { ">" };
+        let reason = match self {
+            Verdict::Holds => "the paired interval excludes 0",
+            Verdict::NotResolved => "the paired interval contains 0",
+            Verdict::Reversed => "the paired interval excludes 0 on the other side",
+            Verdict::NotAvailable => return self.word().into(),
+        };
         format!(
-            "**not resolved** (paper: proposed {paper} existing; the paired interval contains 0)"
+            "**{}** (paper: proposed {paper} existing; {reason})",
+            self.word()
         )
-    } else {
-        format!("**reversed** (paper: proposed {paper} existing; the paired interval excludes 0 on the other side)")
     }
 }
 
@@ -531,21 +628,14 @@ fn verdict(paper_difference: f64, difference: &Value) -> String {
 fn section(
     example: &Example,
     spec: &Spec,
-    statistics: &Value,
+    compared: &Compared,
+    runs: usize,
     args: &ReproduceArgs,
     representative: usize,
     median_index: f64,
     representative_summary: &sim::Summary,
     figures: &[(String, String)],
 ) -> String {
-    let base = &statistics["variants"]["base"];
-    let baseline = &statistics["variants"][BASELINE];
-    let difference = statistics["differences"]
-        .as_array()
-        .and_then(|d| d.iter().find(|d| d["b"] == BASELINE))
-        .cloned()
-        .unwrap_or(Value::Null);
-    let runs = statistics["runs"].as_u64().unwrap_or(0);
     let mut s = String::new();
     let _ = writeln!(s, "## {}\n", example.title);
     let _ = writeln!(
@@ -571,24 +661,27 @@ fn section(
     for (label, metric, proposed, existing) in [
         (
             "Output Index, eq. (87)",
-            "output_index",
+            Metric::OutputIndex,
             example.paper_proposed.0,
             example.paper_existing.0,
         ),
         (
             "Control Effort Index, eq. (88)",
-            "control_effort_index",
+            Metric::ControlEffortIndex,
             example.paper_proposed.1,
             example.paper_existing.1,
         ),
     ] {
+        let [base, baseline, difference] = compared.metric(metric, None);
+        let paper_difference = proposed - existing;
+        let verdict = Verdict::of(paper_difference, difference.and_then(|d| d.ci95));
         let _ = writeln!(
             s,
             "| {label} | {proposed:.4} | {existing:.4} | {} | {} | {} | {} |",
-            with_interval(&base[metric]),
-            with_interval(&baseline[metric]),
-            with_interval(&difference[metric]),
-            verdict(proposed - existing, &difference[metric]),
+            with_interval(base),
+            with_interval(baseline),
+            with_interval(difference),
+            verdict.cell(paper_difference),
         );
     }
     let _ = writeln!(
@@ -600,23 +693,24 @@ fn section(
     let _ = writeln!(s, "Probabilities over the paths (95% Wilson intervals):\n");
     let _ = writeln!(s, "| | Finite-time law | Baseline (beta = 1) |");
     let _ = writeln!(s, "|---|---:|---:|");
-    for (label, key) in [
-        (
-            "Barrier crossed (run ended, \\|z_i\\| >= kb_i)",
-            "p_barrier_crossed",
-        ),
+    type Event = fn(&VariantStatistics) -> &Proportion;
+    let events: [(&str, Event); 4] = [
+        ("Barrier crossed (run ended, \\|z_i\\| >= kb_i)", |v| {
+            &v.p_barrier_crossed
+        }),
         (
             "State violation (some \\|x_i\\| >= kc_i at some step)",
-            "p_state_violation",
+            |v| &v.p_state_violation,
         ),
-        ("Diverged", "p_diverged"),
-        ("Completed to t_end", "p_completed"),
-    ] {
+        ("Diverged", |v| &v.p_diverged),
+        ("Completed to t_end", |v| &v.p_completed),
+    ];
+    for (label, event) in events {
         let _ = writeln!(
             s,
             "| {label} | {} | {} |",
-            probability(&base[key]),
-            probability(&baseline[key])
+            probability(event(compared.base)),
+            probability(event(compared.baseline))
         );
     }
     let _ = writeln!(s, "\nOther metrics of SPEC 2.6 (mean [95% interval]; over the paths where the metric exists, n):\n");
@@ -625,43 +719,44 @@ fn section(
         "| Metric | Finite-time law | Baseline (beta = 1) | Paired difference |"
     );
     let _ = writeln!(s, "|---|---:|---:|---:|");
-    let with_n = |stat: &Value| format!("{} (n = {})", with_interval(stat), stat["n"]);
     for (label, metric) in [
-        ("IAE [s]", "iae"),
-        ("Settling time, \\|z1\\| < 0.05 [s]", "settling_time"),
+        ("IAE [s]", Metric::Iae),
+        ("Settling time, \\|z1\\| < 0.05 [s]", Metric::SettlingTime),
         (
             "Time outside the constraints [s]",
-            "state_violation_duration",
+            Metric::StateViolationDuration,
         ),
-        ("First state violation [s]", "state_violation_time"),
-        ("End time [s]", "end_time"),
+        ("First state violation [s]", Metric::StateViolationTime),
+        ("End time [s]", Metric::EndTime),
     ] {
+        let [base, baseline, difference] = compared.metric(metric, None);
         let _ = writeln!(
             s,
             "| {label} | {} | {} | {} |",
-            with_n(&base[metric]),
-            with_n(&baseline[metric]),
-            with_n(&difference[metric])
+            with_n(base),
+            with_n(baseline),
+            with_n(difference)
         );
     }
     for (label, metric) in [
-        ("max \\|x{}\\|", "max_abs_x"),
-        ("max \\|z{}\\|", "max_abs_z"),
+        ("max \\|x{}\\|", Metric::MaxAbsX),
+        ("max \\|z{}\\|", Metric::MaxAbsZ),
         (
             "min barrier margin kb{0} - \\|z{0}\\|",
-            "min_barrier_margin",
+            Metric::MinBarrierMargin,
         ),
     ] {
         for i in 0..spec.n {
             let label = label
                 .replace("{}", &(i + 1).to_string())
                 .replace("{0}", &(i + 1).to_string());
+            let [base, baseline, difference] = compared.metric(metric, Some(i));
             let _ = writeln!(
                 s,
                 "| {label} | {} | {} | {} |",
-                with_n(&base[metric][i]),
-                with_n(&baseline[metric][i]),
-                with_n(&difference[metric][i])
+                with_n(base),
+                with_n(baseline),
+                with_n(difference)
             );
         }
     }
@@ -687,7 +782,7 @@ fn section(
     s
 }
 
-fn document(args: &ReproduceArgs, findings: &str, sections: &str) -> String {
+fn document(args: &ReproduceArgs, findings: &str, verdicts: &[Verdict], sections: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -706,7 +801,10 @@ fn document(args: &ReproduceArgs, findings: &str, sections: &str) -> String {
     );
     s.push_str("## Findings\n\n");
     s.push_str(findings);
-    let all_hold = !findings.contains("not resolved") && !findings.contains("reversed");
+    // A verdict that could not be reached does not count against the paper.
+    let all_hold = !verdicts
+        .iter()
+        .any(|v| matches!(v, Verdict::NotResolved | Verdict::Reversed));
     s.push_str(if all_hold {
         "\nBoth of the paper's orderings hold in both examples"
     } else {

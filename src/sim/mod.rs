@@ -7,6 +7,7 @@
 pub mod actuator;
 pub mod controller;
 pub mod expr;
+pub mod members;
 pub mod plant;
 pub mod presets;
 pub mod rbf;
@@ -16,6 +17,7 @@ pub mod spec;
 pub mod stepper;
 pub mod validate;
 
+pub use members::BASE;
 pub use result::{column_names, EndedAt, StateViolation, Status, Summary, Warning};
 pub use spec::SpecInput;
 pub use stepper::{member_seed, simulate, Flow, Observer, Outcome, Recorder};

@@ -4,12 +4,11 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-/// How a job or run stands or ended (SPEC 5.2).
+/// How a run ended (SPEC 5.2). A job's lifecycle around its run (queued, running, failed,
+/// interrupted) is the job service's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
-    Queued,
-    Running,
     /// Ran to t_end.
     Completed,
     /// |z_i| reached kb_i; the law is undefined there.
@@ -18,46 +17,20 @@ pub enum Status {
     Diverged,
     /// |x_i| reached kc_i with `sim.on_state_violation = "stop"`.
     StateViolation,
+    /// Its observer stopped it.
     Cancelled,
-    /// An internal error, with a message.
-    Failed,
-    /// The server stopped mid-run.
-    Interrupted,
 }
 
 impl Status {
+    /// The snake_case name, as serialised.
     pub fn as_str(self) -> &'static str {
         match self {
-            Status::Queued => "queued",
-            Status::Running => "running",
             Status::Completed => "completed",
             Status::BarrierCrossed => "barrier_crossed",
             Status::Diverged => "diverged",
             Status::StateViolation => "state_violation",
             Status::Cancelled => "cancelled",
-            Status::Failed => "failed",
-            Status::Interrupted => "interrupted",
         }
-    }
-
-    pub fn parse(text: &str) -> Option<Status> {
-        Some(match text {
-            "queued" => Status::Queued,
-            "running" => Status::Running,
-            "completed" => Status::Completed,
-            "barrier_crossed" => Status::BarrierCrossed,
-            "diverged" => Status::Diverged,
-            "state_violation" => Status::StateViolation,
-            "cancelled" => Status::Cancelled,
-            "failed" => Status::Failed,
-            "interrupted" => Status::Interrupted,
-            _ => return None,
-        })
-    }
-
-    /// True once the job will not change any more.
-    pub fn is_final(self) -> bool {
-        !matches!(self, Status::Queued | Status::Running | Status::Interrupted)
     }
 }
 

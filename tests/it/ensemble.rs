@@ -3,8 +3,8 @@
 
 use std::sync::atomic::AtomicBool;
 
-use backstep::jobs::ensemble::{member_spec, run_ensemble, student_t_975, wilson};
 use backstep::sim::{self, Limits, Recorder, Spec, Status};
+use backstep::study::{member_spec, run_ensemble, student_t_975, wilson};
 use serde_json::{json, Value};
 
 /// A preset with a merge patch applied, validated.

@@ -3,8 +3,8 @@
 
 use std::sync::atomic::AtomicBool;
 
-use backstep::jobs::ensemble::run_ensemble;
 use backstep::sim::{self, Limits};
+use backstep::study::run_ensemble;
 use reqwest::StatusCode;
 use serde_json::{json, Value};
 

@@ -1,4 +1,5 @@
-//! CSV output shared by the command line and the HTTP API: trajectories and bands.
+//! CSV output shared by the command line, the HTTP API and the study bands: numbers in
+//! their shortest round-trip form, trajectories as a header and one row per sample.
 
 use std::io::Write;
 

@@ -1,0 +1,45 @@
+//! What a checked spec says about its members: whether it is an ensemble or comparison
+//! (SPEC 5.5), how many members each variant runs, and the variants by name.
+
+use super::validate::Spec;
+
+/// The name of the spec's own variant, beside the `compare` names.
+pub const BASE: &str = "base";
+
+impl Spec {
+    /// True for a spec with `ensemble`, or with a non-empty `compare` (a comparison without
+    /// `ensemble` is a one-member ensemble); false for a single run.
+    pub fn is_ensemble(&self) -> bool {
+        self.input.ensemble.is_some()
+            || self
+                .input
+                .compare
+                .as_ref()
+                .is_some_and(|variants| !variants.is_empty())
+    }
+
+    /// Members per variant: `ensemble.runs`, else 1.
+    pub fn member_count(&self) -> usize {
+        self.input.ensemble.as_ref().map_or(1, |e| e.runs)
+    }
+
+    /// Variant names in order: `base`, then the `compare` names.
+    pub fn variant_names(&self) -> Vec<String> {
+        std::iter::once(BASE.to_string())
+            .chain(self.variants.iter().map(|(name, _)| name.clone()))
+            .collect()
+    }
+
+    /// The checked spec of a variant: this spec for `base`, else the `compare` entry of that
+    /// name (which has no variants of its own). None for an unknown name.
+    pub fn variant(&self, name: &str) -> Option<&Spec> {
+        if name == BASE {
+            Some(self)
+        } else {
+            self.variants
+                .iter()
+                .find(|(variant, _)| variant == name)
+                .map(|(_, spec)| spec)
+        }
+    }
+}

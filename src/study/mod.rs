@@ -1,0 +1,445 @@
+//! Studies: many runs of variants of one spec on common Brownian paths, reduced to
+//! statistics. Ensembles and paired comparisons (SPEC 5.5) are studies; the members run in
+//! parallel, and their metrics and per-sample bands are reduced in member order, so the
+//! statistics do not depend on the number of threads.
+//!
+//! This module knows the checked [`Spec`] and the simulator, and nothing of jobs, storage or
+//! HTTP. What it decides where SPEC 5.5 is silent:
+//! - Without `ensemble`, a spec (with or without `compare`) is a one-member ensemble on the
+//!   spec's own noise seed; with it, member k of every variant uses `member_seed(S, k)`.
+//! - A member that ends early (`barrier_crossed`, `diverged`, `state_violation`) is counted:
+//!   its metrics are the ones over the samples it has, exactly as its own summary reports
+//!   them, and it counts in `p_barrier_crossed` and `status_counts`. `settling_time` and
+//!   `state_violation_time` exist only for members that settled or violated; each statistic
+//!   says over how many members (`n`) it was taken. In the bands, a member contributes to a
+//!   sample only while it runs; `bands.VARIANT.members` gives the count at each sample.
+//! - The 95% interval of a mean is Student's t interval; of a probability, Wilson's score
+//!   interval. A difference is a minus b, paired member by member, over members where
+//!   both have the metric.
+//! - Bands are kept on a grid of at most [`MAX_BAND_POINTS`] recorded samples (evenly
+//!   spaced, the first and the last included), as f32, so memory stays bounded.
+
+pub mod bands;
+pub mod metrics;
+pub mod statistics;
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use crate::sim::{self, Flow, Observer, Spec, Status};
+
+pub use bands::{bands_csv, Band, Bands};
+pub use metrics::{Metric, Shape};
+pub use statistics::{
+    quantile, student_t_975, wilson, Channels, Difference, DifferenceSummary, MetricSummary,
+    Proportion, Statistics, VariantStatistics,
+};
+
+/// The end of a study: `completed` or `cancelled`, and the statistics over the members
+/// that finished (all of them unless cancelled), with their bands. [`run_ensemble`]
+/// answers the statistics as their JSON value.
+#[derive(Debug, Clone)]
+pub struct EnsembleReport<S = Statistics> {
+    pub status: Status,
+    pub statistics: S,
+}
+
+/// The largest number of band samples kept per member and variant.
+pub const MAX_BAND_POINTS: usize = 1001;
+/// The f32 values the bands of one ensemble may hold (128 MiB).
+const BAND_BUDGET: usize = 32 << 20;
+/// The shortest interval between two progress reports.
+const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
+
+/// The spec of one member of one variant (`base` or a `compare` name), runnable alone:
+/// its noise seed is the member's, and it has no ensemble or comparison of its own.
+/// None for an unknown variant or a member outside the ensemble.
+pub fn member_spec(spec: &Spec, variant: &str, member: usize) -> Option<Spec> {
+    let source = spec.variant(variant)?;
+    let seed = match &spec.input.ensemble {
+        Some(ensemble) if member < ensemble.runs => sim::member_seed(ensemble.seed, member as u64),
+        None if member == 0 => spec.seed,
+        _ => return None,
+    };
+    let mut alone = source.with_seed(seed);
+    alone.input.ensemble = None;
+    alone.input.compare = None;
+    alone.variants.clear();
+    Some(alone)
+}
+
+/// Threads for runs outside the service (the command line, `reproduce`):
+/// `BACKSTEP_THREADS`, else the available parallelism.
+pub fn default_threads() -> usize {
+    std::env::var("BACKSTEP_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&t| t >= 1)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// [`run`], with the statistics (and those of each progress report) as their JSON value,
+/// as the API and the command line write them.
+pub fn run_ensemble(
+    spec: &Spec,
+    threads: usize,
+    on_progress: &(dyn Fn(usize, &Value) + Sync),
+    cancel: &AtomicBool,
+) -> EnsembleReport<Value> {
+    let json = |statistics: &Statistics| serde_json::to_value(statistics).expect("statistics");
+    let report = run(
+        spec,
+        threads,
+        &|done, running| on_progress(done, &json(running)),
+        cancel,
+    );
+    EnsembleReport {
+        status: report.status,
+        statistics: json(&report.statistics),
+    }
+}
+
+/// Runs every member of every variant on `threads` threads and reduces the results in
+/// member order. `on_progress(done, running_statistics)` is called at most four times a
+/// second while members finish (the running statistics have no bands), and once at the
+/// end. Setting `cancel` stops the study between samples; the report then covers the
+/// members that had finished.
+pub fn run(
+    spec: &Spec,
+    threads: usize,
+    on_progress: &(dyn Fn(usize, &Statistics) + Sync),
+    cancel: &AtomicBool,
+) -> EnsembleReport {
+    let runs = spec.member_count();
+    let layout = Layout::new(spec);
+    let results: Mutex<Vec<Option<Vec<MemberRun>>>> = Mutex::new(vec![None; runs]);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let threads = threads.clamp(1, runs.max(1));
+    let active = AtomicUsize::new(threads);
+    let changed = Condvar::new();
+
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                // Leaves the active count even if a member panics, so progress ends.
+                let _leave = Leave {
+                    active: &active,
+                    changed: &changed,
+                    results: &results,
+                };
+                loop {
+                    let member = next.fetch_add(1, Ordering::Relaxed);
+                    if member >= runs || cancel.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let Some(run) = run_member(spec, &layout, member, cancel) else {
+                        break;
+                    };
+                    results.lock().expect("results lock")[member] = Some(run);
+                    done.fetch_add(1, Ordering::Release);
+                    changed.notify_all();
+                }
+            });
+        }
+        // The calling thread reports progress until every worker has left.
+        let mut last_report = Instant::now();
+        let mut last_done = 0;
+        let mut guard = results.lock().expect("results lock");
+        while active.load(Ordering::Acquire) > 0 {
+            let now_done = done.load(Ordering::Acquire);
+            if now_done != last_done && last_report.elapsed() >= PROGRESS_INTERVAL {
+                let running = statistics(&layout, &guard, false);
+                drop(guard);
+                on_progress(now_done, &running);
+                last_report = Instant::now();
+                last_done = now_done;
+                guard = results.lock().expect("results lock");
+            }
+            guard = changed
+                .wait_timeout(guard, PROGRESS_INTERVAL)
+                .expect("results lock")
+                .0;
+        }
+    });
+
+    let results = results.into_inner().expect("results lock");
+    let done = results.iter().filter(|r| r.is_some()).count();
+    let status = if done == runs {
+        Status::Completed
+    } else {
+        Status::Cancelled
+    };
+    let running = statistics(&layout, &results, false);
+    on_progress(done, &running);
+    EnsembleReport {
+        status,
+        statistics: statistics(&layout, &results, true),
+    }
+}
+
+/// Decrements the active-worker count when a worker ends, and wakes the reporter.
+struct Leave<'a> {
+    active: &'a AtomicUsize,
+    changed: &'a Condvar,
+    results: &'a Mutex<Vec<Option<Vec<MemberRun>>>>,
+}
+
+impl Drop for Leave<'_> {
+    fn drop(&mut self) {
+        // Taking the lock orders the decrement with the reporter's check-then-wait.
+        let _guard = self.results.lock();
+        self.active.fetch_sub(1, Ordering::Release);
+        self.changed.notify_all();
+    }
+}
+
+/// What one member of one variant leaves for the statistics.
+#[derive(Debug, Clone)]
+struct MemberRun {
+    status: Status,
+    violated: bool,
+    /// One value per [`Layout::metrics`] entry; None where the metric does not exist.
+    metrics: Vec<Option<f64>>,
+    /// Band values, point-major: `points x (n + 2)` of e, x1..xn, u; NaN after the end.
+    band: Vec<f32>,
+}
+
+/// The shape shared by every member: metrics, variants and the band grid.
+struct Layout {
+    n: usize,
+    /// `base` (without variants of its own), then the `compare` variants.
+    variants: Vec<(String, Spec)>,
+    /// Each metric of [`Metric::ALL`], once per channel for a per-channel metric.
+    metrics: Vec<(Metric, Option<usize>)>,
+    /// Recorded-sample indices on the band grid, increasing.
+    grid: Vec<u64>,
+    /// The time of each grid point.
+    grid_t: Vec<f64>,
+    runs: usize,
+}
+
+impl Layout {
+    fn new(spec: &Spec) -> Layout {
+        let n = spec.n;
+        let mut variants = vec![(sim::BASE.to_string(), spec.clone())];
+        variants[0].1.variants.clear();
+        variants.extend(spec.variants.iter().cloned());
+        let mut metrics = Vec::new();
+        for &metric in Metric::ALL {
+            match metric.shape().channels(n) {
+                None => metrics.push((metric, None)),
+                Some(count) => metrics.extend((0..count).map(|i| (metric, Some(i)))),
+            }
+        }
+        let runs = spec.member_count();
+        let samples = spec.sample_count() as usize;
+        let columns = n + 2;
+        let by_budget = BAND_BUDGET / (runs * variants.len() * columns).max(1);
+        let points = samples.min(MAX_BAND_POINTS).min(by_budget.max(2)).max(1);
+        let grid: Vec<u64> = if points <= 1 || samples <= 1 {
+            vec![0]
+        } else {
+            let mut grid: Vec<u64> = (0..points)
+                .map(|j| ((j as f64) * (samples - 1) as f64 / (points - 1) as f64).round() as u64)
+                .collect();
+            grid.dedup();
+            grid
+        };
+        let grid_t = grid
+            .iter()
+            .map(|&k| (k * spec.sample_every) as f64 * spec.dt)
+            .collect();
+        Layout {
+            n,
+            variants,
+            metrics,
+            grid,
+            grid_t,
+            runs,
+        }
+    }
+
+    fn columns(&self) -> usize {
+        self.n + 2
+    }
+
+    fn member_metrics(&self, spec: &Spec, summary: &sim::Summary) -> Vec<Option<f64>> {
+        self.metrics
+            .iter()
+            .map(|&(metric, channel)| metric.read(summary, spec, channel.unwrap_or(0)))
+            .collect()
+    }
+}
+
+/// Keeps the band columns of the grid samples and stops the run on cancellation.
+struct BandObserver<'a> {
+    grid: &'a [u64],
+    next: usize,
+    index: u64,
+    n: usize,
+    values: Vec<f32>,
+    cancel: &'a AtomicBool,
+}
+
+impl Observer for BandObserver<'_> {
+    fn sample(&mut self, sample: &[f64]) -> Flow {
+        if self.grid.get(self.next) == Some(&self.index) {
+            let n = self.n;
+            self.values.push((sample[2] - sample[1]) as f32);
+            self.values
+                .extend(sample[2..2 + n].iter().map(|&x| x as f32));
+            self.values.push(sample[sample.len() - 1] as f32);
+            self.next += 1;
+        }
+        self.index += 1;
+        self.check()
+    }
+
+    fn check(&mut self) -> Flow {
+        if self.cancel.load(Ordering::Relaxed) {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+}
+
+/// Runs member k of every variant; None when cancelled mid-run.
+fn run_member(
+    spec: &Spec,
+    layout: &Layout,
+    member: usize,
+    cancel: &AtomicBool,
+) -> Option<Vec<MemberRun>> {
+    let mut runs = Vec::with_capacity(layout.variants.len());
+    for (name, _) in &layout.variants {
+        let alone = member_spec(spec, name, member).expect("member in range");
+        let mut observer = BandObserver {
+            grid: &layout.grid,
+            next: 0,
+            index: 0,
+            n: layout.n,
+            values: Vec::with_capacity(layout.grid.len() * layout.columns()),
+            cancel,
+        };
+        let outcome = sim::simulate(&alone, &mut observer);
+        if outcome.status == Status::Cancelled {
+            return None;
+        }
+        let mut band = observer.values;
+        band.resize(layout.grid.len() * layout.columns(), f32::NAN);
+        runs.push(MemberRun {
+            status: outcome.status,
+            violated: outcome.summary.state_violation.is_some(),
+            metrics: layout.member_metrics(&alone, &outcome.summary),
+            band,
+        });
+    }
+    Some(runs)
+}
+
+/// The statistics over the finished members, in member order.
+fn statistics(layout: &Layout, results: &[Option<Vec<MemberRun>>], with_bands: bool) -> Statistics {
+    let finished: Vec<&Vec<MemberRun>> = results.iter().flatten().collect();
+    let of_variant = |v: usize| -> Vec<&MemberRun> { finished.iter().map(|m| &m[v]).collect() };
+    let variants = layout
+        .variants
+        .iter()
+        .enumerate()
+        .map(|(v, (name, _))| (name.clone(), variant_statistics(layout, &of_variant(v))))
+        .collect();
+    let mut differences = Vec::new();
+    for a in 0..layout.variants.len() {
+        for b in a + 1..layout.variants.len() {
+            let metrics = statistics::per_metric(&layout.metrics, |m| {
+                let paired: Vec<f64> = finished
+                    .iter()
+                    .filter_map(|runs| Some(runs[a].metrics[m]? - runs[b].metrics[m]?))
+                    .collect();
+                DifferenceSummary::of(&paired)
+            });
+            differences.push(Difference {
+                a: layout.variants[a].0.clone(),
+                b: layout.variants[b].0.clone(),
+                metrics,
+            });
+        }
+    }
+    let bands = with_bands.then(|| {
+        layout
+            .variants
+            .iter()
+            .enumerate()
+            .map(|(v, (name, _))| {
+                let members: Vec<&[f32]> = of_variant(v)
+                    .iter()
+                    .map(|run| run.band.as_slice())
+                    .collect();
+                (name.clone(), Bands::of(&layout.grid_t, layout.n, &members))
+            })
+            .collect()
+    });
+    Statistics {
+        bands,
+        differences,
+        requested_runs: layout.runs,
+        runs: finished.len(),
+        variants,
+    }
+}
+
+fn variant_statistics(layout: &Layout, runs: &[&MemberRun]) -> VariantStatistics {
+    let metrics = statistics::per_metric(&layout.metrics, |m| {
+        let values: Vec<f64> = runs.iter().filter_map(|r| r.metrics[m]).collect();
+        MetricSummary::of(&values)
+    });
+    let total = runs.len();
+    let count = |pred: &dyn Fn(&MemberRun) -> bool| runs.iter().filter(|r| pred(r)).count();
+    let mut status_counts = BTreeMap::new();
+    for run in runs {
+        *status_counts
+            .entry(run.status.as_str().to_string())
+            .or_insert(0) += 1;
+    }
+    VariantStatistics {
+        metrics,
+        p_barrier_crossed: Proportion::of(count(&|r| r.status == Status::BarrierCrossed), total),
+        p_completed: Proportion::of(count(&|r| r.status == Status::Completed), total),
+        p_diverged: Proportion::of(count(&|r| r.status == Status::Diverged), total),
+        p_state_violation: Proportion::of(count(&|r| r.violated), total),
+        status_counts,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A short example 1 study with a comparison, small enough for a unit test.
+    fn small_study() -> Spec {
+        let body = serde_json::json!({"preset": "example1", "overrides": {
+            "sim": {"t_end": 0.5},
+            "ensemble": {"runs": 3, "seed": 7},
+            "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]
+        }});
+        sim::prepare(&body, &sim::Limits::default()).unwrap().0
+    }
+
+    #[test]
+    fn statistics_serialise_with_the_keys_of_a_json_map_and_read_back_unchanged() {
+        let report = run(&small_study(), 2, &|_, _| {}, &AtomicBool::new(false));
+        let statistics = report.statistics;
+        assert!(statistics.bands.is_some());
+        let text = serde_json::to_string(&statistics).unwrap();
+        // A serde_json map orders its keys: the typed statistics write the same bytes.
+        let as_map = serde_json::to_value(&statistics).unwrap().to_string();
+        assert_eq!(text, as_map);
+        let back: Statistics = serde_json::from_str(&text).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), text);
+    }
+}
