@@ -10,7 +10,6 @@ use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, RefBuilder, Schema, T
 use utoipa::openapi::RefOr;
 use utoipa::{PartialSchema, ToSchema};
 
-use super::statistics::quantile;
 use crate::csv::format_number;
 
 /// One quantity's band over the grid; NaN (null in JSON) where no member was running.
@@ -226,6 +225,14 @@ impl ToSchema for Bands {
     fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
         schemas.push((Band::name().into(), Band::schema()));
     }
+}
+
+/// The p-quantile of sorted values, linear between order statistics (Hyndman-Fan type 7).
+pub fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let h = (sorted.len() - 1) as f64 * p;
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(sorted.len() - 1);
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
 }
 
 /// Reads an array of numbers in which null stands for NaN (how JSON writes NaN).

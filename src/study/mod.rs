@@ -32,11 +32,11 @@ use serde_json::Value;
 
 use crate::sim::{self, Flow, Observer, Spec, Status};
 
-pub use bands::{bands_csv, Band, Bands};
+pub use bands::{bands_csv, quantile, Band, Bands};
 pub use metrics::{Metric, Shape};
 pub use statistics::{
-    quantile, student_t_975, wilson, Channels, Difference, DifferenceSummary, MetricSummary,
-    Proportion, Statistics, VariantStatistics,
+    student_t_975, wilson, Channels, Difference, DifferenceSummary, MetricSummary, Proportion,
+    Statistics, VariantStatistics,
 };
 
 /// The end of a study: `completed` or `cancelled`, and the statistics over the members

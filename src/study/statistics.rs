@@ -401,14 +401,6 @@ impl ToSchema for Difference {
     }
 }
 
-/// The p-quantile of sorted values, linear between order statistics (Hyndman-Fan type 7).
-pub fn quantile(sorted: &[f64], p: f64) -> f64 {
-    let h = (sorted.len() - 1) as f64 * p;
-    let lo = h.floor() as usize;
-    let hi = (lo + 1).min(sorted.len() - 1);
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
-}
-
 /// The 97.5% quantile of Student's t with `df` degrees of freedom: a table up to 30, then
 /// the Cornish-Fisher expansion about the normal quantile (error below 1e-6 there).
 pub fn student_t_975(df: usize) -> f64 {
