@@ -8,6 +8,7 @@ pub mod actuator;
 pub mod brownian;
 pub mod controller;
 pub mod expr;
+pub mod members;
 pub mod numerics;
 pub mod plant;
 pub mod presets;
@@ -18,6 +19,7 @@ pub mod spec;
 pub mod stepper;
 pub mod validate;
 
+pub use members::BASE;
 pub use result::{column_names, EndedAt, StateViolation, Status, Summary, Warning};
 pub use spec::SpecInput;
 pub use stepper::{member_seed, simulate, Flow, Observer, Outcome, Recorder};
