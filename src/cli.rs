@@ -1,4 +1,4 @@
-//! The command line of SPEC 5.3: `serve`, `simulate` and `presets`.
+//! The command line of SPEC 5.3: `serve`, `simulate`, `presets`, `reproduce` and `openapi`.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -23,6 +23,7 @@ pub enum Command {
     /// Run the web service and dashboard (the default command).
     Serve(crate::http::ServeArgs),
     /// Run one simulation (or ensemble) without a server and print the result.
+    #[command(after_help = SPEC_NOTE)]
     Simulate(SimulateArgs),
     /// Reproduce the paper's Tables 1 and 2 and Figures 2-11 as paired ensembles, written
     /// to docs/REPRODUCTION.md and docs/figures/.
@@ -35,6 +36,10 @@ pub enum Command {
     /// Print the OpenAPI description of the HTTP API as YAML (`api/openapi.yaml`).
     Openapi,
 }
+
+/// Where the "SPEC x.y" of the help texts is.
+const SPEC_NOTE: &str = "SPEC x.y is section x.y of docs/SPEC.md in the backstep source tree: \
+    the model, the job spec and the result fields.";
 
 /// Output formats of `simulate`.
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]

@@ -1,6 +1,10 @@
 //! backstep: simulation of adaptive neural finite-time control of stochastic pure-feedback
 //! systems with full state constraints, actuator faults and backlash-like hysteresis.
 //!
+//! "SPEC x.y" in these docs, in the command-line help and in the API description means
+//! section x.y of `docs/SPEC.md` in the source tree: the model, the decisions where the
+//! paper is silent, and the contracts (job spec, results, command line, HTTP).
+//!
 //! The dependencies point one way: `cli` and `http` use `jobs`, and `jobs` uses `sim`.
 //! [`sim`] is the paper's mathematics and nothing else.
 

@@ -1,4 +1,4 @@
-// Browser tests of the dashboard (issue 4) in headless Chromium against the real server.
+// Browser tests of the dashboard in headless Chromium against the real server.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';

@@ -1,4 +1,4 @@
-// Browser tests of the ensemble view (issue 5, SPEC 5.5): a paired ensemble configured in the
+// Browser tests of the ensemble view (SPEC 5.5): a paired ensemble configured in the
 // form, its band plots, the statistics and paired-differences tables, the URL and the history.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
