@@ -1,11 +1,24 @@
 openapi: 3.1.0
 info:
   title: backstep
-  description: 'Simulation service for adaptive neural finite-time control of stochastic pure-feedback systems (SPEC 5.4). Shapes: docs/wire.md.'
+  description: Simulation service for adaptive neural finite-time control of stochastic pure-feedback systems (SPEC 5.4). SPEC x.y is section x.y of docs/SPEC.md in the backstep source tree; the shapes are spelled out in docs/wire.md.
   license:
     name: MIT
   version: 0.1.0
 paths:
+  /api/constants:
+    get:
+      tags:
+      - operations
+      summary: The statuses, the metrics, the presets, and every spec field's help, default and values.
+      operationId: constants
+      responses:
+        '200':
+          description: The constants document
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Constants'
   /api/health:
     get:
       tags:
@@ -369,6 +382,47 @@ components:
           $ref: '#/components/schemas/HysteresisInput'
           description: Backlash-like hysteresis (6)–(8), or none.
       additionalProperties: false
+    Constants:
+      type: object
+      description: The constants document.
+      required:
+      - statuses
+      - metrics
+      - ensemble_metrics
+      - presets
+      - fields
+      - examples
+      properties:
+        ensemble_metrics:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetricInfo'
+          description: What ensemble statistics add to the metrics of a run (SPEC 5.5).
+        examples:
+          type: object
+          description: The paper's values for parts of a spec a client may switch on, by path.
+        fields:
+          type: object
+          description: Spec fields by path without array indexes (`sim.dt`, `controller.networks.width`).
+          additionalProperties:
+            $ref: '#/components/schemas/FieldInfo'
+          propertyNames:
+            type: string
+        metrics:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetricInfo'
+          description: The summary fields of SPEC 2.6 and 5.2, in display order.
+        presets:
+          type: array
+          items:
+            $ref: '#/components/schemas/PresetName'
+          description: The presets of SPEC 3.
+        statuses:
+          type: array
+          items:
+            $ref: '#/components/schemas/StatusInfo'
+          description: Every job status of SPEC 5.2, in order.
     ConstraintsInput:
       type: object
       description: 'State constraints of the paper: |x_i| < kc_i.'
@@ -582,6 +636,34 @@ components:
           format: double
           description: Onset time t_f [s]; before it u = v.
       additionalProperties: false
+    FieldInfo:
+      type: object
+      description: One spec field.
+      properties:
+        default:
+          type:
+          - object
+          - 'null'
+          description: The value used when the field is left out.
+        description:
+          type:
+          - string
+          - 'null'
+          description: The help text (units in brackets).
+        value_descriptions:
+          type: object
+          description: What each allowed value means, where the schema says.
+          additionalProperties:
+            type: string
+          propertyNames:
+            type: string
+        values:
+          type:
+          - array
+          - 'null'
+          items:
+            type: string
+          description: The allowed values of an enumeration, in order.
     FinalFrame:
       type: object
       description: 'Websocket frame 3: once, last; then the server closes the socket.'
@@ -802,6 +884,36 @@ components:
           items:
             $ref: '#/components/schemas/Warning'
           description: Warnings of the feasibility checks (SPEC 2.7).
+    MetricInfo:
+      type: object
+      description: One metric of a summary or of ensemble statistics.
+      required:
+      - name
+      - description
+      properties:
+        better:
+          type:
+          - string
+          - 'null'
+          description: 'Which way is better, where one is: `lower` or `higher`.'
+        description:
+          type: string
+          description: 'What it measures: the doc comment of the summary field.'
+        name:
+          type: string
+          description: The field name in the summary (or in a variant's statistics).
+        per_channel:
+          type:
+          - string
+          - 'null'
+          description: |-
+            For a metric with one entry per channel, the symbol of the channel: entry i is
+            channel i + 1 (`z`, `x`), or i + 2 for `alpha`.
+        unit:
+          type:
+          - string
+          - 'null'
+          description: Unit of the value when it is a time (`s`, `ms`); null otherwise.
     NetworkInput:
       type: object
       description: One Gaussian RBF network P_j(Z_j) with nodes exp(-||Z - c_k||^2 / width^2).
@@ -975,6 +1087,17 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/PresetInfo'
+    PresetName:
+      type: object
+      description: A preset's name and description.
+      required:
+      - name
+      - description
+      properties:
+        description:
+          type: string
+        name:
+          type: string
     Progress:
       type: object
       description: How far a job got.
@@ -1191,6 +1314,27 @@ components:
       - cancelled
       - failed
       - interrupted
+    StatusInfo:
+      type: object
+      description: One job status.
+      required:
+      - name
+      - final
+      - ends_early
+      - description
+      properties:
+        description:
+          type: string
+          description: What the status means.
+        ends_early:
+          type: boolean
+          description: A final status of a run that stopped before t_end.
+        final:
+          type: boolean
+          description: True once a job with this status will not change any more.
+        name:
+          $ref: '#/components/schemas/Status'
+          description: The status as the API writes it.
     Summary:
       type: object
       description: The metrics of SPEC 2.6 and the run's bookkeeping (SPEC 5.2).
@@ -1351,4 +1495,4 @@ tags:
 - name: presets
   description: The paper's examples as ready-made specs
 - name: operations
-  description: Health and metrics
+  description: Health, metrics and the constants clients share

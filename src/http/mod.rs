@@ -2,6 +2,7 @@
 //! service of [`crate::jobs`]. [`app`] builds the router; [`start`] binds it and starts the
 //! workers; [`serve_blocking`] is `backstep serve`.
 
+pub mod constants;
 pub mod error;
 pub mod openapi;
 pub mod routes;
@@ -161,6 +162,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/presets", get(routes::presets))
         .route("/api/presets/{name}", get(routes::preset))
         .route("/api/health", get(routes::health))
+        .route("/api/constants", get(constants::constants))
         .route("/metrics", get(routes::metrics))
         .route("/api", any(routes::not_found))
         .route("/api/{*rest}", any(routes::not_found))

@@ -5,14 +5,15 @@ use utoipa::OpenApi;
 
 use super::error::{ErrorBody, ErrorDetail, ErrorInfo};
 use super::wire::*;
-use super::{routes, stream};
+use super::{constants, routes, stream};
 
 #[derive(OpenApi)]
 #[openapi(
     info(
         title = "backstep",
         description = "Simulation service for adaptive neural finite-time control of stochastic \
-            pure-feedback systems (SPEC 5.4). Shapes: docs/wire.md.",
+            pure-feedback systems (SPEC 5.4). SPEC x.y is section x.y of docs/SPEC.md in the \
+            backstep source tree; the shapes are spelled out in docs/wire.md.",
         license(name = "MIT")
     ),
     paths(
@@ -27,6 +28,7 @@ use super::{routes, stream};
         routes::preset,
         routes::health,
         routes::metrics,
+        constants::constants,
     ),
     components(schemas(
         ErrorBody,
@@ -40,7 +42,7 @@ use super::{routes, stream};
     tags(
         (name = "jobs", description = "Submit, follow, cancel and fetch simulation jobs"),
         (name = "presets", description = "The paper's examples as ready-made specs"),
-        (name = "operations", description = "Health and metrics"),
+        (name = "operations", description = "Health, metrics and the constants clients share"),
     )
 )]
 pub struct ApiDoc;

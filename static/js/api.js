@@ -24,6 +24,7 @@ const job = (id) => `/api/jobs/${encodeURIComponent(id)}`;
 const traj = (id, q) => `${job(id)}/trajectory${q ? `?${q}` : ''}`;
 
 export const api = {
+  constants: () => call('GET', '/api/constants'),
   presets: () => call('GET', '/api/presets'),
   preset: (name) => call('GET', `/api/presets/${encodeURIComponent(name)}`),
   validate: (body) => call('POST', '/api/validate', body),
@@ -36,6 +37,25 @@ export const api = {
   streamUrl: (id) => `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}${job(id)}/stream`,
 };
 
-/** Terminal statuses; all but the first end a run early. */
-export const FINISHED = new Set(['completed', 'barrier_crossed', 'diverged', 'state_violation', 'cancelled', 'failed', 'interrupted']);
-export const EARLY = new Set([...FINISHED].slice(1));
+/**
+ * The service's constants document (GET /api/constants, docs/wire.md): statuses, metrics,
+ * presets, and each spec field's help, default and allowed values. Filled once at start.
+ */
+export const K = { statuses: [], metrics: [], ensemble_metrics: [], presets: [], fields: {}, examples: {} };
+const byStatus = new Map();
+
+export async function loadConstants() {
+  Object.assign(K, await api.constants());
+  for (const s of K.statuses) byStatus.set(s.name, s);
+}
+
+/** A job with this status will not change any more. */
+export const isFinal = (status) => !!byStatus.get(status)?.final;
+/** A final status of a run that stopped before t_end. */
+export const endsEarly = (status) => !!byStatus.get(status)?.ends_early;
+/** A spec field's {description, default, values}, by path ("controller.kb[1]" works). */
+export const field = (path) => K.fields[path.replace(/\[\d+\]/g, '')] || {};
+/** The defaults under a path prefix, as an object: defaultsUnder('plant') → {mass, ...}. */
+export const defaultsUnder = (prefix) => Object.fromEntries(Object.entries(K.fields)
+  .filter(([p, f]) => 'default' in f && p.startsWith(`${prefix}.`) && !p.slice(prefix.length + 1).includes('.'))
+  .map(([p, f]) => [p.slice(prefix.length + 1), f.default]));

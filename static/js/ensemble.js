@@ -1,7 +1,8 @@
 // Ensembles and paired comparisons (SPEC 5.5): band plots, statistics and paired differences.
 import { h, fmt, sub, getPath, words } from './util.js';
 import { color, faultMark, boundPair } from './plots.js';
-import { METRICS } from './tables.js';
+import { metrics } from './tables.js';
+import { K } from './api.js';
 
 /** A pseudo run for PlotBoard: a column per variant, signal and quantile, and its own cards. */
 export function bandRun(run) {
@@ -36,15 +37,15 @@ function bandCards(vs, spec, n) {
 
 // ---- tables ------------------------------------------------------------------------------
 
-const EXTRA = { end_time: 'End time', state_violation_time: 'First violation time', state_violation_duration: 'Time outside kc' };
-const PROBS = ['p_barrier_crossed', 'p_state_violation', 'p_diverged'];
+const probs = () => K.ensemble_metrics.map((m) => m.name).filter((k) => k.startsWith('p_'));
 
 /** [key, label, help, getter] for every metric in `obj`, in METRICS order, channels split. */
 function metricRows(obj) {
   const keys = Object.keys(obj).filter((k) => !k.startsWith('p_') && obj[k] && typeof obj[k] === 'object' && 'mean' in ([obj[k]].flat()[0] || {}));
+  const METRICS = metrics();
   const rank = (k) => { const i = METRICS.findIndex((m) => m[0] === k); return i < 0 ? 99 : i; };
   return keys.sort((a, b) => rank(a) - rank(b)).flatMap((key) => {
-    const m = METRICS[rank(key)] || [key, EXTRA[key] || key, ''];
+    const m = METRICS[rank(key)] || [key, key, ''];
     const v = obj[key];
     return Array.isArray(v) ? v.map((_, i) => [`${key}[${i}]`, `${m[1]} · ${typeof m[3] === 'function' ? m[3](i) : i + 1}`, m[2], (o) => o[key] && o[key][i]])
       : [[key, m[1], m[2], (o) => o[key]]];
@@ -70,8 +71,8 @@ export function renderStatistics(st, vs) {
       return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)), num(s.n)];
     });
   }
-  for (const key of PROBS) {
-    if (key in base) group(key, `P(${words(key.slice(2))})`, 'share of members', (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
+  for (const key of probs()) {
+    if (key in base) group(key, `P(${words(key.slice(2))})`, K.ensemble_metrics.find((m) => m.name === key).description, (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
   }
   const done = st.runs;
   return table('stats-table', `Over ${done}${st.requested_runs > done ? ` of ${st.requested_runs}` : ''} member(s) per variant, all variants on the same noise paths. 95% CI: Student's t for means, Wilson for probabilities.`,

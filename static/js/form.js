@@ -1,22 +1,16 @@
 // The spec form (SPEC 5.1), grouped as the spec is. The spec object is the single source of
 // truth; every input carries data-path (e.g. "controller.kb[1]") so server problems can be
-// shown beside the field they name.
+// shown beside the field they name. Help texts, defaults and choices are the service's
+// (GET /api/constants); labels and units are the form's own.
 import { h, button, getPath, setPath, sub, clone } from './util.js';
+import { K, field, defaultsUnder } from './api.js';
 
-const MODELS = {
-  example1: { model: 'example1' },
-  manipulator: { model: 'manipulator', mass: 1.0, length: 0.25, gravity: 9.8, damping: 0.0 },
-  custom: {
-    model: 'custom',
-    drift: ['x1^2 + 5*x2 + 0.5*sin(x1^2)', 'x2^2*sin(x2^2) + 3*u + sin(u^2)'],
-    diffusion: ['sin(x1)', 'cos(x1*x2)'],
-  },
-};
-
-const SIGNALS = (n) => [
-  ...Array.from({ length: n }, (_, i) => `x${i + 1}`), 'yd', 'yd_dot', 'yd_ddot',
-  ...Array.from({ length: n }, (_, i) => `theta${i + 1}`), ...Array.from({ length: n }, (_, i) => `z${i + 1}`),
-];
+/** A new plant of this model: the built-in ones with the service's defaults, custom as eq. (82). */
+const newPlant = (model) => (model === 'custom' ? {
+  model,
+  drift: ['x1^2 + 5*x2 + 0.5*sin(x1^2)', 'x2^2*sin(x2^2) + 3*u + sin(u^2)'],
+  diffusion: ['sin(x1)', 'cos(x1*x2)'],
+} : model === 'manipulator' ? { model, ...defaultsUnder('plant') } : { model });
 
 /** Arrays sized to the plant order, with the value used when the order grows. */
 const PER_STATE = [
@@ -63,7 +57,9 @@ export function resizeToOrder(spec, n) {
 
 // ---- field descriptors -------------------------------------------------------------------
 // type: num | int | text | expr | select | bool | list (comma-separated names)
-const F = (key, label, unit, help, type = 'num', extra = {}) => ({ key, label, unit, help, type, ...extra });
+const F = (key, label, unit, type = 'num', extra = {}) => ({ key, label, unit, type, ...extra });
+/** A select of the values the service allows for this field. */
+const choice = (key, label, structural) => F(key, label, '', 'select', { options: field(key).values || [], structural });
 
 function sections(spec, n) {
   const plant = spec.plant || {};
@@ -72,109 +68,86 @@ function sections(spec, n) {
   const S = [];
   const N = ['num', { array: n }]; // a number per state
 
-  const plantFields = [F('plant.model', 'model', '', 'Plant: example1 = eq. (82); manipulator = single-link arm, eqs. (89)/(90); custom = your expressions', 'select', { options: Object.keys(MODELS), structural: true })];
+  const plantFields = [choice('plant.model', 'model', true)];
   if (plant.model === 'manipulator') {
-    plantFields.push(
-      F('plant.mass', 'mass m', 'kg', 'Link mass'),
-      F('plant.length', 'length l', 'm', 'Link length; inertia I = (4/3) m l²'),
-      F('plant.gravity', 'gravity g', 'm/s²', 'Gravitational acceleration'),
-      F('plant.damping', 'damping d', 'N·m·s/rad', 'Viscous friction on x2'),
-    );
+    plantFields.push(F('plant.mass', 'mass m', 'kg'), F('plant.length', 'length l', 'm'), F('plant.gravity', 'gravity g', 'm/s²'), F('plant.damping', 'damping d', 'N·m·s/rad'));
   } else if (plant.model === 'custom') {
     plantFields.push(
-      { key: 'plant.drift', label: 'drift f_i', unit: 'expr', help: 'dx_i = f_i dt + ψ_i dw. f_i uses x1..x(i+1); the last also u. Ops + - * / ^, sin cos tan exp ln sqrt abs tanh sign min max', type: 'exprs', count: n, names: (i) => `f${sub(i + 1)}` },
-      { key: 'plant.diffusion', label: 'diffusion ψ_i', unit: 'expr', help: 'Noise gain of channel i; uses x1..x_i', type: 'exprs', count: n, names: (i) => `ψ${sub(i + 1)}` },
+      { key: 'plant.drift', label: 'drift f_i', unit: 'expr', type: 'exprs', count: n, names: (i) => `f${sub(i + 1)}` },
+      { key: 'plant.diffusion', label: 'diffusion ψ_i', unit: 'expr', type: 'exprs', count: n, names: (i) => `ψ${sub(i + 1)}` },
       { key: '_order', label: 'order n', unit: '', help: 'Number of states; every per-state array follows', type: 'order', value: n },
     );
   }
-  S.push({ id: 'plant', title: 'Plant', help: 'Pure-feedback stochastic system, eq. (1); y = x1', fields: plantFields });
-
-  S.push({
-    id: 'reference', title: 'Reference', help: 'y_d(t) = offset + Σ a_k sin(ω_k t + φ_k), section 2.2',
-    fields: [
-      F('reference.offset', 'offset', 'y units', 'Constant part of y_d'),
-      { key: 'reference.sines', label: 'sines', unit: '', help: 'Amplitude a_k, frequency ω_k (rad/s), phase φ_k (rad)', type: 'sines' },
-    ],
-  });
-
-  S.push({
-    id: 'constraints', title: 'Constraints', help: 'Full state constraints |x_i| < kc_i',
-    fields: [F('constraints.kc', 'kc', 'state units', 'State bound kc_i; the plots draw ±kc_i', ...N)],
-  });
+  S.push({ id: 'plant', title: 'Plant', fields: plantFields });
+  S.push({ id: 'reference', title: 'Reference', fields: [F('reference.offset', 'offset', 'y units'), { key: 'reference.sines', label: 'sines', unit: '', type: 'sines' }] });
+  S.push({ id: 'constraints', title: 'Constraints', fields: [F('constraints.kc', 'kc', 'state units', ...N)] });
 
   const nets = spec.controller?.networks || [];
+  const paper = field('controller.beta').default;
   S.push({
-    id: 'controller', title: 'Controller', help: 'Virtual controls (20), (30), (45), law (65), adaptation (70)',
+    id: 'controller', title: 'Controller',
     fields: [
-      F('controller.beta', 'beta β', '', 'Finite-time power, 0 < β ≤ 1. Paper 118/121 ≈ 0.97521; β = 1 is the asymptotic baseline', 'num', { presets: [['118/121', 118 / 121], ['1 (baseline)', 1]] }),
-      F('controller.lambda', 'lambda λ', '', 'Gain of the finite-time term of α_i', ...N),
-      F('controller.sigma', 'sigma σ', '1/s', 'Leakage of the θ_j adaptation law (70)', ...N),
-      F('controller.gamma', 'gamma γ', '', 'Neural approximation design constant γ_j', ...N),
-      F('controller.kb', 'kb', 'z units', 'Barrier |z_i| < kb_i; crossing it ends the run', ...N),
-      F('controller.theta0', 'theta(0)', '', 'Initial adaptive parameters θ_j(0)', ...N),
+      F('controller.beta', 'beta β', '', 'num', { presets: [['118/121', paper], ['1 (baseline)', 1]].filter((p) => p[1] != null) }),
+      F('controller.lambda', 'lambda λ', '', ...N),
+      F('controller.sigma', 'sigma σ', '1/s', ...N),
+      F('controller.gamma', 'gamma γ', '', ...N),
+      F('controller.kb', 'kb', 'z units', ...N),
+      F('controller.theta0', 'theta(0)', '', ...N),
       ...nets.flatMap((net, j) => [
         { key: `controller.networks[${j}]`, type: 'heading', label: `RBF network ${j + 1} (for θ${sub(j + 1)})` },
-        F(`controller.networks[${j}].inputs`, 'inputs Z', 'signals', `Comma-separated: ${SIGNALS(n).join(', ')}`, 'list'),
-        F(`controller.networks[${j}].width`, 'width η', '', 'Gaussian width of every node'),
+        F(`controller.networks[${j}].inputs`, 'inputs Z', 'signals', 'list'),
+        F(`controller.networks[${j}].width`, 'width η', ''),
         ...(net.grid ? [
-          F(`controller.networks[${j}].grid.lo`, 'grid lo', '', 'Lowest centre on every input axis'),
-          F(`controller.networks[${j}].grid.hi`, 'grid hi', '', 'Highest centre on every input axis'),
-          F(`controller.networks[${j}].grid.per_axis`, 'per axis', 'nodes', `Centres per axis (nodes = per_axis^${(net.inputs || []).length || 'inputs'})`, 'int'),
+          F(`controller.networks[${j}].grid.lo`, 'grid lo', ''),
+          F(`controller.networks[${j}].grid.hi`, 'grid hi', ''),
+          F(`controller.networks[${j}].grid.per_axis`, 'per axis', 'nodes', 'int'),
         ] : [{ key: `controller.networks[${j}]`, type: 'note', label: 'explicit centres: edit them in the raw JSON view' }]),
       ]),
     ],
   });
 
-  const actFields = [
-    F('actuator.hysteresis.model', 'hysteresis', '', 'Backlash-like hysteresis (6)–(8), or none', 'select', { options: ['backlash_like', 'none'], structural: true }),
-  ];
+  const actFields = [choice('actuator.hysteresis.model', 'hysteresis', true)];
   if (hyst.model !== 'none') {
-    actFields.push(
-      F('actuator.hysteresis.alpha', 'alpha α', '', 'Rate of approach to the c·v line (≥ 0)'),
-      F('actuator.hysteresis.c', 'c', '', 'Slope of the backlash; needs c > B1 > 0'),
-      F('actuator.hysteresis.b1', 'B1', '', 'Backlash offset parameter B1'),
-      F('actuator.hysteresis.rho0', 'rho(0)', '', 'Initial hysteresis output ρ'),
-    );
+    actFields.push(F('actuator.hysteresis.alpha', 'alpha α', ''), F('actuator.hysteresis.c', 'c', ''), F('actuator.hysteresis.b1', 'B1', ''), F('actuator.hysteresis.rho0', 'rho(0)', ''));
   }
-  actFields.push({ key: 'actuator.fault', label: 'fault', unit: '', help: 'Actuator fault (5)/(83): u = κ(t) ρ(v) + ω(t, x) after the onset', type: 'toggle' });
+  actFields.push({ key: 'actuator.fault', label: 'fault', unit: '', type: 'toggle' });
   if (fault) {
     actFields.push(
-      F('actuator.fault.onset', 'onset t_f', 's', 'Before it u = v; marked on the control plot'),
-      F('actuator.fault.effectiveness', 'effectiveness κ(t)', 'expr', 'In (0, 1]; e.g. 0.2 + 0.8*exp(-0.2*t)', 'expr'),
-      F('actuator.fault.bias', 'bias ω(t, x)', 'expr', 'Additive fault; e.g. cos(x1)^2*x2', 'expr'),
-      F('actuator.fault.hysteresis_before_onset', 'hysteresis before onset', '', 'u = ρ(v) before t_f instead of u = v', 'bool'),
+      F('actuator.fault.onset', 'onset t_f', 's'),
+      F('actuator.fault.effectiveness', 'effectiveness κ(t)', 'expr', 'expr'),
+      F('actuator.fault.bias', 'bias ω(t, x)', 'expr', 'expr'),
+      F('actuator.fault.hysteresis_before_onset', 'hysteresis before onset', '', 'bool'),
     );
   }
-  S.push({ id: 'actuator', title: 'Actuator', help: 'Hysteresis and faults, section 2.3', fields: actFields });
-
+  S.push({ id: 'actuator', title: 'Actuator', fields: actFields });
+  S.push({ id: 'noise', title: 'Noise', fields: [F('noise.intensity', 'intensity', ''), F('noise.seed', 'seed', '', 'int'), choice('noise.channels', 'channels')] });
   S.push({
-    id: 'noise', title: 'Noise', help: 'Brownian motion w scaled by the intensity',
+    id: 'sim', title: 'Simulation',
     fields: [
-      F('noise.intensity', 'intensity', '', '1 = the model as written; 0 = deterministic'),
-      F('noise.seed', 'seed', '', 'Random seed; same seed = same Brownian path', 'int'),
-      F('noise.channels', 'channels', '', 'One w shared by every channel, or one per channel', 'select', { options: ['shared', 'independent'] }),
-    ],
-  });
-
-  S.push({
-    id: 'sim', title: 'Simulation', help: 'Euler–Maruyama with zero-order hold, section 2.5',
-    fields: [
-      F('sim.t_end', 't_end', 's', 'Simulated time'),
-      F('sim.dt', 'dt', 's', 'Integration step'),
-      F('sim.sample_dt', 'sample_dt', 's', 'Recording interval; a multiple of dt'),
-      F('sim.x0', 'x(0)', 'state units', 'Initial state; needs |z_i(0)| < kb_i', ...N),
-      F('sim.scheme', 'scheme', '', 'Time stepping scheme', 'select', { options: ['euler_maruyama'] }),
-      F('sim.on_state_violation', 'on state violation', '', 'Keep running and record it, or stop the run at |x_i| ≥ kc_i', 'select', { options: ['record', 'stop'] }),
+      F('sim.t_end', 't_end', 's'),
+      F('sim.dt', 'dt', 's'),
+      F('sim.sample_dt', 'sample_dt', 's'),
+      F('sim.x0', 'x(0)', 'state units', ...N),
+      choice('sim.scheme', 'scheme'),
+      choice('sim.on_state_violation', 'on state violation'),
     ],
   });
   S.push({
-    id: 'ensemble', title: 'Ensemble', help: 'Monte Carlo over N noise paths; every variant runs on the same paths (SPEC 5.5)',
+    id: 'ensemble', title: 'Ensemble',
     fields: [
-      { key: 'ensemble', label: 'runs N, seed S', help: 'Members, and the seed member k derives its own from; runs empty = a single run', type: 'ensemble' },
-      { key: 'compare', label: 'variants', unit: 'merge patch', help: 'Each: a name and a JSON merge patch on the spec above (the base)', type: 'variants' },
+      { key: 'ensemble', label: 'runs N, seed S', help: `${field('ensemble.runs').description || ''} ${field('ensemble.seed').description || ''} Runs empty: a single run.`, type: 'ensemble' },
+      { key: 'compare', label: 'variants', unit: 'merge patch', type: 'variants' },
     ],
   });
   return S;
+}
+
+/** The help line of a field: the service's text, and for a choice what the chosen value means. */
+function helpOf(f, spec) {
+  if (f.help != null) return f.help;
+  const info = field(f.key);
+  const meaning = f.type === 'select' && info.value_descriptions?.[getPath(spec, f.key)];
+  return [info.description, meaning].filter(Boolean).join(' — ');
 }
 
 // ---- rendering --------------------------------------------------------------------------
@@ -204,8 +177,8 @@ export function renderForm(root, spec, onChange) {
   root.replaceChildren();
   for (const sec of sections(spec, n)) {
     const det = h('details', { class: 'section', dataset: { section: sec.id }, open: !open.has(sec.id) },
-      h('summary', null, h('span', { class: 'sec-title' }, sec.title), h('span', { class: 'sec-help' }, sec.help)));
-    for (const f of sec.fields) det.append(renderField(f, spec, n, onChange));
+      h('summary', null, h('span', { class: 'sec-title' }, sec.title), h('span', { class: 'sec-help' }, field(sec.id).description || '')));
+    for (const f of sec.fields) det.append(renderField({ ...f, help: helpOf(f, spec) }, spec, n, onChange));
     root.append(det);
   }
 }
@@ -214,7 +187,7 @@ function input(path, type, value, onInput, attrs = {}) {
   const el = h('input', {
     type: 'text', value: show(value), spellcheck: 'false', autocomplete: 'off',
     inputmode: type === 'num' ? 'decimal' : type === 'int' ? 'numeric' : null,
-    class: `in in-${type}`, dataset: { path }, ...attrs,
+    class: `in in-${type}`, dataset: { path }, placeholder: field(path).default ?? null, ...attrs,
   });
   el.oninput = () => onInput(el);
   return el;
@@ -241,11 +214,11 @@ function renderField(f, spec, n, onChange) {
       const sel = h('select', { class: 'in', dataset: { path: f.key } }, opts.map((o) => h('option', { selected: o === cur }, o)));
       sel.onchange = () => {
         if (f.key === 'plant.model') {
-          spec.plant = clone(MODELS[sel.value]);
+          spec.plant = newPlant(sel.value);
           resizeToOrder(spec, plantOrder(spec));
         } else if (f.key === 'actuator.hysteresis.model') {
-          spec.actuator.hysteresis = sel.value === 'none' ? { model: 'none' }
-            : { model: 'backlash_like', alpha: 1.0, c: 3.1635, b1: 0.345, rho0: 0.0 };
+          const paper = K.examples['actuator.hysteresis'];
+          spec.actuator.hysteresis = sel.value === paper?.model ? clone(paper) : { model: sel.value };
         } else setPath(spec, f.key, sel.value);
         onChange(!!f.structural);
       };
@@ -261,9 +234,7 @@ function renderField(f, spec, n, onChange) {
       const cb = h('input', { type: 'checkbox', class: 'in', checked: on, dataset: { path: f.key } });
       cb.onchange = () => {
         spec.actuator ||= {};
-        spec.actuator.fault = cb.checked
-          ? { onset: 10.0, effectiveness: '0.2 + 0.8*exp(-0.2*t)', bias: 'cos(x1)^2*x2', hysteresis_before_onset: false }
-          : null;
+        spec.actuator.fault = cb.checked ? clone(K.examples['actuator.fault']) : null;
         onChange(true);
       };
       return fieldShell(f, h('label', { class: 'inline' }, cb, on ? ' enabled' : ' off (u = v)'));

@@ -1,28 +1,22 @@
 // Summary table (SPEC 2.6 / wire.md), side-by-side comparison and the run history.
 import { h, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
-import { FINISHED } from './api.js';
+import { K, isFinal } from './api.js';
 
-const ch = (sym) => (i) => `${sym}${sub(i + 1)}`;
+/** Display labels of the summary fields; their help, units and order are the service's. */
+const LABELS = {
+  output_index: 'Output index Σ(y − y_d)²', control_effort_index: 'Control effort Σu²', ise: 'ISE', iae: 'IAE',
+  settling_time: 'Settling time', max_abs_z: 'max |z_i|', min_barrier_margin: 'min (kb_i − |z_i|)', max_abs_x: 'max |x_i|',
+  max_abs_alpha: 'max |α_(i−1)|', alpha_bound: 'bound kc_i − kb_i', state_violation: 'State violation', ended_at: 'Ended early',
+  steps: 'Steps', samples: 'Samples', wall_ms: 'Wall time', warnings: 'Warnings',
+  end_time: 'End time', state_violation_time: 'First violation time', state_violation_duration: 'Time outside kc',
+};
+const SYMBOL = { z: 'z', x: 'x', alpha: 'α' };
 
-/** Metrics in display order: key, label, help, per-channel naming, lower-is-better. */
-export const METRICS = [
-  ['output_index', 'Output index Σ(y − y_d)²', 'Paper eq. (87), summed over samples (tables 1–2)', null, true],
-  ['control_effort_index', 'Control effort Σu²', 'Paper eq. (88), summed over samples', null, true],
-  ['ise', 'ISE', 'output index × sample_dt', null, true],
-  ['iae', 'IAE', 'Σ|y − y_d| × sample_dt', null, true],
-  ['settling_time', 'Settling time', 'First time after which |z₁| stays below the settling band', 's', true],
-  ['max_abs_z', 'max |z_i|', 'Largest tracking/virtual error per channel (compare with kb_i)', ch('z'), true],
-  ['min_barrier_margin', 'min (kb_i − |z_i|)', 'Closest approach to the barrier; ≤ 0 means it was crossed', ch('z'), false],
-  ['max_abs_x', 'max |x_i|', 'Largest state per channel (compare with kc_i)', ch('x'), true],
-  ['max_abs_alpha', 'max |α_(i−1)|', 'Observed max |α_{i−1}|, i = 2..n; the guarantee needs it below kc_i − kb_i', ch('α'), null],
-  ['alpha_bound', 'bound kc_i − kb_i', 'The A_i of SPEC 2.7 that max |α_{i−1}| should stay below', (i) => `i=${i + 2}`, null],
-  ['state_violation', 'State violation', 'First time and channel with |x_i| ≥ kc_i, and the time spent outside', null, null],
-  ['ended_at', 'Ended early', 'Why and when the run stopped before t_end', null, null],
-  ['steps', 'Steps', 'Integration steps taken', null, null],
-  ['samples', 'Samples', 'Recorded samples (t = 0 and t_end included)', null, null],
-  ['wall_ms', 'Wall time', 'Server compute time', 'ms', null],
-  ['warnings', 'Warnings', 'Feasibility warnings (SPEC 2.7)', null, null],
-];
+/** Metrics in display order: key, label, help, unit or per-channel naming, lower-is-better. */
+export function metrics() {
+  return [...K.metrics, ...K.ensemble_metrics].map((m) => [m.name, LABELS[m.name] || m.name, m.description,
+    m.per_channel ? (i) => `${SYMBOL[m.per_channel] || m.per_channel}${sub(i + 1)}` : m.unit, m.better ? m.better === 'lower' : null]);
+}
 
 export function endedText(e, error) {
   if (!e) return error || 'no details';
@@ -51,6 +45,7 @@ function cellValue(key, v, per) {
 
 /** One row per metric; every key of the summary appears (unknown ones at the end). */
 export function renderSummary(summary, spec) {
+  const METRICS = metrics();
   const keys = METRICS.map((m) => m[0]);
   const rows = [...METRICS.filter((m) => m[0] in summary), ...Object.keys(summary).filter((k) => !keys.includes(k)).map((k) => [k, k])]
     .map(([key, label, help, per]) => h('tr', { dataset: { metric: key, value: JSON.stringify(summary[key]) } },
@@ -66,7 +61,7 @@ export function renderSummary(summary, spec) {
 /** Flatten numbers of a summary for side-by-side: [{key, label, lower}] and value getters. */
 function flatRows(runs) {
   const rows = [];
-  for (const [key, label, help, per, lower] of METRICS) {
+  for (const [key, label, help, per, lower] of metrics()) {
     if (key === 'warnings') continue;
     const vals = runs.map((r) => r.summary?.[key]);
     if (vals.every((v) => v === undefined)) continue;
@@ -127,7 +122,7 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
   const rows = jobs.map((j) => {
     // An ensemble row: its member and variant counts, the base variant's means (x̄).
     const ens = j.ensemble;
-    const done = FINISHED.has(j.status);
+    const done = isFinal(j.status);
     const b = ens && j.statistics?.variants?.base;
     const s = ens ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b?.[k]?.mean])) : j.summary || {};
     const pb = b?.p_barrier_crossed;

@@ -1,0 +1,112 @@
+// The job being edited: presets, the form, the raw JSON view in sync with it, the request
+// that Run sends (a preset and a merge patch where that expresses the edit), and Run itself.
+import { h, $, clone, mergePatch, patchHasNull, isObj } from './util.js';
+import { api, K } from './api.js';
+import { renderForm, structureKey } from './form.js';
+import { S } from './state.js';
+import { jobHash } from './routing.js';
+import { validateSoon, cancelValidation, showProblems, focusPath, showGeneral } from './validation.js';
+
+export function loadPresets() {
+  S.presets = K.presets;
+  $('#preset').replaceChildren(h('option', { value: '' }, '— custom (no preset) —'),
+    ...S.presets.map((p) => h('option', { value: p.name, title: p.description }, p.description ? `${p.name} — ${p.description}` : p.name)));
+}
+
+export async function choosePreset(name, { keepSpec = false } = {}) {
+  S.presetName = name || null;
+  $('#preset').value = name || '';
+  if (!name) { S.presetSpec = null; if (!keepSpec) setSpec(S.spec || {}); return; }
+  try {
+    S.presetSpec = (await api.preset(name)).spec;
+  } catch (e) {
+    showGeneral(`Could not load preset ${name}: ${e.message}`);
+    return;
+  }
+  $('#preset-desc').textContent = S.presets.find((x) => x.name === name)?.description || '';
+  if (!keepSpec) setSpec(clone(S.presetSpec));
+  else updateRequestPreview();
+}
+
+/** Build the form anew, so every input edits S.spec (a new object, or a new structure). */
+function rebuild() {
+  S.structure = structureKey(S.spec);
+  renderForm($('#form'), S.spec, onFormChange);
+}
+
+export function setSpec(spec) {
+  S.spec = spec;
+  rebuild();
+  syncJson();
+  validateSoon(0);
+}
+
+function onFormChange(structural) {
+  if (structural || structureKey(S.spec) !== S.structure) rebuild();
+  syncJson();
+  validateSoon();
+}
+
+export function syncJson() {
+  const ta = $('#json');
+  if (document.activeElement !== ta) ta.value = JSON.stringify(S.spec, null, 2);
+  $('#json-error').textContent = '';
+  updateRequestPreview();
+}
+
+export function onJsonInput() {
+  let parsed;
+  const msg = $('#json-error');
+  try {
+    parsed = JSON.parse($('#json').value);
+  } catch (e) {
+    msg.textContent = `Not valid JSON yet: ${e.message}`;
+    return;
+  }
+  msg.textContent = isObj(parsed) ? '' : 'The spec must be a JSON object';
+  if (msg.textContent) return;
+  S.spec = parsed;
+  rebuild();
+  updateRequestPreview();
+  validateSoon();
+}
+
+/** What Run sends: the preset plus a merge patch when that expresses the edit, else the full spec. */
+export function requestBody() {
+  if (S.presetName && S.presetSpec) {
+    const patch = mergePatch(S.presetSpec, S.spec);
+    if (!patch) return { preset: S.presetName };
+    if (!patchHasNull(patch)) return { preset: S.presetName, overrides: patch };
+  }
+  return clone(S.spec);
+}
+
+function updateRequestPreview() {
+  const body = requestBody();
+  $('#request-preview').textContent = !body.preset ? 'Run sends the full spec above.'
+    : `Run sends preset "${body.preset}" ${body.overrides ? `with overrides ${JSON.stringify(body.overrides)}` : 'unchanged'}`;
+  $('#changed-count').textContent = body.overrides ? `${countLeaves(body.overrides)} changed` : body.preset ? 'preset values' : 'custom spec';
+}
+
+const countLeaves = (o) => (isObj(o) ? Object.values(o).reduce((a, v) => a + countLeaves(v), 0) : 1);
+
+export async function runJob() {
+  const btn = $('#run');
+  btn.disabled = true;
+  cancelValidation();
+  try {
+    const job = await api.submit(requestBody());
+    S.submittedId = job.id;
+    S.submittedJob = job;
+    showProblems([], job.warnings || []);
+    location.hash = jobHash(job.id);
+  } catch (e) {
+    if (e.status === 422) {
+      showProblems(e.details, [], e.body?.error?.message);
+      if (e.details.length) focusPath(e.details[0].path);
+    } else if (e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
+    else showGeneral(`Could not start the run: ${e.message}`);
+  } finally {
+    btn.disabled = false;
+  }
+}

@@ -1,0 +1,254 @@
+// The run view: one job (a single run or an ensemble) from its URL, streamed while it runs or
+// loaded when it has ended, with its header, progress, banner, summary and member picker.
+import { h, button, $, fmt, clone, applyPatch, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
+import { api, isFinal, endsEarly } from './api.js';
+import { renderSummary, endedText } from './tables.js';
+import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
+import { S, board } from './state.js';
+import { jobHash, compareHash } from './routing.js';
+import { choosePreset, setSpec } from './editor.js';
+import { showGeneral } from './validation.js';
+import { follow, closeStream } from './stream.js';
+
+/** Set by app.js: called when a run on screen has ended (the history reloads). */
+export const hooks = { ended: () => {} };
+
+// In the ensemble view: pick one member of one variant and plot its own trajectory.
+let picker = $('#runbar').appendChild(h('div'));
+
+function runLabel(job) {
+  const beta = getPath(job.spec, 'controller.beta');
+  const e = job.ensemble;
+  const k = e && e.variants.length;
+  return `${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}`;
+}
+
+export function newRun(job) {
+  return {
+    id: job.id, job, label: runLabel(job), spec: job.spec || null, status: job.status,
+    names: null, cols: { t: [] }, samples: 0, summary: job.summary || null, final: isFinal(job.status),
+    error: job.error || null, ens: !!job.ensemble, stats: job.statistics || null,
+  };
+}
+
+/** A trajectory answer into a run's columns. */
+export function setTraj(run, tr) {
+  run.names = tr.names || Object.keys(tr.columns);
+  run.cols = tr.columns;
+  run.samples = (tr.columns.t || []).length;
+  return run;
+}
+
+export async function openJob(id) {
+  closeStream();
+  S.compare = null;
+  document.body.dataset.view = 'run';
+  let job;
+  try {
+    job = S.submittedJob?.id === id ? S.submittedJob : await api.job(id);
+  } catch (e) {
+    setRunHeader(null);
+    $('#status-line').textContent = e.status === 404 ? `No job with id ${id} on this server.` : `Could not load job ${id}: ${e.message}`;
+    return;
+  }
+  const own = S.submittedId === id;
+  S.submittedJob = null;
+  if (!own && job.spec) {
+    // Reopened from a URL or the history: show its configuration so it can be tweaked and rerun.
+    await choosePreset(job.preset, { keepSpec: true });
+    setSpec(clone(job.spec));
+  }
+  const run = newRun(job);
+  S.run = run;
+  renderPicker(run);
+  setRunHeader(run);
+  renderBanner(run);
+  renderSummaryBox(run);
+  if (run.ens) { drawBands(run); if (!run.final) stream(run); } else if (run.final) await loadTrajectory(run);
+  else { board.setRuns([run]); stream(run); }
+  updateStatus(run);
+}
+
+async function loadTrajectory(run) {
+  run.via = run.via ? `${run.via}+trajectory` : 'trajectory';
+  try {
+    setTraj(run, await api.trajectory(run.id));
+  } catch (e) {
+    $('#status-line').textContent = `Could not load the trajectory: ${e.message}`;
+  }
+  if (S.run === run) { board.setRuns([run]); updateStatus(run); }
+}
+
+function stream(run) {
+  follow(run, {
+    reset: () => board.setRuns([run]),
+    data: () => { if (!run.ens) board.dirty(); scheduleStatus(run); },
+    stats: () => renderSummaryBox(run),
+    final: (stored) => { finishRun(run); if (stored && !run.ens) loadTrajectory(run); },
+    text: (msg) => { $('#status-line').textContent = msg; },
+  });
+}
+
+function finishRun(run) {
+  closeStream();
+  if (run.ens) drawBands(run); else board.dirty();
+  setRunHeader(run);
+  updateStatus(run);
+  renderBanner(run);
+  renderSummaryBox(run);
+  hooks.ended();
+  // The job object after the end carries the authoritative summary and timestamps.
+  api.job(run.id).then((job) => {
+    if (S.run !== run) return;
+    run.job = job;
+    if (job.summary) run.summary = job.summary;
+    if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
+    renderSummaryBox(run);
+    renderBanner(run);
+    board.dirty();
+  }).catch(() => {});
+}
+
+let statusPending = false;
+function scheduleStatus(run) {
+  if (statusPending) return;
+  statusPending = true;
+  requestAnimationFrame(() => { statusPending = false; updateStatus(run); });
+}
+
+function updateStatus(run) {
+  if (!run) return;
+  const tEnd = run.spec?.sim?.t_end;
+  const t = run.cols.t?.at(-1) ?? 0;
+  // An ensemble counts members done; a single run its simulated time.
+  const e = run.ensemble || {};
+  const N = e.runs || run.job.ensemble?.runs || 1;
+  const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
+  progress(run.ens ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+    run.final ? (endsEarly(run.status) ? 'early' : 'done') : 'live');
+  const parts = [badge(run.status)];
+  const m = run.member?.run;
+  if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
+  else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
+  if (run.final && run.summary?.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
+  if (board.redrawTimes.length > 2 && !run.final && !run.ens) {
+    const tt = board.redrawTimes;
+    const span = (tt[tt.length - 1] - tt[0]) / 1000;
+    if (span > 0) parts.push(` · ${Math.round((tt.length - 1) / span)} redraws/s`);
+  }
+  $('#status-line').replaceChildren(...parts);
+}
+
+export function progress(frac, cls = '') {
+  const fill = $('#progress-fill');
+  fill.style.width = `${frac * 100}%`;
+  fill.className = cls;
+  $('#progress').setAttribute('aria-valuenow', Math.round(frac * 100));
+}
+
+export function renderPicker(run, err) {
+  const el = h('div', { id: 'member-pick', hidden: true });
+  picker.replaceWith(el);
+  picker = el;
+  if (!run?.ens) return;
+  el.hidden = false;
+  const e = run.job.ensemble;
+  const m = run.member;
+  const p = run.pick || {}; // the last member asked for, shown or not
+  const k = h('input', { type: 'number', class: 'in', id: 'member-k', min: 0, max: e.runs - 1, value: p.k ?? 0, 'aria-label': 'member index' });
+  const v = h('select', { id: 'member-variant', 'aria-label': 'variant' }, e.variants.map((x) => h('option', { selected: x === p.v }, x)));
+  el.append(...[h('span', { class: 'muted small' }, `One member's trajectory (0 … ${e.runs - 1}):`), ' member ', k, ' of ', v,
+    button('btn', { id: 'open-member', onclick: () => openMember(run, k.value.trim(), v.value) }, 'Open member'),
+    m?.run ? [h('a', { class: 'btn', href: api.csvUrl(run.id, m.q), download: `backstep-${shortId(run.id)}-${m.v}-${m.k}.csv`, title: "This member's trajectory as CSV" }, '⬇ Member CSV'),
+      button('btn', { onclick: () => { run.member = null; drawBands(run); renderPicker(run); updateStatus(run); } }, 'Back to bands')] : [],
+    m && !m.run && !err ? h('span', { class: 'muted' }, ' running it again…') : '',
+    err ? h('span', { class: 'error' }, ` ${err}`) : ''].flat());
+}
+
+/** Re-run member k of variant v (GET …/trajectory?member=k&variant=v) into the five single-run plots. */
+async function openMember(run, k, v) {
+  const m = { k, v, q: `member=${encodeURIComponent(k)}&variant=${encodeURIComponent(v)}` };
+  run.member = run.pick = m;
+  renderPicker(run);
+  try {
+    const tr = await api.trajectory(run.id, m.q);
+    if (S.run !== run || run.member !== m) return;
+    const over = ((run.spec.compare || []).find((c) => c.name === v) || {}).overrides;
+    m.run = setTraj({ id: run.id, label: `${run.label} · ${v} member ${k}`, spec: v === 'base' ? run.spec : applyPatch(run.spec, over || {}), final: true }, tr);
+    board.setRuns([m.run]);
+    renderPicker(run);
+  } catch (e) {
+    if (run.member !== m) return;
+    run.member = null;
+    drawBands(run);
+    renderPicker(run, e.message);
+  }
+  updateStatus(run);
+}
+
+function drawBands(run) {
+  if (S.run !== run || run.member) return;
+  if (run.stats?.bands) { board.setRuns([bandRun(run)]); return; }
+  board.destroy();
+  $('#plots').append(h('div', { class: 'card empty' }, run.final ? 'This ensemble has no bands.' : 'The statistics fill in as members finish; the bands of y − y_d, x_i and u appear at the end.'));
+}
+
+export function setRunHeader(run) {
+  const title = $('#run-title');
+  const actions = $('#run-actions');
+  actions.replaceChildren();
+  if (!run) { title.textContent = 'No run yet'; renderPicker(null); return; }
+  title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
+  const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
+  actions.append(run.ens
+    ? button('btn', { onclick: () => downloadJSON(`backstep-statistics-${shortId(run.id)}.json`, run.stats, 1) }, '⬇ Statistics JSON')
+    : h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
+    button('btn', { title: 'The full resolved spec as JSON', onclick: () => downloadJSON(`backstep-spec-${shortId(run.id)}.json`, run.spec || run.job.spec, 2) }, '⬇ Spec JSON'),
+    h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
+    button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
+  );
+  const prev = !run.ens && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble);
+  if (prev) actions.append(h('a', { class: 'btn', href: compareHash([prev.id, run.id]), title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
+  if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
+}
+
+async function copyText(text, btn) {
+  try { await navigator.clipboard.writeText(text); btn.textContent = 'Copied ✔'; } catch { window.prompt('Copy this link:', text); }
+  setTimeout(() => { btn.textContent = 'Copy link'; }, 1500);
+}
+
+function renderBanner(run) {
+  const b = $('#banner');
+  const early = run?.final && (endsEarly(run.status) || run.summary?.ended_at);
+  const sv = run?.final && run.summary?.state_violation;
+  b.hidden = !early && !sv;
+  b.className = early ? 'banner bad' : 'banner warn';
+  b.replaceChildren(...(early ? [h('strong', null, `Run ended early: ${words(run.status)}`), ' — ', endedText(run.summary?.ended_at, run.error)] : []),
+    sv ? h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(sv.value)} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`) : '');
+}
+
+export function renderSummaryBox(run) {
+  const box = $('#summary');
+  const muted = (text) => h('p', { class: 'muted' }, text);
+  box.hidden = !run;
+  box.replaceChildren(...(!run ? [] : run.ens ? [h('h2', null, 'Ensemble statistics'), ...(run.stats
+    ? [renderStatistics(run.stats, run.job.ensemble.variants), h('h2', null, 'Paired differences'), renderDifferences(run.stats)]
+    : [muted('The statistics appear as members finish.')])]
+    : [h('h2', null, 'Summary'), run.summary ? renderSummary(run.summary, run.spec) : muted(run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')]));
+}
+
+/** The view of a new run: the empty plots and a hint. */
+export function showIdle() {
+  closeStream();
+  S.run = null;
+  S.compare = null;
+  document.body.dataset.view = 'idle';
+  setRunHeader(null);
+  $('#banner').hidden = true;
+  $('#status-line').textContent = 'Pick a preset, change a gain if you like, and press Run. Drag on a plot to zoom, double-click to reset.';
+  progress(0);
+  board.destroy();
+  board.runs = [];
+  $('#plots').append($('#tpl-empty').content.cloneNode(true));
+  renderSummaryBox(null);
+}
