@@ -1,7 +1,7 @@
 //! A small load tool for a running `backstep serve` (not a criterion bench).
 //!
 //!   backstep serve --addr 127.0.0.1:8080 --data /tmp/load-data &
-//!   cargo bench --bench load -- [URL] [--latency N] [--clients C] [--seconds S]
+//!   cargo bench --bench load -- [URL] [--latency N] [--clients C] [--seconds S] [--cancel N]
 //!
 //! 1. Latency: N jobs one after another; for each, the time from sending `POST /api/jobs`
 //!    to the first websocket frame (`hello`) and to the first `samples` frame.
@@ -9,6 +9,10 @@
 //!    its stream to the final frame. Reports jobs/s, how busy the workers were (sum of the
 //!    runs' wall time over elapsed time and workers), failures and 503s. Every request has a
 //!    timeout, so a hang shows as a failure, not as a stuck tool.
+//! 3. Cancel latency: N long jobs, each cancelled once it runs; the time `DELETE` takes to
+//!    answer with the job `cancelled`, for a job that records a sample every 0.01 s and for
+//!    one that records a sample only at each end (the stepper's checks between samples).
+//!    The integration tests check that a cancel stops the run; how fast is measured here.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -26,6 +30,7 @@ struct Options {
     latency_jobs: usize,
     clients: usize,
     seconds: f64,
+    cancels: usize,
 }
 
 fn options() -> Options {
@@ -35,6 +40,7 @@ fn options() -> Options {
         latency_jobs: 200,
         clients: 50,
         seconds: 20.0,
+        cancels: 20,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -43,6 +49,7 @@ fn options() -> Options {
             "--latency" => options.latency_jobs = value().parse().expect("a count"),
             "--clients" => options.clients = value().parse().expect("a count"),
             "--seconds" => options.seconds = value().parse().expect("seconds"),
+            "--cancel" => options.cancels = value().parse().expect("a count"),
             "--bench" => options.bench = true,
             url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
             other => panic!("unknown argument {other}"),
@@ -152,6 +159,81 @@ async fn submit_and_follow(client: &reqwest::Client, base: &str) -> Result<Follo
     }
 }
 
+/// Submits `body`, waits until it runs, and times the `DELETE` that cancels it [ms].
+async fn cancel_latency(client: &reqwest::Client, base: &str, body: &Value) -> Result<f64, String> {
+    let job: Value = client
+        .post(format!("{base}/api/jobs"))
+        .json(body)
+        .timeout(TIMEOUT)
+        .send()
+        .await
+        .map_err(|e| format!("POST: {e}"))?
+        .json()
+        .await
+        .map_err(|e| format!("POST body: {e}"))?;
+    let id = job["id"].as_str().ok_or("no id")?.to_string();
+    let url = format!("{base}/api/jobs/{id}");
+    let deadline = Instant::now() + TIMEOUT;
+    loop {
+        let now: Value = client
+            .get(&url)
+            .send()
+            .await
+            .map_err(|e| format!("GET: {e}"))?
+            .json()
+            .await
+            .map_err(|e| format!("GET body: {e}"))?;
+        if now["status"] == "running" {
+            break;
+        }
+        if Instant::now() > deadline {
+            return Err(format!("never running: {}", now["status"]));
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let asked = Instant::now();
+    let cancelled: Value = client
+        .delete(&url)
+        .timeout(TIMEOUT)
+        .send()
+        .await
+        .map_err(|e| format!("DELETE: {e}"))?
+        .json()
+        .await
+        .map_err(|e| format!("DELETE body: {e}"))?;
+    let took = asked.elapsed().as_secs_f64() * 1e3;
+    if cancelled["status"] != "cancelled" {
+        return Err(format!("status {} after DELETE", cancelled["status"]));
+    }
+    Ok(took)
+}
+
+async fn cancel_latencies(client: &reqwest::Client, base: &str, count: usize) {
+    let dense = json!({"preset": "example1", "overrides": {"sim": {"t_end": 10000.0, "sample_dt": 0.05},
+                       "noise": {"intensity": 0.0}}});
+    let sparse = json!({"preset": "example1", "overrides": {"sim": {"t_end": 5000.0, "sample_dt": 5000.0},
+                        "noise": {"intensity": 0.0}}});
+    for (label, body) in [
+        (
+            "DELETE of a running job -> cancelled (samples every 0.05 s)",
+            dense,
+        ),
+        (
+            "DELETE of a running job -> cancelled (one sample at each end)",
+            sparse,
+        ),
+    ] {
+        let mut times = Vec::new();
+        for _ in 0..count {
+            match cancel_latency(client, base, &body).await {
+                Ok(ms) => times.push(ms),
+                Err(reason) => println!("cancel failed: {reason}"),
+            }
+        }
+        describe(label, &mut times);
+    }
+}
+
 #[tokio::main]
 async fn main() {
     let options = options();
@@ -188,6 +270,9 @@ async fn main() {
         describe("POST -> first samples frame", &mut to_samples);
     }
 
+    if options.cancels > 0 {
+        cancel_latencies(&client, &options.base, options.cancels).await;
+    }
     if options.clients == 0 {
         return;
     }

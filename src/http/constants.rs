@@ -262,6 +262,12 @@ fn ensemble_metrics() -> Vec<MetricInfo> {
             None,
             Some("lower"),
         ),
+        metric(
+            "p_completed",
+            "Probability that a member runs to t_end (Wilson interval).",
+            None,
+            Some("higher"),
+        ),
     ]
 }
 
@@ -320,19 +326,21 @@ fn walk(schemas: &Value, node: &Value, path: &str, fields: &mut BTreeMap<String,
                 continue;
             }
             // A tagged alternative (`{"model": "manipulator", ...}`): its description is
-            // what that value of the tag means.
+            // what that value of the tag means, and the tag itself is described by the
+            // union it chooses from.
             if let Some(properties) = alternative["properties"].as_object() {
                 for (tag, schema) in properties {
                     if let (Some([value]), Some(meaning)) = (
                         schema["enum"].as_array().map(Vec::as_slice),
                         alternative["description"].as_str(),
                     ) {
-                        let tag_path = join(path, tag);
-                        fields
-                            .entry(tag_path)
-                            .or_default()
+                        let entry = fields.entry(join(path, tag)).or_default();
+                        entry
                             .value_descriptions
                             .insert(value.as_str().unwrap_or_default().into(), meaning.into());
+                        if entry.description.is_none() {
+                            entry.description = description(schemas, node);
+                        }
                     }
                 }
             }

@@ -144,3 +144,32 @@ fn presets_are_listed_and_printed() {
     assert_eq!(spec["plant"]["model"], "manipulator");
     assert_eq!(backstep(&["presets", "nope"]).status.code(), Some(2));
 }
+
+/// The help cites "SPEC x.y"; it says where that lives, and that file has those sections.
+#[test]
+fn simulate_help_says_where_the_spec_it_cites_lives() {
+    let output = backstep(&["simulate", "--help"]);
+    assert!(output.status.success(), "{output:?}");
+    let text = stdout(&output);
+    assert!(text.contains("docs/SPEC.md"), "{text}");
+    let spec = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/SPEC.md"))
+        .expect("docs/SPEC.md exists");
+    let cited: std::collections::BTreeSet<&str> = text
+        .split("SPEC ")
+        .skip(1)
+        .filter_map(|rest| {
+            rest.split(|c: char| !(c.is_ascii_digit() || c == '.'))
+                .next()
+        })
+        .map(|number| number.trim_end_matches('.'))
+        .filter(|number| !number.is_empty())
+        .collect();
+    assert!(!cited.is_empty(), "{text}");
+    for number in cited {
+        let heading = format!("\n### {number} ");
+        assert!(
+            spec.contains(&heading),
+            "SPEC {number} has no heading in docs/SPEC.md"
+        );
+    }
+}

@@ -3,6 +3,8 @@
 
 mod api;
 mod cli;
+mod constants;
+mod docs;
 mod ensemble;
 mod ensemble_jobs;
 mod helpers;

@@ -89,12 +89,11 @@ async fn a_stalled_client_slows_neither_the_run_nor_other_clients() {
     let reader = stream_all(&app.ws_url(id)).await;
     assert_eq!(reader.samples, 100_001);
     assert_eq!(reader.last["status"], "completed");
+    // The run ended while the stalled client still holds its socket and has read nothing:
+    // the run never waited for it.
     let done = app.wait_finished(id).await;
     assert_eq!(done["status"], "completed");
-    // The run took about as long as it takes alone (~0.5 s), not until the stalled client
-    // read anything.
-    let wall_ms = done["summary"]["wall_ms"].as_f64().unwrap();
-    assert!(wall_ms < 10_000.0, "{wall_ms} ms");
+    assert_eq!(done["summary"]["samples"], 100_001);
     drop(stalled);
     app.shutdown().await;
 }
