@@ -124,3 +124,38 @@ export async function waitFinal(page, timeout = 120_000) {
     return r && r.final && r.summary;
   }, null, { timeout });
 }
+
+/** POST a job and answer it (202 expected). */
+export async function submitJob(url, body) {
+  const { status, body: job } = await getJSON(`${url}/api/jobs`, {
+    method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(body),
+  });
+  if (status !== 202) throw new Error(`POST /api/jobs answered ${status}: ${JSON.stringify(job)}`);
+  return job;
+}
+
+/** Poll a job until its status is final by the service's own constants; answer the job. */
+export async function waitJobFinal(url, id, timeout = 120_000) {
+  const { body: constants } = await getJSON(`${url}/api/constants`);
+  const final = new Set(constants.statuses.filter((s) => s.final).map((s) => s.name));
+  const deadline = Date.now() + timeout;
+  for (;;) {
+    const { body: job } = await getJSON(`${url}/api/jobs/${id}`);
+    if (final.has(job.status)) return job;
+    if (Date.now() > deadline) throw new Error(`job ${id} still ${job.status} after ${timeout} ms`);
+    await sleep(50);
+  }
+}
+
+/** Submit a job and wait until it has ended: what a test needs before it opens the page. */
+export async function finishedJob(url, body) {
+  const job = await submitJob(url, body);
+  return waitJobFinal(url, job.id);
+}
+
+/**
+ * A single run long enough to be watched while it runs: 200 s at dt = 1e-5 is 20 million
+ * steps (the service's limit per run), several seconds even on a fast machine, so states
+ * in the middle of it are there to be seen. Tests cancel it once they have seen them.
+ */
+export const SLOW_RUN = { sim: { t_end: 200, dt: 0.00001 } };
