@@ -56,6 +56,16 @@ test('the page loads with no console errors and offers the presets', async () =>
   for (const p of ['constraints.kc', 'controller.lambda', 'controller.kb', 'sim.x0']) {
     assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);
   }
+  // Help texts and choices are the service's own (GET /api/constants), not copies.
+  const { body: constants } = await getJSON(`${server.url}/api/constants`);
+  for (const p of ['sim.dt', 'controller.beta', 'noise.intensity', 'controller.kb']) {
+    assert.equal(await page.locator(`.field[data-field="${p}"] > .help`).innerText(), constants.fields[p].description, p);
+  }
+  for (const p of ['sim.scheme', 'noise.channels', 'sim.on_state_violation', 'plant.model']) {
+    const options = await page.$$eval(`select[data-path="${p}"] option`, (os) => os.map((o) => o.value));
+    assert.deepEqual(options, constants.fields[p].values, p);
+  }
+  assert.equal(await page.getAttribute('[data-path="sim.dt"]', 'placeholder'), String(constants.fields['sim.dt'].default));
   // The raw JSON view shows the preset's spec.
   const json = JSON.parse(await page.inputValue('#json'));
   const { body: preset } = await getJSON(`${server.url}/api/presets/example1`);

@@ -2,11 +2,13 @@
 // form, its band plots, the statistics and paired-differences tables, the URL and the history.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard } from './helpers.mjs';
+import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, finishedJob, submitJob } from './helpers.mjs';
 
 let server;
 let browser;
-let ensembleId;
+
+/** The paired ensemble the first test configures through the form, made through the API. */
+const PAIRED = { preset: 'example1', overrides: { sim: { t_end: 5 }, ensemble: { runs: 20, seed: 7 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } };
 
 before(async () => {
   server = await startServer();
@@ -64,7 +66,7 @@ test('a paired ensemble through the form: bands, statistics and differences equa
   await page.click('#run');
   await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
   await waitEnsemble(page);
-  ensembleId = await page.evaluate(() => window.__backstep.state.run.id);
+  const ensembleId = await page.evaluate(() => window.__backstep.state.run.id);
 
   const { status, body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
   assert.equal(status, 200);
@@ -135,7 +137,7 @@ test('a paired ensemble through the form: bands, statistics and differences equa
 });
 
 test('the job URL reopens the ensemble view', async () => {
-  assert.ok(ensembleId, 'the ensemble test ran first');
+  const ensembleId = (await finishedJob(server.url, PAIRED)).id;
   const page = await newPage(browser);
   await page.goto(`${server.url}/#/jobs/${ensembleId}`);
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
@@ -154,7 +156,7 @@ test('the job URL reopens the ensemble view', async () => {
 });
 
 test('one member opens in the five single-run plots: its trajectory, its CSV, its output index within the ensemble', async () => {
-  assert.ok(ensembleId, 'the ensemble test ran first');
+  const ensembleId = (await finishedJob(server.url, PAIRED)).id;
   const page = await newPage(browser);
   await page.goto(`${server.url}/#/jobs/${ensembleId}`);
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
@@ -211,11 +213,8 @@ test('one member opens in the five single-run plots: its trajectory, its CSV, it
 });
 
 test('a running ensemble shows its members done in the history', async () => {
-  const { status, body: job } = await getJSON(`${server.url}/api/jobs`, {
-    method: 'POST', headers: { 'content-type': 'application/json' },
-    body: JSON.stringify({ preset: 'example1', overrides: { sim: { t_end: 20 }, ensemble: { runs: 4000, seed: 5 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } }),
-  });
-  assert.equal(status, 202);
+  // 2 x 4000 members of 20 s: far longer than the test watches it; it is cancelled at the end.
+  const job = await submitJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 20 }, ensemble: { runs: 4000, seed: 5 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } });
   assert.deepEqual(job.ensemble, { runs: 4000, variants: ['base', 'beta_1'] });
   const page = await newPage(browser);
   try {
@@ -241,31 +240,51 @@ test('a running ensemble shows its members done in the history', async () => {
   }
 });
 
-test('the ensemble streams its progress and running statistics', async () => {
+test('the ensemble streams its progress and running statistics, and can be cancelled from the page', async () => {
   const page = await newPage(browser);
   await openDashboard(page, server.url);
-  // 400 members of 20 s each take about a second: progress frames arrive before the end.
+  // 4000 members of 20 s take far longer than the test watches: progress frames arrive
+  // well before the end, and the test cancels the rest.
+  const runs = 4000;
   await page.click('#rawjson summary');
-  await page.fill('#json', JSON.stringify({ ...(await page.evaluate(() => window.__backstep.state.spec)), ensemble: { runs: 400, seed: 3 }, sim: { ...(await page.evaluate(() => window.__backstep.state.spec.sim)), t_end: 20 } }));
-  await page.waitForFunction(() => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === 400);
+  await page.fill('#json', JSON.stringify({ ...(await page.evaluate(() => window.__backstep.state.spec)), ensemble: { runs, seed: 3 }, sim: { ...(await page.evaluate(() => window.__backstep.state.spec.sim)), t_end: 20 } }));
+  await page.waitForFunction((n) => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === n, runs);
   await page.click('#run');
   await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
   const seen = [];
-  const t0 = Date.now();
-  while (Date.now() - t0 < 120_000) {
+  for (;;) {
     const s = await page.evaluate(() => {
       const r = window.__backstep.state.run;
       return r && { done: r.ensemble && r.ensemble.done, final: r.final, rows: document.querySelectorAll('#stats-table tr[data-metric="output_index"]').length, w: document.querySelector('#progress-fill').style.width };
     });
     if (s) seen.push(s);
-    if (s && s.final) break;
+    if (!s || s.final) break;
+    const partial = seen.filter((x) => x.done > 0 && x.done < runs && x.rows === 1);
+    if (new Set(partial.map((x) => x.done)).size >= 2) break;
     await page.waitForTimeout(50);
   }
-  const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < 400);
+  const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < runs);
   assert.ok(partial.length > 0, `progress before the end: ${JSON.stringify(seen.slice(-3))}`);
+  assert.ok(new Set(partial.map((s) => s.done)).size >= 2, 'the members done go up while it runs');
   assert.ok(partial.some((s) => s.rows === 1 && s.w !== '0%' && s.w !== '100%'), 'running statistics and a moving bar');
+  await page.click('#run-actions button:has-text("Cancel")');
+  await page.waitForFunction(() => window.__backstep.state.run.final, null, { timeout: 60_000 });
+  const id = await page.evaluate(() => window.__backstep.state.run.id);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  assert.equal(job.status, 'cancelled');
+  assert.equal(await page.evaluate(() => window.__backstep.state.run.status), 'cancelled');
+  assert.ok(job.progress.runs_done < runs, `${job.progress.runs_done} of ${runs} members ran`);
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('an ensemble of one variant shows its statistics and no differences', async () => {
+  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 2 }, ensemble: { runs: 10, seed: 3 } } });
+  const page = await newPage(browser);
+  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
   await waitEnsemble(page);
-  // One variant: the statistics table, no differences.
+  const row = page.locator('#stats-table tr[data-variant="base"][data-metric="output_index"]');
+  assert.equal(JSON.parse(await row.locator('td[data-mean]').getAttribute('data-mean')), job.statistics.variants.base.output_index.mean);
   assert.equal(await page.locator('#diff-table').count(), 0);
   assert.match(await page.locator('#summary').innerText(), /add a variant/);
   await screenshot(page, 'e5-single-variant', { fullPage: false });
@@ -299,11 +318,7 @@ test('variants editor: add, edit, remove; a bad patch is flagged and a server pr
 });
 
 test('a comparison without an ensemble is one paired member: no intervals, no errors', async () => {
-  const { status, body: job } = await getJSON(`${server.url}/api/jobs`, {
-    method: 'POST', headers: { 'content-type': 'application/json' },
-    body: JSON.stringify({ preset: 'example1', overrides: { sim: { t_end: 2 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } }),
-  });
-  assert.equal(status, 202);
+  const job = await submitJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 2 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } });
   const page = await newPage(browser);
   await page.goto(`${server.url}/#/jobs/${job.id}`);
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
