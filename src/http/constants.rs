@@ -162,9 +162,17 @@ fn statuses(schemas: &Value) -> Vec<StatusInfo> {
         .collect()
 }
 
+/// A summary field's name, unit, channel symbol and better direction.
+type MetricStyle = (
+    &'static str,
+    Option<&'static str>,
+    Option<&'static str>,
+    Option<&'static str>,
+);
+
 /// Display order, unit, channel symbol and better direction of the summary fields; fields
 /// not listed here follow in the schema's order, without them.
-const METRIC_ORDER: &[(&str, Option<&str>, Option<&str>, Option<&str>)] = &[
+const METRIC_ORDER: &[MetricStyle] = &[
     ("output_index", None, None, Some("lower")),
     ("control_effort_index", None, None, Some("lower")),
     ("ise", None, None, Some("lower")),
