@@ -782,8 +782,9 @@ comparison) is timed with the release build; `BACKSTEP_THREADS` sets the worker 
     time BACKSTEP_THREADS=1 target/release/backstep simulate --preset example1 --set ensemble='{\"runs\":1000,\"seed\":7}' > /dev/null
     time BACKSTEP_THREADS=2 target/release/backstep simulate --preset example1 --set ensemble='{\"runs\":1000,\"seed\":7}' > /dev/null
 
-Measured on the project's 2-core machine with nothing else running: 14.5 s on 1 thread, 7.3 s
-on 2 threads (14.1 s of CPU either way, so the members scale linearly; peak memory 26 MB).
-With another compiler job on the machine the 2-thread run took 10.4-11.9 s. The statistics are
-byte-for-byte the same for 1 and 2 threads (only `wall_ms` differs).
+Measured on the project's 2-core development machine (Intel Xeon, 2 vCPUs): the 1,000
+members take 14.1 s of CPU on 1 or 2 threads, so they scale linearly (peak memory 26 MB).
+With nothing else running that is 14.5 s on 1 thread and 7.3 s on 2. With other compiler jobs
+on both cores (load average 7.4-7.9) the 2-thread run took 30.4 s for 14.05 s of CPU. The
+statistics are byte-for-byte the same for 1 and 2 threads (only `wall_ms` differs).
 ";
