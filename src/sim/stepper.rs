@@ -191,7 +191,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         {
             metrics.control_gain(t, gain);
         }
-        if let Some(violation) = metrics.step(t, &x, &out) {
+        if let Some(violation) = metrics.step(t, &x, &out, control_instant) {
             if spec.on_state_violation == OnStateViolation::Stop {
                 status = Status::StateViolation;
                 ended_at = Some(EndedAt {
@@ -618,26 +618,34 @@ impl Metrics {
     }
 
     /// Per-step bookkeeping; returns the first violated channel and its bound, if any.
+    /// The extremes of z, the barrier margin and alpha move only at a control instant:
+    /// between instants `out` is held, and folding the same values again changes nothing.
     #[inline]
-    fn step(&mut self, t: f64, x: &[f64], out: &ControlOutput) -> Option<(usize, f64)> {
+    fn step(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        out: &ControlOutput,
+        control_instant: bool,
+    ) -> Option<(usize, f64)> {
         let n = x.len();
-        // Equal lengths up front, so that the loop below needs no bounds checks.
-        let (max_z, max_x, min_margin) = (
-            &mut self.max_abs_z[..n],
-            &mut self.max_abs_x[..n],
-            &mut self.min_margin[..n],
-        );
-        let (z, margin) = (&out.z[..n], &out.margin[..n]);
         // The running extremes are never NaN (they start at 0 and infinity and only take
         // values that compare), so these comparisons are f64::max and f64::min exactly:
         // a NaN value leaves the extreme as it was, and a tie keeps it.
-        for i in 0..n {
-            max_z[i] = larger(max_z[i], z[i].abs());
-            max_x[i] = larger(max_x[i], x[i].abs());
-            min_margin[i] = smaller(min_margin[i], margin[i]);
+        if control_instant {
+            // Equal lengths up front, so that the loop below needs no bounds checks.
+            let (max_z, min_margin) = (&mut self.max_abs_z[..n], &mut self.min_margin[..n]);
+            let (z, margin) = (&out.z[..n], &out.margin[..n]);
+            for i in 0..n {
+                max_z[i] = larger(max_z[i], z[i].abs());
+                min_margin[i] = smaller(min_margin[i], margin[i]);
+            }
+            for (max, alpha) in self.max_abs_alpha.iter_mut().zip(&out.alpha) {
+                *max = larger(*max, alpha.abs());
+            }
         }
-        for (max, alpha) in self.max_abs_alpha.iter_mut().zip(&out.alpha) {
-            *max = larger(*max, alpha.abs());
+        for (max, xi) in self.max_abs_x[..n].iter_mut().zip(x) {
+            *max = larger(*max, xi.abs());
         }
         let kc = self.kc.as_deref()?;
         let i = x.iter().zip(kc).position(|(xi, kci)| xi.abs() >= *kci)?;
