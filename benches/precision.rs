@@ -91,9 +91,8 @@ fn noise_free(method: Method, dt: f64) -> sim::Spec {
     document["noise"]["intensity"] = json!(0.0);
     document["sim"]["scheme"] = json!(method.scheme);
     document["sim"]["dt"] = json!(dt);
-    if let Some(control_dt) = method.control_dt {
-        document["sim"]["control_dt"] = json!(control_dt);
-    }
+    // None is the v1 loop: the law at every step, control_dt = dt.
+    document["sim"]["control_dt"] = json!(method.control_dt.unwrap_or(dt));
     checked(&document)
 }
 
@@ -403,6 +402,13 @@ fn precision(criterion: &mut Criterion) {
     }
 }
 
+/// The v1 loop of a spec document: Euler–Maruyama with the law at every step.
+fn v1(mut document: serde_json::Value) -> serde_json::Value {
+    document["sim"]["scheme"] = json!("euler_maruyama");
+    document["sim"]["control_dt"] = document["sim"]["dt"].clone();
+    document
+}
+
 /// `example1` with its noise at control_dt = 0.001 and `m` integration steps per period.
 fn held_spec(scheme: &str, m: u32) -> sim::Spec {
     let mut document = preset("example1").unwrap();
@@ -416,7 +422,7 @@ fn held(criterion: &mut Criterion) {
     let runs = [
         (
             "v1 dt = control_dt = 0.001",
-            checked(&preset("example1").unwrap()),
+            checked(&v1(preset("example1").unwrap())),
         ),
         ("held euler_maruyama m = 8", held_spec("euler_maruyama", 8)),
         ("held rk4 m = 8", held_spec("rk4", 8)),
