@@ -557,6 +557,63 @@ components:
             format: double
           description: Initial adaptive parameters theta_i(0) (default 0).
       additionalProperties: false
+    Convergence:
+      type: object
+      description: The result of a convergence study (SPEC 6.3).
+      required:
+      - levels
+      - members
+      - observed_order
+      - extrapolated
+      - extrapolation
+      - error_estimate
+      properties:
+        error_estimate:
+          type: object
+          description: |-
+            |value at the spec's dt - extrapolated| / |extrapolated| for each metric: the
+            relative discretisation error of the spec's own dt.
+          additionalProperties:
+            type: number
+            format: double
+          propertyNames:
+            type: string
+        extrapolated:
+          type: object
+          description: The estimated limit of each metric as dt -> 0.
+          additionalProperties:
+            type: number
+            format: double
+          propertyNames:
+            type: string
+        extrapolation:
+          type: object
+          description: How each limit was estimated.
+          additionalProperties:
+            $ref: '#/components/schemas/Extrapolation'
+          propertyNames:
+            type: string
+        levels:
+          type: array
+          items:
+            $ref: '#/components/schemas/ConvergenceLevel'
+          description: The levels from the spec's dt (level 0) to the finest.
+        members:
+          type: integer
+          description: Members run at every level (1 without an ensemble).
+          minimum: 0
+        observed_order:
+          type: object
+          description: |-
+            Observed order of each metric from the three finest levels (null when it cannot be
+            observed).
+          additionalProperties:
+            type:
+            - number
+            - 'null'
+            format: double
+          propertyNames:
+            type: string
     ConvergenceInput:
       type: object
       description: A convergence study in the step size (SPEC 6.3).
@@ -571,6 +628,44 @@ components:
             and the same Brownian paths.
           minimum: 0
       additionalProperties: false
+    ConvergenceLevel:
+      type: object
+      description: One step size of a study.
+      required:
+      - dt
+      - steps
+      - metrics
+      - completed
+      properties:
+        completed:
+          type: integer
+          description: Members that ran to t_end at this level.
+          minimum: 0
+        dt:
+          type: number
+          format: double
+          description: 'Integration step [s] of this level: the spec''s dt / 2^level.'
+        metrics:
+          type: object
+          description: Mean of each metric over the members at this level.
+          additionalProperties:
+            type: number
+            format: double
+          propertyNames:
+            type: string
+        steps:
+          type: integer
+          format: int64
+          description: Integration steps of a full run at this level.
+          minimum: 0
+        strong_error:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            RMS over members of |x(t_end) - x_finest(t_end)|; null at the finest level (or when
+            no member completed at both levels).
     Difference:
       type: object
       description: 'A paired difference between two variants, a minus b, member by member on common Brownian paths: every metric by its name.'
@@ -777,6 +872,12 @@ components:
         message:
           type: string
           description: One sentence for a person.
+    Extrapolation:
+      type: string
+      description: How a metric's limit as dt -> 0 was estimated.
+      enum:
+      - richardson
+      - finest
     FaultInput:
       type: object
       description: 'Actuator fault: u = effectiveness(t) rho(v) + bias(t, x) from the onset on.'
@@ -869,7 +970,10 @@ components:
             enum:
             - samples
       - type: object
-        description: 'Ensemble jobs: how many members are done, and the statistics so far (without bands).'
+        description: |-
+          Ensemble jobs: how many members are done, and the statistics so far (without bands).
+          Convergence studies: how many runs (members times levels) are done, without
+          statistics.
         required:
         - done
         - runs
@@ -877,11 +981,11 @@ components:
         properties:
           done:
             type: integer
-            description: Members done.
+            description: 'Members (of a convergence study: member runs) done.'
             minimum: 0
           runs:
             type: integer
-            description: Members asked for.
+            description: 'Members (of a convergence study: members times levels) asked for.'
             minimum: 0
           statistics:
             oneOf:
@@ -898,6 +1002,11 @@ components:
         - status
         - type
         properties:
+          convergence:
+            oneOf:
+            - $ref: '#/components/schemas/Convergence'
+              description: The result of a convergence study; absent for other jobs.
+            - type: 'null'
           error:
             type:
             - string
@@ -1059,6 +1168,11 @@ components:
       - warnings
       - progress
       properties:
+        convergence:
+          oneOf:
+          - $ref: '#/components/schemas/Convergence'
+            description: The result of a convergence study (SPEC 6.3), once it ended; absent for other jobs.
+          - type: 'null'
         created_at:
           type: string
           description: RFC 3339, UTC, milliseconds.

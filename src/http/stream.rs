@@ -160,6 +160,7 @@ async fn follow(
                 summary: record.summary.as_ref(),
                 error: record.error.as_deref(),
                 statistics: record.statistics.as_ref(),
+                convergence: record.convergence.as_ref(),
             };
             send(&mut sink, last.to_json()).await?;
             // A normal closure (1000): the job ended and every frame was sent.

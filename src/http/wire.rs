@@ -8,6 +8,7 @@ use uuid::Uuid;
 
 use crate::jobs::{EnsembleInfo, JobRecord, JobStatus};
 use crate::sim::{SpecInput, Summary, Warning};
+use crate::study::convergence::Convergence;
 use crate::study::Statistics;
 
 /// A job: its spec, state, progress and, once it ended, its summary.
@@ -34,6 +35,9 @@ pub struct JobView {
     pub summary: Option<Summary>,
     /// Ensemble statistics (SPEC 5.5); null for single runs. Listings leave out `bands`.
     pub statistics: Option<Statistics>,
+    /// The result of a convergence study (SPEC 6.3), once it ended; absent for other jobs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub convergence: Option<Convergence>,
     /// Why a `failed` job failed.
     pub error: Option<String>,
 }
@@ -76,6 +80,7 @@ impl From<JobRecord> for JobView {
             },
             summary: record.summary,
             statistics: record.statistics,
+            convergence: record.convergence,
             error: record.error,
         }
     }
@@ -218,10 +223,12 @@ pub enum Frame<'a> {
         columns: NamedColumns<'a>,
     },
     /// Ensemble jobs: how many members are done, and the statistics so far (without bands).
+    /// Convergence studies: how many runs (members times levels) are done, without
+    /// statistics.
     EnsembleProgress {
-        /// Members done.
+        /// Members (of a convergence study: member runs) done.
         done: usize,
-        /// Members asked for.
+        /// Members (of a convergence study: members times levels) asked for.
         runs: usize,
         /// The statistics over the members done.
         statistics: Option<&'a Statistics>,
@@ -235,6 +242,9 @@ pub enum Frame<'a> {
         error: Option<&'a str>,
         /// Ensemble statistics; null for single runs.
         statistics: Option<&'a Statistics>,
+        /// The result of a convergence study; absent for other jobs.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        convergence: Option<&'a Convergence>,
     },
 }
 

@@ -14,6 +14,7 @@ use uuid::Uuid;
 use super::status::JobStatus;
 use super::store::{Columns, JobRecord};
 use crate::sim::{Spec, Summary};
+use crate::study::convergence::Convergence;
 use crate::study::Statistics;
 
 /// The samples of one run, column by column, appended by one writer and read by many.
@@ -139,6 +140,7 @@ pub struct JobState {
     pub finished_at: Option<i64>,
     pub summary: Option<Summary>,
     pub statistics: Option<Statistics>,
+    pub convergence: Option<Convergence>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Ensemble members done and asked for.
@@ -171,9 +173,10 @@ impl LiveJob {
             finished_at: None,
             summary: None,
             statistics: None,
+            convergence: None,
             error: None,
             attempts: record.attempts,
-            runs: spec.is_ensemble().then(|| (0, spec.member_count())),
+            runs: spec.study_runs().map(|runs| (0, runs)),
             progress_version: 0,
         };
         LiveJob {
@@ -200,6 +203,12 @@ impl LiveJob {
         self.spec.is_ensemble()
     }
 
+    /// True for every study (ensembles, comparisons, convergence studies): they keep no
+    /// trajectory of their own and report progress in runs.
+    pub fn is_study(&self) -> bool {
+        self.spec.study_runs().is_some()
+    }
+
     pub fn id(&self) -> Uuid {
         self.record.id
     }
@@ -220,6 +229,7 @@ impl LiveJob {
         record.finished_at = state.finished_at;
         record.summary = state.summary;
         record.statistics = state.statistics;
+        record.convergence = state.convergence;
         record.error = state.error;
         record.attempts = state.attempts;
         record.samples = self.samples.len() as u64;

@@ -33,6 +33,7 @@ pub use status::JobStatus;
 pub use store::{Columns, EnsembleInfo, JobRecord, Store};
 
 use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, Summary};
+use crate::study::convergence::Convergence;
 use crate::study::{self, Statistics};
 use live::{STOP_CANCEL, STOP_INTERRUPT, STOP_NONE};
 use metrics::{Gauges, Metrics};
@@ -196,6 +197,7 @@ impl Jobs {
                         finished_at: Some(now_ms()),
                         summary: None,
                         statistics: None,
+                        convergence: None,
                         error: Some(&reason),
                         attempts: record.attempts,
                         samples: 0,
@@ -246,6 +248,7 @@ impl Jobs {
             t_end: spec.t_end,
             summary: None,
             statistics: None,
+            convergence: None,
             error: None,
             attempts: 0,
             samples: 0,
@@ -370,6 +373,7 @@ impl Jobs {
                 finished_at,
                 summary: None,
                 statistics: None,
+                convergence: None,
                 error: None,
                 attempts,
                 samples: 0,
@@ -550,10 +554,14 @@ struct RunResult {
     status: JobStatus,
     summary: Option<Summary>,
     statistics: Option<Statistics>,
+    convergence: Option<Convergence>,
     error: Option<String>,
 }
 
 fn execute(job: &LiveJob, threads: usize) -> RunResult {
+    if job.spec.is_convergence() {
+        return convergence_run(job, threads);
+    }
     if job.is_ensemble() {
         return ensemble_run(job, threads);
     }
@@ -569,6 +577,30 @@ fn execute(job: &LiveJob, threads: usize) -> RunResult {
         status: outcome.status.into(),
         summary: Some(outcome.summary),
         statistics: None,
+        convergence: None,
+        error: None,
+    }
+}
+
+/// A convergence study (SPEC 6.3) on `threads` threads; progress (runs done of members
+/// times levels) goes to the job's readers as ensemble progress without statistics.
+fn convergence_run(job: &LiveJob, threads: usize) -> RunResult {
+    let levels = job.spec.numerics.convergence_levels.unwrap_or(1);
+    let on_progress = |done: usize, total: usize| {
+        {
+            let mut state = job.state();
+            state.runs = Some((done, total));
+            state.progress_version += 1;
+        }
+        job.samples.notify();
+    };
+    let report =
+        study::convergence::run_convergence(&job.spec, levels, threads, &job.halt, &on_progress);
+    RunResult {
+        status: report.status.into(),
+        summary: None,
+        statistics: None,
+        convergence: report.convergence,
         error: None,
     }
 }
@@ -592,6 +624,7 @@ fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
         status: report.status.into(),
         summary: None,
         statistics: Some(report.statistics),
+        convergence: None,
         error: None,
     }
 }
@@ -627,7 +660,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.attempts += 1;
         state.attempts
     };
-    if !job.is_ensemble() {
+    if !job.is_study() {
         job.samples.reserve(job.spec.sample_count() as usize);
     }
     job.samples.notify();
@@ -647,16 +680,22 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     inner.metrics.run_ended();
 
     let interrupted = job.stop.load(Ordering::Acquire) == STOP_INTERRUPT;
-    let (status, summary, statistics, error) = match result {
+    let (status, summary, statistics, convergence, error) = match result {
         Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
-            (JobStatus::Interrupted, None, None, None)
+            (JobStatus::Interrupted, None, None, None, None)
         }
-        Ok(run) => (run.status, run.summary, run.statistics, run.error),
+        Ok(run) => (
+            run.status,
+            run.summary,
+            run.statistics,
+            run.convergence,
+            run.error,
+        ),
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
             tracing::error!(%id, %message, "run panicked");
-            (JobStatus::Failed, None, None, Some(message))
+            (JobStatus::Failed, None, None, None, Some(message))
         }
     };
     let finished_at = now_ms();
@@ -672,6 +711,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.finished_at = (status != JobStatus::Interrupted).then_some(finished_at);
         state.summary = summary.clone();
         state.statistics = statistics.clone();
+        state.convergence = convergence.clone();
         state.error = error.clone();
         state.attempts = attempts;
     }
@@ -681,13 +721,14 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         .metrics
         .finished(status, Some(seconds), steps, job.samples.len() as u64);
 
-    let keep_samples = status != JobStatus::Interrupted && !job.is_ensemble();
+    let keep_samples = status != JobStatus::Interrupted && !job.is_study();
     let trajectory = keep_samples.then(|| job.samples.snapshot());
     let finish = store::Finish {
         status,
         finished_at: (status != JobStatus::Interrupted).then_some(finished_at),
         summary: summary.as_ref(),
         statistics: statistics.as_ref(),
+        convergence: convergence.as_ref(),
         error: error.as_deref(),
         attempts,
         samples: if keep_samples {

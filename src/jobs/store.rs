@@ -11,6 +11,7 @@ use uuid::Uuid;
 
 use super::status::JobStatus;
 use crate::sim::{Spec, SpecInput, Summary, Warning};
+use crate::study::convergence::Convergence;
 use crate::study::Statistics;
 
 /// What the store knows about one job. The spec is absent in listings.
@@ -28,6 +29,8 @@ pub struct JobRecord {
     pub t_end: f64,
     pub summary: Option<Summary>,
     pub statistics: Option<Statistics>,
+    /// The result of a convergence study (SPEC 6.3).
+    pub convergence: Option<Convergence>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Samples computed so far.
@@ -103,6 +106,7 @@ pub struct Finish<'a> {
     pub finished_at: Option<i64>,
     pub summary: Option<&'a Summary>,
     pub statistics: Option<&'a Statistics>,
+    pub convergence: Option<&'a Convergence>,
     pub error: Option<&'a str>,
     pub attempts: u32,
     pub samples: u64,
@@ -123,7 +127,7 @@ fn json_text<T: serde::Serialize>(value: &T) -> String {
 
 /// Every column but the spec and the statistics.
 const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
-     t_end, summary, error, attempts, samples, last_t, ensemble";
+     t_end, summary, error, attempts, samples, last_t, ensemble, convergence";
 
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
@@ -203,7 +207,7 @@ impl Store {
         let mut transaction = self.pool.begin().await?;
         sqlx::query(
             "UPDATE jobs SET status = ?, finished_at = ?, summary = ?, statistics = ?, error = ?, \
-             attempts = ?, samples = ?, last_t = ? WHERE id = ?",
+             attempts = ?, samples = ?, last_t = ?, convergence = ? WHERE id = ?",
         )
         .bind(finish.status.as_str())
         .bind(finish.finished_at)
@@ -213,6 +217,7 @@ impl Store {
         .bind(finish.attempts as i64)
         .bind(finish.samples as i64)
         .bind(finish.last_t)
+        .bind(finish.convergence.map(json_text))
         .bind(id.to_string())
         .execute(&mut *transaction)
         .await?;
@@ -334,11 +339,22 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
     let ensemble: Option<EnsembleInfo> = ensemble
         .map(|text| decode_json(&text, "ensemble"))
         .transpose()?;
-    // Members done: the statistics say over how many members they were taken.
-    let runs = ensemble.as_ref().map(|ensemble| {
-        let done = statistics.as_ref().map_or(0, |s| s.runs);
-        (done, ensemble.runs)
-    });
+    let convergence: Option<String> = row.try_get("convergence")?;
+    let convergence: Option<Convergence> = convergence
+        .map(|text| decode_json(&text, "convergence"))
+        .transpose()?;
+    // Members done: the statistics say over how many members they were taken; a finished
+    // convergence study ran every member at every level.
+    let runs = match &convergence {
+        Some(study) => Some((
+            study.members * study.levels.len(),
+            study.members * study.levels.len(),
+        )),
+        None => ensemble.as_ref().map(|ensemble| {
+            let done = statistics.as_ref().map_or(0, |s| s.runs);
+            (done, ensemble.runs)
+        }),
+    };
     Ok(JobRecord {
         id: Uuid::parse_str(&id).map_err(|e| decode_error(format!("job id `{id}`: {e}")))?,
         status: JobStatus::parse(&status)
@@ -354,6 +370,7 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
             .map(|text| decode_json(&text, "summary"))
             .transpose()?,
         statistics,
+        convergence,
         error: row.try_get("error")?,
         attempts: row.try_get::<i64, _>("attempts")? as u32,
         samples: row.try_get::<i64, _>("samples")? as u64,

@@ -8,14 +8,29 @@ pub const BASE: &str = "base";
 
 impl Spec {
     /// True for a spec with `ensemble`, or with a non-empty `compare` (a comparison without
-    /// `ensemble` is a one-member ensemble); false for a single run.
+    /// `ensemble` is a one-member ensemble); false for a single run and for a convergence
+    /// study, whose members run at every level instead (SPEC 6.3).
     pub fn is_ensemble(&self) -> bool {
-        self.input.ensemble.is_some()
+        !self.is_convergence() && self.input.ensemble.is_some()
             || self
                 .input
                 .compare
                 .as_ref()
                 .is_some_and(|variants| !variants.is_empty())
+    }
+
+    /// True for a convergence study (SPEC 6.3).
+    pub fn is_convergence(&self) -> bool {
+        self.numerics.convergence_levels.is_some()
+    }
+
+    /// The runs a study takes: members times variants for an ensemble, members times
+    /// levels for a convergence study; None for a single run.
+    pub fn study_runs(&self) -> Option<usize> {
+        match self.numerics.convergence_levels {
+            Some(levels) => Some(self.member_count() * (levels as usize + 1)),
+            None => self.is_ensemble().then(|| self.member_count()),
+        }
     }
 
     /// Members per variant: `ensemble.runs`, else 1.

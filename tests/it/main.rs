@@ -4,6 +4,7 @@
 mod api;
 mod cli;
 mod constants;
+mod convergence;
 mod docs;
 mod ensemble;
 mod ensemble_jobs;
