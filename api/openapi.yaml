@@ -431,6 +431,7 @@ components:
       - members
       - e
       - u
+      - z1_ms
       properties:
         e:
           $ref: '#/components/schemas/Band'
@@ -448,6 +449,11 @@ components:
         u:
           $ref: '#/components/schemas/Band'
           description: The plant input u.
+        z1_ms:
+          type: array
+          items:
+            type: number
+          description: The mean of z_1^2 over the members running at each grid sample (SPEC 6.4); null where none runs.
       additionalProperties:
         $ref: '#/components/schemas/Band'
         description: The state x_i, under the key `xi`.
@@ -683,6 +689,8 @@ components:
       - max_abs_z
       - max_abs_x
       - min_barrier_margin
+      - max_blf
+      - min_control_gain
       properties:
         a:
           type: string
@@ -717,11 +725,17 @@ components:
           items:
             $ref: '#/components/schemas/DifferenceSummary'
           description: max |z_i| over every step, i = 1..n. One entry per channel.
+        max_blf:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: max over control instants of the barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
         min_barrier_margin:
           type: array
           items:
             $ref: '#/components/schemas/DifferenceSummary'
           description: min (kb_i - |z_i|) over every step, i = 1..n. One entry per channel.
+        min_control_gain:
+          $ref: '#/components/schemas/DifferenceSummary'
+          description: min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0 (SPEC 6.4).
         output_index:
           $ref: '#/components/schemas/DifferenceSummary'
           description: 'Output Index, eq. (87): sum over samples of (y - y_d)^2.'
@@ -1977,6 +1991,8 @@ components:
       - p_completed
       - p_diverged
       - p_state_violation
+      - p_settled
+      - ms_settling_time
       - status_counts
       - output_index
       - control_effort_index
@@ -1989,6 +2005,8 @@ components:
       - max_abs_z
       - max_abs_x
       - min_barrier_margin
+      - max_blf
+      - min_control_gain
       properties:
         control_effort_index:
           $ref: '#/components/schemas/MetricSummary'
@@ -2017,11 +2035,22 @@ components:
           items:
             $ref: '#/components/schemas/MetricSummary'
           description: max |z_i| over every step, i = 1..n. One entry per channel.
+        max_blf:
+          $ref: '#/components/schemas/MetricSummary'
+          description: max over control instants of the barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
         min_barrier_margin:
           type: array
           items:
             $ref: '#/components/schemas/MetricSummary'
           description: min (kb_i - |z_i|) over every step, i = 1..n. One entry per channel.
+        min_control_gain:
+          $ref: '#/components/schemas/MetricSummary'
+          description: min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0 (SPEC 6.4).
+        ms_settling_time:
+          type:
+          - number
+          - 'null'
+          description: 'Settling in mean square (SPEC 6.4): the first band-grid time [s] after which the mean of z_1^2 over the members stays below band^2; null when it does not by t_end or members ended early.'
         output_index:
           $ref: '#/components/schemas/MetricSummary'
           description: 'Output Index, eq. (87): sum over samples of (y - y_d)^2.'
@@ -2034,6 +2063,9 @@ components:
         p_diverged:
           $ref: '#/components/schemas/Proportion'
           description: Members in which a value became non-finite.
+        p_settled:
+          $ref: '#/components/schemas/Proportion'
+          description: 'Members that settled: |z_1| inside the band for the dwell at the end (SPEC 6.4).'
         p_state_violation:
           $ref: '#/components/schemas/Proportion'
           description: Members with some |x_i| >= kc_i at some step, whether they stopped there or not.

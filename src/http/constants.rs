@@ -178,6 +178,10 @@ const METRIC_ORDER: &[MetricStyle] = &[
     ("ise", None, None, Some("lower")),
     ("iae", None, None, Some("lower")),
     ("settling_time", Some("s"), None, Some("lower")),
+    ("settled", None, None, None),
+    ("max_blf", None, None, Some("lower")),
+    ("min_control_gain", None, None, Some("higher")),
+    ("min_control_gain_time", Some("s"), None, None),
     ("max_abs_z", None, Some("z"), Some("lower")),
     ("min_barrier_margin", None, Some("z"), Some("higher")),
     ("max_abs_x", None, Some("x"), Some("lower")),
@@ -275,6 +279,18 @@ fn ensemble_metrics() -> Vec<MetricInfo> {
             "Probability that a member runs to t_end (Wilson interval).",
             None,
             Some("higher"),
+        ),
+        metric(
+            "p_settled",
+            "Probability that a member settles: |z1| inside the band for the dwell at the end (Wilson interval).",
+            None,
+            Some("higher"),
+        ),
+        metric(
+            "ms_settling_time",
+            "Settling in mean square: the first time after which the mean of z1^2 over the members stays below band^2 (SPEC 6.4).",
+            Some("s"),
+            Some("lower"),
         ),
     ]
 }

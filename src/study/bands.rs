@@ -48,6 +48,9 @@ pub struct Bands {
     pub x: Vec<Band>,
     /// The plant input u.
     pub u: Band,
+    /// The mean square of z_1 = e over the members running at each grid sample: the
+    /// mean-square band of Definition 2 (SPEC 6.4).
+    pub z1_ms: Vec<f64>,
 }
 
 /// [`Bands`] as its JSON keys.
@@ -57,6 +60,8 @@ struct BandsFields {
     members: Vec<usize>,
     e: Band,
     u: Band,
+    #[serde(default, deserialize_with = "nan_for_null")]
+    z1_ms: Vec<f64>,
     #[serde(flatten)]
     states: BTreeMap<String, Band>,
 }
@@ -80,6 +85,7 @@ impl TryFrom<BandsFields> for Bands {
             e: fields.e,
             x,
             u: fields.u,
+            z1_ms: fields.z1_ms,
         })
     }
 }
@@ -143,12 +149,14 @@ impl Bands {
         let u = bands.pop().expect("the u column");
         let x = bands.split_off(1);
         let e = bands.pop().expect("the e column");
+        let z1_ms = z1_mean_square(points, columns, members);
         Bands {
             t: t.to_vec(),
             members: alive,
             e,
             x,
             u,
+            z1_ms,
         }
     }
 }
@@ -169,6 +177,7 @@ impl Serialize for Bands {
             .collect();
         entries.push(("t".into(), Entry::Times(&self.t)));
         entries.push(("members".into(), Entry::Members(&self.members)));
+        entries.push(("z1_ms".into(), Entry::Times(&self.z1_ms)));
         // Alphabetical, as a JSON map orders them: e, members, t, u, x1, x10, x2 ...
         entries.sort_by(|a, b| a.0.cmp(&b.0));
         let mut map = serializer.serialize_map(Some(entries.len()))?;
@@ -216,6 +225,15 @@ impl PartialSchema for Bands {
             .required("e")
             .property("u", band("The plant input u."))
             .required("u")
+            .property(
+                "z1_ms",
+                series(
+                    Type::Number,
+                    "The mean of z_1^2 over the members running at each grid sample (SPEC 6.4); \
+                     null where none runs.",
+                ),
+            )
+            .required("z1_ms")
             .additional_properties(Some(band("The state x_i, under the key `xi`.")))
             .into()
     }
@@ -225,6 +243,28 @@ impl ToSchema for Bands {
     fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
         schemas.push((Band::name().into(), Band::schema()));
     }
+}
+
+/// The mean of z_1^2 = e^2 over the members running at each of `points` grid samples
+/// (members point-major, `columns` values a point, e first); NaN where none runs.
+pub(super) fn z1_mean_square(points: usize, columns: usize, members: &[&[f32]]) -> Vec<f64> {
+    (0..points)
+        .map(|p| {
+            let (mut sum, mut count) = (0.0, 0usize);
+            for member in members {
+                let e = f64::from(member[p * columns]);
+                if e.is_finite() {
+                    sum += e * e;
+                    count += 1;
+                }
+            }
+            if count == 0 {
+                f64::NAN
+            } else {
+                sum / count as f64
+            }
+        })
+        .collect()
 }
 
 /// The p-quantile of sorted values, linear between order statistics (Hyndman-Fan type 7).

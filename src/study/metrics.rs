@@ -100,6 +100,8 @@ metrics! {
     MaxAbsX "max_abs_x" PerState "max |x_i| over every step, i = 1..n." |s, _, i| s.max_abs_x.get(i).copied();
     MinBarrierMargin "min_barrier_margin" PerState "min (kb_i - |z_i|) over every step, i = 1..n." |s, _, i| s.min_barrier_margin.get(i).copied();
     MaxAbsAlpha "max_abs_alpha" PerVirtualControl "Observed max |alpha_i| over every step, i = 1..n-1 (SPEC 2.7)." |s, _, i| s.max_abs_alpha.get(i).copied();
+    MaxBlf "max_blf" Scalar "max over control instants of the barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4)." |s, _, _| Some(s.max_blf);
+    MinControlGain "min_control_gain" Scalar "min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0 (SPEC 6.4)." |s, _, _| s.min_control_gain;
 }
 
 /// Metrics order by name, so that maps keyed by them serialise in the same order as maps

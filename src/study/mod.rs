@@ -204,6 +204,7 @@ impl Drop for Leave<'_> {
 struct MemberRun {
     status: Status,
     violated: bool,
+    settled: bool,
     /// One value per [`Layout::metrics`] entry; None where the metric does not exist.
     metrics: Vec<Option<f64>>,
     /// Band values, point-major: `points x (n + 2)` of e, x1..xn, u; NaN after the end.
@@ -337,6 +338,7 @@ fn run_member(
         runs.push(MemberRun {
             status: outcome.status,
             violated: outcome.summary.state_violation.is_some(),
+            settled: outcome.summary.settled,
             metrics: layout.member_metrics(&alone, &outcome.summary),
             band,
         });
@@ -352,7 +354,12 @@ fn statistics(layout: &Layout, results: &[Option<Vec<MemberRun>>], with_bands: b
         .variants
         .iter()
         .enumerate()
-        .map(|(v, (name, _))| (name.clone(), variant_statistics(layout, &of_variant(v))))
+        .map(|(v, (name, spec))| {
+            let runs = of_variant(v);
+            let mut statistics = variant_statistics(layout, &runs);
+            statistics.ms_settling_time = ms_settling_time(layout, &runs, spec.settling_band);
+            (name.clone(), statistics)
+        })
         .collect();
     let mut differences = Vec::new();
     for a in 0..layout.variants.len() {
@@ -413,7 +420,26 @@ fn variant_statistics(layout: &Layout, runs: &[&MemberRun]) -> VariantStatistics
         p_completed: Proportion::of(count(&|r| r.status == Status::Completed), total),
         p_diverged: Proportion::of(count(&|r| r.status == Status::Diverged), total),
         p_state_violation: Proportion::of(count(&|r| r.violated), total),
+        p_settled: Proportion::of(count(&|r| r.settled), total),
+        ms_settling_time: None,
         status_counts,
+    }
+}
+
+/// The first band-grid time after which the mean square of z_1 stays below band^2, when
+/// every member ran to t_end; None otherwise (SPEC 6.4).
+fn ms_settling_time(layout: &Layout, runs: &[&MemberRun], band: f64) -> Option<f64> {
+    if runs.is_empty() || runs.iter().any(|r| r.status != Status::Completed) {
+        return None;
+    }
+    let members: Vec<&[f32]> = runs.iter().map(|run| run.band.as_slice()).collect();
+    let z1_ms = bands::z1_mean_square(layout.grid_t.len(), layout.n + 2, &members);
+    let limit = band * band;
+    // The index of the last sample at or above the limit (NaN counts as above).
+    match z1_ms.iter().rposition(|v| v.is_nan() || *v >= limit) {
+        None => layout.grid_t.first().copied(),
+        Some(last) if last + 1 < z1_ms.len() => Some(layout.grid_t[last + 1]),
+        Some(_) => None,
     }
 }
 
@@ -429,6 +455,51 @@ mod tests {
             "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]
         }});
         sim::prepare(&body, &sim::Limits::default()).unwrap().0
+    }
+
+    /// The mean-square band z1_ms is the mean of e^2 over the members at every grid sample
+    /// (e = z_1, checked against the members' own trajectories), and ms_settling_time is
+    /// the first grid time after which it stays below band^2.
+    #[test]
+    fn mean_square_band_and_its_settling_time() {
+        let body = serde_json::json!({"preset": "example1", "overrides": {
+            "sim": {"t_end": 4.0, "settling_band": 0.05},
+            "noise": {"intensity": 0.1},
+            "ensemble": {"runs": 4, "seed": 3}
+        }});
+        let spec = sim::prepare(&body, &sim::Limits::default()).unwrap().0;
+        let report = run(&spec, 2, &|_, _| {}, &AtomicBool::new(false));
+        let bands = &report.statistics.bands.as_ref().unwrap()["base"];
+        let names = sim::column_names(2);
+        let z1 = names.iter().position(|n| n == "z1").unwrap();
+        let members: Vec<sim::Recorder> = (0..4)
+            .map(|k| {
+                let mut recorder = sim::Recorder::default();
+                sim::simulate(&member_spec(&spec, "base", k).unwrap(), &mut recorder);
+                recorder
+            })
+            .collect();
+        // Bands are f32: compare to single precision.
+        for (p, &t) in bands.t.iter().enumerate() {
+            let k = (t / spec.sample_dt).round() as usize;
+            let exact: f64 = members
+                .iter()
+                .map(|m| m.columns[z1][k].powi(2))
+                .sum::<f64>()
+                / 4.0;
+            assert!(
+                (bands.z1_ms[p] - exact).abs() <= 1e-6 * exact.max(1e-9),
+                "{t}"
+            );
+        }
+        let limit = 0.05 * 0.05;
+        // z1 starts at 0, leaves the band while the law catches y_d up, and comes back.
+        assert!(bands.z1_ms.iter().any(|v| *v >= limit));
+        let settling = report.statistics.variants["base"].ms_settling_time.unwrap();
+        let at = bands.t.iter().position(|&t| t == settling).unwrap();
+        assert!(at > 0);
+        assert!(bands.z1_ms[at..].iter().all(|v| *v < limit));
+        assert!(bands.z1_ms[at - 1] >= limit);
     }
 
     #[test]

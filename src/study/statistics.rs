@@ -216,13 +216,20 @@ pub struct VariantStatistics {
     pub p_diverged: Proportion,
     /// Members with some |x_i| >= kc_i at some step, whether they stopped there or not.
     pub p_state_violation: Proportion,
+    /// Members that settled: |z_1| inside the band for the dwell at the end (SPEC 6.4).
+    pub p_settled: Proportion,
+    /// Settling in mean square (Definition 2 of the paper, SPEC 6.4): the first band-grid
+    /// time after which the mean of z_1^2 over the members stays below band^2; null when
+    /// it does not by t_end, or when members ended before t_end.
+    #[serde(default)]
+    pub ms_settling_time: Option<f64>,
     /// Members by how they ended (`completed`, `barrier_crossed`, ...); endings that no
     /// member had are left out.
     pub status_counts: BTreeMap<String, usize>,
 }
 
 /// The names and descriptions of the fields of [`VariantStatistics`] beside the metrics.
-const OUTCOMES: [(&str, &str); 5] = [
+const OUTCOMES: [(&str, &str); 6] = [
     (
         "p_barrier_crossed",
         "Members that ended because some |z_i| reached kb_i.",
@@ -232,6 +239,10 @@ const OUTCOMES: [(&str, &str); 5] = [
     (
         "p_state_violation",
         "Members with some |x_i| >= kc_i at some step, whether they stopped there or not.",
+    ),
+    (
+        "p_settled",
+        "Members that settled: |z_1| inside the band for the dwell at the end (SPEC 6.4).",
     ),
     (
         "status_counts",
@@ -255,8 +266,10 @@ impl Serialize for VariantStatistics {
             Metric(&'a Channels<MetricSummary>),
             Proportion(&'a Proportion),
             Counts(&'a BTreeMap<String, usize>),
+            Time(Option<f64>),
         }
-        let [barrier_crossed, completed, diverged, state_violation, counts] = OUTCOMES.map(|o| o.0);
+        let [barrier_crossed, completed, diverged, state_violation, settled, counts] =
+            OUTCOMES.map(|o| o.0);
         let mut entries: Vec<(&str, Entry)> = self
             .metrics
             .iter()
@@ -267,7 +280,9 @@ impl Serialize for VariantStatistics {
             (completed, Entry::Proportion(&self.p_completed)),
             (diverged, Entry::Proportion(&self.p_diverged)),
             (state_violation, Entry::Proportion(&self.p_state_violation)),
+            (settled, Entry::Proportion(&self.p_settled)),
             (counts, Entry::Counts(&self.status_counts)),
+            ("ms_settling_time", Entry::Time(self.ms_settling_time)),
         ]);
         entries.sort_by_key(|(name, _)| *name);
         let mut map = serializer.serialize_map(Some(entries.len()))?;
@@ -341,11 +356,25 @@ fn metrics_object<T: ToSchema>(
 
 impl PartialSchema for VariantStatistics {
     fn schema() -> RefOr<Schema> {
-        let mut extra: Vec<(&str, RefOr<Schema>)> = OUTCOMES[..4]
+        let mut extra: Vec<(&str, RefOr<Schema>)> = OUTCOMES[..5]
             .iter()
             .map(|&(name, description)| (name, reference::<Proportion>(description)))
             .collect();
-        let (name, description) = OUTCOMES[4];
+        extra.push((
+            "ms_settling_time",
+            ObjectBuilder::new()
+                .schema_type(utoipa::openapi::schema::SchemaType::from_iter([
+                    Type::Number,
+                    Type::Null,
+                ]))
+                .description(Some(
+                    "Settling in mean square (SPEC 6.4): the first band-grid time [s] after \
+                     which the mean of z_1^2 over the members stays below band^2; null when it \
+                     does not by t_end or members ended early.",
+                ))
+                .into(),
+        ));
+        let (name, description) = OUTCOMES[5];
         extra.push((
             name,
             ObjectBuilder::new()
