@@ -126,10 +126,13 @@ function sections(spec, n) {
     fields: [
       F('sim.t_end', 't_end', 's'),
       F('sim.dt', 'dt', 's'),
+      F('sim.control_dt', 'control_dt', 's', 'num', { opt: 1 }),
       F('sim.sample_dt', 'sample_dt', 's'),
       F('sim.x0', 'x(0)', 'state units', ...N),
       choice('sim.scheme', 'scheme'),
       choice('sim.on_state_violation', 'on state violation'),
+      F('sim.settling_band', 'settling band', 'z₁ units'),
+      F('sim.settling_dwell', 'settling dwell', 's', 'num', { opt: 1 }),
     ],
   });
   S.push({
@@ -139,6 +142,8 @@ function sections(spec, n) {
       { key: 'compare', label: 'variants', unit: 'merge patch', type: 'variants' },
     ],
   });
+  // Empty levels: no study (the whole `convergence` object goes).
+  S.push({ id: 'convergence', title: 'Convergence study', fields: [F('convergence.levels', 'levels L', 'halvings of dt', 'int', { opt: 'convergence' })] });
   return S;
 }
 
@@ -203,7 +208,15 @@ function fieldShell(f, ...controls) {
 }
 
 function renderField(f, spec, n, onChange) {
-  const set = (path, type) => (el) => { setPath(spec, path, parseValue(type, el.value)); onChange(false); };
+  // An optional field left empty is taken out of the spec (its default applies), or with
+  // f.opt a path, the object at that path.
+  const set = (path, type) => (el) => {
+    const v = parseValue(type, el.value);
+    const gone = typeof f.opt === 'string' ? f.opt : path;
+    const i = gone.lastIndexOf('.');
+    if (v == null && f.opt) delete (i < 0 ? spec : getPath(spec, gone.slice(0, i)) || {})[gone.slice(i + 1)]; else setPath(spec, path, v);
+    onChange(false);
+  };
   switch (f.type) {
     case 'heading': return h('div', { class: 'subhead', dataset: { field: f.key } }, f.label, h('div', { class: 'field-error', role: 'alert' }));
     case 'note': return h('div', { class: 'note' }, f.label);
@@ -307,7 +320,7 @@ function renderField(f, spec, n, onChange) {
           }, { 'aria-label': `${f.label} ${i + 1}` })));
         return fieldShell(f, h('div', { class: 'cells' }, cells));
       }
-      const el = input(f.key, f.type, getPath(spec, f.key), set(f.key, f.type), { 'aria-label': f.label });
+      const el = input(f.key, f.type, getPath(spec, f.key), set(f.key, f.type), { 'aria-label': f.label, ...(f.opt && { placeholder: f.opt === 1 ? 'default' : 'none' }) });
       const extra = (f.presets || []).map(([lab, v]) => button('small', { title: `Set ${f.label} = ${v}`, onclick: () => { setPath(spec, f.key, v); el.value = String(v); onChange(false); } }, lab));
       return fieldShell(f, el, ...extra);
     }

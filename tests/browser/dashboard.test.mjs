@@ -51,15 +51,15 @@ test('the page loads with no console errors and offers the presets', async () =>
   assert.deepEqual(options.sort(), names.sort());
   // Every section of SPEC 5.1 is in the form, in the spec's order, then the ensemble of 5.5.
   const sections = await page.$$eval('#form details.section', (ds) => ds.map((d) => d.dataset.section));
-  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble']);
+  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble', 'convergence']);
   // Arrays are sized to the plant order (2 for example1).
   for (const p of ['constraints.kc', 'controller.lambda', 'controller.kb', 'sim.x0']) {
     assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);
   }
   // Help texts and choices are the service's own (GET /api/constants), not copies.
   const { body: constants } = await getJSON(`${server.url}/api/constants`);
-  for (const p of ['sim.dt', 'controller.beta', 'noise.intensity', 'controller.kb']) {
-    assert.equal(await page.locator(`.field[data-field="${p}"] > .help`).innerText(), constants.fields[p].description, p);
+  for (const p of ['sim.dt', 'controller.beta', 'noise.intensity', 'controller.kb', 'sim.control_dt', 'sim.settling_dwell', 'sim.settling_band', 'convergence.levels']) {
+    assert.equal(await page.locator(`.field[data-field="${p}"] > .help`).textContent(), constants.fields[p].description, p);
   }
   for (const p of ['sim.scheme', 'noise.channels', 'sim.on_state_violation', 'plant.model']) {
     const options = await page.$$eval(`select[data-path="${p}"] option`, (os) => os.map((o) => o.value));
@@ -150,7 +150,8 @@ async function startSlowRun(page) {
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   await page.fill('[data-path="sim.t_end"]', String(SLOW_RUN.sim.t_end));
   await page.fill('[data-path="sim.dt"]', String(SLOW_RUN.sim.dt));
-  await page.waitForFunction((sim) => window.__backstep.state.spec.sim.dt === sim.dt && window.__backstep.state.spec.sim.t_end === sim.t_end, SLOW_RUN.sim);
+  await page.fill('[data-path="sim.control_dt"]', String(SLOW_RUN.sim.control_dt));
+  await page.waitForFunction((sim) => ['dt', 'control_dt', 't_end'].every((k) => window.__backstep.state.spec.sim[k] === sim[k]), SLOW_RUN.sim);
   await page.click('#run');
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
 }

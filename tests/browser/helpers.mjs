@@ -156,6 +156,8 @@ export async function finishedJob(url, body) {
 /**
  * A single run long enough to be watched while it runs: 200 s at dt = 1e-5 is 20 million
  * steps (the service's limit per run), several seconds even on a fast machine, so states
- * in the middle of it are there to be seen. Tests cancel it once they have seen them.
+ * in the middle of it are there to be seen. Tests cancel it once they have seen them. The
+ * presets hold the controller for 1 ms, which is not dt times a power of two here (SPEC
+ * 6.1): the controller runs at every step instead.
  */
-export const SLOW_RUN = { sim: { t_end: 200, dt: 0.00001 } };
+export const SLOW_RUN = { sim: { t_end: 200, dt: 0.00001, control_dt: 0.00001 } };
