@@ -6,7 +6,7 @@ import { loadConstants } from './api.js';
 import { S, board, big } from './state.js';
 import { loadPresets, choosePreset, setSpec, syncJson, onJsonInput, requestBody, runJob } from './editor.js';
 import { validateFrom, showGeneral } from './validation.js';
-import { openJob, showIdle, hooks } from './run.js';
+import { openJob, showIdle, hooks, drawConv } from './run.js';
 import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
 
@@ -27,7 +27,7 @@ async function main() {
     const on = (board.big = ev.target.checked);
     document.body.classList.toggle('big', on);
     localStorage.setItem('backstep.big', on ? '1' : '0');
-    if (board.runs.length) board.setRuns(board.runs);
+    if (board.runs.length) board.setRuns(board.runs); else if (S.run?.conv) drawConv(S.run);
   };
   const setCfg = (hidden) => {
     document.body.classList.toggle('cfg-hidden', hidden);

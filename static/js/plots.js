@@ -42,6 +42,7 @@ function defineCards(runs) {
     return out;
   };
   const none = () => [];
+  const withV = runs.filter((run) => (run.names || Object.keys(run.cols || {})).includes('V'));
 
   const cards = [];
   cards.push({
@@ -54,14 +55,18 @@ function defineCards(runs) {
     }],
   });
   cards.push({
-    id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: 'figs. 3, 8; below: z₂…zₙ',
-    charts: Array.from({ length: n }, (_, i) => ({
+    id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: `figs. 3, 8; below: z₂…zₙ${withV.length ? ', V' : ''}`,
+    charts: [...Array.from({ length: n }, (_, i) => ({
       ylabel: `z${sub(i + 1)}`,
       series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `z${i + 1}`, lab(run, i ? `z${sub(i + 1)} = x${sub(i + 1)} − α${sub(i)}` : 'z₁ = y − y_d'),
         c(runs.indexOf(run), i), { width: i ? 1.6 : 2 })),
       bounds: bound(`controller.kb[${i}]`, `kb${sub(i + 1)}`), vmarks: earlyMarks,
       minor: i > 0,
-    })),
+    })), ...(withV.length ? [{
+      // The barrier Lyapunov function of SPEC 6.4: it grows without bound as some |z_i| → kb_i.
+      ylabel: 'V', minor: true, bounds: none, vmarks: earlyMarks,
+      series: withV.map((run) => S(runs.indexOf(run), 'V', lab(run, 'V = Σ ¼ ln(kb⁴/(kb⁴ − z⁴))'), multi ? rc(runs.indexOf(run)) : '#5f3dc4')),
+    }] : [])],
   });
   cards.push({
     id: 'x', title: 'States x_i and constraints ±kc_i', fig: 'figs. 4, 9',
@@ -115,6 +120,8 @@ export class PlotBoard {
 
   destroy() {
     for (const c of this.allCharts()) c.u.destroy();
+    this.extra?.destroy(); // a chart of another kind (convergence.js)
+    this.extra = null;
     this.cards = [];
     this.root.replaceChildren();
   }

@@ -1,9 +1,11 @@
-// The run view: one job (a single run or an ensemble) from its URL, streamed while it runs or
-// loaded when it has ended, with its header, progress, banner, summary and member picker.
+// The run view: one job (a single run, an ensemble or a convergence study) from its URL,
+// streamed while it runs or loaded when it has ended, with its header, progress, banner,
+// summary and member picker.
 import { h, button, $, fmt, clone, applyPatch, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
-import { api, isFinal, endsEarly } from './api.js';
+import { api, isFinal, endsEarly, isConv } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
+import { renderConvergence, errorPlot } from './convergence.js';
 import { S, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
@@ -20,14 +22,16 @@ function runLabel(job) {
   const beta = getPath(job.spec, 'controller.beta');
   const e = job.ensemble;
   const k = e && e.variants.length;
-  return `${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}`;
+  const L = getPath(job.spec, 'convergence.levels');
+  const m = getPath(job.spec, 'ensemble.runs');
+  return `${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}`;
 }
 
 export function newRun(job) {
   return {
     id: job.id, job, label: runLabel(job), spec: job.spec || null, status: job.status,
     names: null, cols: { t: [] }, samples: 0, summary: job.summary || null, final: isFinal(job.status),
-    error: job.error || null, ens: !!job.ensemble, stats: job.statistics || null,
+    error: job.error || null, ens: !!job.ensemble, stats: job.statistics || null, conv: isConv(job), convergence: job.convergence || null,
   };
 }
 
@@ -64,7 +68,7 @@ export async function openJob(id) {
   setRunHeader(run);
   renderBanner(run);
   renderSummaryBox(run);
-  if (run.ens) { drawBands(run); if (!run.final) stream(run); } else if (run.final) await loadTrajectory(run);
+  if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else if (run.final) await loadTrajectory(run);
   else { board.setRuns([run]); stream(run); }
   updateStatus(run);
 }
@@ -82,16 +86,16 @@ async function loadTrajectory(run) {
 function stream(run) {
   follow(run, {
     reset: () => board.setRuns([run]),
-    data: () => { if (!run.ens) board.dirty(); scheduleStatus(run); },
+    data: () => { if (!run.ens && !run.conv) board.dirty(); scheduleStatus(run); },
     stats: () => renderSummaryBox(run),
-    final: (stored) => { finishRun(run); if (stored && !run.ens) loadTrajectory(run); },
+    final: (stored) => { finishRun(run); if (stored && !run.ens && !run.conv) loadTrajectory(run); },
     text: (msg) => { $('#status-line').textContent = msg; },
   });
 }
 
 function finishRun(run) {
   closeStream();
-  if (run.ens) drawBands(run); else board.dirty();
+  if (run.ens || run.conv) redraw(run); else board.dirty();
   setRunHeader(run);
   updateStatus(run);
   renderBanner(run);
@@ -103,6 +107,7 @@ function finishRun(run) {
     run.job = job;
     if (job.summary) run.summary = job.summary;
     if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
+    if (run.conv && job.convergence && !run.convergence) { run.convergence = job.convergence; drawConv(run); }
     renderSummaryBox(run);
     renderBanner(run);
     board.dirty();
@@ -122,16 +127,19 @@ function updateStatus(run) {
   const t = run.cols.t?.at(-1) ?? 0;
   // An ensemble counts members done; a single run its simulated time.
   const e = run.ensemble || {};
-  const N = e.runs || run.job.ensemble?.runs || 1;
+  const N = e.runs || run.job.ensemble?.runs || run.job.progress?.runs || 1;
   const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
-  progress(run.ens ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+  progress(run.ens || run.conv ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
     run.final ? (endsEarly(run.status) ? 'early' : 'done') : 'live');
   const parts = [badge(run.status)];
   const m = run.member?.run;
-  if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
+  if (run.conv) {
+    const members = getPath(run.spec, 'ensemble.runs') || 1;
+    parts.push(h('span', { id: 'conv-runs' }, ` ${done} / ${N} runs done`), ` (${members} member${members > 1 ? 's' : ''} × ${N / members} step sizes)`);
+  } else if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
   else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
   if (run.final && run.summary?.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
-  if (board.redrawTimes.length > 2 && !run.final && !run.ens) {
+  if (board.redrawTimes.length > 2 && !run.final && !run.ens && !run.conv) {
     const tt = board.redrawTimes;
     const span = (tt[tt.length - 1] - tt[0]) / 1000;
     if (span > 0) parts.push(` · ${Math.round((tt.length - 1) / span)} redraws/s`);
@@ -186,6 +194,16 @@ async function openMember(run, k, v) {
   updateStatus(run);
 }
 
+const redraw = (run) => (run.conv ? drawConv(run) : drawBands(run));
+
+export function drawConv(run) {
+  if (S.run !== run) return;
+  board.destroy();
+  board.runs = [];
+  if (run.convergence) board.extra = errorPlot($('#plots'), run.convergence, board.big);
+  else $('#plots').append(h('div', { class: 'card empty' }, run.final ? 'This study has no result to plot.' : 'The runs go on in the background; the levels table and |M(dt) − M∞| against dt appear when the study ends.'));
+}
+
 function drawBands(run) {
   if (S.run !== run || run.member) return;
   if (run.stats?.bands) { board.setRuns([bandRun(run)]); return; }
@@ -200,14 +218,16 @@ export function setRunHeader(run) {
   if (!run) { title.textContent = 'No run yet'; renderPicker(null); return; }
   title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
-  actions.append(run.ens
+  actions.append(run.conv
+    ? button('btn', { disabled: !run.convergence, onclick: () => downloadJSON(`backstep-convergence-${shortId(run.id)}.json`, run.convergence, 1) }, '⬇ Convergence JSON')
+    : run.ens
     ? button('btn', { onclick: () => downloadJSON(`backstep-statistics-${shortId(run.id)}.json`, run.stats, 1) }, '⬇ Statistics JSON')
     : h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
     button('btn', { title: 'The full resolved spec as JSON', onclick: () => downloadJSON(`backstep-spec-${shortId(run.id)}.json`, run.spec || run.job.spec, 2) }, '⬇ Spec JSON'),
     h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   );
-  const prev = !run.ens && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble);
+  const prev = !run.ens && !run.conv && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble && !isConv(j));
   if (prev) actions.append(h('a', { class: 'btn', href: compareHash([prev.id, run.id]), title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
   if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }
@@ -231,7 +251,8 @@ export function renderSummaryBox(run) {
   const box = $('#summary');
   const muted = (text) => h('p', { class: 'muted' }, text);
   box.hidden = !run;
-  box.replaceChildren(...(!run ? [] : run.ens ? [h('h2', null, 'Ensemble statistics'), ...(run.stats
+  box.replaceChildren(...(!run ? [] : run.conv ? [h('h2', null, 'Convergence study'), run.convergence ? renderConvergence(run.convergence, run.spec)
+    : muted(run.final ? 'This study has no result.' : 'The levels table, the order and the extrapolated limits appear when the study ends.')] : run.ens ? [h('h2', null, 'Ensemble statistics'), ...(run.stats
     ? [renderStatistics(run.stats, run.job.ensemble.variants), h('h2', null, 'Paired differences'), renderDifferences(run.stats)]
     : [muted('The statistics appear as members finish.')])]
     : [h('h2', null, 'Summary'), run.summary ? renderSummary(run.summary, run.spec) : muted(run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')]));

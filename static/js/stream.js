@@ -36,7 +36,7 @@ export function follow(run, on) {
     if (msg.type === 'hello') {
       const j = msg.job;
       if (j) { run.job = { ...run.job, ...j }; run.status = j.status; run.spec = j.spec || run.spec; run.stats = j.statistics || run.stats; }
-      if (run.ens) return;
+      if (run.ens || run.conv) return;
       run.names = msg.names || run.names;
       run.cols = Object.fromEntries(run.names.map((name) => [name, []]));
       run.samples = 0;
@@ -51,7 +51,7 @@ export function follow(run, on) {
       if (run.status === 'queued') run.status = 'running';
       on.data();
     } else if (msg.type === 'final') {
-      Object.assign(run, { final: true, status: msg.status, summary: msg.summary || run.summary, error: msg.error || null, stats: msg.statistics || run.stats });
+      Object.assign(run, { final: true, status: msg.status, summary: msg.summary || run.summary, error: msg.error || null, stats: msg.statistics || run.stats, convergence: msg.convergence || run.convergence });
       on.final();
     }
   };
@@ -61,7 +61,7 @@ export function follow(run, on) {
     // The socket went away before the final frame: fetch what the server has.
     on.text('Stream closed early; loading the stored result…');
     api.job(run.id).then((job) => {
-      Object.assign(run, { job, status: job.status, summary: job.summary, final: isFinal(job.status) });
+      Object.assign(run, { job, status: job.status, summary: job.summary, final: isFinal(job.status), convergence: job.convergence || run.convergence });
       if (job.statistics) run.stats = job.statistics;
       if (run.final) on.final(true); else setTimeout(() => { if (S.run === run) follow(run, on); }, 1000);
     }).catch((e) => on.text(`Lost the stream: ${e.message}`));

@@ -1,6 +1,6 @@
 // Summary table (SPEC 2.6 / wire.md), side-by-side comparison and the run history.
 import { h, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
-import { K, isFinal } from './api.js';
+import { K, isFinal, isConv } from './api.js';
 
 /** Display labels of the summary fields; their help, units and order are the service's. */
 const LABELS = {
@@ -8,6 +8,7 @@ const LABELS = {
   settling_time: 'Settling time', max_abs_z: 'max |z_i|', min_barrier_margin: 'min (kb_i − |z_i|)', max_abs_x: 'max |x_i|',
   max_abs_alpha: 'max |α_(i−1)|', alpha_bound: 'bound kc_i − kb_i', state_violation: 'State violation', ended_at: 'Ended early',
   steps: 'Steps', samples: 'Samples', wall_ms: 'Wall time', warnings: 'Warnings',
+  settled: 'Settled', max_blf: 'max V (barrier Lyapunov fn.)', min_control_gain: 'min control gain ∂fₙ/∂u', min_control_gain_time: 'Time of min control gain',
   end_time: 'End time', state_violation_time: 'First violation time', state_violation_duration: 'Time outside kc',
 };
 const SYMBOL = { z: 'z', x: 'x', alpha: 'α' };
@@ -31,7 +32,13 @@ export function endedText(e, error) {
 
 const violationText = (v) => (v ? `x${sub(v.channel)} at t = ${fmt(v.time)} s: |x| = ${fmt(v.value)} ≥ kc = ${fmt(v.bound)}, outside ${fmt(v.duration)} s` : 'none');
 
-function cellValue(key, v, per) {
+function cellValue(key, v, per, sm) {
+  if (key === 'settling_time' && (v == null || sm.settled === false)) return h('span', { class: 'flag' }, 'not settled');
+  if (key === 'settled' && v === false) return h('span', { class: 'flag' }, 'no');
+  if (key === 'min_control_gain') {
+    return v == null ? 'not derivable for this drift' : [`${fmt(v, 6)} at t = ${fmt(sm.min_control_gain_time, 5)} s`,
+      v <= 0 ? h('div', { class: 'flag' }, '⚠ ≤ 0: Assumption 1 (a positive control gain) fails here') : ''];
+  }
   if (key === 'state_violation') return violationText(v);
   if (key === 'ended_at') return v ? endedText(v) : 'no (ran to t_end)';
   if (key === 'warnings') return Array.isArray(v) && v.length ? h('ul', { class: 'tight' }, v.map((w) => h('li', null, w.path ? h('code', null, w.path) : null, ' ', w.message))) : 'none';
@@ -39,7 +46,6 @@ function cellValue(key, v, per) {
     return v.length ? h('span', { class: 'chans' }, v.map((x, i) => h('span', { class: 'chan' }, h('span', { class: 'muted' }, typeof per === 'function' ? per(i) : `[${i}]`), ' ', fmt(x, 5)))) : '—';
   }
   if (v && typeof v === 'object') return h('code', null, JSON.stringify(v));
-  if (key === 'settling_time' && v == null) return 'never settled';
   return `${fmt(v, 6)}${typeof per === 'string' && v != null ? ` ${per}` : ''}`;
 }
 
@@ -48,9 +54,9 @@ export function renderSummary(summary, spec) {
   const METRICS = metrics();
   const keys = METRICS.map((m) => m[0]);
   const rows = [...METRICS.filter((m) => m[0] in summary), ...Object.keys(summary).filter((k) => !keys.includes(k)).map((k) => [k, k])]
-    .map(([key, label, help, per]) => h('tr', { dataset: { metric: key, value: JSON.stringify(summary[key]) } },
+    .map(([key, label, help, per]) => h('tr', { dataset: { metric: key, value: JSON.stringify(summary[key]) }, class: key === 'min_control_gain' && summary[key] <= 0 && summary[key] != null ? 'flagged' : null },
       h('th', { title: help }, label, help ? h('div', { class: 'help' }, help) : null),
-      h('td', null, cellValue(key, summary[key], per))));
+      h('td', null, cellValue(key, summary[key], per, summary))));
   const kb = spec?.controller?.kb;
   const kc = spec?.constraints?.kc;
   const list = (a) => (a || []).map((x) => fmt(x)).join(', ');
@@ -106,7 +112,7 @@ export function renderCompareTable(runs) {
     const nums = row.vals.filter((v) => typeof v === 'number');
     const best = row.lower != null && nums.length > 1 ? (row.lower ? Math.min(...nums) : Math.max(...nums)) : null;
     const cells = row.vals.map((v) => h('td', { class: best != null && v === best ? 'best' : null, dataset: { value: JSON.stringify(v ?? null) } },
-      row.text ? v : v == null ? (row.key === 'settling_time' ? 'never' : '—') : `${fmt(v, 6)}${row.unit ? ` ${row.unit}` : ''}`));
+      row.text ? v : v == null ? (row.key === 'settling_time' ? 'not settled' : '—') : `${fmt(v, 6)}${row.unit ? ` ${row.unit}` : ''}`));
     const [a, b] = row.vals;
     const delta = runs.length === 2 && h('td', { class: 'delta' }, typeof a === 'number' && typeof b === 'number'
       ? `${b - a >= 0 ? '+' : ''}${fmt(b - a, 4)}${a !== 0 ? ` (${(((b - a) / Math.abs(a)) * 100).toFixed(1)}%)` : ''}` : '');
@@ -122,26 +128,28 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
   const rows = jobs.map((j) => {
     // An ensemble row: its member and variant counts, the base variant's means (x̄).
     const ens = j.ensemble;
+    const conv = isConv(j);
     const done = isFinal(j.status);
     const b = ens && j.statistics?.variants?.base;
-    const s = ens ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b?.[k]?.mean])) : j.summary || {};
+    const s = conv ? j.convergence?.extrapolated || {} : ens ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b?.[k]?.mean])) : j.summary || {};
     const pb = b?.p_barrier_crossed;
     const pr = j.progress || {};
-    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
+    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
     cb.onchange = () => onToggle(j.id, cb.checked);
     const k = ens && ens.variants.length;
-    const x = b ? 'x̄ ' : '';
+    const x = conv ? 'lim ' : b ? 'x̄ ' : '';
     return h('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
       h('td', null, cb),
       h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
       h('td', { class: 'muted' }, timeAgo(j.created_at)),
-      h('td', null, badge(j.status), done ? '' : ens ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens.runs} members`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
-      h('td', null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null),
+      h('td', null, badge(j.status), done ? '' : ens || conv ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
+      h('td', null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
+        conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
       h('td', { class: 'num' }, x, fmt(s.output_index)),
       h('td', { class: 'num' }, x, fmt(s.control_effort_index)),
-      h('td', { class: 'num' }, s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'never' : '—'),
+      h('td', { class: 'num' }, s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
       h('td', null, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : ''),
-      h('td', null, done && !ens ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
+      h('td', null, done && !ens && !conv ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
   });
   return h('div', { class: 'table-wrap' }, h('table', { class: 'history', id: 'history-table' },
     h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),

@@ -95,8 +95,9 @@ test('running example1 draws all five plots with every streamed point and the AP
   const series = allSeriesPoints(stats);
   assert.ok(series.length >= 9, `series: ${series.length}`);
   for (const s of series) assert.equal(s.points, samples, `${s.plot} / ${s.label}`);
-  assert.equal(await page.locator('.plot-card canvas').count(), 7);
-  assert.equal(stats[1].charts.length, 2, 'z1, then z2');
+  assert.equal(await page.locator('.plot-card canvas').count(), 8);
+  assert.equal(stats[1].charts.length, 3, 'z1, then z2, then V');
+  assert.match(stats[1].charts[2][0].label, /^V = /);
   // Every metric of the API's summary is in the table with the same value.
   for (const [key, value] of Object.entries(job.summary)) {
     const cell = page.locator(`#summary-table tr[data-metric="${key}"]`);
@@ -415,7 +416,8 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
-test("the page's own JS and CSS stay under 100 KB (100,000 bytes)", () => {
+// 112,000 since the convergence view (SPEC 6.3) and the diagnostics of 6.4; before, 100,000.
+test("the page's own JS and CSS stay under 112 KB (112,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -426,5 +428,5 @@ test("the page's own JS and CSS stay under 100 KB (100,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 100_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 112_000, `static JS+CSS is ${total} bytes`);
 });
