@@ -137,7 +137,7 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
     const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
     cb.onchange = () => onToggle(j.id, cb.checked);
     const k = ens && ens.variants.length;
-    const x = conv ? 'lim ' : b ? 'x̄ ' : '';
+    const x = conv ? (j.convergence ? 'lim ' : '') : b ? 'x̄ ' : '';
     return h('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
       h('td', null, cb),
       h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
