@@ -92,15 +92,8 @@ pub enum Format {
 
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
-    /// Start from a preset (see `backstep presets`).
-    #[arg(long, conflicts_with = "spec", required_unless_present = "spec")]
-    pub preset: Option<String>,
-    /// Read the spec (or a {"preset", "overrides"} job) from a JSON file; `-` reads stdin.
-    #[arg(long)]
-    pub spec: Option<PathBuf>,
-    /// Override one field: PATH=JSON, PATH dotted with array indexes (controller.lambda.1=8).
-    #[arg(long = "set", value_name = "PATH=JSON")]
-    pub set: Vec<String>,
+    #[command(flatten)]
+    pub input: InputArgs,
     /// What to print.
     #[arg(long, value_enum, default_value = "summary")]
     pub format: Format,
@@ -150,7 +143,7 @@ fn presets(name: Option<String>) -> i32 {
 }
 
 /// Reads the job document the arguments describe, with `--set` applied.
-fn document(args: &SimulateArgs) -> Result<Value, String> {
+fn document(args: &InputArgs) -> Result<Value, String> {
     let body = match (&args.preset, &args.spec) {
         (Some(name), _) => serde_json::json!({ "preset": name }),
         (None, Some(path)) => {
@@ -177,7 +170,7 @@ fn render_problems(problems: Vec<sim::Problem>) -> String {
 }
 
 fn simulate(args: SimulateArgs) -> i32 {
-    let spec = match document(&args).and_then(|document| {
+    let spec = match document(&args.input).and_then(|document| {
         let input = sim::parse_document(&document).map_err(render_problems)?;
         sim::validate(input, &Limits::default()).map_err(render_problems)
     }) {
@@ -266,13 +259,7 @@ fn simulate_ensemble(spec: &sim::Spec, format: Format) -> i32 {
 
 /// `backstep converge`: a convergence study on this machine's threads.
 fn converge(args: ConvergeArgs) -> i32 {
-    let simulate_args = SimulateArgs {
-        preset: args.input.preset.clone(),
-        spec: args.input.spec.clone(),
-        set: args.input.set.clone(),
-        format: Format::Summary,
-    };
-    let checked = document(&simulate_args).and_then(|mut document| {
+    let checked = document(&args.input).and_then(|mut document| {
         let levels = match (args.levels, document.pointer("/convergence/levels")) {
             (Some(levels), _) => levels,
             (None, Some(levels)) => levels

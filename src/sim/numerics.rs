@@ -10,7 +10,7 @@
 
 use std::sync::Arc;
 
-use super::actuator::{Fault, Hysteresis};
+use super::actuator::Fault;
 use super::brownian::MAX_LEVELS;
 use super::plant::{Plant, PlantDerivatives};
 use super::result::Warning;
@@ -46,22 +46,6 @@ pub struct Numerics {
     pub convergence_levels: Option<u32>,
     /// Symbolic derivatives of a custom plant (control gain, Milstein's Jacobian).
     pub derivatives: Arc<PlantDerivatives>,
-}
-
-impl Numerics {
-    /// The v1 set-up: Euler–Maruyama with the controller at every step.
-    pub fn every_step(dt: f64, t_end: f64) -> Numerics {
-        Numerics {
-            scheme: Scheme::EulerMaruyama,
-            control: Control::Sampled { every: 1 },
-            control_dt: dt,
-            path_interval: dt,
-            path_levels: 0,
-            settling_dwell: 0.1 * t_end,
-            convergence_levels: None,
-            derivatives: Arc::default(),
-        }
-    }
 }
 
 /// Checks the numerical fields of `input` for a plant of order `n` stepped at `dt` for
@@ -277,10 +261,5 @@ impl Spec {
                 (spec.steps <= KAPPA_TABLE_STEPS).then(|| kappa_table(fault, spec.dt, spec.steps));
         }
         spec
-    }
-
-    /// Whether the actuator has hysteresis.
-    pub fn is_hysteretic(&self) -> bool {
-        matches!(self.actuator.hysteresis, Hysteresis::Backlash(_))
     }
 }
