@@ -7,13 +7,16 @@
 //! statuses are the `Status` enum's own.
 
 use std::collections::BTreeMap;
-use std::sync::OnceLock;
+use std::sync::Arc;
+
+use axum::extract::State;
 
 use axum::Json;
 use serde::Serialize;
 use serde_json::{json, Map, Value};
-use utoipa::{OpenApi, ToSchema};
+use utoipa::ToSchema;
 
+use super::AppState;
 use crate::jobs::JobStatus as Status;
 use crate::sim::presets::{preset, PRESETS};
 use crate::sim::spec::*;
@@ -94,15 +97,14 @@ pub struct FieldInfo {
 /// The statuses, the metrics, the presets, and every spec field's help, default and values.
 #[utoipa::path(get, path = "/api/constants", tag = "operations",
     responses((status = 200, description = "The constants document", body = Constants)))]
-pub async fn constants() -> Json<Constants> {
-    static DOCUMENT: OnceLock<Constants> = OnceLock::new();
-    Json(DOCUMENT.get_or_init(build).clone())
+pub async fn constants(State(state): State<AppState>) -> Json<Arc<Constants>> {
+    Json(state.constants.clone())
 }
 
-/// Builds the document from the OpenAPI description and the spec types.
-pub fn build() -> Constants {
-    let openapi = serde_json::to_value(super::openapi::ApiDoc::openapi())
-        .expect("the OpenAPI description serialises");
+/// Builds the document from the service's OpenAPI description and the spec types (once,
+/// when the router is built).
+pub fn build(openapi: &utoipa::openapi::OpenApi) -> Constants {
+    let openapi = serde_json::to_value(openapi).expect("the OpenAPI description serialises");
     let schemas = &openapi["components"]["schemas"];
     let mut fields = BTreeMap::new();
     walk(schemas, &schemas["SpecInput"], "", &mut fields);

@@ -147,6 +147,8 @@ pub struct AppState {
     pub jobs: Jobs,
     pub static_dir: PathBuf,
     pub vendor_dir: PathBuf,
+    /// The document of `GET /api/constants`, built from the OpenAPI description once.
+    pub constants: std::sync::Arc<constants::Constants>,
 }
 
 /// The router of SPEC 5.4 over a running job service.
@@ -195,6 +197,7 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         jobs: jobs.clone(),
         static_dir: config.static_dir.clone(),
         vendor_dir: config.vendor_dir.clone(),
+        constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
     });
     let (stop_http, mut stopped) = watch::channel(false);
     let http = tokio::spawn(async move {
