@@ -302,13 +302,12 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 let held = Held {
                     v: out.v,
                     rho,
-                    u,
                     state,
                 };
                 let stepped = if continuous {
-                    stages.continuous(spec, k, t, &mut x, &mut theta, &out, held, &mut env)
+                    stages.continuous(spec, k, t, &mut x, &mut theta, &drift, &out, held, &mut env)
                 } else {
-                    stages.sampled(spec, k, t, &mut x, &held, &mut env);
+                    stages.sampled(spec, k, t, &mut x, &drift, &held, &mut env);
                     for (theta, rate) in theta.iter_mut().zip(&out.theta_dot) {
                         *theta += rate * dt;
                     }
@@ -410,8 +409,6 @@ fn milstein_correction(
 struct Held {
     v: f64,
     rho: f64,
-    /// u_k at t_k, x_k (stage 1).
-    u: f64,
     state: ActuatorState,
 }
 
@@ -442,20 +439,23 @@ impl Stages {
 
     /// The classical Runge–Kutta step of the drift with the controller's v, rho held and u
     /// re-evaluated at every stage from the stage's time and state (SPEC 6.2); x becomes
-    /// x_k + dt/6 (k1 + 2 k2 + 2 k3 + k4).
+    /// x_k + dt/6 (k1 + 2 k2 + 2 k3 + k4). `drift` is f(t_k, x_k, u_k), which the loop has
+    /// already evaluated: it is k1.
+    #[allow(clippy::too_many_arguments)]
     fn sampled(
         &mut self,
         spec: &Spec,
         k: u64,
         t: f64,
         x: &mut [f64],
+        drift: &[f64],
         held: &Held,
         env: &mut [f64],
     ) {
         let n = x.len();
         let dt = spec.dt;
         let half = 0.5 * dt;
-        spec.plant.drift(t, x, held.u, env, &mut self.k[0]);
+        self.k[0].copy_from_slice(drift);
         for stage in 1..4 {
             let (step, at, grid) = match stage {
                 1 | 2 => (half, t + half, None),
@@ -481,8 +481,9 @@ impl Stages {
     /// (`control_dt = 0`, SPEC 6.1): at every stage the law is evaluated from the stage's
     /// time, x and theta, rho is advanced by the exact update from v(t_k) to the stage's v
     /// (without moving the committed state), and u follows from the fault model. Stage 1 is
-    /// the law already evaluated at t_k. A stage whose error meets its barrier ends the
-    /// step with that time and crossing.
+    /// the law already evaluated at t_k, with `drift` = f(t_k, x_k, u_k) as the loop
+    /// evaluated it. A stage whose error meets its barrier ends the step with that time and
+    /// crossing.
     #[allow(clippy::too_many_arguments)]
     fn continuous(
         &mut self,
@@ -491,6 +492,7 @@ impl Stages {
         t: f64,
         x: &mut [f64],
         theta: &mut [f64],
+        drift: &[f64],
         out: &ControlOutput,
         held: Held,
         env: &mut [f64],
@@ -498,7 +500,7 @@ impl Stages {
         let n = x.len();
         let dt = spec.dt;
         let half = 0.5 * dt;
-        spec.plant.drift(t, x, held.u, env, &mut self.k[0]);
+        self.k[0].copy_from_slice(drift);
         self.k_theta[0].copy_from_slice(&out.theta_dot);
         for stage in 1..4 {
             let (step, at, grid) = match stage {
