@@ -63,6 +63,18 @@ pub struct Fault {
     pub kappa_table: Option<std::sync::Arc<[f64]>>,
 }
 
+impl Fault {
+    /// kappa(t) with `env` = `[t, ..]`: from the table when `step` is Some(k) and t = t_k on
+    /// the run's own grid, otherwise by the expression.
+    #[inline]
+    pub fn kappa(&self, step: Option<u64>, env: &[f64]) -> f64 {
+        match (&self.kappa_table, step) {
+            (Some(table), Some(step)) => table[step as usize],
+            _ => self.effectiveness.eval(env),
+        }
+    }
+}
+
 /// Hysteresis state and fault model together.
 #[derive(Debug, Clone)]
 pub struct Actuator {
@@ -144,6 +156,20 @@ impl Actuator {
     /// is then read from the table); `env` is `[t, x1, .., xn, u]` with the current t and x.
     #[inline]
     pub fn output(&self, v: f64, rho: f64, t: f64, step: Option<u64>, env: &[f64]) -> f64 {
+        self.output_with(v, rho, t, env, |fault| fault.kappa(step, env))
+    }
+
+    /// [`Actuator::output`] with kappa(t) from `kappa`, which is called only from the onset
+    /// on: the middle stages of `rk4` share one kappa(t_k + dt/2).
+    #[inline]
+    pub fn output_with(
+        &self,
+        v: f64,
+        rho: f64,
+        t: f64,
+        env: &[f64],
+        kappa: impl FnOnce(&Fault) -> f64,
+    ) -> f64 {
         match &self.fault {
             None => rho,
             Some(fault) if t < fault.onset => {
@@ -153,13 +179,7 @@ impl Actuator {
                     v
                 }
             }
-            Some(fault) => {
-                let kappa = match (&fault.kappa_table, step) {
-                    (Some(table), Some(step)) => table[step as usize],
-                    _ => fault.effectiveness.eval(env),
-                };
-                kappa * rho + fault.bias.eval(env)
-            }
+            Some(fault) => kappa(fault) * rho + fault.bias.eval(env),
         }
     }
 }

@@ -456,19 +456,27 @@ impl Stages {
         let dt = spec.dt;
         let half = 0.5 * dt;
         self.k[0].copy_from_slice(drift);
+        // Stages 2 and 3 share t_k + dt/2, and kappa there.
+        let mut kappa_middle = None;
         for stage in 1..4 {
-            let (step, at, grid) = match stage {
-                1 | 2 => (half, t + half, None),
-                _ => (dt, t + dt, Some(k + 1)),
+            let (step, at) = match stage {
+                1 | 2 => (half, t + half),
+                _ => (dt, t + dt),
             };
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
             }
             env[0] = at;
             env[1..=n].copy_from_slice(&self.x);
-            let u = spec.actuator.output(held.v, held.rho, at, grid, env);
-            let (before, after) = self.k.split_at_mut(stage);
-            let _ = before;
+            let u = if stage == 3 {
+                spec.actuator.output(held.v, held.rho, at, Some(k + 1), env)
+            } else {
+                spec.actuator
+                    .output_with(held.v, held.rho, at, env, |fault| {
+                        *kappa_middle.get_or_insert_with(|| fault.kappa(None, env))
+                    })
+            };
+            let (_, after) = self.k.split_at_mut(stage);
             spec.plant.drift(at, &self.x, u, env, &mut after[0]);
         }
         for i in 0..n {
@@ -502,23 +510,37 @@ impl Stages {
         let half = 0.5 * dt;
         self.k[0].copy_from_slice(drift);
         self.k_theta[0].copy_from_slice(&out.theta_dot);
+        // Stages 2 and 3 share t_k + dt/2: the reference there, and kappa.
+        let reference_middle = spec.reference.at(t + half);
+        let mut kappa_middle = None;
         for stage in 1..4 {
-            let (step, at, grid) = match stage {
-                1 | 2 => (half, t + half, None),
-                _ => (dt, t + dt, Some(k + 1)),
+            let (step, at) = match stage {
+                1 | 2 => (half, t + half),
+                _ => (dt, t + dt),
             };
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
                 self.theta[i] = theta[i] + step * self.k_theta[stage - 1][i];
             }
-            let reference = spec.reference.at(at);
+            let reference = if stage == 3 {
+                spec.reference.at(at)
+            } else {
+                reference_middle
+            };
             spec.controller
                 .evaluate(&self.x, &self.theta, &reference, &mut self.out)
                 .map_err(|crossed| (at, crossed))?;
             let rho = spec.actuator.rho_towards(&held.state, self.out.v);
             env[0] = at;
             env[1..=n].copy_from_slice(&self.x);
-            let u = spec.actuator.output(self.out.v, rho, at, grid, env);
+            let u = if stage == 3 {
+                spec.actuator.output(self.out.v, rho, at, Some(k + 1), env)
+            } else {
+                spec.actuator
+                    .output_with(self.out.v, rho, at, env, |fault| {
+                        *kappa_middle.get_or_insert_with(|| fault.kappa(None, env))
+                    })
+            };
             let (_, after) = self.k.split_at_mut(stage);
             spec.plant.drift(at, &self.x, u, env, &mut after[0]);
             self.k_theta[stage].copy_from_slice(&self.out.theta_dot);
