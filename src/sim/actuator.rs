@@ -61,6 +61,9 @@ pub struct Fault {
     /// kappa(t_k) for every step k of the run, when the run is short enough to tabulate
     /// it (kappa depends on t alone; the values are those of `effectiveness` at t_k).
     pub kappa_table: Option<std::sync::Arc<[f64]>>,
+    /// kappa(t_k + dt/2) for every step k < N of an `rk4` run that has `kappa_table`: the
+    /// middle stages' time, computed as they compute it (k dt + 0.5 dt).
+    pub kappa_middle_table: Option<std::sync::Arc<[f64]>>,
 }
 
 impl Fault {
@@ -71,6 +74,16 @@ impl Fault {
         match (&self.kappa_table, step) {
             (Some(table), Some(step)) => table[step as usize],
             _ => self.effectiveness.eval(env),
+        }
+    }
+
+    /// kappa(t_k + dt/2) of step k, with `env` = `[t_k + dt/2, ..]`: from the table of the
+    /// middle stages when there is one, otherwise by the expression.
+    #[inline]
+    pub fn kappa_middle(&self, step: u64, env: &[f64]) -> f64 {
+        match &self.kappa_middle_table {
+            Some(table) => table[step as usize],
+            None => self.effectiveness.eval(env),
         }
     }
 }

@@ -244,6 +244,23 @@ pub fn kappa_table(fault: &Fault, dt: f64, steps: u64) -> Arc<[f64]> {
         .collect()
 }
 
+/// kappa(t_k + dt/2) for k = 0..steps (NaN before the onset): the middle stages of `rk4`,
+/// whose time is k dt + 0.5 dt, computed as the stepper computes it.
+pub fn kappa_middle_table(fault: &Fault, dt: f64, steps: u64) -> Arc<[f64]> {
+    let mut env = [0.0; super::validate::MAX_ORDER + 2];
+    let half = 0.5 * dt;
+    (0..steps)
+        .map(|k| {
+            let t = k as f64 * dt + half;
+            if t < fault.onset {
+                return f64::NAN;
+            }
+            env[0] = t;
+            fault.effectiveness.eval(&env)
+        })
+        .collect()
+}
+
 impl Spec {
     /// The spec at convergence level `level` (SPEC 6.3): dt / 2^level with the same control
     /// period and the same Brownian path, refined by `level` more bisections. Level 0 is
@@ -273,8 +290,10 @@ impl Spec {
         }
         spec.numerics.path_levels = self.numerics.path_levels + level;
         if let Some(fault) = &mut spec.actuator.fault {
-            fault.kappa_table =
-                (spec.steps <= KAPPA_TABLE_STEPS).then(|| kappa_table(fault, spec.dt, spec.steps));
+            let tabulate = spec.steps <= KAPPA_TABLE_STEPS;
+            fault.kappa_table = tabulate.then(|| kappa_table(fault, spec.dt, spec.steps));
+            fault.kappa_middle_table = (tabulate && spec.numerics.scheme == Scheme::Rk4)
+                .then(|| kappa_middle_table(fault, spec.dt, spec.steps));
         }
         spec
     }

@@ -473,7 +473,7 @@ impl Stages {
             } else {
                 spec.actuator
                     .output_with(held.v, held.rho, at, env, |fault| {
-                        *kappa_middle.get_or_insert_with(|| fault.kappa(None, env))
+                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
                     })
             };
             let (_, after) = self.k.split_at_mut(stage);
@@ -538,7 +538,7 @@ impl Stages {
             } else {
                 spec.actuator
                     .output_with(self.out.v, rho, at, env, |fault| {
-                        *kappa_middle.get_or_insert_with(|| fault.kappa(None, env))
+                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
                     })
             };
             let (_, after) = self.k.split_at_mut(stage);

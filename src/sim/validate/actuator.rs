@@ -77,6 +77,7 @@ pub(super) fn check_actuator(
                     bias,
                     hysteresis_before_onset: f.hysteresis_before_onset,
                     kappa_table: None,
+                    kappa_middle_table: None,
                 })
             }
             _ => fault_ok = false,

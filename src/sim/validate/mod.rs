@@ -71,6 +71,13 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
     ) = (&mut actuator, c.is_clean())
     {
         actuator::check_effectiveness(fault, &stepping, input.sim.dt, c);
+        if fault.kappa_table.is_some() && input.sim.scheme == crate::sim::spec::Scheme::Rk4 {
+            fault.kappa_middle_table = Some(super::numerics::kappa_middle_table(
+                fault,
+                input.sim.dt,
+                stepping.steps,
+            ));
+        }
     }
     if !c.is_clean() {
         return None;
