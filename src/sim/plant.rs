@@ -70,34 +70,6 @@ impl PlantDerivatives {
 }
 
 impl Plant {
-    /// d f_n / d u at (t, x, u): the control gain that Assumption 1 needs positive
-    /// (SPEC 6.4). Example 1, eq. (82): 3 + 2 u cos(u^2); the arm, eq. (90): 1 / I. None for a
-    /// custom plant whose last drift has no symbolic derivative.
-    #[inline]
-    pub fn control_gain(
-        &self,
-        derivatives: &PlantDerivatives,
-        t: f64,
-        x: &[f64],
-        u: f64,
-        env: &mut [f64],
-    ) -> Option<f64> {
-        match self {
-            Plant::Example1 => Some(3.0 + 2.0 * u * (u * u).cos()),
-            Plant::Manipulator { mass, length, .. } => {
-                Some(1.0 / (4.0 / 3.0 * mass * length * length))
-            }
-            Plant::Custom { .. } => {
-                let gain = derivatives.control_gain.as_ref()?.as_ref().ok()?;
-                let n = x.len();
-                env[SLOT_T] = t;
-                env[1..=n].copy_from_slice(x);
-                env[n + 1] = u;
-                Some(gain.eval(env))
-            }
-        }
-    }
-
     /// Whether some psi_i depends on x_j, j != i: then the Milstein scheme with independent
     /// channels needs Lévy areas (SPEC 6.2). Both built-in plants have psi_2 depending on x1.
     pub fn diffusion_is_diagonal(&self) -> bool {
@@ -201,27 +173,36 @@ impl Plant {
         }
     }
 
-    /// Drift f(x, u) and diffusion psi(x) at time t, written into `drift` and `diffusion`.
+    /// Drift f(x, u) and diffusion psi(x) at time t, written into `drift` and `diffusion`,
+    /// and the control gain d f_n / d u that Assumption 1 needs positive (SPEC 6.4).
     /// `env` is scratch of length n + 2 laid out as `[t, x1, .., xn, u]`.
+    ///
+    /// The gain of Example 1, eq. (82), is 3 + 2 u cos(u^2), whose cos(u^2) comes from the
+    /// same sincos as the drift's sin(u^2); the arm's, eq. (90), is 1 / I. None for a
+    /// custom plant whose last drift has no symbolic derivative.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn evaluate(
         &self,
+        derivatives: &PlantDerivatives,
         t: f64,
         x: &[f64],
         u: f64,
         env: &mut [f64],
         drift: &mut [f64],
         diffusion: &mut [f64],
-    ) {
+    ) -> Option<f64> {
         match self {
             Plant::Example1 => {
                 let (x1, x2) = (x[0], x[1]);
                 let (x1s, x2s) = (x1 * x1, x2 * x2);
+                let (sin_u2, cos_u2) = (u * u).sin_cos();
                 // Eq. (82).
                 drift[0] = x1s + 5.0 * x2 + 0.5 * x1s.sin();
-                drift[1] = x2s * x2s.sin() + 3.0 * u + (u * u).sin();
+                drift[1] = x2s * x2s.sin() + 3.0 * u + sin_u2;
                 diffusion[0] = x1.sin();
                 diffusion[1] = (x1 * x2).cos();
+                Some(3.0 + 2.0 * u * cos_u2)
             }
             Plant::Manipulator {
                 mass,
@@ -236,6 +217,7 @@ impl Plant {
                 drift[1] = (u - damping * x2 - mass * gravity * length * x1.cos()) / inertia;
                 diffusion[0] = 0.1 * (x1 * x1).sin();
                 diffusion[1] = 0.1 * x2 * x1.cos();
+                Some(1.0 / inertia)
             }
             Plant::Custom {
                 drift: f,
@@ -249,6 +231,8 @@ impl Plant {
                     drift[i] = f[i].eval(env);
                     diffusion[i] = psi[i].eval(env);
                 }
+                let gain = derivatives.control_gain.as_ref()?.as_ref().ok()?;
+                Some(gain.eval(env))
             }
         }
     }
@@ -278,10 +262,10 @@ mod tests {
         for plant in &plants {
             let eval = |x: &[f64], u: f64| {
                 let (mut f, mut psi, mut env) = ([0.0; 2], [0.0; 2], [0.0; 4]);
-                plant.evaluate(t, x, u, &mut env, &mut f, &mut psi);
-                (f, psi)
+                let gain = plant.evaluate(&none, t, x, u, &mut env, &mut f, &mut psi);
+                (f, psi, gain)
             };
-            let gain = plant.control_gain(&none, t, &x, u, &mut env).unwrap();
+            let gain = eval(&x, u).2.unwrap();
             let numeric = (eval(&x, u + h).0[1] - eval(&x, u - h).0[1]) / (2.0 * h);
             assert!((gain - numeric).abs() < 1e-6, "{gain} vs {numeric}");
             let mut jacobian = [0.0; 4];

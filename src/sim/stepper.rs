@@ -185,10 +185,17 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             ended_at = Some(EndedAt::without_channel(t, status));
             break;
         }
-        if let Some(gain) = spec
-            .plant
-            .control_gain(&numerics.derivatives, t, &x, u, &mut env)
-        {
+        // The plant at t_k, x_k, u_k, with its control gain: the gain is watched at every
+        // step, the drift and diffusion serve the step to t_{k+1} below.
+        if let Some(gain) = spec.plant.evaluate(
+            &numerics.derivatives,
+            t,
+            &x,
+            u,
+            &mut env,
+            &mut drift,
+            &mut diffusion,
+        ) {
             metrics.control_gain(t, gain);
         }
         if let Some(violation) = metrics.step(t, &x, &out, control_instant) {
@@ -267,8 +274,6 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 *value = path.increment(channel, within);
             }
         }
-        spec.plant
-            .evaluate(t, &x, u, &mut env, &mut drift, &mut diffusion);
         match scheme {
             Scheme::EulerMaruyama | Scheme::Milstein => {
                 if scheme == Scheme::Milstein {
