@@ -673,11 +673,24 @@ impl Metrics {
                 *max = larger(*max, alpha.abs());
             }
         }
-        for (max, xi) in self.max_abs_x[..n].iter_mut().zip(x) {
-            *max = larger(*max, xi.abs());
+        // One pass over x for its extremes and the state constraints.
+        let max_x = &mut self.max_abs_x[..n];
+        let Some(kc) = self.kc.as_deref() else {
+            for i in 0..n {
+                max_x[i] = larger(max_x[i], x[i].abs());
+            }
+            return None;
+        };
+        let kc = &kc[..n];
+        let mut violated = None;
+        for i in 0..n {
+            let magnitude = x[i].abs();
+            max_x[i] = larger(max_x[i], magnitude);
+            if magnitude >= kc[i] && violated.is_none() {
+                violated = Some(i);
+            }
         }
-        let kc = self.kc.as_deref()?;
-        let i = x.iter().zip(kc).position(|(xi, kci)| xi.abs() >= *kci)?;
+        let i = violated?;
         let bound = kc[i];
         self.violation_steps += 1;
         if self.violation.is_none() {
