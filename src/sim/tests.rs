@@ -854,6 +854,34 @@ fn continuous_time_rk4_reaches_the_noise_free_limits() {
     assert!(coarse.summary.control_effort_index > 1.05 * 6425.40);
 }
 
+/// The table of kappa at the middle stages' time t_k + dt/2 (`rk4`) holds exactly the
+/// values of the effectiveness expression where the stages evaluate it: runs with the table
+/// and without it agree bit for bit, with a held and a continuous-time controller, and at a
+/// convergence level whose tables are rebuilt.
+#[test]
+fn kappa_middle_table_holds_the_expression_at_the_stages_time() {
+    for control_dt in [json!(0.001), json!(0.0)] {
+        let mut document = preset_document("example1");
+        document["sim"]["control_dt"] = control_dt;
+        document["sim"]["t_end"] = json!(20.0);
+        let spec = build(&document).expect("valid spec");
+        for spec in [spec.clone(), spec.at_level(1)] {
+            let fault = spec.actuator.fault.as_ref().unwrap();
+            assert!(fault.kappa_table.is_some() && fault.kappa_middle_table.is_some());
+            let mut bare = spec.clone();
+            let bare_fault = bare.actuator.fault.as_mut().unwrap();
+            bare_fault.kappa_middle_table = None;
+            let (mut with, mut without) = (Recorder::default(), Recorder::default());
+            let mut tabulated = simulate(&spec, &mut with);
+            let mut evaluated = simulate(&bare, &mut without);
+            tabulated.summary.wall_ms = 0.0;
+            evaluated.summary.wall_ms = 0.0;
+            assert_eq!(tabulated, evaluated);
+            assert_eq!(with.columns, without.columns);
+        }
+    }
+}
+
 /// control_dt = dt is the v1 loop exactly, and so is the continuous-time controller under
 /// Euler–Maruyama at level 0: the same samples, bit for bit.
 #[test]
