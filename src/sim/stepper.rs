@@ -185,10 +185,17 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             ended_at = Some(EndedAt::without_channel(t, status));
             break;
         }
-        if let Some(gain) = spec
-            .plant
-            .control_gain(&numerics.derivatives, t, &x, u, &mut env)
-        {
+        // The plant at t_k, x_k, u_k, with its control gain: the gain is watched at every
+        // step, the drift and diffusion serve the step to t_{k+1} below.
+        if let Some(gain) = spec.plant.evaluate(
+            &numerics.derivatives,
+            t,
+            &x,
+            u,
+            &mut env,
+            &mut drift,
+            &mut diffusion,
+        ) {
             metrics.control_gain(t, gain);
         }
         if let Some(violation) = metrics.step(t, &x, &out, control_instant) {
@@ -267,8 +274,6 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 *value = path.increment(channel, within);
             }
         }
-        spec.plant
-            .evaluate(t, &x, u, &mut env, &mut drift, &mut diffusion);
         match scheme {
             Scheme::EulerMaruyama | Scheme::Milstein => {
                 if scheme == Scheme::Milstein {
@@ -302,13 +307,12 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 let held = Held {
                     v: out.v,
                     rho,
-                    u,
                     state,
                 };
                 let stepped = if continuous {
-                    stages.continuous(spec, k, t, &mut x, &mut theta, &out, held, &mut env)
+                    stages.continuous(spec, k, t, &mut x, &mut theta, &drift, &out, held, &mut env)
                 } else {
-                    stages.sampled(spec, k, t, &mut x, &held, &mut env);
+                    stages.sampled(spec, k, t, &mut x, &drift, &held, &mut env);
                     for (theta, rate) in theta.iter_mut().zip(&out.theta_dot) {
                         *theta += rate * dt;
                     }
@@ -410,8 +414,6 @@ fn milstein_correction(
 struct Held {
     v: f64,
     rho: f64,
-    /// u_k at t_k, x_k (stage 1).
-    u: f64,
     state: ActuatorState,
 }
 
@@ -442,33 +444,44 @@ impl Stages {
 
     /// The classical Runge–Kutta step of the drift with the controller's v, rho held and u
     /// re-evaluated at every stage from the stage's time and state (SPEC 6.2); x becomes
-    /// x_k + dt/6 (k1 + 2 k2 + 2 k3 + k4).
+    /// x_k + dt/6 (k1 + 2 k2 + 2 k3 + k4). `drift` is f(t_k, x_k, u_k), which the loop has
+    /// already evaluated: it is k1.
+    #[allow(clippy::too_many_arguments)]
     fn sampled(
         &mut self,
         spec: &Spec,
         k: u64,
         t: f64,
         x: &mut [f64],
+        drift: &[f64],
         held: &Held,
         env: &mut [f64],
     ) {
         let n = x.len();
         let dt = spec.dt;
         let half = 0.5 * dt;
-        spec.plant.drift(t, x, held.u, env, &mut self.k[0]);
+        self.k[0].copy_from_slice(drift);
+        // Stages 2 and 3 share t_k + dt/2, and kappa there.
+        let mut kappa_middle = None;
         for stage in 1..4 {
-            let (step, at, grid) = match stage {
-                1 | 2 => (half, t + half, None),
-                _ => (dt, t + dt, Some(k + 1)),
+            let (step, at) = match stage {
+                1 | 2 => (half, t + half),
+                _ => (dt, t + dt),
             };
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
             }
             env[0] = at;
             env[1..=n].copy_from_slice(&self.x);
-            let u = spec.actuator.output(held.v, held.rho, at, grid, env);
-            let (before, after) = self.k.split_at_mut(stage);
-            let _ = before;
+            let u = if stage == 3 {
+                spec.actuator.output(held.v, held.rho, at, Some(k + 1), env)
+            } else {
+                spec.actuator
+                    .output_with(held.v, held.rho, at, env, |fault| {
+                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
+                    })
+            };
+            let (_, after) = self.k.split_at_mut(stage);
             spec.plant.drift(at, &self.x, u, env, &mut after[0]);
         }
         for i in 0..n {
@@ -481,8 +494,9 @@ impl Stages {
     /// (`control_dt = 0`, SPEC 6.1): at every stage the law is evaluated from the stage's
     /// time, x and theta, rho is advanced by the exact update from v(t_k) to the stage's v
     /// (without moving the committed state), and u follows from the fault model. Stage 1 is
-    /// the law already evaluated at t_k. A stage whose error meets its barrier ends the
-    /// step with that time and crossing.
+    /// the law already evaluated at t_k, with `drift` = f(t_k, x_k, u_k) as the loop
+    /// evaluated it. A stage whose error meets its barrier ends the step with that time and
+    /// crossing.
     #[allow(clippy::too_many_arguments)]
     fn continuous(
         &mut self,
@@ -491,6 +505,7 @@ impl Stages {
         t: f64,
         x: &mut [f64],
         theta: &mut [f64],
+        drift: &[f64],
         out: &ControlOutput,
         held: Held,
         env: &mut [f64],
@@ -498,25 +513,39 @@ impl Stages {
         let n = x.len();
         let dt = spec.dt;
         let half = 0.5 * dt;
-        spec.plant.drift(t, x, held.u, env, &mut self.k[0]);
+        self.k[0].copy_from_slice(drift);
         self.k_theta[0].copy_from_slice(&out.theta_dot);
+        // Stages 2 and 3 share t_k + dt/2: the reference there, and kappa.
+        let reference_middle = spec.reference.at(t + half);
+        let mut kappa_middle = None;
         for stage in 1..4 {
-            let (step, at, grid) = match stage {
-                1 | 2 => (half, t + half, None),
-                _ => (dt, t + dt, Some(k + 1)),
+            let (step, at) = match stage {
+                1 | 2 => (half, t + half),
+                _ => (dt, t + dt),
             };
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
                 self.theta[i] = theta[i] + step * self.k_theta[stage - 1][i];
             }
-            let reference = spec.reference.at(at);
+            let reference = if stage == 3 {
+                spec.reference.at(at)
+            } else {
+                reference_middle
+            };
             spec.controller
                 .evaluate(&self.x, &self.theta, &reference, &mut self.out)
                 .map_err(|crossed| (at, crossed))?;
             let rho = spec.actuator.rho_towards(&held.state, self.out.v);
             env[0] = at;
             env[1..=n].copy_from_slice(&self.x);
-            let u = spec.actuator.output(self.out.v, rho, at, grid, env);
+            let u = if stage == 3 {
+                spec.actuator.output(self.out.v, rho, at, Some(k + 1), env)
+            } else {
+                spec.actuator
+                    .output_with(self.out.v, rho, at, env, |fault| {
+                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
+                    })
+            };
             let (_, after) = self.k.split_at_mut(stage);
             spec.plant.drift(at, &self.x, u, env, &mut after[0]);
             self.k_theta[stage].copy_from_slice(&self.out.theta_dot);
@@ -644,11 +673,24 @@ impl Metrics {
                 *max = larger(*max, alpha.abs());
             }
         }
-        for (max, xi) in self.max_abs_x[..n].iter_mut().zip(x) {
-            *max = larger(*max, xi.abs());
+        // One pass over x for its extremes and the state constraints.
+        let max_x = &mut self.max_abs_x[..n];
+        let Some(kc) = self.kc.as_deref() else {
+            for i in 0..n {
+                max_x[i] = larger(max_x[i], x[i].abs());
+            }
+            return None;
+        };
+        let kc = &kc[..n];
+        let mut violated = None;
+        for i in 0..n {
+            let magnitude = x[i].abs();
+            max_x[i] = larger(max_x[i], magnitude);
+            if magnitude >= kc[i] && violated.is_none() {
+                violated = Some(i);
+            }
         }
-        let kc = self.kc.as_deref()?;
-        let i = x.iter().zip(kc).position(|(xi, kci)| xi.abs() >= *kci)?;
+        let i = violated?;
         let bound = kc[i];
         self.violation_steps += 1;
         if self.violation.is_none() {
