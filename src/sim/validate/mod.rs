@@ -12,6 +12,8 @@ mod actuator;
 mod checked;
 mod controller;
 mod feasibility;
+mod levels;
+mod numerics;
 mod plant;
 mod problems;
 mod resolve;
@@ -49,7 +51,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
     timing::check_ensemble(input.ensemble.as_ref(), limits, c);
     // Scheme, control period, Brownian path and convergence levels (SPEC 6.1–6.3).
     let (mut numeric_problems, mut numeric_warnings) = (Vec::new(), Vec::new());
-    let numerics = super::numerics::check(
+    let numerics = numerics::check_numerics(
         input,
         plant.as_ref(),
         input.sim.dt,
@@ -72,7 +74,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
     {
         actuator::check_effectiveness(fault, &stepping, input.sim.dt, c);
         if fault.kappa_table.is_some() && input.sim.scheme == crate::sim::spec::Scheme::Rk4 {
-            fault.kappa_middle_table = Some(super::numerics::kappa_middle_table(
+            fault.kappa_middle_table = Some(crate::sim::numerics::kappa_middle_table(
                 fault,
                 input.sim.dt,
                 stepping.steps,
