@@ -1,4 +1,5 @@
-//! Line figures with shaded bands and bound lines, drawn as SVG with plotters.
+//! Line figures with shaded bands and bound lines, drawn as SVG with plotters: the time
+//! series of the paper's figures and the report's probability curves.
 
 use std::path::Path;
 
@@ -7,14 +8,17 @@ use plotters::prelude::*;
 /// One curve of a figure.
 pub struct Line<'a> {
     pub label: String,
+    /// Abscissae: time for the paper's figures, noise intensity for the crossing curves.
     pub t: &'a [f64],
     pub y: Vec<f64>,
     pub color: RGBColor,
     pub dashed: bool,
 }
 
-/// A shaded band between two curves (an ensemble's 5-95% quantiles).
+/// A shaded band between two curves (an ensemble's 5-95% quantiles, or the 95% intervals
+/// of a curve of probabilities).
 pub struct Band<'a> {
+    /// The legend entry; an empty label has none (a band that belongs to a labelled line).
     pub label: String,
     pub t: &'a [f64],
     pub lo: Vec<f64>,
@@ -32,7 +36,14 @@ pub struct Bound {
 /// Everything one figure shows.
 pub struct Figure<'a> {
     pub title: String,
+    /// The abscissa's label ("t [s]" for the time series).
+    pub x_label: String,
     pub y_label: String,
+    /// A fixed ordinate range (probabilities: [0, 1]); None fits the curves and leaves room
+    /// for the legend.
+    pub y_range: Option<(f64, f64)>,
+    /// Whether every point of the curves is marked (curves over a few chosen values).
+    pub markers: bool,
     pub bands: Vec<Band<'a>>,
     pub lines: Vec<Line<'a>>,
     pub bounds: Vec<Bound>,
@@ -68,6 +79,7 @@ pub fn draw(path: &Path, figure: &Figure) -> Result<(), String> {
 }
 
 fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Error>> {
+    let mut t_min: f64 = 0.0;
     let mut t_max: f64 = 0.0;
     let mut y_min = f64::INFINITY;
     let mut y_max = f64::NEG_INFINITY;
@@ -80,10 +92,12 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
     for band in &figure.bands {
         include(&band.lo);
         include(&band.hi);
+        t_min = t_min.min(band.t.first().copied().unwrap_or(0.0));
         t_max = t_max.max(band.t.last().copied().unwrap_or(0.0));
     }
     for line in &figure.lines {
         include(&line.y);
+        t_min = t_min.min(line.t.first().copied().unwrap_or(0.0));
         t_max = t_max.max(line.t.last().copied().unwrap_or(0.0));
     }
     for bound in &figure.bounds {
@@ -94,14 +108,16 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
     }
     let pad = ((y_max - y_min) * 0.06).max(1e-9);
     // Leave room for the legend above or below the curves, where it is placed.
-    let room = (y_max - y_min)
-        * 0.12
-        * (figure.lines.len() + figure.bands.len() + figure.bounds.len()) as f64;
-    let (y_lo, y_hi) = match figure.legend {
-        SeriesLabelPosition::LowerLeft | SeriesLabelPosition::LowerRight => {
+    let entries = figure.lines.len()
+        + figure.bands.iter().filter(|b| !b.label.is_empty()).count()
+        + figure.bounds.len();
+    let room = (y_max - y_min) * 0.12 * entries as f64;
+    let (y_lo, y_hi) = match (figure.y_range, &figure.legend) {
+        (Some(range), _) => range,
+        (None, SeriesLabelPosition::LowerLeft | SeriesLabelPosition::LowerRight) => {
             (y_min - pad - room, y_max + pad)
         }
-        _ => (y_min - pad, y_max + pad + room),
+        (None, _) => (y_min - pad, y_max + pad + room),
     };
 
     let root = SVGBackend::new(path, (900, 380)).into_drawing_area();
@@ -111,10 +127,10 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_max.max(1e-9), y_lo..y_hi)?;
+        .build_cartesian_2d(t_min..t_max.max(t_min + 1e-9), y_lo..y_hi)?;
     chart
         .configure_mesh()
-        .x_desc("t [s]")
+        .x_desc(figure.x_label.as_str())
         .y_desc(figure.y_label.as_str())
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
@@ -125,16 +141,18 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
         lower.reverse();
         let outline: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
         let fill = band.color.mix(0.22);
-        chart
-            .draw_series(std::iter::once(Polygon::new(outline, fill.filled())))?
-            .label(band.label.as_str())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], fill.filled()));
+        let drawn = chart.draw_series(std::iter::once(Polygon::new(outline, fill.filled())))?;
+        if !band.label.is_empty() {
+            drawn
+                .label(band.label.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], fill.filled()));
+        }
     }
     for bound in &figure.bounds {
         let style = ShapeStyle::from(&bound.color).stroke_width(1);
         for sign in [1.0, -1.0] {
             let level = sign * bound.value;
-            let series = DashedLineSeries::new(vec![(0.0, level), (t_max, level)], 6, 4, style);
+            let series = DashedLineSeries::new(vec![(t_min, level), (t_max, level)], 6, 4, style);
             let drawn = chart.draw_series(series)?;
             if sign > 0.0 {
                 drawn
@@ -146,6 +164,10 @@ fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Er
     for line in &figure.lines {
         let points = thin(line.t, &line.y);
         let style = ShapeStyle::from(&line.color).stroke_width(if line.dashed { 1 } else { 2 });
+        if figure.markers {
+            let marker = ShapeStyle::from(&line.color).filled();
+            chart.draw_series(points.iter().map(|&point| Circle::new(point, 3, marker)))?;
+        }
         let drawn = if line.dashed {
             chart.draw_series(DashedLineSeries::new(points, 5, 3, style))?
         } else {

@@ -1,28 +1,40 @@
 //! `backstep reproduce`: the paper's Tables 1 and 2 and Figures 2-11 as paired Monte Carlo
 //! comparisons of the finite-time law against beta = 1, written to `docs/REPRODUCTION.md`
-//! and `docs/figures/`.
+//! and `docs/figures/`, for three models of each example: the v1 discrete model (whose
+//! indices depend on dt), the converged sampled-data model of the presets with the
+//! discretisation error of every index, and the noise-free continuous-time limit; and the
+//! barrier-crossing probability against the noise intensity at two step sizes.
+//!
+//! Every finding is a typed [`Verdict`] on a paired difference: it holds only when the 95%
+//! interval excludes 0 by more than the difference's discretisation error.
 
 pub mod figures;
 
-use std::fmt::Write as _;
+mod crossing;
+mod document;
+mod paper_figures;
+mod precision;
+mod verdict;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use serde_json::json;
+use serde_json::{json, Value};
 
 use crate::sim::{self, Limits, Recorder, Spec};
 use crate::study::{
-    self, member_spec, Bands, Channels, Difference, DifferenceSummary, Metric, MetricSummary,
-    Proportion, Statistics, VariantStatistics,
+    self, member_spec, Channels, Difference, DifferenceSummary, Metric, MetricSummary, Proportion,
+    Statistics, VariantStatistics,
 };
-use figures::{Band, Bound, Figure, Line};
-use plotters::prelude::SeriesLabelPosition;
+use crossing::CrossingSweep;
+use precision::PairedConvergence;
+use verdict::Verdict;
 
 /// Arguments of `backstep reproduce`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReproduceArgs {
-    /// Paired paths per example (each runs the finite-time law and beta = 1).
+    /// Paired paths per example and model (each runs the finite-time law and beta = 1).
     #[arg(long, default_value_t = 200)]
     pub runs: usize,
     /// The ensemble seed S; member k uses the noise seed derived from S and k.
@@ -34,41 +46,211 @@ pub struct ReproduceArgs {
     /// Worker threads (default: BACKSTEP_THREADS or the available cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Paired paths of each convergence study: the first of the --runs paths (at most
+    /// --runs).
+    #[arg(long, default_value_t = 20)]
+    pub convergence_runs: usize,
+    /// Halvings L of dt in the convergence studies of the sampled-data and v1 models
+    /// (dt = 1, 1/2, ..., 1/2^L ms), 1 to 8.
+    #[arg(long, default_value_t = 2)]
+    pub levels: u32,
+    /// Coarsest step [s] of the noise-free continuous-time limit.
+    #[arg(long, default_value_t = 0.0005)]
+    pub limit_dt: f64,
+    /// Halvings of dt in the study of the continuous-time limit, 1 to 8.
+    #[arg(long, default_value_t = 3)]
+    pub limit_levels: u32,
+    /// Paths per noise intensity and step size in the barrier-crossing study.
+    #[arg(long, default_value_t = 200)]
+    pub crossing_runs: usize,
+    /// Horizon [s] of the barrier-crossing study (the preset cut at this time).
+    #[arg(long, default_value_t = 5.0)]
+    pub crossing_horizon: f64,
+}
+
+impl ReproduceArgs {
+    /// The command line that regenerates the report with these arguments.
+    fn command(&self) -> String {
+        format!(
+            "backstep reproduce --runs {} --seed {} --convergence-runs {} --levels {} \
+             --limit-dt {} --limit-levels {} --crossing-runs {} --crossing-horizon {}",
+            self.runs,
+            self.seed,
+            self.convergence_runs,
+            self.levels,
+            self.limit_dt,
+            self.limit_levels,
+            self.crossing_runs,
+            self.crossing_horizon
+        )
+    }
+
+    /// The paths of the convergence studies.
+    fn convergence_paths(&self) -> usize {
+        self.convergence_runs.min(self.runs)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if self.runs < 2 {
+            return Err("--runs must be at least 2 for intervals".into());
+        }
+        if self.convergence_runs < 1 || self.crossing_runs < 1 {
+            return Err("--convergence-runs and --crossing-runs must be at least 1".into());
+        }
+        for (name, levels) in [
+            ("--levels", self.levels),
+            ("--limit-levels", self.limit_levels),
+        ] {
+            if !(1..=8).contains(&levels) {
+                return Err(format!("{name} must be 1 to 8, not {levels}"));
+            }
+        }
+        if !(self.crossing_horizon > 0.0 && self.crossing_horizon <= 50.0) {
+            return Err("--crossing-horizon must be in (0, 50] s".into());
+        }
+        Ok(())
+    }
 }
 
 /// One of the paper's examples and its table.
 struct Example {
     preset: &'static str,
     title: &'static str,
+    short: &'static str,
     table: &'static str,
     /// The paper's figure numbers for y, z1, x2, theta, v/u.
     figures: [u32; 5],
     /// (Output Index, Control Effort Index) for the proposed method and for [48].
     paper_proposed: (f64, f64),
     paper_existing: (f64, f64),
+    /// The noise intensities of the barrier-crossing study.
+    intensities: [f64; 5],
+    /// (output, control effort) of the noise-free continuous-time limit of the finite-time
+    /// law as SPEC 6.2 states it, where it does.
+    spec_limit: Option<(f64, f64)>,
 }
 
 const EXAMPLES: [Example; 2] = [
     Example {
         preset: "example1",
         title: "Example 1: the numerical system of eq. (82)",
+        short: "Example 1",
         table: "Table 1",
         figures: [2, 3, 4, 5, 6],
         paper_proposed: (7.7010, 1990.8969),
         paper_existing: (8.1984, 1917.3034),
+        intensities: [0.1, 0.25, 0.5, 0.75, 1.0],
+        spec_limit: Some((12.96043, 6425.40)),
     },
     Example {
         preset: "example2",
         title: "Example 2: the single-link manipulator of eq. (90)",
+        short: "Example 2",
         table: "Table 2",
         figures: [7, 8, 9, 10, 11],
         paper_proposed: (7.2229, 3045.0747),
         paper_existing: (9.1997, 2630.9075),
+        intensities: [1.0, 2.0, 4.0, 8.0, 16.0],
+        spec_limit: None,
     },
 ];
 
 /// The name of the baseline variant.
 const BASELINE: &str = "beta1";
+
+/// The step of the v1 model and the coarse step of the crossing study [s]; the presets'
+/// dt and control period.
+const V1_DT: f64 = 0.001;
+
+/// A discrete model of an example.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Model {
+    /// Euler–Maruyama with the law computed at every step (SPEC 2.5): its indices have no
+    /// limit as dt -> 0 (SPEC 6.1).
+    V1,
+    /// The presets: the controller sampled every 1 ms and held, rk4 (SPEC 6.1, 6.2).
+    SampledData,
+}
+
+impl Model {
+    /// The `sim` overrides that make a preset this model at step dt and horizon t_end.
+    fn sim(self, dt: f64, t_end: f64) -> Value {
+        match self {
+            Model::V1 => json!({"scheme": "euler_maruyama", "dt": dt, "control_dt": dt,
+                                "t_end": t_end}),
+            // The preset's own scheme and control period; only the integration step moves.
+            Model::SampledData => json!({"dt": dt, "t_end": t_end}),
+        }
+    }
+
+    fn short(self) -> &'static str {
+        match self {
+            Model::V1 => "v1",
+            Model::SampledData => "sampled-data",
+        }
+    }
+}
+
+/// The two indices of the paper's tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Index {
+    Output,
+    Effort,
+}
+
+impl Index {
+    const BOTH: [Index; 2] = [Index::Output, Index::Effort];
+
+    fn metric(self) -> Metric {
+        match self {
+            Index::Output => Metric::OutputIndex,
+            Index::Effort => Metric::ControlEffortIndex,
+        }
+    }
+
+    /// The metric's name in summaries and convergence studies.
+    fn key(self) -> &'static str {
+        self.metric().name()
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Index::Output => "Output Index, eq. (87)",
+            Index::Effort => "Control Effort Index, eq. (88)",
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Index::Output => "output index",
+            Index::Effort => "control effort index",
+        }
+    }
+
+    /// The paper's (proposed, existing).
+    fn paper(self, example: &Example) -> (f64, f64) {
+        match self {
+            Index::Output => (example.paper_proposed.0, example.paper_existing.0),
+            Index::Effort => (example.paper_proposed.1, example.paper_existing.1),
+        }
+    }
+
+    /// The paper's proposed - existing: its ordering.
+    fn paper_difference(self, example: &Example) -> f64 {
+        let (proposed, existing) = self.paper(example);
+        proposed - existing
+    }
+
+    /// The paper's ordering as a statement about the finite-time law.
+    fn claim(self, example: &Example) -> String {
+        let side = if self.paper_difference(example) < 0.0 {
+            "smaller"
+        } else {
+            "larger"
+        };
+        format!("the finite-time law has the {side} {}", self.name())
+    }
+}
 
 /// Runs the reproduction; returns the process exit status.
 pub fn run(args: ReproduceArgs) -> i32 {
@@ -85,42 +267,37 @@ pub fn run(args: ReproduceArgs) -> i32 {
 }
 
 fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
-    if args.runs < 2 {
-        return Err("--runs must be at least 2 for intervals".into());
-    }
+    args.check()?;
     let figure_dir = args.out.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(|e| format!("{}: {e}", figure_dir.display()))?;
     let threads = args.threads.unwrap_or_else(study::default_threads);
-    let mut sections = String::new();
-    let mut findings = String::new();
-    let mut verdicts = Vec::new();
+    let started = Instant::now();
+    let mut examples = Vec::new();
     let mut timings = Vec::new();
     for example in &EXAMPLES {
-        let started = Instant::now();
-        let (section, finding) = reproduce_example(example, args, threads, &figure_dir)?;
-        timings.push((example.preset, started.elapsed().as_secs_f64()));
-        sections.push_str(&section);
-        findings.push_str(&finding.text);
-        verdicts.extend(finding.verdicts);
+        let example_started = Instant::now();
+        let results = Results::compute(example, args, threads)?;
+        let section = write_example(example, &results, args, &figure_dir)?;
+        timings.push((example.preset, example_started.elapsed().as_secs_f64()));
+        examples.push((example, results, section));
     }
-    let text = document(args, &findings, &verdicts, &sections);
+    let text = document::document(args, &examples);
     let path = args.out.join("REPRODUCTION.md");
     std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     for (preset, seconds) in timings {
         eprintln!("backstep: {preset}: {seconds:.1} s on {threads} threads");
     }
+    eprintln!(
+        "backstep: reproduce: {:.1} s in all",
+        started.elapsed().as_secs_f64()
+    );
     Ok(path)
 }
 
-/// The spec of one example: its preset, an ensemble and the beta = 1 variant.
-fn example_spec(preset: &str, runs: usize, seed: u64) -> Result<Spec, String> {
-    let body = json!({
-        "preset": preset,
-        "overrides": {
-            "ensemble": {"runs": runs, "seed": seed},
-            "compare": [{"name": BASELINE, "overrides": {"controller": {"beta": 1.0}}}]
-        }
-    });
+/// A checked spec: `preset` with the merge patch `overrides`, without the service's limit
+/// on ensemble members.
+fn prepare(preset: &str, overrides: &Value) -> Result<Spec, String> {
+    let body = json!({"preset": preset, "overrides": overrides});
     let limits = Limits {
         max_runs: usize::MAX,
         ..Limits::default()
@@ -130,76 +307,140 @@ fn example_spec(preset: &str, runs: usize, seed: u64) -> Result<Spec, String> {
         .map_err(|problems| format!("{preset}: {problems:?}"))
 }
 
-fn reproduce_example(
-    example: &Example,
-    args: &ReproduceArgs,
-    threads: usize,
-    figure_dir: &Path,
-) -> Result<(String, Finding), String> {
-    let spec = example_spec(example.preset, args.runs, args.seed)?;
+/// An ensemble of `runs` paired paths of both laws: `sim` overrides, the ensemble and the
+/// beta = 1 variant.
+fn paired_spec(preset: &str, sim: Value, runs: usize, seed: u64) -> Result<Spec, String> {
+    prepare(
+        preset,
+        &json!({
+            "sim": sim,
+            "ensemble": {"runs": runs, "seed": seed},
+            "compare": [{"name": BASELINE, "overrides": {"controller": {"beta": 1.0}}}]
+        }),
+    )
+}
+
+/// Runs an ensemble, telling stderr how far it is.
+fn run_study(spec: &Spec, threads: usize, what: &str) -> Statistics {
     let cancel = AtomicBool::new(false);
+    let runs = spec.member_count();
     let progress = |done: usize, _: &Statistics| {
-        eprint!("\rbackstep: {}: {done}/{} paths", example.preset, args.runs);
+        eprint!("\rbackstep: {what}: {done}/{runs} paths");
     };
-    let report = study::run(&spec, threads, &progress, &cancel);
+    let report = study::run(spec, threads, &progress, &cancel);
     eprintln!();
-    // The statistics are kept beside the report without the bands, which the figures show.
-    let mut statistics = report.statistics;
-    let bands = statistics.bands.take().unwrap_or_default();
-    let compared = Compared::of(&statistics)?;
+    report.statistics
+}
 
-    // The representative path: the member whose finite-time output index is the median.
-    let mut indexed: Vec<(f64, usize)> = (0..args.runs)
-        .map(|k| {
-            let member = member_spec(&spec, "base", k).expect("member");
-            (sim::simulate(&member, &mut ()).summary.output_index, k)
+/// Everything the report computes for one example.
+struct Results {
+    /// The sampled-data model as the presets run it, with its ensemble.
+    spec: Spec,
+    /// Its statistics (without bands) and its bands.
+    sampled: Statistics,
+    bands: std::collections::BTreeMap<String, study::Bands>,
+    /// The v1 model at dt = 1 ms.
+    v1: Statistics,
+    /// Convergence studies: the sampled-data model and the v1 model (on the first paths),
+    /// and the noise-free continuous-time limit.
+    sampled_convergence: PairedConvergence,
+    v1_convergence: PairedConvergence,
+    limit: PairedConvergence,
+    crossing: CrossingSweep,
+}
+
+impl Results {
+    fn compute(example: &Example, args: &ReproduceArgs, threads: usize) -> Result<Self, String> {
+        let preset = example.preset;
+        let spec = paired_spec(preset, json!({}), args.runs, args.seed)?;
+        let mut sampled = run_study(&spec, threads, &format!("{preset}: sampled-data model"));
+        let bands = sampled.bands.take().unwrap_or_default();
+        let v1_spec = paired_spec(
+            preset,
+            Model::V1.sim(V1_DT, spec.t_end),
+            args.runs,
+            args.seed,
+        )?;
+        let mut v1 = run_study(&v1_spec, threads, &format!("{preset}: v1 model"));
+        v1.bands = None;
+        let ensemble = json!({"runs": args.convergence_paths(), "seed": args.seed});
+        let sampled_convergence = PairedConvergence::run(
+            preset,
+            &json!({ "ensemble": ensemble }),
+            args.levels,
+            threads,
+            "sampled-data convergence",
+        )?;
+        // Euler–Maruyama with the continuous-time controller is the v1 loop bit for bit, and
+        // its levels share one Brownian path (SPEC 6.1): the v1 model at dt / 2^l.
+        let v1_convergence = PairedConvergence::run(
+            preset,
+            &json!({
+                "sim": {"scheme": "euler_maruyama", "dt": V1_DT, "control_dt": 0.0},
+                "ensemble": ensemble
+            }),
+            args.levels,
+            threads,
+            "v1 refinement",
+        )?;
+        let limit = PairedConvergence::run(
+            preset,
+            &json!({
+                "noise": {"intensity": 0.0},
+                "sim": {"scheme": "rk4", "dt": args.limit_dt, "control_dt": 0.0}
+            }),
+            args.limit_levels,
+            threads,
+            "continuous-time limit",
+        )?;
+        let crossing = CrossingSweep::run(example, args, V1_DT, threads)?;
+        Ok(Results {
+            spec,
+            sampled,
+            bands,
+            v1,
+            sampled_convergence,
+            v1_convergence,
+            limit,
+            crossing,
         })
-        .collect();
-    indexed.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (median_index, representative) = indexed[(indexed.len() - 1) / 2];
-    let record = |variant: &str| {
-        let member = member_spec(&spec, variant, representative).expect("member");
-        let mut recorder = Recorder::default();
-        let outcome = sim::simulate(&member, &mut recorder);
-        (outcome, recorder.columns)
-    };
-    let (base_outcome, base_columns) = record("base");
-    let (_, baseline_columns) = record(BASELINE);
-    let names = sim::column_names(spec.n);
+    }
 
-    let variant_bands = |variant: &str| {
-        bands
-            .get(variant)
-            .ok_or_else(|| format!("{}: no bands of `{variant}`", example.preset))
-    };
-    let written = draw_figures(
-        example,
-        &spec,
-        (variant_bands(sim::BASE)?, variant_bands(BASELINE)?),
-        statistics.runs,
-        &names,
-        &base_columns,
-        &baseline_columns,
-        representative,
-        figure_dir,
-    )?;
+    /// The verdicts on both indices in the three models.
+    fn verdicts(&self, example: &Example) -> Result<Verdicts, String> {
+        let sampled = Compared::of(&self.sampled)?;
+        let v1 = Compared::of(&self.v1)?;
+        let of = |index: Index| -> (Verdict, Verdict, Verdict) {
+            let paper = index.paper_difference(example);
+            let interval = |c: &Compared| c.metric(index.metric(), None)[2].and_then(|d| d.ci95);
+            let error = self.sampled_convergence.of_difference(index).error_at_dt();
+            let limit = self.limit.of_difference(index);
+            (
+                Verdict::of(paper, interval(&sampled), Some(error)),
+                Verdict::of(paper, interval(&v1), None),
+                Verdict::of(
+                    paper,
+                    Some([limit.limit, limit.limit]),
+                    Some(limit.error_of_limit()),
+                ),
+            )
+        };
+        let (output, effort) = (of(Index::Output), of(Index::Effort));
+        Ok(Verdicts {
+            sampled: [output.0, effort.0],
+            v1: [output.1, effort.1],
+            limit: [output.2, effort.2],
+        })
+    }
+}
 
-    let json_path = figure_dir.join(format!("{}-statistics.json", example.preset));
-    let json_text = serde_json::to_string_pretty(&statistics).expect("json") + "\n";
-    std::fs::write(&json_path, json_text).map_err(|e| format!("{}: {e}", json_path.display()))?;
-
-    let section = section(
-        example,
-        &spec,
-        &compared,
-        statistics.runs,
-        args,
-        representative,
-        median_index,
-        &base_outcome.summary,
-        &written,
-    );
-    Ok((section, finding(example, &compared, statistics.runs)))
+/// The verdicts on the paper's orderings of one example, by model, in the order of
+/// [`Index::BOTH`].
+struct Verdicts {
+    sampled: [Verdict; 2],
+    /// At the v1 model's own dt, without a discretisation error (it has no limit).
+    v1: [Verdict; 2],
+    limit: [Verdict; 2],
 }
 
 /// The statistics the report sets side by side: the finite-time law (`base`), the
@@ -253,6 +494,12 @@ struct Estimate {
     n: usize,
 }
 
+impl Estimate {
+    fn mean_or_nan(estimate: Option<Estimate>) -> f64 {
+        estimate.and_then(|e| e.mean).unwrap_or(f64::NAN)
+    }
+}
+
 impl From<&MetricSummary> for Estimate {
     fn from(summary: &MetricSummary) -> Estimate {
         Estimate {
@@ -273,263 +520,6 @@ impl From<&DifferenceSummary> for Estimate {
     }
 }
 
-/// One bullet of the findings, and the verdicts on the paper's orderings it states.
-struct Finding {
-    text: String,
-    verdicts: Vec<Verdict>,
-}
-
-/// One bullet of the findings: both indices against the paper's, and the orderings.
-fn finding(example: &Example, compared: &Compared, runs: usize) -> Finding {
-    let mut s = format!("- **{}** ({}):", example.title, example.table);
-    let mut verdicts = Vec::new();
-    for (label, metric, proposed, existing) in [
-        (
-            "Output index",
-            Metric::OutputIndex,
-            example.paper_proposed.0,
-            example.paper_existing.0,
-        ),
-        (
-            "Control effort index",
-            Metric::ControlEffortIndex,
-            example.paper_proposed.1,
-            example.paper_existing.1,
-        ),
-    ] {
-        let [ours, theirs, difference] = compared.metric(metric, None);
-        let mean = |e: Option<Estimate>| e.and_then(|e| e.mean).unwrap_or(f64::NAN);
-        let verdict = Verdict::of(proposed - existing, difference.and_then(|d| d.ci95));
-        verdicts.push(verdict);
-        let _ = write!(
-            s,
-            " {label} {} (finite-time) vs {} (beta = 1), paper {proposed:.4} vs {existing:.4}; \
-             paired difference {}: the paper's ordering {}.",
-            digits(mean(ours)),
-            digits(mean(theirs)),
-            with_interval(difference),
-            verdict.word()
-        );
-    }
-    let crossed = |v: &VariantStatistics| v.p_barrier_crossed.k;
-    let violated = |v: &VariantStatistics| v.p_state_violation.k;
-    let _ = writeln!(
-        s,
-        " Barrier crossings {} and {}, state violations {} and {} of {} paths.",
-        crossed(compared.base),
-        crossed(compared.baseline),
-        violated(compared.base),
-        violated(compared.baseline),
-        runs
-    );
-    Finding { text: s, verdicts }
-}
-
-/// A column of a recorded run by name.
-fn column<'a>(names: &[String], columns: &'a [Vec<f64>], name: &str) -> &'a [f64] {
-    let k = names.iter().position(|n| n == name).expect("column");
-    &columns[k]
-}
-
-#[allow(clippy::too_many_arguments)]
-fn draw_figures(
-    example: &Example,
-    spec: &Spec,
-    (base_bands, baseline_bands): (&Bands, &Bands),
-    runs: usize,
-    names: &[String],
-    base: &[Vec<f64>],
-    baseline: &[Vec<f64>],
-    representative: usize,
-    figure_dir: &Path,
-) -> Result<Vec<(String, String)>, String> {
-    let band_t = &base_bands.t;
-    let t = column(names, base, "t");
-    let t_baseline = column(names, baseline, "t");
-    // The 5-95% band of one quantity of the finite-time law (empty if there is none).
-    let band = |quantity: Option<&study::Band>, label: &str| Band {
-        label: format!("{label}: 5-95% of {runs} paths"),
-        t: band_t,
-        lo: quantity.map_or_else(Vec::new, |q| q.q05.clone()),
-        hi: quantity.map_or_else(Vec::new, |q| q.q95.clone()),
-        color: figures::FINITE_TIME,
-    };
-    // A recorded column of the finite-time run (`base`) or of the baseline's.
-    let line = |of_baseline: bool, name: &str, label: &str, color, dashed| {
-        let (t, columns) = if of_baseline {
-            (t_baseline, baseline)
-        } else {
-            (t, base)
-        };
-        Line {
-            label: label.to_string(),
-            t,
-            y: column(names, columns, name).to_vec(),
-            color,
-            dashed,
-        }
-    };
-    let path_note = format!("path {representative}");
-    let kb = &spec.controller.kb;
-    let kc = spec.kc.clone().unwrap_or_default();
-    let [fig_y, fig_z, fig_x, fig_theta, fig_u] = example.figures;
-    let prefix = example.preset;
-    let z1_base: Vec<f64> = column(names, base, "z1").to_vec();
-    let z1_baseline: Vec<f64> = column(names, baseline, "z1").to_vec();
-    let list = vec![
-        (
-            format!("{prefix}-y.svg"),
-            format!("Fig. {fig_y}: y and y_d"),
-            Figure {
-                title: format!("{}: y and y_d ({path_note}; cf. paper Fig. {fig_y})", prefix),
-                y_label: "y = x1".into(),
-                bands: vec![band(base_bands.x.first(), "y, finite-time")],
-                lines: vec![
-                    line(false, "yd", "y_d", figures::REFERENCE, true),
-                    line(false, "x1", "y, finite-time law", figures::FINITE_TIME, false),
-                    line(true, "x1", "y, beta = 1", figures::BASELINE, false),
-                ],
-                bounds: vec![],
-                legend: SeriesLabelPosition::UpperRight,
-            },
-        ),
-        (
-            format!("{prefix}-z1.svg"),
-            format!("Fig. {fig_z}: tracking error z1"),
-            Figure {
-                title: format!("{prefix}: tracking error z1 = y - y_d ({path_note}; cf. Fig. {fig_z})"),
-                y_label: "z1".into(),
-                bands: vec![band(Some(&base_bands.e), "z1, finite-time")],
-                lines: vec![
-                    Line {
-                        label: "z1, finite-time law".into(),
-                        t,
-                        y: z1_base,
-                        color: figures::FINITE_TIME,
-                        dashed: false,
-                    },
-                    Line {
-                        label: "z1, beta = 1".into(),
-                        t: t_baseline,
-                        y: z1_baseline,
-                        color: figures::BASELINE,
-                        dashed: false,
-                    },
-                ],
-                bounds: vec![Bound {
-                    label: format!("+/- kb1 = {}", kb[0]),
-                    value: kb[0],
-                    color: figures::BOUND,
-                }],
-                legend: SeriesLabelPosition::UpperRight,
-            },
-        ),
-        (
-            format!("{prefix}-x2.svg"),
-            format!("Fig. {fig_x}: state x2"),
-            Figure {
-                title: format!("{prefix}: state x2 ({path_note}; cf. Fig. {fig_x})"),
-                y_label: "x2".into(),
-                bands: vec![band(base_bands.x.get(1), "x2, finite-time")],
-                lines: vec![
-                    line(false, "x2", "x2, finite-time law", figures::FINITE_TIME, false),
-                    line(true, "x2", "x2, beta = 1", figures::BASELINE, false),
-                ],
-                bounds: kc
-                    .get(1)
-                    .map(|&value| Bound {
-                        label: format!("+/- kc2 = {value}"),
-                        value,
-                        color: figures::BOUND,
-                    })
-                    .into_iter()
-                    .collect(),
-                legend: SeriesLabelPosition::UpperRight,
-            },
-        ),
-        (
-            format!("{prefix}-theta.svg"),
-            format!("Fig. {fig_theta}: adaptive parameters"),
-            Figure {
-                title: format!("{prefix}: adaptive parameters theta1, theta2 ({path_note}; cf. Fig. {fig_theta})"),
-                y_label: "theta".into(),
-                bands: vec![],
-                lines: vec![
-                    line(false, "theta1", "theta1, finite-time law", figures::FINITE_TIME, false),
-                    line(false, "theta2", "theta2, finite-time law", figures::SECOND, false),
-                    line(true, "theta1", "theta1, beta = 1", figures::BASELINE, true),
-                    line(true, "theta2", "theta2, beta = 1", figures::BOUND, true),
-                ],
-                bounds: vec![],
-                legend: SeriesLabelPosition::UpperLeft,
-            },
-        ),
-        (
-            format!("{prefix}-vu.svg"),
-            format!("Fig. {fig_u}: control v and plant input u"),
-            Figure {
-                title: format!("{prefix}: controller output v and plant input u ({path_note}; cf. Fig. {fig_u})"),
-                y_label: "v, u".into(),
-                bands: vec![band(Some(&base_bands.u), "u, finite-time")],
-                lines: vec![
-                    line(false, "v", "v, finite-time law", figures::SECOND, false),
-                    line(false, "u", "u, finite-time law", figures::FINITE_TIME, false),
-                ],
-                bounds: vec![],
-                legend: SeriesLabelPosition::UpperRight,
-            },
-        ),
-        (
-            format!("{prefix}-error-bands.svg"),
-            "Ensemble bands of y - y_d, both laws".into(),
-            Figure {
-                title: format!("{prefix}: y - y_d over {runs} paired paths, median and 5-95% band"),
-                y_label: "y - y_d".into(),
-                bands: vec![
-                    Band {
-                        label: "finite-time law, 5-95%".into(),
-                        t: band_t,
-                        lo: base_bands.e.q05.clone(),
-                        hi: base_bands.e.q95.clone(),
-                        color: figures::FINITE_TIME,
-                    },
-                    Band {
-                        label: "beta = 1, 5-95%".into(),
-                        t: band_t,
-                        lo: baseline_bands.e.q05.clone(),
-                        hi: baseline_bands.e.q95.clone(),
-                        color: figures::BASELINE,
-                    },
-                ],
-                lines: vec![
-                    Line {
-                        label: "finite-time law, median".into(),
-                        t: band_t,
-                        y: base_bands.e.q50.clone(),
-                        color: figures::FINITE_TIME,
-                        dashed: false,
-                    },
-                    Line {
-                        label: "beta = 1, median".into(),
-                        t: band_t,
-                        y: baseline_bands.e.q50.clone(),
-                        color: figures::BASELINE,
-                        dashed: false,
-                    },
-                ],
-                bounds: vec![],
-                legend: SeriesLabelPosition::UpperRight,
-            },
-        ),
-    ];
-    let mut written = Vec::new();
-    for (file, caption, figure) in list {
-        figures::draw(&figure_dir.join(&file), &figure)?;
-        written.push((file, caption));
-    }
-    Ok(written)
-}
-
 /// "mean [lo, hi]" of a statistic with a sensible number of digits.
 fn with_interval(estimate: Option<Estimate>) -> String {
     match estimate.map(|e| (e.mean, e.ci95)) {
@@ -539,6 +529,24 @@ fn with_interval(estimate: Option<Estimate>) -> String {
         Some((Some(mean), None)) => digits(mean),
         _ => "n/a".into(),
     }
+}
+
+/// "mean [lo, hi] ± error", with a note when the discretisation error is larger than the
+/// interval's half-width (the interval then understates how well the value is known).
+fn with_error(estimate: Option<Estimate>, error: f64) -> String {
+    let half_width = estimate
+        .and_then(|e| e.ci95)
+        .map_or(f64::NAN, |[lo, hi]| (hi - lo) / 2.0);
+    let note = if error > half_width {
+        " (error > interval)"
+    } else {
+        ""
+    };
+    format!(
+        "{} ± {}{note}",
+        with_interval(estimate),
+        significant(error, 2)
+    )
 }
 
 /// "mean [lo, hi] (n = N)"; "n/a" for a statistic the study does not have.
@@ -560,6 +568,35 @@ fn digits(value: f64) -> String {
     }
 }
 
+/// `value` with `figures` significant digits (no exponent; at most 12 decimals).
+fn significant(value: f64, figures: i32) -> String {
+    if value == 0.0 || !value.is_finite() {
+        return format!("{value}");
+    }
+    let exponent = value.abs().log10().floor() as i32;
+    let decimals = (figures - 1 - exponent).clamp(0, 12) as usize;
+    format!("{value:.decimals$}")
+}
+
+/// A step in seconds as milliseconds, without trailing zeros ("1", "0.125").
+fn ms(seconds: f64) -> String {
+    format!("{}", (seconds * 1e9).round() / 1e6)
+}
+
+/// "1 halving", "3 halvings".
+fn halvings(levels: u32) -> String {
+    if levels == 1 {
+        "1 halving".into()
+    } else {
+        format!("{levels} halvings")
+    }
+}
+
+/// A relative error as a percentage with two significant digits.
+fn percent(relative: f64) -> String {
+    format!("{} %", significant(relative * 100.0, 2))
+}
+
 fn probability(proportion: &Proportion) -> String {
     match (proportion.p, proportion.ci95) {
         (Some(p), Some([lo, hi])) => format!(
@@ -570,319 +607,97 @@ fn probability(proportion: &Proportion) -> String {
     }
 }
 
-/// Whether the paper's ordering of the two methods (the sign of proposed - existing) holds
-/// for the 95% interval of a paired difference.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Verdict {
-    /// The interval excludes 0 on the paper's side.
-    Holds,
-    /// The interval contains 0.
-    NotResolved,
-    /// The interval excludes 0 on the other side.
-    Reversed,
-    /// There is no interval (fewer than two paths).
-    NotAvailable,
-}
-
-impl Verdict {
-    fn of(paper_difference: f64, ci95: Option<[f64; 2]>) -> Verdict {
-        let Some([lo, hi]) = ci95 else {
-            return Verdict::NotAvailable;
-        };
-        if (paper_difference < 0.0 && hi < 0.0) || (paper_difference > 0.0 && lo > 0.0) {
-            Verdict::Holds
-        } else if lo <= 0.0 && hi >= 0.0 {
-            Verdict::NotResolved
-        } else {
-            Verdict::Reversed
-        }
-    }
-
-    /// The verdict in a word or two, as the findings state it.
-    fn word(self) -> &'static str {
-        match self {
-            Verdict::Holds => "holds",
-            Verdict::NotResolved => "not resolved",
-            Verdict::Reversed => "reversed",
-            Verdict::NotAvailable => "n/a",
-        }
-    }
-
-    /// The verdict with its reason, as a table cell.
-    fn cell(self, paper_difference: f64) -> String {
-        let paper = if paper_difference < 0.0 { "<" } else { ">" };
-        let reason = match self {
-            Verdict::Holds => "the paired interval excludes 0",
-            Verdict::NotResolved => "the paired interval contains 0",
-            Verdict::Reversed => "the paired interval excludes 0 on the other side",
-            Verdict::NotAvailable => return self.word().into(),
-        };
-        format!(
-            "**{}** (paper: proposed {paper} existing; {reason})",
-            self.word()
-        )
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn section(
+/// Runs the representative paths, draws the figures, keeps the statistics beside the
+/// report and writes the example's section.
+fn write_example(
     example: &Example,
-    spec: &Spec,
-    compared: &Compared,
-    runs: usize,
+    results: &Results,
     args: &ReproduceArgs,
-    representative: usize,
-    median_index: f64,
-    representative_summary: &sim::Summary,
-    figures: &[(String, String)],
-) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "## {}\n", example.title);
-    let _ = writeln!(
-        s,
-        "Preset `{}` (t_end = {} s, dt = {} s, samples every {} s, x(0) = {:?}, noise intensity {}), \
-         {} paired paths, ensemble seed {}. Each cell is the mean over the paths with its 95% \
-         Student-t interval; the paired difference is finite-time minus beta = 1 on the same \
-         Brownian path, member by member.\n",
-        example.preset,
-        spec.t_end,
-        spec.dt,
-        spec.sample_dt,
-        spec.x0,
-        spec.intensity,
-        runs,
-        args.seed
-    );
-    let _ = writeln!(
-        s,
-        "| Index | Paper, proposed | Paper, existing [48] | Finite-time law (beta = 118/121) | Baseline (beta = 1) | Paired difference | Paper's ordering |"
-    );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|");
-    for (label, metric, proposed, existing) in [
-        (
-            "Output Index, eq. (87)",
-            Metric::OutputIndex,
-            example.paper_proposed.0,
-            example.paper_existing.0,
-        ),
-        (
-            "Control Effort Index, eq. (88)",
-            Metric::ControlEffortIndex,
-            example.paper_proposed.1,
-            example.paper_existing.1,
-        ),
-    ] {
-        let [base, baseline, difference] = compared.metric(metric, None);
-        let paper_difference = proposed - existing;
-        let verdict = Verdict::of(paper_difference, difference.and_then(|d| d.ci95));
-        let _ = writeln!(
-            s,
-            "| {label} | {proposed:.4} | {existing:.4} | {} | {} | {} | {} |",
-            with_interval(base),
-            with_interval(baseline),
-            with_interval(difference),
-            verdict.cell(paper_difference),
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\n{} of the paper, for comparison with the two middle columns.\n",
-        example.table
-    );
+    figure_dir: &Path,
+) -> Result<String, String> {
+    let spec = &results.spec;
+    // The representative path: the member whose finite-time output index is the median.
+    let mut indexed: Vec<(f64, usize)> = (0..args.runs)
+        .map(|k| {
+            let member = member_spec(spec, sim::BASE, k).expect("member");
+            (sim::simulate(&member, &mut ()).summary.output_index, k)
+        })
+        .collect();
+    indexed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (median_index, representative) = indexed[(indexed.len() - 1) / 2];
+    let record = |variant: &str| {
+        let member = member_spec(spec, variant, representative).expect("member");
+        let mut recorder = Recorder::default();
+        let outcome = sim::simulate(&member, &mut recorder);
+        (outcome, recorder.columns)
+    };
+    let (base_outcome, base_columns) = record(sim::BASE);
+    let (_, baseline_columns) = record(BASELINE);
+    let names = sim::column_names(spec.n);
+    let variant_bands = |variant: &str| {
+        results
+            .bands
+            .get(variant)
+            .ok_or_else(|| format!("{}: no bands of `{variant}`", example.preset))
+    };
+    let written = paper_figures::draw_figures(
+        example,
+        spec,
+        (variant_bands(sim::BASE)?, variant_bands(BASELINE)?),
+        results.sampled.runs,
+        &names,
+        &base_columns,
+        &baseline_columns,
+        representative,
+        figure_dir,
+    )?;
+    let crossing_figure = format!("{}-crossing.svg", example.preset);
+    results
+        .crossing
+        .draw(example, &figure_dir.join(&crossing_figure))?;
 
-    let _ = writeln!(s, "Probabilities over the paths (95% Wilson intervals):\n");
-    let _ = writeln!(s, "| | Finite-time law | Baseline (beta = 1) |");
-    let _ = writeln!(s, "|---|---:|---:|");
-    type Event = fn(&VariantStatistics) -> &Proportion;
-    let events: [(&str, Event); 4] = [
-        ("Barrier crossed (run ended, \\|z_i\\| >= kb_i)", |v| {
-            &v.p_barrier_crossed
+    write_json(
+        figure_dir,
+        format!("{}-statistics.json", example.preset),
+        &results.sampled,
+    )?;
+    write_json(
+        figure_dir,
+        format!("{}-v1-statistics.json", example.preset),
+        &results.v1,
+    )?;
+    write_json(
+        figure_dir,
+        format!("{}-studies.json", example.preset),
+        &json!({
+            "sampled_data_convergence": results.sampled_convergence.to_json(),
+            "v1_refinement": results.v1_convergence.to_json(),
+            "continuous_limit": results.limit.to_json(),
+            "crossing": results.crossing.to_json(),
         }),
-        (
-            "State violation (some \\|x_i\\| >= kc_i at some step)",
-            |v| &v.p_state_violation,
-        ),
-        ("Diverged", |v| &v.p_diverged),
-        ("Completed to t_end", |v| &v.p_completed),
-    ];
-    for (label, event) in events {
-        let _ = writeln!(
-            s,
-            "| {label} | {} | {} |",
-            probability(event(compared.base)),
-            probability(event(compared.baseline))
-        );
-    }
-    let _ = writeln!(s, "\nOther metrics of SPEC 2.6 (mean [95% interval]; over the paths where the metric exists, n):\n");
-    let _ = writeln!(
-        s,
-        "| Metric | Finite-time law | Baseline (beta = 1) | Paired difference |"
-    );
-    let _ = writeln!(s, "|---|---:|---:|---:|");
-    for (label, metric) in [
-        ("IAE [s]", Metric::Iae),
-        ("Settling time, \\|z1\\| < 0.05 [s]", Metric::SettlingTime),
-        (
-            "Time outside the constraints [s]",
-            Metric::StateViolationDuration,
-        ),
-        ("First state violation [s]", Metric::StateViolationTime),
-        ("End time [s]", Metric::EndTime),
-    ] {
-        let [base, baseline, difference] = compared.metric(metric, None);
-        let _ = writeln!(
-            s,
-            "| {label} | {} | {} | {} |",
-            with_n(base),
-            with_n(baseline),
-            with_n(difference)
-        );
-    }
-    for (label, metric) in [
-        ("max \\|x{}\\|", Metric::MaxAbsX),
-        ("max \\|z{}\\|", Metric::MaxAbsZ),
-        (
-            "min barrier margin kb{0} - \\|z{0}\\|",
-            Metric::MinBarrierMargin,
-        ),
-    ] {
-        for i in 0..spec.n {
-            let label = label
-                .replace("{}", &(i + 1).to_string())
-                .replace("{0}", &(i + 1).to_string());
-            let [base, baseline, difference] = compared.metric(metric, Some(i));
-            let _ = writeln!(
-                s,
-                "| {label} | {} | {} | {} |",
-                with_n(base),
-                with_n(baseline),
-                with_n(difference)
-            );
-        }
-    }
-    let kc = spec.kc.clone().unwrap_or_default();
-    let _ = writeln!(
-        s,
-        "\nConstraints: kc = {:?}, barriers kb = {:?}. The representative path is member {representative} \
-         (noise seed {}), the one whose finite-time output index ({}) is the median over the paths; \
-         on it the finite-time law has control effort index {} and ended as `{}`.\n",
-        kc,
-        spec.controller.kb,
-        sim::member_seed(args.seed, representative as u64),
-        digits(median_index),
-        digits(representative_summary.control_effort_index),
-        representative_summary
-            .ended_at
-            .as_ref()
-            .map_or("completed", |e| e.reason.as_str()),
-    );
-    for (file, caption) in figures {
-        let _ = writeln!(s, "**{caption}.**\n\n![{caption}](figures/{file})\n");
-    }
-    s
+    )?;
+
+    let verdicts = results.verdicts(example)?;
+    let mut s = format!("## {}\n\n", example.title);
+    s.push_str(&document::sampled_section(
+        example,
+        results,
+        &verdicts,
+        args,
+        (representative, median_index),
+        &base_outcome.summary,
+        &written,
+    )?);
+    s.push_str(&document::convergence_section(results, args));
+    s.push_str(&document::v1_section(example, results, &verdicts, args)?);
+    s.push_str(&document::limit_section(example, results, &verdicts, args));
+    s.push_str(&document::crossing_section(results, &crossing_figure));
+    Ok(s)
 }
 
-fn document(args: &ReproduceArgs, findings: &str, verdicts: &[Verdict], sections: &str) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "# Reproduction of the paper's Tables 1 and 2 and Figures 2-11\n\n\
-         Generated by `backstep reproduce --runs {} --seed {}`; running it again rewrites this file, \
-         the figures and the statistics files under `figures/` identically (the numbers do not \
-         depend on the number of threads). Do not edit by hand.\n\n\
-         The paper reports one realisation of each example and compares the proposed finite-time \
-         law with the method of [48] in Tables 1 and 2. Its systems are stochastic, so a single \
-         run says little; here every comparison is over {} paired Brownian paths: member k of \
-         both laws uses the noise seed derived from the ensemble seed and k (SPEC 5.5), so the \
-         difference between the laws is measured path by path. The method of [48] is not given in \
-         the paper; the baseline is the same law with beta = 1, which removes the finite-time power \
-         (SPEC 2.4).\n",
-        args.runs, args.seed, args.runs
-    );
-    s.push_str("## Findings\n\n");
-    s.push_str(findings);
-    // A verdict that could not be reached does not count against the paper.
-    let all_hold = !verdicts
-        .iter()
-        .any(|v| matches!(v, Verdict::NotResolved | Verdict::Reversed));
-    s.push_str(if all_hold {
-        "\nBoth of the paper's orderings hold in both examples"
-    } else {
-        "\nNot every ordering of the paper holds (see above)"
-    });
-    s.push_str(
-        ": the finite-time law tracks better and spends more control effort than beta = 1. \
-         The magnitudes are not the paper's. With the interpretations \
-         below (x(0) = (0, 0) instead of the infeasible printed (0.5, 0.5), reduced noise in \
-         Example 1, assumed robot parameters in Example 2) both indices are larger than the \
-         paper's, the control effort several times so; the paper's numbers come from one \
-         realisation under conditions it does not fully state.\n\n",
-    );
-    s.push_str(INTERPRETATIONS);
-    s.push('\n');
-    s.push_str(sections);
-    s.push_str(STATISTICS_NOTES);
-    s
+/// Writes `value` as pretty JSON to `name` in `dir`.
+fn write_json(dir: &Path, name: String, value: &impl serde::Serialize) -> Result<(), String> {
+    let path = dir.join(name);
+    let text = serde_json::to_string_pretty(value).expect("json") + "\n";
+    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
 }
-
-const INTERPRETATIONS: &str = "## The interpretations these numbers depend on
-
-Every choice below changes the numbers; each is SPEC section 4 (or 2) as implemented.
-
-1. **Hysteresis (SPEC 4.1).** Eq. (6) is taken with the |dv/dt| factor of Su et al. (2000):
-   d rho/dt = alpha |dv/dt| (c v - rho) + B1 dv/dt, updated exactly for v moving linearly over a
-   step; rho(0) = 0 and v_prev = 0 just before t = 0. Before the fault onset (t < 10 s) u = v, as
-   eq. (83)/(91) print; from t = 10 s, u = (0.2 + 0.8 exp(-0.2 t)) rho(v) + cos(x1)^2 x2.
-2. **Network inputs (SPEC 4.2).** Z_1 = (x1, y_d) and Z_2 = (x1, x2, theta1), which match the
-   printed node counts 49 = 7^2 and 343 = 7^3 (the printed Z_1 has three entries).
-3. **Initial state (SPEC 4.3).** The printed x(0) = (0.5, 0.5) puts z_2(0) = 4.12 outside
-   kb_2 = 1.74, where the barrier function is undefined; both examples start at x(0) = (0, 0),
-   theta(0) = 0. The paper's transient from (0.5, 0.5) is therefore not reproduced.
-4. **Noise (SPEC 4.4, 2.1).** One scalar Brownian motion w drives both channels, with increments
-   of variance dt (true Euler-Maruyama). Example 1 runs at noise intensity 0.1: at intensity 1 the
-   diffusion of eq. (82) drives z_2 across its barrier within about a second on most paths.
-   Example 2 runs at intensity 1; its diffusion already carries the factor 0.1 of eq. (90).
-5. **Robot parameters (SPEC 4.5, 2.1).** Eq. (89)/(90) give no values and differ from each other;
-   the plant is f2 = (u - d x2 - m g l cos(x1)) / I with I = (4/3) m l^2, m = 1 kg, l = 0.25 m,
-   g = 9.8 m/s^2, d = 0, and diffusion (0.1 sin(x1^2), 0.1 x2 cos(x1)). Table 2's magnitudes are
-   therefore not expected to match; the ordering is what is tested.
-6. **Metrics (SPEC 4.6, 2.6).** Output Index = sum over samples of (y - y_d)^2 and Control Effort
-   Index = sum of u^2, over every sample at 0.01 s from t = 0 to t = 50 s inclusive (5001
-   samples), not integrals. The state is stepped at dt = 0.001 s with the controller held over
-   each step (zero-order hold).
-7. **Baseline (SPEC 2.4).** [48] is not specified; the baseline is the same controller, networks
-   and adaptive laws with beta = 1.
-8. **Constraints.** kc = (1.5, 2) for Example 1 and (1.5, 1.5) for Example 2 as printed, with the
-   paper's kb = (1.1, 1.74). A state violation is recorded and the run goes on
-   (`on_state_violation = record`); the paper's kb1 = 1.1 exceeds kc1 - max|y_d| (a warning of
-   SPEC 2.7), so the theory does not by itself guarantee |x1| < kc1.
-";
-
-const STATISTICS_NOTES: &str = "## How the statistics are computed
-
-- Mean and 95% Student-t interval over the paths; the paired difference is the same over the
-  per-path differences (finite-time minus beta = 1), so a common-noise effect cancels.
-- Probabilities carry 95% Wilson score intervals.
-- A path that ends early (barrier crossed or diverged) is counted, not dropped: its metrics are
-  the sums over the samples it has, its end time is recorded, and it counts in the probabilities.
-  Settling time and first violation exist only on the paths that settle or violate (n says how many).
-- The bands are per-sample 5%, 50% and 95% quantiles (linear between order statistics) over the
-  paths still running at that sample, on a grid of at most 1001 of the samples.
-- The full statistics (without bands) are in `figures/example1-statistics.json` and
-  `figures/example2-statistics.json`.
-
-## Speed
-
-A 1,000-member `example1` ensemble (50 s at dt = 0.001 s, 50,001 steps per member, no
-comparison) is timed with the release build; `BACKSTEP_THREADS` sets the worker threads:
-
-    cargo build --release
-    time BACKSTEP_THREADS=1 target/release/backstep simulate --preset example1 --set ensemble='{\"runs\":1000,\"seed\":7}' > /dev/null
-    time BACKSTEP_THREADS=2 target/release/backstep simulate --preset example1 --set ensemble='{\"runs\":1000,\"seed\":7}' > /dev/null
-
-Measured on the project's 2-core development machine (Intel Xeon, 2 vCPUs): the 1,000
-members take 14.1 s of CPU on 1 or 2 threads, so they scale linearly (peak memory 26 MB).
-With nothing else running that is 14.5 s on 1 thread and 7.3 s on 2. With other compiler jobs
-on both cores (load average 7.4-7.9) the 2-thread run took 30.4 s for 14.05 s of CPU. The
-statistics are byte-for-byte the same for 1 and 2 threads (only `wall_ms` differs).
-";

@@ -323,12 +323,18 @@ fn simulate_prints_ensemble_statistics_and_bands() {
     assert_eq!(lines.count(), 101, "one row per sample of a 1 s run");
 }
 
+/// A small `reproduce` writes every section of the report: the converged sampled-data
+/// model with the discretisation error beside its indices, the v1 model, the continuous
+/// limit and the crossing-probability table, with typed verdicts, and every figure.
 #[test]
 fn reproduce_writes_the_report_and_its_figures() {
     let out = tempfile::tempdir().unwrap();
     let output = std::process::Command::new(env!("CARGO_BIN_EXE_backstep"))
         .args(["reproduce", "--runs", "3", "--threads", "2", "--out"])
         .arg(out.path())
+        .args(["--convergence-runs", "2", "--levels", "2"])
+        .args(["--limit-dt", "0.002", "--limit-levels", "2"])
+        .args(["--crossing-runs", "3", "--crossing-horizon", "1"])
         .output()
         .unwrap();
     assert!(output.status.success(), "{output:?}");
@@ -336,13 +342,83 @@ fn reproduce_writes_the_report_and_its_figures() {
     for text in [
         "| Output Index, eq. (87) | 7.7010 | 8.1984 |",
         "| Control Effort Index, eq. (88) | 3045.0747 | 2630.9075 |",
+        "## Findings",
+        "What the numbers support:",
         "## The interpretations these numbers depend on",
         "figures/example2-z1.svg",
+        "figures/example1-crossing.svg",
+        "--convergence-runs 2 --levels 2",
     ] {
         assert!(report.contains(text), "{text} missing");
     }
+    // Each example has its five sections, in order.
+    for example in ["## Example 1:", "## Example 2:"] {
+        let at = report.find(example).unwrap_or_else(|| panic!("{example}"));
+        let rest = &report[at..];
+        let mut from = 0;
+        for heading in [
+            "### 1. The converged sampled-data model",
+            "### 2. Discretisation error of the sampled-data model",
+            "### 3. The v1 discrete model",
+            "### 4. The continuous-time deterministic limit",
+            "### 5. Barrier crossings against noise intensity",
+        ] {
+            let found = rest[from..]
+                .find(heading)
+                .unwrap_or_else(|| panic!("{example}: {heading} missing or out of order"));
+            from += found + heading.len();
+        }
+    }
+    // The converged model's cells carry an interval and a discretisation error; the
+    // convergence tables the levels, the limits, the orders and the errors at dt.
+    let row = report
+        .lines()
+        .find(|l| l.starts_with("| Output Index, eq. (87) | 7.7010"))
+        .unwrap();
+    assert!(row.contains(" [") && row.contains(" ± "), "{row}");
+    for text in [
+        "| dt [ms] | Output, finite-time | Output, beta = 1 | Output, difference",
+        "| limit dt -> 0 |",
+        "| observed order |",
+        "| error at dt = 1 ms |",
+        "| error at dt = 2 ms |",
+        "`sim.control_dt = sim.dt = 0.001`",
+        "Paper's ordering, at this dt only",
+    ] {
+        assert!(report.contains(text), "{text} missing");
+    }
+    // The crossing tables: one row per intensity, four Wilson cells and two step verdicts.
+    let lines: Vec<&str> = report.lines().collect();
+    let headers: Vec<usize> = (0..lines.len())
+        .filter(|&k| lines[k].starts_with("| Noise intensity |"))
+        .collect();
+    assert_eq!(headers.len(), 2, "one crossing table per example");
+    for &k in &headers {
+        for column in [
+            "v1, dt = 1 ms",
+            "v1, dt = 0.125 ms",
+            "sampled-data, dt = 1 ms",
+            "sampled-data, dt = 0.125 ms",
+        ] {
+            assert!(lines[k].contains(column), "{}", lines[k]);
+        }
+        let rows: Vec<&str> = lines[k + 2..]
+            .iter()
+            .take_while(|l| l.starts_with('|'))
+            .copied()
+            .collect();
+        assert_eq!(rows.len(), 5, "{rows:?}");
+        for row in rows {
+            assert_eq!(row.matches("/3)").count(), 4, "{row}");
+        }
+    }
+    // Every verdict is one of the typed words, and each ordering row has one.
+    let verdicts = report.matches("**holds**").count()
+        + report.matches("**not resolved**").count()
+        + report.matches("**reversed**").count();
+    assert!(verdicts >= 2 * 2 * 3, "{verdicts} verdicts");
     for example in ["example1", "example2"] {
-        for figure in ["y", "z1", "x2", "theta", "vu", "error-bands"] {
+        for figure in ["y", "z1", "x2", "theta", "vu", "error-bands", "crossing"] {
             let path = out.path().join(format!("figures/{example}-{figure}.svg"));
             let svg = std::fs::read_to_string(&path).unwrap();
             assert!(
@@ -350,15 +426,28 @@ fn reproduce_writes_the_report_and_its_figures() {
                 "{path:?}"
             );
         }
-        let statistics: Value = serde_json::from_str(
-            &std::fs::read_to_string(
-                out.path()
-                    .join(format!("figures/{example}-statistics.json")),
-            )
-            .unwrap(),
-        )
-        .unwrap();
+        let read = |name: &str| -> Value {
+            let path = out.path().join(format!("figures/{example}-{name}.json"));
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+        };
+        let statistics = read("statistics");
         assert_eq!(statistics["runs"], json!(3));
         assert_eq!(statistics["differences"][0]["b"], "beta1");
+        assert_eq!(read("v1-statistics")["runs"], json!(3));
+        let studies = read("studies");
+        for study in [
+            "sampled_data_convergence",
+            "v1_refinement",
+            "continuous_limit",
+        ] {
+            for law in ["finite_time", "beta1"] {
+                assert_eq!(
+                    studies[study][law]["levels"].as_array().unwrap().len(),
+                    3,
+                    "{study} {law}"
+                );
+            }
+        }
+        assert_eq!(studies["crossing"]["rows"].as_array().unwrap().len(), 5);
     }
 }

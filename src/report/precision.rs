@@ -1,0 +1,237 @@
+//! The discretisation error of the report's numbers: convergence studies (SPEC 6.3) of the
+//! finite-time law and of beta = 1 on the same members and Brownian paths, reduced for each
+//! index and for their paired difference to an observed order, a limit and the error of the
+//! spec's own dt.
+//!
+//! What the report decides here:
+//! - The difference of the two laws is followed level by level (finite-time minus beta = 1
+//!   of the level means, which are over the same members), and extrapolated like an index,
+//!   so its error is that of the difference itself, not a sum of the two laws' errors.
+//! - Richardson extrapolation with the observed order of the three finest levels
+//!   ([`extrapolate`]). The error at dt is |M(dt) - limit|; the uncertainty of the limit is
+//!   |M(finest) - limit|. When no order can be observed (two levels, or changes that do not
+//!   shrink), the finest value stands in for the limit and both errors add the last change
+//!   |M(finest) - M(next finest)|, so that they are not zero by construction.
+
+use std::sync::atomic::AtomicBool;
+
+use serde_json::Value;
+
+use super::{ms, percent, prepare, significant, Index};
+use crate::study::convergence::{extrapolate, run_convergence, Convergence, Extrapolation};
+
+/// One quantity followed over the levels of a study: its values, its observed order and
+/// limit, and the errors that follow from them.
+#[derive(Debug, Clone)]
+pub struct Discretisation {
+    /// The value at dt, dt/2, ... (level 0 first).
+    pub values: Vec<f64>,
+    pub order: Option<f64>,
+    pub limit: f64,
+    pub how: Extrapolation,
+}
+
+impl Discretisation {
+    pub fn of(values: Vec<f64>) -> Discretisation {
+        let (order, limit, how) = extrapolate(&values);
+        Discretisation {
+            values,
+            order,
+            limit,
+            how,
+        }
+    }
+
+    /// The change from the next finest level to the finest, added to the errors when the
+    /// finest value stands in for the limit.
+    fn fallback(&self) -> f64 {
+        match (self.how, self.values.as_slice()) {
+            (Extrapolation::Finest, [.., previous, finest]) => (finest - previous).abs(),
+            _ => 0.0,
+        }
+    }
+
+    /// The absolute discretisation error of the value at the spec's dt (level 0).
+    pub fn error_at_dt(&self) -> f64 {
+        (self.values[0] - self.limit).abs() + self.fallback()
+    }
+
+    /// The same relative to the value at dt.
+    pub fn relative_error_at_dt(&self) -> f64 {
+        self.error_at_dt() / self.values[0].abs()
+    }
+
+    /// The uncertainty the report gives the limit itself.
+    pub fn error_of_limit(&self) -> f64 {
+        (self.values[self.values.len() - 1] - self.limit).abs() + self.fallback()
+    }
+
+    /// "order 1.64, Richardson" or "no order observed, finest level".
+    pub fn method(&self) -> String {
+        match (self.how, self.order) {
+            (Extrapolation::Richardson, Some(order)) => {
+                format!("observed order {order:.2}, Richardson")
+            }
+            _ => "no order observed: finest level plus its last change".into(),
+        }
+    }
+}
+
+/// Convergence studies of both laws on the same members (SPEC 6.3).
+#[derive(Debug, Clone)]
+pub struct PairedConvergence {
+    pub base: Convergence,
+    pub baseline: Convergence,
+}
+
+impl PairedConvergence {
+    /// Runs the study of `preset` with `overrides` (which may hold an ensemble, never a
+    /// comparison) for the finite-time law and for beta = 1, over `levels` halvings of dt.
+    pub fn run(
+        preset: &str,
+        overrides: &Value,
+        levels: u32,
+        threads: usize,
+        what: &str,
+    ) -> Result<PairedConvergence, String> {
+        let mut baseline_overrides = overrides.clone();
+        baseline_overrides["controller"] = serde_json::json!({"beta": 1.0});
+        let study = |overrides: &Value, law: &str| -> Result<Convergence, String> {
+            let spec = prepare(preset, overrides)?;
+            let cancel = AtomicBool::new(false);
+            let progress = |done: usize, total: usize| {
+                eprint!("\rbackstep: {preset}: {what}, {law}: {done}/{total} runs");
+            };
+            let report = run_convergence(&spec, levels, threads, &cancel, &progress);
+            eprintln!();
+            report
+                .convergence
+                .ok_or_else(|| format!("{preset}: {what}: the study did not complete"))
+        };
+        Ok(PairedConvergence {
+            base: study(overrides, "finite-time law")?,
+            baseline: study(&baseline_overrides, "beta = 1")?,
+        })
+    }
+
+    /// The step sizes, level 0 first.
+    pub fn dts(&self) -> Vec<f64> {
+        self.base.levels.iter().map(|l| l.dt).collect()
+    }
+
+    /// The members every level ran.
+    pub fn members(&self) -> usize {
+        self.base.members
+    }
+
+    fn values(study: &Convergence, index: Index) -> Vec<f64> {
+        study
+            .levels
+            .iter()
+            .map(|l| l.metrics[index.key()])
+            .collect()
+    }
+
+    /// An index of the finite-time law over the levels.
+    pub fn of_base(&self, index: Index) -> Discretisation {
+        Discretisation::of(Self::values(&self.base, index))
+    }
+
+    /// An index of beta = 1 over the levels.
+    pub fn of_baseline(&self, index: Index) -> Discretisation {
+        Discretisation::of(Self::values(&self.baseline, index))
+    }
+
+    /// The paired difference (finite-time minus beta = 1) of an index over the levels.
+    pub fn of_difference(&self, index: Index) -> Discretisation {
+        let base = Self::values(&self.base, index);
+        let baseline = Self::values(&self.baseline, index);
+        Discretisation::of(base.iter().zip(&baseline).map(|(a, b)| a - b).collect())
+    }
+
+    /// The levels of both indices and their differences as a Markdown table; with
+    /// `with_limits`, also the limits with their uncertainty, the observed orders and the
+    /// errors at dt.
+    pub fn table(&self, with_limits: bool) -> String {
+        let mut s = String::from(
+            "| dt [ms] | Output, finite-time | Output, beta = 1 | Output, difference \
+             | Effort, finite-time | Effort, beta = 1 | Effort, difference | Completed |\n\
+             |---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        );
+        let followed: Vec<Discretisation> = Index::BOTH
+            .iter()
+            .flat_map(|&i| [self.of_base(i), self.of_baseline(i), self.of_difference(i)])
+            .collect();
+        let completed = |level: usize| {
+            self.base.levels[level]
+                .completed
+                .min(self.baseline.levels[level].completed)
+        };
+        for (level, dt) in self.dts().iter().enumerate() {
+            let cells: Vec<String> = followed
+                .iter()
+                .map(|d| significant(d.values[level], 7))
+                .collect();
+            s.push_str(&format!(
+                "| {} | {} | {} of {} |\n",
+                ms(*dt),
+                cells.join(" | "),
+                completed(level),
+                self.members()
+            ));
+        }
+        if !with_limits {
+            return s;
+        }
+        let row = |label: &str, cell: &dyn Fn(&Discretisation) -> String| {
+            let cells: Vec<String> = followed.iter().map(cell).collect();
+            format!("| {label} | {} | |\n", cells.join(" | "))
+        };
+        s.push_str(&row("limit dt -> 0", &|d| {
+            format!(
+                "{} ± {}",
+                significant(d.limit, 7),
+                significant(d.error_of_limit(), 2)
+            )
+        }));
+        s.push_str(&row("observed order", &|d| {
+            d.order.map_or("none".into(), |p| format!("{p:.2}"))
+        }));
+        let dt = self.dts()[0];
+        s.push_str(&row(&format!("error at dt = {} ms", ms(dt)), &|d| {
+            format!(
+                "{} ({})",
+                significant(d.error_at_dt(), 2),
+                percent(d.relative_error_at_dt())
+            )
+        }));
+        s
+    }
+
+    /// The JSON the report keeps beside itself.
+    pub fn to_json(&self) -> Value {
+        serde_json::json!({"finite_time": self.base, "beta1": self.baseline})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On M(h) = 2 + 3 h^2 at h = 0.4, 0.2, 0.1 the limit is 2 and the error at the first
+    /// step is 3 * 0.16; two values fall back to the finest and count its last change.
+    #[test]
+    fn the_errors_follow_the_extrapolation() {
+        let d = Discretisation::of(vec![2.48, 2.12, 2.03]);
+        assert_eq!(d.how, Extrapolation::Richardson);
+        assert!((d.order.unwrap() - 2.0).abs() < 1e-9);
+        assert!((d.limit - 2.0).abs() < 1e-12);
+        assert!((d.error_at_dt() - 0.48).abs() < 1e-12);
+        assert!((d.relative_error_at_dt() - 0.48 / 2.48).abs() < 1e-12);
+        assert!((d.error_of_limit() - 0.03).abs() < 1e-12);
+        let two = Discretisation::of(vec![2.48, 2.12]);
+        assert_eq!(two.how, Extrapolation::Finest);
+        assert!((two.error_at_dt() - 0.72).abs() < 1e-12);
+        assert!((two.error_of_limit() - 0.36).abs() < 1e-12);
+    }
+}
