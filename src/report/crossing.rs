@@ -164,7 +164,7 @@ impl CrossingSweep {
         };
         let figure = Figure {
             title: format!(
-                "{}: P(barrier crossed by t = {} s), finite-time law, {} paths each",
+                "{}: P(barrier crossed by t = {} s), finite-time law, {} paths each, 95% Wilson bands",
                 example.preset, self.horizon, self.runs
             ),
             x_label: "noise intensity".into(),
@@ -184,7 +184,7 @@ impl CrossingSweep {
                 .iter()
                 .enumerate()
                 .map(|(j, &c)| Line {
-                    label: format!("{} (95% Wilson band)", self.column_label(c)),
+                    label: self.column_label(c),
                     t: &intensities,
                     y: column(j, |p| p.p),
                     color: colours[j],

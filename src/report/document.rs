@@ -9,7 +9,7 @@ use super::precision::Discretisation;
 use super::verdict::{Basis, StepDependence, Verdict};
 use super::{
     digits, halvings, ms, probability, significant, with_error, with_interval, with_n, Compared,
-    Estimate, Example, Index, ReproduceArgs, Results, Verdicts, V1_DT,
+    Estimate, Example, Index, Model, ReproduceArgs, Results, Verdicts, V1_DT,
 };
 use crate::sim::{self, Spec};
 use crate::study::{Metric, Proportion, VariantStatistics};
@@ -219,6 +219,19 @@ pub(super) fn convergence_section(results: &Results, args: &ReproduceArgs) -> St
     s
 }
 
+/// How far the v1 model's finite-time mean of `index` moves from dt to the finest level of
+/// its refinement, and that change over the half-width of the interval of its mean at dt.
+fn v1_movement(results: &Results, index: Index) -> (f64, f64) {
+    let values = results.v1_convergence.of_base(index).values;
+    let change = values[values.len() - 1] - values[0];
+    let half_width = Compared::of(&results.v1)
+        .ok()
+        .and_then(|c| c.metric(index.metric(), None)[0])
+        .and_then(|e| e.ci95)
+        .map_or(f64::NAN, |[lo, hi]| (hi - lo) / 2.0);
+    (change, change.abs() / half_width)
+}
+
 /// Section 3: the v1 model at dt = 1 ms on every path, and its refinement.
 pub(super) fn v1_section(
     example: &Example,
@@ -270,20 +283,15 @@ pub(super) fn v1_section(
     let refinement = &results.v1_convergence;
     let finest = refinement.dts().len() - 1;
     let moved = |index: Index| {
-        let values = refinement.of_base(index).values;
-        let [base, _, _] = compared.metric(index.metric(), None);
-        let half_width = base
-            .and_then(|e| e.ci95)
-            .map_or(f64::NAN, |[lo, hi]| (hi - lo) / 2.0);
-        let change = values[finest] - values[0];
+        let (change, ratio) = v1_movement(results, index);
         format!(
-            "the finite-time {} moves by {} from dt = {} to {} ms, {:.0} times the half-width \
+            "the finite-time {} moves by {} from dt = {} to {} ms, {:.1} times the half-width \
              of its interval above",
             index.name(),
             digits(change),
             ms(refinement.dts()[0]),
             ms(refinement.dts()[finest]),
-            change.abs() / half_width
+            ratio
         )
     };
     let _ = writeln!(
@@ -328,21 +336,18 @@ pub(super) fn limit_section(
         let _ = writeln!(
             s,
             "SPEC 6.2 states the finite-time law's limits as output index {output} and control \
-             effort {effort}; here {} ± {} and {} ± {}.\n",
-            significant(base(Index::Output).limit, 7),
-            significant(base(Index::Output).error_of_limit(), 2),
-            significant(base(Index::Effort).limit, 7),
-            significant(base(Index::Effort).error_of_limit(), 2),
+             effort {effort}; here {} and {}.\n",
+            base(Index::Output).limit_with_uncertainty(),
+            base(Index::Effort).limit_with_uncertainty(),
         );
     }
     for (k, index) in Index::BOTH.into_iter().enumerate() {
         let difference = study.of_difference(index);
         let _ = writeln!(
             s,
-            "- {}: difference of the limits {} ± {}: the paper's ordering {}.",
+            "- {}: difference of the limits {}: the paper's ordering {}.",
             index.label(),
-            significant(difference.limit, 6),
-            significant(difference.error_of_limit(), 2),
+            difference.limit_with_uncertainty(),
             verdicts.limit[k].cell(index.paper_difference(example), Basis::Deterministic),
         );
     }
@@ -465,14 +470,11 @@ pub(super) fn findings(
         );
         let _ = write!(
             s,
-            " {} {} ± {} vs {} ± {}, difference {} ± {}: **{}** ({}).",
+            " {} {} vs {}, difference {}: **{}** ({}).",
             capitalise(index.name()),
-            significant(base.limit, 7),
-            significant(base.error_of_limit(), 2),
-            significant(baseline.limit, 7),
-            significant(baseline.error_of_limit(), 2),
-            significant(difference.limit, 6),
-            significant(difference.error_of_limit(), 2),
+            base.limit_with_uncertainty(),
+            baseline.limit_with_uncertainty(),
+            difference.limit_with_uncertainty(),
             verdicts.limit[k].word(),
             verdicts.limit[k].reason(Basis::Deterministic),
         );
@@ -508,9 +510,17 @@ pub(super) fn findings(
             digits(levels.values[finest]),
         );
     }
-    s.push_str(
-        " Its indices move with dt (SPEC 6.1), so its orderings describe the discretisation at \
-         1 ms as much as the law.\n",
+    let ratio = |index| v1_movement(results, index).1;
+    let _ = writeln!(
+        s,
+        " From dt = {} to {} ms the finite-time output and control effort indices move by {:.1} \
+         and {:.1} times the half-widths of their intervals; the model has no limit (SPEC 6.1), \
+         so its orderings are statements about dt = {} ms.",
+        ms(refinement.dts()[0]),
+        ms(refinement.dts()[finest]),
+        ratio(Index::Output),
+        ratio(Index::Effort),
+        ms(V1_DT),
     );
 
     let sweep = &results.crossing;
@@ -588,47 +598,80 @@ pub(super) fn conclusions(examples: &[(&Example, Results, String)]) -> Result<St
             ),
         ] {
             let mut holds = Vec::new();
-            let mut other = Vec::new();
-            let mut claim = String::new();
+            let mut reversed = Vec::new();
+            let mut unresolved = Vec::new();
             for (example, results, _) in examples {
-                let verdict = pick(&results.verdicts(example)?, k);
-                claim = index.claim(example);
-                match verdict {
-                    Verdict::Holds => holds.push(example.short.to_string()),
-                    v => other.push(format!(
-                        "{}: {} ({})",
-                        example.short,
-                        v.word(),
-                        v.reason(basis)
-                    )),
+                match pick(&results.verdicts(example)?, k) {
+                    Verdict::Holds => holds.push((example.short, index.claim(example, false))),
+                    Verdict::Reversed => reversed.push((example.short, index.claim(example, true))),
+                    v => unresolved.push(format!("{} ({})", example.short, v.reason(basis))),
                 }
             }
-            let _ = write!(s, "- In {label}, ");
-            if !holds.is_empty() {
-                let _ = write!(
-                    s,
-                    "{claim} in {} ({})",
-                    holds.join(" and "),
-                    Verdict::Holds.reason(basis)
-                );
-                if !other.is_empty() {
-                    s.push_str("; ");
-                }
+            let mut parts = Vec::new();
+            // The same claim for every example where the ordering holds (or is reversed).
+            for (list, verdict) in [(&holds, Verdict::Holds), (&reversed, Verdict::Reversed)] {
+                let Some((_, claim)) = list.first() else {
+                    continue;
+                };
+                let names: Vec<&str> = list.iter().map(|(name, _)| *name).collect();
+                let prefix = if verdict == Verdict::Reversed {
+                    "the paper's ordering is reversed: "
+                } else {
+                    ""
+                };
+                parts.push(format!(
+                    "{prefix}{claim} in {} ({})",
+                    names.join(" and "),
+                    verdict.reason(basis)
+                ));
             }
-            if !other.is_empty() {
-                let _ = write!(
-                    s,
-                    "the paper's ordering of the {} is not established in {}",
+            if !unresolved.is_empty() {
+                parts.push(format!(
+                    "the ordering of the {} is not resolved in {}",
                     index.name(),
-                    other.join("; ")
-                );
+                    unresolved.join(" and ")
+                ));
             }
-            s.push_str(".\n");
+            let _ = writeln!(s, "- In {label}, {}.", parts.join("; "));
         }
     }
-    s.push_str(
-        "- The v1 model's orderings are stated at its own dt only: its indices, and its \
-         barrier-crossing probability, move with dt.\n",
+    // How often the crossing probability moves with dt, per model.
+    let moved = |model: Model| {
+        let rows: Vec<&crossing::CrossingRow> = examples
+            .iter()
+            .flat_map(|(_, r, _)| &r.crossing.rows)
+            .collect();
+        let count = rows
+            .iter()
+            .filter(|r| r.dependence(model) != StepDependence::NotResolved)
+            .count();
+        format!("{count} of {}", rows.len())
+    };
+    let _ = writeln!(
+        s,
+        "- The v1 model's orderings are stated at its own dt only. From dt = 1 ms to the \
+         finest step of section 3 its finite-time output and control effort indices move by \
+         {} half-widths of their 95% intervals, and its barrier-crossing probability changes \
+         from dt = {} ms to {} ms at {} intensities, the sampled-data model's at {} \
+         (section 5).",
+        examples
+            .iter()
+            .map(|(example, results, _)| format!(
+                "{:.1} and {:.1} ({})",
+                v1_movement(results, Index::Output).1,
+                v1_movement(results, Index::Effort).1,
+                example.short
+            ))
+            .collect::<Vec<_>>()
+            .join(" and "),
+        examples
+            .first()
+            .map_or(String::new(), |(_, r, _)| ms(r.crossing.coarse_dt)),
+        examples
+            .first()
+            .map_or(String::new(), |(_, r, _)| ms(r.crossing.fine_dt)),
+        moved(Model::V1),
+        moved(Model::SampledData)
     );
     let ratios: Vec<String> = examples
         .iter()

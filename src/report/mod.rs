@@ -150,7 +150,7 @@ const EXAMPLES: [Example; 2] = [
         figures: [7, 8, 9, 10, 11],
         paper_proposed: (7.2229, 3045.0747),
         paper_existing: (9.1997, 2630.9075),
-        intensities: [1.0, 2.0, 4.0, 8.0, 16.0],
+        intensities: [1.0, 4.0, 8.0, 12.0, 16.0],
         spec_limit: None,
     },
 ];
@@ -241,9 +241,10 @@ impl Index {
         proposed - existing
     }
 
-    /// The paper's ordering as a statement about the finite-time law.
-    fn claim(self, example: &Example) -> String {
-        let side = if self.paper_difference(example) < 0.0 {
+    /// The paper's ordering (or, `reversed`, its opposite) as a statement about the
+    /// finite-time law.
+    fn claim(self, example: &Example, reversed: bool) -> String {
+        let side = if (self.paper_difference(example) < 0.0) != reversed {
             "smaller"
         } else {
             "larger"

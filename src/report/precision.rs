@@ -66,6 +66,17 @@ impl Discretisation {
         (self.values[self.values.len() - 1] - self.limit).abs() + self.fallback()
     }
 
+    /// "limit ± uncertainty", the limit to the decimals of the uncertainty's two
+    /// significant digits.
+    pub fn limit_with_uncertainty(&self) -> String {
+        let error = self.error_of_limit();
+        if !(error > 0.0 && error.is_finite()) {
+            return format!("{} ± {}", significant(self.limit, 7), significant(error, 2));
+        }
+        let decimals = (1 - error.log10().floor() as i32).clamp(0, 10) as usize;
+        format!("{:.decimals$} ± {}", self.limit, significant(error, 2))
+    }
+
     /// "order 1.64, Richardson" or "no order observed, finest level".
     pub fn method(&self) -> String {
         match (self.how, self.order) {
@@ -187,13 +198,7 @@ impl PairedConvergence {
             let cells: Vec<String> = followed.iter().map(cell).collect();
             format!("| {label} | {} | |\n", cells.join(" | "))
         };
-        s.push_str(&row("limit dt -> 0", &|d| {
-            format!(
-                "{} ± {}",
-                significant(d.limit, 7),
-                significant(d.error_of_limit(), 2)
-            )
-        }));
+        s.push_str(&row("limit dt -> 0", &|d| d.limit_with_uncertainty()));
         s.push_str(&row("observed order", &|d| {
             d.order.map_or("none".into(), |p| format!("{p:.2}"))
         }));
