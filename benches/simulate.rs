@@ -31,7 +31,11 @@ fn explicit(dims: usize) -> Value {
 }
 
 fn bench(c: &mut Criterion) {
-    let factorised = preset("example1").unwrap();
+    // The v1 loop (Euler–Maruyama, the law at every 1 ms step), whose figures the README
+    // keeps: the law's cost, not the scheme's.
+    let mut factorised = preset("example1").unwrap();
+    factorised["sim"]["scheme"] = json!("euler_maruyama");
+    factorised["sim"]["control_dt"] = factorised["sim"]["dt"].clone();
     let mut direct = factorised.clone();
     for (j, dims) in [(0, 2), (1, 3)] {
         let network = &mut direct["controller"]["networks"][j];
