@@ -111,11 +111,7 @@ impl Expression {
                 None => return Err(ExprError::UnknownVariable(name.clone())),
             }
         }
-        let contiguous = slots
-            .iter()
-            .enumerate()
-            .all(|(k, &slot)| slot == slots[0] + k)
-            .then(|| slots.first().copied().unwrap_or(0));
+        let contiguous = contiguous_start(&slots);
         Ok(Expression {
             text: text.to_string(),
             flat,
@@ -150,11 +146,7 @@ impl Expression {
                 None => return Err(format!("derivative uses unknown variable `{var}`")),
             }
         }
-        let contiguous = slots
-            .iter()
-            .enumerate()
-            .all(|(k, &slot)| slot == slots[0] + k)
-            .then(|| slots.first().copied().unwrap_or(0));
+        let contiguous = contiguous_start(&slots);
         Ok(Expression {
             text: format!("d({})/d{name}", self.text),
             flat: derivative,
@@ -185,6 +177,16 @@ impl Expression {
         }
         self.flat.eval(&values[..n]).unwrap_or(f64::NAN)
     }
+}
+
+/// Some(first slot) when the slots are consecutive (first, first + 1, ...): the values
+/// can then be read from the environment in place.
+fn contiguous_start(slots: &[usize]) -> Option<usize> {
+    slots
+        .iter()
+        .enumerate()
+        .all(|(k, &slot)| slot == slots[0] + k)
+        .then(|| slots.first().copied().unwrap_or(0))
 }
 
 /// Rewrites `min(a, b)` and `max(a, b)` into exmex's infix form `((a) min (b))`.

@@ -408,6 +408,17 @@ fn milstein_correction(
     }
 }
 
+/// The step from x_k and the time of Runge–Kutta stage `stage` (0-based, 1..=3): half a
+/// step to t_k + dt/2 for stages 2 and 3, a whole step to t_k + dt for stage 4.
+#[inline]
+fn stage_step(stage: usize, t: f64, dt: f64) -> (f64, f64) {
+    let half = 0.5 * dt;
+    match stage {
+        1 | 2 => (half, t + half),
+        _ => (dt, t + dt),
+    }
+}
+
 /// What a sampled-data controller holds over a control period, and the actuator state
 /// the stages of a continuous-time controller start from.
 #[derive(Debug, Clone, Copy)]
@@ -459,15 +470,11 @@ impl Stages {
     ) {
         let n = x.len();
         let dt = spec.dt;
-        let half = 0.5 * dt;
         self.k[0].copy_from_slice(drift);
         // Stages 2 and 3 share t_k + dt/2, and kappa there.
         let mut kappa_middle = None;
         for stage in 1..4 {
-            let (step, at) = match stage {
-                1 | 2 => (half, t + half),
-                _ => (dt, t + dt),
-            };
+            let (step, at) = stage_step(stage, t, dt);
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
             }
@@ -519,10 +526,7 @@ impl Stages {
         let reference_middle = spec.reference.at(t + half);
         let mut kappa_middle = None;
         for stage in 1..4 {
-            let (step, at) = match stage {
-                1 | 2 => (half, t + half),
-                _ => (dt, t + dt),
-            };
+            let (step, at) = stage_step(stage, t, dt);
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
                 self.theta[i] = theta[i] + step * self.k_theta[stage - 1][i];
