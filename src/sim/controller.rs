@@ -113,6 +113,10 @@ pub struct ControlOutput {
     pub blf: f64,
     /// Per-axis sums of the grid networks this step, one per network input in order.
     axis_sums: Vec<f64>,
+    /// The input value (its bits) each axis sum was computed at, by the last evaluation into
+    /// this output: an axis whose input has not changed keeps its sum (the middle stages of
+    /// `rk4` share their time, so the reference's inputs repeat).
+    axis_inputs: Vec<Option<u64>>,
 }
 
 /// The largest number of inputs of one network.
@@ -128,6 +132,7 @@ impl ControlOutput {
             margin: vec![0.0; n],
             blf: 0.0,
             axis_sums: vec![0.0; n * MAX_INPUTS],
+            axis_inputs: vec![None; n * MAX_INPUTS],
         }
     }
 }
@@ -219,6 +224,7 @@ impl Controller {
         out.blf = 0.0;
         if out.axis_sums.len() < self.axes.len() {
             out.axis_sums.resize(self.axes.len(), 0.0);
+            out.axis_inputs.resize(self.axes.len(), None);
         }
         for (i, (channel, network)) in self.channels.iter().zip(&self.networks).enumerate() {
             if i >= n {
@@ -248,11 +254,21 @@ impl Controller {
                 // with the same signal and grid is reused.
                 let mut product = 1.0;
                 for (k, axis) in axes.iter().enumerate() {
+                    let at = channel.first + k;
                     let sum = match axis.reuse {
-                        Some(at) => out.axis_sums[at],
-                        None => grid.sum(value_of(axis.signal, &out.z)),
+                        Some(earlier) => out.axis_sums[earlier],
+                        None => {
+                            // The sum is a function of the input alone: the same bits give
+                            // the same sum.
+                            let value = value_of(axis.signal, &out.z);
+                            if out.axis_inputs[at] != Some(value.to_bits()) {
+                                out.axis_inputs[at] = Some(value.to_bits());
+                                out.axis_sums[at] = grid.sum(value);
+                            }
+                            out.axis_sums[at]
+                        }
                     };
-                    out.axis_sums[channel.first + k] = sum;
+                    out.axis_sums[at] = sum;
                     product *= sum;
                 }
                 product
@@ -312,6 +328,74 @@ mod tests {
         assert!(Signal::parse("z2", 2, 0).is_err());
         assert!(Signal::parse("x01", 2, 0).is_err());
         assert!(Signal::parse("speed", 2, 0).is_err());
+    }
+
+    /// An output that keeps the axis sums of its last evaluation gives, bit for bit, what
+    /// a fresh output gives, whether the inputs repeat (the reference of the middle stages
+    /// of `rk4`) or not.
+    #[test]
+    fn kept_axis_sums_change_nothing() {
+        let controller = Controller::new(
+            118.0 / 121.0,
+            [
+                vec![6.0, 4.0],
+                vec![0.01, 0.01],
+                vec![0.3, 0.3],
+                vec![1.1, 100.0],
+            ],
+            vec![
+                Network::grid(2, -5.0, 5.0, 7, 2.0),
+                Network::grid(3, -5.0, 5.0, 7, 2.0),
+            ],
+            vec![
+                vec![Signal::X(0), Signal::Yd],
+                vec![Signal::X(0), Signal::X(1), Signal::Theta(0)],
+            ],
+        );
+        let mut kept = ControlOutput::new(2);
+        let mut sums_kept = 0;
+        for k in 0..200 {
+            let s = k as f64 * 0.01;
+            let reference = ReferenceValue {
+                yd: (s / 3.0).floor().sin(),
+                yd_dot: s,
+                ..ReferenceValue::default()
+            };
+            let x = [0.5 * (1.3 * s).sin(), 0.4 * s.cos()];
+            let theta = [0.01 * s, if k % 4 == 0 { 0.0 } else { 0.2 }];
+            let mut fresh = ControlOutput::new(2);
+            let before = kept.axis_inputs.clone();
+            let a = controller.evaluate(&x, &theta, &reference, &mut kept);
+            let b = controller.evaluate(&x, &theta, &reference, &mut fresh);
+            assert_eq!(a, b);
+            sums_kept += before
+                .iter()
+                .zip(&kept.axis_inputs)
+                .filter(|(was, is)| was.is_some() && was == is)
+                .count();
+            assert_eq!(
+                (
+                    &kept.z,
+                    &kept.alpha,
+                    kept.v,
+                    &kept.theta_dot,
+                    &kept.margin,
+                    kept.blf
+                ),
+                (
+                    &fresh.z,
+                    &fresh.alpha,
+                    fresh.v,
+                    &fresh.theta_dot,
+                    &fresh.margin,
+                    fresh.blf
+                ),
+                "step {k}"
+            );
+        }
+        // yd is the same at every step (sin 0), so its sum was kept at every step but the
+        // first; x and theta change, so theirs were not.
+        assert_eq!(sums_kept, 199);
     }
 
     /// With the printed x(0) = (0.5, 0.5), alpha_1(0) = -3.62 and z_2(0) = 4.12 (SPEC 4.3),

@@ -180,6 +180,13 @@ impl Plant {
     /// The gain of Example 1, eq. (82), is 3 + 2 u cos(u^2), whose cos(u^2) comes from the
     /// same sincos as the drift's sin(u^2); the arm's, eq. (90), is 1 / I. None for a
     /// custom plant whose last drift has no symbolic derivative.
+    ///
+    /// `least` is the smallest gain seen so far (None for none yet): a gain that cannot be
+    /// below it is not computed, and None is returned instead. For Example 1 the computed
+    /// gain fl(3 + fl(fl(2 u) c)) with |c| = |cos(u^2)| <= 1 is at least fl(3 - 2 |u|),
+    /// because |fl(2 u c)| <= |2 u| and rounding is monotone; so when fl(3 - 2 |u|) >= least
+    /// the gain could not lower the minimum, and the cosine is skipped. The running
+    /// minimum and its time come out bit for bit as if every gain had been computed.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn evaluate(
@@ -188,6 +195,7 @@ impl Plant {
         t: f64,
         x: &[f64],
         u: f64,
+        least: Option<f64>,
         env: &mut [f64],
         drift: &mut [f64],
         diffusion: &mut [f64],
@@ -196,12 +204,18 @@ impl Plant {
             Plant::Example1 => {
                 let (x1, x2) = (x[0], x[1]);
                 let (x1s, x2s) = (x1 * x1, x2 * x2);
-                let (sin_u2, cos_u2) = (u * u).sin_cos();
+                let u2 = u * u;
                 // Eq. (82).
                 drift[0] = x1s + 5.0 * x2 + 0.5 * x1s.sin();
-                drift[1] = x2s * x2s.sin() + 3.0 * u + sin_u2;
                 diffusion[0] = x1.sin();
                 diffusion[1] = (x1 * x2).cos();
+                let floor = 3.0 - 2.0 * u.abs();
+                if least.is_some_and(|least| floor >= least) {
+                    drift[1] = x2s * x2s.sin() + 3.0 * u + u2.sin();
+                    return None;
+                }
+                let (sin_u2, cos_u2) = u2.sin_cos();
+                drift[1] = x2s * x2s.sin() + 3.0 * u + sin_u2;
                 Some(3.0 + 2.0 * u * cos_u2)
             }
             Plant::Manipulator {
@@ -242,6 +256,49 @@ impl Plant {
 mod tests {
     use super::*;
 
+    /// A gain skipped against the running minimum is one that could not have lowered it,
+    /// and the drift and diffusion are the same either way.
+    #[test]
+    fn skipped_control_gain_cannot_lower_the_minimum() {
+        let none = PlantDerivatives::default();
+        let x = [0.4, -0.9];
+        let mut env = [0.0; 4];
+        let (mut skipped, mut computed) = (0, 0);
+        for k in 0..4001 {
+            let u = -4.0 + k as f64 * 0.002;
+            let (mut f, mut psi) = ([0.0; 2], [0.0; 2]);
+            let gain = Plant::Example1
+                .evaluate(&none, 0.0, &x, u, None, &mut env, &mut f, &mut psi)
+                .unwrap();
+            assert_eq!(gain, 3.0 + 2.0 * u * (u * u).cos());
+            for least in [-1.0, -0.5877859112842643, 0.0, 1.5, 2.9, 3.0, 5.0] {
+                let (mut g, mut p) = ([0.0; 2], [0.0; 2]);
+                let bounded = Plant::Example1.evaluate(
+                    &none,
+                    0.0,
+                    &x,
+                    u,
+                    Some(least),
+                    &mut env,
+                    &mut g,
+                    &mut p,
+                );
+                assert_eq!((g, p), (f, psi), "u = {u}");
+                match bounded {
+                    None => {
+                        skipped += 1;
+                        assert!(gain >= least, "u = {u}: {gain} < {least} was skipped");
+                    }
+                    Some(value) => {
+                        computed += 1;
+                        assert_eq!(value, gain);
+                    }
+                }
+            }
+        }
+        assert!(skipped > 1000 && computed > 1000, "{skipped} {computed}");
+    }
+
     /// The written-out derivatives of the built-in plants against central differences of
     /// their own drift and diffusion.
     #[test]
@@ -262,7 +319,7 @@ mod tests {
         for plant in &plants {
             let eval = |x: &[f64], u: f64| {
                 let (mut f, mut psi, mut env) = ([0.0; 2], [0.0; 2], [0.0; 4]);
-                let gain = plant.evaluate(&none, t, x, u, &mut env, &mut f, &mut psi);
+                let gain = plant.evaluate(&none, t, x, u, None, &mut env, &mut f, &mut psi);
                 (f, psi, gain)
             };
             let gain = eval(&x, u).2.unwrap();

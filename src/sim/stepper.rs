@@ -192,6 +192,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             t,
             &x,
             u,
+            metrics.min_gain.map(|(least, _)| least),
             &mut env,
             &mut drift,
             &mut diffusion,
