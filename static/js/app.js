@@ -26,6 +26,7 @@ async function main() {
   $('#big').onchange = (ev) => {
     const on = (board.big = ev.target.checked);
     document.body.classList.toggle('big', on);
+    document.documentElement.classList.toggle('big', on);
     localStorage.setItem('backstep.big', on ? '1' : '0');
     if (board.runs.length) board.setRuns(board.runs); else if (S.run?.conv) drawConv(S.run);
   };

@@ -37,7 +37,7 @@ export function renderConvergence(c, spec) {
         num(e == null ? '—' : `${fmt(100 * e, 3)} %`, { k: 'error', value: J(e) }));
     }));
   const m = c.members;
-  return h('div', { class: 'table-wrap' },
+  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
     h('p', { class: 'muted small' }, `${c.levels.length} step sizes on the same Brownian path${m > 1 ? `s, means over ${m} members` : ''}${cdt != null ? `; control_dt = ${cdt ? `${fmt(cdt)} s held at every level` : '0 (continuous-time)'}` : ''}. Strong error: RMS over members of |x(t_end) − x_finest(t_end)|.`),
     levels, h('h2', null, 'Order, limit and error per metric'),
     h('p', { class: 'muted small' }, 'Order from the three finest levels; the limit by Richardson extrapolation with that order, else the finest level; the error is |M(dt) − limit| / |limit| at the spec’s dt.'),

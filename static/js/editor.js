@@ -100,6 +100,8 @@ export async function runJob() {
     S.submittedJob = job;
     showProblems([], job.warnings || []);
     location.hash = jobHash(job.id);
+    // In one column the plots are below the whole form: bring the run into view.
+    if (matchMedia('(max-width: 1000px)').matches) $('#runbar').scrollIntoView({ block: 'start' });
   } catch (e) {
     if (e.status === 422) {
       showProblems(e.details, [], e.body?.error?.message);

@@ -55,7 +55,7 @@ function metricRows(obj) {
 const ci = (c) => (Array.isArray(c) ? `[${fmt(c[0], 5)}, ${fmt(c[1], 5)}]` : '—');
 const J = (v) => JSON.stringify(v ?? null);
 const num = (text, data) => h('td', { class: 'num', dataset: data }, text);
-const table = (id, note, head, body) => h('div', { class: 'table-wrap' }, h('p', { class: 'muted small' }, note),
+const table = (id, note, head, body) => h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': note }, h('p', { class: 'muted small' }, note),
   h('table', { class: 'metrics stats', id }, h('thead', null, h('tr', null, head.map((x) => h('th', null, x)))), h('tbody', null, body)));
 
 /** Per variant and metric: mean ± sd, 95% CI, min, max, n; the probabilities with Wilson intervals. */

@@ -198,9 +198,14 @@ function input(path, type, value, onInput, attrs = {}) {
   return el;
 }
 
+let fieldIds = 0;
 function fieldShell(f, ...controls) {
+  // The label names the field's first control (a select, a checkbox, a single input); array
+  // cells and rows carry their own aria-label.
+  const first = controls.find((c) => c instanceof Element && c.matches('input, select, textarea') && !c.hasAttribute('aria-label'));
+  if (first) first.id ||= `field-${++fieldIds}`;
   return h('div', { class: `field field-${f.type}`, dataset: { field: f.key } },
-    h('label', { class: 'flabel', title: f.help }, f.label, f.unit ? h('span', { class: 'unit' }, f.unit) : null),
+    h(first ? 'label' : 'span', { class: 'flabel', title: f.help, for: first?.id }, f.label, f.unit ? h('span', { class: 'unit' }, f.unit) : null),
     h('div', { class: 'controls' }, ...controls),
     f.help ? h('div', { class: 'help' }, f.help) : null,
     h('div', { class: 'field-warn', role: 'status' }),

@@ -173,7 +173,8 @@ export class PlotBoard {
   /** Charts share a card's height: minor ones (z₂…zₙ) and several in a card are lower. */
   chartHeight(card, chart) {
     const count = chart.minor ? 3 : card.id === 'z1' ? 1 : card.charts.length;
-    const base = this.big ? 330 : 250;
+    // A projector shows two charts with their legends at once, down to 720 px of height.
+    const base = this.big ? Math.max(170, Math.min(330, Math.floor((innerHeight - 250) / 2))) : 250;
     return Math.round(base * (count > 2 ? 0.7 : count > 1 ? 0.86 : 1));
   }
 
@@ -294,7 +295,7 @@ export class PlotBoard {
     const ctx = u.ctx;
     const { left, top, width, height } = u.bbox;
     const dpr = uPlot.pxRatio;
-    const fontPx = Math.round((this.big ? 15 : 11) * dpr);
+    const fontPx = Math.round((this.big ? 16 : 11) * dpr);
     const line = (m, x0, y0, x1, y1) => {
       ctx.strokeStyle = m.stroke;
       ctx.lineWidth = (m.width || 1.5) * dpr;

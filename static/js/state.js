@@ -19,6 +19,7 @@ export const S = {
 
 export const big = localStorage.getItem('backstep.big') === '1';
 document.body.classList.toggle('big', big);
+document.documentElement.classList.toggle('big', big);
 export const board = new PlotBoard($('#plots'), { big });
 
 // Exposed for the browser tests and for curious students in the devtools console.

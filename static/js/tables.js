@@ -118,7 +118,7 @@ export function renderCompareTable(runs) {
       ? `${b - a >= 0 ? '+' : ''}${fmt(b - a, 4)}${a !== 0 ? ` (${(((b - a) / Math.abs(a)) * 100).toFixed(1)}%)` : ''}` : '');
     body.push(h('tr', { dataset: { metric: row.key } }, h('th', { title: row.help }, row.label), cells, delta));
   }
-  return h('div', { class: 'table-wrap' },
+  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
     h('p', { class: 'muted small' }, diffs.length ? `Rows in italics are the spec fields that differ${diffs.length > 12 ? ` (first 12 of ${diffs.length})` : ''}` : 'The specs are identical', '; bold marks the better value.'),
     h('table', { class: 'metrics compare', id: 'compare-table' }, h('thead', null, head), h('tbody', null, body)));
 }
@@ -151,7 +151,7 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
       h('td', null, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : ''),
       h('td', null, done && !ens && !conv ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
   });
-  return h('div', { class: 'table-wrap' }, h('table', { class: 'history', id: 'history-table' },
+  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
     h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),
     h('tbody', null, rows)));
 }

@@ -161,3 +161,14 @@ export async function finishedJob(url, body) {
  * 6.1): the controller runs at every step instead.
  */
 export const SLOW_RUN = { sim: { t_end: 200, dt: 0.00001, control_dt: 0.00001 } };
+
+/**
+ * Run axe-core (from npm, injected into the page) over the whole page and answer the
+ * violations of impact "critical" or "serious", each as "rule: target (message)".
+ */
+export async function axeProblems(page) {
+  await page.addScriptTag({ path: path.join(repoRoot, 'node_modules', 'axe-core', 'axe.min.js') });
+  const result = await page.evaluate(() => window.axe.run(document, { resultTypes: ['violations'] }));
+  return result.violations.filter((v) => v.impact === 'critical' || v.impact === 'serious')
+    .flatMap((v) => v.nodes.map((n) => `${v.id} (${v.impact}): ${n.target.join(' ')} — ${n.failureSummary.replace(/\s+/g, ' ').slice(0, 200)}`));
+}
