@@ -183,7 +183,8 @@ fn simulate(args: SimulateArgs) -> i32 {
     for warning in &spec.warnings {
         eprintln!("backstep: warning: {}: {}", warning.path, warning.message);
     }
-    if spec.input.ensemble.is_some() {
+    // A comparison without `ensemble` is a one-member ensemble, as the service runs it.
+    if spec.is_ensemble() {
         return simulate_ensemble(&spec, args.format);
     }
     let mut recorder = Recorder::default();

@@ -158,6 +158,7 @@ impl From<SubmitError> for ApiError {
                 5,
             ),
             SubmitError::Storage(error) => error.into(),
+            SubmitError::Internal(cause) => ApiError::internal(cause),
         }
     }
 }

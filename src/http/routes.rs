@@ -34,7 +34,7 @@ pub async fn submit(
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
-    let record = state.jobs.submit(&body).await?;
+    let record = state.jobs.submit(body).await?;
     let location = format!("/api/jobs/{}", record.id);
     Ok((
         StatusCode::ACCEPTED,
@@ -57,7 +57,7 @@ pub async fn validate(
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Json<Validated>, ApiError> {
-    let (spec, _) = state.jobs.validate(&body).map_err(ApiError::invalid)?;
+    let (spec, _) = state.jobs.validate(body).await?;
     Ok(Json(Validated {
         spec: spec.input,
         warnings: spec.warnings,
@@ -247,6 +247,17 @@ fn bands_response(
 }
 
 fn csv_response(body: Vec<u8>, name: &str) -> Response {
+    // The name holds a variant name a user chose: keep a safe header value of it.
+    let name: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
     let disposition = format!("attachment; filename=\"backstep-{name}.csv\"");
     (
         [

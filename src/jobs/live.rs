@@ -6,14 +6,14 @@
 //! never hold the lock while they send, so a slow reader never slows the run or anyone else.
 
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Mutex, RwLock};
 
 use tokio::sync::watch;
 use uuid::Uuid;
 
 use super::status::JobStatus;
 use super::store::{Columns, JobRecord};
-use crate::sim::{Spec, Summary};
+use crate::sim::{SpecInput, Summary};
 use crate::study::convergence::Convergence;
 use crate::study::Statistics;
 
@@ -108,6 +108,17 @@ impl SampleBuffer {
         columns.iter().map(|c| c[from..to].to_vec()).collect()
     }
 
+    /// Copies samples `from..to` of column `column`.
+    pub fn read_column(&self, column: usize, from: usize, to: usize) -> Vec<f64> {
+        let columns = self.columns.read().expect("sample buffer lock");
+        columns[column][from..to].to_vec()
+    }
+
+    /// The number of columns.
+    pub fn width(&self) -> usize {
+        self.columns.read().expect("sample buffer lock").len()
+    }
+
     /// The time of the last published sample (column 0 is t).
     pub fn last_t(&self) -> Option<f64> {
         let len = self.len();
@@ -149,13 +160,46 @@ pub struct JobState {
     pub progress_version: u64,
 }
 
+/// What the service needs to know of a job's spec while it waits: its order and the kind
+/// of study it runs. A queued job holds this and its spec as it arrived, never the
+/// compiled [`crate::sim::Spec`] (whose fault tables and networks can take hundreds of
+/// megabytes for a comparison); the worker compiles the spec when the run starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    /// The plant order n (the length of x(0) of a checked spec).
+    pub n: usize,
+    /// True for ensembles and comparisons (SPEC 5.5), as `Spec::is_ensemble`.
+    pub ensemble: bool,
+    /// The runs of a study, as `Spec::study_runs`; None for a single run.
+    pub study_runs: Option<usize>,
+}
+
+impl Shape {
+    /// The shape of a spec that passed validation (so that its fields are consistent).
+    pub fn of(input: &SpecInput) -> Shape {
+        let members = input.ensemble.as_ref().map_or(1, |e| e.runs);
+        let convergence = input.convergence.as_ref().map(|c| c.levels);
+        let ensemble = convergence.is_none() && input.ensemble.is_some()
+            || input.compare.as_ref().is_some_and(|v| !v.is_empty());
+        let study_runs = match convergence {
+            Some(levels) => Some(members * (levels as usize + 1)),
+            None => ensemble.then_some(members),
+        };
+        Shape {
+            n: input.sim.x0.len(),
+            ensemble,
+            study_runs,
+        }
+    }
+}
+
 /// A queued or running job.
 #[derive(Debug)]
 pub struct LiveJob {
     /// The fixed part of the record (id, preset, spec, warnings, times of creation).
     pub record: JobRecord,
-    /// The checked spec the worker runs.
-    pub spec: Arc<Spec>,
+    /// What the job's spec is, without its compiled tables.
+    pub shape: Shape,
     pub samples: SampleBuffer,
     pub state: Mutex<JobState>,
     /// Why the run should stop: [`STOP_NONE`], [`STOP_CANCEL`] or [`STOP_INTERRUPT`].
@@ -165,8 +209,10 @@ pub struct LiveJob {
 }
 
 impl LiveJob {
-    pub fn new(record: JobRecord, spec: Spec) -> LiveJob {
-        let columns = crate::sim::column_names(spec.n).len();
+    /// A queued job of `record`, which carries the job's (checked) spec.
+    pub fn new(record: JobRecord) -> LiveJob {
+        let shape = Shape::of(record.spec.as_ref().expect("a live job carries its spec"));
+        let columns = crate::sim::column_names(shape.n).len();
         let state = JobState {
             status: JobStatus::Queued,
             started_at: None,
@@ -176,17 +222,25 @@ impl LiveJob {
             convergence: None,
             error: None,
             attempts: record.attempts,
-            runs: spec.study_runs().map(|runs| (0, runs)),
+            runs: shape.study_runs.map(|runs| (0, runs)),
             progress_version: 0,
         };
         LiveJob {
             record,
-            spec: Arc::new(spec),
+            shape,
             samples: SampleBuffer::new(columns),
             state: Mutex::new(state),
             stop: AtomicU8::new(STOP_NONE),
             halt: AtomicBool::new(false),
         }
+    }
+
+    /// The spec as it was accepted (resolved, defaults filled in).
+    pub fn input(&self) -> &SpecInput {
+        self.record
+            .spec
+            .as_ref()
+            .expect("a live job carries its spec")
     }
 
     /// Asks the run to stop at its next sample. A cancel does not override an interrupt,
@@ -200,13 +254,13 @@ impl LiveJob {
 
     /// True for ensembles and comparisons, which run as a study.
     pub fn is_ensemble(&self) -> bool {
-        self.spec.is_ensemble()
+        self.shape.ensemble
     }
 
     /// True for every study (ensembles, comparisons, convergence studies): they keep no
     /// trajectory of their own and report progress in runs.
     pub fn is_study(&self) -> bool {
-        self.spec.study_runs().is_some()
+        self.shape.study_runs.is_some()
     }
 
     pub fn id(&self) -> Uuid {

@@ -29,6 +29,9 @@ pub struct Metrics {
     steps: AtomicU64,
     samples: AtomicU64,
     running: AtomicUsize,
+    member_runs: AtomicUsize,
+    member_runs_stopped: AtomicU64,
+    refused: Mutex<BTreeMap<&'static str, u64>>,
 }
 
 /// A gauge read when the metrics are rendered.
@@ -55,6 +58,34 @@ impl Metrics {
 
     pub fn run_ended(&self) {
         self.running.fetch_sub(1, Ordering::Relaxed);
+    }
+
+    pub fn member_run_started(&self) {
+        self.member_runs.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A member re-run ended; `stopped` when its client went away before the end.
+    pub fn member_run_ended(&self, stopped: bool) {
+        self.member_runs.fetch_sub(1, Ordering::Relaxed);
+        if stopped {
+            self.member_runs_stopped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Member re-runs computing now.
+    pub fn member_runs(&self) -> usize {
+        self.member_runs.load(Ordering::Relaxed)
+    }
+
+    /// A request refused by a bound of the service (`reason`: `disk`, `cost`, `readers`,
+    /// `connections`).
+    pub fn refused(&self, reason: &'static str) {
+        *self
+            .refused
+            .lock()
+            .expect("metrics lock")
+            .entry(reason)
+            .or_default() += 1;
     }
 
     pub fn running(&self) -> usize {
@@ -156,6 +187,28 @@ impl Metrics {
             "Trajectory samples recorded since start.",
             self.samples.load(Ordering::Relaxed).to_string(),
         );
+        line(
+            &mut out,
+            "backstep_member_runs_running",
+            "gauge",
+            "Ensemble members being re-run alone for a trajectory request.",
+            self.member_runs().to_string(),
+        );
+        line(
+            &mut out,
+            "backstep_member_runs_stopped_total",
+            "counter",
+            "Member re-runs stopped because their client went away.",
+            self.member_runs_stopped.load(Ordering::Relaxed).to_string(),
+        );
+        let _ = writeln!(
+            out,
+            "# HELP backstep_refused_total Requests refused by a bound of the service, by bound.\n\
+             # TYPE backstep_refused_total counter"
+        );
+        for (reason, count) in self.refused.lock().expect("metrics lock").iter() {
+            let _ = writeln!(out, "backstep_refused_total{{bound=\"{reason}\"}} {count}");
+        }
         let _ = writeln!(
             out,
             "# HELP backstep_jobs_finished_total Jobs that ended since start, by status.\n\

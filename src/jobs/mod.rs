@@ -28,11 +28,11 @@ use serde_json::Value;
 use tokio::sync::watch;
 use uuid::Uuid;
 
-pub use live::{LiveJob, SampleBuffer};
+pub use live::{LiveJob, SampleBuffer, Shape};
 pub use status::JobStatus;
 pub use store::{Columns, EnsembleInfo, JobRecord, Store};
 
-use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, Summary};
+use crate::sim::{self, Flow, Limits, Observer, Problem, Spec, SpecInput, Summary};
 use crate::study::convergence::Convergence;
 use crate::study::{self, Statistics};
 use live::{STOP_CANCEL, STOP_INTERRUPT, STOP_NONE};
@@ -50,6 +50,9 @@ pub struct JobsConfig {
     pub grace: Duration,
     /// Limits on what one job may ask for.
     pub limits: Limits,
+    /// Validations (and member re-runs' validations) at once, each on a blocking thread:
+    /// the budget that keeps CPU work of requests off the async runtime and bounded.
+    pub validators: usize,
 }
 
 impl Default for JobsConfig {
@@ -59,6 +62,7 @@ impl Default for JobsConfig {
             queue_capacity: 256,
             grace: Duration::from_secs(8),
             limits: Limits::default(),
+            validators: std::thread::available_parallelism().map_or(1, |n| n.get()),
         }
     }
 }
@@ -74,6 +78,8 @@ pub enum SubmitError {
     ShuttingDown,
     #[error("storing the job: {0}")]
     Storage(#[from] sqlx::Error),
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 /// The milliseconds since the Unix epoch, now.
@@ -102,13 +108,15 @@ struct Inner {
     store: Store,
     live: Mutex<HashMap<Uuid, Arc<LiveJob>>>,
     queue: Queue,
-    metrics: Metrics,
+    metrics: Arc<Metrics>,
     accepting: AtomicBool,
     runtime: tokio::runtime::Handle,
     workers: Mutex<Vec<std::thread::JoinHandle<()>>>,
     shutting_down: watch::Sender<bool>,
     /// Member re-runs (trajectories on request) at once: one per worker.
     member_runs: tokio::sync::Semaphore,
+    /// Validations at once ([`JobsConfig::validators`]).
+    validations: tokio::sync::Semaphore,
 }
 
 impl Jobs {
@@ -117,18 +125,20 @@ impl Jobs {
     pub async fn start(config: JobsConfig, data: &Path) -> anyhow::Result<Jobs> {
         let store = Store::open(data).await?;
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
+        let validations = tokio::sync::Semaphore::new(config.validators.max(1));
         let jobs = Jobs {
             inner: Arc::new(Inner {
                 queue: Queue::new(config.queue_capacity),
                 config,
                 store,
                 live: Mutex::new(HashMap::new()),
-                metrics: Metrics::default(),
+                metrics: Arc::new(Metrics::default()),
                 accepting: AtomicBool::new(true),
                 runtime: tokio::runtime::Handle::current(),
                 workers: Mutex::new(Vec::new()),
                 shutting_down: watch::Sender::new(false),
                 member_runs,
+                validations,
             }),
         };
         jobs.recover().await?;
@@ -148,66 +158,50 @@ impl Jobs {
         &self.inner.config
     }
 
-    /// Queues again what a previous process left unfinished.
+    /// Queues again what a previous process left unfinished. Nothing is validated here
+    /// (a queued job holds only its spec as it arrived; the worker compiles it when the run
+    /// starts), so that start-up takes no longer with many heavy jobs waiting.
     async fn recover(&self) -> anyhow::Result<()> {
         let unfinished = self.inner.store.unfinished().await?;
         let (mut requeued, mut failed) = (0, 0);
         for mut record in unfinished {
             let id = record.id;
-            let verdict = if record.status == JobStatus::Running && record.attempts >= 2 {
-                Err(format!(
+            if record.status == JobStatus::Running && record.attempts >= 2 {
+                let reason = format!(
                     "the server stopped while this job was running, {} times; not trying again",
                     record.attempts
-                ))
-            } else {
-                let input = (*record
-                    .spec
-                    .clone()
-                    .expect("unfinished jobs carry their spec"))
-                .clone();
-                sim::validate(input, &self.inner.config.limits).map_err(|problems| {
-                    let reasons: Vec<String> = problems.iter().map(ToString::to_string).collect();
-                    format!(
-                        "the stored spec does not pass validation any more: {}",
-                        reasons.join("; ")
-                    )
-                })
-            };
-            match verdict {
-                Ok(spec) => {
-                    if record.status == JobStatus::Running {
-                        tracing::warn!(%id, attempts = record.attempts, "re-running a job that was running when the server stopped");
-                    }
-                    self.inner.store.mark_queued(id).await?;
-                    record.status = JobStatus::Queued;
-                    record.started_at = None;
-                    let job = Arc::new(LiveJob::new(record, spec));
-                    self.inner
-                        .live
-                        .lock()
-                        .expect("live lock")
-                        .insert(id, Arc::clone(&job));
-                    self.inner.queue.push_unbounded(job);
-                    requeued += 1;
-                }
-                Err(reason) => {
-                    tracing::error!(%id, %reason, "marking a recovered job failed");
-                    let finish = store::Finish {
-                        status: JobStatus::Failed,
-                        finished_at: Some(now_ms()),
-                        summary: None,
-                        statistics: None,
-                        convergence: None,
-                        error: Some(&reason),
-                        attempts: record.attempts,
-                        samples: 0,
-                        last_t: None,
-                        trajectory: None,
-                    };
-                    self.inner.store.finish(id, &finish).await?;
-                    failed += 1;
-                }
+                );
+                tracing::error!(%id, %reason, "marking a recovered job failed");
+                let finish = store::Finish {
+                    status: JobStatus::Failed,
+                    finished_at: Some(now_ms()),
+                    summary: None,
+                    statistics: None,
+                    convergence: None,
+                    error: Some(&reason),
+                    attempts: record.attempts,
+                    samples: 0,
+                    last_t: None,
+                    trajectory: None,
+                };
+                self.inner.store.finish(id, &finish).await?;
+                failed += 1;
+                continue;
             }
+            if record.status == JobStatus::Running {
+                tracing::warn!(%id, attempts = record.attempts, "re-running a job that was running when the server stopped");
+            }
+            self.inner.store.mark_queued(id).await?;
+            record.status = JobStatus::Queued;
+            record.started_at = None;
+            let job = Arc::new(LiveJob::new(record));
+            self.inner
+                .live
+                .lock()
+                .expect("live lock")
+                .insert(id, Arc::clone(&job));
+            self.inner.queue.push_unbounded(job);
+            requeued += 1;
         }
         if requeued + failed > 0 {
             tracing::info!(requeued, failed, "recovered unfinished jobs");
@@ -215,17 +209,45 @@ impl Jobs {
         Ok(())
     }
 
-    /// Checks a job body without running it.
-    pub fn validate(&self, body: &Value) -> Result<(Spec, Option<String>), Vec<Problem>> {
-        sim::prepare(body, &self.inner.config.limits)
+    /// Runs `work` on a blocking thread, at most [`JobsConfig::validators`] at once: how
+    /// requests validate specs (CPU work of up to seconds for a comparison with long fault
+    /// tables) without holding the async runtime's threads.
+    async fn off_runtime<T: Send + 'static>(
+        &self,
+        work: impl FnOnce() -> T + Send + 'static,
+    ) -> Result<T, SubmitError> {
+        let _permit = self
+            .inner
+            .validations
+            .acquire()
+            .await
+            .expect("the semaphore is never closed");
+        tokio::task::spawn_blocking(work)
+            .await
+            .map_err(|e| SubmitError::Internal(format!("validation: {e}")))
+    }
+
+    /// Checks a job body without running it, off the async runtime (see `off_runtime`).
+    pub async fn validate(&self, body: Value) -> Result<(Spec, Option<String>), SubmitError> {
+        let limits = self.inner.config.limits;
+        self.off_runtime(move || sim::prepare(&body, &limits))
+            .await?
+            .map_err(SubmitError::Invalid)
+    }
+
+    /// Compiles a spec that was accepted before, off the async runtime.
+    async fn compile(&self, input: SpecInput) -> Result<Result<Spec, Vec<Problem>>, SubmitError> {
+        let limits = self.inner.config.limits;
+        self.off_runtime(move || sim::validate(input, &limits))
+            .await
     }
 
     /// Accepts a job: validates, stores and queues it.
-    pub async fn submit(&self, body: &Value) -> Result<JobRecord, SubmitError> {
+    pub async fn submit(&self, body: Value) -> Result<JobRecord, SubmitError> {
         if !self.inner.accepting.load(Ordering::Acquire) {
             return Err(SubmitError::ShuttingDown);
         }
-        let (spec, preset) = self.validate(body).map_err(SubmitError::Invalid)?;
+        let (spec, preset) = self.validate(body).await?;
         let Some(place) = self.inner.queue.reserve() else {
             self.inner.metrics.rejected_queue_full();
             return Err(if self.inner.accepting.load(Ordering::Acquire) {
@@ -256,8 +278,10 @@ impl Jobs {
             runs: None,
             ensemble: EnsembleInfo::of(&spec),
         };
+        // The compiled spec is dropped here: the queued job holds its input alone.
+        drop(spec);
         self.inner.store.insert(&record).await?;
-        let job = Arc::new(LiveJob::new(record, spec));
+        let job = Arc::new(LiveJob::new(record));
         let snapshot = job.snapshot(true);
         self.inner
             .live
@@ -302,25 +326,35 @@ impl Jobs {
         Ok((jobs, total))
     }
 
-    /// The checked spec of a job (for re-running one of its members). None when there is
-    /// no such job; the problems when a stored spec no longer passes validation.
-    pub async fn spec(&self, id: Uuid) -> sqlx::Result<Option<Result<Arc<Spec>, Vec<Problem>>>> {
-        if let Some(job) = self.live(id) {
-            return Ok(Some(Ok(Arc::clone(&job.spec))));
-        }
-        let Some(record) = self.inner.store.get(id).await? else {
-            return Ok(None);
+    /// The checked spec of a job (for re-running one of its members), compiled off the
+    /// async runtime. None when there is no such job; the problems when a stored spec no
+    /// longer passes validation.
+    pub async fn spec(&self, id: Uuid) -> Result<Option<Result<Spec, Vec<Problem>>>, SubmitError> {
+        let input = match self.live(id) {
+            Some(job) => job.input().clone(),
+            None => match self.inner.store.get(id).await? {
+                Some(record) => (*record.spec.expect("a stored job has its spec")).clone(),
+                None => return Ok(None),
+            },
         };
-        let input = (*record.spec.expect("a stored job has its spec")).clone();
-        Ok(Some(
-            sim::validate(input, &self.inner.config.limits).map(Arc::new),
-        ))
+        self.compile(input).await.map(Some)
     }
 
     /// Runs one member of an ensemble alone (see [`study::member_spec`]) off the async
     /// threads, at most one per worker at a time, and answers its samples in the columns
-    /// of `sim::column_names`; a panic of the run is answered as an error.
+    /// of `sim::column_names`; a panic of the run is answered as an error. When the caller
+    /// stops waiting (its client went away and the request was dropped), the run stops at
+    /// its next check.
     pub async fn run_member(&self, member: Spec) -> Result<Columns, tokio::task::JoinError> {
+        /// Stops the run when the request that waits for it is dropped.
+        struct StopOnDrop(Arc<AtomicBool>);
+        impl Drop for StopOnDrop {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Release);
+            }
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let _guard = StopOnDrop(Arc::clone(&stop));
         let _permit = self
             .inner
             .member_runs
@@ -328,9 +362,17 @@ impl Jobs {
             .await
             .expect("the semaphore is never closed");
         let columns = sim::column_names(member.n).len();
+        let metrics = self.inner.metrics.clone();
         tokio::task::spawn_blocking(move || {
-            let mut recorder = sim::Recorder::default();
+            let mut recorder = StoppableRecorder {
+                recorder: sim::Recorder::default(),
+                stop: &stop,
+            };
+            metrics.member_run_started();
             sim::simulate(&member, &mut recorder);
+            let stopped = stop.load(Ordering::Acquire);
+            metrics.member_run_ended(stopped);
+            let mut recorder = recorder.recorder;
             if recorder.columns.is_empty() {
                 recorder.columns = vec![Vec::new(); columns];
             }
@@ -549,6 +591,27 @@ impl Observer for BufferObserver<'_> {
     }
 }
 
+/// A recorder that stops when its flag is set (a member re-run whose client went away).
+struct StoppableRecorder<'a> {
+    recorder: sim::Recorder,
+    stop: &'a AtomicBool,
+}
+
+impl Observer for StoppableRecorder<'_> {
+    fn sample(&mut self, sample: &[f64]) -> Flow {
+        self.recorder.sample(sample);
+        self.check()
+    }
+
+    fn check(&mut self) -> Flow {
+        if self.stop.load(Ordering::Relaxed) {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    }
+}
+
 /// What one run produced.
 struct RunResult {
     status: JobStatus,
@@ -558,12 +621,12 @@ struct RunResult {
     error: Option<String>,
 }
 
-fn execute(job: &LiveJob, threads: usize) -> RunResult {
-    if job.spec.is_convergence() {
-        return convergence_run(job, threads);
+fn execute(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
+    if spec.is_convergence() {
+        return convergence_run(job, spec, threads);
     }
-    if job.is_ensemble() {
-        return ensemble_run(job, threads);
+    if spec.is_ensemble() {
+        return ensemble_run(job, spec, threads);
     }
     let mut observer = BufferObserver {
         job,
@@ -571,7 +634,7 @@ fn execute(job: &LiveJob, threads: usize) -> RunResult {
         last_flush: Instant::now(),
         published: false,
     };
-    let outcome = sim::simulate(&job.spec, &mut observer);
+    let outcome = sim::simulate(spec, &mut observer);
     observer.flush();
     RunResult {
         status: outcome.status.into(),
@@ -584,8 +647,8 @@ fn execute(job: &LiveJob, threads: usize) -> RunResult {
 
 /// A convergence study (SPEC 6.3) on `threads` threads; progress (runs done of members
 /// times levels) goes to the job's readers as ensemble progress without statistics.
-fn convergence_run(job: &LiveJob, threads: usize) -> RunResult {
-    let levels = job.spec.numerics.convergence_levels.unwrap_or(1);
+fn convergence_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
+    let levels = spec.numerics.convergence_levels.unwrap_or(1);
     let on_progress = |done: usize, total: usize| {
         {
             let mut state = job.state();
@@ -595,7 +658,7 @@ fn convergence_run(job: &LiveJob, threads: usize) -> RunResult {
         job.samples.notify();
     };
     let report =
-        study::convergence::run_convergence(&job.spec, levels, threads, &job.halt, &on_progress);
+        study::convergence::run_convergence(spec, levels, threads, &job.halt, &on_progress);
     RunResult {
         status: report.status.into(),
         summary: None,
@@ -608,7 +671,7 @@ fn convergence_run(job: &LiveJob, threads: usize) -> RunResult {
 /// An ensemble or comparison on `threads` threads (the worker count: members run in
 /// parallel across the pool's cores, and the results do not depend on the thread count);
 /// progress goes to the job's readers.
-fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
+fn ensemble_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
     let on_progress = |done: usize, statistics: &Statistics| {
         {
             let mut state = job.state();
@@ -619,7 +682,7 @@ fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
         }
         job.samples.notify();
     };
-    let report = study::run(&job.spec, threads, &on_progress, &job.halt);
+    let report = study::run(spec, threads, &on_progress, &job.halt);
     RunResult {
         status: report.status.into(),
         summary: None,
@@ -648,6 +711,15 @@ fn worker(inner: Arc<Inner>) {
 
 fn run_job(inner: &Inner, job: &LiveJob) {
     let id = job.id();
+    // The spec is compiled here, on the worker, and dropped when the run ends: a queued
+    // job holds only its input. A spec accepted under other limits fails here.
+    let compiled = sim::validate(job.input().clone(), &inner.config.limits).map_err(|problems| {
+        let reasons: Vec<String> = problems.iter().map(ToString::to_string).collect();
+        format!(
+            "the stored spec does not pass validation any more: {}",
+            reasons.join("; ")
+        )
+    });
     let started_at = now_ms();
     let attempts = {
         let mut state = job.state();
@@ -660,8 +732,8 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.attempts += 1;
         state.attempts
     };
-    if !job.is_study() {
-        job.samples.reserve(job.spec.sample_count() as usize);
+    if let (false, Ok(spec)) = (job.is_study(), &compiled) {
+        job.samples.reserve(spec.sample_count() as usize);
     }
     job.samples.notify();
     inner.metrics.run_started();
@@ -673,9 +745,22 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     }
     tracing::debug!(%id, attempts, "run started");
     let began = Instant::now();
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-        execute(job, inner.config.workers.max(1))
-    }));
+    let result = match &compiled {
+        Ok(spec) => std::panic::catch_unwind(AssertUnwindSafe(|| {
+            execute(job, spec, inner.config.workers.max(1))
+        })),
+        Err(reason) => {
+            tracing::error!(%id, %reason, "a queued job no longer validates");
+            Ok(RunResult {
+                status: JobStatus::Failed,
+                summary: None,
+                statistics: None,
+                convergence: None,
+                error: Some(reason.clone()),
+            })
+        }
+    };
+    drop(compiled);
     let seconds = began.elapsed().as_secs_f64();
     inner.metrics.run_ended();
 

@@ -10,7 +10,7 @@ use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, RefBuilder, Schema, T
 use utoipa::openapi::RefOr;
 use utoipa::{PartialSchema, ToSchema};
 
-use crate::csv::format_number;
+use crate::csv::{field, format_number};
 
 /// One quantity's band over the grid; NaN (null in JSON) where no member was running.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -298,7 +298,8 @@ pub fn bands_csv(bands: &BTreeMap<String, Bands>) -> String {
         let named = band.named();
         for (p, &time) in band.t.iter().enumerate() {
             let mut line = format!(
-                "{variant},{},{}",
+                "{},{},{}",
+                field(variant),
                 format_number(time),
                 format_number(band.members[p] as f64)
             );

@@ -173,3 +173,24 @@ fn simulate_help_says_where_the_spec_it_cites_lives() {
         );
     }
 }
+
+/// `compare` without `ensemble` is a one-member comparison, as the service runs it
+/// (SPEC 5.5): `simulate` prints the statistics of both variants, not one run of the base.
+#[test]
+fn simulate_runs_compare_without_an_ensemble() {
+    let output = backstep(&[
+        "simulate",
+        "--preset",
+        "example1",
+        "--set",
+        "sim.t_end=1",
+        "--set",
+        r#"compare=[{"name":"baseline","overrides":{"controller":{"beta":1.0}}}]"#,
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let statistics: serde_json::Value = serde_json::from_str(&stdout(&output)).unwrap();
+    assert_eq!(statistics["runs"], 1);
+    assert_eq!(statistics["variants"]["base"]["output_index"]["n"], 1);
+    assert_eq!(statistics["variants"]["baseline"]["output_index"]["n"], 1);
+    assert_eq!(statistics["differences"][0]["b"], "baseline");
+}

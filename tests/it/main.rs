@@ -8,6 +8,8 @@ mod convergence;
 mod docs;
 mod ensemble;
 mod ensemble_jobs;
+mod fuzz;
+mod hardening;
 mod helpers;
 mod openapi;
 mod persistence;

@@ -123,38 +123,35 @@ pub(super) fn check_controller(
                         format!("must be > lo = {} (got {})", grid.lo, grid.hi),
                     );
                 }
-                let nodes = (grid.per_axis as f64).powi(dims as i32);
-                if nodes > limits.max_nodes as f64 {
-                    c.over_limit(
-                        format!("{path}.grid.per_axis"),
-                        format!(
-                            "network node limit: at most {} nodes (per_axis^{dims} = {nodes})",
-                            limits.max_nodes
-                        ),
-                    );
-                }
-                Some(Network::grid(
-                    dims,
-                    grid.lo,
-                    grid.hi,
-                    grid.per_axis,
-                    net.width,
-                ))
+                // Nodes per_axis^dims, checked before the grid's axis tables are built.
+                let nodes = u32::try_from(dims)
+                    .ok()
+                    .and_then(|dims| (grid.per_axis as u64).checked_pow(dims));
+                let within = c.count_within(
+                    &format!("{path}.grid.per_axis"),
+                    "network node limit",
+                    "nodes",
+                    nodes,
+                    limits.max_nodes,
+                    &format!("per_axis^{dims} = {}^{dims}", grid.per_axis),
+                );
+                let sound = within.is_some()
+                    && grid.per_axis >= 1
+                    && (1..=MAX_NETWORK_INPUTS).contains(&dims);
+                sound.then(|| Network::grid(dims, grid.lo, grid.hi, grid.per_axis, net.width))
             }
             (None, Some(centres)) => {
                 if centres.is_empty() {
                     c.fail(format!("{path}.centres"), "must list at least one centre");
                 }
-                if centres.len() as u64 > limits.max_nodes {
-                    c.over_limit(
-                        format!("{path}.centres"),
-                        format!(
-                            "network node limit: at most {} nodes (got {})",
-                            limits.max_nodes,
-                            centres.len()
-                        ),
-                    );
-                }
+                let within = c.count_within(
+                    &format!("{path}.centres"),
+                    "network node limit",
+                    "nodes",
+                    Some(centres.len() as u64),
+                    limits.max_nodes,
+                    "centres listed",
+                );
                 for (k, centre) in centres.iter().enumerate() {
                     let p = format!("{path}.centres[{k}]");
                     if centre.len() != dims {
@@ -169,7 +166,7 @@ pub(super) fn check_controller(
                         c.fail(p, "must be finite numbers");
                     }
                 }
-                Some(Network::list(dims, centres, net.width))
+                within.map(|_| Network::list(dims, centres, net.width))
             }
             _ => {
                 c.fail(path.clone(), "give exactly one of `grid` and `centres`");

@@ -100,6 +100,39 @@ impl Checker {
         self.problems.push(Problem::limit(path, reason));
     }
 
+    /// The one size rule of validation: every count the spec drives (network nodes, table
+    /// entries, samples, steps, member-steps) is computed with checked arithmetic (`None`
+    /// when it overflows u64) and compared with its limit here, before anything of that
+    /// size is allocated. Returns the count when it is within `limit`; otherwise reports
+    /// `what: at most LIMIT UNIT (HOW = COUNT)` under `path` as a limit problem.
+    pub(super) fn count_within(
+        &mut self,
+        path: &str,
+        what: &str,
+        unit: &str,
+        count: Option<u64>,
+        limit: u64,
+        how: &str,
+    ) -> Option<u64> {
+        match count {
+            Some(count) if count <= limit => Some(count),
+            Some(count) => {
+                self.over_limit(
+                    path,
+                    format!("{what}: at most {limit} {unit} ({how} = {count})"),
+                );
+                None
+            }
+            None => {
+                self.over_limit(
+                    path,
+                    format!("{what}: at most {limit} {unit} ({how} is more than 2^64)"),
+                );
+                None
+            }
+        }
+    }
+
     pub(super) fn finite(&mut self, path: &str, value: f64) -> bool {
         if value.is_finite() {
             true

@@ -36,7 +36,7 @@ pub fn resolve_request(body: &Value) -> Result<Resolved, Vec<Problem>> {
     for key in object.keys() {
         if key != "preset" && key != "overrides" {
             problems.push(Problem::new(
-                key.clone(),
+                written_key(key),
                 "unknown field: a preset job has only `preset` and `overrides`",
             ));
         }
@@ -135,9 +135,32 @@ pub fn parse_document(document: &Value) -> Result<SpecInput, Vec<Problem>> {
     let result: Result<SpecInput, _> = serde_path_to_error::deserialize(document);
     result.map_err(|error| {
         let path = error.path().to_string();
-        let path = if path == "." { String::new() } else { path };
-        vec![Problem::new(path, error.inner().to_string())]
+        let reason = error.inner().to_string();
+        let path = if path == "." || path.is_empty() {
+            // A missing field of the spec itself: name it, as every problem names a field.
+            named_field(&reason).unwrap_or_default()
+        } else {
+            path
+        };
+        vec![Problem::new(path, reason)]
     })
+}
+
+/// The field a serde message names, as in "missing field `plant`".
+fn named_field(reason: &str) -> Option<String> {
+    let rest = reason
+        .strip_prefix("missing field `")
+        .or_else(|| reason.strip_prefix("unknown field `"))?;
+    rest.split_once('`').map(|(name, _)| written_key(name))
+}
+
+/// A key as a field path; an empty key is still a field the user wrote: `""`.
+fn written_key(key: &str) -> String {
+    if key.is_empty() {
+        "\"\"".to_string()
+    } else {
+        key.to_string()
+    }
 }
 
 /// Resolves, deserialises and validates a job body in one go.

@@ -71,15 +71,8 @@ pub(super) fn check_stepping(
                 );
             } else {
                 sample_every = every.round() as u64;
-                let samples = steps / sample_every + 1;
-                if steps > 0 && samples > limits.max_samples {
-                    c.over_limit(
-                        "sim.sample_dt",
-                        format!(
-                            "sample limit: at most {} samples per run (got {samples})",
-                            limits.max_samples
-                        ),
-                    );
+                if steps > 0 {
+                    check_sample_grid(s, steps, sample_every, limits, c);
                 }
             }
         }
@@ -91,6 +84,44 @@ pub(super) fn check_stepping(
         steps,
         sample_every,
     }
+}
+
+/// The samples are at t = 0, sample_dt, ..., t_end, t_end included (SPEC 2.6): sample_dt
+/// is at most t_end and divides it, and their number is within the sample limit.
+fn check_sample_grid(
+    s: &SimInput,
+    steps: u64,
+    sample_every: u64,
+    limits: &Limits,
+    c: &mut Checker,
+) {
+    if sample_every > steps {
+        c.fail(
+            "sim.sample_dt",
+            format!(
+                "must be <= t_end = {} (got {}): the samples are at 0, sample_dt, ..., t_end",
+                short(s.t_end),
+                short(s.sample_dt)
+            ),
+        );
+    } else if steps % sample_every != 0 {
+        c.fail(
+            "sim.sample_dt",
+            format!(
+                "must divide t_end = {} (t_end / sample_dt = {}): the last sample is at t_end",
+                short(s.t_end),
+                short(steps as f64 / sample_every as f64)
+            ),
+        );
+    }
+    c.count_within(
+        "sim.sample_dt",
+        "sample limit",
+        "samples per run",
+        Some(steps / sample_every + 1),
+        limits.max_samples,
+        "t_end / sample_dt + 1",
+    );
 }
 
 /// Checks the ensemble size: at least one run, at most the service limit. The variants of
