@@ -184,8 +184,9 @@ paths:
       tags:
       - jobs
       summary: |-
-        Stream a job over a websocket: `hello`, then `samples` frames from sample 0 with no gap
-        or repeat, `ensemble_progress` frames for ensembles, and one `final` frame.
+        Stream a job over a websocket: `hello`, then `samples` frames from sample `from`
+        (default 0) with no gap or repeat, `ensemble_progress` frames for ensembles, and one
+        `final` frame.
       operationId: stream
       parameters:
       - name: id
@@ -195,9 +196,24 @@ paths:
         schema:
           type: string
           format: uuid
+      - name: format
+        in: query
+        description: '`json` (default) or `binary`: how the samples travel.'
+        required: false
+        schema:
+          $ref: '#/components/schemas/StreamFormat'
+      - name: from
+        in: query
+        description: |-
+          The index of the first sample to send (default 0). A client that has samples
+          0..from-1 and reconnects resumes here instead of receiving them again.
+        required: false
+        schema:
+          type: integer
+          minimum: 0
       responses:
         '101':
-          description: Switching to the websocket protocol; text frames (Frame) of type `hello`, `samples`, `ensemble_progress` and `final`
+          description: 'Switching to the websocket protocol; text frames (Frame) of type `hello`, `samples`, `ensemble_progress` and `final`; with `format=binary` the samples come as binary frames instead: `BSS1`, then little-endian u32 start, count and columns, then the columns as little-endian f64 (docs/wire.md)'
         '400':
           description: Not a websocket upgrade request
           content:

@@ -13,8 +13,8 @@ use axum::response::Response;
 use futures::{SinkExt, StreamExt};
 use tokio::sync::watch;
 
-use super::error::{ApiError, ErrorBody, JobId};
-use super::wire::{samples_frame, Frame, JobView};
+use super::error::{ApiError, ErrorBody, JobId, QueryParams};
+use super::wire::{samples_binary, samples_frame, Frame, JobView, StreamFormat, StreamQuery};
 use super::AppState;
 use crate::jobs::{JobRecord, LiveJob, SampleBuffer};
 use crate::sim;
@@ -46,19 +46,24 @@ impl Source {
     }
 }
 
-/// Stream a job over a websocket: `hello`, then `samples` frames from sample 0 with no gap
-/// or repeat, `ensemble_progress` frames for ensembles, and one `final` frame.
+/// Stream a job over a websocket: `hello`, then `samples` frames from sample `from`
+/// (default 0) with no gap or repeat, `ensemble_progress` frames for ensembles, and one
+/// `final` frame.
 #[utoipa::path(get, path = "/api/jobs/{id}/stream", tag = "jobs",
-    params(("id" = Uuid, Path, description = "Job id")),
+    params(("id" = Uuid, Path, description = "Job id"), StreamQuery),
     responses(
         (status = 101, description = "Switching to the websocket protocol; text frames (Frame) \
-            of type `hello`, `samples`, `ensemble_progress` and `final`"),
+            of type `hello`, `samples`, `ensemble_progress` and `final`; with \
+            `format=binary` the samples come as binary frames instead: `BSS1`, then \
+            little-endian u32 start, count and columns, then the columns as little-endian \
+            f64 (docs/wire.md)"),
         (status = 400, description = "Not a websocket upgrade request", body = ErrorBody),
         (status = 404, description = "No such job", body = ErrorBody),
     ))]
 pub async fn stream(
     State(state): State<AppState>,
     JobId(id): JobId,
+    QueryParams(query): QueryParams<StreamQuery>,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let source = match state.jobs.live(id) {
@@ -78,7 +83,9 @@ pub async fn stream(
     })?;
     let shutdown = state.jobs.shutdown_signal();
     Ok(upgrade.on_upgrade(move |socket| async move {
-        if let Err(reason) = follow(socket, source, shutdown).await {
+        let from = query.from.unwrap_or(0);
+        let format = query.format.unwrap_or_default();
+        if let Err(reason) = follow(socket, source, shutdown, from, format).await {
             tracing::debug!(%id, reason, "stream ended early");
         }
     }))
@@ -86,9 +93,9 @@ pub async fn stream(
 
 async fn send(
     sink: &mut futures::stream::SplitSink<WebSocket, Message>,
-    text: String,
+    message: impl Into<Message>,
 ) -> Result<(), &'static str> {
-    match tokio::time::timeout(SEND_TIMEOUT, sink.send(Message::Text(text.into()))).await {
+    match tokio::time::timeout(SEND_TIMEOUT, sink.send(message.into())).await {
         Ok(Ok(())) => Ok(()),
         Ok(Err(_)) => Err("the client went away"),
         Err(_) => Err("the client stopped reading"),
@@ -99,6 +106,8 @@ async fn follow(
     socket: WebSocket,
     source: Source,
     mut shutdown: watch::Receiver<bool>,
+    from: usize,
+    format: StreamFormat,
 ) -> Result<(), &'static str> {
     let (mut sink, mut incoming) = socket.split();
     let buffer = source.buffer();
@@ -112,7 +121,7 @@ async fn follow(
     };
     send(&mut sink, hello.to_json()).await?;
 
-    let mut cursor = 0;
+    let mut cursor = from;
     let mut progress_seen = 0;
     if let Source::Stored(record, _) = &source {
         // A late joiner of an ensemble gets its last progress, as it would have live.
@@ -133,7 +142,11 @@ async fn follow(
         while cursor < len {
             let end = len.min(cursor + MAX_BATCH);
             let columns = buffer.read(cursor, end);
-            send(&mut sink, samples_frame(cursor, &names, &columns)).await?;
+            let frame = match format {
+                StreamFormat::Json => Message::Text(samples_frame(cursor, &names, &columns).into()),
+                StreamFormat::Binary => Message::Binary(samples_binary(cursor, &columns).into()),
+            };
+            send(&mut sink, frame).await?;
             cursor = end;
         }
         if let Source::Live(job) = &source {

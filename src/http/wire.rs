@@ -128,6 +128,53 @@ pub struct TrajectoryQuery {
     pub variant: Option<String>,
 }
 
+/// How a stream sends its samples.
+#[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum StreamFormat {
+    /// `samples` text frames of JSON.
+    #[default]
+    Json,
+    /// Binary frames of little-endian f64 columns (`samples_binary`, docs/wire.md); the
+    /// other frames stay JSON text.
+    Binary,
+}
+
+/// Options of `GET /api/jobs/{id}/stream`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct StreamQuery {
+    /// `json` (default) or `binary`: how the samples travel.
+    pub format: Option<StreamFormat>,
+    /// The index of the first sample to send (default 0). A client that has samples
+    /// 0..from-1 and reconnects resumes here instead of receiving them again.
+    pub from: Option<usize>,
+}
+
+/// The first four bytes of a binary samples frame.
+pub const BINARY_MAGIC: [u8; 4] = *b"BSS1";
+
+/// A binary samples frame: the 4 bytes `BSS1`, then three little-endian u32: `start` (the
+/// index of the first sample), `count` (samples per column) and the number of columns (in
+/// the order of the hello frame's names), then the columns one after the other, `count`
+/// little-endian f64 each (non-finite values as they are). The 16-byte header keeps the
+/// values 8-byte aligned, so a browser reads them as one `Float64Array` without copying.
+pub fn samples_binary(start: usize, columns: &[Vec<f64>]) -> Vec<u8> {
+    let count = columns.first().map_or(0, Vec::len);
+    let word = |n: usize| u32::try_from(n).unwrap_or(u32::MAX).to_le_bytes();
+    let mut out = Vec::with_capacity(16 + 8 * count * columns.len());
+    out.extend_from_slice(&BINARY_MAGIC);
+    out.extend_from_slice(&word(start));
+    out.extend_from_slice(&word(count));
+    out.extend_from_slice(&word(columns.len()));
+    for column in columns {
+        for value in column {
+            out.extend_from_slice(&value.to_le_bytes());
+        }
+    }
+    out
+}
+
 /// A trajectory as named columns, one value per recorded sample.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct Trajectory {
@@ -344,6 +391,19 @@ mod tests {
         assert_eq!(rfc3339(951_782_400_000), "2000-02-29T00:00:00.000Z");
         assert_eq!(rfc3339(1_797_058_800_123), "2026-12-12T07:00:00.123Z");
         assert_eq!(rfc3339(-1), "1969-12-31T23:59:59.999Z");
+    }
+
+    #[test]
+    fn binary_frames_hold_a_header_and_the_columns_in_order() {
+        let bytes = samples_binary(1000, &[vec![0.5, 1.0], vec![f64::NAN, -2.0]]);
+        assert_eq!(bytes.len(), 16 + 4 * 8);
+        assert_eq!(&bytes[..4], b"BSS1");
+        let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap());
+        assert_eq!((word(4), word(8), word(12)), (1000, 2, 2));
+        let value =
+            |k: usize| f64::from_le_bytes(bytes[16 + 8 * k..24 + 8 * k].try_into().unwrap());
+        assert_eq!((value(0), value(1), value(3)), (0.5, 1.0, -2.0));
+        assert!(value(2).is_nan());
     }
 
     #[test]

@@ -131,3 +131,71 @@ async fn an_ensemble_job_streams_progress_and_ends_with_its_statistics() {
     assert_eq!(done["progress"]["runs"], 4);
     app.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn binary_frames_from_a_sample_carry_the_stored_values_bit_for_bit() {
+    use futures::StreamExt;
+    use tokio_tungstenite::tungstenite::Message;
+
+    let app = spawn_app().await;
+    let job = app.submit(&json!({"preset": "example1"})).await;
+    let id = job["id"].as_str().unwrap();
+    let whole = stream_all(&app.ws_url(id)).await;
+    let names: Vec<String> = whole.hello["names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    // A client that saw samples 0..1233 resumes at 1234 and asks for binary frames.
+    let url = format!("{}?format=binary&from=1234", app.ws_url(id));
+    let (mut socket, _) = tokio_tungstenite::connect_async(&url).await.unwrap();
+    let mut next = 1234usize;
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    let mut kinds = Vec::new();
+    while let Some(message) = socket.next().await {
+        match message.unwrap() {
+            Message::Binary(bytes) => {
+                assert_eq!(&bytes[..4], b"BSS1");
+                let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap());
+                let (start, count, width) = (word(4) as usize, word(8) as usize, word(12) as usize);
+                assert_eq!((start, width), (next, names.len()), "no gap, every column");
+                assert_eq!(bytes.len(), 16 + 8 * count * width);
+                for (c, column) in columns.iter_mut().enumerate() {
+                    column.extend((0..count).map(|k| {
+                        let at = 16 + 8 * (c * count + k);
+                        f64::from_le_bytes(bytes[at..at + 8].try_into().unwrap())
+                    }));
+                }
+                next += count;
+                kinds.push("binary");
+            }
+            Message::Text(text) => {
+                let frame: Value = serde_json::from_str(&text).unwrap();
+                assert_ne!(frame["type"], "samples", "samples come as binary frames");
+                kinds.push(if frame["type"] == "final" {
+                    "final"
+                } else {
+                    "text"
+                });
+            }
+            Message::Close(_) => break,
+            _ => {}
+        }
+    }
+    assert_eq!(kinds.first(), Some(&"text"), "hello first");
+    assert_eq!(kinds.last(), Some(&"final"));
+    assert_eq!(next, 5001);
+    for (name, column) in names.iter().zip(&columns) {
+        let json = whole.columns[name].as_array().unwrap();
+        for (k, value) in column.iter().enumerate() {
+            assert_eq!(
+                Some(*value),
+                json[1234 + k].as_f64(),
+                "{name}[{}]",
+                1234 + k
+            );
+        }
+    }
+    app.shutdown().await;
+}
