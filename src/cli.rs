@@ -16,12 +16,16 @@ use crate::study;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// The options of `serve`, taken before or after the command (`backstep --addr A serve`
+    /// and `backstep serve --addr A` are the same).
+    #[command(flatten, next_help_heading = "Server options")]
+    pub serve: crate::http::ServeArgs,
 }
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run the web service and dashboard (the default command).
-    Serve(crate::http::ServeArgs),
+    Serve,
     /// Run one simulation (or ensemble) without a server and print the result.
     #[command(after_help = SPEC_NOTE)]
     Simulate(SimulateArgs),
@@ -105,8 +109,7 @@ pub const EXIT_REJECTED: i32 = 2;
 /// Runs the command line; returns the process exit status.
 pub fn run(cli: Cli) -> i32 {
     match cli.command {
-        None => crate::http::serve_blocking(crate::http::ServeArgs::from_env()),
-        Some(Command::Serve(args)) => crate::http::serve_blocking(args),
+        None | Some(Command::Serve) => crate::http::serve_blocking(cli.serve),
         Some(Command::Presets { name }) => presets(name),
         Some(Command::Simulate(args)) => simulate(args),
         Some(Command::Reproduce(args)) => crate::report::run(args),

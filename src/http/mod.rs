@@ -2,6 +2,7 @@
 //! service of [`crate::jobs`]. [`app`] builds the router; [`start`] binds it and starts the
 //! workers; [`serve_blocking`] is `backstep serve`.
 
+pub mod assets;
 pub mod constants;
 pub mod error;
 pub mod openapi;
@@ -17,7 +18,6 @@ use axum::extract::DefaultBodyLimit;
 use axum::routing::{any, get, post};
 use axum::Router;
 use tokio::sync::watch;
-use tower_http::services::ServeDir;
 use tower_http::trace::TraceLayer;
 use utoipa::OpenApi;
 use utoipa_swagger_ui::SwaggerUi;
@@ -40,55 +40,56 @@ pub enum LogFormat {
     Json,
 }
 
-/// Options of `backstep serve`; each also reads an environment variable.
+/// Options of `backstep serve`; each also reads an environment variable. They are global:
+/// given before or after `serve` (or with no command at all).
 #[derive(Debug, Clone, clap::Args)]
 pub struct ServeArgs {
     /// Address to listen on.
-    #[arg(long, env = "BACKSTEP_ADDR", default_value = "127.0.0.1:8080")]
+    #[arg(
+        global = true,
+        long,
+        env = "BACKSTEP_ADDR",
+        default_value = "127.0.0.1:8080"
+    )]
     pub addr: String,
     /// Folder of the embedded database (created on first start).
-    #[arg(long, env = "BACKSTEP_DATA", default_value = "./data")]
+    #[arg(global = true, long, env = "BACKSTEP_DATA", default_value = "./data")]
     pub data: PathBuf,
     /// Worker threads running simulations [default: the number of cores].
-    #[arg(long, env = "BACKSTEP_WORKERS")]
+    #[arg(global = true, long, env = "BACKSTEP_WORKERS")]
     pub workers: Option<usize>,
     /// Jobs that may wait for a worker; beyond that submissions get 503.
-    #[arg(long, env = "BACKSTEP_QUEUE", default_value_t = 256)]
+    #[arg(global = true, long, env = "BACKSTEP_QUEUE", default_value_t = 256)]
     pub queue: usize,
     /// Seconds a shutdown lets running jobs finish before interrupting them.
-    #[arg(long, env = "BACKSTEP_GRACE", default_value_t = 8.0)]
+    #[arg(global = true, long, env = "BACKSTEP_GRACE", default_value_t = 8.0)]
     pub grace: f64,
-    /// The dashboard folder [default: `static` in the working folder if it exists, else the
-    /// source tree's].
-    #[arg(long = "static", env = "BACKSTEP_STATIC")]
+    /// Serve the dashboard from this folder (a working tree's `static`, for development)
+    /// [default: the files embedded in the binary].
+    #[arg(global = true, long = "static", env = "BACKSTEP_STATIC")]
     pub static_dir: Option<PathBuf>,
-    /// The uPlot `dist` folder served at /vendor/uplot/ [default: `node_modules/uplot/dist`,
-    /// found like `--static`].
-    #[arg(long, env = "BACKSTEP_VENDOR")]
+    /// Serve uPlot's files at /vendor/uplot/ from this folder (e.g. `node_modules/uplot/dist`)
+    /// [default: `vendor/uplot` of the dashboard].
+    #[arg(global = true, long, env = "BACKSTEP_VENDOR")]
     pub vendor: Option<PathBuf>,
     /// Largest number of steps (t_end / dt) of one run.
-    #[arg(long, env = "BACKSTEP_MAX_STEPS", default_value_t = Limits::default().max_steps)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_STEPS", default_value_t = Limits::default().max_steps)]
     pub max_steps: u64,
     /// Largest number of recorded samples of one run.
-    #[arg(long, env = "BACKSTEP_MAX_SAMPLES", default_value_t = Limits::default().max_samples)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_SAMPLES", default_value_t = Limits::default().max_samples)]
     pub max_samples: u64,
     /// Log format; the level comes from RUST_LOG (default `info`).
-    #[arg(long, env = "BACKSTEP_LOG_FORMAT", value_enum, default_value = "text")]
+    #[arg(
+        global = true,
+        long,
+        env = "BACKSTEP_LOG_FORMAT",
+        value_enum,
+        default_value = "text"
+    )]
     pub log_format: LogFormat,
 }
 
 impl ServeArgs {
-    /// The options from the environment alone (`backstep` without a command).
-    pub fn from_env() -> ServeArgs {
-        use clap::Parser;
-        #[derive(Parser)]
-        struct Wrapper {
-            #[command(flatten)]
-            args: ServeArgs,
-        }
-        Wrapper::parse_from(["backstep"]).args
-    }
-
     pub fn config(&self) -> ServerConfig {
         let mut config = ServerConfig::new(&self.addr, &self.data);
         if let Some(workers) = self.workers {
@@ -98,12 +99,10 @@ impl ServeArgs {
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;
-        if let Some(dir) = &self.static_dir {
-            config.static_dir = dir.clone();
-        }
-        if let Some(dir) = &self.vendor {
-            config.vendor_dir = dir.clone();
-        }
+        config.assets = assets::Assets {
+            root: self.static_dir.clone(),
+            vendor: self.vendor.clone(),
+        };
         config
     }
 }
@@ -114,18 +113,8 @@ pub struct ServerConfig {
     pub addr: String,
     pub data: PathBuf,
     pub jobs: JobsConfig,
-    pub static_dir: PathBuf,
-    pub vendor_dir: PathBuf,
-}
-
-/// `relative` in the working folder if it exists there, else in the source tree.
-fn beside_cwd_or_source(relative: &str) -> PathBuf {
-    let local = PathBuf::from(relative);
-    if local.is_dir() {
-        local
-    } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
-    }
+    /// Where the dashboard's files come from (embedded unless `--static`/`--vendor`).
+    pub assets: assets::Assets,
 }
 
 impl ServerConfig {
@@ -135,8 +124,7 @@ impl ServerConfig {
             addr: addr.to_string(),
             data: data.to_path_buf(),
             jobs: JobsConfig::default(),
-            static_dir: beside_cwd_or_source("static"),
-            vendor_dir: beside_cwd_or_source("node_modules/uplot/dist"),
+            assets: assets::Assets::embedded(),
         }
     }
 }
@@ -145,16 +133,13 @@ impl ServerConfig {
 #[derive(Debug, Clone)]
 pub struct AppState {
     pub jobs: Jobs,
-    pub static_dir: PathBuf,
-    pub vendor_dir: PathBuf,
+    pub assets: assets::Assets,
     /// The document of `GET /api/constants`, built from the OpenAPI description once.
     pub constants: std::sync::Arc<constants::Constants>,
 }
 
 /// The router of SPEC 5.4 over a running job service.
 pub fn app(state: AppState) -> Router {
-    let static_files = ServeDir::new(&state.static_dir);
-    let vendor_files = ServeDir::new(&state.vendor_dir);
     Router::new()
         .route("/api/jobs", post(routes::submit).get(routes::list))
         .route("/api/jobs/{id}", get(routes::get).delete(routes::cancel))
@@ -170,8 +155,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/{*rest}", any(routes::not_found))
         .method_not_allowed_fallback(routes::method_not_allowed)
         .merge(SwaggerUi::new("/docs").url("/api/openapi.json", openapi::ApiDoc::openapi()))
-        .nest_service("/vendor/uplot", vendor_files)
-        .fallback_service(static_files)
+        .fallback(assets::serve)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
@@ -188,6 +172,7 @@ pub struct Server {
 
 /// Opens the database, recovers unfinished jobs, starts the workers and listens.
 pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
+    config.assets.log_start();
     let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let listener = tokio::net::TcpListener::bind(&config.addr)
         .await
@@ -195,8 +180,7 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
     let addr = listener.local_addr()?;
     let router = app(AppState {
         jobs: jobs.clone(),
-        static_dir: config.static_dir.clone(),
-        vendor_dir: config.vendor_dir.clone(),
+        assets: config.assets.clone(),
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
     });
     let (stop_http, mut stopped) = watch::channel(false);

@@ -30,9 +30,10 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 /**
  * Start `backstep serve` (BACKSTEP_BIN, default target/debug/backstep) on a free port with a
  * temporary --data folder and wait for GET /api/health. BACKSTEP_URL instead points the tests
- * at a server that is already running (nothing is started or stopped then).
+ * at a server that is already running (nothing is started or stopped then). `cwd` is the
+ * server's working folder (the repository by default), `args` and `env` are added to its own.
  */
-export async function startServer() {
+export async function startServer({ cwd = repoRoot, args = [], env = {} } = {}) {
   if (process.env.BACKSTEP_URL) {
     return { url: process.env.BACKSTEP_URL.replace(/\/$/, ''), stop: async () => {}, log: () => '' };
   }
@@ -41,8 +42,8 @@ export async function startServer() {
   const port = await freePort();
   const data = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
   let log = '';
-  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data], {
-    cwd: repoRoot, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn' },
+  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data, ...args], {
+    cwd, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn', ...env },
   });
   child.stdout.on('data', (d) => { log += d; });
   child.stderr.on('data', (d) => { log += d; });

@@ -2,6 +2,7 @@
 //! driven as a user would.
 
 mod api;
+mod assets;
 mod cli;
 mod constants;
 mod convergence;
