@@ -1,4 +1,6 @@
-// Thin wrapper over the backstep HTTP API (docs/wire.md).
+// Thin wrapper over the backstep HTTP API (docs/wire.md). A read that cannot reach the
+// server waits until it is back (net.js) and tries again; a write reports a NetError.
+import { markLost, back } from './net.js';
 
 export class ApiError extends Error {
   constructor(status, body) {
@@ -10,8 +12,23 @@ export class ApiError extends Error {
   }
 }
 
+/** No answer at all: the server is down or unreachable (not an HTTP error). */
+export class NetError extends Error {
+  constructor() { super('the server did not answer'); this.net = true; }
+}
+
 async function call(method, path, body) {
-  const res = await fetch(path, body === undefined ? { method } : { method, headers: { 'content-type': 'application/json' }, body: JSON.stringify(body) });
+  let res;
+  for (;;) {
+    try {
+      res = await fetch(path, body === undefined ? { method } : { method, headers: { 'content-type': 'application/json' }, body: JSON.stringify(body) });
+      break;
+    } catch {
+      markLost();
+      if (method !== 'GET') throw new NetError();
+      await back();
+    }
+  }
   const text = await res.text();
   let data = null;
   try { data = text ? JSON.parse(text) : null; } catch { data = text; }
@@ -34,7 +51,8 @@ export const api = {
   cancel: (id) => call('DELETE', job(id)),
   trajectory: (id, q) => call('GET', traj(id, q)),
   csvUrl: (id, q) => traj(id, q ? `${q}&format=csv` : 'format=csv'),
-  streamUrl: (id) => `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}${job(id)}/stream`,
+  /** The websocket of a job: binary sample frames, from sample `from` on (docs/wire.md). */
+  streamUrl: (id, from = 0) => `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}${job(id)}/stream?format=binary&from=${from}`,
 };
 
 /**

@@ -9,6 +9,7 @@ import { validateFrom, showGeneral } from './validation.js';
 import { openJob, showIdle, hooks, drawConv } from './run.js';
 import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
+import { whenBack } from './net.js';
 
 const views = { job: openJob, compare: openCompare, idle: showIdle };
 
@@ -39,6 +40,8 @@ async function main() {
   $('#cfg-toggle').onclick = () => setCfg(!document.body.classList.contains('cfg-hidden'));
   document.addEventListener('keydown', (ev) => { if ((ev.ctrlKey || ev.metaKey) && ev.key === 'Enter') { ev.preventDefault(); runJob(); } });
   window.addEventListener('hashchange', () => route(views));
+  // Back after an outage: the history may have moved on.
+  whenBack(() => loadHistory());
 
   try {
     await loadConstants();

@@ -44,6 +44,14 @@ export function renderConvergence(c, spec) {
     per);
 }
 
+/** The levels table as CSV: one row per level, its dt, steps, metrics, strong error and runs completed. */
+export function levelsCsv(c) {
+  const keys = metricsOf(c).map((m) => m[0]);
+  const cell = (v) => (v == null ? '' : String(v));
+  return [['level', 'dt', 'steps', ...keys, 'strong_error', 'completed'].join(','),
+    ...c.levels.map((l, i) => [i, l.dt, l.steps, ...keys.map((k) => l.metrics[k]), l.strong_error, l.completed].map(cell).join(','))].join('\n') + '\n';
+}
+
 /** The log-log card of |M(dt) − M∞| for the two indices, into root; answers its uPlot (or null). */
 export function errorPlot(root, c, big) {
   const keys = ['output_index', 'control_effort_index'].filter((k) => k in c.extrapolated);

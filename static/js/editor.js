@@ -107,6 +107,7 @@ export async function runJob() {
       showProblems(e.details, [], e.body?.error?.message);
       if (e.details.length) focusPath(e.details[0].path);
     } else if (e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
+    else if (e.net) showGeneral('Could not start the run: the server is not answering. Press Run again once it is back.', true);
     else showGeneral(`Could not start the run: ${e.message}`);
   } finally {
     btn.disabled = false;

@@ -1,120 +1,19 @@
-// The five plots of the paper's figures, drawn with uPlot (window.uPlot, loaded from
-// /vendor/uplot). One board holds one or more runs; with several runs they overlay.
-import { h, button, fmt, sub, download, words, getPath } from './util.js';
+// The board of plots, drawn with uPlot (window.uPlot, loaded from /vendor/uplot): one or more
+// runs (several overlay), min/max decimation to the pixel columns with full resolution on
+// zoom, per-plot y fit, two measurement cursors, XY cards, and SVG / high-resolution PNG export.
+import { h, button, fmt, download } from './util.js';
+import { defineCards } from './cards.js';
+import { decimate, indexRange, nearest } from './decimate.js';
+import { cardSvg, svgToPng, xySvg, extent } from './svg.js';
 
+export { PALETTE, color, boundPair, faultMark } from './cards.js';
 const uPlot = window.uPlot;
-export const PALETTE = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599', '#8d6e00', '#495057'];
-export const color = (k) => PALETTE[k % PALETTE.length];
-const DASHES = [[], [8, 4], [2, 3], [10, 3, 2, 3]];
 
-const orderOf = (run) => (run.names || Object.keys(run.cols || {})).filter((s) => /^x\d+$/.test(s)).length || 1;
-
-/** ±v as two dashed lines named ±name. */
-export const boundPair = (v, name, stroke = '#c92a2a') => [{ v, stroke, label: `+${name} = ${fmt(v)}` }, { v: -v, stroke, label: `−${name} = −${fmt(v)}` }];
-export const faultMark = (t) => ({ t, stroke: '#862e9c', width: 2, dash: [6, 4], label: `fault onset t_f = ${fmt(t)} s`, kind: 'fault' });
-
-/** Card and chart definitions for a set of runs. */
-function defineCards(runs) {
-  const multi = runs.length > 1;
-  const n = Math.max(...runs.map(orderOf));
-  // Later runs slightly see-through, so an earlier run under them stays visible.
-  const rc = (r) => color(r) + (r ? 'c0' : '');
-  // Run r's colour when several overlay, else the colour of signal k.
-  const c = (r, k) => (multi ? rc(r) : color(k));
-  const lab = (run, s) => (multi ? `${s} · ${run.label}` : s);
-  const S = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
-  const spec = (run) => run.spec || {};
-  const earlyMarks = () => runs.flatMap((run, r) => {
-    const e = run.summary?.ended_at;
-    if (!e || e.time == null) return [];
-    const ch = e.channel != null ? ` (${e.reason === 'barrier_crossed' ? 'z' : 'x'}${sub(e.channel)})` : '';
-    return [{ t: e.time, stroke: multi ? rc(r) : '#c92a2a', width: 2, dash: [], label: `${words(e.reason || 'ended')}${ch} t=${fmt(e.time, 4)} s`, kind: 'early' }];
-  });
-  const bound = (path, name) => () => {
-    const out = [];
-    const seen = new Set();
-    runs.forEach((run, r) => {
-      const v = getPath(spec(run), path);
-      if (typeof v !== 'number' || seen.has(v)) return;
-      seen.add(v);
-      out.push(...boundPair(v, name, seen.size > 1 ? rc(r) : undefined));
-    });
-    return out;
-  };
-  const none = () => [];
-  const withV = runs.filter((run) => (run.names || Object.keys(run.cols || {})).includes('V'));
-
-  const cards = [];
-  cards.push({
-    id: 'y', title: 'Output y and reference y_d', fig: 'figs. 2, 7',
-    charts: [{
-      ylabel: 'y',
-      series: [S(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [6, 4], width: 1.4 }),
-        ...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), c(r, 0), { width: 2 }))],
-      bounds: none, vmarks: earlyMarks,
-    }],
-  });
-  cards.push({
-    id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: `figs. 3, 8; below: z₂…zₙ${withV.length ? ', V' : ''}`,
-    charts: [...Array.from({ length: n }, (_, i) => ({
-      ylabel: `z${sub(i + 1)}`,
-      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `z${i + 1}`, lab(run, i ? `z${sub(i + 1)} = x${sub(i + 1)} − α${sub(i)}` : 'z₁ = y − y_d'),
-        c(runs.indexOf(run), i), { width: i ? 1.6 : 2 })),
-      bounds: bound(`controller.kb[${i}]`, `kb${sub(i + 1)}`), vmarks: earlyMarks,
-      minor: i > 0,
-    })), ...(withV.length ? [{
-      // The barrier Lyapunov function of SPEC 6.4: it grows without bound as some |z_i| → kb_i.
-      ylabel: 'V', minor: true, bounds: none, vmarks: earlyMarks,
-      series: withV.map((run) => S(runs.indexOf(run), 'V', lab(run, 'V = Σ ¼ ln(kb⁴/(kb⁴ − z⁴))'), multi ? rc(runs.indexOf(run)) : '#5f3dc4')),
-    }] : [])],
-  });
-  cards.push({
-    id: 'x', title: 'States x_i and constraints ±kc_i', fig: 'figs. 4, 9',
-    charts: Array.from({ length: n }, (_, i) => ({
-      ylabel: `x${sub(i + 1)}`,
-      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `x${i + 1}`, lab(run, `x${sub(i + 1)}`), c(runs.indexOf(run), i), { width: 2 })),
-      bounds: bound(`constraints.kc[${i}]`, `kc${sub(i + 1)}`),
-      vmarks: () => [...earlyMarks(), ...runs.flatMap((run, r) => {
-        const v = run.summary?.state_violation;
-        if (!v || v.channel !== i + 1 || v.time == null) return [];
-        return [{ t: v.time, stroke: multi ? rc(r) : '#e67700', width: 1.5, dash: [4, 3], label: `|x${sub(i + 1)}| ≥ kc at ${fmt(v.time, 4)} s`, kind: 'violation' }];
-      })],
-    })),
-  });
-  cards.push({
-    id: 'theta', title: 'Adaptive parameters θ_i', fig: 'figs. 5, 10',
-    charts: [{
-      ylabel: 'θ',
-      series: runs.flatMap((run, r) => Array.from({ length: orderOf(run) }, (_, i) => S(r, `theta${i + 1}`, lab(run, `θ${sub(i + 1)}`),
-        c(r, i), { dash: multi ? DASHES[i % DASHES.length] : [], width: 1.8 }))),
-      bounds: none, vmarks: earlyMarks,
-    }],
-  });
-  cards.push({
-    id: 'u', title: 'Control v and plant input u', fig: 'figs. 6, 11',
-    charts: [{
-      ylabel: 'v, u',
-      series: runs.flatMap((run, r) => [
-        S(r, 'v', lab(run, 'v (controller)'), c(r, 0), { dash: multi ? [6, 3] : [], width: 1.4, show: !multi }),
-        S(r, 'u', lab(run, 'u (after fault + hysteresis)'), c(r, 1), { width: 1.6 }),
-        S(r, 'rho', lab(run, 'ρ (hysteresis output)'), c(r, 2), { dash: [2, 3], width: 1.2, show: false }),
-      ]),
-      bounds: none,
-      vmarks: () => [...runs.flatMap((run, r) => {
-        const onset = (o) => getPath(spec(o), 'actuator.fault.onset');
-        const t = onset(run);
-        if (typeof t !== 'number' || runs.slice(0, r).some((o) => onset(o) === t)) return [];
-        return [faultMark(t)];
-      }), ...earlyMarks()],
-    }],
-  });
-  return cards;
-}
 
 export class PlotBoard {
   constructor(root, { big = false } = {}) {
-    // zoom: the shared [min, max] of t, null for the full range.
-    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, redraws: 0, redrawTimes: [] });
+    // zoom: the shared [min, max] of t, null for the full range; cursors: times A and B.
+    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
     new ResizeObserver(() => this.resize()).observe(root);
   }
 
@@ -128,47 +27,56 @@ export class PlotBoard {
 
   allCharts() { return this.cards.flatMap((c) => c.charts); }
 
-  /** Upper end of the time axis: t_end, or just past an early end when every run stopped early. */
+  /** Upper end of the time axis: t_end, or just past the end when every run stopped early. */
   tMax() {
     let tEnd = 0;
     let allEarly = this.runs.length > 0;
-    let lastT = 0;
+    let last = 0;
     for (const run of this.runs) {
       const te = run.spec?.sim?.t_end;
       if (typeof te === 'number') tEnd = Math.max(tEnd, te);
       const t = run.cols?.t || [];
-      if (t.length) lastT = Math.max(lastT, t[t.length - 1]);
-      if (!(run.final && run.summary?.ended_at)) allEarly = false;
+      if (t.length) last = Math.max(last, t[t.length - 1]);
+      const e = run.final && run.summary?.ended_at;
+      if (e) last = Math.max(last, e.time || 0); else allEarly = false;
     }
-    if (allEarly && lastT > 0) return Math.min(tEnd || Infinity, lastT * 1.15 + 0.05);
-    return Math.max(tEnd, lastT) || 1;
+    if (allEarly && last > 0) return Math.min(tEnd || Infinity, last * 1.15);
+    return Math.max(tEnd, last) || 1;
   }
 
   setRuns(runs) {
     this.destroy();
     this.runs = runs;
     this.zoom = null;
+    this.cursors = { a: null, b: null };
     // A run may bring its own cards (the ensemble bands, ensemble.js).
     this.cards = runs[0]?.cards ? runs[0].cards() : defineCards(runs);
     const width = this.chartWidth();
     for (const card of this.cards) {
       const body = h('div', { class: 'card-body' });
-      const pngBtn = button('small', { title: 'Save this plot as PNG', onclick: () => this.savePng(card) }, 'PNG');
+      const tools = [
+        card.kind === 'xy' ? null : button('small', { title: 'Fit the y axis to the data (or show the bounds again)', 'aria-pressed': 'false', onclick: (ev) => this.toggleFit(card, ev.currentTarget) }, 'Fit y'),
+        button('small', { title: 'Save this plot as PNG at three times the screen resolution', onclick: () => this.save(card, 'png') }, 'PNG'),
+        button('small', { title: 'Save this plot as SVG (vector)', onclick: () => this.save(card, 'svg') }, 'SVG'),
+      ];
       card.el = h('section', { class: 'card plot-card', dataset: { plot: card.id } },
-        h('header', { class: 'card-head' }, h('h3', null, card.title), h('span', { class: 'fig' }, card.fig), pngBtn),
+        h('header', { class: 'card-head' }, h('h3', null, card.title), h('span', { class: 'fig' }, card.fig), h('span', { class: 'tools' }, tools)),
         body);
       this.root.append(card.el);
+      if (card.kind === 'xy') { card.box = card.box || null; card.body = body; continue; }
       for (const chart of card.charts) {
         chart.el = h('div', { class: 'chart' });
-        body.append(chart.el);
+        chart.readout = h('div', { class: 'readout small', 'aria-live': 'polite' });
+        body.append(chart.el, chart.readout);
         chart.static = null;
-        chart.u = new uPlot(this.options(chart, width, this.chartHeight(card, chart)), this.chartData(chart), chart.el);
+        chart.u = new uPlot(this.options(chart, width, this.chartHeight(card, chart)), this.chartData(chart, width), chart.el);
+        chart.u.over.addEventListener('click', (ev) => this.placeCursor(chart, ev));
       }
     }
     this.redrawNow();
   }
 
-  chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(320, b ? b.clientWidth : this.root.clientWidth - 34); }
+  chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(300, b ? b.clientWidth : this.root.clientWidth - 34); }
 
   /** Charts share a card's height: minor ones (z₂…zₙ) and several in a card are lower. */
   chartHeight(card, chart) {
@@ -200,7 +108,8 @@ export class PlotBoard {
         { label: 't', value: (u, v) => (v == null ? '—' : `${v.toFixed(2)} s`) },
         ...chart.series.map((s) => ({
           label: s.label, stroke: s.stroke, width: (big ? 1.4 : 1) * s.width, dash: s.dash?.length ? s.dash : undefined,
-          spanGaps: true, points: { show: false }, show: s.show !== false,
+          // A run with very few samples (down to one) still shows them, as dots.
+          spanGaps: true, points: { show: (u) => u.data[0].length < 4, size: big ? 9 : 7 }, show: s.show !== false,
           value: (u, v) => (v == null ? '—' : fmt(v, 5)),
         })),
       ],
@@ -215,21 +124,31 @@ export class PlotBoard {
     const tm = this.tMax();
     if (min == null || max == null) return [0, tm];
     const d = u.data && u.data[0];
-    if (d && d.length && min === d[0] && max === d[d.length - 1]) return [Math.min(min, 0), Math.max(max, tm)];
+    // The data's own extent (setData, double-click): the full range, or the zoom while redrawing.
+    if (d && d.length && min === d[0] && max === d[d.length - 1]) return this.applying && this.zoom ? this.zoom : [Math.min(min, 0), Math.max(max, tm)];
     return [min, max];
   }
 
+  /** The data range, widened to the bounds unless the chart fits y to its data alone. */
   yRange(chart, min, max) {
     let lo = min;
     let hi = max;
-    for (const b of chart.bounds()) {
+    const extra = [...(chart.fit ? [] : chart.bounds()), ...(chart.pmarks ? chart.pmarks() : [])];
+    for (const b of extra) {
       lo = lo == null ? b.v : Math.min(lo, b.v);
       hi = hi == null ? b.v : Math.max(hi, b.v);
     }
     if (lo == null || hi == null || !Number.isFinite(lo) || !Number.isFinite(hi)) return [-1, 1];
-    if (hi - lo < 1e-12) { const a = Math.abs(hi) || 1; return [lo - 0.1 * a, hi + 0.1 * a]; }
+    if (hi - lo < 1e-12 * Math.max(1, Math.abs(hi))) { const a = Math.abs(hi) || 1; return [lo - 0.1 * a, hi + 0.1 * a]; }
     const pad = (hi - lo) * 0.08;
     return [lo - pad, hi + pad];
+  }
+
+  toggleFit(card, btn) {
+    const on = !card.charts[0]?.fit;
+    for (const c of card.charts) c.fit = on;
+    btn.setAttribute('aria-pressed', String(on));
+    this.redrawNow();
   }
 
   onScale(u, key) {
@@ -237,34 +156,44 @@ export class PlotBoard {
     const { min, max } = u.scales.x;
     const full = min <= 1e-9 && max >= this.tMax() - 1e-9;
     this.zoom = full ? null : [min, max];
-    this.applying = true;
-    try {
-      for (const c of this.allCharts()) {
-        if (c.u === u) continue;
-        c.u.setScale('x', this.zoom ? { min: this.zoom[0], max: this.zoom[1] } : { min: 0, max: this.tMax() });
-      }
-    } finally { this.applying = false; }
+    // Full resolution inside the new range: the charts are cut and decimated anew.
+    requestAnimationFrame(() => this.redrawNow());
   }
 
-  /** uPlot data for one chart: live arrays for a single run, a joined table for several. */
-  chartData(chart) {
-    if (this.runs.length === 1) {
+  /** The chart's columns: a single run's own, or several runs joined on the union of their times. */
+  rawData(chart) {
+    if (this.runs.length === 1 && !chart.series.some((s) => s.src)) {
       const cols = this.runs[0].cols;
-      const t = cols.t || [];
-      return [t, ...chart.series.map((s) => cols[s.col] || [])];
+      return [cols.t || [], ...chart.series.map((s) => cols[s.col] || [])];
     }
-    // Finished runs only: join once on the union of their times.
-    return (chart.static ||= uPlot.join(chart.series.map((s) => { const cols = this.runs[s.r].cols; return [cols.t || [], cols[s.col] || []]; })));
+    return (chart.static ||= uPlot.join(chart.series.map((s) => {
+      if (s.src) return [s.src.t, s.src.y];
+      const cols = this.runs[s.r].cols;
+      return [cols.t || [], cols[s.col] || []];
+    })));
   }
 
-  /** Ask for a redraw on the next animation frame (many samples batches, one redraw). */
+  /** What uPlot draws: the visible range of the data, min/max-decimated to its pixel columns. */
+  chartData(chart, width) {
+    const raw = this.rawData(chart);
+    const t = raw[0];
+    const [i0, i1] = this.zoom ? indexRange(t, this.zoom[0], this.zoom[1]) : [0, t.length];
+    return decimate(raw, i0, i1, Math.max(50, Math.round(width || chart.u?.bbox.width / uPlot.pxRatio || 600)));
+  }
+
+  /**
+   * Ask for a redraw (many sample batches, one redraw). Redraws wait at least four times as
+   * long as the last one took, so drawing never takes more than a fifth of the main thread.
+   */
   dirty() {
     if (this.pending) return;
     this.pending = true;
-    requestAnimationFrame(() => { this.pending = false; this.redrawNow(); });
+    const wait = Math.max(0, this.lastAt + 4 * this.lastMs - performance.now());
+    setTimeout(() => requestAnimationFrame(() => { this.pending = false; this.redrawNow(); }), wait);
   }
 
   redrawNow() {
+    const t0 = performance.now();
     this.applying = true;
     try {
       for (const c of this.allCharts()) {
@@ -275,9 +204,40 @@ export class PlotBoard {
         } else c.u.setData(data);
       }
     } finally { this.applying = false; }
+    const final = this.runs.every((r) => r.final);
+    if (final || t0 - this.lastXY > 500) { this.lastXY = t0; this.drawXY(); }
+    this.updateReadouts();
     this.redraws++;
-    this.redrawTimes.push(performance.now());
+    this.lastAt = performance.now();
+    this.lastMs = this.lastAt - t0;
+    this.redrawTimes.push(this.lastAt);
     if (this.redrawTimes.length > 120) this.redrawTimes.shift();
+  }
+
+  /** The XY cards: every run's signal y against signal x, at most 4000 points a line. */
+  drawXY() {
+    for (const card of this.cards.filter((c) => c.kind === 'xy')) {
+      const lines = card.lines.map((l) => {
+        const cols = this.runs[l.r].cols;
+        const xs = cols[l.x] || [];
+        const ys = cols[l.y] || [];
+        const step = Math.max(1, Math.ceil(xs.length / 4000));
+        const px = [];
+        const py = [];
+        for (let i = 0; i < xs.length; i += step) { px.push(xs[i]); py.push(ys[i]); }
+        if (xs.length && (xs.length - 1) % step) { px.push(xs.at(-1)); py.push(ys.at(-1)); }
+        return { xs: px, ys: py, stroke: l.stroke, width: this.big ? 2.2 : 1.5, label: l.label };
+      });
+      const box = card.box;
+      const hl = box ? [{ v: box[1], stroke: '#c92a2a', label: `±kc₂ = ${fmt(box[1])}` }, { v: -box[1], stroke: '#c92a2a', label: '' }] : [];
+      const vl = box ? [{ t: box[0], stroke: '#c92a2a', label: `±kc₁ = ${fmt(box[0])}` }, { t: -box[0], stroke: '#c92a2a', label: '' }] : [];
+      const xr = extent(lines.map((l) => l.xs), box ? [box[0], -box[0]] : []);
+      const yr = extent(lines.map((l) => l.ys), box ? [box[1], -box[1]] : []);
+      const w = Math.max(280, card.body.clientWidth || 500);
+      const hgt = Math.min(w, this.big ? 420 : 340);
+      card.svg = { xlabel: card.xlabel, ylabel: card.ylabel, xr, yr, lines, hlines: hl, vlines: vl, font: this.big ? 17 : 12 };
+      card.body.innerHTML = xySvg(card.svg, w, hgt, `${card.title}: ${card.fig}`);
+    }
   }
 
   resize() {
@@ -289,6 +249,55 @@ export class PlotBoard {
         if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) c.u.setSize({ width: Math.max(300, w), height });
       }
     }
+    clearTimeout(this.resizeTimer);
+    this.resizeTimer = setTimeout(() => this.redrawNow(), 150);
+  }
+
+  // ---- measurement cursors ----------------------------------------------------------------
+
+  /** Click: cursor A; Shift+click: cursor B; each snaps to the nearest sample of the first run. */
+  placeCursor(chart, ev) {
+    if (ev.detail > 1) return; // a double click resets the zoom
+    const t = chart.u.posToVal(ev.offsetX, 'x');
+    const ts = this.runs[0]?.cols?.t || [];
+    const snapped = ts.length ? ts[nearest(ts, t)] : t;
+    this.cursors[ev.shiftKey ? 'b' : 'a'] = snapped;
+    for (const c of this.allCharts()) c.u.redraw(false);
+    this.updateReadouts();
+  }
+
+  clearCursors() {
+    this.cursors = { a: null, b: null };
+    for (const c of this.allCharts()) c.u.redraw(false);
+    this.updateReadouts();
+  }
+
+  /** The value of series s at time t: the run's sample nearest to t. */
+  valueAt(s, t) {
+    if (s.src) return s.src.y[nearest(s.src.t, t)];
+    const cols = this.runs[s.r]?.cols || {};
+    return (cols[s.col] || [])[nearest(cols.t || [], t)];
+  }
+
+  /** Under each chart: t at A and B, Δt, and per visible series its values and Δy. */
+  updateReadouts() {
+    const { a, b } = this.cursors;
+    for (const c of this.allCharts()) {
+      if (a == null && b == null) { c.readout.replaceChildren(); continue; }
+      const parts = [`A: t = ${a == null ? '—' : `${fmt(a, 5)} s`}`, `B: t = ${b == null ? '—' : `${fmt(b, 5)} s`}`];
+      if (a != null && b != null) parts.push(`Δt = ${fmt(b - a, 5)} s`);
+      const rows = c.series.filter((s, i) => c.u.series[i + 1].show).map((s) => {
+        const ya = a == null ? null : this.valueAt(s, a);
+        const yb = b == null ? null : this.valueAt(s, b);
+        return h('li', null, h('span', { class: 'swatch', style: `background:${s.stroke}` }), `${s.label}: `, fmt(ya, 5), b != null ? [' → ', fmt(yb, 5)] : '',
+          ya != null && yb != null ? h('strong', null, `, Δy = ${fmt(yb - ya, 5)}`) : '');
+      });
+      c.readout.replaceChildren(h('div', null, parts.join(' · '), ' ', button('small', { onclick: () => this.clearCursors() }, 'Clear cursors')), h('ul', { class: 'tight' }, rows));
+    }
+  }
+
+  cursorMarks() {
+    return Object.entries(this.cursors).filter(([, t]) => t != null).map(([k, t]) => ({ t, stroke: '#0b7285', width: 1.5, dash: [], label: `${k.toUpperCase()} ${fmt(t, 4)} s`, kind: 'cursor' }));
   }
 
   drawMarks(u, chart) {
@@ -298,12 +307,13 @@ export class PlotBoard {
     const fontPx = Math.round((this.big ? 16 : 11) * dpr);
     const line = (m, x0, y0, x1, y1) => {
       ctx.strokeStyle = m.stroke;
-      ctx.lineWidth = (m.width || 1.5) * dpr;
+      ctx.lineWidth = (m.width || 1.5) * (this.big ? 1.4 : 1) * dpr;
       ctx.setLineDash((m.dash || [7, 5]).map((d) => d * dpr));
       ctx.beginPath(); ctx.moveTo(x0, y0); ctx.lineTo(x1, y1); ctx.stroke();
     };
     // A label on a white box, left or right of x.
     const label = (m, x, y, right) => {
+      if (!m.label) return;
       const tw = ctx.measureText(m.label).width;
       ctx.fillStyle = 'rgba(255,255,255,0.85)';
       ctx.fillRect(right ? x - tw - 3 * dpr : x - 2 * dpr, y - dpr, tw + 5 * dpr, fontPx + 3 * dpr);
@@ -324,28 +334,48 @@ export class PlotBoard {
       label(b, left + width - 7 * dpr, b.v >= 0 ? y + 3 * dpr : y - 3 * dpr - fontPx, true);
     }
     let k = 0;
-    for (const m of chart.vmarks()) {
+    for (const m of [...chart.vmarks(), ...this.cursorMarks()]) {
       const x = u.valToPos(m.t, 'x', true);
       if (x < left - 1 || x > left + width + 1) continue;
       line(m, x, top, x, top + height);
       const right = x + ctx.measureText(m.label).width + 10 * dpr > left + width;
       label(m, right ? x - 5 * dpr : x + 5 * dpr, top + (6 + k++ * (fontPx / dpr + 6)) * dpr, right);
     }
+    // Points: a ring and the value, e.g. where z₂ crossed its barrier.
+    for (const p of chart.pmarks ? chart.pmarks() : []) {
+      const x = u.valToPos(p.t, 'x', true);
+      const y = u.valToPos(p.v, 'y', true);
+      ctx.setLineDash([]);
+      ctx.strokeStyle = p.stroke;
+      ctx.lineWidth = 2.5 * dpr;
+      ctx.beginPath(); ctx.arc(x, y, 6 * dpr, 0, 2 * Math.PI); ctx.stroke();
+      const right = x + ctx.measureText(p.label).width + 14 * dpr > left + width;
+      label(p, right ? x - 10 * dpr : x + 10 * dpr, y - fontPx - 4 * dpr, right);
+    }
     ctx.restore();
   }
 
-  /** Points per series, for tests and the status line. */
+  /**
+   * Per chart and series, for the tests: `points`, the finite samples in the visible range
+   * (what the plot stands for), `drawn`, the points uPlot draws, and both ranges' extremes.
+   */
   stats() {
+    const range = (a) => a.reduce(([lo, hi, n], v) => (v != null && Number.isFinite(v) ? [Math.min(lo, v), Math.max(hi, v), n + 1] : [lo, hi, n]), [Infinity, -Infinity, 0]);
     return this.cards.map((card) => ({
       plot: card.id,
-      charts: card.charts.map((c) => c.u.series.slice(1).map((s, i) => ({
-        label: s.label,
-        points: (c.u.data[i + 1] || []).reduce((acc, v) => acc + (v != null && Number.isFinite(v) ? 1 : 0), 0),
-      }))),
+      charts: card.charts.map((c) => {
+        const raw = this.rawData(c);
+        const [i0, i1] = this.zoom ? indexRange(raw[0], this.zoom[0], this.zoom[1]) : [0, raw[0].length];
+        return c.u.series.slice(1).map((s, i) => {
+          const [min, max, points] = range((raw[i + 1] || []).slice(i0, i1));
+          const [dmin, dmax, drawn] = range(c.u.data[i + 1] || []);
+          return { label: s.label, points, drawn, min, max, drawnMin: dmin, drawnMax: dmax, width: Math.round(c.u.bbox.width / uPlot.pxRatio) };
+        });
+      }),
     }));
   }
 
-  /** Redraw everything `frames` times (uPlot draws in a microtask); answers ms per full redraw. */
+  /** Redraw everything `frames` times; answers ms per full redraw (cutting, decimating, drawing). */
   async bench(frames = 20) {
     let total = 0;
     for (let i = 0; i < frames; i++) {
@@ -357,38 +387,26 @@ export class PlotBoard {
     return total / frames;
   }
 
-  savePng(card) {
-    const dpr = uPlot.pxRatio;
-    const big = this.big;
-    const pad = 16 * dpr;
-    const rowH = (big ? 22 : 18) * dpr;
-    // Per chart: its canvas and the legend of its visible series, three to a row.
-    const parts = card.charts.map((c) => ({ u: c.u, cv: c.u.ctx.canvas, legend: c.u.series.slice(1).filter((s) => s.show) }));
-    for (const p of parts) p.h = p.cv.height + rowH * Math.ceil(p.legend.length / 3) + 8 * dpr;
-    const w = Math.max(...parts.map((p) => p.cv.width)) + 2 * pad;
-    const out = h('canvas', { width: w, height: 2 * pad + (big ? 30 : 24) * dpr + parts.reduce((a, p) => a + p.h, 0) });
-    const ctx = out.getContext('2d');
-    ctx.fillStyle = '#fff';
-    ctx.fillRect(0, 0, w, out.height);
-    ctx.fillStyle = '#212529';
-    ctx.font = `600 ${(big ? 20 : 16) * dpr}px system-ui, sans-serif`;
-    ctx.textBaseline = 'top';
-    ctx.fillText(`${card.title} — ${this.runs.map((r) => r.label).join('  vs  ')}`, pad, pad);
-    let y = pad + (big ? 30 : 24) * dpr;
-    ctx.font = `${(big ? 15 : 12) * dpr}px system-ui, sans-serif`;
-    ctx.textBaseline = 'middle';
-    for (const { u, cv, legend, h: ph } of parts) {
-      ctx.drawImage(cv, pad, y);
-      legend.forEach((s, k) => {
-        const x = pad + ((k % 3) * (w - 2 * pad)) / 3;
-        const yy = y + cv.height + 4 * dpr + (Math.floor(k / 3) + 0.5) * rowH;
-        ctx.strokeStyle = typeof s.stroke === 'function' ? s.stroke(u, u.series.indexOf(s)) : s.stroke;
-        ctx.lineWidth = 3 * dpr;
-        ctx.beginPath(); ctx.moveTo(x, yy); ctx.lineTo(x + 22 * dpr, yy); ctx.stroke();
-        ctx.fillText(s.label, x + 28 * dpr, yy);
-      });
-      y += ph;
-    }
-    out.toBlob((blob) => download(`backstep-${card.id}-${this.runs.map((r) => String(r.id).slice(0, 8)).join('-')}.png`, blob), 'image/png');
+  /** A card as SVG: each chart's visible range and series, its bounds and marks, a legend. */
+  cardSvg(card) {
+    const w = 900;
+    const font = this.big ? 17 : 12;
+    if (card.kind === 'xy') return { svg: cardSvg(`${card.title} — ${this.runs.map((r) => r.label).join('  vs  ')}`, [{ ...card.svg, font }], w, 640), w, h: 668 };
+    const charts = card.charts.map((c) => {
+      const u = c.u;
+      const lines = u.series.slice(1).map((s, i) => ({ s, i })).filter(({ s }) => s.show)
+        .map(({ s, i }) => ({ xs: u.data[0], ys: u.data[i + 1], stroke: c.series[i].stroke, width: s.width, dash: c.series[i].dash, label: s.label }));
+      return { xlabel: 't (s)', ylabel: c.ylabel, xr: [u.scales.x.min, u.scales.x.max], yr: [u.scales.y.min, u.scales.y.max], lines, font,
+        hlines: c.bounds(), vlines: [...c.vmarks(), ...this.cursorMarks()], points: (c.pmarks ? c.pmarks() : []).map((p) => ({ x: p.t, y: p.v, stroke: p.stroke, label: p.label })) };
+    });
+    const hh = 360;
+    return { svg: cardSvg(`${card.title} — ${this.runs.map((r) => r.label).join('  vs  ')}`, charts, w, hh), w, h: 28 + charts.length * hh };
+  }
+
+  async save(card, kind) {
+    const { svg, w, h: hh } = this.cardSvg(card);
+    const name = `backstep-${card.id}-${this.runs.map((r) => String(r.id).slice(0, 8)).join('-')}`;
+    if (kind === 'svg') download(`${name}.svg`, new Blob([svg], { type: 'image/svg+xml' }));
+    else download(`${name}.png`, await svgToPng(svg, w, hh, 3));
   }
 }

@@ -1,7 +1,7 @@
 // The run view: one job (a single run, an ensemble or a convergence study) from its URL,
 // streamed while it runs or loaded when it has ended, with its header, progress, banner,
 // summary and member picker.
-import { h, button, $, fmt, clone, applyPatch, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
+import { h, button, $, fmt, clone, applyPatch, download, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
 import { api, isFinal, endsEarly, isConv } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
@@ -11,6 +11,9 @@ import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
 import { showGeneral } from './validation.js';
 import { follow, closeStream } from './stream.js';
+import { explainEnd } from './explain.js';
+import { noteOf, setNote } from './notes.js';
+import { levelsCsv } from './convergence.js';
 
 /** Set by app.js: called when a run on screen has ended (the history reloads). */
 export const hooks = { ended: () => {} };
@@ -24,7 +27,8 @@ function runLabel(job) {
   const k = e && e.variants.length;
   const L = getPath(job.spec, 'convergence.levels');
   const m = getPath(job.spec, 'ensemble.runs');
-  return `${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}`;
+  const name = noteOf(job.id).name;
+  return `${name ? `“${name}” · ` : ''}${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}`;
 }
 
 export function newRun(job) {
@@ -68,19 +72,10 @@ export async function openJob(id) {
   setRunHeader(run);
   renderBanner(run);
   renderSummaryBox(run);
-  if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else if (run.final) await loadTrajectory(run);
-  else { board.setRuns([run]); stream(run); }
+  // A single run, running or ended, comes over the websocket in binary frames: far smaller
+  // and quicker to read than the JSON trajectory.
+  if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else { run.final = false; board.setRuns([run]); stream(run); }
   updateStatus(run);
-}
-
-async function loadTrajectory(run) {
-  run.via = run.via ? `${run.via}+trajectory` : 'trajectory';
-  try {
-    setTraj(run, await api.trajectory(run.id));
-  } catch (e) {
-    $('#status-line').textContent = `Could not load the trajectory: ${e.message}`;
-  }
-  if (S.run === run) { board.setRuns([run]); updateStatus(run); }
 }
 
 function stream(run) {
@@ -88,8 +83,8 @@ function stream(run) {
     reset: () => board.setRuns([run]),
     data: () => { if (!run.ens && !run.conv) board.dirty(); scheduleStatus(run); },
     stats: () => renderSummaryBox(run),
-    final: (stored) => { finishRun(run); if (stored && !run.ens && !run.conv) loadTrajectory(run); },
-    text: (msg) => { $('#status-line').textContent = msg; },
+    final: () => finishRun(run),
+    text: (msg) => { if (msg == null) updateStatus(run); else $('#status-line').textContent = msg; },
   });
 }
 
@@ -215,11 +210,24 @@ export function setRunHeader(run) {
   const title = $('#run-title');
   const actions = $('#run-actions');
   actions.replaceChildren();
+  const notes = $('#run-notes');
+  notes.hidden = !run;
   if (!run) { title.textContent = 'No run yet'; renderPicker(null); return; }
+  const { name, note } = noteOf(run.id);
+  const [nameIn, noteIn] = [$('#run-name'), $('#run-note')];
+  nameIn.value = name;
+  noteIn.value = note;
+  nameIn.oninput = noteIn.oninput = () => {
+    setNote(run.id, { name: nameIn.value, note: noteIn.value });
+    run.label = runLabel(run.job);
+    title.firstChild.textContent = run.label;
+  };
+  nameIn.onchange = () => hooks.ended();
   title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
   actions.append(run.conv
-    ? button('btn', { disabled: !run.convergence, onclick: () => downloadJSON(`backstep-convergence-${shortId(run.id)}.json`, run.convergence, 1) }, '⬇ Convergence JSON')
+    ? [button('btn', { disabled: !run.convergence, onclick: () => downloadJSON(`backstep-convergence-${shortId(run.id)}.json`, run.convergence, 1) }, '⬇ Convergence JSON'),
+      button('btn', { disabled: !run.convergence, title: 'The levels table as CSV: dt, steps, every metric, strong error', onclick: () => download(`backstep-convergence-${shortId(run.id)}.csv`, new Blob([levelsCsv(run.convergence)], { type: 'text/csv' })) }, '⬇ Levels CSV')]
     : run.ens
     ? button('btn', { onclick: () => downloadJSON(`backstep-statistics-${shortId(run.id)}.json`, run.stats, 1) }, '⬇ Statistics JSON')
     : h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
@@ -243,8 +251,10 @@ function renderBanner(run) {
   const sv = run?.final && run.summary?.state_violation;
   b.hidden = !early && !sv;
   b.className = early ? 'banner bad' : 'banner warn';
+  const why = early && explainEnd(run.summary, run.spec);
   b.replaceChildren(...(early ? [h('strong', null, `Run ended early: ${words(run.status)}`), ' — ', endedText(run.summary?.ended_at, run.error)] : []),
-    sv ? h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(sv.value)} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`) : '');
+    why ? h('div', { id: 'explain' }, why) : '',
+    sv ? h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(Math.abs(sv.value))} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`) : '');
 }
 
 export function renderSummaryBox(run) {

@@ -1,13 +1,17 @@
 // The websocket protocol of a job (docs/wire.md): hello, sample batches in order with no gap
-// and no repeat, ensemble progress, final; and what to do when the socket closes early.
-import { api, isFinal } from './api.js';
+// and no repeat (binary frames of f64 columns), ensemble progress, final. When the socket
+// closes early the page reconnects with a growing delay and resumes from the last sample it
+// has (`?from=`), also after the server was restarted and ran the job again.
+import { api } from './api.js';
 import { S } from './state.js';
+import { markLost, backoff } from './net.js';
 
 export function closeStream() {
+  clearTimeout(S.retryTimer);
   if (S.ws) { S.ws.onclose = null; S.ws.onmessage = null; S.ws.onerror = null; try { S.ws.close(); } catch { /* closed */ } S.ws = null; }
 }
 
-/** Append a samples frame to run.cols; a batch that starts before run.samples is not repeated. */
+/** Append a samples frame ({start, columns}) to run.cols; samples before run.samples are not repeated. */
 export function appendSamples(run, msg) {
   const start = msg.start ?? run.samples;
   const c = msg.columns || {};
@@ -20,24 +24,54 @@ export function appendSamples(run, msg) {
   run.samples += Math.max(0, (c.t || []).length - skip);
 }
 
+/** A binary samples frame (docs/wire.md): 'BSS1', u32 start, count, columns, then f64 columns. */
+export function decodeBinary(buf, names) {
+  const head = new DataView(buf, 0, 16);
+  const start = head.getUint32(4, true);
+  const count = head.getUint32(8, true);
+  const width = head.getUint32(12, true);
+  const values = new Float64Array(buf, 16, count * width);
+  const columns = {};
+  names.slice(0, width).forEach((name, c) => {
+    // Non-finite values become gaps, as null does in the JSON frames.
+    const col = new Array(count);
+    for (let k = 0, at = c * count; k < count; k++, at++) { const v = values[at]; col[k] = Number.isFinite(v) ? v : null; }
+    columns[name] = col;
+  });
+  return { start, columns };
+}
+
 /**
  * Follow run's stream into the run object. on.reset(): the columns start anew (hello);
  * on.data(): samples or progress arrived; on.stats(): running statistics; on.final(): the job
- * ended (also when it ended while the socket was away); on.text(msg): a line for the user.
+ * ended; on.text(msg): a line for the user (null: clear the last one).
  */
-export function follow(run, on) {
+export function follow(run, on, attempt = 0) {
   run.via = 'stream';
-  const ws = new WebSocket(api.streamUrl(run.id));
+  const resume = run.samples > 0 && !run.ens && !run.conv;
+  const ws = new WebSocket(api.streamUrl(run.id, resume ? run.samples : 0));
+  ws.binaryType = 'arraybuffer';
   S.ws = ws;
+  let answered = false;
   ws.onmessage = (ev) => {
+    if (S.run !== run) return;
+    if (!answered) { answered = true; attempt = 0; on.text(null); }
+    if (typeof ev.data !== 'string') {
+      appendSamples(run, decodeBinary(ev.data, run.names || []));
+      if (run.status === 'queued') run.status = 'running';
+      on.data();
+      return;
+    }
     let msg;
     try { msg = JSON.parse(ev.data); } catch { return; }
-    if (S.run !== run) return;
     if (msg.type === 'hello') {
       const j = msg.job;
       if (j) { run.job = { ...run.job, ...j }; run.status = j.status; run.spec = j.spec || run.spec; run.stats = j.statistics || run.stats; }
       if (run.ens || run.conv) return;
-      run.names = msg.names || run.names;
+      const names = msg.names || run.names;
+      // Resuming keeps what arrived before; the samples go on from run.samples.
+      if (resume && String(names) === String(run.names)) { on.data(); return; }
+      run.names = names;
       run.cols = Object.fromEntries(run.names.map((name) => [name, []]));
       run.samples = 0;
       on.reset();
@@ -55,15 +89,14 @@ export function follow(run, on) {
       on.final();
     }
   };
-  ws.onclose = () => {
+  ws.onclose = (ev) => {
     if (S.ws === ws) S.ws = null;
     if (run.final || S.run !== run) return;
-    // The socket went away before the final frame: fetch what the server has.
-    on.text('Stream closed early; loading the stored result…');
-    api.job(run.id).then((job) => {
-      Object.assign(run, { job, status: job.status, summary: job.summary, final: isFinal(job.status), convergence: job.convergence || run.convergence });
-      if (job.statistics) run.stats = job.statistics;
-      if (run.final) on.final(true); else setTimeout(() => { if (S.run === run) follow(run, on); }, 1000);
-    }).catch((e) => on.text(`Lost the stream: ${e.message}`));
+    // The socket went away before the final frame: try again, later each time, and resume.
+    if (!answered || ev.code !== 1000) markLost();
+    const wait = backoff(attempt);
+    on.text(`Lost the stream at sample ${run.samples}; reconnecting in ${(wait / 1000).toFixed(1)} s (attempt ${attempt + 1})…`);
+    clearTimeout(S.retryTimer);
+    S.retryTimer = setTimeout(() => { if (S.run === run && !run.final) follow(run, on, attempt + 1); }, wait);
   };
 }

@@ -1,6 +1,7 @@
 // Summary table (SPEC 2.6 / wire.md), side-by-side comparison and the run history.
 import { h, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
 import { K, isFinal, isConv } from './api.js';
+import { noteOf } from './notes.js';
 
 /** Display labels of the summary fields; their help, units and order are the service's. */
 const LABELS = {
@@ -25,12 +26,12 @@ export function endedText(e, error) {
   const ch = e.channel != null ? sub(e.channel) : '';
   let s = `${words(e.reason)} at t = ${fmt(e.time, 5)} s`;
   if (ch) s += ` on ${sym}${ch}`;
-  if (e.value != null && e.bound != null) s += `: |${sym}${ch}| = ${fmt(e.value, 5)} vs ${bnd}${ch} = ${fmt(e.bound, 5)}`;
+  if (e.value != null && e.bound != null) s += `: |${sym}${ch}| = ${fmt(Math.abs(e.value), 5)} ≥ ${bnd}${ch} = ${fmt(e.bound, 5)}`;
   else if (e.value != null) s += ` (value ${fmt(e.value, 5)})`;
   return error ? `${s}. ${error}` : s;
 }
 
-const violationText = (v) => (v ? `x${sub(v.channel)} at t = ${fmt(v.time)} s: |x| = ${fmt(v.value)} ≥ kc = ${fmt(v.bound)}, outside ${fmt(v.duration)} s` : 'none');
+const violationText = (v) => (v ? `x${sub(v.channel)} at t = ${fmt(v.time)} s: |x| = ${fmt(Math.abs(v.value))} ≥ kc = ${fmt(v.bound)}, outside ${fmt(v.duration)} s` : 'none');
 
 function cellValue(key, v, per, sm) {
   if (key === 'settling_time' && (v == null || sm.settled === false)) return h('span', { class: 'flag' }, 'not settled');
@@ -143,10 +144,10 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
       h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
       h('td', { class: 'muted' }, timeAgo(j.created_at)),
       h('td', null, badge(j.status), done ? '' : ens || conv ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
-      h('td', null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
+      h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
         conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
-      h('td', { class: 'num' }, x, fmt(s.output_index)),
-      h('td', { class: 'num' }, x, fmt(s.control_effort_index)),
+      // A run that ended early has indices over [0, t_end of its own]: no rank against full runs.
+      ...['output_index', 'control_effort_index'].map((k) => h('td', { class: 'num', title: s.ended_at ? `ended early at t = ${fmt(s.ended_at.time)} s: the index covers only that part` : null }, s.ended_at ? `(${fmt(s[k])})` : [x, fmt(s[k])])),
       h('td', { class: 'num' }, s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
       h('td', null, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : ''),
       h('td', null, done && !ens && !conv ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));

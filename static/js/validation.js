@@ -2,6 +2,44 @@
 // the fields they name, with a summary above the Run button.
 import { h, $, parentPath } from './util.js';
 import { api } from './api.js';
+import { whenBack } from './net.js';
+
+whenBack(() => validateSoon(0));
+
+const KIND = { f64: 'a number', f32: 'a number', u64: 'a whole number ≥ 0', u32: 'a whole number ≥ 0', usize: 'a whole number ≥ 0', u8: 'a whole number ≥ 0',
+  i64: 'a whole number', i32: 'a whole number', bool: 'true or false', 'a string': 'text', 'a sequence': 'a list [...]', 'a map': 'an object {...}', 'a boolean': 'true or false' };
+const kind = (k) => KIND[k.trim()] || KIND[k.replace(/^struct \w+$/, 'a map')] || k.replace(/`/g, '');
+const what = (v) => v.replace(/^string (.*)$/, 'the text $1').replace(/^(?:integer|floating point|boolean) `(.*)`$/, '$1').replace(/^sequence$/, 'a list').replace(/^map$/, 'an object');
+
+/** The deserialiser's wording ("invalid type: string "abc", expected f64") in plain words. */
+export function plainReason(r) {
+  let m = r.match(/^invalid type: (.+?), expected (.+)$/);
+  if (m) return `must be ${kind(m[2])}, not ${what(m[1])}`;
+  m = r.match(/^invalid value: (.+?), expected (.+)$/);
+  if (m) return `must be ${kind(m[2])} (got ${what(m[1])})`;
+  m = r.match(/^unknown (field|variant) `(.+?)`, expected (?:one of )?(.+)$/);
+  if (m) return m[1] === 'field' ? `unknown field “${m[2]}”; the fields here are ${m[3].replace(/`/g, '')}` : `“${m[2]}” is not one of ${m[3].replace(/`/g, '')}`;
+  m = r.match(/^missing field `(.+?)`$/);
+  if (m) return `the field “${m[1]}” is required`;
+  return r;
+}
+
+/**
+ * Every form number that is not one. The server stops at the first type error in a spec, so
+ * the page lists the others itself, with the same paths.
+ */
+function typeProblems() {
+  const out = [];
+  for (const el of document.querySelectorAll('#form input.in-num, #form input.in-int')) {
+    const v = el.value.trim();
+    if (!v || /^-?[\d.]+(?:e-?\d+)?\s*\/\s*[\d.]+(?:e-?\d+)?$/i.test(v)) continue;
+    const int = el.classList.contains('in-int');
+    const n = Number(v);
+    if (!Number.isFinite(n)) out.push({ path: el.dataset.path, reason: `must be ${int ? 'a whole number' : 'a number'}, not the text "${v}"` });
+    else if (int && !Number.isInteger(n)) out.push({ path: el.dataset.path, reason: `must be a whole number, not ${v}` });
+  }
+  return out;
+}
 
 let seq = 0;
 let timer = 0;
@@ -25,7 +63,8 @@ async function validate() {
     if (mine !== seq) return;
     if (e.status === 422) showProblems(e.details, [], e.body?.error?.message);
     else if (e.status === 404) showProblems([], [], null, 'This server has no /api/validate; problems show when you press Run.');
-    else showProblems([], [], null, `Validation failed: ${e.message}`);
+    else if (e.net) { showProblems([], []); showGeneral('Could not check the spec: the server is not answering. It is checked again once the server is back.', true); }
+    else { showProblems([], []); showGeneral(`Could not check the spec: ${e.message}`); }
   }
 }
 
@@ -42,7 +81,10 @@ function locate(path) {
   return null;
 }
 
-export function showProblems(errors, warnings, message, note) {
+export function showProblems(serverErrors, warnings, message, note) {
+  // Plain words, and every type error of the form (the server names only the first).
+  const errors = serverErrors.map((d) => ({ ...d, reason: plainReason(d.reason || '') }));
+  if (errors.length) for (const d of typeProblems()) if (!errors.some((x) => x.path === d.path)) errors.push(d);
   for (const el of document.querySelectorAll('#form .has-error, #form .has-warn, #form .invalid')) el.classList.remove('has-error', 'has-warn', 'invalid');
   for (const el of document.querySelectorAll('#form .field-error, #form .field-warn')) el.replaceChildren();
   const general = [];
@@ -69,7 +111,7 @@ export function showProblems(errors, warnings, message, note) {
     box.append(h('div', { class: 'errors' },
       h('strong', null, `✖ ${count(errors, 'problem')} — the run cannot start`),
       h('ul', null, errors.map((d) => h('li', null, h('a', { href: '#', onclick: (ev) => { ev.preventDefault(); focusPath(d.path); } }, h('code', null, d.path || '(spec)')), ' ', d.reason)))));
-  } else if (message) box.append(h('div', { class: 'errors' }, message));
+  } else if (message) box.append(h('div', { class: 'errors' }, plainReason(message.replace(/^the spec is invalid: [^:]+: /, ''))));
   if (warnings.length) {
     box.append(h('div', { class: 'warnings' }, h('strong', null, `⚠ ${count(warnings, 'warning')} (the run can start)`),
       h('ul', null, warnings.map((w) => h('li', null, w.path ? h('code', null, w.path) : null, ' ', w.message)))));
@@ -86,6 +128,8 @@ export function focusPath(path) {
   loc.input?.focus();
 }
 
-export function showGeneral(msg) {
-  $('#validation').prepend(h('div', { class: 'errors general' }, msg));
+/** A message above Run; `net`: it only says the server was away, and goes once it is back. */
+export function showGeneral(msg, net = false) {
+  for (const el of document.querySelectorAll('#validation .net-error')) el.remove();
+  $('#validation').prepend(h('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg));
 }

@@ -90,12 +90,14 @@ test('running example1 draws all five plots with every streamed point and the AP
   // Let the last animation frame redraw.
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   const stats = await page.evaluate(() => window.__backstep.stats());
-  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop']);
   assert.equal(stats[2].charts.length, 2, 'one state chart per x_i');
+  assert.equal(stats[3].charts.length, 2, 'one axis per theta_i');
   const series = allSeriesPoints(stats);
   assert.ok(series.length >= 9, `series: ${series.length}`);
   for (const s of series) assert.equal(s.points, samples, `${s.plot} / ${s.label}`);
-  assert.equal(await page.locator('.plot-card canvas').count(), 8);
+  assert.equal(await page.locator('.plot-card canvas').count(), 9);
+  assert.equal(await page.locator('.plot-card svg[role="img"]').count(), 2, 'the phase plane and the hysteresis loop');
   assert.equal(stats[1].charts.length, 3, 'z1, then z2, then V');
   assert.match(stats[1].charts[2][0].label, /^V = /);
   // Every metric of the API's summary is in the table with the same value.
@@ -137,6 +139,8 @@ test('running example1 draws all five plots with every streamed point and the AP
   await page.mouse.down();
   await page.mouse.move(box.x + box.width * 0.4, box.y + box.height / 2, { steps: 5 });
   await page.mouse.up();
+  await page.waitForFunction(() => window.__backstep.board.zoom);
+  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   const zoom = await page.evaluate(() => window.__backstep.board.zoom);
   assert.ok(zoom && zoom[1] - zoom[0] < 20, `zoom ${zoom}`);
   const ranges = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => c.u.scales.x.max - c.u.scales.x.min));
@@ -280,7 +284,7 @@ test('a shared run URL reopens that run in a new page', async () => {
   await waitFinal(page);
   const st = await page.evaluate(() => ({ id: window.__backstep.state.run.id, samples: window.__backstep.state.run.samples }));
   assert.equal(st.id, runs.example1);
-  assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'trajectory');
+  assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'stream', 'a stored run replays over the websocket');
   const { body: job } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
   assert.equal(st.samples, job.summary.samples ?? 5001);
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
@@ -324,7 +328,7 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   await page.waitForFunction(() => window.__backstep.state.compare && window.__backstep.state.compare.length === 2);
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   const stats = await page.evaluate(() => window.__backstep.stats());
-  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop', 'diff']);
   const z1 = stats[1].charts[0];
   assert.equal(z1.length, 2, 'z1 of both runs');
   assert.match(z1[0].label, /z₁/);
@@ -396,7 +400,7 @@ test('example2 and the projector view render readably', async () => {
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   await screenshot(page, '08-example2-projector', { fullPage: false });
   const stats = await page.evaluate(() => window.__backstep.stats());
-  assert.equal(stats.length, 5);
+  assert.equal(stats.length, 7);
   await page.uncheck('#big');
   assert.deepEqual(page.problems, []);
   await page.context().close();
@@ -416,8 +420,12 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
-// 112,000 since the convergence view (SPEC 6.3) and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 112 KB (112,000 bytes)", () => {
+// 150,000 since the dashboard works on every screen and for large runs: binary frames with
+// reconnect and resume (stream.js, net.js), min/max decimation (decimate.js), cursors, fit,
+// XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
+// explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
+// and the diagnostics of 6.4; before, 100,000.
+test("the page's own JS and CSS stay under 150 KB (150,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -428,5 +436,5 @@ test("the page's own JS and CSS stay under 112 KB (112,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 112_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 150_000, `static JS+CSS is ${total} bytes`);
 });

@@ -176,7 +176,7 @@ test('one member opens in the five single-run plots: its trajectory, its CSV, it
   assert.ok(n > 1, `the member has ${n} samples`);
   // The normal five plots, every series with every sample of the member.
   const plots = await page.evaluate(() => window.__backstep.stats());
-  assert.deepEqual(plots.map((p) => p.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  assert.deepEqual(plots.map((p) => p.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop']);
   const plotted = await page.evaluate(() => {
     const u = window.__backstep.board.cards[0].charts[0].u;
     return { t: u.data[0], y: u.data[u.series.findIndex((s) => /^y = x/.test(s.label))] };

@@ -32,14 +32,14 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
  * temporary --data folder and wait for GET /api/health. BACKSTEP_URL instead points the tests
  * at a server that is already running (nothing is started or stopped then).
  */
-export async function startServer() {
-  if (process.env.BACKSTEP_URL) {
+export async function startServer(opts = {}) {
+  if (process.env.BACKSTEP_URL && !opts.own) {
     return { url: process.env.BACKSTEP_URL.replace(/\/$/, ''), stop: async () => {}, log: () => '' };
   }
   const bin = process.env.BACKSTEP_BIN || path.join(repoRoot, 'target', 'debug', 'backstep');
   if (!fs.existsSync(bin)) throw new Error(`server binary ${bin} is missing: run \`cargo build\` first (or set BACKSTEP_BIN / BACKSTEP_URL)`);
-  const port = await freePort();
-  const data = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
+  const port = opts.port || await freePort();
+  const data = opts.data || fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
   let log = '';
   const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data], {
     cwd: repoRoot, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn' },
@@ -60,13 +60,21 @@ export async function startServer() {
     await sleep(100);
   }
   const stop = async () => {
-    if (exited) return;
-    child.kill('SIGTERM');
-    for (let i = 0; i < 50 && !exited; i++) await sleep(100);
-    if (!exited) child.kill('SIGKILL');
-    fs.rmSync(data, { recursive: true, force: true });
+    if (!exited) {
+      child.kill('SIGTERM');
+      for (let i = 0; i < 50 && !exited; i++) await sleep(100);
+      if (!exited) child.kill('SIGKILL');
+    }
+    if (!opts.keepData) fs.rmSync(data, { recursive: true, force: true });
   };
-  return { url, stop, log: () => log };
+  /** Kill the process as a crash would (SIGKILL): nothing is flushed or handed over. */
+  const crash = async () => {
+    child.kill('SIGKILL');
+    for (let i = 0; i < 100 && !exited; i++) await sleep(50);
+  };
+  /** The same server again: same port, same data folder. */
+  const restart = () => startServer({ ...opts, own: true, port, data });
+  return { url, port, data, stop, crash, restart, log: () => log };
 }
 
 export async function launchBrowser() {
