@@ -201,7 +201,11 @@ export class PlotBoard {
         if (this.zoom) {
           c.u.setData(data, false);
           c.u.setScale('x', { min: this.zoom[0], max: this.zoom[1] });
-        } else c.u.setData(data);
+        } else {
+          c.u.setData(data);
+          // One sample has no extent of its own: uPlot would make up one.
+          if (data[0].length < 2) c.u.setScale('x', { min: 0, max: this.tMax() });
+        }
       }
     } finally { this.applying = false; }
     const final = this.runs.every((r) => r.final);

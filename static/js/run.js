@@ -225,7 +225,7 @@ export function setRunHeader(run) {
   nameIn.onchange = () => hooks.ended();
   title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
-  actions.append(run.conv
+  actions.append(...[run.conv
     ? [button('btn', { disabled: !run.convergence, onclick: () => downloadJSON(`backstep-convergence-${shortId(run.id)}.json`, run.convergence, 1) }, '⬇ Convergence JSON'),
       button('btn', { disabled: !run.convergence, title: 'The levels table as CSV: dt, steps, every metric, strong error', onclick: () => download(`backstep-convergence-${shortId(run.id)}.csv`, new Blob([levelsCsv(run.convergence)], { type: 'text/csv' })) }, '⬇ Levels CSV')]
     : run.ens
@@ -234,7 +234,7 @@ export function setRunHeader(run) {
     button('btn', { title: 'The full resolved spec as JSON', onclick: () => downloadJSON(`backstep-spec-${shortId(run.id)}.json`, run.spec || run.job.spec, 2) }, '⬇ Spec JSON'),
     h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
-  );
+  ].flat());
   const prev = !run.ens && !run.conv && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble && !isConv(j));
   if (prev) actions.append(h('a', { class: 'btn', href: compareHash([prev.id, run.id]), title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
   if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
