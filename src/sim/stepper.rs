@@ -9,6 +9,7 @@ use super::actuator::ActuatorState;
 use super::brownian::BrownianPath;
 use super::controller::{BarrierCrossed, ControlOutput};
 use super::numerics::Control;
+use super::reference::ReferenceValue;
 use super::result::{EndedAt, StateViolation, Status, Summary, Warning};
 use super::spec::{OnStateViolation, Scheme};
 use super::validate::Spec;
@@ -162,7 +163,12 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             until_control - 1
         };
         if control_instant {
-            reference = spec.reference.at(t);
+            // The last stage of a continuous-time rk4 step ends at t_k + dt, which is
+            // often t_{k+1} to the bit: its reference is then this one.
+            reference = match stages.reference_at_end.take() {
+                Some((end, value)) if end.to_bits() == t.to_bits() => value,
+                _ => spec.reference.at(t),
+            };
             if let Err(crossed) = spec.controller.evaluate(&x, &theta, &reference, &mut out) {
                 let (end, crossed_status) = barrier_end(t, &crossed);
                 let margin = &mut metrics.min_margin[crossed.channel];
@@ -311,7 +317,9 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                     state,
                 };
                 let stepped = if continuous {
-                    stages.continuous(spec, k, t, &mut x, &mut theta, &drift, &out, held, &mut env)
+                    stages.continuous(
+                        spec, k, t, &mut x, &mut theta, &drift, &mut out, held, &mut env,
+                    )
                 } else {
                     stages.sampled(spec, k, t, &mut x, &drift, &held, &mut env);
                     for (theta, rate) in theta.iter_mut().zip(&out.theta_dot) {
@@ -436,6 +444,8 @@ struct Stages {
     x: Vec<f64>,
     theta: Vec<f64>,
     out: ControlOutput,
+    /// The time and reference of the last stage of a continuous-time `rk4` step.
+    reference_at_end: Option<(f64, ReferenceValue)>,
     jacobian: Vec<f64>,
     correction: Vec<f64>,
 }
@@ -449,6 +459,7 @@ impl Stages {
             x: vec![0.0; size],
             theta: vec![0.0; size],
             out: ControlOutput::new(n),
+            reference_at_end: None,
             jacobian: vec![0.0; n * n],
             correction: vec![0.0; n],
         }
@@ -505,6 +516,10 @@ impl Stages {
     /// the law already evaluated at t_k, with `drift` = f(t_k, x_k, u_k) as the loop
     /// evaluated it. A stage whose error meets its barrier ends the step with that time and
     /// crossing.
+    ///
+    /// The last stage evaluates the law into `out`, which the next step's control instant
+    /// overwrites anyway: the sums of the network axes whose inputs have not changed since
+    /// (the reference, when t_k + dt is t_{k+1} to the bit) are then kept.
     #[allow(clippy::too_many_arguments)]
     fn continuous(
         &mut self,
@@ -514,7 +529,7 @@ impl Stages {
         x: &mut [f64],
         theta: &mut [f64],
         drift: &[f64],
-        out: &ControlOutput,
+        out: &mut ControlOutput,
         held: Held,
         env: &mut [f64],
     ) -> Result<(), (f64, BarrierCrossed)> {
@@ -537,23 +552,28 @@ impl Stages {
             } else {
                 reference_middle
             };
+            let law = if stage == 3 {
+                self.reference_at_end = Some((at, reference));
+                &mut *out
+            } else {
+                &mut self.out
+            };
             spec.controller
-                .evaluate(&self.x, &self.theta, &reference, &mut self.out)
+                .evaluate(&self.x, &self.theta, &reference, law)
                 .map_err(|crossed| (at, crossed))?;
-            let rho = spec.actuator.rho_towards(&held.state, self.out.v);
+            let rho = spec.actuator.rho_towards(&held.state, law.v);
             env[0] = at;
             env[1..=n].copy_from_slice(&self.x);
             let u = if stage == 3 {
-                spec.actuator.output(self.out.v, rho, at, Some(k + 1), env)
+                spec.actuator.output(law.v, rho, at, Some(k + 1), env)
             } else {
-                spec.actuator
-                    .output_with(self.out.v, rho, at, env, |fault| {
-                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
-                    })
+                spec.actuator.output_with(law.v, rho, at, env, |fault| {
+                    *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
+                })
             };
             let (_, after) = self.k.split_at_mut(stage);
             spec.plant.drift(at, &self.x, u, env, &mut after[0]);
-            self.k_theta[stage].copy_from_slice(&self.out.theta_dot);
+            self.k_theta[stage].copy_from_slice(&law.theta_dot);
         }
         for i in 0..n {
             x[i] +=
@@ -654,7 +674,8 @@ impl Metrics {
     /// Per-step bookkeeping; returns the first violated channel and its bound, if any.
     /// The extremes of z, the barrier margin and alpha move only at a control instant:
     /// between instants `out` is held, and folding the same values again changes nothing.
-    #[inline]
+    /// Inlined into the loop, where a held step runs only its pass over x.
+    #[inline(always)]
     fn step(
         &mut self,
         t: f64,
