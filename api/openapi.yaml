@@ -877,7 +877,7 @@ components:
           description: |-
             `malformed_json`, `invalid_spec`, `limit_exceeded`, `not_found`,
             `payload_too_large`, `unsupported_media_type`, `bad_request`, `method_not_allowed`,
-            `queue_full`, `shutting_down` or `internal`.
+            `queue_full`, `busy`, `insufficient_storage`, `shutting_down` or `internal`.
         details:
           type: array
           items:

@@ -29,8 +29,18 @@ pub fn write_csv(
     names: &[String],
     columns: &[Vec<f64>],
 ) -> std::io::Result<()> {
+    write_header(out, names)?;
+    write_rows(out, columns)
+}
+
+/// The header line: the names, escaped by [`field`].
+pub fn write_header(out: &mut impl Write, names: &[String]) -> std::io::Result<()> {
     let header: Vec<Cow<'_, str>> = names.iter().map(|name| field(name)).collect();
-    writeln!(out, "{}", header.join(","))?;
+    writeln!(out, "{}", header.join(","))
+}
+
+/// One line per sample of `columns` (a slice of the samples: the rows of a chunk).
+pub fn write_rows(out: &mut impl Write, columns: &[Vec<f64>]) -> std::io::Result<()> {
     let rows = columns.first().map_or(0, Vec::len);
     let mut line = String::new();
     for row in 0..rows {

@@ -26,7 +26,7 @@ pub struct ErrorBody {
 pub struct ErrorInfo {
     /// `malformed_json`, `invalid_spec`, `limit_exceeded`, `not_found`,
     /// `payload_too_large`, `unsupported_media_type`, `bad_request`, `method_not_allowed`,
-    /// `queue_full`, `shutting_down` or `internal`.
+    /// `queue_full`, `busy`, `insufficient_storage`, `shutting_down` or `internal`.
     pub code: String,
     /// One sentence for a person.
     pub message: String,
@@ -159,6 +159,15 @@ impl From<SubmitError> for ApiError {
             ),
             SubmitError::Storage(error) => error.into(),
             SubmitError::Internal(cause) => ApiError::internal(cause),
+            SubmitError::NotFound => ApiError::not_found("no such job"),
+            SubmitError::Busy { readers } => ApiError::unavailable(
+                "busy",
+                format!(
+                    "{readers} finished trajectories are being read at once, the most the \
+                     server holds (--max-readers); try again shortly"
+                ),
+                2,
+            ),
         }
     }
 }

@@ -148,21 +148,164 @@ pub async fn trajectory(
             "`variant` names the variant of a `member`: give `member` too",
         ));
     }
-    let Some((record, columns)) = state.jobs.trajectory(id).await? else {
+    let Some(samples) = state.jobs.samples(id).await? else {
         return Err(ApiError::job_not_found(id));
     };
-    if record.ensemble.is_some() {
-        let bands = record.statistics.and_then(|statistics| statistics.bands);
-        return tokio::task::spawn_blocking(move || bands_response(id, bands.as_ref(), format))
-            .await
-            .map_err(ApiError::internal);
-    }
-    let n = record.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
-    let names = sim::column_names(n);
-    // Serialising a long trajectory takes a while: keep it off the runtime's threads.
-    tokio::task::spawn_blocking(move || columns_response(&names, &columns, format, &id.to_string()))
+    let (ensemble, n) = match &samples {
+        crate::jobs::Samples::Live(job) => (job.is_ensemble(), job.shape.n),
+        crate::jobs::Samples::Stored(_) => {
+            let stored = samples.stored_record().expect("a stored job");
+            let n = stored.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
+            (stored.ensemble.is_some(), n)
+        }
+    };
+    if ensemble {
+        // The bands are read in place (not copied per request) and serialised off the runtime.
+        return tokio::task::spawn_blocking(move || {
+            // A live job has bands once it has ended, just before it leaves memory.
+            let live = match &samples {
+                crate::jobs::Samples::Live(job) => {
+                    job.state().statistics.clone().and_then(|s| s.bands)
+                }
+                crate::jobs::Samples::Stored(_) => None,
+            };
+            let bands = live.as_ref().or_else(|| {
+                samples
+                    .stored_record()
+                    .and_then(|record| record.statistics.as_ref())
+                    .and_then(|statistics| statistics.bands.as_ref())
+            });
+            bands_response(id, bands, format)
+        })
         .await
-        .map_err(ApiError::internal)
+        .map_err(ApiError::internal);
+    }
+    let names = sim::column_names(n);
+    Ok(streamed_columns(names, samples, format, &id.to_string()))
+}
+
+/// Values in one chunk of a streamed trajectory (about 100 KB of text).
+const CHUNK_VALUES: usize = 8192;
+
+/// A trajectory answered chunk by chunk from the job's samples (shared, never copied whole
+/// per request): the body is produced as fast as the client reads it, so a client that
+/// stops reading holds one chunk. The bytes are those of [`trajectory_json`] and
+/// [`crate::csv::write_csv`]; a running job answers the samples it had when asked.
+fn streamed_columns(
+    names: Vec<String>,
+    samples: crate::jobs::Samples,
+    format: TrajectoryFormat,
+    name: &str,
+) -> Response {
+    let len = samples.buffer().len();
+    let width = samples.buffer().width().min(names.len());
+    let chunks = Chunks {
+        samples,
+        names,
+        format,
+        len,
+        width,
+        column: 0,
+        row: 0,
+        started: false,
+        done: false,
+    };
+    let stream = futures::stream::unfold(chunks, |mut chunks| async move {
+        chunks
+            .next_chunk()
+            .map(|bytes| (Ok::<_, std::convert::Infallible>(bytes), chunks))
+    });
+    let body = axum::body::Body::from_stream(stream);
+    match format {
+        TrajectoryFormat::Json => {
+            ([(header::CONTENT_TYPE, "application/json")], body).into_response()
+        }
+        TrajectoryFormat::Csv => {
+            let mut response = csv_response(Vec::new(), name);
+            *response.body_mut() = body;
+            response
+        }
+    }
+}
+
+/// Where a streamed trajectory is.
+struct Chunks {
+    samples: crate::jobs::Samples,
+    names: Vec<String>,
+    format: TrajectoryFormat,
+    /// Samples answered.
+    len: usize,
+    /// Columns answered.
+    width: usize,
+    /// The next column (JSON) ...
+    column: usize,
+    /// ... and the next sample.
+    row: usize,
+    started: bool,
+    done: bool,
+}
+
+impl Chunks {
+    fn next_chunk(&mut self) -> Option<axum::body::Bytes> {
+        if self.done {
+            return None;
+        }
+        let mut out = Vec::with_capacity(CHUNK_VALUES * 20);
+        let buffer = self.samples.buffer();
+        match self.format {
+            TrajectoryFormat::Json => {
+                if !self.started {
+                    out.extend_from_slice(b"{\"names\":");
+                    serde_json::to_writer(&mut out, &self.names).expect("write to a Vec");
+                    out.extend_from_slice(b",\"columns\":{");
+                    self.started = true;
+                }
+                if self.column == self.width {
+                    out.extend_from_slice(b"}}");
+                    self.done = true;
+                    return Some(out.into());
+                }
+                if self.row == 0 {
+                    if self.column > 0 {
+                        out.push(b',');
+                    }
+                    serde_json::to_writer(&mut out, &self.names[self.column])
+                        .expect("write to a Vec");
+                    out.extend_from_slice(b":[");
+                }
+                let end = self.len.min(self.row + CHUNK_VALUES);
+                let values = buffer.read_column(self.column, self.row, end);
+                for (k, value) in values.iter().enumerate() {
+                    if self.row + k > 0 {
+                        out.push(b',');
+                    }
+                    serde_json::to_writer(&mut out, value).expect("write to a Vec");
+                }
+                self.row = end;
+                if self.row == self.len {
+                    out.push(b']');
+                    self.column += 1;
+                    self.row = 0;
+                }
+            }
+            TrajectoryFormat::Csv => {
+                if !self.started {
+                    crate::csv::write_header(&mut out, &self.names[..self.width])
+                        .expect("write to a Vec");
+                    self.started = true;
+                }
+                let rows = (CHUNK_VALUES / self.width.max(1)).max(1);
+                let end = self.len.min(self.row + rows);
+                let columns = buffer.read(self.row, end);
+                crate::csv::write_rows(&mut out, &columns[..self.width]).expect("write to a Vec");
+                self.row = end;
+                if self.row == self.len {
+                    self.done = true;
+                }
+            }
+        }
+        Some(out.into())
+    }
 }
 
 /// Member `member` of `variant` of an ensemble job, run again alone.

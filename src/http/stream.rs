@@ -3,7 +3,6 @@
 //! then follows live, then sends the final frame. It holds at most one frame at a time and
 //! never blocks the run or other clients; a client that stops reading is dropped.
 
-use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
@@ -16,7 +15,7 @@ use tokio::sync::watch;
 use super::error::{ApiError, ErrorBody, JobId};
 use super::wire::{samples_frame, Frame, JobView};
 use super::AppState;
-use crate::jobs::{JobRecord, LiveJob, SampleBuffer};
+use crate::jobs::Samples;
 use crate::sim;
 
 /// The largest number of samples in one frame.
@@ -24,27 +23,8 @@ pub const MAX_BATCH: usize = 1000;
 /// A client that does not take a frame within this time is disconnected.
 const SEND_TIMEOUT: Duration = Duration::from_secs(30);
 
-/// Where a stream reads from: a job in memory, or one that ended and was loaded.
-enum Source {
-    Live(Arc<LiveJob>),
-    Stored(Box<JobRecord>, Arc<SampleBuffer>),
-}
-
-impl Source {
-    fn buffer(&self) -> &SampleBuffer {
-        match self {
-            Source::Live(job) => &job.samples,
-            Source::Stored(_, buffer) => buffer,
-        }
-    }
-
-    fn record(&self) -> JobRecord {
-        match self {
-            Source::Live(job) => job.snapshot(true),
-            Source::Stored(record, _) => (**record).clone(),
-        }
-    }
-}
+/// Where a stream reads from: a job in memory, or the shared copy of one that ended.
+type Source = Samples;
 
 /// Stream a job over a websocket: `hello`, then `samples` frames from sample 0 with no gap
 /// or repeat, `ensemble_progress` frames for ensembles, and one `final` frame.
@@ -61,21 +41,22 @@ pub async fn stream(
     JobId(id): JobId,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
-    let source = match state.jobs.live(id) {
-        Some(job) => Source::Live(job),
-        None => match state.jobs.trajectory(id).await? {
-            Some((record, columns)) => {
-                Source::Stored(Box::new(record), Arc::new(SampleBuffer::finished(columns)))
+    // A request that is not an upgrade is answered before any samples are read.
+    let upgrade = match upgrade {
+        Ok(upgrade) => upgrade,
+        Err(rejection) => {
+            if state.jobs.get(id).await?.is_none() {
+                return Err(ApiError::job_not_found(id));
             }
-            None => return Err(ApiError::job_not_found(id)),
-        },
+            return Err(ApiError::bad_request(format!(
+                "expected a websocket upgrade: {}",
+                rejection.body_text()
+            )));
+        }
     };
-    let upgrade = upgrade.map_err(|rejection| {
-        ApiError::bad_request(format!(
-            "expected a websocket upgrade: {}",
-            rejection.body_text()
-        ))
-    })?;
+    let Some(source) = state.jobs.samples(id).await? else {
+        return Err(ApiError::job_not_found(id));
+    };
     let shutdown = state.jobs.shutdown_signal();
     Ok(upgrade.on_upgrade(move |socket| async move {
         if let Err(reason) = follow(socket, source, shutdown).await {
@@ -114,7 +95,7 @@ async fn follow(
 
     let mut cursor = 0;
     let mut progress_seen = 0;
-    if let Source::Stored(record, _) = &source {
+    if let Some(record) = source.stored_record() {
         // A late joiner of an ensemble gets its last progress, as it would have live.
         if let (Some((done, runs)), Some(statistics)) = (record.runs, &record.statistics) {
             let frame = Frame::EnsembleProgress {

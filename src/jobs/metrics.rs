@@ -41,6 +41,8 @@ pub struct Gauges {
     pub queue_depth: usize,
     pub queue_capacity: usize,
     pub workers: usize,
+    /// Finished trajectories in memory for their readers (one copy per job).
+    pub trajectories_held: usize,
 }
 
 impl Metrics {
@@ -186,6 +188,13 @@ impl Metrics {
             "counter",
             "Trajectory samples recorded since start.",
             self.samples.load(Ordering::Relaxed).to_string(),
+        );
+        line(
+            &mut out,
+            "backstep_trajectories_held",
+            "gauge",
+            "Finished trajectories in memory for their readers, one shared copy per job.",
+            gauges.trajectories_held.to_string(),
         );
         line(
             &mut out,

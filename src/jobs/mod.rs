@@ -53,6 +53,12 @@ pub struct JobsConfig {
     /// Validations (and member re-runs' validations) at once, each on a blocking thread:
     /// the budget that keeps CPU work of requests off the async runtime and bounded.
     pub validators: usize,
+    /// Finished trajectories held in memory at once for readers (websockets, trajectory
+    /// requests); every reader of one job shares one copy. A reader of another job waits
+    /// up to `reader_wait` for a place, then is answered 503.
+    pub max_readers: usize,
+    /// How long a reader of a finished trajectory waits for a place.
+    pub reader_wait: Duration,
 }
 
 impl Default for JobsConfig {
@@ -63,6 +69,8 @@ impl Default for JobsConfig {
             grace: Duration::from_secs(8),
             limits: Limits::default(),
             validators: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            max_readers: 4,
+            reader_wait: Duration::from_secs(10),
         }
     }
 }
@@ -80,6 +88,10 @@ pub enum SubmitError {
     Storage(#[from] sqlx::Error),
     #[error("internal error: {0}")]
     Internal(String),
+    #[error("no such job")]
+    NotFound,
+    #[error("{readers} finished trajectories are being read; try again shortly")]
+    Busy { readers: usize },
 }
 
 /// The milliseconds since the Unix epoch, now.
@@ -117,6 +129,54 @@ struct Inner {
     member_runs: tokio::sync::Semaphore,
     /// Validations at once ([`JobsConfig::validators`]).
     validations: tokio::sync::Semaphore,
+    /// Places for finished trajectories in memory ([`JobsConfig::max_readers`]).
+    reader_places: Arc<tokio::sync::Semaphore>,
+    /// The finished trajectories being read, by job: one shared copy each.
+    readers: Mutex<HashMap<Uuid, std::sync::Weak<ReaderCell>>>,
+}
+
+type ReaderCell = tokio::sync::OnceCell<StoredTrajectory>;
+
+/// A finished job's record and trajectory, loaded once and shared by every reader; it
+/// holds one of the [`JobsConfig::max_readers`] places until the last reader lets go.
+#[derive(Debug)]
+pub struct StoredTrajectory {
+    pub record: JobRecord,
+    pub samples: SampleBuffer,
+    _place: tokio::sync::OwnedSemaphorePermit,
+}
+
+/// Where a reader takes a job's samples from: the live buffer of a queued or running job,
+/// or the shared copy of a finished one.
+#[derive(Debug, Clone)]
+pub enum Samples {
+    Live(Arc<LiveJob>),
+    Stored(Arc<ReaderCell>),
+}
+
+impl Samples {
+    pub fn buffer(&self) -> &SampleBuffer {
+        match self {
+            Samples::Live(job) => &job.samples,
+            Samples::Stored(cell) => &cell.get().expect("loaded").samples,
+        }
+    }
+
+    /// The job as it is now, with its spec.
+    pub fn record(&self) -> JobRecord {
+        match self {
+            Samples::Live(job) => job.snapshot(true),
+            Samples::Stored(cell) => cell.get().expect("loaded").record.clone(),
+        }
+    }
+
+    /// The record of a job that had ended when it was read, in place.
+    pub fn stored_record(&self) -> Option<&JobRecord> {
+        match self {
+            Samples::Live(_) => None,
+            Samples::Stored(cell) => cell.get().map(|stored| &stored.record),
+        }
+    }
 }
 
 impl Jobs {
@@ -126,6 +186,7 @@ impl Jobs {
         let store = Store::open(data).await?;
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
         let validations = tokio::sync::Semaphore::new(config.validators.max(1));
+        let reader_places = Arc::new(tokio::sync::Semaphore::new(config.max_readers.max(1)));
         let jobs = Jobs {
             inner: Arc::new(Inner {
                 queue: Queue::new(config.queue_capacity),
@@ -139,6 +200,8 @@ impl Jobs {
                 shutting_down: watch::Sender::new(false),
                 member_runs,
                 validations,
+                reader_places,
+                readers: Mutex::new(HashMap::new()),
             }),
         };
         jobs.recover().await?;
@@ -439,26 +502,70 @@ impl Jobs {
         Ok(Some(job.snapshot(true)))
     }
 
-    /// The samples of a job: live ones so far, or the stored trajectory. None when there is
-    /// no such job; an ensemble job has an empty trajectory.
-    pub async fn trajectory(&self, id: Uuid) -> sqlx::Result<Option<(JobRecord, Columns)>> {
+    /// The samples of a job to read from: its live buffer, or the one shared copy of its
+    /// stored trajectory, loaded by the first reader (who waits up to
+    /// [`JobsConfig::reader_wait`] for a place). None when there is no such job.
+    pub async fn samples(&self, id: Uuid) -> Result<Option<Samples>, SubmitError> {
         if let Some(job) = self.live(id) {
-            return Ok(Some((job.snapshot(true), job.samples.snapshot())));
+            return Ok(Some(Samples::Live(job)));
         }
-        let Some(record) = self.inner.store.get(id).await? else {
-            return Ok(None);
-        };
-        let columns = match self.inner.store.trajectory(id).await? {
-            Some(columns) => columns,
-            None => {
-                let n = record
-                    .spec
-                    .as_ref()
-                    .map_or(1, |spec| spec.sim.x0.len().max(1));
-                Columns(vec![Vec::new(); sim::column_names(n).len()])
+        let cell = {
+            let mut readers = self.inner.readers.lock().expect("readers lock");
+            match readers.get(&id).and_then(std::sync::Weak::upgrade) {
+                Some(cell) => cell,
+                None => {
+                    if readers.len() >= 64 {
+                        readers.retain(|_, cell| cell.strong_count() > 0);
+                    }
+                    let cell = Arc::new(ReaderCell::new());
+                    readers.insert(id, Arc::downgrade(&cell));
+                    cell
+                }
             }
         };
-        Ok(Some((record, columns)))
+        let loaded = cell
+            .get_or_try_init(|| async {
+                let places = Arc::clone(&self.inner.reader_places);
+                let wait = self.inner.config.reader_wait;
+                let place = tokio::time::timeout(wait, places.acquire_owned())
+                    .await
+                    .map_err(|_| {
+                        self.inner.metrics.refused("readers");
+                        tracing::warn!(
+                            readers = self.inner.config.max_readers,
+                            "every place for finished trajectories is taken (--max-readers); a reader was answered 503"
+                        );
+                        SubmitError::Busy {
+                            readers: self.inner.config.max_readers,
+                        }
+                    })?
+                    .expect("the semaphore is never closed");
+                // A job that ended while the reader waited is in the store by now.
+                let Some(record) = self.inner.store.get(id).await? else {
+                    return Err(SubmitError::NotFound);
+                };
+                let columns = match self.inner.store.trajectory(id).await? {
+                    Some(columns) => columns,
+                    None => {
+                        let n = record
+                            .spec
+                            .as_ref()
+                            .map_or(1, |spec| spec.sim.x0.len().max(1));
+                        Columns(vec![Vec::new(); sim::column_names(n).len()])
+                    }
+                };
+                Ok(StoredTrajectory {
+                    record,
+                    samples: SampleBuffer::finished(columns),
+                    _place: place,
+                })
+            })
+            .await;
+        match loaded {
+            Ok(_) => Ok(Some(Samples::Stored(cell))),
+            Err(SubmitError::NotFound) => Ok(None),
+            Err(error) => Err(error),
+        }
     }
 
     /// The Prometheus text of `/metrics`.
@@ -468,6 +575,8 @@ impl Jobs {
             queue_depth: self.inner.queue.depth(),
             queue_capacity: self.inner.queue.capacity(),
             workers: self.inner.config.workers,
+            trajectories_held: self.inner.config.max_readers.max(1)
+                - self.inner.reader_places.available_permits(),
         };
         Ok(self.inner.metrics.render(&gauges))
     }

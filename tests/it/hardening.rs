@@ -162,3 +162,91 @@ fn urlencode(text: &str) -> String {
         })
         .collect()
 }
+
+/// A short run with many samples (20,001 at dt = 1 ms).
+fn many_samples() -> Value {
+    example1(json!({"sim": {"t_end": 20.0, "sample_dt": 0.001}}))
+}
+
+async fn gauge(app: &crate::helpers::TestApp, name: &str) -> f64 {
+    let text = app
+        .client
+        .get(app.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    text.lines()
+        .find_map(|line| line.strip_prefix(&format!("{name} ")))
+        .unwrap_or_else(|| panic!("no {name} in {text}"))
+        .parse()
+        .unwrap()
+}
+
+/// Every reader of a finished job shares one copy of its trajectory, and the copies in
+/// memory are bounded (`max_readers`): a reader of another job waits for a place and is
+/// answered 503 `busy` when none frees, never 500. A plain GET of a stream is answered 400
+/// without reading any samples.
+#[tokio::test]
+async fn readers_of_finished_trajectories_share_one_copy_within_a_bound() {
+    let app = spawn_app_with(None, |config| {
+        config.jobs.max_readers = 1;
+        config.jobs.reader_wait = Duration::from_millis(300);
+    })
+    .await;
+    let a = app.submit(&many_samples()).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let b = app.submit(&many_samples()).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    app.wait_finished(&a).await;
+    app.wait_finished(&b).await;
+
+    // 100 websockets on job a that read their hello and then stop reading.
+    let mut sockets = Vec::new();
+    for _ in 0..100 {
+        let (mut socket, _) = tokio_tungstenite::connect_async(app.ws_url(&a))
+            .await
+            .expect("the websocket connects");
+        let hello = futures::StreamExt::next(&mut socket)
+            .await
+            .unwrap()
+            .unwrap();
+        assert!(hello.to_text().unwrap().contains("\"hello\""));
+        sockets.push(socket);
+    }
+    assert_eq!(gauge(&app, "backstep_trajectories_held").await, 1.0);
+    // Job a's trajectory comes from the same copy; job b has no place.
+    let trajectory = app.trajectory(&a).await;
+    assert_eq!(trajectory["columns"]["t"].as_array().unwrap().len(), 20001);
+    let response = app
+        .client
+        .get(app.url(&format!("/api/jobs/{b}/trajectory")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::SERVICE_UNAVAILABLE);
+    assert!(response.headers().contains_key("retry-after"));
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "busy", "{body}");
+    // Not an upgrade: 400 at once, though no place is free.
+    let (status, body) = app.get(&format!("/api/jobs/{b}/stream")).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST, "{body}");
+
+    drop(sockets);
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while gauge(&app, "backstep_trajectories_held").await > 0.0 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the copy was not let go"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let trajectory = app.trajectory(&b).await;
+    assert_eq!(trajectory["columns"]["u"].as_array().unwrap().len(), 20001);
+}
