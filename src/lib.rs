@@ -11,6 +11,7 @@
 
 pub mod cli;
 pub mod csv;
+pub mod datadir;
 pub mod http;
 pub mod jobs;
 pub mod report;

@@ -168,15 +168,21 @@ pub struct Server {
     pub jobs: Jobs,
     stop_http: watch::Sender<bool>,
     http: tokio::task::JoinHandle<std::io::Result<()>>,
+    /// Held until the server has stopped: one server per data folder.
+    _lock: crate::datadir::DataLock,
 }
 
-/// Opens the database, recovers unfinished jobs, starts the workers and listens.
+/// Takes the data folder, binds the address, then opens the database, recovers
+/// unfinished jobs, starts the workers and listens. A folder held by another process or a
+/// busy address fails before anything is opened, started or changed.
 pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
+    let lock = crate::datadir::DataLock::take(&config.data)?;
+    tracing::info!(data = %lock.folder().display(), pid = std::process::id(), "data folder taken");
     config.assets.log_start();
-    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let listener = tokio::net::TcpListener::bind(&config.addr)
         .await
         .map_err(|e| anyhow::anyhow!("listening on {}: {e}", config.addr))?;
+    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let addr = listener.local_addr()?;
     let router = app(AppState {
         jobs: jobs.clone(),
@@ -198,6 +204,7 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         jobs,
         stop_http,
         http,
+        _lock: lock,
     })
 }
 
@@ -218,20 +225,27 @@ impl Server {
     }
 }
 
-async fn termination() {
-    let ctrl_c = tokio::signal::ctrl_c();
+/// Listens for SIGTERM and ctrl-c from now on (a signal that arrives while the server is
+/// still starting is kept, and stops it as soon as it has started); the future completes
+/// on the first.
+fn termination() -> std::io::Result<impl std::future::Future<Output = ()>> {
     #[cfg(unix)]
     {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .expect("installing the SIGTERM handler");
-        tokio::select! {
-            _ = ctrl_c => {}
-            _ = term.recv() => {}
-        }
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = signal(SignalKind::terminate())?;
+        let mut interrupt = signal(SignalKind::interrupt())?;
+        Ok(async move {
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = interrupt.recv() => {}
+            }
+        })
     }
     #[cfg(not(unix))]
     {
-        let _ = ctrl_c.await;
+        Ok(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
     }
 }
 
@@ -264,6 +278,13 @@ pub fn serve_blocking(args: ServeArgs) -> i32 {
     };
     let config = args.config();
     runtime.block_on(async move {
+        let stop = match termination() {
+            Ok(stop) => stop,
+            Err(error) => {
+                eprintln!("backstep: installing the signal handlers: {error}");
+                return 1;
+            }
+        };
         let server = match start(config).await {
             Ok(server) => server,
             Err(error) => {
@@ -272,7 +293,7 @@ pub fn serve_blocking(args: ServeArgs) -> i32 {
                 return 1;
             }
         };
-        termination().await;
+        stop.await;
         tracing::info!("shutting down");
         server.shutdown().await;
         0

@@ -6,6 +6,7 @@ mod assets;
 mod cli;
 mod constants;
 mod convergence;
+mod datadir;
 mod docs;
 mod ensemble;
 mod ensemble_jobs;
