@@ -111,6 +111,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '429':
+          description: Past a quota of the caller's workspace (`quota_exceeded`, the limit named; SPEC 6.6); Retry-After for `max_queued`
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '503':
           description: Queue full or shutting down; see Retry-After
           headers:
@@ -350,6 +356,181 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '422':
           description: Invalid spec or over a limit
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/whoami:
+    get:
+      tags:
+      - workspaces
+      summary: Who is signed in.
+      operationId: whoami
+      responses:
+        '200':
+          description: The caller
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/WhoAmI'
+        '401':
+          description: 'With --auth: no token, or an unknown or expired one'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/workspaces:
+    get:
+      tags:
+      - workspaces
+      summary: Every workspace (admin only).
+      operationId: list
+      responses:
+        '200':
+          description: The workspaces, oldest first
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/WorkspaceList'
+        '401':
+          description: No token, or an unknown or expired one
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: Not the admin token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: The server runs without --auth
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+    post:
+      tags:
+      - workspaces
+      summary: Create a workspace with an instructor token and one token per student (admin only).
+      operationId: create
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/WorkspaceRequest'
+        required: true
+      responses:
+        '201':
+          description: The workspace and its tokens (shown this once)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/WorkspaceCreated'
+        '400':
+          description: Malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: No token, or an unknown or expired one
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: Not the admin token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: The server runs without --auth
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '409':
+          description: A workspace of that name exists
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: A field out of range, named
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/workspaces/{id}:
+    get:
+      tags:
+      - workspaces
+      summary: One workspace (admin only).
+      operationId: get
+      parameters:
+      - name: id
+        in: path
+        description: Workspace id
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: The workspace
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/WorkspaceView'
+        '401':
+          description: No token, or an unknown or expired one
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: Not the admin token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: No such workspace
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+    delete:
+      tags:
+      - workspaces
+      summary: 'Delete a workspace: its tokens stop working at once; its jobs stay, for the admin.'
+      operationId: delete
+      parameters:
+      - name: id
+        in: path
+        description: Workspace id
+        required: true
+        schema:
+          type: string
+      responses:
+        '204':
+          description: Deleted
+        '401':
+          description: No token, or an unknown or expired one
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: Not the admin token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: No such workspace
           content:
             application/json:
               schema:
@@ -1209,6 +1390,11 @@ components:
         id:
           type: string
           format: uuid
+        owner:
+          oneOf:
+          - $ref: '#/components/schemas/Owner'
+            description: Who submitted it, with `--auth` (SPEC 6.6); absent otherwise.
+          - type: 'null'
         preset:
           type:
           - string
@@ -1377,6 +1563,19 @@ components:
       enum:
       - record
       - stop
+    Owner:
+      type: object
+      description: 'Who owns a job: a member of a workspace.'
+      required:
+      - workspace
+      - member
+      properties:
+        member:
+          type: string
+          description: 'The member''s name in it: `instructor`, `student-01`, ...'
+        workspace:
+          type: string
+          description: The workspace's id.
     PlantInput:
       oneOf:
       - type: object
@@ -1563,6 +1762,45 @@ components:
           - 'null'
           format: double
           description: k / n; null without members.
+    Quota:
+      type: object
+      description: Limits on each member of a workspace (SPEC 6.6); `null` for no limit.
+      properties:
+        max_queued:
+          type:
+          - integer
+          - 'null'
+          format: int32
+          description: Jobs of one member waiting to run; a submission beyond answers 429.
+          default: 4
+          minimum: 0
+        max_running:
+          type:
+          - integer
+          - 'null'
+          format: int32
+          description: Jobs of one member running at once; more wait their turn in the queue.
+          default: 1
+          minimum: 0
+        max_samples_per_job:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Samples one run records; beyond answers 429.
+          default: 200001
+          minimum: 0
+        max_steps_per_job:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: |-
+            Steps of one job: members x variants x steps (t_end / dt), times 2^(L+1) - 1 for a
+            convergence study of L levels; beyond answers 429.
+          default: 100000000
+          minimum: 0
+      additionalProperties: false
     ReferenceInput:
       type: object
       description: y_d(t) = offset + sum_k amplitude_k sin(frequency_k t + phase_k).
@@ -1577,6 +1815,13 @@ components:
             $ref: '#/components/schemas/SineInput'
           description: The sine terms.
       additionalProperties: false
+    Role:
+      type: string
+      description: Who a member is, as a token says.
+      enum:
+      - admin
+      - instructor
+      - student
     Scheme:
       type: string
       description: The stepping scheme.
@@ -2095,6 +2340,117 @@ components:
           type: string
         path:
           type: string
+    WhoAmI:
+      type: object
+      description: Who the token of the request is.
+      required:
+      - auth
+      properties:
+        auth:
+          type: boolean
+          description: Whether the server runs with `--auth`.
+        member:
+          type:
+          - string
+          - 'null'
+          description: The member's name (`instructor`, `student-01`, ...).
+        role:
+          oneOf:
+          - $ref: '#/components/schemas/Role'
+            description: '`admin`, `instructor` or `student`; null without `--auth`.'
+          - type: 'null'
+        workspace:
+          type:
+          - string
+          - 'null'
+          description: The workspace's id and name, for members.
+        workspace_name:
+          type:
+          - string
+          - 'null'
+    WorkspaceCreated:
+      allOf:
+      - $ref: '#/components/schemas/WorkspaceView'
+      - type: object
+        required:
+        - instructor_token
+        - student_tokens
+        properties:
+          instructor_token:
+            type: string
+          student_tokens:
+            type: array
+            items:
+              type: string
+            description: One per student, in the order of `members` after `instructor`.
+      description: A new workspace and its tokens, shown this once.
+    WorkspaceList:
+      type: object
+      description: Every workspace.
+      required:
+      - workspaces
+      properties:
+        workspaces:
+          type: array
+          items:
+            $ref: '#/components/schemas/WorkspaceView'
+    WorkspaceRequest:
+      type: object
+      description: A workspace to create.
+      required:
+      - name
+      - students
+      properties:
+        expires_in_days:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: 'Days after which the tokens stop working; omitted: never.'
+        name:
+          type: string
+          description: A unique name, 1 to 64 letters, digits, `-` or `_`.
+        quota:
+          oneOf:
+          - $ref: '#/components/schemas/Quota'
+            description: |-
+              The limits on each member; omitted fields take the defaults (max_running 1,
+              max_queued 4, max_steps_per_job 100000000, max_samples_per_job 200001), null is none.
+          - type: 'null'
+        students:
+          type: integer
+          format: int32
+          description: Students (1 to 500), each with a token of its own.
+          minimum: 0
+      additionalProperties: false
+    WorkspaceView:
+      type: object
+      description: A workspace.
+      required:
+      - id
+      - name
+      - created_at
+      - quota
+      - members
+      properties:
+        created_at:
+          type: string
+        expires_at:
+          type:
+          - string
+          - 'null'
+          description: 'When the tokens stop working; null: never.'
+        id:
+          type: string
+        members:
+          type: array
+          items:
+            type: string
+          description: '`instructor`, then `student-01`, ...'
+        name:
+          type: string
+        quota:
+          $ref: '#/components/schemas/Quota'
 tags:
 - name: jobs
   description: Submit, follow, cancel and fetch simulation jobs
@@ -2102,3 +2458,5 @@ tags:
   description: The paper's examples as ready-made specs
 - name: operations
   description: Health, metrics and the constants clients share
+- name: workspaces
+  description: 'Teaching labs (SPEC 6.6): workspaces, tokens, who is signed in'

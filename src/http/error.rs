@@ -158,6 +158,22 @@ impl From<SubmitError> for ApiError {
                 5,
             ),
             SubmitError::Storage(error) => error.into(),
+            SubmitError::Quota(exceeded) => {
+                let mut error = ApiError::new(
+                    StatusCode::TOO_MANY_REQUESTS,
+                    "quota_exceeded",
+                    exceeded.to_string(),
+                );
+                error.details.push(ErrorDetail {
+                    path: exceeded.limit.to_string(),
+                    reason: format!("at most {}, asked {}", exceeded.allowed, exceeded.asked),
+                });
+                // Waiting helps only when the member's queue is full.
+                if exceeded.limit == "max_queued" {
+                    error.retry_after = Some(10);
+                }
+                error
+            }
         }
     }
 }

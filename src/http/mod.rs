@@ -3,6 +3,7 @@
 //! workers; [`serve_blocking`] is `backstep serve`.
 
 pub mod assets;
+pub mod auth;
 pub mod constants;
 pub mod error;
 pub mod openapi;
@@ -78,6 +79,10 @@ pub struct ServeArgs {
     /// Largest number of recorded samples of one run.
     #[arg(global = true, long, env = "BACKSTEP_MAX_SAMPLES", default_value_t = Limits::default().max_samples)]
     pub max_samples: u64,
+    /// Workspaces for a teaching lab (SPEC 6.6): every /api route but /api/health needs a
+    /// token; the admin's comes from BACKSTEP_ADMIN_TOKEN.
+    #[arg(global = true, long, env = "BACKSTEP_AUTH", value_parser = clap::builder::BoolishValueParser::new(), num_args = 0..=1, default_missing_value = "true", default_value = "false")]
+    pub auth: bool,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(
         global = true,
@@ -99,6 +104,10 @@ impl ServeArgs {
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;
+        if self.auth {
+            // Only from the environment: a token on the command line would show in `ps`.
+            config.admin_token = Some(std::env::var("BACKSTEP_ADMIN_TOKEN").unwrap_or_default());
+        }
         config.assets = assets::Assets {
             root: self.static_dir.clone(),
             vendor: self.vendor.clone(),
@@ -115,6 +124,8 @@ pub struct ServerConfig {
     pub jobs: JobsConfig,
     /// Where the dashboard's files come from (embedded unless `--static`/`--vendor`).
     pub assets: assets::Assets,
+    /// With `--auth`, the admin token (SPEC 6.6); None: the service is open.
+    pub admin_token: Option<String>,
 }
 
 impl ServerConfig {
@@ -125,6 +136,7 @@ impl ServerConfig {
             data: data.to_path_buf(),
             jobs: JobsConfig::default(),
             assets: assets::Assets::embedded(),
+            admin_token: None,
         }
     }
 }
@@ -134,6 +146,8 @@ impl ServerConfig {
 pub struct AppState {
     pub jobs: Jobs,
     pub assets: assets::Assets,
+    /// With `--auth`, the admin token; None: the service is open (SPEC 6.6).
+    pub admin_token: Option<std::sync::Arc<str>>,
     /// The document of `GET /api/constants`, built from the OpenAPI description once.
     pub constants: std::sync::Arc<constants::Constants>,
 }
@@ -149,6 +163,9 @@ pub fn app(state: AppState) -> Router {
         .route("/api/presets", get(routes::presets))
         .route("/api/presets/{name}", get(routes::preset))
         .route("/api/health", get(routes::health))
+        .route("/api/whoami", get(auth::whoami))
+        .route("/api/workspaces", post(auth::create).get(auth::list))
+        .route("/api/workspaces/{id}", get(auth::get).delete(auth::delete))
         .route("/api/constants", get(constants::constants))
         .route("/metrics", get(routes::metrics))
         .route("/api", any(routes::not_found))
@@ -156,6 +173,10 @@ pub fn app(state: AppState) -> Router {
         .method_not_allowed_fallback(routes::method_not_allowed)
         .merge(SwaggerUi::new("/docs").url("/api/openapi.json", openapi::ApiDoc::openapi()))
         .fallback(assets::serve)
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            auth::authenticate,
+        ))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
@@ -176,6 +197,16 @@ pub struct Server {
 /// unfinished jobs, starts the workers and listens. A folder held by another process or a
 /// busy address fails before anything is opened, started or changed.
 pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
+    if config
+        .admin_token
+        .as_deref()
+        .is_some_and(|token| token.trim().len() < 16)
+    {
+        anyhow::bail!(
+            "--auth needs an admin token of at least 16 characters in BACKSTEP_ADMIN_TOKEN \
+             (e.g. `export BACKSTEP_ADMIN_TOKEN=$(openssl rand -hex 24)`)"
+        );
+    }
     let lock = crate::datadir::DataLock::take(&config.data)?;
     tracing::info!(data = %lock.folder().display(), pid = std::process::id(), "data folder taken");
     config.assets.log_start();
@@ -187,6 +218,7 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
     let router = app(AppState {
         jobs: jobs.clone(),
         assets: config.assets.clone(),
+        admin_token: config.admin_token.as_deref().map(std::sync::Arc::from),
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
     });
     let (stop_http, mut stopped) = watch::channel(false);

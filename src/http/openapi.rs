@@ -5,7 +5,7 @@ use utoipa::OpenApi;
 
 use super::error::{ErrorBody, ErrorDetail, ErrorInfo};
 use super::wire::*;
-use super::{constants, routes, stream};
+use super::{auth, constants, routes, stream};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -29,6 +29,11 @@ use super::{constants, routes, stream};
         routes::health,
         routes::metrics,
         constants::constants,
+        auth::whoami,
+        auth::create,
+        auth::list,
+        auth::get,
+        auth::delete,
     ),
     components(schemas(
         ErrorBody,
@@ -40,6 +45,7 @@ use super::{constants, routes, stream};
         (name = "jobs", description = "Submit, follow, cancel and fetch simulation jobs"),
         (name = "presets", description = "The paper's examples as ready-made specs"),
         (name = "operations", description = "Health, metrics and the constants clients share"),
+        (name = "workspaces", description = "Teaching labs (SPEC 6.6): workspaces, tokens, who is signed in"),
     )
 )]
 pub struct ApiDoc;

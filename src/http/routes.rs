@@ -27,14 +27,16 @@ const MAX_PAGE: u32 = 1000;
         (status = 413, description = "Body over 256 KiB", body = ErrorBody),
         (status = 415, description = "No JSON content type", body = ErrorBody),
         (status = 422, description = "Invalid spec (`invalid_spec`) or over a limit (`limit_exceeded`), every problem with its field path", body = ErrorBody),
+        (status = 429, description = "Past a quota of the caller's workspace (`quota_exceeded`, the limit named; SPEC 6.6); Retry-After for `max_queued`", body = ErrorBody),
         (status = 503, description = "Queue full or shutting down; see Retry-After", body = ErrorBody,
          headers(("Retry-After" = u64, description = "Seconds to wait before trying again"))),
     ))]
 pub async fn submit(
     State(state): State<AppState>,
+    caller: super::auth::Caller,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
-    let record = state.jobs.submit(&body).await?;
+    let record = state.jobs.submit(&body, caller.member()).await?;
     let location = format!("/api/jobs/{}", record.id);
     Ok((
         StatusCode::ACCEPTED,
@@ -72,11 +74,12 @@ pub async fn validate(
     ))]
 pub async fn list(
     State(state): State<AppState>,
+    caller: super::auth::Caller,
     QueryParams(query): QueryParams<ListQuery>,
 ) -> Result<Json<JobList>, ApiError> {
     let limit = query.limit.unwrap_or(DEFAULT_PAGE).min(MAX_PAGE);
     let offset = query.offset.unwrap_or(0);
-    let (jobs, total) = state.jobs.list(limit, offset).await?;
+    let (jobs, total) = state.jobs.list(&caller.scope(), limit, offset).await?;
     Ok(Json(JobList {
         jobs: jobs.into_iter().map(JobView::from).collect(),
         total,

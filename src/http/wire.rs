@@ -40,6 +40,9 @@ pub struct JobView {
     pub convergence: Option<Convergence>,
     /// Why a `failed` job failed.
     pub error: Option<String>,
+    /// Who submitted it, with `--auth` (SPEC 6.6); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub owner: Option<crate::jobs::owners::Owner>,
 }
 
 /// How far a job got.
@@ -82,6 +85,7 @@ impl From<JobRecord> for JobView {
             statistics: record.statistics,
             convergence: record.convergence,
             error: record.error,
+            owner: record.owner,
         }
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod live;
 pub mod metrics;
+pub mod owners;
 pub mod queue;
 pub mod status;
 pub mod store;
@@ -72,6 +73,9 @@ pub enum SubmitError {
     QueueFull { capacity: usize },
     #[error("the server is shutting down")]
     ShuttingDown,
+    /// Past a quota of the submitter's workspace (SPEC 6.6).
+    #[error("{0}")]
+    Quota(owners::QuotaExceeded),
     #[error("storing the job: {0}")]
     Storage(#[from] sqlx::Error),
 }
@@ -131,6 +135,9 @@ impl Jobs {
                 member_runs,
             }),
         };
+        for (workspace, limit) in jobs.inner.store.running_limits().await? {
+            jobs.inner.queue.set_running_limit(&workspace, Some(limit));
+        }
         jobs.recover().await?;
         let mut workers = jobs.inner.workers.lock().expect("workers lock");
         for index in 0..jobs.inner.config.workers.max(1) {
@@ -146,6 +153,31 @@ impl Jobs {
 
     pub fn config(&self) -> &JobsConfig {
         &self.inner.config
+    }
+
+    /// The database (workspaces and tokens live beside the jobs).
+    pub fn store(&self) -> &Store {
+        &self.inner.store
+    }
+
+    /// The owner of a job: None when there is no such job, Some(None) for a job without
+    /// an owner (submitted without `--auth`).
+    pub async fn owner_of(&self, id: Uuid) -> sqlx::Result<Option<Option<owners::Owner>>> {
+        if let Some(job) = self.live(id) {
+            return Ok(Some(job.record.owner.clone()));
+        }
+        sqlx::query_as::<_, (Option<String>, Option<String>)>(
+            "SELECT workspace, owner FROM jobs WHERE id = ?",
+        )
+        .bind(id.to_string())
+        .fetch_optional(&self.inner.store.pool)
+        .await
+        .map(|row| {
+            row.map(|(workspace, member)| match (workspace, member) {
+                (Some(workspace), Some(member)) => Some(owners::Owner { workspace, member }),
+                _ => None,
+            })
+        })
     }
 
     /// Queues again what a previous process left unfinished.
@@ -220,21 +252,45 @@ impl Jobs {
         sim::prepare(body, &self.inner.config.limits)
     }
 
-    /// Accepts a job: validates, stores and queues it.
-    pub async fn submit(&self, body: &Value) -> Result<JobRecord, SubmitError> {
+    /// Accepts a job of `member` (None without `--auth`): validates it, checks the quota
+    /// of the member's workspace, stores and queues it.
+    pub async fn submit(
+        &self,
+        body: &Value,
+        member: Option<&owners::Member>,
+    ) -> Result<JobRecord, SubmitError> {
         if !self.inner.accepting.load(Ordering::Acquire) {
             return Err(SubmitError::ShuttingDown);
         }
         let (spec, preset) = self.validate(body).map_err(SubmitError::Invalid)?;
-        let Some(place) = self.inner.queue.reserve() else {
-            self.inner.metrics.rejected_queue_full();
-            return Err(if self.inner.accepting.load(Ordering::Acquire) {
-                SubmitError::QueueFull {
-                    capacity: self.inner.queue.capacity(),
-                }
-            } else {
-                SubmitError::ShuttingDown
-            });
+        if let Some(member) = member {
+            member.quota.check_job(&spec).map_err(SubmitError::Quota)?;
+            self.inner.queue.set_running_limit(
+                &member.owner.workspace,
+                member.quota.max_running.map(|n| n as usize),
+            );
+        }
+        let owner = member.map(|m| &m.owner);
+        let max_queued = member.and_then(|m| m.quota.max_queued.map(|n| n as usize));
+        let place = match self.inner.queue.reserve_for(owner, max_queued) {
+            Ok(place) => place,
+            Err(queue::Refusal::OwnerFull { queued }) => {
+                return Err(SubmitError::Quota(owners::QuotaExceeded {
+                    limit: "max_queued",
+                    allowed: max_queued.unwrap_or(0) as u64,
+                    asked: queued as u64,
+                }));
+            }
+            Err(queue::Refusal::Full) => {
+                self.inner.metrics.rejected_queue_full();
+                return Err(if self.inner.accepting.load(Ordering::Acquire) {
+                    SubmitError::QueueFull {
+                        capacity: self.inner.queue.capacity(),
+                    }
+                } else {
+                    SubmitError::ShuttingDown
+                });
+            }
         };
         let record = JobRecord {
             id: Uuid::new_v4(),
@@ -255,6 +311,7 @@ impl Jobs {
             last_t: None,
             runs: None,
             ensemble: EnsembleInfo::of(&spec),
+            owner: owner.cloned(),
         };
         self.inner.store.insert(&record).await?;
         let job = Arc::new(LiveJob::new(record, spec));
@@ -285,12 +342,17 @@ impl Jobs {
 
     /// A page of jobs, newest first, and the total; live jobs show their current state.
     /// Listings leave out the specs and the bands of the statistics (`GET` one job for them).
-    pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+    pub async fn list(
+        &self,
+        scope: &owners::Scope,
+        limit: u32,
+        offset: u32,
+    ) -> sqlx::Result<(Vec<JobRecord>, u64)> {
         // The live jobs are taken before the store is read: a job that ends in between
         // has its final row stored before it leaves the live set, so either its live
         // state or its stored row is current, never a stale `running` row.
         let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.live.lock().expect("live lock").clone();
-        let (mut jobs, total) = self.inner.store.list(limit, offset).await?;
+        let (mut jobs, total) = self.inner.store.list(scope, limit, offset).await?;
         for record in &mut jobs {
             if let Some(job) = live.get(&record.id) {
                 *record = job.snapshot(false);
@@ -643,6 +705,7 @@ fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
 fn worker(inner: Arc<Inner>) {
     while let Some(job) = inner.queue.pop() {
         run_job(&inner, &job);
+        inner.queue.done(&job);
     }
 }
 

@@ -41,6 +41,8 @@ pub struct JobRecord {
     pub runs: Option<(usize, usize)>,
     /// What kind of ensemble the job is; None for a single run.
     pub ensemble: Option<EnsembleInfo>,
+    /// Who submitted it (SPEC 6.6); None without `--auth`.
+    pub owner: Option<super::owners::Owner>,
 }
 
 /// The kind of an ensemble or comparison job, known from its submission on.
@@ -118,7 +120,7 @@ pub struct Finish<'a> {
 /// The database of jobs.
 #[derive(Debug, Clone)]
 pub struct Store {
-    pool: SqlitePool,
+    pub(super) pool: SqlitePool,
 }
 
 fn json_text<T: serde::Serialize>(value: &T) -> String {
@@ -127,7 +129,7 @@ fn json_text<T: serde::Serialize>(value: &T) -> String {
 
 /// Every column but the spec and the statistics.
 const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
-     t_end, summary, error, attempts, samples, last_t, ensemble, convergence";
+     t_end, summary, error, attempts, samples, last_t, ensemble, convergence, workspace, owner";
 
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
@@ -161,7 +163,7 @@ impl Store {
         let spec = job.spec.as_ref().expect("a new job has its spec");
         sqlx::query(
             "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts, \
-             ensemble) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+             ensemble, workspace, owner) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         )
         .bind(job.id.to_string())
         .bind(job.status.as_str())
@@ -172,6 +174,8 @@ impl Store {
         .bind(job.t_end)
         .bind(job.attempts as i64)
         .bind(job.ensemble.as_ref().map(json_text))
+        .bind(job.owner.as_ref().map(|o| o.workspace.as_str()))
+        .bind(job.owner.as_ref().map(|o| o.member.as_str()))
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -250,18 +254,37 @@ impl Store {
 
     /// A page of jobs, newest first, without their specs nor the bands of their
     /// statistics (SQLite drops them, so they are never parsed here); and the total count.
-    pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+    pub async fn list(
+        &self,
+        scope: &super::owners::Scope,
+        limit: u32,
+        offset: u32,
+    ) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+        use super::owners::Scope;
+        // The scope as two optional filters: workspace, then member.
+        let (workspace, member) = match scope {
+            Scope::All => (None, None),
+            Scope::Workspace(workspace) => (Some(workspace.as_str()), None),
+            Scope::Owner(owner) => (Some(owner.workspace.as_str()), Some(owner.member.as_str())),
+        };
+        const FILTER: &str = "(?1 IS NULL OR workspace = ?1) AND (?2 IS NULL OR owner = ?2)";
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
             "SELECT {LIST_COLUMNS}, json_remove(statistics, '$.bands') AS statistics FROM jobs \
-             ORDER BY seq DESC LIMIT ? OFFSET ?"
+             WHERE {FILTER} ORDER BY seq DESC LIMIT ?3 OFFSET ?4"
         )))
+        .bind(workspace)
+        .bind(member)
         .bind(limit as i64)
         .bind(offset as i64)
         .fetch_all(&self.pool)
         .await?;
-        let total: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs")
-            .fetch_one(&self.pool)
-            .await?;
+        let total: i64 = sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
+            "SELECT COUNT(*) FROM jobs WHERE {FILTER}"
+        )))
+        .bind(workspace)
+        .bind(member)
+        .fetch_one(&self.pool)
+        .await?;
         let jobs = rows
             .iter()
             .map(|row| record(row, false))
@@ -377,6 +400,13 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
         last_t: row.try_get("last_t")?,
         runs,
         ensemble,
+        owner: match (
+            row.try_get::<Option<String>, _>("workspace")?,
+            row.try_get::<Option<String>, _>("owner")?,
+        ) {
+            (Some(workspace), Some(member)) => Some(super::owners::Owner { workspace, member }),
+            _ => None,
+        },
     })
 }
 

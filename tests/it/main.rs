@@ -15,3 +15,4 @@ mod openapi;
 mod persistence;
 mod process;
 mod stream;
+mod workspaces;

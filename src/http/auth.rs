@@ -1,0 +1,439 @@
+//! Workspaces for teaching labs (SPEC 6.6) at the HTTP edge: with `--auth` every `/api`
+//! route but `/api/health` needs a token (`Authorization: Bearer TOKEN`, or `?token=` for
+//! websockets and download links); a job outside the caller's scope answers 404, as if it
+//! did not exist. Without `--auth` every caller is [`Caller::Open`] and nothing changes.
+
+use axum::extract::{FromRequestParts, Request, State};
+use axum::http::request::Parts;
+use axum::http::{header, StatusCode};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::error::{ApiError, ErrorBody, JsonBody};
+use super::wire::rfc3339;
+use super::AppState;
+use crate::jobs::now_ms;
+use crate::jobs::owners::{Member, Quota, Role, Scope, TokenLookup, Workspace};
+
+/// Who is calling, as its token says.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Caller {
+    /// The service runs without `--auth`.
+    Open,
+    /// The admin token (`BACKSTEP_ADMIN_TOKEN`).
+    Admin,
+    Member(Member),
+}
+
+impl Caller {
+    /// Which jobs the caller sees.
+    pub fn scope(&self) -> Scope {
+        match self {
+            Caller::Open | Caller::Admin => Scope::All,
+            Caller::Member(member) => member.scope(),
+        }
+    }
+
+    /// The workspace member whose quota and ownership a submission takes.
+    pub fn member(&self) -> Option<&Member> {
+        match self {
+            Caller::Member(member) => Some(member),
+            _ => None,
+        }
+    }
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for Caller {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Caller, Self::Rejection> {
+        Ok(parts
+            .extensions
+            .get::<Caller>()
+            .cloned()
+            .unwrap_or(Caller::Open))
+    }
+}
+
+fn unauthorized(message: impl Into<String>) -> Response {
+    let mut response =
+        ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", message).into_response();
+    response.headers_mut().insert(
+        header::WWW_AUTHENTICATE,
+        header::HeaderValue::from_static("Bearer"),
+    );
+    response
+}
+
+/// The token of a request: the bearer token, else `?token=`.
+fn token_of(request: &Request) -> Option<String> {
+    if let Some(value) = request.headers().get(header::AUTHORIZATION) {
+        let value = value.to_str().ok()?;
+        return value
+            .strip_prefix("Bearer ")
+            .map(|token| token.trim().to_string());
+    }
+    request.uri().query().and_then(|query| {
+        query.split('&').find_map(|pair| {
+            pair.strip_prefix("token=")
+                .map(|token| token.trim().to_string())
+        })
+    })
+}
+
+/// The job id of `/api/jobs/{id}` and the routes under it.
+fn job_id(path: &str) -> Option<uuid::Uuid> {
+    let rest = path.strip_prefix("/api/jobs/")?;
+    let id = rest.split('/').next()?;
+    uuid::Uuid::parse_str(id).ok()
+}
+
+/// The middleware: finds the caller, and hides the jobs outside its scope.
+pub async fn authenticate(
+    State(state): State<AppState>,
+    mut request: Request,
+    next: Next,
+) -> Response {
+    let path = request.uri().path().to_string();
+    let Some(admin_token) = state.admin_token.as_deref() else {
+        request.extensions_mut().insert(Caller::Open);
+        return next.run(request).await;
+    };
+    if !(path == "/api" || path.starts_with("/api/") || path == "/metrics") || path == "/api/health"
+    {
+        return next.run(request).await;
+    }
+    let Some(token) = token_of(&request) else {
+        return unauthorized(
+            "this server needs a token: send `Authorization: Bearer TOKEN` \
+             (or `?token=TOKEN` on websockets and download links)",
+        );
+    };
+    let caller = if !token.is_empty()
+        && crate::jobs::owners::token_hash(&token) == crate::jobs::owners::token_hash(admin_token)
+    {
+        Caller::Admin
+    } else {
+        match state.jobs.store().lookup_token(&token, now_ms()).await {
+            Ok(TokenLookup::Member(member)) => Caller::Member(member),
+            Ok(TokenLookup::Unknown) => {
+                return unauthorized(
+                    "unknown token: it is not the admin's and belongs to no workspace \
+                     (was the workspace deleted?)",
+                )
+            }
+            Ok(TokenLookup::Expired(at)) => {
+                return unauthorized(format!(
+                    "this token expired at {}: ask the lab's admin for a new workspace",
+                    rfc3339(at)
+                ))
+            }
+            Err(error) => return ApiError::from(error).into_response(),
+        }
+    };
+    if let Some(id) = job_id(&path) {
+        match state.jobs.owner_of(id).await {
+            Ok(Some(owner)) if !caller.scope().sees(owner.as_ref()) => {
+                return ApiError::job_not_found(id).into_response()
+            }
+            Ok(_) => {}
+            Err(error) => return ApiError::from(error).into_response(),
+        }
+    }
+    let admin_only = path.starts_with("/api/workspaces") || path == "/metrics";
+    if admin_only && caller != Caller::Admin {
+        return ApiError::new(
+            StatusCode::FORBIDDEN,
+            "forbidden",
+            format!("`{path}` is for the admin token only"),
+        )
+        .into_response();
+    }
+    request.extensions_mut().insert(caller);
+    next.run(request).await
+}
+
+/// Who the token of the request is.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct WhoAmI {
+    /// Whether the server runs with `--auth`.
+    pub auth: bool,
+    /// `admin`, `instructor` or `student`; null without `--auth`.
+    pub role: Option<Role>,
+    /// The workspace's id and name, for members.
+    pub workspace: Option<String>,
+    pub workspace_name: Option<String>,
+    /// The member's name (`instructor`, `student-01`, ...).
+    pub member: Option<String>,
+}
+
+/// Who is signed in.
+#[utoipa::path(get, path = "/api/whoami", tag = "workspaces",
+    responses(
+        (status = 200, description = "The caller", body = WhoAmI),
+        (status = 401, description = "With --auth: no token, or an unknown or expired one", body = ErrorBody),
+    ))]
+pub async fn whoami(State(state): State<AppState>, caller: Caller) -> Json<WhoAmI> {
+    let auth = state.admin_token.is_some();
+    Json(match caller {
+        Caller::Open => WhoAmI {
+            auth,
+            role: None,
+            workspace: None,
+            workspace_name: None,
+            member: None,
+        },
+        Caller::Admin => WhoAmI {
+            auth,
+            role: Some(Role::Admin),
+            workspace: None,
+            workspace_name: None,
+            member: None,
+        },
+        Caller::Member(member) => WhoAmI {
+            auth,
+            role: Some(member.role),
+            workspace: Some(member.owner.workspace),
+            workspace_name: Some(member.workspace_name),
+            member: Some(member.owner.member),
+        },
+    })
+}
+
+/// A workspace to create.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceRequest {
+    /// A unique name, 1 to 64 letters, digits, `-` or `_`.
+    pub name: String,
+    /// Students (1 to 500), each with a token of its own.
+    pub students: u32,
+    /// The limits on each member; omitted fields take the defaults (max_running 1,
+    /// max_queued 4, max_steps_per_job 100000000, max_samples_per_job 200001), null is none.
+    #[serde(default)]
+    pub quota: Option<Quota>,
+    /// Days after which the tokens stop working; omitted: never.
+    #[serde(default)]
+    pub expires_in_days: Option<f64>,
+}
+
+/// A workspace.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct WorkspaceView {
+    pub id: String,
+    pub name: String,
+    pub created_at: String,
+    /// When the tokens stop working; null: never.
+    pub expires_at: Option<String>,
+    pub quota: Quota,
+    /// `instructor`, then `student-01`, ...
+    pub members: Vec<String>,
+}
+
+impl From<Workspace> for WorkspaceView {
+    fn from(w: Workspace) -> WorkspaceView {
+        WorkspaceView {
+            id: w.id,
+            name: w.name,
+            created_at: rfc3339(w.created_at),
+            expires_at: w.expires_at.map(rfc3339),
+            quota: w.quota,
+            members: w.members,
+        }
+    }
+}
+
+/// A new workspace and its tokens, shown this once.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct WorkspaceCreated {
+    #[serde(flatten)]
+    pub workspace: WorkspaceView,
+    pub instructor_token: String,
+    /// One per student, in the order of `members` after `instructor`.
+    pub student_tokens: Vec<String>,
+}
+
+/// Every workspace.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct WorkspaceList {
+    pub workspaces: Vec<WorkspaceView>,
+}
+
+fn invalid_field(path: &str, reason: String) -> ApiError {
+    let mut error = ApiError::new(
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "invalid_workspace",
+        format!("the workspace was rejected: {path}: {reason}"),
+    );
+    error.details.push(super::error::ErrorDetail {
+        path: path.to_string(),
+        reason,
+    });
+    error
+}
+
+/// Create a workspace with an instructor token and one token per student (admin only).
+#[utoipa::path(post, path = "/api/workspaces", tag = "workspaces",
+    request_body = WorkspaceRequest,
+    responses(
+        (status = 201, description = "The workspace and its tokens (shown this once)", body = WorkspaceCreated),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "No token, or an unknown or expired one", body = ErrorBody),
+        (status = 403, description = "Not the admin token", body = ErrorBody),
+        (status = 404, description = "The server runs without --auth", body = ErrorBody),
+        (status = 409, description = "A workspace of that name exists", body = ErrorBody),
+        (status = 422, description = "A field out of range, named", body = ErrorBody),
+    ))]
+pub async fn create(
+    State(state): State<AppState>,
+    JsonBody(body): JsonBody,
+) -> Result<Response, ApiError> {
+    require_auth(&state)?;
+    let request: WorkspaceRequest = serde_path_to_error::deserialize(&body).map_err(|e| {
+        let path = e.path().to_string();
+        invalid_field(
+            if path == "." { "(body)" } else { &path },
+            e.into_inner().to_string(),
+        )
+    })?;
+    let name_ok = (1..=64).contains(&request.name.len())
+        && request
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if !name_ok {
+        return Err(invalid_field(
+            "name",
+            format!(
+                "must be 1 to 64 letters, digits, `-` or `_` (got `{}`)",
+                request.name
+            ),
+        ));
+    }
+    if !(1..=500).contains(&request.students) {
+        return Err(invalid_field(
+            "students",
+            format!("must be 1 to 500 (got {})", request.students),
+        ));
+    }
+    let expires_at = match request.expires_in_days {
+        None => None,
+        Some(days) if days.is_finite() && days > 0.0 && days <= 3650.0 => {
+            Some(now_ms() + (days * 86_400_000.0) as i64)
+        }
+        Some(days) => {
+            return Err(invalid_field(
+                "expires_in_days",
+                format!("must be > 0 and at most 3650 (got {days})"),
+            ))
+        }
+    };
+    let quota = request.quota.unwrap_or_default();
+    let Some(created) = state
+        .jobs
+        .store()
+        .create_workspace(&request.name, request.students, &quota, expires_at)
+        .await?
+    else {
+        return Err(ApiError::new(
+            StatusCode::CONFLICT,
+            "conflict",
+            format!("a workspace named `{}` exists already", request.name),
+        ));
+    };
+    let location = format!("/api/workspaces/{}", created.workspace.id);
+    let body = WorkspaceCreated {
+        workspace: created.workspace.into(),
+        instructor_token: created.instructor_token,
+        student_tokens: created.student_tokens,
+    };
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, location)],
+        Json(body),
+    )
+        .into_response())
+}
+
+fn require_auth(state: &AppState) -> Result<(), ApiError> {
+    if state.admin_token.is_none() {
+        return Err(ApiError::not_found(
+            "this server runs without --auth: it has no workspaces",
+        ));
+    }
+    Ok(())
+}
+
+/// Every workspace (admin only).
+#[utoipa::path(get, path = "/api/workspaces", tag = "workspaces",
+    responses(
+        (status = 200, description = "The workspaces, oldest first", body = WorkspaceList),
+        (status = 401, description = "No token, or an unknown or expired one", body = ErrorBody),
+        (status = 403, description = "Not the admin token", body = ErrorBody),
+        (status = 404, description = "The server runs without --auth", body = ErrorBody),
+    ))]
+pub async fn list(State(state): State<AppState>) -> Result<Json<WorkspaceList>, ApiError> {
+    require_auth(&state)?;
+    let workspaces = state.jobs.store().workspaces().await?;
+    Ok(Json(WorkspaceList {
+        workspaces: workspaces.into_iter().map(Into::into).collect(),
+    }))
+}
+
+/// One workspace (admin only).
+#[utoipa::path(get, path = "/api/workspaces/{id}", tag = "workspaces",
+    params(("id" = String, Path, description = "Workspace id")),
+    responses(
+        (status = 200, description = "The workspace", body = WorkspaceView),
+        (status = 401, description = "No token, or an unknown or expired one", body = ErrorBody),
+        (status = 403, description = "Not the admin token", body = ErrorBody),
+        (status = 404, description = "No such workspace", body = ErrorBody),
+    ))]
+pub async fn get(
+    State(state): State<AppState>,
+    axum::extract::Path(id): axum::extract::Path<String>,
+) -> Result<Json<WorkspaceView>, ApiError> {
+    require_auth(&state)?;
+    match state.jobs.store().workspace(&id).await? {
+        Some(workspace) => Ok(Json(workspace.into())),
+        None => Err(ApiError::not_found(format!("no workspace `{id}`"))),
+    }
+}
+
+/// Delete a workspace: its tokens stop working at once; its jobs stay, for the admin.
+#[utoipa::path(delete, path = "/api/workspaces/{id}", tag = "workspaces",
+    params(("id" = String, Path, description = "Workspace id")),
+    responses(
+        (status = 204, description = "Deleted"),
+        (status = 401, description = "No token, or an unknown or expired one", body = ErrorBody),
+        (status = 403, description = "Not the admin token", body = ErrorBody),
+        (status = 404, description = "No such workspace", body = ErrorBody),
+    ))]
+pub async fn delete(
+    State(state): State<AppState>,
+    axum::extract::Path(id): axum::extract::Path<String>,
+) -> Result<StatusCode, ApiError> {
+    require_auth(&state)?;
+    if state.jobs.store().delete_workspace(&id).await? {
+        Ok(StatusCode::NO_CONTENT)
+    } else {
+        Err(ApiError::not_found(format!("no workspace `{id}`")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn job_ids_are_found_in_every_job_route() {
+        let id = uuid::Uuid::new_v4();
+        assert_eq!(job_id(&format!("/api/jobs/{id}")), Some(id));
+        assert_eq!(job_id(&format!("/api/jobs/{id}/stream")), Some(id));
+        assert_eq!(job_id("/api/jobs"), None);
+        assert_eq!(job_id("/api/jobs/not-a-uuid"), None);
+    }
+}

@@ -1,0 +1,425 @@
+//! Owners of jobs (SPEC 6.6): workspaces of a teaching lab, their members' tokens and
+//! quotas, stored beside the jobs. Tokens are kept as SHA-256 hashes, never in the clear.
+//! Without `--auth` nothing here is used: jobs have no owner and there are no quotas.
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use sqlx::Row;
+use utoipa::ToSchema;
+use uuid::Uuid;
+
+use super::store::Store;
+use crate::sim::Spec;
+
+/// Who owns a job: a member of a workspace.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+pub struct Owner {
+    /// The workspace's id.
+    pub workspace: String,
+    /// The member's name in it: `instructor`, `student-01`, ...
+    pub member: String,
+}
+
+impl Owner {
+    /// The key the fair share of the pool takes turns by.
+    pub fn key(owner: Option<&Owner>) -> String {
+        owner.map_or_else(String::new, |o| format!("{}/{}", o.workspace, o.member))
+    }
+}
+
+/// Limits on each member of a workspace (SPEC 6.6); `null` for no limit.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Quota {
+    /// Jobs of one member running at once; more wait their turn in the queue.
+    pub max_running: Option<u32>,
+    /// Jobs of one member waiting to run; a submission beyond answers 429.
+    pub max_queued: Option<u32>,
+    /// Steps of one job: members x variants x steps (t_end / dt), times 2^(L+1) - 1 for a
+    /// convergence study of L levels; beyond answers 429.
+    pub max_steps_per_job: Option<u64>,
+    /// Samples one run records; beyond answers 429.
+    pub max_samples_per_job: Option<u64>,
+}
+
+impl Default for Quota {
+    /// What a lab workspace gets unless it says otherwise.
+    fn default() -> Quota {
+        Quota {
+            max_running: Some(1),
+            max_queued: Some(4),
+            max_steps_per_job: Some(100_000_000),
+            max_samples_per_job: Some(200_001),
+        }
+    }
+}
+
+/// A limit of a quota that a submission went past.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct QuotaExceeded {
+    /// The quota's field name, e.g. `max_queued`.
+    pub limit: &'static str,
+    pub allowed: u64,
+    /// What the submission would have: its steps, samples or the member's queued jobs.
+    pub asked: u64,
+}
+
+impl std::fmt::Display for QuotaExceeded {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.limit {
+            "max_queued" => write!(
+                f,
+                "quota `max_queued` = {}: you have {} jobs waiting already; try again when one has started",
+                self.allowed, self.asked
+            ),
+            limit => write!(
+                f,
+                "quota `{limit}` = {}: this job asks for {}",
+                self.allowed, self.asked
+            ),
+        }
+    }
+}
+
+/// Steps a job costs: members x variants x steps, a convergence study at every level.
+pub fn job_steps(spec: &Spec) -> u64 {
+    let levels = spec.numerics.convergence_levels.map_or(1u64, |levels| {
+        (1u64 << (levels.min(62) + 1)).saturating_sub(1)
+    });
+    spec.steps
+        .saturating_add(1)
+        .saturating_mul(spec.member_count() as u64)
+        .saturating_mul(spec.variant_names().len() as u64)
+        .saturating_mul(levels)
+}
+
+impl Quota {
+    /// The per-job limits for a checked spec.
+    pub fn check_job(&self, spec: &Spec) -> Result<(), QuotaExceeded> {
+        let steps = job_steps(spec);
+        if let Some(allowed) = self.max_steps_per_job.filter(|&allowed| steps > allowed) {
+            return Err(QuotaExceeded {
+                limit: "max_steps_per_job",
+                allowed,
+                asked: steps,
+            });
+        }
+        let samples = spec.sample_count();
+        if let Some(allowed) = self
+            .max_samples_per_job
+            .filter(|&allowed| samples > allowed)
+        {
+            return Err(QuotaExceeded {
+                limit: "max_samples_per_job",
+                allowed,
+                asked: samples,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Who a member is, as a token says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Everything, workspaces included (`BACKSTEP_ADMIN_TOKEN`).
+    Admin,
+    /// Every job of the workspace.
+    Instructor,
+    /// Its own jobs only.
+    Student,
+}
+
+impl Role {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::Admin => "admin",
+            Role::Instructor => "instructor",
+            Role::Student => "student",
+        }
+    }
+}
+
+/// A member of a workspace with what its token allows.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Member {
+    pub owner: Owner,
+    pub workspace_name: String,
+    pub role: Role,
+    pub quota: Quota,
+}
+
+/// Which jobs a caller sees.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Scope {
+    /// Every job (without --auth, and the admin).
+    All,
+    /// The jobs of one workspace (its instructor).
+    Workspace(String),
+    /// The jobs of one member (a student).
+    Owner(Owner),
+}
+
+impl Scope {
+    /// Whether a job of `owner` is in the scope.
+    pub fn sees(&self, owner: Option<&Owner>) -> bool {
+        match self {
+            Scope::All => true,
+            Scope::Workspace(workspace) => owner.is_some_and(|o| &o.workspace == workspace),
+            Scope::Owner(me) => owner == Some(me),
+        }
+    }
+}
+
+impl Member {
+    pub fn scope(&self) -> Scope {
+        match self.role {
+            Role::Admin => Scope::All,
+            Role::Instructor => Scope::Workspace(self.owner.workspace.clone()),
+            Role::Student => Scope::Owner(self.owner.clone()),
+        }
+    }
+}
+
+/// A workspace (its tokens are known only at creation).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub id: String,
+    pub name: String,
+    /// Milliseconds since the Unix epoch.
+    pub created_at: i64,
+    /// When its tokens stop working; None: never.
+    pub expires_at: Option<i64>,
+    pub quota: Quota,
+    /// Member names: `instructor`, then `student-01`, ...
+    pub members: Vec<String>,
+}
+
+/// A new workspace with its tokens, known this once.
+#[derive(Debug, Clone)]
+pub struct NewWorkspace {
+    pub workspace: Workspace,
+    pub instructor_token: String,
+    /// One per student, in the order of `members` after the instructor.
+    pub student_tokens: Vec<String>,
+}
+
+/// What a token turned out to be.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum TokenLookup {
+    Unknown,
+    /// The workspace's tokens stopped working at this time (ms since the epoch).
+    Expired(i64),
+    Member(Member),
+}
+
+/// The hash a token is stored and looked up by.
+pub fn token_hash(token: &str) -> String {
+    Sha256::digest(token.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A new random token (244 random bits).
+fn new_token() -> String {
+    format!("bst_{}{}", Uuid::new_v4().simple(), Uuid::new_v4().simple())
+}
+
+impl Store {
+    /// Creates a workspace with an instructor and `students` students, and their tokens.
+    pub async fn create_workspace(
+        &self,
+        name: &str,
+        students: u32,
+        quota: &Quota,
+        expires_at: Option<i64>,
+    ) -> sqlx::Result<Option<NewWorkspace>> {
+        let id = Uuid::new_v4().to_string();
+        let created_at = super::now_ms();
+        let mut transaction = self.pool.begin().await?;
+        let inserted = sqlx::query(
+            "INSERT INTO workspaces (id, name, created_at, expires_at, quota) VALUES (?, ?, ?, ?, ?) \
+             ON CONFLICT (name) DO NOTHING",
+        )
+        .bind(&id)
+        .bind(name)
+        .bind(created_at)
+        .bind(expires_at)
+        .bind(serde_json::to_string(quota).expect("a quota serialises"))
+        .execute(&mut *transaction)
+        .await?;
+        if inserted.rows_affected() == 0 {
+            return Ok(None);
+        }
+        let mut members = vec![("instructor".to_string(), Role::Instructor)];
+        let width = students.to_string().len().max(2);
+        for k in 1..=students {
+            members.push((format!("student-{k:0width$}"), Role::Student));
+        }
+        let mut tokens = Vec::new();
+        for (member, role) in &members {
+            let token = new_token();
+            sqlx::query(
+                "INSERT INTO tokens (hash, workspace_id, role, member) VALUES (?, ?, ?, ?)",
+            )
+            .bind(token_hash(&token))
+            .bind(&id)
+            .bind(role.as_str())
+            .bind(member)
+            .execute(&mut *transaction)
+            .await?;
+            tokens.push(token);
+        }
+        transaction.commit().await?;
+        let instructor_token = tokens.remove(0);
+        Ok(Some(NewWorkspace {
+            workspace: Workspace {
+                id,
+                name: name.to_string(),
+                created_at,
+                expires_at,
+                quota: quota.clone(),
+                members: members.into_iter().map(|(member, _)| member).collect(),
+            },
+            instructor_token,
+            student_tokens: tokens,
+        }))
+    }
+
+    /// Every workspace, oldest first.
+    pub async fn workspaces(&self) -> sqlx::Result<Vec<Workspace>> {
+        let rows = sqlx::query(
+            "SELECT w.id, w.name, w.created_at, w.expires_at, w.quota, \
+             (SELECT json_group_array(member) FROM (SELECT member FROM tokens t \
+              WHERE t.workspace_id = w.id ORDER BY role, member)) AS members \
+             FROM workspaces w ORDER BY w.created_at, w.name",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(workspace).collect()
+    }
+
+    /// One workspace.
+    pub async fn workspace(&self, id: &str) -> sqlx::Result<Option<Workspace>> {
+        Ok(self
+            .workspaces()
+            .await?
+            .into_iter()
+            .find(|workspace| workspace.id == id))
+    }
+
+    /// Removes a workspace and its tokens; its jobs stay, for the admin. False when there
+    /// was no such workspace.
+    pub async fn delete_workspace(&self, id: &str) -> sqlx::Result<bool> {
+        let deleted = sqlx::query("DELETE FROM workspaces WHERE id = ?")
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+        Ok(deleted.rows_affected() > 0)
+    }
+
+    /// The member a token belongs to.
+    pub async fn lookup_token(&self, token: &str, now: i64) -> sqlx::Result<TokenLookup> {
+        let row = sqlx::query(
+            "SELECT t.role, t.member, w.id, w.name, w.expires_at, w.quota FROM tokens t \
+             JOIN workspaces w ON w.id = t.workspace_id WHERE t.hash = ?",
+        )
+        .bind(token_hash(token))
+        .fetch_optional(&self.pool)
+        .await?;
+        let Some(row) = row else {
+            return Ok(TokenLookup::Unknown);
+        };
+        let expires_at: Option<i64> = row.try_get("expires_at")?;
+        if let Some(at) = expires_at.filter(|&at| at <= now) {
+            return Ok(TokenLookup::Expired(at));
+        }
+        let role: String = row.try_get("role")?;
+        let quota: String = row.try_get("quota")?;
+        Ok(TokenLookup::Member(Member {
+            owner: Owner {
+                workspace: row.try_get("id")?,
+                member: row.try_get("member")?,
+            },
+            workspace_name: row.try_get("name")?,
+            role: if role == "instructor" {
+                Role::Instructor
+            } else {
+                Role::Student
+            },
+            quota: serde_json::from_str(&quota)
+                .map_err(|e| sqlx::Error::Decode(format!("workspace quota: {e}").into()))?,
+        }))
+    }
+
+    /// The `max_running` of every workspace that has one.
+    pub async fn running_limits(&self) -> sqlx::Result<Vec<(String, usize)>> {
+        Ok(self
+            .workspaces()
+            .await?
+            .into_iter()
+            .filter_map(|w| w.quota.max_running.map(|n| (w.id, n as usize)))
+            .collect())
+    }
+}
+
+fn workspace(row: &sqlx::sqlite::SqliteRow) -> sqlx::Result<Workspace> {
+    let decode =
+        |what: &str, e: serde_json::Error| sqlx::Error::Decode(format!("{what}: {e}").into());
+    let quota: String = row.try_get("quota")?;
+    let members: String = row.try_get("members")?;
+    Ok(Workspace {
+        id: row.try_get("id")?,
+        name: row.try_get("name")?,
+        created_at: row.try_get("created_at")?,
+        expires_at: row.try_get("expires_at")?,
+        quota: serde_json::from_str(&quota).map_err(|e| decode("workspace quota", e))?,
+        members: serde_json::from_str(&members).map_err(|e| decode("workspace members", e))?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scopes_see_what_their_role_allows() {
+        let mine = Owner {
+            workspace: "w1".into(),
+            member: "student-01".into(),
+        };
+        let other = Owner {
+            workspace: "w1".into(),
+            member: "student-02".into(),
+        };
+        let elsewhere = Owner {
+            workspace: "w2".into(),
+            member: "student-01".into(),
+        };
+        let student = Scope::Owner(mine.clone());
+        assert!(student.sees(Some(&mine)));
+        assert!(!student.sees(Some(&other)));
+        assert!(!student.sees(Some(&elsewhere)));
+        assert!(!student.sees(None));
+        let instructor = Scope::Workspace("w1".into());
+        assert!(instructor.sees(Some(&other)));
+        assert!(!instructor.sees(Some(&elsewhere)));
+        assert!(Scope::All.sees(None));
+    }
+
+    #[test]
+    fn tokens_are_random_and_hashed_one_way() {
+        let (a, b) = (new_token(), new_token());
+        assert_ne!(a, b);
+        assert_eq!(a.len(), 4 + 64);
+        assert_eq!(token_hash(&a), token_hash(&a));
+        assert_ne!(token_hash(&a), token_hash(&b));
+        // SHA-256 of "abc" (FIPS 180-2, appendix B.1).
+        assert_eq!(
+            token_hash("abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+}
