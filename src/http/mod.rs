@@ -3,6 +3,7 @@
 //! workers; [`serve_blocking`] is `backstep serve`.
 
 pub mod assets;
+pub mod auth;
 pub mod constants;
 pub mod error;
 pub mod openapi;
@@ -78,6 +79,10 @@ pub struct ServeArgs {
     /// Largest number of recorded samples of one run.
     #[arg(global = true, long, env = "BACKSTEP_MAX_SAMPLES", default_value_t = Limits::default().max_samples)]
     pub max_samples: u64,
+    /// Workspaces for a teaching lab (SPEC 6.6): every /api route but /api/health needs a
+    /// token; the admin's comes from BACKSTEP_ADMIN_TOKEN.
+    #[arg(global = true, long, env = "BACKSTEP_AUTH", value_parser = clap::builder::BoolishValueParser::new(), num_args = 0..=1, default_missing_value = "true", default_value = "false")]
+    pub auth: bool,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(
         global = true,
@@ -99,6 +104,10 @@ impl ServeArgs {
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;
+        if self.auth {
+            // Only from the environment: a token on the command line would show in `ps`.
+            config.admin_token = Some(std::env::var("BACKSTEP_ADMIN_TOKEN").unwrap_or_default());
+        }
         config.assets = assets::Assets {
             root: self.static_dir.clone(),
             vendor: self.vendor.clone(),
@@ -115,6 +124,8 @@ pub struct ServerConfig {
     pub jobs: JobsConfig,
     /// Where the dashboard's files come from (embedded unless `--static`/`--vendor`).
     pub assets: assets::Assets,
+    /// With `--auth`, the admin token (SPEC 6.6); None: the service is open.
+    pub admin_token: Option<String>,
 }
 
 impl ServerConfig {
@@ -125,6 +136,7 @@ impl ServerConfig {
             data: data.to_path_buf(),
             jobs: JobsConfig::default(),
             assets: assets::Assets::embedded(),
+            admin_token: None,
         }
     }
 }
@@ -134,6 +146,8 @@ impl ServerConfig {
 pub struct AppState {
     pub jobs: Jobs,
     pub assets: assets::Assets,
+    /// With `--auth`, the admin token; None: the service is open (SPEC 6.6).
+    pub admin_token: Option<std::sync::Arc<str>>,
     /// The document of `GET /api/constants`, built from the OpenAPI description once.
     pub constants: std::sync::Arc<constants::Constants>,
 }
@@ -149,6 +163,9 @@ pub fn app(state: AppState) -> Router {
         .route("/api/presets", get(routes::presets))
         .route("/api/presets/{name}", get(routes::preset))
         .route("/api/health", get(routes::health))
+        .route("/api/whoami", get(auth::whoami))
+        .route("/api/workspaces", post(auth::create).get(auth::list))
+        .route("/api/workspaces/{id}", get(auth::get).delete(auth::delete))
         .route("/api/constants", get(constants::constants))
         .route("/metrics", get(routes::metrics))
         .route("/api", any(routes::not_found))
@@ -156,6 +173,10 @@ pub fn app(state: AppState) -> Router {
         .method_not_allowed_fallback(routes::method_not_allowed)
         .merge(SwaggerUi::new("/docs").url("/api/openapi.json", openapi::ApiDoc::openapi()))
         .fallback(assets::serve)
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            auth::authenticate,
+        ))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
@@ -168,19 +189,36 @@ pub struct Server {
     pub jobs: Jobs,
     stop_http: watch::Sender<bool>,
     http: tokio::task::JoinHandle<std::io::Result<()>>,
+    /// Held until the server has stopped: one server per data folder.
+    _lock: crate::datadir::DataLock,
 }
 
-/// Opens the database, recovers unfinished jobs, starts the workers and listens.
+/// Takes the data folder, binds the address, then opens the database, recovers
+/// unfinished jobs, starts the workers and listens. A folder held by another process or a
+/// busy address fails before anything is opened, started or changed.
 pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
+    if config
+        .admin_token
+        .as_deref()
+        .is_some_and(|token| token.trim().len() < 16)
+    {
+        anyhow::bail!(
+            "--auth needs an admin token of at least 16 characters in BACKSTEP_ADMIN_TOKEN \
+             (e.g. `export BACKSTEP_ADMIN_TOKEN=$(openssl rand -hex 24)`)"
+        );
+    }
+    let lock = crate::datadir::DataLock::take(&config.data)?;
+    tracing::info!(data = %lock.folder().display(), pid = std::process::id(), "data folder taken");
     config.assets.log_start();
-    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let listener = tokio::net::TcpListener::bind(&config.addr)
         .await
         .map_err(|e| anyhow::anyhow!("listening on {}: {e}", config.addr))?;
+    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let addr = listener.local_addr()?;
     let router = app(AppState {
         jobs: jobs.clone(),
         assets: config.assets.clone(),
+        admin_token: config.admin_token.as_deref().map(std::sync::Arc::from),
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
     });
     let (stop_http, mut stopped) = watch::channel(false);
@@ -198,6 +236,7 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         jobs,
         stop_http,
         http,
+        _lock: lock,
     })
 }
 
@@ -218,20 +257,27 @@ impl Server {
     }
 }
 
-async fn termination() {
-    let ctrl_c = tokio::signal::ctrl_c();
+/// Listens for SIGTERM and ctrl-c from now on (a signal that arrives while the server is
+/// still starting is kept, and stops it as soon as it has started); the future completes
+/// on the first.
+fn termination() -> std::io::Result<impl std::future::Future<Output = ()>> {
     #[cfg(unix)]
     {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .expect("installing the SIGTERM handler");
-        tokio::select! {
-            _ = ctrl_c => {}
-            _ = term.recv() => {}
-        }
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = signal(SignalKind::terminate())?;
+        let mut interrupt = signal(SignalKind::interrupt())?;
+        Ok(async move {
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = interrupt.recv() => {}
+            }
+        })
     }
     #[cfg(not(unix))]
     {
-        let _ = ctrl_c.await;
+        Ok(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
     }
 }
 
@@ -264,6 +310,13 @@ pub fn serve_blocking(args: ServeArgs) -> i32 {
     };
     let config = args.config();
     runtime.block_on(async move {
+        let stop = match termination() {
+            Ok(stop) => stop,
+            Err(error) => {
+                eprintln!("backstep: installing the signal handlers: {error}");
+                return 1;
+            }
+        };
         let server = match start(config).await {
             Ok(server) => server,
             Err(error) => {
@@ -272,7 +325,7 @@ pub fn serve_blocking(args: ServeArgs) -> i32 {
                 return 1;
             }
         };
-        termination().await;
+        stop.await;
         tracing::info!("shutting down");
         server.shutdown().await;
         0
