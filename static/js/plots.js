@@ -182,34 +182,58 @@ export class PlotBoard {
   }
 
   /**
-   * Ask for a redraw (many sample batches, one redraw). Redraws wait at least four times as
-   * long as the last one took, so drawing never takes more than a fifth of the main thread.
+   * Ask for a redraw while samples stream in (many batches, one redraw). The charts are
+   * brought up to date a few at a time, at most ~10 ms of work per animation frame, so the
+   * page keeps answering; a new round starts no sooner than the last one took four times
+   * over, so drawing never takes more than a fifth of the main thread.
    */
   dirty() {
     if (this.pending) return;
     this.pending = true;
     const wait = Math.max(0, this.lastAt + 4 * this.lastMs - performance.now());
-    setTimeout(() => requestAnimationFrame(() => { this.pending = false; this.redrawNow(); }), wait);
+    const queue = [];
+    let spent = 0;
+    const step = () => {
+      if (!this.pending) return;
+      const t0 = performance.now();
+      if (!queue.length && !spent) queue.push(...this.allCharts());
+      do this.updateChart(queue.shift()); while (queue.length && performance.now() - t0 < 10);
+      spent += performance.now() - t0;
+      if (queue.length) { requestAnimationFrame(step); return; }
+      this.pending = false;
+      this.finishRedraw(performance.now() - spent);
+    };
+    setTimeout(() => requestAnimationFrame(step), wait);
   }
 
-  redrawNow() {
-    const t0 = performance.now();
+  updateChart(c) {
+    if (!c || !c.u) return;
     this.applying = true;
     try {
-      for (const c of this.allCharts()) {
-        const data = this.chartData(c);
-        if (this.zoom) {
-          c.u.setData(data, false);
-          c.u.setScale('x', { min: this.zoom[0], max: this.zoom[1] });
-        } else {
-          c.u.setData(data);
-          // One sample has no extent of its own: uPlot would make up one.
-          if (data[0].length < 2) c.u.setScale('x', { min: 0, max: this.tMax() });
-        }
+      const data = this.chartData(c);
+      if (this.zoom) {
+        c.u.setData(data, false);
+        c.u.setScale('x', { min: this.zoom[0], max: this.zoom[1] });
+      } else {
+        c.u.setData(data);
+        // One sample has no extent of its own: uPlot would make up one.
+        if (data[0].length < 2) c.u.setScale('x', { min: 0, max: this.tMax() });
       }
     } finally { this.applying = false; }
-    const final = this.runs.every((r) => r.final);
-    if (final || t0 - this.lastXY > 500) { this.lastXY = t0; this.drawXY(); }
+  }
+
+  /** Every chart at once (a new run, a zoom, the end of a run). */
+  redrawNow() {
+    this.pending = false;
+    const t0 = performance.now();
+    for (const c of this.allCharts()) this.updateChart(c);
+    this.finishRedraw(t0);
+  }
+
+  finishRedraw(t0) {
+    // The XY cards are redrawn when there are new samples, at most twice a second while streaming.
+    const key = this.runs.map((r) => r.samples).join() + this.root.clientWidth;
+    if (key !== this.xyKey && (this.runs.every((r) => r.final) || t0 - this.lastXY > 500)) { this.xyKey = key; this.lastXY = t0; this.drawXY(); }
     this.updateReadouts();
     this.redraws++;
     this.lastAt = performance.now();
@@ -218,14 +242,14 @@ export class PlotBoard {
     if (this.redrawTimes.length > 120) this.redrawTimes.shift();
   }
 
-  /** The XY cards: every run's signal y against signal x, at most 4000 points a line. */
+  /** The XY cards: every run's signal y against signal x, at most 2000 points a line. */
   drawXY() {
     for (const card of this.cards.filter((c) => c.kind === 'xy')) {
       const lines = card.lines.map((l) => {
         const cols = this.runs[l.r].cols;
         const xs = cols[l.x] || [];
         const ys = cols[l.y] || [];
-        const step = Math.max(1, Math.ceil(xs.length / 4000));
+        const step = Math.max(1, Math.ceil(xs.length / 2000));
         const px = [];
         const py = [];
         for (let i = 0; i < xs.length; i += step) { px.push(xs[i]); py.push(ys[i]); }

@@ -90,7 +90,7 @@ function stream(run) {
 
 function finishRun(run) {
   closeStream();
-  if (run.ens || run.conv) redraw(run); else board.dirty();
+  if (run.ens || run.conv) redraw(run); else board.redrawNow();
   setRunHeader(run);
   updateStatus(run);
   renderBanner(run);

@@ -9,7 +9,12 @@
 //    and the redraws per second that allows.
 // 2. Typing into a form field while a long run streams: the time page.fill takes, per
 //    keystroke batch, over 10 edits.
+// 3. A 200,001-sample run (t_end = 200 s, sample_dt = 1 ms) started from the form and
+//    watched to its end: the time from Run to the last sample on screen, the long tasks
+//    (PerformanceObserver 'longtask', over 50 ms) while it streams, typing while it
+//    streams, the bytes that came over the websocket, and a redraw of the finished run.
 import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob, getJSON, SLOW_RUN } from '../helpers.mjs';
+import os from 'node:os';
 
 const server = await startServer();
 const browser = await launchBrowser();
@@ -31,6 +36,7 @@ try {
   await live.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   await live.fill('[data-path="sim.t_end"]', String(SLOW_RUN.sim.t_end));
   await live.fill('[data-path="sim.dt"]', String(SLOW_RUN.sim.dt));
+  await live.fill('[data-path="sim.control_dt"]', String(SLOW_RUN.sim.control_dt));
   await live.click('#run');
   await live.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
   const typing = [];
@@ -44,6 +50,41 @@ try {
   const id = await live.evaluate(() => window.__backstep.state.run.id);
   await getJSON(`${server.url}/api/jobs/${id}`, { method: 'DELETE' });
   await live.context().close();
+
+  const big = await newPage(browser, { width: 1440, height: 900 });
+  await big.addInitScript(() => {
+    window.__longtasks = [];
+    new PerformanceObserver((list) => { for (const e of list.getEntries()) window.__longtasks.push({ at: e.startTime, ms: e.duration }); }).observe({ type: 'longtask', buffered: true });
+  });
+  let bytes = 0;
+  big.on('websocket', (ws) => ws.on('framereceived', (f) => { bytes += typeof f.payload === 'string' ? f.payload.length : f.payload.byteLength; }));
+  await openDashboard(big, server.url);
+  await big.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  await big.fill('[data-path="sim.t_end"]', '200');
+  await big.fill('[data-path="sim.sample_dt"]', '0.001');
+  await big.waitForFunction(() => window.__backstep.state.spec.sim.sample_dt === 0.001 && window.__backstep.state.spec.sim.t_end === 200);
+  const t0 = await big.evaluate(() => { window.__longtasks.length = 0; return performance.now(); });
+  await big.click('#run');
+  const keys = [];
+  await big.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
+  for (let i = 0; i < 10 && !(await big.evaluate(() => window.__backstep.state.run.final)); i++) {
+    const k0 = performance.now();
+    await big.fill('[data-path="noise.seed"]', String(200 + i));
+    keys.push(performance.now() - k0);
+  }
+  await waitFinal(big, 300_000);
+  const res = await big.evaluate((start) => {
+    const run = window.__backstep.state.run;
+    const tasks = window.__longtasks.filter((x) => x.at >= start).map((x) => x.ms);
+    return { ms: performance.now() - start, samples: run.samples, wall: run.summary.wall_ms, tasks };
+  }, t0);
+  const redraw = await big.evaluate(() => window.__backstep.bench(10));
+  console.log(`200,001-sample run: simulated in ${res.wall.toFixed(0)} ms; on screen after ${(res.ms / 1000).toFixed(1)} s (Run to final frame); ${(bytes / 1e6).toFixed(1)} MB over the websocket`);
+  console.log(`  long tasks (> 50 ms) while streaming: ${res.tasks.length}${res.tasks.length ? `, longest ${Math.max(...res.tasks).toFixed(0)} ms` : ''}`);
+  if (keys.length) console.log(`  typing while it streams: ${stats(keys)}`);
+  console.log(`  full redraw of the finished run (cut, decimate, draw 9 charts and 2 XY plots): ${redraw.toFixed(1)} ms`);
+  console.log(`  machine: ${os.cpus().length} × ${os.cpus()[0]?.model || 'cpu'}, load ${os.loadavg().map((x) => x.toFixed(1)).join(' ')}`);
+  await big.context().close();
 } finally {
   await browser.close();
   await server.stop();
