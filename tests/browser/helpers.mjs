@@ -30,19 +30,21 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 /**
  * Start `backstep serve` (BACKSTEP_BIN, default target/debug/backstep) on a free port with a
  * temporary --data folder and wait for GET /api/health. BACKSTEP_URL instead points the tests
- * at a server that is already running (nothing is started or stopped then).
+ * at a server that is already running (nothing is started or stopped then). `cwd` is the
+ * server's working folder (the repository by default), `args` and `env` are added to its own.
  */
 export async function startServer(opts = {}) {
-  if (process.env.BACKSTEP_URL && !opts.own) {
+  const { cwd = repoRoot, args = [], env = {}, own = false, port: fixedPort, data: fixedData } = opts;
+  if (process.env.BACKSTEP_URL && !own) {
     return { url: process.env.BACKSTEP_URL.replace(/\/$/, ''), stop: async () => {}, log: () => '' };
   }
   const bin = process.env.BACKSTEP_BIN || path.join(repoRoot, 'target', 'debug', 'backstep');
   if (!fs.existsSync(bin)) throw new Error(`server binary ${bin} is missing: run \`cargo build\` first (or set BACKSTEP_BIN / BACKSTEP_URL)`);
-  const port = opts.port || await freePort();
-  const data = opts.data || fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
+  const port = fixedPort || await freePort();
+  const data = fixedData || fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
   let log = '';
-  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data], {
-    cwd: repoRoot, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn' },
+  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data, ...args], {
+    cwd, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn', ...env },
   });
   child.stdout.on('data', (d) => { log += d; });
   child.stderr.on('data', (d) => { log += d; });
