@@ -431,7 +431,8 @@ test("the page's own JS and CSS stay under 150 KB (150,000 bytes)", () => {
   const walk = (d) => {
     for (const e of fs.readdirSync(d, { withFileTypes: true })) {
       const p = path.join(d, e.name);
-      if (e.isDirectory()) walk(p);
+      // static/vendor/ holds uPlot's distribution files, not the page's own code.
+      if (e.isDirectory()) { if (p !== path.join(dir, 'vendor')) walk(p); }
       else if (/\.(m?js|css)$/.test(e.name)) total += fs.statSync(p).size;
     }
   };

@@ -38,7 +38,7 @@ test('from an empty folder the dashboard loads uPlot and draws every plot of a r
   await page.waitForFunction((n) => window.__backstep.state.run.samples === n, samples);
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   const stats = await page.evaluate(() => window.__backstep.stats());
-  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u']);
+  assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop']);
   for (const plot of stats) {
     for (const chart of plot.charts) {
       for (const series of chart) assert.equal(series.points, samples, `${plot.plot} / ${series.label}`);
