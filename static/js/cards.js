@@ -46,7 +46,8 @@ export function defineCards(runs) {
   const none = () => [];
   // The settling band ±b of SPEC 6.4 on z₁ and the settling time, when there is one run.
   const band = getPath(spec(runs[0]), 'sim.settling_band') ?? K.fields['sim.settling_band']?.default;
-  const settleBand = () => (multi || typeof band !== 'number' ? [] : boundPair(band, 'settling band', '#237032').map((b) => ({ ...b, dash: [3, 3] })));
+  // One label for the pair: the two lines are close together on the ±kb₁ scale.
+  const settleBand = () => (multi || typeof band !== 'number' ? [] : boundPair(band, 'settling band', '#237032').map((b, k) => ({ ...b, dash: [3, 3], label: k ? '' : `settling band ±${fmt(band)}` })));
   const settleMarks = () => runs.flatMap((run, r) => (run.summary?.settling_time == null ? [] : [{ t: run.summary.settling_time, stroke: multi ? rc(r) : '#237032', width: 1.5, dash: [3, 3], label: `settled t = ${fmt(run.summary.settling_time, 4)} s`, kind: 'settle' }]));
   // Where a run failed: the value that crossed its bound, on that signal's chart.
   const failAt = (reason, ch, sym) => () => runs.flatMap((run, r) => {

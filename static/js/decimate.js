@@ -23,6 +23,30 @@ export function nearest(t, v) {
   return v - t[i - 1] <= t[i] - v ? i - 1 : i;
 }
 
+/** Bucket [a, e) of cols into out: its first and last time, each y's min and max in order. */
+function emit(out, cols, a, e) {
+  const t = cols[0];
+  const one = e - a === 1;
+  out[0].push(t[a]);
+  if (!one) out[0].push(t[e - 1]);
+  for (let s = 1; s < cols.length; s++) {
+    const y = cols[s];
+    let lo = null;
+    let hi = null;
+    let il = 0;
+    let ih = 0;
+    for (let k = a; k < e; k++) {
+      const v = y[k];
+      if (v == null) continue;
+      if (lo === null || v < lo) { lo = v; il = k; }
+      if (hi === null || v > hi) { hi = v; ih = k; }
+    }
+    if (one) out[s].push(lo);
+    else if (il <= ih) out[s].push(lo, hi);
+    else out[s].push(hi, lo);
+  }
+}
+
 /**
  * cols = [t, y1, y2, ...] (y may be shorter, missing values null) cut to [i0, i1): as they
  * are when they have at most 2 * buckets samples, else per bucket of equal time width the
@@ -31,8 +55,7 @@ export function nearest(t, v) {
  */
 export function decimate(cols, i0, i1, buckets) {
   const t = cols[0];
-  const n = i1 - i0;
-  if (n <= 2 * buckets) return cols.map((c) => c.slice(i0, i1));
+  if (i1 - i0 <= 2 * buckets) return cols.map((c) => c.slice(i0, i1));
   const out = cols.map(() => []);
   const t0 = t[i0];
   const span = t[i1 - 1] - t0 || 1;
@@ -41,26 +64,38 @@ export function decimate(cols, i0, i1, buckets) {
     const edge = t0 + (span * b) / buckets;
     let e = a + 1;
     if (b === buckets) e = i1; else while (e < i1 && t[e] < edge) e++;
-    const one = e - a === 1;
-    out[0].push(t[a]);
-    if (!one) out[0].push(t[e - 1]);
-    for (let s = 1; s < cols.length; s++) {
-      const y = cols[s];
-      let lo = null;
-      let hi = null;
-      let il = 0;
-      let ih = 0;
-      for (let k = a; k < e; k++) {
-        const v = y[k];
-        if (v == null) continue;
-        if (lo === null || v < lo) { lo = v; il = k; }
-        if (hi === null || v > hi) { hi = v; ih = k; }
-      }
-      if (one) out[s].push(lo);
-      else if (il <= ih) out[s].push(lo, hi);
-      else out[s].push(hi, lo);
-    }
+    emit(out, cols, a, e);
     a = e;
   }
   return out;
+}
+
+/**
+ * The same decimation for columns that grow while a run streams, on fixed buckets of
+ * [0, tEnd]: finished buckets are kept, so each call reads only the new samples and the
+ * last, unfinished bucket.
+ */
+export class Decimator {
+  constructor(tEnd, buckets) { Object.assign(this, { w: tEnd / buckets, buckets, done: 0, out: null }); }
+
+  update(cols) {
+    const t = cols[0];
+    const n = t.length;
+    if (n <= 2 * this.buckets) { this.out = null; this.done = 0; return cols.map((c) => c.slice(0, n)); }
+    if (!this.out || n < this.done) { this.out = cols.map(() => []); this.done = 0; }
+    const bucket = (v) => Math.min(this.buckets - 1, Math.floor(v / this.w));
+    let a = this.done;
+    while (a < n) {
+      const b = bucket(t[a]);
+      let e = a + 1;
+      while (e < n && bucket(t[e]) === b) e++;
+      if (e === n) break; // the last bucket may still grow
+      emit(this.out, cols, a, e);
+      a = e;
+    }
+    this.done = a;
+    const all = this.out.map((c) => c.slice());
+    if (a < n) emit(all, cols, a, n);
+    return all;
+  }
 }

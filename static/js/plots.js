@@ -3,7 +3,7 @@
 // zoom, per-plot y fit, two measurement cursors, XY cards, and SVG / high-resolution PNG export.
 import { h, button, fmt, download } from './util.js';
 import { defineCards } from './cards.js';
-import { decimate, indexRange, nearest } from './decimate.js';
+import { decimate, indexRange, nearest, Decimator } from './decimate.js';
 import { cardSvg, svgToPng, xySvg, extent } from './svg.js';
 
 export { PALETTE, color, boundPair, faultMark } from './cards.js';
@@ -177,8 +177,15 @@ export class PlotBoard {
   chartData(chart, width) {
     const raw = this.rawData(chart);
     const t = raw[0];
+    const buckets = Math.max(50, Math.round(width || chart.u?.bbox.width / uPlot.pxRatio || 600));
+    const tEnd = this.runs[0]?.spec?.sim?.t_end;
+    // A single run's full range: fixed buckets over [0, t_end], updated with the new samples only.
+    if (!this.zoom && this.runs.length === 1 && !chart.static && tEnd > 0 && (!t.length || t[t.length - 1] <= tEnd)) {
+      if (chart.dec?.buckets !== buckets) chart.dec = new Decimator(tEnd, buckets);
+      return chart.dec.update(raw);
+    }
     const [i0, i1] = this.zoom ? indexRange(t, this.zoom[0], this.zoom[1]) : [0, t.length];
-    return decimate(raw, i0, i1, Math.max(50, Math.round(width || chart.u?.bbox.width / uPlot.pxRatio || 600)));
+    return decimate(raw, i0, i1, buckets);
   }
 
   /**

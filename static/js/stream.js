@@ -85,7 +85,7 @@ export function follow(run, on, attempt = 0) {
       if (run.status === 'queued') run.status = 'running';
       on.data();
     } else if (msg.type === 'final') {
-      Object.assign(run, { final: true, status: msg.status, summary: msg.summary || run.summary, error: msg.error || null, stats: msg.statistics || run.stats, convergence: msg.convergence || run.convergence });
+      Object.assign(run, { final: true, finalAt: performance.now(), status: msg.status, summary: msg.summary || run.summary, error: msg.error || null, stats: msg.statistics || run.stats, convergence: msg.convergence || run.convergence });
       on.final();
     }
   };

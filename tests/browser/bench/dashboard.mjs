@@ -75,12 +75,14 @@ try {
   await waitFinal(big, 300_000);
   const res = await big.evaluate((start) => {
     const run = window.__backstep.state.run;
-    const tasks = window.__longtasks.filter((x) => x.at >= start).map((x) => x.ms);
-    return { ms: performance.now() - start, samples: run.samples, wall: run.summary.wall_ms, tasks };
+    const during = window.__longtasks.filter((x) => x.at >= start && x.at < run.finalAt).map((x) => x.ms);
+    const after = window.__longtasks.filter((x) => x.at >= run.finalAt).map((x) => x.ms);
+    return { ms: run.finalAt - start, samples: run.samples, wall: run.summary.wall_ms, tasks: during, after };
   }, t0);
   const redraw = await big.evaluate(() => window.__backstep.bench(10));
   console.log(`200,001-sample run: simulated in ${res.wall.toFixed(0)} ms; on screen after ${(res.ms / 1000).toFixed(1)} s (Run to final frame); ${(bytes / 1e6).toFixed(1)} MB over the websocket`);
-  console.log(`  long tasks (> 50 ms) while streaming: ${res.tasks.length}${res.tasks.length ? `, longest ${Math.max(...res.tasks).toFixed(0)} ms` : ''}`);
+  const list = (xs) => `${xs.length}${xs.length ? ` (${xs.map((x) => x.toFixed(0)).join(', ')} ms)` : ''}`;
+  console.log(`  long tasks (> 50 ms) while streaming: ${list(res.tasks)}; after the final frame: ${list(res.after)}`);
   if (keys.length) console.log(`  typing while it streams: ${stats(keys)}`);
   console.log(`  full redraw of the finished run (cut, decimate, draw 9 charts and 2 XY plots): ${redraw.toFixed(1)} ms`);
   console.log(`  machine: ${os.cpus().length} × ${os.cpus()[0]?.model || 'cpu'}, load ${os.loadavg().map((x) => x.toFixed(1)).join(' ')}`);
