@@ -86,7 +86,8 @@ pub enum Format {
     Summary,
     /// Status, summary and every trajectory column as JSON.
     Json,
-    /// The trajectory as CSV with the columns of SPEC 5.2.
+    /// The trajectory as CSV with the columns of SPEC 5.2 (an ensemble's bands; a sweep's
+    /// points, one row per point and variant; a tuning run's evaluations).
     Csv,
 }
 
@@ -182,6 +183,13 @@ fn simulate(args: SimulateArgs) -> i32 {
     };
     for warning in &spec.warnings {
         eprintln!("backstep: warning: {}: {}", warning.path, warning.message);
+    }
+    if spec.is_design() {
+        return crate::design_cli::simulate_design(
+            &spec,
+            args.format == Format::Csv,
+            args.format == Format::Json,
+        );
     }
     if spec.input.ensemble.is_some() {
         return simulate_ensemble(&spec, args.format);

@@ -11,6 +11,7 @@
 
 pub mod cli;
 pub mod csv;
+pub mod design_cli;
 pub mod http;
 pub mod jobs;
 pub mod report;

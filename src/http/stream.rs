@@ -161,6 +161,8 @@ async fn follow(
                 error: record.error.as_deref(),
                 statistics: record.statistics.as_ref(),
                 convergence: record.convergence.as_ref(),
+                sweep: record.design.as_ref().and_then(|d| d.sweep()),
+                tune: record.design.as_ref().and_then(|d| d.tune()),
             };
             send(&mut sink, last.to_json()).await?;
             // A normal closure (1000): the job ended and every frame was sent.

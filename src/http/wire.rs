@@ -9,6 +9,8 @@ use uuid::Uuid;
 use crate::jobs::{EnsembleInfo, JobRecord, JobStatus};
 use crate::sim::{SpecInput, Summary, Warning};
 use crate::study::convergence::Convergence;
+use crate::study::sweep::SweepResult;
+use crate::study::tune::TuneResult;
 use crate::study::Statistics;
 
 /// A job: its spec, state, progress and, once it ended, its summary.
@@ -38,6 +40,14 @@ pub struct JobView {
     /// The result of a convergence study (SPEC 6.3), once it ended; absent for other jobs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub convergence: Option<Convergence>,
+    /// The points of a sweep (SPEC 6.5), those finished so far while it runs; absent for
+    /// other jobs and in listings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepResult>,
+    /// The evaluations of a tuning run (SPEC 6.5), so far while it runs, with the best and
+    /// its validation once it ended; absent for other jobs and in listings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tune: Option<TuneResult>,
     /// Why a `failed` job failed.
     pub error: Option<String>,
 }
@@ -81,6 +91,8 @@ impl From<JobRecord> for JobView {
             summary: record.summary,
             statistics: record.statistics,
             convergence: record.convergence,
+            sweep: record.design.as_ref().and_then(|d| d.sweep().cloned()),
+            tune: record.design.as_ref().and_then(|d| d.tune().cloned()),
             error: record.error,
         }
     }
@@ -245,6 +257,12 @@ pub enum Frame<'a> {
         /// The result of a convergence study; absent for other jobs.
         #[serde(skip_serializing_if = "Option::is_none")]
         convergence: Option<&'a Convergence>,
+        /// The result of a sweep; absent for other jobs.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        sweep: Option<&'a SweepResult>,
+        /// The result of a tuning run; absent for other jobs.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        tune: Option<&'a TuneResult>,
     },
 }
 

@@ -141,6 +141,8 @@ pub struct JobState {
     pub summary: Option<Summary>,
     pub statistics: Option<Statistics>,
     pub convergence: Option<Convergence>,
+    /// A sweep's points or a tuning run's evaluations so far (SPEC 6.5).
+    pub design: Option<crate::study::design::Design>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Ensemble members done and asked for.
@@ -174,6 +176,7 @@ impl LiveJob {
             summary: None,
             statistics: None,
             convergence: None,
+            design: None,
             error: None,
             attempts: record.attempts,
             runs: spec.study_runs().map(|runs| (0, runs)),
@@ -230,6 +233,7 @@ impl LiveJob {
         record.summary = state.summary;
         record.statistics = state.statistics;
         record.convergence = state.convergence;
+        record.design = state.design;
         record.error = state.error;
         record.attempts = state.attempts;
         record.samples = self.samples.len() as u64;

@@ -16,6 +16,7 @@ pub mod metrics;
 pub mod queue;
 pub mod status;
 pub mod store;
+pub mod sweep;
 
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
@@ -198,6 +199,7 @@ impl Jobs {
                         summary: None,
                         statistics: None,
                         convergence: None,
+                        design: None,
                         error: Some(&reason),
                         attempts: record.attempts,
                         samples: 0,
@@ -249,6 +251,7 @@ impl Jobs {
             summary: None,
             statistics: None,
             convergence: None,
+            design: None,
             error: None,
             attempts: 0,
             samples: 0,
@@ -374,6 +377,7 @@ impl Jobs {
                 summary: None,
                 statistics: None,
                 convergence: None,
+                design: None,
                 error: None,
                 attempts,
                 samples: 0,
@@ -555,10 +559,22 @@ struct RunResult {
     summary: Option<Summary>,
     statistics: Option<Statistics>,
     convergence: Option<Convergence>,
+    design: Option<study::design::Design>,
     error: Option<String>,
 }
 
-fn execute(job: &LiveJob, threads: usize) -> RunResult {
+fn execute(job: &LiveJob, threads: usize, limits: &Limits) -> RunResult {
+    if job.spec.is_design() {
+        let (status, design) = sweep::design_run(job, threads, limits);
+        return RunResult {
+            status,
+            summary: None,
+            statistics: None,
+            convergence: None,
+            design: Some(design),
+            error: None,
+        };
+    }
     if job.spec.is_convergence() {
         return convergence_run(job, threads);
     }
@@ -578,6 +594,7 @@ fn execute(job: &LiveJob, threads: usize) -> RunResult {
         summary: Some(outcome.summary),
         statistics: None,
         convergence: None,
+        design: None,
         error: None,
     }
 }
@@ -601,6 +618,7 @@ fn convergence_run(job: &LiveJob, threads: usize) -> RunResult {
         summary: None,
         statistics: None,
         convergence: report.convergence,
+        design: None,
         error: None,
     }
 }
@@ -625,6 +643,7 @@ fn ensemble_run(job: &LiveJob, threads: usize) -> RunResult {
         summary: None,
         statistics: Some(report.statistics),
         convergence: None,
+        design: None,
         error: None,
     }
 }
@@ -674,7 +693,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     tracing::debug!(%id, attempts, "run started");
     let began = Instant::now();
     let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-        execute(job, inner.config.workers.max(1))
+        execute(job, inner.config.workers.max(1), &inner.config.limits)
     }));
     let seconds = began.elapsed().as_secs_f64();
     inner.metrics.run_ended();
@@ -684,13 +703,17 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
             (JobStatus::Interrupted, None, None, None, None)
         }
-        Ok(run) => (
-            run.status,
-            run.summary,
-            run.statistics,
-            run.convergence,
-            run.error,
-        ),
+        Ok(run) => {
+            // A sweep or tuning run keeps what it finished, cancelled or not (SPEC 6.5).
+            job.state().design = run.design;
+            (
+                run.status,
+                run.summary,
+                run.statistics,
+                run.convergence,
+                run.error,
+            )
+        }
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
@@ -715,6 +738,14 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.error = error.clone();
         state.attempts = attempts;
     }
+    // An interrupted study runs again from its start; a failed one has no result.
+    let design = {
+        let mut state = job.state();
+        if matches!(status, JobStatus::Interrupted | JobStatus::Failed) {
+            state.design = None;
+        }
+        state.design.clone()
+    };
     job.samples.close();
     let steps = summary.as_ref().map_or(0, |s| s.steps);
     inner
@@ -729,6 +760,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         summary: summary.as_ref(),
         statistics: statistics.as_ref(),
         convergence: convergence.as_ref(),
+        design: design.as_ref(),
         error: error.as_deref(),
         attempts,
         samples: if keep_samples {

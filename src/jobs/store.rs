@@ -12,6 +12,7 @@ use uuid::Uuid;
 use super::status::JobStatus;
 use crate::sim::{Spec, SpecInput, Summary, Warning};
 use crate::study::convergence::Convergence;
+use crate::study::design::Design;
 use crate::study::Statistics;
 
 /// What the store knows about one job. The spec is absent in listings.
@@ -31,6 +32,8 @@ pub struct JobRecord {
     pub statistics: Option<Statistics>,
     /// The result of a convergence study (SPEC 6.3).
     pub convergence: Option<Convergence>,
+    /// The result of a sweep or a tuning run (SPEC 6.5); absent in listings.
+    pub design: Option<Design>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Samples computed so far.
@@ -107,6 +110,7 @@ pub struct Finish<'a> {
     pub summary: Option<&'a Summary>,
     pub statistics: Option<&'a Statistics>,
     pub convergence: Option<&'a Convergence>,
+    pub design: Option<&'a Design>,
     pub error: Option<&'a str>,
     pub attempts: u32,
     pub samples: u64,
@@ -207,7 +211,7 @@ impl Store {
         let mut transaction = self.pool.begin().await?;
         sqlx::query(
             "UPDATE jobs SET status = ?, finished_at = ?, summary = ?, statistics = ?, error = ?, \
-             attempts = ?, samples = ?, last_t = ?, convergence = ? WHERE id = ?",
+             attempts = ?, samples = ?, last_t = ?, convergence = ?, design = ? WHERE id = ?",
         )
         .bind(finish.status.as_str())
         .bind(finish.finished_at)
@@ -218,6 +222,7 @@ impl Store {
         .bind(finish.samples as i64)
         .bind(finish.last_t)
         .bind(finish.convergence.map(json_text))
+        .bind(finish.design.map(json_text))
         .bind(id.to_string())
         .execute(&mut *transaction)
         .await?;
@@ -240,7 +245,7 @@ impl Store {
     /// One job with its spec.
     pub async fn get(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, statistics, spec FROM jobs WHERE id = ?"
+            "SELECT {LIST_COLUMNS}, statistics, spec, design FROM jobs WHERE id = ?"
         )))
         .bind(id.to_string())
         .fetch_optional(&self.pool)
@@ -272,7 +277,7 @@ impl Store {
     /// Jobs that have not ended (queued, running or interrupted), oldest first, with specs.
     pub async fn unfinished(&self) -> sqlx::Result<Vec<JobRecord>> {
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, statistics, spec FROM jobs \
+            "SELECT {LIST_COLUMNS}, statistics, spec, design FROM jobs \
              WHERE status IN ('queued', 'running', 'interrupted') ORDER BY seq"
         )))
         .fetch_all(&self.pool)
@@ -343,6 +348,12 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
     let convergence: Option<Convergence> = convergence
         .map(|text| decode_json(&text, "convergence"))
         .transpose()?;
+    let design: Option<Design> = if with_spec {
+        let text: Option<String> = row.try_get("design")?;
+        text.map(|text| decode_json(&text, "design")).transpose()?
+    } else {
+        None
+    };
     // Members done: the statistics say over how many members they were taken; a finished
     // convergence study ran every member at every level.
     let runs = match &convergence {
@@ -371,6 +382,7 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
             .transpose()?,
         statistics,
         convergence,
+        design,
         error: row.try_get("error")?,
         attempts: row.try_get::<i64, _>("attempts")? as u32,
         samples: row.try_get::<i64, _>("samples")? as u64,

@@ -571,6 +571,8 @@ pub(super) fn findings(
         );
     }
     s.push('\n');
+    // At equal control effort (section 6 of each example).
+    let _ = writeln!(s, "  - Equal effort: {}", results.equal_effort.sentence());
     Ok(s)
 }
 

@@ -12,6 +12,7 @@ pub mod figures;
 
 mod crossing;
 mod document;
+mod equal_effort;
 mod paper_figures;
 mod precision;
 mod verdict;
@@ -299,13 +300,17 @@ fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
 /// on ensemble members.
 fn prepare(preset: &str, overrides: &Value) -> Result<Spec, String> {
     let body = json!({"preset": preset, "overrides": overrides});
-    let limits = Limits {
-        max_runs: usize::MAX,
-        ..Limits::default()
-    };
-    sim::prepare(&body, &limits)
+    sim::prepare(&body, &report_limits())
         .map(|(spec, _)| spec)
         .map_err(|problems| format!("{preset}: {problems:?}"))
+}
+
+/// The service's limits without its limit on ensemble members.
+fn report_limits() -> Limits {
+    Limits {
+        max_runs: usize::MAX,
+        ..Limits::default()
+    }
 }
 
 /// An ensemble of `runs` paired paths of both laws: `sim` overrides, the ensemble and the
@@ -348,6 +353,8 @@ struct Results {
     v1_convergence: PairedConvergence,
     limit: PairedConvergence,
     crossing: CrossingSweep,
+    /// Both laws at equal control effort (SPEC 6.5 sweeps).
+    equal_effort: equal_effort::EqualEffort,
 }
 
 impl Results {
@@ -395,7 +402,9 @@ impl Results {
             "continuous-time limit",
         )?;
         let crossing = CrossingSweep::run(example, args, V1_DT, threads)?;
+        let equal_effort = equal_effort::EqualEffort::run(example, args, threads)?;
         Ok(Results {
+            equal_effort,
             spec,
             sampled,
             bands,
@@ -677,6 +686,11 @@ fn write_example(
             "crossing": results.crossing.to_json(),
         }),
     )?;
+    write_json(
+        figure_dir,
+        format!("{}-equal-effort.json", example.preset),
+        &results.equal_effort,
+    )?;
 
     let verdicts = results.verdicts(example)?;
     let mut s = format!("## {}\n\n", example.title);
@@ -693,6 +707,7 @@ fn write_example(
     s.push_str(&document::v1_section(example, results, &verdicts, args)?);
     s.push_str(&document::limit_section(example, results, &verdicts, args));
     s.push_str(&document::crossing_section(results, &crossing_figure));
+    s.push_str(&results.equal_effort.section(args.runs));
     Ok(s)
 }
 

@@ -11,6 +11,9 @@ impl Spec {
     /// `ensemble` is a one-member ensemble); false for a single run and for a convergence
     /// study, whose members run at every level instead (SPEC 6.3).
     pub fn is_ensemble(&self) -> bool {
+        if self.is_design() {
+            return false;
+        }
         !self.is_convergence() && self.input.ensemble.is_some()
             || self
                 .input
@@ -19,14 +22,24 @@ impl Spec {
                 .is_some_and(|variants| !variants.is_empty())
     }
 
+    /// True for a sweep or a tuning run (SPEC 6.5): its points or evaluations are
+    /// ensembles of their own.
+    pub fn is_design(&self) -> bool {
+        self.input.sweep.is_some() || self.input.tune.is_some()
+    }
+
     /// True for a convergence study (SPEC 6.3).
     pub fn is_convergence(&self) -> bool {
         self.numerics.convergence_levels.is_some()
     }
 
     /// The runs a study takes: members times variants for an ensemble, members times
-    /// levels for a convergence study; None for a single run.
+    /// levels for a convergence study, points (or evaluations and the validation) times
+    /// members for a sweep (a tuning run); None for a single run.
     pub fn study_runs(&self) -> Option<usize> {
+        if let Some(points) = super::validate::sweep::design_size(self) {
+            return Some(points * self.member_count());
+        }
         match self.numerics.convergence_levels {
             Some(levels) => Some(self.member_count() * (levels as usize + 1)),
             None => self.is_ensemble().then(|| self.member_count()),

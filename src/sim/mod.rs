@@ -7,6 +7,7 @@
 pub mod actuator;
 pub mod brownian;
 pub mod controller;
+pub mod design;
 pub mod expr;
 pub mod members;
 pub mod numerics;

@@ -41,6 +41,13 @@ pub struct SpecInput {
     /// (SPEC 6.3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub convergence: Option<ConvergenceInput>,
+    /// A sweep over numeric fields: the spec at every point of a grid or Latin hypercube
+    /// (SPEC 6.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<crate::sim::design::SweepInput>,
+    /// Gain tuning under chance constraints (SPEC 6.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tune: Option<crate::sim::design::TuneInput>,
 }
 
 /// A convergence study in the step size (SPEC 6.3).

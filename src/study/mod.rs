@@ -21,8 +21,12 @@
 
 pub mod bands;
 pub mod convergence;
+pub mod design;
 pub mod metrics;
+pub mod pareto;
 pub mod statistics;
+pub mod sweep;
+pub mod tune;
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

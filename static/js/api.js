@@ -54,7 +54,9 @@ export const isFinal = (status) => !!byStatus.get(status)?.final;
 /** A final status of a run that stopped before t_end. */
 export const endsEarly = (status) => !!byStatus.get(status)?.ends_early;
 /** A convergence study (SPEC 6.3): its result, its spec, or in a listing, member runs without an ensemble. */
-export const isConv = (job) => !!(job.convergence || job.spec?.convergence || (!job.ensemble && job.progress?.runs != null));
+export const isConv = (job) => !isDesign(job) && !!(job.convergence || job.spec?.convergence || (!job.ensemble && job.progress?.runs != null));
+/** A sweep or a tuning run (SPEC 6.5): its result or its spec says so. */
+export const isDesign = (job) => !!(job.sweep || job.tune || job.spec?.sweep || job.spec?.tune);
 /** A spec field's {description, default, values}, by path ("controller.kb[1]" works). */
 export const field = (path) => K.fields[path.replace(/\[\d+\]/g, '')] || {};
 /** The defaults under a path prefix, as an object: defaultsUnder('plant') → {mass, ...}. */

@@ -2,10 +2,11 @@
 // streamed while it runs or loaded when it has ended, with its header, progress, banner,
 // summary and member picker.
 import { h, button, $, fmt, clone, applyPatch, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
-import { api, isFinal, endsEarly, isConv } from './api.js';
+import { api, isFinal, endsEarly, isConv, isDesign } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
 import { renderConvergence, errorPlot } from './convergence.js';
+import { renderSweep, renderTune } from './sweep.js';
 import { S, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
@@ -87,7 +88,7 @@ function stream(run) {
   follow(run, {
     reset: () => board.setRuns([run]),
     data: () => { if (!run.ens && !run.conv) board.dirty(); scheduleStatus(run); },
-    stats: () => renderSummaryBox(run),
+    stats: () => (isDesign(run.job) ? refreshDesign(run) : renderSummaryBox(run)),
     final: (stored) => { finishRun(run); if (stored && !run.ens && !run.conv) loadTrajectory(run); },
     text: (msg) => { $('#status-line').textContent = msg; },
   });
@@ -251,11 +252,44 @@ export function renderSummaryBox(run) {
   const box = $('#summary');
   const muted = (text) => h('p', { class: 'muted' }, text);
   box.hidden = !run;
+  // A sweep or a tuning run (SPEC 6.5): its points or evaluations so far.
+  const design = run?.job?.sweep || run?.job?.tune;
+  if (design) {
+    box.replaceChildren(h('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point)) : renderTune(run.job.tune));
+    return;
+  }
   box.replaceChildren(...(!run ? [] : run.conv ? [h('h2', null, 'Convergence study'), run.convergence ? renderConvergence(run.convergence, run.spec)
     : muted(run.final ? 'This study has no result.' : 'The levels table, the order and the extrapolated limits appear when the study ends.')] : run.ens ? [h('h2', null, 'Ensemble statistics'), ...(run.stats
     ? [renderStatistics(run.stats, run.job.ensemble.variants), h('h2', null, 'Paired differences'), renderDifferences(run.stats)]
     : [muted('The statistics appear as members finish.')])]
     : [h('h2', null, 'Summary'), run.summary ? renderSummary(run.summary, run.spec) : muted(run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')]));
+}
+
+/** A running sweep's points (a tuning run's evaluations) so far, at most once a second. */
+function refreshDesign(run) {
+  if (run.designPending) return;
+  run.designPending = true;
+  setTimeout(() => api.job(run.id).then((job) => {
+    run.designPending = false;
+    if (S.run !== run || run.final) return;
+    run.job = { ...run.job, ...job };
+    renderSummaryBox(run);
+  }).catch(() => { run.designPending = false; }), 1000);
+}
+
+/** Opens a sweep point's runs: its spec (the sweep's values set, no sweep) as an ensemble job
+ * on the same paths, which gives the point's statistics again with its members to pick. */
+async function openPoint(run, point) {
+  const spec = clone(run.job.spec);
+  delete spec.sweep;
+  for (const [path, value] of Object.entries(point.values)) {
+    const parts = path.split('.');
+    const last = parts.pop();
+    const parent = parts.reduce((o, k) => o[k], spec);
+    parent[last] = value;
+  }
+  const job = await api.submit(spec);
+  location.hash = jobHash(job.id);
 }
 
 /** The view of a new run: the empty plots and a hint. */

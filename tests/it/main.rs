@@ -13,3 +13,4 @@ mod openapi;
 mod persistence;
 mod process;
 mod stream;
+mod sweep;

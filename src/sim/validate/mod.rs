@@ -17,6 +17,7 @@ mod numerics;
 mod plant;
 mod problems;
 mod resolve;
+pub mod sweep;
 mod timing;
 mod variants;
 
@@ -126,5 +127,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         numerics,
     };
     spec.input.controller.theta0 = Some(spec.theta0.clone());
-    Some(spec)
+    // A sweep's points or a tune's parameters (SPEC 6.5), against the whole base spec.
+    sweep::check_design(&spec, limits, c);
+    c.is_clean().then_some(spec)
 }

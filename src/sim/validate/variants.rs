@@ -31,6 +31,9 @@ pub(super) fn check_variants(
     let mut base = serde_json::to_value(input).expect("a spec serialises");
     if let Some(map) = base.as_object_mut() {
         map.remove("compare");
+        // A sweep or tune moves the base and its variants together (SPEC 6.5).
+        map.remove("sweep");
+        map.remove("tune");
     }
     let mut seen = std::collections::HashSet::new();
     for (k, variant) in variants.iter().enumerate() {

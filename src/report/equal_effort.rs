@@ -1,0 +1,286 @@
+//! The equal-effort comparison of `backstep reproduce` (SPEC 6.5): does the finite-time
+//! law's smaller output index survive when beta = 1 may spend the same control effort?
+//!
+//! For each example, on the report's paired paths (its `--runs` and `--seed`), in the
+//! sampled-data model of the presets:
+//! - the fronts of both laws over a sweep of lambda scaled by s in [1/2, 2] (7 points, log),
+//!   every point on the same paths;
+//! - the scale s* at which beta = 1 with lambda x s* has the finite-time law's mean control
+//!   effort, by bisection in log s on the same paths (bracket [1/4, 4]; at most 14 steps,
+//!   or until the efforts agree to 0.1 %);
+//! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
+//!   95% interval, and a sentence on whether the paper's advantage survives.
+
+use std::fmt::Write as _;
+use std::sync::atomic::AtomicBool;
+
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use super::{prepare, with_interval, Estimate, Example, ReproduceArgs, BASELINE};
+use crate::sim::{validate::sweep::sweep_points, Spec};
+use crate::study::sweep::{run_point, run_sweep, SweepResult};
+use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
+
+/// The name of beta = 1 at the equal-effort scale.
+const EQUAL: &str = "beta1_equal_effort";
+/// Scales of lambda swept for the fronts.
+const SWEEP_SCALES: (f64, f64, usize) = (0.5, 2.0, 7);
+/// The bisection's bracket, steps and tolerance on the relative effort gap.
+const BRACKET: (f64, f64) = (0.25, 4.0);
+const BISECTION_STEPS: usize = 14;
+const EFFORT_TOLERANCE: f64 = 1e-3;
+
+/// What the comparison found for one example.
+#[derive(Debug, Clone, Serialize)]
+pub(super) struct EqualEffort {
+    /// The preset's lambda, which every scale multiplies.
+    lambda: Vec<f64>,
+    /// The sweep of lambda x s for both laws.
+    sweep: SweepResult,
+    /// The finite-time law's mean control effort on the paths (the target).
+    target: f64,
+    /// Each bisection step: (s, beta = 1's mean control effort).
+    bisection: Vec<(f64, f64)>,
+    /// The equal-effort scale; None when the bracket does not hold the target.
+    scale: Option<f64>,
+    /// Both laws at s* on the same paths: base = finite-time law, `beta1_equal_effort`.
+    statistics: Option<Statistics>,
+}
+
+fn mean(statistics: &Statistics, variant: &str, metric: Metric) -> Option<f64> {
+    statistics
+        .variants
+        .get(variant)?
+        .metric(metric)?
+        .scalar()?
+        .mean
+}
+
+fn scaled(lambda: &[f64], s: f64) -> Value {
+    json!(lambda.iter().map(|l| l * s).collect::<Vec<f64>>())
+}
+
+impl EqualEffort {
+    /// Runs the comparison of `example` on `threads` threads.
+    pub(super) fn run(
+        example: &Example,
+        args: &ReproduceArgs,
+        threads: usize,
+    ) -> Result<EqualEffort, String> {
+        let preset = example.preset;
+        let ensemble = json!({"runs": args.runs, "seed": args.seed});
+        let base = prepare(preset, &json!({}))?;
+        let lambda = base.input.controller.lambda.clone();
+        let cancel = AtomicBool::new(false);
+        let (lo, hi, points) = SWEEP_SCALES;
+        let sweep_spec = prepare(
+            preset,
+            &json!({
+                "ensemble": ensemble,
+                "compare": [{"name": BASELINE, "overrides": {"controller": {"beta": 1.0}}}],
+                "sweep": {"axes": [{"path": "controller.lambda", "lo": scaled(&lambda, lo),
+                                    "hi": scaled(&lambda, hi), "points": points, "scale": "log"}]}
+            }),
+        )?;
+        let sweep_points = sweep_points(&sweep_spec, &super::report_limits());
+        eprintln!(
+            "backstep: {preset}: equal effort: sweep of lambda x [{lo}, {hi}], {points} points"
+        );
+        let sweep = run_sweep(
+            vec!["controller.lambda".into()],
+            &sweep_points,
+            threads,
+            &(),
+            &cancel,
+        )
+        .sweep;
+        let finite_time = prepare(preset, &json!({"ensemble": ensemble}))?;
+        let target = run_point(&finite_time, threads, &cancel)
+            .and_then(|s| mean(&s, crate::sim::BASE, Metric::ControlEffortIndex))
+            .ok_or("the finite-time law has no mean control effort")?;
+        let mut bisection = Vec::new();
+        let mut effort_at = |s: f64| -> Result<f64, String> {
+            let spec: Spec = prepare(
+                preset,
+                &json!({"ensemble": ensemble,
+                        "controller": {"beta": 1.0, "lambda": scaled(&lambda, s)}}),
+            )?;
+            let effort = run_point(&spec, threads, &cancel)
+                .and_then(|st| mean(&st, crate::sim::BASE, Metric::ControlEffortIndex))
+                .ok_or("beta = 1 has no mean control effort")?;
+            eprintln!("backstep: {preset}: equal effort: s = {s:.6}: effort {effort:.2} (target {target:.2})");
+            bisection.push((s, effort));
+            Ok(effort)
+        };
+        let (mut lo, mut hi) = BRACKET;
+        let bracketed = effort_at(lo)? <= target && effort_at(hi)? >= target;
+        let mut scale = None;
+        if bracketed {
+            for _ in 0..BISECTION_STEPS {
+                let middle = (lo * hi).sqrt();
+                let effort = effort_at(middle)?;
+                scale = Some(middle);
+                if ((effort - target) / target).abs() < EFFORT_TOLERANCE {
+                    break;
+                }
+                if effort < target {
+                    lo = middle;
+                } else {
+                    hi = middle;
+                }
+            }
+        }
+        let statistics = match scale {
+            None => None,
+            Some(s) => {
+                let spec = prepare(
+                    preset,
+                    &json!({"ensemble": ensemble,
+                            "compare": [{"name": EQUAL, "overrides": {"controller":
+                                {"beta": 1.0, "lambda": scaled(&lambda, s)}}}]}),
+                )?;
+                run_point(&spec, threads, &cancel)
+            }
+        };
+        Ok(EqualEffort {
+            lambda,
+            sweep,
+            target,
+            bisection,
+            scale,
+            statistics,
+        })
+    }
+
+    /// The paired difference of the output index, finite-time law minus beta = 1 at s*.
+    fn difference(&self) -> Option<&DifferenceSummary> {
+        let statistics = self.statistics.as_ref()?;
+        let difference = statistics.differences.iter().find(|d| d.b == EQUAL)?;
+        difference.metric(Metric::OutputIndex)?.scalar()
+    }
+
+    /// The plain sentence on whether the paper's advantage survives at equal effort.
+    pub(super) fn sentence(&self) -> String {
+        let Some(scale) = self.scale else {
+            return "beta = 1 could not be brought to the finite-time law's control effort with \
+                    lambda scaled within [1/4, 4], so the comparison at equal effort is not made."
+                .into();
+        };
+        let Some(difference) = self.difference() else {
+            return "The comparison at equal effort has no paired difference.".into();
+        };
+        let shown = with_interval(Some(Estimate::from(difference)));
+        match difference.ci95 {
+            Some([_, upper]) if upper < 0.0 => format!(
+                "The paper's advantage survives at equal effort: with lambda scaled by {scale:.3} \
+                 beta = 1 spends the finite-time law's control effort and still has the larger \
+                 output index (finite-time minus beta = 1: {shown})."
+            ),
+            Some([lower, _]) if lower > 0.0 => format!(
+                "The paper's advantage does not survive at equal effort: with lambda scaled by \
+                 {scale:.3}, beta = 1 spends the finite-time law's control effort and has the \
+                 smaller output index (finite-time minus beta = 1: {shown})."
+            ),
+            _ => format!(
+                "At equal effort (beta = 1 with lambda scaled by {scale:.3}) the two laws cannot \
+                 be told apart on these paths (finite-time minus beta = 1: {shown})."
+            ),
+        }
+    }
+
+    /// The report's section on the comparison.
+    pub(super) fn section(&self, runs: usize) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "### 6. Equal effort\n");
+        let _ = writeln!(
+            s,
+            "The tables above compare the laws at the paper's gains, where the finite-time law \
+             also spends more control effort. Here lambda = {:?} is scaled by s for both laws \
+             on the same {runs} paired paths (SPEC 6.5 sweeps); a point is on a law's front \
+             when no other point of that law has both a smaller mean output index and a \
+             smaller mean control effort.\n",
+            self.lambda
+        );
+        let _ = writeln!(
+            s,
+            "| s | Law | Output index | Control effort | On the front |"
+        );
+        let _ = writeln!(s, "|---:|---|---:|---:|---|");
+        for point in &self.sweep.points {
+            let lambda0 = point.values["controller.lambda"][0]
+                .as_f64()
+                .unwrap_or(f64::NAN);
+            let s_value = lambda0 / self.lambda[0];
+            for (variant, name) in [(crate::sim::BASE, "finite-time"), (BASELINE, "beta = 1")] {
+                let Some(statistics) = point.statistics.variants.get(variant) else {
+                    continue;
+                };
+                let cell = |metric: Metric| {
+                    let summary: Option<&MetricSummary> =
+                        statistics.metric(metric).and_then(|m| m.scalar());
+                    with_interval(summary.map(Estimate::from))
+                };
+                let on = self.sweep.pareto[variant].contains(&point.index);
+                let _ = writeln!(
+                    s,
+                    "| {s_value:.3} | {name} | {} | {} | {} |",
+                    cell(Metric::OutputIndex),
+                    cell(Metric::ControlEffortIndex),
+                    if on { "yes" } else { "no" }
+                );
+            }
+        }
+        let _ = writeln!(
+            s,
+            "\nThe finite-time law at s = 1 spends a mean control effort of {:.2}. Bisection in \
+             log s on the same paths (beta = 1's mean effort at each step):",
+            self.target
+        );
+        let steps: Vec<String> = self
+            .bisection
+            .iter()
+            .map(|(s, e)| format!("s = {s:.4}: {e:.2}"))
+            .collect();
+        let _ = writeln!(s, "{}.\n", steps.join("; "));
+        let _ = writeln!(s, "{}\n", self.sentence());
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::sim::{self, Limits};
+    use crate::study::{self, member_spec, Metric};
+    use std::sync::atomic::AtomicBool;
+
+    /// The paired difference of a comparison is the mean of the member-wise differences of
+    /// the members run alone, exactly.
+    #[test]
+    fn the_paired_difference_is_the_mean_of_member_wise_differences() {
+        let body = serde_json::json!({"preset": "example1", "overrides": {
+            "sim": {"t_end": 1.0},
+            "ensemble": {"runs": 4, "seed": 8},
+            "compare": [{"name": "equal", "overrides": {"controller": {"beta": 1.0, "lambda": [7.5, 5.0]}}}]
+        }});
+        let spec = sim::prepare(&body, &Limits::default()).unwrap().0;
+        let report = study::run(&spec, 2, &|_, _| {}, &AtomicBool::new(false));
+        let difference = report.statistics.differences[0]
+            .metric(Metric::OutputIndex)
+            .unwrap()
+            .scalar()
+            .unwrap()
+            .clone();
+        let output = |variant: &str, k: usize| {
+            let member = member_spec(&spec, variant, k).unwrap();
+            sim::simulate(&member, &mut ()).summary.output_index
+        };
+        let differences: Vec<f64> = (0..4)
+            .map(|k| output("base", k) - output("equal", k))
+            .collect();
+        let mean = differences.iter().sum::<f64>() / 4.0;
+        assert_eq!(difference.mean, Some(mean));
+        assert_eq!(difference.n, 4);
+        assert!(differences.iter().any(|d| *d != differences[0]));
+    }
+}
