@@ -90,7 +90,8 @@ pub enum Format {
     Summary,
     /// Status, summary and every trajectory column as JSON.
     Json,
-    /// The trajectory as CSV with the columns of SPEC 5.2.
+    /// The trajectory as CSV with the columns of SPEC 5.2 (an ensemble's bands; a sweep's
+    /// points, one row per point and variant; a tuning run's evaluations).
     Csv,
 }
 
@@ -185,6 +186,13 @@ fn simulate(args: SimulateArgs) -> i32 {
     };
     for warning in &spec.warnings {
         eprintln!("backstep: warning: {}: {}", warning.path, warning.message);
+    }
+    if spec.is_design() {
+        return crate::design_cli::simulate_design(
+            &spec,
+            args.format == Format::Csv,
+            args.format == Format::Json,
+        );
     }
     // A comparison without `ensemble` is a one-member ensemble, as the service runs it.
     if spec.is_ensemble() {

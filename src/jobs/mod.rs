@@ -17,6 +17,7 @@ pub mod owners;
 pub mod queue;
 pub mod status;
 pub mod store;
+pub mod sweep;
 
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
@@ -273,6 +274,7 @@ impl Jobs {
                     summary: None,
                     statistics: None,
                     convergence: None,
+                    design: None,
                     error: Some(&reason),
                     attempts: record.attempts,
                     samples: 0,
@@ -390,6 +392,7 @@ impl Jobs {
             summary: None,
             statistics: None,
             convergence: None,
+            design: None,
             error: None,
             attempts: 0,
             samples: 0,
@@ -541,6 +544,7 @@ impl Jobs {
                 summary: None,
                 statistics: None,
                 convergence: None,
+                design: None,
                 error: None,
                 attempts,
                 samples: 0,
@@ -789,10 +793,22 @@ struct RunResult {
     summary: Option<Summary>,
     statistics: Option<Statistics>,
     convergence: Option<Convergence>,
+    design: Option<study::design::Design>,
     error: Option<String>,
 }
 
-fn execute(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
+fn execute(job: &LiveJob, spec: &Spec, threads: usize, limits: &Limits) -> RunResult {
+    if spec.is_design() {
+        let (status, design) = sweep::design_run(job, spec, threads, limits);
+        return RunResult {
+            status,
+            summary: None,
+            statistics: None,
+            convergence: None,
+            design: Some(design),
+            error: None,
+        };
+    }
     if spec.is_convergence() {
         return convergence_run(job, spec, threads);
     }
@@ -812,6 +828,7 @@ fn execute(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
         summary: Some(outcome.summary),
         statistics: None,
         convergence: None,
+        design: None,
         error: None,
     }
 }
@@ -835,6 +852,7 @@ fn convergence_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
         summary: None,
         statistics: None,
         convergence: report.convergence,
+        design: None,
         error: None,
     }
 }
@@ -859,6 +877,7 @@ fn ensemble_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
         summary: None,
         statistics: Some(report.statistics),
         convergence: None,
+        design: None,
         error: None,
     }
 }
@@ -919,7 +938,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     let began = Instant::now();
     let result = match &compiled {
         Ok(spec) => std::panic::catch_unwind(AssertUnwindSafe(|| {
-            execute(job, spec, inner.config.workers.max(1))
+            execute(job, spec, inner.config.workers.max(1), &inner.config.limits)
         })),
         Err(reason) => {
             tracing::error!(%id, %reason, "a queued job no longer validates");
@@ -928,6 +947,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
                 summary: None,
                 statistics: None,
                 convergence: None,
+                design: None,
                 error: Some(reason.clone()),
             })
         }
@@ -941,13 +961,17 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
             (JobStatus::Interrupted, None, None, None, None)
         }
-        Ok(run) => (
-            run.status,
-            run.summary,
-            run.statistics,
-            run.convergence,
-            run.error,
-        ),
+        Ok(run) => {
+            // A sweep or tuning run keeps what it finished, cancelled or not (SPEC 6.5).
+            job.state().design = run.design;
+            (
+                run.status,
+                run.summary,
+                run.statistics,
+                run.convergence,
+                run.error,
+            )
+        }
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
@@ -972,6 +996,14 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.error = error.clone();
         state.attempts = attempts;
     }
+    // An interrupted study runs again from its start; a failed one has no result.
+    let design = {
+        let mut state = job.state();
+        if matches!(status, JobStatus::Interrupted | JobStatus::Failed) {
+            state.design = None;
+        }
+        state.design.clone()
+    };
     job.samples.close();
     let steps = summary.as_ref().map_or(0, |s| s.steps);
     inner
@@ -986,6 +1018,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         summary: summary.as_ref(),
         statistics: statistics.as_ref(),
         convergence: convergence.as_ref(),
+        design: design.as_ref(),
         error: error.as_deref(),
         attempts,
         samples: if keep_samples {

@@ -18,3 +18,4 @@ mod persistence;
 mod process;
 mod stream;
 mod workspaces;
+mod sweep;
