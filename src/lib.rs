@@ -11,6 +11,8 @@
 
 pub mod cli;
 pub mod csv;
+pub mod datadir;
+pub mod design_cli;
 pub mod http;
 pub mod jobs;
 pub mod report;

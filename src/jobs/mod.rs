@@ -13,9 +13,11 @@
 
 pub mod live;
 pub mod metrics;
+pub mod owners;
 pub mod queue;
 pub mod status;
 pub mod store;
+pub mod sweep;
 
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
@@ -53,6 +55,12 @@ pub struct JobsConfig {
     /// Validations (and member re-runs' validations) at once, each on a blocking thread:
     /// the budget that keeps CPU work of requests off the async runtime and bounded.
     pub validators: usize,
+    /// Finished trajectories held in memory at once for readers (websockets, trajectory
+    /// requests); every reader of one job shares one copy. A reader of another job waits
+    /// up to `reader_wait` for a place, then is answered 503.
+    pub max_readers: usize,
+    /// How long a reader of a finished trajectory waits for a place.
+    pub reader_wait: Duration,
 }
 
 impl Default for JobsConfig {
@@ -63,6 +71,8 @@ impl Default for JobsConfig {
             grace: Duration::from_secs(8),
             limits: Limits::default(),
             validators: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            max_readers: 4,
+            reader_wait: Duration::from_secs(10),
         }
     }
 }
@@ -76,10 +86,17 @@ pub enum SubmitError {
     QueueFull { capacity: usize },
     #[error("the server is shutting down")]
     ShuttingDown,
+    /// Past a quota of the submitter's workspace (SPEC 6.6).
+    #[error("{0}")]
+    Quota(owners::QuotaExceeded),
     #[error("storing the job: {0}")]
     Storage(#[from] sqlx::Error),
     #[error("internal error: {0}")]
     Internal(String),
+    #[error("no such job")]
+    NotFound,
+    #[error("{readers} finished trajectories are being read; try again shortly")]
+    Busy { readers: usize },
 }
 
 /// The milliseconds since the Unix epoch, now.
@@ -117,6 +134,54 @@ struct Inner {
     member_runs: tokio::sync::Semaphore,
     /// Validations at once ([`JobsConfig::validators`]).
     validations: tokio::sync::Semaphore,
+    /// Places for finished trajectories in memory ([`JobsConfig::max_readers`]).
+    reader_places: Arc<tokio::sync::Semaphore>,
+    /// The finished trajectories being read, by job: one shared copy each.
+    readers: Mutex<HashMap<Uuid, std::sync::Weak<ReaderCell>>>,
+}
+
+type ReaderCell = tokio::sync::OnceCell<StoredTrajectory>;
+
+/// A finished job's record and trajectory, loaded once and shared by every reader; it
+/// holds one of the [`JobsConfig::max_readers`] places until the last reader lets go.
+#[derive(Debug)]
+pub struct StoredTrajectory {
+    pub record: JobRecord,
+    pub samples: SampleBuffer,
+    _place: tokio::sync::OwnedSemaphorePermit,
+}
+
+/// Where a reader takes a job's samples from: the live buffer of a queued or running job,
+/// or the shared copy of a finished one.
+#[derive(Debug, Clone)]
+pub enum Samples {
+    Live(Arc<LiveJob>),
+    Stored(Arc<ReaderCell>),
+}
+
+impl Samples {
+    pub fn buffer(&self) -> &SampleBuffer {
+        match self {
+            Samples::Live(job) => &job.samples,
+            Samples::Stored(cell) => &cell.get().expect("loaded").samples,
+        }
+    }
+
+    /// The job as it is now, with its spec.
+    pub fn record(&self) -> JobRecord {
+        match self {
+            Samples::Live(job) => job.snapshot(true),
+            Samples::Stored(cell) => cell.get().expect("loaded").record.clone(),
+        }
+    }
+
+    /// The record of a job that had ended when it was read, in place.
+    pub fn stored_record(&self) -> Option<&JobRecord> {
+        match self {
+            Samples::Live(_) => None,
+            Samples::Stored(cell) => cell.get().map(|stored| &stored.record),
+        }
+    }
 }
 
 impl Jobs {
@@ -126,6 +191,7 @@ impl Jobs {
         let store = Store::open(data).await?;
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
         let validations = tokio::sync::Semaphore::new(config.validators.max(1));
+        let reader_places = Arc::new(tokio::sync::Semaphore::new(config.max_readers.max(1)));
         let jobs = Jobs {
             inner: Arc::new(Inner {
                 queue: Queue::new(config.queue_capacity),
@@ -139,8 +205,13 @@ impl Jobs {
                 shutting_down: watch::Sender::new(false),
                 member_runs,
                 validations,
+                reader_places,
+                readers: Mutex::new(HashMap::new()),
             }),
         };
+        for (workspace, limit) in jobs.inner.store.running_limits().await? {
+            jobs.inner.queue.set_running_limit(&workspace, Some(limit));
+        }
         jobs.recover().await?;
         let mut workers = jobs.inner.workers.lock().expect("workers lock");
         for index in 0..jobs.inner.config.workers.max(1) {
@@ -156,6 +227,31 @@ impl Jobs {
 
     pub fn config(&self) -> &JobsConfig {
         &self.inner.config
+    }
+
+    /// The database (workspaces and tokens live beside the jobs).
+    pub fn store(&self) -> &Store {
+        &self.inner.store
+    }
+
+    /// The owner of a job: None when there is no such job, Some(None) for a job without
+    /// an owner (submitted without `--auth`).
+    pub async fn owner_of(&self, id: Uuid) -> sqlx::Result<Option<Option<owners::Owner>>> {
+        if let Some(job) = self.live(id) {
+            return Ok(Some(job.record.owner.clone()));
+        }
+        sqlx::query_as::<_, (Option<String>, Option<String>)>(
+            "SELECT workspace, owner FROM jobs WHERE id = ?",
+        )
+        .bind(id.to_string())
+        .fetch_optional(&self.inner.store.pool)
+        .await
+        .map(|row| {
+            row.map(|(workspace, member)| match (workspace, member) {
+                (Some(workspace), Some(member)) => Some(owners::Owner { workspace, member }),
+                _ => None,
+            })
+        })
     }
 
     /// Queues again what a previous process left unfinished. Nothing is validated here
@@ -178,6 +274,7 @@ impl Jobs {
                     summary: None,
                     statistics: None,
                     convergence: None,
+                    design: None,
                     error: Some(&reason),
                     attempts: record.attempts,
                     samples: 0,
@@ -242,21 +339,45 @@ impl Jobs {
             .await
     }
 
-    /// Accepts a job: validates, stores and queues it.
-    pub async fn submit(&self, body: Value) -> Result<JobRecord, SubmitError> {
+    /// Accepts a job of `member` (None without `--auth`): validates it, checks the quota
+    /// of the member's workspace, stores and queues it.
+    pub async fn submit(
+        &self,
+        body: Value,
+        member: Option<&owners::Member>,
+    ) -> Result<JobRecord, SubmitError> {
         if !self.inner.accepting.load(Ordering::Acquire) {
             return Err(SubmitError::ShuttingDown);
         }
         let (spec, preset) = self.validate(body).await?;
-        let Some(place) = self.inner.queue.reserve() else {
-            self.inner.metrics.rejected_queue_full();
-            return Err(if self.inner.accepting.load(Ordering::Acquire) {
-                SubmitError::QueueFull {
-                    capacity: self.inner.queue.capacity(),
-                }
-            } else {
-                SubmitError::ShuttingDown
-            });
+        if let Some(member) = member {
+            member.quota.check_job(&spec).map_err(SubmitError::Quota)?;
+            self.inner.queue.set_running_limit(
+                &member.owner.workspace,
+                member.quota.max_running.map(|n| n as usize),
+            );
+        }
+        let owner = member.map(|m| &m.owner);
+        let max_queued = member.and_then(|m| m.quota.max_queued.map(|n| n as usize));
+        let place = match self.inner.queue.reserve_for(owner, max_queued) {
+            Ok(place) => place,
+            Err(queue::Refusal::OwnerFull { queued }) => {
+                return Err(SubmitError::Quota(owners::QuotaExceeded {
+                    limit: "max_queued",
+                    allowed: max_queued.unwrap_or(0) as u64,
+                    asked: queued as u64,
+                }));
+            }
+            Err(queue::Refusal::Full) => {
+                self.inner.metrics.rejected_queue_full();
+                return Err(if self.inner.accepting.load(Ordering::Acquire) {
+                    SubmitError::QueueFull {
+                        capacity: self.inner.queue.capacity(),
+                    }
+                } else {
+                    SubmitError::ShuttingDown
+                });
+            }
         };
         let record = JobRecord {
             id: Uuid::new_v4(),
@@ -271,12 +392,14 @@ impl Jobs {
             summary: None,
             statistics: None,
             convergence: None,
+            design: None,
             error: None,
             attempts: 0,
             samples: 0,
             last_t: None,
             runs: None,
             ensemble: EnsembleInfo::of(&spec),
+            owner: owner.cloned(),
         };
         // The compiled spec is dropped here: the queued job holds its input alone.
         drop(spec);
@@ -309,12 +432,17 @@ impl Jobs {
 
     /// A page of jobs, newest first, and the total; live jobs show their current state.
     /// Listings leave out the specs and the bands of the statistics (`GET` one job for them).
-    pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+    pub async fn list(
+        &self,
+        scope: &owners::Scope,
+        limit: u32,
+        offset: u32,
+    ) -> sqlx::Result<(Vec<JobRecord>, u64)> {
         // The live jobs are taken before the store is read: a job that ends in between
         // has its final row stored before it leaves the live set, so either its live
         // state or its stored row is current, never a stale `running` row.
         let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.live.lock().expect("live lock").clone();
-        let (mut jobs, total) = self.inner.store.list(limit, offset).await?;
+        let (mut jobs, total) = self.inner.store.list(scope, limit, offset).await?;
         for record in &mut jobs {
             if let Some(job) = live.get(&record.id) {
                 *record = job.snapshot(false);
@@ -416,6 +544,7 @@ impl Jobs {
                 summary: None,
                 statistics: None,
                 convergence: None,
+                design: None,
                 error: None,
                 attempts,
                 samples: 0,
@@ -439,26 +568,70 @@ impl Jobs {
         Ok(Some(job.snapshot(true)))
     }
 
-    /// The samples of a job: live ones so far, or the stored trajectory. None when there is
-    /// no such job; an ensemble job has an empty trajectory.
-    pub async fn trajectory(&self, id: Uuid) -> sqlx::Result<Option<(JobRecord, Columns)>> {
+    /// The samples of a job to read from: its live buffer, or the one shared copy of its
+    /// stored trajectory, loaded by the first reader (who waits up to
+    /// [`JobsConfig::reader_wait`] for a place). None when there is no such job.
+    pub async fn samples(&self, id: Uuid) -> Result<Option<Samples>, SubmitError> {
         if let Some(job) = self.live(id) {
-            return Ok(Some((job.snapshot(true), job.samples.snapshot())));
+            return Ok(Some(Samples::Live(job)));
         }
-        let Some(record) = self.inner.store.get(id).await? else {
-            return Ok(None);
-        };
-        let columns = match self.inner.store.trajectory(id).await? {
-            Some(columns) => columns,
-            None => {
-                let n = record
-                    .spec
-                    .as_ref()
-                    .map_or(1, |spec| spec.sim.x0.len().max(1));
-                Columns(vec![Vec::new(); sim::column_names(n).len()])
+        let cell = {
+            let mut readers = self.inner.readers.lock().expect("readers lock");
+            match readers.get(&id).and_then(std::sync::Weak::upgrade) {
+                Some(cell) => cell,
+                None => {
+                    if readers.len() >= 64 {
+                        readers.retain(|_, cell| cell.strong_count() > 0);
+                    }
+                    let cell = Arc::new(ReaderCell::new());
+                    readers.insert(id, Arc::downgrade(&cell));
+                    cell
+                }
             }
         };
-        Ok(Some((record, columns)))
+        let loaded = cell
+            .get_or_try_init(|| async {
+                let places = Arc::clone(&self.inner.reader_places);
+                let wait = self.inner.config.reader_wait;
+                let place = tokio::time::timeout(wait, places.acquire_owned())
+                    .await
+                    .map_err(|_| {
+                        self.inner.metrics.refused("readers");
+                        tracing::warn!(
+                            readers = self.inner.config.max_readers,
+                            "every place for finished trajectories is taken (--max-readers); a reader was answered 503"
+                        );
+                        SubmitError::Busy {
+                            readers: self.inner.config.max_readers,
+                        }
+                    })?
+                    .expect("the semaphore is never closed");
+                // A job that ended while the reader waited is in the store by now.
+                let Some(record) = self.inner.store.get(id).await? else {
+                    return Err(SubmitError::NotFound);
+                };
+                let columns = match self.inner.store.trajectory(id).await? {
+                    Some(columns) => columns,
+                    None => {
+                        let n = record
+                            .spec
+                            .as_ref()
+                            .map_or(1, |spec| spec.sim.x0.len().max(1));
+                        Columns(vec![Vec::new(); sim::column_names(n).len()])
+                    }
+                };
+                Ok(StoredTrajectory {
+                    record,
+                    samples: SampleBuffer::finished(columns),
+                    _place: place,
+                })
+            })
+            .await;
+        match loaded {
+            Ok(_) => Ok(Some(Samples::Stored(cell))),
+            Err(SubmitError::NotFound) => Ok(None),
+            Err(error) => Err(error),
+        }
     }
 
     /// The Prometheus text of `/metrics`.
@@ -468,6 +641,8 @@ impl Jobs {
             queue_depth: self.inner.queue.depth(),
             queue_capacity: self.inner.queue.capacity(),
             workers: self.inner.config.workers,
+            trajectories_held: self.inner.config.max_readers.max(1)
+                - self.inner.reader_places.available_permits(),
         };
         Ok(self.inner.metrics.render(&gauges))
     }
@@ -618,10 +793,22 @@ struct RunResult {
     summary: Option<Summary>,
     statistics: Option<Statistics>,
     convergence: Option<Convergence>,
+    design: Option<study::design::Design>,
     error: Option<String>,
 }
 
-fn execute(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
+fn execute(job: &LiveJob, spec: &Spec, threads: usize, limits: &Limits) -> RunResult {
+    if spec.is_design() {
+        let (status, design) = sweep::design_run(job, spec, threads, limits);
+        return RunResult {
+            status,
+            summary: None,
+            statistics: None,
+            convergence: None,
+            design: Some(design),
+            error: None,
+        };
+    }
     if spec.is_convergence() {
         return convergence_run(job, spec, threads);
     }
@@ -641,6 +828,7 @@ fn execute(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
         summary: Some(outcome.summary),
         statistics: None,
         convergence: None,
+        design: None,
         error: None,
     }
 }
@@ -664,6 +852,7 @@ fn convergence_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
         summary: None,
         statistics: None,
         convergence: report.convergence,
+        design: None,
         error: None,
     }
 }
@@ -688,6 +877,7 @@ fn ensemble_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
         summary: None,
         statistics: Some(report.statistics),
         convergence: None,
+        design: None,
         error: None,
     }
 }
@@ -706,6 +896,7 @@ fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
 fn worker(inner: Arc<Inner>) {
     while let Some(job) = inner.queue.pop() {
         run_job(&inner, &job);
+        inner.queue.done(&job);
     }
 }
 
@@ -747,7 +938,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
     let began = Instant::now();
     let result = match &compiled {
         Ok(spec) => std::panic::catch_unwind(AssertUnwindSafe(|| {
-            execute(job, spec, inner.config.workers.max(1))
+            execute(job, spec, inner.config.workers.max(1), &inner.config.limits)
         })),
         Err(reason) => {
             tracing::error!(%id, %reason, "a queued job no longer validates");
@@ -756,6 +947,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
                 summary: None,
                 statistics: None,
                 convergence: None,
+                design: None,
                 error: Some(reason.clone()),
             })
         }
@@ -769,13 +961,17 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
             (JobStatus::Interrupted, None, None, None, None)
         }
-        Ok(run) => (
-            run.status,
-            run.summary,
-            run.statistics,
-            run.convergence,
-            run.error,
-        ),
+        Ok(run) => {
+            // A sweep or tuning run keeps what it finished, cancelled or not (SPEC 6.5).
+            job.state().design = run.design;
+            (
+                run.status,
+                run.summary,
+                run.statistics,
+                run.convergence,
+                run.error,
+            )
+        }
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
@@ -800,6 +996,14 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.error = error.clone();
         state.attempts = attempts;
     }
+    // An interrupted study runs again from its start; a failed one has no result.
+    let design = {
+        let mut state = job.state();
+        if matches!(status, JobStatus::Interrupted | JobStatus::Failed) {
+            state.design = None;
+        }
+        state.design.clone()
+    };
     job.samples.close();
     let steps = summary.as_ref().map_or(0, |s| s.steps);
     inner
@@ -814,6 +1018,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         summary: summary.as_ref(),
         statistics: statistics.as_ref(),
         convergence: convergence.as_ref(),
+        design: design.as_ref(),
         error: error.as_deref(),
         attempts,
         samples: if keep_samples {

@@ -12,6 +12,7 @@ use uuid::Uuid;
 use super::status::JobStatus;
 use crate::sim::{Spec, SpecInput, Summary, Warning};
 use crate::study::convergence::Convergence;
+use crate::study::design::Design;
 use crate::study::Statistics;
 
 /// What the store knows about one job. The spec is absent in listings.
@@ -31,6 +32,8 @@ pub struct JobRecord {
     pub statistics: Option<Statistics>,
     /// The result of a convergence study (SPEC 6.3).
     pub convergence: Option<Convergence>,
+    /// The result of a sweep or a tuning run (SPEC 6.5); absent in listings.
+    pub design: Option<Design>,
     pub error: Option<String>,
     pub attempts: u32,
     /// Samples computed so far.
@@ -41,6 +44,8 @@ pub struct JobRecord {
     pub runs: Option<(usize, usize)>,
     /// What kind of ensemble the job is; None for a single run.
     pub ensemble: Option<EnsembleInfo>,
+    /// Who submitted it (SPEC 6.6); None without `--auth`.
+    pub owner: Option<super::owners::Owner>,
 }
 
 /// The kind of an ensemble or comparison job, known from its submission on.
@@ -107,6 +112,7 @@ pub struct Finish<'a> {
     pub summary: Option<&'a Summary>,
     pub statistics: Option<&'a Statistics>,
     pub convergence: Option<&'a Convergence>,
+    pub design: Option<&'a Design>,
     pub error: Option<&'a str>,
     pub attempts: u32,
     pub samples: u64,
@@ -118,7 +124,7 @@ pub struct Finish<'a> {
 /// The database of jobs.
 #[derive(Debug, Clone)]
 pub struct Store {
-    pool: SqlitePool,
+    pub(super) pool: SqlitePool,
 }
 
 fn json_text<T: serde::Serialize>(value: &T) -> String {
@@ -127,7 +133,7 @@ fn json_text<T: serde::Serialize>(value: &T) -> String {
 
 /// Every column but the spec and the statistics.
 const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
-     t_end, summary, error, attempts, samples, last_t, ensemble, convergence";
+     t_end, summary, error, attempts, samples, last_t, ensemble, convergence, workspace, owner";
 
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
@@ -161,7 +167,7 @@ impl Store {
         let spec = job.spec.as_ref().expect("a new job has its spec");
         sqlx::query(
             "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts, \
-             ensemble) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+             ensemble, workspace, owner) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         )
         .bind(job.id.to_string())
         .bind(job.status.as_str())
@@ -172,6 +178,8 @@ impl Store {
         .bind(job.t_end)
         .bind(job.attempts as i64)
         .bind(job.ensemble.as_ref().map(json_text))
+        .bind(job.owner.as_ref().map(|o| o.workspace.as_str()))
+        .bind(job.owner.as_ref().map(|o| o.member.as_str()))
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -207,7 +215,7 @@ impl Store {
         let mut transaction = self.pool.begin().await?;
         sqlx::query(
             "UPDATE jobs SET status = ?, finished_at = ?, summary = ?, statistics = ?, error = ?, \
-             attempts = ?, samples = ?, last_t = ?, convergence = ? WHERE id = ?",
+             attempts = ?, samples = ?, last_t = ?, convergence = ?, design = ? WHERE id = ?",
         )
         .bind(finish.status.as_str())
         .bind(finish.finished_at)
@@ -218,6 +226,7 @@ impl Store {
         .bind(finish.samples as i64)
         .bind(finish.last_t)
         .bind(finish.convergence.map(json_text))
+        .bind(finish.design.map(json_text))
         .bind(id.to_string())
         .execute(&mut *transaction)
         .await?;
@@ -240,7 +249,7 @@ impl Store {
     /// One job with its spec.
     pub async fn get(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, statistics, spec FROM jobs WHERE id = ?"
+            "SELECT {LIST_COLUMNS}, statistics, spec, design FROM jobs WHERE id = ?"
         )))
         .bind(id.to_string())
         .fetch_optional(&self.pool)
@@ -250,18 +259,37 @@ impl Store {
 
     /// A page of jobs, newest first, without their specs nor the bands of their
     /// statistics (SQLite drops them, so they are never parsed here); and the total count.
-    pub async fn list(&self, limit: u32, offset: u32) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+    pub async fn list(
+        &self,
+        scope: &super::owners::Scope,
+        limit: u32,
+        offset: u32,
+    ) -> sqlx::Result<(Vec<JobRecord>, u64)> {
+        use super::owners::Scope;
+        // The scope as two optional filters: workspace, then member.
+        let (workspace, member) = match scope {
+            Scope::All => (None, None),
+            Scope::Workspace(workspace) => (Some(workspace.as_str()), None),
+            Scope::Owner(owner) => (Some(owner.workspace.as_str()), Some(owner.member.as_str())),
+        };
+        const FILTER: &str = "(?1 IS NULL OR workspace = ?1) AND (?2 IS NULL OR owner = ?2)";
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
             "SELECT {LIST_COLUMNS}, json_remove(statistics, '$.bands') AS statistics FROM jobs \
-             ORDER BY seq DESC LIMIT ? OFFSET ?"
+             WHERE {FILTER} ORDER BY seq DESC LIMIT ?3 OFFSET ?4"
         )))
+        .bind(workspace)
+        .bind(member)
         .bind(limit as i64)
         .bind(offset as i64)
         .fetch_all(&self.pool)
         .await?;
-        let total: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs")
-            .fetch_one(&self.pool)
-            .await?;
+        let total: i64 = sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
+            "SELECT COUNT(*) FROM jobs WHERE {FILTER}"
+        )))
+        .bind(workspace)
+        .bind(member)
+        .fetch_one(&self.pool)
+        .await?;
         let jobs = rows
             .iter()
             .map(|row| record(row, false))
@@ -272,7 +300,7 @@ impl Store {
     /// Jobs that have not ended (queued, running or interrupted), oldest first, with specs.
     pub async fn unfinished(&self) -> sqlx::Result<Vec<JobRecord>> {
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, statistics, spec FROM jobs \
+            "SELECT {LIST_COLUMNS}, statistics, spec, design FROM jobs \
              WHERE status IN ('queued', 'running', 'interrupted') ORDER BY seq"
         )))
         .fetch_all(&self.pool)
@@ -343,6 +371,12 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
     let convergence: Option<Convergence> = convergence
         .map(|text| decode_json(&text, "convergence"))
         .transpose()?;
+    let design: Option<Design> = if with_spec {
+        let text: Option<String> = row.try_get("design")?;
+        text.map(|text| decode_json(&text, "design")).transpose()?
+    } else {
+        None
+    };
     // Members done: the statistics say over how many members they were taken; a finished
     // convergence study ran every member at every level.
     let runs = match &convergence {
@@ -371,12 +405,20 @@ fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRec
             .transpose()?,
         statistics,
         convergence,
+        design,
         error: row.try_get("error")?,
         attempts: row.try_get::<i64, _>("attempts")? as u32,
         samples: row.try_get::<i64, _>("samples")? as u64,
         last_t: row.try_get("last_t")?,
         runs,
         ensemble,
+        owner: match (
+            row.try_get::<Option<String>, _>("workspace")?,
+            row.try_get::<Option<String>, _>("owner")?,
+        ) {
+            (Some(workspace), Some(member)) => Some(super::owners::Owner { workspace, member }),
+            _ => None,
+        },
     })
 }
 
