@@ -569,11 +569,13 @@ impl Program {
 #[derive(Clone, Debug)]
 pub struct Expression {
     text: String,
-    /// exmex's expression: the variable names and the symbolic derivatives.
-    flat: Flat,
+    /// exmex's expression: the variable names and the symbolic derivatives. Boxed, as is
+    /// `traced`: exmex keeps tens of kilobytes inline, and a spec holds many expressions
+    /// (an unboxed `Expression` made validation's stack frames hundreds of kilobytes).
+    flat: Box<Flat>,
     /// The same expression for the tracing number type, whose derivatives trace into
     /// programs.
-    traced: TraceFlat,
+    traced: Box<TraceFlat>,
     /// For each exmex variable (in exmex's alphabetical order), its slot in the environment.
     slots: Vec<usize>,
     /// What an evaluation runs.
@@ -617,8 +619,8 @@ impl Expression {
         let program = Program::trace(&traced, &slots).map_err(ExprError::Syntax)?;
         Ok(Expression {
             text: text.to_string(),
-            flat,
-            traced,
+            flat: Box::new(flat),
+            traced: Box::new(traced),
             slots,
             program,
         })
@@ -636,15 +638,13 @@ impl Expression {
         let Some(index) = self.flat.var_names().iter().position(|v| v == name) else {
             return Expression::compile("0", &[]).map_err(|e| e.to_string());
         };
-        let derivative = self
-            .flat
+        let derivative = (*self.flat)
             .clone()
             .partial(index)
             .map_err(|e| format!("has no symbolic derivative in {name}: {e}"))?;
         // The same derivative of the tracing expression: exmex's differentiation depends on
         // the operators and the kinds of the nodes, never on the numbers' type.
-        let traced = self
-            .traced
+        let traced = (*self.traced)
             .clone()
             .partial(index)
             .map_err(|e| format!("has no symbolic derivative in {name}: {e}"))?;
@@ -667,8 +667,8 @@ impl Expression {
         let program = Program::trace(&traced, &slots)?;
         Ok(Expression {
             text: format!("d({})/d{name}", self.text),
-            flat: derivative,
-            traced,
+            flat: Box::new(derivative),
+            traced: Box::new(traced),
             slots,
             program,
         })

@@ -17,5 +17,5 @@ mod openapi;
 mod persistence;
 mod process;
 mod stream;
-mod workspaces;
 mod sweep;
+mod workspaces;
