@@ -2,6 +2,7 @@
 //! service of [`crate::jobs`]. [`app`] builds the router; [`start`] binds it and starts the
 //! workers; [`serve_blocking`] is `backstep serve`.
 
+pub mod connections;
 pub mod constants;
 pub mod error;
 pub mod openapi;
@@ -21,6 +22,8 @@ use tower_http::services::ServeDir;
 use tower_http::trace::TraceLayer;
 use utoipa::OpenApi;
 use utoipa_swagger_ui::SwaggerUi;
+
+pub use connections::ConnectionLimits;
 
 use crate::jobs::{Jobs, JobsConfig};
 use crate::sim::Limits;
@@ -72,6 +75,24 @@ pub struct ServeArgs {
     /// Largest number of recorded samples of one run.
     #[arg(long, env = "BACKSTEP_MAX_SAMPLES", default_value_t = Limits::default().max_samples)]
     pub max_samples: u64,
+    /// Connections open at once, websockets included; more wait for one to close.
+    #[arg(long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
+    pub max_connections: usize,
+    /// Seconds a connection may take to send a request head (idle keep-alive included).
+    #[arg(long, env = "BACKSTEP_HEADER_TIMEOUT", default_value_t = ConnectionLimits::default().header_timeout.as_secs_f64())]
+    pub header_timeout: f64,
+    /// Seconds a request may take to send its body.
+    #[arg(long, env = "BACKSTEP_BODY_TIMEOUT", default_value_t = ConnectionLimits::default().body_timeout.as_secs_f64())]
+    pub body_timeout: f64,
+    /// Seconds a write may wait for a client to read before the connection is closed.
+    #[arg(long, env = "BACKSTEP_SEND_TIMEOUT", default_value_t = ConnectionLimits::default().send_timeout.as_secs_f64())]
+    pub send_timeout: f64,
+    /// Finished trajectories held in memory at once for readers (one copy per job).
+    #[arg(long, env = "BACKSTEP_MAX_READERS", default_value_t = JobsConfig::default().max_readers)]
+    pub max_readers: usize,
+    /// Validations computed at once on blocking threads [default: the number of cores].
+    #[arg(long, env = "BACKSTEP_VALIDATORS")]
+    pub validators: Option<usize>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "BACKSTEP_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
@@ -98,6 +119,17 @@ impl ServeArgs {
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;
+        config.jobs.max_readers = self.max_readers.max(1);
+        if let Some(validators) = self.validators {
+            config.jobs.validators = validators.max(1);
+        }
+        let seconds = |value: f64| Duration::from_secs_f64(value.max(0.001));
+        config.connections = ConnectionLimits {
+            max_connections: self.max_connections.max(1),
+            header_timeout: seconds(self.header_timeout),
+            body_timeout: seconds(self.body_timeout),
+            send_timeout: seconds(self.send_timeout),
+        };
         if let Some(dir) = &self.static_dir {
             config.static_dir = dir.clone();
         }
@@ -114,6 +146,7 @@ pub struct ServerConfig {
     pub addr: String,
     pub data: PathBuf,
     pub jobs: JobsConfig,
+    pub connections: ConnectionLimits,
     pub static_dir: PathBuf,
     pub vendor_dir: PathBuf,
 }
@@ -135,6 +168,7 @@ impl ServerConfig {
             addr: addr.to_string(),
             data: data.to_path_buf(),
             jobs: JobsConfig::default(),
+            connections: ConnectionLimits::default(),
             static_dir: beside_cwd_or_source("static"),
             vendor_dir: beside_cwd_or_source("node_modules/uplot/dist"),
         }
@@ -149,12 +183,15 @@ pub struct AppState {
     pub vendor_dir: PathBuf,
     /// The document of `GET /api/constants`, built from the OpenAPI description once.
     pub constants: std::sync::Arc<constants::Constants>,
+    /// How long a request may take to send its body.
+    pub body_timeout: Duration,
 }
 
 /// The router of SPEC 5.4 over a running job service.
 pub fn app(state: AppState) -> Router {
     let static_files = ServeDir::new(&state.static_dir);
     let vendor_files = ServeDir::new(&state.vendor_dir);
+    let body_timeout = state.body_timeout;
     Router::new()
         .route("/api/jobs", post(routes::submit).get(routes::list))
         .route("/api/jobs/{id}", get(routes::get).delete(routes::cancel))
@@ -173,6 +210,9 @@ pub fn app(state: AppState) -> Router {
         .nest_service("/vendor/uplot", vendor_files)
         .fallback_service(static_files)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            body_timeout,
+        ))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
 }
@@ -186,29 +226,31 @@ pub struct Server {
     http: tokio::task::JoinHandle<std::io::Result<()>>,
 }
 
-/// Opens the database, recovers unfinished jobs, starts the workers and listens.
+/// Binds the address, opens the database, queues the unfinished jobs (without validating
+/// them: the workers do when they run them), starts the workers and serves.
 pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
-    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let listener = tokio::net::TcpListener::bind(&config.addr)
         .await
         .map_err(|e| anyhow::anyhow!("listening on {}: {e}", config.addr))?;
     let addr = listener.local_addr()?;
+    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let router = app(AppState {
         jobs: jobs.clone(),
         static_dir: config.static_dir.clone(),
         vendor_dir: config.vendor_dir.clone(),
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
+        body_timeout: config.connections.body_timeout,
     });
-    let (stop_http, mut stopped) = watch::channel(false);
-    let http = tokio::spawn(async move {
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async move {
-                let _ = stopped.wait_for(|stop| *stop).await;
-            })
-            .await
-    });
+    let (stop_http, stopped) = watch::channel(false);
+    let http = tokio::spawn(connections::serve(
+        listener,
+        router,
+        config.connections,
+        stopped,
+    ));
     tracing::info!(%addr, data = %config.data.display(), workers = config.jobs.workers,
-        queue = config.jobs.queue_capacity, "backstep listening");
+        queue = config.jobs.queue_capacity,
+        max_connections = config.connections.max_connections, "backstep listening");
     Ok(Server {
         addr,
         jobs,

@@ -250,3 +250,78 @@ async fn readers_of_finished_trajectories_share_one_copy_within_a_bound() {
     let trajectory = app.trajectory(&b).await;
     assert_eq!(trajectory["columns"]["u"].as_array().unwrap().len(), 20001);
 }
+
+/// Reads from a raw connection until the server closes it; answers what it sent. Fails
+/// if the server keeps the connection open for 20 s (the hang this test is about).
+async fn read_until_closed(stream: &mut tokio::net::TcpStream) -> String {
+    use tokio::io::AsyncReadExt;
+    let mut received = Vec::new();
+    let mut buffer = [0u8; 4096];
+    loop {
+        let read = tokio::time::timeout(Duration::from_secs(20), stream.read(&mut buffer))
+            .await
+            .expect("the server closes the connection");
+        match read {
+            Ok(0) | Err(_) => return String::from_utf8_lossy(&received).into_owned(),
+            Ok(n) => received.extend_from_slice(&buffer[..n]),
+        }
+    }
+}
+
+/// A connection that sends half a request head, or a body shorter than its length, or
+/// nothing at all, is closed by the server after its timeout (here 300 ms).
+#[tokio::test]
+async fn slow_and_idle_connections_are_closed() {
+    use tokio::io::AsyncWriteExt;
+    let app = spawn_app_with(None, |config| {
+        config.connections.header_timeout = Duration::from_millis(300);
+        config.connections.body_timeout = Duration::from_millis(300);
+    })
+    .await;
+    // Nothing sent.
+    let mut idle = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    assert_eq!(read_until_closed(&mut idle).await, "");
+    // Half a head.
+    let mut partial = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    partial
+        .write_all(b"GET /api/health HTTP/1.1\r\nHost: x\r\n")
+        .await
+        .unwrap();
+    assert_eq!(read_until_closed(&mut partial).await, "");
+    // A body that never comes: answered with an error, then closed.
+    let mut body = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    body.write_all(
+        b"POST /api/validate HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
+          Content-Length: 100000\r\n\r\n{\"pr",
+    )
+    .await
+    .unwrap();
+    let answer = read_until_closed(&mut body).await;
+    assert!(answer.starts_with("HTTP/1.1 4"), "{answer}");
+    // A keep-alive connection is closed once idle past the timeout after its answer.
+    let mut kept = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    kept.write_all(b"GET /api/health HTTP/1.1\r\nHost: x\r\n\r\n")
+        .await
+        .unwrap();
+    let answer = read_until_closed(&mut kept).await;
+    assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+}
+
+/// At most `max_connections` are open: one more waits until one closes, then is served.
+#[tokio::test]
+async fn connections_past_the_cap_wait_for_a_place() {
+    let app = spawn_app_with(None, |config| {
+        config.connections.max_connections = 2;
+        config.connections.header_timeout = Duration::from_secs(60);
+    })
+    .await;
+    let first = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    let _second = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    let client = reqwest::Client::new();
+    let url = app.url("/api/health");
+    let third = tokio::spawn(async move { client.get(url).send().await.unwrap().status() });
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(!third.is_finished(), "a third connection was served");
+    drop(first);
+    assert_eq!(third.await.unwrap(), StatusCode::OK);
+}
