@@ -160,6 +160,16 @@ impl From<SubmitError> for ApiError {
             SubmitError::Storage(error) => error.into(),
             SubmitError::Internal(cause) => ApiError::internal(cause),
             SubmitError::NotFound => ApiError::not_found("no such job"),
+            SubmitError::InsufficientStorage { free, needed } => ApiError::new(
+                StatusCode::INSUFFICIENT_STORAGE,
+                "insufficient_storage",
+                format!(
+                    "the server's disk is nearly full ({} MiB free; this job needs {} MiB with \
+                     the reserve of --min-free-disk); try again later or ask the operator",
+                    free >> 20,
+                    needed >> 20
+                ),
+            ),
             SubmitError::Busy { readers } => ApiError::unavailable(
                 "busy",
                 format!(

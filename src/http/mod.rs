@@ -75,6 +75,16 @@ pub struct ServeArgs {
     /// Largest number of recorded samples of one run.
     #[arg(long, env = "BACKSTEP_MAX_SAMPLES", default_value_t = Limits::default().max_samples)]
     pub max_samples: u64,
+    /// Largest cost of one job: members x variants x time points.
+    #[arg(long, env = "BACKSTEP_MAX_JOB_STEPS", default_value_t = Limits::default().max_job_steps)]
+    pub max_job_steps: u64,
+    /// Largest stored trajectory of one job, in bytes (samples x columns x 8).
+    #[arg(long, env = "BACKSTEP_MAX_JOB_BYTES", default_value_t = Limits::default().max_job_bytes)]
+    pub max_job_bytes: u64,
+    /// Free bytes the data folder's disk keeps: a submission that would leave less (with
+    /// its largest stored size) is answered 507.
+    #[arg(long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
+    pub min_free_disk: u64,
     /// Connections open at once, websockets included; more wait for one to close.
     #[arg(long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
     pub max_connections: usize,
@@ -120,6 +130,9 @@ impl ServeArgs {
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;
         config.jobs.max_readers = self.max_readers.max(1);
+        config.jobs.limits.max_job_steps = self.max_job_steps;
+        config.jobs.limits.max_job_bytes = self.max_job_bytes;
+        config.jobs.min_free_disk = self.min_free_disk;
         if let Some(validators) = self.validators {
             config.jobs.validators = validators.max(1);
         }

@@ -59,6 +59,9 @@ pub struct JobsConfig {
     pub max_readers: usize,
     /// How long a reader of a finished trajectory waits for a place.
     pub reader_wait: Duration,
+    /// Bytes the data folder's disk keeps free: a submission that would leave less, with
+    /// its largest stored size, is refused (507).
+    pub min_free_disk: u64,
 }
 
 impl Default for JobsConfig {
@@ -71,6 +74,7 @@ impl Default for JobsConfig {
             validators: std::thread::available_parallelism().map_or(1, |n| n.get()),
             max_readers: 4,
             reader_wait: Duration::from_secs(10),
+            min_free_disk: 256 * 1024 * 1024,
         }
     }
 }
@@ -90,6 +94,8 @@ pub enum SubmitError {
     Internal(String),
     #[error("no such job")]
     NotFound,
+    #[error("the disk is nearly full: {free} bytes free, {needed} needed")]
+    InsufficientStorage { free: u64, needed: u64 },
     #[error("{readers} finished trajectories are being read; try again shortly")]
     Busy { readers: usize },
 }
@@ -129,6 +135,8 @@ struct Inner {
     member_runs: tokio::sync::Semaphore,
     /// Validations at once ([`JobsConfig::validators`]).
     validations: tokio::sync::Semaphore,
+    /// The data folder, whose disk admission watches.
+    data: std::path::PathBuf,
     /// Places for finished trajectories in memory ([`JobsConfig::max_readers`]).
     reader_places: Arc<tokio::sync::Semaphore>,
     /// The finished trajectories being read, by job: one shared copy each.
@@ -200,6 +208,7 @@ impl Jobs {
                 shutting_down: watch::Sender::new(false),
                 member_runs,
                 validations,
+                data: data.to_path_buf(),
                 reader_places,
                 readers: Mutex::new(HashMap::new()),
             }),
@@ -229,6 +238,26 @@ impl Jobs {
         let (mut requeued, mut failed) = (0, 0);
         for mut record in unfinished {
             let id = record.id;
+            if record.spec.is_none() {
+                // A damaged row: it is failed with what is wrong; the others run on.
+                let finish = store::Finish {
+                    status: JobStatus::Failed,
+                    finished_at: Some(now_ms()),
+                    summary: None,
+                    statistics: None,
+                    convergence: None,
+                    error: record.error.as_deref(),
+                    attempts: record.attempts,
+                    samples: 0,
+                    last_t: None,
+                    trajectory: None,
+                };
+                if let Err(error) = self.inner.store.finish(id, &finish).await {
+                    tracing::error!(%id, %error, "marking a damaged job failed");
+                }
+                failed += 1;
+                continue;
+            }
             if record.status == JobStatus::Running && record.attempts >= 2 {
                 let reason = format!(
                     "the server stopped while this job was running, {} times; not trying again",
@@ -311,6 +340,27 @@ impl Jobs {
             return Err(SubmitError::ShuttingDown);
         }
         let (spec, preset) = self.validate(body).await?;
+        // Size-aware admission: the job's largest stored size must leave min_free_disk.
+        let columns = sim::column_names(spec.n).len() as u64;
+        let stored = if spec.study_runs().is_some() {
+            1 << 20
+        } else {
+            spec.sample_count()
+                .saturating_mul(columns)
+                .saturating_mul(8)
+        };
+        let needed = stored.saturating_add(self.inner.config.min_free_disk);
+        if let Some(free) = free_bytes(&self.inner.data) {
+            if free < needed {
+                self.inner.metrics.refused("disk");
+                tracing::warn!(
+                    free,
+                    needed,
+                    "refusing a job: the data folder's disk is nearly full"
+                );
+                return Err(SubmitError::InsufficientStorage { free, needed });
+            }
+        }
         let Some(place) = self.inner.queue.reserve() else {
             self.inner.metrics.rejected_queue_full();
             return Err(if self.inner.accepting.load(Ordering::Acquire) {
@@ -938,8 +988,51 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         trajectory: trajectory.as_ref(),
     };
     if let Err(error) = inner.runtime.block_on(inner.store.finish(id, &finish)) {
-        tracing::error!(%id, %error, "storing the end of a run");
+        // A full disk, most likely: store how the job ended without its trajectory.
+        tracing::error!(%id, %error, "storing the end of a run; storing it without its trajectory");
+        let note = format!(
+            "{}the trajectory could not be stored ({error})",
+            error_note(finish.error)
+        );
+        let without = store::Finish {
+            trajectory: None,
+            samples: 0,
+            last_t: None,
+            error: Some(&note),
+            ..finish.clone()
+        };
+        if let Err(error) = inner.runtime.block_on(inner.store.finish(id, &without)) {
+            // The job stays in memory with its final state (it is not shown `running`);
+            // its row says `running`, so the next start runs it again: nothing is lost.
+            tracing::error!(%id, %error, "storing the end of a run failed again; the job runs again on the next start");
+            return;
+        }
+        job.state().error = Some(note);
     }
     inner.live.lock().expect("live lock").remove(&id);
     tracing::info!(%id, status = status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");
+}
+
+/// An existing error message followed by "; ", or nothing.
+fn error_note(error: Option<&str>) -> String {
+    error.map_or_else(String::new, |e| format!("{e}; "))
+}
+
+/// Bytes free for the service on the disk that holds `path`; None when unknown.
+#[cfg(unix)]
+fn free_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let path = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    // SAFETY: statvfs reads a NUL-terminated path and writes one struct it is given.
+    let mut stats: libc::statvfs = unsafe { std::mem::zeroed() };
+    if unsafe { libc::statvfs(path.as_ptr(), &mut stats) } != 0 {
+        return None;
+    }
+    #[allow(clippy::unnecessary_cast)]
+    Some((stats.f_bavail as u64).saturating_mul(stats.f_frsize as u64))
+}
+
+#[cfg(not(unix))]
+fn free_bytes(_path: &Path) -> Option<u64> {
+    None
 }

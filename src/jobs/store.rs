@@ -134,6 +134,14 @@ impl Store {
     pub async fn open(data: &Path) -> anyhow::Result<Store> {
         std::fs::create_dir_all(data)
             .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
+        let file = data.join("jobs.sqlite");
+        if std::fs::metadata(&file).is_ok_and(|m| m.len() == 0) {
+            anyhow::bail!(
+                "the database {} is empty (0 bytes): it was truncated or lost, and starting would \
+                 lose every job it held; restore it from a backup, or delete it to start anew",
+                file.display()
+            );
+        }
         let options = SqliteConnectOptions::from_str("sqlite:")?
             .filename(data.join("jobs.sqlite"))
             .create_if_missing(true)
@@ -245,7 +253,7 @@ impl Store {
         .bind(id.to_string())
         .fetch_optional(&self.pool)
         .await?;
-        row.map(|row| record(&row, true)).transpose()
+        Ok(row.map(|row| record_or_damaged(&row, true)))
     }
 
     /// A page of jobs, newest first, without their specs nor the bands of their
@@ -264,8 +272,8 @@ impl Store {
             .await?;
         let jobs = rows
             .iter()
-            .map(|row| record(row, false))
-            .collect::<sqlx::Result<_>>()?;
+            .map(|row| record_or_damaged(row, false))
+            .collect();
         Ok((jobs, total as u64))
     }
 
@@ -277,7 +285,10 @@ impl Store {
         )))
         .fetch_all(&self.pool)
         .await?;
-        rows.iter().map(|row| record(row, true)).collect()
+        Ok(rows
+            .iter()
+            .map(|row| record_or_damaged(row, true))
+            .collect())
     }
 
     /// The number of jobs in each status.
@@ -314,6 +325,41 @@ fn decode_json<T: serde::de::DeserializeOwned>(text: &str, column: &str) -> sqlx
     serde_json::from_str(text).map_err(|e| sqlx::Error::ColumnDecode {
         index: column.to_string(),
         source: Box::new(e),
+    })
+}
+
+/// The prefix of the error of a job whose row does not decode.
+pub const DAMAGED: &str = "damaged row: ";
+
+/// A row as a record; a row that does not decode (a JSON column that does not parse, an
+/// unknown status) is answered as a `failed` job whose error starts with [`DAMAGED`] and
+/// says what is wrong, so that the damage costs that row only.
+fn record_or_damaged(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> JobRecord {
+    record(row, with_spec).unwrap_or_else(|error| {
+        let id: String = row.try_get("id").unwrap_or_default();
+        tracing::error!(%id, %error, "a damaged row in the database");
+        JobRecord {
+            id: Uuid::parse_str(&id).unwrap_or_default(),
+            status: JobStatus::Failed,
+            preset: None,
+            created_at: row.try_get("created_at").unwrap_or(0),
+            started_at: None,
+            finished_at: None,
+            spec: None,
+            warnings: Vec::new(),
+            t_end: row.try_get("t_end").unwrap_or(0.0),
+            summary: None,
+            statistics: None,
+            convergence: None,
+            error: Some(format!("{DAMAGED}{error}")),
+            attempts: row
+                .try_get::<i64, _>("attempts")
+                .map_or(0, |a| a.clamp(0, u32::MAX as i64) as u32),
+            samples: 0,
+            last_t: None,
+            runs: None,
+            ensemble: None,
+        }
     })
 }
 

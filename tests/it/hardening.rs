@@ -325,3 +325,192 @@ async fn connections_past_the_cap_wait_for_a_place() {
     drop(first);
     assert_eq!(third.await.unwrap(), StatusCode::OK);
 }
+
+/// One job's cost (members x variants x time points) and stored size are bounded; the
+/// rejection names the field and how the operator raises the limit.
+#[tokio::test]
+async fn a_job_past_its_cost_or_stored_size_is_refused_naming_the_field() {
+    let app = spawn_app().await;
+    let variants: Vec<Value> = (0..8)
+        .map(|k| json!({"name": format!("v{k}"), "overrides": {"controller": {"lambda": [6.0 + k as f64, 4.0]}}}))
+        .collect();
+    let costly = rejection(
+        &app,
+        &example1(
+            json!({"sim": {"t_end": 20000.0, "sample_dt": 1.0}, "ensemble": {"runs": 10000},
+                         "compare": variants}),
+        ),
+    )
+    .await;
+    assert_eq!(costly["error"]["code"], "limit_exceeded");
+    let detail = &costly["error"]["details"][0];
+    assert_eq!(detail["path"], "ensemble.runs", "{costly}");
+    let reason = detail["reason"].as_str().unwrap();
+    assert!(reason.contains("10000 x 9 x 20000001"), "{reason}");
+    assert!(reason.contains("--max-job-steps"), "{reason}");
+
+    // An order-8 plant at 200,001 samples would store 59 MB.
+    let drift: Vec<String> = (1..8)
+        .map(|i| format!("x{}", i + 1))
+        .chain(["u".into()])
+        .collect();
+    let networks: Vec<Value> = (0..8)
+        .map(
+            |_| json!({"inputs": ["x1"], "width": 2.0, "grid": {"lo": -1, "hi": 1, "per_axis": 3}}),
+        )
+        .collect();
+    let big = json!({
+        "plant": {"model": "custom", "drift": drift, "diffusion": vec!["0"; 8]},
+        "reference": {"sines": [{"amplitude": 0.1, "frequency": 1.0}]},
+        "controller": {"lambda": vec![1.0; 8], "sigma": vec![0.0; 8], "gamma": vec![1.0; 8],
+                       "kb": vec![5.0; 8], "networks": networks},
+        "sim": {"t_end": 200.0, "dt": 0.001, "sample_dt": 0.001, "x0": vec![0.0; 8]}
+    });
+    let stored = rejection(&app, &big).await;
+    let detail = &stored["error"]["details"][0];
+    assert_eq!(detail["path"], "sim.sample_dt", "{stored}");
+    assert!(detail["reason"]
+        .as_str()
+        .unwrap()
+        .contains("stored size limit"));
+}
+
+/// Size-aware admission: with less free disk than the reserve (set past any disk here),
+/// a submission is answered 507 and nothing is stored; validation still answers.
+#[tokio::test]
+async fn a_nearly_full_disk_refuses_submissions_with_507() {
+    let app = spawn_app_with(None, |config| config.jobs.min_free_disk = u64::MAX / 4).await;
+    let response = app.post("/api/jobs", &json!({"preset": "example1"})).await;
+    assert_eq!(response.status(), StatusCode::INSUFFICIENT_STORAGE);
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "insufficient_storage", "{body}");
+    let (_, list) = app.get("/api/jobs").await;
+    assert_eq!(list["total"], 0);
+    let response = app
+        .post("/api/validate", &json!({"preset": "example1"}))
+        .await;
+    assert_eq!(response.status(), StatusCode::OK);
+}
+
+/// A member re-run whose client goes away stops instead of running to its end.
+#[tokio::test]
+async fn a_member_rerun_stops_when_its_client_goes_away() {
+    let app = spawn_app().await;
+    let job = app
+        .submit(&example1(
+            json!({"sim": {"t_end": 0.1}, "ensemble": {"runs": 2}}),
+        ))
+        .await;
+    let id = job["id"].as_str().unwrap().to_string();
+    app.wait_finished(&id).await;
+    // Re-running a member of a long job: make the stored spec long by a new job instead.
+    let long = app
+        .submit(&example1(json!({
+            "sim": {"t_end": 5000.0, "sample_dt": 1.0}, "noise": {"intensity": 0.0},
+            "ensemble": {"runs": 1}
+        })))
+        .await;
+    let long_id = long["id"].as_str().unwrap().to_string();
+    app.delete(&format!("/api/jobs/{long_id}")).await;
+    let client = reqwest::Client::builder()
+        .timeout(Duration::from_millis(500))
+        .build()
+        .unwrap();
+    let gone = client
+        .get(app.url(&format!("/api/jobs/{long_id}/trajectory?member=0")))
+        .send()
+        .await;
+    assert!(gone.is_err(), "the member re-run answered within 0.5 s");
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while gauge(&app, "backstep_member_runs_stopped_total").await < 1.0 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the member re-run did not stop"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert_eq!(gauge(&app, "backstep_member_runs_running").await, 0.0);
+}
+
+/// A row whose JSON does not parse costs that row only: it is listed and served as a
+/// damaged `failed` job, the others as they were, and the service starts.
+#[tokio::test]
+async fn a_damaged_row_costs_that_row_only() {
+    let app = spawn_app().await;
+    let good = app.submit(&example1(json!({"sim": {"t_end": 0.1}}))).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let bad = app.submit(&example1(json!({"sim": {"t_end": 0.1}}))).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let queued = app.submit(&crate::helpers::long_job(10000.0)).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    app.wait_finished(&good).await;
+    app.wait_finished(&bad).await;
+    let data = app.shutdown().await;
+    {
+        use sqlx::Connection;
+        let url = format!("sqlite:{}", data.path().join("jobs.sqlite").display());
+        let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
+        sqlx::query("UPDATE jobs SET summary = '{\"output_index\": 1,' WHERE id = ?")
+            .bind(&bad)
+            .execute(&mut db)
+            .await
+            .unwrap();
+        sqlx::query("UPDATE jobs SET spec = 'not json' WHERE id = ?")
+            .bind(&queued)
+            .execute(&mut db)
+            .await
+            .unwrap();
+        db.close().await.unwrap();
+    }
+    let app = spawn_app_with(Some(data), |_| {}).await;
+    let (status, list) = app.get("/api/jobs").await;
+    assert_eq!(status, StatusCode::OK, "{list}");
+    assert_eq!(list["total"], 3);
+    let by_id = |id: &str| {
+        list["jobs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|job| job["id"] == id)
+            .cloned()
+            .unwrap()
+    };
+    assert_eq!(by_id(&good)["status"], "completed");
+    for damaged in [&bad, &queued] {
+        let job = by_id(damaged);
+        assert_eq!(job["status"], "failed", "{job}");
+        assert!(
+            job["error"].as_str().unwrap().starts_with("damaged row: "),
+            "{job}"
+        );
+    }
+    let (status, job) = app.get(&format!("/api/jobs/{bad}")).await;
+    assert_eq!(status, StatusCode::OK, "{job}");
+    assert_eq!(job["status"], "failed");
+}
+
+/// A database file emptied to 0 bytes is refused at start, not taken for a new one.
+#[tokio::test]
+async fn an_empty_database_file_is_refused_at_start() {
+    let data = tempfile::tempdir().unwrap();
+    std::fs::write(data.path().join("jobs.sqlite"), b"").unwrap();
+    let config = backstep::http::ServerConfig::new("127.0.0.1:0", data.path());
+    let error = backstep::http::start(config)
+        .await
+        .err()
+        .expect("the start is refused");
+    let message = format!("{error:#}");
+    assert!(message.contains("is empty (0 bytes)"), "{message}");
+    assert_eq!(
+        std::fs::metadata(data.path().join("jobs.sqlite"))
+            .unwrap()
+            .len(),
+        0
+    );
+}

@@ -24,6 +24,11 @@ pub struct Limits {
     pub max_runs: usize,
     /// Variants of one comparison.
     pub max_variants: usize,
+    /// Cost of one job: members x variants x time points (x the levels' step factor of a
+    /// convergence study), in member-steps.
+    pub max_job_steps: u64,
+    /// Bytes of one job's stored trajectory: samples x columns x 8.
+    pub max_job_bytes: u64,
 }
 
 impl Default for Limits {
@@ -35,6 +40,8 @@ impl Default for Limits {
             max_expression_len: 1000,
             max_runs: 10_000,
             max_variants: 8,
+            max_job_steps: 10_000_000_000,
+            max_job_bytes: 32 * 1024 * 1024,
         }
     }
 }

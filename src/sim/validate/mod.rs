@@ -49,6 +49,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
     timing::check_noise(&input.noise, c);
     let stepping = timing::check_stepping(&input.sim, n, limits, c);
     timing::check_ensemble(input.ensemble.as_ref(), limits, c);
+    timing::check_job_size(input, n, &stepping, limits, c);
     // Scheme, control period, Brownian path and convergence levels (SPEC 6.1–6.3).
     let (mut numeric_problems, mut numeric_warnings) = (Vec::new(), Vec::new());
     let numerics = numerics::check_numerics(

@@ -1,7 +1,7 @@
 //! Checks of how a run is stepped and repeated: the noise intensity (SPEC 2.1), the time
 //! grid t_k = k dt with its samples and x(0) (SPEC 2.5), and the ensemble (SPEC 5.5).
 
-use crate::sim::spec::{EnsembleInput, NoiseInput, SimInput};
+use crate::sim::spec::{EnsembleInput, NoiseInput, SimInput, SpecInput};
 
 use super::{short, Checker, Limits};
 
@@ -139,5 +139,60 @@ pub(super) fn check_ensemble(input: Option<&EnsembleInput>, limits: &Limits, c: 
                 ),
             );
         }
+    }
+}
+
+/// The cost and the stored size of a job (SPEC 2.7), with checked arithmetic: members x
+/// variants x time points within `max_job_steps` (a convergence study runs each member at
+/// dt / 2^l for l = 0..L, 2^(L+1) - 1 times the steps), and a single run's trajectory,
+/// samples x columns x 8 bytes, within `max_job_bytes`.
+pub(super) fn check_job_size(
+    input: &SpecInput,
+    n: usize,
+    stepping: &Stepping,
+    limits: &Limits,
+    c: &mut Checker,
+) {
+    if stepping.steps == 0 {
+        return;
+    }
+    let members = input.ensemble.as_ref().map_or(1, |e| e.runs as u64);
+    let variants = 1 + input.compare.as_ref().map_or(0, |v| v.len() as u64);
+    let levels = input.convergence.as_ref().map_or(Some(1), |study| {
+        2u64.checked_pow(study.levels.min(63) + 1).map(|p| p - 1)
+    });
+    let cost = levels
+        .and_then(|levels| members.checked_mul(variants)?.checked_mul(levels))
+        .and_then(|runs| runs.checked_mul(stepping.steps + 1));
+    let path = if input.ensemble.is_some() {
+        "ensemble.runs"
+    } else if input.compare.is_some() {
+        "compare"
+    } else {
+        "sim.dt"
+    };
+    c.count_within(
+        path,
+        "job cost limit",
+        "member-steps per job (raise it with `backstep serve --max-job-steps` or BACKSTEP_MAX_JOB_STEPS)",
+        cost,
+        limits.max_job_steps,
+        &format!(
+            "members x variants x time points = {members} x {variants} x {}",
+            stepping.steps + 1
+        ),
+    );
+    let study = input.ensemble.is_some() || input.compare.is_some() || input.convergence.is_some();
+    if !study && n > 0 {
+        let columns = crate::sim::column_names(n).len() as u64;
+        let samples = stepping.steps / stepping.sample_every.max(1) + 1;
+        c.count_within(
+            "sim.sample_dt",
+            "stored size limit",
+            "bytes per job (raise it with `backstep serve --max-job-bytes` or BACKSTEP_MAX_JOB_BYTES)",
+            samples.checked_mul(columns).and_then(|v| v.checked_mul(8)),
+            limits.max_job_bytes,
+            &format!("samples x columns x 8 = {samples} x {columns} x 8"),
+        );
     }
 }
