@@ -4,6 +4,7 @@
 
 pub mod assets;
 pub mod auth;
+pub mod connections;
 pub mod constants;
 pub mod error;
 pub mod openapi;
@@ -22,6 +23,8 @@ use tokio::sync::watch;
 use tower_http::trace::TraceLayer;
 use utoipa::OpenApi;
 use utoipa_swagger_ui::SwaggerUi;
+
+pub use connections::ConnectionLimits;
 
 use crate::jobs::{Jobs, JobsConfig};
 use crate::sim::Limits;
@@ -83,6 +86,34 @@ pub struct ServeArgs {
     /// token; the admin's comes from BACKSTEP_ADMIN_TOKEN.
     #[arg(global = true, long, env = "BACKSTEP_AUTH", value_parser = clap::builder::BoolishValueParser::new(), num_args = 0..=1, default_missing_value = "true", default_value = "false")]
     pub auth: bool,
+    /// Largest cost of one job: members x variants x time points.
+    #[arg(long, env = "BACKSTEP_MAX_JOB_STEPS", default_value_t = Limits::default().max_job_steps)]
+    pub max_job_steps: u64,
+    /// Largest stored trajectory of one job, in bytes (samples x columns x 8).
+    #[arg(long, env = "BACKSTEP_MAX_JOB_BYTES", default_value_t = Limits::default().max_job_bytes)]
+    pub max_job_bytes: u64,
+    /// Free bytes the data folder's disk keeps: a submission that would leave less (with
+    /// its largest stored size) is answered 507.
+    #[arg(long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
+    pub min_free_disk: u64,
+    /// Connections open at once, websockets included; more wait for one to close.
+    #[arg(long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
+    pub max_connections: usize,
+    /// Seconds a connection may take to send a request head (idle keep-alive included).
+    #[arg(long, env = "BACKSTEP_HEADER_TIMEOUT", default_value_t = ConnectionLimits::default().header_timeout.as_secs_f64())]
+    pub header_timeout: f64,
+    /// Seconds a request may take to send its body.
+    #[arg(long, env = "BACKSTEP_BODY_TIMEOUT", default_value_t = ConnectionLimits::default().body_timeout.as_secs_f64())]
+    pub body_timeout: f64,
+    /// Seconds a write may wait for a client to read before the connection is closed.
+    #[arg(long, env = "BACKSTEP_SEND_TIMEOUT", default_value_t = ConnectionLimits::default().send_timeout.as_secs_f64())]
+    pub send_timeout: f64,
+    /// Finished trajectories held in memory at once for readers (one copy per job).
+    #[arg(long, env = "BACKSTEP_MAX_READERS", default_value_t = JobsConfig::default().max_readers)]
+    pub max_readers: usize,
+    /// Validations computed at once on blocking threads [default: the number of cores].
+    #[arg(long, env = "BACKSTEP_VALIDATORS")]
+    pub validators: Option<usize>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(
         global = true,
@@ -104,6 +135,20 @@ impl ServeArgs {
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;
+        config.jobs.max_readers = self.max_readers.max(1);
+        config.jobs.limits.max_job_steps = self.max_job_steps;
+        config.jobs.limits.max_job_bytes = self.max_job_bytes;
+        config.jobs.min_free_disk = self.min_free_disk;
+        if let Some(validators) = self.validators {
+            config.jobs.validators = validators.max(1);
+        }
+        let seconds = |value: f64| Duration::from_secs_f64(value.max(0.001));
+        config.connections = ConnectionLimits {
+            max_connections: self.max_connections.max(1),
+            header_timeout: seconds(self.header_timeout),
+            body_timeout: seconds(self.body_timeout),
+            send_timeout: seconds(self.send_timeout),
+        };
         if self.auth {
             // Only from the environment: a token on the command line would show in `ps`.
             config.admin_token = Some(std::env::var("BACKSTEP_ADMIN_TOKEN").unwrap_or_default());
@@ -126,6 +171,7 @@ pub struct ServerConfig {
     pub assets: assets::Assets,
     /// With `--auth`, the admin token (SPEC 6.6); None: the service is open.
     pub admin_token: Option<String>,
+    pub connections: ConnectionLimits,
 }
 
 impl ServerConfig {
@@ -137,6 +183,7 @@ impl ServerConfig {
             jobs: JobsConfig::default(),
             assets: assets::Assets::embedded(),
             admin_token: None,
+            connections: ConnectionLimits::default(),
         }
     }
 }
@@ -150,10 +197,13 @@ pub struct AppState {
     pub admin_token: Option<std::sync::Arc<str>>,
     /// The document of `GET /api/constants`, built from the OpenAPI description once.
     pub constants: std::sync::Arc<constants::Constants>,
+    /// How long a request may take to send its body.
+    pub body_timeout: Duration,
 }
 
 /// The router of SPEC 5.4 over a running job service.
 pub fn app(state: AppState) -> Router {
+    let body_timeout = state.body_timeout;
     Router::new()
         .route("/api/jobs", post(routes::submit).get(routes::list))
         .route("/api/jobs/{id}", get(routes::get).delete(routes::cancel))
@@ -178,6 +228,9 @@ pub fn app(state: AppState) -> Router {
             auth::authenticate,
         ))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            body_timeout,
+        ))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
 }
@@ -213,24 +266,25 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
     let listener = tokio::net::TcpListener::bind(&config.addr)
         .await
         .map_err(|e| anyhow::anyhow!("listening on {}: {e}", config.addr))?;
-    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let addr = listener.local_addr()?;
+    let jobs = Jobs::start(config.jobs.clone(), &config.data).await?;
     let router = app(AppState {
         jobs: jobs.clone(),
         assets: config.assets.clone(),
         admin_token: config.admin_token.as_deref().map(std::sync::Arc::from),
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
+        body_timeout: config.connections.body_timeout,
     });
-    let (stop_http, mut stopped) = watch::channel(false);
-    let http = tokio::spawn(async move {
-        axum::serve(listener, router)
-            .with_graceful_shutdown(async move {
-                let _ = stopped.wait_for(|stop| *stop).await;
-            })
-            .await
-    });
+    let (stop_http, stopped) = watch::channel(false);
+    let http = tokio::spawn(connections::serve(
+        listener,
+        router,
+        config.connections,
+        stopped,
+    ));
     tracing::info!(%addr, data = %config.data.display(), workers = config.jobs.workers,
-        queue = config.jobs.queue_capacity, "backstep listening");
+        queue = config.jobs.queue_capacity,
+        max_connections = config.connections.max_connections, "backstep listening");
     Ok(Server {
         addr,
         jobs,
