@@ -1,31 +1,26 @@
 # syntax=docker/dockerfile:1
-# The backstep service in a container: built in a Rust image (with npm for the dashboard's
-# plot library), run from slim Debian as a non-root user, with the database in /data.
+# The backstep service in a container: built in a Rust image (the dashboard is embedded in
+# the binary), run from slim Debian as a non-root user (uid 10001), with the database in /data.
 #
 #   docker build -t backstep .
 #   docker run --rm -p 8080:8080 -v backstep-data:/data backstep
 
 FROM rust:1.95-bookworm AS build
 WORKDIR /src
-RUN apt-get update \
-    && apt-get install -y --no-install-recommends nodejs npm \
-    && rm -rf /var/lib/apt/lists/*
-# uPlot, the dashboard's one runtime dependency (node_modules/uplot/dist).
-COPY package.json package-lock.json ./
-RUN npm ci --omit=dev --ignore-scripts --no-audit --no-fund
-COPY Cargo.toml Cargo.lock ./
+# No npm: the dashboard and uPlot (static/vendor/uplot/) are embedded in the binary.
+COPY Cargo.toml Cargo.lock build.rs ./
 COPY src src
 COPY migrations migrations
 COPY benches benches
 COPY tests tests
 COPY api api
 COPY static static
-# The cache mounts keep the registry and build folder between builds; the binary is copied
-# out of the cached target folder.
+# The `image` profile is the release build without debug info, stripped (Cargo.toml); the
+# cache mounts keep the registry and build folder between builds.
 RUN --mount=type=cache,target=/usr/local/cargo/registry \
     --mount=type=cache,target=/src/target \
-    cargo build --release --locked --bin backstep \
-    && install -m 0755 target/release/backstep /usr/local/bin/backstep
+    cargo build --profile image --locked --bin backstep \
+    && install -m 0755 target/image/backstep /usr/local/bin/backstep
 
 FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
@@ -36,26 +31,25 @@ RUN apt-get update \
     && chown backstep:backstep /data
 WORKDIR /app
 COPY --from=build /usr/local/bin/backstep /usr/local/bin/backstep
-COPY --from=build /src/static /app/static
-COPY --from=build /src/node_modules/uplot/dist /app/node_modules/uplot/dist
 COPY --from=build /src/api/openapi.yaml /app/api/openapi.yaml
 
 # Every option of `backstep serve` is an environment variable; these are the container's.
 ENV BACKSTEP_ADDR=0.0.0.0:8080 \
     BACKSTEP_DATA=/data \
-    BACKSTEP_STATIC=/app/static \
-    BACKSTEP_VENDOR=/app/node_modules/uplot/dist \
-    BACKSTEP_GRACE=8 \
+    BACKSTEP_GRACE=4 \
     BACKSTEP_LOG_FORMAT=json \
     RUST_LOG=info
 # Also: BACKSTEP_WORKERS (default: the cores), BACKSTEP_QUEUE (256),
-# BACKSTEP_MAX_STEPS, BACKSTEP_MAX_SAMPLES.
+# BACKSTEP_MAX_STEPS, BACKSTEP_MAX_SAMPLES, and for a lab BACKSTEP_AUTH=true with
+# BACKSTEP_ADMIN_TOKEN (SPEC 6.6).
 
 VOLUME ["/data"]
 EXPOSE 8080
 USER backstep:backstep
-# `docker stop` sends SIGTERM and waits 10 s: the 8 s grace lets running jobs finish, and
-# the rest are stored to run again on the next start.
+# `docker stop` sends SIGTERM and waits 10 s: the 4 s grace lets running jobs finish, the
+# rest are stored to run again on the next start, and open connections get up to 5 s more
+# to close. A longer BACKSTEP_GRACE needs `docker stop -t` (or compose's stop_grace_period)
+# of at least the grace + 6 s.
 STOPSIGNAL SIGTERM
 HEALTHCHECK --interval=30s --timeout=3s --start-period=10s --retries=3 \
     CMD curl -fsS "http://127.0.0.1:${BACKSTEP_ADDR##*:}/api/health" > /dev/null || exit 1

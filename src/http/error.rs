@@ -174,6 +174,7 @@ impl From<SubmitError> for ApiError {
                 }
                 error
             }
+            SubmitError::Internal(cause) => ApiError::internal(cause),
         }
     }
 }

@@ -37,11 +37,19 @@ export function renderConvergence(c, spec) {
         num(e == null ? '—' : `${fmt(100 * e, 3)} %`, { k: 'error', value: J(e) }));
     }));
   const m = c.members;
-  return h('div', { class: 'table-wrap' },
+  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
     h('p', { class: 'muted small' }, `${c.levels.length} step sizes on the same Brownian path${m > 1 ? `s, means over ${m} members` : ''}${cdt != null ? `; control_dt = ${cdt ? `${fmt(cdt)} s held at every level` : '0 (continuous-time)'}` : ''}. Strong error: RMS over members of |x(t_end) − x_finest(t_end)|.`),
     levels, h('h2', null, 'Order, limit and error per metric'),
     h('p', { class: 'muted small' }, 'Order from the three finest levels; the limit by Richardson extrapolation with that order, else the finest level; the error is |M(dt) − limit| / |limit| at the spec’s dt.'),
     per);
+}
+
+/** The levels table as CSV: one row per level, its dt, steps, metrics, strong error and runs completed. */
+export function levelsCsv(c) {
+  const keys = metricsOf(c).map((m) => m[0]);
+  const cell = (v) => (v == null ? '' : String(v));
+  return [['level', 'dt', 'steps', ...keys, 'strong_error', 'completed'].join(','),
+    ...c.levels.map((l, i) => [i, l.dt, l.steps, ...keys.map((k) => l.metrics[k]), l.strong_error, l.completed].map(cell).join(','))].join('\n') + '\n';
 }
 
 /** The log-log card of |M(dt) − M∞| for the two indices, into root; answers its uPlot (or null). */

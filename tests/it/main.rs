@@ -10,6 +10,8 @@ mod datadir;
 mod docs;
 mod ensemble;
 mod ensemble_jobs;
+mod fuzz;
+mod hardening;
 mod helpers;
 mod openapi;
 mod persistence;
