@@ -118,7 +118,7 @@ fn set_overrides_and_spec_files() {
         "controller.kb.1=-1",
     ]);
     assert_eq!(output.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&output.stderr).contains("controller.kb[1]: must be > 0"));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("controller.kb[1] (kb2): must be > 0"));
 
     std::fs::write(&path, "{not json").unwrap();
     let output = backstep(&["simulate", "--spec", path.to_str().unwrap()]);

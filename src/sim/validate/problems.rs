@@ -59,11 +59,45 @@ impl Problem {
 
 impl std::fmt::Display for Problem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.path.is_empty() {
-            write!(f, "{}", self.reason)
-        } else {
-            write!(f, "{}: {}", self.path, self.reason)
+        match (self.path.is_empty(), paper_label(&self.path)) {
+            (true, _) => write!(f, "{}", self.reason),
+            (false, Some(label)) => write!(f, "{} ({label}): {}", self.path, self.reason),
+            (false, None) => write!(f, "{}: {}", self.path, self.reason),
         }
+    }
+}
+
+/// The paper's 1-based name of a 0-based path (`controller.kb[0]` is kb1), so that a
+/// message says both forms once.
+pub fn paper_label(path: &str) -> Option<String> {
+    let last = path.rsplit('.').next()?;
+    let (name, index) = last.strip_suffix(']')?.split_once('[')?;
+    let k = index.parse::<usize>().ok()? + 1;
+    match name {
+        "kb" | "kc" | "lambda" | "sigma" | "gamma" => Some(format!("{name}{k}")),
+        "x0" => Some(format!("x{k}(0)")),
+        "theta0" => Some(format!("theta{k}(0)")),
+        "drift" => Some(format!("f{k}")),
+        "networks" => Some(format!("network {k}")),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod label_tests {
+    use super::paper_label;
+
+    #[test]
+    fn zero_based_paths_carry_the_papers_one_based_names() {
+        assert_eq!(paper_label("controller.kb[0]").as_deref(), Some("kb1"));
+        assert_eq!(paper_label("constraints.kc[1]").as_deref(), Some("kc2"));
+        assert_eq!(paper_label("sim.x0[1]").as_deref(), Some("x2(0)"));
+        assert_eq!(
+            paper_label("controller.networks[0]").as_deref(),
+            Some("network 1")
+        );
+        assert_eq!(paper_label("controller.beta"), None);
+        assert_eq!(paper_label("controller.networks[0].width"), None);
     }
 }
 
