@@ -71,7 +71,7 @@ mod tests {
         assert_eq!(field("base"), "base");
         assert_eq!(field("beta 1.0"), "beta 1.0");
         assert_eq!(field("a,b"), "\"a,b\"");
-        assert_eq!(field("say \"hi\""), "\"say \"\"hi\"\"\"\"");
+        assert_eq!(field("say \"hi\""), "\"say \"\"hi\"\"\"");
         assert_eq!(field("two\nlines"), "\"two\nlines\"");
         for formula in ["=1+1", "+1", "-1", "@SUM(A1)", "\tx", "\rx"] {
             let escaped = field(formula);
