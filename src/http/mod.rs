@@ -254,6 +254,9 @@ pub fn serve_blocking(args: ServeArgs) -> i32 {
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("backstep-http")
+        // The main thread's 8 MiB, not tokio's 2 MiB: validating a custom plant (compiling
+        // its expressions and their derivatives) recursed past 2 MiB and aborted the process.
+        .thread_stack_size(8 << 20)
         .build()
     {
         Ok(runtime) => runtime,

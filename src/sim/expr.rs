@@ -530,7 +530,7 @@ impl Program {
                         "max" => Step::Max(a, b),
                         // The branches of `power`, taken once for a constant exponent.
                         "^" => match b {
-                            Src::Const(e) if e == 2.0 => Step::Square(a),
+                            Src::Const(2.0) => Step::Square(a),
                             Src::Const(e) if e.fract() == 0.0 && e.abs() <= 16.0 => {
                                 Step::Powi(a, e as i32)
                             }

@@ -104,7 +104,7 @@ fn check_sample_grid(
                 short(s.sample_dt)
             ),
         );
-    } else if steps % sample_every != 0 {
+    } else if !steps.is_multiple_of(sample_every) {
         c.fail(
             "sim.sample_dt",
             format!(
