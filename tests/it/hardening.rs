@@ -13,7 +13,7 @@ use crate::helpers::{example1, spawn_app, spawn_app_with};
 /// 2 million steps: the heaviest single validation (about a second or more in a test build).
 fn heavy_validation() -> Value {
     let term = "0.01*exp(-0.001*t)*cos(0.1*t)^2";
-    let effectiveness = format!("0.2 + {}", vec![term; 8].join(" + "));
+    let effectiveness = format!("0.2 + {}", [term; 8].join(" + "));
     example1(json!({
         "sim": {"t_end": 2000.0, "dt": 0.001, "control_dt": 0.001, "sample_dt": 1.0,
                 "scheme": "euler_maruyama"},
