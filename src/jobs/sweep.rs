@@ -4,7 +4,7 @@
 //! `GET /api/jobs/{id}` shows what has finished while it runs.
 
 use crate::sim::validate::sweep::sweep_points;
-use crate::sim::{Limits, Status};
+use crate::sim::{Limits, Spec, Status};
 use crate::study::design::Design;
 use crate::study::sweep::{run_sweep, PointResult, SweepObserver, SweepResult};
 use crate::study::tune::{run_tune, Evaluation, TuneObserver};
@@ -63,8 +63,12 @@ impl TuneObserver for Progress<'_> {
 }
 
 /// Runs the sweep or tuning study of a job; answers how it ended and its result.
-pub(super) fn design_run(job: &LiveJob, threads: usize, limits: &Limits) -> (JobStatus, Design) {
-    let spec = &job.spec;
+pub(super) fn design_run(
+    job: &LiveJob,
+    spec: &Spec,
+    threads: usize,
+    limits: &Limits,
+) -> (JobStatus, Design) {
     if spec.input.tune.is_some() {
         let progress = Progress {
             job,

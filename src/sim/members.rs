@@ -37,7 +37,7 @@ impl Spec {
     /// levels for a convergence study, points (or evaluations and the validation) times
     /// members for a sweep (a tuning run); None for a single run.
     pub fn study_runs(&self) -> Option<usize> {
-        if let Some(points) = super::validate::sweep::design_size(self) {
+        if let Some(points) = super::validate::sweep::design_size(&self.input) {
             return Some(points * self.member_count());
         }
         match self.numerics.convergence_levels {

@@ -100,11 +100,14 @@ export async function runJob() {
     S.submittedJob = job;
     showProblems([], job.warnings || []);
     location.hash = jobHash(job.id);
+    // In one column the plots are below the whole form: bring the run into view.
+    if (matchMedia('(max-width: 1000px)').matches) $('#runbar').scrollIntoView({ block: 'start' });
   } catch (e) {
     if (e.status === 422) {
       showProblems(e.details, [], e.body?.error?.message);
       if (e.details.length) focusPath(e.details[0].path);
     } else if (e.status === 503) showGeneral('The server queue is full; try again in a few seconds.');
+    else if (e.net) showGeneral('Could not start the run: the server is not answering. Press Run again once it is back.', true);
     else showGeneral(`Could not start the run: ${e.message}`);
   } finally {
     btn.disabled = false;

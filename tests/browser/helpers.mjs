@@ -30,19 +30,21 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 /**
  * Start `backstep serve` (BACKSTEP_BIN, default target/debug/backstep) on a free port with a
  * temporary --data folder and wait for GET /api/health. BACKSTEP_URL instead points the tests
- * at a server that is already running (nothing is started or stopped then).
+ * at a server that is already running (nothing is started or stopped then). `cwd` is the
+ * server's working folder (the repository by default), `args` and `env` are added to its own.
  */
-export async function startServer() {
-  if (process.env.BACKSTEP_URL) {
+export async function startServer(opts = {}) {
+  const { cwd = repoRoot, args = [], env = {}, own = false, port: fixedPort, data: fixedData } = opts;
+  if (process.env.BACKSTEP_URL && !own) {
     return { url: process.env.BACKSTEP_URL.replace(/\/$/, ''), stop: async () => {}, log: () => '' };
   }
   const bin = process.env.BACKSTEP_BIN || path.join(repoRoot, 'target', 'debug', 'backstep');
   if (!fs.existsSync(bin)) throw new Error(`server binary ${bin} is missing: run \`cargo build\` first (or set BACKSTEP_BIN / BACKSTEP_URL)`);
-  const port = await freePort();
-  const data = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
+  const port = fixedPort || await freePort();
+  const data = fixedData || fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-browser-'));
   let log = '';
-  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data], {
-    cwd: repoRoot, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn' },
+  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data', data, ...args], {
+    cwd, stdio: ['ignore', 'pipe', 'pipe'], env: { ...process.env, RUST_LOG: process.env.RUST_LOG || 'warn', ...env },
   });
   child.stdout.on('data', (d) => { log += d; });
   child.stderr.on('data', (d) => { log += d; });
@@ -60,13 +62,21 @@ export async function startServer() {
     await sleep(100);
   }
   const stop = async () => {
-    if (exited) return;
-    child.kill('SIGTERM');
-    for (let i = 0; i < 50 && !exited; i++) await sleep(100);
-    if (!exited) child.kill('SIGKILL');
-    fs.rmSync(data, { recursive: true, force: true });
+    if (!exited) {
+      child.kill('SIGTERM');
+      for (let i = 0; i < 50 && !exited; i++) await sleep(100);
+      if (!exited) child.kill('SIGKILL');
+    }
+    if (!opts.keepData) fs.rmSync(data, { recursive: true, force: true });
   };
-  return { url, stop, log: () => log };
+  /** Kill the process as a crash would (SIGKILL): nothing is flushed or handed over. */
+  const crash = async () => {
+    child.kill('SIGKILL');
+    for (let i = 0; i < 100 && !exited; i++) await sleep(50);
+  };
+  /** The same server again: same port, same data folder. */
+  const restart = () => startServer({ ...opts, own: true, port, data });
+  return { url, port, data, stop, crash, restart, log: () => log };
 }
 
 export async function launchBrowser() {
@@ -161,3 +171,14 @@ export async function finishedJob(url, body) {
  * 6.1): the controller runs at every step instead.
  */
 export const SLOW_RUN = { sim: { t_end: 200, dt: 0.00001, control_dt: 0.00001 } };
+
+/**
+ * Run axe-core (from npm, injected into the page) over the whole page and answer the
+ * violations of impact "critical" or "serious", each as "rule: target (message)".
+ */
+export async function axeProblems(page) {
+  await page.addScriptTag({ path: path.join(repoRoot, 'node_modules', 'axe-core', 'axe.min.js') });
+  const result = await page.evaluate(() => window.axe.run(document, { resultTypes: ['violations'] }));
+  return result.violations.filter((v) => v.impact === 'critical' || v.impact === 'serious')
+    .flatMap((v) => v.nodes.map((n) => `${v.id} (${v.impact}): ${n.target.join(' ')} — ${n.failureSummary.replace(/\s+/g, ' ').slice(0, 200)}`));
+}

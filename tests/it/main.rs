@@ -2,12 +2,15 @@
 //! driven as a user would.
 
 mod api;
+mod assets;
 mod cli;
 mod constants;
 mod convergence;
 mod docs;
 mod ensemble;
 mod ensemble_jobs;
+mod fuzz;
+mod hardening;
 mod helpers;
 mod openapi;
 mod persistence;
