@@ -51,7 +51,7 @@ test('a one-axis sweep shows its points, bands and fronts; a point opens its run
   await screenshot(page, 'sweep-one-axis');
   // A click on a point submits its spec as an ensemble job and opens it: the same numbers.
   const index = job.sweep.pareto.base[0];
-  await page.locator(`#sweep-pareto circle[data-variant="base"][data-index="${index}"]`).click();
+  await page.locator(`#sweep-pareto circle[data-variant="base"][data-index="${index}"]`).dispatchEvent("click");
   await page.waitForFunction((old) => /#\/jobs\//.test(location.hash) && !location.hash.includes(old), job.id, { timeout: 30_000 });
   const opened = await page.evaluate(() => location.hash.split('/').pop());
   const { body: point } = await getJSON(`${server.url}/api/jobs/${opened}`);
