@@ -4,7 +4,7 @@
 //! `GET /api/jobs/{id}` shows what has finished while it runs.
 
 use crate::sim::validate::sweep::sweep_points;
-use crate::sim::{Limits, Spec, Status};
+use crate::sim::{Limits, Spec};
 use crate::study::design::Design;
 use crate::study::sweep::{run_sweep, PointResult, SweepObserver, SweepResult};
 use crate::study::tune::{run_tune, Evaluation, TuneObserver};
@@ -88,9 +88,5 @@ pub(super) fn design_run(
         members: spec.member_count(),
     };
     let report = run_sweep(axes, &points, threads, &progress, &job.halt);
-    let status = match report.status {
-        Status::Completed => JobStatus::Completed,
-        other => other.into(),
-    };
-    (status, Design::Sweep(report.sweep))
+    (report.status.into(), Design::Sweep(report.sweep))
 }

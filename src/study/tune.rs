@@ -114,7 +114,7 @@ fn violation(constraints: &[ConstraintInput], statistics: &Statistics) -> f64 {
         .map(|c| match scalar_mean(base, &c.metric) {
             None => 1.0,
             Some(value) => {
-                let over = |bound: f64, excess: f64| (excess.max(0.0)) / bound.abs().max(1e-9);
+                let over = |bound: f64, excess: f64| excess.max(0.0) / bound.abs().max(1e-9);
                 c.max.map_or(0.0, |max| over(max, value - max))
                     + c.min.map_or(0.0, |min| over(min, min - value))
             }

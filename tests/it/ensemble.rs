@@ -356,7 +356,10 @@ fn reproduce_writes_the_report_and_its_figures() {
     assert_eq!(report.matches("  - Equal effort: ").count(), 2);
     assert!(report.contains("| s | Law | Output index | Control effort | On the front |"));
     assert!(report.contains("Bisection in log s on the same paths"));
-    assert!(out.path().join("figures/example1-equal-effort.json").exists());
+    assert!(out
+        .path()
+        .join("figures/example1-equal-effort.json")
+        .exists());
     // Each example has its five sections, in order.
     for example in ["## Example 1:", "## Example 2:"] {
         let at = report.find(example).unwrap_or_else(|| panic!("{example}"));
