@@ -579,6 +579,50 @@ components:
           $ref: '#/components/schemas/HysteresisInput'
           description: Backlash-like hysteresis (6)–(8), or none.
       additionalProperties: false
+    AxisInput:
+      type: object
+      description: 'One axis of a sweep: a field path with listed values, or a range.'
+      required:
+      - path
+      properties:
+        hi:
+          type:
+          - object
+          - 'null'
+          description: The high end of a range (> lo, element by element).
+        lo:
+          type:
+          - object
+          - 'null'
+          description: 'The low end of a range: a number, or an array (element by element) for an array field.'
+        path:
+          type: string
+          description: |-
+            A numeric field of the spec, dotted with array indexes (`controller.lambda.0`), or a
+            whole array of numbers (`controller.lambda`).
+        points:
+          type:
+          - integer
+          - 'null'
+          description: Values of a grid axis over [lo, hi], both ends included (>= 1; 1 gives lo).
+          minimum: 0
+        scale:
+          $ref: '#/components/schemas/AxisScale'
+          description: '`linear` (default) or `log`.'
+        values:
+          type:
+          - array
+          - 'null'
+          items:
+            type: object
+          description: 'The values to run, in order: numbers, or arrays of numbers for an array field.'
+      additionalProperties: false
+    AxisScale:
+      type: string
+      description: How an axis or a tuned parameter spaces its values between lo and hi.
+      enum:
+      - linear
+      - log
     Band:
       type: object
       description: One quantity's band over the grid; NaN (null in JSON) where no member was running.
@@ -654,6 +698,30 @@ components:
       additionalProperties:
         $ref: '#/components/schemas/Band'
         description: The state x_i, under the key `xi`.
+    Best:
+      type: object
+      description: The best candidate with its statistics.
+      required:
+      - evaluation
+      - values
+      - feasible
+      - statistics
+      properties:
+        evaluation:
+          type: integer
+          description: The evaluation it was (0 is the spec itself).
+          minimum: 0
+        feasible:
+          type: boolean
+        objective:
+          type:
+          - number
+          - 'null'
+          format: double
+        statistics:
+          $ref: '#/components/schemas/Statistics'
+        values:
+          type: object
     Constants:
       type: object
       description: The constants document.
@@ -695,6 +763,28 @@ components:
           items:
             $ref: '#/components/schemas/StatusInfo'
           description: Every job status of SPEC 5.2, in order.
+    ConstraintInput:
+      type: object
+      description: A bound on one metric of a candidate's ensemble.
+      required:
+      - metric
+      properties:
+        max:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The largest allowed mean (or probability).
+        metric:
+          type: string
+          description: The metric (as in `minimize`).
+        min:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The smallest allowed mean (or probability).
+      additionalProperties: false
     ConstraintsInput:
       type: object
       description: 'State constraints of the paper: |x_i| < kc_i.'
@@ -1083,6 +1173,42 @@ components:
         message:
           type: string
           description: One sentence for a person.
+    Evaluation:
+      type: object
+      description: One candidate the search ran.
+      required:
+      - values
+      - feasible
+      - violation
+      properties:
+        error:
+          type:
+          - string
+          - 'null'
+          description: Why the candidate could not run (its spec is invalid), if so.
+        feasible:
+          type: boolean
+          description: True when every constraint holds for this candidate's ensemble.
+        objective:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            The mean (or probability) of the minimised metric; null when the candidate is
+            invalid or no member has the metric.
+        values:
+          type: object
+          description: The tuned fields' values, by path.
+          additionalProperties:
+            type: number
+            format: double
+          propertyNames:
+            type: string
+        violation:
+          type: number
+          format: double
+          description: How far past their bounds the constraints are (0 when feasible; see the module).
     Extrapolation:
       type: string
       description: How a metric's limit as dt -> 0 was estimated.
@@ -1235,6 +1361,16 @@ components:
             - $ref: '#/components/schemas/Summary'
               description: The metrics of SPEC 2.6 of a single run; null for ensembles.
             - type: 'null'
+          sweep:
+            oneOf:
+            - $ref: '#/components/schemas/SweepResult'
+              description: The result of a sweep; absent for other jobs.
+            - type: 'null'
+          tune:
+            oneOf:
+            - $ref: '#/components/schemas/TuneResult'
+              description: The result of a tuning run; absent for other jobs.
+            - type: 'null'
           type:
             type: string
             enum:
@@ -1243,6 +1379,24 @@ components:
         A text frame of the websocket of `GET /api/jobs/{id}/stream`, tagged by `type`: one
         `hello` first, then `samples` (and `ensemble_progress` for ensemble jobs) in order, and
         one `final` last, after which the server closes the socket.
+    FrontPoint:
+      type: object
+      description: A point on a variant's front, with both objectives' means and intervals.
+      required:
+      - index
+      - output_index
+      - control_effort_index
+      properties:
+        control_effort_index:
+          $ref: '#/components/schemas/MetricSummary'
+          description: Mean control effort index, eq. (88), with its Student-t interval.
+        index:
+          type: integer
+          description: The point's index in the sweep.
+          minimum: 0
+        output_index:
+          $ref: '#/components/schemas/MetricSummary'
+          description: Mean output index, eq. (87), with its Student-t interval.
     GridInput:
       type: object
       description: '`per_axis` evenly spaced points from `lo` to `hi` on every input axis.'
@@ -1439,6 +1593,20 @@ components:
           - $ref: '#/components/schemas/Summary'
             description: The metrics of SPEC 2.6 once the run ended.
           - type: 'null'
+        sweep:
+          oneOf:
+          - $ref: '#/components/schemas/SweepResult'
+            description: |-
+              The points of a sweep (SPEC 6.5), those finished so far while it runs; absent for
+              other jobs and in listings.
+          - type: 'null'
+        tune:
+          oneOf:
+          - $ref: '#/components/schemas/TuneResult'
+            description: |-
+              The evaluations of a tuning run (SPEC 6.5), so far while it runs, with the best and
+              its validation once it ended; absent for other jobs and in listings.
+          - type: 'null'
         warnings:
           type: array
           items:
@@ -1592,6 +1760,29 @@ components:
         workspace:
           type: string
           description: The workspace's id.
+    ParameterInput:
+      type: object
+      description: One tuned field.
+      required:
+      - path
+      - lo
+      - hi
+      properties:
+        hi:
+          type: number
+          format: double
+          description: The largest value tried (> lo).
+        lo:
+          type: number
+          format: double
+          description: The smallest value tried.
+        path:
+          type: string
+          description: A numeric field of the spec, dotted with array indexes (`controller.lambda.0`).
+        scale:
+          $ref: '#/components/schemas/AxisScale'
+          description: '`linear` (default) or `log`: the search moves in log space (lo > 0).'
+      additionalProperties: false
     PlantInput:
       oneOf:
       - type: object
@@ -1654,6 +1845,24 @@ components:
             enum:
             - custom
       description: The plant model.
+    PointResult:
+      type: object
+      description: One finished point of a sweep.
+      required:
+      - index
+      - values
+      - statistics
+      properties:
+        index:
+          type: integer
+          description: The point's place in the sweep (row-major over the grid, or the hypercube's order).
+          minimum: 0
+        statistics:
+          $ref: '#/components/schemas/Statistics'
+          description: The statistics of every variant at this point (SPEC 5.5, without bands).
+        values:
+          type: object
+          description: The value of each axis at this point, by path.
     PresetDetail:
       type: object
       description: '`GET /api/presets/{name}`.'
@@ -1969,6 +2178,18 @@ components:
         sim:
           $ref: '#/components/schemas/SimInput'
           description: Time stepping and initial state.
+        sweep:
+          oneOf:
+          - $ref: '#/components/schemas/SweepInput'
+            description: |-
+              A sweep over numeric fields: the spec at every point of a grid or Latin hypercube
+              (SPEC 6.5).
+          - type: 'null'
+        tune:
+          oneOf:
+          - $ref: '#/components/schemas/TuneInput'
+            description: Gain tuning under chance constraints (SPEC 6.5).
+          - type: 'null'
       additionalProperties: false
     StateViolation:
       type: object
@@ -2202,6 +2423,85 @@ components:
           items:
             $ref: '#/components/schemas/Warning'
           description: Warnings of the feasibility checks.
+    SweepInput:
+      type: object
+      description: A sweep over numeric fields of the spec (SPEC 6.5).
+      required:
+      - axes
+      properties:
+        axes:
+          type: array
+          items:
+            $ref: '#/components/schemas/AxisInput'
+          description: The swept fields, one axis each.
+        mode:
+          $ref: '#/components/schemas/SweepMode'
+          description: '`grid` (default) or `latin`.'
+        samples:
+          type:
+          - integer
+          - 'null'
+          description: Points of a `latin` sweep (required there; not used by a grid).
+          minimum: 0
+        seed:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Seed of a `latin` sweep's placement (default 1).
+          minimum: 0
+      additionalProperties: false
+    SweepMode:
+      type: string
+      description: How a sweep places its points.
+      enum:
+      - grid
+      - latin
+    SweepResult:
+      type: object
+      description: The result of a sweep (SPEC 6.5).
+      required:
+      - axes
+      - requested_points
+      - points
+      - pareto
+      - fronts
+      properties:
+        axes:
+          type: array
+          items:
+            type: string
+          description: The swept paths, in the order of the axes.
+        fronts:
+          type: object
+          description: The same fronts with the means and intervals of both objectives.
+          additionalProperties:
+            type: array
+            items:
+              $ref: '#/components/schemas/FrontPoint'
+          propertyNames:
+            type: string
+        pareto:
+          type: object
+          description: |-
+            For each variant, the indices of the points on the front of mean output index
+            against mean control effort index, in increasing effort.
+          additionalProperties:
+            type: array
+            items:
+              type: integer
+              minimum: 0
+          propertyNames:
+            type: string
+        points:
+          type: array
+          items:
+            $ref: '#/components/schemas/PointResult'
+          description: The finished points, in index order.
+        requested_points:
+          type: integer
+          description: Points the sweep has.
+          minimum: 0
     Trajectory:
       type: object
       description: A trajectory as named columns, one value per recorded sample.
@@ -2217,6 +2517,87 @@ components:
           items:
             type: string
           description: 'Column names in order: t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u.'
+    TuneInput:
+      type: object
+      description: Gain tuning under chance constraints (SPEC 6.5).
+      required:
+      - parameters
+      - minimize
+      - budget
+      properties:
+        budget:
+          type: integer
+          description: Evaluations (ensembles) the search may spend, the first candidate included (>= 1).
+          minimum: 0
+        minimize:
+          type: string
+          description: |-
+            The metric whose ensemble mean is minimised (`output_index`, ...,
+            `p_barrier_crossed`, `p_state_violation`).
+        parameters:
+          type: array
+          items:
+            $ref: '#/components/schemas/ParameterInput'
+          description: The tuned fields with their bounds; the spec's own values are the first candidate.
+        seed:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: 'Seed of the validation ensemble, run on fresh paths (default: the ensemble seed + 1).'
+          minimum: 0
+        subject_to:
+          type: array
+          items:
+            $ref: '#/components/schemas/ConstraintInput'
+          description: Bounds on the ensemble means (or probabilities) of other metrics.
+      additionalProperties: false
+    TuneResult:
+      type: object
+      description: The result of a tuning run (SPEC 6.5).
+      required:
+      - method
+      - minimize
+      - subject_to
+      - budget
+      - seed
+      - evaluations
+      properties:
+        best:
+          oneOf:
+          - $ref: '#/components/schemas/Best'
+            description: The best candidate (none only when cancelled before the first finished).
+          - type: 'null'
+        budget:
+          type: integer
+          description: Evaluations allowed.
+          minimum: 0
+        evaluations:
+          type: array
+          items:
+            $ref: '#/components/schemas/Evaluation'
+          description: Every candidate, in the order it ran.
+        method:
+          type: string
+          description: 'The search method: `nelder_mead`.'
+        minimize:
+          type: string
+          description: The minimised metric.
+        seed:
+          type: integer
+          format: int64
+          description: The ensemble seed of every evaluation (the common paths).
+          minimum: 0
+        subject_to:
+          type: array
+          items:
+            $ref: '#/components/schemas/ConstraintInput'
+          description: The constraints, as given.
+        validation:
+          oneOf:
+          - $ref: '#/components/schemas/Validation'
+            description: The best re-run on fresh paths; none when cancelled.
+          - type: 'null'
     Validated:
       type: object
       description: The answer of `POST /api/validate`.
@@ -2231,6 +2612,29 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/Warning'
+    Validation:
+      type: object
+      description: The best candidate re-run on fresh paths.
+      required:
+      - seed
+      - constraints_hold
+      - statistics
+      properties:
+        constraints_hold:
+          type: boolean
+          description: True when every constraint holds on the fresh paths.
+        objective:
+          type:
+          - number
+          - 'null'
+          format: double
+        seed:
+          type: integer
+          format: int64
+          description: The ensemble seed of the fresh paths.
+          minimum: 0
+        statistics:
+          $ref: '#/components/schemas/Statistics'
     VariantInput:
       type: object
       description: A variant of the base spec, compared on the same noise paths.

@@ -181,11 +181,15 @@ impl Shape {
     pub fn of(input: &SpecInput) -> Shape {
         let members = input.ensemble.as_ref().map_or(1, |e| e.runs);
         let convergence = input.convergence.as_ref().map(|c| c.levels);
-        let ensemble = convergence.is_none() && input.ensemble.is_some()
-            || input.compare.as_ref().is_some_and(|v| !v.is_empty());
-        let study_runs = match convergence {
-            Some(levels) => Some(members * (levels as usize + 1)),
-            None => ensemble.then_some(members),
+        // A sweep's points or a tuning run's evaluations (SPEC 6.5), each an ensemble.
+        let design = crate::sim::validate::sweep::design_size(input);
+        let ensemble = design.is_none()
+            && (convergence.is_none() && input.ensemble.is_some()
+                || input.compare.as_ref().is_some_and(|v| !v.is_empty()));
+        let study_runs = match (design, convergence) {
+            (Some(points), _) => Some(points * members),
+            (None, Some(levels)) => Some(members * (levels as usize + 1)),
+            (None, None) => ensemble.then_some(members),
         };
         Shape {
             n: input.sim.x0.len(),

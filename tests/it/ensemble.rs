@@ -325,7 +325,8 @@ fn simulate_prints_ensemble_statistics_and_bands() {
 
 /// A small `reproduce` writes every section of the report: the converged sampled-data
 /// model with the discretisation error beside its indices, the v1 model, the continuous
-/// limit and the crossing-probability table, with typed verdicts, and every figure.
+/// limit, the crossing-probability table and the equal-effort comparison, with typed
+/// verdicts, and every figure.
 #[test]
 fn reproduce_writes_the_report_and_its_figures() {
     let out = tempfile::tempdir().unwrap();
@@ -351,6 +352,14 @@ fn reproduce_writes_the_report_and_its_figures() {
     ] {
         assert!(report.contains(text), "{text} missing");
     }
+    // The equal-effort comparison (SPEC 6.5): both fronts, the bisection and its verdict.
+    assert_eq!(report.matches("  - Equal effort: ").count(), 2);
+    assert!(report.contains("| s | Law | Output index | Control effort | On the front |"));
+    assert!(report.contains("Bisection in log s on the same paths"));
+    assert!(out
+        .path()
+        .join("figures/example1-equal-effort.json")
+        .exists());
     // Each example has its five sections, in order.
     for example in ["## Example 1:", "## Example 2:"] {
         let at = report.find(example).unwrap_or_else(|| panic!("{example}"));
@@ -362,6 +371,7 @@ fn reproduce_writes_the_report_and_its_figures() {
             "### 3. The v1 discrete model",
             "### 4. The continuous-time deterministic limit",
             "### 5. Barrier crossings against noise intensity",
+            "### 6. Equal effort",
         ] {
             let found = rest[from..]
                 .find(heading)

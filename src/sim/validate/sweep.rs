@@ -554,12 +554,12 @@ pub fn latin_hypercube(samples: usize, dims: usize, seed: u64) -> Vec<Vec<f64>> 
 
 /// Points of a checked spec's sweep, or evaluations (the validation included) of its
 /// tuning run; None for other specs.
-pub fn design_size(spec: &Spec) -> Option<usize> {
-    if let Some(tune) = &spec.input.tune {
+pub fn design_size(input: &SpecInput) -> Option<usize> {
+    if let Some(tune) = &input.tune {
         return Some(tune.budget + 1);
     }
-    let sweep = spec.input.sweep.as_ref()?;
-    let base = base_document(&spec.input);
+    let sweep = input.sweep.as_ref()?;
+    let base = base_document(input);
     let mut c = Checker::default();
     let axes = check_axes(sweep, &base, &mut c)?;
     Some(point_count(sweep, &axes))
