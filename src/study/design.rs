@@ -11,6 +11,8 @@ use super::tune::TuneResult;
 /// A sweep's or a tuning run's result, so far while it runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
+// One result per job, built once: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum Design {
     Sweep(SweepResult),
     Tune(TuneResult),
