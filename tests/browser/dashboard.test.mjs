@@ -420,12 +420,14 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 175,000 since the sweep, Pareto and tuning views (SPEC 6.5, sweep.js) and the workspace
+// sign-in (SPEC 6.6, auth.js) came in: 15 KB between them, 164 KB in all.
 // 150,000 since the dashboard works on every screen and for large runs: binary frames with
 // reconnect and resume (stream.js, net.js), min/max decimation (decimate.js), cursors, fit,
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 150 KB (150,000 bytes)", () => {
+test("the page's own JS and CSS stay under 175 KB (175,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -437,5 +439,5 @@ test("the page's own JS and CSS stay under 150 KB (150,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 150_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 175_000, `static JS+CSS is ${total} bytes`);
 });
