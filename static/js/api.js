@@ -45,9 +45,9 @@ export const api = {
   presets: () => call('GET', '/api/presets'),
   preset: (name) => call('GET', `/api/presets/${encodeURIComponent(name)}`),
   validate: (body) => call('POST', '/api/validate', body),
-  submit: (body) => call('POST', '/api/jobs', body),
+  submit: (body) => call('POST', '/api/jobs', body).then(remember),
   jobs: (limit) => call('GET', `/api/jobs?limit=${limit}&offset=0`),
-  job: (id) => call('GET', job(id)),
+  job: (id) => call('GET', job(id)).then(remember),
   cancel: (id) => call('DELETE', job(id)),
   trajectory: (id, q) => call('GET', traj(id, q)),
   csvUrl: (id, q) => traj(id, q ? `${q}&format=csv` : 'format=csv'),
@@ -71,10 +71,21 @@ export async function loadConstants() {
 export const isFinal = (status) => !!byStatus.get(status)?.final;
 /** A final status of a run that stopped before t_end. */
 export const endsEarly = (status) => !!byStatus.get(status)?.ends_early;
+/**
+ * The kind of each job seen in full ('sweep', 'tune', 'convergence' or 'run'): a listing
+ * leaves out specs and study results, so the history asks once for jobs it cannot tell.
+ */
+export const kinds = new Map();
+function remember(j) {
+  if (j?.id && j.spec) kinds.set(j.id, j.sweep || j.spec.sweep ? 'sweep' : j.tune || j.spec.tune ? 'tune' : j.spec.convergence ? 'convergence' : 'run');
+  return j;
+}
+/** A listed job whose kind the listing does not tell: member runs or no result, and not seen in full. */
+export const kindUnknown = (j) => !kinds.has(j.id) && !j.ensemble && !j.convergence && (j.progress?.runs != null || (isFinal(j.status) && !j.summary));
 /** A convergence study (SPEC 6.3): its result, its spec, or in a listing, member runs without an ensemble. */
-export const isConv = (job) => !isDesign(job) && !!(job.convergence || job.spec?.convergence || (!job.ensemble && job.progress?.runs != null));
-/** A sweep or a tuning run (SPEC 6.5): its result or its spec says so. */
-export const isDesign = (job) => !!(job.sweep || job.tune || job.spec?.sweep || job.spec?.tune);
+export const isConv = (job) => !isDesign(job) && (kinds.get(job.id) === 'convergence' || !!(job.convergence || job.spec?.convergence || (!job.ensemble && job.progress?.runs != null && !kinds.has(job.id))));
+/** A sweep or a tuning run (SPEC 6.5): its result or its spec says so, or it was seen in full. */
+export const isDesign = (job) => !!(job.sweep || job.tune || job.spec?.sweep || job.spec?.tune || ['sweep', 'tune'].includes(kinds.get(job.id)));
 /** A spec field's {description, default, values}, by path ("controller.kb[1]" works). */
 export const field = (path) => K.fields[path.replace(/\[\d+\]/g, '')] || {};
 /** The defaults under a path prefix, as an object: defaultsUnder('plant') → {mass, ...}. */

@@ -4,6 +4,7 @@
 // (GET /api/constants); labels and units are the form's own.
 import { h, button, getPath, setPath, sub, clone } from './util.js';
 import { K, field, defaultsUnder } from './api.js';
+import { renderStudy } from './study.js';
 
 /** A new plant of this model: the built-in ones with the service's defaults, custom as eq. (82). */
 const newPlant = (model) => (model === 'custom' ? {
@@ -144,6 +145,9 @@ function sections(spec, n) {
   });
   // Empty levels: no study (the whole `convergence` object goes).
   S.push({ id: 'convergence', title: 'Convergence study', fields: [F('convergence.levels', 'levels L', 'halvings of dt', 'int', { opt: 'convergence' })] });
+  // A sweep or a tuning run (SPEC 6.5); its problems land under `sweep` or `tune`.
+  S.push({ id: 'study', title: 'Sweep or tuning', fields: [{ key: spec.sweep ? 'sweep' : spec.tune ? 'tune' : 'study', label: 'design study', unit: '', type: 'study',
+    help: 'Run the spec at many values of its fields (a grid or a Latin hypercube), or tune fields to minimise a metric under bounds on others.' }] });
   return S;
 }
 
@@ -157,7 +161,7 @@ function helpOf(f, spec) {
 
 // ---- rendering --------------------------------------------------------------------------
 
-function parseValue(type, raw) {
+export function parseValue(type, raw) {
   if (type === 'num' || type === 'int') {
     const s = raw.trim();
     if (s === '') return null;
@@ -225,6 +229,7 @@ function renderField(f, spec, n, onChange) {
   switch (f.type) {
     case 'heading': return h('div', { class: 'subhead', dataset: { field: f.key } }, f.label, h('div', { class: 'field-error', role: 'alert' }));
     case 'note': return h('div', { class: 'note' }, f.label);
+    case 'study': return fieldShell(f, renderStudy(spec, onChange, parseValue));
     case 'select': {
       const cur = getPath(spec, f.key);
       const opts = [...f.options];

@@ -1,7 +1,7 @@
 // The run history (GET /api/jobs, polled while some job has not ended), the selection of
 // runs to overlay, and the overlay view itself.
 import { h, button, $, badge } from './util.js';
-import { api, isFinal } from './api.js';
+import { api, isFinal, kindUnknown } from './api.js';
 import { color } from './plots.js';
 import { renderCompareTable, renderHistory } from './tables.js';
 import { S, board } from './state.js';
@@ -19,6 +19,9 @@ export async function loadHistory() {
     return;
   }
   renderHistoryBox();
+  // Sweeps, tuning and convergence runs look alike in a listing: ask for each such job once.
+  const unknown = S.history.filter(kindUnknown);
+  if (unknown.length) Promise.all(unknown.map((j) => api.job(j.id).catch(() => null))).then(renderHistoryBox);
   if (S.run) setRunHeader(S.run);
   clearTimeout(S.historyTimer);
   if (S.history.some((j) => !isFinal(j.status))) S.historyTimer = setTimeout(loadHistory, 3000);

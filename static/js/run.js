@@ -6,7 +6,7 @@ import { api, isFinal, endsEarly, isConv, isDesign } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
 import { renderConvergence, errorPlot } from './convergence.js';
-import { renderSweep, renderTune } from './sweep.js';
+import { renderSweep, renderTune, sweepCsv, tuneCsv } from './sweep.js';
 import { S, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
@@ -29,14 +29,16 @@ function runLabel(job) {
   const L = getPath(job.spec, 'convergence.levels');
   const m = getPath(job.spec, 'ensemble.runs');
   const name = noteOf(job.id).name;
-  return `${name ? `“${name}” · ` : ''}${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}`;
+  const sw = job.spec?.sweep;
+  const study = sw ? ` · sweep of ${sw.axes.map((a) => a.path).join(' × ')}` : job.spec?.tune ? ` · tuning ${job.spec.tune.parameters.map((p) => p.path).join(', ')}` : '';
+  return `${name ? `“${name}” · ` : ''}${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}${study}`;
 }
 
 export function newRun(job) {
   return {
     id: job.id, job, label: runLabel(job), spec: job.spec || null, status: job.status,
     names: null, cols: { t: [] }, samples: 0, summary: job.summary || null, final: isFinal(job.status),
-    error: job.error || null, ens: !!job.ensemble, stats: job.statistics || null, conv: isConv(job), convergence: job.convergence || null,
+    error: job.error || null, ens: !!job.ensemble, design: isDesign(job), stats: job.statistics || null, conv: isConv(job), convergence: job.convergence || null,
   };
 }
 
@@ -75,14 +77,15 @@ export async function openJob(id) {
   renderSummaryBox(run);
   // A single run, running or ended, comes over the websocket in binary frames: far smaller
   // and quicker to read than the JSON trajectory.
-  if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else { run.final = false; board.setRuns([run]); stream(run); }
+  // A sweep or a tuning run has no trajectory: its view is in the summary box.
+  if (run.design) { board.destroy(); board.runs = []; if (!run.final) stream(run); } else if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else { run.final = false; board.setRuns([run]); stream(run); }
   updateStatus(run);
 }
 
 function stream(run) {
   follow(run, {
     reset: () => board.setRuns([run]),
-    data: () => { if (!run.ens && !run.conv) board.dirty(); scheduleStatus(run); },
+    data: () => { if (!run.ens && !run.conv && !run.design) board.dirty(); scheduleStatus(run); },
     stats: () => (isDesign(run.job) ? refreshDesign(run) : renderSummaryBox(run)),
     final: () => finishRun(run),
     text: (msg) => { if (msg == null) updateStatus(run); else $('#status-line').textContent = msg; },
@@ -91,7 +94,7 @@ function stream(run) {
 
 function finishRun(run) {
   closeStream();
-  if (run.ens || run.conv) redraw(run); else board.redrawNow();
+  if (run.ens || run.conv) redraw(run); else if (!run.design) board.redrawNow();
   setRunHeader(run);
   updateStatus(run);
   renderBanner(run);
@@ -102,6 +105,7 @@ function finishRun(run) {
     if (S.run !== run) return;
     run.job = job;
     if (job.summary) run.summary = job.summary;
+    if (run.design) setRunHeader(run);
     if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
     if (run.conv && job.convergence && !run.convergence) { run.convergence = job.convergence; drawConv(run); }
     renderSummaryBox(run);
@@ -125,11 +129,12 @@ function updateStatus(run) {
   const e = run.ensemble || {};
   const N = e.runs || run.job.ensemble?.runs || run.job.progress?.runs || 1;
   const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
-  progress(run.ens || run.conv ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+  progress(run.ens || run.conv || run.design ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
     run.final ? (endsEarly(run.status) ? 'early' : 'done') : 'live');
   const parts = [badge(run.status)];
   const m = run.member?.run;
-  if (run.conv) {
+  if (run.design) parts.push(run.final ? '' : h('span', { id: 'members' }, ` ${done} / ${N} member runs done`), run.job.sweep ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '');
+  else if (run.conv) {
     const members = getPath(run.spec, 'ensemble.runs') || 1;
     parts.push(h('span', { id: 'conv-runs' }, ` ${done} / ${N} runs done`), ` (${members} member${members > 1 ? 's' : ''} × ${N / members} step sizes)`);
   } else if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
@@ -226,7 +231,12 @@ export function setRunHeader(run) {
   nameIn.onchange = () => hooks.ended();
   title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
-  actions.append(...[run.conv
+  const sw = run.job.sweep;
+  const tu = run.job.tune;
+  actions.append(...[run.design
+    ? button('btn', { id: 'design-csv', disabled: !sw && !tu, title: sw ? 'One row per point and variant: means and 95 % intervals' : 'One row per evaluation',
+      onclick: () => download(`backstep-${sw ? 'sweep' : 'tuning'}-${shortId(run.id)}.csv`, new Blob([sw ? sweepCsv(sw) : tuneCsv(tu)], { type: 'text/csv' })) }, sw || !tu ? '⬇ Sweep CSV' : '⬇ Tuning CSV')
+    : run.conv
     ? [button('btn', { disabled: !run.convergence, onclick: () => downloadJSON(`backstep-convergence-${shortId(run.id)}.json`, run.convergence, 1) }, '⬇ Convergence JSON'),
       button('btn', { disabled: !run.convergence, title: 'The levels table as CSV: dt, steps, every metric, strong error', onclick: () => download(`backstep-convergence-${shortId(run.id)}.csv`, new Blob([levelsCsv(run.convergence)], { type: 'text/csv' })) }, '⬇ Levels CSV')]
     : run.ens
@@ -236,7 +246,7 @@ export function setRunHeader(run) {
     h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   ].flat());
-  const prev = !run.ens && !run.conv && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble && !isConv(j));
+  const prev = !run.ens && !run.conv && !run.design && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble && !isConv(j));
   if (prev) actions.append(h('a', { class: 'btn', href: compareHash([prev.id, run.id]), title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
   if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }

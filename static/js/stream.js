@@ -48,7 +48,7 @@ export function decodeBinary(buf, names) {
  */
 export function follow(run, on, attempt = 0) {
   run.via = 'stream';
-  const resume = run.samples > 0 && !run.ens && !run.conv;
+  const resume = run.samples > 0 && !run.ens && !run.conv && !run.design;
   const ws = new WebSocket(api.streamUrl(run.id, resume ? run.samples : 0));
   ws.binaryType = 'arraybuffer';
   S.ws = ws;
@@ -67,7 +67,7 @@ export function follow(run, on, attempt = 0) {
     if (msg.type === 'hello') {
       const j = msg.job;
       if (j) { run.job = { ...run.job, ...j }; run.status = j.status; run.spec = j.spec || run.spec; run.stats = j.statistics || run.stats; }
-      if (run.ens || run.conv) return;
+      if (run.ens || run.conv || run.design) return;
       const names = msg.names || run.names;
       // Resuming keeps what arrived before; the samples go on from run.samples.
       if (resume && String(names) === String(run.names)) { on.data(); return; }

@@ -119,7 +119,7 @@ const cell = (m) => (m?.mean == null ? '—' : `${fmt(m.mean)}${m.ci95 ? ` [${fm
 export function renderSweep(sweep, onPoint) {
   const variants = Object.keys(sweep.points[0]?.statistics.variants || { base: 1 });
   const rows = sweep.points.flatMap((p) => variants.map((v) => h('tr', { dataset: { index: p.index, variant: v } },
-    h('td', { class: 'num' }, p.index), ...sweep.axes.map((a) => h('td', { class: 'num' }, JSON.stringify(p.values[a]))), h('td', null, v),
+    h('td', { class: 'num' }, p.index), ...sweep.axes.map((a) => h('td', { class: 'num' }, [p.values[a]].flat().map((x) => fmt(x, 6)).join(', '))), h('td', null, v),
     h('td', { class: 'num', dataset: { k: 'output_index' } }, cell(metricAt(p, v, 'output_index'))),
     h('td', { class: 'num', dataset: { k: 'control_effort_index' } }, cell(metricAt(p, v, 'control_effort_index'))),
     h('td', { class: 'num' }, fmt(metricAt(p, v, 'p_barrier_crossed').p)),
@@ -162,4 +162,22 @@ export function renderTune(tune) {
       tune.best ? ` Best: evaluation ${tune.best.evaluation}, ${tune.minimize} = ${fmt(tune.best.objective)}${tune.best.feasible ? '' : ' (infeasible)'}, ${Object.entries(tune.best.values).map(([a, b]) => `${a} = ${fmt(b)}`).join(', ')}.` : '',
       v ? ` On fresh paths (seed ${v.seed}): ${fmt(v.objective)}; the constraints ${v.constraints_hold ? 'still hold' : 'do not hold'}.` : ''),
     plot);
+}
+
+/** A sweep as CSV, one row per point and variant (the columns of `backstep simulate --format csv`, fewer metrics). */
+export function sweepCsv(sweep) {
+  const variants = Object.keys(sweep.points[0]?.statistics.variants || { base: 1 });
+  const keys = ['output_index', 'control_effort_index', 'settling_time'];
+  const head = ['point', ...sweep.axes, 'variant', 'runs', ...keys.flatMap((k) => [k, `${k}_lo`, `${k}_hi`]), 'p_barrier_crossed', 'pareto'];
+  const rows = sweep.points.flatMap((p) => variants.map((v) => [p.index, ...sweep.axes.map((a) => (Array.isArray(p.values[a]) ? p.values[a].join(';') : p.values[a])), v,
+    p.statistics.runs ?? '', ...keys.flatMap((k) => { const m = metricAt(p, v, k); return [m.mean ?? '', m.ci95?.[0] ?? '', m.ci95?.[1] ?? '']; }),
+    metricAt(p, v, 'p_barrier_crossed').p ?? '', (sweep.pareto?.[v] || []).includes(p.index)]));
+  return [head, ...rows].map((r) => r.join(',')).join('\n') + '\n';
+}
+
+/** A tuning run's evaluations as CSV: one row per evaluation with its values, objective and feasibility. */
+export function tuneCsv(tune) {
+  const names = Object.keys(tune.evaluations[0]?.values || {});
+  const rows = tune.evaluations.map((e, i) => [i, ...names.map((n) => e.values[n]), e.objective ?? '', e.feasible, e.violation ?? '', JSON.stringify(e.error || '')]);
+  return [['evaluation', ...names, tune.minimize, 'feasible', 'violation', 'error'], ...rows].map((r) => r.join(',')).join('\n') + '\n';
 }

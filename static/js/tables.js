@@ -1,6 +1,6 @@
 // Summary table (SPEC 2.6 / wire.md), side-by-side comparison and the run history.
 import { h, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
-import { K, isFinal, isConv } from './api.js';
+import { K, isFinal, isConv, isDesign, endsEarly, kinds } from './api.js';
 import { noteOf } from './notes.js';
 
 /** Display labels of the summary fields; their help, units and order are the service's. */
@@ -130,12 +130,16 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
     // An ensemble row: its member and variant counts, the base variant's means (x̄).
     const ens = j.ensemble;
     const conv = isConv(j);
+    const design = isDesign(j) && kinds.get(j.id);
     const done = isFinal(j.status);
     const b = ens && j.statistics?.variants?.base;
     const s = conv ? j.convergence?.extrapolated || {} : ens ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b?.[k]?.mean])) : j.summary || {};
     const pb = b?.p_barrier_crossed;
     const pr = j.progress || {};
-    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
+    // A run that ended early has indices over [0, its end] only: no rank against full runs,
+    // so they show as "—" with the failure beside them (the partial value in the tooltip).
+    const early = !ens && !conv && !design && (endsEarly(j.status) || s.ended_at);
+    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv || !!design, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
     cb.onchange = () => onToggle(j.id, cb.checked);
     const k = ens && ens.variants.length;
     const x = conv ? (j.convergence ? 'lim ' : '') : b ? 'x̄ ' : '';
@@ -143,14 +147,15 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
       h('td', null, cb),
       h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
       h('td', { class: 'muted' }, timeAgo(j.created_at)),
-      h('td', null, badge(j.status), done ? '' : ens || conv ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
+      h('td', null, badge(j.status), done ? '' : ens || conv || design ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv || design ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
       h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
-        conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
+        design ? h('span', { class: 'badge ens design' }, design === 'sweep' ? 'sweep' : 'tuning')
+          : conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
       // A run that ended early has indices over [0, t_end of its own]: no rank against full runs.
-      ...['output_index', 'control_effort_index'].map((k) => h('td', { class: 'num', title: s.ended_at ? `ended early at t = ${fmt(s.ended_at.time)} s: the index covers only that part` : null }, s.ended_at ? `(${fmt(s[k])})` : [x, fmt(s[k])])),
-      h('td', { class: 'num' }, s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
-      h('td', null, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : ''),
-      h('td', null, done && !ens && !conv ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
+      ...['output_index', 'control_effort_index'].map((k) => h('td', { class: 'num', title: early && s[k] != null ? `ended early${s.ended_at ? ` at t = ${fmt(s.ended_at.time)} s` : ''}: the index covers only that part (${fmt(s[k])})` : null }, early || design ? '—' : [x, fmt(s[k])])),
+      h('td', { class: 'num' }, early || design ? '—' : s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
+      h('td', { class: early ? 'flag' : null }, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : early ? (j.error ? `${words(j.status)}: ${j.error}` : words(j.status)) : ''),
+      h('td', null, done && !ens && !conv && !design ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
   });
   return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
     h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),

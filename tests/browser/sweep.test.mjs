@@ -1,10 +1,12 @@
 // Browser tests of sweeps and tuning (SPEC 6.5): a finished sweep's view (its points table,
 // the line with bands for one axis, the heat map for two, the Pareto plot whose points
 // match the API's fronts) and a click on a point opening that point's runs; a tuning run's
-// progress plot of the best so far.
+// progress plot of the best so far; the sweep and tuning forms submitting the study they
+// show, a running sweep named as one in the history, and axe-core over the new views.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, finishedJob } from './helpers.mjs';
+import fs from 'node:fs';
+import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, finishedJob, submitJob, axeProblems, SLOW_RUN } from './helpers.mjs';
 
 let server;
 let browser;
@@ -88,5 +90,98 @@ test('a tuning run shows the best feasible objective so far against the evaluati
   assert.equal(await page.locator('#tune-progress circle.evaluation').count(), job.tune.evaluations.length);
   assert.equal(await page.locator('#tune-progress polyline.best').count(), 1);
   await screenshot(page, 'tune-progress');
+  await page.close();
+});
+
+/** The dashboard on example1 over 1 s, with the study form set to `kind`. */
+async function studyForm(page, kind) {
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  await page.fill('[data-path="sim.t_end"]', '1');
+  await page.selectOption('[data-path="study.kind"]', kind);
+  await page.waitForSelector(`#study [data-path="${kind === 'sweep' ? 'sweep.mode' : 'tune.minimize'}"]`);
+}
+
+const submitted = (page) => page.waitForFunction(() => /#\/jobs\//.test(location.hash), null, { timeout: 30_000 })
+  .then(() => page.evaluate(() => location.hash.split('/').pop()));
+
+test('the sweep form submits the sweep it shows; the view has no empty run plots and passes axe-core', async () => {
+  const page = await newPage(browser);
+  await studyForm(page, 'sweep');
+  // The field list holds array elements by index and whole arrays, and no refused fields.
+  const paths = await page.locator('#study [data-path="sweep.axes[0].path"] option').evaluateAll((os) => os.map((o) => o.value));
+  assert.ok(paths.includes('controller.lambda.0') && paths.includes('controller.kb.1') && paths.includes('controller.lambda'), paths.join(' '));
+  assert.ok(!paths.some((p) => p.startsWith('ensemble') || p === 'noise.seed'), paths.join(' '));
+  await page.selectOption('#study [data-path="sweep.axes[0].path"]', 'controller.gamma.1');
+  await page.fill('#study [data-path="sweep.axes[0].lo"]', '20');
+  await page.fill('#study [data-path="sweep.axes[0].hi"]', '0.6');
+  // lo >= hi: the server's problem shows in the study field, naming the axis.
+  await page.waitForSelector('.field-study .field-error .problem[data-path="sweep.axes[0].lo"]', { timeout: 30_000 });
+  await page.fill('#study [data-path="sweep.axes[0].lo"]', '0.15');
+  await page.fill('#study [data-path="sweep.axes[0].points"]', '3');
+  await page.fill('#study [data-path="study.members"]', '2');
+  await page.click('#add-axis');
+  await page.selectOption('#study [data-path="sweep.axes[1].path"]', 'controller.lambda.0');
+  await page.fill('#study [data-path="sweep.axes[1].lo"]', '4');
+  await page.fill('#study [data-path="sweep.axes[1].hi"]', '8');
+  await page.fill('#study [data-path="sweep.axes[1].points"]', '2');
+  await page.selectOption('#study [data-path="sweep.axes[1].scale"]', 'linear');
+  assert.match(await page.textContent('#study-size'), /^6 points × 2 members × 1 variant = 12 runs of 1,000 steps/);
+  await page.waitForSelector('#validation .ok, #validation .warnings');
+  await page.click('#run');
+  const id = await submitted(page);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  assert.deepEqual(job.spec.sweep.axes, [
+    { path: 'controller.gamma.1', lo: 0.15, hi: 0.6, points: 3, scale: 'log' },
+    { path: 'controller.lambda.0', lo: 4, hi: 8, points: 2, scale: 'linear' },
+  ]);
+  assert.equal(job.spec.ensemble.runs, 2);
+  await page.waitForFunction(() => document.querySelectorAll('#sweep-heat rect.cell').length === 6, null, { timeout: 120_000 });
+  assert.equal(await page.locator('#plots .uplot').count(), 0, 'no single-run plots above a sweep');
+  assert.equal(await page.locator(`#history-table tr[data-job="${id}"] .badge.design`).textContent(), 'sweep');
+  const [csv] = await Promise.all([page.waitForEvent('download'), page.click('#design-csv')]);
+  const lines = fs.readFileSync(await csv.path(), 'utf8').trim().split('\n');
+  assert.equal(lines.length, 1 + 6);
+  assert.match(lines[0], /^point,controller\.gamma\.1,controller\.lambda\.0,variant,runs,output_index,/);
+  assert.deepEqual(await axeProblems(page), []);
+  await screenshot(page, 'sweep-form-and-heat-map');
+  // The one 422 is the validation of lo >= hi above.
+  assert.deepEqual(page.problems.filter((p) => !/status of 422/.test(p)), []);
+  await page.close();
+});
+
+test('a running sweep is a sweep in the history, not a convergence study', async () => {
+  const job = await submitJob(server.url, { preset: 'example1', overrides: { ...SLOW_RUN, sweep: { axes: [{ path: 'controller.lambda.0', values: [4, 8] }] } } });
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
+  await row.locator('.badge.design').waitFor({ timeout: 30_000 });
+  assert.equal(await row.locator('.badge.conv').count(), 0);
+  assert.equal(await row.locator('.badge.design').textContent(), 'sweep');
+  await getJSON(`${server.url}/api/jobs/${job.id}`, { method: 'DELETE' });
+  await page.close();
+});
+
+test('the tuning form submits a tuning run and shows its progress', async () => {
+  const page = await newPage(browser);
+  await studyForm(page, 'tune');
+  await page.selectOption('#study [data-path="tune.parameters[0].path"]', 'controller.lambda.0');
+  await page.fill('#study [data-path="tune.parameters[0].lo"]', '2');
+  await page.fill('#study [data-path="tune.parameters[0].hi"]', '12');
+  await page.fill('#study [data-path="tune.budget"]', '4');
+  await page.selectOption('#study [data-path="tune.subject_to[0].metric"]', 'control_effort_index');
+  await page.selectOption('#study [data-path="tune.subject_to[0].side"]', 'max');
+  await page.fill('#study [data-path="tune.subject_to[0].max"]', '900');
+  await page.waitForSelector('#validation .ok, #validation .warnings');
+  await page.click('#run');
+  const id = await submitted(page);
+  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  assert.deepEqual(job.spec.tune.parameters, [{ path: 'controller.lambda.0', lo: 2, hi: 12, scale: 'log' }]);
+  assert.deepEqual(job.spec.tune.subject_to, [{ metric: 'control_effort_index', max: 900 }]);
+  assert.equal(job.spec.tune.budget, 4);
+  await page.waitForSelector('#tune-progress polyline.best', { timeout: 120_000 });
+  assert.equal(await page.locator('#plots .uplot').count(), 0);
+  assert.deepEqual(await axeProblems(page), []);
+  await screenshot(page, 'tune-form-and-progress');
   await page.close();
 });

@@ -184,7 +184,7 @@ async fn bad_sweeps_and_tunes_are_rejected_with_their_paths() {
         (
             json!({"ensemble": {"runs": 1000}, "sweep": {"axes": [{"path": "controller.lambda", "lo": 1, "hi": 10, "points": 1000}]}}),
             "sweep",
-            "work limit",
+            "job cost limit",
         ),
         (
             tune(json!({"minimize": "speed"})),
@@ -266,4 +266,40 @@ async fn a_tuning_job_equals_the_command_line() {
     );
     let printed: Value = serde_json::from_slice(&output.stdout).unwrap();
     assert_eq!(printed["tune"], *tune);
+}
+
+/// A study's work, points x members x variants x steps, counts against the service's own
+/// job cost limit (`--max-job-steps`), and the 422 names that limit and how to raise it.
+#[tokio::test]
+async fn a_sweep_past_the_servers_job_cost_limit_is_refused_naming_the_limit() {
+    let app = crate::helpers::spawn_app_with(None, |config| {
+        config.jobs.limits.max_job_steps = 100_000;
+    })
+    .await;
+    // Example 1 over 1 s at dt = 1 ms: 1,000 steps a member.
+    let sweep = |points: u32| {
+        example1(json!({
+            "sim": {"t_end": 1.0},
+            "ensemble": {"runs": 10, "seed": 1},
+            "sweep": {"axes": [{"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0, "points": points}]}
+        }))
+    };
+    let response = app.post("/api/jobs", &sweep(20)).await;
+    assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "limit_exceeded", "{body}");
+    let detail = &body["error"]["details"][0];
+    assert_eq!(detail["path"], "sweep", "{body}");
+    let reason = detail["reason"].as_str().unwrap();
+    assert!(reason.contains("at most 100000 member-steps"), "{reason}");
+    assert!(reason.contains("--max-job-steps"), "{reason}");
+    assert!(
+        reason.contains("20 points x 10 members x 1 variants x 1000 steps = 200000"),
+        "{reason}"
+    );
+    // Five points are 50,000 member-steps: within the limit.
+    let response = app.post("/api/validate", &sweep(5)).await;
+    assert_eq!(response.status(), StatusCode::OK);
+    let (_, list) = app.get("/api/jobs").await;
+    assert_eq!(list["total"], 0, "nothing was accepted");
 }

@@ -15,8 +15,9 @@
 //! - An array axis with a range moves every element by the same fraction of its own range
 //!   (a number for lo or hi stands for every element).
 //! - The work of a study, sum over its points (or evaluations) of members x variants x
-//!   steps, is bounded by [`MAX_STUDY_STEPS`]; points by [`MAX_SWEEP_POINTS`], a tuning
-//!   budget by [`MAX_TUNE_BUDGET`].
+//!   steps, is bounded by the service's job cost limit, [`Limits::max_job_steps`]
+//!   (`backstep serve --max-job-steps`), as any other job's members x variants x steps;
+//!   points by [`MAX_SWEEP_POINTS`], a tuning budget by [`MAX_TUNE_BUDGET`].
 
 use std::collections::BTreeMap;
 
@@ -34,9 +35,6 @@ use super::{parse_document, validate, Limits, Problem, Spec};
 pub const MAX_SWEEP_POINTS: usize = 1000;
 /// The most evaluations of one tuning run.
 pub const MAX_TUNE_BUDGET: usize = 500;
-/// The most integration steps one design study may take: points (or evaluations, the
-/// validation included) x members x variants x steps.
-pub const MAX_STUDY_STEPS: u64 = 10_000_000_000;
 /// The metrics a tuning run may minimise or bound: the scalar metrics of a study's
 /// statistics (their means) and the probabilities of how members ended.
 pub const DESIGN_METRICS: &[&str] = &[
@@ -594,7 +592,7 @@ pub(super) fn check_design(spec: &Spec, limits: &Limits, c: &mut Checker) {
         check_sweep(sweep, spec, &base, limits, c);
     }
     if let Some(tune) = &input.tune {
-        check_tune(tune, spec, &base, c);
+        check_tune(tune, spec, &base, limits, c);
     }
 }
 
@@ -612,8 +610,11 @@ fn check_sweep(sweep: &SweepInput, spec: &Spec, base: &Value, limits: &Limits, c
     }
     // A first estimate on the base spec's steps, before any point is checked.
     let estimate = work(spec).saturating_mul(count as u64);
-    if estimate > MAX_STUDY_STEPS {
-        c.over_limit("sweep", work_reason(count, "points", spec, estimate));
+    if estimate > limits.max_job_steps {
+        c.over_limit(
+            "sweep",
+            work_reason(count, "points", spec, estimate, limits),
+        );
         return;
     }
     let mut total = 0u64;
@@ -648,15 +649,19 @@ fn check_sweep(sweep: &SweepInput, spec: &Spec, base: &Value, limits: &Limits, c
             format!("{bad} of {count} points are invalid; the first three are shown"),
         );
     }
-    if bad == 0 && total > MAX_STUDY_STEPS {
-        c.over_limit("sweep", work_reason(count, "points", spec, total));
+    if bad == 0 && total > limits.max_job_steps {
+        c.over_limit("sweep", work_reason(count, "points", spec, total, limits));
     }
 }
 
-fn work_reason(count: usize, what: &str, spec: &Spec, total: u64) -> String {
+/// The job cost limit's reason for a study: the same limit, unit and flag as a single job's
+/// (SPEC 2.7), with the study's product spelled out.
+fn work_reason(count: usize, what: &str, spec: &Spec, total: u64, limits: &Limits) -> String {
     format!(
-        "work limit: {count} {what} x {} members x {} variants x {} steps = {total} steps, \
-         more than {MAX_STUDY_STEPS}",
+        "job cost limit: at most {} member-steps per job (raise it with `backstep serve \
+         --max-job-steps` or BACKSTEP_MAX_JOB_STEPS) ({count} {what} x {} members x {} \
+         variants x {} steps = {total})",
+        limits.max_job_steps,
         spec.member_count(),
         spec.variants.len() + 1,
         spec.steps
@@ -675,7 +680,7 @@ fn check_metric(name: &str, at: &str, c: &mut Checker) {
     }
 }
 
-fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, c: &mut Checker) {
+fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, limits: &Limits, c: &mut Checker) {
     if tune.parameters.is_empty() {
         c.fail("tune.parameters", "tuning needs at least one parameter");
     }
@@ -763,7 +768,7 @@ fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, c: &mut Checker) {
     } else {
         let evaluations = tune.budget + 1;
         let total = work(spec).saturating_mul(evaluations as u64);
-        if total > MAX_STUDY_STEPS {
+        if total > limits.max_job_steps {
             c.over_limit(
                 "tune.budget",
                 work_reason(
@@ -771,6 +776,7 @@ fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, c: &mut Checker) {
                     "evaluations (with the validation)",
                     spec,
                     total,
+                    limits,
                 ),
             );
         }
