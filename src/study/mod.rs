@@ -360,7 +360,7 @@ fn statistics(layout: &Layout, results: &[Option<Vec<MemberRun>>], with_bands: b
         .enumerate()
         .map(|(v, (name, spec))| {
             let runs = of_variant(v);
-            let mut statistics = variant_statistics(layout, &runs);
+            let mut statistics = variant_statistics(layout, &runs, spec.t_end);
             statistics.ms_settling_time = ms_settling_time(layout, &runs, spec.settling_band);
             (name.clone(), statistics)
         })
@@ -405,10 +405,21 @@ fn statistics(layout: &Layout, results: &[Option<Vec<MemberRun>>], with_bands: b
     }
 }
 
-fn variant_statistics(layout: &Layout, runs: &[&MemberRun]) -> VariantStatistics {
+/// A variant's statistics. The interval of a time (settling time, end time, first violation
+/// and time outside kc) is cut to [0, t_end], where every such time lies: Student's interval
+/// of a few members' mean can reach past t_end (say 2 members settling at 8 s and 9.9 s of
+/// 10 s), which no run can report.
+fn variant_statistics(layout: &Layout, runs: &[&MemberRun], t_end: f64) -> VariantStatistics {
     let metrics = statistics::per_metric(&layout.metrics, |m| {
         let values: Vec<f64> = runs.iter().filter_map(|r| r.metrics[m]).collect();
-        MetricSummary::of(&values)
+        let summary = MetricSummary::of(&values);
+        match layout.metrics[m].0 {
+            Metric::SettlingTime
+            | Metric::EndTime
+            | Metric::StateViolationTime
+            | Metric::StateViolationDuration => summary.within(0.0, t_end),
+            _ => summary,
+        }
     });
     let total = runs.len();
     let count = |pred: &dyn Fn(&MemberRun) -> bool| runs.iter().filter(|r| pred(r)).count();
@@ -504,6 +515,43 @@ mod tests {
         assert!(at > 0);
         assert!(bands.z1_ms[at..].iter().all(|v| *v < limit));
         assert!(bands.z1_ms[at - 1] >= limit);
+    }
+
+    /// Two members settling at 8 s and 9.9 s of a 10 s run: the mean is 8.95 s, and Student's
+    /// half-width t_0.975(1) x sd / sqrt(2) = 12.706 x 1.3435 / 1.4142 = 12.07 s would put
+    /// the interval at [-3.12, 21.02] s; cut to what a run can report, it is [0, 10] s.
+    #[test]
+    fn a_time_interval_is_cut_to_the_run() {
+        let raw = MetricSummary::of(&[8.0, 9.9]);
+        let [lo, hi] = raw.ci95.unwrap();
+        assert!(
+            (lo + 3.12).abs() < 0.01 && (hi - 21.02).abs() < 0.01,
+            "{lo} {hi}"
+        );
+        let cut = raw.clone().within(0.0, 10.0);
+        assert_eq!(cut.ci95, Some([0.0, 10.0]));
+        assert_eq!((cut.mean, cut.sd, cut.n), (raw.mean, raw.sd, raw.n));
+        // A study's time metrics lie in [0, t_end], intervals included.
+        let report = run(&small_study(), 2, &|_, _| {}, &AtomicBool::new(false));
+        for statistics in report.statistics.variants.values() {
+            let value = serde_json::to_value(statistics).unwrap();
+            for key in [
+                "settling_time",
+                "end_time",
+                "state_violation_time",
+                "state_violation_duration",
+            ] {
+                if let Some([lo, hi]) = value[key]["ci95"]
+                    .as_array()
+                    .map(|c| [c[0].as_f64().unwrap(), c[1].as_f64().unwrap()])
+                {
+                    assert!(
+                        (0.0..=0.5).contains(&lo) && (0.0..=0.5).contains(&hi),
+                        "{key}: {lo} {hi}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -87,6 +87,14 @@ impl MetricSummary {
             sd: Some(sd),
         }
     }
+    /// The same summary with its interval cut to [lo, hi], the range every value lies in:
+    /// the cut interval still holds the mean with at least 95 % confidence.
+    pub fn within(self, lo: f64, hi: f64) -> MetricSummary {
+        MetricSummary {
+            ci95: self.ci95.map(|[a, b]| [a.clamp(lo, hi), b.clamp(lo, hi)]),
+            ..self
+        }
+    }
 }
 
 /// Mean, standard deviation and Student-t 95% interval of a paired difference a - b over

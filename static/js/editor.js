@@ -73,7 +73,8 @@ export function onJsonInput() {
 
 /** What Run sends: the preset plus a merge patch when that expresses the edit, else the full spec. */
 export function requestBody() {
-  if (S.presetName && S.presetSpec) {
+  // Another plant is no longer that preset: the job goes as a custom spec, named so.
+  if (S.presetName && S.presetSpec && (!S.spec || S.spec.plant?.model === S.presetSpec.plant?.model)) {
     const patch = mergePatch(S.presetSpec, S.spec);
     if (!patch) return { preset: S.presetName };
     if (!patchHasNull(patch)) return { preset: S.presetName, overrides: patch };

@@ -15,11 +15,12 @@ export function bandRun(run) {
 }
 
 function bandCards(vs, spec, n) {
-  // Per variant: the 95% and 5% edges with the band between them, the mean, the median dashed.
-  const chart = (ylabel, sig, lim, name) => ({
-    ylabel,
+  // Per variant, in its own colour: the 95% and 5% edges with the band between them, the
+  // mean, the median dashed; one legend entry a variant (its mean), the others hidden.
+  const chart = (ylabel, sig, lim, name, fit = false) => ({
+    ylabel, fit,
     series: vs.flatMap((v, k) => [['q95', '95%', 0.8], ['q05', '5%', 0.8], ['mean', 'mean', 2.2], ['q50', 'median', 1.3, [5, 4]]]
-      .map(([q, l, width, dash]) => ({ col: `${v}|${sig}|${q}`, label: `${v} ${l}`, stroke: color(k) + (width < 1 ? '55' : k ? 'c0' : ''), width, dash }))),
+      .map(([q, l, width, dash]) => ({ col: `${v}|${sig}|${q}`, label: q === 'mean' ? `${v}: mean, median dashed, 5–95% band` : `${v} ${l}`, legend: q === 'mean', stroke: color(k) + (width < 1 ? '55' : k ? 'c0' : ''), width, dash }))),
     bands: vs.map((v, k) => ({ series: [4 * k + 1, 4 * k + 2], fill: `${color(k)}24` })),
     bounds: () => (typeof lim === 'number' ? boundPair(lim, name) : []),
     vmarks: () => (typeof f === 'number' ? [faultMark(f)] : []),
@@ -29,7 +30,8 @@ function bandCards(vs, spec, n) {
   const kc = getPath(spec, 'constraints.kc') || [];
   const fig = `mean, median (dashed), 5–95% band · ${vs.join(' vs ')}`;
   return [
-    { id: 'e', title: 'Tracking error y − y_d and barrier ±kb₁', fig, charts: [chart('y − y_d', 'e', kb[0], 'kb₁')] },
+    // y − y_d is far inside ±kb₁: its own scale ("Fit y" off shows the barrier).
+    { id: 'e', title: 'Tracking error y − y_d (own scale; Fit y off: ±kb₁)', fig, charts: [chart('y − y_d', 'e', kb[0], 'kb₁', true)] },
     { id: 'x', title: 'States x_i and constraints ±kc_i', fig, charts: Array.from({ length: n }, (_, i) => chart(`x${sub(i + 1)}`, `x${i + 1}`, kc[i], `kc${sub(i + 1)}`)) },
     { id: 'u', title: 'Plant input u', fig, charts: [chart('u', 'u')] },
   ];
@@ -65,16 +67,19 @@ export function renderStatistics(st, vs) {
   const group = (key, label, help, cells) => vs.forEach((v, k) => body.push(h('tr', { class: k ? null : 'first', dataset: { variant: v, metric: key } },
     k ? null : h('th', { rowspan: vs.length, title: help }, label, h('div', { class: 'help' }, help)),
     h('td', { class: 'var' }, h('span', { class: 'swatch', style: `background:${color(k)}` }), v), cells(st.variants[v] || {}))));
+  const done = st.runs;
   for (const [key, label, help, get] of metricRows(base)) {
     group(key, label, help, (o) => {
       const s = get(o) || {};
-      return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)), num(s.n)];
+      // A metric only some members have (the settling time of those that settled) says so.
+      const some = s.n != null && s.n < done;
+      return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)),
+        h('td', { class: `num${some ? ' flag' : ''}`, dataset: { n: s.n }, title: some ? `only the ${s.n} of ${done} members that have it${key === 'settling_time' ? ` (the others did not settle: see P(settled))` : ''}` : null }, some ? `${s.n} of ${done}` : s.n)];
     });
   }
   for (const key of probs()) {
     if (key in base) group(key, `P(${words(key.slice(2))})`, K.ensemble_metrics.find((m) => m.name === key).description, (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
   }
-  const done = st.runs;
   return table('stats-table', `Over ${done}${st.requested_runs > done ? ` of ${st.requested_runs}` : ''} member(s) per variant, all variants on the same noise paths. 95% CI: Student's t for means, Wilson for probabilities.`,
     ['Metric', 'Variant', 'mean ± sd', '95% CI', 'min', 'max', 'n'], body);
 }

@@ -49,10 +49,14 @@ export function resizeToOrder(spec, n) {
   }
   const p = spec.plant;
   if (p?.model === 'custom') {
-    for (const k of ['drift', 'diffusion']) {
-      if (!Array.isArray(p[k])) p[k] = [];
-      fit(p[k], n, () => '0');
-    }
+    // Pure-feedback form: only the last drift may use u. A new state goes in before the last
+    // (its drift x_{i+1} links the chain); taking one away keeps the last drift, with u.
+    const d = Array.isArray(p.drift) ? p.drift : [];
+    while (d.length > Math.max(n, 1)) d.splice(d.length - 2, 1);
+    while (d.length < n) d.splice(Math.max(0, d.length - 1), 0, `x${d.length + 1}`);
+    p.drift = d;
+    if (!Array.isArray(p.diffusion)) p.diffusion = [];
+    fit(p.diffusion, n, () => '0');
   }
 }
 

@@ -13,11 +13,24 @@ const uPlot = window.uPlot;
 export class PlotBoard {
   constructor(root, { big = false } = {}) {
     // zoom: the shared [min, max] of t, null for the full range; cursors: times A and B.
-    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
+    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
     new ResizeObserver(() => this.resize()).observe(root);
+    // While a run streams only the charts on screen are drawn; one scrolled into view
+    // catches up in the next frame (its decimator reads only the samples it has not seen).
+    this.seen = new IntersectionObserver((entries) => {
+      for (const e of entries) {
+        const chart = e.target.chart;
+        if (!chart) continue;
+        chart.visible = e.isIntersecting;
+        if (chart.visible && chart.stale) requestAnimationFrame(() => { if (chart.u && chart.stale) this.updateChart(chart); });
+      }
+    }, { rootMargin: '100px' });
   }
 
   destroy() {
+    this.pending = false;
+    this.making = 0;
+    this.seen.disconnect();
     for (const c of this.allCharts()) c.u.destroy();
     this.extra?.destroy(); // a chart of another kind (convergence.js)
     this.extra = null;
@@ -25,7 +38,8 @@ export class PlotBoard {
     this.root.replaceChildren();
   }
 
-  allCharts() { return this.cards.flatMap((c) => c.charts); }
+  /** The charts made so far (setRuns makes them a few a frame). */
+  allCharts() { return this.cards.flatMap((c) => c.charts).filter((c) => c.u); }
 
   /** Upper end of the time axis: t_end, or just past the end when every run stopped early. */
   tMax() {
@@ -52,10 +66,11 @@ export class PlotBoard {
     // A run may bring its own cards (the ensemble bands, ensemble.js).
     this.cards = runs[0]?.cards ? runs[0].cards() : defineCards(runs);
     const width = this.chartWidth();
+    const make = [];
     for (const card of this.cards) {
       const body = h('div', { class: 'card-body' });
       const tools = [
-        card.kind === 'xy' ? null : button('small', { title: 'Fit the y axis to the data (or show the bounds again)', 'aria-pressed': 'false', onclick: (ev) => this.toggleFit(card, ev.currentTarget) }, 'Fit y'),
+        card.kind === 'xy' ? null : button('small', { title: 'Fit the y axis to the data (or show the bounds again)', 'aria-pressed': String(!!card.charts?.[0]?.fit), onclick: (ev) => this.toggleFit(card, ev.currentTarget) }, 'Fit y'),
         button('small', { title: 'Save this plot as PNG at three times the screen resolution', onclick: () => this.save(card, 'png') }, 'PNG'),
         button('small', { title: 'Save this plot as SVG (vector)', onclick: () => this.save(card, 'svg') }, 'SVG'),
       ];
@@ -66,14 +81,38 @@ export class PlotBoard {
       if (card.kind === 'xy') { card.box = card.box || null; card.body = body; continue; }
       for (const chart of card.charts) {
         chart.el = h('div', { class: 'chart' });
+        chart.el.chart = chart;
+        chart.visible = true;
+        this.seen.observe(chart.el);
         chart.readout = h('div', { class: 'readout small', 'aria-live': 'polite' });
         body.append(chart.el, chart.readout);
         chart.static = null;
-        chart.u = new uPlot(this.options(chart, width, this.chartHeight(card, chart)), this.chartData(chart, width), chart.el);
-        chart.u.over.addEventListener('click', (ev) => this.placeCursor(chart, ev));
+        chart.u = null;
+        const height = this.chartHeight(card, chart);
+        chart.el.style.minHeight = `${height + 40}px`; // its place, until it is made
+        make.push(() => {
+          this.applying = true; // the first scales are no zoom
+          try { chart.u = new uPlot(this.options(chart, this.chartWidth(), height), this.chartData(chart, width), chart.el); } finally { this.applying = false; }
+          chart.el.style.minHeight = '';
+          // Series with legend: false (a band's edges) keep out of the legend.
+          const rows = chart.u.root.querySelectorAll('.u-legend .u-series');
+          chart.series.forEach((x, i) => { if (x.legend === false && rows[i + 1]) rows[i + 1].style.display = 'none'; });
+          chart.u.over.addEventListener('click', (ev) => this.placeCursor(chart, ev));
+        });
       }
     }
-    this.redrawNow();
+    // The charts are made ~8 ms of work a frame, each drawn with its data as it is made, so
+    // opening a run never blocks the page for long; busy() until the last one.
+    const cards = this.cards;
+    this.making = make.length;
+    const step = () => {
+      if (this.cards !== cards) return;
+      const t0 = performance.now();
+      do { make.shift()(); this.making--; } while (make.length && performance.now() - t0 < 8);
+      if (make.length) { requestAnimationFrame(step); return; }
+      this.finishRedraw(performance.now());
+    };
+    if (make.length) step(); else this.finishRedraw(performance.now());
   }
 
   chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(300, b ? b.clientWidth : this.root.clientWidth - 34); }
@@ -155,7 +194,10 @@ export class PlotBoard {
     if (key !== 'x' || this.applying) return;
     const { min, max } = u.scales.x;
     const full = min <= 1e-9 && max >= this.tMax() - 1e-9;
-    this.zoom = full ? null : [min, max];
+    const zoom = full ? null : [min, max];
+    // uPlot sets the scale of a new chart or new data too: only a change of range redraws.
+    if (String(zoom) === String(this.zoom)) return;
+    this.zoom = zoom;
     // Full resolution inside the new range: the charts are cut and decimated anew.
     requestAnimationFrame(() => this.redrawNow());
   }
@@ -189,32 +231,53 @@ export class PlotBoard {
   }
 
   /**
-   * Ask for a redraw while samples stream in (many batches, one redraw). The charts are
-   * brought up to date a few at a time, at most ~10 ms of work per animation frame, so the
-   * page keeps answering; a new round starts no sooner than the last one took four times
-   * over, so drawing never takes more than a fifth of the main thread.
+   * Ask for a redraw while samples stream in (many batches, one redraw). Only the charts on
+   * screen are drawn, one per animation frame (perFrame) and ~8 ms of script: every changed
+   * canvas is copied to the compositor at the frame's commit, which blocks the page, so
+   * few canvases change per frame. A new round starts no sooner than the last one took
+   * (frames and commits included) three times over, so drawing never takes more than a
+   * quarter of the page's time, however loaded the machine.
    */
-  dirty() {
-    if (this.pending) return;
+  dirty(all = false) {
+    if (this.pending && !all) { this.again = true; return; }
     this.pending = true;
-    const wait = Math.max(0, this.lastAt + 4 * this.lastMs - performance.now());
+    this.again = false;
+    const round = (this.round = (this.round || 0) + 1);
+    const wait = all ? 0 : Math.max(0, this.lastAt + 3 * this.lastMs - performance.now());
     const queue = [];
-    let spent = 0;
+    let start = 0;
     const step = () => {
-      if (!this.pending) return;
+      if (this.round !== round || !this.pending) return;
       const t0 = performance.now();
-      if (!queue.length && !spent) queue.push(...this.allCharts());
-      do this.updateChart(queue.shift()); while (queue.length && performance.now() - t0 < 10);
-      spent += performance.now() - t0;
+      if (!start) {
+        start = t0;
+        const charts = this.allCharts();
+        for (const c of charts) if (c.visible) queue.push(c); else c.stale = true;
+        if (all) queue.push(...charts.filter((c) => !c.visible));
+      }
+      let n = 0;
+      while (queue.length && (n === 0 || (n < this.perFrame && performance.now() - t0 < 8))) { this.updateChart(queue.shift()); n++; }
       if (queue.length) { requestAnimationFrame(step); return; }
-      this.pending = false;
-      this.finishRedraw(performance.now() - spent);
+      const done = () => { this.pending = false; this.finishRedraw(start, true); if (this.again) this.dirty(); };
+      // The XY cards, when due, get a frame of their own.
+      if (this.xyDue(t0)) requestAnimationFrame(() => { if (this.round === round) { this.drawXY(); done(); } });
+      else done();
     };
     setTimeout(() => requestAnimationFrame(step), wait);
   }
 
+  /** Every chart, those on screen first, one a frame (the end of a run, a resize). */
+  redrawAll() { this.dirty(true); }
+
+  /** A redraw is under way (the tests wait for the page to have drawn what it has). */
+  busy() { return this.pending || this.making > 0; }
+
   updateChart(c) {
     if (!c || !c.u) return;
+    c.stale = false;
+    const want = c.want;
+    c.want = null;
+    if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) c.u.setSize(want);
     this.applying = true;
     try {
       const data = this.chartData(c);
@@ -232,15 +295,23 @@ export class PlotBoard {
   /** Every chart at once (a new run, a zoom, the end of a run). */
   redrawNow() {
     this.pending = false;
+    this.round = (this.round || 0) + 1;
     const t0 = performance.now();
     for (const c of this.allCharts()) this.updateChart(c);
     this.finishRedraw(t0);
   }
 
-  finishRedraw(t0) {
-    // The XY cards are redrawn when there are new samples, at most twice a second while streaming.
+  /** The XY cards are redrawn when there are new samples, at most twice a second while streaming. */
+  xyDue(t0) {
     const key = this.runs.map((r) => r.samples).join() + this.root.clientWidth;
-    if (key !== this.xyKey && (this.runs.every((r) => r.final) || t0 - this.lastXY > 500)) { this.xyKey = key; this.lastXY = t0; this.drawXY(); }
+    if (key === this.xyKey || (!this.runs.every((r) => r.final) && t0 - this.lastXY <= 500)) return false;
+    this.xyKey = key;
+    this.lastXY = t0;
+    return true;
+  }
+
+  finishRedraw(t0, xyDone = false) {
+    if (!xyDone && this.xyDue(t0)) this.drawXY();
     this.updateReadouts();
     this.redraws++;
     this.lastAt = performance.now();
@@ -275,17 +346,18 @@ export class PlotBoard {
     }
   }
 
+  /** New sizes are taken by each chart at its next redraw, two charts a frame. */
   resize() {
     if (!this.cards.length) return;
+    let changed = false;
     for (const card of this.cards) {
       const w = card.el.querySelector('.card-body').clientWidth;
-      for (const c of card.charts) {
+      for (const c of card.charts.filter((x) => x.u)) {
         const height = this.chartHeight(card, c);
-        if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) c.u.setSize({ width: Math.max(300, w), height });
+        if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) { c.want = { width: Math.max(300, w), height }; changed = true; }
       }
     }
-    clearTimeout(this.resizeTimer);
-    this.resizeTimer = setTimeout(() => this.redrawNow(), 150);
+    if (changed) this.redrawAll();
   }
 
   // ---- measurement cursors ----------------------------------------------------------------
@@ -398,7 +470,7 @@ export class PlotBoard {
     const range = (a) => a.reduce(([lo, hi, n], v) => (v != null && Number.isFinite(v) ? [Math.min(lo, v), Math.max(hi, v), n + 1] : [lo, hi, n]), [Infinity, -Infinity, 0]);
     return this.cards.map((card) => ({
       plot: card.id,
-      charts: card.charts.map((c) => {
+      charts: card.charts.filter((c) => c.u).map((c) => {
         const raw = this.rawData(c);
         const [i0, i1] = this.zoom ? indexRange(raw[0], this.zoom[0], this.zoom[1]) : [0, raw[0].length];
         return c.u.series.slice(1).map((s, i) => {

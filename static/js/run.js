@@ -78,7 +78,10 @@ export async function openJob(id) {
   // A single run, running or ended, comes over the websocket in binary frames: far smaller
   // and quicker to read than the JSON trajectory.
   // A sweep or a tuning run has no trajectory: its view is in the summary box.
-  if (run.design) { board.destroy(); board.runs = []; if (!run.final) stream(run); } else if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else { run.final = false; board.setRuns([run]); stream(run); }
+  if (run.design) { board.destroy(); board.runs = []; if (!run.final) stream(run); } else if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else {
+    // The plots are made once the stream's hello names the columns.
+    run.final = false; board.destroy(); board.runs = []; stream(run);
+  }
   updateStatus(run);
 }
 
@@ -94,7 +97,7 @@ function stream(run) {
 
 function finishRun(run) {
   closeStream();
-  if (run.ens || run.conv) redraw(run); else if (!run.design) board.redrawNow();
+  if (run.ens || run.conv) redraw(run); else if (!run.design) board.redrawAll();
   setRunHeader(run);
   updateStatus(run);
   renderBanner(run);
@@ -114,11 +117,12 @@ function finishRun(run) {
   }).catch(() => {});
 }
 
+// The status line follows the stream four times a second: each update is a layout.
 let statusPending = false;
 function scheduleStatus(run) {
   if (statusPending) return;
   statusPending = true;
-  requestAnimationFrame(() => { statusPending = false; updateStatus(run); });
+  setTimeout(() => requestAnimationFrame(() => { statusPending = false; updateStatus(run); }), 250);
 }
 
 function updateStatus(run) {

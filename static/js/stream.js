@@ -24,21 +24,25 @@ export function appendSamples(run, msg) {
   run.samples += Math.max(0, (c.t || []).length - skip);
 }
 
-/** A binary samples frame (docs/wire.md): 'BSS1', u32 start, count, columns, then f64 columns. */
-export function decodeBinary(buf, names) {
+/**
+ * A binary samples frame (docs/wire.md: 'BSS1', u32 start, count, columns, then f64
+ * columns) appended to run.cols straight from the frame's buffer, with no array in between;
+ * samples before run.samples are not repeated. Non-finite values become gaps (null), as in
+ * the JSON frames; the columns stay arrays of plain doubles otherwise.
+ */
+export function appendBinary(run, buf) {
   const head = new DataView(buf, 0, 16);
   const start = head.getUint32(4, true);
   const count = head.getUint32(8, true);
   const width = head.getUint32(12, true);
   const values = new Float64Array(buf, 16, count * width);
-  const columns = {};
-  names.slice(0, width).forEach((name, c) => {
-    // Non-finite values become gaps, as null does in the JSON frames.
-    const col = new Array(count);
-    for (let k = 0, at = c * count; k < count; k++, at++) { const v = values[at]; col[k] = Number.isFinite(v) ? v : null; }
-    columns[name] = col;
+  const skip = Math.max(0, run.samples - start);
+  if (start > run.samples) console.warn(`stream gap: expected ${run.samples}, got ${start}`);
+  (run.names || []).slice(0, width).forEach((name, c) => {
+    const dst = (run.cols[name] ||= []);
+    for (let k = skip, at = c * count + skip; k < count; k++, at++) { const v = values[at]; dst.push(v - v === 0 ? v : null); }
   });
-  return { start, columns };
+  run.samples += Math.max(0, count - skip);
 }
 
 /**
@@ -57,7 +61,7 @@ export function follow(run, on, attempt = 0) {
     if (S.run !== run) return;
     if (!answered) { answered = true; attempt = 0; on.text(null); }
     if (typeof ev.data !== 'string') {
-      appendSamples(run, decodeBinary(ev.data, run.names || []));
+      appendBinary(run, ev.data);
       if (run.status === 'queued') run.status = 'running';
       on.data();
       return;

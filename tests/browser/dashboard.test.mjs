@@ -49,9 +49,10 @@ test('the page loads with no console errors and offers the presets', async () =>
   const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
   const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
   assert.deepEqual(options.sort(), names.sort());
-  // Every section of SPEC 5.1 is in the form, in the spec's order, then the ensemble of 5.5.
+  // Every section of SPEC 5.1 is in the form, in the spec's order, then the ensemble of 5.5,
+  // the convergence study of 6.3 and the sweep or tuning of 6.5.
   const sections = await page.$$eval('#form details.section', (ds) => ds.map((d) => d.dataset.section));
-  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble', 'convergence']);
+  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble', 'convergence', 'study']);
   // Arrays are sized to the plant order (2 for example1).
   for (const p of ['constraints.kc', 'controller.lambda', 'controller.kb', 'sim.x0']) {
     assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);
@@ -232,6 +233,13 @@ test('a custom plant sizes every per-state array to its order', async () => {
   assert.equal(spec.controller.networks.length, 3);
   assert.deepEqual(spec.controller.networks[2].inputs, ['x1', 'x2', 'x3', 'theta2']);
   assert.equal(spec.sim.x0.length, 3);
+  // Only the last drift uses u (pure-feedback form): the new state links the chain, and the
+  // server takes the spec. Another plant is no longer example1: Run sends the whole spec.
+  assert.deepEqual(spec.plant.drift.map((d) => /\bu\b/.test(d)), [false, false, true]);
+  assert.equal(spec.plant.drift[1], 'x3');
+  const checked = await getJSON(`${server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(spec) });
+  assert.equal(checked.status, 200, JSON.stringify(checked.body));
+  assert.match(await page.textContent('#request-preview'), /full spec/);
   // Editing the raw JSON updates the form.
   spec.controller.kb[2] = 2.5;
   await page.click('#rawjson summary');
@@ -239,6 +247,11 @@ test('a custom plant sizes every per-state array to its order', async () => {
   await page.waitForFunction(() => document.querySelector('[data-path="controller.kb[2]"]').value === '2.5');
   await page.click('button:has-text("− state")');
   assert.equal(await page.locator('[data-path^="controller.kb["]').count(), 2);
+  const two = JSON.parse(await page.inputValue('#json'));
+  assert.equal((await getJSON(`${server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(two) })).status, 200);
+  await page.click('#run');
+  await page.waitForFunction(() => window.__backstep.state.run?.job?.id);
+  assert.match(await page.textContent('#run-title'), /^custom #/);
   await page.waitForSelector('#validation .ok, #validation .warnings, #validation .errors');
   await screenshot(page, '11-custom-plant', { fullPage: false });
   assert.deepEqual(page.problems.filter((p) => !/status of 422/.test(p)), []);
@@ -440,4 +453,18 @@ test("the page's own JS and CSS stay under 175 KB (175,000 bytes)", () => {
   };
   walk(dir);
   assert.ok(total < 175_000, `static JS+CSS is ${total} bytes`);
+});
+
+test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
+  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 1 }, controller: { kb: [0.01, 1.74] } } });
+  assert.equal(job.status, 'barrier_crossed');
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
+  const cells = await row.locator('td').allTextContents();
+  // output idx, effort idx, settling: no number that could read as the best result.
+  assert.deepEqual(cells.slice(5, 8), ['—', '—', '—']);
+  assert.match(cells[8], /barrier crossed @ /);
+  assert.match(await row.locator('td').nth(5).getAttribute('title'), /ended early at t = .*only that part/);
+  await page.context().close();
 });

@@ -93,7 +93,7 @@ test('a paired ensemble through the form: bands, statistics and differences equa
   // The plotted mean is the server's mean.
   const plotted = await page.evaluate(() => {
     const c = window.__backstep.board.cards[0].charts[0];
-    const i = c.u.series.findIndex((s) => s.label === 'beta_1 mean');
+    const i = c.u.series.findIndex((s) => s.label.startsWith('beta_1: mean'));
     return { t: c.u.data[0], mean: c.u.data[i] };
   });
   assert.deepEqual(plotted.t, st.bands.base.t);
@@ -101,6 +101,21 @@ test('a paired ensemble through the form: bands, statistics and differences equa
   // Shaded 5–95% bands: one per variant on every chart.
   const bands = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => (c.u.bands || []).length));
   assert.ok(bands.every((n) => n === 2), `bands per chart: ${bands}`);
+  // Each variant's band in its own colour; one legend entry a variant (and t), not 8.
+  const look = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => ({
+    fills: c.u.bands.map((b, i) => (typeof b.fill === 'function' ? b.fill(c.u, i) : b.fill)),
+    legend: [...c.u.root.querySelectorAll('.u-legend .u-series')].filter((r) => r.style.display !== 'none').map((r) => r.textContent.trim().split(/\s/)[0]),
+  })));
+  for (const l of look) {
+    assert.equal(new Set(l.fills).size, 2, `fills ${l.fills}`);
+    assert.deepEqual(l.legend.slice(1).map((x) => x.replace(/:$/, '')), ['base', 'beta_1']);
+  }
+  // y − y_d on its own scale: the axis fits the band, far inside ±kb1.
+  const eScale = await page.evaluate(() => { const u = window.__backstep.board.cards[0].charts[0].u; return [u.scales.y.min, u.scales.y.max]; });
+  const kb1 = job.spec.controller.kb[0];
+  const eAll = ['base', 'beta_1'].flatMap((v) => [...st.bands[v].e.q05, ...st.bands[v].e.q95]);
+  assert.ok(eScale[1] - eScale[0] < 1.5 * (Math.max(...eAll) - Math.min(...eAll)), `e axis ${eScale}`);
+  assert.ok(eScale[1] < kb1, `e axis ${eScale} against kb1 = ${kb1}`);
 
   // The statistics table equals the API for output_index (and a few more).
   for (const v of ['base', 'beta_1']) {

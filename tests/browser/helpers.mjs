@@ -127,11 +127,11 @@ export async function openDashboard(page, url) {
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true, null, { timeout: 30_000 });
 }
 
-/** Wait for the run on screen to reach a final status. */
+/** Wait for the run on screen to reach a final status and the page to have drawn it all. */
 export async function waitFinal(page, timeout = 120_000) {
   await page.waitForFunction(() => {
     const r = window.__backstep && window.__backstep.state.run;
-    return r && r.final && r.summary;
+    return r && r.final && r.summary && !window.__backstep.board.busy();
   }, null, { timeout });
 }
 
