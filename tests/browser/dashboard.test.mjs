@@ -433,6 +433,9 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
+// kinds of listed jobs, and drawing a frame at a time while a large run streams: 17.8 KB,
+// 186.6 KB in all.
 // 175,000 since the sweep, Pareto and tuning views (SPEC 6.5, sweep.js) and the workspace
 // sign-in (SPEC 6.6, auth.js) came in: 15 KB between them, 164 KB in all.
 // 150,000 since the dashboard works on every screen and for large runs: binary frames with
@@ -440,7 +443,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 175 KB (175,000 bytes)", () => {
+test("the page's own JS and CSS stay under 187 KB (187,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -452,7 +455,7 @@ test("the page's own JS and CSS stay under 175 KB (175,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 175_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 187_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
