@@ -92,7 +92,7 @@ export class PlotBoard {
         chart.el.style.minHeight = `${height + 40}px`; // its place, until it is made
         make.push(() => {
           this.applying = true; // the first scales are no zoom
-          try { chart.u = new uPlot(this.options(chart, this.chartWidth(), height), this.chartData(chart, width), chart.el); } finally { this.applying = false; }
+          try { chart.u = new uPlot(this.options(chart, width, height), this.chartData(chart, width), chart.el); } finally { this.settle(); }
           chart.el.style.minHeight = '';
           // Series with legend: false (a band's edges) keep out of the legend.
           const rows = chart.u.root.querySelectorAll('.u-legend .u-series');
@@ -112,7 +112,8 @@ export class PlotBoard {
       if (make.length) { requestAnimationFrame(step); return; }
       this.finishRedraw(performance.now());
     };
-    if (make.length) step(); else this.finishRedraw(performance.now());
+    // The cards' DOM goes in this task, the charts from the next frame on.
+    if (make.length) requestAnimationFrame(step); else this.finishRedraw(performance.now());
   }
 
   chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(300, b ? b.clientWidth : this.root.clientWidth - 34); }
@@ -189,6 +190,9 @@ export class PlotBoard {
     btn.setAttribute('aria-pressed', String(on));
     this.redrawNow();
   }
+
+  /** uPlot sets its scales in a microtask after setData or a new chart: those are no zoom. */
+  settle() { queueMicrotask(() => { this.applying = false; }); }
 
   onScale(u, key) {
     if (key !== 'x' || this.applying) return;
@@ -289,7 +293,7 @@ export class PlotBoard {
         // One sample has no extent of its own: uPlot would make up one.
         if (data[0].length < 2) c.u.setScale('x', { min: 0, max: this.tMax() });
       }
-    } finally { this.applying = false; }
+    } finally { this.settle(); }
   }
 
   /** Every chart at once (a new run, a zoom, the end of a run). */
