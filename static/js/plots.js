@@ -22,7 +22,8 @@ export class PlotBoard {
         const chart = e.target.chart;
         if (!chart) continue;
         chart.visible = e.isIntersecting;
-        if (chart.visible && chart.stale) requestAnimationFrame(() => { if (chart.u && chart.stale) this.updateChart(chart); });
+        // Stale, or new samples wait for a round: draw it now.
+        if (chart.visible && (chart.stale || this.pending)) requestAnimationFrame(() => { if (chart.u && (chart.stale || this.pending)) this.updateChart(chart); });
       }
     }, { rootMargin: '100px' });
   }
@@ -247,7 +248,8 @@ export class PlotBoard {
     this.pending = true;
     this.again = false;
     const round = (this.round = (this.round || 0) + 1);
-    const wait = all ? 0 : Math.max(0, this.lastAt + 3 * this.lastMs - performance.now());
+    // At most a second between rounds, however slow the last one was on a loaded machine.
+    const wait = all ? 0 : Math.min(1000, Math.max(0, this.lastAt + 3 * this.lastMs - performance.now()));
     const queue = [];
     let start = 0;
     const step = () => {

@@ -471,3 +471,31 @@ test('a run that ended early shows — for its indices in the history, and why i
   assert.match(await row.locator('td').nth(5).getAttribute('title'), /ended early at t = .*only that part/);
   await page.context().close();
 });
+
+test('while a run streams the plots off screen wait, and catch up once scrolled into view', async () => {
+  const page = await newPage(browser, { width: 1440, height: 900 });
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  for (const [k, v] of Object.entries(SLOW_RUN.sim)) await page.fill(`[data-path="sim.${k}"]`, String(v));
+  await page.click('#run');
+  await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 200 && !window.__backstep.board.busy(); }, null, { timeout: 60_000 });
+  // The last drawn time of each chart, and whether it is on screen.
+  const charts = () => page.evaluate(() => window.__backstep.board.allCharts().map((c) => ({ t: c.u.data[0].at(-1), visible: c.visible })));
+  await page.waitForFunction(() => window.__backstep.board.allCharts().some((c) => !c.visible));
+  const t0 = await page.evaluate(() => window.__backstep.state.run.cols.t.at(-1));
+  await page.evaluate(() => document.querySelector('.plot-card[data-plot="u"]').scrollIntoView());
+  // Within a few frames the plot now on screen shows at least what had arrived before.
+  await page.waitForFunction((t) => {
+    const c = window.__backstep.board.cards.find((k) => k.id === 'u').charts[0];
+    return c.visible && c.u.data[0].at(-1) >= t;
+  }, t0, { timeout: 10_000 }).catch(async (e) => {
+    const dump = await page.evaluate(() => { const B = window.__backstep.board; const r = window.__backstep.state.run; return { final: r.final, t: r.cols.t.at(-1), pending: B.pending, again: B.again, making: B.making, round: B.round, lastMs: B.lastMs, lastAt: B.lastAt, now: performance.now(), zoom: B.zoom, charts: B.allCharts().map((c) => [c.visible, c.stale, c.u.data[0].at(-1)]) }; });
+    throw new Error(`${e.message}: ${JSON.stringify(dump)} t0 ${t0}`);
+  });
+  const now = await charts();
+  assert.ok(now.some((c) => c.visible), JSON.stringify(now));
+  const id = await page.evaluate(() => window.__backstep.state.run.id);
+  await getJSON(`${server.url}/api/jobs/${id}`, { method: 'DELETE' });
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});

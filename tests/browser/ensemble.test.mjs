@@ -125,6 +125,13 @@ test('a paired ensemble through the form: bands, statistics and differences equa
     const p = page.locator(`#stats-table tr[data-variant="${v}"][data-metric="p_barrier_crossed"]`);
     assert.deepEqual(JSON.parse(await p.locator('td[data-ci]').getAttribute('data-ci')), st.variants[v].p_barrier_crossed.ci95, 'Wilson interval');
     assert.ok(await page.locator(`#stats-table tr[data-variant="${v}"][data-metric="p_state_violation"]`).count() === 1);
+    // A metric only some members have says over how many: "n of N", flagged.
+    for (const metric of ['settling_time', 'state_violation_time']) {
+      const { n } = st.variants[v][metric];
+      const cell = page.locator(`#stats-table tr[data-variant="${v}"][data-metric="${metric}"] td[data-n]`);
+      assert.equal(await cell.textContent(), n < st.runs ? `${n} of ${st.runs}` : String(n), metric);
+      assert.equal(await cell.evaluate((e) => e.classList.contains('flag')), n < st.runs, metric);
+    }
   }
 
   // Paired differences: base − beta_1, each marked whether its CI excludes 0.
