@@ -237,11 +237,9 @@ export class PlotBoard {
 
   /**
    * Ask for a redraw while samples stream in (many batches, one redraw). Only the charts on
-   * screen are drawn, one per animation frame (perFrame) and ~8 ms of script: every changed
-   * canvas is copied to the compositor at the frame's commit, which blocks the page, so
-   * few canvases change per frame. A new round starts no sooner than the last one took
-   * (frames and commits included) three times over, so drawing never takes more than a
-   * quarter of the page's time, however loaded the machine.
+   * screen are drawn, one a frame (perFrame): each changed canvas is copied at the frame's
+   * commit, which blocks the page. A new round waits three times the last one's wall time
+   * (frames included), so drawing takes at most a quarter of the page's time.
    */
   dirty(all = false) {
     if (this.pending && !all) { this.again = true; return; }

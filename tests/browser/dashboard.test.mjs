@@ -434,8 +434,8 @@ test('the printed example is rejected with the numbers shown beside the field', 
 });
 
 // 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
-// kinds of listed jobs, and drawing a frame at a time while a large run streams: 17.8 KB,
-// 186.6 KB in all.
+// kinds of listed jobs, and drawing a frame at a time while a large run streams: 18.1 KB,
+// 186.9 KB in all.
 // 175,000 since the sweep, Pareto and tuning views (SPEC 6.5, sweep.js) and the workspace
 // sign-in (SPEC 6.6, auth.js) came in: 15 KB between them, 164 KB in all.
 // 150,000 since the dashboard works on every screen and for large runs: binary frames with
