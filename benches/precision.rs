@@ -418,6 +418,28 @@ fn held_spec(scheme: &str, m: u32) -> sim::Spec {
     checked(&document)
 }
 
+/// CPU time of the calling thread: unlike wall time it does not count the time the thread
+/// waits for a core, so runs on a shared machine compare more fairly.
+fn thread_cpu() -> Duration {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `now` is a valid timespec for the call to write.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    assert_eq!(status, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    Duration::new(now.tv_sec as u64, now.tv_nsec as u32)
+}
+
+/// Wall and thread CPU time of one run, in seconds.
+fn timed(spec: &sim::Spec) -> (f64, f64) {
+    let (cpu, wall) = (thread_cpu(), Instant::now());
+    let outcome = sim::simulate(spec, &mut ());
+    let times = (wall.elapsed().as_secs_f64(), (thread_cpu() - cpu).as_secs_f64());
+    std::hint::black_box(outcome.summary.output_index);
+    times
+}
+
 fn held(criterion: &mut Criterion) {
     let runs = [
         (
@@ -426,22 +448,33 @@ fn held(criterion: &mut Criterion) {
         ),
         ("held euler_maruyama m = 8", held_spec("euler_maruyama", 8)),
         ("held rk4 m = 8", held_spec("rk4", 8)),
+        (
+            "noise-free rk4 control_dt = 0, dt = 0.01 (0.1 % output)",
+            noise_free(METHODS[3], COARSEST_DT),
+        ),
     ];
     let mut group = criterion.benchmark_group("held_controller");
     group.sample_size(20);
-    for (name, spec) in &runs {
+    for (name, spec) in &runs[..3] {
         group.bench_function(*name, |b| {
             b.iter(|| sim::simulate(spec, &mut ()).summary.output_index)
         });
     }
     group.finish();
 
-    // Interleaved: every round runs each of the three once, so load drifts hit all alike.
-    let rounds = 30;
-    let mut times = vec![Vec::new(); runs.len()];
+    // Interleaved: every round runs each once, so load drifts hit all alike. Thread CPU
+    // time leaves out the waits for a core that wall time counts on a shared machine.
+    let rounds: usize = std::env::var("BACKSTEP_BENCH_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(30);
+    let mut wall = vec![Vec::new(); runs.len()];
+    let mut cpu = vec![Vec::new(); runs.len()];
     for _ in 0..rounds {
         for (k, (_, spec)) in runs.iter().enumerate() {
-            times[k].push(run(spec).1.as_secs_f64());
+            let (w, c) = timed(spec);
+            wall[k].push(w);
+            cpu[k].push(c);
         }
     }
     let median = |values: &[f64]| {
@@ -449,22 +482,31 @@ fn held(criterion: &mut Criterion) {
         sorted.sort_by(f64::total_cmp);
         sorted[sorted.len() / 2]
     };
-    let ratios =
-        |k: usize| -> Vec<f64> { (0..rounds).map(|r| times[k][r] / times[0][r]).collect() };
+    let least = |values: &[f64]| values.iter().copied().fold(f64::INFINITY, f64::min);
+    let ratios = |times: &[Vec<f64>], k: usize| -> Vec<f64> {
+        (0..rounds).map(|r| times[k][r] / times[0][r]).collect()
+    };
     println!();
-    println!("Held controller ({rounds} interleaved rounds; median, min):");
-    println!("| run | steps | time per run (ms) | min (ms) | ns a step | ratio to v1 (median of rounds) |");
-    println!("|---|---|---|---|---|---|");
+    println!("Held controller ({rounds} interleaved rounds; thread CPU time, wall time in brackets):");
+    let quartiles = |values: &[f64]| {
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        (sorted[sorted.len() / 4], sorted[(3 * sorted.len()) / 4])
+    };
+    println!("| run | steps | CPU median (ms) | CPU min (ms) | wall median (ms) | ns a step (CPU median) | ratio to v1, CPU (median of rounds [quartiles]) | ratio to v1, wall |");
+    println!("|---|---|---|---|---|---|---|---|");
     for (k, (name, spec)) in runs.iter().enumerate() {
         let steps = spec.steps + 1;
-        let t = median(&times[k]);
-        let least = times[k].iter().copied().fold(f64::INFINITY, f64::min);
+        let t = median(&cpu[k]);
+        let (low, high) = quartiles(&ratios(&cpu, k));
         println!(
-            "| {name} | {steps} | {:.2} | {:.2} | {:.0} | {:.2}x |",
+            "| {name} | {steps} | {:.2} | {:.2} | {:.2} | {:.0} | {:.3}x [{low:.3}, {high:.3}] | {:.2}x |",
             t * 1e3,
-            least * 1e3,
+            least(&cpu[k]) * 1e3,
+            median(&wall[k]) * 1e3,
             t * 1e9 / steps as f64,
-            median(&ratios(k))
+            median(&ratios(&cpu, k)),
+            median(&ratios(&wall, k)),
         );
     }
 }
@@ -487,7 +529,13 @@ fn main() {
         return;
     }
     let mut criterion = Criterion::default().configure_from_args();
-    precision(&mut criterion);
-    held(&mut criterion);
+    // BACKSTEP_BENCH=held or =precision runs one part only.
+    let only = std::env::var("BACKSTEP_BENCH").unwrap_or_default();
+    if only != "held" {
+        precision(&mut criterion);
+    }
+    if only != "precision" {
+        held(&mut criterion);
+    }
     criterion.final_summary();
 }

@@ -12,11 +12,12 @@
 //! `W/2 + (sqrt(h)/2) xi` and `W - (W/2 + (sqrt(h)/2) xi)`, with xi ~ N(0, 1). Given W, the
 //! midpoint of a Brownian motion is Gaussian with mean W/2 and variance h/4, so both halves
 //! are independent N(0, h/2) increments and the refinement is exact in law. The xi come
-//! from a generator seeded by the member seed, j and the channel alone, drawn level by
-//! level, left to right; so the first L levels of a run with L + 1 levels are those of a
+//! from a SplitMix64 stream whose state starts at a mix of the member seed, j and the
+//! channel alone (so starting it costs nothing, where seeding a Pcg64 per interval cost
+//! about a tenth of a held step), drawn level by level, left to right; so the first L levels of a run with L + 1 levels are those of a
 //! run with L levels, and a run at dt/2 refines the run at dt on the same path.
 
-use rand::SeedableRng;
+use rand::{RngCore, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
@@ -36,6 +37,46 @@ pub fn bisection_seed(seed: u64, interval: u64, channel: u64) -> u64 {
     }
     mix(mix(mix(seed ^ 0x5DEE_CE66_D1CE_B00C) ^ interval)
         ^ channel.wrapping_mul(0xA24B_AED4_963E_E407))
+}
+
+/// SplitMix64 (Steele, Lea and Flood, 2014): a Weyl sequence of step `GAMMA` through a
+/// 64-bit finaliser. It passes BigCrush, and it starts from any 64-bit state at no cost,
+/// which is what a generator started afresh for every interval and channel needs.
+#[derive(Debug, Clone)]
+pub struct SplitMix64 {
+    state: u64,
+}
+
+impl SplitMix64 {
+    const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+    /// The stream that starts at `state`.
+    pub fn new(state: u64) -> SplitMix64 {
+        SplitMix64 { state }
+    }
+}
+
+impl RngCore for SplitMix64 {
+    #[inline]
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(Self::GAMMA);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    #[inline]
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        for chunk in dest.chunks_mut(8) {
+            let bytes = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
 }
 
 /// The increments of one run's Brownian path, interval by interval.
@@ -111,7 +152,7 @@ impl BrownianPath {
             return;
         }
         for motion in 0..self.motions {
-            let mut rng = Pcg64::seed_from_u64(bisection_seed(self.seed, interval, motion as u64));
+            let mut rng = SplitMix64::new(bisection_seed(self.seed, interval, motion as u64));
             let slots = &mut self.buffer[motion * substeps..(motion + 1) * substeps];
             // At round l, the pieces sit at multiples of `stride` = substeps / 2^(l-1); each
             // splits into a left half in place and a right half at stride / 2.
@@ -190,6 +231,23 @@ mod tests {
                     "level {levels}, step {k}: {sum} vs {w}"
                 );
             }
+        }
+    }
+
+    /// The stream is SplitMix64 as published: the first outputs from state 1234567 are the
+    /// values of the reference implementation (Vigna's splitmix64.c).
+    #[test]
+    fn splitmix64_matches_the_reference_outputs() {
+        let mut rng = SplitMix64::new(1234567);
+        let expected = [
+            6457827717110365317u64,
+            3203168211198807973,
+            9817491932198370423,
+            4593380528125082431,
+            16408922859458223821,
+        ];
+        for value in expected {
+            assert_eq!(rng.next_u64(), value);
         }
     }
 

@@ -188,7 +188,7 @@ impl Plant {
     /// the gain could not lower the minimum, and the cosine is skipped. The running
     /// minimum and its time come out bit for bit as if every gain had been computed.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(
         &self,
         derivatives: &PlantDerivatives,

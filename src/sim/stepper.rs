@@ -183,7 +183,11 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
         // 2. The fault model at t_k, x_k with the held rho.
         if spec.actuator.reads_env(t) {
             env[0] = t;
-            env[1..=n].copy_from_slice(&x);
+            // A loop, not copy_from_slice: for two or three states the call to memcpy
+            // costs more than the copy.
+            for (slot, &xi) in env[1..=n].iter_mut().zip(&x) {
+                *slot = xi;
+            }
         }
         let u = spec.actuator.output(out.v, rho, t, Some(k), &env);
         if !u.is_finite() || !out.v.is_finite() {
@@ -338,7 +342,17 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 }
             }
         }
-        let bad = (0..n).find(|&i| !(x[i].is_finite() && theta[i].is_finite()));
+        // v * 0 is +-0 for a finite v and NaN otherwise, so the sum is NaN exactly when
+        // some x_i or theta_i is not finite: one branch a step instead of one a channel.
+        let poisoned = x
+            .iter()
+            .zip(theta.iter())
+            .fold(0.0, |sum, (xi, ti)| sum + xi * 0.0 + ti * 0.0);
+        let bad = if poisoned.is_nan() {
+            (0..n).find(|&i| !(x[i].is_finite() && theta[i].is_finite()))
+        } else {
+            None
+        };
         if let Some(i) = bad {
             status = Status::Diverged;
             steps_taken = k + 2;
