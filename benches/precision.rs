@@ -18,8 +18,12 @@
 //! 2. The held controller: `example1` with its noise (intensity 0.1) at control_dt = 0.001
 //!    with m = 8 integration steps per control period (dt = 0.000125), `euler_maruyama`
 //!    and `rk4`, against the v1 run at dt = control_dt = 0.001. Criterion times each, and
-//!    an interleaved loop (v1, held, held, v1, ...) gives the ratio, which is robust to
-//!    the load of a shared machine.
+//!    interleaved rounds (v1, held Euler–Maruyama, held rk4, and the noise-free rk4 run of
+//!    the 0.1 % target, `BACKSTEP_BENCH_ROUNDS` rounds, 30 by default) give each run's
+//!    thread CPU time and its ratio to v1 with the quartiles of the per-round ratio: CPU
+//!    time leaves out the waits for a core that wall time counts on a shared machine.
+//!
+//! `BACKSTEP_BENCH=held` (or `=precision`) runs one of the two parts only.
 //!
 //! `cargo test --all-targets` runs this binary without `--bench`: then it only checks
 //! that the runs it would time complete, at the coarsest step.
