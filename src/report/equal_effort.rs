@@ -6,8 +6,9 @@
 //! - the fronts of both laws over a sweep of lambda scaled by s in [1/2, 2] (7 points, log),
 //!   every point on the same paths;
 //! - the scale s* at which beta = 1 with lambda x s* has the finite-time law's mean control
-//!   effort, by bisection in log s on the same paths (bracket [1/4, 4]; at most 14 steps,
-//!   or until the efforts agree to 0.1 %);
+//!   effort, by bisection in log s on the same paths: the bracket is the first change of
+//!   sign of the effort gap stepping out from s = 1 (1/2 and 2, then 1/4 and 4), because
+//!   the effort need not grow with s; at most 14 steps, or until the efforts agree to 0.1 %;
 //! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
 //!   95% interval, and a sentence on whether the paper's advantage survives.
 
@@ -26,8 +27,9 @@ use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
 const EQUAL: &str = "beta1_equal_effort";
 /// Scales of lambda swept for the fronts.
 const SWEEP_SCALES: (f64, f64, usize) = (0.5, 2.0, 7);
-/// The bisection's bracket, steps and tolerance on the relative effort gap.
-const BRACKET: (f64, f64) = (0.25, 4.0);
+/// The bracket is sought at s = 1/2 and 2, then 1/4 and 4 (each against its neighbour
+/// nearer 1); then bisection steps and the tolerance on the relative effort gap.
+const BRACKET_STEPS: [f64; 2] = [2.0, 4.0];
 const BISECTION_STEPS: usize = 14;
 const EFFORT_TOLERANCE: f64 = 1e-3;
 
@@ -113,21 +115,41 @@ impl EqualEffort {
             bisection.push((s, effort));
             Ok(effort)
         };
-        let (mut lo, mut hi) = BRACKET;
-        let bracketed = effort_at(lo)? <= target && effort_at(hi)? >= target;
+        // The effort need not grow with s (the arm's grows again as lambda falls below the
+        // preset's), so the bracket is the first change of sign of the gap stepping out from
+        // s = 1, each scale against its neighbour nearer 1.
+        let gap = |effort: f64| effort - target;
+        let mut tried = vec![(1.0, effort_at(1.0)?)];
+        let mut bracket = None;
+        'search: for &factor in &BRACKET_STEPS {
+            for s in [1.0 / factor, factor] {
+                let nearer = if s < 1.0 { s * 2.0 } else { s / 2.0 };
+                let Some(&(_, nearer_effort)) =
+                    tried.iter().find(|(at, _)| (at - nearer).abs() < 1e-12)
+                else {
+                    continue;
+                };
+                let effort = effort_at(s)?;
+                tried.push((s, effort));
+                if gap(effort).signum() != gap(nearer_effort).signum() {
+                    bracket = Some(((nearer, nearer_effort), s));
+                    break 'search;
+                }
+            }
+        }
         let mut scale = None;
-        if bracketed {
+        if let Some(((mut a, mut a_effort), mut b)) = bracket {
             for _ in 0..BISECTION_STEPS {
-                let middle = (lo * hi).sqrt();
+                let middle = f64::sqrt(a * b);
                 let effort = effort_at(middle)?;
                 scale = Some(middle);
-                if ((effort - target) / target).abs() < EFFORT_TOLERANCE {
+                if (gap(effort) / target).abs() < EFFORT_TOLERANCE {
                     break;
                 }
-                if effort < target {
-                    lo = middle;
+                if gap(effort).signum() == gap(a_effort).signum() {
+                    (a, a_effort) = (middle, effort);
                 } else {
-                    hi = middle;
+                    b = middle;
                 }
             }
         }
