@@ -6,6 +6,45 @@ info:
     name: MIT
   version: 0.1.0
 paths:
+  /api/admin/gc:
+    post:
+      tags:
+      - operations
+      summary: |-
+        Delete every job that ended longer ago than `older_than` (never a queued or running
+        one), then compact the database. The admin's (with `--auth`).
+      operationId: gc
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/GcRequest'
+        required: true
+      responses:
+        '200':
+          description: What was deleted, and the database's size before and after
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/GcReport'
+        '400':
+          description: Malformed JSON
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: 'With --auth: not the admin token'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: '`older_than` does not parse, with the reason'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
   /api/constants:
     get:
       tags:
@@ -19,6 +58,60 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Constants'
+  /api/export/jobs.zip:
+    get:
+      tags:
+      - jobs
+      summary: |-
+        Every job the caller sees as a zip: `summaries.csv`, and per job (in a folder per
+        member with `--auth`) `job.json` (spec, summary, statistics), and `trajectory.csv` for a
+        single run, `bands.csv` for an ensemble. Built on a blocking thread into a temporary
+        file in the data folder, one export at a time, within `--max-export-bytes`.
+      operationId: archive
+      responses:
+        '200':
+          description: The zip archive
+          content:
+            application/zip:
+              schema:
+                type: string
+        '401':
+          description: 'With --auth: no token, or an unknown or expired one'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: The jobs hold more than --max-export-bytes (`export_too_large`)
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '503':
+          description: Another export is being built (`busy`); see Retry-After
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/export/summaries.csv:
+    get:
+      tags:
+      - jobs
+      summary: The history as one CSV of summaries.
+      operationId: summaries
+      responses:
+        '200':
+          description: 'Every job the caller sees, newest first, one line each: id, status, preset, owner, times, and the summary''s metrics (SPEC 2.6); text fields quoted and spreadsheet formulas neutralised'
+          content:
+            text/csv:
+              schema:
+                type: string
+        '401':
+          description: 'With --auth: no token, or an unknown or expired one'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
   /api/health:
     get:
       tags:
@@ -162,7 +255,9 @@ paths:
       - jobs
       summary: |-
         Cancel a queued or running job (within 100 ms); what was computed is kept. A job that
-        has ended already is answered unchanged.
+        has ended already is answered unchanged. With `?purge=true`, delete the job instead
+        (SPEC 6.6): a queued or running one is cancelled first, then the job and its
+        trajectory go, and the answer is 204.
       operationId: cancel
       parameters:
       - name: id
@@ -172,6 +267,14 @@ paths:
         schema:
           type: string
           format: uuid
+      - name: purge
+        in: query
+        description: |-
+          `true`: delete the job and its trajectory (after cancelling it if it has not
+          ended); default `false`: cancel only.
+        required: false
+        schema:
+          type: boolean
       responses:
         '200':
           description: The job as it ended (status `cancelled` unless it had ended before)
@@ -179,6 +282,14 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/JobView'
+        '204':
+          description: 'With `purge=true`: the job and its trajectory are deleted'
+        '400':
+          description: A malformed `purge`
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '404':
           description: No such job
           content:
@@ -303,7 +414,7 @@ paths:
     get:
       tags:
       - presets
-      summary: The presets (SPEC 3).
+      summary: The presets (SPEC 3), then the lab exercises of `--presets` (SPEC 6.6).
       operationId: presets
       responses:
         '200':
@@ -1209,6 +1320,26 @@ components:
           type: number
           format: double
           description: How far past their bounds the constraints are (0 when feasible; see the module).
+    Exercise:
+      type: object
+      description: What a lab exercise (`--presets DIR`) asks of a student.
+      required:
+      - title
+      - task
+      - locked
+      properties:
+        locked:
+          type: array
+          items:
+            type: string
+          description: |-
+            Spec paths (`controller.kb`, `controller.kb[0]`) that a job of this preset must
+            leave as they are; a change answers 422 naming the path.
+        task:
+          type: string
+          description: Plain text, shown on the dashboard.
+        title:
+          type: string
     Extrapolation:
       type: string
       description: How a metric's limit as dt -> 0 was estimated.
@@ -1397,6 +1528,40 @@ components:
         output_index:
           $ref: '#/components/schemas/MetricSummary'
           description: Mean output index, eq. (87), with its Student-t interval.
+    GcReport:
+      type: object
+      description: What a gc did.
+      required:
+      - deleted
+      - bytes_before
+      - bytes_after
+      properties:
+        bytes_after:
+          type: integer
+          format: int64
+          minimum: 0
+        bytes_before:
+          type: integer
+          format: int64
+          description: The database's size on disk before and after (bytes; the file and its WAL).
+          minimum: 0
+        deleted:
+          type: integer
+          format: int64
+          description: Jobs deleted, each with its trajectory.
+          minimum: 0
+    GcRequest:
+      type: object
+      description: What `POST /api/admin/gc` deletes.
+      required:
+      - older_than
+      properties:
+        older_than:
+          type: string
+          description: |-
+            Jobs that ended longer ago than this go, each with its trajectory: a whole number
+            and a unit, `s`, `m`, `h`, `d` or `w` (`30d`, `12h`, `90m`).
+      additionalProperties: false
     GridInput:
       type: object
       description: '`per_axis` evenly spaced points from `lo` to `hi` on every input axis.'
@@ -1873,6 +2038,11 @@ components:
       properties:
         description:
           type: string
+        exercise:
+          oneOf:
+          - $ref: '#/components/schemas/Exercise'
+            description: A lab exercise's title, task and locked paths; absent for the built-in presets.
+          - type: 'null'
         name:
           type: string
         spec:
@@ -1886,6 +2056,13 @@ components:
       properties:
         description:
           type: string
+        exercise:
+          oneOf:
+          - $ref: '#/components/schemas/Exercise'
+            description: |-
+              A lab exercise's (`--presets`, SPEC 6.6): its title, its task text and the spec
+              paths a job of it may not change; absent for the built-in presets.
+          - type: 'null'
         name:
           type: string
     PresetJob:

@@ -39,6 +39,10 @@ pub enum Command {
     },
     /// Print the OpenAPI description of the HTTP API as YAML (`api/openapi.yaml`).
     Openapi,
+    /// Delete the jobs that ended longer ago than `--older-than` from the data folder, with
+    /// their trajectories, and compact the database (SPEC 6.6). A running server holds the
+    /// folder: stop it first, or ask it (`POST /api/admin/gc`).
+    Gc(GcArgs),
     /// Run a convergence study (SPEC 6.3): the spec at dt, dt/2, ..., dt/2^L on the same
     /// Brownian paths; prints observed orders, Richardson limits and the error at dt.
     Converge(ConvergeArgs),
@@ -63,6 +67,14 @@ pub struct ConvergeArgs {
     /// What to print.
     #[arg(long, value_enum, default_value = "summary")]
     pub format: ConvergeFormat,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct GcArgs {
+    /// How old an ended job must be to go: a whole number and a unit, s, m, h, d or w
+    /// (`30d`, `12h`, `90m`).
+    #[arg(long, value_name = "DURATION")]
+    pub older_than: String,
 }
 
 /// Where a spec comes from: a preset or a file, with `--set` overrides.
@@ -119,7 +131,74 @@ pub fn run(cli: Cli) -> i32 {
             0
         }
         Some(Command::Converge(args)) => converge(args),
+        Some(Command::Gc(args)) => gc(&cli.serve.data, &args),
     }
+}
+
+/// `backstep gc`: on the data folder, which it takes as a server does (so never while a
+/// server runs on it).
+fn gc(data: &std::path::Path, args: &GcArgs) -> i32 {
+    let older_than = match crate::jobs::housekeeping::parse_duration(&args.older_than) {
+        Ok(duration) => duration,
+        Err(reason) => {
+            eprintln!("backstep: --older-than {reason}");
+            return EXIT_REJECTED;
+        }
+    };
+    if !data.join("jobs.sqlite").exists() {
+        eprintln!(
+            "backstep: {} holds no database (jobs.sqlite): nothing to delete",
+            data.display()
+        );
+        return 1;
+    }
+    let _lock = match crate::datadir::DataLock::take(data) {
+        Ok(lock) => lock,
+        Err(error) => {
+            eprintln!(
+                "backstep: {error}\nbackstep: while a server runs, ask it instead: \
+                 curl -X POST -H 'content-type: application/json' \
+                 -d '{{\"older_than\": \"{}\"}}' http://ADDR/api/admin/gc",
+                args.older_than
+            );
+            return 1;
+        }
+    };
+    let runtime = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(runtime) => runtime,
+        Err(error) => {
+            eprintln!("backstep: starting the runtime: {error}");
+            return 1;
+        }
+    };
+    runtime.block_on(async {
+        let store = match crate::jobs::Store::open(data).await {
+            Ok(store) => store,
+            Err(error) => {
+                eprintln!("backstep: {error:#}");
+                return 1;
+            }
+        };
+        let now = crate::jobs::now_ms();
+        let result = store.gc(older_than, now, &Default::default()).await;
+        store.close().await;
+        match result {
+            Ok(report) => {
+                println!(
+                    "deleted {} jobs that ended more than {} ago; the database went from {} to {} bytes",
+                    report.deleted, args.older_than, report.bytes_before, report.bytes_after
+                );
+                0
+            }
+            Err(error) => {
+                eprintln!("backstep: gc: {error}");
+                1
+            }
+        }
+    })
 }
 
 fn presets(name: Option<String>) -> i32 {

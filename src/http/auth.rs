@@ -143,7 +143,9 @@ pub async fn authenticate(
             Err(error) => return ApiError::from(error).into_response(),
         }
     }
-    let admin_only = path.starts_with("/api/workspaces") || path == "/metrics";
+    let admin_only = path.starts_with("/api/workspaces")
+        || path.starts_with("/api/admin/")
+        || path == "/metrics";
     if admin_only && caller != Caller::Admin {
         return ApiError::new(
             StatusCode::FORBIDDEN,

@@ -170,6 +170,14 @@ impl From<SubmitError> for ApiError {
                     needed >> 20
                 ),
             ),
+            SubmitError::DatabaseFull(cause) => ApiError::new(
+                StatusCode::INSUFFICIENT_STORAGE,
+                "insufficient_storage",
+                format!(
+                    "the server's database is full ({cause}); try again later or ask the \
+                     operator to free space (`backstep gc`, or a larger --max-db-bytes)"
+                ),
+            ),
             SubmitError::Busy { readers } => ApiError::unavailable(
                 "busy",
                 format!(

@@ -7,6 +7,7 @@ pub mod auth;
 pub mod connections;
 pub mod constants;
 pub mod error;
+pub mod housekeeping;
 pub mod openapi;
 pub mod routes;
 pub mod stream;
@@ -96,6 +97,21 @@ pub struct ServeArgs {
     /// its largest stored size) is answered 507.
     #[arg(long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
     pub min_free_disk: u64,
+    /// The largest size of the database file in bytes; past it a submission is answered
+    /// 507 and a run's end is stored without its trajectory [default: the disk's size].
+    #[arg(long, env = "BACKSTEP_MAX_DB_BYTES")]
+    pub max_db_bytes: Option<u64>,
+    /// The largest stored data (trajectories and specs) one zip export may hold, in bytes.
+    #[arg(long, env = "BACKSTEP_MAX_EXPORT_BYTES", default_value_t = JobsConfig::default().max_export_bytes)]
+    pub max_export_bytes: u64,
+    /// Delete jobs that ended longer ago than this (`30d`, `12h`, `90m`), checked at start
+    /// and then every hour (or every tenth of the duration, if shorter) [default: keep all].
+    #[arg(long, env = "BACKSTEP_RETAIN", value_parser = parse_retain)]
+    pub retain: Option<Duration>,
+    /// Lab exercises: a folder of JSON presets, each with a title, a task and optionally
+    /// locked fields (SPEC 6.6); checked at start, and a bad file stops the start.
+    #[arg(long, env = "BACKSTEP_PRESETS")]
+    pub presets: Option<PathBuf>,
     /// Connections open at once, websockets included; more wait for one to close.
     #[arg(long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
     pub max_connections: usize,
@@ -139,6 +155,10 @@ impl ServeArgs {
         config.jobs.limits.max_job_steps = self.max_job_steps;
         config.jobs.limits.max_job_bytes = self.max_job_bytes;
         config.jobs.min_free_disk = self.min_free_disk;
+        config.jobs.max_db_bytes = self.max_db_bytes;
+        config.jobs.max_export_bytes = self.max_export_bytes;
+        config.retain = self.retain;
+        config.presets_dir = self.presets.clone();
         if let Some(validators) = self.validators {
             config.jobs.validators = validators.max(1);
         }
@@ -172,6 +192,14 @@ pub struct ServerConfig {
     /// With `--auth`, the admin token (SPEC 6.6); None: the service is open.
     pub admin_token: Option<String>,
     pub connections: ConnectionLimits,
+    /// With `--retain`, how long ended jobs are kept (SPEC 6.6).
+    pub retain: Option<Duration>,
+    /// With `--presets`, the folder of lab exercises, read at start.
+    pub presets_dir: Option<PathBuf>,
+}
+
+fn parse_retain(text: &str) -> Result<Duration, String> {
+    crate::jobs::housekeeping::parse_duration(text)
 }
 
 impl ServerConfig {
@@ -184,6 +212,8 @@ impl ServerConfig {
             assets: assets::Assets::embedded(),
             admin_token: None,
             connections: ConnectionLimits::default(),
+            retain: None,
+            presets_dir: None,
         }
     }
 }
@@ -210,6 +240,9 @@ pub fn app(state: AppState) -> Router {
         .route("/api/jobs/{id}/trajectory", get(routes::trajectory))
         .route("/api/jobs/{id}/stream", get(stream::stream))
         .route("/api/validate", post(routes::validate))
+        .route("/api/admin/gc", post(housekeeping::gc))
+        .route("/api/export/summaries.csv", get(housekeeping::summaries))
+        .route("/api/export/jobs.zip", get(housekeeping::archive))
         .route("/api/presets", get(routes::presets))
         .route("/api/presets/{name}", get(routes::preset))
         .route("/api/health", get(routes::health))
@@ -249,7 +282,7 @@ pub struct Server {
 /// Takes the data folder, binds the address, then opens the database, recovers
 /// unfinished jobs, starts the workers and listens. A folder held by another process or a
 /// busy address fails before anything is opened, started or changed.
-pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
+pub async fn start(mut config: ServerConfig) -> anyhow::Result<Server> {
     if config
         .admin_token
         .as_deref()
@@ -259,6 +292,16 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
             "--auth needs an admin token of at least 16 characters in BACKSTEP_ADMIN_TOKEN \
              (e.g. `export BACKSTEP_ADMIN_TOKEN=$(openssl rand -hex 24)`)"
         );
+    }
+    if let Some(dir) = &config.presets_dir {
+        let limits = config.jobs.limits;
+        let dir = dir.clone();
+        let presets =
+            tokio::task::spawn_blocking(move || crate::presets::LabPresets::load(&dir, &limits))
+                .await?
+                .map_err(|e| anyhow::anyhow!("the lab presets: {e}"))?;
+        tracing::info!(count = presets.iter().count(), "lab presets read");
+        config.jobs.presets = std::sync::Arc::new(presets);
     }
     let lock = crate::datadir::DataLock::take(&config.data)?;
     tracing::info!(data = %lock.folder().display(), pid = std::process::id(), "data folder taken");
@@ -275,6 +318,9 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
         body_timeout: config.connections.body_timeout,
     });
+    if let Some(retain) = config.retain {
+        tokio::spawn(retention(jobs.clone(), retain));
+    }
     let (stop_http, stopped) = watch::channel(false);
     let http = tokio::spawn(connections::serve(
         listener,
@@ -292,6 +338,25 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         http,
         _lock: lock,
     })
+}
+
+/// `--retain`: a gc at start, then every hour (or every tenth of `retain`), until the
+/// service shuts down.
+async fn retention(jobs: Jobs, retain: Duration) {
+    let period = (retain / 10).clamp(Duration::from_secs(1), Duration::from_secs(3600));
+    let mut stopping = jobs.shutdown_signal();
+    loop {
+        if !jobs.is_accepting() {
+            return;
+        }
+        if let Err(error) = jobs.gc(retain).await {
+            tracing::error!(%error, "the periodic gc (--retain) failed; it runs again later");
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(period) => {}
+            _ = stopping.changed() => return,
+        }
+    }
 }
 
 impl Server {

@@ -5,7 +5,7 @@ use utoipa::OpenApi;
 
 use super::error::{ErrorBody, ErrorDetail, ErrorInfo};
 use super::wire::*;
-use super::{auth, constants, routes, stream};
+use super::{auth, constants, housekeeping, routes, stream};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -23,6 +23,9 @@ use super::{auth, constants, routes, stream};
         routes::get,
         routes::cancel,
         routes::trajectory,
+        housekeeping::summaries,
+        housekeeping::archive,
+        housekeeping::gc,
         stream::stream,
         routes::presets,
         routes::preset,

@@ -104,19 +104,31 @@ pub async fn get(
 }
 
 /// Cancel a queued or running job (within 100 ms); what was computed is kept. A job that
-/// has ended already is answered unchanged.
+/// has ended already is answered unchanged. With `?purge=true`, delete the job instead
+/// (SPEC 6.6): a queued or running one is cancelled first, then the job and its
+/// trajectory go, and the answer is 204.
 #[utoipa::path(delete, path = "/api/jobs/{id}", tag = "jobs",
-    params(("id" = Uuid, Path, description = "Job id")),
+    params(("id" = Uuid, Path, description = "Job id"), CancelQuery),
     responses(
         (status = 200, description = "The job as it ended (status `cancelled` unless it had ended before)", body = JobView),
+        (status = 204, description = "With `purge=true`: the job and its trajectory are deleted"),
+        (status = 400, description = "A malformed `purge`", body = ErrorBody),
         (status = 404, description = "No such job", body = ErrorBody),
     ))]
 pub async fn cancel(
     State(state): State<AppState>,
     JobId(id): JobId,
-) -> Result<Json<JobView>, ApiError> {
+    QueryParams(query): QueryParams<CancelQuery>,
+) -> Result<Response, ApiError> {
+    if query.purge.unwrap_or(false) {
+        return if state.jobs.delete(id).await? {
+            Ok(StatusCode::NO_CONTENT.into_response())
+        } else {
+            Err(ApiError::job_not_found(id))
+        };
+    }
     match state.jobs.cancel(id).await? {
-        Some(record) => Ok(Json(JobView::from(record))),
+        Some(record) => Ok(Json(JobView::from(record)).into_response()),
         None => Err(ApiError::job_not_found(id)),
     }
 }
@@ -415,19 +427,24 @@ fn csv_response(body: Vec<u8>, name: &str) -> Response {
         .into_response()
 }
 
-/// The presets (SPEC 3).
+/// The presets (SPEC 3), then the lab exercises of `--presets` (SPEC 6.6).
 #[utoipa::path(get, path = "/api/presets", tag = "presets",
     responses((status = 200, description = "Every preset", body = PresetList)))]
-pub async fn presets() -> Json<PresetList> {
-    Json(PresetList {
-        presets: PRESETS
-            .iter()
-            .map(|preset| PresetInfo {
-                name: preset.name.to_string(),
-                description: preset.description.to_string(),
-            })
-            .collect(),
-    })
+pub async fn presets(State(state): State<AppState>) -> Json<PresetList> {
+    let mut presets: Vec<PresetInfo> = PRESETS
+        .iter()
+        .map(|preset| PresetInfo {
+            name: preset.name.to_string(),
+            description: preset.description.to_string(),
+            exercise: None,
+        })
+        .collect();
+    presets.extend(state.jobs.config().presets.iter().map(|lab| PresetInfo {
+        name: lab.name.clone(),
+        description: lab.title.clone(),
+        exercise: Some(Exercise::from(lab)),
+    }));
+    Json(PresetList { presets })
 }
 
 /// One preset with its full spec.
@@ -438,25 +455,40 @@ pub async fn presets() -> Json<PresetList> {
         (status = 404, description = "No such preset", body = ErrorBody),
     ))]
 pub async fn preset(
+    State(state): State<AppState>,
     axum::extract::Path(name): axum::extract::Path<String>,
 ) -> Result<Json<PresetDetail>, ApiError> {
+    let labs = &state.jobs.config().presets;
     let unknown = || {
-        ApiError::not_found(format!(
-            "no preset `{name}`: one of {}",
-            sim::presets::preset_names()
-        ))
+        let mut names = sim::presets::preset_names();
+        for lab in labs.iter() {
+            names.push_str(", ");
+            names.push_str(&lab.name);
+        }
+        ApiError::not_found(format!("no preset `{name}`: one of {names}"))
     };
-    let info = PRESETS
-        .iter()
-        .find(|p| p.name == name)
-        .ok_or_else(unknown)?;
-    let document = sim::presets::preset(&name).ok_or_else(unknown)?;
+    let (description, document, exercise) = match PRESETS.iter().find(|p| p.name == name) {
+        Some(info) => (
+            info.description.to_string(),
+            sim::presets::preset(&name).ok_or_else(unknown)?,
+            None,
+        ),
+        None => {
+            let lab = labs.get(&name).ok_or_else(unknown)?;
+            (
+                lab.title.clone(),
+                lab.document.clone(),
+                Some(Exercise::from(lab)),
+            )
+        }
+    };
     let spec = sim::parse_document(&document)
         .map_err(|_| ApiError::internal(format!("preset `{name}` does not parse")))?;
     Ok(Json(PresetDetail {
-        name: info.name.to_string(),
-        description: info.description.to_string(),
+        name,
+        description,
         spec,
+        exercise,
     }))
 }
 

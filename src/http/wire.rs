@@ -121,6 +121,15 @@ pub struct ListQuery {
     pub offset: Option<u32>,
 }
 
+/// Options of `DELETE /api/jobs/{id}`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct CancelQuery {
+    /// `true`: delete the job and its trajectory (after cancelling it if it has not
+    /// ended); default `false`: cancel only.
+    pub purge: Option<bool>,
+}
+
 /// The format of a trajectory.
 #[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -235,6 +244,31 @@ pub struct Validated {
 pub struct PresetInfo {
     pub name: String,
     pub description: String,
+    /// A lab exercise's (`--presets`, SPEC 6.6): its title, its task text and the spec
+    /// paths a job of it may not change; absent for the built-in presets.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exercise: Option<Exercise>,
+}
+
+/// What a lab exercise (`--presets DIR`) asks of a student.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Exercise {
+    pub title: String,
+    /// Plain text, shown on the dashboard.
+    pub task: String,
+    /// Spec paths (`controller.kb`, `controller.kb[0]`) that a job of this preset must
+    /// leave as they are; a change answers 422 naming the path.
+    pub locked: Vec<String>,
+}
+
+impl From<&crate::presets::LabPreset> for Exercise {
+    fn from(preset: &crate::presets::LabPreset) -> Exercise {
+        Exercise {
+            title: preset.title.clone(),
+            task: preset.task.clone(),
+            locked: preset.locked.clone(),
+        }
+    }
 }
 
 /// `GET /api/presets`.
@@ -249,6 +283,9 @@ pub struct PresetDetail {
     pub name: String,
     pub description: String,
     pub spec: SpecInput,
+    /// A lab exercise's title, task and locked paths; absent for the built-in presets.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exercise: Option<Exercise>,
 }
 
 /// `GET /api/health`.

@@ -32,6 +32,7 @@ pub struct Metrics {
     member_runs: AtomicUsize,
     member_runs_stopped: AtomicU64,
     refused: Mutex<BTreeMap<&'static str, u64>>,
+    deleted: AtomicU64,
 }
 
 /// A gauge read when the metrics are rendered.
@@ -48,6 +49,11 @@ pub struct Gauges {
 impl Metrics {
     pub fn submitted(&self) {
         self.submitted.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Jobs deleted (one by one, or by gc).
+    pub fn deleted(&self, jobs: u64) {
+        self.deleted.fetch_add(jobs, Ordering::Relaxed);
     }
 
     pub fn rejected_queue_full(&self) {
@@ -167,6 +173,13 @@ impl Metrics {
             "counter",
             "Jobs accepted since start.",
             self.submitted.load(Ordering::Relaxed).to_string(),
+        );
+        line(
+            &mut out,
+            "backstep_jobs_deleted_total",
+            "counter",
+            "Jobs deleted since start, one by one or by gc.",
+            self.deleted.load(Ordering::Relaxed).to_string(),
         );
         line(
             &mut out,

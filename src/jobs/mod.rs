@@ -11,6 +11,7 @@
 //! shutdown leaves queued jobs `queued` and stops the running ones as `interrupted`; both
 //! are queued again on the next start.
 
+pub mod housekeeping;
 pub mod live;
 pub mod metrics;
 pub mod owners;
@@ -64,6 +65,14 @@ pub struct JobsConfig {
     /// Bytes the data folder's disk keeps free: a submission that would leave less, with
     /// its largest stored size, is refused (507).
     pub min_free_disk: u64,
+    /// The largest size of the database file (`--max-db-bytes`); past it writes fail as on
+    /// a full disk. None: the disk's size.
+    pub max_db_bytes: Option<u64>,
+    /// The largest stored data (trajectories and specs) one export may hold; a larger
+    /// export is refused (422) before anything is built.
+    pub max_export_bytes: u64,
+    /// Lab exercises (`--presets DIR`), beside the built-in presets.
+    pub presets: Arc<crate::presets::LabPresets>,
 }
 
 impl Default for JobsConfig {
@@ -77,6 +86,9 @@ impl Default for JobsConfig {
             max_readers: 4,
             reader_wait: Duration::from_secs(10),
             min_free_disk: 256 * 1024 * 1024,
+            max_db_bytes: None,
+            max_export_bytes: 1 << 30,
+            presets: Arc::default(),
         }
     }
 }
@@ -103,6 +115,19 @@ pub enum SubmitError {
     InsufficientStorage { free: u64, needed: u64 },
     #[error("{readers} finished trajectories are being read; try again shortly")]
     Busy { readers: usize },
+    /// The database cannot grow: its disk is full, or it reached `--max-db-bytes`.
+    #[error("the database is full: {0}")]
+    DatabaseFull(String),
+}
+
+/// Whether a database error says the disk (or `--max-db-bytes`) is full: SQLite's
+/// SQLITE_FULL (13), or the operating system's "no space left".
+pub fn is_full(error: &sqlx::Error) -> bool {
+    match error {
+        sqlx::Error::Database(db) => db.code().is_some_and(|code| code == "13"),
+        sqlx::Error::Io(io) => io.kind() == std::io::ErrorKind::StorageFull,
+        _ => false,
+    }
 }
 
 /// The milliseconds since the Unix epoch, now.
@@ -146,6 +171,8 @@ struct Inner {
     reader_places: Arc<tokio::sync::Semaphore>,
     /// The finished trajectories being read, by job: one shared copy each.
     readers: Mutex<HashMap<Uuid, std::sync::Weak<ReaderCell>>>,
+    /// One export (a zip of a workspace) is built at a time.
+    exports: Arc<tokio::sync::Semaphore>,
 }
 
 type ReaderCell = tokio::sync::OnceCell<StoredTrajectory>;
@@ -196,7 +223,7 @@ impl Jobs {
     /// Opens the store in `data`, queues the jobs a previous process left unfinished and
     /// starts the workers. Must be called inside a tokio runtime.
     pub async fn start(config: JobsConfig, data: &Path) -> anyhow::Result<Jobs> {
-        let store = Store::open(data).await?;
+        let store = Store::open_limited(data, config.max_db_bytes).await?;
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
         let validations = tokio::sync::Semaphore::new(config.validators.max(1));
         let reader_places = Arc::new(tokio::sync::Semaphore::new(config.max_readers.max(1)));
@@ -216,6 +243,7 @@ impl Jobs {
                 data: data.to_path_buf(),
                 reader_places,
                 readers: Mutex::new(HashMap::new()),
+                exports: Arc::new(tokio::sync::Semaphore::new(1)),
             }),
         };
         for (workspace, limit) in jobs.inner.store.running_limits().await? {
@@ -357,9 +385,18 @@ impl Jobs {
     /// Checks a job body without running it, off the async runtime (see `off_runtime`).
     pub async fn validate(&self, body: Value) -> Result<(Spec, Option<String>), SubmitError> {
         let limits = self.inner.config.limits;
-        self.off_runtime(move || sim::prepare(&body, &limits))
-            .await?
-            .map_err(SubmitError::Invalid)
+        let presets = Arc::clone(&self.inner.config.presets);
+        self.off_runtime(move || match presets.resolve(&body) {
+            // A lab exercise (`--presets`): its locked fields checked, then as a full spec.
+            Some(resolved) => {
+                let (document, name) = resolved?;
+                let (spec, _) = sim::prepare(&document, &limits)?;
+                Ok((spec, Some(name)))
+            }
+            None => sim::prepare(&body, &limits),
+        })
+        .await?
+        .map_err(SubmitError::Invalid)
     }
 
     /// Compiles a spec that was accepted before, off the async runtime.
@@ -454,7 +491,14 @@ impl Jobs {
         };
         // The compiled spec is dropped here: the queued job holds its input alone.
         drop(spec);
-        self.inner.store.insert(&record).await?;
+        if let Err(error) = self.inner.store.insert(&record).await {
+            if is_full(&error) {
+                self.inner.metrics.refused("disk");
+                tracing::warn!(%error, "refusing a job: the database is full");
+                return Err(SubmitError::DatabaseFull(error.to_string()));
+            }
+            return Err(error.into());
+        }
         let job = Arc::new(LiveJob::new(record));
         let snapshot = job.snapshot(true);
         self.inner
@@ -617,6 +661,72 @@ impl Jobs {
             .await;
         }
         Ok(Some(job.snapshot(true)))
+    }
+
+    /// The place of the one export built at a time, when it is free.
+    pub fn export_permit(&self) -> Option<tokio::sync::OwnedSemaphorePermit> {
+        Arc::clone(&self.inner.exports).try_acquire_owned().ok()
+    }
+
+    /// The data folder.
+    pub fn data(&self) -> &Path {
+        &self.inner.data
+    }
+
+    /// Deletes a job with its trajectory (SPEC 6.6); a queued or running one is cancelled
+    /// first, and its end stored, before its row goes. False when there is no such job.
+    pub async fn delete(&self, id: Uuid) -> Result<bool, SubmitError> {
+        if let Some(job) = self.live(id) {
+            self.cancel(id).await?;
+            // The worker stores the end of the run, then lets the job go: wait for it, so
+            // that nothing it writes can land after the row is gone.
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while self.live(id).is_some() && Instant::now() < deadline {
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+            if self.live(id).is_some() {
+                if !job.samples.is_closed() {
+                    return Err(SubmitError::Internal(format!(
+                        "job `{id}` did not stop within 10 s of its cancellation; try again"
+                    )));
+                }
+                // Ended, but its end could not be stored (a full disk): it goes now.
+                self.inner.live.lock().expect("live lock").remove(&id);
+            }
+        }
+        self.inner.readers.lock().expect("readers lock").remove(&id);
+        let deleted = self.inner.store.delete_job(id).await?;
+        if deleted {
+            self.inner.metrics.deleted(1);
+            if let Err(error) = self.inner.store.compact().await {
+                tracing::warn!(%error, "compacting the database after a deletion");
+            }
+            tracing::info!(%id, "job deleted");
+        }
+        Ok(deleted)
+    }
+
+    /// Deletes every job that ended more than `older_than` ago (never one that is queued,
+    /// running or in memory), then compacts the database.
+    pub async fn gc(&self, older_than: Duration) -> Result<housekeeping::GcReport, SubmitError> {
+        let keep: std::collections::HashSet<Uuid> = self
+            .inner
+            .live
+            .lock()
+            .expect("live lock")
+            .keys()
+            .copied()
+            .collect();
+        let report = self.inner.store.gc(older_than, now_ms(), &keep).await?;
+        self.inner.metrics.deleted(report.deleted);
+        tracing::info!(
+            deleted = report.deleted,
+            bytes_before = report.bytes_before,
+            bytes_after = report.bytes_after,
+            older_than_s = older_than.as_secs(),
+            "gc"
+        );
+        Ok(report)
     }
 
     /// The samples of a job to read from: its live buffer, or the one shared copy of its
@@ -951,7 +1061,7 @@ fn worker(inner: Arc<Inner>) {
     }
 }
 
-fn run_job(inner: &Inner, job: &LiveJob) {
+fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
     let id = job.id();
     // The spec is compiled here, on the worker, and dropped when the run ends: a queued
     // job holds only its input. A spec accepted under other limits fails here.
@@ -1098,16 +1208,80 @@ fn run_job(inner: &Inner, job: &LiveJob) {
             error: Some(&note),
             ..finish.clone()
         };
+        job.state().error = Some(note.clone());
         if let Err(error) = inner.runtime.block_on(inner.store.finish(id, &without)) {
-            // The job stays in memory with its final state (it is not shown `running`);
-            // its row says `running`, so the next start runs it again: nothing is lost.
-            tracing::error!(%id, %error, "storing the end of a run failed again; the job runs again on the next start");
+            // The job stays in memory with its final state (it is not shown `running`),
+            // and its end is stored as soon as there is room again; its row says
+            // `running` until then, so a restart runs it again: nothing is lost.
+            tracing::error!(%id, %error, "storing the end of a run failed again; trying again in the background (a restart runs it again)");
+            let end = StoredEnd {
+                status,
+                finished_at: without.finished_at,
+                summary: summary.clone(),
+                statistics: statistics.clone(),
+                convergence: convergence.clone(),
+                design: design.clone(),
+                error: note,
+                attempts,
+            };
+            inner
+                .runtime
+                .spawn(store_end_later(Arc::clone(inner), id, end));
             return;
         }
-        job.state().error = Some(note);
     }
     inner.live.lock().expect("live lock").remove(&id);
     tracing::info!(%id, status = status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");
+}
+
+/// The end of a run, without its trajectory, that waits for room in the database.
+struct StoredEnd {
+    status: JobStatus,
+    finished_at: Option<i64>,
+    summary: Option<Summary>,
+    statistics: Option<Statistics>,
+    convergence: Option<Convergence>,
+    design: Option<study::design::Design>,
+    error: String,
+    attempts: u32,
+}
+
+/// Stores `end` once the database takes it (after a gc, a deletion or a freed disk),
+/// trying again with a growing pause up to 30 s; the job leaves memory then. Stops when
+/// the store closes (a shutdown): the row still says `running`, so the next start runs
+/// the job again.
+async fn store_end_later(inner: Arc<Inner>, id: Uuid, end: StoredEnd) {
+    let mut pause = Duration::from_millis(500);
+    loop {
+        tokio::time::sleep(pause).await;
+        if inner.store.pool.is_closed() {
+            return;
+        }
+        let finish = store::Finish {
+            status: end.status,
+            finished_at: end.finished_at,
+            summary: end.summary.as_ref(),
+            statistics: end.statistics.as_ref(),
+            convergence: end.convergence.as_ref(),
+            design: end.design.as_ref(),
+            error: Some(&end.error),
+            attempts: end.attempts,
+            samples: 0,
+            last_t: None,
+            trajectory: None,
+        };
+        match inner.store.finish(id, &finish).await {
+            Ok(()) => {
+                inner.live.lock().expect("live lock").remove(&id);
+                tracing::info!(%id, "the end of a run is stored at last");
+                return;
+            }
+            Err(error) => {
+                tracing::debug!(%id, %error, "the database still takes no end of run");
+                pause = (pause * 2).min(Duration::from_secs(30));
+            }
+        }
+    }
 }
 
 /// An existing error message followed by "; ", or nothing.

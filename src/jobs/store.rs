@@ -5,7 +5,9 @@ use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::sqlite::{
+    SqliteAutoVacuum, SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous,
+};
 use sqlx::{Row, SqlitePool};
 use uuid::Uuid;
 
@@ -138,6 +140,12 @@ const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
     pub async fn open(data: &Path) -> anyhow::Result<Store> {
+        Store::open_limited(data, None).await
+    }
+
+    /// [`Store::open`], with the database held to at most `max_bytes` (`--max-db-bytes`):
+    /// past it a write fails as on a full disk.
+    pub async fn open_limited(data: &Path, max_bytes: Option<u64>) -> anyhow::Result<Store> {
         std::fs::create_dir_all(data)
             .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
         let file = data.join("jobs.sqlite");
@@ -154,7 +162,13 @@ impl Store {
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
+            // Deleted jobs give their pages back (see `Store::compact`).
+            .auto_vacuum(SqliteAutoVacuum::Incremental)
             .busy_timeout(Duration::from_secs(10));
+        let options = match max_bytes {
+            Some(bytes) => options.pragma("max_page_count", (bytes / 4096).max(1).to_string()),
+            None => options,
+        };
         let pool = SqlitePoolOptions::new()
             .max_connections(4)
             .connect_with(options)

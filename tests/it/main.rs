@@ -13,6 +13,7 @@ mod ensemble_jobs;
 mod fuzz;
 mod hardening;
 mod helpers;
+mod housekeeping;
 mod openapi;
 mod persistence;
 mod process;
