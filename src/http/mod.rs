@@ -88,47 +88,47 @@ pub struct ServeArgs {
     #[arg(global = true, long, env = "BACKSTEP_AUTH", value_parser = clap::builder::BoolishValueParser::new(), num_args = 0..=1, default_missing_value = "true", default_value = "false")]
     pub auth: bool,
     /// Largest cost of one job: members x variants x time points.
-    #[arg(long, env = "BACKSTEP_MAX_JOB_STEPS", default_value_t = Limits::default().max_job_steps)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_JOB_STEPS", default_value_t = Limits::default().max_job_steps)]
     pub max_job_steps: u64,
     /// Largest stored trajectory of one job, in bytes (samples x columns x 8).
-    #[arg(long, env = "BACKSTEP_MAX_JOB_BYTES", default_value_t = Limits::default().max_job_bytes)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_JOB_BYTES", default_value_t = Limits::default().max_job_bytes)]
     pub max_job_bytes: u64,
     /// Free bytes the data folder's disk keeps: a submission that would leave less (with
     /// its largest stored size) is answered 507.
-    #[arg(long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
+    #[arg(global = true, long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
     pub min_free_disk: u64,
     /// The largest size of the database file in bytes; past it a submission is answered
     /// 507 and a run's end is stored without its trajectory [default: the disk's size].
-    #[arg(long, env = "BACKSTEP_MAX_DB_BYTES")]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_DB_BYTES")]
     pub max_db_bytes: Option<u64>,
     /// The largest stored data (trajectories and specs) one zip export may hold, in bytes.
-    #[arg(long, env = "BACKSTEP_MAX_EXPORT_BYTES", default_value_t = JobsConfig::default().max_export_bytes)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_EXPORT_BYTES", default_value_t = JobsConfig::default().max_export_bytes)]
     pub max_export_bytes: u64,
     /// Delete jobs that ended longer ago than this (`30d`, `12h`, `90m`), checked at start
     /// and then every hour (or every tenth of the duration, if shorter) [default: keep all].
-    #[arg(long, env = "BACKSTEP_RETAIN", value_parser = parse_retain)]
+    #[arg(global = true, long, env = "BACKSTEP_RETAIN", value_parser = parse_retain)]
     pub retain: Option<Duration>,
     /// Lab exercises: a folder of JSON presets, each with a title, a task and optionally
     /// locked fields (SPEC 6.6); checked at start, and a bad file stops the start.
-    #[arg(long, env = "BACKSTEP_PRESETS")]
+    #[arg(global = true, long, env = "BACKSTEP_PRESETS")]
     pub presets: Option<PathBuf>,
     /// Connections open at once, websockets included; more wait for one to close.
-    #[arg(long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
     pub max_connections: usize,
     /// Seconds a connection may take to send a request head (idle keep-alive included).
-    #[arg(long, env = "BACKSTEP_HEADER_TIMEOUT", default_value_t = ConnectionLimits::default().header_timeout.as_secs_f64())]
+    #[arg(global = true, long, env = "BACKSTEP_HEADER_TIMEOUT", default_value_t = ConnectionLimits::default().header_timeout.as_secs_f64())]
     pub header_timeout: f64,
     /// Seconds a request may take to send its body.
-    #[arg(long, env = "BACKSTEP_BODY_TIMEOUT", default_value_t = ConnectionLimits::default().body_timeout.as_secs_f64())]
+    #[arg(global = true, long, env = "BACKSTEP_BODY_TIMEOUT", default_value_t = ConnectionLimits::default().body_timeout.as_secs_f64())]
     pub body_timeout: f64,
     /// Seconds a write may wait for a client to read before the connection is closed.
-    #[arg(long, env = "BACKSTEP_SEND_TIMEOUT", default_value_t = ConnectionLimits::default().send_timeout.as_secs_f64())]
+    #[arg(global = true, long, env = "BACKSTEP_SEND_TIMEOUT", default_value_t = ConnectionLimits::default().send_timeout.as_secs_f64())]
     pub send_timeout: f64,
     /// Finished trajectories held in memory at once for readers (one copy per job).
-    #[arg(long, env = "BACKSTEP_MAX_READERS", default_value_t = JobsConfig::default().max_readers)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_READERS", default_value_t = JobsConfig::default().max_readers)]
     pub max_readers: usize,
     /// Validations computed at once on blocking threads [default: the number of cores].
-    #[arg(long, env = "BACKSTEP_VALIDATORS")]
+    #[arg(global = true, long, env = "BACKSTEP_VALIDATORS")]
     pub validators: Option<usize>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(

@@ -49,6 +49,9 @@ export const api = {
   jobs: (limit) => call('GET', `/api/jobs?limit=${limit}&offset=0`),
   job: (id) => call('GET', job(id)),
   cancel: (id) => call('DELETE', job(id)),
+  /** Deletes a job and its trajectory (cancelled first if it has not ended). */
+  remove: (id) => call('DELETE', `${job(id)}?purge=true`),
+  whoami: () => call('GET', '/api/whoami'),
   trajectory: (id, q) => call('GET', traj(id, q)),
   csvUrl: (id, q) => traj(id, q ? `${q}&format=csv` : 'format=csv'),
   /** The websocket of a job: binary sample frames, from sample `from` on (docs/wire.md). */

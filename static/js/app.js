@@ -10,6 +10,7 @@ import { openJob, showIdle, hooks, drawConv } from './run.js';
 import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
 import { whenBack } from './net.js';
+import { loadExercises } from './exercise.js';
 
 const views = { job: openJob, compare: openCompare, idle: showIdle };
 
@@ -49,6 +50,7 @@ async function main() {
     showGeneral(`Could not load the service's constants (statuses, presets, field help): ${e.message}`);
   }
   loadPresets();
+  await loadExercises();
   const pickFirst = async () => {
     const first = S.presets.find((p) => p.name === 'example1') || S.presets[0];
     if (first) await choosePreset(first.name); else setSpec({});

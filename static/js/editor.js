@@ -4,6 +4,7 @@ import { h, $, clone, mergePatch, patchHasNull, isObj } from './util.js';
 import { api, K } from './api.js';
 import { renderForm, structureKey } from './form.js';
 import { S } from './state.js';
+import { applyExercise, lockFields } from './exercise.js';
 import { jobHash } from './routing.js';
 import { validateSoon, cancelValidation, showProblems, focusPath, showGeneral } from './validation.js';
 
@@ -16,7 +17,7 @@ export function loadPresets() {
 export async function choosePreset(name, { keepSpec = false } = {}) {
   S.presetName = name || null;
   $('#preset').value = name || '';
-  if (!name) { S.presetSpec = null; if (!keepSpec) setSpec(S.spec || {}); return; }
+  if (!name) { S.presetSpec = null; applyExercise(); if (!keepSpec) setSpec(S.spec || {}); return; }
   try {
     S.presetSpec = (await api.preset(name)).spec;
   } catch (e) {
@@ -26,12 +27,14 @@ export async function choosePreset(name, { keepSpec = false } = {}) {
   $('#preset-desc').textContent = S.presets.find((x) => x.name === name)?.description || '';
   if (!keepSpec) setSpec(clone(S.presetSpec));
   else updateRequestPreview();
+  applyExercise();
 }
 
 /** Build the form anew, so every input edits S.spec (a new object, or a new structure). */
 function rebuild() {
   S.structure = structureKey(S.spec);
   renderForm($('#form'), S.spec, onFormChange);
+  lockFields();
 }
 
 export function setSpec(spec) {

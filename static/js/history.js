@@ -9,8 +9,13 @@ import { compareHash } from './routing.js';
 import { closeStream } from './stream.js';
 import { newRun, setTraj, progress, renderPicker, setRunHeader } from './run.js';
 
+/** Who is signed in (GET /api/whoami), asked once: an instructor sees runs by student. */
+let whoami;
+const me = () => (whoami ||= api.whoami().catch(() => ({})));
+
 export async function loadHistory() {
   try {
+    S.me = await me();
     const res = await api.jobs(S.historyLimit || 50, 0);
     S.history = res.jobs || [];
     S.total = res.total ?? S.history.length;
@@ -27,12 +32,50 @@ export async function loadHistory() {
 function renderHistoryBox() {
   for (const id of [...S.selected]) if (!S.history.some((j) => j.id === id)) S.selected.delete(id);
   const onToggle = (id, on) => { if (on) S.selected.add(id); else S.selected.delete(id); updateCompareButton(); };
-  $('#history-body').replaceChildren(renderHistory(S.history, S.selected, onToggle, S.run?.id));
+  const table = (jobs) => withDelete(renderHistory(jobs, S.selected, onToggle, S.run?.id));
+  exportLinks();
+  if (S.me?.role === 'instructor' && S.history.length) {
+    // The instructor's view (SPEC 6.6): the workspace's runs, one table per student.
+    const by = {};
+    for (const j of S.history) (by[j.owner?.member || '—'] ||= []).push(j);
+    $('#history-body').replaceChildren(h('div', { id: 'by-student' }, Object.keys(by).sort().map((m) => h('section', { class: 'student', dataset: { member: m } },
+      h('h3', null, `${m} `, h('span', { class: 'muted small' }, `${by[m].length} run${by[m].length > 1 ? 's' : ''}`)), table(by[m])))));
+  } else $('#history-body').replaceChildren(table(S.history));
   if (S.total > S.history.length) {
     $('#history-body').append(button('btn', { onclick: () => { S.historyLimit = (S.historyLimit || 50) + 50; loadHistory(); } }, `Show more (${S.total - S.history.length} older)`));
   }
   $('#history-count').textContent = `${S.history.length}${S.total > S.history.length ? ` of ${S.total}` : ''}`;
   updateCompareButton();
+}
+
+/** A delete button on each row of a history table, with a confirmation. */
+function withDelete(el) {
+  el.querySelector('thead tr')?.append(h('th', null, ''));
+  for (const tr of el.querySelectorAll('tbody tr[data-job]')) {
+    const id = tr.dataset.job;
+    tr.append(h('td', null, button('btn small del', { title: 'Delete this run and its trajectory', 'aria-label': `delete ${id}`, onclick: () => deleteRun(id) }, 'Delete')));
+  }
+  return el;
+}
+
+async function deleteRun(id) {
+  if (!confirm(`Delete run #${id.slice(0, 8)} and its trajectory? A run that has not ended is cancelled first. This cannot be undone.`)) return;
+  try {
+    await api.remove(id);
+  } catch (e) {
+    if (e.status !== 404) { alert(`Could not delete the run: ${e.message}`); return; }
+  }
+  S.selected.delete(id);
+  if (S.run?.id === id) location.hash = '#/';
+  loadHistory();
+}
+
+/** Links to the exports of the history: one CSV of summaries, a zip of every job. */
+function exportLinks() {
+  if ($('#export-csv')) return;
+  $('#history .actions').prepend(
+    h('a', { id: 'export-csv', class: 'btn', href: '/api/export/summaries.csv', download: 'backstep-summaries.csv', title: 'Every run\'s summary as one CSV' }, 'Export CSV'),
+    h('a', { id: 'export-zip', class: 'btn', href: '/api/export/jobs.zip', download: 'backstep-jobs.zip', title: 'Every run\'s spec, summary and trajectory as a zip' }, 'Export zip'));
 }
 
 function updateCompareButton() {

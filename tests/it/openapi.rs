@@ -37,7 +37,7 @@ async fn every_described_operation_is_routed() {
         .unwrap();
     let paths = document["paths"].as_object().expect("paths");
     let operations: usize = paths.values().map(|p| p.as_object().unwrap().len()).sum();
-    assert_eq!(operations, 17, "{:?}", paths.keys());
+    assert_eq!(operations, 20, "{:?}", paths.keys());
     for (template, operations) in paths {
         let path = template.replace("{id}", &id).replace("{name}", "example1");
         for method in operations.as_object().unwrap().keys() {

@@ -1,0 +1,46 @@
+// Lab exercises (`--presets DIR`, SPEC 6.6): presets with a title, a task text and fields a
+// student may not change. They join the preset picker; the chosen one's task shows above
+// the form, and its locked fields are disabled there (the server refuses changes to them).
+import { h, $ } from './util.js';
+import { api } from './api.js';
+import { S } from './state.js';
+
+export async function loadExercises() {
+  let list = [];
+  try { list = (await api.presets()).presets.filter((p) => p.exercise); } catch { return; }
+  S.exercises = Object.fromEntries(list.map((p) => [p.name, p.exercise]));
+  if (!list.length) return;
+  $('#preset').append(h('optgroup', { label: 'Lab exercises' },
+    list.map((p) => h('option', { value: p.name, title: p.exercise.title }, `${p.name} — ${p.exercise.title}`))));
+  S.presets.push(...list.map((p) => ({ name: p.name, description: p.exercise.title })));
+}
+
+/** The task of the chosen preset above the form, and its locked fields disabled. */
+export function applyExercise() {
+  const ex = S.exercises?.[S.presetName];
+  let box = $('#exercise');
+  if (!box) $('#preset-desc').after(box = h('div', { id: 'exercise', class: 'exercise', role: 'note' }));
+  box.hidden = !ex;
+  if (ex) {
+    box.replaceChildren(h('h3', null, ex.title), h('p', { class: 'task', style: 'white-space:pre-wrap' }, ex.task),
+      ex.locked.length ? h('p', { class: 'muted small' }, `Fixed by this exercise: ${ex.locked.join(', ')}`) : '');
+  }
+  lockFields();
+}
+
+/** `controller.kb.1` and `controller.kb[1]` are one path. */
+const norm = (p) => p.replace(/\.(\d+)(?=\.|\[|$)/g, '[$1]');
+
+/** Disables the form's inputs under a locked path of the chosen exercise. */
+export function lockFields() {
+  const locked = (S.exercises?.[S.presetName]?.locked || []).map(norm);
+  if (!locked.length) return;
+  for (const el of document.querySelectorAll('#form [data-path]')) {
+    const p = norm(el.dataset.path);
+    if (locked.some((l) => p === l || p.startsWith(`${l}.`) || p.startsWith(`${l}[`))) {
+      el.disabled = true;
+      el.title = 'Fixed by this exercise';
+      el.classList.add('locked');
+    }
+  }
+}
