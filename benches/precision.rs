@@ -439,7 +439,10 @@ fn thread_cpu() -> Duration {
 fn timed(spec: &sim::Spec) -> (f64, f64) {
     let (cpu, wall) = (thread_cpu(), Instant::now());
     let outcome = sim::simulate(spec, &mut ());
-    let times = (wall.elapsed().as_secs_f64(), (thread_cpu() - cpu).as_secs_f64());
+    let times = (
+        wall.elapsed().as_secs_f64(),
+        (thread_cpu() - cpu).as_secs_f64(),
+    );
     std::hint::black_box(outcome.summary.output_index);
     times
 }
@@ -491,7 +494,9 @@ fn held(criterion: &mut Criterion) {
         (0..rounds).map(|r| times[k][r] / times[0][r]).collect()
     };
     println!();
-    println!("Held controller ({rounds} interleaved rounds; thread CPU time, wall time in brackets):");
+    println!(
+        "Held controller ({rounds} interleaved rounds; thread CPU time, wall time in brackets):"
+    );
     let quartiles = |values: &[f64]| {
         let mut sorted = values.to_vec();
         sorted.sort_by(f64::total_cmp);

@@ -16,6 +16,7 @@ mod helpers;
 mod housekeeping;
 mod openapi;
 mod persistence;
+mod presets;
 mod process;
 mod stream;
 mod sweep;
