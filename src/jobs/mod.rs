@@ -718,6 +718,11 @@ impl Jobs {
             .copied()
             .collect();
         let report = self.inner.store.gc(older_than, now_ms(), &keep).await?;
+        if report.deleted > 0 {
+            // A deleted job's shared copy must not be handed to a new reader: the copies
+            // being read stay theirs; the next reader of a job loads it anew.
+            self.inner.readers.lock().expect("readers lock").clear();
+        }
         self.inner.metrics.deleted(report.deleted);
         tracing::info!(
             deleted = report.deleted,

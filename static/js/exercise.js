@@ -19,7 +19,7 @@ export async function loadExercises() {
 export function applyExercise() {
   const ex = S.exercises?.[S.presetName];
   let box = $('#exercise');
-  if (!box) $('#preset-desc').after(box = h('div', { id: 'exercise', class: 'exercise', role: 'note' }));
+  if (!box) $('#preset-desc').after(box = h('div', { id: 'exercise', class: 'exercise', role: 'note', style: 'border-left:3px solid #2563eb;padding-left:.7em;margin:.5em 0' }));
   box.hidden = !ex;
   if (ex) {
     box.replaceChildren(h('h3', null, ex.title), h('p', { class: 'task', style: 'white-space:pre-wrap' }, ex.task),
