@@ -635,3 +635,36 @@ async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_50
         );
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn retain_deletes_the_old_jobs_at_start() {
+    let app = spawn_app().await;
+    let old = app.submit(&short()).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let recent = app.submit(&short()).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    app.wait_finished(&old).await;
+    app.wait_finished(&recent).await;
+    let data = app.shutdown().await;
+    sql(data.path(), &format!(
+        "UPDATE jobs SET finished_at = strftime('%s','now') * 1000 - 8 * 86400000 WHERE id = '{old}'"
+    )).await;
+    let app = spawn_app_with(Some(data), |config| {
+        config.retain = Some(std::time::Duration::from_secs(7 * 86_400))
+    })
+    .await;
+    for _ in 0..400 {
+        if ids_listed(&app).await == vec![recent.clone()] {
+            return;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    panic!(
+        "--retain 7d kept the 8-day-old job: {:?}",
+        ids_listed(&app).await
+    );
+}
