@@ -49,9 +49,10 @@ test('the page loads with no console errors and offers the presets', async () =>
   const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
   const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
   assert.deepEqual(options.sort(), names.sort());
-  // Every section of SPEC 5.1 is in the form, in the spec's order, then the ensemble of 5.5.
+  // Every section of SPEC 5.1 is in the form, in the spec's order, then the ensemble of 5.5,
+  // the convergence study of 6.3 and the sweep or tuning of 6.5.
   const sections = await page.$$eval('#form details.section', (ds) => ds.map((d) => d.dataset.section));
-  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble', 'convergence']);
+  assert.deepEqual(sections, ['plant', 'reference', 'constraints', 'controller', 'actuator', 'noise', 'sim', 'ensemble', 'convergence', 'study']);
   // Arrays are sized to the plant order (2 for example1).
   for (const p of ['constraints.kc', 'controller.lambda', 'controller.kb', 'sim.x0']) {
     assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);
@@ -232,6 +233,13 @@ test('a custom plant sizes every per-state array to its order', async () => {
   assert.equal(spec.controller.networks.length, 3);
   assert.deepEqual(spec.controller.networks[2].inputs, ['x1', 'x2', 'x3', 'theta2']);
   assert.equal(spec.sim.x0.length, 3);
+  // Only the last drift uses u (pure-feedback form): the new state links the chain, and the
+  // server takes the spec. Another plant is no longer example1: Run sends the whole spec.
+  assert.deepEqual(spec.plant.drift.map((d) => /\bu\b/.test(d)), [false, false, true]);
+  assert.equal(spec.plant.drift[1], 'x3');
+  const checked = await getJSON(`${server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(spec) });
+  assert.equal(checked.status, 200, JSON.stringify(checked.body));
+  assert.match(await page.textContent('#request-preview'), /full spec/);
   // Editing the raw JSON updates the form.
   spec.controller.kb[2] = 2.5;
   await page.click('#rawjson summary');
@@ -239,6 +247,11 @@ test('a custom plant sizes every per-state array to its order', async () => {
   await page.waitForFunction(() => document.querySelector('[data-path="controller.kb[2]"]').value === '2.5');
   await page.click('button:has-text("− state")');
   assert.equal(await page.locator('[data-path^="controller.kb["]').count(), 2);
+  const two = JSON.parse(await page.inputValue('#json'));
+  assert.equal((await getJSON(`${server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(two) })).status, 200);
+  await page.click('#run');
+  await page.waitForFunction(() => window.__backstep.state.run?.job?.id);
+  assert.match(await page.textContent('#run-title'), /^custom #/);
   await page.waitForSelector('#validation .ok, #validation .warnings, #validation .errors');
   await screenshot(page, '11-custom-plant', { fullPage: false });
   assert.deepEqual(page.problems.filter((p) => !/status of 422/.test(p)), []);
@@ -420,6 +433,9 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
+// kinds of listed jobs, and drawing a frame at a time while a large run streams: 18.1 KB,
+// 186.9 KB in all.
 // 175,000 since the sweep, Pareto and tuning views (SPEC 6.5, sweep.js) and the workspace
 // sign-in (SPEC 6.6, auth.js) came in: 15 KB between them, 164 KB in all.
 // 150,000 since the dashboard works on every screen and for large runs: binary frames with
@@ -427,7 +443,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 175 KB (175,000 bytes)", () => {
+test("the page's own JS and CSS stay under 187 KB (187,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -439,5 +455,47 @@ test("the page's own JS and CSS stay under 175 KB (175,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 175_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 187_000, `static JS+CSS is ${total} bytes`);
+});
+
+test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
+  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 1 }, controller: { kb: [0.01, 1.74] } } });
+  assert.equal(job.status, 'barrier_crossed');
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
+  const cells = await row.locator('td').allTextContents();
+  // output idx, effort idx, settling: no number that could read as the best result.
+  assert.deepEqual(cells.slice(5, 8), ['—', '—', '—']);
+  assert.match(cells[8], /barrier crossed @ /);
+  assert.match(await row.locator('td').nth(5).getAttribute('title'), /ended early at t = .*only that part/);
+  await page.context().close();
+});
+
+test('while a run streams the plots off screen wait, and catch up once scrolled into view', async () => {
+  const page = await newPage(browser, { width: 1440, height: 900 });
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  for (const [k, v] of Object.entries(SLOW_RUN.sim)) await page.fill(`[data-path="sim.${k}"]`, String(v));
+  await page.click('#run');
+  await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 200 && !window.__backstep.board.busy(); }, null, { timeout: 60_000 });
+  // The last drawn time of each chart, and whether it is on screen.
+  const charts = () => page.evaluate(() => window.__backstep.board.allCharts().map((c) => ({ t: c.u.data[0].at(-1), visible: c.visible })));
+  await page.waitForFunction(() => window.__backstep.board.allCharts().some((c) => !c.visible));
+  const t0 = await page.evaluate(() => window.__backstep.state.run.cols.t.at(-1));
+  await page.evaluate(() => document.querySelector('.plot-card[data-plot="u"]').scrollIntoView());
+  // Within a few frames the plot now on screen shows at least what had arrived before.
+  await page.waitForFunction((t) => {
+    const c = window.__backstep.board.cards.find((k) => k.id === 'u').charts[0];
+    return c.visible && c.u.data[0].at(-1) >= t;
+  }, t0, { timeout: 10_000 }).catch(async (e) => {
+    const dump = await page.evaluate(() => { const B = window.__backstep.board; const r = window.__backstep.state.run; return { final: r.final, t: r.cols.t.at(-1), pending: B.pending, again: B.again, making: B.making, round: B.round, lastMs: B.lastMs, lastAt: B.lastAt, now: performance.now(), zoom: B.zoom, charts: B.allCharts().map((c) => [c.visible, c.stale, c.u.data[0].at(-1)]) }; });
+    throw new Error(`${e.message}: ${JSON.stringify(dump)} t0 ${t0}`);
+  });
+  const now = await charts();
+  assert.ok(now.some((c) => c.visible), JSON.stringify(now));
+  const id = await page.evaluate(() => window.__backstep.state.run.id);
+  await getJSON(`${server.url}/api/jobs/${id}`, { method: 'DELETE' });
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
 });
