@@ -433,6 +433,9 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 192,500 since housekeeping and the lab (SPEC 6.6): the delete button, the export links,
+// a lab exercise's task and locked fields, and the instructor's runs by student: 4.8 KB,
+// 191.6 KB in all.
 // 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
 // kinds of listed jobs, and drawing a frame at a time while a large run streams: 18.1 KB,
 // 186.9 KB in all.
@@ -443,7 +446,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 187 KB (187,000 bytes)", () => {
+test("the page's own JS and CSS stay under 192.5 KB (192,500 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -455,7 +458,7 @@ test("the page's own JS and CSS stay under 187 KB (187,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 187_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 192_500, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
