@@ -6,9 +6,11 @@
 //! - the fronts of both laws over a sweep of lambda scaled by s in [1/2, 2] (7 points, log),
 //!   every point on the same paths;
 //! - the scale s* at which beta = 1 with lambda x s* has the finite-time law's mean control
-//!   effort, by bisection in log s on the same paths: the bracket is the first change of
-//!   sign of the effort gap stepping out from s = 1 (1/2 and 2, then 1/4 and 4), because
-//!   the effort need not grow with s; at most 14 steps, or until the efforts agree to 0.1 %;
+//!   effort, by bisection in log s on the same paths: on each side of s = 1 the bracket is
+//!   the first change of sign of the effort gap stepping out (2 then 4, 1/2 then 1/4),
+//!   because the effort need not grow with s; at most 14 steps, or until the efforts agree
+//!   to 0.1 %; where both sides have a crossing, the one where beta = 1 has the smaller
+//!   output index (the strongest test of the claim);
 //! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
 //!   95% interval, and a sentence on whether the paper's advantage survives.
 
@@ -27,9 +29,9 @@ use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
 const EQUAL: &str = "beta1_equal_effort";
 /// Scales of lambda swept for the fronts.
 const SWEEP_SCALES: (f64, f64, usize) = (0.5, 2.0, 7);
-/// The bracket is sought at s = 1/2 and 2, then 1/4 and 4 (each against its neighbour
-/// nearer 1); then bisection steps and the tolerance on the relative effort gap.
-const BRACKET_STEPS: [f64; 2] = [2.0, 4.0];
+/// Doublings (halvings) of s on each side of 1 that seek a bracket, so s in [1/4, 4]; then
+/// bisection steps and the tolerance on the relative effort gap.
+const BRACKET_STEPS: usize = 2;
 const BISECTION_STEPS: usize = 14;
 const EFFORT_TOLERANCE: f64 = 1e-3;
 
@@ -46,6 +48,8 @@ pub(super) struct EqualEffort {
     bisection: Vec<(f64, f64)>,
     /// The equal-effort scale; None when the bracket does not hold the target.
     scale: Option<f64>,
+    /// Equal-effort scales on the other side of s = 1, where beta = 1 tracks worse.
+    other_scales: Vec<f64>,
     /// Both laws at s* on the same paths: base = finite-time law, `beta1_equal_effort`.
     statistics: Option<Statistics>,
 }
@@ -102,47 +106,59 @@ impl EqualEffort {
             .and_then(|s| mean(&s, crate::sim::BASE, Metric::ControlEffortIndex))
             .ok_or("the finite-time law has no mean control effort")?;
         let mut bisection = Vec::new();
-        let mut effort_at = |s: f64| -> Result<f64, String> {
+        // beta = 1's mean control effort and output index at lambda x s.
+        let mut effort_at = |s: f64| -> Result<(f64, f64), String> {
             let spec: Spec = prepare(
                 preset,
                 &json!({"ensemble": ensemble,
                         "controller": {"beta": 1.0, "lambda": scaled(&lambda, s)}}),
             )?;
-            let effort = run_point(&spec, threads, &cancel)
-                .and_then(|st| mean(&st, crate::sim::BASE, Metric::ControlEffortIndex))
-                .ok_or("beta = 1 has no mean control effort")?;
+            let statistics = run_point(&spec, threads, &cancel);
+            let at = |metric| {
+                statistics
+                    .as_ref()
+                    .and_then(|st| mean(st, crate::sim::BASE, metric))
+            };
+            let effort =
+                at(Metric::ControlEffortIndex).ok_or("beta = 1 has no mean control effort")?;
+            let output = at(Metric::OutputIndex).unwrap_or(f64::INFINITY);
             eprintln!("backstep: {preset}: equal effort: s = {s:.6}: effort {effort:.2} (target {target:.2})");
             bisection.push((s, effort));
-            Ok(effort)
+            Ok((effort, output))
         };
         // The effort need not grow with s (the arm's grows again as lambda falls below the
-        // preset's), so the bracket is the first change of sign of the gap stepping out from
-        // s = 1, each scale against its neighbour nearer 1.
+        // preset's), so on each side of s = 1 the bracket is the first change of sign of the
+        // gap stepping out (s = 2 then 4, s = 1/2 then 1/4), and each side's crossing is
+        // found by bisection. Where both sides have one, the comparison is made at the
+        // crossing where beta = 1 tracks better: the strongest test of the paper's claim.
         let gap = |effort: f64| effort - target;
-        let mut tried = vec![(1.0, effort_at(1.0)?)];
-        let mut bracket = None;
-        'search: for &factor in &BRACKET_STEPS {
-            for s in [1.0 / factor, factor] {
-                let nearer = if s < 1.0 { s * 2.0 } else { s / 2.0 };
-                let Some(&(_, nearer_effort)) =
-                    tried.iter().find(|(at, _)| (at - nearer).abs() < 1e-12)
-                else {
-                    continue;
-                };
-                let effort = effort_at(s)?;
-                tried.push((s, effort));
-                if gap(effort).signum() != gap(nearer_effort).signum() {
-                    bracket = Some(((nearer, nearer_effort), s));
-                    break 'search;
+        let at_one = effort_at(1.0)?;
+        let mut crossings: Vec<(f64, f64)> = Vec::new();
+        for side in [2.0, 0.5] {
+            let (mut near, mut near_effort) = (1.0, at_one.0);
+            let mut bracket = None;
+            let mut s = 1.0;
+            for _ in 0..BRACKET_STEPS {
+                s *= side;
+                let (effort, output) = effort_at(s)?;
+                if gap(effort) == 0.0 {
+                    crossings.push((s, output));
+                    break;
                 }
+                if gap(effort).signum() != gap(near_effort).signum() {
+                    bracket = Some(((near, near_effort), s));
+                    break;
+                }
+                (near, near_effort) = (s, effort);
             }
-        }
-        let mut scale = None;
-        if let Some(((mut a, mut a_effort), mut b)) = bracket {
+            let Some(((mut a, mut a_effort), mut b)) = bracket else {
+                continue;
+            };
+            let mut found = None;
             for _ in 0..BISECTION_STEPS {
                 let middle = f64::sqrt(a * b);
-                let effort = effort_at(middle)?;
-                scale = Some(middle);
+                let (effort, output) = effort_at(middle)?;
+                found = Some((middle, output));
                 if (gap(effort) / target).abs() < EFFORT_TOLERANCE {
                     break;
                 }
@@ -152,7 +168,19 @@ impl EqualEffort {
                     b = middle;
                 }
             }
+            crossings.extend(found);
         }
+        let best = crossings
+            .iter()
+            .copied()
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+            .map(|(s, _)| s);
+        let other_scales: Vec<f64> = crossings
+            .iter()
+            .map(|c| c.0)
+            .filter(|&s| Some(s) != best)
+            .collect();
+        let scale = best;
         let statistics = match scale {
             None => None,
             Some(s) => {
@@ -171,6 +199,7 @@ impl EqualEffort {
             target,
             bisection,
             scale,
+            other_scales,
             statistics,
         })
     }
@@ -265,6 +294,19 @@ impl EqualEffort {
             .map(|(s, e)| format!("s = {s:.4}: {e:.2}"))
             .collect();
         let _ = writeln!(s, "{}.\n", steps.join("; "));
+        if !self.other_scales.is_empty() {
+            let others: Vec<String> = self
+                .other_scales
+                .iter()
+                .map(|o| format!("{o:.3}"))
+                .collect();
+            let _ = writeln!(
+                s,
+                "beta = 1 also spends that effort at s = {}, where it tracks worse; the comparison \
+                 below is at the scale where it tracks best.\n",
+                others.join(", ")
+            );
+        }
         let _ = writeln!(s, "{}\n", self.sentence());
         s
     }
