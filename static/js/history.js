@@ -30,10 +30,14 @@ export async function loadHistory() {
 function renderHistoryBox() {
   for (const id of [...S.selected]) if (!S.history.some((j) => j.id === id)) S.selected.delete(id);
   const onToggle = (id, on) => { if (on) S.selected.add(id); else S.selected.delete(id); updateCompareButton(); };
-  $('#history-body').replaceChildren(renderHistory(S.history, S.selected, onToggle, S.run?.id));
-  if (S.total > S.history.length) {
-    $('#history-body').append(button('btn', { onclick: () => { S.historyLimit = (S.historyLimit || 50) + 50; loadHistory(); } }, `Show more (${S.total - S.history.length} older)`));
-  }
+  // The same table from one reload to the next: only changed rows are new.
+  const body = $('#history-body');
+  const table = renderHistory(S.history, S.selected, onToggle, S.run?.id);
+  const more = S.total > S.history.length
+    && button('btn', { onclick: () => { S.historyLimit = (S.historyLimit || 50) + 50; loadHistory(); } }, `Show more (${S.total - S.history.length} older)`);
+  if (body.firstChild !== table) body.replaceChildren(table);
+  while (body.childNodes.length > 1) body.lastChild.remove();
+  if (more) body.append(more);
   $('#history-count').textContent = `${S.history.length}${S.total > S.history.length ? ` of ${S.total}` : ''}`;
   updateCompareButton();
 }

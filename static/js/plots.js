@@ -256,8 +256,10 @@ export class PlotBoard {
       if (!start) {
         start = t0;
         const charts = this.allCharts();
-        for (const c of charts) if (c.visible) queue.push(c); else c.stale = true;
-        if (all) queue.push(...charts.filter((c) => !c.visible));
+        // A chart already drawn from these very samples is left as it is (no canvas to copy).
+        const key = this.drawKey();
+        for (const c of charts) if (!c.visible) c.stale = true; else if (c.drawn !== key || c.want) queue.push(c);
+        if (all) queue.push(...charts.filter((c) => !c.visible && (c.drawn !== key || c.want)));
       }
       let n = 0;
       while (queue.length && (n === 0 || (n < this.perFrame && performance.now() - t0 < 8))) { this.updateChart(queue.shift()); n++; }
@@ -276,9 +278,16 @@ export class PlotBoard {
   /** A redraw is under way (the tests wait for the page to have drawn what it has). */
   busy() { return this.pending || this.making > 0; }
 
+  /** What a chart drawn by a round depends on: the runs, their samples and ends, the zoom. */
+  drawKey() {
+    const end = (s) => (s ? `${s.ended_at?.time}/${s.state_violation?.time}` : '-');
+    return `${this.runs.map((r) => `${r.id}:${r.samples}:${r.final}:${end(r.summary)}`)}|${this.zoom}`;
+  }
+
   updateChart(c) {
     if (!c || !c.u) return;
     c.stale = false;
+    c.drawn = this.drawKey();
     const want = c.want;
     c.want = null;
     if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) c.u.setSize(want);

@@ -106,8 +106,11 @@ function finishRun(run) {
   // The job object after the end carries the authoritative summary and timestamps.
   api.job(run.id).then((job) => {
     if (S.run !== run) return;
+    // Most often the job says what the final frame said: nothing to render again.
+    const same = job.status === run.status && (job.error ?? null) === (run.error ?? null) && JSON.stringify(job.summary) === JSON.stringify(run.summary);
     run.job = job;
     if (job.summary) run.summary = job.summary;
+    if (same && !run.design && !run.ens && !run.conv) return;
     if (run.design) setRunHeader(run);
     if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
     if (run.conv && job.convergence && !run.convergence) { run.convergence = job.convergence; drawConv(run); }

@@ -124,40 +124,62 @@ export function renderCompareTable(runs) {
     h('table', { class: 'metrics compare', id: 'compare-table' }, h('thead', null, head), h('tbody', null, body)));
 }
 
+// The history rows by job id and what they show: a reload rebuilds only the changed ones.
+const rowCache = new Map();
+let history = null;
+let toggle = null;
+
 export function renderHistory(jobs, selected, onToggle, currentId) {
   if (!jobs.length) return h('p', { class: 'muted' }, 'No runs yet.');
+  toggle = onToggle;
   const rows = jobs.map((j) => {
-    // An ensemble row: its member and variant counts, the base variant's means (x̄).
-    const ens = j.ensemble;
-    const conv = isConv(j);
-    const design = isDesign(j) && kinds.get(j.id);
-    const done = isFinal(j.status);
-    const b = ens && j.statistics?.variants?.base;
-    const s = conv ? j.convergence?.extrapolated || {} : ens ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b?.[k]?.mean])) : j.summary || {};
-    const pb = b?.p_barrier_crossed;
-    const pr = j.progress || {};
-    // A run that ended early has indices over [0, its end] only: no rank against full runs,
-    // so they show as "—" with the failure beside them (the partial value in the tooltip).
-    const early = !ens && !conv && !design && (endsEarly(j.status) || s.ended_at);
-    const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv || !!design, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
-    cb.onchange = () => onToggle(j.id, cb.checked);
-    const k = ens && ens.variants.length;
-    const x = conv ? (j.convergence ? 'lim ' : '') : b ? 'x̄ ' : '';
-    return h('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
-      h('td', null, cb),
-      h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
-      h('td', { class: 'muted' }, timeAgo(j.created_at)),
-      h('td', null, badge(j.status), done ? '' : ens || conv || design ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv || design ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
-      h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
-        design ? h('span', { class: 'badge ens design' }, design === 'sweep' ? 'sweep' : 'tuning')
-          : conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
-      // A run that ended early has indices over [0, t_end of its own]: no rank against full runs.
-      ...['output_index', 'control_effort_index'].map((k) => h('td', { class: 'num', title: early && s[k] != null ? `ended early${s.ended_at ? ` at t = ${fmt(s.ended_at.time)} s` : ''}: the index covers only that part (${fmt(s[k])})` : null }, early || design ? '—' : [x, fmt(s[k])])),
-      h('td', { class: 'num' }, early || design ? '—' : s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
-      h('td', { class: early ? 'flag' : null }, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : early ? (j.error ? `${words(j.status)}: ${j.error}` : words(j.status)) : ''),
-      h('td', null, done && !ens && !conv && !design ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
+    const b = j.ensemble && j.statistics?.variants?.base;
+    const key = JSON.stringify([j.status, j.summary, j.progress, b, j.convergence?.extrapolated, j.error, kinds.get(j.id), selected.has(j.id), j.id === currentId, noteOf(j.id).name, timeAgo(j.created_at)]);
+    const hit = rowCache.get(j.id);
+    if (hit?.key === key) return hit.tr;
+    const tr = historyRow(j, selected, currentId);
+    rowCache.set(j.id, { key, tr });
+    return tr;
   });
-  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
-    h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),
-    h('tbody', null, rows)));
+  for (const id of rowCache.keys()) if (!jobs.some((j) => j.id === id)) rowCache.delete(id);
+  if (!history) {
+    history = h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
+      h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),
+      h('tbody')));
+  }
+  const tbody = history.querySelector('tbody');
+  if (rows.length !== tbody.children.length || rows.some((tr, i) => tbody.children[i] !== tr)) tbody.replaceChildren(...rows);
+  return history;
+}
+
+function historyRow(j, selected, currentId) {
+  // An ensemble row: its member and variant counts, the base variant's means (x̄).
+  const ens = j.ensemble;
+  const conv = isConv(j);
+  const design = isDesign(j) && kinds.get(j.id);
+  const done = isFinal(j.status);
+  const b = ens && j.statistics?.variants?.base;
+  const s = conv ? j.convergence?.extrapolated || {} : ens ? Object.fromEntries(['output_index', 'control_effort_index', 'settling_time'].map((k) => [k, b?.[k]?.mean])) : j.summary || {};
+  const pb = b?.p_barrier_crossed;
+  const pr = j.progress || {};
+  // A run that ended early has indices over [0, its end] only: no rank against full runs,
+  // so they show as "—" with the failure beside them (the partial value in the tooltip).
+  const early = !ens && !conv && !design && (endsEarly(j.status) || s.ended_at);
+  const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv || !!design, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
+  cb.onchange = () => toggle(j.id, cb.checked);
+  const k = ens && ens.variants.length;
+  const x = conv ? (j.convergence ? 'lim ' : '') : b ? 'x̄ ' : '';
+  return h('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
+    h('td', null, cb),
+    h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
+    h('td', { class: 'muted' }, timeAgo(j.created_at)),
+    h('td', null, badge(j.status), done ? '' : ens || conv || design ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv || design ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
+    h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
+      design ? h('span', { class: 'badge ens design' }, design === 'sweep' ? 'sweep' : 'tuning')
+        : conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
+    // A run that ended early has indices over [0, t_end of its own]: no rank against full runs.
+    ...['output_index', 'control_effort_index'].map((k) => h('td', { class: 'num', title: early && s[k] != null ? `ended early${s.ended_at ? ` at t = ${fmt(s.ended_at.time)} s` : ''}: the index covers only that part (${fmt(s[k])})` : null }, early || design ? '—' : [x, fmt(s[k])])),
+    h('td', { class: 'num' }, early || design ? '—' : s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
+    h('td', { class: early ? 'flag' : null }, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : early ? (j.error ? `${words(j.status)}: ${j.error}` : words(j.status)) : ''),
+    h('td', null, done && !ens && !conv && !design ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
 }

@@ -433,6 +433,8 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 189,101 since the end of a large run renders only what changed (history rows kept, charts
+// drawn from the same samples left alone, plots off screen not painted): 2,101 bytes more.
 // 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
 // kinds of listed jobs, and drawing a frame at a time while a large run streams: 18.1 KB,
 // 186.9 KB in all.
@@ -443,7 +445,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 187 KB (187,000 bytes)", () => {
+test("the page's own JS and CSS stay under 189.1 KB (189,101 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -455,7 +457,7 @@ test("the page's own JS and CSS stay under 187 KB (187,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 187_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 189_101, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
