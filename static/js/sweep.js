@@ -66,7 +66,10 @@ function linePlot(sweep, variants) {
   return root;
 }
 
-/** Mean output index of the base over two axes, one cell per point, darker for larger. */
+/** A cell's colour: light for the smallest mean output index (t = 0), dark for the largest. */
+const shade = (t) => `hsl(215 70% ${Math.round(92 - 60 * t)}%)`;
+
+/** Mean output index of the base over two axes, one cell per point, darker for larger; a colour bar. */
 function heatMap(sweep) {
   const [ax, ay] = sweep.axes;
   const xs = [...new Set(sweep.points.map((p) => axisNumber(p.values[ax])))].sort((a, b) => a - b);
@@ -74,7 +77,8 @@ function heatMap(sweep) {
   const values = sweep.points.map((p) => metricAt(p, 'base', 'output_index').mean).filter(Number.isFinite);
   const lo = Math.min(...values);
   const hi = Math.max(...values);
-  const cw = (W - PAD.l - PAD.r) / Math.max(xs.length, 1);
+  const R = 84; // the colour bar's room on the right
+  const cw = (W - PAD.l - R) / Math.max(xs.length, 1);
   const ch = (H - PAD.t - PAD.b) / Math.max(ys.length, 1);
   const root = svg('svg', { id: 'sweep-heat', width: W, height: H, viewBox: `0 0 ${W} ${H}` });
   for (const p of sweep.points) {
@@ -82,11 +86,20 @@ function heatMap(sweep) {
     const i = xs.indexOf(axisNumber(p.values[ax]));
     const j = ys.indexOf(axisNumber(p.values[ay]));
     const t = Number.isFinite(m) && hi > lo ? (m - lo) / (hi - lo) : 0.5;
-    const light = Math.round(92 - 60 * t);
-    root.append(svg('rect', { x: PAD.l + i * cw, y: H - PAD.b - (j + 1) * ch, width: cw, height: ch, fill: `hsl(215 70% ${light}%)`, class: 'cell', 'data-index': p.index, 'data-value': m },
+    root.append(svg('rect', { x: PAD.l + i * cw, y: H - PAD.b - (j + 1) * ch, width: cw, height: ch, fill: shade(t), class: 'cell', 'data-index': p.index, 'data-value': m },
       svg('title', {}, `${ax} = ${fmt(axisNumber(p.values[ax]))}, ${ay} = ${fmt(axisNumber(p.values[ay]))}: output index ${fmt(m)}`)));
   }
-  root.append(svg('text', { x: (PAD.l + W - PAD.r) / 2, y: H - 4, 'text-anchor': 'middle', 'font-size': 11 }, `${ax} (${fmt(xs[0], 3)} … ${fmt(xs[xs.length - 1], 3)})`),
+  // The colour bar: largest at the top, its values in words at the top, middle and bottom.
+  const [y0, y1, bx] = [PAD.t, H - PAD.b, W - R + 10];
+  const grad = svg('linearGradient', { id: 'sweep-heat-scale', x1: 0, y1: 1, x2: 0, y2: 0 },
+    [0, 0.25, 0.5, 0.75, 1].map((t) => svg('stop', { offset: t, 'stop-color': shade(hi > lo ? t : 0.5) })));
+  const ticks = hi > lo ? [[lo, y1], [(lo + hi) / 2, (y0 + y1) / 2], [hi, y0]] : values.length ? [[lo, (y0 + y1) / 2]] : [];
+  root.append(svg('defs', {}, grad),
+    svg('g', { class: 'colour-bar', 'data-lo': lo, 'data-hi': hi },
+      svg('rect', { x: bx, y: y0, width: 12, height: y1 - y0, fill: 'url(#sweep-heat-scale)', stroke: '#495057' }, svg('title', {}, `colour scale: mean output index, ${fmt(lo)} (light) to ${fmt(hi)} (dark)`)),
+      ticks.map(([v, ty]) => svg('text', { x: bx + 16, y: ty, 'dominant-baseline': 'middle', 'font-size': 11, fill: '#212529', class: 'tick' }, fmt(v, 3))),
+      svg('text', { x: W - 6, y: (y0 + y1) / 2, 'text-anchor': 'middle', 'font-size': 11, fill: '#212529', transform: `rotate(-90 ${W - 6} ${(y0 + y1) / 2})` }, 'mean output index')));
+  root.append(svg('text', { x: (PAD.l + W - R) / 2, y: H - 4, 'text-anchor': 'middle', 'font-size': 11 }, `${ax} (${fmt(xs[0], 3)} … ${fmt(xs[xs.length - 1], 3)})`),
     svg('text', { x: 12, y: (PAD.t + H - PAD.b) / 2, 'text-anchor': 'middle', 'font-size': 11, transform: `rotate(-90 12 ${(PAD.t + H - PAD.b) / 2})` }, `${ay} (${fmt(ys[0], 3)} … ${fmt(ys[ys.length - 1], 3)})`));
   return root;
 }

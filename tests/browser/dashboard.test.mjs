@@ -433,6 +433,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 190,395 since the sweep heat map's colour bar (sweep.js): 1,294 bytes more.
 // 189,101 since the end of a large run renders only what changed (history rows kept, charts
 // drawn from the same samples left alone, plots off screen not painted): 2,101 bytes more.
 // 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
@@ -445,7 +446,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 189.1 KB (189,101 bytes)", () => {
+test("the page's own JS and CSS stay under 190.4 KB (190,395 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -457,7 +458,7 @@ test("the page's own JS and CSS stay under 189.1 KB (189,101 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 189_101, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 190_395, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -86,8 +86,8 @@ test('two cursors read t, y and their differences; Fit y; the settling band on z
   assert.ok(m, text);
   const [ya, yb] = [tr.columns.x1[ia], tr.columns.x1[ib]];
   assert.deepEqual([num(m[1]), num(m[2]), num(m[3])], [five(ya), five(yb), five(yb - ya)]);
-  // The other plots show the same cursors.
-  assert.match(await page.innerText('.plot-card[data-plot="u"] .readout'), /u \(after fault \+ hysteresis\): /);
+  // The other plots show the same cursors (u is off screen, so not rendered: its text, not innerText).
+  assert.match(await page.textContent('.plot-card[data-plot="u"] .readout'), /u \(after fault \+ hysteresis\): /);
   // z1 on the ±kb1 scale, with the settling band; Fit y fits it to z1 alone.
   const kb1 = job.spec.controller.kb[0];
   const band = job.spec.sim.settling_band ?? (await getJSON(`${server.url}/api/constants`)).body.fields['sim.settling_band'].default;

@@ -75,6 +75,21 @@ test('a two-axis sweep shows a heat map with one cell per point', async () => {
   const values = await cells.evaluateAll((els) => els.map((e) => Number(e.dataset.value)));
   const api = job.sweep.points.map((p) => p.statistics.variants.base.output_index.mean);
   assert.deepEqual(values.sort(), [...api].sort());
+  // The colour bar: the smallest, middle and largest mean in words, the largest at the top,
+  // and the colours of its ends those of the cells with the smallest and largest means.
+  const [lo, hi] = [Math.min(...api), Math.max(...api)];
+  const ticks = await page.locator('#sweep-heat .colour-bar text.tick').evaluateAll((els) => els.map((e) => ({ v: Number(e.textContent), y: Number(e.getAttribute('y')) })));
+  assert.equal(ticks.length, 3);
+  ticks.sort((a, b) => a.y - b.y);
+  for (const [tick, want] of ticks.map((t, i) => [t.v, [hi, (lo + hi) / 2, lo][i]])) {
+    assert.ok(Math.abs(tick - want) <= 5e-3 * Math.abs(want), `tick ${tick} stands for ${want}`);
+  }
+  const stops = await page.locator('#sweep-heat-scale stop').evaluateAll((els) => els.map((e) => [Number(e.getAttribute('offset')), e.getAttribute('stop-color')]));
+  const fillOf = (v) => cells.evaluateAll((els, v) => els.find((e) => Number(e.dataset.value) === v).getAttribute('fill'), v);
+  assert.equal(await fillOf(lo), stops.find(([o]) => o === 0)[1], 'the bottom of the bar is the smallest mean');
+  assert.equal(await fillOf(hi), stops.find(([o]) => o === 1)[1], 'the top of the bar is the largest mean');
+  assert.notEqual(stops[0][1], stops.at(-1)[1]);
+  assert.match(await page.locator('#sweep-heat .colour-bar').textContent(), /mean output index/);
   await screenshot(page, 'sweep-heat-map');
   await page.close();
 });
