@@ -126,12 +126,12 @@ export function renderCompareTable(runs) {
 
 // The history rows by job id and what they show: a reload rebuilds only the changed ones.
 const rowCache = new Map();
-let history = null;
 let toggle = null;
 
 export function renderHistory(jobs, selected, onToggle, currentId) {
   if (!jobs.length) return h('p', { class: 'muted' }, 'No runs yet.');
   toggle = onToggle;
+  if (rowCache.size > 1000) rowCache.clear();
   const rows = jobs.map((j) => {
     const b = j.ensemble && j.statistics?.variants?.base;
     const key = JSON.stringify([j.status, j.summary, j.progress, b, j.convergence?.extrapolated, j.error, kinds.get(j.id), selected.has(j.id), j.id === currentId, noteOf(j.id).name, timeAgo(j.created_at)]);
@@ -141,15 +141,9 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
     rowCache.set(j.id, { key, tr });
     return tr;
   });
-  for (const id of rowCache.keys()) if (!jobs.some((j) => j.id === id)) rowCache.delete(id);
-  if (!history) {
-    history = h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
-      h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),
-      h('tbody')));
-  }
-  const tbody = history.querySelector('tbody');
-  if (rows.length !== tbody.children.length || rows.some((tr, i) => tbody.children[i] !== tr)) tbody.replaceChildren(...rows);
-  return history;
+  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
+    h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),
+    h('tbody', null, rows)));
 }
 
 function historyRow(j, selected, currentId) {

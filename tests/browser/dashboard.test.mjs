@@ -433,9 +433,12 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
-// 190,395 since the sweep heat map's colour bar (sweep.js): 1,294 bytes more.
-// 189,101 since the end of a large run renders only what changed (history rows kept, charts
-// drawn from the same samples left alone, plots off screen not painted): 2,101 bytes more.
+// 195,483 since the end of a large run renders only what changed (history rows kept, charts
+// drawn from the same samples left alone, plots off screen not painted) and the sweep heat
+// map's colour bar (sweep.js): 2,983 bytes more.
+// 192,500 since housekeeping and the lab (SPEC 6.6): the delete button, the export links,
+// a lab exercise's task and locked fields, and the instructor's runs by student: 4.8 KB,
+// 191.6 KB in all.
 // 187,000 since the sweep and tuning forms (study.js), the sweep and tuning CSVs, the
 // kinds of listed jobs, and drawing a frame at a time while a large run streams: 18.1 KB,
 // 186.9 KB in all.
@@ -446,7 +449,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 190.4 KB (190,395 bytes)", () => {
+test("the page's own JS and CSS stay under 195.5 KB (195,483 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -458,7 +461,7 @@ test("the page's own JS and CSS stay under 190.4 KB (190,395 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 190_395, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 195_483, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
