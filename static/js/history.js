@@ -54,7 +54,8 @@ function renderHistoryBox() {
 /** A delete button on each row of a history table, with a confirmation. */
 function withDelete(el) {
   el.querySelector('thead tr')?.append(h('th', null, ''));
-  for (const tr of el.querySelectorAll('tbody tr[data-job]')) {
+  // A row kept from the last render (tables.js) has its button already.
+  for (const tr of el.querySelectorAll('tbody tr[data-job]:not(:has(.del))')) {
     const id = tr.dataset.job;
     tr.append(h('td', null, button('btn small del', { title: 'Delete this run and its trajectory', 'aria-label': `delete ${id}`, onclick: () => deleteRun(id) }, 'Delete')));
   }
