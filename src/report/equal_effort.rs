@@ -9,7 +9,8 @@
 //!   effort, by bisection in log s on the same paths: on each side of s = 1 the bracket is
 //!   the first change of sign of the effort gap stepping out (2 then 4, 1/2 then 1/4),
 //!   because the effort need not grow with s; at most 14 steps, or until the efforts agree
-//!   to 0.1 %; where both sides have a crossing, the one where beta = 1 has the smaller
+//!   to 0.001 % (a looser match decides the answer where the effort is flat in s, as the
+//!   arm's is near s = 1); where both sides have a crossing, the one where beta = 1 has the smaller
 //!   output index (the strongest test of the claim);
 //! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
 //!   95% interval, and a sentence on whether the paper's advantage survives.
@@ -33,7 +34,7 @@ const SWEEP_SCALES: (f64, f64, usize) = (0.5, 2.0, 7);
 /// bisection steps and the tolerance on the relative effort gap.
 const BRACKET_STEPS: usize = 2;
 const BISECTION_STEPS: usize = 14;
-const EFFORT_TOLERANCE: f64 = 1e-3;
+const EFFORT_TOLERANCE: f64 = 1e-5;
 
 /// What the comparison found for one example.
 #[derive(Debug, Clone, Serialize)]
