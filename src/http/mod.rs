@@ -59,6 +59,19 @@ pub struct ServeArgs {
     /// Folder of the embedded database (created on first start).
     #[arg(global = true, long, env = "BACKSTEP_DATA", default_value = "./data")]
     pub data: PathBuf,
+    /// Where jobs are stored: sqlite://PATH, or postgres://USER:PASSWORD@HOST:PORT/DB shared
+    /// by any number of replicas (SPEC 6.7) [default: jobs.sqlite in --data].
+    #[arg(global = true, long, env = "BACKSTEP_DATABASE", value_parser = crate::jobs::store::Database::parse)]
+    pub database: Option<crate::jobs::store::Database>,
+    /// Seconds a start waits for a database server that does not answer, trying again
+    /// with a growing pause.
+    #[arg(
+        global = true,
+        long,
+        env = "BACKSTEP_DATABASE_WAIT",
+        default_value_t = 30.0
+    )]
+    pub database_wait: f64,
     /// Worker threads running simulations [default: the number of cores].
     #[arg(global = true, long, env = "BACKSTEP_WORKERS")]
     pub workers: Option<usize>,
@@ -132,6 +145,8 @@ impl ServeArgs {
             config.jobs.workers = workers.max(1);
         }
         config.jobs.queue_capacity = self.queue;
+        config.jobs.database = self.database.clone();
+        config.jobs.database_wait = Duration::from_secs_f64(self.database_wait.max(0.0));
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;

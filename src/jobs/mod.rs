@@ -64,6 +64,10 @@ pub struct JobsConfig {
     /// Bytes the data folder's disk keeps free: a submission that would leave less, with
     /// its largest stored size, is refused (507).
     pub min_free_disk: u64,
+    /// Where jobs are stored; None: `jobs.sqlite` in the data folder.
+    pub database: Option<store::Database>,
+    /// How long a start waits for a database server that does not answer.
+    pub database_wait: Duration,
 }
 
 impl Default for JobsConfig {
@@ -77,6 +81,8 @@ impl Default for JobsConfig {
             max_readers: 4,
             reader_wait: Duration::from_secs(10),
             min_free_disk: 256 * 1024 * 1024,
+            database: None,
+            database_wait: store::CONNECT_WAIT,
         }
     }
 }
@@ -196,7 +202,10 @@ impl Jobs {
     /// Opens the store in `data`, queues the jobs a previous process left unfinished and
     /// starts the workers. Must be called inside a tokio runtime.
     pub async fn start(config: JobsConfig, data: &Path) -> anyhow::Result<Jobs> {
-        let store = Store::open(data).await?;
+        let store = match &config.database {
+            None => Store::open(data).await?,
+            Some(database) => Store::connect(database, config.database_wait).await?,
+        };
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
         let validations = tokio::sync::Semaphore::new(config.validators.max(1));
         let reader_places = Arc::new(tokio::sync::Semaphore::new(config.max_readers.max(1)));
@@ -250,7 +259,7 @@ impl Jobs {
             return Ok(Some(job.record.owner.clone()));
         }
         sqlx::query_as::<_, (Option<String>, Option<String>)>(
-            "SELECT workspace, owner FROM jobs WHERE id = ?",
+            "SELECT workspace, owner FROM jobs WHERE id = $1",
         )
         .bind(id.to_string())
         .fetch_optional(&self.inner.store.pool)

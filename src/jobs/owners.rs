@@ -240,7 +240,8 @@ impl Store {
         let created_at = super::now_ms();
         let mut transaction = self.pool.begin().await?;
         let inserted = sqlx::query(
-            "INSERT INTO workspaces (id, name, created_at, expires_at, quota) VALUES (?, ?, ?, ?, ?) \
+            "INSERT INTO workspaces (id, name, created_at, expires_at, quota) \
+             VALUES ($1, $2, $3, $4, $5) \
              ON CONFLICT (name) DO NOTHING",
         )
         .bind(&id)
@@ -262,7 +263,7 @@ impl Store {
         for (member, role) in &members {
             let token = new_token();
             sqlx::query(
-                "INSERT INTO tokens (hash, workspace_id, role, member) VALUES (?, ?, ?, ?)",
+                "INSERT INTO tokens (hash, workspace_id, role, member) VALUES ($1, $2, $3, $4)",
             )
             .bind(token_hash(&token))
             .bind(&id)
@@ -290,12 +291,11 @@ impl Store {
 
     /// Every workspace, oldest first.
     pub async fn workspaces(&self) -> sqlx::Result<Vec<Workspace>> {
-        let rows = sqlx::query(
-            "SELECT w.id, w.name, w.created_at, w.expires_at, w.quota, \
-             (SELECT json_group_array(member) FROM (SELECT member FROM tokens t \
-              WHERE t.workspace_id = w.id ORDER BY role, member)) AS members \
-             FROM workspaces w ORDER BY w.created_at, w.name",
-        )
+        let members = self.backend.workspace_members();
+        let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "SELECT w.id, w.name, w.created_at, w.expires_at, w.quota, {members} AS members \
+             FROM workspaces w ORDER BY w.created_at, w.name"
+        )))
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(workspace).collect()
@@ -313,7 +313,7 @@ impl Store {
     /// Removes a workspace and its tokens; its jobs stay, for the admin. False when there
     /// was no such workspace.
     pub async fn delete_workspace(&self, id: &str) -> sqlx::Result<bool> {
-        let deleted = sqlx::query("DELETE FROM workspaces WHERE id = ?")
+        let deleted = sqlx::query("DELETE FROM workspaces WHERE id = $1")
             .bind(id)
             .execute(&self.pool)
             .await?;
@@ -324,7 +324,7 @@ impl Store {
     pub async fn lookup_token(&self, token: &str, now: i64) -> sqlx::Result<TokenLookup> {
         let row = sqlx::query(
             "SELECT t.role, t.member, w.id, w.name, w.expires_at, w.quota FROM tokens t \
-             JOIN workspaces w ON w.id = t.workspace_id WHERE t.hash = ?",
+             JOIN workspaces w ON w.id = t.workspace_id WHERE t.hash = $1",
         )
         .bind(token_hash(token))
         .fetch_optional(&self.pool)
@@ -365,7 +365,7 @@ impl Store {
     }
 }
 
-fn workspace(row: &sqlx::sqlite::SqliteRow) -> sqlx::Result<Workspace> {
+fn workspace(row: &sqlx::any::AnyRow) -> sqlx::Result<Workspace> {
     let decode =
         |what: &str, e: serde_json::Error| sqlx::Error::Decode(format!("{what}: {e}").into());
     let quota: String = row.try_get("quota")?;

@@ -1,12 +1,18 @@
-//! Job storage: an embedded SQLite database in the data folder, created with its
-//! migrations on first start. Trajectories are one BLOB of little-endian f64 columns.
+//! Job storage: an embedded SQLite database in the data folder (the default), or a
+//! PostgreSQL server that many replicas share (`--database postgres://...`, SPEC 6.7),
+//! created with its migrations on first start. Trajectories are one BLOB (BYTEA) of
+//! little-endian f64 columns.
+//!
+//! Both backends run through sqlx's `Any` driver with the same SQL text for every query:
+//! placeholders are `$1`, `$2`, ... (which SQLite reads as numbered parameters too), and
+//! the few expressions the two dialects spell differently come from [`Backend`].
 
-use std::path::Path;
-use std::str::FromStr;
-use std::time::Duration;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{Row, SqlitePool};
+use sqlx::any::{AnyPoolOptions, AnyRow};
+use sqlx::AnyPool;
+use sqlx::{Connection, Executor, Row};
 use uuid::Uuid;
 
 use super::status::JobStatus;
@@ -121,11 +127,119 @@ pub struct Finish<'a> {
     pub trajectory: Option<&'a Columns>,
 }
 
+/// Where the jobs are stored (`--database`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Database {
+    /// An SQLite file (the default: `jobs.sqlite` in the data folder).
+    Sqlite(PathBuf),
+    /// A PostgreSQL server, by its URL (`postgres://USER:PASSWORD@HOST:PORT/DATABASE`).
+    Postgres(String),
+}
+
+impl Database {
+    /// Reads a `--database` URL: `sqlite://PATH` (`sqlite:PATH` too) or `postgres://...`
+    /// (`postgresql://...` too).
+    pub fn parse(url: &str) -> Result<Database, String> {
+        let url = url.trim();
+        if let Some(path) = url
+            .strip_prefix("sqlite://")
+            .or_else(|| url.strip_prefix("sqlite:"))
+        {
+            if path.is_empty() || path.contains('?') {
+                return Err(format!(
+                    "`{url}`: an SQLite URL is sqlite://PATH, a file path without options"
+                ));
+            }
+            return Ok(Database::Sqlite(PathBuf::from(path)));
+        }
+        if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+            url.parse::<sqlx::postgres::PgConnectOptions>()
+                .map_err(|e| format!("`{}`: {e}", redact(url)))?;
+            return Ok(Database::Postgres(url.to_string()));
+        }
+        Err(format!(
+            "`{}`: not a database URL; use sqlite://PATH or postgres://USER@HOST:PORT/DATABASE",
+            redact(url)
+        ))
+    }
+
+    pub fn backend(&self) -> Backend {
+        match self {
+            Database::Sqlite(_) => Backend::Sqlite,
+            Database::Postgres(_) => Backend::Postgres,
+        }
+    }
+
+    /// The URL without its password, for logs and errors.
+    pub fn display(&self) -> String {
+        match self {
+            Database::Sqlite(path) => format!("sqlite://{}", path.display()),
+            Database::Postgres(url) => redact(url),
+        }
+    }
+}
+
+/// A URL with its password (`scheme://user:PASSWORD@host/...`) replaced by `***`.
+fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_string();
+    };
+    let authority_end = rest.find(['/', '?']).unwrap_or(rest.len());
+    let (authority, tail) = rest.split_at(authority_end);
+    match authority.rsplit_once('@') {
+        Some((user_info, host)) => {
+            let user = user_info.split(':').next().unwrap_or_default();
+            let hidden = if user_info.contains(':') { ":***" } else { "" };
+            format!("{scheme}://{user}{hidden}@{host}{tail}")
+        }
+        None => url.to_string(),
+    }
+}
+
+/// The SQL dialect of a store: the few expressions SQLite and PostgreSQL spell differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    Sqlite,
+    Postgres,
+}
+
+impl Backend {
+    /// The `statistics` column as text without its `bands` (listings never parse them).
+    fn statistics_without_bands(self) -> &'static str {
+        match self {
+            Backend::Sqlite => "json_remove(statistics, '$.bands')",
+            Backend::Postgres => "(statistics::jsonb - 'bands')::text",
+        }
+    }
+
+    /// A JSON array (as text) of the member names of workspace `w`, instructor first.
+    pub(super) fn workspace_members(self) -> &'static str {
+        match self {
+            Backend::Sqlite => {
+                "(SELECT json_group_array(member) FROM (SELECT member FROM tokens t \
+                 WHERE t.workspace_id = w.id ORDER BY role, member))"
+            }
+            Backend::Postgres => {
+                "(SELECT coalesce(json_agg(member ORDER BY role, member), '[]'::json)::text \
+                 FROM tokens t WHERE t.workspace_id = w.id)"
+            }
+        }
+    }
+}
+
+/// How long a start waits for a database server that does not answer (yet).
+pub const CONNECT_WAIT: Duration = Duration::from_secs(30);
+
 /// The database of jobs.
 #[derive(Debug, Clone)]
 pub struct Store {
-    pub(super) pool: SqlitePool,
+    pub(super) pool: AnyPool,
+    pub(super) backend: Backend,
 }
+
+/// The migrations of each backend, with the same versions.
+static SQLITE_MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+static POSTGRES_MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
 fn json_text<T: serde::Serialize>(value: &T) -> String {
     serde_json::to_string(value).expect("serialisable")
@@ -140,31 +254,30 @@ impl Store {
     pub async fn open(data: &Path) -> anyhow::Result<Store> {
         std::fs::create_dir_all(data)
             .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
-        let file = data.join("jobs.sqlite");
-        if std::fs::metadata(&file).is_ok_and(|m| m.len() == 0) {
-            anyhow::bail!(
-                "the database {} is empty (0 bytes): it was truncated or lost, and starting would \
-                 lose every job it held; restore it from a backup, or delete it to start anew",
-                file.display()
-            );
-        }
-        let options = SqliteConnectOptions::from_str("sqlite:")?
-            .filename(data.join("jobs.sqlite"))
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Normal)
-            .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(10));
-        let pool = SqlitePoolOptions::new()
-            .max_connections(4)
-            .connect_with(options)
-            .await
-            .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", data.display()))?;
-        sqlx::migrate!()
-            .run(&pool)
-            .await
-            .map_err(|e| anyhow::anyhow!("migrating the database: {e}"))?;
-        Ok(Store { pool })
+        Store::connect(&Database::Sqlite(data.join("jobs.sqlite")), CONNECT_WAIT).await
+    }
+
+    /// Opens `database` and runs its migrations. A server that cannot be reached is tried
+    /// again with a growing pause for up to `wait`; a schema newer than this build's
+    /// migrations is refused with its version.
+    pub async fn connect(database: &Database, wait: Duration) -> anyhow::Result<Store> {
+        sqlx::any::install_default_drivers();
+        let (pool, migrator) = match database {
+            Database::Sqlite(file) => (open_sqlite(file).await?, &SQLITE_MIGRATIONS),
+            Database::Postgres(url) => (
+                open_postgres(url, &database.display(), wait).await?,
+                &POSTGRES_MIGRATIONS,
+            ),
+        };
+        migrate(&pool, migrator, &database.display()).await?;
+        Ok(Store {
+            pool,
+            backend: database.backend(),
+        })
+    }
+
+    pub fn backend(&self) -> Backend {
+        self.backend
     }
 
     pub async fn close(&self) {
@@ -175,7 +288,7 @@ impl Store {
         let spec = job.spec.as_ref().expect("a new job has its spec");
         sqlx::query(
             "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts, \
-             ensemble, workspace, owner) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+             ensemble, workspace, owner) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
         )
         .bind(job.id.to_string())
         .bind(job.status.as_str())
@@ -196,7 +309,7 @@ impl Store {
     /// Records the start of a run; `attempts` counts this one.
     pub async fn mark_running(&self, id: Uuid, started_at: i64, attempts: u32) -> sqlx::Result<()> {
         sqlx::query(
-            "UPDATE jobs SET status = 'running', started_at = ?, attempts = ? WHERE id = ?",
+            "UPDATE jobs SET status = 'running', started_at = $1, attempts = $2 WHERE id = $3",
         )
         .bind(started_at)
         .bind(attempts as i64)
@@ -210,7 +323,7 @@ impl Store {
     pub async fn mark_queued(&self, id: Uuid) -> sqlx::Result<()> {
         sqlx::query(
             "UPDATE jobs SET status = 'queued', started_at = NULL, samples = 0, last_t = NULL \
-             WHERE id = ?",
+             WHERE id = $1",
         )
         .bind(id.to_string())
         .execute(&self.pool)
@@ -222,8 +335,9 @@ impl Store {
     pub async fn finish(&self, id: Uuid, finish: &Finish<'_>) -> sqlx::Result<()> {
         let mut transaction = self.pool.begin().await?;
         sqlx::query(
-            "UPDATE jobs SET status = ?, finished_at = ?, summary = ?, statistics = ?, error = ?, \
-             attempts = ?, samples = ?, last_t = ?, convergence = ?, design = ? WHERE id = ?",
+            "UPDATE jobs SET status = $1, finished_at = $2, summary = $3, statistics = $4, \
+             error = $5, attempts = $6, samples = $7, last_t = $8, convergence = $9, design = $10 \
+             WHERE id = $11",
         )
         .bind(finish.status.as_str())
         .bind(finish.finished_at)
@@ -240,8 +354,9 @@ impl Store {
         .await?;
         if let Some(columns) = finish.trajectory {
             sqlx::query(
-                "INSERT OR REPLACE INTO trajectories (job_id, columns, samples, data) \
-                 VALUES (?, ?, ?, ?)",
+                "INSERT INTO trajectories (job_id, columns, samples, data) \
+                 VALUES ($1, $2, $3, $4) ON CONFLICT (job_id) DO UPDATE SET \
+                 columns = excluded.columns, samples = excluded.samples, data = excluded.data",
             )
             .bind(id.to_string())
             .bind(columns.0.len() as i64)
@@ -257,7 +372,7 @@ impl Store {
     /// One job with its spec.
     pub async fn get(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, statistics, spec, design FROM jobs WHERE id = ?"
+            "SELECT {LIST_COLUMNS}, statistics, spec, design FROM jobs WHERE id = $1"
         )))
         .bind(id.to_string())
         .fetch_optional(&self.pool)
@@ -280,10 +395,11 @@ impl Store {
             Scope::Workspace(workspace) => (Some(workspace.as_str()), None),
             Scope::Owner(owner) => (Some(owner.workspace.as_str()), Some(owner.member.as_str())),
         };
-        const FILTER: &str = "(?1 IS NULL OR workspace = ?1) AND (?2 IS NULL OR owner = ?2)";
+        const FILTER: &str = "($1 IS NULL OR workspace = $1) AND ($2 IS NULL OR owner = $2)";
+        let statistics = self.backend.statistics_without_bands();
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {LIST_COLUMNS}, json_remove(statistics, '$.bands') AS statistics FROM jobs \
-             WHERE {FILTER} ORDER BY seq DESC LIMIT ?3 OFFSET ?4"
+            "SELECT {LIST_COLUMNS}, {statistics} AS statistics FROM jobs \
+             WHERE {FILTER} ORDER BY seq DESC LIMIT $3 OFFSET $4"
         )))
         .bind(workspace)
         .bind(member)
@@ -335,7 +451,7 @@ impl Store {
     }
 
     pub async fn trajectory(&self, id: Uuid) -> sqlx::Result<Option<Columns>> {
-        let row = sqlx::query("SELECT columns, samples, data FROM trajectories WHERE job_id = ?")
+        let row = sqlx::query("SELECT columns, samples, data FROM trajectories WHERE job_id = $1")
             .bind(id.to_string())
             .fetch_optional(&self.pool)
             .await?;
@@ -346,6 +462,99 @@ impl Store {
         Columns::decode(columns as usize, samples as usize, &data)
             .map(Some)
             .ok_or_else(|| sqlx::Error::Decode("trajectory blob of the wrong size".into()))
+    }
+}
+
+/// The SQLite file as today's single server opens it: WAL journal, normal sync, foreign
+/// keys, a 10 s busy timeout, four connections.
+async fn open_sqlite(file: &Path) -> anyhow::Result<AnyPool> {
+    if std::fs::metadata(file).is_ok_and(|m| m.len() == 0) {
+        anyhow::bail!(
+            "the database {} is empty (0 bytes): it was truncated or lost, and starting would \
+             lose every job it held; restore it from a backup, or delete it to start anew",
+            file.display()
+        );
+    }
+    let folder = file.parent().unwrap_or(Path::new("."));
+    // The path is percent-encoded where an URL would read it otherwise.
+    let path = file
+        .to_string_lossy()
+        .replace('%', "%25")
+        .replace('?', "%3F")
+        .replace('#', "%23");
+    AnyPoolOptions::new()
+        .max_connections(4)
+        .after_connect(|connection, _| {
+            Box::pin(async move {
+                connection
+                    .execute(
+                        "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL; \
+                         PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;",
+                    )
+                    .await?;
+                Ok(())
+            })
+        })
+        .connect(&format!("sqlite://{path}?mode=rwc"))
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", folder.display()))
+}
+
+/// A pool on a PostgreSQL server, waiting up to `wait` for it to answer.
+async fn open_postgres(url: &str, shown: &str, wait: Duration) -> anyhow::Result<AnyPool> {
+    let began = Instant::now();
+    let mut pause = Duration::from_millis(100);
+    loop {
+        // One connection first: it fails at once when nobody listens, where a pool would
+        // keep trying until its acquire timeout.
+        let attempt = match sqlx::AnyConnection::connect(url).await {
+            Ok(connection) => {
+                let _ = connection.close().await;
+                AnyPoolOptions::new()
+                    .max_connections(8)
+                    .acquire_timeout(Duration::from_secs(30))
+                    .connect(url)
+                    .await
+            }
+            Err(error) => Err(error),
+        };
+        match attempt {
+            Ok(pool) => return Ok(pool),
+            // A refused password or an unknown database will not change by waiting.
+            Err(sqlx::Error::Database(error)) => {
+                anyhow::bail!("the database {shown} refused the connection: {error}")
+            }
+            Err(error) if began.elapsed() + pause > wait => anyhow::bail!(
+                "cannot reach the database {shown} (tried for {:.0} s): {error}",
+                began.elapsed().as_secs_f64()
+            ),
+            Err(error) => {
+                tracing::warn!(database = shown, %error, retry_in_ms = pause.as_millis() as u64,
+                    "the database does not answer yet; trying again");
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(Duration::from_secs(2));
+            }
+        }
+    }
+}
+
+/// Runs the migrations; a schema that a newer backstep migrated is refused with its version.
+async fn migrate(
+    pool: &AnyPool,
+    migrator: &sqlx::migrate::Migrator,
+    shown: &str,
+) -> anyhow::Result<()> {
+    let latest = migrator.iter().map(|m| m.version).max().unwrap_or(0);
+    match migrator.run(pool).await {
+        Ok(()) => Ok(()),
+        Err(sqlx::migrate::MigrateError::VersionMissing(version)) if version > latest => {
+            anyhow::bail!(
+                "the database {shown} has schema version {version}, newer than this backstep's \
+                 (latest {latest}): it was upgraded by a newer backstep; run that version (or \
+                 newer) against it"
+            )
+        }
+        Err(error) => anyhow::bail!("migrating the database {shown}: {error}"),
     }
 }
 
@@ -362,7 +571,7 @@ pub const DAMAGED: &str = "damaged row: ";
 /// A row as a record; a row that does not decode (a JSON column that does not parse, an
 /// unknown status) is answered as a `failed` job whose error starts with [`DAMAGED`] and
 /// says what is wrong, so that the damage costs that row only.
-fn record_or_damaged(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> JobRecord {
+fn record_or_damaged(row: &AnyRow, with_spec: bool) -> JobRecord {
     record(row, with_spec).unwrap_or_else(|error| {
         let id: String = row.try_get("id").unwrap_or_default();
         tracing::error!(%id, %error, "a damaged row in the database");
@@ -400,7 +609,7 @@ fn record_or_damaged(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> JobRecor
     })
 }
 
-fn record(row: &sqlx::sqlite::SqliteRow, with_spec: bool) -> sqlx::Result<JobRecord> {
+fn record(row: &AnyRow, with_spec: bool) -> sqlx::Result<JobRecord> {
     let id: String = row.try_get("id")?;
     let status: String = row.try_get("status")?;
     let decode_error = |what: String| sqlx::Error::Decode(what.into());

@@ -1,5 +1,7 @@
 //! `spawn_app()`: the real server in-process on port 0 with a temporary data folder, and
-//! small clients for its HTTP API and websocket.
+//! small clients for its HTTP API and websocket. [`Backend`] and [`on_both_backends!`] run
+//! a test on SQLite and on a fresh database of the PostgreSQL server that
+//! `BACKSTEP_TEST_POSTGRES` names (`.ci/test` starts a throwaway one).
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -42,6 +44,108 @@ pub async fn spawn_app_with(
         data,
         server,
     }
+}
+
+/// The database a test runs on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Backend {
+    /// `jobs.sqlite` in the data folder (the default).
+    Sqlite,
+    /// A database of its own on the test server, by URL.
+    Postgres(String),
+}
+
+impl Backend {
+    /// A new, empty database on the server of `BACKSTEP_TEST_POSTGRES`; None when unset.
+    pub async fn postgres() -> Option<Backend> {
+        let server = std::env::var("BACKSTEP_TEST_POSTGRES").ok()?;
+        Some(Backend::Postgres(fresh_postgres_database(&server).await))
+    }
+
+    /// Points the server at this database.
+    pub fn configure(&self, config: &mut ServerConfig) {
+        if let Backend::Postgres(url) = self {
+            config.jobs.database =
+                Some(backstep::jobs::store::Database::parse(url).expect("a test database URL"));
+        }
+    }
+
+    /// The URL of the database, for the data folder `data`.
+    pub fn url(&self, data: &std::path::Path) -> String {
+        match self {
+            Backend::Sqlite => format!("sqlite://{}", data.join("jobs.sqlite").display()),
+            Backend::Postgres(url) => url.clone(),
+        }
+    }
+
+    /// Runs SQL on the database of a stopped server, as a crash would have left it.
+    pub async fn tamper(&self, data: &std::path::Path, statements: &[String]) {
+        sqlx::any::install_default_drivers();
+        let pool = sqlx::any::AnyPoolOptions::new()
+            .max_connections(1)
+            .connect(&self.url(data))
+            .await
+            .unwrap();
+        for statement in statements {
+            sqlx::query(sqlx::AssertSqlSafe(statement.clone()))
+                .execute(&pool)
+                .await
+                .unwrap();
+        }
+        pool.close().await;
+    }
+}
+
+/// Creates a database with a random name on the PostgreSQL server `server` (a URL) and
+/// answers its URL.
+pub async fn fresh_postgres_database(server: &str) -> String {
+    use sqlx::Connection;
+    let mut connection = sqlx::postgres::PgConnection::connect(server)
+        .await
+        .expect("the test PostgreSQL server of BACKSTEP_TEST_POSTGRES answers");
+    let name = format!("backstep_test_{}", uuid::Uuid::new_v4().simple());
+    sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {name}")))
+        .execute(&mut connection)
+        .await
+        .expect("CREATE DATABASE");
+    connection.close().await.ok();
+    let (base, query) = match server.split_once('?') {
+        Some((base, query)) => (base, format!("?{query}")),
+        None => (server, String::new()),
+    };
+    let (root, _) = base
+        .rsplit_once('/')
+        .filter(|(root, _)| root.contains("://") && !root.ends_with('/'))
+        .unwrap_or((base, ""));
+    format!("{root}/{name}{query}")
+}
+
+/// Defines a module `NAME` with two tests, `NAME::sqlite` and `NAME::postgres`, each
+/// running the body with `backend` bound to its [`Backend`]. The PostgreSQL one says it
+/// was skipped (and passes) when `BACKSTEP_TEST_POSTGRES` is unset; `.ci/test` sets it.
+#[macro_export]
+macro_rules! on_both_backends {
+    ($(#[$meta:meta])* async fn $name:ident($backend:ident) $body:block) => {
+        $(#[$meta])*
+        mod $name {
+            #[allow(unused_imports)]
+            use super::*;
+            async fn run($backend: $crate::helpers::Backend) $body
+
+            #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+            async fn sqlite() {
+                run($crate::helpers::Backend::Sqlite).await
+            }
+
+            #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+            async fn postgres() {
+                match $crate::helpers::Backend::postgres().await {
+                    Some(backend) => run(backend).await,
+                    None => eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset"),
+                }
+            }
+        }
+    };
 }
 
 /// Example 1 with overrides.

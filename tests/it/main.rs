@@ -3,6 +3,7 @@
 
 mod api;
 mod assets;
+mod backends;
 mod cli;
 mod constants;
 mod convergence;

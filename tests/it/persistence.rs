@@ -1,35 +1,17 @@
-//! Restarts on the same data folder: old jobs are still served; a job interrupted by a
-//! crash or a shutdown runs again with the same result; one that crashed twice is failed.
-
-use std::path::Path;
+//! Restarts on the same data folder and database: old jobs are still served; a job
+//! interrupted by a crash or a shutdown runs again with the same result; one that crashed
+//! twice is failed. Each test runs on SQLite and on PostgreSQL (`on_both_backends!`).
 
 use serde_json::{json, Value};
-use sqlx::sqlite::SqlitePoolOptions;
 
-use crate::helpers::{example1, long_job, spawn_app, spawn_app_with, stream_all};
+use crate::helpers::{example1, long_job, spawn_app_with, stream_all};
+use crate::on_both_backends;
 
 /// The summary without its wall time, which differs between runs.
 fn deterministic(summary: &Value) -> Value {
     let mut summary = summary.clone();
     summary.as_object_mut().unwrap().remove("wall_ms");
     summary
-}
-
-/// Runs SQL on the database of a stopped server, as a crash would have left it.
-async fn tamper(data: &Path, statements: &[String]) {
-    let url = format!("sqlite://{}", data.join("jobs.sqlite").display());
-    let pool = SqlitePoolOptions::new()
-        .max_connections(1)
-        .connect(&url)
-        .await
-        .unwrap();
-    for statement in statements {
-        sqlx::query(sqlx::AssertSqlSafe(statement.clone()))
-            .execute(&pool)
-            .await
-            .unwrap();
-    }
-    pool.close().await;
 }
 
 /// Leaves job `id` as a process that died mid-run leaves it, after `attempts` attempts.
@@ -43,16 +25,16 @@ fn crashed_while_running(id: &str, attempts: u32) -> Vec<String> {
     ]
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_restarted_server_still_serves_the_old_jobs() {
-    let app = spawn_app().await;
+on_both_backends! {
+async fn a_restarted_server_still_serves_the_old_jobs(backend) {
+    let app = spawn_app_with(None, |c| backend.configure(c)).await;
     let job = app.submit(&example1(json!({"sim": {"t_end": 5.0}}))).await;
     let id = job["id"].as_str().unwrap().to_string();
     let before = app.wait_finished(&id).await;
     let trajectory = app.trajectory(&id).await;
     let data = app.shutdown().await;
 
-    let app = spawn_app_with(Some(data), |_| {}).await;
+    let app = spawn_app_with(Some(data), |c| backend.configure(c)).await;
     let after = app.job(&id).await;
     assert_eq!(after, before, "the same job object after a restart");
     assert_eq!(app.trajectory(&id).await, trajectory);
@@ -63,10 +45,11 @@ async fn a_restarted_server_still_serves_the_old_jobs() {
     assert_eq!(streamed.last["summary"], before["summary"]);
     app.shutdown().await;
 }
+}
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_job_running_when_the_process_died_runs_again_with_the_same_result() {
-    let app = spawn_app().await;
+on_both_backends! {
+async fn a_job_running_when_the_process_died_runs_again_with_the_same_result(backend) {
+    let app = spawn_app_with(None, |c| backend.configure(c)).await;
     let body = example1(json!({"sim": {"t_end": 5.0}, "noise": {"seed": 42}}));
     let job = app.submit(&body).await;
     let id = job["id"].as_str().unwrap().to_string();
@@ -75,8 +58,8 @@ async fn a_job_running_when_the_process_died_runs_again_with_the_same_result() {
     let trajectory = app.trajectory(&id).await;
     let data = app.shutdown().await;
 
-    tamper(data.path(), &crashed_while_running(&id, 1)).await;
-    let app = spawn_app_with(Some(data), |_| {}).await;
+    backend.tamper(data.path(), &crashed_while_running(&id, 1)).await;
+    let app = spawn_app_with(Some(data), |c| backend.configure(c)).await;
     let again = app.wait_finished(&id).await;
     assert_eq!(again["status"], "completed", "{again}");
     assert_eq!(
@@ -90,27 +73,33 @@ async fn a_job_running_when_the_process_died_runs_again_with_the_same_result() {
     );
     app.shutdown().await;
 }
+}
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_job_that_died_with_the_process_twice_is_failed_with_the_reason() {
-    let app = spawn_app().await;
+on_both_backends! {
+async fn a_job_that_died_with_the_process_twice_is_failed_with_the_reason(backend) {
+    let app = spawn_app_with(None, |c| backend.configure(c)).await;
     let job = app.submit(&example1(json!({"sim": {"t_end": 0.5}}))).await;
     let id = job["id"].as_str().unwrap().to_string();
     app.wait_finished(&id).await;
     let data = app.shutdown().await;
 
-    tamper(data.path(), &crashed_while_running(&id, 2)).await;
-    let app = spawn_app_with(Some(data), |_| {}).await;
+    backend.tamper(data.path(), &crashed_while_running(&id, 2)).await;
+    let app = spawn_app_with(Some(data), |c| backend.configure(c)).await;
     let failed = app.job(&id).await;
     assert_eq!(failed["status"], "failed");
     let reason = failed["error"].as_str().unwrap();
     assert!(reason.contains("2 times"), "{reason}");
     app.shutdown().await;
 }
+}
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_shutdown_keeps_queued_jobs_and_interrupted_ones_run_again_on_start() {
-    let app = spawn_app_with(None, |config| config.jobs.workers = 1).await;
+on_both_backends! {
+async fn a_shutdown_keeps_queued_jobs_and_interrupted_ones_run_again_on_start(backend) {
+    let one_worker = |config: &mut backstep::http::ServerConfig| {
+        backend.configure(config);
+        config.jobs.workers = 1;
+    };
+    let app = spawn_app_with(None, one_worker).await;
     let running = app.submit(&long_job(10_000.0)).await;
     let running = running["id"].as_str().unwrap().to_string();
     app.wait_running(&running).await;
@@ -119,7 +108,7 @@ async fn a_shutdown_keeps_queued_jobs_and_interrupted_ones_run_again_on_start() 
     // No grace: the running job is interrupted at once.
     let data = app.shutdown().await;
 
-    let app = spawn_app_with(Some(data), |config| config.jobs.workers = 1).await;
+    let app = spawn_app_with(Some(data), one_worker).await;
     let rerun = app
         .wait_until(&running, |job| job["status"] == "running")
         .await;
@@ -130,10 +119,12 @@ async fn a_shutdown_keeps_queued_jobs_and_interrupted_ones_run_again_on_start() 
     assert_eq!(done["status"], "completed");
     app.shutdown().await;
 }
+}
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_shutdown_lets_a_running_job_finish_within_the_grace_period() {
+on_both_backends! {
+async fn a_shutdown_lets_a_running_job_finish_within_the_grace_period(backend) {
     let grace = |config: &mut backstep::http::ServerConfig| {
+        backend.configure(config);
         config.jobs.grace = std::time::Duration::from_secs(10);
     };
     let app = spawn_app_with(None, grace).await;
@@ -147,4 +138,31 @@ async fn a_shutdown_lets_a_running_job_finish_within_the_grace_period() {
     assert_eq!(done["status"], "completed", "{done}");
     assert_eq!(done["summary"]["samples"], 501);
     app.shutdown().await;
+}
+}
+
+on_both_backends! {
+async fn a_schema_from_a_newer_version_is_refused_naming_its_version(backend) {
+    let app = spawn_app_with(None, |c| backend.configure(c)).await;
+    let data = app.shutdown().await;
+    backend
+        .tamper(
+            data.path(),
+            &[format!(
+                "INSERT INTO _sqlx_migrations (version, description, success, checksum, \
+                 execution_time) VALUES (20991231000000, 'from the future', TRUE, {}, 0)",
+                match backend {
+                    crate::helpers::Backend::Sqlite => "X'00'",
+                    crate::helpers::Backend::Postgres(_) => "'\\x00'::bytea",
+                }
+            )],
+        )
+        .await;
+    let mut config = backstep::http::ServerConfig::new("127.0.0.1:0", data.path());
+    backend.configure(&mut config);
+    let error = backstep::http::start(config).await.err().expect("the start is refused");
+    let message = format!("{error:#}");
+    assert!(message.contains("schema version 20991231000000"), "{message}");
+    assert!(message.contains("newer than this backstep's"), "{message}");
+}
 }

@@ -90,9 +90,10 @@ fn tokens(created: &Value) -> (String, String, String) {
     )
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_student_sees_only_its_own_jobs_and_the_instructor_sees_the_workspace() {
-    let app = lab(|_| {}).await;
+// On both backends: the workspace queries are the ones whose SQL differs most.
+crate::on_both_backends! {
+async fn a_student_sees_only_its_own_jobs_and_the_instructor_sees_the_workspace(backend) {
+    let app = lab(|c| backend.configure(c)).await;
     let created = workspace(&app, json!({"name": "lab1", "students": 2})).await;
     assert_eq!(
         created["members"],
@@ -190,6 +191,7 @@ async fn a_student_sees_only_its_own_jobs_and_the_instructor_sees_the_workspace(
         (Some("student"), Some("student-02"), Some("lab1"))
     );
     app.shutdown().await;
+}
 }
 
 async fn app_wait(app: &TestApp, token: &str, id: &str) -> Value {
