@@ -1532,7 +1532,15 @@ components:
       - created_at
       - warnings
       - progress
+      - attempts
       properties:
+        attempts:
+          type: integer
+          format: int32
+          description: |-
+            Runs started: a run cut short by a crash (of the server, or of the replica that ran
+            it) counts; a job found running after two is `failed` (SPEC 5.4, 6.7).
+          minimum: 0
         convergence:
           oneOf:
           - $ref: '#/components/schemas/Convergence'
@@ -1572,6 +1580,13 @@ components:
           description: The preset the job started from, if any.
         progress:
           $ref: '#/components/schemas/Progress'
+        runner:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The replica that ran the job, or runs it: `host:pid` (SPEC 6.7); absent until a
+            run started.
         spec:
           oneOf:
           - $ref: '#/components/schemas/SpecInput'

@@ -72,6 +72,10 @@ pub struct ServeArgs {
         default_value_t = 30.0
     )]
     pub database_wait: f64,
+    /// Seconds a replica's claim on a job lasts unless renewed (PostgreSQL): how soon
+    /// another replica runs the jobs of one that died.
+    #[arg(global = true, long, env = "BACKSTEP_LEASE", default_value_t = 10.0)]
+    pub lease: f64,
     /// Worker threads running simulations [default: the number of cores].
     #[arg(global = true, long, env = "BACKSTEP_WORKERS")]
     pub workers: Option<usize>,
@@ -147,6 +151,7 @@ impl ServeArgs {
         config.jobs.queue_capacity = self.queue;
         config.jobs.database = self.database.clone();
         config.jobs.database_wait = Duration::from_secs_f64(self.database_wait.max(0.0));
+        config.jobs.lease = Duration::from_secs_f64(self.lease.max(0.3));
         config.jobs.grace = Duration::from_secs_f64(self.grace.max(0.0));
         config.jobs.limits.max_steps = self.max_steps;
         config.jobs.limits.max_samples = self.max_samples;

@@ -53,6 +53,13 @@ pub struct JobView {
     /// Who submitted it, with `--auth` (SPEC 6.6); absent otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub owner: Option<crate::jobs::owners::Owner>,
+    /// Runs started: a run cut short by a crash (of the server, or of the replica that ran
+    /// it) counts; a job found running after two is `failed` (SPEC 5.4, 6.7).
+    pub attempts: u32,
+    /// The replica that ran the job, or runs it: `host:pid` (SPEC 6.7); absent until a
+    /// run started.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub runner: Option<String>,
 }
 
 /// How far a job got.
@@ -98,6 +105,8 @@ impl From<JobRecord> for JobView {
             tune: record.design.as_ref().and_then(|d| d.tune().cloned()),
             error: record.error,
             owner: record.owner,
+            attempts: record.attempts,
+            runner: record.runner,
         }
     }
 }

@@ -160,6 +160,8 @@ pub struct JobState {
     pub runs: Option<(usize, usize)>,
     /// Bumped on each ensemble progress report.
     pub progress_version: u64,
+    /// The replica that runs it, once it started (SPEC 6.7).
+    pub runner: Option<String>,
 }
 
 /// What the service needs to know of a job's spec while it waits: its order and the kind
@@ -231,6 +233,7 @@ impl LiveJob {
             attempts: record.attempts,
             runs: shape.study_runs.map(|runs| (0, runs)),
             progress_version: 0,
+            runner: record.runner.clone(),
         };
         LiveJob {
             record,
@@ -297,6 +300,7 @@ impl LiveJob {
         record.samples = self.samples.len() as u64;
         record.last_t = self.samples.last_t();
         record.runs = state.runs;
+        record.runner = state.runner;
         record
     }
 }

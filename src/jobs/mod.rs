@@ -68,6 +68,9 @@ pub struct JobsConfig {
     pub database: Option<store::Database>,
     /// How long a start waits for a database server that does not answer.
     pub database_wait: Duration,
+    /// How long a replica's claim on a job lasts unless renewed (renewed every third of
+    /// it): how soon another replica runs the jobs of one that died (SPEC 6.7).
+    pub lease: Duration,
 }
 
 impl Default for JobsConfig {
@@ -83,6 +86,7 @@ impl Default for JobsConfig {
             min_free_disk: 256 * 1024 * 1024,
             database: None,
             database_wait: store::CONNECT_WAIT,
+            lease: Duration::from_secs(10),
         }
     }
 }
@@ -152,6 +156,47 @@ struct Inner {
     reader_places: Arc<tokio::sync::Semaphore>,
     /// The finished trajectories being read, by job: one shared copy each.
     readers: Mutex<HashMap<Uuid, std::sync::Weak<ReaderCell>>>,
+    /// This replica as a job's `runner` says: `host:pid`.
+    runner: String,
+    /// This replica's lease owner id: the runner and a random suffix.
+    lease_owner: String,
+    /// The generation of this replica's claim on each job it holds (SPEC 6.7).
+    leases: Mutex<HashMap<Uuid, i64>>,
+    /// The lease renewal and claim loop (PostgreSQL only).
+    lease_task: Mutex<Option<tokio::task::JoinHandle<()>>>,
+}
+
+impl Inner {
+    /// A lease of this replica from now.
+    fn lease(&self) -> store::Lease {
+        store::Lease {
+            owner: self.lease_owner.clone(),
+            expires: now_ms() + self.config.lease.as_millis() as i64,
+        }
+    }
+
+    /// The generation of this replica's claim on `id`.
+    fn generation(&self, id: Uuid) -> Option<i64> {
+        self.leases.lock().expect("leases lock").get(&id).copied()
+    }
+
+    /// A job that left this replica: no longer live, no longer held.
+    fn forget(&self, id: Uuid) {
+        self.live.lock().expect("live lock").remove(&id);
+        self.leases.lock().expect("leases lock").remove(&id);
+    }
+}
+
+/// The host name, for a job's `runner`.
+fn host_name() -> String {
+    let mut buffer = [0u8; 256];
+    // SAFETY: gethostname writes at most `len` bytes into the buffer it is given.
+    let done = unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) } == 0;
+    let end = buffer.iter().position(|&b| b == 0).unwrap_or(buffer.len());
+    match std::str::from_utf8(&buffer[..end]) {
+        Ok(name) if done && !name.is_empty() => name.to_string(),
+        _ => "localhost".to_string(),
+    }
 }
 
 type ReaderCell = tokio::sync::OnceCell<StoredTrajectory>;
@@ -209,6 +254,7 @@ impl Jobs {
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
         let validations = tokio::sync::Semaphore::new(config.validators.max(1));
         let reader_places = Arc::new(tokio::sync::Semaphore::new(config.max_readers.max(1)));
+        let runner = format!("{}:{}", host_name(), std::process::id());
         let jobs = Jobs {
             inner: Arc::new(Inner {
                 queue: Queue::new(config.queue_capacity),
@@ -225,6 +271,10 @@ impl Jobs {
                 data: data.to_path_buf(),
                 reader_places,
                 readers: Mutex::new(HashMap::new()),
+                runner: runner.clone(),
+                lease_owner: format!("{runner}:{}", &Uuid::new_v4().simple().to_string()[..8]),
+                leases: Mutex::new(HashMap::new()),
+                lease_task: Mutex::new(None),
             }),
         };
         for (workspace, limit) in jobs.inner.store.running_limits().await? {
@@ -240,6 +290,10 @@ impl Jobs {
             workers.push(handle);
         }
         drop(workers);
+        if jobs.inner.store.backend() == store::Backend::Postgres {
+            let task = tokio::spawn(lease_loop(jobs.clone()));
+            *jobs.inner.lease_task.lock().expect("lease task lock") = Some(task);
+        }
         Ok(jobs)
     }
 
@@ -272,13 +326,30 @@ impl Jobs {
         })
     }
 
-    /// Queues again what a previous process left unfinished. Nothing is validated here
-    /// (a queued job holds only its spec as it arrived; the worker compiles it when the run
-    /// starts), so that start-up takes no longer with many heavy jobs waiting.
+    /// Queues again what a previous process left unfinished: on SQLite every unfinished
+    /// job (the data folder's lock says no other process runs one); on PostgreSQL those
+    /// whose lease lapsed or was released. Nothing is validated here (a queued job holds
+    /// only its spec as it arrived; the worker compiles it when the run starts), so that
+    /// start-up takes no longer with many heavy jobs waiting.
     async fn recover(&self) -> anyhow::Result<()> {
-        let unfinished = self.inner.store.unfinished().await?;
+        let every = self.inner.store.backend() == store::Backend::Sqlite;
+        let claimed = self
+            .inner
+            .store
+            .claim(&self.inner.lease(), usize::MAX, every)
+            .await?;
+        let (requeued, failed) = self.adopt(claimed).await?;
+        if requeued + failed > 0 {
+            tracing::info!(requeued, failed, "recovered unfinished jobs");
+        }
+        Ok(())
+    }
+
+    /// Takes over claimed jobs: a damaged row or one that was running at two attempts
+    /// already is failed; the others are queued here. Answers (queued, failed).
+    async fn adopt(&self, claimed: Vec<(JobRecord, i64)>) -> anyhow::Result<(usize, usize)> {
         let (mut requeued, mut failed) = (0, 0);
-        for mut record in unfinished {
+        for (mut record, generation) in claimed {
             let id = record.id;
             if record.spec.is_none() {
                 // A damaged row: it is failed with what is wrong; the others run on.
@@ -295,7 +366,12 @@ impl Jobs {
                     last_t: None,
                     trajectory: None,
                 };
-                if let Err(error) = self.inner.store.finish(id, &finish).await {
+                if let Err(error) = self
+                    .inner
+                    .store
+                    .finish_claimed(id, &finish, Some(generation))
+                    .await
+                {
                     tracing::error!(%id, %error, "marking a damaged job failed");
                 }
                 failed += 1;
@@ -320,17 +396,26 @@ impl Jobs {
                     last_t: None,
                     trajectory: None,
                 };
-                self.inner.store.finish(id, &finish).await?;
+                self.inner
+                    .store
+                    .finish_claimed(id, &finish, Some(generation))
+                    .await?;
                 failed += 1;
                 continue;
             }
             if record.status == JobStatus::Running {
-                tracing::warn!(%id, attempts = record.attempts, "re-running a job that was running when the server stopped");
+                tracing::warn!(%id, attempts = record.attempts, runner = record.runner.as_deref(),
+                    "re-running a job whose run stopped with its server");
             }
             self.inner.store.mark_queued(id).await?;
             record.status = JobStatus::Queued;
             record.started_at = None;
             let job = Arc::new(LiveJob::new(record));
+            self.inner
+                .leases
+                .lock()
+                .expect("leases lock")
+                .insert(id, generation);
             self.inner
                 .live
                 .lock()
@@ -339,10 +424,7 @@ impl Jobs {
             self.inner.queue.push_unbounded(job);
             requeued += 1;
         }
-        if requeued + failed > 0 {
-            tracing::info!(requeued, failed, "recovered unfinished jobs");
-        }
-        Ok(())
+        Ok((requeued, failed))
     }
 
     /// Runs `work` on a blocking thread, at most [`JobsConfig::validators`] at once: how
@@ -460,10 +542,19 @@ impl Jobs {
             runs: None,
             ensemble: EnsembleInfo::of(&spec),
             owner: owner.cloned(),
+            runner: None,
         };
         // The compiled spec is dropped here: the queued job holds its input alone.
         drop(spec);
-        self.inner.store.insert(&record).await?;
+        self.inner
+            .store
+            .insert(&record, &self.inner.lease())
+            .await?;
+        self.inner
+            .leases
+            .lock()
+            .expect("leases lock")
+            .insert(record.id, 1);
         let job = Arc::new(LiveJob::new(record));
         let snapshot = job.snapshot(true);
         self.inner
@@ -611,8 +702,12 @@ impl Jobs {
                 last_t: None,
                 trajectory: None,
             };
-            self.inner.store.finish(id, &finish).await?;
-            self.inner.live.lock().expect("live lock").remove(&id);
+            let generation = self.inner.generation(id);
+            self.inner
+                .store
+                .finish_claimed(id, &finish, generation)
+                .await?;
+            self.inner.forget(id);
         } else {
             // The worker stops at its next sample; wait for the final state it sets.
             let mut changes = job.samples.subscribe();
@@ -775,7 +870,51 @@ impl Jobs {
             tracing::info!(queued, "jobs left queued for the next start");
         }
         inner.shutting_down.send_replace(true);
+        if let Some(task) = inner.lease_task.lock().expect("lease task lock").take() {
+            task.abort();
+        }
+        // The jobs left queued or interrupted are another replica's to take at once.
+        if let Err(error) = inner.store.release_leases(&inner.lease_owner).await {
+            tracing::warn!(%error, "releasing this replica's leases; they lapse instead");
+        }
         inner.store.close().await;
+    }
+}
+
+/// On PostgreSQL, while the service runs: renews this replica's leases every third of a
+/// lease, and claims jobs whose lease lapsed (their replica died) or was released (it shut
+/// down) while a worker here is free. A database that goes away is retried at each turn;
+/// the jobs held here keep running and are stored when it answers again.
+async fn lease_loop(jobs: Jobs) {
+    let inner = &jobs.inner;
+    let period = (inner.config.lease / 3).max(Duration::from_millis(100));
+    let mut ticker = tokio::time::interval(period);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        ticker.tick().await;
+        if !inner.accepting.load(Ordering::Acquire) {
+            return;
+        }
+        let lease = inner.lease();
+        if let Err(error) = inner.store.renew_leases(&lease.owner, lease.expires).await {
+            tracing::warn!(%error, "renewing this replica's leases; trying again");
+            continue;
+        }
+        let busy = inner.queue.depth() + inner.metrics.running();
+        let free = inner.config.workers.max(1).saturating_sub(busy);
+        if free == 0 {
+            continue;
+        }
+        match inner.store.claim(&lease, free, false).await {
+            Ok(claimed) if claimed.is_empty() => {}
+            Ok(claimed) => match jobs.adopt(claimed).await {
+                Ok((queued, failed)) => {
+                    tracing::info!(queued, failed, "claimed jobs whose lease lapsed")
+                }
+                Err(error) => tracing::warn!(%error, "taking over claimed jobs"),
+            },
+            Err(error) => tracing::warn!(%error, "claiming jobs; trying again"),
+        }
     }
 }
 
@@ -981,18 +1120,32 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         state.status = JobStatus::Running;
         state.started_at = Some(started_at);
         state.attempts += 1;
+        state.runner = Some(inner.runner.clone());
         state.attempts
     };
+    let generation = inner.generation(id).unwrap_or(0);
     if let (false, Ok(spec)) = (job.is_study(), &compiled) {
         job.samples.reserve(spec.sample_count() as usize);
     }
     job.samples.notify();
     inner.metrics.run_started();
-    if let Err(error) = inner
-        .runtime
-        .block_on(inner.store.mark_running(id, started_at, attempts))
-    {
-        tracing::error!(%id, %error, "storing the start of a run");
+    match inner.runtime.block_on(inner.store.mark_running(
+        id,
+        started_at,
+        attempts,
+        &inner.runner,
+        generation,
+    )) {
+        Ok(true) => {}
+        Ok(false) => {
+            // Another replica claimed the job after this one's lease lapsed: it is theirs.
+            tracing::warn!(%id, "a job's lease was lost before its run started; leaving it to the replica that holds it");
+            inner.metrics.run_ended();
+            job.samples.close();
+            inner.forget(id);
+            return;
+        }
+        Err(error) => tracing::error!(%id, %error, "storing the start of a run"),
     }
     tracing::debug!(%id, attempts, "run started");
     let began = Instant::now();
@@ -1093,7 +1246,17 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         },
         trajectory: trajectory.as_ref(),
     };
-    if let Err(error) = inner.runtime.block_on(inner.store.finish(id, &finish)) {
+    let stored = inner
+        .runtime
+        .block_on(inner.store.finish_claimed(id, &finish, Some(generation)));
+    if let Ok(false) = stored {
+        // Fencing (SPEC 6.7): this replica's lease lapsed and another claimed the job; its
+        // result (the same, for the same spec and seed) is the one that counts.
+        tracing::warn!(%id, "a job's lease was lost during its run; its result is left to the replica that holds it");
+        inner.forget(id);
+        return;
+    }
+    if let Err(error) = stored {
         // A full disk, most likely: store how the job ended without its trajectory.
         tracing::error!(%id, %error, "storing the end of a run; storing it without its trajectory");
         let note = format!(
@@ -1107,7 +1270,11 @@ fn run_job(inner: &Inner, job: &LiveJob) {
             error: Some(&note),
             ..finish.clone()
         };
-        if let Err(error) = inner.runtime.block_on(inner.store.finish(id, &without)) {
+        if let Err(error) =
+            inner
+                .runtime
+                .block_on(inner.store.finish_claimed(id, &without, Some(generation)))
+        {
             // The job stays in memory with its final state (it is not shown `running`);
             // its row says `running`, so the next start runs it again: nothing is lost.
             tracing::error!(%id, %error, "storing the end of a run failed again; the job runs again on the next start");
@@ -1115,7 +1282,7 @@ fn run_job(inner: &Inner, job: &LiveJob) {
         }
         job.state().error = Some(note);
     }
-    inner.live.lock().expect("live lock").remove(&id);
+    inner.forget(id);
     tracing::info!(%id, status = status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");
 }
 

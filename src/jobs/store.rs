@@ -52,6 +52,8 @@ pub struct JobRecord {
     pub ensemble: Option<EnsembleInfo>,
     /// Who submitted it (SPEC 6.6); None without `--auth`.
     pub owner: Option<super::owners::Owner>,
+    /// The replica that ran it, or runs it: host and process id (SPEC 6.7).
+    pub runner: Option<String>,
 }
 
 /// The kind of an ensemble or comparison job, known from its submission on.
@@ -227,6 +229,15 @@ impl Backend {
     }
 }
 
+/// A replica's hold on the jobs it claimed (SPEC 6.7).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Lease {
+    /// The replica's id, unique to this process.
+    pub owner: String,
+    /// Milliseconds since the Unix epoch.
+    pub expires: i64,
+}
+
 /// How long a start waits for a database server that does not answer (yet).
 pub const CONNECT_WAIT: Duration = Duration::from_secs(30);
 
@@ -247,7 +258,8 @@ fn json_text<T: serde::Serialize>(value: &T) -> String {
 
 /// Every column but the spec and the statistics.
 const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
-     t_end, summary, error, attempts, samples, last_t, ensemble, convergence, workspace, owner";
+     t_end, summary, error, attempts, samples, last_t, ensemble, convergence, workspace, owner, \
+     runner";
 
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
@@ -284,11 +296,13 @@ impl Store {
         self.pool.close().await;
     }
 
-    pub async fn insert(&self, job: &JobRecord) -> sqlx::Result<()> {
+    /// Stores a new job, held by `lease` (its first claim, generation 1).
+    pub async fn insert(&self, job: &JobRecord, lease: &Lease) -> sqlx::Result<()> {
         let spec = job.spec.as_ref().expect("a new job has its spec");
         sqlx::query(
             "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts, \
-             ensemble, workspace, owner) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+             ensemble, workspace, owner, lease_owner, lease_generation, lease_expires) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, 1, $13)",
         )
         .bind(job.id.to_string())
         .bind(job.status.as_str())
@@ -301,22 +315,105 @@ impl Store {
         .bind(job.ensemble.as_ref().map(json_text))
         .bind(job.owner.as_ref().map(|o| o.workspace.as_str()))
         .bind(job.owner.as_ref().map(|o| o.member.as_str()))
+        .bind(&lease.owner)
+        .bind(lease.expires)
         .execute(&self.pool)
         .await?;
         Ok(())
     }
 
-    /// Records the start of a run; `attempts` counts this one.
-    pub async fn mark_running(&self, id: Uuid, started_at: i64, attempts: u32) -> sqlx::Result<()> {
-        sqlx::query(
-            "UPDATE jobs SET status = 'running', started_at = $1, attempts = $2 WHERE id = $3",
+    /// Records the start of a run by `runner` under the claim of `generation`; `attempts`
+    /// counts this one. False when the claim was lost (another replica holds the job).
+    pub async fn mark_running(
+        &self,
+        id: Uuid,
+        started_at: i64,
+        attempts: u32,
+        runner: &str,
+        generation: i64,
+    ) -> sqlx::Result<bool> {
+        let updated = sqlx::query(
+            "UPDATE jobs SET status = 'running', started_at = $1, attempts = $2, runner = $3 \
+             WHERE id = $4 AND lease_generation = $5",
         )
         .bind(started_at)
         .bind(attempts as i64)
+        .bind(runner)
         .bind(id.to_string())
+        .bind(generation)
+        .execute(&self.pool)
+        .await?;
+        Ok(updated.rows_affected() == 1)
+    }
+
+    /// Extends every lease of `owner` to `expires`; answers how many jobs it holds.
+    pub async fn renew_leases(&self, owner: &str, expires: i64) -> sqlx::Result<u64> {
+        let updated = sqlx::query(
+            "UPDATE jobs SET lease_expires = $1 WHERE lease_owner = $2 \
+             AND status IN ('queued', 'running', 'interrupted')",
+        )
+        .bind(expires)
+        .bind(owner)
+        .execute(&self.pool)
+        .await?;
+        Ok(updated.rows_affected())
+    }
+
+    /// Lets go of every job `owner` holds (a graceful shutdown), so that another replica
+    /// claims it at once.
+    pub async fn release_leases(&self, owner: &str) -> sqlx::Result<()> {
+        sqlx::query(
+            "UPDATE jobs SET lease_owner = NULL, lease_expires = NULL WHERE lease_owner = $1",
+        )
+        .bind(owner)
         .execute(&self.pool)
         .await?;
         Ok(())
+    }
+
+    /// Claims up to `limit` unfinished jobs, oldest first, for `lease`: on PostgreSQL those
+    /// whose lease lapsed (or was released), skipping rows another replica is claiming at
+    /// the same moment (`FOR UPDATE SKIP LOCKED`); with `every`, all of them (SQLite at
+    /// start-up, where the data folder's lock says no other process holds any). Each
+    /// claim bumps the job's generation; the records come with their specs.
+    pub async fn claim(
+        &self,
+        lease: &Lease,
+        limit: usize,
+        every: bool,
+    ) -> sqlx::Result<Vec<(JobRecord, i64)>> {
+        let lock = match self.backend {
+            Backend::Sqlite => "",
+            Backend::Postgres => " FOR UPDATE SKIP LOCKED",
+        };
+        let mut transaction = self.pool.begin().await?;
+        let ids: Vec<String> = sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
+            "SELECT id FROM jobs WHERE status IN ('queued', 'running', 'interrupted') \
+             AND ($1 OR lease_expires IS NULL OR lease_expires < $2) \
+             ORDER BY seq LIMIT $3{lock}"
+        )))
+        .bind(every)
+        .bind(super::now_ms())
+        .bind(limit.min(i64::MAX as usize) as i64)
+        .fetch_all(&mut *transaction)
+        .await?;
+        let mut claimed = Vec::with_capacity(ids.len());
+        for id in ids {
+            let row = sqlx::query(sqlx::AssertSqlSafe(format!(
+                "UPDATE jobs SET lease_owner = $1, lease_expires = $2, \
+                 lease_generation = lease_generation + 1 WHERE id = $3 \
+                 RETURNING {LIST_COLUMNS}, statistics, spec, design, lease_generation"
+            )))
+            .bind(&lease.owner)
+            .bind(lease.expires)
+            .bind(&id)
+            .fetch_one(&mut *transaction)
+            .await?;
+            let generation: i64 = row.try_get("lease_generation")?;
+            claimed.push((record_or_damaged(&row, true), generation));
+        }
+        transaction.commit().await?;
+        Ok(claimed)
     }
 
     /// Puts a job back in the queue (after a restart or a failed attempt).
@@ -333,11 +430,22 @@ impl Store {
 
     /// Stores how a job ended, with its trajectory, in one transaction.
     pub async fn finish(&self, id: Uuid, finish: &Finish<'_>) -> sqlx::Result<()> {
+        self.finish_claimed(id, finish, None).await.map(|_| ())
+    }
+
+    /// As [`Store::finish`], only under the claim of `generation` (when given): false,
+    /// and nothing written, when another replica claimed the job since.
+    pub async fn finish_claimed(
+        &self,
+        id: Uuid,
+        finish: &Finish<'_>,
+        generation: Option<i64>,
+    ) -> sqlx::Result<bool> {
         let mut transaction = self.pool.begin().await?;
-        sqlx::query(
+        let updated = sqlx::query(
             "UPDATE jobs SET status = $1, finished_at = $2, summary = $3, statistics = $4, \
              error = $5, attempts = $6, samples = $7, last_t = $8, convergence = $9, design = $10 \
-             WHERE id = $11",
+             WHERE id = $11 AND ($12 IS NULL OR lease_generation = $12)",
         )
         .bind(finish.status.as_str())
         .bind(finish.finished_at)
@@ -350,8 +458,12 @@ impl Store {
         .bind(finish.convergence.map(json_text))
         .bind(finish.design.map(json_text))
         .bind(id.to_string())
+        .bind(generation)
         .execute(&mut *transaction)
         .await?;
+        if updated.rows_affected() == 0 {
+            return Ok(false);
+        }
         if let Some(columns) = finish.trajectory {
             sqlx::query(
                 "INSERT INTO trajectories (job_id, columns, samples, data) \
@@ -366,7 +478,7 @@ impl Store {
             .await?;
         }
         transaction.commit().await?;
-        Ok(())
+        Ok(true)
     }
 
     /// One job with its spec.
@@ -597,6 +709,7 @@ fn record_or_damaged(row: &AnyRow, with_spec: bool) -> JobRecord {
             runs: None,
             ensemble: None,
             design: None,
+            runner: row.try_get("runner").ok().flatten(),
             // The owner columns are plain text: kept, so that a damaged row stays private.
             owner: match (
                 row.try_get::<Option<String>, _>("workspace").ok().flatten(),
@@ -683,6 +796,7 @@ fn record(row: &AnyRow, with_spec: bool) -> sqlx::Result<JobRecord> {
             (Some(workspace), Some(member)) => Some(super::owners::Owner { workspace, member }),
             _ => None,
         },
+        runner: row.try_get("runner")?,
     })
 }
 

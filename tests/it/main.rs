@@ -17,6 +17,7 @@ mod helpers;
 mod openapi;
 mod persistence;
 mod process;
+mod replicas;
 mod stream;
 mod sweep;
 mod workspaces;

@@ -14,10 +14,11 @@ use crate::on_both_backends;
 
 /// Starts `backstep serve` on port 0 with `data` and the database of `backend`; answers the
 /// child and its base URL, read from its first JSON log line with an address.
-fn serve(data: &std::path::Path, backend: &Backend) -> (Child, String) {
+/// On PostgreSQL the lease is 1 s, so that a killed replica's job is claimed again soon.
+pub(crate) fn serve(data: &std::path::Path, backend: &Backend) -> (Child, String) {
     let mut command = Command::new(env!("CARGO_BIN_EXE_backstep"));
     if let Backend::Postgres(url) = backend {
-        command.args(["--database", url]);
+        command.args(["--database", url, "--lease", "1"]);
     }
     let mut child = command
         .args([
