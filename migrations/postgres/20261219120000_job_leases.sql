@@ -8,3 +8,8 @@ ALTER TABLE jobs ADD COLUMN runner TEXT;
 ALTER TABLE jobs ADD COLUMN lease_owner TEXT;
 ALTER TABLE jobs ADD COLUMN lease_generation BIGINT NOT NULL DEFAULT 0;
 ALTER TABLE jobs ADD COLUMN lease_expires BIGINT;
+
+-- Trajectories are f64 columns, which compress poorly: stored out of line without
+-- compression, the store's work for an example1 job (a 520 KB trajectory) fell from about
+-- 21 ms to 7 ms (benches/store.rs, loaded 2-core machine).
+ALTER TABLE trajectories ALTER COLUMN data SET STORAGE EXTERNAL;
