@@ -202,9 +202,13 @@ async fn main() {
                 .unwrap();
             let (root, _) = server.rsplit_once('/').unwrap();
             let url = format!("{root}/{name}");
-            let postgres = Store::connect(&Database::parse(&url).unwrap(), Duration::from_secs(5))
-                .await
-                .unwrap();
+            let postgres = Store::connect(
+                &Database::parse(&url).unwrap(),
+                Duration::from_secs(5),
+                None,
+            )
+            .await
+            .unwrap();
             measure("postgres", &postgres, &input, &columns, run_ms).await;
             postgres.close().await;
         }

@@ -7,6 +7,7 @@ pub mod auth;
 pub mod connections;
 pub mod constants;
 pub mod error;
+pub mod housekeeping;
 pub mod openapi;
 pub mod routes;
 pub mod stream;
@@ -104,32 +105,47 @@ pub struct ServeArgs {
     #[arg(global = true, long, env = "BACKSTEP_AUTH", value_parser = clap::builder::BoolishValueParser::new(), num_args = 0..=1, default_missing_value = "true", default_value = "false")]
     pub auth: bool,
     /// Largest cost of one job: members x variants x time points.
-    #[arg(long, env = "BACKSTEP_MAX_JOB_STEPS", default_value_t = Limits::default().max_job_steps)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_JOB_STEPS", default_value_t = Limits::default().max_job_steps)]
     pub max_job_steps: u64,
     /// Largest stored trajectory of one job, in bytes (samples x columns x 8).
-    #[arg(long, env = "BACKSTEP_MAX_JOB_BYTES", default_value_t = Limits::default().max_job_bytes)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_JOB_BYTES", default_value_t = Limits::default().max_job_bytes)]
     pub max_job_bytes: u64,
     /// Free bytes the data folder's disk keeps: a submission that would leave less (with
     /// its largest stored size) is answered 507.
-    #[arg(long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
+    #[arg(global = true, long, env = "BACKSTEP_MIN_FREE_DISK", default_value_t = JobsConfig::default().min_free_disk)]
     pub min_free_disk: u64,
+    /// The largest size of the database file in bytes; past it a submission is answered
+    /// 507 and a run's end is stored without its trajectory [default: the disk's size].
+    #[arg(global = true, long, env = "BACKSTEP_MAX_DB_BYTES")]
+    pub max_db_bytes: Option<u64>,
+    /// The largest stored data (trajectories and specs) one zip export may hold, in bytes.
+    #[arg(global = true, long, env = "BACKSTEP_MAX_EXPORT_BYTES", default_value_t = JobsConfig::default().max_export_bytes)]
+    pub max_export_bytes: u64,
+    /// Delete jobs that ended longer ago than this (`30d`, `12h`, `90m`), checked at start
+    /// and then every hour (or every tenth of the duration, if shorter) [default: keep all].
+    #[arg(global = true, long, env = "BACKSTEP_RETAIN", value_parser = parse_retain)]
+    pub retain: Option<Duration>,
+    /// Lab exercises: a folder of JSON presets, each with a title, a task and optionally
+    /// locked fields (SPEC 6.6); checked at start, and a bad file stops the start.
+    #[arg(global = true, long, env = "BACKSTEP_PRESETS")]
+    pub presets: Option<PathBuf>,
     /// Connections open at once, websockets included; more wait for one to close.
-    #[arg(long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_CONNECTIONS", default_value_t = ConnectionLimits::default().max_connections)]
     pub max_connections: usize,
     /// Seconds a connection may take to send a request head (idle keep-alive included).
-    #[arg(long, env = "BACKSTEP_HEADER_TIMEOUT", default_value_t = ConnectionLimits::default().header_timeout.as_secs_f64())]
+    #[arg(global = true, long, env = "BACKSTEP_HEADER_TIMEOUT", default_value_t = ConnectionLimits::default().header_timeout.as_secs_f64())]
     pub header_timeout: f64,
     /// Seconds a request may take to send its body.
-    #[arg(long, env = "BACKSTEP_BODY_TIMEOUT", default_value_t = ConnectionLimits::default().body_timeout.as_secs_f64())]
+    #[arg(global = true, long, env = "BACKSTEP_BODY_TIMEOUT", default_value_t = ConnectionLimits::default().body_timeout.as_secs_f64())]
     pub body_timeout: f64,
     /// Seconds a write may wait for a client to read before the connection is closed.
-    #[arg(long, env = "BACKSTEP_SEND_TIMEOUT", default_value_t = ConnectionLimits::default().send_timeout.as_secs_f64())]
+    #[arg(global = true, long, env = "BACKSTEP_SEND_TIMEOUT", default_value_t = ConnectionLimits::default().send_timeout.as_secs_f64())]
     pub send_timeout: f64,
     /// Finished trajectories held in memory at once for readers (one copy per job).
-    #[arg(long, env = "BACKSTEP_MAX_READERS", default_value_t = JobsConfig::default().max_readers)]
+    #[arg(global = true, long, env = "BACKSTEP_MAX_READERS", default_value_t = JobsConfig::default().max_readers)]
     pub max_readers: usize,
     /// Validations computed at once on blocking threads [default: the number of cores].
-    #[arg(long, env = "BACKSTEP_VALIDATORS")]
+    #[arg(global = true, long, env = "BACKSTEP_VALIDATORS")]
     pub validators: Option<usize>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(
@@ -159,6 +175,10 @@ impl ServeArgs {
         config.jobs.limits.max_job_steps = self.max_job_steps;
         config.jobs.limits.max_job_bytes = self.max_job_bytes;
         config.jobs.min_free_disk = self.min_free_disk;
+        config.jobs.max_db_bytes = self.max_db_bytes;
+        config.jobs.max_export_bytes = self.max_export_bytes;
+        config.retain = self.retain;
+        config.presets_dir = self.presets.clone();
         if let Some(validators) = self.validators {
             config.jobs.validators = validators.max(1);
         }
@@ -192,6 +212,14 @@ pub struct ServerConfig {
     /// With `--auth`, the admin token (SPEC 6.6); None: the service is open.
     pub admin_token: Option<String>,
     pub connections: ConnectionLimits,
+    /// With `--retain`, how long ended jobs are kept (SPEC 6.6).
+    pub retain: Option<Duration>,
+    /// With `--presets`, the folder of lab exercises, read at start.
+    pub presets_dir: Option<PathBuf>,
+}
+
+fn parse_retain(text: &str) -> Result<Duration, String> {
+    crate::jobs::housekeeping::parse_duration(text)
 }
 
 impl ServerConfig {
@@ -204,6 +232,8 @@ impl ServerConfig {
             assets: assets::Assets::embedded(),
             admin_token: None,
             connections: ConnectionLimits::default(),
+            retain: None,
+            presets_dir: None,
         }
     }
 }
@@ -230,6 +260,9 @@ pub fn app(state: AppState) -> Router {
         .route("/api/jobs/{id}/trajectory", get(routes::trajectory))
         .route("/api/jobs/{id}/stream", get(stream::stream))
         .route("/api/validate", post(routes::validate))
+        .route("/api/admin/gc", post(housekeeping::gc))
+        .route("/api/export/summaries.csv", get(housekeeping::summaries))
+        .route("/api/export/jobs.zip", get(housekeeping::archive))
         .route("/api/presets", get(routes::presets))
         .route("/api/presets/{name}", get(routes::preset))
         .route("/api/health", get(routes::health))
@@ -269,7 +302,7 @@ pub struct Server {
 /// Takes the data folder, binds the address, then opens the database, recovers
 /// unfinished jobs, starts the workers and listens. A folder held by another process or a
 /// busy address fails before anything is opened, started or changed.
-pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
+pub async fn start(mut config: ServerConfig) -> anyhow::Result<Server> {
     if config
         .admin_token
         .as_deref()
@@ -279,6 +312,16 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
             "--auth needs an admin token of at least 16 characters in BACKSTEP_ADMIN_TOKEN \
              (e.g. `export BACKSTEP_ADMIN_TOKEN=$(openssl rand -hex 24)`)"
         );
+    }
+    if let Some(dir) = &config.presets_dir {
+        let limits = config.jobs.limits;
+        let dir = dir.clone();
+        let presets =
+            tokio::task::spawn_blocking(move || crate::presets::LabPresets::load(&dir, &limits))
+                .await?
+                .map_err(|e| anyhow::anyhow!("the lab presets: {e}"))?;
+        tracing::info!(count = presets.iter().count(), "lab presets read");
+        config.jobs.presets = std::sync::Arc::new(presets);
     }
     let lock = crate::datadir::DataLock::take(&config.data)?;
     tracing::info!(data = %lock.folder().display(), pid = std::process::id(), "data folder taken");
@@ -295,6 +338,9 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
         body_timeout: config.connections.body_timeout,
     });
+    if let Some(retain) = config.retain {
+        tokio::spawn(retention(jobs.clone(), retain));
+    }
     let (stop_http, stopped) = watch::channel(false);
     let http = tokio::spawn(connections::serve(
         listener,
@@ -312,6 +358,25 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<Server> {
         http,
         _lock: lock,
     })
+}
+
+/// `--retain`: a gc at start, then every hour (or every tenth of `retain`), until the
+/// service shuts down.
+async fn retention(jobs: Jobs, retain: Duration) {
+    let period = (retain / 10).clamp(Duration::from_secs(1), Duration::from_secs(3600));
+    let mut stopping = jobs.shutdown_signal();
+    loop {
+        if !jobs.is_accepting() {
+            return;
+        }
+        if let Err(error) = jobs.gc(retain).await {
+            tracing::error!(%error, "the periodic gc (--retain) failed; it runs again later");
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(period) => {}
+            _ = stopping.changed() => return,
+        }
+    }
 }
 
 impl Server {

@@ -246,6 +246,8 @@ pub const CONNECT_WAIT: Duration = Duration::from_secs(30);
 pub struct Store {
     pub(super) pool: AnyPool,
     pub(super) backend: Backend,
+    /// The SQLite file; None on PostgreSQL.
+    pub(super) file: Option<PathBuf>,
 }
 
 /// The migrations of each backend, with the same versions.
@@ -264,18 +266,34 @@ const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
     pub async fn open(data: &Path) -> anyhow::Result<Store> {
-        std::fs::create_dir_all(data)
-            .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
-        Store::connect(&Database::Sqlite(data.join("jobs.sqlite")), CONNECT_WAIT).await
+        Store::open_limited(data, None).await
     }
 
-    /// Opens `database` and runs its migrations. A server that cannot be reached is tried
-    /// again with a growing pause for up to `wait`; a schema newer than this build's
-    /// migrations is refused with its version.
-    pub async fn connect(database: &Database, wait: Duration) -> anyhow::Result<Store> {
+    /// [`Store::open`], with the database held to at most `max_bytes` (`--max-db-bytes`):
+    /// past it a write fails as on a full disk.
+    pub async fn open_limited(data: &Path, max_bytes: Option<u64>) -> anyhow::Result<Store> {
+        std::fs::create_dir_all(data)
+            .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
+        Store::connect(
+            &Database::Sqlite(data.join("jobs.sqlite")),
+            CONNECT_WAIT,
+            max_bytes,
+        )
+        .await
+    }
+
+    /// Opens `database` and runs its migrations; an SQLite file is held to at most
+    /// `max_bytes`. A server that cannot be reached is tried again with a growing pause
+    /// for up to `wait`; a schema newer than this build's migrations is refused with its
+    /// version.
+    pub async fn connect(
+        database: &Database,
+        wait: Duration,
+        max_bytes: Option<u64>,
+    ) -> anyhow::Result<Store> {
         sqlx::any::install_default_drivers();
         let (pool, migrator) = match database {
-            Database::Sqlite(file) => (open_sqlite(file).await?, &SQLITE_MIGRATIONS),
+            Database::Sqlite(file) => (open_sqlite(file, max_bytes).await?, &SQLITE_MIGRATIONS),
             Database::Postgres(url) => (
                 open_postgres(url, &database.display(), wait).await?,
                 &POSTGRES_MIGRATIONS,
@@ -285,6 +303,10 @@ impl Store {
         Ok(Store {
             pool,
             backend: database.backend(),
+            file: match database {
+                Database::Sqlite(file) => Some(file.clone()),
+                Database::Postgres(_) => None,
+            },
         })
     }
 
@@ -577,9 +599,11 @@ impl Store {
     }
 }
 
-/// The SQLite file as today's single server opens it: WAL journal, normal sync, foreign
-/// keys, a 10 s busy timeout, four connections.
-async fn open_sqlite(file: &Path) -> anyhow::Result<AnyPool> {
+/// The SQLite file as a single server opens it: incremental auto-vacuum (deleted jobs give
+/// their pages back, see `Store::compact`), WAL journal, normal sync, foreign keys, a 10 s
+/// busy timeout, four connections; at most `max_bytes` (`--max-db-bytes`), past which a
+/// write fails as on a full disk.
+async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyPool> {
     if std::fs::metadata(file).is_ok_and(|m| m.len() == 0) {
         anyhow::bail!(
             "the database {} is empty (0 bytes): it was truncated or lost, and starting would \
@@ -594,15 +618,24 @@ async fn open_sqlite(file: &Path) -> anyhow::Result<AnyPool> {
         .replace('%', "%25")
         .replace('?', "%3F")
         .replace('#', "%23");
+    // auto_vacuum comes before journal_mode: it takes effect on a new, empty database.
+    let mut pragmas = "PRAGMA auto_vacuum = INCREMENTAL; PRAGMA journal_mode = WAL; \
+         PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;"
+        .to_string();
+    if let Some(bytes) = max_bytes {
+        pragmas.push_str(&format!(
+            " PRAGMA max_page_count = {};",
+            (bytes / 4096).max(1)
+        ));
+    }
+    let pragmas: std::sync::Arc<str> = pragmas.into();
     AnyPoolOptions::new()
         .max_connections(4)
-        .after_connect(|connection, _| {
+        .after_connect(move |connection, _| {
+            let pragmas = std::sync::Arc::clone(&pragmas);
             Box::pin(async move {
                 connection
-                    .execute(
-                        "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL; \
-                         PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;",
-                    )
+                    .execute(sqlx::AssertSqlSafe(pragmas.to_string()))
                     .await?;
                 Ok(())
             })
