@@ -10,6 +10,7 @@
 //! 2. Claim latency: one `claim` of one job whose lease lapsed (a transaction: BEGIN, the
 //!    `SELECT ... FOR UPDATE SKIP LOCKED`, one `UPDATE ... RETURNING` per job, COMMIT: k + 3
 //!    round trips for k jobs), and of 16 jobs at once.
+//!
 //! Without `--bench` (as `cargo test --all-targets` runs it) it does nothing.
 
 use std::sync::Arc;
