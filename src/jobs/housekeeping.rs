@@ -67,11 +67,11 @@ impl Store {
     /// Deletes a job and its trajectory in one transaction; false when there was none.
     pub async fn delete_job(&self, id: Uuid) -> sqlx::Result<bool> {
         let mut transaction = self.pool.begin().await?;
-        sqlx::query("DELETE FROM trajectories WHERE job_id = ?")
+        sqlx::query("DELETE FROM trajectories WHERE job_id = $1")
             .bind(id.to_string())
             .execute(&mut *transaction)
             .await?;
-        let deleted = sqlx::query("DELETE FROM jobs WHERE id = ?")
+        let deleted = sqlx::query("DELETE FROM jobs WHERE id = $1")
             .bind(id.to_string())
             .execute(&mut *transaction)
             .await?;
@@ -84,7 +84,7 @@ impl Store {
     pub async fn ended_before(&self, cutoff: i64, limit: u32) -> sqlx::Result<Vec<Uuid>> {
         let ids: Vec<String> = sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
             "SELECT id FROM jobs WHERE status IN {FINAL_STATUSES} \
-             AND COALESCE(finished_at, created_at) < ? ORDER BY seq LIMIT ?"
+             AND COALESCE(finished_at, created_at) < $1 ORDER BY seq LIMIT $2"
         )))
         .bind(cutoff)
         .bind(limit as i64)
@@ -106,7 +106,7 @@ impl Store {
             Scope::Owner(owner) => (Some(owner.workspace.as_str()), Some(owner.member.as_str())),
         };
         let bytes: i64 = sqlx::query_scalar(
-            "SELECT COALESCE(SUM(LENGTH(j.spec) + COALESCE(LENGTH(j.statistics), 0)              + COALESCE(LENGTH(j.design), 0) + COALESCE(LENGTH(t.data), 0)), 0)              FROM jobs j LEFT JOIN trajectories t ON t.job_id = j.id              WHERE (?1 IS NULL OR j.workspace = ?1) AND (?2 IS NULL OR j.owner = ?2)",
+            "SELECT COALESCE(SUM(LENGTH(j.spec) + COALESCE(LENGTH(j.statistics), 0)              + COALESCE(LENGTH(j.design), 0) + COALESCE(LENGTH(t.data), 0)), 0)              FROM jobs j LEFT JOIN trajectories t ON t.job_id = j.id              WHERE ($1 IS NULL OR j.workspace = $1) AND ($2 IS NULL OR j.owner = $2)",
         )
         .bind(workspace)
         .bind(member)
@@ -124,10 +124,9 @@ impl Store {
         size(&file) + size(std::path::Path::new(&wal))
     }
 
-    /// The database file, if the store is one.
+    /// The database file, if the store is one (SQLite).
     fn file(&self) -> Option<std::path::PathBuf> {
-        let options = self.pool.connect_options();
-        Some(options.get_filename().to_path_buf())
+        self.file.clone()
     }
 
     /// Gives the pages that deletions freed back to the disk: SQLite's incremental vacuum
@@ -135,6 +134,10 @@ impl Store {
     /// whole once to become so) and a checkpoint that truncates the write-ahead log. The
     /// one SQLite-specific step of housekeeping.
     pub async fn compact(&self) -> sqlx::Result<()> {
+        // PostgreSQL's autovacuum gives deleted rows' space back by itself.
+        if self.backend == super::store::Backend::Postgres {
+            return Ok(());
+        }
         let mut connection = self.pool.acquire().await?;
         let mode: i64 = sqlx::query_scalar("PRAGMA auto_vacuum")
             .fetch_one(&mut *connection)

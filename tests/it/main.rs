@@ -3,6 +3,7 @@
 
 mod api;
 mod assets;
+mod backends;
 mod cli;
 mod constants;
 mod convergence;
@@ -18,6 +19,7 @@ mod openapi;
 mod persistence;
 mod presets;
 mod process;
+mod replicas;
 mod stream;
 mod sweep;
 mod workspaces;
