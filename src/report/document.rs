@@ -637,6 +637,18 @@ pub(super) fn conclusions(examples: &[(&Example, Results, String)]) -> Result<St
             let _ = writeln!(s, "- In {label}, {}.", parts.join("; "));
         }
     }
+    // Whether the output-index advantage survives when beta = 1 may spend as much effort.
+    let equal: Vec<String> = examples
+        .iter()
+        .map(|(example, results, _)| {
+            format!("{}: {}", example.short, results.equal_effort.sentence())
+        })
+        .collect();
+    let _ = writeln!(
+        s,
+        "- At equal control effort (section 6 of each example), on the same paths: {}",
+        equal.join(" ")
+    );
     // How often the crossing probability moves with dt, per model.
     let moved = |model: Model| {
         let rows: Vec<&crossing::CrossingRow> = examples
