@@ -274,7 +274,11 @@ test('the ensemble streams its progress and running statistics, and can be cance
   await page.click('#run');
   await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
   const seen = [];
-  for (;;) {
+  // The status line and its bar follow the stream a few times a second (run.js), the
+  // statistics table at every frame: watch until both have moved, for at most 60 s.
+  const moving = (x) => x.rows === 1 && x.w !== '0%' && x.w !== '100%';
+  const until = Date.now() + 60_000;
+  while (Date.now() < until) {
     const s = await page.evaluate(() => {
       const r = window.__backstep.state.run;
       return r && { done: r.ensemble && r.ensemble.done, final: r.final, rows: document.querySelectorAll('#stats-table tr[data-metric="output_index"]').length, w: document.querySelector('#progress-fill').style.width };
@@ -282,13 +286,13 @@ test('the ensemble streams its progress and running statistics, and can be cance
     if (s) seen.push(s);
     if (!s || s.final) break;
     const partial = seen.filter((x) => x.done > 0 && x.done < runs && x.rows === 1);
-    if (new Set(partial.map((x) => x.done)).size >= 2) break;
+    if (new Set(partial.map((x) => x.done)).size >= 2 && partial.some(moving)) break;
     await page.waitForTimeout(50);
   }
   const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < runs);
   assert.ok(partial.length > 0, `progress before the end: ${JSON.stringify(seen.slice(-3))}`);
   assert.ok(new Set(partial.map((s) => s.done)).size >= 2, 'the members done go up while it runs');
-  assert.ok(partial.some((s) => s.rows === 1 && s.w !== '0%' && s.w !== '100%'), 'running statistics and a moving bar');
+  assert.ok(partial.some(moving), 'running statistics and a moving bar');
   await page.click('#run-actions button:has-text("Cancel")');
   await page.waitForFunction(() => window.__backstep.state.run.final, null, { timeout: 60_000 });
   const id = await page.evaluate(() => window.__backstep.state.run.id);
