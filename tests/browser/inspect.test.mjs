@@ -123,6 +123,8 @@ test('the phase plane and the hysteresis loop draw every run; two runs show thei
   const page = await newPage(browser);
   await openRun(page, a.id);
   for (const id of ['phase', 'loop']) {
+    // Plots off screen are drawn once they come into view (plots.js): bring each there.
+    await page.locator(`.plot-card[data-plot="${id}"]`).scrollIntoViewIfNeeded();
     const svg = page.locator(`.plot-card[data-plot="${id}"] svg[role="img"]`);
     assert.match(await svg.getAttribute('aria-label'), /against/);
     const d = await svg.locator('path').first().getAttribute('d');
@@ -130,7 +132,9 @@ test('the phase plane and the hysteresis loop draw every run; two runs show thei
   }
   await openDashboard(page, `${server.url}/#/compare/${a.id},${b.id}`);
   await page.waitForFunction(() => window.__backstep.state.compare?.length === 2);
+  await page.locator('.plot-card[data-plot="phase"]').scrollIntoViewIfNeeded();
   await frames(page);
+  await page.waitForFunction(() => document.querySelectorAll('.plot-card[data-plot="phase"] svg path').length === 2, null, { timeout: 10_000 }).catch(() => {});
   assert.equal(await page.locator('.plot-card[data-plot="phase"] svg path').count(), 2);
   const [ta, tb] = await Promise.all([a.id, b.id].map(async (id) => (await getJSON(`${server.url}/api/jobs/${id}/trajectory`)).body.columns));
   const diff = await page.evaluate(() => window.__backstep.board.cards.find((c) => c.id === 'diff').charts.map((c) => c.series[0].src.y));
