@@ -49,6 +49,7 @@ fn record(input: &Arc<sim::SpecInput>) -> JobRecord {
         ensemble: None,
         owner: None,
         runner: None,
+        runners: None,
     }
 }
 

@@ -60,6 +60,12 @@ pub struct JobView {
     /// run started.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub runner: Option<String>,
+    /// For a finished ensemble, comparison, sweep or convergence study: how many of its
+    /// items (members of every variant, (point, member) pairs, (member, level) runs) each
+    /// replica ran, by `host:pid` (SPEC 6.7); absent for other jobs and in listings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub runners: Option<std::collections::BTreeMap<String, u64>>,
 }
 
 /// How far a job got.
@@ -107,6 +113,7 @@ impl From<JobRecord> for JobView {
             owner: record.owner,
             attempts: record.attempts,
             runner: record.runner,
+            runners: record.runners,
         }
     }
 }

@@ -162,6 +162,8 @@ pub struct JobState {
     pub progress_version: u64,
     /// The replica that runs it, once it started (SPEC 6.7).
     pub runner: Option<String>,
+    /// For a study that ended: how many items each replica ran.
+    pub runners: Option<std::collections::BTreeMap<String, u64>>,
 }
 
 /// What the service needs to know of a job's spec while it waits: its order and the kind
@@ -234,6 +236,7 @@ impl LiveJob {
             runs: shape.study_runs.map(|runs| (0, runs)),
             progress_version: 0,
             runner: record.runner.clone(),
+            runners: None,
         };
         LiveJob {
             record,
@@ -301,6 +304,7 @@ impl LiveJob {
         record.last_t = self.samples.last_t();
         record.runs = state.runs;
         record.runner = state.runner;
+        record.runners = state.runners;
         record
     }
 }

@@ -11,6 +11,8 @@
 //! shutdown leaves queued jobs `queued` and stops the running ones as `interrupted`; both
 //! are queued again on the next start.
 
+pub mod chunk_store;
+mod chunks;
 pub mod housekeeping;
 pub mod live;
 pub mod metrics;
@@ -191,6 +193,10 @@ struct Inner {
     leases: Mutex<HashMap<Uuid, i64>>,
     /// The lease renewal and claim loop (PostgreSQL only).
     lease_task: Mutex<Option<tokio::task::JoinHandle<()>>>,
+    /// The chunk of a study held elsewhere that this replica runs, if any (SPEC 6.7).
+    helping: Mutex<Option<chunks::Helping>>,
+    /// The checked spec of the last study this replica helped with.
+    help_spec: Mutex<Option<(Uuid, Arc<Spec>)>>,
 }
 
 impl Inner {
@@ -304,6 +310,8 @@ impl Jobs {
                 lease_owner: format!("{runner}:{}", &Uuid::new_v4().simple().to_string()[..8]),
                 leases: Mutex::new(HashMap::new()),
                 lease_task: Mutex::new(None),
+                helping: Mutex::new(None),
+                help_spec: Mutex::new(None),
                 exports: Arc::new(tokio::sync::Semaphore::new(1)),
             }),
         };
@@ -363,6 +371,10 @@ impl Jobs {
     /// start-up takes no longer with many heavy jobs waiting.
     async fn recover(&self) -> anyhow::Result<()> {
         let every = self.inner.store.backend() == store::Backend::Sqlite;
+        if every {
+            // Chunks a previous process was running are this one's to run again.
+            self.inner.store.release_every_chunk().await?;
+        }
         let claimed = self
             .inner
             .store
@@ -582,6 +594,7 @@ impl Jobs {
             ensemble: EnsembleInfo::of(&spec),
             owner: owner.cloned(),
             runner: None,
+            runners: None,
         };
         // The compiled spec is dropped here: the queued job holds its input alone.
         drop(spec);
@@ -956,6 +969,7 @@ impl Jobs {
         for job in &interrupted {
             job.request_stop(STOP_INTERRUPT);
         }
+        chunks::stop_helping(inner);
         if !interrupted.is_empty() {
             tracing::warn!(
                 count = interrupted.len(),
@@ -987,9 +1001,19 @@ impl Jobs {
         if let Some(task) = inner.lease_task.lock().expect("lease task lock").take() {
             task.abort();
         }
-        // The jobs left queued or interrupted are another replica's to take at once.
+        // The jobs left queued or interrupted are another replica's to take at once, and
+        // so is a chunk it helped with.
+        for _ in 0..100 {
+            if inner.helping.lock().expect("helping lock").is_none() {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
         if let Err(error) = inner.store.release_leases(&inner.lease_owner).await {
             tracing::warn!(%error, "releasing this replica's leases; they lapse instead");
+        }
+        if let Err(error) = inner.store.release_chunk_leases(&inner.lease_owner).await {
+            tracing::warn!(%error, "releasing this replica's chunk leases; they lapse instead");
         }
         inner.store.close().await;
     }
@@ -1014,13 +1038,28 @@ async fn lease_loop(jobs: Jobs) {
             tracing::warn!(%error, "renewing this replica's leases; trying again");
             continue;
         }
+        if let Err(error) = inner
+            .store
+            .renew_chunk_leases(&lease.owner, lease.expires)
+            .await
+        {
+            tracing::warn!(%error, "renewing this replica's chunk leases; trying again");
+        }
+        chunks::watch(inner).await;
         let busy = inner.queue.depth() + inner.metrics.running();
         let free = inner.config.workers.max(1).saturating_sub(busy);
         if free == 0 {
             continue;
         }
         match inner.store.claim(&lease, free, false).await {
-            Ok(claimed) if claimed.is_empty() => {}
+            Ok(claimed) if claimed.is_empty() => {
+                // Nothing of its own to run: help with a study held elsewhere.
+                if busy == 0 {
+                    if let Err(error) = chunks::help(inner).await {
+                        tracing::warn!(%error, "claiming a chunk of a study; trying again");
+                    }
+                }
+            }
             Ok(claimed) => match jobs.adopt(claimed).await {
                 Ok((queued, failed)) => {
                     tracing::info!(queued, failed, "claimed jobs whose lease lapsed")
@@ -1108,25 +1147,44 @@ struct RunResult {
     convergence: Option<Convergence>,
     design: Option<study::design::Design>,
     error: Option<String>,
+    /// For a study run in chunks: how many items each replica ran.
+    runners: Option<std::collections::BTreeMap<String, u64>>,
 }
 
-fn execute(job: &LiveJob, spec: &Spec, threads: usize, limits: &Limits) -> RunResult {
-    if spec.is_design() {
-        let (status, design) = sweep::design_run(job, spec, threads, limits);
-        return RunResult {
-            status,
+impl RunResult {
+    /// A result with nothing in it, `failed`.
+    fn empty() -> RunResult {
+        RunResult {
+            status: JobStatus::Failed,
             summary: None,
             statistics: None,
             convergence: None,
-            design: Some(design),
+            design: None,
             error: None,
+            runners: None,
+        }
+    }
+}
+
+fn execute(inner: &Inner, job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
+    let holder = chunks::Holder { inner, job };
+    if spec.is_design() {
+        if spec.input.tune.is_none() {
+            return chunks::sweep(&holder, spec, threads);
+        }
+        // Tuning is sequential: it runs whole here.
+        let (status, design) = sweep::design_run(job, spec, threads, &inner.config.limits);
+        return RunResult {
+            status,
+            design: Some(design),
+            ..RunResult::empty()
         };
     }
     if spec.is_convergence() {
-        return convergence_run(job, spec, threads);
+        return chunks::convergence(&holder, spec, threads);
     }
     if spec.is_ensemble() {
-        return ensemble_run(job, spec, threads);
+        return chunks::ensemble(&holder, spec, threads);
     }
     let mut observer = BufferObserver {
         job,
@@ -1139,59 +1197,7 @@ fn execute(job: &LiveJob, spec: &Spec, threads: usize, limits: &Limits) -> RunRe
     RunResult {
         status: outcome.status.into(),
         summary: Some(outcome.summary),
-        statistics: None,
-        convergence: None,
-        design: None,
-        error: None,
-    }
-}
-
-/// A convergence study (SPEC 6.3) on `threads` threads; progress (runs done of members
-/// times levels) goes to the job's readers as ensemble progress without statistics.
-fn convergence_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
-    let levels = spec.numerics.convergence_levels.unwrap_or(1);
-    let on_progress = |done: usize, total: usize| {
-        {
-            let mut state = job.state();
-            state.runs = Some((done, total));
-            state.progress_version += 1;
-        }
-        job.samples.notify();
-    };
-    let report =
-        study::convergence::run_convergence(spec, levels, threads, &job.halt, &on_progress);
-    RunResult {
-        status: report.status.into(),
-        summary: None,
-        statistics: None,
-        convergence: report.convergence,
-        design: None,
-        error: None,
-    }
-}
-
-/// An ensemble or comparison on `threads` threads (the worker count: members run in
-/// parallel across the pool's cores, and the results do not depend on the thread count);
-/// progress goes to the job's readers.
-fn ensemble_run(job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
-    let on_progress = |done: usize, statistics: &Statistics| {
-        {
-            let mut state = job.state();
-            let runs = state.runs.map_or(0, |(_, runs)| runs);
-            state.runs = Some((done, runs));
-            state.statistics = Some(statistics.clone());
-            state.progress_version += 1;
-        }
-        job.samples.notify();
-    };
-    let report = study::run(spec, threads, &on_progress, &job.halt);
-    RunResult {
-        status: report.status.into(),
-        summary: None,
-        statistics: Some(report.statistics),
-        convergence: None,
-        design: None,
-        error: None,
+        ..RunResult::empty()
     }
 }
 
@@ -1265,17 +1271,13 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
     let began = Instant::now();
     let result = match &compiled {
         Ok(spec) => std::panic::catch_unwind(AssertUnwindSafe(|| {
-            execute(job, spec, inner.config.workers.max(1), &inner.config.limits)
+            execute(inner, job, spec, inner.config.workers.max(1))
         })),
         Err(reason) => {
             tracing::error!(%id, %reason, "a queued job no longer validates");
             Ok(RunResult {
-                status: JobStatus::Failed,
-                summary: None,
-                statistics: None,
-                convergence: None,
-                design: None,
                 error: Some(reason.clone()),
+                ..RunResult::empty()
             })
         }
     };
@@ -1284,9 +1286,9 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
     inner.metrics.run_ended();
 
     let interrupted = job.stop.load(Ordering::Acquire) == STOP_INTERRUPT;
-    let (status, summary, statistics, convergence, error) = match result {
+    let (status, summary, statistics, convergence, error, runners) = match result {
         Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
-            (JobStatus::Interrupted, None, None, None, None)
+            (JobStatus::Interrupted, None, None, None, None, None)
         }
         Ok(run) => {
             // A sweep or tuning run keeps what it finished, cancelled or not (SPEC 6.5).
@@ -1297,15 +1299,26 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
                 run.statistics,
                 run.convergence,
                 run.error,
+                run.runners,
             )
         }
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
             tracing::error!(%id, %message, "run panicked");
-            (JobStatus::Failed, None, None, None, Some(message))
+            (JobStatus::Failed, None, None, None, Some(message), None)
         }
     };
+    if let Some(runners) = &runners {
+        // Written before the end, so that the finished job has them (fenced alike).
+        if let Err(error) = inner.runtime.block_on(inner.store.record_runners(
+            id,
+            runners,
+            Some(generation),
+        )) {
+            tracing::warn!(%id, %error, "storing which replicas ran a study");
+        }
+    }
     let finished_at = now_ms();
     let attempts = if status == JobStatus::Interrupted {
         // An interruption by a shutdown is not a failed attempt.
@@ -1322,6 +1335,7 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         state.convergence = convergence.clone();
         state.error = error.clone();
         state.attempts = attempts;
+        state.runners = runners;
     }
     // An interrupted study runs again from its start; a failed one has no result.
     let design = {

@@ -54,6 +54,8 @@ pub struct JobRecord {
     pub owner: Option<super::owners::Owner>,
     /// The replica that ran it, or runs it: host and process id (SPEC 6.7).
     pub runner: Option<String>,
+    /// For a finished study: how many items (members, or runs) each replica ran.
+    pub runners: Option<std::collections::BTreeMap<String, u64>>,
 }
 
 /// The kind of an ensemble or comparison job, known from its submission on.
@@ -261,7 +263,7 @@ fn json_text<T: serde::Serialize>(value: &T) -> String {
 /// Every column but the spec and the statistics.
 const LIST_COLUMNS: &str = "id, status, preset, created_at, started_at, finished_at, warnings, \
      t_end, summary, error, attempts, samples, last_t, ensemble, convergence, workspace, owner, \
-     runner";
+     runner, runners";
 
 impl Store {
     /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
@@ -485,6 +487,14 @@ impl Store {
         .await?;
         if updated.rows_affected() == 0 {
             return Ok(false);
+        }
+        if finish.status != JobStatus::Interrupted {
+            // A study's chunks were reduced into this end (an interrupted one resumes
+            // from them).
+            sqlx::query("DELETE FROM study_chunks WHERE job_id = $1")
+                .bind(id.to_string())
+                .execute(&mut *transaction)
+                .await?;
         }
         if let Some(columns) = finish.trajectory {
             sqlx::query(
@@ -743,6 +753,7 @@ fn record_or_damaged(row: &AnyRow, with_spec: bool) -> JobRecord {
             ensemble: None,
             design: None,
             runner: row.try_get("runner").ok().flatten(),
+            runners: None,
             // The owner columns are plain text: kept, so that a damaged row stays private.
             owner: match (
                 row.try_get::<Option<String>, _>("workspace").ok().flatten(),
@@ -830,6 +841,10 @@ fn record(row: &AnyRow, with_spec: bool) -> sqlx::Result<JobRecord> {
             _ => None,
         },
         runner: row.try_get("runner")?,
+        runners: row
+            .try_get::<Option<String>, _>("runners")?
+            .map(|text| decode_json(&text, "runners"))
+            .transpose()?,
     })
 }
 

@@ -86,11 +86,12 @@ impl Convergence {
     }
 }
 
-/// What one member produced at one level.
+/// What one member produced at one level: its status, the values of
+/// [`CONVERGENCE_METRICS`] and its final state.
 #[derive(Debug, Clone)]
-struct Run {
-    summary: Summary,
+pub struct Run {
     status: Status,
+    metrics: [f64; CONVERGENCE_METRICS.len()],
     final_state: Vec<f64>,
 }
 
@@ -99,6 +100,96 @@ struct Run {
 pub struct ConvergenceReport {
     pub status: Status,
     pub convergence: Option<Convergence>,
+}
+
+/// The plan of a convergence study (SPEC 6.7): one item per (member, level) run, the
+/// finest levels first so that long runs start early.
+pub struct ConvergencePlan {
+    specs: Vec<Spec>,
+    seeds: Vec<u64>,
+    /// (member, level) of each item.
+    order: Vec<(usize, usize)>,
+}
+
+impl ConvergencePlan {
+    /// The plan of `spec` at its `levels` halvings of dt.
+    pub fn new(spec: &Spec, levels: u32) -> ConvergencePlan {
+        let members = spec.input.ensemble.as_ref().map_or(1, |e| e.runs);
+        let specs: Vec<Spec> = (0..=levels).map(|level| spec.at_level(level)).collect();
+        let seeds = (0..members)
+            .map(|k| match &spec.input.ensemble {
+                Some(e) => sim::member_seed(e.seed, k as u64),
+                None => spec.seed,
+            })
+            .collect();
+        let order = (0..specs.len())
+            .rev()
+            .flat_map(|level| (0..members).map(move |member| (member, level)))
+            .collect();
+        ConvergencePlan {
+            specs,
+            seeds,
+            order,
+        }
+    }
+
+    /// The study's result from the runs of every item (None for an item that did not run:
+    /// a partial study has no finest level to compare with, and gives none).
+    pub fn reduce(&self, results: &[Option<Run>]) -> Option<Convergence> {
+        let members = self.seeds.len();
+        let mut runs: Vec<Vec<Option<Run>>> = vec![vec![None; members]; self.specs.len()];
+        for (&(member, level), run) in self.order.iter().zip(results) {
+            runs[level][member] = Some(run.clone()?);
+        }
+        let runs: Vec<Vec<Run>> = runs
+            .into_iter()
+            .map(|level| level.into_iter().collect::<Option<Vec<Run>>>())
+            .collect::<Option<_>>()?;
+        Some(reduce(&self.specs, &runs))
+    }
+}
+
+impl super::plan::Plan for ConvergencePlan {
+    type Item = Run;
+
+    fn items(&self) -> usize {
+        self.order.len()
+    }
+
+    fn run_item(&self, index: usize, cancel: &AtomicBool) -> Option<Run> {
+        let (member, level) = self.order[index];
+        let alone = self.specs[level].with_seed(self.seeds[member]);
+        let mut stop = |_: &[f64]| {
+            if cancel.load(Ordering::Relaxed) {
+                sim::Flow::Stop
+            } else {
+                sim::Flow::Continue
+            }
+        };
+        let outcome = sim::simulate(&alone, &mut stop);
+        if outcome.status == Status::Cancelled {
+            return None;
+        }
+        Some(Run {
+            status: outcome.status,
+            metrics: CONVERGENCE_METRICS.map(|(_, read)| read(&outcome.summary)),
+            final_state: outcome.final_state,
+        })
+    }
+
+    fn encode(&self, run: &Run, out: &mut super::plan::Writer) {
+        out.status(run.status);
+        out.f64s(&run.metrics);
+        out.f64s(&run.final_state);
+    }
+
+    fn decode(&self, input: &mut super::plan::Reader<'_>) -> Option<Run> {
+        Some(Run {
+            status: input.status()?,
+            metrics: input.f64s()?.try_into().ok()?,
+            final_state: input.f64s()?,
+        })
+    }
 }
 
 /// Runs the convergence study of `spec` (its `convergence.levels`, or `levels` when given)
@@ -112,74 +203,25 @@ pub fn run_convergence(
     cancel: &AtomicBool,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> ConvergenceReport {
-    let members = spec.input.ensemble.as_ref().map_or(1, |e| e.runs);
-    let specs: Vec<Spec> = (0..=levels).map(|level| spec.at_level(level)).collect();
-    let total = members * specs.len();
-    let seeds: Vec<u64> = (0..members)
-        .map(|k| match &spec.input.ensemble {
-            Some(e) => sim::member_seed(e.seed, k as u64),
-            None => spec.seed,
-        })
-        .collect();
-    // Work items: (member, level), finest levels first so long runs start early.
-    let items: Vec<(usize, usize)> = (0..specs.len())
-        .rev()
-        .flat_map(|level| (0..members).map(move |member| (member, level)))
-        .collect();
+    use super::plan::Plan;
+    let plan = ConvergencePlan::new(spec, levels);
+    let total = plan.items();
     let results: Mutex<Vec<Option<Run>>> = Mutex::new(vec![None; total]);
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..threads.clamp(1, total.max(1)) {
-            scope.spawn(|| loop {
-                if cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                let at = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(member, level)) = items.get(at) else {
-                    return;
-                };
-                let alone = specs[level].with_seed(seeds[member]);
-                let mut stop = |_: &[f64]| {
-                    if cancel.load(Ordering::Relaxed) {
-                        sim::Flow::Stop
-                    } else {
-                        sim::Flow::Continue
-                    }
-                };
-                let outcome = sim::simulate(&alone, &mut stop);
-                let run = Run {
-                    status: outcome.status,
-                    summary: outcome.summary,
-                    final_state: outcome.final_state,
-                };
-                results.lock().expect("results")[level * members + member] = Some(run);
-                let count = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(count, total);
-            });
-        }
+    let complete = super::plan::run_range(&plan, 0..total, threads, cancel, &|index, run| {
+        results.lock().expect("results")[index] = Some(run);
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
     });
-    if cancel.load(Ordering::Relaxed) {
-        return ConvergenceReport {
-            status: Status::Cancelled,
-            convergence: None,
-        };
-    }
-    let results = results.into_inner().expect("results");
-    let runs: Vec<Vec<Run>> = (0..specs.len())
-        .map(|level| {
-            (0..members)
-                .map(|member| {
-                    results[level * members + member]
-                        .clone()
-                        .expect("every run")
-                })
-                .collect()
-        })
-        .collect();
+    let convergence = complete
+        .then(|| plan.reduce(&results.into_inner().expect("results")))
+        .flatten();
     ConvergenceReport {
-        status: Status::Completed,
-        convergence: Some(reduce(&specs, &runs)),
+        status: if convergence.is_some() {
+            Status::Completed
+        } else {
+            Status::Cancelled
+        },
+        convergence,
     }
 }
 
@@ -194,9 +236,9 @@ fn reduce(specs: &[Spec], runs: &[Vec<Run>]) -> Convergence {
         .map(|(level, (level_runs, spec))| {
             let metrics = CONVERGENCE_METRICS
                 .iter()
-                .map(|(name, read)| {
-                    let mean =
-                        level_runs.iter().map(|r| read(&r.summary)).sum::<f64>() / members as f64;
+                .enumerate()
+                .map(|(m, (name, _))| {
+                    let mean = level_runs.iter().map(|r| r.metrics[m]).sum::<f64>() / members as f64;
                     (name.to_string(), mean)
                 })
                 .collect();

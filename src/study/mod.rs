@@ -24,6 +24,7 @@ pub mod convergence;
 pub mod design;
 pub mod metrics;
 pub mod pareto;
+pub mod plan;
 pub mod statistics;
 pub mod sweep;
 pub mod tune;
@@ -205,7 +206,7 @@ impl Drop for Leave<'_> {
 
 /// What one member of one variant leaves for the statistics.
 #[derive(Debug, Clone)]
-struct MemberRun {
+pub struct MemberRun {
     status: Status,
     violated: bool,
     settled: bool,
@@ -280,6 +281,80 @@ impl Layout {
             .map(|&(metric, channel)| metric.read(summary, spec, channel.unwrap_or(0)))
             .collect()
     }
+}
+
+/// The plan of an ensemble or comparison (SPEC 6.7): item k is member k of every variant.
+pub struct EnsemblePlan {
+    spec: Spec,
+    layout: Layout,
+}
+
+impl EnsemblePlan {
+    pub fn new(spec: &Spec) -> EnsemblePlan {
+        EnsemblePlan {
+            spec: spec.clone(),
+            layout: Layout::new(spec),
+        }
+    }
+
+    /// The statistics over the members in `results` that finished, in member order, as
+    /// [`run`] reports them (with bands when `with_bands`).
+    pub fn statistics(&self, results: &[Option<Vec<MemberRun>>], with_bands: bool) -> Statistics {
+        statistics(&self.layout, results, with_bands)
+    }
+}
+
+impl plan::Plan for EnsemblePlan {
+    type Item = Vec<MemberRun>;
+
+    fn items(&self) -> usize {
+        self.layout.runs
+    }
+
+    fn run_item(&self, index: usize, cancel: &AtomicBool) -> Option<Vec<MemberRun>> {
+        run_member(&self.spec, &self.layout, index, cancel)
+    }
+
+    fn encode(&self, item: &Vec<MemberRun>, out: &mut plan::Writer) {
+        encode_member(item, out);
+    }
+
+    fn decode(&self, input: &mut plan::Reader<'_>) -> Option<Vec<MemberRun>> {
+        decode_member(input, self.layout.variants.len())
+    }
+}
+
+/// Member k of every variant, for storage.
+fn encode_member(runs: &[MemberRun], out: &mut plan::Writer) {
+    for run in runs {
+        out.status(run.status);
+        out.u8(u8::from(run.violated) | (u8::from(run.settled) << 1));
+        out.count(run.metrics.len());
+        for &metric in &run.metrics {
+            out.option_f64(metric);
+        }
+        out.f32s(&run.band);
+    }
+}
+
+fn decode_member(input: &mut plan::Reader<'_>, variants: usize) -> Option<Vec<MemberRun>> {
+    (0..variants)
+        .map(|_| {
+            let status = input.status()?;
+            let flags = input.u8()?;
+            let count = input.count()?;
+            let metrics = (0..count)
+                .map(|_| input.option_f64())
+                .collect::<Option<Vec<_>>>()?;
+            Some(MemberRun {
+                status,
+                violated: flags & 1 != 0,
+                settled: flags & 2 != 0,
+                metrics,
+                band: input.f32s()?,
+            })
+        })
+        .collect()
 }
 
 /// Keeps the band columns of the grid samples and stops the run on cancellation.

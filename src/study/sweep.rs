@@ -129,6 +129,107 @@ pub struct SweepReport {
     pub sweep: SweepResult,
 }
 
+/// The plan of a sweep (SPEC 6.7): one item per (point, member), point after point.
+pub struct SweepPlan {
+    axes: Vec<String>,
+    points: Vec<SweepPoint>,
+    layouts: Vec<Layout>,
+    /// The first item of each point, and (last) the item count.
+    starts: Vec<usize>,
+}
+
+impl SweepPlan {
+    /// The plan of a checked sweep spec.
+    pub fn new(spec: &Spec, limits: &crate::sim::Limits) -> SweepPlan {
+        let points = crate::sim::validate::sweep::sweep_points(spec, limits);
+        SweepPlan::of(crate::sim::validate::sweep::sweep_axes(spec), points)
+    }
+
+    /// The plan over `points`, whose swept paths `axes` names.
+    pub fn of(axes: Vec<String>, points: Vec<SweepPoint>) -> SweepPlan {
+        let layouts: Vec<Layout> = points.iter().map(|p| Layout::new(&p.spec)).collect();
+        let mut starts = vec![0];
+        for point in &points {
+            starts.push(starts.last().copied().unwrap_or(0) + point.spec.member_count());
+        }
+        SweepPlan {
+            axes,
+            points,
+            layouts,
+            starts,
+        }
+    }
+
+    pub fn axes(&self) -> &[String] {
+        &self.axes
+    }
+
+    pub fn point_count(&self) -> usize {
+        self.points.len()
+    }
+
+    /// The point of item `index`, and the member it is of that point.
+    fn locate(&self, index: usize) -> (usize, usize) {
+        let p = self.starts.partition_point(|&start| start <= index) - 1;
+        (p, index - self.starts[p])
+    }
+
+    /// The items of point `p`.
+    pub fn point_items(&self, p: usize) -> std::ops::Range<usize> {
+        self.starts[p]..self.starts[p + 1]
+    }
+
+    /// The point of item `index`.
+    pub fn point_of(&self, index: usize) -> usize {
+        self.locate(index).0
+    }
+
+    /// Point `p`'s result from the results of its items, in member order.
+    pub fn point_result(&self, p: usize, results: &[Option<Vec<MemberRun>>]) -> PointResult {
+        PointResult {
+            index: p,
+            values: self.points[p].values.clone(),
+            statistics: super::statistics(&self.layouts[p], results, false),
+        }
+    }
+
+    /// The sweep over every point whose items all have a result in `results` (indexed
+    /// by item).
+    pub fn reduce(&self, results: &[Option<Vec<MemberRun>>]) -> SweepResult {
+        let finished = (0..self.points.len())
+            .filter_map(|p| {
+                let items = &results[self.point_items(p)];
+                items
+                    .iter()
+                    .all(Option::is_some)
+                    .then(|| self.point_result(p, items))
+            })
+            .collect();
+        SweepResult::of(self.axes.clone(), self.points.len(), finished)
+    }
+}
+
+impl super::plan::Plan for SweepPlan {
+    type Item = Vec<MemberRun>;
+
+    fn items(&self) -> usize {
+        self.starts.last().copied().unwrap_or(0)
+    }
+
+    fn run_item(&self, index: usize, cancel: &AtomicBool) -> Option<Vec<MemberRun>> {
+        let (p, member) = self.locate(index);
+        super::run_member(&self.points[p].spec, &self.layouts[p], member, cancel)
+    }
+
+    fn encode(&self, item: &Vec<MemberRun>, out: &mut super::plan::Writer) {
+        super::encode_member(item, out);
+    }
+
+    fn decode(&self, input: &mut super::plan::Reader<'_>) -> Option<Vec<MemberRun>> {
+        super::decode_member(input, self.layouts.first()?.variants.len())
+    }
+}
+
 /// The members of one point still running, and their results.
 struct PointRuns {
     left: usize,
@@ -144,17 +245,12 @@ pub fn run_sweep(
     observer: &dyn SweepObserver,
     cancel: &AtomicBool,
 ) -> SweepReport {
-    let layouts: Vec<Layout> = points.iter().map(|p| Layout::new(&p.spec)).collect();
-    let members: Vec<usize> = points.iter().map(|p| p.spec.member_count()).collect();
-    let items: Vec<(usize, usize)> = members
-        .iter()
-        .enumerate()
-        .flat_map(|(p, &n)| (0..n).map(move |k| (p, k)))
-        .collect();
-    let total = items.len();
-    let runs: Vec<Mutex<PointRuns>> = members
-        .iter()
-        .map(|&n| {
+    use super::plan::Plan;
+    let plan = SweepPlan::of(axes, points.to_vec());
+    let total = plan.items();
+    let runs: Vec<Mutex<PointRuns>> = (0..plan.point_count())
+        .map(|p| {
+            let n = plan.point_items(p).len();
             Mutex::new(PointRuns {
                 left: n,
                 results: vec![None; n],
@@ -162,49 +258,31 @@ pub fn run_sweep(
         })
         .collect();
     let finished: Mutex<Vec<PointResult>> = Mutex::new(Vec::new());
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..threads.clamp(1, total.max(1)) {
-            scope.spawn(|| loop {
-                if cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                let Some(&(p, member)) = items.get(next.fetch_add(1, Ordering::Relaxed)) else {
-                    return;
-                };
-                let Some(run) = super::run_member(&points[p].spec, &layouts[p], member, cancel)
-                else {
-                    return;
-                };
-                let complete = {
-                    let mut point = runs[p].lock().expect("point lock");
-                    point.results[member] = Some(run);
-                    point.left -= 1;
-                    (point.left == 0).then(|| std::mem::take(&mut point.results))
-                };
-                observer.runs(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                if let Some(results) = complete {
-                    let result = PointResult {
-                        index: p,
-                        values: points[p].values.clone(),
-                        statistics: super::statistics(&layouts[p], &results, false),
-                    };
-                    observer.point(&result);
-                    finished.lock().expect("finished lock").push(result);
-                }
-            });
+    super::plan::run_range(&plan, 0..total, threads, cancel, &|index, run| {
+        let (p, member) = plan.locate(index);
+        let complete = {
+            let mut point = runs[p].lock().expect("point lock");
+            point.results[member] = Some(run);
+            point.left -= 1;
+            (point.left == 0).then(|| std::mem::take(&mut point.results))
+        };
+        observer.runs(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+        if let Some(results) = complete {
+            let result = plan.point_result(p, &results);
+            observer.point(&result);
+            finished.lock().expect("finished lock").push(result);
         }
     });
     let finished = finished.into_inner().expect("finished lock");
-    let status = if finished.len() == points.len() {
+    let status = if finished.len() == plan.point_count() {
         Status::Completed
     } else {
         Status::Cancelled
     };
     SweepReport {
         status,
-        sweep: SweepResult::of(axes, points.len(), finished),
+        sweep: SweepResult::of(plan.axes.clone(), plan.point_count(), finished),
     }
 }
 
