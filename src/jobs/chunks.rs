@@ -108,8 +108,7 @@ impl Holder<'_> {
             .is_some()
         {
             // What this and other replicas stored, read back once per chunk.
-            while let Some((done, chunks)) =
-                self.retry("reading chunks", || store.done_chunks(id))
+            while let Some((done, chunks)) = self.retry("reading chunks", || store.done_chunks(id))
             {
                 let new: Vec<_> = done
                     .into_iter()
@@ -131,9 +130,8 @@ impl Holder<'_> {
                         }
                         _ => {
                             tracing::error!(%id, chunk = chunk.chunk, "a stored chunk cannot be read back; running it again");
-                            let _ = self.retry("resetting a chunk", || {
-                                store.reset_chunk(id, chunk.chunk)
-                            });
+                            let _ = self
+                                .retry("resetting a chunk", || store.reset_chunk(id, chunk.chunk));
                         }
                     }
                 }
@@ -174,16 +172,12 @@ impl Holder<'_> {
                 );
                 last_report = last.into_inner().expect("progress clock");
                 if !ran {
-                    let _ = self
-                        .inner
-                        .runtime
-                        .block_on(store.release_chunk(&claimed));
+                    let _ = self.inner.runtime.block_on(store.release_chunk(&claimed));
                     break;
                 }
                 let blob = {
                     let results = results.lock().expect("study results");
-                    let items: Vec<P::Item> =
-                        results[range].iter().flatten().cloned().collect();
+                    let items: Vec<P::Item> = results[range].iter().flatten().cloned().collect();
                     plan::encode_chunk(plan, &items)
                 };
                 let runner = &self.inner.runner;
@@ -320,9 +314,10 @@ pub(super) struct Helping {
 }
 
 /// On PostgreSQL, while this replica has nothing else to run: claims a chunk of any
-/// running study and runs it on a thread of its own with the pool's thread count, then
-/// stores its result. One chunk at a time; the lease loop renews its lease, and stops it
-/// when the study ended or the chunk was claimed again ([`watch`]).
+/// running study and runs it on a thread of its own with the pool's thread count, stores
+/// its result, and claims the next while the replica stays idle. One chunk at a time; the
+/// lease loop renews its lease, and stops it when the study ended or the chunk was
+/// claimed again ([`watch`]). Answers whether a chunk was claimed.
 pub(super) async fn help(inner: &Arc<Inner>) -> sqlx::Result<bool> {
     if inner.helping.lock().expect("helping lock").is_some() {
         return Ok(false);
@@ -334,14 +329,6 @@ pub(super) async fn help(inner: &Arc<Inner>) -> sqlx::Result<bool> {
     else {
         return Ok(false);
     };
-    let spec = match study_spec(inner, claimed.job).await {
-        Ok(spec) => spec,
-        Err(reason) => {
-            tracing::warn!(id = %claimed.job, reason, "cannot help with a study; giving its chunk back");
-            inner.store.release_chunk(&claimed).await?;
-            return Ok(false);
-        }
-    };
     let cancel = Arc::new(AtomicBool::new(false));
     *inner.helping.lock().expect("helping lock") = Some(Helping {
         chunk: claimed.clone(),
@@ -352,30 +339,7 @@ pub(super) async fn help(inner: &Arc<Inner>) -> sqlx::Result<bool> {
     let spawned = std::thread::Builder::new()
         .name("backstep-chunk".into())
         .stack_size(8 << 20)
-        .spawn(move || {
-            let inner = worker;
-            let claimed = given;
-            let threads = inner.config.workers.max(1);
-            let result = AnyPlan::of(&spec, &inner.config.limits).and_then(|plan| {
-                plan.run_chunk(
-                    claimed.first..claimed.first + claimed.count,
-                    threads,
-                    &cancel,
-                )
-            });
-            let stored = match result {
-                Some(blob) => inner
-                    .runtime
-                    .block_on(inner.store.finish_chunk(&claimed, &inner.runner, &blob)),
-                None => inner.runtime.block_on(inner.store.release_chunk(&claimed)).map(|()| false),
-            };
-            match stored {
-                Ok(true) => tracing::debug!(id = %claimed.job, chunk = claimed.chunk, "ran a chunk of a study held elsewhere"),
-                Ok(false) => {}
-                Err(error) => tracing::warn!(id = %claimed.job, %error, "storing a chunk run for another replica; its lease will lapse"),
-            }
-            *inner.helping.lock().expect("helping lock") = None;
-        });
+        .spawn(move || help_from(&worker, given, cancel));
     if let Err(error) = spawned {
         *inner.helping.lock().expect("helping lock") = None;
         inner.store.release_chunk(&claimed).await?;
@@ -383,6 +347,81 @@ pub(super) async fn help(inner: &Arc<Inner>) -> sqlx::Result<bool> {
         return Ok(false);
     }
     Ok(true)
+}
+
+/// The helper thread: runs `claimed`, then each next chunk it can claim while the
+/// replica has no job of its own to run.
+fn help_from(inner: &Arc<Inner>, mut claimed: ClaimedChunk, mut cancel: Arc<AtomicBool>) {
+    let threads = inner.config.workers.max(1);
+    loop {
+        let result = match study_spec(inner, claimed.job) {
+            Ok(spec) => AnyPlan::of(&spec, &inner.config.limits).and_then(|plan| {
+                plan.run_chunk(
+                    claimed.first..claimed.first + claimed.count,
+                    threads,
+                    &cancel,
+                )
+            }),
+            Err(reason) => {
+                tracing::warn!(id = %claimed.job, reason, "cannot help with a study; giving its chunk back");
+                None
+            }
+        };
+        let stored = match result {
+            Some(blob) => {
+                inner
+                    .runtime
+                    .block_on(inner.store.finish_chunk(&claimed, &inner.runner, &blob))
+            }
+            None => inner
+                .runtime
+                .block_on(inner.store.release_chunk(&claimed))
+                .map(|()| false),
+        };
+        match stored {
+            Ok(true) => {
+                tracing::debug!(id = %claimed.job, chunk = claimed.chunk, "ran a chunk of a study held elsewhere")
+            }
+            Ok(false) => {}
+            Err(error) => {
+                tracing::warn!(id = %claimed.job, %error, "storing a chunk run for another replica; its lease will lapse")
+            }
+        }
+        let idle = inner.accepting.load(Ordering::Acquire)
+            && !cancel.load(Ordering::Acquire)
+            && inner.queue.depth() + inner.metrics.running() == 0;
+        let next = if idle {
+            inner
+                .runtime
+                .block_on(inner.store.claim_chunk(None, &inner.lease(), now_ms()))
+                .ok()
+                .flatten()
+        } else {
+            None
+        };
+        let mut helping = inner.helping.lock().expect("helping lock");
+        match next {
+            Some(next) if inner.accepting.load(Ordering::Acquire) => {
+                cancel = Arc::new(AtomicBool::new(false));
+                *helping = Some(Helping {
+                    chunk: next.clone(),
+                    cancel: Arc::clone(&cancel),
+                });
+                claimed = next;
+            }
+            Some(next) => {
+                // A shutdown began meanwhile: the chunk goes back.
+                *helping = None;
+                drop(helping);
+                let _ = inner.runtime.block_on(inner.store.release_chunk(&next));
+                return;
+            }
+            None => {
+                *helping = None;
+                return;
+            }
+        }
+    }
 }
 
 /// Stops the chunk this replica helps with when its study ended or another replica
@@ -409,26 +448,27 @@ pub(super) fn stop_helping(inner: &Inner) {
     }
 }
 
-/// The checked spec of study `id`, compiled off the runtime; the last one is kept, as a
+/// The checked spec of study `id` (on the helper thread); the last one is kept, as a
 /// replica helps with one study chunk after chunk.
-async fn study_spec(inner: &Arc<Inner>, id: Uuid) -> Result<Arc<Spec>, String> {
+fn study_spec(inner: &Inner, id: Uuid) -> Result<Arc<Spec>, String> {
     if let Some((cached, spec)) = inner.help_spec.lock().expect("help spec lock").as_ref() {
         if *cached == id {
             return Ok(Arc::clone(spec));
         }
     }
     let record = inner
-        .store
-        .get(id)
-        .await
+        .runtime
+        .block_on(inner.store.get(id))
         .map_err(|e| e.to_string())?
         .ok_or("the job is gone")?;
     let input = record.spec.ok_or("the job's spec is damaged")?;
-    let limits = inner.config.limits;
-    let spec = tokio::task::spawn_blocking(move || crate::sim::validate((*input).clone(), &limits))
-        .await
-        .map_err(|e| e.to_string())?
-        .map_err(|problems| format!("the spec does not validate here: {} problems", problems.len()))?;
+    let spec =
+        crate::sim::validate((*input).clone(), &inner.config.limits).map_err(|problems| {
+            format!(
+                "the spec does not validate here: {} problems",
+                problems.len()
+            )
+        })?;
     let spec = Arc::new(spec);
     *inner.help_spec.lock().expect("help spec lock") = Some((id, Arc::clone(&spec)));
     Ok(spec)

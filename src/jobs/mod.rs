@@ -1311,11 +1311,11 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
     };
     if let Some(runners) = &runners {
         // Written before the end, so that the finished job has them (fenced alike).
-        if let Err(error) = inner.runtime.block_on(inner.store.record_runners(
-            id,
-            runners,
-            Some(generation),
-        )) {
+        if let Err(error) =
+            inner
+                .runtime
+                .block_on(inner.store.record_runners(id, runners, Some(generation)))
+        {
             tracing::warn!(%id, %error, "storing which replicas ran a study");
         }
     }

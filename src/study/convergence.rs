@@ -238,7 +238,8 @@ fn reduce(specs: &[Spec], runs: &[Vec<Run>]) -> Convergence {
                 .iter()
                 .enumerate()
                 .map(|(m, (name, _))| {
-                    let mean = level_runs.iter().map(|r| r.metrics[m]).sum::<f64>() / members as f64;
+                    let mean =
+                        level_runs.iter().map(|r| r.metrics[m]).sum::<f64>() / members as f64;
                     (name.to_string(), mean)
                 })
                 .collect();

@@ -313,7 +313,13 @@ mod tests {
     #[test]
     fn every_value_reads_back_bit_for_bit() {
         let mut out = Writer::default();
-        let odd = [f64::NAN, -0.0, f64::MIN_POSITIVE / 3.0, 1.0 / 3.0, f64::INFINITY];
+        let odd = [
+            f64::NAN,
+            -0.0,
+            f64::MIN_POSITIVE / 3.0,
+            1.0 / 3.0,
+            f64::INFINITY,
+        ];
         out.f64s(&odd);
         out.f32s(&[f32::NAN, -0.0, 0.1]);
         out.option_f64(None);

@@ -154,3 +154,147 @@ async fn three_replicas_share_the_jobs_and_survive_one_killed_mid_run() {
         child.wait().unwrap();
     }
 }
+
+/// Members of the ensemble of [`an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed`].
+const MEMBERS: usize = 400;
+
+/// The ensemble: Example 1 with noise, beta = 1 compared with the paper's beta, 400 members
+/// of about 25 ms of work each.
+fn ensemble_job() -> Value {
+    json!({"preset": "example1", "overrides": {
+        "sim": {"t_end": 20.0, "sample_dt": 0.1},
+        "ensemble": {"runs": MEMBERS, "seed": 11},
+        "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]}})
+}
+
+/// The chunks of a study, as (status, runner) rows, read from the database itself.
+async fn chunks(url: &str, id: &str) -> Vec<(String, Option<String>)> {
+    sqlx::any::install_default_drivers();
+    let pool = sqlx::any::AnyPoolOptions::new()
+        .max_connections(1)
+        .connect(url)
+        .await
+        .unwrap();
+    let rows = sqlx::query_as("SELECT status, runner FROM study_chunks WHERE job_id = $1")
+        .bind(id)
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+    rows
+}
+
+/// A 400-member comparison submitted to one replica runs in chunks on all three; its
+/// holder is killed (SIGKILL) once every replica stored chunks of it; another claims the
+/// job, keeps the stored chunks and runs the rest. The statistics, bands included, equal
+/// the command line's bit for bit (their JSON is equal), `runners` names all three
+/// replicas with every member counted once, and the chunks are gone at the end.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let crate::helpers::Backend::Postgres(url) = &backend else {
+        unreachable!()
+    };
+    let folders: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let mut replicas: Vec<_> = folders.iter().map(|f| serve(f.path(), &backend)).collect();
+    let bases: Vec<String> = replicas.iter().map(|(_, base)| base.clone()).collect();
+    let pids: Vec<u32> = replicas.iter().map(|(child, _)| child.id()).collect();
+    let created: Value = reqwest::Client::new()
+        .post(format!("{}/api/jobs", bases[0]))
+        .json(&ensemble_job())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = created["id"].as_str().expect("accepted").to_string();
+
+    // The holder is killed once each replica has stored a chunk, with chunks left to run.
+    let ran_by = |rows: &[(String, Option<String>)], pid: u32| {
+        rows.iter().any(|(status, runner)| {
+            status == "done"
+                && runner
+                    .as_deref()
+                    .is_some_and(|r| r.ends_with(&format!(":{pid}")))
+        })
+    };
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let rows = chunks(url, &id).await;
+        let open = rows.iter().filter(|(status, _)| status != "done").count();
+        if pids.iter().all(|&pid| ran_by(&rows, pid)) && open >= 4 {
+            break;
+        }
+        assert!(
+            open > 0 || rows.is_empty(),
+            "the study ended before every replica ran a chunk: {rows:?}"
+        );
+        assert!(
+            Instant::now() < deadline,
+            "the chunks never spread: {rows:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    replicas[0].0.kill().unwrap();
+    replicas[0].0.wait().unwrap();
+
+    let deadline = Instant::now() + Duration::from_secs(240);
+    let job = loop {
+        let job = get(&bases[1], &format!("/api/jobs/{id}")).await;
+        if !matches!(job["status"].as_str(), Some("queued" | "running")) {
+            break job;
+        }
+        assert!(Instant::now() < deadline, "the study never ended: {job}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert_eq!(job["status"], "completed", "{job}");
+    assert_eq!(job["attempts"], 2, "the killed holder's run counts: {job}");
+    let runner = job["runner"].as_str().unwrap();
+    assert!(!runner.ends_with(&format!(":{}", pids[0])), "{job}");
+    let runners = job["runners"].as_object().expect("runners");
+    assert_eq!(runners.len(), 3, "every replica ran members: {runners:?}");
+    for pid in &pids {
+        assert!(
+            runners.keys().any(|r| r.ends_with(&format!(":{pid}"))),
+            "{runners:?}"
+        );
+    }
+    let counted: u64 = runners.values().map(|v| v.as_u64().unwrap()).sum();
+    assert_eq!(counted, MEMBERS as u64, "each member ran once: {runners:?}");
+    assert!(
+        chunks(url, &id).await.is_empty(),
+        "the chunks were reduced and deleted"
+    );
+    assert_eq!(job["statistics"]["runs"], MEMBERS);
+
+    // The command line runs the same study in one process.
+    let spec_file = folders[1].path().join("ensemble.json");
+    std::fs::write(&spec_file, ensemble_job().to_string()).unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(["simulate", "--format", "json", "--spec"])
+        .arg(&spec_file)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let mut cli: Value = serde_json::from_slice(&output.stdout).unwrap();
+    let object = cli.as_object_mut().unwrap();
+    assert_eq!(object.remove("status"), Some(json!("completed")));
+    object.remove("wall_ms");
+    assert!(job["statistics"]["bands"].is_object());
+    assert_eq!(
+        job["statistics"], cli,
+        "the service's statistics are the command line's"
+    );
+    for (child, _) in replicas.iter_mut().skip(1) {
+        child.kill().unwrap();
+        child.wait().unwrap();
+    }
+}
