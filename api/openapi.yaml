@@ -1752,6 +1752,14 @@ components:
           description: |-
             The replica that ran the job, or runs it: `host:pid` (SPEC 6.7); absent until a
             run started.
+        runners:
+          type:
+          - object
+          - 'null'
+          description: |-
+            For a finished ensemble, comparison, sweep or convergence study: how many of its
+            items (members of every variant, (point, member) pairs, (member, level) runs) each
+            replica ran, by `host:pid` (SPEC 6.7); absent for other jobs and in listings.
         spec:
           oneOf:
           - $ref: '#/components/schemas/SpecInput'

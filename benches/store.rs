@@ -10,6 +10,11 @@
 //! 2. Claim latency: one `claim` of one job whose lease lapsed (a transaction: BEGIN, the
 //!    `SELECT ... FOR UPDATE SKIP LOCKED`, one `UPDATE ... RETURNING` per job, COMMIT: k + 3
 //!    round trips for k jobs), and of 16 jobs at once.
+//! 3. Per study member: the store's work for one chunk of an `example1` ensemble as the
+//!    service does it (the claim, 4 round trips; storing its result, 1; the holder's read
+//!    of what is done and of the chunk's result, 2), divided by the members in the chunk,
+//!    against a member's own run time; for the chunk size of a 400- and of a 1,000-member
+//!    ensemble on one thread.
 //!
 //! Without `--bench` (as `cargo test --all-targets` runs it) it does nothing.
 
@@ -19,6 +24,7 @@ use std::time::{Duration, Instant};
 use backstep::jobs::store::{Database, Finish, Lease, Store};
 use backstep::jobs::{Columns, JobRecord, JobStatus};
 use backstep::sim::{self, Limits};
+use backstep::study::plan::{self, Plan};
 use serde_json::json;
 use uuid::Uuid;
 
@@ -162,6 +168,62 @@ async fn measure(
     }
 }
 
+/// Section 3: the store's work per member of a study chunk.
+async fn measure_chunks(name: &str, store: &Store, input: &Arc<sim::SpecInput>) {
+    let lease = || Lease {
+        owner: "bench:1".into(),
+        expires: now_ms() + 10_000,
+    };
+    for members in [400usize, 1000] {
+        let body = json!({"preset": "example1", "overrides": {
+            "ensemble": {"runs": members, "seed": 1}}});
+        let (spec, _) = sim::prepare(&body, &Limits::default()).unwrap();
+        let study = backstep::study::EnsemblePlan::new(&spec);
+        let size = plan::chunk_size(study.items(), 1);
+        let cancel = std::sync::atomic::AtomicBool::new(false);
+        let began = Instant::now();
+        let blob = plan::run_chunk(&study, 0..size, 1, &cancel).unwrap();
+        let member_ms = began.elapsed().as_secs_f64() * 1e3 / size as f64;
+        let mut per_chunk = Vec::new();
+        for _ in 0..20 {
+            let mut job = record(input);
+            job.status = JobStatus::Queued;
+            store.insert(&job, &lease()).await.unwrap();
+            assert!(store
+                .mark_running(job.id, now_ms(), 1, "bench:1", 1)
+                .await
+                .unwrap());
+            let chunks = store.create_chunks(job.id, members, size).await.unwrap();
+            for _ in 0..chunks {
+                let began = Instant::now();
+                let claimed = store
+                    .claim_chunk(Some(job.id), &lease(), now_ms())
+                    .await
+                    .unwrap()
+                    .unwrap();
+                assert!(store
+                    .finish_chunk(&claimed, "bench:1", &blob)
+                    .await
+                    .unwrap());
+                let (done, _) = store.done_chunks(job.id).await.unwrap();
+                assert!(!done.is_empty());
+                let stored = store.chunk_result(job.id, claimed.chunk).await.unwrap();
+                assert_eq!(stored.as_deref().map(<[u8]>::len), Some(blob.len()));
+                per_chunk.push(began.elapsed());
+            }
+        }
+        let (mean, sd) = stats(&per_chunk);
+        let per_member = mean / size as f64;
+        println!(
+            "{name}: a {members}-member ensemble's chunk of {size} members ({} KB stored): {mean:.2} ms of store work (sd {sd:.2}, p95 {:.2}, n = {}), 7 round trips; per member {per_member:.3} ms = {:.2} % of a member's run ({member_ms:.1} ms here)",
+            blob.len() / 1024,
+            percentile(&per_chunk, 0.95),
+            per_chunk.len(),
+            100.0 * per_member / member_ms
+        );
+    }
+}
+
 #[tokio::main]
 async fn main() {
     if !std::env::args().any(|arg| arg == "--bench") {
@@ -189,6 +251,7 @@ async fn main() {
     let folder = tempfile::tempdir().unwrap();
     let sqlite = Store::open(folder.path()).await.unwrap();
     measure("sqlite", &sqlite, &input, &columns, run_ms).await;
+    measure_chunks("sqlite", &sqlite, &input).await;
     sqlite.close().await;
 
     match std::env::var("BACKSTEP_BENCH_POSTGRES") {
@@ -212,6 +275,7 @@ async fn main() {
             .await
             .unwrap();
             measure("postgres", &postgres, &input, &columns, run_ms).await;
+            measure_chunks("postgres", &postgres, &input).await;
             postgres.close().await;
         }
         Err(_) => println!("postgres: skipped (set BACKSTEP_BENCH_POSTGRES to a server URL)"),

@@ -298,3 +298,81 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
         child.wait().unwrap();
     }
 }
+
+/// A sweep and a convergence study submitted to one of two replicas run on both (each job's
+/// `runners` names both, every item counted once) and equal the command line's results.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sweeps_and_convergence_studies_spread_over_the_replicas() {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let sweep = json!({"preset": "example1", "overrides": {
+        "sim": {"t_end": 40.0, "sample_dt": 0.1},
+        "ensemble": {"runs": 16, "seed": 5},
+        "sweep": {"axes": [
+            {"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0, "points": 4, "scale": "log"}]}}});
+    let convergence = json!({"preset": "example1", "overrides": {
+        "sim": {"t_end": 60.0, "sample_dt": 0.1, "scheme": "euler_maruyama"},
+        "ensemble": {"runs": 8, "seed": 4},
+        "convergence": {"levels": 2}}});
+    let folders: Vec<_> = (0..2).map(|_| tempfile::tempdir().unwrap()).collect();
+    let mut replicas: Vec<_> = folders.iter().map(|f| serve(f.path(), &backend)).collect();
+    let bases: Vec<String> = replicas.iter().map(|(_, base)| base.clone()).collect();
+    let client = reqwest::Client::new();
+    let mut ids = Vec::new();
+    for body in [&sweep, &convergence] {
+        let created: Value = client
+            .post(format!("{}/api/jobs", bases[0]))
+            .json(body)
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        ids.push(created["id"].as_str().expect("accepted").to_string());
+    }
+    let mut done = Vec::new();
+    for id in &ids {
+        let deadline = Instant::now() + Duration::from_secs(240);
+        done.push(loop {
+            let job = get(&bases[1], &format!("/api/jobs/{id}")).await;
+            if !matches!(job["status"].as_str(), Some("queued" | "running")) {
+                break job;
+            }
+            assert!(Instant::now() < deadline, "the study never ended: {job}");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        });
+    }
+    for (job, items) in done.iter().zip([4 * 16, 8 * 3]) {
+        assert_eq!(job["status"], "completed", "{job}");
+        let runners = job["runners"].as_object().expect("runners");
+        assert_eq!(runners.len(), 2, "both replicas ran items: {runners:?}");
+        let counted: u64 = runners.values().map(|v| v.as_u64().unwrap()).sum();
+        assert_eq!(counted, items, "each item ran once: {runners:?}");
+    }
+
+    let run = |args: &[&str], body: &Value| -> Value {
+        let file = folders[1].path().join("study.json");
+        std::fs::write(&file, body.to_string()).unwrap();
+        let output = Command::new(env!("CARGO_BIN_EXE_backstep"))
+            .args(args)
+            .arg("--spec")
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        serde_json::from_slice(&output.stdout).unwrap()
+    };
+    assert_eq!(run(&["simulate"], &sweep)["sweep"], done[0]["sweep"]);
+    assert_eq!(run(&["converge"], &convergence), done[1]["convergence"]);
+    for (child, _) in &mut replicas {
+        child.kill().unwrap();
+        child.wait().unwrap();
+    }
+}
