@@ -62,7 +62,7 @@ pub struct JobView {
     pub runner: Option<String>,
     /// For a finished ensemble, comparison, sweep or convergence study: how many of its
     /// items (members of every variant, (point, member) pairs, (member, level) runs) each
-    /// replica ran, by `host:pid` (SPEC 6.7); absent for other jobs and in listings.
+    /// replica ran, by `host:pid` (SPEC 6.7); absent for other jobs.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
     pub runners: Option<std::collections::BTreeMap<String, u64>>,

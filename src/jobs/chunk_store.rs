@@ -176,7 +176,8 @@ impl Store {
     pub async fn renew_chunk_leases(&self, owner: &str, expires: i64) -> sqlx::Result<u64> {
         let updated = sqlx::query(
             "UPDATE study_chunks SET lease_expires = $1 \
-             WHERE lease_owner = $2 AND status = 'running'",
+             WHERE lease_owner = $2 AND status = 'running' \
+             AND job_id IN (SELECT id FROM jobs WHERE status = 'running')",
         )
         .bind(expires)
         .bind(owner)

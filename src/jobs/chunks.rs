@@ -355,13 +355,23 @@ fn help_from(inner: &Arc<Inner>, mut claimed: ClaimedChunk, mut cancel: Arc<Atom
     let threads = inner.config.workers.max(1);
     loop {
         let result = match study_spec(inner, claimed.job) {
-            Ok(spec) => AnyPlan::of(&spec, &inner.config.limits).and_then(|plan| {
-                plan.run_chunk(
-                    claimed.first..claimed.first + claimed.count,
-                    threads,
-                    &cancel,
-                )
-            }),
+            Ok(spec) => {
+                // A panic is the spec's (the holder meets it too, and fails the job): the
+                // chunk goes back to be run there.
+                let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    AnyPlan::of(&spec, &inner.config.limits).and_then(|plan| {
+                        plan.run_chunk(
+                            claimed.first..claimed.first + claimed.count,
+                            threads,
+                            &cancel,
+                        )
+                    })
+                }));
+                ran.unwrap_or_else(|_| {
+                    tracing::error!(id = %claimed.job, chunk = claimed.chunk, "a chunk of a study panicked here; giving it back");
+                    None
+                })
+            }
             Err(reason) => {
                 tracing::warn!(id = %claimed.job, reason, "cannot help with a study; giving its chunk back");
                 None
