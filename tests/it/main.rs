@@ -4,6 +4,7 @@
 mod api;
 mod assets;
 mod backends;
+mod chunks;
 mod cli;
 mod constants;
 mod convergence;

@@ -1,0 +1,143 @@
+//! The store's chunks of studies (SPEC 6.7) on both backends: creation once, claims in
+//! order, a lapsed lease claimed again with a new generation, results stored only under
+//! the claim's generation (fencing), releases, renewals, who ran what, and the chunks gone
+//! with the job's end.
+
+use std::sync::Arc;
+
+use backstep::jobs::chunk_store::ClaimedChunk;
+use backstep::jobs::store::{Database, Finish, Lease, Store};
+use backstep::jobs::{JobRecord, JobStatus};
+use serde_json::json;
+use uuid::Uuid;
+
+use crate::on_both_backends;
+
+async fn store_of(backend: &crate::helpers::Backend, data: &std::path::Path) -> Store {
+    match backend {
+        crate::helpers::Backend::Sqlite => Store::open(data).await.unwrap(),
+        crate::helpers::Backend::Postgres(url) => Store::connect(
+            &Database::parse(url).unwrap(),
+            std::time::Duration::from_secs(5),
+            None,
+        )
+        .await
+        .unwrap(),
+    }
+}
+
+fn running_job() -> JobRecord {
+    let (spec, _) = backstep::sim::prepare(
+        &json!({"preset": "example1", "overrides": {"ensemble": {"runs": 10}}}),
+        &backstep::sim::Limits::default(),
+    )
+    .unwrap();
+    JobRecord {
+        id: Uuid::new_v4(),
+        status: JobStatus::Queued,
+        preset: Some("example1".into()),
+        created_at: 0,
+        started_at: None,
+        finished_at: None,
+        spec: Some(Arc::new(spec.input.clone())),
+        warnings: Vec::new(),
+        t_end: spec.t_end,
+        summary: None,
+        statistics: None,
+        convergence: None,
+        design: None,
+        error: None,
+        attempts: 0,
+        samples: 0,
+        last_t: None,
+        runs: None,
+        ensemble: None,
+        owner: None,
+        runner: None,
+        runners: None,
+    }
+}
+
+fn lease(owner: &str, expires: i64) -> Lease {
+    Lease {
+        owner: owner.into(),
+        expires,
+    }
+}
+
+on_both_backends! {
+async fn chunks_are_claimed_fenced_and_gone_with_the_job(backend) {
+    let data = tempfile::tempdir().unwrap();
+    let store = store_of(&backend, data.path()).await;
+    let job = running_job();
+    let id = job.id;
+    store.insert(&job, &lease("a", 1_000)).await.unwrap();
+    // A queued job's chunks are nobody's to claim yet.
+    assert_eq!(store.create_chunks(id, 10, 4).await.unwrap(), 3);
+    assert_eq!(store.claim_chunk(None, &lease("a", 1_000), 0).await.unwrap(), None);
+    assert!(store.mark_running(id, 0, 1, "host:1", 1).await.unwrap());
+    // Created once: a second call (a study taken over) keeps them.
+    assert_eq!(store.create_chunks(id, 10, 4).await.unwrap(), 3);
+
+    let mut claims: Vec<ClaimedChunk> = Vec::new();
+    for _ in 0..3 {
+        claims.push(store.claim_chunk(Some(id), &lease("a", 1_000), 0).await.unwrap().unwrap());
+    }
+    let spans: Vec<(i64, usize, usize, i64)> =
+        claims.iter().map(|c| (c.chunk, c.first, c.count, c.generation)).collect();
+    assert_eq!(spans, [(0, 0, 4, 1), (1, 4, 4, 1), (2, 8, 2, 1)]);
+    assert_eq!(store.claim_chunk(None, &lease("b", 9_000), 500).await.unwrap(), None, "all held");
+
+    // Past a's leases, b claims chunk 0 again; a's late result is refused.
+    let again = store.claim_chunk(None, &lease("b", 9_000), 2_000).await.unwrap().unwrap();
+    assert_eq!((again.job, again.chunk, again.generation), (id, 0, 2));
+    assert!(!store.chunk_held(&claims[0]).await.unwrap());
+    assert!(store.chunk_held(&again).await.unwrap());
+    assert!(!store.finish_chunk(&claims[0], "host:1", b"late").await.unwrap());
+    assert!(store.finish_chunk(&again, "host:2", b"zero").await.unwrap());
+    assert!(!store.finish_chunk(&again, "host:2", b"twice").await.unwrap(), "done once");
+
+    // a gives chunk 1 back and renews chunk 2.
+    store.release_chunk(&claims[1]).await.unwrap();
+    assert_eq!(store.renew_chunk_leases("a", 5_000).await.unwrap(), 1);
+    let one = store.claim_chunk(Some(id), &lease("b", 9_000), 2_000).await.unwrap().unwrap();
+    assert_eq!((one.chunk, one.generation), (1, 2), "the released chunk, not the renewed one");
+    assert!(store.finish_chunk(&one, "host:2", b"one").await.unwrap());
+    assert!(store.finish_chunk(&claims[2], "host:1", b"two").await.unwrap());
+
+    let (done, total) = store.done_chunks(id).await.unwrap();
+    assert_eq!(total, 3);
+    assert_eq!(done.iter().map(|c| c.chunk).collect::<Vec<_>>(), [0, 1, 2]);
+    assert_eq!(store.chunk_result(id, 0).await.unwrap().as_deref(), Some(&b"zero"[..]));
+    let runners = store.chunk_runners(id).await.unwrap();
+    assert_eq!(runners.get("host:2"), Some(&8));
+    assert_eq!(runners.get("host:1"), Some(&2));
+
+    // A damaged result runs again.
+    store.reset_chunk(id, 1).await.unwrap();
+    assert_eq!(store.done_chunks(id).await.unwrap().0.len(), 2);
+    assert_eq!(store.chunk_result(id, 1).await.unwrap(), None);
+
+    // The runners are written under the job's generation only; the end takes the chunks.
+    assert!(!store.record_runners(id, &runners, Some(7)).await.unwrap());
+    assert!(store.record_runners(id, &runners, Some(1)).await.unwrap());
+    let finish = Finish {
+        status: JobStatus::Completed,
+        finished_at: Some(1),
+        summary: None,
+        statistics: None,
+        convergence: None,
+        design: None,
+        error: None,
+        attempts: 1,
+        samples: 0,
+        last_t: None,
+        trajectory: None,
+    };
+    assert!(store.finish_claimed(id, &finish, Some(1)).await.unwrap());
+    assert_eq!(store.done_chunks(id).await.unwrap(), (Vec::new(), 0));
+    let stored = store.get(id).await.unwrap().unwrap();
+    assert_eq!(stored.runners, Some(runners));
+    store.close().await;
+}
+}
