@@ -11,8 +11,9 @@
 //!    `SELECT ... FOR UPDATE SKIP LOCKED`, one `UPDATE ... RETURNING` per job, COMMIT: k + 3
 //!    round trips for k jobs), and of 16 jobs at once.
 //! 3. Per study member: the store's work for one chunk of an `example1` ensemble as the
-//!    service does it (the claim, 4 round trips; storing its result, 1; the holder's read
-//!    of what is done and of the chunk's result, 2), divided by the members in the chunk,
+//!    service does it (the claim, 1 round trip; storing its result, 1; the holder's look
+//!    at what is done, 1; and its read of the result, 1, which it needs only for a chunk
+//!    another replica ran), divided by the members in the chunk,
 //!    against a member's own run time; for the chunk size of a 400- and of a 1,000-member
 //!    ensemble on one thread.
 //!
@@ -215,7 +216,7 @@ async fn measure_chunks(name: &str, store: &Store, input: &Arc<sim::SpecInput>) 
         let (mean, sd) = stats(&per_chunk);
         let per_member = mean / size as f64;
         println!(
-            "{name}: a {members}-member ensemble's chunk of {size} members ({} KB stored): {mean:.2} ms of store work (sd {sd:.2}, p95 {:.2}, n = {}), 7 round trips; per member {per_member:.3} ms = {:.2} % of a member's run ({member_ms:.1} ms here)",
+            "{name}: a {members}-member ensemble's chunk of {size} members ({} KB stored): {mean:.2} ms of store work (sd {sd:.2}, p95 {:.2}, n = {}), 4 round trips; per member {per_member:.3} ms = {:.2} % of a member's run ({member_ms:.1} ms here)",
             blob.len() / 1024,
             percentile(&per_chunk, 0.95),
             per_chunk.len(),

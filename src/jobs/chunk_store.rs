@@ -80,41 +80,32 @@ impl Store {
             Backend::Sqlite => "",
             Backend::Postgres => " FOR UPDATE OF c SKIP LOCKED",
         };
-        let mut transaction = self.pool.begin().await?;
+        // One statement, one round trip: the chosen row is locked by its subquery.
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT c.job_id, c.chunk FROM study_chunks c JOIN jobs j ON j.id = c.job_id \
-             WHERE j.status = 'running' AND ($1 IS NULL OR c.job_id = $1) \
-             AND (c.status = 'pending' OR (c.status = 'running' AND c.lease_expires < $2)) \
-             ORDER BY j.seq, c.chunk LIMIT 1{lock}"
+            "UPDATE study_chunks SET status = 'running', lease_owner = $1, lease_expires = $2, \
+             lease_generation = lease_generation + 1 WHERE (job_id, chunk) = (\
+             SELECT c.job_id, c.chunk FROM study_chunks c JOIN jobs j ON j.id = c.job_id \
+             WHERE j.status = 'running' AND ($3 IS NULL OR c.job_id = $3) \
+             AND (c.status = 'pending' OR (c.status = 'running' AND c.lease_expires < $4)) \
+             ORDER BY j.seq, c.chunk LIMIT 1{lock}) \
+             RETURNING job_id, chunk, first_item, items, lease_generation"
         )))
+        .bind(&lease.owner)
+        .bind(lease.expires)
         .bind(job.map(|id| id.to_string()))
         .bind(now)
-        .fetch_optional(&mut *transaction)
+        .fetch_optional(&self.pool)
         .await?;
         let Some(row) = row else {
-            transaction.commit().await?;
             return Ok(None);
         };
         let job_id: String = row.try_get("job_id")?;
-        let chunk: i64 = row.try_get("chunk")?;
-        let claimed = sqlx::query(
-            "UPDATE study_chunks SET status = 'running', lease_owner = $1, lease_expires = $2, \
-             lease_generation = lease_generation + 1 WHERE job_id = $3 AND chunk = $4 \
-             RETURNING first_item, items, lease_generation",
-        )
-        .bind(&lease.owner)
-        .bind(lease.expires)
-        .bind(&job_id)
-        .bind(chunk)
-        .fetch_one(&mut *transaction)
-        .await?;
-        transaction.commit().await?;
         Ok(Some(ClaimedChunk {
             job: Uuid::parse_str(&job_id).map_err(|e| sqlx::Error::Decode(e.into()))?,
-            chunk,
-            first: claimed.try_get::<i64, _>("first_item")? as usize,
-            count: claimed.try_get::<i64, _>("items")? as usize,
-            generation: claimed.try_get("lease_generation")?,
+            chunk: row.try_get("chunk")?,
+            first: row.try_get::<i64, _>("first_item")? as usize,
+            count: row.try_get::<i64, _>("items")? as usize,
+            generation: row.try_get("lease_generation")?,
         }))
     }
 
