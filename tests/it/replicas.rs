@@ -155,6 +155,18 @@ async fn three_replicas_share_the_jobs_and_survive_one_killed_mid_run() {
     }
 }
 
+/// Replica processes, killed when the test ends, passed or failed.
+struct Replicas(Vec<(std::process::Child, String)>);
+
+impl Drop for Replicas {
+    fn drop(&mut self) {
+        for (child, _) in &mut self.0 {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
 /// Members of the ensemble of [`an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed`].
 const MEMBERS: usize = 400;
 
@@ -199,9 +211,9 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
         unreachable!()
     };
     let folders: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
-    let mut replicas: Vec<_> = folders.iter().map(|f| serve(f.path(), &backend)).collect();
-    let bases: Vec<String> = replicas.iter().map(|(_, base)| base.clone()).collect();
-    let pids: Vec<u32> = replicas.iter().map(|(child, _)| child.id()).collect();
+    let mut replicas = Replicas(folders.iter().map(|f| serve(f.path(), &backend)).collect());
+    let bases: Vec<String> = replicas.0.iter().map(|(_, base)| base.clone()).collect();
+    let pids: Vec<u32> = replicas.0.iter().map(|(child, _)| child.id()).collect();
     let created: Value = reqwest::Client::new()
         .post(format!("{}/api/jobs", bases[0]))
         .json(&ensemble_job())
@@ -239,8 +251,8 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    replicas[0].0.kill().unwrap();
-    replicas[0].0.wait().unwrap();
+    replicas.0[0].0.kill().unwrap();
+    replicas.0[0].0.wait().unwrap();
 
     let deadline = Instant::now() + Duration::from_secs(240);
     let job = loop {
@@ -265,10 +277,13 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
     }
     let counted: u64 = runners.values().map(|v| v.as_u64().unwrap()).sum();
     assert_eq!(counted, MEMBERS as u64, "each member ran once: {runners:?}");
-    assert!(
-        chunks(url, &id).await.is_empty(),
-        "the chunks were reduced and deleted"
-    );
+    // The job's end and the deletion of its chunks are one transaction, which the holder
+    // commits just after its own answers say `completed`.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !chunks(url, &id).await.is_empty() {
+        assert!(Instant::now() < deadline, "the chunks were never deleted");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     assert_eq!(job["statistics"]["runs"], MEMBERS);
 
     // The command line runs the same study in one process.
@@ -293,10 +308,6 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
         job["statistics"], cli,
         "the service's statistics are the command line's"
     );
-    for (child, _) in replicas.iter_mut().skip(1) {
-        child.kill().unwrap();
-        child.wait().unwrap();
-    }
 }
 
 /// A sweep and a convergence study submitted to one of two replicas run on both (each job's
@@ -317,8 +328,8 @@ async fn sweeps_and_convergence_studies_spread_over_the_replicas() {
         "ensemble": {"runs": 8, "seed": 4},
         "convergence": {"levels": 2}}});
     let folders: Vec<_> = (0..2).map(|_| tempfile::tempdir().unwrap()).collect();
-    let mut replicas: Vec<_> = folders.iter().map(|f| serve(f.path(), &backend)).collect();
-    let bases: Vec<String> = replicas.iter().map(|(_, base)| base.clone()).collect();
+    let replicas = Replicas(folders.iter().map(|f| serve(f.path(), &backend)).collect());
+    let bases: Vec<String> = replicas.0.iter().map(|(_, base)| base.clone()).collect();
     let client = reqwest::Client::new();
     let mut ids = Vec::new();
     for body in [&sweep, &convergence] {
@@ -371,8 +382,5 @@ async fn sweeps_and_convergence_studies_spread_over_the_replicas() {
     };
     assert_eq!(run(&["simulate"], &sweep)["sweep"], done[0]["sweep"]);
     assert_eq!(run(&["converge"], &convergence), done[1]["convergence"]);
-    for (child, _) in &mut replicas {
-        child.kill().unwrap();
-        child.wait().unwrap();
-    }
+    drop(replicas);
 }
