@@ -2,6 +2,9 @@
 // trough that a full-resolution plot would show is still drawn, at a cost that depends on
 // the pixels rather than on the samples once the range is cut down.
 
+/** c[a..b) as a plain array (c may be a Float64Array view, run.cols of a stream). */
+const cut = (c, a, b) => Array.prototype.slice.call(c, a, b);
+
 /** First index of sorted t with t[i] >= v (t.length when none). */
 export function lowerBound(t, v) {
   let lo = 0;
@@ -55,7 +58,7 @@ function emit(out, cols, a, e) {
  */
 export function decimate(cols, i0, i1, buckets) {
   const t = cols[0];
-  if (i1 - i0 <= 2 * buckets) return cols.map((c) => c.slice(i0, i1));
+  if (i1 - i0 <= 2 * buckets) return cols.map((c) => cut(c, i0, i1));
   const out = cols.map(() => []);
   const t0 = t[i0];
   const span = t[i1 - 1] - t0 || 1;
@@ -81,7 +84,7 @@ export class Decimator {
   update(cols) {
     const t = cols[0];
     const n = t.length;
-    if (n <= 2 * this.buckets) { this.out = null; this.done = 0; return cols.map((c) => c.slice(0, n)); }
+    if (n <= 2 * this.buckets) { this.out = null; this.done = 0; return cols.map((c) => cut(c, 0, n)); }
     if (!this.out || n < this.done) { this.out = cols.map(() => []); this.done = 0; }
     const bucket = (v) => Math.min(this.buckets - 1, Math.floor(v / this.w));
     let a = this.done;

@@ -22,10 +22,23 @@ export class PlotBoard {
         const chart = e.target.chart;
         if (!chart) continue;
         chart.visible = e.isIntersecting;
-        // Stale, or new samples wait for a round: draw it now.
-        if (chart.visible && (chart.stale || this.pending)) requestAnimationFrame(() => { if (chart.u && (chart.stale || this.pending)) this.updateChart(chart); });
+        // Stale, or new samples wait for a round: draw it in the next frame that has not drawn one.
+        if (chart.visible && (chart.stale || this.pending)) this.inFrame(() => { if (chart.u && (chart.stale || this.pending)) this.updateChart(chart); });
       }
     }, { rootMargin: '100px' });
+  }
+
+  /**
+   * fn() in the next animation frame in which no other chart has been made or drawn: one chart
+   * a frame, whoever asks (a round, a chart scrolled into view, a new board), as each drawn
+   * canvas is copied at the frame's commit.
+   */
+  inFrame(fn) {
+    requestAnimationFrame((ts) => {
+      if (this.frameTs === ts) { this.inFrame(fn); return; }
+      this.frameTs = ts;
+      fn();
+    });
   }
 
   destroy() {
@@ -93,7 +106,8 @@ export class PlotBoard {
         chart.el.style.minHeight = `${height + 40}px`; // its place, until it is made
         make.push(() => {
           this.applying = true; // the first scales are no zoom
-          try { chart.u = new uPlot(this.options(chart, width, height), this.chartData(chart, width), chart.el); } finally { this.settle(); }
+          // batch: drawn now, not in a microtask, so that the frame's budget counts the drawing.
+          try { chart.u = new uPlot(this.options(chart, width, height), this.chartData(chart, width), chart.el); chart.u.batch(() => {}); } finally { this.settle(); }
           chart.el.style.minHeight = '';
           // Series with legend: false (a band's edges) keep out of the legend.
           const rows = chart.u.root.querySelectorAll('.u-legend .u-series');
@@ -102,19 +116,21 @@ export class PlotBoard {
         });
       }
     }
-    // The charts are made ~8 ms of work a frame, each drawn with its data as it is made, so
-    // opening a run never blocks the page for long; busy() until the last one.
+    // The charts are made one a frame, each drawn with its data as it is made (a new canvas
+    // costs the frame's commit as much again), so opening a run never blocks the page for
+    // long; busy() until the last one.
     const cards = this.cards;
     this.making = make.length;
     const step = () => {
       if (this.cards !== cards) return;
-      const t0 = performance.now();
-      do { make.shift()(); this.making--; } while (make.length && performance.now() - t0 < 8);
-      if (make.length) { requestAnimationFrame(step); return; }
+      make.shift()();
+      this.making--;
+      if (make.length) { this.inFrame(step); return; }
       this.finishRedraw(performance.now());
     };
-    // The cards' DOM goes in this task, the charts from the next frame on.
-    if (make.length) requestAnimationFrame(step); else this.finishRedraw(performance.now());
+    // The cards' DOM goes in this task and is laid out in the next frame, the charts from the
+    // frame after it on.
+    if (make.length) requestAnimationFrame(() => this.inFrame(step)); else this.finishRedraw(performance.now());
   }
 
   chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(300, b ? b.clientWidth : this.root.clientWidth - 34); }
@@ -263,13 +279,15 @@ export class PlotBoard {
       }
       let n = 0;
       while (queue.length && (n === 0 || (n < this.perFrame && performance.now() - t0 < 8))) { this.updateChart(queue.shift()); n++; }
-      if (queue.length) { requestAnimationFrame(step); return; }
+      if (queue.length) { this.inFrame(step); return; }
       const done = () => { this.pending = false; this.finishRedraw(start, true); if (this.again) this.dirty(); };
-      // The XY cards, when due, get a frame of their own.
-      if (this.xyDue(t0)) requestAnimationFrame(() => { if (this.round === round) { this.drawXY(); done(); } });
-      else done();
+      // The XY cards, when due, get a frame each, their widths read before any is changed.
+      if (!this.xyDue(t0)) { done(); return; }
+      const xy = this.xyCards();
+      const next = () => { if (this.round !== round) return; if (xy.length) { this.drawXY([xy.shift()]); this.inFrame(next); } else done(); };
+      this.inFrame(next);
     };
-    setTimeout(() => requestAnimationFrame(step), wait);
+    setTimeout(() => this.inFrame(step), wait);
   }
 
   /** Every chart, those on screen first, one a frame (the end of a run, a resize). */
@@ -292,16 +310,19 @@ export class PlotBoard {
     c.want = null;
     if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) c.u.setSize(want);
     this.applying = true;
+    // batch: drawn now rather than in a microtask, inside the frame's measured budget.
     try {
       const data = this.chartData(c);
-      if (this.zoom) {
-        c.u.setData(data, false);
-        c.u.setScale('x', { min: this.zoom[0], max: this.zoom[1] });
-      } else {
-        c.u.setData(data);
-        // One sample has no extent of its own: uPlot would make up one.
-        if (data[0].length < 2) c.u.setScale('x', { min: 0, max: this.tMax() });
-      }
+      c.u.batch(() => {
+        if (this.zoom) {
+          c.u.setData(data, false);
+          c.u.setScale('x', { min: this.zoom[0], max: this.zoom[1] });
+        } else {
+          c.u.setData(data);
+          // One sample has no extent of its own: uPlot would make up one.
+          if (data[0].length < 2) c.u.setScale('x', { min: 0, max: this.tMax() });
+        }
+      });
     } finally { this.settle(); }
   }
 
@@ -333,9 +354,12 @@ export class PlotBoard {
     if (this.redrawTimes.length > 120) this.redrawTimes.shift();
   }
 
+  /** The XY cards with the width each is drawn at. */
+  xyCards() { return this.cards.filter((c) => c.kind === 'xy').map((card) => ({ card, w: Math.max(280, card.body.clientWidth || 500) })); }
+
   /** The XY cards: every run's signal y against signal x, at most 2000 points a line. */
-  drawXY() {
-    for (const card of this.cards.filter((c) => c.kind === 'xy')) {
+  drawXY(xy = this.xyCards()) {
+    for (const { card, w } of xy) {
       const lines = card.lines.map((l) => {
         const cols = this.runs[l.r].cols;
         const xs = cols[l.x] || [];
@@ -352,7 +376,6 @@ export class PlotBoard {
       const vl = box ? [{ t: box[0], stroke: '#c92a2a', label: `±kc₁ = ${fmt(box[0])}` }, { t: -box[0], stroke: '#c92a2a', label: '' }] : [];
       const xr = extent(lines.map((l) => l.xs), box ? [box[0], -box[0]] : []);
       const yr = extent(lines.map((l) => l.ys), box ? [box[1], -box[1]] : []);
-      const w = Math.max(280, card.body.clientWidth || 500);
       const hgt = Math.min(w, this.big ? 420 : 340);
       card.svg = { xlabel: card.xlabel, ylabel: card.ylabel, xr, yr, lines, hlines: hl, vlines: vl, font: this.big ? 17 : 12 };
       card.body.innerHTML = xySvg(card.svg, w, hgt, `${card.title}: ${card.fig}`);

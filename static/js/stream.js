@@ -8,7 +8,7 @@ import { markLost, backoff } from './net.js';
 
 export function closeStream() {
   clearTimeout(S.retryTimer);
-  if (S.ws) { S.ws.onclose = null; S.ws.onmessage = null; S.ws.onerror = null; try { S.ws.close(); } catch { /* closed */ } S.ws = null; }
+  if (S.ws) { S.ws.tick?.port1.close(); S.ws.onclose = null; S.ws.onmessage = null; S.ws.onerror = null; try { S.ws.close(); } catch { /* closed */ } S.ws = null; }
 }
 
 /** Append a samples frame ({start, columns}) to run.cols; samples before run.samples are not repeated. */
@@ -18,17 +18,25 @@ export function appendSamples(run, msg) {
   const skip = Math.max(0, run.samples - start);
   if (start > run.samples) console.warn(`stream gap: expected ${run.samples}, got ${start}`);
   for (const [name, arr] of Object.entries(c)) {
-    const dst = (run.cols[name] ||= []);
+    let dst = (run.cols[name] ||= []);
+    if (!Array.isArray(dst)) dst = run.cols[name] = Array.from(dst);
     for (let i = skip; i < arr.length; i++) dst.push(arr[i]);
   }
   run.samples += Math.max(0, (c.t || []).length - skip);
 }
 
+/** The samples a run will have, t_end / sample_dt + 1 (SPEC 2.6): its columns' room at once. */
+function expected(run) {
+  const { t_end: te, sample_dt: st, dt } = run.spec?.sim || {};
+  return te > 0 && (st || dt) > 0 ? Math.min(1 << 22, Math.round(te / (st || dt)) + 1) : 0;
+}
+
 /**
  * A binary samples frame (docs/wire.md: 'BSS1', u32 start, count, columns, then f64
- * columns) appended to run.cols straight from the frame's buffer, with no array in between;
- * samples before run.samples are not repeated. Non-finite values become gaps (null), as in
- * the JSON frames; the columns stay arrays of plain doubles otherwise.
+ * columns) appended to run.cols; samples before run.samples are not repeated. A column is a
+ * view of a Float64Array with room for the whole run (run.room), filled in place: no array
+ * grows and is copied while a large run streams, and no garbage is left. A column that
+ * meets a non-finite value becomes a plain array with gaps (null), as in the JSON frames.
  */
 export function appendBinary(run, buf) {
   const head = new DataView(buf, 0, 16);
@@ -38,9 +46,27 @@ export function appendBinary(run, buf) {
   const values = new Float64Array(buf, 16, count * width);
   const skip = Math.max(0, run.samples - start);
   if (start > run.samples) console.warn(`stream gap: expected ${run.samples}, got ${start}`);
+  const room = (run.room ||= {});
   (run.names || []).slice(0, width).forEach((name, c) => {
-    const dst = (run.cols[name] ||= []);
-    for (let k = skip, at = c * count + skip; k < count; k++, at++) { const v = values[at]; dst.push(v - v === 0 ? v : null); }
+    const src = values.subarray(c * count + skip, (c + 1) * count);
+    let dst = run.cols[name] || [];
+    const have = dst.length;
+    let finite = true;
+    for (let i = 0; i < src.length && finite; i++) finite = src[i] - src[i] === 0;
+    if (finite && (have === 0 || !Array.isArray(dst))) {
+      let b = room[name];
+      if (!b || b.length < have + src.length) {
+        const nb = new Float64Array(Math.max(have + src.length, 2 * (b?.length || 0), expected(run)));
+        nb.set(dst);
+        b = room[name] = nb;
+      }
+      b.set(src, have);
+      run.cols[name] = b.subarray(0, have + src.length);
+      return;
+    }
+    if (!Array.isArray(dst)) dst = Array.from(dst);
+    run.cols[name] = dst;
+    for (const v of src) dst.push(v - v === 0 ? v : null);
   });
   run.samples += Math.max(0, count - skip);
 }
@@ -57,17 +83,31 @@ export function follow(run, on, attempt = 0) {
   ws.binaryType = 'arraybuffer';
   S.ws = ws;
   let answered = false;
-  ws.onmessage = (ev) => {
+  // Chromium hands over all the frames that have arrived in one task: they are queued here
+  // and read in tasks of at most ~4 ms, in order (the close after them too), so that a
+  // burst of frames never blocks the page.
+  const queue = [];
+  const tick = new MessageChannel();
+  tick.port1.onmessage = () => {
+    const t0 = performance.now();
+    while (queue.length && S.ws === ws && performance.now() - t0 < 4) { const x = queue.shift(); if (x.code != null) closed(x); else read(x.data); }
+    if (queue.length && S.ws === ws) tick.port2.postMessage(0);
+    else if (S.ws !== ws) { queue.length = 0; tick.port1.close(); }
+  };
+  ws.tick = tick;
+  const push = (x) => { if (queue.push(x) === 1) tick.port2.postMessage(0); };
+  ws.onmessage = push;
+  const read = (data) => {
     if (S.run !== run) return;
     if (!answered) { answered = true; attempt = 0; on.text(null); }
-    if (typeof ev.data !== 'string') {
-      appendBinary(run, ev.data);
+    if (typeof data !== 'string') {
+      appendBinary(run, data);
       if (run.status === 'queued') run.status = 'running';
       on.data();
       return;
     }
     let msg;
-    try { msg = JSON.parse(ev.data); } catch { return; }
+    try { msg = JSON.parse(data); } catch { return; }
     if (msg.type === 'hello') {
       const j = msg.job;
       if (j) { run.job = { ...run.job, ...j }; run.status = j.status; run.spec = j.spec || run.spec; run.stats = j.statistics || run.stats; }
@@ -77,6 +117,7 @@ export function follow(run, on, attempt = 0) {
       if (resume && String(names) === String(run.names)) { on.data(); return; }
       run.names = names;
       run.cols = Object.fromEntries(run.names.map((name) => [name, []]));
+      run.room = {};
       run.samples = 0;
       on.reset();
     } else if (msg.type === 'samples') appendSamples(run, msg);
@@ -93,7 +134,8 @@ export function follow(run, on, attempt = 0) {
       on.final();
     }
   };
-  ws.onclose = (ev) => {
+  ws.onclose = push;
+  const closed = (ev) => {
     if (S.ws === ws) S.ws = null;
     if (run.final || S.run !== run) return;
     // The socket went away before the final frame: try again, later each time, and resume.

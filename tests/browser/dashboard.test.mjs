@@ -433,6 +433,9 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
+// 198,200 since a large run streams with no long task: frames read in slices of ~4 ms
+// (stream.js), columns filled in place in Float64Arrays with room for the whole run, one
+// chart made or drawn a frame whoever asks (plots.js): 2.2 KB more.
 // 195,483 since the end of a large run renders only what changed (history rows kept, charts
 // drawn from the same samples left alone, plots off screen not painted) and the sweep heat
 // map's colour bar (sweep.js): 2,983 bytes more.
@@ -449,7 +452,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 195.5 KB (195,483 bytes)", () => {
+test("the page's own JS and CSS stay under 198.2 KB (198,200 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -461,7 +464,7 @@ test("the page's own JS and CSS stay under 195.5 KB (195,483 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 195_483, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 198_200, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

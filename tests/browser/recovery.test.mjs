@@ -55,7 +55,7 @@ test('after a crash and a restart the page resumes the run and clears its stale 
   // The page resumed where it was: a later socket asked for the samples from a point > 0 on.
   const resumed = sockets.map((u) => Number(new URL(u).searchParams.get('from'))).filter((k) => k > 0);
   assert.ok(resumed.length >= 1 && resumed.every((k) => k >= had), `sockets: ${sockets.join(' ')}`);
-  const run = await page.evaluate(() => ({ samples: window.__backstep.state.run.samples, t: window.__backstep.state.run.cols.t, x1: window.__backstep.state.run.cols.x1 }));
+  const run = await page.evaluate(() => ({ samples: window.__backstep.state.run.samples, t: Array.from(window.__backstep.state.run.cols.t), x1: Array.from(window.__backstep.state.run.cols.x1) }));
   assert.equal(run.samples, job.summary.samples);
   const { body: tr } = await getJSON(`${server.url}/api/jobs/${id}/trajectory`);
   assert.deepEqual(run.t, tr.columns.t, 'every sample once, in order');

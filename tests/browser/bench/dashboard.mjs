@@ -4,25 +4,39 @@
 //   node tests/browser/bench/dashboard.mjs            # starts target/debug/backstep itself
 //   BACKSTEP_BIN=target/release/backstep node tests/browser/bench/dashboard.mjs
 //   BACKSTEP_URL=http://127.0.0.1:8080 node tests/browser/bench/dashboard.mjs
+//   BACKSTEP_BENCH_RUNS=5 BACKSTEP_BENCH_ONLY=large node tests/browser/bench/dashboard.mjs
+//
+// BACKSTEP_BENCH_RUNS: how many times part 3 runs (each in a fresh page); BACKSTEP_BENCH_ONLY=large:
+// part 3 alone.
 //
 // 1. One full redraw of the five plots of a finished 5001-sample example1 run (mean of 20),
 //    and the redraws per second that allows.
 // 2. Typing into a form field while a long run streams: the time page.fill takes, per
 //    keystroke batch, over 10 edits.
 // 3. A 200,001-sample run (t_end = 200 s, sample_dt = 1 ms) started from the form and
-//    watched to its end: the time from Run to the last sample on screen, the long tasks
-//    (PerformanceObserver 'longtask', over 50 ms) while it streams, typing while it
-//    streams, the bytes that came over the websocket, and a redraw of the finished run.
+//    watched to its end: the stream's wall time (Run to the final frame); the long tasks
+//    (PerformanceObserver 'longtask', over 50 ms) while it streams and in the second after
+//    its final frame, each with what its long animation frame ('long-animation-frame')
+//    spent in scripts and in rendering; the input latency of keys typed into a form field
+//    while it streams (keydown to the next frame after it, measured in the page); the bytes
+//    that came over the websocket (counted in the page, so that no frame is copied out of the
+//    browser); whether the target, no task over 50 ms while streaming, is met; and a
+//    redraw of the finished run.
 import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob, getJSON, SLOW_RUN } from '../helpers.mjs';
 import os from 'node:os';
 
+const runs = Math.max(1, Number(process.env.BACKSTEP_BENCH_RUNS || 1));
+const only = process.env.BACKSTEP_BENCH_ONLY;
 const server = await startServer();
 const browser = await launchBrowser();
 const stats = (xs) => {
   const s = [...xs].sort((a, b) => a - b);
   return `median ${s[Math.floor(s.length / 2)].toFixed(1)} ms, max ${s.at(-1).toFixed(1)} ms (n = ${s.length})`;
 };
-try {
+const list = (xs) => `${xs.length}${xs.length ? ` (${xs.map((x) => x.ms.toFixed(0)).join(', ')} ms)` : ''}`;
+const load = () => os.loadavg().map((x) => x.toFixed(1)).join(' ');
+
+async function smallRuns() {
   const job = await finishedJob(server.url, { preset: 'example1' });
   const page = await newPage(browser);
   await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
@@ -50,43 +64,79 @@ try {
   const id = await live.evaluate(() => window.__backstep.state.run.id);
   await getJSON(`${server.url}/api/jobs/${id}`, { method: 'DELETE' });
   await live.context().close();
+}
 
+/** Part 3, once: answers the figures it printed. */
+async function largeRun(k) {
   const big = await newPage(browser, { width: 1440, height: 900 });
   await big.addInitScript(() => {
-    window.__longtasks = [];
-    new PerformanceObserver((list) => { for (const e of list.getEntries()) window.__longtasks.push({ at: e.startTime, ms: e.duration }); }).observe({ type: 'longtask', buffered: true });
+    const B = (window.__bench = { tasks: [], frames: [], keys: [], bytes: 0 });
+    new PerformanceObserver((l) => { for (const e of l.getEntries()) B.tasks.push({ at: e.startTime, ms: e.duration }); }).observe({ type: 'longtask', buffered: true });
+    new PerformanceObserver((l) => {
+      for (const e of l.getEntries()) {
+        B.frames.push({
+          at: e.startTime, end: e.startTime + e.duration, render: e.renderStart ? e.startTime + e.duration - e.renderStart : 0,
+          layout: e.styleAndLayoutStart ? e.startTime + e.duration - e.styleAndLayoutStart : 0,
+          scripts: e.scripts.map((x) => `${x.invoker}${x.sourceFunctionName ? ` ${x.sourceFunctionName}` : ''} ${(x.sourceURL || '').split('/').pop()}@${x.sourceCharPosition} ${x.duration.toFixed(0)} ms`),
+        });
+      }
+    }).observe({ type: 'long-animation-frame', buffered: true });
+    // A key's latency: from its keydown to the next frame after it has been handled.
+    document.addEventListener('keydown', (ev) => { const t = ev.timeStamp; requestAnimationFrame(() => setTimeout(() => B.keys.push({ at: t, ms: performance.now() - t }), 0)); }, true);
+    const W = window.WebSocket;
+    window.WebSocket = class extends W {
+      constructor(...args) { super(...args); this.addEventListener('message', (ev) => { B.bytes += typeof ev.data === 'string' ? ev.data.length : ev.data.byteLength; }); }
+    };
   });
-  let bytes = 0;
-  big.on('websocket', (ws) => ws.on('framereceived', (f) => { bytes += typeof f.payload === 'string' ? f.payload.length : f.payload.byteLength; }));
   await openDashboard(big, server.url);
   await big.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   await big.fill('[data-path="sim.t_end"]', '200');
   await big.fill('[data-path="sim.sample_dt"]', '0.001');
   await big.waitForFunction(() => window.__backstep.state.spec.sim.sample_dt === 0.001 && window.__backstep.state.spec.sim.t_end === 200);
-  const t0 = await big.evaluate(() => { window.__longtasks.length = 0; return performance.now(); });
+  await big.focus('[data-path="noise.seed"]');
+  const t0 = await big.evaluate(() => { const B = window.__bench; B.tasks.length = B.frames.length = B.keys.length = 0; B.bytes = 0; return performance.now(); });
   await big.click('#run');
-  const keys = [];
-  await big.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
-  for (let i = 0; i < 10 && !(await big.evaluate(() => window.__backstep.state.run.final)); i++) {
-    const k0 = performance.now();
-    await big.fill('[data-path="noise.seed"]', String(200 + i));
-    keys.push(performance.now() - k0);
-  }
+  // Type while it streams: a digit and Backspace, over and over, until the final frame.
+  await big.focus('[data-path="noise.seed"]');
+  for (let i = 0; i < 400 && !(await big.evaluate(() => !!window.__backstep.state.run?.final)); i++) await big.keyboard.press(i % 2 ? 'Backspace' : '7');
   await waitFinal(big, 300_000);
+  await big.waitForTimeout(1000);
   const res = await big.evaluate((start) => {
+    const B = window.__bench;
     const run = window.__backstep.state.run;
-    const during = window.__longtasks.filter((x) => x.at >= start && x.at < run.finalAt).map((x) => x.ms);
-    const after = window.__longtasks.filter((x) => x.at >= run.finalAt).map((x) => x.ms);
-    return { ms: run.finalAt - start, samples: run.samples, wall: run.summary.wall_ms, tasks: during, after };
+    const frame = (x) => B.frames.find((f) => f.at < x.at + x.ms && f.end > x.at);
+    const tasks = B.tasks.map((x) => ({ ...x, frame: frame(x) }));
+    return {
+      ms: run.finalAt - start, samples: run.samples, bytes: B.bytes,
+      during: tasks.filter((x) => x.at >= start && x.at < run.finalAt), after: tasks.filter((x) => x.at >= run.finalAt),
+      keys: B.keys.filter((x) => x.at >= start && x.at < run.finalAt).map((x) => x.ms),
+    };
   }, t0);
   const redraw = await big.evaluate(() => window.__backstep.bench(10));
-  console.log(`200,001-sample run: simulated in ${res.wall.toFixed(0)} ms; on screen after ${(res.ms / 1000).toFixed(1)} s (Run to final frame); ${(bytes / 1e6).toFixed(1)} MB over the websocket`);
-  const list = (xs) => `${xs.length}${xs.length ? ` (${xs.map((x) => x.toFixed(0)).join(', ')} ms)` : ''}`;
-  console.log(`  long tasks (> 50 ms) while streaming: ${list(res.tasks)}; after the final frame: ${list(res.after)}`);
-  if (keys.length) console.log(`  typing while it streams: ${stats(keys)}`);
+  const met = res.during.length === 0;
+  console.log(`200,001-sample run${runs > 1 ? ` #${k + 1}` : ''}: on screen ${(res.ms / 1000).toFixed(2)} s after Run (Run to final frame), ${(res.bytes / 1e6).toFixed(1)} MB over the websocket; load ${load()}`);
+  console.log(`  long tasks (> 50 ms) while streaming: ${list(res.during)}; in the second after the final frame: ${list(res.after)}`);
+  for (const x of [...res.during, ...res.after]) {
+    const f = x.frame;
+    console.log(`    ${x.ms.toFixed(0)} ms at ${(x.at - t0).toFixed(0)} ms${f ? `: rendering ${f.render.toFixed(0)} ms (style and layout ${f.layout.toFixed(0)} ms); ${f.scripts.join('; ') || 'no script'}` : ''}`);
+  }
+  console.log(`  input latency while it streams (keydown to the next frame): ${res.keys.length ? stats(res.keys) : 'no key typed before the end'}`);
+  console.log(`  target, no task over 50 ms while streaming: ${met ? 'met' : 'NOT met'}`);
   console.log(`  full redraw of the finished run (cut, decimate, draw 9 charts and 2 XY plots): ${redraw.toFixed(1)} ms`);
-  console.log(`  machine: ${os.cpus().length} × ${os.cpus()[0]?.model || 'cpu'}, load ${os.loadavg().map((x) => x.toFixed(1)).join(' ')}`);
   await big.context().close();
+  return { ...res, met };
+}
+
+try {
+  if (only !== 'large') await smallRuns();
+  const results = [];
+  for (let k = 0; k < runs; k++) results.push(await largeRun(k));
+  if (runs > 1) {
+    const met = results.filter((r) => r.met).length;
+    const keys = results.flatMap((r) => r.keys);
+    console.log(`${runs} runs: target met in ${met} of ${runs}; long tasks while streaming ${results.map((r) => r.during.length).join(', ')}, after ${results.map((r) => r.after.length).join(', ')}; on screen after ${results.map((r) => (r.ms / 1000).toFixed(2)).join(', ')} s; input latency ${keys.length ? stats(keys) : '—'}`);
+  }
+  console.log(`machine: ${os.cpus().length} × ${os.cpus()[0]?.model || 'cpu'}, load ${load()}`);
 } finally {
   await browser.close();
   await server.stop();
