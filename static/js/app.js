@@ -59,6 +59,7 @@ async function main() {
   await loadHistory();
   await route(views);
   if (!S.spec) await pickFirst();
+  (window.requestIdleCallback || setTimeout)(() => board.warm());
   window.__backstep.ready = true;
   document.body.dataset.ready = '1';
 }

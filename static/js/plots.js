@@ -13,7 +13,8 @@ const uPlot = window.uPlot;
 export class PlotBoard {
   constructor(root, { big = false } = {}) {
     // zoom: the shared [min, max] of t, null for the full range; cursors: times A and B.
-    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
+    // later: the tasks that the end of a run still has to run (run.js).
+    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, later: 0, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
     new ResizeObserver(() => this.resize()).observe(root);
     // While a run streams only the charts on screen are drawn; one scrolled into view
     // catches up in the next frame (its decimator reads only the samples it has not seen).
@@ -39,6 +40,14 @@ export class PlotBoard {
       this.frameTs = ts;
       fn();
     });
+  }
+
+  /** One chart made and dropped while the page is idle: the first chart of a run then finds uPlot's code compiled. */
+  warm() {
+    const t = Array.from({ length: 400 }, (_, i) => i / 100);
+    const chart = { ylabel: 'y', series: [{ label: 'y', stroke: '#000', width: 1 }], bounds: () => [], vmarks: () => [] };
+    this.applying = true;
+    try { const u = new uPlot(this.options(chart, 600, 200), [t, t.map(Math.sin)], h('div')); u.batch(() => {}); u.destroy(); } finally { this.settle(); }
   }
 
   destroy() {
@@ -294,7 +303,7 @@ export class PlotBoard {
   redrawAll() { this.dirty(true); }
 
   /** A redraw is under way (the tests wait for the page to have drawn what it has). */
-  busy() { return this.pending || this.making > 0; }
+  busy() { return this.pending || this.making > 0 || this.later > 0; }
 
   /** What a chart drawn by a round depends on: the runs, their samples and ends, the zoom. */
   drawKey() {

@@ -98,10 +98,18 @@ function stream(run) {
 function finishRun(run) {
   closeStream();
   if (run.ens || run.conv) redraw(run); else if (!run.design) board.redrawAll();
-  setRunHeader(run);
-  updateStatus(run);
-  renderBanner(run);
-  renderSummaryBox(run);
+  // The rest in tasks of their own, so that the end of a large run is no long task; the
+  // board is busy() until the last.
+  const steps = [() => { setRunHeader(run); updateStatus(run); renderBanner(run); }, () => renderSummaryBox(run), () => ended(run)];
+  board.later++;
+  const next = () => {
+    if (S.run === run) steps.shift()();
+    if (steps.length && S.run === run) setTimeout(next, 0); else board.later--;
+  };
+  setTimeout(next, 0);
+}
+
+function ended(run) {
   hooks.ended();
   // The job object after the end carries the authoritative summary and timestamps.
   api.job(run.id).then((job) => {
@@ -120,12 +128,13 @@ function finishRun(run) {
   }).catch(() => {});
 }
 
-// The status line follows the stream four times a second: each update is a layout.
+// The status line follows the stream four times a second: each update is a layout, in a
+// frame that draws no chart.
 let statusPending = false;
 function scheduleStatus(run) {
   if (statusPending) return;
   statusPending = true;
-  setTimeout(() => requestAnimationFrame(() => { statusPending = false; updateStatus(run); }), 250);
+  setTimeout(() => board.inFrame(() => { statusPending = false; updateStatus(run); }), 250);
 }
 
 function updateStatus(run) {

@@ -433,9 +433,10 @@ test('the printed example is rejected with the numbers shown beside the field', 
   await page.context().close();
 });
 
-// 198,200 since a large run streams with no long task: frames read in slices of ~4 ms
-// (stream.js), columns filled in place in Float64Arrays with room for the whole run, one
-// chart made or drawn a frame whoever asks (plots.js): 2.2 KB more.
+// 199,300 since a large run streams with fewer and shorter long tasks: frames read in slices
+// of ~4 ms (stream.js), columns filled in place in Float64Arrays with room for the whole run,
+// one chart made or drawn a frame whoever asks, uPlot warmed up while the page is idle
+// (plots.js), the end of a run in tasks of their own (run.js): 3.5 KB more.
 // 195,483 since the end of a large run renders only what changed (history rows kept, charts
 // drawn from the same samples left alone, plots off screen not painted) and the sweep heat
 // map's colour bar (sweep.js): 2,983 bytes more.
@@ -452,7 +453,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 198.2 KB (198,200 bytes)", () => {
+test("the page's own JS and CSS stay under 199.3 KB (199,300 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -464,7 +465,7 @@ test("the page's own JS and CSS stay under 198.2 KB (198,200 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 198_200, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 199_300, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
