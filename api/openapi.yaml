@@ -1759,7 +1759,7 @@ components:
           description: |-
             For a finished ensemble, comparison, sweep or convergence study: how many of its
             items (members of every variant, (point, member) pairs, (member, level) runs) each
-            replica ran, by `host:pid` (SPEC 6.7); absent for other jobs and in listings.
+            replica ran, by `host:pid` (SPEC 6.7); absent for other jobs.
         spec:
           oneOf:
           - $ref: '#/components/schemas/SpecInput'
