@@ -168,6 +168,7 @@ pub async fn trajectory(
     };
     let (ensemble, n) = match &samples {
         crate::jobs::Samples::Live(job) => (job.is_ensemble(), job.shape.n),
+        crate::jobs::Samples::Mirror(mirror) => (mirror.is_ensemble(), mirror.order()),
         crate::jobs::Samples::Stored(_) => {
             let stored = samples.stored_record().expect("a stored job");
             let n = stored.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
@@ -181,6 +182,10 @@ pub async fn trajectory(
             let live = match &samples {
                 crate::jobs::Samples::Live(job) => {
                     job.state().statistics.clone().and_then(|s| s.bands)
+                }
+                // A job running on another replica has bands once its mirror read its end.
+                crate::jobs::Samples::Mirror(mirror) => {
+                    mirror.record().statistics.and_then(|s| s.bands)
                 }
                 crate::jobs::Samples::Stored(_) => None,
             };

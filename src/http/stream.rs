@@ -130,22 +130,13 @@ async fn follow(
             send(&mut sink, frame).await?;
             cursor = end;
         }
-        if let Source::Live(job) = &source {
-            let progress = {
-                let state = job.state();
-                (state.progress_version != progress_seen).then(|| {
-                    progress_seen = state.progress_version;
-                    (state.runs.unwrap_or((0, 0)), state.statistics.clone())
-                })
+        if let Some(((done, runs), statistics)) = source.progress_since(&mut progress_seen) {
+            let frame = Frame::EnsembleProgress {
+                done,
+                runs,
+                statistics: statistics.as_ref(),
             };
-            if let Some(((done, runs), statistics)) = progress {
-                let frame = Frame::EnsembleProgress {
-                    done,
-                    runs,
-                    statistics: statistics.as_ref(),
-                };
-                send(&mut sink, frame.to_json()).await?;
-            }
+            send(&mut sink, frame.to_json()).await?;
         }
         if closed {
             let record = source.record();

@@ -16,6 +16,7 @@ pub mod live;
 pub mod metrics;
 pub mod owners;
 pub mod queue;
+pub mod relay;
 pub mod status;
 pub mod store;
 pub mod sweep;
@@ -191,6 +192,8 @@ struct Inner {
     leases: Mutex<HashMap<Uuid, i64>>,
     /// The lease renewal and claim loop (PostgreSQL only).
     lease_task: Mutex<Option<tokio::task::JoinHandle<()>>>,
+    /// Mirrors of jobs that run on other replicas, and the listener (PostgreSQL only).
+    relay: relay::Relay,
 }
 
 impl Inner {
@@ -238,11 +241,13 @@ pub struct StoredTrajectory {
 }
 
 /// Where a reader takes a job's samples from: the live buffer of a queued or running job,
-/// or the shared copy of a finished one.
+/// the shared copy of a finished one, or (on PostgreSQL) the shared mirror of one that
+/// runs on another replica.
 #[derive(Debug, Clone)]
 pub enum Samples {
     Live(Arc<LiveJob>),
     Stored(Arc<ReaderCell>),
+    Mirror(Arc<relay::Mirror>),
 }
 
 impl Samples {
@@ -250,6 +255,7 @@ impl Samples {
         match self {
             Samples::Live(job) => &job.samples,
             Samples::Stored(cell) => &cell.get().expect("loaded").samples,
+            Samples::Mirror(mirror) => &mirror.samples,
         }
     }
 
@@ -258,14 +264,31 @@ impl Samples {
         match self {
             Samples::Live(job) => job.snapshot(true),
             Samples::Stored(cell) => cell.get().expect("loaded").record.clone(),
+            Samples::Mirror(mirror) => mirror.record(),
         }
     }
 
     /// The record of a job that had ended when it was read, in place.
     pub fn stored_record(&self) -> Option<&JobRecord> {
         match self {
-            Samples::Live(_) => None,
+            Samples::Live(_) | Samples::Mirror(_) => None,
             Samples::Stored(cell) => cell.get().map(|stored| &stored.record),
+        }
+    }
+
+    /// The progress of a running study (runs done and asked for, statistics so far) when
+    /// it changed since version `seen`, which it updates; None for a stored job.
+    pub fn progress_since(&self, seen: &mut u64) -> Option<((usize, usize), Option<Statistics>)> {
+        match self {
+            Samples::Live(job) => {
+                let state = job.state();
+                (state.progress_version != *seen).then(|| {
+                    *seen = state.progress_version;
+                    (state.runs.unwrap_or((0, 0)), state.statistics.clone())
+                })
+            }
+            Samples::Mirror(mirror) => mirror.progress_since(seen),
+            Samples::Stored(_) => None,
         }
     }
 }
@@ -304,6 +327,7 @@ impl Jobs {
                 lease_owner: format!("{runner}:{}", &Uuid::new_v4().simple().to_string()[..8]),
                 leases: Mutex::new(HashMap::new()),
                 lease_task: Mutex::new(None),
+                relay: relay::Relay::default(),
                 exports: Arc::new(tokio::sync::Semaphore::new(1)),
             }),
         };
@@ -323,6 +347,7 @@ impl Jobs {
         if jobs.inner.store.backend() == store::Backend::Postgres {
             let task = tokio::spawn(lease_loop(jobs.clone()));
             *jobs.inner.lease_task.lock().expect("lease task lock") = Some(task);
+            relay::start(&jobs);
         }
         Ok(jobs)
     }
@@ -707,7 +732,8 @@ impl Jobs {
     /// already is answered unchanged. None when there is no such job.
     pub async fn cancel(&self, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
         let Some(job) = self.live(id) else {
-            return self.inner.store.get(id).await;
+            // Held by another replica, on PostgreSQL: that one cancels it (SPEC 6.7).
+            return relay::cancel_elsewhere(self, id).await;
         };
         let was_queued = {
             let mut state = job.state();
@@ -796,6 +822,9 @@ impl Jobs {
                 // Ended, but its end could not be stored (a full disk): it goes now.
                 self.inner.live.lock().expect("live lock").remove(&id);
             }
+        } else {
+            // Running on another replica: it ends there before its row goes.
+            relay::cancel_elsewhere(self, id).await?;
         }
         self.inner.readers.lock().expect("readers lock").remove(&id);
         let deleted = self.inner.store.delete_job(id).await?;
@@ -843,6 +872,9 @@ impl Jobs {
     pub async fn samples(&self, id: Uuid) -> Result<Option<Samples>, SubmitError> {
         if let Some(job) = self.live(id) {
             return Ok(Some(Samples::Live(job)));
+        }
+        if let Some(mirror) = relay::mirror(self, id).await? {
+            return Ok(Some(Samples::Mirror(mirror)));
         }
         let cell = {
             let mut readers = self.inner.readers.lock().expect("readers lock");
@@ -987,6 +1019,7 @@ impl Jobs {
         if let Some(task) = inner.lease_task.lock().expect("lease task lock").take() {
             task.abort();
         }
+        inner.relay.stop();
         // The jobs left queued or interrupted are another replica's to take at once.
         if let Err(error) = inner.store.release_leases(&inner.lease_owner).await {
             tracing::warn!(%error, "releasing this replica's leases; they lapse instead");
@@ -1261,6 +1294,8 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         }
         Err(error) => tracing::error!(%id, %error, "storing the start of a run"),
     }
+    // On PostgreSQL, other replicas stream the run from the database (SPEC 6.7).
+    let publisher = relay::publish(inner, id, generation);
     tracing::debug!(%id, attempts, "run started");
     let began = Instant::now();
     let result = match &compiled {
@@ -1332,6 +1367,9 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         state.design.clone()
     };
     job.samples.close();
+    if let Some(publisher) = publisher {
+        inner.runtime.block_on(publisher.stop());
+    }
     let steps = summary.as_ref().map_or(0, |s| s.steps);
     inner
         .metrics

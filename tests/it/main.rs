@@ -19,6 +19,7 @@ mod openapi;
 mod persistence;
 mod presets;
 mod process;
+mod relay;
 mod replicas;
 mod stream;
 mod sweep;

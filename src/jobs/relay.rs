@@ -1,0 +1,674 @@
+//! Streams and cancellations across replicas on PostgreSQL (SPEC 6.7).
+//!
+//! The replica that runs a job publishes it to the database while it runs: every
+//! [`PUBLISH_INTERVAL`] a [`Publisher`] writes the samples computed since its last turn as
+//! one row of `job_frames` (little-endian f64 columns, as a stored trajectory, from sample
+//! `first_sample`) and the job's progress (ensemble members done and statistics, a sweep's
+//! points) to its row's `progress`. Triggers of the schema send a `NOTIFY backstep_job`
+//! (payload: the job id) for each new frame, each progress and each change of status.
+//!
+//! A replica asked for the samples of a job that runs elsewhere builds a [`Mirror`]: a
+//! local [`SampleBuffer`] fed by a task that reads the job's new frame rows from its
+//! cursor whenever a notification (or, as a fallback, a second) says something changed.
+//! Every reader of the job on that replica shares the one mirror, which holds one of the
+//! `--max-readers` places, as a finished trajectory does. The websocket then sends exactly
+//! the frames it sends for a job in memory. When the job's row has ended, its stored
+//! trajectory is authoritative: the mirror takes the samples past its cursor from it, and
+//! closes. A run claimed again after its replica died computes the same samples (same
+//! spec, same seed), so a mirror goes on from its cursor with the new run's frames: no
+//! gap, no repeat.
+//!
+//! One `LISTEN` connection per replica ([`start`]) serves every mirror, and the channel
+//! `backstep_cancel`: `DELETE` on a replica that does not hold the job sets the row's
+//! `cancel_requested` and notifies; the replica that holds it cancels it as it would its
+//! own. A check every second catches a notification that was lost (a reconnection) or a
+//! job claimed after its cancellation was asked for.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, Weak};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+use sqlx::Row;
+use tokio::sync::{oneshot, Notify};
+use uuid::Uuid;
+
+use super::store::{Backend, Columns, Database, JobRecord};
+use super::{now_ms, Inner, JobStatus, Jobs, LiveJob, SampleBuffer, SubmitError};
+use crate::study::design::Design;
+use crate::study::Statistics;
+
+/// How often a running job's new samples and progress are written to the database.
+pub const PUBLISH_INTERVAL: Duration = Duration::from_millis(200);
+/// The most samples in one frame row; a turn with more writes several.
+const FRAME_SAMPLES: usize = 16_384;
+/// How often a mirror looks at the database without a notification.
+const POLL: Duration = Duration::from_secs(1);
+/// The channel of changes of a job (new frames, progress, status); payload: its id.
+const JOB_CHANNEL: &str = "backstep_job";
+/// The channel of cancellations asked for on another replica; payload: the job id.
+const CANCEL_CHANNEL: &str = "backstep_cancel";
+/// How long `DELETE` on one replica waits for the replica that runs the job to end it.
+const CANCEL_WAIT: Duration = Duration::from_secs(5);
+
+/// The mirrors of this replica and its listening tasks.
+#[derive(Default)]
+pub(super) struct Relay {
+    mirrors: Mutex<HashMap<Uuid, Weak<Mirror>>>,
+    tasks: Mutex<Vec<tokio::task::JoinHandle<()>>>,
+}
+
+impl Relay {
+    /// Stops the listening tasks (a shutdown).
+    pub(super) fn stop(&self) {
+        for task in self.tasks.lock().expect("relay tasks lock").drain(..) {
+            task.abort();
+        }
+    }
+
+    fn wake(&self, id: Uuid) {
+        let mirror = self
+            .mirrors
+            .lock()
+            .expect("mirrors lock")
+            .get(&id)
+            .and_then(Weak::upgrade);
+        if let Some(mirror) = mirror {
+            mirror.wake.notify_one();
+        }
+    }
+
+    fn wake_all(&self) {
+        let mirrors: Vec<Arc<Mirror>> = self
+            .mirrors
+            .lock()
+            .expect("mirrors lock")
+            .values()
+            .filter_map(Weak::upgrade)
+            .collect();
+        for mirror in mirrors {
+            mirror.wake.notify_one();
+        }
+    }
+}
+
+/// A running job's progress as its row's `progress` holds it (JSON).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Progress {
+    /// The claim whose run wrote it, and its count of progress reports: a mirror sends
+    /// an `ensemble_progress` frame when either changes.
+    generation: i64,
+    version: u64,
+    runs: Option<(usize, usize)>,
+    statistics: Option<Statistics>,
+    design: Option<Design>,
+}
+
+/// The copy, on this replica, of a job that runs on another: its samples so far, its
+/// state as its row says, and its progress.
+#[derive(Debug)]
+pub struct Mirror {
+    pub samples: SampleBuffer,
+    state: Mutex<MirrorState>,
+    wake: Arc<Notify>,
+    _place: tokio::sync::OwnedSemaphorePermit,
+}
+
+#[derive(Debug)]
+struct MirrorState {
+    /// The job's record with its spec: as stored when the mirror was made, then with the
+    /// status of its row; once it ended, as stored then.
+    record: JobRecord,
+    progress: Option<Progress>,
+    /// Bumped on each new progress, as a live job's `progress_version`.
+    progress_version: u64,
+    ended: bool,
+}
+
+impl Mirror {
+    /// The job as it stands now, with its spec.
+    pub fn record(&self) -> JobRecord {
+        let state = self.state.lock().expect("mirror lock");
+        let mut record = state.record.clone();
+        if !state.ended {
+            record.samples = self.samples.len() as u64;
+            record.last_t = self.samples.last_t();
+            if let Some(progress) = &state.progress {
+                record.runs = progress.runs.or(record.runs);
+                if progress.statistics.is_some() {
+                    record.statistics = progress.statistics.clone();
+                }
+                if progress.design.is_some() {
+                    record.design = progress.design.clone();
+                }
+            }
+        }
+        record
+    }
+
+    /// The progress (runs done and asked for, statistics) when it changed since `seen`
+    /// (a version, updated), as [`super::Samples::progress_since`].
+    pub fn progress_since(&self, seen: &mut u64) -> Option<((usize, usize), Option<Statistics>)> {
+        let state = self.state.lock().expect("mirror lock");
+        if state.progress_version == *seen {
+            return None;
+        }
+        *seen = state.progress_version;
+        let progress = state.progress.as_ref()?;
+        Some((progress.runs.unwrap_or((0, 0)), progress.statistics.clone()))
+    }
+
+    /// True for ensembles and comparisons.
+    pub fn is_ensemble(&self) -> bool {
+        self.state
+            .lock()
+            .expect("mirror lock")
+            .record
+            .ensemble
+            .is_some()
+    }
+
+    /// The plant order n of the job's spec.
+    pub fn order(&self) -> usize {
+        let state = self.state.lock().expect("mirror lock");
+        state
+            .record
+            .spec
+            .as_ref()
+            .map_or(1, |spec| spec.sim.x0.len())
+    }
+
+    /// Reads what changed in the database: the row's status and progress, the frames past
+    /// the cursor; once the row ended, the rest of the stored trajectory. True once closed.
+    async fn refresh(&self, inner: &Inner) -> sqlx::Result<bool> {
+        let pool = &inner.store.pool;
+        let row = sqlx::query(
+            "SELECT status, started_at, attempts, runner, progress FROM jobs WHERE id = $1",
+        )
+        .bind(self.id().to_string())
+        .fetch_optional(pool)
+        .await?;
+        let Some(row) = row else {
+            // Deleted meanwhile (`purge`, on its replica): it ends here as cancelled.
+            let mut state = self.state.lock().expect("mirror lock");
+            state.record.status = JobStatus::Cancelled;
+            state.record.error = Some("the job was deleted".into());
+            state.ended = true;
+            drop(state);
+            self.samples.close();
+            return Ok(true);
+        };
+        let status: String = row.try_get("status")?;
+        let status = JobStatus::parse(&status).unwrap_or(JobStatus::Failed);
+        if status.is_final() {
+            return self.finish(inner).await.map(|()| true);
+        }
+        let progress: Option<String> = row.try_get("progress")?;
+        let progress = progress.and_then(|text| serde_json::from_str::<Progress>(&text).ok());
+        {
+            let mut state = self.state.lock().expect("mirror lock");
+            state.record.status = status;
+            state.record.started_at = row.try_get("started_at")?;
+            state.record.attempts =
+                row.try_get::<i64, _>("attempts")?.clamp(0, u32::MAX as i64) as u32;
+            state.record.runner = row.try_get("runner")?;
+            if let Some(progress) = progress {
+                let new = state.progress.as_ref().is_none_or(|p| {
+                    (p.generation, p.version) != (progress.generation, progress.version)
+                });
+                if new {
+                    state.progress = Some(progress);
+                    state.progress_version += 1;
+                }
+            }
+        }
+        self.read_frames(inner).await?;
+        self.samples.notify();
+        Ok(false)
+    }
+
+    fn id(&self) -> Uuid {
+        self.state.lock().expect("mirror lock").record.id
+    }
+
+    /// Appends the samples of the frame rows that go on from the cursor. Rows of runs of
+    /// several claims may overlap (a run claimed again starts over from 0); a sample is the
+    /// same in each, so the first row that holds the cursor gives it.
+    async fn read_frames(&self, inner: &Inner) -> sqlx::Result<()> {
+        let cursor = self.samples.len();
+        let rows = sqlx::query(
+            "SELECT first_sample, samples, data FROM job_frames \
+             WHERE job_id = $1 AND first_sample + samples > $2 \
+             ORDER BY first_sample, generation DESC",
+        )
+        .bind(self.id().to_string())
+        .bind(cursor as i64)
+        .fetch_all(&inner.store.pool)
+        .await?;
+        let width = self.samples.width();
+        let mut cursor = cursor;
+        for row in rows {
+            let first = row.try_get::<i64, _>("first_sample")?.max(0) as usize;
+            let count = row.try_get::<i64, _>("samples")?.max(0) as usize;
+            if first > cursor {
+                // A gap: the rest comes with later frames.
+                break;
+            }
+            if first + count <= cursor {
+                continue;
+            }
+            let data: Vec<u8> = row.try_get("data")?;
+            let Some(columns) = Columns::decode(width, count, &data) else {
+                return Err(sqlx::Error::Decode("a frame of the wrong size".into()));
+            };
+            let skip = cursor - first;
+            let mut pending: Vec<Vec<f64>> =
+                columns.0.into_iter().map(|c| c[skip..].to_vec()).collect();
+            cursor = first + count;
+            self.samples.append(&mut pending);
+        }
+        Ok(())
+    }
+
+    /// The job ended: its stored record, and its stored trajectory past the cursor.
+    async fn finish(&self, inner: &Inner) -> sqlx::Result<()> {
+        let id = self.id();
+        let record = inner.store.get(id).await?;
+        let trajectory = inner.store.trajectory(id).await?;
+        if let Some(columns) = trajectory {
+            let cursor = self.samples.len();
+            if columns.samples() > cursor && columns.0.len() == self.samples.width() {
+                let mut rest: Vec<Vec<f64>> = columns
+                    .0
+                    .into_iter()
+                    .map(|c| c[cursor..].to_vec())
+                    .collect();
+                self.samples.append(&mut rest);
+            }
+        }
+        {
+            let mut state = self.state.lock().expect("mirror lock");
+            if let Some(record) = record {
+                state.record = record;
+            }
+            state.ended = true;
+        }
+        self.samples.close();
+        Ok(())
+    }
+}
+
+/// The mirror of job `id` when it is unfinished and runs (or waits) on another replica;
+/// None on SQLite, or when the job has ended or does not exist. The first reader makes it
+/// (waiting up to `--reader-wait` for one of the `--max-readers` places), the next ones
+/// share it; it reads what the database has before it is answered.
+pub(super) async fn mirror(jobs: &Jobs, id: Uuid) -> Result<Option<Arc<Mirror>>, SubmitError> {
+    let inner = &jobs.inner;
+    if inner.store.backend() != Backend::Postgres {
+        return Ok(None);
+    }
+    let existing = inner
+        .relay
+        .mirrors
+        .lock()
+        .expect("mirrors lock")
+        .get(&id)
+        .and_then(Weak::upgrade);
+    if let Some(mirror) = existing {
+        return Ok(Some(mirror));
+    }
+    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = $1")
+        .bind(id.to_string())
+        .fetch_optional(&inner.store.pool)
+        .await?;
+    if status
+        .as_deref()
+        .and_then(JobStatus::parse)
+        .is_none_or(JobStatus::is_final)
+    {
+        return Ok(None);
+    }
+    let wait = inner.config.reader_wait;
+    let place = tokio::time::timeout(wait, Arc::clone(&inner.reader_places).acquire_owned())
+        .await
+        .map_err(|_| {
+            inner.metrics.refused("readers");
+            tracing::warn!(
+                readers = inner.config.max_readers,
+                "every place for trajectories held in memory is taken (--max-readers); a reader of a job running on another replica was answered 503"
+            );
+            SubmitError::Busy {
+                readers: inner.config.max_readers,
+            }
+        })?
+        .expect("the semaphore is never closed");
+    let Some(record) = inner.store.get(id).await? else {
+        return Ok(None);
+    };
+    let n = record
+        .spec
+        .as_ref()
+        .map_or(1, |spec| spec.sim.x0.len().max(1));
+    let mirror = Arc::new(Mirror {
+        samples: SampleBuffer::new(crate::sim::column_names(n).len()),
+        state: Mutex::new(MirrorState {
+            record,
+            progress: None,
+            progress_version: 0,
+            ended: false,
+        }),
+        wake: Arc::new(Notify::new()),
+        _place: place,
+    });
+    {
+        let mut mirrors = inner.relay.mirrors.lock().expect("mirrors lock");
+        if let Some(other) = mirrors.get(&id).and_then(Weak::upgrade) {
+            // Another reader made one meanwhile: this one (and its place) goes.
+            return Ok(Some(other));
+        }
+        mirrors.retain(|_, mirror| mirror.strong_count() > 0);
+        mirrors.insert(id, Arc::downgrade(&mirror));
+    }
+    // What the database has now, before the first reader reads; then the task follows.
+    let closed = mirror.refresh(inner).await?;
+    if !closed {
+        tokio::spawn(follow(Arc::clone(inner), Arc::downgrade(&mirror)));
+    }
+    Ok(Some(mirror))
+}
+
+/// Feeds a mirror until the job ends or its last reader lets go of it.
+async fn follow(inner: Arc<Inner>, mirror: Weak<Mirror>) {
+    let Some(wake) = mirror.upgrade().map(|m| Arc::clone(&m.wake)) else {
+        return;
+    };
+    let mut pause = Duration::from_millis(100);
+    loop {
+        let _ = tokio::time::timeout(POLL, wake.notified()).await;
+        let Some(mirror) = mirror.upgrade() else {
+            return;
+        };
+        if inner.store.pool.is_closed() {
+            return;
+        }
+        match mirror.refresh(&inner).await {
+            Ok(true) => return,
+            Ok(false) => pause = Duration::from_millis(100),
+            Err(error) => {
+                let id = mirror.id();
+                tracing::warn!(%id, %error, "reading a job that runs on another replica; trying again");
+                drop(mirror);
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(POLL * 5);
+            }
+        }
+    }
+}
+
+/// The task that publishes a job's samples and progress while it runs here.
+pub(super) struct Publisher {
+    stop: oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Publisher {
+    /// Stops publishing and deletes the job's frames (its run ended: what it stores is
+    /// authoritative); returns once no write of it is in flight.
+    pub(super) async fn stop(self) {
+        let _ = self.stop.send(());
+        let _ = self.task.await;
+    }
+}
+
+/// Starts publishing job `id`, which runs here under the claim of `generation`; None on
+/// SQLite (a single process: every reader reads the job in memory).
+pub(super) fn publish(inner: &Arc<Inner>, id: Uuid, generation: i64) -> Option<Publisher> {
+    if inner.store.backend() != Backend::Postgres {
+        return None;
+    }
+    let job = inner.live.lock().expect("live lock").get(&id).cloned()?;
+    let (stop, stopped) = oneshot::channel();
+    let task = inner
+        .runtime
+        .spawn(publishing(Arc::clone(inner), job, generation, stopped));
+    Some(Publisher { stop, task })
+}
+
+async fn publishing(
+    inner: Arc<Inner>,
+    job: Arc<LiveJob>,
+    generation: i64,
+    mut stopped: oneshot::Receiver<()>,
+) {
+    let id = job.id();
+    let pool = &inner.store.pool;
+    // Frames of an earlier claim's run (a replica that died) are outdated now.
+    if let Err(error) = sqlx::query("DELETE FROM job_frames WHERE job_id = $1 AND generation < $2")
+        .bind(id.to_string())
+        .bind(generation)
+        .execute(pool)
+        .await
+    {
+        tracing::debug!(%id, %error, "deleting the frames of an earlier run");
+    }
+    let mut cursor = 0;
+    let mut seen = 0;
+    let mut ticker = tokio::time::interval(PUBLISH_INTERVAL);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = ticker.tick() => {}
+            _ = &mut stopped => break,
+        }
+        if job.samples.is_closed() {
+            break;
+        }
+        if let Err(error) = publish_turn(&inner, &job, generation, &mut cursor, &mut seen).await {
+            // The next turn writes what this one could not (the cursor did not move).
+            tracing::warn!(%id, %error, "publishing a run's samples to other replicas");
+        }
+    }
+    if let Err(error) = sqlx::query("DELETE FROM job_frames WHERE job_id = $1 AND generation <= $2")
+        .bind(id.to_string())
+        .bind(generation)
+        .execute(pool)
+        .await
+    {
+        tracing::debug!(%id, %error, "deleting the frames of a run that ended");
+    }
+}
+
+/// One turn: the samples past `cursor` as frame rows, the progress if it changed.
+async fn publish_turn(
+    inner: &Inner,
+    job: &LiveJob,
+    generation: i64,
+    cursor: &mut usize,
+    seen: &mut u64,
+) -> sqlx::Result<()> {
+    let id = job.id().to_string();
+    let pool = &inner.store.pool;
+    let len = job.samples.len();
+    while *cursor < len {
+        let end = len.min(*cursor + FRAME_SAMPLES);
+        let data = Columns(job.samples.read(*cursor, end)).encode();
+        sqlx::query(
+            "INSERT INTO job_frames (job_id, generation, first_sample, samples, data) \
+             VALUES ($1, $2, $3, $4, $5) ON CONFLICT DO NOTHING",
+        )
+        .bind(&id)
+        .bind(generation)
+        .bind(*cursor as i64)
+        .bind((end - *cursor) as i64)
+        .bind(data)
+        .execute(pool)
+        .await?;
+        *cursor = end;
+    }
+    let progress = {
+        let state = job.state();
+        (state.progress_version != *seen).then(|| Progress {
+            generation,
+            version: state.progress_version,
+            runs: state.runs,
+            statistics: state.statistics.clone(),
+            design: state.design.clone(),
+        })
+    };
+    if let Some(progress) = progress {
+        let text = serde_json::to_string(&progress).expect("serialisable");
+        sqlx::query("UPDATE jobs SET progress = $1 WHERE id = $2 AND lease_generation = $3")
+            .bind(text)
+            .bind(&id)
+            .bind(generation)
+            .execute(pool)
+            .await?;
+        *seen = progress.version;
+    }
+    Ok(())
+}
+
+/// Cancels job `id`, which this replica does not hold: on PostgreSQL, asks the replica
+/// that holds it (its row's `cancel_requested` and a notification) and waits up to
+/// [`CANCEL_WAIT`] for it to end the job; a job that nobody holds (its lease lapsed or was
+/// released) is ended `cancelled` here. Answers the job as its row says then; on SQLite,
+/// the stored job unchanged. None when there is no such job.
+pub(super) async fn cancel_elsewhere(jobs: &Jobs, id: Uuid) -> sqlx::Result<Option<JobRecord>> {
+    let store = &jobs.inner.store;
+    if store.backend() != Backend::Postgres {
+        return store.get(id).await;
+    }
+    let asked = sqlx::query(
+        "UPDATE jobs SET cancel_requested = 1 WHERE id = $1 \
+         AND status IN ('queued', 'running', 'interrupted')",
+    )
+    .bind(id.to_string())
+    .execute(&store.pool)
+    .await?;
+    if asked.rows_affected() == 0 {
+        return store.get(id).await;
+    }
+    sqlx::query("SELECT pg_notify($1, $2)")
+        .bind(CANCEL_CHANNEL)
+        .bind(id.to_string())
+        .execute(&store.pool)
+        .await?;
+    // Nobody holds it: it ends here. A replica claiming it at the same moment holds the
+    // row locked; this update then finds the new lease and leaves the job to it.
+    let now = now_ms();
+    sqlx::query(
+        "UPDATE jobs SET status = 'cancelled', finished_at = $1, \
+         lease_generation = lease_generation + 1, lease_owner = NULL, lease_expires = NULL \
+         WHERE id = $2 AND status IN ('queued', 'running', 'interrupted') \
+         AND (lease_expires IS NULL OR lease_expires < $1)",
+    )
+    .bind(now)
+    .bind(id.to_string())
+    .execute(&store.pool)
+    .await?;
+    let deadline = Instant::now() + CANCEL_WAIT;
+    loop {
+        let record = store.get(id).await?;
+        match &record {
+            Some(job) if !job.status.is_final() && Instant::now() < deadline => {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            _ => return Ok(record),
+        }
+    }
+}
+
+/// Starts the listening tasks of a replica on PostgreSQL: one `LISTEN` connection that
+/// wakes the mirrors and takes cancellations, and a check every second for cancellations
+/// of jobs held here (in case a notification was lost).
+pub(super) fn start(jobs: &Jobs) {
+    let Some(Database::Postgres(url)) = jobs.inner.config.database.clone() else {
+        return;
+    };
+    let listening = tokio::spawn(listen(jobs.clone(), url));
+    let checking = tokio::spawn(check_cancellations(jobs.clone()));
+    let mut tasks = jobs.inner.relay.tasks.lock().expect("relay tasks lock");
+    tasks.push(listening);
+    tasks.push(checking);
+}
+
+async fn listen(jobs: Jobs, url: String) {
+    let mut pause = Duration::from_millis(100);
+    loop {
+        let connected = async {
+            let mut listener = sqlx::postgres::PgListener::connect(&url).await?;
+            listener.listen_all([JOB_CHANNEL, CANCEL_CHANNEL]).await?;
+            Ok::<_, sqlx::Error>(listener)
+        }
+        .await;
+        let mut listener = match connected {
+            Ok(listener) => listener,
+            Err(error) => {
+                tracing::warn!(%error, "listening for other replicas' notifications; trying again");
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(Duration::from_secs(5));
+                continue;
+            }
+        };
+        pause = Duration::from_millis(100);
+        // Whatever changed while nobody listened is read now.
+        jobs.inner.relay.wake_all();
+        loop {
+            match listener.try_recv().await {
+                Ok(Some(notification)) => {
+                    let Ok(id) = Uuid::parse_str(notification.payload()) else {
+                        continue;
+                    };
+                    if notification.channel() == CANCEL_CHANNEL {
+                        cancel_here(&jobs, id);
+                    } else {
+                        jobs.inner.relay.wake(id);
+                    }
+                }
+                // The connection was lost; it reconnects on the next call.
+                Ok(None) => jobs.inner.relay.wake_all(),
+                Err(error) => {
+                    tracing::warn!(%error, "the connection listening for other replicas' notifications failed; reconnecting");
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Cancels job `id` if this replica holds it, as a `DELETE` here would.
+fn cancel_here(jobs: &Jobs, id: Uuid) {
+    if jobs.live(id).is_none() {
+        return;
+    }
+    let jobs = jobs.clone();
+    tokio::spawn(async move {
+        tracing::info!(%id, "cancelling a job, as asked on another replica");
+        if let Err(error) = jobs.cancel(id).await {
+            tracing::warn!(%id, %error, "cancelling a job asked on another replica");
+        }
+    });
+}
+
+async fn check_cancellations(jobs: Jobs) {
+    let mut ticker = tokio::time::interval(POLL);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        ticker.tick().await;
+        let asked: sqlx::Result<Vec<String>> = sqlx::query_scalar(
+            "SELECT id FROM jobs WHERE cancel_requested = 1 \
+             AND status IN ('queued', 'running', 'interrupted') AND lease_owner = $1",
+        )
+        .bind(&jobs.inner.lease_owner)
+        .fetch_all(&jobs.inner.store.pool)
+        .await;
+        match asked {
+            Ok(ids) => {
+                for id in ids.iter().filter_map(|id| Uuid::parse_str(id).ok()) {
+                    cancel_here(&jobs, id);
+                }
+            }
+            Err(error) => tracing::debug!(%error, "checking for cancellations asked elsewhere"),
+        }
+    }
+}

@@ -1,0 +1,423 @@
+//! Two `backstep serve` replicas on one PostgreSQL database (SPEC 6.7): a websocket on
+//! replica A follows, live, a job that runs on replica B, with the frames a websocket on B
+//! would send (JSON and binary, from 0 and from a sample K, no gap, no repeat), ending in
+//! the samples of B's stored trajectory bit for bit; an ensemble's progress comes through
+//! too; `DELETE` on A cancels a job running (or queued) on B. Runs when
+//! `BACKSTEP_TEST_POSTGRES` names a server (`.ci/test` starts one).
+
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use serde_json::{json, Value};
+use tokio_tungstenite::tungstenite::Message;
+
+use crate::helpers::{long_job, Backend};
+
+/// A `backstep serve` process, killed when the test ends (passed or not).
+struct Replica(std::process::Child);
+
+impl Replica {
+    fn id(&self) -> u32 {
+        self.0.id()
+    }
+}
+
+impl Drop for Replica {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Replicas A and B on `backend`'s database, and their base URLs.
+fn two_replicas(backend: &Backend, folders: &[tempfile::TempDir; 2]) -> [(Replica, String); 2] {
+    folders.each_ref().map(|folder| {
+        let (child, base) = crate::process::serve(folder.path(), backend);
+        (Replica(child), base)
+    })
+}
+
+async fn get(base: &str, path: &str) -> Value {
+    reqwest::get(format!("{base}{path}"))
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap()
+}
+
+async fn submit(base: &str, body: &Value) -> String {
+    let job: Value = reqwest::Client::new()
+        .post(format!("{base}/api/jobs"))
+        .json(body)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    job["id"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{job}"))
+        .to_string()
+}
+
+/// Polls job `id` on `base` until `done` holds (at most 30 s).
+async fn wait_until(base: &str, id: &str, done: impl Fn(&Value) -> bool) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let job = get(base, &format!("/api/jobs/{id}")).await;
+        if done(&job) {
+            return job;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "job {id} did not get there: {job}"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+/// What one websocket received, checked against the protocol of docs/wire.md as it came.
+#[derive(Debug, Default)]
+struct Received {
+    hello: Value,
+    /// Column by column, from the first sample asked for.
+    columns: Vec<Vec<f64>>,
+    sample_frames: usize,
+    /// `samples` frames received while the job's own replica still said `running`.
+    while_running: usize,
+    progress: Vec<Value>,
+    last: Value,
+}
+
+/// Reads a job's stream on `url` to its end; every samples frame must start where the
+/// previous one ended (from `from`); the job (`runner`: its replica's base URL and its id)
+/// is polled after the first frames to see it still running there.
+async fn receive(url: &str, from: usize, runner: Option<(&str, &str)>) -> Received {
+    let (mut socket, _) = tokio_tungstenite::connect_async(url)
+        .await
+        .expect("the websocket connects");
+    let mut received = Received::default();
+    let mut next = from;
+    let mut frames = 0;
+    let mut add = |received: &mut Received, start: usize, columns: Vec<Vec<f64>>| {
+        assert_eq!(start, next, "no gap, no repeat");
+        let count = columns[0].len();
+        assert!(count > 0, "no empty batches");
+        if received.columns.is_empty() {
+            received.columns = vec![Vec::new(); columns.len()];
+        }
+        assert_eq!(columns.len(), received.columns.len(), "every column");
+        for (all, new) in received.columns.iter_mut().zip(columns) {
+            assert_eq!(new.len(), count, "equal lengths");
+            all.extend(new);
+        }
+        next += count;
+        received.sample_frames += 1;
+    };
+    loop {
+        let message = tokio::time::timeout(Duration::from_secs(30), socket.next())
+            .await
+            .expect("a frame within 30 s")
+            .expect("the socket stays open until the final frame")
+            .expect("a websocket message");
+        match message {
+            Message::Binary(bytes) => {
+                assert!(frames > 0, "hello first");
+                assert_eq!(&bytes[..4], b"BSS1");
+                let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap());
+                let (start, count, width) = (word(4) as usize, word(8) as usize, word(12) as usize);
+                assert_eq!(bytes.len(), 16 + 8 * count * width);
+                let columns = (0..width)
+                    .map(|c| {
+                        (0..count)
+                            .map(|k| {
+                                let at = 16 + 8 * (c * count + k);
+                                f64::from_le_bytes(bytes[at..at + 8].try_into().unwrap())
+                            })
+                            .collect()
+                    })
+                    .collect();
+                add(&mut received, start, columns);
+            }
+            Message::Text(text) => {
+                let frame: Value = serde_json::from_str(&text).unwrap();
+                match frame["type"].as_str() {
+                    Some("hello") => {
+                        assert_eq!(frames, 0, "hello comes first");
+                        received.hello = frame;
+                    }
+                    Some("samples") => {
+                        assert!(frames > 0, "hello first");
+                        let names = received.hello["names"].as_array().unwrap();
+                        let columns = names
+                            .iter()
+                            .map(|name| {
+                                frame["columns"][name.as_str().unwrap()]
+                                    .as_array()
+                                    .expect("every column")
+                                    .iter()
+                                    .map(|v| v.as_f64().unwrap())
+                                    .collect()
+                            })
+                            .collect();
+                        add(
+                            &mut received,
+                            frame["start"].as_u64().unwrap() as usize,
+                            columns,
+                        );
+                    }
+                    Some("ensemble_progress") => received.progress.push(frame),
+                    Some("final") => {
+                        received.last = frame;
+                        break;
+                    }
+                    other => panic!("unknown frame type {other:?}"),
+                }
+            }
+            Message::Close(frame) => panic!("closed before the final frame: {frame:?}"),
+            _ => {}
+        }
+        frames += 1;
+        if let Some((base, id)) = runner.filter(|_| (1..=3).contains(&received.sample_frames)) {
+            let job = get(base, &format!("/api/jobs/{id}")).await;
+            if job["status"] == "running" {
+                received.while_running += 1;
+            }
+        }
+    }
+    let closing = tokio::time::timeout(Duration::from_secs(5), socket.next()).await;
+    match closing {
+        Ok(Some(Ok(Message::Close(Some(frame))))) => {
+            assert_eq!(u16::from(frame.code), 1000, "a normal closure: {frame:?}")
+        }
+        other => panic!("expected a close frame after the final frame: {other:?}"),
+    }
+    received
+}
+
+/// The stored trajectory of job `id` on `base`, in the order of the stream's names.
+async fn stored(base: &str, id: &str, names: &[Value]) -> Vec<Vec<f64>> {
+    let body = get(base, &format!("/api/jobs/{id}/trajectory")).await;
+    names
+        .iter()
+        .map(|name| {
+            body["columns"][name.as_str().unwrap()]
+                .as_array()
+                .unwrap_or_else(|| panic!("column {name} in {body}"))
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+fn bits(columns: &[Vec<f64>]) -> Vec<Vec<u64>> {
+    columns
+        .iter()
+        .map(|c| c.iter().map(|v| v.to_bits()).collect())
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bit() {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let folders = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    let [(_a, base_a), (b, base_b)] = two_replicas(&backend, &folders);
+    // A run of some seconds on B, which accepted it and holds it.
+    let id = submit(&base_b, &long_job(4000.0)).await;
+    wait_until(&base_b, &id, |job| {
+        job["status"] == "running" && job["progress"]["samples"].as_u64() > Some(0)
+    })
+    .await;
+    let ws = |base: &str, query: &str| {
+        format!(
+            "{}/api/jobs/{id}/stream{query}",
+            base.replacen("http://", "ws://", 1)
+        )
+    };
+    let began = Instant::now();
+    let from = 1500;
+    let urls = [
+        ws(&base_a, ""),
+        ws(&base_a, "?format=binary"),
+        ws(&base_a, &format!("?format=binary&from={from}")),
+    ];
+    let (whole, binary, resumed) = tokio::join!(
+        receive(&urls[0], 0, Some((&base_b, &id))),
+        receive(&urls[1], 0, Some((&base_b, &id))),
+        receive(&urls[2], from, Some((&base_b, &id))),
+    );
+    let followed = began.elapsed();
+    let job = get(&base_b, &format!("/api/jobs/{id}")).await;
+    assert_eq!(job["status"], "completed", "{job}");
+    assert!(
+        job["runner"]
+            .as_str()
+            .is_some_and(|r| r.ends_with(&format!(":{}", b.id()))),
+        "B ran it: {job}"
+    );
+
+    for received in [&whole, &binary, &resumed] {
+        assert_eq!(received.hello["job"]["id"], id.as_str());
+        assert_eq!(received.last["status"], "completed", "{}", received.last);
+        assert_eq!(received.last["summary"], job["summary"]);
+        assert!(
+            received.while_running > 0,
+            "samples came while the job ran on B ({} frames)",
+            received.sample_frames
+        );
+        assert!(received.sample_frames > 2, "in several frames");
+    }
+    let names = whole.hello["names"].as_array().unwrap().clone();
+    assert_eq!(binary.hello["names"], whole.hello["names"]);
+    let trajectory = stored(&base_b, &id, &names).await;
+    assert_eq!(trajectory[0].len(), 4001);
+    assert_eq!(bits(&whole.columns), bits(&trajectory), "JSON frames");
+    assert_eq!(bits(&binary.columns), bits(&trajectory), "binary frames");
+    let tail: Vec<Vec<f64>> = trajectory.iter().map(|c| c[from..].to_vec()).collect();
+    assert_eq!(
+        bits(&resumed.columns),
+        bits(&tail),
+        "binary frames from {from}"
+    );
+    // A's own trajectory answer, from the stored row now, is the same.
+    assert_eq!(bits(&stored(&base_a, &id, &names).await), bits(&trajectory));
+    eprintln!(
+        "followed {} samples in {} JSON frames on A for {:.2} s",
+        whole.columns[0].len(),
+        whole.sample_frames,
+        followed.as_secs_f64()
+    );
+
+    // A late joiner on A, after the end, reads the stored job as before.
+    let late = receive(&ws(&base_a, ""), 0, Some((&base_b, &id))).await;
+    assert_eq!(bits(&late.columns), bits(&trajectory));
+    assert_eq!(late.while_running, 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_ensemble_on_another_replica_streams_its_progress() {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let folders = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    let [(_a, base_a), (_b, base_b)] = two_replicas(&backend, &folders);
+    let body = json!({"preset": "example1", "overrides": {
+        "sim": {"t_end": 400.0, "sample_dt": 1.0}, "ensemble": {"runs": 24}}});
+    let id = submit(&base_b, &body).await;
+    wait_until(&base_b, &id, |job| job["status"] == "running").await;
+    let url = format!(
+        "{}/api/jobs/{id}/stream",
+        base_a.replacen("http://", "ws://", 1)
+    );
+    let received = receive(&url, 0, Some((&base_b, &id))).await;
+    let job = get(&base_b, &format!("/api/jobs/{id}")).await;
+    assert_eq!(job["status"], "completed", "{job}");
+    assert_eq!(received.last["status"], "completed");
+    assert_eq!(received.last["statistics"], job["statistics"]);
+    assert!(!received.progress.is_empty(), "ensemble_progress frames");
+    let done: Vec<u64> = received
+        .progress
+        .iter()
+        .map(|p| p["done"].as_u64().unwrap())
+        .collect();
+    assert!(done.windows(2).all(|w| w[0] <= w[1]), "{done:?}");
+    assert!(received.progress.iter().all(|p| p["runs"] == 24));
+    assert_eq!(
+        received.sample_frames, 0,
+        "an ensemble has no samples of its own"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn delete_on_one_replica_cancels_a_job_running_or_queued_on_another() {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let folders = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    let [(_a, base_a), (b, base_b)] = two_replicas(&backend, &folders);
+    // B has one worker: the first runs, the second waits in B's queue.
+    let running = submit(&base_b, &long_job(20_000.0)).await;
+    let queued = submit(&base_b, &long_job(20_000.0)).await;
+    wait_until(&base_b, &running, |job| {
+        job["status"] == "running" && job["progress"]["samples"].as_u64() > Some(0)
+    })
+    .await;
+    let url = format!(
+        "{}/api/jobs/{running}/stream",
+        base_a.replacen("http://", "ws://", 1)
+    );
+    let follower = tokio::spawn(async move { receive(&url, 0, None).await });
+    tokio::time::sleep(Duration::from_millis(500)).await;
+
+    let client = reqwest::Client::new();
+    // The queued one is cancelled on A, before it ever ran; the other runs on.
+    let response = client
+        .delete(format!("{base_a}/api/jobs/{queued}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 200);
+    let answered: Value = response.json().await.unwrap();
+    assert_eq!(answered["status"], "cancelled", "{answered}");
+    assert!(answered["started_at"].is_null(), "{answered}");
+    let on_b = get(&base_b, &format!("/api/jobs/{queued}")).await;
+    assert_eq!(on_b["status"], "cancelled");
+    let other = get(&base_b, &format!("/api/jobs/{running}")).await;
+    assert_eq!(other["status"], "running", "{other}");
+
+    let began = Instant::now();
+    let response = client
+        .delete(format!("{base_a}/api/jobs/{running}"))
+        .send()
+        .await
+        .unwrap();
+    let took = began.elapsed();
+    assert_eq!(response.status(), 200);
+    let answered: Value = response.json().await.unwrap();
+    assert_eq!(answered["status"], "cancelled", "{answered}");
+    let on_b = get(&base_b, &format!("/api/jobs/{running}")).await;
+    assert_eq!(on_b["status"], "cancelled", "{on_b}");
+    let kept = on_b["progress"]["samples"].as_u64().unwrap();
+    assert!(
+        kept > 0 && kept < 20_001,
+        "what was computed is kept: {on_b}"
+    );
+    assert!(on_b["runner"]
+        .as_str()
+        .unwrap()
+        .ends_with(&format!(":{}", b.id())));
+    // The follower on A ends with the cancellation and every kept sample.
+    let followed = follower.await.unwrap();
+    assert_eq!(followed.last["status"], "cancelled", "{}", followed.last);
+    assert_eq!(followed.columns[0].len() as u64, kept);
+
+    // B is free again: a new job runs there.
+    let next = submit(&base_b, &long_job(100.0)).await;
+    let done = wait_until(&base_b, &next, |job| job["status"] == "completed").await;
+    assert!(done["runner"]
+        .as_str()
+        .unwrap()
+        .ends_with(&format!(":{}", b.id())));
+    // A job that has ended is answered as it is.
+    let again: Value = client
+        .delete(format!("{base_a}/api/jobs/{running}"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(again["status"], "cancelled");
+    eprintln!(
+        "DELETE on A of a job running on B answered in {} ms",
+        took.as_millis()
+    );
+}
