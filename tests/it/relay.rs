@@ -89,6 +89,8 @@ struct Received {
     while_running: usize,
     progress: Vec<Value>,
     last: Value,
+    /// When each samples frame came, with the sample count after it.
+    arrivals: Vec<(usize, Instant)>,
 }
 
 /// Reads a job's stream on `url` to its end; every samples frame must start where the
@@ -115,6 +117,7 @@ async fn receive(url: &str, from: usize, runner: Option<(&str, &str)>) -> Receiv
         }
         next += count;
         received.sample_frames += 1;
+        received.arrivals.push((next, Instant::now()));
     };
     loop {
         let message = tokio::time::timeout(Duration::from_secs(30), socket.next())
@@ -246,11 +249,13 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
         ws(&base_a, ""),
         ws(&base_a, "?format=binary"),
         ws(&base_a, &format!("?format=binary&from={from}")),
+        ws(&base_b, ""),
     ];
-    let (whole, binary, resumed) = tokio::join!(
+    let (whole, binary, resumed, on_b) = tokio::join!(
         receive(&urls[0], 0, Some((&base_b, &id))),
         receive(&urls[1], 0, Some((&base_b, &id))),
         receive(&urls[2], from, Some((&base_b, &id))),
+        receive(&urls[3], 0, None),
     );
     let followed = began.elapsed();
     let job = get(&base_b, &format!("/api/jobs/{id}")).await;
@@ -287,6 +292,26 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
     );
     // A's own trajectory answer, from the stored row now, is the same.
     assert_eq!(bits(&stored(&base_a, &id, &names).await), bits(&trajectory));
+    // The same as B's own websocket, which reads the job in memory.
+    assert_eq!(bits(&on_b.columns), bits(&trajectory));
+    assert_eq!(on_b.last["status"], whole.last["status"]);
+    assert_eq!(on_b.hello["names"], whole.hello["names"]);
+    // How far A's frames lag behind B's: for each frame on A, since B sent those samples.
+    let mut lags: Vec<f64> = whole
+        .arrivals
+        .iter()
+        .filter_map(|&(end, at)| {
+            let sent = on_b.arrivals.iter().find(|(had, _)| *had >= end)?.1;
+            Some(at.saturating_duration_since(sent).as_secs_f64() * 1e3)
+        })
+        .collect();
+    lags.sort_by(f64::total_cmp);
+    eprintln!(
+        "A's frames behind B's: median {:.0} ms, max {:.0} ms over {} frames",
+        lags[lags.len() / 2],
+        lags[lags.len() - 1],
+        lags.len()
+    );
     eprintln!(
         "followed {} samples in {} JSON frames on A for {:.2} s",
         whole.columns[0].len(),
@@ -298,6 +323,65 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
     let late = receive(&ws(&base_a, ""), 0, Some((&base_b, &id))).await;
     assert_eq!(bits(&late.columns), bits(&trajectory));
     assert_eq!(late.while_running, 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stream_goes_on_without_gap_or_repeat_when_its_replica_dies_and_another_runs_the_job_again(
+) {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let folders = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    let [(_a, base_a), (mut b, base_b)] = two_replicas(&backend, &folders);
+    let id = submit(&base_b, &long_job(4000.0)).await;
+    wait_until(&base_b, &id, |job| {
+        job["status"] == "running" && job["progress"]["samples"].as_u64() > Some(300)
+    })
+    .await;
+    let url = format!(
+        "{}/api/jobs/{id}/stream?format=binary",
+        base_a.replacen("http://", "ws://", 1)
+    );
+    let follower = tokio::spawn(async move { receive(&url, 0, None).await });
+    // B dies once A has relayed some of its samples; A claims the job when B's lease (1 s)
+    // lapses and runs it again from its start.
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let victim = b.id();
+    let killed_at = Instant::now();
+    b.0.kill().unwrap();
+    b.0.wait().unwrap();
+    let followed = follower.await.unwrap();
+    assert_eq!(followed.last["status"], "completed", "{}", followed.last);
+    let job = get(&base_a, &format!("/api/jobs/{id}")).await;
+    assert_eq!(job["attempts"], 2, "{job}");
+    assert!(
+        !job["runner"]
+            .as_str()
+            .unwrap()
+            .ends_with(&format!(":{victim}")),
+        "A ran it again: {job}"
+    );
+    // Part came from B's run before it died, the rest from A's run.
+    let before = followed
+        .arrivals
+        .iter()
+        .filter(|(_, at)| *at < killed_at)
+        .map(|&(samples, _)| samples)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        before > 0 && before < 4001,
+        "{before} samples before B died"
+    );
+    let names: Vec<Value> = followed.hello["names"].as_array().unwrap().clone();
+    let trajectory = stored(&base_a, &id, &names).await;
+    assert_eq!(trajectory[0].len(), 4001);
+    assert_eq!(
+        bits(&followed.columns),
+        bits(&trajectory),
+        "no gap, no repeat"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
