@@ -1,8 +1,10 @@
 -- Streams and cancellations across replicas (SPEC 6.7, src/jobs/relay.rs).
 --
--- While a job runs, its replica writes the samples computed since its last turn (every
--- 200 ms) as one row here: `samples` samples from `first_sample` on, little-endian f64
--- column after column as in `trajectories`, under the claim `generation` of the run. A
+-- While a job runs and another replica streams it (that one sets the job's `watched_until`,
+-- ms since the Unix epoch, 5 s ahead, renewed every second), the job's replica writes the
+-- samples computed since its last turn (every 200 ms) as one row here: `samples` samples
+-- from `first_sample` on, little-endian f64 column after column as in `trajectories`,
+-- under the claim `generation` of the run. A
 -- replica that streams the job without running it reads the rows past its cursor. The rows
 -- of a run go when it ends (the stored trajectory is authoritative then) or when the job is
 -- claimed again (its new run starts over).
@@ -20,6 +22,7 @@ ALTER TABLE job_frames ALTER COLUMN data SET STORAGE EXTERNAL;
 -- points so far), written by its replica; `cancel_requested` is 1 once `DELETE` asked a
 -- replica that does not hold the job to cancel it: the one that holds it does.
 ALTER TABLE jobs ADD COLUMN progress TEXT;
+ALTER TABLE jobs ADD COLUMN watched_until BIGINT;
 ALTER TABLE jobs ADD COLUMN cancel_requested BIGINT NOT NULL DEFAULT 0;
 CREATE INDEX jobs_cancel_requested ON jobs (lease_owner)
     WHERE cancel_requested = 1 AND status IN ('queued', 'running', 'interrupted');

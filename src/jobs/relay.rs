@@ -1,6 +1,8 @@
 //! Streams and cancellations across replicas on PostgreSQL (SPEC 6.7).
 //!
-//! The replica that runs a job publishes it to the database while it runs: every
+//! The replica that runs a job publishes it to the database while it runs and another
+//! replica watches it (a mirror there keeps the row's `watched_until` a few seconds ahead;
+//! a job nobody watches elsewhere costs one look at that column every half second): every
 //! [`PUBLISH_INTERVAL`] a [`Publisher`] writes the samples computed since its last turn as
 //! one row of `job_frames` (little-endian f64 columns, as a stored trajectory, from sample
 //! `first_sample`) and the job's progress (ensemble members done and statistics, a sweep's
@@ -50,6 +52,11 @@ const JOB_CHANNEL: &str = "backstep_job";
 const CANCEL_CHANNEL: &str = "backstep_cancel";
 /// How long `DELETE` on one replica waits for the replica that runs the job to end it.
 const CANCEL_WAIT: Duration = Duration::from_secs(5);
+/// A mirror marks its job watched (`watched_until`) this far ahead, every [`POLL`]: the
+/// replica that runs a job publishes it only while someone elsewhere watches.
+const WATCH_MS: i64 = 5_000;
+/// How often a publisher of a job nobody watches looks whether someone does now.
+const WATCH_CHECK: Duration = Duration::from_millis(500);
 
 /// The mirrors of this replica and its listening tasks.
 #[derive(Default)]
@@ -123,6 +130,8 @@ struct MirrorState {
     /// Bumped on each new progress, as a live job's `progress_version`.
     progress_version: u64,
     ended: bool,
+    /// When the mirror last marked its job watched.
+    watched: Option<Instant>,
 }
 
 impl Mirror {
@@ -203,6 +212,7 @@ impl Mirror {
         if status.is_final() {
             return self.finish(inner).await.map(|()| true);
         }
+        self.watch(inner).await?;
         let progress: Option<String> = row.try_get("progress")?;
         let progress = progress.and_then(|text| serde_json::from_str::<Progress>(&text).ok());
         {
@@ -229,6 +239,24 @@ impl Mirror {
 
     fn id(&self) -> Uuid {
         self.state.lock().expect("mirror lock").record.id
+    }
+
+    /// Marks the job watched for [`WATCH_MS`] more, at most once a [`POLL`].
+    async fn watch(&self, inner: &Inner) -> sqlx::Result<()> {
+        let due = {
+            let state = self.state.lock().expect("mirror lock");
+            state.watched.is_none_or(|at| at.elapsed() >= POLL)
+        };
+        if !due {
+            return Ok(());
+        }
+        sqlx::query("UPDATE jobs SET watched_until = $1 WHERE id = $2")
+            .bind(now_ms() + WATCH_MS)
+            .bind(self.id().to_string())
+            .execute(&inner.store.pool)
+            .await?;
+        self.state.lock().expect("mirror lock").watched = Some(Instant::now());
+        Ok(())
     }
 
     /// Appends the samples of the frame rows that go on from the cursor. Rows of runs of
@@ -356,6 +384,7 @@ pub(super) async fn mirror(jobs: &Jobs, id: Uuid) -> Result<Option<Arc<Mirror>>,
             progress: None,
             progress_version: 0,
             ended: false,
+            watched: None,
         }),
         wake: Arc::new(Notify::new()),
         _place: place,
@@ -453,6 +482,9 @@ async fn publishing(
     }
     let mut cursor = 0;
     let mut seen = 0;
+    // Until when someone on another replica watches the job, as last read; and when.
+    let mut watched_until = 0;
+    let mut checked: Option<Instant> = None;
     let mut ticker = tokio::time::interval(PUBLISH_INTERVAL);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
@@ -462,6 +494,26 @@ async fn publishing(
         }
         if job.samples.is_closed() {
             break;
+        }
+        // The watch is read when it lapses or is about to (a mirror renews it every
+        // second), and while nobody watches, every WATCH_CHECK.
+        let lapsing = now_ms() + 2 * POLL.as_millis() as i64 > watched_until;
+        if lapsing && checked.is_none_or(|at| at.elapsed() >= WATCH_CHECK) {
+            checked = Some(Instant::now());
+            match sqlx::query_scalar::<_, Option<i64>>(
+                "SELECT watched_until FROM jobs WHERE id = $1",
+            )
+            .bind(id.to_string())
+            .fetch_optional(pool)
+            .await
+            {
+                Ok(until) => watched_until = until.flatten().unwrap_or(0),
+                Err(error) => tracing::debug!(%id, %error, "reading whether a job is watched"),
+            }
+        }
+        if now_ms() > watched_until {
+            // Nobody elsewhere follows: nothing is written (the cursor waits).
+            continue;
         }
         if let Err(error) = publish_turn(&inner, &job, generation, &mut cursor, &mut seen).await {
             // The next turn writes what this one could not (the cursor did not move).

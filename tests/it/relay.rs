@@ -296,21 +296,34 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
     assert_eq!(bits(&on_b.columns), bits(&trajectory));
     assert_eq!(on_b.last["status"], whole.last["status"]);
     assert_eq!(on_b.hello["names"], whole.hello["names"]);
-    // How far A's frames lag behind B's: for each frame on A, since B sent those samples.
-    let mut lags: Vec<f64> = whole
-        .arrivals
-        .iter()
-        .filter_map(|&(end, at)| {
-            let sent = on_b.arrivals.iter().find(|(had, _)| *had >= end)?.1;
-            Some(at.saturating_duration_since(sent).as_secs_f64() * 1e3)
-        })
-        .collect();
-    lags.sort_by(f64::total_cmp);
+    // How far A's frames lag behind B's, for the first and the last sample of each frame on
+    // A: since B's websocket sent that sample.
+    let sent = |sample: usize| {
+        on_b.arrivals
+            .iter()
+            .find(|(had, _)| *had > sample)
+            .map(|a| a.1)
+    };
+    let mut first = Vec::new();
+    let mut last = Vec::new();
+    for (k, &(end, at)) in whole.arrivals.iter().enumerate() {
+        let start = if k == 0 { 0 } else { whole.arrivals[k - 1].0 };
+        let lag =
+            |sample| sent(sample).map(|b| at.saturating_duration_since(b).as_secs_f64() * 1e3);
+        first.extend(lag(start));
+        last.extend(lag(end - 1));
+    }
+    for lags in [&mut first, &mut last] {
+        lags.sort_by(f64::total_cmp);
+    }
     eprintln!(
-        "A's frames behind B's: median {:.0} ms, max {:.0} ms over {} frames",
-        lags[lags.len() / 2],
-        lags[lags.len() - 1],
-        lags.len()
+        "A's frames behind B's websocket over {} frames: first sample median {:.0} ms, max {:.0} ms; \
+         last sample median {:.0} ms, max {:.0} ms",
+        first.len(),
+        first[first.len() / 2],
+        first[first.len() - 1],
+        last[last.len() / 2],
+        last[last.len() - 1]
     );
     eprintln!(
         "followed {} samples in {} JSON frames on A for {:.2} s",
