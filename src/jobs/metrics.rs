@@ -42,7 +42,8 @@ pub struct Gauges {
     pub queue_depth: usize,
     pub queue_capacity: usize,
     pub workers: usize,
-    /// Finished trajectories in memory for their readers (one copy per job).
+    /// Finished trajectories, and mirrors of jobs running on other replicas, in memory for
+    /// their readers (one copy per job).
     pub trajectories_held: usize,
 }
 
@@ -206,7 +207,7 @@ impl Metrics {
             &mut out,
             "backstep_trajectories_held",
             "gauge",
-            "Finished trajectories in memory for their readers, one shared copy per job.",
+            "Finished trajectories, and mirrors of jobs running on other replicas, in memory for their readers, one shared copy per job.",
             gauges.trajectories_held.to_string(),
         );
         line(

@@ -251,12 +251,27 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
         ws(&base_a, &format!("?format=binary&from={from}")),
         ws(&base_b, ""),
     ];
-    let (whole, binary, resumed, on_b) = tokio::join!(
+    // While the three follow, A holds one mirror of the job for them all.
+    let held = async {
+        tokio::time::sleep(Duration::from_millis(900)).await;
+        let text = reqwest::get(format!("{base_a}/metrics"))
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap();
+        text.lines()
+            .find_map(|line| line.strip_prefix("backstep_trajectories_held "))
+            .map(|n| n.trim().parse::<u64>().unwrap())
+    };
+    let (whole, binary, resumed, on_b, held) = tokio::join!(
         receive(&urls[0], 0, Some((&base_b, &id))),
         receive(&urls[1], 0, Some((&base_b, &id))),
         receive(&urls[2], from, Some((&base_b, &id))),
         receive(&urls[3], 0, None),
+        held,
     );
+    assert_eq!(held, Some(1), "one shared mirror on A");
     let followed = began.elapsed();
     let job = get(&base_b, &format!("/api/jobs/{id}")).await;
     assert_eq!(job["status"], "completed", "{job}");
