@@ -1361,17 +1361,22 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
     } else {
         attempts
     };
-    {
-        let mut state = job.state();
-        state.status = status;
-        state.finished_at = (status != JobStatus::Interrupted).then_some(finished_at);
-        state.summary = summary.clone();
-        state.statistics = statistics.clone();
-        state.convergence = convergence.clone();
-        state.error = error.clone();
-        state.attempts = attempts;
-        state.runners = runners;
-    }
+    // The job's readers learn of its end once it is stored (or storing it failed): a job
+    // answered as ended is one the database has, for every replica and command.
+    let publish_end = |error: Option<String>| {
+        {
+            let mut state = job.state();
+            state.status = status;
+            state.finished_at = (status != JobStatus::Interrupted).then_some(finished_at);
+            state.summary = summary.clone();
+            state.statistics = statistics.clone();
+            state.convergence = convergence.clone();
+            state.error = error;
+            state.attempts = attempts;
+            state.runners = runners.clone();
+        }
+        job.samples.close();
+    };
     // An interrupted study runs again from its start; a failed one has no result.
     let design = {
         let mut state = job.state();
@@ -1380,7 +1385,6 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         }
         state.design.clone()
     };
-    job.samples.close();
     if let Some(publisher) = publisher {
         inner.runtime.block_on(publisher.stop());
     }
@@ -1419,10 +1423,11 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         // Fencing (SPEC 6.7): this replica's lease lapsed and another claimed the job; its
         // result (the same, for the same spec and seed) is the one that counts.
         tracing::warn!(%id, "a job's lease was lost during its run; its result is left to the replica that holds it");
+        publish_end(error.clone());
         inner.forget(id);
         return;
     }
-    if let Err(error) = stored {
+    if let Err(ref error) = stored {
         // A full disk, most likely: store how the job ended without its trajectory.
         tracing::error!(%id, %error, "storing the end of a run; storing it without its trajectory");
         let note = format!(
@@ -1436,12 +1441,11 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
             error: Some(&note),
             ..finish.clone()
         };
-        job.state().error = Some(note.clone());
-        if let Err(error) =
-            inner
-                .runtime
-                .block_on(inner.store.finish_claimed(id, &without, Some(generation)))
-        {
+        let stored_again = inner
+            .runtime
+            .block_on(inner.store.finish_claimed(id, &without, Some(generation)));
+        publish_end(Some(note.clone()));
+        if let Err(error) = stored_again {
             // The job stays in memory with its final state (it is not shown `running`),
             // and its end is stored as soon as there is room again; its row says
             // `running` until then, so a restart runs it again: nothing is lost.
@@ -1461,6 +1465,9 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
                 .spawn(store_end_later(Arc::clone(inner), id, end));
             return;
         }
+    }
+    if stored.is_ok() {
+        publish_end(error.clone());
     }
     inner.forget(id);
     tracing::info!(%id, status = status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");

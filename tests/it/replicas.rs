@@ -62,12 +62,13 @@ async fn three_replicas_share_the_jobs_and_survive_one_killed_mid_run() {
         ids.push(created["id"].as_str().expect("accepted").to_string());
     }
 
-    // Replica 0 is killed while it runs a job, after it completed two.
+    // Replica 0 is killed while it runs a job, after it completed two: at once when the
+    // job is seen running early in its run (replica 0 runs its jobs in order, one at a
+    // time, so the ones it completed come first).
     let victim = replicas[0].0.id();
     let deadline = Instant::now() + Duration::from_secs(60);
-    let running_there = loop {
+    let running_there = 'watch: loop {
         let mut completed = 0;
-        let mut running = None;
         for id in ids.iter().step_by(3) {
             let job = get(&bases[0], &format!("/api/jobs/{id}")).await;
             let ran_here = job["runner"]
@@ -75,19 +76,20 @@ async fn three_replicas_share_the_jobs_and_survive_one_killed_mid_run() {
                 .is_some_and(|r| r.ends_with(&format!(":{victim}")));
             match job["status"].as_str() {
                 Some("completed") if ran_here => completed += 1,
-                Some("running") if ran_here && job["progress"]["t"].as_f64() < Some(100.0) => {
-                    running = Some(id.clone())
+                Some("running")
+                    if ran_here
+                        && completed >= 2
+                        && job["progress"]["t"].as_f64() < Some(100.0) =>
+                {
+                    replicas[0].0.kill().unwrap();
+                    break 'watch id.clone();
                 }
                 _ => {}
             }
         }
-        if let (true, Some(id)) = (completed >= 2, running) {
-            break id;
-        }
         assert!(Instant::now() < deadline, "replica 0 never got going");
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
-    replicas[0].0.kill().unwrap();
     replicas[0].0.wait().unwrap();
 
     // The survivors finish everything, the killed replica's queue and run included.
