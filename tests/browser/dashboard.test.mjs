@@ -339,7 +339,11 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   }
   await page.click('#compare-btn');
   await page.waitForFunction(() => window.__backstep.state.compare && window.__backstep.state.compare.length === 2);
-  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  // Charts are made one a frame: wait until the z1 chart holds both runs.
+  await page.waitForFunction(() => {
+    const z1 = window.__backstep.stats()[1];
+    return z1 && z1.charts[0] && z1.charts[0].length === 2;
+  });
   const stats = await page.evaluate(() => window.__backstep.stats());
   assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop', 'diff']);
   const z1 = stats[1].charts[0];

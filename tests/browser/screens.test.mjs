@@ -104,8 +104,12 @@ test('from 360 px to 4K the page never overflows sideways, and the form and plot
       await page.evaluate((f) => window.scrollTo(0, f * (document.documentElement.scrollHeight - innerHeight)), at);
       assert.deepEqual(await layoutProblems(page), [], `${w}x${h} scrolled ${at * 100}%`);
     }
-    // Every chart fits its card.
-    const over = await page.$$eval('.plot-card', (cs) => cs.filter((c) => [...c.querySelectorAll('canvas')].some((cv) => cv.getBoundingClientRect().right > c.getBoundingClientRect().right + 1)).map((c) => c.dataset.plot));
+    // Every chart fits its card, once the charts have followed the resize (one a frame).
+    const wider = () => [...document.querySelectorAll('.plot-card')]
+      .filter((c) => [...c.querySelectorAll('canvas')].some((cv) => cv.getBoundingClientRect().right > c.getBoundingClientRect().right + 1))
+      .map((c) => c.dataset.plot);
+    await page.waitForFunction(`(${wider})().length === 0`, null, { timeout: 10_000 }).catch(() => {});
+    const over = await page.evaluate(`(${wider})()`);
     assert.deepEqual(over, [], `${w}x${h}: charts wider than their card`);
   }
   await page.context().close();
