@@ -1441,9 +1441,10 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
             error: Some(&note),
             ..finish.clone()
         };
-        let stored_again = inner
-            .runtime
-            .block_on(inner.store.finish_claimed(id, &without, Some(generation)));
+        let stored_again =
+            inner
+                .runtime
+                .block_on(inner.store.finish_claimed(id, &without, Some(generation)));
         publish_end(Some(note.clone()));
         if let Err(error) = stored_again {
             // The job stays in memory with its final state (it is not shown `running`),

@@ -141,3 +141,78 @@ async fn chunks_are_claimed_fenced_and_gone_with_the_job(backend) {
     store.close().await;
 }
 }
+
+/// The chunks of job `id` as (status, runner) rows.
+async fn chunk_rows(url: &str, id: &str) -> Vec<(String, Option<String>)> {
+    sqlx::any::install_default_drivers();
+    let pool = sqlx::any::AnyPoolOptions::new()
+        .max_connections(1)
+        .connect(url)
+        .await
+        .unwrap();
+    let rows = sqlx::query_as("SELECT status, runner FROM study_chunks WHERE job_id = $1")
+        .bind(id)
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+    rows
+}
+
+on_both_backends! {
+/// A study interrupted by a shutdown resumes from its stored chunks when the server starts
+/// again: a done chunk (marked here as an earlier process's) is not run again, and the
+/// statistics equal the command line's.
+async fn an_interrupted_study_resumes_from_its_stored_chunks(backend) {
+    let body = crate::helpers::example1(json!({
+        "sim": {"t_end": 20.0, "sample_dt": 0.1},
+        "ensemble": {"runs": 64, "seed": 9}}));
+    let app = crate::helpers::spawn_app_with(None, |c| backend.configure(c)).await;
+    let url = backend.url(app.data.path());
+    let id = app.submit(&body).await["id"].as_str().unwrap().to_string();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    loop {
+        let rows = chunk_rows(&url, &id).await;
+        if rows.iter().filter(|(s, _)| s == "done").count() >= 2 {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "no chunk was stored: {rows:?}");
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+    let data = app.shutdown().await;
+    let rows = chunk_rows(&url, &id).await;
+    let done = rows.iter().filter(|(s, _)| s == "done").count();
+    assert!(done < rows.len(), "the study was cut short: {rows:?}");
+    // The done chunks are marked as an earlier process's: a resumed study keeps them.
+    backend
+        .tamper(data.path(), &[format!(
+            "UPDATE study_chunks SET runner = 'earlier:1' WHERE job_id = '{id}' AND status = 'done'"
+        )])
+        .await;
+
+    let app = crate::helpers::spawn_app_with(Some(data), |c| backend.configure(c)).await;
+    let job = app.wait_finished(&id).await;
+    assert_eq!(job["status"], "completed", "{job}");
+    let runners = job["runners"].as_object().expect("runners");
+    let kept = runners.get("earlier:1").and_then(|v| v.as_u64()).unwrap_or(0);
+    assert!(kept >= 2, "the stored chunks were kept, not run again: {runners:?}");
+    let counted: u64 = runners.values().map(|v| v.as_u64().unwrap()).sum();
+    assert_eq!(counted, 64, "{runners:?}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("study.json");
+    std::fs::write(&file, body.to_string()).unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(["simulate", "--format", "json", "--spec"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let mut cli: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let object = cli.as_object_mut().unwrap();
+    object.remove("status");
+    object.remove("wall_ms");
+    assert_eq!(job["statistics"], cli);
+    app.shutdown().await;
+}
+}
