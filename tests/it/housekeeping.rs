@@ -89,8 +89,8 @@ async fn sql(data: &Path, statement: &str) {
     pool.close().await;
 }
 
-/// Waits until the end of job `id` is in the database with its trajectory (a job ends in
-/// memory first, then its row is written).
+/// Waits until the end of job `id` is in the database with its trajectory (read from the
+/// file itself, not through the server).
 async fn wait_stored(data: &Path, id: &str) {
     let url = format!("sqlite://{}", data.join("jobs.sqlite").display());
     let pool = SqlitePoolOptions::new()
@@ -575,7 +575,7 @@ async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_50
         .as_str()
         .unwrap()
         .to_string();
-    // The job ends in memory first, then its end is stored: without the trajectory.
+    // The end is stored without the trajectory, and the job says why.
     let job = app.wait_until(&big, |job| job["error"].is_string()).await;
     assert_eq!(job["status"], "completed", "{job}");
     assert!(

@@ -429,7 +429,8 @@ async fn an_ensemble_on_another_replica_streams_its_progress() {
         base_a.replacen("http://", "ws://", 1)
     );
     let received = receive(&url, 0, Some((&base_b, &id))).await;
-    let job = get(&base_b, &format!("/api/jobs/{id}")).await;
+    // A's mirror ends when the row does; B's memory follows the row a moment later.
+    let job = wait_until(&base_b, &id, |job| job["status"] != "running").await;
     assert_eq!(job["status"], "completed", "{job}");
     assert_eq!(received.last["status"], "completed");
     assert_eq!(received.last["statistics"], job["statistics"]);
