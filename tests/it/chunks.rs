@@ -142,23 +142,6 @@ async fn chunks_are_claimed_fenced_and_gone_with_the_job(backend) {
 }
 }
 
-/// The chunks of job `id` as (status, runner) rows.
-async fn chunk_rows(url: &str, id: &str) -> Vec<(String, Option<String>)> {
-    sqlx::any::install_default_drivers();
-    let pool = sqlx::any::AnyPoolOptions::new()
-        .max_connections(1)
-        .connect(url)
-        .await
-        .unwrap();
-    let rows = sqlx::query_as("SELECT status, runner FROM study_chunks WHERE job_id = $1")
-        .bind(id)
-        .fetch_all(&pool)
-        .await
-        .unwrap();
-    pool.close().await;
-    rows
-}
-
 on_both_backends! {
 /// A study interrupted by a shutdown resumes from its stored chunks when the server starts
 /// again: a done chunk (marked here as an earlier process's) is not run again, and the
@@ -172,7 +155,7 @@ async fn an_interrupted_study_resumes_from_its_stored_chunks(backend) {
     let id = app.submit(&body).await["id"].as_str().unwrap().to_string();
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
     loop {
-        let rows = chunk_rows(&url, &id).await;
+        let rows = crate::helpers::study_chunks(&url, &id).await;
         if rows.iter().filter(|(s, _)| s == "done").count() >= 2 {
             break;
         }
@@ -180,7 +163,7 @@ async fn an_interrupted_study_resumes_from_its_stored_chunks(backend) {
         tokio::time::sleep(std::time::Duration::from_millis(10)).await;
     }
     let data = app.shutdown().await;
-    let rows = chunk_rows(&url, &id).await;
+    let rows = crate::helpers::study_chunks(&url, &id).await;
     let done = rows.iter().filter(|(s, _)| s == "done").count();
     assert!(done < rows.len(), "the study was cut short: {rows:?}");
     // The done chunks are marked as an earlier process's: a resumed study keeps them.

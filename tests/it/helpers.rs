@@ -341,3 +341,21 @@ pub async fn stream_all(url: &str) -> Streamed {
     }
     streamed
 }
+
+/// The chunks of study job `id` (SPEC 6.7) as (status, runner) rows, read from the database
+/// at `url` itself, not through a server.
+pub async fn study_chunks(url: &str, id: &str) -> Vec<(String, Option<String>)> {
+    sqlx::any::install_default_drivers();
+    let pool = sqlx::any::AnyPoolOptions::new()
+        .max_connections(1)
+        .connect(url)
+        .await
+        .unwrap();
+    let rows = sqlx::query_as("SELECT status, runner FROM study_chunks WHERE job_id = $1")
+        .bind(id)
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+    rows
+}

@@ -181,23 +181,6 @@ fn ensemble_job() -> Value {
         "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]}})
 }
 
-/// The chunks of a study, as (status, runner) rows, read from the database itself.
-async fn chunks(url: &str, id: &str) -> Vec<(String, Option<String>)> {
-    sqlx::any::install_default_drivers();
-    let pool = sqlx::any::AnyPoolOptions::new()
-        .max_connections(1)
-        .connect(url)
-        .await
-        .unwrap();
-    let rows = sqlx::query_as("SELECT status, runner FROM study_chunks WHERE job_id = $1")
-        .bind(id)
-        .fetch_all(&pool)
-        .await
-        .unwrap();
-    pool.close().await;
-    rows
-}
-
 /// A 400-member comparison submitted to one replica runs in chunks on all three; its
 /// holder is killed (SIGKILL) once every replica stored chunks of it; another claims the
 /// job, keeps the stored chunks and runs the rest. The statistics, bands included, equal
@@ -238,7 +221,7 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
     };
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {
-        let rows = chunks(url, &id).await;
+        let rows = crate::helpers::study_chunks(url, &id).await;
         let open = rows.iter().filter(|(status, _)| status != "done").count();
         if pids.iter().all(|&pid| ran_by(&rows, pid)) && open >= 4 {
             break;
@@ -282,7 +265,7 @@ async fn an_ensemble_spreads_over_the_replicas_and_survives_its_holder_killed() 
     // The job's end and the deletion of its chunks are one transaction, which the holder
     // commits just after its own answers say `completed`.
     let deadline = Instant::now() + Duration::from_secs(30);
-    while !chunks(url, &id).await.is_empty() {
+    while !crate::helpers::study_chunks(url, &id).await.is_empty() {
         assert!(Instant::now() < deadline, "the chunks were never deleted");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
