@@ -14,26 +14,22 @@ export class PlotBoard {
   constructor(root, { big = false } = {}) {
     // zoom: the shared [min, max] of t, null for the full range; cursors: times A and B.
     // later: the tasks that the end of a run still has to run (run.js).
-    Object.assign(this, { root, big, cards: [], runs: [], zoom: null, applying: false, pending: false, later: 0, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
+    Object.assign(this, { root, big, legendRow: big ? 33 : 26, rowKnown: false, cards: [], runs: [], zoom: null, applying: false, pending: false, later: 0, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
     new ResizeObserver(() => this.resize()).observe(root);
-    // While a run streams only the charts on screen are drawn; one scrolled into view
-    // catches up in the next frame (its decimator reads only the samples it has not seen).
+    // While a run streams only the charts on screen are drawn; one scrolled into view catches up.
     this.seen = new IntersectionObserver((entries) => {
       for (const e of entries) {
         const chart = e.target.chart;
         if (!chart) continue;
         chart.visible = e.isIntersecting;
-        // Stale, or new samples wait for a round: draw it in the next frame that has not drawn one.
+        if (chart.visible && chart.make) { this.inFrame(() => chart.make?.()); continue; }
+        // Stale, or new samples wait for a round: drawn in a frame of its own.
         if (chart.visible && (chart.stale || this.pending)) this.inFrame(() => { if (chart.u && (chart.stale || this.pending)) this.updateChart(chart); });
       }
     }, { rootMargin: '100px' });
   }
 
-  /**
-   * fn() in the next animation frame in which no other chart has been made or drawn: one chart
-   * a frame, whoever asks (a round, a chart scrolled into view, a new board), as each drawn
-   * canvas is copied at the frame's commit.
-   */
+  /** fn() in the next frame no other chart is made or drawn in: one a frame, whoever asks. */
   inFrame(fn) {
     requestAnimationFrame((ts) => {
       if (this.frameTs === ts) { this.inFrame(fn); return; }
@@ -42,7 +38,7 @@ export class PlotBoard {
     });
   }
 
-  /** One chart made and dropped while the page is idle: the first chart of a run then finds uPlot's code compiled. */
+  /** One chart made and dropped while the page is idle, to compile uPlot's code. */
   warm() {
     const t = Array.from({ length: 400 }, (_, i) => i / 100);
     const chart = { ylabel: 'y', series: [{ label: 'y', stroke: '#000', width: 1 }], bounds: () => [], vmarks: () => [] };
@@ -61,7 +57,7 @@ export class PlotBoard {
     this.root.replaceChildren();
   }
 
-  /** The charts made so far (setRuns makes them a few a frame). */
+  /** The charts made so far. */
   allCharts() { return this.cards.flatMap((c) => c.charts).filter((c) => c.u); }
 
   /** Upper end of the time axis: t_end, or just past the end when every run stopped early. */
@@ -86,6 +82,7 @@ export class PlotBoard {
     this.runs = runs;
     this.zoom = null;
     this.cursors = { a: null, b: null };
+    this.rowKnown = false;
     // A run may bring its own cards (the ensemble bands, ensemble.js).
     this.cards = runs[0]?.cards ? runs[0].cards() : defineCards(runs);
     const width = this.chartWidth();
@@ -101,7 +98,12 @@ export class PlotBoard {
         h('header', { class: 'card-head' }, h('h3', null, card.title), h('span', { class: 'fig' }, card.fig), h('span', { class: 'tools' }, tools)),
         body);
       this.root.append(card.el);
-      if (card.kind === 'xy') { card.box = card.box || null; card.body = body; continue; }
+      if (card.kind === 'xy') {
+        card.box = card.box || null;
+        card.body = body;
+        body.style.minHeight = `${this.xyHeight(width)}px`;
+        continue;
+      }
       for (const chart of card.charts) {
         chart.el = h('div', { class: 'chart' });
         chart.el.chart = chart;
@@ -112,35 +114,52 @@ export class PlotBoard {
         chart.static = null;
         chart.u = null;
         const height = this.chartHeight(card, chart);
-        chart.el.style.minHeight = `${height + 40}px`; // its place, until it is made
-        make.push(() => {
+        this.holdPlace(chart, height);
+        make.push(chart);
+        chart.make = () => {
+          chart.make = null;
           this.applying = true; // the first scales are no zoom
-          // batch: drawn now, not in a microtask, so that the frame's budget counts the drawing.
+          // batch: drawn now, not in a microtask.
           try { chart.u = new uPlot(this.options(chart, width, height), this.chartData(chart, width), chart.el); chart.u.batch(() => {}); } finally { this.settle(); }
-          chart.el.style.minHeight = '';
           // Series with legend: false (a band's edges) keep out of the legend.
           const rows = chart.u.root.querySelectorAll('.u-legend .u-series');
           chart.series.forEach((x, i) => { if (x.legend === false && rows[i + 1]) rows[i + 1].style.display = 'none'; });
+          const row = !this.rowKnown && rows[0]?.getBoundingClientRect().height;
+          if (row) {
+            this.rowKnown = true;
+            if (row !== this.legendRow) { this.legendRow = row; for (const k of this.cards) for (const c of k.charts || []) if (c.el) this.holdPlace(c, c.u ? c.u.height : this.chartHeight(k, c)); }
+          }
           chart.u.over.addEventListener('click', (ev) => this.placeCursor(chart, ev));
-        });
+        };
       }
     }
-    // The charts are made one a frame, each drawn with its data as it is made (a new canvas
-    // costs the frame's commit as much again), so opening a run never blocks the page for
-    // long; busy() until the last one.
+    // The charts are made one a frame, each drawn with its data as it is made; busy() until the
+    // last. While a run streams, one off screen is made as it comes into view or at the end.
     const cards = this.cards;
     this.making = make.length;
     const step = () => {
       if (this.cards !== cards) return;
-      make.shift()();
-      this.making--;
-      if (make.length) { this.inFrame(step); return; }
+      const live = this.runs.some((r) => !r.final);
+      const next = make.find((c) => c.make && (c.visible || !live));
+      next?.make();
+      if (next && make.some((c) => c.make)) { this.inFrame(step); return; }
+      this.making = 0;
       this.finishRedraw(performance.now());
     };
-    // The cards' DOM goes in this task and is laid out in the next frame, the charts from the
-    // frame after it on.
     if (make.length) requestAnimationFrame(() => this.inFrame(step)); else this.finishRedraw(performance.now());
   }
+
+  /**
+   * A chart's place: its canvas and one legend row (legendRow, measured on a board's first
+   * chart), kept before and after it is made, as is an XY card's: a page whose height changes
+   * repaints the whole form in the frames that draw.
+   */
+  holdPlace(chart, height) { chart.el.style.minHeight = `${height + this.legendRow}px`; }
+
+  xyHeight(w) { return Math.min(Math.max(280, w), this.big ? 420 : 340); }
+
+  /** A series' line width: one device pixel while a run streams (10x quicker to rasterise), but on a projector. */
+  lineWidth(s) { return this.big ? 1.4 * s.width : this.runs.some((r) => !r.final) ? 1 / uPlot.pxRatio : s.width; }
 
   chartWidth() { const b = this.root.querySelector('.card-body'); return Math.max(300, b ? b.clientWidth : this.root.clientWidth - 34); }
 
@@ -173,7 +192,7 @@ export class PlotBoard {
       series: [
         { label: 't', value: (u, v) => (v == null ? '—' : `${v.toFixed(2)} s`) },
         ...chart.series.map((s) => ({
-          label: s.label, stroke: s.stroke, width: (big ? 1.4 : 1) * s.width, dash: s.dash?.length ? s.dash : undefined,
+          label: s.label, stroke: s.stroke, width: this.lineWidth(s), dash: s.dash?.length ? s.dash : undefined,
           // A run with very few samples (down to one) still shows them, as dots.
           spanGaps: true, points: { show: (u) => u.data[0].length < 4, size: big ? 9 : 7 }, show: s.show !== false,
           value: (u, v) => (v == null ? '—' : fmt(v, 5)),
@@ -190,7 +209,7 @@ export class PlotBoard {
     const tm = this.tMax();
     if (min == null || max == null) return [0, tm];
     const d = u.data && u.data[0];
-    // The data's own extent (setData, double-click): the full range, or the zoom while redrawing.
+    // The data's own extent (setData, double-click): the full range, or the zoom.
     if (d && d.length && min === d[0] && max === d[d.length - 1]) return this.applying && this.zoom ? this.zoom : [Math.min(min, 0), Math.max(max, tm)];
     return [min, max];
   }
@@ -249,9 +268,11 @@ export class PlotBoard {
   chartData(chart, width) {
     const raw = this.rawData(chart);
     const t = raw[0];
-    const buckets = Math.max(50, Math.round(width || chart.u?.bbox.width / uPlot.pxRatio || 600));
+    const px = Math.max(50, Math.round(width || chart.u?.bbox.width / uPlot.pxRatio || 600));
+    // Two pixel columns a bucket while a run streams (half the segments), one at its end.
+    const buckets = !this.zoom && this.runs.some((r) => !r.final) ? Math.max(50, Math.round(px / 2)) : px;
     const tEnd = this.runs[0]?.spec?.sim?.t_end;
-    // A single run's full range: fixed buckets over [0, t_end], updated with the new samples only.
+    // A single run's full range: fixed buckets over [0, t_end], fed the new samples only.
     if (!this.zoom && this.runs.length === 1 && !chart.static && tEnd > 0 && (!t.length || t[t.length - 1] <= tEnd)) {
       if (chart.dec?.buckets !== buckets) chart.dec = new Decimator(tEnd, buckets);
       return chart.dec.update(raw);
@@ -261,10 +282,9 @@ export class PlotBoard {
   }
 
   /**
-   * Ask for a redraw while samples stream in (many batches, one redraw). Only the charts on
-   * screen are drawn, one a frame (perFrame): each changed canvas is copied at the frame's
-   * commit, which blocks the page. A new round waits three times the last one's wall time
-   * (frames included), so drawing takes at most a quarter of the page's time.
+   * Ask for a redraw while samples stream in (many batches, one redraw): the charts on screen,
+   * one a frame (perFrame). A new round waits three times the last one's wall time, so that
+   * drawing takes at most a quarter of the page's time.
    */
   dirty(all = false) {
     if (this.pending && !all) { this.again = true; return; }
@@ -284,10 +304,10 @@ export class PlotBoard {
         // A chart already drawn from these very samples is left as it is (no canvas to copy).
         const key = this.drawKey();
         for (const c of charts) if (!c.visible) c.stale = true; else if (c.drawn !== key || c.want) queue.push(c);
-        if (all) queue.push(...charts.filter((c) => !c.visible && (c.drawn !== key || c.want)));
+        if (all) queue.push(...charts.filter((c) => !c.visible && (c.drawn !== key || c.want)), ...this.cards.flatMap((k) => k.charts || []).filter((c) => c.make));
       }
       let n = 0;
-      while (queue.length && (n === 0 || (n < this.perFrame && performance.now() - t0 < 8))) { this.updateChart(queue.shift()); n++; }
+      while (queue.length && (n === 0 || (n < this.perFrame && performance.now() - t0 < 8))) { const c = queue.shift(); if (c.make) c.make(); else this.updateChart(c); n++; }
       if (queue.length) { this.inFrame(step); return; }
       const done = () => { this.pending = false; this.finishRedraw(start, true); if (this.again) this.dirty(); };
       // The XY cards, when due, get a frame each, their widths read before any is changed.
@@ -317,9 +337,9 @@ export class PlotBoard {
     c.drawn = this.drawKey();
     const want = c.want;
     c.want = null;
-    if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) c.u.setSize(want);
+    if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) { c.u.setSize(want); this.holdPlace(c, want.height); }
+    c.series.forEach((s, i) => { c.u.series[i + 1].width = this.lineWidth(s); });
     this.applying = true;
-    // batch: drawn now rather than in a microtask, inside the frame's measured budget.
     try {
       const data = this.chartData(c);
       c.u.batch(() => {
@@ -366,14 +386,15 @@ export class PlotBoard {
   /** The XY cards with the width each is drawn at. */
   xyCards() { return this.cards.filter((c) => c.kind === 'xy').map((card) => ({ card, w: Math.max(280, card.body.clientWidth || 500) })); }
 
-  /** The XY cards: every run's signal y against signal x, at most 2000 points a line. */
+  /** The XY cards: every run's signal y against signal x, at most 2000 points a line (500 while streaming). */
   drawXY(xy = this.xyCards()) {
+    const most = this.runs.every((r) => r.final) ? 2000 : 500;
     for (const { card, w } of xy) {
       const lines = card.lines.map((l) => {
         const cols = this.runs[l.r].cols;
         const xs = cols[l.x] || [];
         const ys = cols[l.y] || [];
-        const step = Math.max(1, Math.ceil(xs.length / 2000));
+        const step = Math.max(1, Math.ceil(xs.length / most));
         const px = [];
         const py = [];
         for (let i = 0; i < xs.length; i += step) { px.push(xs[i]); py.push(ys[i]); }
@@ -385,7 +406,7 @@ export class PlotBoard {
       const vl = box ? [{ t: box[0], stroke: '#c92a2a', label: `±kc₁ = ${fmt(box[0])}` }, { t: -box[0], stroke: '#c92a2a', label: '' }] : [];
       const xr = extent(lines.map((l) => l.xs), box ? [box[0], -box[0]] : []);
       const yr = extent(lines.map((l) => l.ys), box ? [box[1], -box[1]] : []);
-      const hgt = Math.min(w, this.big ? 420 : 340);
+      const hgt = this.xyHeight(w);
       card.svg = { xlabel: card.xlabel, ylabel: card.ylabel, xr, yr, lines, hlines: hl, vlines: vl, font: this.big ? 17 : 12 };
       card.body.innerHTML = xySvg(card.svg, w, hgt, `${card.title}: ${card.fig}`);
     }
@@ -507,10 +528,7 @@ export class PlotBoard {
     ctx.restore();
   }
 
-  /**
-   * Per chart and series, for the tests: `points`, the finite samples in the visible range
-   * (what the plot stands for), `drawn`, the points uPlot draws, and both ranges' extremes.
-   */
+  /** Per chart and series, for the tests: `points` (finite samples in range), `drawn`, and their extremes. */
   stats() {
     const range = (a) => a.reduce(([lo, hi, n], v) => (v != null && Number.isFinite(v) ? [Math.min(lo, v), Math.max(hi, v), n + 1] : [lo, hi, n]), [Infinity, -Infinity, 0]);
     return this.cards.map((card) => ({

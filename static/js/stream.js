@@ -32,10 +32,8 @@ function expected(run) {
 }
 
 /**
- * A binary samples frame (docs/wire.md: 'BSS1', u32 start, count, columns, then f64
- * columns) appended to run.cols; samples before run.samples are not repeated. A column is a
- * view of a Float64Array with room for the whole run (run.room), filled in place: no array
- * grows and is copied while a large run streams, and no garbage is left. A column that
+ * A binary samples frame (docs/wire.md) appended to run.cols, with no repeat. A column is a
+ * view of a Float64Array with room for the whole run (run.room), filled in place; one that
  * meets a non-finite value becomes a plain array with gaps (null), as in the JSON frames.
  */
 export function appendBinary(run, buf) {

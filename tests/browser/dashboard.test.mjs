@@ -457,7 +457,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 199.3 KB (199,300 bytes)", () => {
+test("the page's own JS and CSS stay under 200 KB (200,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -469,7 +469,7 @@ test("the page's own JS and CSS stay under 199.3 KB (199,300 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 199_300, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 200_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -67,3 +67,36 @@ test('a 200,001-sample run streams in binary, draws decimated with its true extr
   assert.deepEqual(page.problems, []);
   await page.context().close();
 });
+
+test('the plots keep their place while a large run streams: from its first chart to its final frame no card grows or shrinks', async () => {
+  const page = await newPage(browser, { width: 1440, height: 900 });
+  await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  await page.fill('[data-path="sim.t_end"]', String(LARGE.overrides.sim.t_end));
+  await page.fill('[data-path="sim.sample_dt"]', String(LARGE.overrides.sim.sample_dt));
+  await page.waitForFunction((sim) => window.__backstep.state.spec.sim.t_end === sim.t_end && window.__backstep.state.spec.sim.sample_dt === sim.sample_dt, LARGE.overrides.sim);
+  // In every animation frame from the first chart made: the height of the plots and how
+  // many charts there are. A chart that changed its height as it was made or drawn would
+  // move every card below it, and have the page laid out and painted again.
+  await page.evaluate(() => {
+    const seen = (window.__seen = []);
+    const tick = () => {
+      const run = window.__backstep.state.run;
+      const made = window.__backstep.board.allCharts().length;
+      if (run && made && !run.final) seen.push({ h: document.querySelector('#plots').getBoundingClientRect().height, made, samples: run.samples });
+      if (!run?.final) requestAnimationFrame(tick);
+    };
+    requestAnimationFrame(tick);
+  });
+  await page.click('#run');
+  await waitFinal(page, 180_000);
+  const seen = await page.evaluate(() => window.__seen);
+  const charts = await page.evaluate(() => window.__backstep.board.allCharts().length);
+  assert.ok(seen.length >= 10, `${seen.length} frames while it streamed`);
+  assert.ok(seen.some((x) => x.made < charts), `charts were made while it streamed (${charts} in all)`);
+  assert.ok(seen.at(-1).samples > seen[0].samples, 'samples arrived and were drawn meanwhile');
+  const heights = [...new Set(seen.map((x) => x.h))];
+  assert.deepEqual(heights, [seen[0].h], `the plots' height changed: ${heights.join(', ')} px`);
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});

@@ -7,7 +7,9 @@
 //   BACKSTEP_BENCH_RUNS=5 BACKSTEP_BENCH_ONLY=large node tests/browser/bench/dashboard.mjs
 //
 // BACKSTEP_BENCH_RUNS: how many times part 3 runs (each in a fresh page); BACKSTEP_BENCH_ONLY=large:
-// part 3 alone.
+// part 3 alone; BACKSTEP_BENCH_HOG=N: N threads of this process spin while part 3 runs, so that
+// the page is measured on a loaded machine (one spinning thread takes one of the two cores
+// of the machines CI runs on).
 //
 // 1. One full redraw of the five plots of a finished 5001-sample example1 run (mean of 20),
 //    and the redraws per second that allows.
@@ -24,6 +26,7 @@
 //    redraw of the finished run.
 import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob, getJSON, SLOW_RUN } from '../helpers.mjs';
 import os from 'node:os';
+import { Worker } from 'node:worker_threads';
 
 const runs = Math.max(1, Number(process.env.BACKSTEP_BENCH_RUNS || 1));
 const only = process.env.BACKSTEP_BENCH_ONLY;
@@ -35,6 +38,9 @@ const stats = (xs) => {
 };
 const list = (xs) => `${xs.length}${xs.length ? ` (${xs.map((x) => x.ms.toFixed(0)).join(', ')} ms)` : ''}`;
 const load = () => os.loadavg().map((x) => x.toFixed(1)).join(' ');
+const hogs = Math.max(0, Number(process.env.BACKSTEP_BENCH_HOG || 0));
+/** N threads that spin until they are terminated. */
+const spin = (n) => Array.from({ length: n }, () => new Worker('for (;;) {}', { eval: true }));
 
 async function smallRuns() {
   const job = await finishedJob(server.url, { preset: 'example1' });
@@ -130,11 +136,17 @@ async function largeRun(k) {
 try {
   if (only !== 'large') await smallRuns();
   const results = [];
-  for (let k = 0; k < runs; k++) results.push(await largeRun(k));
+  const spinning = spin(hogs);
+  if (hogs) console.log(`${hogs} spinning thread${hogs > 1 ? 's' : ''} beside the page while part 3 runs`);
+  try {
+    for (let k = 0; k < runs; k++) results.push(await largeRun(k));
+  } finally {
+    await Promise.all(spinning.map((w) => w.terminate()));
+  }
   if (runs > 1) {
     const met = results.filter((r) => r.met).length;
     const keys = results.flatMap((r) => r.keys);
-    console.log(`${runs} runs: target met in ${met} of ${runs}; long tasks while streaming ${results.map((r) => r.during.length).join(', ')}, after ${results.map((r) => r.after.length).join(', ')}; on screen after ${results.map((r) => (r.ms / 1000).toFixed(2)).join(', ')} s; input latency ${keys.length ? stats(keys) : '—'}`);
+    console.log(`${runs} runs${hogs ? ` beside ${hogs} spinning thread${hogs > 1 ? 's' : ''}` : ''}: target met in ${met} of ${runs}; long tasks while streaming ${results.map((r) => r.during.length).join(', ')}, after ${results.map((r) => r.after.length).join(', ')}; on screen after ${results.map((r) => (r.ms / 1000).toFixed(2)).join(', ')} s; input latency ${keys.length ? stats(keys) : '—'}`);
   }
   console.log(`machine: ${os.cpus().length} × ${os.cpus()[0]?.model || 'cpu'}, load ${load()}`);
 } finally {
