@@ -26,6 +26,7 @@
 //    redraw of the finished run.
 import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob, getJSON, SLOW_RUN } from '../helpers.mjs';
 import os from 'node:os';
+import fs from 'node:fs';
 import { Worker } from 'node:worker_threads';
 
 const runs = Math.max(1, Number(process.env.BACKSTEP_BENCH_RUNS || 1));
@@ -38,6 +39,14 @@ const stats = (xs) => {
 };
 const list = (xs) => `${xs.length}${xs.length ? ` (${xs.map((x) => x.ms.toFixed(0)).join(', ')} ms)` : ''}`;
 const load = () => os.loadavg().map((x) => x.toFixed(1)).join(' ');
+/** The machine's CPU time so far (/proc/stat, in ticks): all of it and what the host stole (a VM's other tenants). */
+const cpuTicks = () => {
+  try {
+    const f = fs.readFileSync('/proc/stat', 'utf8').split('\n')[0].trim().split(/\s+/).slice(1, 9).map(Number);
+    return { all: f.reduce((a, b) => a + b, 0), steal: f[7] || 0 };
+  } catch { return null; }
+};
+const stolen = (a, b) => (a && b && b.all > a.all ? `, ${((100 * (b.steal - a.steal)) / (b.all - a.all)).toFixed(0)} % of the CPU stolen by the host` : '');
 const hogs = Math.max(0, Number(process.env.BACKSTEP_BENCH_HOG || 0));
 /** N threads that spin until they are terminated. */
 const spin = (n) => Array.from({ length: n }, () => new Worker('for (;;) {}', { eval: true }));
@@ -100,12 +109,14 @@ async function largeRun(k) {
   await big.fill('[data-path="sim.sample_dt"]', '0.001');
   await big.waitForFunction(() => window.__backstep.state.spec.sim.sample_dt === 0.001 && window.__backstep.state.spec.sim.t_end === 200);
   await big.focus('[data-path="noise.seed"]');
+  const ticks = cpuTicks();
   const t0 = await big.evaluate(() => { const B = window.__bench; B.tasks.length = B.frames.length = B.keys.length = 0; B.bytes = 0; return performance.now(); });
   await big.click('#run');
   // Type while it streams: a digit and Backspace, over and over, until the final frame.
   await big.focus('[data-path="noise.seed"]');
   for (let i = 0; i < 400 && !(await big.evaluate(() => !!window.__backstep.state.run?.final)); i++) await big.keyboard.press(i % 2 ? 'Backspace' : '7');
   await waitFinal(big, 300_000);
+  const steal = stolen(ticks, cpuTicks());
   await big.waitForTimeout(1000);
   const res = await big.evaluate((start) => {
     const B = window.__bench;
@@ -120,7 +131,7 @@ async function largeRun(k) {
   }, t0);
   const redraw = await big.evaluate(() => window.__backstep.bench(10));
   const met = res.during.length === 0;
-  console.log(`200,001-sample run${runs > 1 ? ` #${k + 1}` : ''}: on screen ${(res.ms / 1000).toFixed(2)} s after Run (Run to final frame), ${(res.bytes / 1e6).toFixed(1)} MB over the websocket; load ${load()}`);
+  console.log(`200,001-sample run${runs > 1 ? ` #${k + 1}` : ''}: on screen ${(res.ms / 1000).toFixed(2)} s after Run (Run to final frame), ${(res.bytes / 1e6).toFixed(1)} MB over the websocket; load ${load()}${steal}`);
   console.log(`  long tasks (> 50 ms) while streaming: ${list(res.during)}; in the second after the final frame: ${list(res.after)}`);
   for (const x of [...res.during, ...res.after]) {
     const f = x.frame;
