@@ -49,6 +49,7 @@ export class PlotBoard {
   destroy() {
     this.pending = false;
     this.making = 0;
+    this.root.classList.remove('waiting');
     this.seen.disconnect();
     for (const c of this.allCharts()) c.u.destroy();
     this.extra?.destroy(); // a chart of another kind (convergence.js)
@@ -78,13 +79,16 @@ export class PlotBoard {
   }
 
   setRuns(runs) {
+    // A run may bring its own cards (the ensemble bands, ensemble.js).
+    const cards = runs[0]?.cards ? runs[0].cards() : defineCards(runs);
+    if (this.reuse(cards, runs)) return;
     this.destroy();
     this.runs = runs;
     this.zoom = null;
     this.cursors = { a: null, b: null };
     this.rowKnown = false;
-    // A run may bring its own cards (the ensemble bands, ensemble.js).
-    this.cards = runs[0]?.cards ? runs[0].cards() : defineCards(runs);
+    this.builtBig = this.big;
+    this.cards = cards;
     const width = this.chartWidth();
     const make = [];
     for (const card of this.cards) {
@@ -135,7 +139,6 @@ export class PlotBoard {
     }
     // The charts are made one a frame, each drawn with its data as it is made; busy() until the
     // last. While a run streams, one off screen is made as it comes into view or at the end.
-    const cards = this.cards;
     this.making = make.length;
     const step = () => {
       if (this.cards !== cards) return;
@@ -147,6 +150,28 @@ export class PlotBoard {
       this.finishRedraw(performance.now());
     };
     if (make.length) requestAnimationFrame(() => this.inFrame(step)); else this.finishRedraw(performance.now());
+  }
+
+  /** A new single run opens: the charts stay, dimmed, until its stream names its columns (setRuns). */
+  wait() { this.round = (this.round || 0) + 1; this.pending = false; this.root.classList.add('waiting'); }
+
+  /**
+   * A single run whose plots are those on the board (the same cards, charts and series: the
+   * same plant run again) takes its charts, cleared: no chart is made while it streams.
+   */
+  reuse(cards, runs) {
+    this.root.classList.remove('waiting');
+    const old = this.cards;
+    const sig = (c) => JSON.stringify([c.id, c.kind, c.title, c.fig, c.xlabel, c.ylabel, (c.charts || []).map((x) => [x.ylabel, x.minor, x.series]), (c.lines || []).map((l) => [l.x, l.y, l.label])]);
+    if (runs.length !== 1 || runs[0].cards || this.runs.length !== 1 || this.runs[0].cards || this.builtBig !== this.big || old.length !== cards.length || cards.some((c, i) => sig(c) !== sig(old[i]))) return false;
+    old.forEach((o, i) => {
+      Object.assign(o, { lines: cards[i].lines, box: cards[i].box ?? null });
+      o.charts.forEach((c, k) => Object.assign(c, cards[i].charts[k], { dec: null, static: null, drawn: null, stale: true }));
+    });
+    Object.assign(this, { runs, zoom: null, cursors: { a: null, b: null }, xyKey: null, lastMs: 0 });
+    this.updateReadouts();
+    this.dirty();
+    return true;
   }
 
   /**

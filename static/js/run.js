@@ -79,8 +79,8 @@ export async function openJob(id) {
   // and quicker to read than the JSON trajectory.
   // A sweep or a tuning run has no trajectory: its view is in the summary box.
   if (run.design) { board.destroy(); board.runs = []; if (!run.final) stream(run); } else if (run.ens || run.conv) { redraw(run); if (!run.final) stream(run); } else {
-    // The plots are made once the stream's hello names the columns.
-    run.final = false; board.destroy(); board.runs = []; stream(run);
+    // The plots are made, or taken again, once the stream's hello names the columns.
+    run.final = false; board.wait(); stream(run);
   }
   updateStatus(run);
 }

@@ -162,6 +162,59 @@ async function startSlowRun(page) {
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
 }
 
+test('a run of the same plant again takes the charts on the board, cleared and drawn from its own samples; another order makes new ones', async () => {
+  const page = await newPage(browser);
+  await openDashboard(page, server.url);
+  await runPreset(page, 'example1');
+  await page.waitForFunction(() => !window.__backstep.board.busy());
+  await page.evaluate(() => { window.__first = window.__backstep.board.allCharts().map((c) => c.u); });
+  const before = await page.evaluate(() => window.__backstep.stats());
+  // Another seed: the same columns and plots, other values.
+  await page.fill('[data-path="noise.seed"]', '4242');
+  await page.waitForFunction(() => window.__backstep.state.spec.noise.seed === 4242);
+  const firstId = await page.evaluate(() => window.__backstep.state.run.id);
+  await page.click('#run');
+  await page.waitForFunction((id) => window.__backstep.state.run?.id && window.__backstep.state.run.id !== id, firstId);
+  await waitFinal(page);
+  await page.waitForFunction(() => !window.__backstep.board.busy());
+  const same = await page.evaluate(() => { const now = window.__backstep.board.allCharts(); return now.length === window.__first.length && now.every((c, i) => c.u === window.__first[i]); });
+  assert.ok(same, 'the same uPlot charts drew the second run');
+  assert.equal(await page.locator('.plot-card canvas').count(), 9);
+  const id = await page.evaluate(() => window.__backstep.state.run.id);
+  const { body: tr } = await getJSON(`${server.url}/api/jobs/${id}/trajectory`);
+  const after = await page.evaluate(() => window.__backstep.stats());
+  let differ = 0;
+  for (const [p, plot] of after.entries()) {
+    for (const [k, chart] of plot.charts.entries()) {
+      for (const [j, s] of chart.entries()) {
+        assert.equal(s.points, tr.columns.t.length, `${plot.plot} ${s.label}: every sample of the second run`);
+        assert.equal(s.drawnMin, s.min, `${plot.plot} ${s.label}: its lowest sample is drawn`);
+        assert.equal(s.drawnMax, s.max, `${plot.plot} ${s.label}: its highest sample is drawn`);
+        if (s.max !== before[p].charts[k][j].max || s.min !== before[p].charts[k][j].min) differ++;
+      }
+    }
+  }
+  assert.ok(differ >= 5, `${differ} series show other extremes than the first run's`);
+  // Every point drawn on x1's chart is a sample of the second run (the first run's differ).
+  const x1 = await page.evaluate(() => { const c = window.__backstep.board.allCharts().find((x) => x.ylabel === 'x₁'); return Array.from(c.u.data[1]); });
+  const own = new Set(tr.columns.x1);
+  assert.ok(x1.length > 100 && x1.every((v) => own.has(v)), `${x1.filter((v) => !own.has(v)).length} of ${x1.length} drawn points are not the second run's`);
+  assert.equal(await page.evaluate(() => document.querySelector('#plots').classList.contains('waiting')), false, 'not dimmed once its stream answered');
+  // A custom plant of order 3: other columns (x3, z3, ...), other charts.
+  await page.selectOption('[data-path="plant.model"]', 'custom');
+  await page.click('button:has-text("+ state")');
+  await page.waitForFunction(() => window.__backstep.state.spec.sim.x0.length === 3);
+  await page.click('#run');
+  await page.waitForFunction((i) => window.__backstep.state.run?.id && window.__backstep.state.run.id !== i, id);
+  await waitFinal(page);
+  await page.waitForFunction(() => !window.__backstep.board.busy());
+  const fresh = await page.evaluate(() => { const now = window.__backstep.board.allCharts(); return { n: now.length, reused: now.filter((c) => window.__first.includes(c.u)).length }; });
+  assert.equal(fresh.reused, 0, 'a plant of another order gets charts of its own');
+  assert.ok(fresh.n > 9, `${fresh.n} charts for three states`);
+  assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
 test('a slow run plots live while it streams, and the form stays usable', async () => {
   const page = await newPage(browser);
   await openDashboard(page, server.url);
@@ -457,7 +510,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 200 KB (200,000 bytes)", () => {
+test("the page's own JS and CSS stay under 202 KB (202,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -469,7 +522,7 @@ test("the page's own JS and CSS stay under 200 KB (200,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 200_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 202_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

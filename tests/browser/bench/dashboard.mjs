@@ -15,8 +15,9 @@
 //    and the redraws per second that allows.
 // 2. Typing into a form field while a long run streams: the time page.fill takes, per
 //    keystroke batch, over 10 edits.
-// 3. A 200,001-sample run (t_end = 200 s, sample_dt = 1 ms) started from the form and
-//    watched to its end: the stream's wall time (Run to the final frame); the long tasks
+// 3. A 200,001-sample run (t_end = 200 s, sample_dt = 1 ms) started from the form of a fresh
+//    page and watched to its end, then the same again with another seed in that page (its
+//    charts taken again): the stream's wall time (Run to the final frame); the long tasks
 //    (PerformanceObserver 'longtask', over 50 ms) while it streams and in the second after
 //    its final frame, each with what its long animation frame ('long-animation-frame')
 //    spent in scripts and in rendering; the input latency of keys typed into a form field
@@ -108,10 +109,23 @@ async function largeRun(k) {
   await big.fill('[data-path="sim.t_end"]', '200');
   await big.fill('[data-path="sim.sample_dt"]', '0.001');
   await big.waitForFunction(() => window.__backstep.state.spec.sim.sample_dt === 0.001 && window.__backstep.state.spec.sim.t_end === 200);
+  const first = await measure(big, `200,001-sample run${runs > 1 ? ` #${k + 1}` : ''}, a fresh page`);
+  // The same run again with another seed: the page takes the charts it has (no chart made).
+  await big.fill('[data-path="noise.seed"]', String(1000 + k));
+  await big.waitForFunction((v) => window.__backstep.state.spec.noise.seed === v, 1000 + k);
+  const again = await measure(big, '  the same again with another seed, its charts taken again');
+  await big.context().close();
+  return { first, again };
+}
+
+/** One large run started from the form of `big`, watched to its end: its figures, printed. */
+async function measure(big, title) {
   await big.focus('[data-path="noise.seed"]');
   const ticks = cpuTicks();
   const t0 = await big.evaluate(() => { const B = window.__bench; B.tasks.length = B.frames.length = B.keys.length = 0; B.bytes = 0; return performance.now(); });
+  const before = await big.evaluate(() => window.__backstep.state.run?.id ?? null);
   await big.click('#run');
+  await big.waitForFunction((id) => (window.__backstep.state.run?.id ?? null) !== id, before);
   // Type while it streams: a digit and Backspace, over and over, until the final frame.
   await big.focus('[data-path="noise.seed"]');
   for (let i = 0; i < 400 && !(await big.evaluate(() => !!window.__backstep.state.run?.final)); i++) await big.keyboard.press(i % 2 ? 'Backspace' : '7');
@@ -131,7 +145,7 @@ async function largeRun(k) {
   }, t0);
   const redraw = await big.evaluate(() => window.__backstep.bench(10));
   const met = res.during.length === 0;
-  console.log(`200,001-sample run${runs > 1 ? ` #${k + 1}` : ''}: on screen ${(res.ms / 1000).toFixed(2)} s after Run (Run to final frame), ${(res.bytes / 1e6).toFixed(1)} MB over the websocket; load ${load()}${steal}`);
+  console.log(`${title}: on screen ${(res.ms / 1000).toFixed(2)} s after Run (Run to final frame), ${(res.bytes / 1e6).toFixed(1)} MB over the websocket; load ${load()}${steal}`);
   console.log(`  long tasks (> 50 ms) while streaming: ${list(res.during)}; in the second after the final frame: ${list(res.after)}`);
   for (const x of [...res.during, ...res.after]) {
     const f = x.frame;
@@ -140,7 +154,6 @@ async function largeRun(k) {
   console.log(`  input latency while it streams (keydown to the next frame): ${res.keys.length ? stats(res.keys) : 'no key typed before the end'}`);
   console.log(`  target, no task over 50 ms while streaming: ${met ? 'met' : 'NOT met'}`);
   console.log(`  full redraw of the finished run (cut, decimate, draw 9 charts and 2 XY plots): ${redraw.toFixed(1)} ms`);
-  await big.context().close();
   return { ...res, met };
 }
 
@@ -155,9 +168,12 @@ try {
     await Promise.all(spinning.map((w) => w.terminate()));
   }
   if (runs > 1) {
-    const met = results.filter((r) => r.met).length;
-    const keys = results.flatMap((r) => r.keys);
-    console.log(`${runs} runs${hogs ? ` beside ${hogs} spinning thread${hogs > 1 ? 's' : ''}` : ''}: target met in ${met} of ${runs}; long tasks while streaming ${results.map((r) => r.during.length).join(', ')}, after ${results.map((r) => r.after.length).join(', ')}; on screen after ${results.map((r) => (r.ms / 1000).toFixed(2)).join(', ')} s; input latency ${keys.length ? stats(keys) : '—'}`);
+    for (const [which, label] of [['first', 'fresh pages'], ['again', 'the same pages again']]) {
+      const rs = results.map((r) => r[which]);
+      const met = rs.filter((r) => r.met).length;
+      const keys = rs.flatMap((r) => r.keys);
+      console.log(`${runs} runs in ${label}${hogs ? ` beside ${hogs} spinning thread${hogs > 1 ? 's' : ''}` : ''}: target met in ${met} of ${runs}; long tasks while streaming ${rs.map((r) => r.during.length).join(', ')}, after ${rs.map((r) => r.after.length).join(', ')}; on screen after ${rs.map((r) => (r.ms / 1000).toFixed(2)).join(', ')} s; input latency ${keys.length ? stats(keys) : '—'}`);
+    }
   }
   console.log(`machine: ${os.cpus().length} × ${os.cpus()[0]?.model || 'cpu'}, load ${load()}`);
 } finally {
