@@ -52,6 +52,7 @@ function onFormChange(structural) {
 
 export function syncJson() {
   const ta = $('#json');
+  S.specChanged?.();
   if (document.activeElement !== ta) ta.value = JSON.stringify(S.spec, null, 2);
   $('#json-error').textContent = '';
   updateRequestPreview();

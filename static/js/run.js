@@ -10,6 +10,7 @@ import { renderSweep, renderTune, sweepCsv, tuneCsv } from './sweep.js';
 import { S, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
+import { plantOrder } from './form.js';
 import { showGeneral } from './validation.js';
 import { follow, closeStream } from './stream.js';
 import { explainEnd } from './explain.js';
@@ -342,4 +343,21 @@ export function showIdle() {
   board.runs = [];
   $('#plots').append($('#tpl-empty').content.cloneNode(true));
   renderSummaryBox(null);
+  schedulePreview();
 }
+
+// The idle view's plots: the charts of the form's plant with its bounds and no samples (the
+// columns of SPEC 5.2 follow from the plant's order), made while the page is idle and
+// redrawn as the form changes; a run of that plant takes them as they are (PlotBoard.reuse).
+let previewTimer = 0;
+function schedulePreview() {
+  clearTimeout(previewTimer);
+  previewTimer = setTimeout(() => (window.requestIdleCallback || setTimeout)(() => {
+    if (S.run || !S.spec || document.body.dataset.view !== 'idle') return;
+    const n = plantOrder(S.spec);
+    const seq = (p, k) => Array.from({ length: k }, (_, i) => `${p}${i + 1}`);
+    const names = ['t', 'yd', ...seq('x', n), ...seq('z', n), ...seq('alpha', n - 1), ...seq('theta', n), 'V', 'v', 'rho', 'u'];
+    board.setRuns([{ id: null, label: S.presetName || 'preview', spec: S.spec, names, cols: Object.fromEntries(names.map((k) => [k, []])), samples: 0, final: true }]);
+  }), 150);
+}
+S.specChanged = schedulePreview;

@@ -162,12 +162,23 @@ async function startSlowRun(page) {
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
 }
 
-test('a run of the same plant again takes the charts on the board, cleared and drawn from its own samples; another order makes new ones', async () => {
+test('the idle page shows the charts of its plant with their bounds; a run of the same plant again takes the charts on the board, cleared and drawn from its own samples; another order makes new ones', async () => {
   const page = await newPage(browser);
   await openDashboard(page, server.url);
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
+  // Before any run: the nine charts of a plant of order 2, empty, with the form's bounds.
+  await page.waitForFunction(() => window.__backstep.board.allCharts().length === 9 && !window.__backstep.board.busy());
+  const preview = await page.evaluate(() => window.__backstep.board.allCharts().map((c) => ({ u: c.u, samples: c.u.data[0].length, bounds: c.bounds().map((b) => b.v) })));
+  assert.ok(preview.every((c) => c.samples === 0), 'no samples before a run');
+  assert.deepEqual(preview.find((c) => c.bounds.length === 2 && c.bounds[0] === 2)?.bounds, [2, -2], '±kc₁ = 2 on x₁');
+  await page.fill('[data-path="constraints.kc[0]"]', '2.5');
+  await page.waitForFunction(() => window.__backstep.board.allCharts().some((c) => c.bounds().some((b) => b.v === 2.5)) && !window.__backstep.board.busy());
+  await page.evaluate(() => { window.__preview = window.__backstep.board.allCharts().map((c) => c.u); });
+  await page.fill('[data-path="constraints.kc[0]"]', '2');
   await runPreset(page, 'example1');
   await page.waitForFunction(() => !window.__backstep.board.busy());
   await page.evaluate(() => { window.__first = window.__backstep.board.allCharts().map((c) => c.u); });
+  assert.ok(await page.evaluate(() => window.__first.every((u, i) => u === window.__preview[i])), 'the first run took the idle page\'s charts');
   const before = await page.evaluate(() => window.__backstep.stats());
   // Another seed: the same columns and plots, other values.
   await page.fill('[data-path="noise.seed"]', '4242');
@@ -510,7 +521,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 202 KB (202,000 bytes)", () => {
+test("the page's own JS and CSS stay under 203 KB (203,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -522,7 +533,7 @@ test("the page's own JS and CSS stay under 202 KB (202,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 202_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 203_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -4,7 +4,7 @@
 // tests/browser/bench/dashboard.mjs, not asserted here.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob } from './helpers.mjs';
+import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob, getJSON } from './helpers.mjs';
 
 let server;
 let browser;
@@ -69,26 +69,23 @@ test('a 200,001-sample run streams in binary, draws decimated with its true extr
 });
 
 test('the plots keep their place while a large run streams: from its first chart to its final frame no card grows or shrinks', async () => {
+  // Opened at the job's address, the page makes its charts while the run streams in.
+  const { body: job } = await getJSON(`${server.url}/api/jobs`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(LARGE) });
   const page = await newPage(browser, { width: 1440, height: 900 });
-  await openDashboard(page, server.url);
-  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
-  await page.fill('[data-path="sim.t_end"]', String(LARGE.overrides.sim.t_end));
-  await page.fill('[data-path="sim.sample_dt"]', String(LARGE.overrides.sim.sample_dt));
-  await page.waitForFunction((sim) => window.__backstep.state.spec.sim.t_end === sim.t_end && window.__backstep.state.spec.sim.sample_dt === sim.sample_dt, LARGE.overrides.sim);
   // In every animation frame from the first chart made: the height of the plots and how
   // many charts there are. A chart that changed its height as it was made or drawn would
   // move every card below it, and have the page laid out and painted again.
-  await page.evaluate(() => {
+  await page.addInitScript(() => {
     const seen = (window.__seen = []);
     const tick = () => {
-      const run = window.__backstep.state.run;
-      const made = window.__backstep.board.allCharts().length;
-      if (run && made && !run.final) seen.push({ h: document.querySelector('#plots').getBoundingClientRect().height, made, samples: run.samples });
+      const run = window.__backstep?.state?.run;
+      const made = run ? window.__backstep.board.allCharts().length : 0;
+      if (made && !run.final) seen.push({ h: document.querySelector('#plots').getBoundingClientRect().height, made, samples: run.samples });
       if (!run?.final) requestAnimationFrame(tick);
     };
     requestAnimationFrame(tick);
   });
-  await page.click('#run');
+  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
   await waitFinal(page, 180_000);
   const seen = await page.evaluate(() => window.__seen);
   const charts = await page.evaluate(() => window.__backstep.board.allCharts().length);

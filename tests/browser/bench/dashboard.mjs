@@ -16,8 +16,8 @@
 // 2. Typing into a form field while a long run streams: the time page.fill takes, per
 //    keystroke batch, over 10 edits.
 // 3. A 200,001-sample run (t_end = 200 s, sample_dt = 1 ms) started from the form of a fresh
-//    page and watched to its end, then the same again with another seed in that page (its
-//    charts taken again): the stream's wall time (Run to the final frame); the long tasks
+//    page once it has settled (its idle charts made) and watched to its end, then the same
+//    again with another seed in that page: the stream's wall time (Run to the final frame); the long tasks
 //    (PerformanceObserver 'longtask', over 50 ms) while it streams and in the second after
 //    its final frame, each with what its long animation frame ('long-animation-frame')
 //    spent in scripts and in rendering; the input latency of keys typed into a form field
@@ -109,6 +109,8 @@ async function largeRun(k) {
   await big.fill('[data-path="sim.t_end"]', '200');
   await big.fill('[data-path="sim.sample_dt"]', '0.001');
   await big.waitForFunction(() => window.__backstep.state.spec.sim.sample_dt === 0.001 && window.__backstep.state.spec.sim.t_end === 200);
+  // As a user would, Run once the page has settled: the idle page's charts are made.
+  await big.waitForFunction(() => window.__backstep.board.allCharts().length > 0 && !window.__backstep.board.busy(), null, { timeout: 5000 }).catch(() => {});
   const first = await measure(big, `200,001-sample run${runs > 1 ? ` #${k + 1}` : ''}, a fresh page`);
   // The same run again with another seed: the page takes the charts it has (no chart made).
   await big.fill('[data-path="noise.seed"]', String(1000 + k));
