@@ -124,7 +124,9 @@ export class PlotBoard {
           chart.make = null;
           this.applying = true; // the first scales are no zoom
           // batch: drawn now, not in a microtask.
-          try { chart.u = new uPlot(this.options(chart, width, height), this.chartData(chart, width), chart.el); chart.u.batch(() => {}); } finally { this.settle(); }
+          // Its size now: a chart made later (come into view, the run's end) follows any resize since.
+          const [w, ht] = [this.chartWidth(), this.chartHeight(card, chart)];
+          try { chart.u = new uPlot(this.options(chart, w, ht), this.chartData(chart, w), chart.el); chart.u.batch(() => {}); } finally { this.settle(); }
           // Series with legend: false (a band's edges) keep out of the legend.
           const rows = chart.u.root.querySelectorAll('.u-legend .u-series');
           chart.series.forEach((x, i) => { if (x.legend === false && rows[i + 1]) rows[i + 1].style.display = 'none'; });
