@@ -123,10 +123,10 @@ export class PlotBoard {
         chart.make = () => {
           chart.make = null;
           this.applying = true; // the first scales are no zoom
-          // batch: drawn now, not in a microtask.
-          // Its size now: a chart made later (come into view, the run's end) follows any resize since.
-          const [w, ht] = [this.chartWidth(), this.chartHeight(card, chart)];
-          try { chart.u = new uPlot(this.options(chart, w, ht), this.chartData(chart, w), chart.el); chart.u.batch(() => {}); } finally { this.settle(); }
+          // Its size now (made later, it follows any resize since), empty; then drawn at once,
+          // decimated to its plotting width.
+          try { chart.u = new uPlot(this.options(chart, this.chartWidth(), this.chartHeight(card, chart)), [[], ...chart.series.map(() => [])], chart.el); chart.u.batch(() => {}); } finally { this.settle(); }
+          this.updateChart(chart);
           // Series with legend: false (a band's edges) keep out of the legend.
           const rows = chart.u.root.querySelectorAll('.u-legend .u-series');
           chart.series.forEach((x, i) => { if (x.legend === false && rows[i + 1]) rows[i + 1].style.display = 'none'; });
@@ -364,7 +364,8 @@ export class PlotBoard {
     c.drawn = this.drawKey();
     const want = c.want;
     c.want = null;
-    if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) { c.u.setSize(want); this.holdPlace(c, want.height); }
+    // A new size is taken first (its plotting width decides the decimation).
+    if (want && (Math.abs(c.u.width - want.width) > 2 || c.u.height !== want.height)) { c.u.batch(() => c.u.setSize(want)); this.holdPlace(c, want.height); }
     c.series.forEach((s, i) => { c.u.series[i + 1].width = this.lineWidth(s); });
     this.applying = true;
     try {
