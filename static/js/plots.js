@@ -292,10 +292,10 @@ export class PlotBoard {
   }
 
   /** What uPlot draws: the visible range of the data, min/max-decimated to its pixel columns. */
-  chartData(chart, width) {
+  chartData(chart) {
     const raw = this.rawData(chart);
     const t = raw[0];
-    const px = Math.max(50, Math.round(width || chart.u?.bbox.width / uPlot.pxRatio || 600));
+    const px = Math.max(50, Math.round(chart.u?.bbox.width / uPlot.pxRatio || 600));
     // Two pixel columns a bucket while a run streams (half the segments), one at its end.
     const buckets = !this.zoom && this.runs.some((r) => !r.final) ? Math.max(50, Math.round(px / 2)) : px;
     const tEnd = this.runs[0]?.spec?.sim?.t_end;
