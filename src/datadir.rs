@@ -32,7 +32,8 @@ pub struct DataLock {
 }
 
 impl DataLock {
-    /// Creates `folder` if needed and takes it; fails at once if another process has it.
+    /// Creates `folder` if needed and takes it; fails if another process holds it for more
+    /// than a second.
     pub fn take(folder: &Path) -> Result<DataLock, LockError> {
         let io = |source| LockError::Io {
             folder: folder.to_path_buf(),
@@ -46,7 +47,20 @@ impl DataLock {
             .truncate(false)
             .open(folder.join(LOCK_FILE))
             .map_err(io)?;
-        match file.try_lock() {
+        // A lock held for a moment only is waited for (up to a second): a process that has
+        // just stopped, or a copy of the descriptor in a child forked meanwhile by another
+        // thread of this process, which holds the lock until the child's exec closes it.
+        let mut tries = 0;
+        let taken = loop {
+            match file.try_lock() {
+                Err(std::fs::TryLockError::WouldBlock) if tries < 20 => {
+                    tries += 1;
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                }
+                other => break other,
+            }
+        };
+        match taken {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
                 let mut text = String::new();
