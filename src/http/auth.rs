@@ -46,21 +46,52 @@ impl Caller {
     }
 }
 
+/// The caller the middleware found. A request the middleware let through without a
+/// caller (with `--auth`, only `/api/health` and the dashboard's files) has none, and a
+/// handler that asks for one answers 401: the check fails closed.
 impl<S: Send + Sync> FromRequestParts<S> for Caller {
-    type Rejection = std::convert::Infallible;
+    type Rejection = Response;
 
     async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Caller, Self::Rejection> {
-        Ok(parts
+        parts
             .extensions
             .get::<Caller>()
             .cloned()
-            .unwrap_or(Caller::Open))
+            .ok_or_else(|| unauthorized("this route needs a token"))
     }
 }
 
+/// The admin's routes (workspaces, gc, metrics) take this extractor first: any other
+/// member's token is answered 403 before anything else of the request is read. Without
+/// `--auth` every caller is the open service's and passes.
+#[derive(Debug, Clone, Copy)]
+pub struct AdminOnly;
+
+impl<S: Send + Sync> FromRequestParts<S> for AdminOnly {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<AdminOnly, ApiError> {
+        let caller = match Caller::from_request_parts(parts, state).await {
+            Ok(caller) => caller,
+            Err(_) => return Err(unauthorized_error("this route needs a token")),
+        };
+        match caller {
+            Caller::Open | Caller::Admin => Ok(AdminOnly),
+            Caller::Member(_) => Err(ApiError::new(
+                StatusCode::FORBIDDEN,
+                "forbidden",
+                format!("`{}` is for the admin token only", parts.uri.path()),
+            )),
+        }
+    }
+}
+
+fn unauthorized_error(message: impl Into<String>) -> ApiError {
+    ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", message)
+}
+
 fn unauthorized(message: impl Into<String>) -> Response {
-    let mut response =
-        ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", message).into_response();
+    let mut response = unauthorized_error(message).into_response();
     response.headers_mut().insert(
         header::WWW_AUTHENTICATE,
         header::HeaderValue::from_static("Bearer"),
@@ -71,10 +102,12 @@ fn unauthorized(message: impl Into<String>) -> Response {
 /// The token of a request: the bearer token, else `?token=`.
 fn token_of(request: &Request) -> Option<String> {
     if let Some(value) = request.headers().get(header::AUTHORIZATION) {
-        let value = value.to_str().ok()?;
-        return value
-            .strip_prefix("Bearer ")
-            .map(|token| token.trim().to_string());
+        // The scheme's name is case-insensitive (RFC 7235 section 2.1).
+        let value = value.to_str().ok()?.trim_start();
+        let (scheme, token) = value.split_once(' ')?;
+        return scheme
+            .eq_ignore_ascii_case("bearer")
+            .then(|| token.trim().to_string());
     }
     request.uri().query().and_then(|query| {
         query.split('&').find_map(|pair| {
@@ -82,13 +115,6 @@ fn token_of(request: &Request) -> Option<String> {
                 .map(|token| token.trim().to_string())
         })
     })
-}
-
-/// The job id of `/api/jobs/{id}` and the routes under it.
-fn job_id(path: &str) -> Option<uuid::Uuid> {
-    let rest = path.strip_prefix("/api/jobs/")?;
-    let id = rest.split('/').next()?;
-    uuid::Uuid::parse_str(id).ok()
 }
 
 /// The middleware: finds the caller, and hides the jobs outside its scope.
@@ -134,26 +160,8 @@ pub async fn authenticate(
             Err(error) => return ApiError::from(error).into_response(),
         }
     };
-    if let Some(id) = job_id(&path) {
-        match state.jobs.owner_of(id).await {
-            Ok(Some(owner)) if !caller.scope().sees(owner.as_ref()) => {
-                return ApiError::job_not_found(id).into_response()
-            }
-            Ok(_) => {}
-            Err(error) => return ApiError::from(error).into_response(),
-        }
-    }
-    let admin_only = path.starts_with("/api/workspaces")
-        || path.starts_with("/api/admin/")
-        || path == "/metrics";
-    if admin_only && caller != Caller::Admin {
-        return ApiError::new(
-            StatusCode::FORBIDDEN,
-            "forbidden",
-            format!("`{path}` is for the admin token only"),
-        )
-        .into_response();
-    }
+    // Which job a path names, and whether the caller sees it, is decided by the handler's
+    // own extractor ([`super::error::JobId`]) on the decoded id, not here on the raw path.
     request.extensions_mut().insert(caller);
     next.run(request).await
 }
@@ -290,6 +298,7 @@ fn invalid_field(path: &str, reason: String) -> ApiError {
         (status = 422, description = "A field out of range, named", body = ErrorBody),
     ))]
 pub async fn create(
+    _: AdminOnly,
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
@@ -377,7 +386,10 @@ fn require_auth(state: &AppState) -> Result<(), ApiError> {
         (status = 403, description = "Not the admin token", body = ErrorBody),
         (status = 404, description = "The server runs without --auth", body = ErrorBody),
     ))]
-pub async fn list(State(state): State<AppState>) -> Result<Json<WorkspaceList>, ApiError> {
+pub async fn list(
+    _: AdminOnly,
+    State(state): State<AppState>,
+) -> Result<Json<WorkspaceList>, ApiError> {
     require_auth(&state)?;
     let workspaces = state.jobs.store().workspaces().await?;
     Ok(Json(WorkspaceList {
@@ -395,6 +407,7 @@ pub async fn list(State(state): State<AppState>) -> Result<Json<WorkspaceList>, 
         (status = 404, description = "No such workspace", body = ErrorBody),
     ))]
 pub async fn get(
+    _: AdminOnly,
     State(state): State<AppState>,
     axum::extract::Path(id): axum::extract::Path<String>,
 ) -> Result<Json<WorkspaceView>, ApiError> {
@@ -415,6 +428,7 @@ pub async fn get(
         (status = 404, description = "No such workspace", body = ErrorBody),
     ))]
 pub async fn delete(
+    _: AdminOnly,
     State(state): State<AppState>,
     axum::extract::Path(id): axum::extract::Path<String>,
 ) -> Result<StatusCode, ApiError> {
@@ -423,19 +437,5 @@ pub async fn delete(
         Ok(StatusCode::NO_CONTENT)
     } else {
         Err(ApiError::not_found(format!("no workspace `{id}`")))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn job_ids_are_found_in_every_job_route() {
-        let id = uuid::Uuid::new_v4();
-        assert_eq!(job_id(&format!("/api/jobs/{id}")), Some(id));
-        assert_eq!(job_id(&format!("/api/jobs/{id}/stream")), Some(id));
-        assert_eq!(job_id("/api/jobs"), None);
-        assert_eq!(job_id("/api/jobs/not-a-uuid"), None);
     }
 }

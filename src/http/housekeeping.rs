@@ -51,6 +51,7 @@ fn invalid(path: &str, reason: String) -> ApiError {
         (status = 422, description = "`older_than` does not parse, with the reason", body = ErrorBody),
     ))]
 pub async fn gc(
+    _: super::auth::AdminOnly,
     State(state): State<AppState>,
     JsonBody(body): JsonBody,
 ) -> Result<Json<GcReport>, ApiError> {

@@ -521,7 +521,10 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
 #[utoipa::path(get, path = "/metrics", tag = "operations",
     responses((status = 200, description = "Prometheus text exposition format 0.0.4",
                content_type = "text/plain; version=0.0.4", body = String)))]
-pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
+pub async fn metrics(
+    _: super::auth::AdminOnly,
+    State(state): State<AppState>,
+) -> Result<Response, ApiError> {
     let text = state.jobs.metrics_text().await?;
     Ok((
         [(

@@ -24,4 +24,5 @@ mod relay;
 mod replicas;
 mod stream;
 mod sweep;
+mod walls;
 mod workspaces;
