@@ -99,6 +99,80 @@ fn unauthorized(message: impl Into<String>) -> Response {
     response
 }
 
+/// Wrong tokens a client address may send in a burst, and how many a second after it.
+pub const WRONG_TOKEN_BURST: f64 = 20.0;
+pub const WRONG_TOKENS_PER_SECOND: f64 = 1.0;
+/// Client addresses the throttle remembers at most; past that, those that are back to a
+/// full burst are forgotten, and if none is, the oldest.
+const THROTTLED_ADDRESSES: usize = 10_000;
+
+/// Throttles wrong tokens per client address (a token bucket of [`WRONG_TOKEN_BURST`],
+/// refilled at [`WRONG_TOKENS_PER_SECOND`]): past the burst, a request with a token that
+/// is not the admin's is answered 429 with Retry-After, without looking the token up, until
+/// the bucket refills. A right token costs nothing from the bucket.
+#[derive(Debug, Default)]
+pub struct Throttle {
+    buckets: std::sync::Mutex<std::collections::HashMap<std::net::IpAddr, Bucket>>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Bucket {
+    tokens: f64,
+    at: std::time::Instant,
+}
+
+impl Bucket {
+    fn refilled(self, now: std::time::Instant) -> f64 {
+        (self.tokens + now.duration_since(self.at).as_secs_f64() * WRONG_TOKENS_PER_SECOND)
+            .min(WRONG_TOKEN_BURST)
+    }
+}
+
+impl Throttle {
+    /// Seconds until `address` may try a token again; None when it may now.
+    pub fn wait(&self, address: std::net::IpAddr) -> Option<u64> {
+        let now = std::time::Instant::now();
+        let buckets = self.buckets.lock().expect("throttle lock");
+        let tokens = buckets.get(&address)?.refilled(now);
+        (tokens < 1.0).then(|| ((1.0 - tokens) / WRONG_TOKENS_PER_SECOND).ceil().max(1.0) as u64)
+    }
+
+    /// Counts a wrong token from `address`.
+    pub fn wrong(&self, address: std::net::IpAddr) {
+        let now = std::time::Instant::now();
+        let mut buckets = self.buckets.lock().expect("throttle lock");
+        if buckets.len() >= THROTTLED_ADDRESSES && !buckets.contains_key(&address) {
+            buckets.retain(|_, bucket| bucket.refilled(now) < WRONG_TOKEN_BURST);
+            if buckets.len() >= THROTTLED_ADDRESSES {
+                if let Some(oldest) = buckets.iter().min_by_key(|(_, b)| b.at).map(|(a, _)| *a) {
+                    buckets.remove(&oldest);
+                }
+            }
+        }
+        let bucket = buckets.entry(address).or_insert(Bucket {
+            tokens: WRONG_TOKEN_BURST,
+            at: now,
+        });
+        *bucket = Bucket {
+            tokens: bucket.refilled(now) - 1.0,
+            at: now,
+        };
+    }
+}
+
+fn throttled(seconds: u64) -> Response {
+    let mut response = ApiError::new(
+        StatusCode::TOO_MANY_REQUESTS,
+        "too_many_requests",
+        format!("too many wrong tokens from this address: try again in {seconds} s"),
+    )
+    .into_response();
+    if let Ok(value) = header::HeaderValue::from_str(&seconds.to_string()) {
+        response.headers_mut().insert(header::RETRY_AFTER, value);
+    }
+    response
+}
+
 /// The token of a request: the bearer token, else `?token=`.
 fn token_of(request: &Request) -> Option<String> {
     if let Some(value) = request.headers().get(header::AUTHORIZATION) {
@@ -138,12 +212,25 @@ pub async fn authenticate(
              (or `?token=TOKEN` on websockets and download links)",
         );
     };
+    let address = request
+        .extensions()
+        .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+        .map(|info| info.0.ip());
     let caller = if !token.is_empty()
         && crate::jobs::owners::token_hash(&token) == crate::jobs::owners::token_hash(admin_token)
     {
         Caller::Admin
     } else {
-        match state.jobs.store().lookup_token(&token, now_ms()).await {
+        if let Some(seconds) = address.and_then(|address| state.throttle.wait(address)) {
+            return throttled(seconds);
+        }
+        let lookup = state.jobs.store().lookup_token(&token, now_ms()).await;
+        if matches!(lookup, Ok(TokenLookup::Unknown | TokenLookup::Expired(_))) {
+            if let Some(address) = address {
+                state.throttle.wrong(address);
+            }
+        }
+        match lookup {
             Ok(TokenLookup::Member(member)) => Caller::Member(member),
             Ok(TokenLookup::Unknown) => {
                 return unauthorized(
@@ -294,6 +381,8 @@ fn invalid_field(path: &str, reason: String) -> ApiError {
         (status = 401, description = "No token, or an unknown or expired one", body = ErrorBody),
         (status = 403, description = "Not the admin token", body = ErrorBody),
         (status = 404, description = "The server runs without --auth", body = ErrorBody),
+        (status = 413, description = "Body over 256 KiB", body = ErrorBody),
+        (status = 415, description = "No JSON content type", body = ErrorBody),
         (status = 409, description = "A workspace of that name exists", body = ErrorBody),
         (status = 422, description = "A field out of range, named", body = ErrorBody),
     ))]

@@ -83,7 +83,7 @@ pub async fn serve(
                 }
             }
         };
-        let (stream, _) = tokio::select! {
+        let (stream, peer) = tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok(accepted) => accepted,
                 Err(error) => {
@@ -99,7 +99,12 @@ pub async fn serve(
         let io = TokioIo::new(Bounded::new(stream, limits.send_timeout, place));
         let router = router.clone();
         let service = hyper::service::service_fn(move |request: hyper::Request<Incoming>| {
-            router.clone().oneshot(request.map(Body::new))
+            let mut request = request.map(Body::new);
+            // The client's address, for the wrong-token throttle.
+            request
+                .extensions_mut()
+                .insert(axum::extract::ConnectInfo(peer));
+            router.clone().oneshot(request)
         });
         let mut connection = Box::pin(builder.serve_connection(io, service).with_upgrades());
         let mut stop = stop.clone();

@@ -83,8 +83,8 @@ pub struct FieldInfo {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// The value used when the field is left out.
+    /// Any JSON value: a number, a string, a boolean, an array or an object.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Object>)]
     pub default: Option<Value>,
     /// The allowed values of an enumeration, in order.
     #[serde(skip_serializing_if = "Option::is_none")]

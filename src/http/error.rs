@@ -68,6 +68,18 @@ impl ApiError {
         ApiError::new(StatusCode::NOT_FOUND, "not_found", message)
     }
 
+    /// A body over [`super::BODY_LIMIT`].
+    pub fn payload_too_large() -> ApiError {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "payload_too_large",
+            format!(
+                "the body is larger than the limit of {} KiB",
+                super::BODY_LIMIT / 1024
+            ),
+        )
+    }
+
     pub fn job_not_found(id: impl std::fmt::Display) -> ApiError {
         ApiError::not_found(format!("no job `{id}`"))
     }
@@ -225,14 +237,7 @@ impl From<JsonRejection> for ApiError {
                 "send the body with `Content-Type: application/json`",
             ),
             JsonRejection::BytesRejection(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
-                ApiError::new(
-                    StatusCode::PAYLOAD_TOO_LARGE,
-                    "payload_too_large",
-                    format!(
-                        "the body is larger than the limit of {} KiB",
-                        super::BODY_LIMIT / 1024
-                    ),
-                )
+                ApiError::payload_too_large()
             }
             other => ApiError::bad_request(format!("reading the body: {}", other.body_text())),
         }
@@ -316,4 +321,18 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
                 ApiError::bad_request(format!("query parameters: {}", rejection.body_text()))
             })
     }
+}
+
+/// Answers 413 at once to a request whose `Content-Length` says its body is over
+/// [`super::BODY_LIMIT`], before anything waits for that body.
+pub async fn refuse_oversized(request: Request, next: axum::middleware::Next) -> Response {
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|value| value.to_str().ok())
+        .and_then(|value| value.trim().parse::<u64>().ok());
+    if declared.is_some_and(|length| length > super::BODY_LIMIT as u64) {
+        return ApiError::payload_too_large().into_response();
+    }
+    next.run(request).await
 }

@@ -48,6 +48,8 @@ fn invalid(path: &str, reason: String) -> ApiError {
         (status = 200, description = "What was deleted, and the database's size before and after", body = GcReport),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
         (status = 403, description = "With --auth: not the admin token", body = ErrorBody),
+        (status = 413, description = "Body over 256 KiB", body = ErrorBody),
+        (status = 415, description = "No JSON content type", body = ErrorBody),
         (status = 422, description = "`older_than` does not parse, with the reason", body = ErrorBody),
     ))]
 pub async fn gc(

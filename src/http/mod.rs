@@ -249,6 +249,8 @@ pub struct AppState {
     pub constants: std::sync::Arc<constants::Constants>,
     /// How long a request may take to send its body.
     pub body_timeout: Duration,
+    /// Wrong tokens per client address (SPEC 6.6).
+    pub throttle: std::sync::Arc<auth::Throttle>,
 }
 
 /// The router of SPEC 5.4 over a running job service.
@@ -281,11 +283,39 @@ pub fn app(state: AppState) -> Router {
             auth::authenticate,
         ))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(axum::middleware::from_fn(error::refuse_oversized))
         .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
             body_timeout,
         ))
-        .layer(TraceLayer::new_for_http())
+        .layer(TraceLayer::new_for_http().make_span_with(request_span))
         .with_state(state)
+}
+
+/// The span of one request in the logs: its method and path, and its query with the
+/// value of `token=` replaced by `REDACTED`, so that no token reaches a log line at any
+/// level.
+fn request_span(request: &axum::http::Request<axum::body::Body>) -> tracing::Span {
+    tracing::debug_span!(
+        "request",
+        method = %request.method(),
+        uri = %redacted_uri(request.uri()),
+        version = ?request.version(),
+    )
+}
+
+/// The path and query of `uri` with every `token=` value replaced by `REDACTED`.
+pub fn redacted_uri(uri: &axum::http::Uri) -> String {
+    let Some(query) = uri.query() else {
+        return uri.path().to_string();
+    };
+    let pairs: Vec<String> = query
+        .split('&')
+        .map(|pair| match pair.split_once('=') {
+            Some((name, _)) if name.eq_ignore_ascii_case("token") => format!("{name}=REDACTED"),
+            _ => pair.to_string(),
+        })
+        .collect();
+    format!("{}?{}", uri.path(), pairs.join("&"))
 }
 
 /// A running server: the listener and the job service.
@@ -337,6 +367,7 @@ pub async fn start(mut config: ServerConfig) -> anyhow::Result<Server> {
         admin_token: config.admin_token.as_deref().map(std::sync::Arc::from),
         constants: std::sync::Arc::new(constants::build(&openapi::ApiDoc::openapi())),
         body_timeout: config.connections.body_timeout,
+        throttle: Default::default(),
     });
     if let Some(retain) = config.retain {
         tokio::spawn(retention(jobs.clone(), retain));

@@ -10,7 +10,7 @@ use axum::Json;
 use super::error::{ApiError, ErrorBody, JobId, JsonBody, QueryParams};
 use super::wire::*;
 use super::AppState;
-use crate::jobs::{Columns, EnsembleInfo};
+use crate::jobs::Columns;
 use crate::sim::{self, presets::PRESETS};
 use crate::study::{self, Bands};
 
@@ -53,6 +53,7 @@ pub async fn submit(
         (status = 200, description = "Valid: the resolved spec and its warnings", body = Validated),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
         (status = 413, description = "Body over 256 KiB", body = ErrorBody),
+        (status = 415, description = "No JSON content type", body = ErrorBody),
         (status = 422, description = "Invalid spec or over a limit", body = ErrorBody),
     ))]
 pub async fn validate(
@@ -336,11 +337,12 @@ async fn member_trajectory(
     member: usize,
     format: TrajectoryFormat,
 ) -> Result<Response, ApiError> {
-    let Some(spec) = state.jobs.spec(id).await? else {
+    // The member and variant are checked against the stored record before the spec is
+    // compiled: a request for a member that does not exist costs no validation.
+    let Some(record) = state.jobs.get(id).await? else {
         return Err(ApiError::job_not_found(id));
     };
-    let spec = spec.map_err(ApiError::invalid)?;
-    let Some(info) = EnsembleInfo::of(&spec) else {
+    let Some(info) = record.ensemble else {
         return Err(ApiError::not_found(format!(
             "job `{id}` is a single run: it has no members (leave out `member`)"
         )));
@@ -351,11 +353,21 @@ async fn member_trajectory(
             info.variants.join(", ")
         )));
     }
-    let Some(alone) = study::member_spec(&spec, variant, member) else {
-        return Err(ApiError::not_found(format!(
+    let no_member = || {
+        ApiError::not_found(format!(
             "job `{id}` has no member {member}: its members are 0 to {}",
-            info.runs - 1
-        )));
+            info.runs.saturating_sub(1)
+        ))
+    };
+    if member >= info.runs {
+        return Err(no_member());
+    }
+    let Some(spec) = state.jobs.spec(id).await? else {
+        return Err(ApiError::job_not_found(id));
+    };
+    let spec = spec.map_err(ApiError::invalid)?;
+    let Some(alone) = study::member_spec(&spec, variant, member) else {
+        return Err(no_member());
     };
     let names = sim::column_names(alone.n);
     let columns = state.jobs.run_member(alone).await.map_err(|e| {

@@ -257,7 +257,13 @@ mod size_tests {
             .fetch_one(&store.pool)
             .await
             .unwrap();
-        assert_eq!(pages, 64);
+        // A quarter of the 256 KiB is kept for the WAL.
+        assert_eq!(pages, 48);
+        let wal: i64 = sqlx::query_scalar("PRAGMA journal_size_limit")
+            .fetch_one(&store.pool)
+            .await
+            .unwrap();
+        assert_eq!(wal, 64 * 1024);
         sqlx::query("CREATE TABLE scratch (x BLOB)")
             .execute(&store.pool)
             .await
@@ -271,6 +277,29 @@ mod size_tests {
             .await
             .unwrap_err();
         assert!(crate::jobs::is_full(&error), "{error:?}");
+    }
+
+    /// A file that is not a database, or one whose pages are damaged, is refused at once
+    /// with the file's name, not after the pool's acquire timeout.
+    #[tokio::test]
+    async fn a_damaged_database_file_is_named_within_a_second() {
+        let mut damaged_pages = b"SQLite format 3\0".to_vec();
+        damaged_pages.extend(std::iter::repeat_n(0xA5u8, 8192));
+        for contents in [b"{\"not\": \"a database\"}\n".to_vec(), damaged_pages] {
+            let dir = tempfile::tempdir().unwrap();
+            let file = dir.path().join("jobs.sqlite");
+            std::fs::write(&file, &contents).unwrap();
+            let began = std::time::Instant::now();
+            let error = Store::open(dir.path()).await.err().expect("refused");
+            assert!(began.elapsed() < std::time::Duration::from_secs(1));
+            let message = format!("{error:#}");
+            assert!(message.contains(&file.display().to_string()), "{message}");
+            assert_eq!(
+                std::fs::read(&file).unwrap(),
+                contents,
+                "the file is left as it was"
+            );
+        }
     }
 
     #[tokio::test]

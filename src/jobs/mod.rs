@@ -177,7 +177,7 @@ struct Inner {
     /// Member re-runs (trajectories on request) at once: one per worker.
     member_runs: tokio::sync::Semaphore,
     /// Validations at once ([`JobsConfig::validators`]).
-    validations: tokio::sync::Semaphore,
+    validations: Arc<tokio::sync::Semaphore>,
     /// The data folder, whose disk admission watches.
     data: std::path::PathBuf,
     /// Places for finished trajectories in memory ([`JobsConfig::max_readers`]).
@@ -310,7 +310,7 @@ impl Jobs {
             }
         };
         let member_runs = tokio::sync::Semaphore::new(config.workers.max(1));
-        let validations = tokio::sync::Semaphore::new(config.validators.max(1));
+        let validations = Arc::new(tokio::sync::Semaphore::new(config.validators.max(1)));
         let reader_places = Arc::new(tokio::sync::Semaphore::new(config.max_readers.max(1)));
         let runner = format!("{}:{}", host_name(), std::process::id());
         let jobs = Jobs {
@@ -495,35 +495,49 @@ impl Jobs {
     }
 
     /// Runs `work` on a blocking thread, at most [`JobsConfig::validators`] at once: how
-    /// requests validate specs (CPU work of up to seconds for a comparison with long fault
-    /// tables) without holding the async runtime's threads.
+    /// requests validate specs without holding the async runtime's threads. A validation
+    /// whose request is dropped is cancelled (`work` gets the flag) and keeps its place
+    /// among the validators until it has stopped.
     async fn off_runtime<T: Send + 'static>(
         &self,
-        work: impl FnOnce() -> T + Send + 'static,
+        work: impl FnOnce(&sim::Cancel) -> T + Send + 'static,
     ) -> Result<T, SubmitError> {
-        let _permit = self
-            .inner
-            .validations
-            .acquire()
+        /// Cancels the validation when the request that waits for it is dropped (its
+        /// client hung up): the validation stops at its next check.
+        struct CancelOnDrop(sim::Cancel);
+        impl Drop for CancelOnDrop {
+            fn drop(&mut self) {
+                self.0.cancel();
+            }
+        }
+        let permit = Arc::clone(&self.inner.validations)
+            .acquire_owned()
             .await
             .expect("the semaphore is never closed");
-        tokio::task::spawn_blocking(work)
-            .await
-            .map_err(|e| SubmitError::Internal(format!("validation: {e}")))
+        let cancel = sim::Cancel::default();
+        let _guard = CancelOnDrop(cancel.clone());
+        // The permit moves into the blocking task: a validation whose client left counts
+        // against `--validators` until it has stopped, not until its request was dropped.
+        tokio::task::spawn_blocking(move || {
+            let _permit = permit;
+            work(&cancel)
+        })
+        .await
+        .map_err(|e| SubmitError::Internal(format!("validation: {e}")))
     }
 
     /// Checks a job body without running it, off the async runtime (see `off_runtime`).
     pub async fn validate(&self, body: Value) -> Result<(Spec, Option<String>), SubmitError> {
         let limits = self.inner.config.limits;
         let presets = Arc::clone(&self.inner.config.presets);
-        self.off_runtime(move || match presets.resolve(&body) {
+        self.off_runtime(move |cancel| match presets.resolve(&body) {
             // A lab exercise (`--presets`): its locked fields checked, then as a full spec.
             Some(resolved) => {
                 let (document, name) = resolved?;
-                let (spec, _) = sim::prepare(&document, &limits)?;
+                let (spec, _) = sim::prepare_with(&document, &limits, cancel)?;
                 Ok((spec, Some(name)))
             }
-            None => sim::prepare(&body, &limits),
+            None => sim::prepare_with(&body, &limits, cancel),
         })
         .await?
         .map_err(SubmitError::Invalid)
@@ -532,7 +546,7 @@ impl Jobs {
     /// Compiles a spec that was accepted before, off the async runtime.
     async fn compile(&self, input: SpecInput) -> Result<Result<Spec, Vec<Problem>>, SubmitError> {
         let limits = self.inner.config.limits;
-        self.off_runtime(move || sim::validate(input, &limits))
+        self.off_runtime(move |cancel| sim::validate_with(input, &limits, cancel))
             .await
     }
 

@@ -35,8 +35,9 @@ pub struct Quota {
     pub max_running: Option<u32>,
     /// Jobs of one member waiting to run; a submission beyond answers 429.
     pub max_queued: Option<u32>,
-    /// Steps of one job: members x variants x steps (t_end / dt), times 2^(L+1) - 1 for a
-    /// convergence study of L levels; beyond answers 429.
+    /// The cost of one job in member-steps, the same count as the service's job cost
+    /// limit (SPEC 2.7): points (a sweep's, a tune's evaluations) x variants x levels'
+    /// step factor x (members + fault tables) x time points; beyond answers 429.
     pub max_steps_per_job: Option<u64>,
     /// Samples one run records; beyond answers 429.
     pub max_samples_per_job: Option<u64>,
@@ -81,22 +82,11 @@ impl std::fmt::Display for QuotaExceeded {
     }
 }
 
-/// Steps a job costs: members x variants x steps, a convergence study at every level.
-pub fn job_steps(spec: &Spec) -> u64 {
-    let levels = spec.numerics.convergence_levels.map_or(1u64, |levels| {
-        (1u64 << (levels.min(62) + 1)).saturating_sub(1)
-    });
-    spec.steps
-        .saturating_add(1)
-        .saturating_mul(spec.member_count() as u64)
-        .saturating_mul(spec.variant_names().len() as u64)
-        .saturating_mul(levels)
-}
-
 impl Quota {
     /// The per-job limits for a checked spec.
     pub fn check_job(&self, spec: &Spec) -> Result<(), QuotaExceeded> {
-        let steps = job_steps(spec);
+        // The one cost of a job (SPEC 2.7), a study's points and evaluations included.
+        let steps = spec.cost;
         if let Some(allowed) = self.max_steps_per_job.filter(|&allowed| steps > allowed) {
             return Err(QuotaExceeded {
                 limit: "max_steps_per_job",

@@ -621,6 +621,19 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
             file.display()
         );
     }
+    // A file that is not SQLite's is said at once, naming it (a pool would try to open it
+    // again and again until its acquire timeout).
+    if let Ok(mut opened) = std::fs::File::open(file) {
+        let mut header = [0u8; 16];
+        let read = std::io::Read::read(&mut opened, &mut header).unwrap_or(0);
+        if read > 0 && (read < 16 || &header != b"SQLite format 3\0") {
+            anyhow::bail!(
+                "the database {} is not an SQLite database (its first bytes are not SQLite's \
+                 header): restore it from a backup, or move it away to start anew",
+                file.display()
+            );
+        }
+    }
     let folder = file.parent().unwrap_or(Path::new("."));
     // The path is percent-encoded where an URL would read it otherwise.
     let path = file
@@ -633,12 +646,28 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
          PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;"
         .to_string();
     if let Some(bytes) = max_bytes {
+        // The WAL counts against the limit: a quarter of it (at most 64 MiB) is kept for the
+        // WAL, which is checkpointed at half that and truncated back to it afterwards; the
+        // rest bounds the database file's pages.
+        let wal = (bytes / 4).min(64 << 20);
         pragmas.push_str(&format!(
-            " PRAGMA max_page_count = {};",
-            (bytes / 4096).max(1)
+            " PRAGMA max_page_count = {}; PRAGMA journal_size_limit = {wal}; \
+             PRAGMA wal_autocheckpoint = {};",
+            ((bytes - wal) / 4096).max(1),
+            (wal / 4096 / 2).max(1)
         ));
     }
     let pragmas: std::sync::Arc<str> = pragmas.into();
+    let url = format!("sqlite://{path}?mode=rwc");
+    // One connection first, with the pragmas: a damaged file fails here at once.
+    let mut probe = sqlx::AnyConnection::connect(&url)
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the database {}: {e}", file.display()))?;
+    probe
+        .execute(sqlx::AssertSqlSafe(pragmas.to_string()))
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the database {}: {e}", file.display()))?;
+    let _ = probe.close().await;
     AnyPoolOptions::new()
         .max_connections(4)
         .after_connect(move |connection, _| {
@@ -650,7 +679,7 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
                 Ok(())
             })
         })
-        .connect(&format!("sqlite://{path}?mode=rwc"))
+        .connect(&url)
         .await
         .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", folder.display()))
 }

@@ -58,12 +58,67 @@ pub struct Fault {
     /// omega(t, x), compiled against the same environment.
     pub bias: Expression,
     pub hysteresis_before_onset: bool,
-    /// kappa(t_k) for every step k of the run, when the run is short enough to tabulate
-    /// it (kappa depends on t alone; the values are those of `effectiveness` at t_k).
-    pub kappa_table: Option<std::sync::Arc<[f64]>>,
-    /// kappa(t_k + dt/2) for every step k < N of an `rk4` run that has `kappa_table`: the
-    /// middle stages' time, computed as they compute it (k dt + 0.5 dt).
-    pub kappa_middle_table: Option<std::sync::Arc<[f64]>>,
+    /// kappa on the run's own time grid, built by the first member that reads it (on the
+    /// thread that runs it, never by validation) and shared by the members of the job.
+    pub tables: KappaTables,
+}
+
+/// The run's grid for the effectiveness tables: kappa depends on t alone, so a run of at
+/// most [`crate::sim::validate::KAPPA_TABLE_STEPS`] steps reads kappa(t_k) from a table instead of
+/// evaluating the expression every step (the values are the expression's, bit for bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KappaGrid {
+    pub dt: f64,
+    pub steps: u64,
+    /// `rk4`: a second table of kappa(t_k + dt/2), the middle stages' time.
+    pub middle: bool,
+}
+
+/// The effectiveness tables of one run grid, built lazily: validation only records the
+/// grid (its cost is bounded by the size of the spec, SPEC 2.7), and the first member to
+/// read a value builds both tables at once; the members of a job share them. A spec of
+/// another grid (a convergence level) gets tables of its own ([`KappaTables::new`]).
+#[derive(Debug, Clone, Default)]
+pub struct KappaTables {
+    grid: Option<KappaGrid>,
+    built: std::sync::Arc<std::sync::OnceLock<BuiltTables>>,
+}
+
+#[derive(Debug)]
+struct BuiltTables {
+    steps: std::sync::Arc<[f64]>,
+    middle: Option<std::sync::Arc<[f64]>>,
+}
+
+impl KappaTables {
+    /// Tables on `grid` (None: no tables, the expression is evaluated every step).
+    pub fn new(grid: Option<KappaGrid>) -> KappaTables {
+        KappaTables {
+            grid,
+            built: Default::default(),
+        }
+    }
+
+    pub fn grid(&self) -> Option<KappaGrid> {
+        self.grid
+    }
+
+    /// Whether the tables have been built (by a member that ran).
+    pub fn is_built(&self) -> bool {
+        self.built.get().is_some()
+    }
+
+    fn get(&self, fault: &Fault) -> Option<&BuiltTables> {
+        let grid = self.grid?;
+        Some(self.built.get_or_init(|| {
+            BuiltTables {
+                steps: crate::sim::numerics::kappa_table(fault, grid.dt, grid.steps),
+                middle: grid
+                    .middle
+                    .then(|| crate::sim::numerics::kappa_middle_table(fault, grid.dt, grid.steps)),
+            }
+        }))
+    }
 }
 
 impl Fault {
@@ -71,8 +126,8 @@ impl Fault {
     /// the run's own grid, otherwise by the expression.
     #[inline]
     pub fn kappa(&self, step: Option<u64>, env: &[f64]) -> f64 {
-        match (&self.kappa_table, step) {
-            (Some(table), Some(step)) => table[step as usize],
+        match (self.tables.get(self), step) {
+            (Some(tables), Some(step)) => tables.steps[step as usize],
             _ => self.effectiveness.eval(env),
         }
     }
@@ -81,7 +136,11 @@ impl Fault {
     /// middle stages when there is one, otherwise by the expression.
     #[inline]
     pub fn kappa_middle(&self, step: u64, env: &[f64]) -> f64 {
-        match &self.kappa_middle_table {
+        match self
+            .tables
+            .get(self)
+            .and_then(|tables| tables.middle.as_ref())
+        {
             Some(table) => table[step as usize],
             None => self.effectiveness.eval(env),
         }

@@ -25,7 +25,8 @@ pub use result::{column_names, EndedAt, StateViolation, Status, Summary, Warning
 pub use spec::SpecInput;
 pub use stepper::{member_seed, simulate, Flow, Observer, Outcome, Recorder};
 pub use validate::{
-    apply_set, parse_document, prepare, resolve_request, validate, Limits, Problem, Resolved, Spec,
+    apply_set, parse_document, prepare, prepare_with, resolve_request, validate, validate_with,
+    Cancel, Limits, Problem, Resolved, Spec,
 };
 
 #[cfg(test)]

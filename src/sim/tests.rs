@@ -854,12 +854,13 @@ fn continuous_time_rk4_reaches_the_noise_free_limits() {
     assert!(coarse.summary.control_effort_index > 1.05 * 6425.40);
 }
 
-/// The table of kappa at the middle stages' time t_k + dt/2 (`rk4`) holds exactly the
-/// values of the effectiveness expression where the stages evaluate it: runs with the table
-/// and without it agree bit for bit, with a held and a continuous-time controller, and at a
-/// convergence level whose tables are rebuilt.
+/// The tables of kappa at t_k and at the middle stages' time t_k + dt/2 (`rk4`) hold
+/// exactly the values of the effectiveness expression where the stepper evaluates it: runs
+/// with the tables and without them agree bit for bit, with a held and a continuous-time
+/// controller, and at a convergence level, whose tables are its own. Validation builds no
+/// table (its cost is bounded by the size of the spec); the first run builds them.
 #[test]
-fn kappa_middle_table_holds_the_expression_at_the_stages_time() {
+fn kappa_tables_hold_the_expression_and_are_built_by_the_run() {
     for control_dt in [json!(0.001), json!(0.0)] {
         let mut document = preset_document("example1");
         document["sim"]["control_dt"] = control_dt;
@@ -867,12 +868,15 @@ fn kappa_middle_table_holds_the_expression_at_the_stages_time() {
         let spec = build(&document).expect("valid spec");
         for spec in [spec.clone(), spec.at_level(1)] {
             let fault = spec.actuator.fault.as_ref().unwrap();
-            assert!(fault.kappa_table.is_some() && fault.kappa_middle_table.is_some());
+            let grid = fault.tables.grid().expect("a run short enough to tabulate");
+            assert!(grid.middle && grid.dt == spec.dt && grid.steps == spec.steps);
+            assert!(!fault.tables.is_built(), "validation built a table");
             let mut bare = spec.clone();
             let bare_fault = bare.actuator.fault.as_mut().unwrap();
-            bare_fault.kappa_middle_table = None;
+            bare_fault.tables = crate::sim::actuator::KappaTables::new(None);
             let (mut with, mut without) = (Recorder::default(), Recorder::default());
             let mut tabulated = simulate(&spec, &mut with);
+            assert!(fault.tables.is_built(), "the run reads its tables");
             let mut evaluated = simulate(&bare, &mut without);
             tabulated.summary.wall_ms = 0.0;
             evaluated.summary.wall_ms = 0.0;
@@ -880,6 +884,14 @@ fn kappa_middle_table_holds_the_expression_at_the_stages_time() {
             assert_eq!(with.columns, without.columns);
         }
     }
+    // A level's tables are not its base's.
+    let mut document = preset_document("example1");
+    document["sim"]["t_end"] = json!(1.0);
+    let spec = build(&document).expect("valid spec");
+    simulate(&spec, &mut ());
+    let fine = spec.at_level(2);
+    assert!(spec.actuator.fault.as_ref().unwrap().tables.is_built());
+    assert!(!fine.actuator.fault.as_ref().unwrap().tables.is_built());
 }
 
 /// control_dt = dt is the v1 loop exactly, and so is the continuous-time controller under
@@ -1119,4 +1131,27 @@ fn convergence_levels_of_a_continuous_controller_share_the_path() {
     let mut compared = document.clone();
     compared["compare"] = json!([{"name": "b", "overrides": {}}]);
     rejected_at(&compared, "convergence");
+}
+
+/// A cancelled validation stops with a problem, whatever it checks (a study's points, the
+/// fault effectiveness); the same spec, not cancelled, passes.
+#[test]
+fn a_cancelled_validation_stops_with_a_problem() {
+    let mut document = preset_document("example1");
+    document["sim"]["t_end"] = json!(2.0);
+    document["ensemble"] = json!({"runs": 2, "seed": 1});
+    document["sweep"] =
+        json!({"axes": [{"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0, "points": 20}]});
+    let limits = Limits::default();
+    let spec = validate(parse_document(&document).unwrap(), &limits).expect("valid");
+    // 20 points x (2 members + 2 fault tables) x 2001 time points.
+    assert_eq!(spec.cost, 20 * 4 * 2001);
+    let cancel = Cancel::default();
+    cancel.cancel();
+    let problems =
+        validate_with(parse_document(&document).unwrap(), &limits, &cancel).expect_err("cancelled");
+    assert!(
+        problems.iter().any(|p| p.reason == validate::CANCELLED),
+        "{problems:?}"
+    );
 }

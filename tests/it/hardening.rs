@@ -346,7 +346,10 @@ async fn a_job_past_its_cost_or_stored_size_is_refused_naming_the_field() {
     let detail = &costly["error"]["details"][0];
     assert_eq!(detail["path"], "ensemble.runs", "{costly}");
     let reason = detail["reason"].as_str().unwrap();
-    assert!(reason.contains("10000 x 9 x 20000001"), "{reason}");
+    assert!(
+        reason.contains("9 variants x 10000 members x 20000001 time points"),
+        "{reason}"
+    );
     assert!(reason.contains("--max-job-steps"), "{reason}");
 
     // An order-8 plant at 200,001 samples would store 59 MB.

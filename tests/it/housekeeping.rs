@@ -611,6 +611,10 @@ async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_50
     }
     let (status, body) = refused.expect("the database filled up");
     assert_eq!(status, StatusCode::INSUFFICIENT_STORAGE, "{body}");
+    // The limit holds for the file and its WAL together.
+    let on_disk = |name: &str| std::fs::metadata(app.data.path().join(name)).map_or(0, |m| m.len());
+    let held = on_disk("jobs.sqlite") + on_disk("jobs.sqlite-wal");
+    assert!(held <= cap.unwrap(), "{held} bytes on disk past the limit");
     assert_eq!(body["error"]["code"], "insufficient_storage");
     assert!(
         body["error"]["message"]

@@ -268,7 +268,8 @@ async fn a_tuning_job_equals_the_command_line() {
     assert_eq!(printed["tune"], *tune);
 }
 
-/// A study's work, points x members x variants x steps, counts against the service's own
+/// A study's cost (SPEC 2.7: points x variants x (members + fault tables) x time points)
+/// counts against the service's own
 /// job cost limit (`--max-job-steps`), and the 422 names that limit and how to raise it.
 #[tokio::test]
 async fn a_sweep_past_the_servers_job_cost_limit_is_refused_naming_the_limit() {
@@ -294,10 +295,12 @@ async fn a_sweep_past_the_servers_job_cost_limit_is_refused_naming_the_limit() {
     assert!(reason.contains("at most 100000 member-steps"), "{reason}");
     assert!(reason.contains("--max-job-steps"), "{reason}");
     assert!(
-        reason.contains("20 points x 10 members x 1 variants x 1000 steps = 200000"),
+        reason.contains(
+            "20 points x 1 variants x (10 members + 2 fault tables) x 1001 time points = 240240"
+        ),
         "{reason}"
     );
-    // Five points are 50,000 member-steps: within the limit.
+    // Five points are 60,060 member-steps: within the limit.
     let response = app.post("/api/validate", &sweep(5)).await;
     assert_eq!(response.status(), StatusCode::OK);
     let (_, list) = app.get("/api/jobs").await;

@@ -254,3 +254,305 @@ async fn the_bearer_scheme_is_case_insensitive() {
     assert_eq!(response.status(), StatusCode::UNAUTHORIZED);
     app.shutdown().await;
 }
+
+/// The cost of a job, computed here from SPEC 2.7's formula (not the service's code):
+/// points x variants x levels' step factor x (members + fault tables) x time points.
+/// Example 1 has a fault and runs `rk4`: two tables (kappa at t_k and at t_k + dt/2).
+fn cost(points: u64, variants: u64, levels: u64, members: u64, t_end: f64) -> u64 {
+    let time_points = (t_end / 0.001).round() as u64 + 1;
+    points * variants * levels * (members + 2) * time_points
+}
+
+/// Every kind of job, at a size within a student's `max_steps_per_job` and one past it,
+/// with the cost the 429 must name.
+fn jobs_of_every_kind() -> Vec<(&'static str, Value, u64, Value, u64)> {
+    let sweep = |points: u32, runs: u32| {
+        json!({"sim": {"t_end": 1.0}, "ensemble": {"runs": runs, "seed": 3},
+               "sweep": {"axes": [{"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0, "points": points}]}})
+    };
+    let latin = |samples: u32, runs: u32| {
+        json!({"sim": {"t_end": 1.0}, "ensemble": {"runs": runs, "seed": 3},
+               "sweep": {"mode": "latin", "samples": samples,
+                         "axes": [{"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0}]}})
+    };
+    let tune = |budget: u32, runs: u32| {
+        json!({"sim": {"t_end": 1.0}, "ensemble": {"runs": runs, "seed": 3},
+               "tune": {"parameters": [{"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0}],
+                        "minimize": "output_index", "budget": budget}})
+    };
+    let compare = |runs: u32| {
+        json!({"sim": {"t_end": 1.0}, "ensemble": {"runs": runs, "seed": 3},
+               "compare": [{"name": "a", "overrides": {"controller": {"lambda": [8.0, 4.0]}}},
+                           {"name": "b", "overrides": {"controller": {"lambda": [10.0, 4.0]}}}]})
+    };
+    let convergence = |runs: u32| {
+        json!({"sim": {"t_end": 1.0}, "ensemble": {"runs": runs, "seed": 3},
+               "convergence": {"levels": 2}})
+    };
+    let ensemble =
+        |runs: u32| json!({"sim": {"t_end": 1.0}, "ensemble": {"runs": runs, "seed": 3}});
+    vec![
+        (
+            "ensemble",
+            ensemble(200),
+            cost(1, 1, 1, 200, 1.0),
+            ensemble(2000),
+            cost(1, 1, 1, 2000, 1.0),
+        ),
+        (
+            "sweep",
+            sweep(100, 10),
+            cost(100, 1, 1, 10, 1.0),
+            sweep(100, 20),
+            cost(100, 1, 1, 20, 1.0),
+        ),
+        (
+            "latin",
+            latin(150, 10),
+            cost(150, 1, 1, 10, 1.0),
+            latin(150, 20),
+            cost(150, 1, 1, 20, 1.0),
+        ),
+        // A tune runs its budget and the validation on fresh paths.
+        (
+            "tune",
+            tune(100, 5),
+            cost(101, 1, 1, 5, 1.0),
+            tune(400, 5),
+            cost(401, 1, 1, 5, 1.0),
+        ),
+        (
+            "compare",
+            compare(100),
+            cost(1, 3, 1, 100, 1.0),
+            compare(700),
+            cost(1, 3, 1, 700, 1.0),
+        ),
+        (
+            "convergence",
+            convergence(20),
+            cost(1, 1, 7, 20, 1.0),
+            convergence(300),
+            cost(1, 1, 7, 300, 1.0),
+        ),
+    ]
+}
+
+/// Quotas hold for every kind of job: one cost function (members x variants x points x
+/// levels x evaluations x time points, with the fault tables) decides, and the 429 names
+/// the cost asked; the same job within the quota is accepted. The server-wide job cost
+/// limit counts the same cost.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn quotas_and_the_job_cost_limit_count_every_kind_of_job_the_same() {
+    const QUOTA: u64 = 2_000_000;
+    let app = spawn_app_with(None, |config| {
+        config.admin_token = Some(ADMIN.to_string());
+    })
+    .await;
+    let response = app
+        .client
+        .post(app.url("/api/workspaces"))
+        .bearer_auth(ADMIN)
+        .json(&json!({"name": "quota", "students": 1,
+                      "quota": {"max_steps_per_job": QUOTA, "max_queued": 50, "max_running": 1}}))
+        .send()
+        .await
+        .unwrap();
+    let created: Value = response.json().await.unwrap();
+    let student = created["student_tokens"][0].as_str().unwrap().to_string();
+    for (kind, within, within_cost, past, past_cost) in jobs_of_every_kind() {
+        assert!(within_cost <= QUOTA && past_cost > QUOTA, "{kind}");
+        let response = app
+            .client
+            .post(app.url("/api/jobs"))
+            .bearer_auth(&student)
+            .json(&example1(past))
+            .send()
+            .await
+            .unwrap();
+        let status = response.status();
+        let body: Value = response.json().await.unwrap();
+        assert_eq!(status, StatusCode::TOO_MANY_REQUESTS, "{kind}: {body}");
+        let detail = &body["error"]["details"][0];
+        assert_eq!(detail["path"], "max_steps_per_job", "{kind}: {body}");
+        assert_eq!(
+            detail["reason"],
+            format!("at most {QUOTA}, asked {past_cost}"),
+            "{kind}"
+        );
+        let response = app
+            .client
+            .post(app.url("/api/jobs"))
+            .bearer_auth(&student)
+            .json(&example1(within))
+            .send()
+            .await
+            .unwrap();
+        let status = response.status();
+        let body: Value = response.json().await.unwrap();
+        assert_eq!(status, StatusCode::ACCEPTED, "{kind}: {body}");
+        let id = body["id"].as_str().unwrap();
+        let (status, _) = call(
+            &app,
+            Method::DELETE,
+            &format!("/api/jobs/{id}?purge=true"),
+            &student,
+        )
+        .await;
+        assert_eq!(status, StatusCode::NO_CONTENT, "{kind}");
+    }
+    app.shutdown().await;
+
+    // The server-wide limit, at the same cost: the past-quota jobs exceed it, by the same
+    // count, and the within-quota ones pass validation.
+    let app = spawn_app_with(None, |config| config.jobs.limits.max_job_steps = QUOTA).await;
+    for (kind, within, _, past, past_cost) in jobs_of_every_kind() {
+        let response = app.post("/api/validate", &example1(past)).await;
+        let status = response.status();
+        let body: Value = response.json().await.unwrap();
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{kind}: {body}");
+        assert_eq!(body["error"]["code"], "limit_exceeded", "{kind}: {body}");
+        let reason = body["error"]["details"][0]["reason"].as_str().unwrap();
+        assert!(
+            reason.contains(&format!("= {past_cost}")),
+            "{kind}: {reason}"
+        );
+        let response = app.post("/api/validate", &example1(within)).await;
+        assert_eq!(response.status(), StatusCode::OK, "{kind}");
+    }
+    app.shutdown().await;
+}
+
+/// A request whose Content-Length is past the body limit is answered 413 at once, without
+/// waiting for a body that will never come.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_declared_past_the_limit_is_refused_before_it_arrives() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let app = crate::helpers::spawn_app().await;
+    for path in ["/api/jobs", "/api/validate"] {
+        let mut socket = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+        let head = format!(
+            "POST {path} HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\n\
+             Content-Length: 1073741824\r\n\r\n{{}}"
+        );
+        socket.write_all(head.as_bytes()).await.unwrap();
+        let mut answer = vec![0u8; 512];
+        // The body timeout is 30 s: an answer within 5 s did not wait for the body.
+        let read =
+            tokio::time::timeout(std::time::Duration::from_secs(5), socket.read(&mut answer))
+                .await
+                .expect("answered before the body arrived")
+                .unwrap();
+        let text = String::from_utf8_lossy(&answer[..read]);
+        assert!(text.starts_with("HTTP/1.1 413"), "{path}: {text}");
+        assert!(text.contains("payload_too_large"), "{path}: {text}");
+    }
+    app.shutdown().await;
+}
+
+/// Past a burst of wrong tokens, an address is answered 429 with Retry-After (the token is
+/// not looked up); the admin's token still works.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn wrong_tokens_are_throttled_per_address() {
+    let app = spawn_app_with(None, |config| {
+        config.admin_token = Some(ADMIN.to_string());
+    })
+    .await;
+    let burst = backstep::http::auth::WRONG_TOKEN_BURST as usize;
+    let mut statuses = Vec::new();
+    let mut retry_after = None;
+    for k in 0..burst + 5 {
+        let response = app
+            .client
+            .get(app.url("/api/jobs"))
+            .bearer_auth(format!("wrong-token-{k:04}-xxxxxxxxxxxx"))
+            .send()
+            .await
+            .unwrap();
+        statuses.push(response.status().as_u16());
+        if response.status() == StatusCode::TOO_MANY_REQUESTS {
+            retry_after = response
+                .headers()
+                .get("retry-after")
+                .map(|v| v.to_str().unwrap().parse::<u64>().unwrap());
+        }
+    }
+    // The burst is answered 401, then (allowing a refill of a token or two while the loop
+    // ran) 429.
+    assert!(statuses[..burst].iter().all(|&s| s == 401), "{statuses:?}");
+    assert_eq!(statuses.last(), Some(&429), "{statuses:?}");
+    assert!(retry_after.is_some_and(|s| s >= 1), "{retry_after:?}");
+    let (status, _) = call(&app, Method::GET, "/api/jobs", ADMIN).await;
+    assert_eq!(status, StatusCode::OK);
+    app.shutdown().await;
+}
+
+/// No token reaches a log line, at any level: a process at RUST_LOG=trace, asked with
+/// `?token=` (right and wrong) and with the header, never writes either token.
+#[test]
+fn tokens_never_reach_the_log() {
+    use std::io::Read;
+    let data = tempfile::tempdir().unwrap();
+    let log = data.path().join("serve.log");
+    let admin = "admin-token-that-must-not-be-logged-77";
+    let wrong = "wrong-token-that-must-not-be-logged-88";
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--workers", "1", "--auth"])
+        .arg("--data")
+        .arg(data.path().join("data"))
+        .env("BACKSTEP_ADMIN_TOKEN", admin)
+        .env("RUST_LOG", "trace")
+        .env("BACKSTEP_LOG_FORMAT", "json")
+        .stdout(std::fs::File::create(&log).unwrap())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("the binary starts");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let addr = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if let Some(addr) = text.lines().find_map(|line| {
+            let entry: Value = serde_json::from_str(line).ok()?;
+            entry["fields"]["addr"].as_str().map(str::to_string)
+        }) {
+            break addr;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the server did not start"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let client = reqwest::Client::new();
+        for token in [admin, wrong] {
+            let _ = client
+                .get(format!("http://{addr}/api/jobs?limit=1&token={token}"))
+                .send()
+                .await
+                .unwrap();
+            let _ = client
+                .get(format!("http://{addr}/api/jobs"))
+                .bearer_auth(token)
+                .send()
+                .await
+                .unwrap();
+        }
+    });
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    child.wait().unwrap();
+    let mut text = String::new();
+    std::fs::File::open(&log)
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
+    assert!(text.contains("/api/jobs"), "the requests were logged");
+    assert!(
+        text.contains("token=REDACTED"),
+        "the query was logged, redacted"
+    );
+    assert!(
+        !text.contains(admin) && !text.contains(wrong),
+        "a token was logged"
+    );
+}

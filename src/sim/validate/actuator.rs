@@ -6,11 +6,11 @@ use crate::sim::spec::{ActuatorInput, HysteresisInput};
 
 use super::plant::environment_names;
 use super::timing::Stepping;
-use super::{short, Checker, Limits, KAPPA_TABLE_STEPS, MAX_ORDER};
+use super::{short, Checker, Limits, MAX_ORDER};
 
 /// Checks the hysteresis parameters (alpha >= 0, c > B1 > 0) and compiles the fault's
 /// kappa(t) and omega(t, x). Returns `None` when a fault expression failed to compile.
-/// The fault's kappa table is left empty; [`check_effectiveness`] fills it.
+/// The fault's tables are left without a grid; [`check_effectiveness`] records it.
 pub(super) fn check_actuator(
     input: &ActuatorInput,
     n: usize,
@@ -76,8 +76,7 @@ pub(super) fn check_actuator(
                     effectiveness,
                     bias,
                     hysteresis_before_onset: f.hysteresis_before_onset,
-                    kappa_table: None,
-                    kappa_middle_table: None,
+                    tables: Default::default(),
                 })
             }
             _ => fault_ok = false,
@@ -90,47 +89,55 @@ pub(super) fn check_actuator(
     })
 }
 
-/// The fault effectiveness must lie in (0, 1] over the run (Assumption 3, eq. (83)). It
-/// depends on t alone, so for runs of up to [`KAPPA_TABLE_STEPS`] steps it is tabulated at
-/// every step t_k = k dt (checked there, and looked up by the stepper); longer runs check it
-/// on the sample grid and evaluate it as they go.
-pub(super) fn check_effectiveness(f: &mut Fault, stepping: &Stepping, dt: f64, c: &mut Checker) {
+/// The most instants at which validation evaluates the fault effectiveness.
+pub const KAPPA_CHECK_POINTS: u64 = 4097;
+
+/// The fault effectiveness must lie in (0, 1] over the run (Assumption 3, eq. (83)).
+/// Validation checks it at the onset, at t_end and on the sample grid, thinned to at most
+/// [`KAPPA_CHECK_POINTS`] instants (every sample while there are no more): its cost is
+/// bounded by the size of the spec, not by the length of the run (SPEC 2.7). Nothing is
+/// tabulated here: the run's tables are built by the first member that runs
+/// ([`crate::sim::actuator::KappaTables`]); validation records their grid.
+pub(super) fn check_effectiveness(
+    f: &mut Fault,
+    stepping: &Stepping,
+    dt: f64,
+    scheme: crate::sim::spec::Scheme,
+    c: &mut Checker,
+) {
     let Stepping {
         steps,
         sample_every,
     } = *stepping;
+    f.tables = crate::sim::actuator::KappaTables::new(super::levels::kappa_grid(dt, steps, scheme));
     let kappa_at = |t: f64| {
         let mut env = [0.0; MAX_ORDER + 2];
         env[0] = t;
         f.effectiveness.eval(&env)
     };
-    let mut bad = None;
-    if steps <= KAPPA_TABLE_STEPS {
-        let table: Vec<f64> = (0..=steps)
-            .map(|k| {
-                let t = k as f64 * dt;
-                if t < f.onset {
-                    return f64::NAN;
-                }
-                let kappa = kappa_at(t);
-                if bad.is_none() && !(kappa > 0.0 && kappa <= 1.0) {
-                    bad = Some((t, kappa));
-                }
-                kappa
-            })
-            .collect();
-        f.kappa_table = Some(table.into());
-    } else {
-        let count = steps / sample_every;
-        for k in 0..=count {
-            let t = (k * sample_every) as f64 * dt;
-            let kappa = kappa_at(t);
-            if t >= f.onset && !(kappa > 0.0 && kappa <= 1.0) {
-                bad = Some((t, kappa));
-                break;
-            }
-        }
+    let samples = steps / sample_every.max(1);
+    let stride = samples.div_ceil(KAPPA_CHECK_POINTS - 1).max(1);
+    let t_end = steps as f64 * dt;
+    let instants = (0..=samples / stride)
+        .map(|k| (k * stride * sample_every) as f64 * dt)
+        .chain([f.onset, t_end]);
+    // The same expression on the same grid (a study's points that do not move them) is
+    // checked once per pass.
+    let key = format!(
+        "{}|{}|{}|{steps}|{sample_every}",
+        f.effectiveness.text(),
+        f.onset.to_bits(),
+        dt.to_bits()
+    );
+    if c.cancelled() {
+        return;
     }
+    let bad = c.pass().effectiveness(key, || {
+        instants
+            .filter(|&t| t >= f.onset && t <= t_end)
+            .map(|t| (t, kappa_at(t)))
+            .find(|&(_, kappa)| !(kappa > 0.0 && kappa <= 1.0))
+    });
     if let Some((t, kappa)) = bad {
         c.fail(
             "actuator.fault.effectiveness",

@@ -24,8 +24,8 @@ pub struct Limits {
     pub max_runs: usize,
     /// Variants of one comparison.
     pub max_variants: usize,
-    /// Cost of one job: members x variants x time points (x the levels' step factor of a
-    /// convergence study), in member-steps.
+    /// Cost of one job in member-steps ([`super::cost`]): points x variants x levels x
+    /// (members + fault tables) x time points.
     pub max_job_steps: u64,
     /// Bytes of one job's stored trajectory: samples x columns x 8.
     pub max_job_bytes: u64,
@@ -84,6 +84,9 @@ pub struct Spec {
     pub variants: Vec<(String, Spec)>,
     /// Scheme, control timing, Brownian path and convergence levels (SPEC 6.1–6.3).
     pub numerics: crate::sim::numerics::Numerics,
+    /// The job's cost in member-steps ([`super::cost`]): what the job cost limit and a
+    /// workspace's `max_steps_per_job` are checked against, a study's points included.
+    pub cost: u64,
 }
 
 impl Spec {

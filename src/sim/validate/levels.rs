@@ -1,10 +1,20 @@
 //! The spec at each level of a convergence study (SPEC 6.3): dt halved `level` times on
-//! the same control period and Brownian path, with its fault tables rebuilt for the finer
-//! grid.
+//! the same control period and Brownian path, with fault tables of its own for the finer grid
+//! (built when a member runs).
 
 use super::checked::{Spec, KAPPA_TABLE_STEPS};
-use crate::sim::numerics::{kappa_middle_table, kappa_table, Control};
+use crate::sim::actuator::{KappaGrid, KappaTables};
+use crate::sim::numerics::Control;
 use crate::sim::spec::Scheme;
+
+/// The grid of a run's effectiveness tables: runs of up to [`KAPPA_TABLE_STEPS`] steps.
+pub(super) fn kappa_grid(dt: f64, steps: u64, scheme: Scheme) -> Option<KappaGrid> {
+    (steps <= KAPPA_TABLE_STEPS).then_some(KappaGrid {
+        dt,
+        steps,
+        middle: scheme == Scheme::Rk4,
+    })
+}
 
 impl Spec {
     /// The spec at convergence level `level` (SPEC 6.3): dt / 2^level with the same control
@@ -35,10 +45,7 @@ impl Spec {
         }
         spec.numerics.path_levels = self.numerics.path_levels + level;
         if let Some(fault) = &mut spec.actuator.fault {
-            let tabulate = spec.steps <= KAPPA_TABLE_STEPS;
-            fault.kappa_table = tabulate.then(|| kappa_table(fault, spec.dt, spec.steps));
-            fault.kappa_middle_table = (tabulate && spec.numerics.scheme == Scheme::Rk4)
-                .then(|| kappa_middle_table(fault, spec.dt, spec.steps));
+            fault.tables = KappaTables::new(kappa_grid(spec.dt, spec.steps, spec.numerics.scheme));
         }
         spec
     }

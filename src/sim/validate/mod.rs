@@ -5,12 +5,13 @@
 //! [`validate`] is the one entry point. It calls one check per part of the spec, in a fixed
 //! order; each check takes its part of the input (and n, the limits, the `Checker`),
 //! reports problems with their field paths, and returns what it compiled. The checks that
-//! need the whole spec to be sound (the kappa table, feasibility at t = 0, the variants)
+//! need the whole spec to be sound (the fault effectiveness, feasibility at t = 0, the variants)
 //! run only when nothing has been found before them.
 
 mod actuator;
 mod checked;
 mod controller;
+pub mod cost;
 mod feasibility;
 mod levels;
 mod numerics;
@@ -22,8 +23,8 @@ mod timing;
 mod variants;
 
 pub use checked::{Limits, Spec, KAPPA_TABLE_STEPS, MAX_NETWORK_INPUTS, MAX_ORDER};
-pub use problems::{short, Problem};
-pub use resolve::{apply_set, parse_document, prepare, resolve_request, Resolved};
+pub use problems::{short, Cancel, Problem, CANCELLED};
+pub use resolve::{apply_set, parse_document, prepare, prepare_with, resolve_request, Resolved};
 
 use super::actuator::Actuator;
 use super::spec::SpecInput;
@@ -31,7 +32,25 @@ use problems::Checker;
 
 /// Validates a deserialised spec and compiles it. Every problem is reported with its path.
 pub fn validate(input: SpecInput, limits: &Limits) -> Result<Spec, Vec<Problem>> {
-    let mut checker = Checker::default();
+    validate_with(input, limits, &Cancel::default())
+}
+
+/// [`validate`], stopped early (with a problem) once `cancel` is set.
+pub fn validate_with(
+    input: SpecInput,
+    limits: &Limits,
+    cancel: &Cancel,
+) -> Result<Spec, Vec<Problem>> {
+    validate_in(input, limits, Checker::with_cancel(cancel))
+}
+
+/// Validates `input` with `checker`: a new pass, or one inside another
+/// ([`Checker::inner`]: a variant, a sweep's point).
+fn validate_in(
+    input: SpecInput,
+    limits: &Limits,
+    mut checker: Checker,
+) -> Result<Spec, Vec<Problem>> {
     match check_spec(&input, limits, &mut checker) {
         Some(spec) if checker.is_clean() => Ok(spec),
         _ => Err(checker.into_problems()),
@@ -66,7 +85,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         c.push(problem);
     }
 
-    // The effectiveness table needs a sound time grid, so it waits for the checks above.
+    // The effectiveness check needs a sound time grid, so it waits for the checks above.
     if let (
         Some(Actuator {
             fault: Some(fault), ..
@@ -74,14 +93,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         true,
     ) = (&mut actuator, c.is_clean())
     {
-        actuator::check_effectiveness(fault, &stepping, input.sim.dt, c);
-        if fault.kappa_table.is_some() && input.sim.scheme == crate::sim::spec::Scheme::Rk4 {
-            fault.kappa_middle_table = Some(crate::sim::numerics::kappa_middle_table(
-                fault,
-                input.sim.dt,
-                stepping.steps,
-            ));
-        }
+        actuator::check_effectiveness(fault, &stepping, input.sim.dt, input.sim.scheme, c);
     }
     if !c.is_clean() {
         return None;
@@ -126,9 +138,12 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         warnings,
         variants,
         numerics,
+        cost: 0,
     };
     spec.input.controller.theta0 = Some(spec.theta0.clone());
-    // A sweep's points or a tune's parameters (SPEC 6.5), against the whole base spec.
-    sweep::check_design(&spec, limits, c);
+    // A sweep's points or a tune's parameters (SPEC 6.5), against the whole base spec; the
+    // job's cost is the design's when it has one.
+    let runs = cost::RunCost::of(&spec).total().unwrap_or(u64::MAX);
+    spec.cost = sweep::check_design(&spec, limits, c).unwrap_or(runs);
     c.is_clean().then_some(spec)
 }

@@ -101,13 +101,106 @@ mod label_tests {
     }
 }
 
+/// Stops a validation that nobody waits for any more (its client hung up): the checks
+/// whose work grows with the spec (a study's points and candidates, the fault
+/// effectiveness) look at it in every loop, and a cancelled validation ends with a problem
+/// that nobody reads.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Cancel {
+    pub fn cancel(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Release);
+    }
+
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Acquire)
+    }
+}
+
+/// The reason of the problem a cancelled validation ends with.
+pub const CANCELLED: &str = "validation cancelled: the client went away";
+
+/// What one validation pass shares with the validations it runs inside itself (a
+/// comparison's variants, a sweep's points): its cancellation, and the work whose result
+/// depends only on its inputs, so that a study validates its base once and each point
+/// only for what it changes: compiled expressions by text and variables, and the fault
+/// effectiveness check by expression and time grid.
+#[derive(Debug, Default)]
+pub(super) struct Pass {
+    cancel: Cancel,
+    expressions: std::sync::Mutex<std::collections::HashMap<(String, String), Expression>>,
+    effectiveness: std::sync::Mutex<std::collections::HashMap<String, Option<(f64, f64)>>>,
+}
+
+/// Entries a pass remembers of each kind; past that it computes without remembering.
+const PASS_MEMORY: usize = 64;
+
+impl Pass {
+    /// The fault effectiveness check of `key` (expression, onset and time grid): its first
+    /// instant outside (0, 1], or None; computed by `check` the first time.
+    pub(super) fn effectiveness(
+        &self,
+        key: String,
+        check: impl FnOnce() -> Option<(f64, f64)>,
+    ) -> Option<(f64, f64)> {
+        if let Some(found) = self.effectiveness.lock().expect("pass lock").get(&key) {
+            return *found;
+        }
+        let found = check();
+        let mut known = self.effectiveness.lock().expect("pass lock");
+        if known.len() < PASS_MEMORY {
+            known.insert(key, found);
+        }
+        found
+    }
+}
+
 /// Collects the problems of one validation pass, in the order the part checks find them.
 #[derive(Debug, Default)]
 pub(super) struct Checker {
     problems: Vec<Problem>,
+    pass: std::sync::Arc<Pass>,
 }
 
 impl Checker {
+    /// A checker of a new pass that stops when `cancel` is set.
+    pub(super) fn with_cancel(cancel: &Cancel) -> Checker {
+        Checker {
+            problems: Vec::new(),
+            pass: std::sync::Arc::new(Pass {
+                cancel: cancel.clone(),
+                ..Pass::default()
+            }),
+        }
+    }
+
+    /// A checker for a validation inside this one (a variant, a sweep's point): the same
+    /// pass, its own problems.
+    pub(super) fn inner(&self) -> Checker {
+        Checker {
+            problems: Vec::new(),
+            pass: std::sync::Arc::clone(&self.pass),
+        }
+    }
+
+    /// What this pass shares with the validations inside it.
+    pub(super) fn pass(&self) -> &Pass {
+        &self.pass
+    }
+
+    /// True when the validation was cancelled; the first call after that records why, so
+    /// that a cancelled pass never passes.
+    pub(super) fn cancelled(&mut self) -> bool {
+        if !self.pass.cancel.is_cancelled() {
+            return false;
+        }
+        if !self.problems.iter().any(|p| p.reason == CANCELLED) {
+            self.fail("", CANCELLED);
+        }
+        true
+    }
+
     /// True while no problem has been found; later checks that need earlier parts to be
     /// sound (the kappa table, feasibility at t = 0, the variants) run only then.
     pub(super) fn is_clean(&self) -> bool {
@@ -237,8 +330,25 @@ impl Checker {
             );
             return None;
         }
+        let key = (
+            text.to_string(),
+            allowed
+                .iter()
+                .map(|(name, slot)| format!("{name}:{slot}"))
+                .collect::<Vec<_>>()
+                .join(","),
+        );
+        if let Some(known) = self.pass.expressions.lock().expect("pass lock").get(&key) {
+            return Some(known.clone());
+        }
         match Expression::compile(text, allowed) {
-            Ok(e) => Some(e),
+            Ok(e) => {
+                let mut known = self.pass.expressions.lock().expect("pass lock");
+                if known.len() < PASS_MEMORY {
+                    known.insert(key, e.clone());
+                }
+                Some(e)
+            }
             Err(ExprError::UnknownVariable(v)) => {
                 self.fail(path, format!("uses `{v}`; {rule}"));
                 None

@@ -6,7 +6,7 @@ use serde_json::Value;
 use crate::sim::presets::{preset, preset_names};
 use crate::sim::spec::SpecInput;
 
-use super::{validate, Limits, Problem, Spec};
+use super::{Limits, Problem, Spec};
 
 /// A request resolved to a full spec document.
 #[derive(Debug, Clone)]
@@ -165,8 +165,17 @@ fn written_key(key: &str) -> String {
 
 /// Resolves, deserialises and validates a job body in one go.
 pub fn prepare(body: &Value, limits: &Limits) -> Result<(Spec, Option<String>), Vec<Problem>> {
+    prepare_with(body, limits, &super::Cancel::default())
+}
+
+/// [`prepare`], stopped early (with a problem) once `cancel` is set.
+pub fn prepare_with(
+    body: &Value,
+    limits: &Limits,
+    cancel: &super::Cancel,
+) -> Result<(Spec, Option<String>), Vec<Problem>> {
     let resolved = resolve_request(body)?;
     let input = parse_document(&resolved.document)?;
-    let spec = validate(input, limits)?;
+    let spec = super::validate_with(input, limits, cancel)?;
     Ok((spec, resolved.preset))
 }

@@ -29,7 +29,7 @@ use crate::sim::design::{AxisInput, AxisScale, SweepInput, SweepMode, TuneInput}
 use crate::sim::spec::SpecInput;
 
 use super::problems::Checker;
-use super::{parse_document, validate, Limits, Problem, Spec};
+use super::{parse_document, Limits, Problem, Spec};
 
 /// The most points of one sweep.
 pub const MAX_SWEEP_POINTS: usize = 1000;
@@ -111,13 +111,23 @@ pub fn with_values(
     values: &BTreeMap<String, Value>,
     limits: &Limits,
 ) -> Result<Spec, Vec<Problem>> {
+    with_values_in(base, values, limits, Checker::default())
+}
+
+/// [`with_values`], validated with `checker` (a point of a study's pass).
+fn with_values_in(
+    base: &Value,
+    values: &BTreeMap<String, Value>,
+    limits: &Limits,
+    checker: Checker,
+) -> Result<Spec, Vec<Problem>> {
     let mut document = base.clone();
     for (path, value) in values {
         *lookup_mut(&mut document, path).map_err(|e| vec![Problem::new(path.clone(), e)])? =
             value.clone();
     }
     let input = parse_document(&document)?;
-    validate(input, limits)
+    super::validate_in(input, limits, checker)
 }
 
 /// The path's parts: dots and `[k]` both separate.
@@ -563,64 +573,71 @@ pub fn design_size(input: &SpecInput) -> Option<usize> {
     Some(point_count(sweep, &axes))
 }
 
-/// The integration steps a spec's members and variants take.
+/// The cost of one evaluation of a spec ([`super::cost`]).
 fn work(spec: &Spec) -> u64 {
-    (spec.member_count() as u64)
-        .saturating_mul(spec.variants.len() as u64 + 1)
-        .saturating_mul(spec.steps)
+    super::cost::RunCost::of(spec).total().unwrap_or(u64::MAX)
 }
 
-/// Checks the spec's `sweep` or `tune` against the checked base spec.
-pub(super) fn check_design(spec: &Spec, limits: &Limits, c: &mut Checker) {
+/// Checks the spec's `sweep` or `tune` against the checked base spec; answers the
+/// design's cost (the job's, [`super::cost`]), None for a spec without one.
+pub(super) fn check_design(spec: &Spec, limits: &Limits, c: &mut Checker) -> Option<u64> {
     let input = &spec.input;
     if input.sweep.is_none() && input.tune.is_none() {
-        return;
+        return None;
     }
     if input.sweep.is_some() && input.tune.is_some() {
         c.fail("tune", "a spec has a sweep or a tune, not both");
-        return;
+        return None;
     }
     if input.convergence.is_some() {
         c.fail(
             "convergence",
             "a convergence study cannot be combined with a sweep or a tune",
         );
-        return;
+        return None;
     }
     let base = base_document(input);
     if let Some(sweep) = &input.sweep {
-        check_sweep(sweep, spec, &base, limits, c);
+        return check_sweep(sweep, spec, &base, limits, c);
     }
-    if let Some(tune) = &input.tune {
-        check_tune(tune, spec, &base, limits, c);
-    }
+    input
+        .tune
+        .as_ref()
+        .and_then(|tune| check_tune(tune, spec, &base, limits, c))
 }
 
-fn check_sweep(sweep: &SweepInput, spec: &Spec, base: &Value, limits: &Limits, c: &mut Checker) {
-    let Some(axes) = check_axes(sweep, base, c) else {
-        return;
-    };
+fn check_sweep(
+    sweep: &SweepInput,
+    spec: &Spec,
+    base: &Value,
+    limits: &Limits,
+    c: &mut Checker,
+) -> Option<u64> {
+    let axes = check_axes(sweep, base, c)?;
     let count = point_count(sweep, &axes);
     if count > MAX_SWEEP_POINTS {
         c.over_limit(
             "sweep",
             format!("point limit: at most {MAX_SWEEP_POINTS} points (got {count})"),
         );
-        return;
+        return None;
     }
-    // A first estimate on the base spec's steps, before any point is checked.
+    // A first estimate on the base spec's grid, before any point is checked.
     let estimate = work(spec).saturating_mul(count as u64);
     if estimate > limits.max_job_steps {
         c.over_limit(
             "sweep",
             work_reason(count, "points", spec, estimate, limits),
         );
-        return;
+        return None;
     }
     let mut total = 0u64;
     let mut bad = 0;
     for (k, values) in placements(sweep, &axes).iter().enumerate() {
-        match with_values(base, values, limits) {
+        if c.cancelled() {
+            return None;
+        }
+        match with_values_in(base, values, limits, c.inner()) {
             Ok(point) => total = total.saturating_add(work(&point)),
             Err(problems) => {
                 bad += 1;
@@ -652,6 +669,7 @@ fn check_sweep(sweep: &SweepInput, spec: &Spec, base: &Value, limits: &Limits, c
     if bad == 0 && total > limits.max_job_steps {
         c.over_limit("sweep", work_reason(count, "points", spec, total, limits));
     }
+    Some(total)
 }
 
 /// The job cost limit's reason for a study: the same limit, unit and flag as a single job's
@@ -659,12 +677,9 @@ fn check_sweep(sweep: &SweepInput, spec: &Spec, base: &Value, limits: &Limits, c
 fn work_reason(count: usize, what: &str, spec: &Spec, total: u64, limits: &Limits) -> String {
     format!(
         "job cost limit: at most {} member-steps per job (raise it with `backstep serve \
-         --max-job-steps` or BACKSTEP_MAX_JOB_STEPS) ({count} {what} x {} members x {} \
-         variants x {} steps = {total})",
+         --max-job-steps` or BACKSTEP_MAX_JOB_STEPS) ({count} {what} x {} = {total})",
         limits.max_job_steps,
-        spec.member_count(),
-        spec.variants.len() + 1,
-        spec.steps
+        super::cost::RunCost::of(spec).spelled(),
     )
 }
 
@@ -680,7 +695,13 @@ fn check_metric(name: &str, at: &str, c: &mut Checker) {
     }
 }
 
-fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, limits: &Limits, c: &mut Checker) {
+fn check_tune(
+    tune: &TuneInput,
+    spec: &Spec,
+    base: &Value,
+    limits: &Limits,
+    c: &mut Checker,
+) -> Option<u64> {
     if tune.parameters.is_empty() {
         c.fail("tune.parameters", "tuning needs at least one parameter");
     }
@@ -752,6 +773,7 @@ fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, limits: &Limits, c: &
             }
         }
     }
+    let mut cost = None;
     if tune.budget == 0 {
         c.fail(
             "tune.budget",
@@ -768,6 +790,7 @@ fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, limits: &Limits, c: &
     } else {
         let evaluations = tune.budget + 1;
         let total = work(spec).saturating_mul(evaluations as u64);
+        cost = Some(total);
         if total > limits.max_job_steps {
             c.over_limit(
                 "tune.budget",
@@ -787,6 +810,7 @@ fn check_tune(tune: &TuneInput, spec: &Spec, base: &Value, limits: &Limits, c: &
             "must differ from the ensemble's seed: the validation runs on fresh paths",
         );
     }
+    cost
 }
 
 /// The seed of a tuning run's evaluations: the ensemble's, else the spec's noise seed.

@@ -142,10 +142,10 @@ pub(super) fn check_ensemble(input: Option<&EnsembleInput>, limits: &Limits, c: 
     }
 }
 
-/// The cost and the stored size of a job (SPEC 2.7), with checked arithmetic: members x
-/// variants x time points within `max_job_steps` (a convergence study runs each member at
-/// dt / 2^l for l = 0..L, 2^(L+1) - 1 times the steps), and a single run's trajectory,
-/// samples x columns x 8 bytes, within `max_job_bytes`.
+/// The cost and the stored size of a job (SPEC 2.7), with checked arithmetic: the cost of
+/// [`super::cost`] within `max_job_steps` (a sweep or a tune checks its own total once its
+/// points are known), and a single run's trajectory, samples x columns x 8 bytes, within
+/// `max_job_bytes`.
 pub(super) fn check_job_size(
     input: &SpecInput,
     n: usize,
@@ -156,14 +156,7 @@ pub(super) fn check_job_size(
     if stepping.steps == 0 {
         return;
     }
-    let members = input.ensemble.as_ref().map_or(1, |e| e.runs as u64);
-    let variants = 1 + input.compare.as_ref().map_or(0, |v| v.len() as u64);
-    let levels = input.convergence.as_ref().map_or(Some(1), |study| {
-        2u64.checked_pow(study.levels.min(63) + 1).map(|p| p - 1)
-    });
-    let cost = levels
-        .and_then(|levels| members.checked_mul(variants)?.checked_mul(levels))
-        .and_then(|runs| runs.checked_mul(stepping.steps + 1));
+    let cost = super::cost::RunCost::of_input(input, stepping.steps);
     let path = if input.ensemble.is_some() {
         "ensemble.runs"
     } else if input.compare.is_some() {
@@ -175,11 +168,11 @@ pub(super) fn check_job_size(
         path,
         "job cost limit",
         "member-steps per job (raise it with `backstep serve --max-job-steps` or BACKSTEP_MAX_JOB_STEPS)",
-        cost,
+        cost.and_then(|cost| cost.total()),
         limits.max_job_steps,
-        &format!(
-            "members x variants x time points = {members} x {variants} x {}",
-            stepping.steps + 1
+        &cost.map_or_else(
+            || "the levels' step factor".to_string(),
+            |cost| cost.spelled(),
         ),
     );
     let study = input.ensemble.is_some() || input.compare.is_some() || input.convergence.is_some();

@@ -3,7 +3,7 @@
 
 use crate::sim::spec::SpecInput;
 
-use super::{parse_document, validate, Checker, Limits, Problem, Spec};
+use super::{parse_document, Checker, Limits, Problem, Spec};
 
 /// Checks the variants of `input.compare` and returns them, named; none when the spec
 /// has no `compare`. A variant's problems are reported under `compare[k].overrides`.
@@ -74,7 +74,7 @@ pub(super) fn check_variants(
                     "a variant runs on the base's noise paths; it may not change the seed",
                 )]);
             }
-            validate(v, limits)
+            super::validate_in(v, limits, c.inner())
         });
         match result {
             Ok(variant_spec) => checked.push((variant.name.clone(), variant_spec)),
