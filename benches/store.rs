@@ -35,28 +35,9 @@ fn now_ms() -> i64 {
 
 fn record(input: &Arc<sim::SpecInput>) -> JobRecord {
     JobRecord {
-        id: Uuid::new_v4(),
-        status: JobStatus::Queued,
         preset: Some("example1".into()),
-        created_at: now_ms(),
-        started_at: None,
-        finished_at: None,
         spec: Some(Arc::clone(input)),
-        warnings: Vec::new(),
-        t_end: 50.0,
-        summary: None,
-        statistics: None,
-        convergence: None,
-        design: None,
-        error: None,
-        attempts: 0,
-        samples: 0,
-        last_t: None,
-        runs: None,
-        ensemble: None,
-        owner: None,
-        runner: None,
-        runners: None,
+        ..JobRecord::new(Uuid::new_v4(), now_ms(), 50.0)
     }
 }
 
@@ -96,17 +77,10 @@ async fn measure(
             .await
             .unwrap());
         let finish = Finish {
-            status: JobStatus::Completed,
-            finished_at: Some(now_ms()),
-            summary: None,
-            statistics: None,
-            convergence: None,
-            design: None,
-            error: None,
-            attempts: 1,
             samples: columns.samples() as u64,
             last_t: Some(50.0),
             trajectory: Some(columns),
+            ..Finish::without_result(JobStatus::Completed, Some(now_ms()), None, 1)
         };
         assert!(store
             .finish_claimed(job.id, &finish, Some(1))
@@ -141,19 +115,7 @@ async fn measure(
             latencies.push(began.elapsed());
             assert_eq!(claimed.len(), batch);
             for (job, generation) in claimed {
-                let finish = Finish {
-                    status: JobStatus::Cancelled,
-                    finished_at: Some(now_ms()),
-                    summary: None,
-                    statistics: None,
-                    convergence: None,
-                    design: None,
-                    error: None,
-                    attempts: 0,
-                    samples: 0,
-                    last_t: None,
-                    trajectory: None,
-                };
+                let finish = Finish::without_result(JobStatus::Cancelled, Some(now_ms()), None, 0);
                 store
                     .finish_claimed(job.id, &finish, Some(generation))
                     .await

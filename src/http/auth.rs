@@ -15,7 +15,6 @@ use utoipa::ToSchema;
 use super::error::{ApiError, ErrorBody, JsonBody};
 use super::wire::rfc3339;
 use super::AppState;
-use crate::jobs::now_ms;
 use crate::jobs::owners::{Member, Quota, Role, Scope, TokenLookup, Workspace};
 
 /// Who is calling, as its token says.
@@ -143,7 +142,12 @@ pub async fn authenticate(
     {
         Caller::Admin
     } else {
-        match state.jobs.store().lookup_token(&token, now_ms()).await {
+        match state
+            .jobs
+            .store()
+            .lookup_token(&token, state.jobs.now_ms())
+            .await
+        {
             Ok(TokenLookup::Member(member)) => Caller::Member(member),
             Ok(TokenLookup::Unknown) => {
                 return unauthorized(
@@ -333,7 +337,7 @@ pub async fn create(
     let expires_at = match request.expires_in_days {
         None => None,
         Some(days) if days.is_finite() && days > 0.0 && days <= 3650.0 => {
-            Some(now_ms() + (days * 86_400_000.0) as i64)
+            Some(state.jobs.now_ms() + (days * 86_400_000.0) as i64)
         }
         Some(days) => {
             return Err(invalid_field(

@@ -172,32 +172,35 @@ fn summaries_header() -> String {
 pub async fn summaries(State(state): State<AppState>, caller: Caller) -> Response {
     let scope = caller.scope();
     // Page after page, as the client reads: one page of jobs is held at a time.
+    // Paged by insertion order, not offset: a job submitted or deleted meanwhile does
+    // not shift the pages, so each job is one line.
     let pages = futures::stream::unfold(
-        (state, scope, 0u32, false),
-        |(state, scope, offset, done)| async move {
+        (state, scope, None::<i64>, true, false),
+        |(state, scope, before, first, done)| async move {
             if done {
                 return None;
             }
-            match state.jobs.list(&scope, EXPORT_PAGE, offset).await {
-                Ok((jobs, total)) => {
-                    let mut out = if offset == 0 {
+            match state.jobs.page(&scope, EXPORT_PAGE, before).await {
+                Ok((jobs, next)) => {
+                    let mut out = if first {
                         summaries_header()
                     } else {
                         String::new()
                     };
-                    let read = jobs.len() as u32;
                     for job in jobs {
                         out.push_str(&summary_line(&JobView::from(job)));
                     }
-                    let next = offset + read;
-                    let done = read == 0 || next as u64 >= total;
-                    Some((Ok::<_, std::io::Error>(out), (state, scope, next, done)))
+                    let done = next.is_none();
+                    Some((
+                        Ok::<_, std::io::Error>(out),
+                        (state, scope, next, false, done),
+                    ))
                 }
                 Err(error) => {
                     tracing::error!(%error, "reading the jobs for an export");
                     Some((
                         Err(std::io::Error::other(error)),
-                        (state, scope, offset, true),
+                        (state, scope, before, false, true),
                     ))
                 }
             }
@@ -297,10 +300,10 @@ fn build_archive(
         .compression_method(zip::CompressionMethod::Deflated)
         .large_file(true);
     let mut summaries = summaries_header();
-    let mut offset = 0;
+    // Paged by insertion order (see `summaries`): each job is one folder.
+    let mut before = None;
     loop {
-        let (page, total) = runtime.block_on(jobs.list(scope, EXPORT_PAGE, offset))?;
-        let read = page.len() as u32;
+        let (page, next) = runtime.block_on(jobs.page(scope, EXPORT_PAGE, before))?;
         for listed in page {
             let id = listed.id;
             // The whole job (spec, bands, design) as it is now.
@@ -337,8 +340,8 @@ fn build_archive(
                 }
             }
         }
-        offset += read;
-        if read == 0 || offset as u64 >= total {
+        before = next;
+        if before.is_none() {
             break;
         }
     }

@@ -14,11 +14,12 @@ use std::time::{Duration, Instant};
 
 use uuid::Uuid;
 
-use super::chunk_store::ClaimedChunk;
+use super::store::chunks::ClaimedChunk;
 use super::{now_ms, Inner, JobStatus, LiveJob};
 use crate::sim::Spec;
+use crate::study::any_plan::AnyPlan;
 use crate::study::design::Design;
-use crate::study::plan::{self, AnyPlan, Plan};
+use crate::study::plan::{self, Plan};
 use crate::study::{self, Statistics};
 
 /// The shortest interval between two progress reports of a study.
@@ -211,7 +212,11 @@ impl Holder<'_> {
 
 /// An ensemble or comparison (SPEC 5.5) in chunks; its running statistics (without bands)
 /// go to the job's readers.
-pub(super) fn ensemble(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::RunResult {
+pub(super) fn ensemble(
+    holder: &Holder<'_>,
+    spec: &Spec,
+    threads: usize,
+) -> super::model::RunResult {
     let plan = study::EnsemblePlan::new(spec);
     let job = holder.job;
     let chunked = holder.run(&plan, threads, &|results, done| {
@@ -226,7 +231,7 @@ pub(super) fn ensemble(holder: &Holder<'_>, spec: &Spec, threads: usize) -> supe
         job.samples.notify();
     });
     let statistics: Statistics = plan.statistics(&chunked.results, true);
-    super::RunResult {
+    super::model::RunResult {
         status: if chunked.complete {
             JobStatus::Completed
         } else {
@@ -234,13 +239,17 @@ pub(super) fn ensemble(holder: &Holder<'_>, spec: &Spec, threads: usize) -> supe
         },
         statistics: Some(statistics),
         runners: chunked.complete.then_some(chunked.runners),
-        ..super::RunResult::empty()
+        ..super::model::RunResult::empty()
     }
 }
 
 /// A convergence study (SPEC 6.3) in chunks; progress (runs done of members times levels)
 /// goes to the job's readers without statistics.
-pub(super) fn convergence(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::RunResult {
+pub(super) fn convergence(
+    holder: &Holder<'_>,
+    spec: &Spec,
+    threads: usize,
+) -> super::model::RunResult {
     let levels = spec.numerics.convergence_levels.unwrap_or(1);
     let plan = study::convergence::ConvergencePlan::new(spec, levels);
     let job = holder.job;
@@ -257,7 +266,7 @@ pub(super) fn convergence(holder: &Holder<'_>, spec: &Spec, threads: usize) -> s
         .complete
         .then(|| plan.reduce(&chunked.results))
         .flatten();
-    super::RunResult {
+    super::model::RunResult {
         status: if convergence.is_some() {
             JobStatus::Completed
         } else {
@@ -265,13 +274,13 @@ pub(super) fn convergence(holder: &Holder<'_>, spec: &Spec, threads: usize) -> s
         },
         convergence,
         runners: chunked.complete.then_some(chunked.runners),
-        ..super::RunResult::empty()
+        ..super::model::RunResult::empty()
     }
 }
 
 /// A sweep (SPEC 6.5) in chunks: progress in member runs, and the points whose members
 /// all have results in the job's state as they complete.
-pub(super) fn sweep(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::RunResult {
+pub(super) fn sweep(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::model::RunResult {
     let plan = study::sweep::SweepPlan::new(spec, &holder.inner.config.limits);
     let job = holder.job;
     let total = plan.items();
@@ -295,7 +304,7 @@ pub(super) fn sweep(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::
         }
         job.samples.notify();
     });
-    super::RunResult {
+    super::model::RunResult {
         status: if chunked.complete {
             JobStatus::Completed
         } else {
@@ -303,7 +312,7 @@ pub(super) fn sweep(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::
         },
         design: Some(Design::Sweep(plan.reduce(&chunked.results))),
         runners: chunked.complete.then_some(chunked.runners),
-        ..super::RunResult::empty()
+        ..super::model::RunResult::empty()
     }
 }
 
@@ -458,13 +467,11 @@ pub(super) fn stop_helping(inner: &Inner) {
     }
 }
 
-/// The checked spec of study `id` (on the helper thread); the last one is kept, as a
-/// replica helps with one study chunk after chunk.
+/// The checked spec of study `id` (on the helper thread), validated once on this replica
+/// and kept by id, as a replica helps with one study chunk after chunk.
 fn study_spec(inner: &Inner, id: Uuid) -> Result<Arc<Spec>, String> {
-    if let Some((cached, spec)) = inner.help_spec.lock().expect("help spec lock").as_ref() {
-        if *cached == id {
-            return Ok(Arc::clone(spec));
-        }
+    if let Some(spec) = inner.cached_spec(id) {
+        return Ok(spec);
     }
     let record = inner
         .runtime
@@ -480,6 +487,6 @@ fn study_spec(inner: &Inner, id: Uuid) -> Result<Arc<Spec>, String> {
             )
         })?;
     let spec = Arc::new(spec);
-    *inner.help_spec.lock().expect("help spec lock") = Some((id, Arc::clone(&spec)));
+    inner.cache_spec(id, &spec);
     Ok(spec)
 }

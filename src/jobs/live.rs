@@ -6,14 +6,14 @@
 //! never hold the lock while they send, so a slow reader never slows the run or anyone else.
 
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering};
-use std::sync::{Mutex, RwLock};
+use std::sync::{Arc, Mutex, RwLock};
 
 use tokio::sync::watch;
 use uuid::Uuid;
 
+use super::model::{Columns, JobRecord};
 use super::status::JobStatus;
-use super::store::{Columns, JobRecord};
-use crate::sim::{SpecInput, Summary};
+use crate::sim::{Spec, SpecInput, Summary};
 use crate::study::convergence::Convergence;
 use crate::study::Statistics;
 
@@ -216,6 +216,11 @@ pub struct LiveJob {
     pub stop: AtomicU8,
     /// Set with `stop`, for code that takes a plain flag (ensembles).
     pub halt: AtomicBool,
+    /// The checked spec, from the submission's validation: the worker, the job's member
+    /// re-runs and its chunks run it without validating again. None for a job queued
+    /// again from the database at start-up (or claimed from another replica): its worker
+    /// validates the stored spec once.
+    pub checked: Mutex<Option<Arc<Spec>>>,
 }
 
 impl LiveJob {
@@ -245,10 +250,23 @@ impl LiveJob {
             state: Mutex::new(state),
             stop: AtomicU8::new(STOP_NONE),
             halt: AtomicBool::new(false),
+            checked: Mutex::new(None),
         }
     }
 
     /// The spec as it was accepted (resolved, defaults filled in).
+    /// A queued job of `record` and its spec as the submission checked it.
+    pub fn with_checked(record: JobRecord, spec: Arc<Spec>) -> LiveJob {
+        let job = LiveJob::new(record);
+        *job.checked.lock().expect("checked spec lock") = Some(spec);
+        job
+    }
+
+    /// The checked spec, when it is known (see [`LiveJob::checked`]).
+    pub fn checked_spec(&self) -> Option<Arc<Spec>> {
+        self.checked.lock().expect("checked spec lock").clone()
+    }
+
     pub fn input(&self) -> &SpecInput {
         self.record
             .spec

@@ -31,7 +31,6 @@ use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use sqlx::Row;
 use tokio::sync::{oneshot, Notify};
 use uuid::Uuid;
 
@@ -190,14 +189,7 @@ impl Mirror {
     /// Reads what changed in the database: the row's status and progress, the frames past
     /// the cursor; once the row ended, the rest of the stored trajectory. True once closed.
     async fn refresh(&self, inner: &Inner) -> sqlx::Result<bool> {
-        let pool = &inner.store.pool;
-        let row = sqlx::query(
-            "SELECT status, started_at, attempts, runner, progress FROM jobs WHERE id = $1",
-        )
-        .bind(self.id().to_string())
-        .fetch_optional(pool)
-        .await?;
-        let Some(row) = row else {
+        let Some(row) = inner.store.mirror_row(self.id()).await? else {
             // Deleted meanwhile (`purge`, on its replica): it ends here as cancelled.
             let mut state = self.state.lock().expect("mirror lock");
             state.record.status = JobStatus::Cancelled;
@@ -207,21 +199,20 @@ impl Mirror {
             self.samples.close();
             return Ok(true);
         };
-        let status: String = row.try_get("status")?;
-        let status = JobStatus::parse(&status).unwrap_or(JobStatus::Failed);
+        let status = JobStatus::parse(&row.status).unwrap_or(JobStatus::Failed);
         if status.is_final() {
             return self.finish(inner).await.map(|()| true);
         }
         self.watch(inner).await?;
-        let progress: Option<String> = row.try_get("progress")?;
-        let progress = progress.and_then(|text| serde_json::from_str::<Progress>(&text).ok());
+        let progress = row
+            .progress
+            .and_then(|text| super::store::column::decode::<Progress>(&text).ok());
         {
             let mut state = self.state.lock().expect("mirror lock");
             state.record.status = status;
-            state.record.started_at = row.try_get("started_at")?;
-            state.record.attempts =
-                row.try_get::<i64, _>("attempts")?.clamp(0, u32::MAX as i64) as u32;
-            state.record.runner = row.try_get("runner")?;
+            state.record.started_at = row.started_at;
+            state.record.attempts = row.attempts.clamp(0, u32::MAX as i64) as u32;
+            state.record.runner = row.runner;
             if let Some(progress) = progress {
                 let new = state.progress.as_ref().is_none_or(|p| {
                     (p.generation, p.version) != (progress.generation, progress.version)
@@ -250,11 +241,7 @@ impl Mirror {
         if !due {
             return Ok(());
         }
-        sqlx::query("UPDATE jobs SET watched_until = $1 WHERE id = $2")
-            .bind(now_ms() + WATCH_MS)
-            .bind(self.id().to_string())
-            .execute(&inner.store.pool)
-            .await?;
+        inner.store.watch(self.id(), now_ms() + WATCH_MS).await?;
         self.state.lock().expect("mirror lock").watched = Some(Instant::now());
         Ok(())
     }
@@ -264,20 +251,11 @@ impl Mirror {
     /// same in each, so the first row that holds the cursor gives it.
     async fn read_frames(&self, inner: &Inner) -> sqlx::Result<()> {
         let cursor = self.samples.len();
-        let rows = sqlx::query(
-            "SELECT first_sample, samples, data FROM job_frames \
-             WHERE job_id = $1 AND first_sample + samples > $2 \
-             ORDER BY first_sample, generation DESC",
-        )
-        .bind(self.id().to_string())
-        .bind(cursor as i64)
-        .fetch_all(&inner.store.pool)
-        .await?;
+        let frames = inner.store.frames_after(self.id(), cursor).await?;
         let width = self.samples.width();
         let mut cursor = cursor;
-        for row in rows {
-            let first = row.try_get::<i64, _>("first_sample")?.max(0) as usize;
-            let count = row.try_get::<i64, _>("samples")?.max(0) as usize;
+        for frame in frames {
+            let (first, count) = (frame.first_sample, frame.samples);
             if first > cursor {
                 // A gap: the rest comes with later frames.
                 break;
@@ -285,8 +263,7 @@ impl Mirror {
             if first + count <= cursor {
                 continue;
             }
-            let data: Vec<u8> = row.try_get("data")?;
-            let Some(columns) = Columns::decode(width, count, &data) else {
+            let Some(columns) = Columns::decode(width, count, &frame.data) else {
                 return Err(sqlx::Error::Decode("a frame of the wrong size".into()));
             };
             let skip = cursor - first;
@@ -345,10 +322,7 @@ pub(super) async fn mirror(jobs: &Jobs, id: Uuid) -> Result<Option<Arc<Mirror>>,
     if let Some(mirror) = existing {
         return Ok(Some(mirror));
     }
-    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = $1")
-        .bind(id.to_string())
-        .fetch_optional(&inner.store.pool)
-        .await?;
+    let status = inner.store.status_of(id).await?;
     if status
         .as_deref()
         .and_then(JobStatus::parse)
@@ -417,7 +391,7 @@ async fn follow(inner: Arc<Inner>, mirror: Weak<Mirror>) {
         let Some(mirror) = mirror.upgrade() else {
             return;
         };
-        if inner.store.pool.is_closed() {
+        if inner.store.is_closed() {
             return;
         }
         match mirror.refresh(&inner).await {
@@ -470,14 +444,8 @@ async fn publishing(
     mut stopped: oneshot::Receiver<()>,
 ) {
     let id = job.id();
-    let pool = &inner.store.pool;
     // Frames of an earlier claim's run (a replica that died) are outdated now.
-    if let Err(error) = sqlx::query("DELETE FROM job_frames WHERE job_id = $1 AND generation < $2")
-        .bind(id.to_string())
-        .bind(generation)
-        .execute(pool)
-        .await
-    {
+    if let Err(error) = inner.store.delete_frames(id, generation, false).await {
         tracing::debug!(%id, %error, "deleting the frames of an earlier run");
     }
     let mut cursor = 0;
@@ -500,14 +468,8 @@ async fn publishing(
         let lapsing = now_ms() + 2 * POLL.as_millis() as i64 > watched_until;
         if lapsing && checked.is_none_or(|at| at.elapsed() >= WATCH_CHECK) {
             checked = Some(Instant::now());
-            match sqlx::query_scalar::<_, Option<i64>>(
-                "SELECT watched_until FROM jobs WHERE id = $1",
-            )
-            .bind(id.to_string())
-            .fetch_optional(pool)
-            .await
-            {
-                Ok(until) => watched_until = until.flatten().unwrap_or(0),
+            match inner.store.watched_until(id).await {
+                Ok(until) => watched_until = until.unwrap_or(0),
                 Err(error) => tracing::debug!(%id, %error, "reading whether a job is watched"),
             }
         }
@@ -520,12 +482,7 @@ async fn publishing(
             tracing::warn!(%id, %error, "publishing a run's samples to other replicas");
         }
     }
-    if let Err(error) = sqlx::query("DELETE FROM job_frames WHERE job_id = $1 AND generation <= $2")
-        .bind(id.to_string())
-        .bind(generation)
-        .execute(pool)
-        .await
-    {
+    if let Err(error) = inner.store.delete_frames(id, generation, true).await {
         tracing::debug!(%id, %error, "deleting the frames of a run that ended");
     }
 }
@@ -538,23 +495,15 @@ async fn publish_turn(
     cursor: &mut usize,
     seen: &mut u64,
 ) -> sqlx::Result<()> {
-    let id = job.id().to_string();
-    let pool = &inner.store.pool;
+    let id = job.id();
     let len = job.samples.len();
     while *cursor < len {
         let end = len.min(*cursor + FRAME_SAMPLES);
         let data = Columns(job.samples.read(*cursor, end)).encode();
-        sqlx::query(
-            "INSERT INTO job_frames (job_id, generation, first_sample, samples, data) \
-             VALUES ($1, $2, $3, $4, $5) ON CONFLICT DO NOTHING",
-        )
-        .bind(&id)
-        .bind(generation)
-        .bind(*cursor as i64)
-        .bind((end - *cursor) as i64)
-        .bind(data)
-        .execute(pool)
-        .await?;
+        inner
+            .store
+            .insert_frame(id, generation, *cursor, end - *cursor, data)
+            .await?;
         *cursor = end;
     }
     let progress = {
@@ -568,13 +517,8 @@ async fn publish_turn(
         })
     };
     if let Some(progress) = progress {
-        let text = serde_json::to_string(&progress).expect("serialisable");
-        sqlx::query("UPDATE jobs SET progress = $1 WHERE id = $2 AND lease_generation = $3")
-            .bind(text)
-            .bind(&id)
-            .bind(generation)
-            .execute(pool)
-            .await?;
+        let text = super::store::column::text(&progress);
+        inner.store.set_progress(id, generation, &text).await?;
         *seen = progress.version;
     }
     Ok(())
@@ -590,34 +534,11 @@ pub(super) async fn cancel_elsewhere(jobs: &Jobs, id: Uuid) -> sqlx::Result<Opti
     if store.backend() != Backend::Postgres {
         return store.get(id).await;
     }
-    let asked = sqlx::query(
-        "UPDATE jobs SET cancel_requested = 1 WHERE id = $1 \
-         AND status IN ('queued', 'running', 'interrupted')",
-    )
-    .bind(id.to_string())
-    .execute(&store.pool)
-    .await?;
-    if asked.rows_affected() == 0 {
+    if !store.request_cancel(id, CANCEL_CHANNEL).await? {
         return store.get(id).await;
     }
-    sqlx::query("SELECT pg_notify($1, $2)")
-        .bind(CANCEL_CHANNEL)
-        .bind(id.to_string())
-        .execute(&store.pool)
-        .await?;
-    // Nobody holds it: it ends here. A replica claiming it at the same moment holds the
-    // row locked; this update then finds the new lease and leaves the job to it.
-    let now = now_ms();
-    sqlx::query(
-        "UPDATE jobs SET status = 'cancelled', finished_at = $1, \
-         lease_generation = lease_generation + 1, lease_owner = NULL, lease_expires = NULL \
-         WHERE id = $2 AND status IN ('queued', 'running', 'interrupted') \
-         AND (lease_expires IS NULL OR lease_expires < $1)",
-    )
-    .bind(now)
-    .bind(id.to_string())
-    .execute(&store.pool)
-    .await?;
+    // Nobody holds it: it ends here (unless a replica claims it at the same moment).
+    store.cancel_unheld(id, now_ms()).await?;
     let deadline = Instant::now() + CANCEL_WAIT;
     loop {
         let record = store.get(id).await?;
@@ -707,16 +628,14 @@ async fn check_cancellations(jobs: Jobs) {
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         ticker.tick().await;
-        let asked: sqlx::Result<Vec<String>> = sqlx::query_scalar(
-            "SELECT id FROM jobs WHERE cancel_requested = 1 \
-             AND status IN ('queued', 'running', 'interrupted') AND lease_owner = $1",
-        )
-        .bind(&jobs.inner.lease_owner)
-        .fetch_all(&jobs.inner.store.pool)
-        .await;
-        match asked {
+        match jobs
+            .inner
+            .store
+            .cancel_requests(&jobs.inner.lease_owner)
+            .await
+        {
             Ok(ids) => {
-                for id in ids.iter().filter_map(|id| Uuid::parse_str(id).ok()) {
+                for id in ids {
                     cancel_here(&jobs, id);
                 }
             }

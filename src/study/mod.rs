@@ -19,6 +19,7 @@
 //! - Bands are kept on a grid of at most [`MAX_BAND_POINTS`] recorded samples (evenly
 //!   spaced, the first and the last included), as f32, so memory stays bounded.
 
+pub mod any_plan;
 pub mod bands;
 pub mod convergence;
 pub mod design;

@@ -7,13 +7,13 @@
 //! Items are encoded for storage ([`Plan::encode`], [`Plan::decode`]) with every f64 and
 //! f32 as its bit pattern, so a stored result reduces to bit-identical statistics.
 //!
-//! This module knows the checked [`Spec`] and the simulator; the service's jobs decide
+//! This module knows the checked spec and the simulator; the service's jobs decide
 //! where items run ([`crate::jobs`]), the command line runs them all in one process.
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use crate::sim::{Limits, Spec, Status};
+use crate::sim::Status;
 
 /// A study's independent items and how their results are stored.
 pub trait Plan: Sync {
@@ -118,54 +118,6 @@ pub fn decode_chunk<P: Plan + ?Sized>(
         }
     }
     input.0.is_empty().then_some(items)
-}
-
-/// The plan of a checked study spec: an ensemble (or comparison), a convergence study or
-/// a sweep. Tuning is sequential (each evaluation depends on the ones before) and has none.
-pub enum AnyPlan {
-    Ensemble(Box<super::EnsemblePlan>),
-    Convergence(super::convergence::ConvergencePlan),
-    Sweep(super::sweep::SweepPlan),
-}
-
-impl AnyPlan {
-    /// The plan of `spec`; None for a single run or a tuning study.
-    pub fn of(spec: &Spec, limits: &Limits) -> Option<AnyPlan> {
-        if spec.is_design() {
-            return (spec.input.tune.is_none())
-                .then(|| AnyPlan::Sweep(super::sweep::SweepPlan::new(spec, limits)));
-        }
-        if spec.is_convergence() {
-            let levels = spec.numerics.convergence_levels.unwrap_or(1);
-            return Some(AnyPlan::Convergence(
-                super::convergence::ConvergencePlan::new(spec, levels),
-            ));
-        }
-        spec.is_ensemble()
-            .then(|| AnyPlan::Ensemble(Box::new(super::EnsemblePlan::new(spec))))
-    }
-
-    pub fn items(&self) -> usize {
-        match self {
-            AnyPlan::Ensemble(plan) => plan.items(),
-            AnyPlan::Convergence(plan) => plan.items(),
-            AnyPlan::Sweep(plan) => plan.items(),
-        }
-    }
-
-    /// [`run_chunk`] of whichever plan this is.
-    pub fn run_chunk(
-        &self,
-        range: Range<usize>,
-        threads: usize,
-        cancel: &AtomicBool,
-    ) -> Option<Vec<u8>> {
-        match self {
-            AnyPlan::Ensemble(plan) => run_chunk(&**plan, range, threads, cancel),
-            AnyPlan::Convergence(plan) => run_chunk(plan, range, threads, cancel),
-            AnyPlan::Sweep(plan) => run_chunk(plan, range, threads, cancel),
-        }
-    }
 }
 
 /// The number of items a chunk holds: about 32 chunks a study, so that it spreads over

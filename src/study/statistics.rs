@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use serde::ser::SerializeMap;
-use serde::{Deserialize, Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, RefBuilder, Schema, Type};
 use utoipa::openapi::RefOr;
 use utoipa::{PartialSchema, ToSchema};
@@ -39,6 +39,7 @@ pub struct Statistics {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct MetricSummary {
     /// Student-t 95% interval of the mean; null for fewer than two members.
+    #[serde(default, deserialize_with = "interval_or_nan")]
     pub ci95: Option<[f64; 2]>,
     /// The largest value; null without members.
     pub max: Option<f64>,
@@ -102,6 +103,7 @@ impl MetricSummary {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct DifferenceSummary {
     /// Student-t 95% interval of the mean difference; null for fewer than two pairs.
+    #[serde(default, deserialize_with = "interval_or_nan")]
     pub ci95: Option<[f64; 2]>,
     /// The mean difference; null without pairs.
     pub mean: Option<f64>,
@@ -128,6 +130,7 @@ impl DifferenceSummary {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Proportion {
     /// Wilson score 95% interval; null without members.
+    #[serde(default, deserialize_with = "interval_or_nan")]
     pub ci95: Option<[f64; 2]>,
     /// Members with the event.
     pub k: usize,
@@ -155,6 +158,15 @@ impl Proportion {
             },
         }
     }
+}
+
+/// Reads an interval whose non-finite ends were written as `null` (serde_json writes NaN
+/// and ±inf so, e.g. the interval of a mean that overflowed): such an end is NaN. A field
+/// of its own, since the metrics are read from serde's buffer (`flatten`, `untagged`),
+/// past the store's reading of `null` as NaN.
+fn interval_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    let ends: Option<[Option<f64>; 2]> = Option::deserialize(d)?;
+    Ok(ends.map(|[lo, hi]| [lo.unwrap_or(f64::NAN), hi.unwrap_or(f64::NAN)]))
 }
 
 /// The statistics of one metric: one object for a scalar metric, an array over the

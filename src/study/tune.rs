@@ -14,6 +14,10 @@
 //!   max(|bound|, 1e-9); a feasible candidate has 0. A candidate whose spec is invalid,
 //!   or whose objective does not exist (no member has the metric), ranks last. The best is
 //!   the first evaluation of the lowest rank, so it is never worse than the spec itself.
+//! - An integer field (one the spec writes as an integer, such as
+//!   `controller.networks.0.grid.per_axis`) takes each candidate's value rounded to the nearest
+//!   integer (halves away from zero) inside [ceil(lo), floor(hi)]; its evaluations report
+//!   the rounded value, which is the one that ran.
 //! - The validation ensemble has the same members on seed `tune.seed` (default: the
 //!   ensemble seed + 1); `constraints_hold` compares its point estimates with the bounds.
 
@@ -303,6 +307,16 @@ pub fn run_tune(
             )
         })
         .collect();
+    // An integer field (the spec writes it as an integer: `controller.networks.0.grid.per_axis`)
+    // takes each candidate rounded to the nearest integer inside its range.
+    let integers: std::collections::BTreeSet<&str> = parameters
+        .iter()
+        .filter(|(path, ..)| {
+            base.pointer(&format!("/{}", path.replace('.', "/")))
+                .is_some_and(|value| value.is_u64() || value.is_i64())
+        })
+        .map(|(path, ..)| path.as_str())
+        .collect();
     // The first candidate is the spec's own values exactly, not their round trip.
     let values_at = |u: &[f64]| -> BTreeMap<String, f64> {
         if u == start.as_slice() {
@@ -311,13 +325,28 @@ pub fn run_tune(
         parameters
             .iter()
             .zip(u)
-            .map(|((path, lo, hi, scale), &u)| (path.clone(), from_unit(u, *lo, *hi, *scale)))
+            .map(|((path, lo, hi, scale), &u)| {
+                let value = from_unit(u, *lo, *hi, *scale);
+                let value = if integers.contains(path.as_str()) {
+                    value.round().clamp(lo.ceil(), hi.floor().max(lo.ceil()))
+                } else {
+                    value
+                };
+                (path.clone(), value)
+            })
             .collect()
     };
     let as_json = |values: &BTreeMap<String, f64>| -> BTreeMap<String, Value> {
         values
             .iter()
-            .map(|(path, &v)| (path.clone(), Value::from(v)))
+            .map(|(path, &v)| {
+                let value = if integers.contains(path.as_str()) {
+                    Value::from(v as i64)
+                } else {
+                    Value::from(v)
+                };
+                (path.clone(), value)
+            })
             .collect()
     };
     let mut evaluations: Vec<Evaluation> = Vec::new();

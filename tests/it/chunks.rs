@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use backstep::jobs::chunk_store::ClaimedChunk;
+use backstep::jobs::store::chunks::ClaimedChunk;
 use backstep::jobs::store::{Database, Finish, Lease, Store};
 use backstep::jobs::{JobRecord, JobStatus};
 use serde_json::json;
@@ -33,28 +33,9 @@ fn running_job() -> JobRecord {
     )
     .unwrap();
     JobRecord {
-        id: Uuid::new_v4(),
-        status: JobStatus::Queued,
         preset: Some("example1".into()),
-        created_at: 0,
-        started_at: None,
-        finished_at: None,
         spec: Some(Arc::new(spec.input.clone())),
-        warnings: Vec::new(),
-        t_end: spec.t_end,
-        summary: None,
-        statistics: None,
-        convergence: None,
-        design: None,
-        error: None,
-        attempts: 0,
-        samples: 0,
-        last_t: None,
-        runs: None,
-        ensemble: None,
-        owner: None,
-        runner: None,
-        runners: None,
+        ..JobRecord::new(Uuid::new_v4(), 0, spec.t_end)
     }
 }
 
@@ -121,19 +102,7 @@ async fn chunks_are_claimed_fenced_and_gone_with_the_job(backend) {
     // The runners are written under the job's generation only; the end takes the chunks.
     assert!(!store.record_runners(id, &runners, Some(7)).await.unwrap());
     assert!(store.record_runners(id, &runners, Some(1)).await.unwrap());
-    let finish = Finish {
-        status: JobStatus::Completed,
-        finished_at: Some(1),
-        summary: None,
-        statistics: None,
-        convergence: None,
-        design: None,
-        error: None,
-        attempts: 1,
-        samples: 0,
-        last_t: None,
-        trajectory: None,
-    };
+    let finish = Finish::without_result(JobStatus::Completed, Some(1), None, 1);
     assert!(store.finish_claimed(id, &finish, Some(1)).await.unwrap());
     assert_eq!(store.done_chunks(id).await.unwrap(), (Vec::new(), 0));
     let stored = store.get(id).await.unwrap().unwrap();

@@ -6,9 +6,10 @@
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
 
-use serde_json::{json, Value};
+use serde_json::Value;
+
+use crate::helpers::remote::{job, long_job, submit, wait_for};
 
 fn command(data: &Path, addr: &str) -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_backstep"));
@@ -45,45 +46,6 @@ fn start(data: &Path, addr: &str, until: &str) -> (Child, Option<String>) {
     (child, listening)
 }
 
-async fn job(base: &str, id: &str) -> Value {
-    reqwest::get(format!("{base}/api/jobs/{id}"))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
-}
-
-async fn submit(base: &str, body: &Value) -> String {
-    let job: Value = reqwest::Client::new()
-        .post(format!("{base}/api/jobs"))
-        .json(body)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    job["id"].as_str().expect("an id").to_string()
-}
-
-fn long_job() -> Value {
-    json!({"preset": "example1", "overrides": {
-        "sim": {"t_end": 4000.0, "sample_dt": 1.0}, "noise": {"intensity": 0.0}}})
-}
-
-async fn wait_running(base: &str, id: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let job = job(base, id).await;
-        if job["status"] == "running" && job["progress"]["samples"].as_u64() > Some(0) {
-            return job;
-        }
-        assert!(Instant::now() < deadline, "never running: {job}");
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-}
-
 fn terminate(child: &Child) {
     let status = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
@@ -98,7 +60,7 @@ async fn a_second_server_on_a_folder_in_use_names_the_holder_and_changes_nothing
     let (mut first, base) = start(data.path(), "127.0.0.1:0", "backstep listening");
     let base = base.expect("an address");
     let id = submit(&base, &long_job()).await;
-    let running = wait_running(&base, &id).await;
+    let running = wait_for(&base, &id, "running").await;
 
     let second = command(data.path(), "127.0.0.1:0").output().unwrap();
     assert!(!second.status.success(), "the second server must not run");
@@ -148,7 +110,7 @@ async fn sigterm_while_recovering_stops_cleanly_and_keeps_every_job() {
     let (first, base) = start(data.path(), "127.0.0.1:0", "backstep listening");
     let base = base.expect("an address");
     let running = submit(&base, &long_job()).await;
-    wait_running(&base, &running).await;
+    wait_for(&base, &running, "running").await;
     let mut queued = Vec::new();
     for _ in 0..20 {
         queued.push(submit(&base, &long_job()).await);

@@ -359,3 +359,90 @@ pub async fn study_chunks(url: &str, id: &str) -> Vec<(String, Option<String>)> 
     pool.close().await;
     rows
 }
+
+/// Polls `check` every 10 ms until it answers `Some`, for at most `within`; past it the
+/// test fails saying what it waited for. How a test waits for a condition instead of a
+/// fixed time.
+pub async fn eventually<T, F, Fut>(what: &str, within: Duration, mut check: F) -> T
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Option<T>>,
+{
+    let deadline = Instant::now() + within;
+    loop {
+        if let Some(value) = check().await {
+            return value;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "waited {within:?} for {what}, in vain"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+/// Clients of a server that runs as a process (or on another replica), by its base URL
+/// (`http://127.0.0.1:PORT`): what the process, data folder, replica and relay tests send.
+pub mod remote {
+    use std::time::Duration;
+
+    use serde_json::Value;
+
+    /// GET `path` as JSON.
+    pub async fn get(base: &str, path: &str) -> Value {
+        reqwest::get(format!("{base}{path}"))
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap()
+    }
+
+    /// The job `id` as GET answers it.
+    pub async fn job(base: &str, id: &str) -> Value {
+        get(base, &format!("/api/jobs/{id}")).await
+    }
+
+    /// Submits a job that must be accepted; answers its id.
+    pub async fn submit(base: &str, body: &Value) -> String {
+        let job: Value = reqwest::Client::new()
+            .post(format!("{base}/api/jobs"))
+            .json(body)
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        job["id"]
+            .as_str()
+            .unwrap_or_else(|| panic!("not accepted: {job}"))
+            .to_string()
+    }
+
+    /// Polls job `id` until `done` holds for it (at most 30 s).
+    pub async fn wait_until(base: &str, id: &str, done: impl Fn(&Value) -> bool) -> Value {
+        let done = &done;
+        let what = format!("job {id} on {base}");
+        super::eventually(&what, Duration::from_secs(30), move || async move {
+            let job = job(base, id).await;
+            done(&job).then_some(job)
+        })
+        .await
+    }
+
+    /// Polls job `id` until it has `status` and at least one sample.
+    pub async fn wait_for(base: &str, id: &str, status: &str) -> Value {
+        wait_until(base, id, |job| {
+            job["status"] == status && job["progress"]["samples"].as_u64() > Some(0)
+        })
+        .await
+    }
+
+    /// Example 1 without noise for 4,000 s at one sample a second: a job that runs for
+    /// seconds with few samples.
+    pub fn long_job() -> Value {
+        serde_json::json!({"preset": "example1", "overrides": {
+            "sim": {"t_end": 4000.0, "sample_dt": 1.0}, "noise": {"intensity": 0.0}}})
+    }
+}

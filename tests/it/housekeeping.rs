@@ -668,3 +668,84 @@ async fn retain_deletes_the_old_jobs_at_start() {
         ids_listed(&app).await
     );
 }
+
+/// Exports are snapshots (issue 21, point 7): past one page (200 jobs), `summaries.csv`
+/// read while jobs are submitted between its pages, and `jobs.zip` built while jobs are
+/// submitted, list each job once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn exports_taken_while_jobs_are_submitted_list_each_job_once() {
+    let app = crate::helpers::spawn_app_with(None, |config| {
+        config.jobs.queue_capacity = 1024;
+        config.jobs.workers = 1;
+    })
+    .await;
+    // Noise-free 10 ms runs: 1,000 jobs in a few seconds.
+    let tiny = example1(json!({"sim": {"t_end": 0.01}, "noise": {"intensity": 0.0}}));
+    for _ in 0..230 {
+        app.submit(&tiny).await;
+    }
+    // The CSV streams page by page as the client reads: submit between its pages.
+    let mut response = app
+        .client
+        .get(app.url("/api/export/summaries.csv"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let mut text = String::new();
+    let first = response.chunk().await.unwrap().expect("a first page");
+    text.push_str(std::str::from_utf8(&first).unwrap());
+    for _ in 0..30 {
+        app.submit(&tiny).await;
+    }
+    while let Some(chunk) = response.chunk().await.unwrap() {
+        text.push_str(std::str::from_utf8(&chunk).unwrap());
+    }
+    let ids: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|line| line.split(',').next().unwrap())
+        .collect();
+    let unique: std::collections::HashSet<&str> = ids.iter().copied().collect();
+    assert_eq!(unique.len(), ids.len(), "a job listed twice in the CSV");
+    assert!(ids.len() >= 230, "{} lines", ids.len());
+    // The zip is built while another client submits.
+    let submitting = {
+        let client = app.client.clone();
+        let url = app.url("/api/jobs");
+        let tiny = tiny.clone();
+        tokio::spawn(async move {
+            for _ in 0..200 {
+                let response = client.post(&url).json(&tiny).send().await.unwrap();
+                assert_eq!(response.status(), StatusCode::ACCEPTED);
+            }
+        })
+    };
+    for _ in 0..3 {
+        let response = app
+            .client
+            .get(app.url("/api/export/jobs.zip"))
+            .send()
+            .await
+            .unwrap();
+        let status = response.status();
+        let bytes = response.bytes().await.unwrap().to_vec();
+        assert_eq!(
+            status,
+            StatusCode::OK,
+            "{}",
+            String::from_utf8_lossy(&bytes)
+        );
+        let archive = zip::ZipArchive::new(std::io::Cursor::new(bytes)).unwrap();
+        let names: Vec<String> = archive
+            .file_names()
+            .map(|name| name.unwrap().into_owned())
+            .collect();
+        let folders: std::collections::HashSet<&str> = names
+            .iter()
+            .filter_map(|name| name.strip_suffix("/job.json"))
+            .collect();
+        assert!(folders.len() >= 260, "{} jobs in the zip", folders.len());
+    }
+    submitting.await.unwrap();
+}

@@ -20,6 +20,7 @@ mod openapi;
 mod persistence;
 mod presets;
 mod process;
+mod readback;
 mod relay;
 mod replicas;
 mod stream;

@@ -5,10 +5,10 @@
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
 
-use serde_json::{json, Value};
+use serde_json::Value;
 
+use crate::helpers::remote::{long_job, submit, wait_for};
 use crate::helpers::Backend;
 use crate::on_both_backends;
 
@@ -48,46 +48,6 @@ pub(crate) fn serve(data: &std::path::Path, backend: &Backend) -> (Child, String
     // Keep draining the log so the process never blocks on a full pipe.
     std::thread::spawn(move || for _ in lines {});
     (child, format!("http://{addr}"))
-}
-
-async fn job(base: &str, id: &str) -> Value {
-    reqwest::get(format!("{base}/api/jobs/{id}"))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
-}
-
-async fn wait_for(base: &str, id: &str, status: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let job = job(base, id).await;
-        if job["status"] == status && job["progress"]["samples"].as_u64() > Some(0) {
-            return job;
-        }
-        assert!(Instant::now() < deadline, "never {status}: {job}");
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-}
-
-async fn submit(base: &str, body: &Value) -> String {
-    let client = reqwest::Client::new();
-    let job: Value = client
-        .post(format!("{base}/api/jobs"))
-        .json(body)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    job["id"].as_str().expect("an id").to_string()
-}
-
-fn long_job() -> Value {
-    json!({"preset": "example1", "overrides": {
-        "sim": {"t_end": 4000.0, "sample_dt": 1.0}, "noise": {"intensity": 0.0}}})
 }
 
 on_both_backends! {

@@ -5,13 +5,16 @@
 //! too; `DELETE` on A cancels a job running (or queued) on B. Runs when
 //! `BACKSTEP_TEST_POSTGRES` names a server (`.ci/test` starts one).
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
 
-use crate::helpers::{long_job, Backend};
+use crate::helpers::remote::{get, submit, wait_until};
+use crate::helpers::{eventually, long_job, Backend};
 
 /// A `backstep serve` process, killed when the test ends (passed or not).
 struct Replica(std::process::Child);
@@ -37,47 +40,6 @@ fn two_replicas(backend: &Backend, folders: &[tempfile::TempDir; 2]) -> [(Replic
     })
 }
 
-async fn get(base: &str, path: &str) -> Value {
-    reqwest::get(format!("{base}{path}"))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
-}
-
-async fn submit(base: &str, body: &Value) -> String {
-    let job: Value = reqwest::Client::new()
-        .post(format!("{base}/api/jobs"))
-        .json(body)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    job["id"]
-        .as_str()
-        .unwrap_or_else(|| panic!("{job}"))
-        .to_string()
-}
-
-/// Polls job `id` on `base` until `done` holds (at most 30 s).
-async fn wait_until(base: &str, id: &str, done: impl Fn(&Value) -> bool) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        let job = get(base, &format!("/api/jobs/{id}")).await;
-        if done(&job) {
-            return job;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "job {id} did not get there: {job}"
-        );
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-}
-
 /// What one websocket received, checked against the protocol of docs/wire.md as it came.
 #[derive(Debug, Default)]
 struct Received {
@@ -97,6 +59,17 @@ struct Received {
 /// previous one ended (from `from`); the job (`runner`: its replica's base URL and its id)
 /// is polled after the first frames to see it still running there.
 async fn receive(url: &str, from: usize, runner: Option<(&str, &str)>) -> Received {
+    receive_counting(url, from, runner, &AtomicUsize::new(0)).await
+}
+
+/// [`receive`], counting in `seen` the samples received so far (for a test that waits
+/// until a follower has some).
+async fn receive_counting(
+    url: &str,
+    from: usize,
+    runner: Option<(&str, &str)>,
+    seen: &AtomicUsize,
+) -> Received {
     let (mut socket, _) = tokio_tungstenite::connect_async(url)
         .await
         .expect("the websocket connects");
@@ -116,6 +89,7 @@ async fn receive(url: &str, from: usize, runner: Option<(&str, &str)>) -> Receiv
             all.extend(new);
         }
         next += count;
+        seen.store(next - from, Ordering::Release);
         received.sample_frames += 1;
         received.arrivals.push((next, Instant::now()));
     };
@@ -252,8 +226,19 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
         ws(&base_b, ""),
     ];
     // While the three follow, A holds one mirror of the job for them all.
+    let seen = [(); 3].map(|_| AtomicUsize::new(0));
     let held = async {
-        tokio::time::sleep(Duration::from_millis(900)).await;
+        let seen = &seen;
+        eventually(
+            "samples on each of A's followers",
+            Duration::from_secs(20),
+            move || async move {
+                seen.iter()
+                    .all(|seen| seen.load(Ordering::Acquire) > 0)
+                    .then_some(())
+            },
+        )
+        .await;
         let text = reqwest::get(format!("{base_a}/metrics"))
             .await
             .unwrap()
@@ -265,13 +250,13 @@ async fn a_websocket_on_one_replica_follows_a_run_on_another_live_and_bit_for_bi
             .map(|n| n.trim().parse::<u64>().unwrap())
     };
     let (whole, binary, resumed, on_b, held) = tokio::join!(
-        receive(&urls[0], 0, Some((&base_b, &id))),
-        receive(&urls[1], 0, Some((&base_b, &id))),
-        receive(&urls[2], from, Some((&base_b, &id))),
+        receive_counting(&urls[0], 0, Some((&base_b, &id)), &seen[0]),
+        receive_counting(&urls[1], 0, Some((&base_b, &id)), &seen[1]),
+        receive_counting(&urls[2], from, Some((&base_b, &id)), &seen[2]),
         receive(&urls[3], 0, None),
         held,
     );
-    assert_eq!(held, Some(1), "one shared mirror on A");
+    assert_eq!(held, Some(1), "one shared mirror on A while three follow");
     let followed = began.elapsed();
     let job = get(&base_b, &format!("/api/jobs/{id}")).await;
     assert_eq!(job["status"], "completed", "{job}");
@@ -371,10 +356,20 @@ async fn a_stream_goes_on_without_gap_or_repeat_when_its_replica_dies_and_anothe
         "{}/api/jobs/{id}/stream?format=binary",
         base_a.replacen("http://", "ws://", 1)
     );
-    let follower = tokio::spawn(async move { receive(&url, 0, None).await });
+    let seen = Arc::new(AtomicUsize::new(0));
+    let follower = {
+        let seen = Arc::clone(&seen);
+        tokio::spawn(async move { receive_counting(&url, 0, None, &seen).await })
+    };
     // B dies once A has relayed some of its samples; A claims the job when B's lease (1 s)
     // lapses and runs it again from its start.
-    tokio::time::sleep(Duration::from_millis(700)).await;
+    let counted = &seen;
+    eventually(
+        "samples relayed by A",
+        Duration::from_secs(20),
+        move || async move { (counted.load(Ordering::Acquire) > 0).then_some(()) },
+    )
+    .await;
     let victim = b.id();
     let killed_at = Instant::now();
     b.0.kill().unwrap();
@@ -467,8 +462,18 @@ async fn delete_on_one_replica_cancels_a_job_running_or_queued_on_another() {
         "{}/api/jobs/{running}/stream",
         base_a.replacen("http://", "ws://", 1)
     );
-    let follower = tokio::spawn(async move { receive(&url, 0, None).await });
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    let seen = Arc::new(AtomicUsize::new(0));
+    let follower = {
+        let seen = Arc::clone(&seen);
+        tokio::spawn(async move { receive_counting(&url, 0, None, &seen).await })
+    };
+    let counted = &seen;
+    eventually(
+        "the follower's first samples",
+        Duration::from_secs(20),
+        move || async move { (counted.load(Ordering::Acquire) > 0).then_some(()) },
+    )
+    .await;
 
     let client = reqwest::Client::new();
     // The queued one is cancelled on A, before it ever ran; the other runs on.

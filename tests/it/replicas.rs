@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
+use crate::helpers::remote::get;
 use crate::helpers::Backend;
 use crate::process::serve;
 
@@ -25,15 +26,6 @@ fn deterministic(summary: &Value) -> Value {
     let mut summary = summary.clone();
     summary.as_object_mut().unwrap().remove("wall_ms");
     summary
-}
-
-async fn get(base: &str, path: &str) -> Value {
-    reqwest::get(format!("{base}{path}"))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

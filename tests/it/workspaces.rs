@@ -208,7 +208,8 @@ async fn app_wait(app: &TestApp, token: &str, id: &str) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_tokens_and_wrong_roles_get_clear_errors_and_change_nothing() {
-    let app = lab(|_| {}).await;
+    let clock = backstep::jobs::clock::Clock::default();
+    let app = lab(|config| config.jobs.clock = clock.clone()).await;
     let (status, body, headers) = call(&app, reqwest::Method::GET, "/api/jobs", None, None).await;
     assert_eq!(status, StatusCode::UNAUTHORIZED);
     assert!(
@@ -291,14 +292,16 @@ async fn bad_tokens_and_wrong_roles_get_clear_errors_and_change_nothing() {
     .await;
     assert_eq!(status, StatusCode::CONFLICT);
 
-    // An expired token: a workspace whose tokens last 50 ms.
+    // An expired token: a workspace whose tokens last a day, two days on.
     let brief = workspace(
         &app,
-        json!({"name": "brief", "students": 1, "expires_in_days": 0.0000006}),
+        json!({"name": "brief", "students": 1, "expires_in_days": 1.0}),
     )
     .await;
-    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
     let token = brief["student_tokens"][0].as_str().unwrap();
+    let (status, body, _) = call(&app, reqwest::Method::GET, "/api/jobs", Some(token), None).await;
+    assert_eq!(status, StatusCode::OK, "a token within its day: {body}");
+    clock.advance(std::time::Duration::from_secs(2 * 86_400));
     let (status, body, _) = call(&app, reqwest::Method::GET, "/api/jobs", Some(token), None).await;
     assert_eq!(status, StatusCode::UNAUTHORIZED);
     assert!(

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use sqlx::Row;
 use uuid::Uuid;
 
-use super::store::{Backend, Lease, Store};
+use super::{Backend, Lease, Store};
 
 /// A chunk claimed for running: items `first..first + count` of job `job`'s plan.
 #[derive(Debug, Clone, PartialEq, Eq)]

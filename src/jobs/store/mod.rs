@@ -1,0 +1,329 @@
+//! Job storage: an embedded SQLite database in the data folder (the default), or a
+//! PostgreSQL server that many replicas share (`--database postgres://...`, SPEC 6.7),
+//! created with its migrations on first start. Trajectories are one BLOB (BYTEA) of
+//! little-endian f64 columns.
+//!
+//! Both backends run through sqlx's `Any` driver with the same SQL text for every query:
+//! placeholders are `$1`, `$2`, ... (which SQLite reads as numbered parameters too), and
+//! the few expressions the two dialects spell differently come from [`Backend`].
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use sqlx::any::AnyPoolOptions;
+use sqlx::AnyPool;
+use sqlx::{Connection, Executor};
+
+pub mod chunks;
+pub mod column;
+mod jobs;
+pub use jobs::DAMAGED;
+mod frames;
+mod gc;
+mod leases;
+mod workspaces;
+
+pub use super::model::{Columns, EnsembleInfo, Finish, JobRecord};
+
+/// Where the jobs are stored (`--database`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Database {
+    /// An SQLite file (the default: `jobs.sqlite` in the data folder).
+    Sqlite(PathBuf),
+    /// A PostgreSQL server, by its URL (`postgres://USER:PASSWORD@HOST:PORT/DATABASE`).
+    Postgres(String),
+}
+
+impl Database {
+    /// Reads a `--database` URL: `sqlite://PATH` (`sqlite:PATH` too) or `postgres://...`
+    /// (`postgresql://...` too).
+    pub fn parse(url: &str) -> Result<Database, String> {
+        let url = url.trim();
+        if let Some(path) = url
+            .strip_prefix("sqlite://")
+            .or_else(|| url.strip_prefix("sqlite:"))
+        {
+            if path.is_empty() || path.contains('?') {
+                return Err(format!(
+                    "`{url}`: an SQLite URL is sqlite://PATH, a file path without options"
+                ));
+            }
+            return Ok(Database::Sqlite(PathBuf::from(path)));
+        }
+        if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+            url.parse::<sqlx::postgres::PgConnectOptions>()
+                .map_err(|e| format!("`{}`: {e}", redact(url)))?;
+            return Ok(Database::Postgres(url.to_string()));
+        }
+        Err(format!(
+            "`{}`: not a database URL; use sqlite://PATH or postgres://USER@HOST:PORT/DATABASE",
+            redact(url)
+        ))
+    }
+
+    pub fn backend(&self) -> Backend {
+        match self {
+            Database::Sqlite(_) => Backend::Sqlite,
+            Database::Postgres(_) => Backend::Postgres,
+        }
+    }
+
+    /// The URL without its password, for logs and errors.
+    pub fn display(&self) -> String {
+        match self {
+            Database::Sqlite(path) => format!("sqlite://{}", path.display()),
+            Database::Postgres(url) => redact(url),
+        }
+    }
+}
+
+/// A URL with its password (`scheme://user:PASSWORD@host/...`) replaced by `***`.
+fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_string();
+    };
+    let authority_end = rest.find(['/', '?']).unwrap_or(rest.len());
+    let (authority, tail) = rest.split_at(authority_end);
+    match authority.rsplit_once('@') {
+        Some((user_info, host)) => {
+            let user = user_info.split(':').next().unwrap_or_default();
+            let hidden = if user_info.contains(':') { ":***" } else { "" };
+            format!("{scheme}://{user}{hidden}@{host}{tail}")
+        }
+        None => url.to_string(),
+    }
+}
+
+/// The SQL dialect of a store: the few expressions SQLite and PostgreSQL spell differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    Sqlite,
+    Postgres,
+}
+
+impl Backend {
+    /// The `statistics` column as text without its `bands` (listings never parse them).
+    fn statistics_without_bands(self) -> &'static str {
+        match self {
+            Backend::Sqlite => "json_remove(statistics, '$.bands')",
+            Backend::Postgres => "(statistics::jsonb - 'bands')::text",
+        }
+    }
+
+    /// A JSON array (as text) of the member names of workspace `w`, instructor first.
+    pub(super) fn workspace_members(self) -> &'static str {
+        match self {
+            Backend::Sqlite => {
+                "(SELECT json_group_array(member) FROM (SELECT member FROM tokens t \
+                 WHERE t.workspace_id = w.id ORDER BY role, member))"
+            }
+            Backend::Postgres => {
+                "(SELECT coalesce(json_agg(member ORDER BY role, member), '[]'::json)::text \
+                 FROM tokens t WHERE t.workspace_id = w.id)"
+            }
+        }
+    }
+}
+
+/// A replica's hold on the jobs it claimed (SPEC 6.7).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Lease {
+    /// The replica's id, unique to this process.
+    pub owner: String,
+    /// Milliseconds since the Unix epoch.
+    pub expires: i64,
+}
+
+/// How long a start waits for a database server that does not answer (yet).
+pub const CONNECT_WAIT: Duration = Duration::from_secs(30);
+
+/// The database of jobs.
+#[derive(Debug, Clone)]
+pub struct Store {
+    pool: AnyPool,
+    backend: Backend,
+    /// The SQLite file; None on PostgreSQL.
+    file: Option<PathBuf>,
+}
+
+/// The migrations of each backend, with the same versions.
+static SQLITE_MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+static POSTGRES_MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
+
+impl Store {
+    /// Opens (creating if needed) `jobs.sqlite` in `data` and runs the migrations.
+    pub async fn open(data: &Path) -> anyhow::Result<Store> {
+        Store::open_limited(data, None).await
+    }
+
+    /// [`Store::open`], with the database held to at most `max_bytes` (`--max-db-bytes`):
+    /// past it a write fails as on a full disk.
+    pub async fn open_limited(data: &Path, max_bytes: Option<u64>) -> anyhow::Result<Store> {
+        std::fs::create_dir_all(data)
+            .map_err(|e| anyhow::anyhow!("creating the data folder {}: {e}", data.display()))?;
+        Store::connect(
+            &Database::Sqlite(data.join("jobs.sqlite")),
+            CONNECT_WAIT,
+            max_bytes,
+        )
+        .await
+    }
+
+    /// Opens `database` and runs its migrations; an SQLite file is held to at most
+    /// `max_bytes`. A server that cannot be reached is tried again with a growing pause
+    /// for up to `wait`; a schema newer than this build's migrations is refused with its
+    /// version.
+    pub async fn connect(
+        database: &Database,
+        wait: Duration,
+        max_bytes: Option<u64>,
+    ) -> anyhow::Result<Store> {
+        sqlx::any::install_default_drivers();
+        let (pool, migrator) = match database {
+            Database::Sqlite(file) => (open_sqlite(file, max_bytes).await?, &SQLITE_MIGRATIONS),
+            Database::Postgres(url) => (
+                open_postgres(url, &database.display(), wait).await?,
+                &POSTGRES_MIGRATIONS,
+            ),
+        };
+        migrate(&pool, migrator, &database.display()).await?;
+        Ok(Store {
+            pool,
+            backend: database.backend(),
+            file: match database {
+                Database::Sqlite(file) => Some(file.clone()),
+                Database::Postgres(_) => None,
+            },
+        })
+    }
+
+    pub fn backend(&self) -> Backend {
+        self.backend
+    }
+
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+}
+
+/// The SQLite file as a single server opens it: incremental auto-vacuum (deleted jobs give
+/// their pages back, see `Store::compact`), WAL journal, normal sync, foreign keys, a 10 s
+/// busy timeout, four connections; at most `max_bytes` (`--max-db-bytes`), past which a
+/// write fails as on a full disk.
+async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyPool> {
+    if std::fs::metadata(file).is_ok_and(|m| m.len() == 0) {
+        anyhow::bail!(
+            "the database {} is empty (0 bytes): it was truncated or lost, and starting would \
+             lose every job it held; restore it from a backup, or delete it to start anew",
+            file.display()
+        );
+    }
+    let folder = file.parent().unwrap_or(Path::new("."));
+    // The path is percent-encoded where an URL would read it otherwise.
+    let path = file
+        .to_string_lossy()
+        .replace('%', "%25")
+        .replace('?', "%3F")
+        .replace('#', "%23");
+    // auto_vacuum comes before journal_mode: it takes effect on a new, empty database.
+    let mut pragmas = "PRAGMA auto_vacuum = INCREMENTAL; PRAGMA journal_mode = WAL; \
+         PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;"
+        .to_string();
+    if let Some(bytes) = max_bytes {
+        pragmas.push_str(&format!(
+            " PRAGMA max_page_count = {};",
+            (bytes / 4096).max(1)
+        ));
+    }
+    let pragmas: std::sync::Arc<str> = pragmas.into();
+    AnyPoolOptions::new()
+        .max_connections(4)
+        .after_connect(move |connection, _| {
+            let pragmas = std::sync::Arc::clone(&pragmas);
+            Box::pin(async move {
+                connection
+                    .execute(sqlx::AssertSqlSafe(pragmas.to_string()))
+                    .await?;
+                Ok(())
+            })
+        })
+        .connect(&format!("sqlite://{path}?mode=rwc"))
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", folder.display()))
+}
+
+/// A pool on a PostgreSQL server, waiting up to `wait` for it to answer.
+async fn open_postgres(url: &str, shown: &str, wait: Duration) -> anyhow::Result<AnyPool> {
+    let began = Instant::now();
+    let mut pause = Duration::from_millis(100);
+    loop {
+        // One connection first: it fails at once when nobody listens, where a pool would
+        // keep trying until its acquire timeout.
+        let attempt = match sqlx::AnyConnection::connect(url).await {
+            Ok(connection) => {
+                let _ = connection.close().await;
+                AnyPoolOptions::new()
+                    .max_connections(8)
+                    .acquire_timeout(Duration::from_secs(30))
+                    .connect(url)
+                    .await
+            }
+            Err(error) => Err(error),
+        };
+        match attempt {
+            Ok(pool) => return Ok(pool),
+            // A refused password or an unknown database will not change by waiting.
+            Err(sqlx::Error::Database(error)) => {
+                anyhow::bail!("the database {shown} refused the connection: {error}")
+            }
+            Err(error) if began.elapsed() + pause > wait => anyhow::bail!(
+                "cannot reach the database {shown} (tried for {:.0} s): {error}",
+                began.elapsed().as_secs_f64()
+            ),
+            Err(error) => {
+                tracing::warn!(database = shown, %error, retry_in_ms = pause.as_millis() as u64,
+                    "the database does not answer yet; trying again");
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(Duration::from_secs(2));
+            }
+        }
+    }
+}
+
+/// Runs the migrations; a schema that a newer backstep migrated is refused with its version.
+async fn migrate(
+    pool: &AnyPool,
+    migrator: &sqlx::migrate::Migrator,
+    shown: &str,
+) -> anyhow::Result<()> {
+    let latest = migrator.iter().map(|m| m.version).max().unwrap_or(0);
+    match migrator.run(pool).await {
+        Ok(()) => Ok(()),
+        Err(sqlx::migrate::MigrateError::VersionMissing(version)) if version > latest => {
+            anyhow::bail!(
+                "the database {shown} has schema version {version}, newer than this backstep's \
+                 (latest {latest}): it was upgraded by a newer backstep; run that version (or \
+                 newer) against it"
+            )
+        }
+        Err(error) => anyhow::bail!("migrating the database {shown}: {error}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trajectory_blob_round_trips() {
+        let columns = Columns(vec![
+            vec![0.0, 0.5, -1.25],
+            vec![1e300, f64::MIN_POSITIVE, 3.0],
+        ]);
+        let bytes = columns.encode();
+        assert_eq!(bytes.len(), 2 * 3 * 8);
+        assert_eq!(Columns::decode(2, 3, &bytes), Some(columns));
+        assert_eq!(Columns::decode(2, 2, &bytes), None);
+        assert_eq!(Columns::decode(3, 0, &[]), Some(Columns(vec![vec![]; 3])));
+    }
+}
