@@ -70,4 +70,3 @@ impl Observer for StoppableRecorder<'_> {
         }
     }
 }
-

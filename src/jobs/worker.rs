@@ -3,15 +3,15 @@
 //! learn of it.
 
 use std::panic::AssertUnwindSafe;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use uuid::Uuid;
 
 use super::live::{LiveJob, STOP_INTERRUPT, STOP_NONE};
-use super::now_ms;
 use super::model::RunResult;
+use super::now_ms;
 use super::{chunks, relay, store, sweep, Inner, JobStatus};
 use crate::sim::{self, Flow, Observer, Spec, Summary};
 use crate::study::convergence::Convergence;
@@ -63,7 +63,6 @@ impl Observer for BufferObserver<'_> {
         }
     }
 }
-
 
 fn execute(inner: &Inner, job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
     let holder = chunks::Holder { inner, job };
