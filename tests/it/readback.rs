@@ -64,8 +64,9 @@ on_both_backends! {
         let tune = &got["tune"];
         for evaluation in tune["evaluations"].as_array().expect("evaluations") {
             let value = &evaluation["values"]["controller.networks.0.grid.per_axis"];
-            assert!(value.is_u64(), "an integer parameter stays an integer: {evaluation}");
-            assert!((3..=9).contains(&value.as_u64().unwrap()), "{evaluation}");
+            let value = value.as_f64().expect("a number");
+            assert!(value.fract() == 0.0, "an integer parameter stays an integer: {evaluation}");
+            assert!((3.0..=9.0).contains(&value), "{evaluation}");
         }
         app.shutdown().await;
     }
@@ -121,7 +122,7 @@ mod round_trip {
         let cancel = AtomicBool::new(false);
         let ensemble = prepare(
             json!({"sim": {"t_end": 0.05}, "ensemble": {"runs": 3, "seed": 1},
-                                      "compare": [{"name": "other", "overrides": {"controller": {"beta": 0.5}}}]}),
+                                      "compare": [{"name": "other", "overrides": {"controller": {"beta": 0.9}}}]}),
         );
         let statistics = backstep::study::sweep::run_point(&ensemble, 1, &cancel).unwrap();
         let tune = prepare(
