@@ -15,7 +15,6 @@ use utoipa::ToSchema;
 use super::error::{ApiError, ErrorBody, JsonBody};
 use super::wire::rfc3339;
 use super::AppState;
-use crate::jobs::now_ms;
 use crate::jobs::owners::{Member, Quota, Role, Scope, TokenLookup, Workspace};
 
 /// Who is calling, as its token says.
@@ -224,7 +223,7 @@ pub async fn authenticate(
         if let Some(seconds) = address.and_then(|address| state.throttle.wait(address)) {
             return throttled(seconds);
         }
-        let lookup = state.jobs.store().lookup_token(&token, now_ms()).await;
+        let lookup = state.jobs.store().lookup_token(&token, state.jobs.now_ms()).await;
         if matches!(lookup, Ok(TokenLookup::Unknown | TokenLookup::Expired(_))) {
             if let Some(address) = address {
                 state.throttle.wrong(address);
@@ -422,7 +421,7 @@ pub async fn create(
     let expires_at = match request.expires_in_days {
         None => None,
         Some(days) if days.is_finite() && days > 0.0 && days <= 3650.0 => {
-            Some(now_ms() + (days * 86_400_000.0) as i64)
+            Some(state.jobs.now_ms() + (days * 86_400_000.0) as i64)
         }
         Some(days) => {
             return Err(invalid_field(
