@@ -1,5 +1,5 @@
 # A backstep server for a teaching lab (SPEC 6.6): `docker compose up -d`, then create a
-# workspace with the admin token (README, "Teaching labs").
+# workspace with the admin token (docs/LAB.md).
 #   BACKSTEP_ADMIN_TOKEN=$(openssl rand -hex 24) docker compose up -d
 # The profile `replicas` is PostgreSQL and three replicas sharing it (SPEC 6.7), open
 # (no --auth), on ports 8081-8083 (the file needs BACKSTEP_ADMIN_TOKEN set all the same):

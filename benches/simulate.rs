@@ -31,7 +31,7 @@ fn explicit(dims: usize) -> Value {
 }
 
 fn bench(c: &mut Criterion) {
-    // The v1 loop (Euler–Maruyama, the law at every 1 ms step), whose figures the README
+    // The v1 loop (Euler–Maruyama, the law at every 1 ms step), whose figures docs/PERFORMANCE.md
     // keeps: the law's cost, not the scheme's.
     let mut factorised = preset("example1").unwrap();
     factorised["sim"]["scheme"] = json!("euler_maruyama");

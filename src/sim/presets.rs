@@ -59,7 +59,7 @@ fn paper_actuator() -> Value {
 /// Time stepping of the runnable presets: a sampled-data controller at 1 ms (the step
 /// of the paper's figures) and `rk4` at dt = control_dt. A convergence study (SPEC 6.3) on
 /// 20 paired paths puts the discretisation error of both indices at dt = 1 ms below 0.1 %
-/// for both examples (Euler–Maruyama needs dt = control_dt / 16 for 0.5 %); see README.
+/// for both examples (Euler–Maruyama needs dt = control_dt / 16 for 0.5 %); see docs/STUDIES.md.
 fn sim(x0: [f64; 2]) -> Value {
     json!({"t_end": 50.0, "dt": 0.001, "control_dt": 0.001, "sample_dt": 0.01, "x0": x0,
            "scheme": "rk4", "on_state_violation": "record", "settling_band": 0.05})
