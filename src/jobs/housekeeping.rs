@@ -290,7 +290,7 @@ mod size_tests {
             let file = dir.path().join("jobs.sqlite");
             std::fs::write(&file, &contents).unwrap();
             let began = std::time::Instant::now();
-            let error = Store::open(dir.path()).await.err().expect("refused");
+            let error = Store::open(dir.path()).await.expect_err("refused");
             assert!(began.elapsed() < std::time::Duration::from_secs(1));
             let message = format!("{error:#}");
             assert!(message.contains(&file.display().to_string()), "{message}");

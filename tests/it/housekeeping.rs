@@ -569,8 +569,8 @@ async fn an_export_over_its_bound_is_refused_before_anything_is_built() {
 async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_507_and_nothing_acknowledged_is_lost(
 ) {
     // 512 KiB of database: a large trajectory (1.76 MB) does not fit.
-    let cap = Some(512 * 1024);
-    let app = spawn_app_with(None, |config| config.jobs.max_db_bytes = cap).await;
+    let cap = 512 * 1024;
+    let app = spawn_app_with(None, |config| config.jobs.max_db_bytes = Some(cap)).await;
     let big = app.submit(&large()).await["id"]
         .as_str()
         .unwrap()
@@ -614,7 +614,7 @@ async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_50
     // The limit holds for the file and its WAL together.
     let on_disk = |name: &str| std::fs::metadata(app.data.path().join(name)).map_or(0, |m| m.len());
     let held = on_disk("jobs.sqlite") + on_disk("jobs.sqlite-wal");
-    assert!(held <= cap.unwrap(), "{held} bytes on disk past the limit");
+    assert!(held <= cap, "{held} bytes on disk past the limit");
     assert_eq!(body["error"]["code"], "insufficient_storage");
     assert!(
         body["error"]["message"]
