@@ -39,6 +39,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: Body over 256 KiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: No JSON content type
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '422':
           description: '`older_than` does not parse, with the reason'
           content:
@@ -481,6 +493,12 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: No JSON content type
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
         '422':
           description: Invalid spec or over a limit
           content:
@@ -581,6 +599,18 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
         '409':
           description: A workspace of that name exists
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: Body over 256 KiB
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '415':
+          description: No JSON content type
           content:
             application/json:
               schema:
@@ -1373,10 +1403,9 @@ components:
       description: One spec field.
       properties:
         default:
-          type:
-          - object
-          - 'null'
-          description: The value used when the field is left out.
+          description: |-
+            The value used when the field is left out.
+            Any JSON value: a number, a string, a boolean, an array or an object.
         description:
           type:
           - string
@@ -2221,8 +2250,9 @@ components:
           - 'null'
           format: int64
           description: |-
-            Steps of one job: members x variants x steps (t_end / dt), times 2^(L+1) - 1 for a
-            convergence study of L levels; beyond answers 429.
+            The cost of one job in member-steps, the same count as the service's job cost
+            limit (SPEC 2.7): points (a sweep's, a tune's evaluations) x variants x levels'
+            step factor x (members + fault tables) x time points; beyond answers 429.
           default: 100000000
           minimum: 0
       additionalProperties: false

@@ -854,9 +854,9 @@ fn continuous_time_rk4_reaches_the_noise_free_limits() {
     assert!(coarse.summary.control_effort_index > 1.05 * 6425.40);
 }
 
-/// The tables of kappa at t_k and at the middle stages' time t_k + dt/2 (`rk4`) hold
-/// exactly the values of the effectiveness expression where the stepper evaluates it: runs
-/// with the tables and without them agree bit for bit, with a held and a continuous-time
+/// The table of kappa at the middle stages' time t_k + dt/2 (`rk4`) holds exactly the
+/// values of the effectiveness expression where the stages evaluate it: runs with the
+/// table and without it agree bit for bit, with a held and a continuous-time
 /// controller, and at a convergence level, whose tables are its own. Validation builds no
 /// table (its cost is bounded by the size of the spec); the first run builds them.
 #[test]
@@ -873,7 +873,13 @@ fn kappa_tables_hold_the_expression_and_are_built_by_the_run() {
             assert!(!fault.tables.is_built(), "validation built a table");
             let mut bare = spec.clone();
             let bare_fault = bare.actuator.fault.as_mut().unwrap();
-            bare_fault.tables = crate::sim::actuator::KappaTables::new(None);
+            // The same grid without the middle stages' table: those are evaluated.
+            bare_fault.tables = crate::sim::actuator::KappaTables::new(Some(
+                crate::sim::actuator::KappaGrid {
+                    middle: false,
+                    ..grid
+                },
+            ));
             let (mut with, mut without) = (Recorder::default(), Recorder::default());
             let mut tabulated = simulate(&spec, &mut with);
             assert!(fault.tables.is_built(), "the run reads its tables");

@@ -9,22 +9,25 @@ use serde_json::{json, Value};
 
 use crate::helpers::{example1, spawn_app, spawn_app_with};
 
-/// Example 1 with a fault whose effectiveness is a long expression, tabulated at each of
-/// 2 million steps: the heaviest single validation (about a second or more in a test build).
+/// Example 1 with a fault whose effectiveness is a long expression, swept over 1000 points
+/// whose gains move the feasibility checks: a heavy validation (seconds in a test build)
+/// now that validation tabulates nothing (SPEC 2.7).
 fn heavy_validation() -> Value {
     let term = "0.01*exp(-0.001*t)*cos(0.1*t)^2";
     let effectiveness = format!("0.2 + {}", [term; 8].join(" + "));
     example1(json!({
         "sim": {"t_end": 2000.0, "dt": 0.001, "control_dt": 0.001, "sample_dt": 1.0,
                 "scheme": "euler_maruyama"},
-        "actuator": {"fault": {"onset": 0.0, "effectiveness": effectiveness, "bias": "0"}}
+        "actuator": {"fault": {"onset": 0.0, "effectiveness": effectiveness, "bias": "0"}},
+        "sweep": {"axes": [{"path": "controller.lambda.0", "lo": 3.0, "hi": 12.0, "points": 1000}]}
     }))
 }
 
 /// Validation runs on blocking threads with a budget: while several of the heaviest
 /// validations are in flight (more than the budget of one), every other route answers.
 /// The test runtime has a single thread, so a validation on it would hold the health
-/// request until the validations were done.
+/// request until the validations were done. The validations are abandoned at the end
+/// (their clients hang up), which cancels them.
 #[tokio::test]
 async fn health_answers_while_heavy_validations_run() {
     let app = spawn_app_with(None, |config| config.jobs.validators = 1).await;
@@ -52,9 +55,18 @@ async fn health_answers_while_heavy_validations_run() {
         pending.iter().any(|task| !task.is_finished()),
         "the validations ended before health answered: the test proves nothing"
     );
-    for task in pending {
-        assert_eq!(task.await.unwrap(), StatusCode::OK);
+    for task in &pending {
+        task.abort();
     }
+    // The cancelled validations give their place back: a light one answers.
+    let response = app
+        .client
+        .post(app.url("/api/validate"))
+        .json(&example1(json!({"sim": {"t_end": 1.0}})))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
 }
 
 async fn rejection(app: &crate::helpers::TestApp, body: &Value) -> Value {

@@ -342,7 +342,8 @@ async fn quotas_answer_429_naming_the_limit() {
     )
     .await;
     let (_, alice, bob) = tokens(&created);
-    // 50 s at the presets' dt = 1 ms: 50,001 steps; 120 members of it are over 5,000,000.
+    // 50 s at the presets' dt = 1 ms: 50,001 time points; 120 members and the fault's two
+    // tables (SPEC 2.7) are 6,100,122, over 5,000,000.
     let big = example1(json!({"ensemble": {"runs": 120}}));
     let (status, body, headers) = call(
         &app,
@@ -365,7 +366,7 @@ async fn quotas_answer_429_naming_the_limit() {
         body["error"]["message"]
             .as_str()
             .unwrap()
-            .contains("6000120"),
+            .contains("6100122"),
         "{body}"
     );
     assert!(
