@@ -24,7 +24,7 @@ RUN --mount=type=cache,target=/usr/local/cargo/registry \
 
 FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
-    && apt-get install -y --no-install-recommends ca-certificates curl \
+    && apt-get install -y --no-install-recommends ca-certificates \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --user-group --home-dir /app --shell /usr/sbin/nologin backstep \
     && mkdir -p /app /data \
@@ -32,6 +32,8 @@ RUN apt-get update \
 WORKDIR /app
 COPY --from=build /usr/local/bin/backstep /usr/local/bin/backstep
 COPY --from=build /src/api/openapi.yaml /app/api/openapi.yaml
+# The shipped exercises; compose mounts ./presets over them (BACKSTEP_PRESETS=/presets).
+COPY presets /presets
 
 # Every option of `backstep serve` is an environment variable; these are the container's.
 ENV BACKSTEP_ADDR=0.0.0.0:8080 \
@@ -51,7 +53,8 @@ USER backstep:backstep
 # to close. A longer BACKSTEP_GRACE needs `docker stop -t` (or compose's stop_grace_period)
 # of at least the grace + 6 s.
 STOPSIGNAL SIGTERM
+# The binary asks itself (BACKSTEP_ADDR's port), so the image needs no curl.
 HEALTHCHECK --interval=30s --timeout=3s --start-period=10s --retries=3 \
-    CMD curl -fsS "http://127.0.0.1:${BACKSTEP_ADDR##*:}/api/health" > /dev/null || exit 1
+    CMD ["backstep", "health"]
 ENTRYPOINT ["backstep"]
 CMD ["serve"]

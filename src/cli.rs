@@ -46,6 +46,10 @@ pub enum Command {
     /// Run a convergence study (SPEC 6.3): the spec at dt, dt/2, ..., dt/2^L on the same
     /// Brownian paths; prints observed orders, Richardson limits and the error at dt.
     Converge(ConvergeArgs),
+    /// Ask the server at `--addr` (BACKSTEP_ADDR; 0.0.0.0 asks 127.0.0.1) for
+    /// `GET /api/health` within 3 s: exit 0 when it answers 200, 1 otherwise. The
+    /// container's health check, with no curl in the image.
+    Health,
 }
 
 /// Output formats of `converge`.
@@ -132,6 +136,7 @@ pub fn run(cli: Cli) -> i32 {
         }
         Some(Command::Converge(args)) => converge(args),
         Some(Command::Gc(args)) => gc(&cli.serve.data, &args),
+        Some(Command::Health) => health(&cli.serve.addr),
     }
 }
 
@@ -396,4 +401,46 @@ fn converge(args: ConvergeArgs) -> i32 {
     };
     let _ = writeln!(out, "{text}");
     0
+}
+
+/// `backstep health`: one HTTP/1.1 request to the server's own address.
+fn health(addr: &str) -> i32 {
+    use std::io::{Read, Write};
+    use std::net::ToSocketAddrs;
+    use std::time::Duration;
+    let target = match addr.rsplit_once(':') {
+        Some(("0.0.0.0", port)) => format!("127.0.0.1:{port}"),
+        Some(("[::]", port)) => format!("[::1]:{port}"),
+        _ => addr.to_string(),
+    };
+    let answer = (|| -> std::io::Result<String> {
+        let socket = target
+            .to_socket_addrs()?
+            .next()
+            .ok_or_else(|| std::io::Error::other("no address"))?;
+        let mut stream = std::net::TcpStream::connect_timeout(&socket, Duration::from_secs(3))?;
+        stream.set_read_timeout(Some(Duration::from_secs(3)))?;
+        stream.set_write_timeout(Some(Duration::from_secs(3)))?;
+        write!(
+            stream,
+            "GET /api/health HTTP/1.1\r\nHost: {target}\r\nConnection: close\r\n\r\n"
+        )?;
+        let mut head = [0u8; 64];
+        let n = stream.read(&mut head)?;
+        Ok(String::from_utf8_lossy(&head[..n]).into_owned())
+    })();
+    match answer {
+        Ok(head) if head.starts_with("HTTP/1.1 200") => 0,
+        Ok(head) => {
+            eprintln!(
+                "backstep health: {target} answered {}",
+                head.lines().next().unwrap_or("")
+            );
+            1
+        }
+        Err(e) => {
+            eprintln!("backstep health: {target}: {e}");
+            1
+        }
+    }
 }

@@ -15,6 +15,7 @@ pub mod datadir;
 pub mod design_cli;
 pub mod http;
 pub mod jobs;
+pub mod lab;
 pub mod presets;
 pub mod report;
 pub mod sim;

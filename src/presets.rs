@@ -32,6 +32,10 @@ pub struct LabPreset {
     pub locked: Vec<String>,
     /// The full spec document.
     pub document: Value,
+    /// What a job of this exercise must reach, graded when the job is read.
+    pub goal: Option<crate::lab::Goal>,
+    /// Overrides that meet the goal (for the instructor; checked at start like a job's).
+    pub solution: Option<Value>,
 }
 
 /// The lab exercises of a server; empty without `--presets`.
@@ -41,7 +45,12 @@ pub struct LabPresets {
 }
 
 /// The keys a preset file may hold.
-const KEYS: [&str; 6] = ["title", "task", "preset", "overrides", "spec", "locked"];
+const KEYS: [&str; 8] = [
+    "title", "task", "preset", "overrides", "spec", "locked", "goal", "solution",
+];
+
+/// The largest exercise file read.
+const MAX_FILE_BYTES: u64 = 256 * 1024;
 
 impl LabPresets {
     /// Reads every `*.json` file of `dir` (in name order); the first problem stops it, with
@@ -109,29 +118,98 @@ impl LabPresets {
         if overrides.is_object() {
             json_patch::merge(&mut document, &overrides);
         }
-        for path in &preset.locked {
-            let pointer = pointer(path);
-            let fixed = preset.document.pointer(&pointer);
-            if document.pointer(&pointer) != fixed {
-                let value = fixed.map_or_else(String::new, Value::to_string);
-                problems.push(Problem::new(
-                    path.clone(),
-                    format!(
-                        "locked by the exercise `{name}`: it must stay {}",
-                        if value.len() > 120 {
-                            "as the preset has it"
-                        } else {
-                            &value
-                        }
-                    ),
-                ));
-            }
-        }
+        problems.extend(preset.locked_problems(&document));
         if !problems.is_empty() {
             return Some(Err(problems));
         }
         Some(Ok((document, name.to_string())))
     }
+}
+
+impl LabPreset {
+    /// The problems of a resolved document that changes a locked field: directly, through
+    /// a `compare` variant's overrides, or by a sweep axis or tuned parameter on or under
+    /// (or above) a locked path. Numbers compare as numbers: 20.0 is 20.
+    pub fn locked_problems(&self, document: &Value) -> Vec<Problem> {
+        let mut problems = Vec::new();
+        let name = &self.name;
+        let must_stay = |path: &str| {
+            let value = self
+                .document
+                .pointer(&pointer(path))
+                .map_or_else(String::new, Value::to_string);
+            format!(
+                "locked by the exercise `{name}`: `{path}` must stay {}",
+                if value.len() > 120 {
+                    "as the preset has it"
+                } else {
+                    &value
+                }
+            )
+        };
+        let changed = |document: &Value, path: &str| {
+            let pointer = pointer(path);
+            match (document.pointer(&pointer), self.document.pointer(&pointer)) {
+                (Some(a), Some(b)) => !crate::lab::same(a, b),
+                (a, b) => a.is_some() != b.is_some(),
+            }
+        };
+        for path in &self.locked {
+            if changed(document, path) {
+                problems.push(Problem::new(path.clone(), must_stay(path)));
+            }
+        }
+        if let Some(Value::Array(variants)) = document.get("compare") {
+            for (k, variant) in variants.iter().enumerate() {
+                let Some(overrides) = variant.get("overrides").filter(|o| o.is_object()) else {
+                    continue;
+                };
+                let mut merged = document.clone();
+                json_patch::merge(&mut merged, overrides);
+                for path in &self.locked {
+                    if changed(&merged, path) {
+                        problems.push(Problem::new(
+                            format!("compare[{k}].overrides.{path}"),
+                            must_stay(path),
+                        ));
+                    }
+                }
+            }
+        }
+        let studies = [
+            ("sweep", "axes", document.pointer("/sweep/axes")),
+            ("tune", "parameters", document.pointer("/tune/parameters")),
+        ];
+        for (study, list, items) in studies {
+            let Some(Value::Array(items)) = items else {
+                continue;
+            };
+            for (k, item) in items.iter().enumerate() {
+                let Some(varied) = item.get("path").and_then(Value::as_str) else {
+                    continue;
+                };
+                let varied = pointer(varied);
+                for path in &self.locked {
+                    let locked = pointer(path);
+                    if nested(&varied, &locked) || nested(&locked, &varied) {
+                        problems.push(Problem::new(
+                            format!("{study}.{list}[{k}].path"),
+                            must_stay(path),
+                        ));
+                    }
+                }
+            }
+        }
+        problems
+    }
+}
+
+/// Whether the field at JSON pointer `inner` is the field at `outer` or inside it.
+fn nested(inner: &str, outer: &str) -> bool {
+    inner == outer
+        || inner
+            .strip_prefix(outer)
+            .is_some_and(|rest| rest.starts_with('/'))
 }
 
 /// A field path (`controller.kb[0]`, `controller.kb.0`, `plant`) as a JSON pointer.
@@ -167,11 +245,7 @@ fn load_file(file: &Path, limits: &Limits) -> Result<LabPreset, String> {
             "`{name}` is a built-in preset's name; name the file otherwise"
         ));
     }
-    let metadata = std::fs::metadata(file).map_err(|e| e.to_string())?;
-    if metadata.len() > 256 * 1024 {
-        return Err(format!("{} bytes, at most 256 KiB", metadata.len()));
-    }
-    let text = std::fs::read_to_string(file).map_err(|e| e.to_string())?;
+    let text = read_regular(file)?;
     let value: Value = serde_json::from_str(&text).map_err(|e| format!("not JSON: {e}"))?;
     let Some(object) = value.as_object() else {
         return Err("must be a JSON object with `title`, `task` and `preset` or `spec`".into());
@@ -250,13 +324,70 @@ fn load_file(file: &Path, limits: &Limits) -> Result<LabPreset, String> {
         }
         Some(_) => return Err("`locked`: must be a list of spec paths".into()),
     };
-    Ok(LabPreset {
+    let goal = match object.get("goal") {
+        None | Some(Value::Null) => None,
+        Some(goal) => {
+            let goal: crate::lab::Goal = serde_path_to_error::deserialize(goal)
+                .map_err(|e| format!("`goal.{}`: {}", e.path(), e.inner()))?;
+            goal.check()?;
+            Some(goal)
+        }
+    };
+    let mut preset = LabPreset {
         name,
         title,
         task,
         locked,
         document,
-    })
+        goal,
+        solution: None,
+    };
+    if let Some(solution) = object.get("solution").filter(|s| !s.is_null()) {
+        if !solution.is_object() {
+            return Err("`solution`: must be an object (overrides of the exercise)".into());
+        }
+        let mut solved = preset.document.clone();
+        json_patch::merge(&mut solved, solution);
+        if let Some(problem) = preset.locked_problems(&solved).first() {
+            return Err(format!("`solution`: {problem}"));
+        }
+        let input = sim::parse_document(&solved)
+            .map_err(|problems| format!("`solution`: {}", render(&problems)))?;
+        sim::validate(input, limits)
+            .map_err(|problems| format!("`solution`: {}", render(&problems)))?;
+        preset.solution = Some(solution.clone());
+    }
+    Ok(preset)
+}
+
+/// Reads an exercise file: a regular file (a symbolic link to one is followed) of at most
+/// [`MAX_FILE_BYTES`]. A FIFO, a device or a folder is refused before it is opened (opening
+/// a FIFO waits for a writer; `/dev/zero` never ends), and the read stops past the cap
+/// whatever the file's size said a moment before.
+fn read_regular(file: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let metadata = std::fs::metadata(file).map_err(|e| e.to_string())?;
+    if !metadata.is_file() {
+        let kind = if metadata.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a FIFO, socket or device)"
+        };
+        return Err(format!("{kind}: an exercise must be a regular JSON file"));
+    }
+    if metadata.len() > MAX_FILE_BYTES {
+        return Err(format!("{} bytes, at most 256 KiB", metadata.len()));
+    }
+    let opened = std::fs::File::open(file).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    opened
+        .take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err("more than 256 KiB".into());
+    }
+    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".into())
 }
 
 fn render(problems: &[Problem]) -> String {

@@ -86,6 +86,43 @@ impl<S: Send + Sync> FromRequestParts<S> for AdminOnly {
     }
 }
 
+/// The workspace of a route `/api/workspaces/{id}/...` that its instructor may use as well
+/// as the admin: the workspace id, once the caller is found to be the admin or that
+/// workspace's instructor. Anyone else (a student, another workspace's instructor) is
+/// answered 404, as if the workspace did not exist; without `--auth` too (no workspaces).
+#[derive(Debug, Clone)]
+pub struct InstructorOf(pub String);
+
+impl<S: Send + Sync> FromRequestParts<S> for InstructorOf {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<InstructorOf, ApiError> {
+        let caller = match Caller::from_request_parts(parts, state).await {
+            Ok(caller) => caller,
+            Err(_) => return Err(unauthorized_error("this route needs a token")),
+        };
+        let axum::extract::Path(params) =
+            axum::extract::Path::<Vec<(String, String)>>::from_request_parts(parts, state)
+                .await
+                .map_err(|_| ApiError::not_found("no such workspace"))?;
+        let Some((_, id)) = params.into_iter().find(|(name, _)| name == "id") else {
+            return Err(ApiError::not_found("no such workspace"));
+        };
+        let allowed = match &caller {
+            Caller::Admin => true,
+            Caller::Member(member) => {
+                member.role == Role::Instructor && member.owner.workspace == id
+            }
+            Caller::Open => false,
+        };
+        if allowed {
+            Ok(InstructorOf(id))
+        } else {
+            Err(ApiError::not_found(format!("no workspace `{id}`")))
+        }
+    }
+}
+
 fn unauthorized_error(message: impl Into<String>) -> ApiError {
     ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", message)
 }

@@ -8,6 +8,7 @@ pub mod connections;
 pub mod constants;
 pub mod error;
 pub mod housekeeping;
+pub mod lab;
 pub mod openapi;
 pub mod routes;
 pub mod stream;
@@ -269,6 +270,11 @@ pub fn app(state: AppState) -> Router {
         .route("/api/whoami", get(auth::whoami))
         .route("/api/workspaces", post(auth::create).get(auth::list))
         .route("/api/workspaces/{id}", get(auth::get).delete(auth::delete))
+        .route("/api/workspaces/{id}/class", get(lab::class))
+        .route(
+            "/api/workspaces/{id}/members/{member}/token",
+            post(lab::replace_token),
+        )
         .route("/api/constants", get(constants::constants))
         .route("/metrics", get(routes::metrics))
         .route("/api", any(routes::not_found))

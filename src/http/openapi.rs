@@ -5,7 +5,7 @@ use utoipa::OpenApi;
 
 use super::error::{ErrorBody, ErrorDetail, ErrorInfo};
 use super::wire::*;
-use super::{auth, constants, housekeeping, routes, stream};
+use super::{auth, constants, housekeeping, lab, routes, stream};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -37,6 +37,8 @@ use super::{auth, constants, housekeeping, routes, stream};
         auth::list,
         auth::get,
         auth::delete,
+        lab::class,
+        lab::replace_token,
     ),
     components(schemas(
         ErrorBody,

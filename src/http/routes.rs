@@ -41,7 +41,7 @@ pub async fn submit(
     Ok((
         StatusCode::ACCEPTED,
         [(header::LOCATION, location)],
-        Json(JobView::from(record)),
+        Json(super::lab::view(&state, record).await?),
     )
         .into_response())
 }
@@ -81,7 +81,7 @@ pub async fn list(
     let offset = query.offset.unwrap_or(0);
     let (jobs, total) = state.jobs.list(&caller.scope(), limit, offset).await?;
     Ok(Json(JobList {
-        jobs: jobs.into_iter().map(JobView::from).collect(),
+        jobs: super::lab::views(&state, jobs).await?,
         total,
     }))
 }
@@ -98,7 +98,7 @@ pub async fn get(
     JobId(id): JobId,
 ) -> Result<Json<JobView>, ApiError> {
     match state.jobs.get(id).await? {
-        Some(record) => Ok(Json(JobView::from(record))),
+        Some(record) => Ok(Json(super::lab::view(&state, record).await?)),
         None => Err(ApiError::job_not_found(id)),
     }
 }
@@ -128,7 +128,7 @@ pub async fn cancel(
         };
     }
     match state.jobs.cancel(id).await? {
-        Some(record) => Ok(Json(JobView::from(record)).into_response()),
+        Some(record) => Ok(Json(super::lab::view(&state, record).await?).into_response()),
         None => Err(ApiError::job_not_found(id)),
     }
 }

@@ -63,10 +63,11 @@ pub async fn stream(
         return Err(ApiError::job_not_found(id));
     };
     let shutdown = state.jobs.shutdown_signal();
+    let presets = std::sync::Arc::clone(&state.jobs.config().presets);
     Ok(upgrade.on_upgrade(move |socket| async move {
         let from = query.from.unwrap_or(0);
         let format = query.format.unwrap_or_default();
-        if let Err(reason) = follow(socket, source, shutdown, from, format).await {
+        if let Err(reason) = follow(socket, source, shutdown, from, format, presets).await {
             tracing::debug!(%id, reason, "stream ended early");
         }
     }))
@@ -89,6 +90,7 @@ async fn follow(
     mut shutdown: watch::Receiver<bool>,
     from: usize,
     format: StreamFormat,
+    presets: std::sync::Arc<crate::presets::LabPresets>,
 ) -> Result<(), &'static str> {
     let (mut sink, mut incoming) = socket.split();
     let buffer = source.buffer();
@@ -96,8 +98,10 @@ async fn follow(
     let record = source.record();
     let n = record.spec.as_ref().map_or(1, |spec| spec.sim.x0.len());
     let names = sim::column_names(n);
+    let mut job = JobView::from(record);
+    super::lab::annotate(&mut job, None, &presets);
     let hello = Frame::Hello {
-        job: &JobView::from(record),
+        job: &job,
         names: &names,
     };
     send(&mut sink, hello.to_json()).await?;
@@ -140,6 +144,8 @@ async fn follow(
         }
         if closed {
             let record = source.record();
+            let view = JobView::from(record.clone());
+            let goal = super::lab::grade(&view, &presets);
             let last = Frame::Final {
                 status: record.status,
                 summary: record.summary.as_ref(),
@@ -148,6 +154,7 @@ async fn follow(
                 convergence: record.convergence.as_ref(),
                 sweep: record.design.as_ref().and_then(|d| d.sweep()),
                 tune: record.design.as_ref().and_then(|d| d.tune()),
+                goal: goal.as_ref(),
             };
             send(&mut sink, last.to_json()).await?;
             // A normal closure (1000): the job ended and every frame was sent.

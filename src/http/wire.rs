@@ -66,6 +66,18 @@ pub struct JobView {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
     pub runners: Option<std::collections::BTreeMap<String, u64>>,
+    /// For a job of a lab exercise with a goal (SPEC 6.6), once it ended: whether it
+    /// passed, each check with the job's value, or `graded: false` and the reason.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub goal: Option<crate::lab::Grade>,
+    /// What the job changed against `changes_against` (its preset, or for a full spec the
+    /// built-in preset it is closest to): `[{"path", "from", "to"}]`; absent when it is
+    /// close to none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub changes: Option<Vec<crate::lab::Change>>,
+    /// The preset `changes` are counted against.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub changes_against: Option<String>,
 }
 
 /// How far a job got.
@@ -114,6 +126,9 @@ impl From<JobRecord> for JobView {
             attempts: record.attempts,
             runner: record.runner,
             runners: record.runners,
+            goal: None,
+            changes: None,
+            changes_against: None,
         }
     }
 }
@@ -272,6 +287,9 @@ pub struct Exercise {
     pub title: String,
     /// Plain text, shown on the dashboard.
     pub task: String,
+    /// What a job must reach to pass, graded by the server; absent without one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub goal: Option<crate::lab::Goal>,
     /// Spec paths (`controller.kb`, `controller.kb[0]`) that a job of this preset must
     /// leave as they are; a change answers 422 naming the path.
     pub locked: Vec<String>,
@@ -282,6 +300,7 @@ impl From<&crate::presets::LabPreset> for Exercise {
         Exercise {
             title: preset.title.clone(),
             task: preset.task.clone(),
+            goal: preset.goal.clone(),
             locked: preset.locked.clone(),
         }
     }
@@ -367,6 +386,9 @@ pub enum Frame<'a> {
         /// The result of a tuning run; absent for other jobs.
         #[serde(skip_serializing_if = "Option::is_none")]
         tune: Option<&'a TuneResult>,
+        /// For a job of a lab exercise with a goal: how it meets it (as in the job).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        goal: Option<&'a crate::lab::Grade>,
     },
 }
 

@@ -14,6 +14,7 @@
 pub mod chunk_store;
 mod chunks;
 pub mod housekeeping;
+mod lab_store;
 pub mod live;
 pub mod metrics;
 pub mod owners;

@@ -223,7 +223,7 @@ pub fn token_hash(token: &str) -> String {
 }
 
 /// A new random token (244 random bits).
-fn new_token() -> String {
+pub(super) fn new_token() -> String {
     format!("bst_{}{}", Uuid::new_v4().simple(), Uuid::new_v4().simple())
 }
 

@@ -11,8 +11,10 @@ import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
 import { whenBack } from './net.js';
 import { loadExercises } from './exercise.js';
+import { openLab, closeLab } from './labpage.js';
 
-const views = { job: openJob, compare: openCompare, idle: showIdle };
+const leaving = (open) => (...args) => { closeLab(); return open(...args); };
+const views = { job: leaving(openJob), compare: leaving(openCompare), idle: leaving(showIdle), lab: openLab };
 
 async function main() {
   validateFrom(requestBody);
@@ -57,6 +59,7 @@ async function main() {
   };
   if (!routedJob()) await pickFirst();
   await loadHistory();
+  $('#lab-link').hidden = !['admin', 'instructor'].includes(S.me?.role);
   await route(views);
   if (!S.spec) await pickFirst();
   (window.requestIdleCallback || setTimeout)(() => board.warm());

@@ -4,6 +4,7 @@
 import { h, $ } from './util.js';
 import { api } from './api.js';
 import { S } from './state.js';
+import { goalText } from './lab.js';
 
 export async function loadExercises() {
   let list = [];
@@ -23,6 +24,7 @@ export function applyExercise() {
   box.hidden = !ex;
   if (ex) {
     box.replaceChildren(h('h3', null, ex.title), h('p', { class: 'task', style: 'white-space:pre-wrap' }, ex.task),
+      ex.goal ? h('p', { class: 'goal', id: 'exercise-goal' }, h('strong', null, 'Goal: '), goalText(ex.goal)) : '',
       ex.locked.length ? h('p', { class: 'muted small' }, `Fixed by this exercise: ${ex.locked.join(', ')}`) : '');
   }
   lockFields();

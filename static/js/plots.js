@@ -381,6 +381,25 @@ export class PlotBoard {
         }
       });
     } finally { this.settle(); }
+    const card = this.cards.find((k) => k.charts?.includes(c));
+    if (card) this.markDrawn(card);
+  }
+
+  /**
+   * Says that a card shows every sample on the board: `data-drawn` on the card is the
+   * runs' sample counts ("5001", or "5001,5001" for an overlay), and the event
+   * `backstep:drawn` (bubbling, detail {plot, samples}) is sent. Tests wait for it.
+   */
+  markDrawn(card) {
+    if (!card.el) return;
+    const samples = this.runs.map((r) => r.samples).join(',');
+    if (card.kind !== 'xy') {
+      const key = this.drawKey();
+      if (!card.charts.length || card.charts.some((c) => !c.u || c.make || c.drawn !== key)) return;
+    }
+    if (card.el.dataset.drawn === samples) return;
+    card.el.dataset.drawn = samples;
+    card.el.dispatchEvent(new CustomEvent('backstep:drawn', { bubbles: true, detail: { plot: card.id, samples } }));
   }
 
   /** Every chart at once (a new run, a zoom, the end of a run). */
@@ -437,6 +456,7 @@ export class PlotBoard {
       const hgt = this.xyHeight(w);
       card.svg = { xlabel: card.xlabel, ylabel: card.ylabel, xr, yr, lines, hlines: hl, vlines: vl, font: this.big ? 17 : 12 };
       card.body.innerHTML = xySvg(card.svg, w, hgt, `${card.title}: ${card.fig}`);
+      this.markDrawn(card);
     }
   }
 

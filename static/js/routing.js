@@ -9,8 +9,9 @@ export function routedJob() {
   return m ? decodeURIComponent(m[1]) : new URLSearchParams(location.search).get('job');
 }
 
-/** Open the view the URL names; views = {job(id), compare(ids), idle()}. */
+/** Open the view the URL names; views = {job(id), compare(ids), lab(), idle()}. */
 export function route(views) {
+  if (/^#\/lab(\/|$)/.test(location.hash)) return views.lab();
   const id = routedJob();
   if (id) return views.job(id);
   const c = location.hash.match(/^#\/compare\/([^/?#]+)/);

@@ -16,6 +16,7 @@ import { follow, closeStream } from './stream.js';
 import { explainEnd } from './explain.js';
 import { noteOf, setNote } from './notes.js';
 import { levelsCsv } from './convergence.js';
+import { changesText, changesTitle, gradeBox } from './lab.js';
 
 /** Set by app.js: called when a run on screen has ended (the history reloads). */
 export const hooks = { ended: () => {} };
@@ -32,7 +33,10 @@ function runLabel(job) {
   const name = noteOf(job.id).name;
   const sw = job.spec?.sweep;
   const study = sw ? ` · sweep of ${sw.axes.map((a) => a.path).join(' × ')}` : job.spec?.tune ? ` · tuning ${job.spec.tune.parameters.map((p) => p.path).join(', ')}` : '';
-  return `${name ? `“${name}” · ` : ''}${job.preset || 'custom'} #${shortId(job.id)}${typeof beta === 'number' ? ` β=${fmt(beta, 4)}` : ''}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}${study}`;
+  // A name the user gave wins; else what the run changed against its preset (SPEC 6.6).
+  const changed = name ? '' : changesText(job);
+  const what = changed ? ` ${changed}` : job.changes && !name ? ' (as given)' : typeof beta === 'number' && !job.changes ? ` β=${fmt(beta, 4)}` : '';
+  return `${name ? `“${name}” · ` : ''}${job.preset || job.changes_against || 'custom'} #${shortId(job.id)}${what}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}${study}`;
 }
 
 export function newRun(job) {
@@ -96,6 +100,13 @@ function stream(run) {
   });
 }
 
+/** The run's grade against its exercise's goal, under its title (SPEC 6.6). */
+function showGrade(run) {
+  $('#grade')?.remove();
+  const box = gradeBox(run.job.goal || run.goal);
+  if (box) $('#run-title').after(box);
+}
+
 function finishRun(run) {
   closeStream();
   if (run.ens || run.conv) redraw(run); else if (!run.design) board.redrawAll();
@@ -119,6 +130,7 @@ function ended(run) {
     const same = job.status === run.status && (job.error ?? null) === (run.error ?? null) && JSON.stringify(job.summary) === JSON.stringify(run.summary);
     run.job = job;
     if (job.summary) run.summary = job.summary;
+    showGrade(run);
     if (same && !run.design && !run.ens && !run.conv) return;
     if (run.design) setRunHeader(run);
     if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
@@ -246,7 +258,8 @@ export function setRunHeader(run) {
     title.firstChild.textContent = run.label;
   };
   nameIn.onchange = () => hooks.ended();
-  title.replaceChildren(h('span', null, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
+  title.replaceChildren(h('span', { title: changesTitle(run.job) || null }, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
+  showGrade(run);
   const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
   const sw = run.job.sweep;
   const tu = run.job.tune;
@@ -263,8 +276,17 @@ export function setRunHeader(run) {
     h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   ].flat());
-  const prev = !run.ens && !run.conv && !run.design && S.history.find((j) => j.id !== run.id && isFinal(j.status) && !j.ensemble && !isConv(j));
-  if (prev) actions.append(h('a', { class: 'btn', href: compareHash([prev.id, run.id]), title: 'Overlay this run with the previous one' }, `Compare with #${shortId(prev.id)}`));
+  // Compare with: the finished single runs of the same plant (same preset, plant unchanged).
+  const plantOf = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;
+  const peers = !run.ens && !run.conv && !run.design
+    ? S.history.filter((j) => j.id !== run.id && j.status === 'completed' && !j.ensemble && !isConv(j) && !isDesign(j) && plantOf(j) === plantOf(run.job)).slice(0, 20) : [];
+  if (peers.length) {
+    const pick = h('select', { id: 'compare-with', 'aria-label': 'Compare with', title: 'Overlay this run with another finished run of the same plant' },
+      h('option', { value: '' }, 'Compare with…'),
+      peers.map((j) => h('option', { value: j.id }, `#${shortId(j.id)} ${noteOf(j.id).name ? `“${noteOf(j.id).name}”` : changesText(j) || '(as given)'}`)));
+    pick.onchange = () => { if (pick.value) location.hash = compareHash([pick.value, run.id]); };
+    actions.append(pick);
+  }
   if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }
 

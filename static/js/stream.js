@@ -2,7 +2,7 @@
 // and no repeat (binary frames of f64 columns), ensemble progress, final. When the socket
 // closes early the page reconnects with a growing delay and resumes from the last sample it
 // has (`?from=`), also after the server was restarted and ran the job again.
-import { api } from './api.js';
+import { api, isFinal } from './api.js';
 import { S } from './state.js';
 import { markLost, backoff } from './net.js';
 
@@ -127,8 +127,15 @@ export function follow(run, on, attempt = 0) {
     if (msg.type === 'samples' || msg.type === 'ensemble_progress') {
       if (run.status === 'queued') run.status = 'running';
       on.data();
+    } else if (msg.type === 'final' && !isFinal(msg.status) && msg.status === 'interrupted') {
+      // Interrupted by the server's shutdown: not the end (SPEC 5.4), the job runs again at
+      // the next start. The page keeps what it has and follows the re-run once it is back.
+      run.status = 'interrupted';
+      run.interrupted = { t: run.cols?.t?.at(-1) ?? null };
+      on.text(`Interrupted by a server restart at t = ${run.interrupted.t == null ? '?' : run.interrupted.t.toFixed(1)} s; the server runs it again when it is back, and this page follows.`);
+      on.data();
     } else if (msg.type === 'final') {
-      Object.assign(run, { final: true, finalAt: performance.now(), status: msg.status, summary: msg.summary || run.summary, error: msg.error || null, stats: msg.statistics || run.stats, convergence: msg.convergence || run.convergence });
+      Object.assign(run, { final: true, finalAt: performance.now(), status: msg.status, summary: msg.summary || run.summary, error: msg.error || null, stats: msg.statistics || run.stats, convergence: msg.convergence || run.convergence, goal: msg.goal || run.goal });
       on.final();
     }
   };

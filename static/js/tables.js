@@ -2,6 +2,7 @@
 import { h, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
 import { K, isFinal, isConv, isDesign, endsEarly, kinds } from './api.js';
 import { noteOf } from './notes.js';
+import { changesText, changesTitle } from './lab.js';
 
 /** Display labels of the summary fields; their help, units and order are the service's. */
 const LABELS = {
@@ -134,7 +135,7 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
   if (rowCache.size > 1000) rowCache.clear();
   const rows = jobs.map((j) => {
     const b = j.ensemble && j.statistics?.variants?.base;
-    const key = JSON.stringify([j.status, j.summary, j.progress, b, j.convergence?.extrapolated, j.error, kinds.get(j.id), selected.has(j.id), j.id === currentId, noteOf(j.id).name, timeAgo(j.created_at)]);
+    const key = JSON.stringify([j.status, j.changes, j.goal, j.summary, j.progress, b, j.convergence?.extrapolated, j.error, kinds.get(j.id), selected.has(j.id), j.id === currentId, noteOf(j.id).name, timeAgo(j.created_at)]);
     const hit = rowCache.get(j.id);
     if (hit?.key === key) return hit.tr;
     const tr = historyRow(j, selected, currentId);
@@ -168,7 +169,9 @@ function historyRow(j, selected, currentId) {
     h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
     h('td', { class: 'muted' }, timeAgo(j.created_at)),
     h('td', null, badge(j.status), done ? '' : ens || conv || design ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv || design ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
-    h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'), ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
+    h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'),
+      changesText(j) ? h('span', { class: 'changes', title: changesTitle(j) }, ` ${changesText(j)}`) : null,
+      j.goal?.graded ? h('span', { class: `badge ${j.goal.passed ? 'ok' : 'bad'}`, title: 'the exercise\'s goal' }, j.goal.passed ? ' ✔ passed' : ' ✘ not met') : null, ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
       design ? h('span', { class: 'badge ens design' }, design === 'sweep' ? 'sweep' : 'tuning')
         : conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
     // A run that ended early has indices over [0, t_end of its own]: no rank against full runs.

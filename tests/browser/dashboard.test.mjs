@@ -3,7 +3,7 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import path from 'node:path';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
+import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, waitDrawn, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
 
 let server;
 let browser;
@@ -88,8 +88,8 @@ test('running example1 draws all five plots with every streamed point and the AP
   if (job.status === 'completed') assert.equal(samples, 5001);
   await page.waitForFunction((n) => window.__backstep.state.run.samples === n, samples);
   assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'stream', 'the samples came over the websocket');
-  // Let the last animation frame redraw.
-  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  // The board says when each card shows every sample (the phase plane and the loop too).
+  await waitDrawn(page, samples);
   const stats = await page.evaluate(() => window.__backstep.stats());
   assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop']);
   assert.equal(stats[2].charts.length, 2, 'one state chart per x_i');

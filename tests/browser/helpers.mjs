@@ -7,6 +7,7 @@ import net from 'node:net';
 import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { before, after } from 'node:test';
 import { chromium } from 'playwright-core';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
@@ -181,4 +182,40 @@ export async function axeProblems(page) {
   const result = await page.evaluate(() => window.axe.run(document, { resultTypes: ['violations'] }));
   return result.violations.filter((v) => v.impact === 'critical' || v.impact === 'serious')
     .flatMap((v) => v.nodes.map((n) => `${v.id} (${v.impact}): ${n.target.join(' ')} — ${n.failureSummary.replace(/\s+/g, ' ').slice(0, 200)}`));
+}
+
+/**
+ * One server and one browser for a test file: registers the `before` and `after` hooks of
+ * node:test and answers an object whose `server` and `browser` are set once they are up.
+ * `opts` go to startServer.
+ */
+export function suite(opts = {}) {
+  const ctx = { server: null, browser: null };
+  before(async () => {
+    ctx.server = await startServer(opts);
+    ctx.browser = await launchBrowser();
+  });
+  after(async () => {
+    if (ctx.browser) await ctx.browser.close();
+    if (ctx.server) await ctx.server.stop();
+  });
+  return ctx;
+}
+
+/**
+ * Wait until every plot card shows `samples` (a number, or "n1,n2" for an overlay): the
+ * board sets `data-drawn` on a card once all its charts (or its SVG) show those samples.
+ */
+export async function waitDrawn(page, samples, timeout = 60_000) {
+  await page.waitForFunction((n) => {
+    const cards = [...document.querySelectorAll('.plot-card')];
+    return cards.length > 0 && cards.every((c) => c.dataset.drawn === String(n));
+  }, samples, { timeout });
+}
+
+/** A fetch with a bearer token; answers {status, body}. */
+export function asToken(token) {
+  return (url, init = {}) => getJSON(url, {
+    ...init, headers: { ...(init.body ? { 'content-type': 'application/json' } : {}), ...(init.headers || {}), authorization: `Bearer ${token}` },
+  });
 }

@@ -16,6 +16,7 @@ mod fuzz;
 mod hardening;
 mod helpers;
 mod housekeeping;
+mod lab;
 mod openapi;
 mod persistence;
 mod presets;
