@@ -62,7 +62,10 @@ impl Goal {
     /// Checks a goal as an exercise file gives it; each problem names its field.
     pub fn check(&self) -> Result<(), String> {
         if self.runs == 0 || self.runs > 10_000 {
-            return Err(format!("`goal.runs`: must be 1 to 10000 (got {})", self.runs));
+            return Err(format!(
+                "`goal.runs`: must be 1 to 10000 (got {})",
+                self.runs
+            ));
         }
         if self.checks.is_empty() || self.checks.len() > 20 {
             return Err("`goal.checks`: 1 to 20 checks".into());
@@ -355,8 +358,7 @@ pub fn same(a: &Value, b: &Value) -> bool {
         }
         (Value::Object(x), Value::Object(y)) => {
             x.len() == y.len()
-                && x
-                    .iter()
+                && x.iter()
                     .all(|(key, value)| y.get(key).is_some_and(|other| same(value, other)))
         }
         (a, b) => a == b,

@@ -46,7 +46,14 @@ pub struct LabPresets {
 
 /// The keys a preset file may hold.
 const KEYS: [&str; 8] = [
-    "title", "task", "preset", "overrides", "spec", "locked", "goal", "solution",
+    "title",
+    "task",
+    "preset",
+    "overrides",
+    "spec",
+    "locked",
+    "goal",
+    "solution",
 ];
 
 /// The largest exercise file read.

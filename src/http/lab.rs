@@ -21,8 +21,8 @@ use crate::lab::{self, Change, Grade};
 use crate::presets::LabPresets;
 use crate::sim::{self, SpecInput};
 
-/// A full spec is compared with the built-in preset it differs least from, when it differs
-/// from it in at most this many fields; else it names no changes.
+/// A full spec is compared with the built-in preset of the same plant it differs least
+/// from, when it differs from it in at most this many fields; else it names no changes.
 const CLOSE_ENOUGH: usize = 12;
 
 /// The built-in presets' specs, normalised (defaults written out), made once.
@@ -34,7 +34,10 @@ fn builtins() -> &'static Vec<(String, Value)> {
             .filter_map(|preset| {
                 let body = serde_json::json!({ "preset": preset.name });
                 let resolved = sim::resolve_request(&body).ok()?;
-                Some((preset.name.to_string(), lab::normalised(&resolved.document)?))
+                Some((
+                    preset.name.to_string(),
+                    lab::normalised(&resolved.document)?,
+                ))
             })
             .collect()
     })
@@ -54,9 +57,11 @@ fn changes(
         };
         return Some((name.to_string(), lab::changes(&baseline, &document)));
     }
+    // A spec of another plant is no preset's: none of its changes may be under `plant`.
     builtins()
         .iter()
         .map(|(name, baseline)| (name.clone(), lab::changes(baseline, &document)))
+        .filter(|(_, changes)| !changes.iter().any(|c| c.path.starts_with("plant")))
         .min_by_key(|(_, changes)| changes.len())
         .filter(|(_, changes)| changes.len() <= CLOSE_ENOUGH)
 }
@@ -77,7 +82,9 @@ pub fn grade(view: &JobView, presets: &LabPresets) -> Option<Grade> {
 pub fn annotate(view: &mut JobView, spec: Option<&SpecInput>, presets: &LabPresets) {
     view.goal = grade(view, presets);
     let spec = spec.or(view.spec.as_ref());
-    if let Some((against, list)) = spec.and_then(|spec| changes(view.preset.as_deref(), spec, presets)) {
+    if let Some((against, list)) =
+        spec.and_then(|spec| changes(view.preset.as_deref(), spec, presets))
+    {
         view.changes = Some(list);
         view.changes_against = Some(against);
     }
@@ -233,7 +240,11 @@ pub async fn class(
                         // Jobs come newest first: the first of the best is the latest.
                         let best = graded.iter().copied().max_by_key(|j| {
                             let g = j.goal.as_ref().expect("graded");
-                            (g.passed == Some(true), g.checks_ok(), std::cmp::Reverse(j.created_at.clone()))
+                            (
+                                g.passed == Some(true),
+                                g.checks_ok(),
+                                std::cmp::Reverse(j.created_at.clone()),
+                            )
                         });
                         let progress = ExerciseProgress {
                             passed: graded
@@ -301,4 +312,3 @@ pub async fn replace_token(
         ))),
     }
 }
-

@@ -48,14 +48,13 @@ impl Store {
         member: &str,
     ) -> sqlx::Result<Option<String>> {
         let token = new_token();
-        let updated = sqlx::query(
-            "UPDATE tokens SET hash = $1 WHERE workspace_id = $2 AND member = $3",
-        )
-        .bind(token_hash(&token))
-        .bind(workspace)
-        .bind(member)
-        .execute(&self.pool)
-        .await?;
+        let updated =
+            sqlx::query("UPDATE tokens SET hash = $1 WHERE workspace_id = $2 AND member = $3")
+                .bind(token_hash(&token))
+                .bind(workspace)
+                .bind(member)
+                .execute(&self.pool)
+                .await?;
         Ok((updated.rows_affected() > 0).then_some(token))
     }
 }

@@ -11,9 +11,11 @@ import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
 import { whenBack } from './net.js';
 import { loadExercises } from './exercise.js';
-import { openLab, closeLab } from './labpage.js';
 
-const leaving = (open) => (...args) => { closeLab(); return open(...args); };
+// The instructor's page is loaded only when it is opened (#/lab): students never fetch it.
+let labPage = null;
+const openLab = async () => (labPage ||= await import('./labpage.js')).openLab();
+const leaving = (open) => (...args) => { labPage?.closeLab(); return open(...args); };
 const views = { job: leaving(openJob), compare: leaving(openCompare), idle: leaving(showIdle), lab: openLab };
 
 async function main() {

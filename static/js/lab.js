@@ -13,7 +13,10 @@ export function fieldName(path) {
   return m[2] != null ? `${base}${sub(Number(m[2]))}` : base;
 }
 
-const show = (v) => (typeof v === 'number' ? fmt(v, 4) : v == null ? '—' : Array.isArray(v) ? `[${v.map(show).join(', ')}]` : typeof v === 'object' ? '{…}' : String(v));
+const show = (v) => {
+  const text = typeof v === 'number' ? fmt(v, 4) : v == null ? '—' : Array.isArray(v) ? `[${v.map(show).join(', ')}]` : typeof v === 'object' ? '{…}' : String(v);
+  return text.length > 24 ? `${text.slice(0, 22)}…` : text;
+};
 
 /** The changes of a job in words: `λ₁ = 12, t_end = 20`; '' when it has none or no preset. */
 export function changesText(job, max = 3) {

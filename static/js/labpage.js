@@ -62,7 +62,7 @@ export async function openLab() {
 
 async function showAdmin(box) {
   const field = (label, input) => h('label', null, label, input);
-  const name = h('input', { class: 'in', name: 'name', required: true, pattern: '[A-Za-z0-9_-]{1,64}', placeholder: 'lab1' });
+  const name = h('input', { class: 'in', name: 'name', required: true, pattern: '[A-Za-z0-9_\\-]{1,64}', placeholder: 'lab1' });
   const students = h('input', { class: 'in', name: 'students', type: 'number', min: 1, max: 500, value: 30, required: true });
   const days = h('input', { class: 'in', name: 'expires_in_days', type: 'number', min: 1, max: 3650, value: 120 });
   const running = h('input', { class: 'in', name: 'max_running', type: 'number', min: 1, value: 1 });

@@ -34,9 +34,10 @@ function runLabel(job) {
   const sw = job.spec?.sweep;
   const study = sw ? ` · sweep of ${sw.axes.map((a) => a.path).join(' × ')}` : job.spec?.tune ? ` · tuning ${job.spec.tune.parameters.map((p) => p.path).join(', ')}` : '';
   // A name the user gave wins; else what the run changed against its preset (SPEC 6.6).
-  const changed = name ? '' : changesText(job);
+  const changed = name || (!job.preset && (job.changes || []).some((c) => c.path.startsWith('plant'))) ? '' : changesText(job);
   const what = changed ? ` ${changed}` : job.changes && !name ? ' (as given)' : typeof beta === 'number' && !job.changes ? ` β=${fmt(beta, 4)}` : '';
-  return `${name ? `“${name}” · ` : ''}${job.preset || job.changes_against || 'custom'} #${shortId(job.id)}${what}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}${study}`;
+  const plantChanged = (job.changes || []).some((c) => c.path.startsWith('plant'));
+  return `${name ? `“${name}” · ` : ''}${job.preset || (!plantChanged && job.changes_against) || 'custom'} #${shortId(job.id)}${what}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}${study}`;
 }
 
 export function newRun(job) {

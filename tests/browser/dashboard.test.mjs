@@ -521,7 +521,10 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 203 KB (203,000 bytes)", () => {
+// 203,000 until the lab (SPEC 6.6): its instructor page (labpage.js, about 11 KB, loaded
+// only when #/lab is opened, so a student's page does not fetch it), the goal and change
+// words (lab.js, 3 KB) and their styles added 19 KB.
+test("the page's own JS and CSS stay under 222 KB (222,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -533,7 +536,7 @@ test("the page's own JS and CSS stay under 203 KB (203,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 203_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 222_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -53,7 +53,14 @@ async fn finished_as(app: &TestApp, token: Option<&str>, body: &Value) -> Value 
     assert_eq!(status, StatusCode::ACCEPTED, "{body}: {job}");
     let id = job["id"].as_str().unwrap().to_string();
     for _ in 0..6000 {
-        let (_, job) = call(app, reqwest::Method::GET, &format!("/api/jobs/{id}"), token, None).await;
+        let (_, job) = call(
+            app,
+            reqwest::Method::GET,
+            &format!("/api/jobs/{id}"),
+            token,
+            None,
+        )
+        .await;
         if !["queued", "running", "interrupted"].contains(&job["status"].as_str().unwrap_or("")) {
             return job;
         }
@@ -75,10 +82,17 @@ async fn every_shipped_exercise_has_a_solution_that_passes_and_its_preset_does_n
 
         let given = finished_as(&app, None, &json!({"preset": name})).await;
         assert_eq!(given["goal"]["graded"], true, "{name}: {}", given["goal"]);
-        assert_eq!(given["goal"]["passed"], false, "{name}: the preset as given does not pass: {}", given["goal"]);
+        assert_eq!(
+            given["goal"]["passed"], false,
+            "{name}: the preset as given does not pass: {}",
+            given["goal"]
+        );
         let solved = finished_as(&app, None, &json!({"preset": name, "overrides": solution})).await;
         let grade = &solved["goal"];
-        assert_eq!(grade["passed"], true, "{name}: its solution passes: {grade}");
+        assert_eq!(
+            grade["passed"], true,
+            "{name}: its solution passes: {grade}"
+        );
         let checks = grade["checks"].as_array().unwrap();
         assert_eq!(checks.len(), goal["checks"].as_array().unwrap().len());
         for (check, asked) in checks.iter().zip(goal["checks"].as_array().unwrap()) {
@@ -95,7 +109,11 @@ async fn every_shipped_exercise_has_a_solution_that_passes_and_its_preset_does_n
         }
         // What the solution changed, against the exercise.
         assert_eq!(solved["changes_against"], name.as_str());
-        assert!(!solved["changes"].as_array().unwrap().is_empty(), "{}", solved["changes"]);
+        assert!(
+            !solved["changes"].as_array().unwrap().is_empty(),
+            "{}",
+            solved["changes"]
+        );
         assert_eq!(given["changes"], json!([]));
         // The goal is beside the task in the presets list.
         let (_, detail) = app.get(&format!("/api/presets/{name}")).await;
@@ -103,9 +121,17 @@ async fn every_shipped_exercise_has_a_solution_that_passes_and_its_preset_does_n
         // A run smaller than the goal asks is not graded, and says why.
         let runs = goal["runs"].as_u64().unwrap_or(1);
         if runs > 1 {
-            let single = finished_as(&app, None, &json!({"preset": name, "overrides": {"ensemble": null}})).await;
+            let single = finished_as(
+                &app,
+                None,
+                &json!({"preset": name, "overrides": {"ensemble": null}}),
+            )
+            .await;
             assert_eq!(single["goal"]["graded"], false, "{}", single["goal"]);
-            assert!(single["goal"]["reason"].as_str().unwrap().contains(&format!("at least {runs}")));
+            assert!(single["goal"]["reason"]
+                .as_str()
+                .unwrap()
+                .contains(&format!("at least {runs}")));
         }
     }
 }
@@ -123,36 +149,88 @@ async fn exercise_locks_hold_for_every_kind_of_job() {
     let folder = dir.path().to_path_buf();
     let app = spawn_app_with(None, |config| config.presets_dir = Some(folder)).await;
     let ensemble = json!({"runs": 2});
-    let tune = |path: &str| json!({"parameters": [{"path": path, "lo": 1.0, "hi": 1.3}],
-                                   "minimize": "output_index", "budget": 2});
+    let tune = |path: &str| {
+        json!({"parameters": [{"path": path, "lo": 1.0, "hi": 1.3}],
+                                   "minimize": "output_index", "budget": 2})
+    };
     // (overrides, the path the 422 names, or None: accepted)
     let cases: Vec<(&str, Value, Option<&str>)> = vec![
-        ("direct", json!({"controller": {"kb": [1.0, 1.74]}}), Some("controller.kb")),
+        (
+            "direct",
+            json!({"controller": {"kb": [1.0, 1.74]}}),
+            Some("controller.kb"),
+        ),
         ("direct, as a float", json!({"sim": {"t_end": 20.0}}), None),
-        ("direct, unchanged as written", json!({"controller": {"kb": [1.1, 1.74]}}), None),
-        ("compare variant", json!({"compare": [{"name": "wider", "overrides": {"controller": {"kb": [1.3, 1.74]}}}]}),
-         Some("compare[0].overrides.controller.kb")),
-        ("compare variant, the second", json!({"compare": [
+        (
+            "direct, unchanged as written",
+            json!({"controller": {"kb": [1.1, 1.74]}}),
+            None,
+        ),
+        (
+            "compare variant",
+            json!({"compare": [{"name": "wider", "overrides": {"controller": {"kb": [1.3, 1.74]}}}]}),
+            Some("compare[0].overrides.controller.kb"),
+        ),
+        (
+            "compare variant, the second",
+            json!({"compare": [
             {"name": "ok", "overrides": {"controller": {"lambda": [7.0, 4.0]}}},
             {"name": "longer", "overrides": {"sim": {"t_end": 30}}}]}),
-         Some("compare[1].overrides.sim.t_end")),
-        ("compare variant, same value as a float", json!({"compare": [{"name": "same", "overrides": {"sim": {"t_end": 20.0}}}]}), None),
-        ("compare variant of a free field", json!({"compare": [{"name": "l7", "overrides": {"controller": {"lambda": [7.0, 4.0]}}}]}), None),
-        ("sweep axis on an element", json!({"sweep": {"axes": [{"path": "controller.kb.0", "values": [1.0, 1.2]}]}}),
-         Some("sweep.axes[0].path")),
-        ("sweep axis on the whole array", json!({"sweep": {"axes": [{"path": "controller.kb", "values": [[1.0, 1.74], [1.2, 1.74]]}]}}),
-         Some("sweep.axes[0].path")),
-        ("sweep axis, the second", json!({"sweep": {"axes": [
+            Some("compare[1].overrides.sim.t_end"),
+        ),
+        (
+            "compare variant, same value as a float",
+            json!({"compare": [{"name": "same", "overrides": {"sim": {"t_end": 20.0}}}]}),
+            None,
+        ),
+        (
+            "compare variant of a free field",
+            json!({"compare": [{"name": "l7", "overrides": {"controller": {"lambda": [7.0, 4.0]}}}]}),
+            None,
+        ),
+        (
+            "sweep axis on an element",
+            json!({"sweep": {"axes": [{"path": "controller.kb.0", "values": [1.0, 1.2]}]}}),
+            Some("sweep.axes[0].path"),
+        ),
+        (
+            "sweep axis on the whole array",
+            json!({"sweep": {"axes": [{"path": "controller.kb", "values": [[1.0, 1.74], [1.2, 1.74]]}]}}),
+            Some("sweep.axes[0].path"),
+        ),
+        (
+            "sweep axis, the second",
+            json!({"sweep": {"axes": [
             {"path": "controller.lambda.0", "values": [6.0, 7.0]},
             {"path": "sim.t_end", "values": [10.0, 20.0]}]}}),
-         Some("sweep.axes[1].path")),
-        ("sweep of a free field", json!({"sweep": {"axes": [{"path": "controller.lambda.0", "values": [6.0, 7.0]}]}}), None),
-        ("tune parameter", json!({"ensemble": ensemble, "tune": tune("controller.kb.1")}), Some("tune.parameters[0].path")),
-        ("tune of a free field", json!({"ensemble": ensemble, "tune": tune("controller.lambda.1")}), None),
+            Some("sweep.axes[1].path"),
+        ),
+        (
+            "sweep of a free field",
+            json!({"sweep": {"axes": [{"path": "controller.lambda.0", "values": [6.0, 7.0]}]}}),
+            None,
+        ),
+        (
+            "tune parameter",
+            json!({"ensemble": ensemble, "tune": tune("controller.kb.1")}),
+            Some("tune.parameters[0].path"),
+        ),
+        (
+            "tune of a free field",
+            json!({"ensemble": ensemble, "tune": tune("controller.lambda.1")}),
+            None,
+        ),
     ];
     for (what, overrides, refused) in cases {
         let body = json!({"preset": "locks", "overrides": overrides});
-        let (status, answer) = call(&app, reqwest::Method::POST, "/api/validate", None, Some(&body)).await;
+        let (status, answer) = call(
+            &app,
+            reqwest::Method::POST,
+            "/api/validate",
+            None,
+            Some(&body),
+        )
+        .await;
         match refused {
             Some(path) => {
                 assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{what}: {answer}");
@@ -160,11 +238,22 @@ async fn exercise_locks_hold_for_every_kind_of_job() {
                 assert_eq!(details.len(), 1, "{what}: {answer}");
                 assert_eq!(details[0]["path"], path, "{what}: {answer}");
                 let reason = details[0]["reason"].as_str().unwrap();
-                assert!(reason.contains("locked by the exercise `locks`"), "{what}: {reason}");
-                let locked = if path.contains("t_end") { "`sim.t_end`" } else { "`controller.kb`" };
-                assert!(reason.contains(locked), "{what}: the reason names the locked path: {reason}");
+                assert!(
+                    reason.contains("locked by the exercise `locks`"),
+                    "{what}: {reason}"
+                );
+                let locked = if path.contains("t_end") {
+                    "`sim.t_end`"
+                } else {
+                    "`controller.kb`"
+                };
+                assert!(
+                    reason.contains(locked),
+                    "{what}: the reason names the locked path: {reason}"
+                );
                 // The same body is refused as a job, and nothing is stored.
-                let (status, _) = call(&app, reqwest::Method::POST, "/api/jobs", None, Some(&body)).await;
+                let (status, _) =
+                    call(&app, reqwest::Method::POST, "/api/jobs", None, Some(&body)).await;
                 assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{what}");
             }
             None => assert_eq!(status, StatusCode::OK, "{what}: {answer}"),
@@ -178,7 +267,12 @@ async fn exercise_locks_hold_for_every_kind_of_job() {
 async fn a_job_names_what_it_changed_against_its_preset() {
     let app = spawn_app_with(None, |_| {}).await;
     let short = json!({"sim": {"t_end": 1.0}, "controller": {"lambda": [12, 4.0]}});
-    let job = finished_as(&app, None, &json!({"preset": "example1", "overrides": short})).await;
+    let job = finished_as(
+        &app,
+        None,
+        &json!({"preset": "example1", "overrides": short}),
+    )
+    .await;
     assert_eq!(job["changes_against"], "example1");
     assert_eq!(
         job["changes"],
@@ -192,7 +286,10 @@ async fn a_job_names_what_it_changed_against_its_preset() {
     let full = finished_as(&app, None, &spec).await;
     assert_eq!(full["preset"], Value::Null);
     assert_eq!(full["changes_against"], "example2");
-    assert_eq!(full["changes"], json!([{"path": "sim.t_end", "from": preset["spec"]["sim"]["t_end"], "to": 1.0}]));
+    assert_eq!(
+        full["changes"],
+        json!([{"path": "sim.t_end", "from": preset["spec"]["sim"]["t_end"], "to": 1.0}])
+    );
     // Listings carry them too, though they leave out the spec.
     let (_, list) = app.get("/api/jobs").await;
     let listed = &list["jobs"][1];
@@ -210,15 +307,38 @@ async fn the_class_table_shows_every_student_to_its_instructor_and_no_one_else()
     })
     .await;
     let create = |name: &str, students: u32| json!({"name": name, "students": students});
-    let (status, created) = call(&app, reqwest::Method::POST, "/api/workspaces", Some(ADMIN), Some(&create("lab", 3))).await;
+    let (status, created) = call(
+        &app,
+        reqwest::Method::POST,
+        "/api/workspaces",
+        Some(ADMIN),
+        Some(&create("lab", 3)),
+    )
+    .await;
     assert_eq!(status, StatusCode::CREATED, "{created}");
-    let (_, other) = call(&app, reqwest::Method::POST, "/api/workspaces", Some(ADMIN), Some(&create("other", 1))).await;
+    let (_, other) = call(
+        &app,
+        reqwest::Method::POST,
+        "/api/workspaces",
+        Some(ADMIN),
+        Some(&create("other", 1)),
+    )
+    .await;
     let id = created["id"].as_str().unwrap().to_string();
     let instructor = created["instructor_token"].as_str().unwrap().to_string();
-    let students: Vec<String> = created["student_tokens"].as_array().unwrap().iter()
-        .map(|t| t.as_str().unwrap().to_string()).collect();
+    let students: Vec<String> = created["student_tokens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_str().unwrap().to_string())
+        .collect();
 
-    let solved = finished_as(&app, Some(&students[0]), &json!({"preset": name, "overrides": file["solution"]})).await;
+    let solved = finished_as(
+        &app,
+        Some(&students[0]),
+        &json!({"preset": name, "overrides": file["solution"]}),
+    )
+    .await;
     finished_as(&app, Some(&students[0]), &json!({"preset": name})).await;
     finished_as(&app, Some(&students[1]), &json!({"preset": name})).await;
 
@@ -232,11 +352,20 @@ async fn the_class_table_shows_every_student_to_its_instructor_and_no_one_else()
         assert_eq!(rows[0]["runs"], 2);
         assert_eq!(rows[0]["exercises"][&name]["passed"], true, "{class}");
         assert_eq!(rows[0]["exercises"][&name]["graded"], 2);
-        assert_eq!(rows[0]["exercises"][&name]["best"]["job"], solved["id"], "the passing run is the best");
+        assert_eq!(
+            rows[0]["exercises"][&name]["best"]["job"], solved["id"],
+            "the passing run is the best"
+        );
         assert_eq!(rows[1]["runs"], 1);
         assert_eq!(rows[1]["exercises"][&name]["passed"], false);
-        assert_eq!(rows[1]["exercises"][&name]["best"]["grade"]["passed"], false);
-        assert_eq!(rows[2]["runs"], 0, "a student who has not started is listed");
+        assert_eq!(
+            rows[1]["exercises"][&name]["best"]["grade"]["passed"],
+            false
+        );
+        assert_eq!(
+            rows[2]["runs"], 0,
+            "a student who has not started is listed"
+        );
         assert_eq!(rows[2]["last_active"], Value::Null);
         assert_eq!(rows[2]["exercises"][&name]["best"], Value::Null);
         assert!(rows[0]["last_active"].as_str().unwrap() >= solved["created_at"].as_str().unwrap());
@@ -255,16 +384,44 @@ async fn the_class_table_shows_every_student_to_its_instructor_and_no_one_else()
 
     // The instructor revokes a student's token: the old one stops, the new one works.
     let replace = format!("/api/workspaces/{id}/members/student-02/token");
-    let (status, fresh) = call(&app, reqwest::Method::POST, &replace, Some(&instructor), None).await;
+    let (status, fresh) = call(
+        &app,
+        reqwest::Method::POST,
+        &replace,
+        Some(&instructor),
+        None,
+    )
+    .await;
     assert_eq!(status, StatusCode::OK, "{fresh}");
     assert_eq!(fresh["member"], "student-02");
-    let (status, _) = call(&app, reqwest::Method::GET, "/api/jobs", Some(&students[1]), None).await;
+    let (status, _) = call(
+        &app,
+        reqwest::Method::GET,
+        "/api/jobs",
+        Some(&students[1]),
+        None,
+    )
+    .await;
     assert_eq!(status, StatusCode::UNAUTHORIZED);
-    let (status, list) = call(&app, reqwest::Method::GET, "/api/jobs", Some(fresh["token"].as_str().unwrap()), None).await;
+    let (status, list) = call(
+        &app,
+        reqwest::Method::GET,
+        "/api/jobs",
+        Some(fresh["token"].as_str().unwrap()),
+        None,
+    )
+    .await;
     assert_eq!(status, StatusCode::OK);
     assert_eq!(list["total"], 1, "the member keeps its jobs");
     let missing = format!("/api/workspaces/{id}/members/student-09/token");
-    let (status, _) = call(&app, reqwest::Method::POST, &missing, Some(&instructor), None).await;
+    let (status, _) = call(
+        &app,
+        reqwest::Method::POST,
+        &missing,
+        Some(&instructor),
+        None,
+    )
+    .await;
     assert_eq!(status, StatusCode::NOT_FOUND);
 }
 
@@ -272,14 +429,18 @@ fn write(dir: &std::path::Path, name: &str, value: &Value) {
     std::fs::write(dir.join(name), value.to_string()).unwrap();
 }
 
-
 #[test]
 fn numbers_are_equal_as_numbers_and_changes_name_the_element() {
     assert!(backstep::lab::same(&json!(20), &json!(20.0)));
-    assert!(backstep::lab::same(&json!({"a": [1, 2.5]}), &json!({"a": [1.0, 2.5]})));
+    assert!(backstep::lab::same(
+        &json!({"a": [1, 2.5]}),
+        &json!({"a": [1.0, 2.5]})
+    ));
     assert!(!backstep::lab::same(&json!(20), &json!(20.5)));
-    let from = json!({"controller": {"lambda": [6.0, 4.0], "kb": [1.1, 1.74]}, "sim": {"t_end": 20}});
-    let to = json!({"controller": {"lambda": [12, 4.0], "kb": [1.1, 1.74]}, "sim": {"t_end": 20.0}});
+    let from =
+        json!({"controller": {"lambda": [6.0, 4.0], "kb": [1.1, 1.74]}, "sim": {"t_end": 20}});
+    let to =
+        json!({"controller": {"lambda": [12, 4.0], "kb": [1.1, 1.74]}, "sim": {"t_end": 20.0}});
     assert_eq!(
         backstep::lab::changes(&from, &to),
         vec![backstep::lab::Change {
@@ -288,21 +449,42 @@ fn numbers_are_equal_as_numbers_and_changes_name_the_element() {
             to: Some(json!(12))
         }]
     );
-    let grown = json!({"controller": {"lambda": [6.0, 4.0, 1.0], "kb": [1.1, 1.74]}, "sim": {"t_end": 20}});
-    assert_eq!(backstep::lab::changes(&from, &grown)[0].path, "controller.lambda");
+    let grown =
+        json!({"controller": {"lambda": [6.0, 4.0, 1.0], "kb": [1.1, 1.74]}, "sim": {"t_end": 20}});
+    assert_eq!(
+        backstep::lab::changes(&from, &grown)[0].path,
+        "controller.lambda"
+    );
 }
 
 #[test]
 fn goals_refuse_unknown_metrics_and_missing_bounds() {
-    let goal: backstep::lab::Goal = serde_json::from_value(json!({"checks": [{"metric": "output_index", "below": 2}]})).unwrap();
+    let goal: backstep::lab::Goal =
+        serde_json::from_value(json!({"checks": [{"metric": "output_index", "below": 2}]}))
+            .unwrap();
     assert_eq!(goal.runs, 1);
     assert!(goal.check().is_ok());
     for (bad, says) in [
-        (json!({"checks": [{"metric": "speed", "below": 2}]}), "unknown metric `speed`"),
-        (json!({"checks": [{"metric": "output_index"}]}), "give `below` or `above`"),
-        (json!({"checks": [{"metric": "output_index", "stat": "median", "below": 1}]}), "`median` is not one of"),
-        (json!({"checks": [{"metric": "p_barrier_crossed", "stat": "mean", "below": 1}]}), "`mean` is not one of p"),
-        (json!({"runs": 0, "checks": [{"metric": "iae", "below": 1}]}), "`goal.runs`"),
+        (
+            json!({"checks": [{"metric": "speed", "below": 2}]}),
+            "unknown metric `speed`",
+        ),
+        (
+            json!({"checks": [{"metric": "output_index"}]}),
+            "give `below` or `above`",
+        ),
+        (
+            json!({"checks": [{"metric": "output_index", "stat": "median", "below": 1}]}),
+            "`median` is not one of",
+        ),
+        (
+            json!({"checks": [{"metric": "p_barrier_crossed", "stat": "mean", "below": 1}]}),
+            "`mean` is not one of p",
+        ),
+        (
+            json!({"runs": 0, "checks": [{"metric": "iae", "below": 1}]}),
+            "`goal.runs`",
+        ),
         (json!({"checks": []}), "`goal.checks`"),
     ] {
         let goal: backstep::lab::Goal = serde_json::from_value(bad.clone()).unwrap();
@@ -315,7 +497,10 @@ fn goals_refuse_unknown_metrics_and_missing_bounds() {
 fn only_regular_files_are_read_and_a_fifo_or_a_device_is_refused_at_once() {
     let cases: [(&str, fn(&Path)); 3] = [
         ("not a regular file", |file| {
-            let made = std::process::Command::new("mkfifo").arg(file).status().unwrap();
+            let made = std::process::Command::new("mkfifo")
+                .arg(file)
+                .status()
+                .unwrap();
             assert!(made.success());
         }),
         ("not a regular file", |file| {
@@ -327,7 +512,9 @@ fn only_regular_files_are_read_and_a_fifo_or_a_device_is_refused_at_once() {
         let dir = tempfile::tempdir().unwrap();
         make(&dir.path().join("lab.json"));
         // A FIFO would block the open until a writer came; /dev/zero never ends.
-        let error = backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).unwrap_err();
+        let error =
+            backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default())
+                .unwrap_err();
         assert!(error.contains("lab.json: "), "{error}");
         assert!(error.contains(expected), "{error}");
     }
@@ -339,43 +526,72 @@ fn only_regular_files_are_read_and_a_fifo_or_a_device_is_refused_at_once() {
         "lab.json",
         &json!({"title": "t", "task": "x", "preset": "example1"}),
     );
-    std::os::unix::fs::symlink(real.path().join("lab.json"), dir.path().join("lab.json"))
-        .unwrap();
-    assert!(backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).is_ok());
+    std::os::unix::fs::symlink(real.path().join("lab.json"), dir.path().join("lab.json")).unwrap();
+    assert!(
+        backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).is_ok()
+    );
     // Past the cap.
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("big.json"), vec![b' '; 300 * 1024]).unwrap();
-    let error = backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).unwrap_err();
-    assert!(error.contains("big.json: 307200 bytes, at most 256 KiB"), "{error}");
+    let error = backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default())
+        .unwrap_err();
+    assert!(
+        error.contains("big.json: 307200 bytes, at most 256 KiB"),
+        "{error}"
+    );
 }
 
 #[test]
 fn a_goal_and_a_solution_are_checked_at_start() {
-    let base = json!({"title": "t", "task": "x", "preset": "example1", "locked": ["controller.kb"]});
+    let base =
+        json!({"title": "t", "task": "x", "preset": "example1", "locked": ["controller.kb"]});
     let with = |key: &str, value: Value| {
         let mut file = base.clone();
         file[key] = value;
         file
     };
     for (file, expected) in [
-        (with("goal", json!({"checks": [{"metric": "nope", "below": 1}]})), "`goal.checks[0].metric`: unknown metric `nope`"),
-        (with("goal", json!({"checks": [{"metric": "iae", "below": 1, "colour": 2}]})), "`goal.checks[0]"),
-        (with("solution", json!({"controller": {"kb": [1.0, 1.74]}})), "`solution`: controller.kb: locked"),
-        (with("solution", json!({"controller": {"lambda": [-1.0, 4.0]}})), "`solution`: controller.lambda[0]"),
+        (
+            with("goal", json!({"checks": [{"metric": "nope", "below": 1}]})),
+            "`goal.checks[0].metric`: unknown metric `nope`",
+        ),
+        (
+            with(
+                "goal",
+                json!({"checks": [{"metric": "iae", "below": 1, "colour": 2}]}),
+            ),
+            "`goal.checks[0]",
+        ),
+        (
+            with("solution", json!({"controller": {"kb": [1.0, 1.74]}})),
+            "`solution`: controller.kb: locked",
+        ),
+        (
+            with("solution", json!({"controller": {"lambda": [-1.0, 4.0]}})),
+            "`solution`: controller.lambda[0]",
+        ),
         (with("solution", json!(3)), "`solution`: must be an object"),
     ] {
         let dir = tempfile::tempdir().unwrap();
         write(dir.path(), "lab.json", &file);
-        let error = backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).unwrap_err();
+        let error =
+            backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default())
+                .unwrap_err();
         assert!(error.contains(expected), "{file}: {error}");
     }
     let dir = tempfile::tempdir().unwrap();
-    let mut file = with("goal", json!({"runs": 1, "checks": [{"metric": "iae", "below": 1}]}));
+    let mut file = with(
+        "goal",
+        json!({"runs": 1, "checks": [{"metric": "iae", "below": 1}]}),
+    );
     file["solution"] = json!({"controller": {"lambda": [12, 4]}});
     write(dir.path(), "lab.json", &file);
-    let presets = backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).unwrap();
+    let presets =
+        backstep::presets::LabPresets::load(dir.path(), &backstep::sim::Limits::default()).unwrap();
     let lab = presets.get("lab").unwrap();
     assert_eq!(lab.goal.as_ref().unwrap().checks[0].metric, "iae");
-    assert_eq!(lab.solution, Some(json!({"controller": {"lambda": [12, 4]}})));
+    assert_eq!(
+        lab.solution,
+        Some(json!({"controller": {"lambda": [12, 4]}}))
+    );
 }
-
