@@ -662,6 +662,80 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
+  /api/workspaces/{id}/class:
+    get:
+      tags:
+      - workspaces
+      summary: |-
+        The class of a workspace: every student with its runs, last activity and, for each
+        exercise with a goal, its best result. For the admin and that workspace's instructor.
+      operationId: class
+      parameters:
+      - name: id
+        in: path
+        description: Workspace id
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: The class table
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ClassTable'
+        '401':
+          description: No token, or an unknown or expired one
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: No such workspace, or not the caller's to see
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+  /api/workspaces/{id}/members/{member}/token:
+    post:
+      tags:
+      - workspaces
+      summary: |-
+        Revoke a member's token and give it a new one (a token that leaked, a student who lost
+        the sheet): the old token stops at once. For the admin and that workspace's instructor.
+      operationId: replace_token
+      parameters:
+      - name: id
+        in: path
+        description: Workspace id
+        required: true
+        schema:
+          type: string
+      - name: member
+        in: path
+        description: Member (`student-01`, ...)
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: The member's new token
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/NewToken'
+        '401':
+          description: No token, or an unknown or expired one
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: No such workspace or member, or not the caller's
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
   /metrics:
     get:
       tags:
@@ -833,6 +907,101 @@ components:
           $ref: '#/components/schemas/Statistics'
         values:
           type: object
+    Change:
+      type: object
+      description: One field a job changed against its preset.
+      required:
+      - path
+      properties:
+        from:
+          type:
+          - object
+          - 'null'
+          description: The preset's value; absent when the preset has no such field.
+        path:
+          type: string
+          description: The field, dotted with array indexes in brackets (`controller.lambda[0]`).
+        to:
+          type:
+          - object
+          - 'null'
+          description: The job's value; absent when the job leaves out a field the preset has.
+    CheckResult:
+      type: object
+      description: One check of a goal with the job's value.
+      required:
+      - metric
+      - ok
+      properties:
+        above:
+          type:
+          - number
+          - 'null'
+          format: double
+        below:
+          type:
+          - number
+          - 'null'
+          format: double
+        metric:
+          type: string
+        ok:
+          type: boolean
+        stat:
+          type:
+          - string
+          - 'null'
+          description: The statistic graded; absent for a single run.
+        value:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The job's value; null when the job has none (a run that never settled).
+    ClassMember:
+      type: object
+      description: One student's line of the class table.
+      required:
+      - member
+      - runs
+      - exercises
+      properties:
+        exercises:
+          type: object
+          description: 'For each exercise with a goal: whether a job passed it, and the best graded job.'
+        last_active:
+          type:
+          - string
+          - 'null'
+          description: The latest submission or end of one of its jobs (RFC 3339); null before its first.
+        member:
+          type: string
+        runs:
+          type: integer
+          format: int64
+          description: Jobs submitted.
+          minimum: 0
+    ClassTable:
+      type: object
+      description: '`GET /api/workspaces/{id}/class`.'
+      required:
+      - workspace
+      - name
+      - exercises
+      - students
+      properties:
+        exercises:
+          type: object
+          description: The exercises with a goal, by name, with their titles.
+        name:
+          type: string
+        students:
+          type: array
+          items:
+            $ref: '#/components/schemas/ClassMember'
+          description: Every student of the workspace, in order, those who have not started too.
+        workspace:
+          type: string
     Constants:
       type: object
       description: The constants document.
@@ -1328,6 +1497,11 @@ components:
       - task
       - locked
       properties:
+        goal:
+          oneOf:
+          - $ref: '#/components/schemas/Goal'
+            description: What a job must reach to pass, graded by the server; absent without one.
+          - type: 'null'
         locked:
           type: array
           items:
@@ -1480,6 +1654,11 @@ components:
             - string
             - 'null'
             description: Why a `failed` job failed.
+          goal:
+            oneOf:
+            - $ref: '#/components/schemas/Grade'
+              description: 'For a job of a lab exercise with a goal: how it meets it (as in the job).'
+            - type: 'null'
           statistics:
             oneOf:
             - $ref: '#/components/schemas/Statistics'
@@ -1562,6 +1741,85 @@ components:
             Jobs that ended longer ago than this go, each with its trajectory: a whole number
             and a unit, `s`, `m`, `h`, `d` or `w` (`30d`, `12h`, `90m`).
       additionalProperties: false
+    Goal:
+      type: object
+      description: What an exercise asks of a job (the `goal` of an exercise file).
+      required:
+      - checks
+      properties:
+        checks:
+          type: array
+          items:
+            $ref: '#/components/schemas/GoalCheck'
+          description: Every check must hold for the goal to pass.
+        runs:
+          type: integer
+          description: |-
+            The least ensemble size graded: 1 grades single runs, more asks for an ensemble of
+            at least that many members (default 1).
+          minimum: 0
+      additionalProperties: false
+    GoalCheck:
+      type: object
+      description: |-
+        One bound on a metric: of the summary (SPEC 2.6) for a single run, of the statistics of
+        the base variant (SPEC 5.5) for an ensemble.
+      required:
+      - metric
+      properties:
+        above:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The value must be above this.
+        below:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: The value must be below this.
+        metric:
+          type: string
+          description: |-
+            A metric of the summary (`output_index`, `settling_time`, `max_abs_z[0]`, ...) or an
+            outcome of the statistics (`p_barrier_crossed`, `p_settled`, ...).
+        stat:
+          type:
+          - string
+          - 'null'
+          description: |-
+            For an ensemble: `mean` (default), `min`, `max`, `sd`, `ci95_low` or `ci95_high` of
+            a metric; `p` (default), `ci95_low` or `ci95_high` of an outcome. Not used for a
+            single run.
+      additionalProperties: false
+    Grade:
+      type: object
+      description: How a finished job of an exercise meets its goal.
+      required:
+      - graded
+      - checks
+      properties:
+        checks:
+          type: array
+          items:
+            $ref: '#/components/schemas/CheckResult'
+          description: Each check with the job's value; empty when not graded.
+        graded:
+          type: boolean
+          description: False when the job cannot be graded (see `reason`).
+        passed:
+          type:
+          - boolean
+          - 'null'
+          description: Whether every check holds; absent when not graded.
+        reason:
+          type:
+          - string
+          - 'null'
+          description: |-
+            Why the job is not graded (an ensemble smaller than the goal's `runs`, a job that
+            did not finish).
     GridInput:
       type: object
       description: '`per_axis` evenly spaced points from `lo` to `hi` on every input axis.'
@@ -1706,6 +1964,21 @@ components:
             Runs started: a run cut short by a crash (of the server, or of the replica that ran
             it) counts; a job found running after two is `failed` (SPEC 5.4, 6.7).
           minimum: 0
+        changes:
+          type:
+          - array
+          - 'null'
+          items:
+            $ref: '#/components/schemas/Change'
+          description: |-
+            What the job changed against `changes_against` (its preset, or for a full spec the
+            built-in preset it is closest to): `[{"path", "from", "to"}]`; absent when it is
+            close to none.
+        changes_against:
+          type:
+          - string
+          - 'null'
+          description: The preset `changes` are counted against.
         convergence:
           oneOf:
           - $ref: '#/components/schemas/Convergence'
@@ -1730,6 +2003,13 @@ components:
           type:
           - string
           - 'null'
+        goal:
+          oneOf:
+          - $ref: '#/components/schemas/Grade'
+            description: |-
+              For a job of a lab exercise with a goal (SPEC 6.6), once it ended: whether it
+              passed, each check with the job's value, or `graded: false` and the reason.
+          - type: 'null'
         id:
           type: string
           format: uuid
@@ -1906,6 +2186,18 @@ components:
           format: double
           description: Node width eta > 0.
       additionalProperties: false
+    NewToken:
+      type: object
+      description: A member's new token.
+      required:
+      - member
+      - token
+      properties:
+        member:
+          type: string
+        token:
+          type: string
+          description: Shown this once; the member's old token stopped working.
     NoiseChannels:
       type: string
       description: How the Brownian motion enters the channels.
