@@ -117,7 +117,11 @@ async fn every_shipped_exercise_has_a_solution_that_passes_and_its_preset_does_n
         assert_eq!(given["changes"], json!([]));
         // The goal is beside the task in the presets list.
         let (_, detail) = app.get(&format!("/api/presets/{name}")).await;
-        assert_eq!(&detail["exercise"]["goal"]["checks"], &goal["checks"]);
+        assert!(
+            backstep::lab::same(&detail["exercise"]["goal"]["checks"], &goal["checks"]),
+            "{}",
+            detail["exercise"]
+        );
         // A run smaller than the goal asks is not graded, and says why.
         let runs = goal["runs"].as_u64().unwrap_or(1);
         if runs > 1 {
@@ -242,7 +246,8 @@ async fn exercise_locks_hold_for_every_kind_of_job() {
                     reason.contains("locked by the exercise `locks`"),
                     "{what}: {reason}"
                 );
-                let locked = if path.contains("t_end") {
+                // The body names which locked field it touches.
+                let locked = if body.to_string().contains("t_end") {
                     "`sim.t_end`"
                 } else {
                     "`controller.kb`"
