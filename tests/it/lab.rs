@@ -500,7 +500,8 @@ fn goals_refuse_unknown_metrics_and_missing_bounds() {
 #[cfg(unix)]
 #[test]
 fn only_regular_files_are_read_and_a_fifo_or_a_device_is_refused_at_once() {
-    let cases: [(&str, fn(&Path)); 3] = [
+    type Make = fn(&Path);
+    let cases: [(&str, Make); 3] = [
         ("not a regular file", |file| {
             let made = std::process::Command::new("mkfifo")
                 .arg(file)
