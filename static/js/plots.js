@@ -286,7 +286,8 @@ export class PlotBoard {
     }
     return (chart.static ||= uPlot.join(chart.series.map((s) => {
       if (s.src) return [s.src.t, s.src.y];
-      const cols = this.runs[s.r].cols;
+      // A chart of a board whose runs were just replaced (a new view right after load).
+      const cols = this.runs[s.r]?.cols || {};
       return [cols.t || [], cols[s.col] || []];
     })));
   }
@@ -438,7 +439,7 @@ export class PlotBoard {
     const most = this.runs.every((r) => r.final) ? 2000 : 500;
     for (const { card, w } of xy) {
       const lines = card.lines.map((l) => {
-        const cols = this.runs[l.r].cols;
+        const cols = this.runs[l.r]?.cols || {};
         const xs = cols[l.x] || [];
         const ys = cols[l.y] || [];
         const step = Math.max(1, Math.ceil(xs.length / most));
