@@ -154,7 +154,7 @@ async fn exercise_locks_hold_for_every_kind_of_job() {
     let app = spawn_app_with(None, |config| config.presets_dir = Some(folder)).await;
     let ensemble = json!({"runs": 2});
     let tune = |path: &str| {
-        json!({"parameters": [{"path": path, "lo": 1.0, "hi": 1.3}],
+        json!({"parameters": [{"path": path, "lo": 1.0, "hi": 6.0}],
                                    "minimize": "output_index", "budget": 2})
     };
     // (overrides, the path the 422 names, or None: accepted)

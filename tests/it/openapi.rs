@@ -37,9 +37,12 @@ async fn every_described_operation_is_routed() {
         .unwrap();
     let paths = document["paths"].as_object().expect("paths");
     let operations: usize = paths.values().map(|p| p.as_object().unwrap().len()).sum();
-    assert_eq!(operations, 20, "{:?}", paths.keys());
+    assert_eq!(operations, 22, "{:?}", paths.keys());
     for (template, operations) in paths {
-        let path = template.replace("{id}", &id).replace("{name}", "example1");
+        let path = template
+            .replace("{id}", &id)
+            .replace("{name}", "example1")
+            .replace("{member}", "student-01");
         for method in operations.as_object().unwrap().keys() {
             let method = reqwest::Method::from_bytes(method.to_uppercase().as_bytes()).unwrap();
             let mut request = app.client.request(method.clone(), app.url(&path));
