@@ -12,7 +12,11 @@ import { route, routedJob } from './routing.js';
 import { whenBack } from './net.js';
 import { loadExercises } from './exercise.js';
 
-const views = { job: openJob, compare: openCompare, idle: showIdle };
+// The instructor's page is loaded only when it is opened (#/lab): students never fetch it.
+let labPage = null;
+const openLab = async () => (labPage ||= await import('./labpage.js')).openLab();
+const leaving = (open) => (...args) => { labPage?.closeLab(); return open(...args); };
+const views = { job: leaving(openJob), compare: leaving(openCompare), idle: leaving(showIdle), lab: openLab };
 
 async function main() {
   validateFrom(requestBody);
@@ -57,6 +61,7 @@ async function main() {
   };
   if (!routedJob()) await pickFirst();
   await loadHistory();
+  $('#lab-link').hidden = !['admin', 'instructor'].includes(S.me?.role);
   await route(views);
   if (!S.spec) await pickFirst();
   (window.requestIdleCallback || setTimeout)(() => board.warm());

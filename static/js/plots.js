@@ -286,7 +286,8 @@ export class PlotBoard {
     }
     return (chart.static ||= uPlot.join(chart.series.map((s) => {
       if (s.src) return [s.src.t, s.src.y];
-      const cols = this.runs[s.r].cols;
+      // A chart of a board whose runs were just replaced (a new view right after load).
+      const cols = this.runs[s.r]?.cols || {};
       return [cols.t || [], cols[s.col] || []];
     })));
   }
@@ -381,6 +382,25 @@ export class PlotBoard {
         }
       });
     } finally { this.settle(); }
+    const card = this.cards.find((k) => k.charts?.includes(c));
+    if (card) this.markDrawn(card);
+  }
+
+  /**
+   * Says that a card shows every sample on the board: `data-drawn` on the card is the
+   * runs' sample counts ("5001", or "5001,5001" for an overlay), and the event
+   * `backstep:drawn` (bubbling, detail {plot, samples}) is sent. Tests wait for it.
+   */
+  markDrawn(card) {
+    if (!card.el) return;
+    const samples = this.runs.map((r) => r.samples).join(',');
+    if (card.kind !== 'xy') {
+      const key = this.drawKey();
+      if (!card.charts.length || card.charts.some((c) => !c.u || c.make || c.drawn !== key)) return;
+    }
+    if (card.el.dataset.drawn === samples) return;
+    card.el.dataset.drawn = samples;
+    card.el.dispatchEvent(new CustomEvent('backstep:drawn', { bubbles: true, detail: { plot: card.id, samples } }));
   }
 
   /** Every chart at once (a new run, a zoom, the end of a run). */
@@ -419,7 +439,7 @@ export class PlotBoard {
     const most = this.runs.every((r) => r.final) ? 2000 : 500;
     for (const { card, w } of xy) {
       const lines = card.lines.map((l) => {
-        const cols = this.runs[l.r].cols;
+        const cols = this.runs[l.r]?.cols || {};
         const xs = cols[l.x] || [];
         const ys = cols[l.y] || [];
         const step = Math.max(1, Math.ceil(xs.length / most));
@@ -437,6 +457,7 @@ export class PlotBoard {
       const hgt = this.xyHeight(w);
       card.svg = { xlabel: card.xlabel, ylabel: card.ylabel, xr, yr, lines, hlines: hl, vlines: vl, font: this.big ? 17 : 12 };
       card.body.innerHTML = xySvg(card.svg, w, hgt, `${card.title}: ${card.fig}`);
+      this.markDrawn(card);
     }
   }
 

@@ -3,7 +3,7 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import path from 'node:path';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
+import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, waitDrawn, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
 
 let server;
 let browser;
@@ -88,8 +88,8 @@ test('running example1 draws all five plots with every streamed point and the AP
   if (job.status === 'completed') assert.equal(samples, 5001);
   await page.waitForFunction((n) => window.__backstep.state.run.samples === n, samples);
   assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'stream', 'the samples came over the websocket');
-  // Let the last animation frame redraw.
-  await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+  // The board says when each card shows every sample (the phase plane and the loop too).
+  await waitDrawn(page, samples);
   const stats = await page.evaluate(() => window.__backstep.stats());
   assert.deepEqual(stats.map((s) => s.plot), ['y', 'z1', 'x', 'theta', 'u', 'phase', 'loop']);
   assert.equal(stats[2].charts.length, 2, 'one state chart per x_i');
@@ -521,7 +521,10 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // XY cards, the run difference and SVG/PNG export (plots.js, cards.js, svg.js), failure
 // explanations, notes and plain type errors. 112,000 since the convergence view (SPEC 6.3)
 // and the diagnostics of 6.4; before, 100,000.
-test("the page's own JS and CSS stay under 203 KB (203,000 bytes)", () => {
+// 203,000 until the lab (SPEC 6.6): its instructor page (labpage.js, about 11 KB, loaded
+// only when #/lab is opened, so a student's page does not fetch it), the goal and change
+// words (lab.js, 3 KB) and their styles added 19 KB.
+test("the page's own JS and CSS stay under 222 KB (222,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -533,7 +536,7 @@ test("the page's own JS and CSS stay under 203 KB (203,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 203_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 222_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -21,6 +21,7 @@ pub use jobs::DAMAGED;
 mod frames;
 mod gc;
 mod leases;
+mod lab;
 mod workspaces;
 
 pub use super::model::{Columns, EnsembleInfo, Finish, JobRecord};
