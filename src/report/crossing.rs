@@ -10,7 +10,7 @@ use serde_json::{json, Value};
 
 use super::figures::{self, Band, Figure, Line};
 use super::verdict::StepDependence;
-use super::{ms, prepare, Example, Model, ReproduceArgs};
+use super::{ms, prepare, Example, Model, ReportError, ReproduceArgs};
 use crate::study::{self, Proportion, Statistics};
 
 /// The fine step is the coarse one divided by this (a power of two, so that the
@@ -65,7 +65,7 @@ impl CrossingSweep {
         args: &ReproduceArgs,
         coarse_dt: f64,
         threads: usize,
-    ) -> Result<CrossingSweep, String> {
+    ) -> Result<CrossingSweep, ReportError> {
         let fine_dt = coarse_dt / f64::from(REFINEMENT);
         let total = example.intensities.len() * COLUMNS.len();
         let mut rows = Vec::new();
@@ -93,7 +93,7 @@ impl CrossingSweep {
                     .statistics
                     .variants
                     .get(crate::sim::BASE)
-                    .ok_or("the crossing study has no base variant")?;
+                    .ok_or_else(|| ReportError::study("the crossing study has no base variant"))?;
                 cells.push(base.p_barrier_crossed.clone());
             }
             rows.push(CrossingRow {
@@ -148,7 +148,7 @@ impl CrossingSweep {
     }
 
     /// The probabilities against the intensity, with their intervals shaded.
-    pub fn draw(&self, example: &Example, path: &Path) -> Result<(), String> {
+    pub fn draw(&self, example: &Example, path: &Path) -> Result<(), ReportError> {
         let intensities: Vec<f64> = self.rows.iter().map(|r| r.intensity).collect();
         let colours = [
             figures::BASELINE,

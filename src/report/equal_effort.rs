@@ -21,7 +21,7 @@ use std::sync::atomic::AtomicBool;
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use super::{prepare, with_interval, Estimate, Example, ReproduceArgs, BASELINE};
+use super::{prepare, with_interval, Estimate, Example, ReportError, ReproduceArgs, BASELINE};
 use crate::sim::{validate::sweep::sweep_points, Spec};
 use crate::study::sweep::{run_point, run_sweep, SweepResult};
 use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
@@ -74,7 +74,7 @@ impl EqualEffort {
         example: &Example,
         args: &ReproduceArgs,
         threads: usize,
-    ) -> Result<EqualEffort, String> {
+    ) -> Result<EqualEffort, ReportError> {
         let preset = example.preset;
         let ensemble = json!({"runs": args.runs, "seed": args.seed});
         let base = prepare(preset, &json!({}))?;
@@ -105,10 +105,10 @@ impl EqualEffort {
         let finite_time = prepare(preset, &json!({"ensemble": ensemble}))?;
         let target = run_point(&finite_time, threads, &cancel)
             .and_then(|s| mean(&s, crate::sim::BASE, Metric::ControlEffortIndex))
-            .ok_or("the finite-time law has no mean control effort")?;
+            .ok_or_else(|| ReportError::study("the finite-time law has no mean control effort"))?;
         let mut bisection = Vec::new();
         // beta = 1's mean control effort and output index at lambda x s.
-        let mut effort_at = |s: f64| -> Result<(f64, f64), String> {
+        let mut effort_at = |s: f64| -> Result<(f64, f64), ReportError> {
             let spec: Spec = prepare(
                 preset,
                 &json!({"ensemble": ensemble,
@@ -120,8 +120,8 @@ impl EqualEffort {
                     .as_ref()
                     .and_then(|st| mean(st, crate::sim::BASE, metric))
             };
-            let effort =
-                at(Metric::ControlEffortIndex).ok_or("beta = 1 has no mean control effort")?;
+            let effort = at(Metric::ControlEffortIndex)
+                .ok_or_else(|| ReportError::study("beta = 1 has no mean control effort"))?;
             let output = at(Metric::OutputIndex).unwrap_or(f64::INFINITY);
             eprintln!("backstep: {preset}: equal effort: s = {s:.6}: effort {effort:.2} (target {target:.2})");
             bisection.push((s, effort));

@@ -5,6 +5,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use super::ReportError;
+
 /// One curve of a figure.
 pub struct Line<'a> {
     pub label: String,
@@ -73,9 +75,11 @@ fn thin(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
 }
 
 /// Draws `figure` into an SVG file at `path`.
-pub fn draw(path: &Path, figure: &Figure) -> Result<(), String> {
-    let result = draw_inner(path, figure);
-    result.map_err(|e| format!("{}: {e}", path.display()))
+pub fn draw(path: &Path, figure: &Figure) -> Result<(), ReportError> {
+    draw_inner(path, figure).map_err(|e| ReportError::Figure {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
 }
 
 fn draw_inner(path: &Path, figure: &Figure) -> Result<(), Box<dyn std::error::Error>> {

@@ -13,6 +13,7 @@ pub mod figures;
 mod crossing;
 mod document;
 mod equal_effort;
+mod error;
 mod paper_figures;
 mod precision;
 mod verdict;
@@ -29,6 +30,8 @@ use crate::study::{
     Statistics, VariantStatistics,
 };
 use crossing::CrossingSweep;
+use document::{Document, ExampleFigures, ExampleSection, Representative};
+pub use error::ReportError;
 use precision::PairedConvergence;
 use verdict::Verdict;
 
@@ -91,23 +94,32 @@ impl ReproduceArgs {
         self.convergence_runs.min(self.runs)
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), ReportError> {
+        let argument = |flag, requirement: &str| {
+            Err(ReportError::Argument {
+                flag,
+                requirement: requirement.to_string(),
+            })
+        };
         if self.runs < 2 {
-            return Err("--runs must be at least 2 for intervals".into());
+            return argument("--runs", "must be at least 2 for intervals");
         }
-        if self.convergence_runs < 1 || self.crossing_runs < 1 {
-            return Err("--convergence-runs and --crossing-runs must be at least 1".into());
+        if self.convergence_runs < 1 {
+            return argument("--convergence-runs", "must be at least 1");
         }
-        for (name, levels) in [
+        if self.crossing_runs < 1 {
+            return argument("--crossing-runs", "must be at least 1");
+        }
+        for (flag, levels) in [
             ("--levels", self.levels),
             ("--limit-levels", self.limit_levels),
         ] {
             if !(1..=8).contains(&levels) {
-                return Err(format!("{name} must be 1 to 8, not {levels}"));
+                return argument(flag, &format!("must be 1 to 8, not {levels}"));
             }
         }
         if !(self.crossing_horizon > 0.0 && self.crossing_horizon <= 50.0) {
-            return Err("--crossing-horizon must be in (0, 50] s".into());
+            return argument("--crossing-horizon", "must be in (0, 50] s");
         }
         Ok(())
     }
@@ -268,10 +280,10 @@ pub fn run(args: ReproduceArgs) -> i32 {
     }
 }
 
-fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
+fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, ReportError> {
     args.check()?;
     let figure_dir = args.out.join("figures");
-    std::fs::create_dir_all(&figure_dir).map_err(|e| format!("{}: {e}", figure_dir.display()))?;
+    std::fs::create_dir_all(&figure_dir).map_err(ReportError::io(&figure_dir))?;
     let threads = args.threads.unwrap_or_else(study::default_threads);
     let started = Instant::now();
     let mut examples = Vec::new();
@@ -283,9 +295,9 @@ fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
         timings.push((example.preset, example_started.elapsed().as_secs_f64()));
         examples.push((example, results, section));
     }
-    let text = document::document(args, &examples);
+    let text = Document::of(args, &examples).render()?;
     let path = args.out.join("REPRODUCTION.md");
-    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(&path, text).map_err(ReportError::io(&path))?;
     for (preset, seconds) in timings {
         eprintln!("backstep: {preset}: {seconds:.1} s on {threads} threads");
     }
@@ -298,11 +310,14 @@ fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, String> {
 
 /// A checked spec: `preset` with the merge patch `overrides`, without the service's limit
 /// on ensemble members.
-fn prepare(preset: &str, overrides: &Value) -> Result<Spec, String> {
+fn prepare(preset: &str, overrides: &Value) -> Result<Spec, ReportError> {
     let body = json!({"preset": preset, "overrides": overrides});
     sim::prepare(&body, &report_limits())
         .map(|(spec, _)| spec)
-        .map_err(|problems| format!("{preset}: {problems:?}"))
+        .map_err(|problems| ReportError::Spec {
+            preset: preset.to_string(),
+            problems: format!("{problems:?}"),
+        })
 }
 
 /// The service's limits without its limit on ensemble members.
@@ -315,7 +330,7 @@ fn report_limits() -> Limits {
 
 /// An ensemble of `runs` paired paths of both laws: `sim` overrides, the ensemble and the
 /// beta = 1 variant.
-fn paired_spec(preset: &str, sim: Value, runs: usize, seed: u64) -> Result<Spec, String> {
+fn paired_spec(preset: &str, sim: Value, runs: usize, seed: u64) -> Result<Spec, ReportError> {
     prepare(
         preset,
         &json!({
@@ -358,7 +373,11 @@ struct Results {
 }
 
 impl Results {
-    fn compute(example: &Example, args: &ReproduceArgs, threads: usize) -> Result<Self, String> {
+    fn compute(
+        example: &Example,
+        args: &ReproduceArgs,
+        threads: usize,
+    ) -> Result<Self, ReportError> {
         let preset = example.preset;
         let spec = paired_spec(preset, json!({}), args.runs, args.seed)?;
         let mut sampled = run_study(&spec, threads, &format!("{preset}: sampled-data model"));
@@ -417,7 +436,7 @@ impl Results {
     }
 
     /// The verdicts on both indices in the three models.
-    fn verdicts(&self, example: &Example) -> Result<Verdicts, String> {
+    fn verdicts(&self, example: &Example) -> Result<Verdicts, ReportError> {
         let sampled = Compared::of(&self.sampled)?;
         let v1 = Compared::of(&self.v1)?;
         let of = |index: Index| -> (Verdict, Verdict, Verdict) {
@@ -462,12 +481,12 @@ struct Compared<'a> {
 }
 
 impl Compared<'_> {
-    fn of(statistics: &Statistics) -> Result<Compared<'_>, String> {
+    fn of(statistics: &Statistics) -> Result<Compared<'_>, ReportError> {
         let variant = |name: &str| {
             statistics
                 .variants
                 .get(name)
-                .ok_or_else(|| format!("the statistics have no variant `{name}`"))
+                .ok_or_else(|| ReportError::MissingVariant(name.to_string()))
         };
         Ok(Compared {
             base: variant(sim::BASE)?,
@@ -624,7 +643,7 @@ fn write_example(
     results: &Results,
     args: &ReproduceArgs,
     figure_dir: &Path,
-) -> Result<String, String> {
+) -> Result<ExampleSection, ReportError> {
     let spec = &results.spec;
     // The representative path: the member whose finite-time output index is the median.
     let mut indexed: Vec<(f64, usize)> = (0..args.runs)
@@ -645,10 +664,9 @@ fn write_example(
     let (_, baseline_columns) = record(BASELINE);
     let names = sim::column_names(spec.n);
     let variant_bands = |variant: &str| {
-        results
-            .bands
-            .get(variant)
-            .ok_or_else(|| format!("{}: no bands of `{variant}`", example.preset))
+        results.bands.get(variant).ok_or_else(|| {
+            ReportError::Study(format!("{}: no bands of `{variant}`", example.preset))
+        })
     };
     let written = paper_figures::draw_figures(
         example,
@@ -692,28 +710,25 @@ fn write_example(
         &results.equal_effort,
     )?;
 
-    let verdicts = results.verdicts(example)?;
-    let mut s = format!("## {}\n\n", example.title);
-    s.push_str(&document::sampled_section(
+    document::example_section(
         example,
         results,
-        &verdicts,
         args,
-        (representative, median_index),
-        &base_outcome.summary,
-        &written,
-    )?);
-    s.push_str(&document::convergence_section(results, args));
-    s.push_str(&document::v1_section(example, results, &verdicts, args)?);
-    s.push_str(&document::limit_section(example, results, &verdicts, args));
-    s.push_str(&document::crossing_section(results, &crossing_figure));
-    s.push_str(&results.equal_effort.section(args.runs));
-    Ok(s)
+        &Representative {
+            member: representative,
+            median_index,
+            summary: &base_outcome.summary,
+        },
+        &ExampleFigures {
+            paper: &written,
+            crossing: &crossing_figure,
+        },
+    )
 }
 
 /// Writes `value` as pretty JSON to `name` in `dir`.
-fn write_json(dir: &Path, name: String, value: &impl serde::Serialize) -> Result<(), String> {
+fn write_json(dir: &Path, name: String, value: &impl serde::Serialize) -> Result<(), ReportError> {
     let path = dir.join(name);
     let text = serde_json::to_string_pretty(value).expect("json") + "\n";
-    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(&path, text).map_err(ReportError::io(&path))
 }

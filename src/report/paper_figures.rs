@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::prelude::SeriesLabelPosition;
 
 use super::figures::{self, Band, Bound, Figure, Line};
-use super::Example;
+use super::{Example, ReportError};
 use crate::sim::Spec;
 use crate::study::{self, Bands};
 
@@ -27,7 +27,7 @@ pub(super) fn draw_figures(
     baseline: &[Vec<f64>],
     representative: usize,
     figure_dir: &Path,
-) -> Result<Vec<(String, String)>, String> {
+) -> Result<Vec<(String, String)>, ReportError> {
     let band_t = &base_bands.t;
     let t = column(names, base, "t");
     let t_baseline = column(names, baseline, "t");

@@ -17,7 +17,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde_json::Value;
 
-use super::{ms, percent, prepare, significant, Index};
+use super::{ms, percent, prepare, significant, Index, ReportError};
 use crate::study::convergence::{extrapolate, run_convergence, Convergence, Extrapolation};
 
 /// One quantity followed over the levels of a study: its values, its observed order and
@@ -104,10 +104,10 @@ impl PairedConvergence {
         levels: u32,
         threads: usize,
         what: &str,
-    ) -> Result<PairedConvergence, String> {
+    ) -> Result<PairedConvergence, ReportError> {
         let mut baseline_overrides = overrides.clone();
         baseline_overrides["controller"] = serde_json::json!({"beta": 1.0});
-        let study = |overrides: &Value, law: &str| -> Result<Convergence, String> {
+        let study = |overrides: &Value, law: &str| -> Result<Convergence, ReportError> {
             let spec = prepare(preset, overrides)?;
             let cancel = AtomicBool::new(false);
             let progress = |done: usize, total: usize| {
@@ -115,9 +115,9 @@ impl PairedConvergence {
             };
             let report = run_convergence(&spec, levels, threads, &cancel, &progress);
             eprintln!();
-            report
-                .convergence
-                .ok_or_else(|| format!("{preset}: {what}: the study did not complete"))
+            report.convergence.ok_or_else(|| {
+                ReportError::Study(format!("{preset}: {what}: the study did not complete"))
+            })
         };
         Ok(PairedConvergence {
             base: study(overrides, "finite-time law")?,
