@@ -1,4 +1,5 @@
-//! The presets of SPEC 3: the paper's two examples, as runnable and as printed.
+//! The presets of SPEC 3: the paper's two examples, as runnable, as printed, and from a
+//! non-zero initial error (the finite-time claim exercised).
 
 use serde_json::{json, Value};
 
@@ -29,7 +30,33 @@ pub const PRESETS: &[Preset] = &[
         name: "example2-printed",
         description: "Example 2 as printed: x(0) = (0.5, 0.5) (infeasible: z2(0) > kb2)",
     },
+    Preset {
+        name: "example1-transient",
+        description: "Example 1 from x(0) = (0.2, -1.5) (z1(0) = 0.2) to t = 10 s, before the \
+                      fault: settling to |z1| < 0.1 for 2 s",
+    },
+    Preset {
+        name: "example2-transient",
+        description: "Example 2 from x(0) = (0.2, -1.5) (z1(0) = 0.2) to t = 10 s, before the \
+                      fault: settling to |z1| < 0.1 for 2 s",
+    },
 ];
+
+/// The initial state of the transient presets: z1(0) = 0.2 (y_d(0) = 0) and z2(0) inside
+/// kb2 (the pre-flight of SPEC 2.7 checks it).
+const TRANSIENT_X0: [f64; 2] = [0.2, -1.5];
+
+/// The transient presets' changes to a runnable one: the start, a horizon that ends at the
+/// fault onset, and a settling band above the noise floor of |z1| (0.05 is not reached
+/// under the presets' noise) with a dwell of 2 s.
+fn transient(mut spec: Value) -> Value {
+    let sim = &mut spec["sim"];
+    sim["x0"] = json!(TRANSIENT_X0);
+    sim["t_end"] = json!(10.0);
+    sim["settling_band"] = json!(0.1);
+    sim["settling_dwell"] = json!(2.0);
+    spec
+}
 
 /// The paper's controller for both examples (Section 4, Examples 1 and 2).
 fn paper_controller() -> Value {
@@ -97,6 +124,8 @@ pub fn preset(name: &str) -> Option<Value> {
         "example1-printed" => example1([0.5, 0.5], 1.0),
         "example2" => example2([0.0, 0.0]),
         "example2-printed" => example2([0.5, 0.5]),
+        "example1-transient" => transient(example1([0.0, 0.0], 0.1)),
+        "example2-transient" => transient(example2([0.0, 0.0])),
         _ => return None,
     })
 }

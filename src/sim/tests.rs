@@ -577,6 +577,33 @@ fn printed_example_is_infeasible_with_the_numbers() {
 }
 
 #[test]
+fn transient_presets_start_off_the_reference_and_both_laws_settle() {
+    for name in ["example1-transient", "example2-transient"] {
+        let spec = build(&preset_document(name)).unwrap();
+        assert_eq!(spec.x0, [0.2, -1.5], "{name}");
+        assert_eq!(
+            spec.t_end, 10.0,
+            "{name}: the horizon ends at the fault onset"
+        );
+        for beta in [118.0 / 121.0, 1.0] {
+            let mut document = preset_document(name);
+            document["controller"]["beta"] = json!(beta);
+            let spec = build(&document).unwrap();
+            let summary = simulate(&spec, &mut ()).summary;
+            // z1(0) = x1(0) - y_d(0) = 0.2 is outside the band of 0.1, so a settling time
+            // exists only if the law brought |z1| into the band and kept it there 2 s.
+            assert!(
+                summary.max_abs_z[0] >= 0.2,
+                "{name}: z1(0) = 0.2: {summary:?}"
+            );
+            assert!(summary.settled, "{name}, beta = {beta}: {summary:?}");
+            let settling = summary.settling_time.unwrap();
+            assert!(settling > 0.0 && settling < 8.0, "{name}: {settling}");
+        }
+    }
+}
+
+#[test]
 fn warnings_of_section_2_7() {
     let spec = build(&preset_document("example1")).unwrap();
     let paths: Vec<&str> = spec.warnings.iter().map(|w| w.path.as_str()).collect();

@@ -305,7 +305,9 @@ async fn presets_are_listed_and_served_with_their_specs() {
             "example1",
             "example1-printed",
             "example2",
-            "example2-printed"
+            "example2-printed",
+            "example1-transient",
+            "example2-transient"
         ]
     );
     let (status, preset) = app.get("/api/presets/example2").await;

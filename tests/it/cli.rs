@@ -136,7 +136,9 @@ fn presets_are_listed_and_printed() {
             "example1",
             "example1-printed",
             "example2",
-            "example2-printed"
+            "example2-printed",
+            "example1-transient",
+            "example2-transient"
         ]
     );
     let output = backstep(&["presets", "example2"]);

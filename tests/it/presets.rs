@@ -42,10 +42,12 @@ async fn a_lab_preset_is_listed_runs_and_keeps_its_locked_fields() {
             "example1-printed",
             "example2",
             "example2-printed",
+            "example1-transient",
+            "example2-transient",
             "lab1"
         ]
     );
-    let lab = &list["presets"][4];
+    let lab = &list["presets"][6];
     assert_eq!(lab["exercise"]["task"], "Tune lambda1.\nKeep kb.");
     assert_eq!(
         lab["exercise"]["locked"],
