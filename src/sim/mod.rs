@@ -30,3 +30,5 @@ pub use validate::{
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod digests;

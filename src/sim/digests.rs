@@ -1,0 +1,151 @@
+//! Every bit of a set of runs against digests recorded by an earlier build: a change to the
+//! stepper that is meant to leave results alone (a refactor, a cheaper but exact formula)
+//! must leave every sample, the summary and the final state bit for bit as they were.
+//!
+//! The digests in `testdata/trajectory_digests.txt` were recorded by the code before the
+//! plant trait and the per-scheme steps (commit fa40100) with
+//!
+//!     BACKSTEP_RECORD_DIGESTS=1 cargo test --lib sim::digests
+//!
+//! which rewrites the file from the present code; without the variable the test compares.
+//! A digest is SHA-256 over the f64 bit patterns of every sample of the run in order, then
+//! the summary as JSON (shortest round-trip numbers, so exact; `wall_ms` set to 0), the
+//! final state's bit patterns and the status.
+
+use serde_json::{json, Value};
+use sha2::{Digest, Sha256};
+
+use super::*;
+
+const FILE: &str = "src/sim/testdata/trajectory_digests.txt";
+
+/// The runs: each preset that validates, under every scheme and control timing, with the
+/// paths of the stepper that end a run early or skip work (barrier, state violation, no
+/// fault, no hysteresis, a custom plant, independent channels).
+fn cases() -> Vec<(String, Value)> {
+    let mut cases = Vec::new();
+    let short = |mut doc: Value| {
+        // Past the fault's onset at 10 s, short enough for a debug build.
+        doc["sim"]["t_end"] = json!(11.0);
+        doc
+    };
+    for preset in ["example1", "example2"] {
+        let base = short(presets::preset(preset).unwrap());
+        for scheme in ["euler_maruyama", "milstein", "rk4"] {
+            for (timing, dt, control_dt) in [
+                ("m1", 0.001, json!(0.001)),
+                ("m4", 0.00025, json!(0.001)),
+                ("continuous", 0.001, json!(0.0)),
+            ] {
+                let mut doc = base.clone();
+                doc["sim"]["scheme"] = json!(scheme);
+                doc["sim"]["dt"] = json!(dt);
+                doc["sim"]["control_dt"] = control_dt;
+                cases.push((format!("{preset}/{scheme}/{timing}"), doc));
+            }
+        }
+    }
+    let example1 = short(presets::preset("example1").unwrap());
+    let with = |name: &str, edit: &dyn Fn(&mut Value)| {
+        let mut doc = example1.clone();
+        edit(&mut doc);
+        (name.to_string(), doc)
+    };
+    for scheme in ["euler_maruyama", "milstein", "rk4"] {
+        cases.push(with(&format!("custom/{scheme}"), &|doc| {
+            doc["plant"] = json!({
+                "model": "custom",
+                "drift": ["x1^2 + 5*x2 + 0.5*sin(x1^2)", "x2^2*sin(x2^2) + 3*u + sin(u^2)"],
+                "diffusion": ["sin(x1)", "cos(x1*x2)"]
+            });
+            doc["sim"]["scheme"] = json!(scheme);
+        }));
+        cases.push(with(&format!("independent-diagonal/{scheme}"), &|doc| {
+            doc["plant"] = json!({
+                "model": "custom",
+                "drift": ["x1^2 + 5*x2 + 0.5*sin(x1^2)", "x2^2*sin(x2^2) + 3*u + sin(u^2)"],
+                "diffusion": ["sin(x1)", "cos(x2)"]
+            });
+            doc["noise"]["channels"] = json!("independent");
+            doc["sim"]["scheme"] = json!(scheme);
+        }));
+        cases.push(with(&format!("no-fault-no-hysteresis/{scheme}"), &|doc| {
+            doc["actuator"] = json!({"hysteresis": {"model": "none"}});
+            doc["sim"]["scheme"] = json!(scheme);
+        }));
+        cases.push(with(&format!("loud-stop/{scheme}"), &|doc| {
+            doc["noise"]["intensity"] = json!(1.5);
+            doc["sim"]["on_state_violation"] = json!("stop");
+            doc["sim"]["scheme"] = json!(scheme);
+        }));
+        cases.push(with(&format!("loud-record/{scheme}"), &|doc| {
+            doc["noise"]["intensity"] = json!(3.0);
+            doc["sim"]["scheme"] = json!(scheme);
+        }));
+        cases.push(with(&format!("noise-free-continuous/{scheme}"), &|doc| {
+            doc["noise"]["intensity"] = json!(0.0);
+            doc["sim"]["control_dt"] = json!(0.0);
+            doc["sim"]["dt"] = json!(0.005);
+            doc["sim"]["scheme"] = json!(scheme);
+        }));
+    }
+    cases
+}
+
+/// The digest of one run, or the first problem of a spec that does not validate.
+fn digest(document: &Value) -> String {
+    let spec = match parse_document(document).and_then(|input| validate(input, &Limits::default()))
+    {
+        Ok(spec) => spec,
+        Err(problems) => return format!("rejected {}", problems[0].path),
+    };
+    let mut hash = Sha256::new();
+    let mut samples = 0u64;
+    let outcome = simulate(&spec, &mut |sample: &[f64]| {
+        for value in sample {
+            hash.update(value.to_bits().to_le_bytes());
+        }
+        samples += 1;
+        Flow::Continue
+    });
+    let mut summary = outcome.summary.clone();
+    summary.wall_ms = 0.0;
+    hash.update(serde_json::to_string(&summary).unwrap().as_bytes());
+    for value in &outcome.final_state {
+        hash.update(value.to_bits().to_le_bytes());
+    }
+    hash.update(outcome.status.as_str().as_bytes());
+    let bytes = hash.finalize();
+    let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    format!("{} {samples} {hex}", outcome.status.as_str())
+}
+
+#[test]
+fn every_bit_of_the_recorded_runs_is_unchanged() {
+    let lines: Vec<String> = cases()
+        .iter()
+        .map(|(name, document)| format!("{name} {}", digest(document)))
+        .collect();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(FILE);
+    if std::env::var_os("BACKSTEP_RECORD_DIGESTS").is_some() {
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+        return;
+    }
+    let recorded = std::fs::read_to_string(&path).unwrap();
+    let recorded: Vec<&str> = recorded.lines().collect();
+    assert_eq!(recorded.len(), lines.len(), "the set of runs changed");
+    let changed: Vec<String> = lines
+        .iter()
+        .zip(&recorded)
+        .filter(|(now, was)| now != *was)
+        .map(|(now, was)| format!("was {was}\n now {now}"))
+        .collect();
+    assert!(changed.is_empty(), "changed runs:\n{}", changed.join("\n"));
+    // The set exercises what it claims to: runs that complete, and runs that end early.
+    for status in ["completed", "state_violation", "barrier_crossed"] {
+        assert!(
+            lines.iter().any(|line| line.contains(&format!(" {status} "))),
+            "no run ended {status}"
+        );
+    }
+}
