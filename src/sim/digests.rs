@@ -144,7 +144,9 @@ fn every_bit_of_the_recorded_runs_is_unchanged() {
     // The set exercises what it claims to: runs that complete, and runs that end early.
     for status in ["completed", "state_violation", "barrier_crossed"] {
         assert!(
-            lines.iter().any(|line| line.contains(&format!(" {status} "))),
+            lines
+                .iter()
+                .any(|line| line.contains(&format!(" {status} "))),
             "no run ended {status}"
         );
     }

@@ -10,12 +10,14 @@ pub mod controller;
 pub mod design;
 pub mod expr;
 pub mod members;
+mod metrics;
 pub mod numerics;
 pub mod plant;
 pub mod presets;
 pub mod rbf;
 pub mod reference;
 pub mod result;
+mod schemes;
 pub mod spec;
 pub mod stepper;
 pub mod validate;
@@ -29,6 +31,6 @@ pub use validate::{
 };
 
 #[cfg(test)]
-mod tests;
-#[cfg(test)]
 mod digests;
+#[cfg(test)]
+mod tests;

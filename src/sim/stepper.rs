@@ -2,16 +2,16 @@
 //! continuous-time controller; Euler–Maruyama, Milstein or Runge–Kutta, SPEC 6.2) on the
 //! run's Brownian path, reporting samples to an [`Observer`] that can stop the run.
 
-// The stages index several equally long vectors by channel.
-#![allow(clippy::needless_range_loop)]
-
 use super::actuator::ActuatorState;
 use super::brownian::BrownianPath;
 use super::controller::{BarrierCrossed, ControlOutput};
+use super::metrics::Metrics;
 use super::numerics::Control;
+use super::plant::{self, Arm, Dynamics, Example1, Expressions, Plant};
 use super::reference::ReferenceValue;
-use super::result::{EndedAt, StateViolation, Status, Summary, Warning};
-use super::spec::{OnStateViolation, Scheme};
+use super::result::{EndedAt, Status, Summary};
+use super::schemes::{Held, Instant, Stages};
+use super::spec::OnStateViolation;
 use super::validate::Spec;
 
 /// What an observer tells the simulator after a sample.
@@ -108,736 +108,375 @@ pub fn member_seed(ensemble_seed: u64, member: u64) -> u64 {
 /// With m = 1 and `euler_maruyama` every operation is the v1 loop's, in the same order,
 /// so v1 results are reproduced bit for bit.
 pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
+    match &spec.plant {
+        Plant::Example1 => run(spec, &Example1, observer),
+        Plant::Manipulator {
+            mass,
+            length,
+            gravity,
+            damping,
+        } => run(
+            spec,
+            &Arm::new(*mass, *length, *gravity, *damping),
+            observer,
+        ),
+        Plant::Custom { drift, diffusion } => {
+            let plant = Expressions {
+                drift,
+                diffusion,
+                derivatives: &spec.numerics.derivatives,
+            };
+            run(spec, &plant, observer)
+        }
+    }
+}
+
+/// [`simulate`] for one kind of plant.
+fn run<P: Dynamics>(spec: &Spec, plant: &P, observer: &mut impl Observer) -> Outcome {
     let started = std::time::Instant::now();
-    let n = spec.n;
-    let dt = spec.dt;
-    let numerics = &spec.numerics;
-    let scheme = numerics.scheme;
-    let (continuous, control_every) = match numerics.control {
-        Control::Sampled { every } => (false, every),
-        Control::Continuous => (true, 1),
-    };
-    let mut path = BrownianPath::new(
-        spec.seed,
-        spec.channels,
-        n,
-        numerics.path_interval,
-        numerics.path_levels,
-        spec.intensity,
-    );
-    let substeps = path.substeps() as u64;
-    let shared = path.motions() == 1;
-    let noise_variance = spec.intensity * spec.intensity * dt;
-
-    let mut x = spec.x0.clone();
-    let mut theta = spec.theta0.clone();
-    let mut state = spec.actuator.initial_state();
-    let mut out = ControlOutput::new(n);
-    let mut drift = vec![0.0; n];
-    let mut diffusion = vec![0.0; n];
-    let mut env = vec![0.0; n + 2];
-    let mut sample = vec![0.0; 4 * n + 5];
-    let mut noise = vec![0.0; n];
-    let mut stages = Stages::new(n, scheme);
-
-    let mut metrics = Metrics::new(spec);
-    let mut status = Status::Completed;
-    let mut ended_at = None;
+    let mut run = Loop::new(spec, plant);
     let mut steps_taken = 0u64;
-    let mut until_sample = 0u64;
-    let mut until_check = CHECK_EVERY;
-    let mut until_control = 0u64;
-    let mut substep = 0u64;
-    let mut rho = 0.0;
-    let mut reference = spec.reference.at(0.0);
-
+    let mut ended = None;
     for k in 0..=spec.steps {
-        let t = k as f64 * dt;
         steps_taken = k + 1;
-        // 1. At a control instant: reference, error coordinates and the law at t_k, then
-        // the hysteresis from the previous v to this one.
-        let control_instant = until_control == 0;
-        until_control = if control_instant {
-            control_every - 1
+        if let Err(end) = run.step(k, observer) {
+            steps_taken = end.steps.unwrap_or(steps_taken);
+            ended = Some(end.at);
+            break;
+        }
+    }
+    let status = ended.as_ref().map_or(Status::Completed, |end| end.reason);
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let summary = run
+        .metrics
+        .finish(spec, status, ended, steps_taken, wall_ms);
+    Outcome {
+        status,
+        summary,
+        final_state: run.x,
+    }
+}
+
+/// How a run ended before t_end.
+struct End {
+    at: EndedAt,
+    /// The steps taken, when the step that ended the run was taken (divergence).
+    steps: Option<u64>,
+}
+
+impl End {
+    fn at(at: EndedAt) -> End {
+        End { at, steps: None }
+    }
+}
+
+/// The closed loop between two steps: its state, the scratch of its evaluations, and the
+/// countdowns to the next control instant, sample and observer check.
+struct Loop<'a, P> {
+    spec: &'a Spec,
+    plant: &'a P,
+    control_every: u64,
+    path: BrownianPath,
+    substeps: u64,
+    shared: bool,
+    x: Vec<f64>,
+    theta: Vec<f64>,
+    state: ActuatorState,
+    out: ControlOutput,
+    /// rho at the last control instant, held until the next.
+    rho: f64,
+    /// The reference at the last control instant.
+    reference: ReferenceValue,
+    drift: Vec<f64>,
+    diffusion: Vec<f64>,
+    env: Vec<f64>,
+    sample: Vec<f64>,
+    noise: Vec<f64>,
+    stages: Stages,
+    metrics: Metrics,
+    until_sample: u64,
+    until_check: u64,
+    until_control: u64,
+    substep: u64,
+}
+
+impl<'a, P: Dynamics> Loop<'a, P> {
+    fn new(spec: &'a Spec, plant: &'a P) -> Self {
+        let n = spec.n;
+        let numerics = &spec.numerics;
+        let control_every = match numerics.control {
+            Control::Sampled { every } => every,
+            Control::Continuous => 1,
+        };
+        let path = BrownianPath::new(
+            spec.seed,
+            spec.channels,
+            n,
+            numerics.path_interval,
+            numerics.path_levels,
+            spec.intensity,
+        );
+        Loop {
+            spec,
+            plant,
+            control_every,
+            substeps: path.substeps() as u64,
+            shared: path.motions() == 1,
+            path,
+            x: spec.x0.clone(),
+            theta: spec.theta0.clone(),
+            state: spec.actuator.initial_state(),
+            out: ControlOutput::new(n),
+            rho: 0.0,
+            reference: spec.reference.at(0.0),
+            drift: vec![0.0; n],
+            diffusion: vec![0.0; n],
+            env: vec![0.0; n + 2],
+            sample: vec![0.0; 4 * n + 5],
+            noise: vec![0.0; n],
+            stages: Stages::new(n, numerics.scheme),
+            metrics: Metrics::new(spec),
+            until_sample: 0,
+            until_check: CHECK_EVERY,
+            until_control: 0,
+            substep: 0,
+        }
+    }
+
+    /// Step k of [`simulate`]'s order: the law at a control instant, the actuator and the
+    /// plant at t_k, a sample, and (unless k = N) the step to t_{k+1}.
+    #[inline(always)]
+    fn step(&mut self, k: u64, observer: &mut impl Observer) -> Result<(), End> {
+        let t = k as f64 * self.spec.dt;
+        let control_instant = self.control(t)?;
+        let u = self.actuate(k, t, control_instant)?;
+        self.record(t, u, control_instant, observer)?;
+        if k == self.spec.steps {
+            return Ok(());
+        }
+        self.advance(k, t, observer)
+    }
+
+    /// 1. At a control instant: reference, error coordinates and the law at t_k, then the
+    /// hysteresis from the previous v to this one. Returns whether t_k is one.
+    #[inline(always)]
+    fn control(&mut self, t: f64) -> Result<bool, End> {
+        let control_instant = self.until_control == 0;
+        self.until_control = if control_instant {
+            self.control_every - 1
         } else {
-            until_control - 1
+            self.until_control - 1
         };
         if control_instant {
+            let spec = self.spec;
             // The last stage of a continuous-time rk4 step ends at t_k + dt, which is
             // often t_{k+1} to the bit: its reference is then this one.
-            reference = match stages.reference_at_end.take() {
+            self.reference = match self.stages.reference_at_end.take() {
                 Some((end, value)) if end.to_bits() == t.to_bits() => value,
                 _ => spec.reference.at(t),
             };
-            if let Err(crossed) = spec.controller.evaluate(&x, &theta, &reference, &mut out) {
-                let (end, crossed_status) = barrier_end(t, &crossed);
-                let margin = &mut metrics.min_margin[crossed.channel];
-                *margin = margin.min(crossed.kb - crossed.z.abs());
-                status = crossed_status;
-                ended_at = Some(end);
-                break;
+            let law =
+                spec.controller
+                    .evaluate(&self.x, &self.theta, &self.reference, &mut self.out);
+            if let Err(crossed) = law {
+                self.metrics.crossed(&crossed);
+                return Err(End::at(barrier_end(t, &crossed)));
             }
-            rho = spec.actuator.advance(&mut state, out.v);
-            metrics.control(t, &out);
+            self.rho = spec.actuator.advance(&mut self.state, self.out.v);
+            self.metrics.control(t, &self.out);
         }
-        // 2. The fault model at t_k, x_k with the held rho.
+        Ok(control_instant)
+    }
+
+    /// 2. u_k by the fault model at t_k, x_k with the held rho; the plant there with its
+    /// control gain (watched at every step; the drift and diffusion serve the step to
+    /// t_{k+1}); the state constraints.
+    #[inline(always)]
+    fn actuate(&mut self, k: u64, t: f64, control_instant: bool) -> Result<f64, End> {
+        let spec = self.spec;
+        let n = spec.n;
         if spec.actuator.reads_env(t) {
-            env[0] = t;
+            self.env[0] = t;
             // A loop, not copy_from_slice: for two or three states the call to memcpy
             // costs more than the copy.
-            for (slot, &xi) in env[1..=n].iter_mut().zip(&x) {
+            for (slot, &xi) in self.env[1..=n].iter_mut().zip(&self.x) {
                 *slot = xi;
             }
         }
-        let u = spec.actuator.output(out.v, rho, t, Some(k), &env);
-        if !u.is_finite() || !out.v.is_finite() {
-            status = Status::Diverged;
-            ended_at = Some(EndedAt::without_channel(t, status));
-            break;
+        let u = spec
+            .actuator
+            .output(self.out.v, self.rho, t, Some(k), &self.env);
+        if !u.is_finite() || !self.out.v.is_finite() {
+            return Err(End::at(EndedAt::without_channel(t, Status::Diverged)));
         }
-        // The plant at t_k, x_k, u_k, with its control gain: the gain is watched at every
-        // step, the drift and diffusion serve the step to t_{k+1} below.
-        if let Some(gain) = spec.plant.evaluate(
-            &numerics.derivatives,
+        if let Some(gain) = plant::evaluate(
+            self.plant,
             t,
-            &x,
+            &self.x,
             u,
-            metrics.min_gain.map(|(least, _)| least),
-            &mut env,
-            &mut drift,
-            &mut diffusion,
+            self.metrics.least_gain(),
+            &mut self.env,
+            &mut self.drift,
+            &mut self.diffusion,
         ) {
-            metrics.control_gain(t, gain);
+            self.metrics.control_gain(t, gain);
         }
-        if let Some(violation) = metrics.step(t, &x, &out, control_instant) {
+        let violation = self.metrics.step(t, &self.x, &self.out, control_instant);
+        if let Some((channel, bound)) = violation {
             if spec.on_state_violation == OnStateViolation::Stop {
-                status = Status::StateViolation;
-                ended_at = Some(EndedAt {
+                return Err(End::at(EndedAt {
                     time: t,
-                    reason: status,
-                    channel: Some(violation.0 + 1),
-                    value: Some(x[violation.0]),
-                    bound: Some(violation.1),
-                });
-                break;
+                    reason: Status::StateViolation,
+                    channel: Some(channel + 1),
+                    value: Some(self.x[channel]),
+                    bound: Some(bound),
+                }));
             }
         }
-        // 3. Record a sample.
-        // k is a multiple of sample_every exactly when the countdown is at zero.
-        let record = until_sample == 0;
-        until_sample = if record {
-            spec.sample_every - 1
+        Ok(u)
+    }
+
+    /// 3. A sample when k is a multiple of sample_every (the countdown is at zero).
+    #[inline(always)]
+    fn record(
+        &mut self,
+        t: f64,
+        u: f64,
+        control_instant: bool,
+        observer: &mut impl Observer,
+    ) -> Result<(), End> {
+        let record = self.until_sample == 0;
+        self.until_sample = if record {
+            self.spec.sample_every - 1
         } else {
-            until_sample - 1
+            self.until_sample - 1
         };
-        if record {
-            let yd = if control_instant {
-                reference.yd
-            } else {
-                spec.reference.at(t).yd
-            };
-            sample[0] = t;
-            sample[1] = yd;
-            sample[2..2 + n].copy_from_slice(&x);
-            sample[2 + n..2 + 2 * n].copy_from_slice(&out.z);
-            let mut at = 2 + 2 * n;
-            sample[at..at + n - 1].copy_from_slice(&out.alpha);
-            at += n - 1;
-            sample[at..at + n].copy_from_slice(&theta);
-            at += n;
-            sample[at] = out.blf;
-            sample[at + 1] = out.v;
-            sample[at + 2] = rho;
-            sample[at + 3] = u;
-            metrics.sample(x[0] - yd, u);
-            if observer.sample(&sample) == Flow::Stop {
-                status = Status::Cancelled;
-                ended_at = Some(EndedAt::without_channel(t, status));
-                break;
-            }
+        if !record {
+            return Ok(());
         }
-        // 4. Stop at t_end; otherwise one step of the scheme.
-        if k == spec.steps {
-            break;
+        let n = self.spec.n;
+        let yd = if control_instant {
+            self.reference.yd
+        } else {
+            self.spec.reference.at(t).yd
+        };
+        let (sample, out) = (&mut self.sample, &self.out);
+        sample[0] = t;
+        sample[1] = yd;
+        sample[2..2 + n].copy_from_slice(&self.x);
+        sample[2 + n..2 + 2 * n].copy_from_slice(&out.z);
+        let mut at = 2 + 2 * n;
+        sample[at..at + n - 1].copy_from_slice(&out.alpha);
+        at += n - 1;
+        sample[at..at + n].copy_from_slice(&self.theta);
+        at += n;
+        sample[at] = out.blf;
+        sample[at + 1] = out.v;
+        sample[at + 2] = self.rho;
+        sample[at + 3] = u;
+        self.metrics.sample(self.x[0] - yd, u);
+        if observer.sample(sample) == Flow::Stop {
+            return Err(End::at(EndedAt::without_channel(t, Status::Cancelled)));
         }
-        until_check -= 1;
-        if until_check == 0 {
-            until_check = CHECK_EVERY;
+        Ok(())
+    }
+
+    /// 4. The step to t_{k+1}: the observer's check, the Brownian increments, the scheme,
+    /// and divergence.
+    #[inline(always)]
+    fn advance(&mut self, k: u64, t: f64, observer: &mut impl Observer) -> Result<(), End> {
+        self.until_check -= 1;
+        if self.until_check == 0 {
+            self.until_check = CHECK_EVERY;
             if observer.check() == Flow::Stop {
-                status = Status::Cancelled;
-                ended_at = Some(EndedAt::without_channel(t, status));
-                break;
+                return Err(End::at(EndedAt::without_channel(t, Status::Cancelled)));
             }
         }
-        if substep == 0 {
-            path.advance();
+        if self.substep == 0 {
+            self.path.advance();
         }
-        let within = substep as usize;
-        substep = if substep + 1 == substeps {
+        let within = self.substep as usize;
+        self.substep = if self.substep + 1 == self.substeps {
             0
         } else {
-            substep + 1
+            self.substep + 1
         };
-        if shared {
-            noise.fill(path.increment(0, within));
+        if self.shared {
+            self.noise.fill(self.path.increment(0, within));
         } else {
-            for (channel, value) in noise.iter_mut().enumerate() {
-                *value = path.increment(channel, within);
+            for (channel, value) in self.noise.iter_mut().enumerate() {
+                *value = self.path.increment(channel, within);
             }
         }
-        match scheme {
-            Scheme::EulerMaruyama | Scheme::Milstein => {
-                if scheme == Scheme::Milstein {
-                    milstein_correction(
-                        spec,
-                        t,
-                        &x,
-                        &diffusion,
-                        &noise,
-                        shared,
-                        noise_variance,
-                        &mut env,
-                        &mut stages,
-                    );
-                }
-                // Equal lengths up front, so that the update needs no bounds checks.
-                let (x, theta) = (&mut x[..n], &mut theta[..n]);
-                let (f, psi, dw) = (&drift[..n], &diffusion[..n], &noise[..n]);
-                let theta_dot = &out.theta_dot[..n];
-                for i in 0..n {
-                    x[i] += f[i] * dt + psi[i] * dw[i];
-                    theta[i] += theta_dot[i] * dt;
-                }
-                if scheme == Scheme::Milstein {
-                    for (xi, correction) in x.iter_mut().zip(&stages.correction) {
-                        *xi += correction;
-                    }
-                }
-            }
-            Scheme::Rk4 => {
-                let held = Held {
-                    v: out.v,
-                    rho,
-                    state,
-                };
-                let stepped = if continuous {
-                    stages.continuous(
-                        spec, k, t, &mut x, &mut theta, &drift, &mut out, held, &mut env,
-                    )
-                } else {
-                    stages.sampled(spec, k, t, &mut x, &drift, &held, &mut env);
-                    for (theta, rate) in theta.iter_mut().zip(&out.theta_dot) {
-                        *theta += rate * dt;
-                    }
-                    Ok(())
-                };
-                if let Err((time, crossed)) = stepped {
-                    let (end, crossed_status) = barrier_end(time, &crossed);
-                    status = crossed_status;
-                    ended_at = Some(end);
-                    break;
-                }
-                for (xi, (psi, dw)) in x.iter_mut().zip(diffusion.iter().zip(&noise)) {
-                    *xi += psi * dw;
-                }
-            }
+        let now = Instant {
+            k,
+            t,
+            drift: &self.drift,
+            diffusion: &self.diffusion,
+            noise: &self.noise,
+            shared: self.shared,
+            held: Held {
+                v: self.out.v,
+                rho: self.rho,
+                state: self.state,
+            },
+        };
+        let stepped = self.stages.step(
+            self.spec,
+            self.plant,
+            &now,
+            &mut self.x,
+            &mut self.theta,
+            &mut self.out,
+            &mut self.env,
+        );
+        if let Err((time, crossed)) = stepped {
+            return Err(End::at(barrier_end(time, &crossed)));
         }
+        self.diverged(k, t)
+    }
+
+    /// The run diverged in the step from t_k when some x_i or theta_i is not finite.
+    #[inline(always)]
+    fn diverged(&self, k: u64, t: f64) -> Result<(), End> {
+        let (x, theta) = (&self.x, &self.theta);
         // v * 0 is +-0 for a finite v and NaN otherwise, so the sum is NaN exactly when
         // some x_i or theta_i is not finite: one branch a step instead of one a channel.
         let poisoned = x
             .iter()
             .zip(theta.iter())
             .fold(0.0, |sum, (xi, ti)| sum + xi * 0.0 + ti * 0.0);
-        let bad = if poisoned.is_nan() {
-            (0..n).find(|&i| !(x[i].is_finite() && theta[i].is_finite()))
-        } else {
-            None
+        if !poisoned.is_nan() {
+            return Ok(());
+        }
+        let Some(i) = (0..x.len()).find(|&i| !(x[i].is_finite() && theta[i].is_finite())) else {
+            return Ok(());
         };
-        if let Some(i) = bad {
-            status = Status::Diverged;
-            steps_taken = k + 2;
-            ended_at = Some(EndedAt {
-                time: t + dt,
-                reason: status,
+        Err(End {
+            at: EndedAt {
+                time: t + self.spec.dt,
+                reason: Status::Diverged,
                 channel: Some(i + 1),
                 value: None,
                 bound: None,
-            });
-            break;
-        }
-    }
-
-    let summary = metrics.finish(
-        spec,
-        status,
-        ended_at,
-        steps_taken,
-        started.elapsed().as_secs_f64() * 1e3,
-    );
-    Outcome {
-        status,
-        summary,
-        final_state: x,
+            },
+            steps: Some(k + 2),
+        })
     }
 }
 
 /// The end of a run whose law met its barrier (or a non-finite error) at `time`.
-fn barrier_end(time: f64, crossed: &BarrierCrossed) -> (EndedAt, Status) {
+fn barrier_end(time: f64, crossed: &BarrierCrossed) -> EndedAt {
     let finite = crossed.z.is_finite();
-    let status = if finite {
-        Status::BarrierCrossed
-    } else {
-        Status::Diverged
-    };
-    let end = EndedAt {
+    EndedAt {
         time,
-        reason: status,
+        reason: if finite {
+            Status::BarrierCrossed
+        } else {
+            Status::Diverged
+        },
         channel: Some(crossed.channel + 1),
         value: finite.then_some(crossed.z),
         bound: finite.then_some(crossed.kb),
-    };
-    (end, status)
-}
-
-/// Milstein's correction (SPEC 6.2) into `stages.correction`: with one shared Brownian
-/// motion (commutative noise) 1/2 sum_{j<=i} (d psi_i/d x_j) psi_j (dW^2 - q^2 dt); with
-/// independent channels (validation made the diffusion diagonal)
-/// 1/2 (d psi_i/d x_i) psi_i (dW_i^2 - q^2 dt). dW are the increments scaled by the
-/// intensity q, so q^2 dt is their variance.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn milstein_correction(
-    spec: &Spec,
-    t: f64,
-    x: &[f64],
-    psi: &[f64],
-    dw: &[f64],
-    shared: bool,
-    variance: f64,
-    env: &mut [f64],
-    stages: &mut Stages,
-) {
-    let n = x.len();
-    spec.plant
-        .diffusion_jacobian(&spec.numerics.derivatives, t, x, env, &mut stages.jacobian);
-    for i in 0..n {
-        let row = &stages.jacobian[i * n..i * n + n];
-        stages.correction[i] = if shared {
-            let sum: f64 = (0..=i).map(|j| row[j] * psi[j]).sum();
-            0.5 * sum * (dw[0] * dw[0] - variance)
-        } else {
-            0.5 * row[i] * psi[i] * (dw[i] * dw[i] - variance)
-        };
-    }
-}
-
-/// The step from x_k and the time of Runge–Kutta stage `stage` (0-based, 1..=3): half a
-/// step to t_k + dt/2 for stages 2 and 3, a whole step to t_k + dt for stage 4.
-#[inline]
-fn stage_step(stage: usize, t: f64, dt: f64) -> (f64, f64) {
-    let half = 0.5 * dt;
-    match stage {
-        1 | 2 => (half, t + half),
-        _ => (dt, t + dt),
-    }
-}
-
-/// What a sampled-data controller holds over a control period, and the actuator state
-/// the stages of a continuous-time controller start from.
-#[derive(Debug, Clone, Copy)]
-struct Held {
-    v: f64,
-    rho: f64,
-    state: ActuatorState,
-}
-
-/// Scratch of the multi-stage schemes.
-struct Stages {
-    k: [Vec<f64>; 4],
-    k_theta: [Vec<f64>; 4],
-    x: Vec<f64>,
-    theta: Vec<f64>,
-    out: ControlOutput,
-    /// The time and reference of the last stage of a continuous-time `rk4` step.
-    reference_at_end: Option<(f64, ReferenceValue)>,
-    jacobian: Vec<f64>,
-    correction: Vec<f64>,
-}
-
-impl Stages {
-    fn new(n: usize, scheme: Scheme) -> Stages {
-        let size = if scheme == Scheme::Rk4 { n } else { 0 };
-        Stages {
-            k: std::array::from_fn(|_| vec![0.0; size]),
-            k_theta: std::array::from_fn(|_| vec![0.0; size]),
-            x: vec![0.0; size],
-            theta: vec![0.0; size],
-            out: ControlOutput::new(n),
-            reference_at_end: None,
-            jacobian: vec![0.0; n * n],
-            correction: vec![0.0; n],
-        }
-    }
-
-    /// The classical Runge–Kutta step of the drift with the controller's v, rho held and u
-    /// re-evaluated at every stage from the stage's time and state (SPEC 6.2); x becomes
-    /// x_k + dt/6 (k1 + 2 k2 + 2 k3 + k4). `drift` is f(t_k, x_k, u_k), which the loop has
-    /// already evaluated: it is k1.
-    #[allow(clippy::too_many_arguments)]
-    fn sampled(
-        &mut self,
-        spec: &Spec,
-        k: u64,
-        t: f64,
-        x: &mut [f64],
-        drift: &[f64],
-        held: &Held,
-        env: &mut [f64],
-    ) {
-        let n = x.len();
-        let dt = spec.dt;
-        self.k[0].copy_from_slice(drift);
-        // Stages 2 and 3 share t_k + dt/2, and kappa there.
-        let mut kappa_middle = None;
-        for stage in 1..4 {
-            let (step, at) = stage_step(stage, t, dt);
-            for i in 0..n {
-                self.x[i] = x[i] + step * self.k[stage - 1][i];
-            }
-            env[0] = at;
-            env[1..=n].copy_from_slice(&self.x);
-            let u = if stage == 3 {
-                spec.actuator.output(held.v, held.rho, at, Some(k + 1), env)
-            } else {
-                spec.actuator
-                    .output_with(held.v, held.rho, at, env, |fault| {
-                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
-                    })
-            };
-            let (_, after) = self.k.split_at_mut(stage);
-            spec.plant.drift(at, &self.x, u, env, &mut after[0]);
-        }
-        for i in 0..n {
-            x[i] +=
-                dt / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
-        }
-    }
-
-    /// The classical Runge–Kutta step of (x, theta) with the law in the right-hand side
-    /// (`control_dt = 0`, SPEC 6.1): at every stage the law is evaluated from the stage's
-    /// time, x and theta, rho is advanced by the exact update from v(t_k) to the stage's v
-    /// (without moving the committed state), and u follows from the fault model. Stage 1 is
-    /// the law already evaluated at t_k, with `drift` = f(t_k, x_k, u_k) as the loop
-    /// evaluated it. A stage whose error meets its barrier ends the step with that time and
-    /// crossing.
-    ///
-    /// The last stage evaluates the law into `out`, which the next step's control instant
-    /// overwrites anyway: the sums of the network axes whose inputs have not changed since
-    /// (the reference, when t_k + dt is t_{k+1} to the bit) are then kept.
-    #[allow(clippy::too_many_arguments)]
-    fn continuous(
-        &mut self,
-        spec: &Spec,
-        k: u64,
-        t: f64,
-        x: &mut [f64],
-        theta: &mut [f64],
-        drift: &[f64],
-        out: &mut ControlOutput,
-        held: Held,
-        env: &mut [f64],
-    ) -> Result<(), (f64, BarrierCrossed)> {
-        let n = x.len();
-        let dt = spec.dt;
-        let half = 0.5 * dt;
-        self.k[0].copy_from_slice(drift);
-        self.k_theta[0].copy_from_slice(&out.theta_dot);
-        // Stages 2 and 3 share t_k + dt/2: the reference there, and kappa.
-        let reference_middle = spec.reference.at(t + half);
-        let mut kappa_middle = None;
-        for stage in 1..4 {
-            let (step, at) = stage_step(stage, t, dt);
-            for i in 0..n {
-                self.x[i] = x[i] + step * self.k[stage - 1][i];
-                self.theta[i] = theta[i] + step * self.k_theta[stage - 1][i];
-            }
-            let reference = if stage == 3 {
-                spec.reference.at(at)
-            } else {
-                reference_middle
-            };
-            let law = if stage == 3 {
-                self.reference_at_end = Some((at, reference));
-                &mut *out
-            } else {
-                &mut self.out
-            };
-            spec.controller
-                .evaluate(&self.x, &self.theta, &reference, law)
-                .map_err(|crossed| (at, crossed))?;
-            let rho = spec.actuator.rho_towards(&held.state, law.v);
-            env[0] = at;
-            env[1..=n].copy_from_slice(&self.x);
-            let u = if stage == 3 {
-                spec.actuator.output(law.v, rho, at, Some(k + 1), env)
-            } else {
-                spec.actuator.output_with(law.v, rho, at, env, |fault| {
-                    *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
-                })
-            };
-            let (_, after) = self.k.split_at_mut(stage);
-            spec.plant.drift(at, &self.x, u, env, &mut after[0]);
-            self.k_theta[stage].copy_from_slice(&law.theta_dot);
-        }
-        for i in 0..n {
-            x[i] +=
-                dt / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
-            theta[i] += dt / 6.0
-                * (self.k_theta[0][i]
-                    + 2.0 * self.k_theta[1][i]
-                    + 2.0 * self.k_theta[2][i]
-                    + self.k_theta[3][i]);
-        }
-        Ok(())
-    }
-}
-
-/// max(extreme, value) for an extreme that is not NaN: a NaN value or a tie keeps it.
-#[inline(always)]
-fn larger(extreme: f64, value: f64) -> f64 {
-    if value > extreme {
-        value
-    } else {
-        extreme
-    }
-}
-
-/// min(extreme, value) for an extreme that is not NaN: a NaN value or a tie keeps it.
-#[inline(always)]
-fn smaller(extreme: f64, value: f64) -> f64 {
-    if value < extreme {
-        value
-    } else {
-        extreme
-    }
-}
-
-/// Accumulates the metrics of SPEC 2.6 as the run goes.
-struct Metrics {
-    sum_sq_error: f64,
-    sum_abs_error: f64,
-    sum_sq_u: f64,
-    samples: u64,
-    max_abs_z: Vec<f64>,
-    max_abs_x: Vec<f64>,
-    min_margin: Vec<f64>,
-    max_abs_alpha: Vec<f64>,
-    kc: Option<Vec<f64>>,
-    band: f64,
-    /// Time of the last control instant with |z1| >= band, if any.
-    last_outside_band: Option<f64>,
-    violation: Option<StateViolation>,
-    violation_steps: u64,
-    max_blf: f64,
-    /// The smallest control gain d f_n / d u seen, and its time.
-    min_gain: Option<(f64, f64)>,
-}
-
-impl Metrics {
-    fn new(spec: &Spec) -> Metrics {
-        let n = spec.n;
-        Metrics {
-            sum_sq_error: 0.0,
-            sum_abs_error: 0.0,
-            sum_sq_u: 0.0,
-            samples: 0,
-            max_abs_z: vec![0.0; n],
-            max_abs_x: vec![0.0; n],
-            min_margin: vec![f64::INFINITY; n],
-            max_abs_alpha: vec![0.0; n - 1],
-            kc: spec.kc.clone(),
-            band: spec.settling_band,
-            last_outside_band: None,
-            violation: None,
-            violation_steps: 0,
-            max_blf: 0.0,
-            min_gain: None,
-        }
-    }
-
-    /// Bookkeeping of a control instant: the settling band on z1 and the barrier
-    /// Lyapunov function (SPEC 6.4).
-    #[inline]
-    fn control(&mut self, t: f64, out: &ControlOutput) {
-        if out.z[0].abs() >= self.band {
-            self.last_outside_band = Some(t);
-        }
-        self.max_blf = larger(self.max_blf, out.blf);
-    }
-
-    /// The control gain d f_n / d u at one step (SPEC 6.4).
-    #[inline]
-    fn control_gain(&mut self, t: f64, gain: f64) {
-        match self.min_gain {
-            _ if gain.is_nan() => {}
-            Some((least, _)) if gain >= least => {}
-            _ => self.min_gain = Some((gain, t)),
-        }
-    }
-
-    /// Per-step bookkeeping; returns the first violated channel and its bound, if any.
-    /// The extremes of z, the barrier margin and alpha move only at a control instant:
-    /// between instants `out` is held, and folding the same values again changes nothing.
-    /// Inlined into the loop, where a held step runs only its pass over x.
-    #[inline(always)]
-    fn step(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        out: &ControlOutput,
-        control_instant: bool,
-    ) -> Option<(usize, f64)> {
-        let n = x.len();
-        // The running extremes are never NaN (they start at 0 and infinity and only take
-        // values that compare), so these comparisons are f64::max and f64::min exactly:
-        // a NaN value leaves the extreme as it was, and a tie keeps it.
-        if control_instant {
-            // Equal lengths up front, so that the loop below needs no bounds checks.
-            let (max_z, min_margin) = (&mut self.max_abs_z[..n], &mut self.min_margin[..n]);
-            let (z, margin) = (&out.z[..n], &out.margin[..n]);
-            for i in 0..n {
-                max_z[i] = larger(max_z[i], z[i].abs());
-                min_margin[i] = smaller(min_margin[i], margin[i]);
-            }
-            for (max, alpha) in self.max_abs_alpha.iter_mut().zip(&out.alpha) {
-                *max = larger(*max, alpha.abs());
-            }
-        }
-        // One pass over x for its extremes and the state constraints.
-        let max_x = &mut self.max_abs_x[..n];
-        let Some(kc) = self.kc.as_deref() else {
-            for i in 0..n {
-                max_x[i] = larger(max_x[i], x[i].abs());
-            }
-            return None;
-        };
-        let kc = &kc[..n];
-        let mut violated = None;
-        for i in 0..n {
-            let magnitude = x[i].abs();
-            max_x[i] = larger(max_x[i], magnitude);
-            if magnitude >= kc[i] && violated.is_none() {
-                violated = Some(i);
-            }
-        }
-        let i = violated?;
-        let bound = kc[i];
-        self.violation_steps += 1;
-        if self.violation.is_none() {
-            self.violation = Some(StateViolation {
-                time: t,
-                channel: i + 1,
-                value: x[i],
-                bound,
-                duration: 0.0,
-            });
-        }
-        Some((i, bound))
-    }
-
-    #[inline]
-    fn sample(&mut self, error: f64, u: f64) {
-        self.sum_sq_error += error * error;
-        self.sum_abs_error += error.abs();
-        self.sum_sq_u += u * u;
-        self.samples += 1;
-    }
-
-    fn finish(
-        self,
-        spec: &Spec,
-        status: Status,
-        ended_at: Option<EndedAt>,
-        steps: u64,
-        wall_ms: f64,
-    ) -> Summary {
-        // The first time after which |z1| stays in the band: one control period (or step)
-        // after the last control instant outside it. It counts only when the band held for
-        // the dwell at the end (SPEC 6.4).
-        let period = match spec.numerics.control {
-            Control::Sampled { every } => every as f64 * spec.dt,
-            Control::Continuous => spec.dt,
-        };
-        let entered = match (status, self.last_outside_band) {
-            (Status::Completed, None) => Some(0.0),
-            (Status::Completed, Some(t)) if t < spec.t_end - 0.5 * spec.dt => Some(t + period),
-            _ => None,
-        };
-        let dwell = spec.numerics.settling_dwell;
-        let settling_time = entered.filter(|&time| spec.t_end - time >= dwell - 0.5 * spec.dt);
-        let mut warnings = spec.warnings.clone();
-        if let Some((gain, time)) = self.min_gain {
-            if gain <= 0.0 {
-                warnings.push(Warning {
-                    path: "plant".into(),
-                    message: format!(
-                        "the control gain d f{n}/d u reached {} at t = {}: Assumption 1 needs it > 0 (the sign of the control's effect changed)",
-                        super::validate::short(gain),
-                        super::validate::short(time),
-                        n = spec.n
-                    ),
-                });
-            }
-        }
-        if let Some(kc) = &spec.kc {
-            for i in 1..spec.n {
-                let bound = kc[i] - spec.controller.kb[i];
-                let seen = self.max_abs_alpha[i - 1];
-                if seen >= bound {
-                    warnings.push(Warning {
-                        path: format!("controller.kb[{i}]"),
-                        message: format!(
-                            "max |alpha{i}| = {} >= A{j} = kc{j} - kb{j} = {}: the guarantee |x{j}| < kc{j} does not follow from |z{j}| < kb{j}",
-                            super::validate::short(seen),
-                            super::validate::short(bound),
-                            j = i + 1
-                        ),
-                    });
-                }
-            }
-        }
-        let violation = self.violation.map(|mut v| {
-            v.duration = self.violation_steps as f64 * spec.dt;
-            v
-        });
-        let alpha_bound = (1..spec.n)
-            .map(|i| spec.kc.as_ref().map(|kc| kc[i] - spec.controller.kb[i]))
-            .collect();
-        Summary {
-            output_index: self.sum_sq_error,
-            control_effort_index: self.sum_sq_u,
-            ise: self.sum_sq_error * spec.sample_dt,
-            iae: self.sum_abs_error * spec.sample_dt,
-            max_abs_z: self.max_abs_z,
-            max_abs_x: self.max_abs_x,
-            min_barrier_margin: self
-                .min_margin
-                .into_iter()
-                .map(|m| if m.is_finite() { m } else { 0.0 })
-                .collect(),
-            max_abs_alpha: self.max_abs_alpha,
-            alpha_bound,
-            settling_time,
-            settled: settling_time.is_some(),
-            max_blf: self.max_blf,
-            min_control_gain: self.min_gain.map(|g| g.0),
-            min_control_gain_time: self.min_gain.map(|g| g.1),
-            state_violation: violation,
-            steps,
-            samples: self.samples,
-            wall_ms,
-            warnings,
-            ended_at,
-        }
     }
 }
