@@ -1,6 +1,9 @@
 //! The metrics of SPEC 2.6 and the diagnostics of SPEC 6.4, accumulated beside the loop
 //! from what each step computed.
 
+// The passes index several equally long vectors by channel.
+#![allow(clippy::needless_range_loop)]
+
 use super::controller::{BarrierCrossed, ControlOutput};
 use super::numerics::Control;
 use super::result::{EndedAt, StateViolation, Status, Summary, Warning};

@@ -257,7 +257,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
         self.advance(k, t, observer)
     }
 
-    /// 1. At a control instant: reference, error coordinates and the law at t_k, then the
+    /// Step 1, at a control instant: reference, error coordinates and the law at t_k, then the
     /// hysteresis from the previous v to this one. Returns whether t_k is one.
     #[inline(always)]
     fn control(&mut self, t: f64) -> Result<bool, End> {
@@ -288,7 +288,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
         Ok(control_instant)
     }
 
-    /// 2. u_k by the fault model at t_k, x_k with the held rho; the plant there with its
+    /// Step 2: u_k by the fault model at t_k, x_k with the held rho; the plant there with its
     /// control gain (watched at every step; the drift and diffusion serve the step to
     /// t_{k+1}); the state constraints.
     #[inline(always)]
@@ -336,7 +336,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
         Ok(u)
     }
 
-    /// 3. A sample when k is a multiple of sample_every (the countdown is at zero).
+    /// Step 3: a sample when k is a multiple of sample_every (the countdown is at zero).
     #[inline(always)]
     fn record(
         &mut self,
@@ -381,7 +381,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
         Ok(())
     }
 
-    /// 4. The step to t_{k+1}: the observer's check, the Brownian increments, the scheme,
+    /// Step 4: the step to t_{k+1}: the observer's check, the Brownian increments, the scheme,
     /// and divergence.
     #[inline(always)]
     fn advance(&mut self, k: u64, t: f64, observer: &mut impl Observer) -> Result<(), End> {
