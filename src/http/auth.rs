@@ -260,7 +260,11 @@ pub async fn authenticate(
         if let Some(seconds) = address.and_then(|address| state.throttle.wait(address)) {
             return throttled(seconds);
         }
-        let lookup = state.jobs.store().lookup_token(&token, state.jobs.now_ms()).await;
+        let lookup = state
+            .jobs
+            .store()
+            .lookup_token(&token, state.jobs.now_ms())
+            .await;
         if matches!(lookup, Ok(TokenLookup::Unknown | TokenLookup::Expired(_))) {
             if let Some(address) = address {
                 state.throttle.wrong(address);

@@ -901,12 +901,11 @@ fn kappa_tables_hold_the_expression_and_are_built_by_the_run() {
             let mut bare = spec.clone();
             let bare_fault = bare.actuator.fault.as_mut().unwrap();
             // The same grid without the middle stages' table: those are evaluated.
-            bare_fault.tables = crate::sim::actuator::KappaTables::new(Some(
-                crate::sim::actuator::KappaGrid {
+            bare_fault.tables =
+                crate::sim::actuator::KappaTables::new(Some(crate::sim::actuator::KappaGrid {
                     middle: false,
                     ..grid
-                },
-            ));
+                }));
             let (mut with, mut without) = (Recorder::default(), Recorder::default());
             let mut tabulated = simulate(&spec, &mut with);
             assert!(fault.tables.is_built(), "the run reads its tables");
@@ -917,9 +916,9 @@ fn kappa_tables_hold_the_expression_and_are_built_by_the_run() {
             assert_eq!(with.columns, without.columns);
         }
     }
-    // A level's tables are not its base's.
+    // A level's tables are not its base's (the run passes the fault's onset at 10 s).
     let mut document = preset_document("example1");
-    document["sim"]["t_end"] = json!(1.0);
+    document["sim"]["t_end"] = json!(11.0);
     let spec = build(&document).expect("valid spec");
     simulate(&spec, &mut ());
     let fine = spec.at_level(2);

@@ -7,8 +7,8 @@ use std::collections::HashMap;
 use sqlx::Row;
 use uuid::Uuid;
 
-use crate::jobs::owners::{new_token, token_hash};
 use super::Store;
+use crate::jobs::owners::{new_token, token_hash};
 use crate::sim::SpecInput;
 
 impl Store {

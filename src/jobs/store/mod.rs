@@ -20,8 +20,8 @@ mod jobs;
 pub use jobs::DAMAGED;
 mod frames;
 mod gc;
-mod leases;
 mod lab;
+mod leases;
 mod workspaces;
 
 pub use super::model::{Columns, EnsembleInfo, Finish, JobRecord};
