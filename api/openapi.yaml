@@ -2817,6 +2817,12 @@ components:
         name:
           $ref: '#/components/schemas/JobStatus'
           description: The status as the API writes it.
+    StreamFormat:
+      type: string
+      description: How a stream sends its samples.
+      enum:
+      - json
+      - binary
     Summary:
       type: object
       description: The metrics of SPEC 2.6 and the run's bookkeeping (SPEC 5.2).
@@ -3039,6 +3045,12 @@ components:
           items:
             type: string
           description: 'Column names in order: t, yd, x1..xn, z1..zn, alpha1..alpha{n-1}, theta1..thetan, v, rho, u.'
+    TrajectoryFormat:
+      type: string
+      description: The format of a trajectory.
+      enum:
+      - json
+      - csv
     TuneInput:
       type: object
       description: Gain tuning under chance constraints (SPEC 6.5).

@@ -40,11 +40,15 @@ use super::{auth, constants, housekeeping, lab, routes, stream};
         lab::class,
         lab::replace_token,
     ),
+    // The query enums are referenced by their parameters: listed here so that every
+    // reference resolves (an OpenAPI fuzzer skipped them while they were missing).
     components(schemas(
         ErrorBody,
         ErrorInfo,
         ErrorDetail,
         Frame,
+        TrajectoryFormat,
+        StreamFormat,
     )),
     tags(
         (name = "jobs", description = "Submit, follow, cancel and fetch simulation jobs"),
