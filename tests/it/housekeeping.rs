@@ -590,10 +590,26 @@ async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_50
         "the summary is kept: {job}"
     );
 
-    // Fill the database with accepted jobs until a submission is answered 507.
+    // Fill the database with accepted jobs until a submission is answered 507, while
+    // readers keep arriving (they keep SQLite's own checkpoints from restarting the log).
+    let on_disk = |name: &str| std::fs::metadata(app.data.path().join(name)).map_or(0, |m| m.len());
+    let reading = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let readers: Vec<_> = (0..3)
+        .map(|_| {
+            let (client, url) = (reqwest::Client::new(), app.url("/api/jobs?limit=200"));
+            let reading = std::sync::Arc::clone(&reading);
+            tokio::spawn(async move {
+                while reading.load(std::sync::atomic::Ordering::Relaxed) {
+                    let _ = client.get(&url).send().await.map(|r| r.bytes());
+                }
+            })
+        })
+        .collect();
     let mut accepted = vec![big.clone()];
     let mut refused = None;
+    let mut most = 0;
     for k in 0..2000 {
+        most = most.max(on_disk("jobs.sqlite") + on_disk("jobs.sqlite-wal"));
         let body = example1(json!({"sim": {"t_end": 1.0, "sample_dt": 0.5}, "noise": {"seed": k}}));
         let response = app.post("/api/jobs", &body).await;
         let status = response.status();
@@ -609,11 +625,14 @@ async fn on_a_full_database_runs_end_without_their_trajectory_submissions_get_50
             }
         }
     }
+    reading.store(false, std::sync::atomic::Ordering::Relaxed);
+    for reader in readers {
+        reader.await.unwrap();
+    }
     let (status, body) = refused.expect("the database filled up");
     assert_eq!(status, StatusCode::INSUFFICIENT_STORAGE, "{body}");
-    // The limit holds for the file and its WAL together.
-    let on_disk = |name: &str| std::fs::metadata(app.data.path().join(name)).map_or(0, |m| m.len());
-    let held = on_disk("jobs.sqlite") + on_disk("jobs.sqlite-wal");
+    // The limit holds for the file and its WAL together, all along.
+    let held = most.max(on_disk("jobs.sqlite") + on_disk("jobs.sqlite-wal"));
     assert!(held <= cap, "{held} bytes on disk past the limit");
     assert_eq!(body["error"]["code"], "insufficient_storage");
     assert!(

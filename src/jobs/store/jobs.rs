@@ -27,6 +27,7 @@ pub(super) const LIST_COLUMNS: &str =
 impl Store {
     /// Stores a new job, held by `lease` (its first claim, generation 1).
     pub async fn insert(&self, job: &JobRecord, lease: &Lease) -> sqlx::Result<()> {
+        self.hold_wal().await?;
         let spec = job.spec.as_ref().expect("a new job has its spec");
         sqlx::query(
             "INSERT INTO jobs (id, status, preset, created_at, spec, warnings, t_end, attempts, \
@@ -96,6 +97,9 @@ impl Store {
         finish: &Finish<'_>,
         generation: Option<i64>,
     ) -> sqlx::Result<bool> {
+        // Room in the log first (an end is stored even when it cannot be made: it is only
+        // refused when the database itself is full).
+        let _ = self.hold_wal().await;
         let mut transaction = self.pool.begin().await?;
         let updated = sqlx::query(
             "UPDATE jobs SET status = $1, finished_at = $2, summary = $3, statistics = $4, \
@@ -141,6 +145,9 @@ impl Store {
             .await?;
         }
         transaction.commit().await?;
+        // A trajectory is the largest write: the log it leaves is truncated at once (a log
+        // that cannot be is left for the next write to report).
+        let _ = self.hold_wal().await;
         Ok(true)
     }
 

@@ -145,6 +145,9 @@ pub struct Store {
     backend: Backend,
     /// The SQLite file; None on PostgreSQL.
     file: Option<PathBuf>,
+    /// The bytes kept for SQLite's write-ahead log under `--max-db-bytes` (see
+    /// [`Store::hold_wal`]); None without a limit.
+    wal_budget: Option<u64>,
 }
 
 /// The migrations of each backend, with the same versions.
@@ -195,7 +198,51 @@ impl Store {
                 Database::Sqlite(file) => Some(file.clone()),
                 Database::Postgres(_) => None,
             },
+            wal_budget: match database {
+                Database::Sqlite(_) => max_bytes.map(wal_budget),
+                Database::Postgres(_) => None,
+            },
         })
+    }
+
+    /// Keeps SQLite's write-ahead log inside its share of `--max-db-bytes`. SQLite's own
+    /// checkpoints cannot restart the log while readers keep arriving, so under a steady
+    /// stream of reads it grows past any limit; past a quarter of its budget the log is
+    /// checkpointed and truncated here (waiting for the readers of the moment), which leaves
+    /// three quarters for the writes of other connections until their next call. An error that reads as a
+    /// full disk when it cannot be brought back inside its budget, so a caller refuses the
+    /// write rather than grow the files past the limit.
+    pub async fn hold_wal(&self) -> sqlx::Result<()> {
+        let (Some(budget), Some(file)) = (self.wal_budget, self.file.as_ref()) else {
+            return Ok(());
+        };
+        let mut wal = file.clone().into_os_string();
+        wal.push("-wal");
+        let size = || std::fs::metadata(&wal).map_or(0, |m| m.len());
+        if size() <= budget / 4 {
+            return Ok(());
+        }
+        let mut connection = self.pool.acquire().await?;
+        for _ in 0..40 {
+            let (busy, _, _): (i64, i64, i64) = sqlx::query_as("PRAGMA wal_checkpoint(TRUNCATE)")
+                .fetch_one(&mut *connection)
+                .await?;
+            if busy == 0 || size() <= budget / 4 {
+                return Ok(());
+            }
+            tokio::time::sleep(Duration::from_millis(25)).await;
+        }
+        if size() <= budget {
+            return Ok(());
+        }
+        Err(sqlx::Error::Io(std::io::Error::new(
+            std::io::ErrorKind::StorageFull,
+            format!(
+                "the write-ahead log holds {} bytes, past its {budget} of --max-db-bytes, \
+                 and readers keep it from being truncated",
+                size()
+            ),
+        )))
     }
 
     pub fn backend(&self) -> Backend {
@@ -247,7 +294,7 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
         // The WAL counts against the limit: a quarter of it (at most 64 MiB) is kept for the
         // WAL, which is checkpointed at half that and truncated back to it afterwards; the
         // rest bounds the database file's pages.
-        let wal = (bytes / 4).min(64 << 20);
+        let wal = wal_budget(bytes);
         pragmas.push_str(&format!(
             " PRAGMA max_page_count = {}; PRAGMA journal_size_limit = {wal}; \
              PRAGMA wal_autocheckpoint = {};",
@@ -280,6 +327,12 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
         .connect(&url)
         .await
         .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", folder.display()))
+}
+
+/// The share of `--max-db-bytes` kept for SQLite's write-ahead log: a quarter, at most
+/// 64 MiB.
+fn wal_budget(max_bytes: u64) -> u64 {
+    (max_bytes / 4).min(64 << 20)
 }
 
 /// A pool on a PostgreSQL server, waiting up to `wait` for it to answer.
