@@ -2,6 +2,7 @@
 //!
 //!   backstep serve --addr 127.0.0.1:8080 --data /tmp/load-data &
 //!   cargo bench --bench load -- [URL] [--latency N] [--clients C] [--seconds S] [--cancel N]
+//!                                  [--burst N]
 //!
 //! 1. Latency: N jobs one after another; for each, the time from sending `POST /api/jobs`
 //!    to the first websocket frame (`hello`) and to the first `samples` frame.
@@ -13,6 +14,12 @@
 //!    answer with the job `cancelled`, for a job that records a sample every 0.01 s and for
 //!    one that records a sample only at each end (the stepper's checks between samples).
 //!    The integration tests check that a cancel stops the run; how fast is measured here.
+//! 4. Burst (`--burst N`, issue 25): N default `example1` jobs posted at once, each followed
+//!    to its final frame; jobs per second from the first POST to the last final frame,
+//!    against the compute bound workers / (one run's time), one run's time being the median
+//!    of 5 runs of the same preset in this process (release build), before and after the
+//!    burst. The ratio is what submission, storage and streaming leave of the workers.
+//!    `--burst N --latency 0 --cancel 0 --clients 0` runs it alone.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -31,6 +38,7 @@ struct Options {
     clients: usize,
     seconds: f64,
     cancels: usize,
+    burst: usize,
 }
 
 fn options() -> Options {
@@ -41,6 +49,7 @@ fn options() -> Options {
         clients: 50,
         seconds: 20.0,
         cancels: 20,
+        burst: 0,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -50,6 +59,7 @@ fn options() -> Options {
             "--clients" => options.clients = value().parse().expect("a count"),
             "--seconds" => options.seconds = value().parse().expect("seconds"),
             "--cancel" => options.cancels = value().parse().expect("a count"),
+            "--burst" => options.burst = value().parse().expect("a count"),
             "--bench" => options.bench = true,
             url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
             other => panic!("unknown argument {other}"),
@@ -234,6 +244,68 @@ async fn cancel_latencies(client: &reqwest::Client, base: &str, count: usize) {
     }
 }
 
+/// The median wall time of 5 in-process runs of the default `example1` preset [s].
+fn single_run_seconds() -> f64 {
+    let document = serde_json::json!({"preset": "example1"});
+    let input = backstep::sim::parse_document(&document).expect("the preset parses");
+    let spec = backstep::sim::validate(input, &backstep::sim::Limits::default())
+        .expect("the preset validates");
+    let mut times: Vec<f64> = (0..5)
+        .map(|_| {
+            let started = Instant::now();
+            let mut recorder = backstep::sim::Recorder::default();
+            backstep::sim::simulate(&spec, &mut recorder);
+            std::hint::black_box(&recorder);
+            started.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    times[2]
+}
+
+/// Point 4 of the header: `count` jobs at once against the compute bound.
+async fn burst(client: &reqwest::Client, base: &str, count: usize, workers: f64) {
+    let before = tokio::task::spawn_blocking(single_run_seconds)
+        .await
+        .expect("the single runs");
+    let started = Instant::now();
+    let tasks: Vec<_> = (0..count)
+        .map(|_| {
+            let (client, base) = (client.clone(), base.to_string());
+            tokio::spawn(async move { submit_and_follow(&client, &base).await })
+        })
+        .collect();
+    let (mut completed, mut failed) = (0usize, 0usize);
+    for task in tasks {
+        match task.await.expect("a burst task") {
+            Ok(_) => completed += 1,
+            Err(failure) => {
+                failed += 1;
+                eprintln!("burst job failed: {failure:?}");
+            }
+        }
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let after = tokio::task::spawn_blocking(single_run_seconds)
+        .await
+        .expect("the single runs");
+    let rate = completed as f64 / elapsed;
+    let (fast, slow) = (before.min(after), before.max(after));
+    println!(
+        "burst of {count} example1 jobs: {completed} completed, {failed} failed in {elapsed:.2} s \
+         ({rate:.2} jobs/s); one run {:.1} ms before, {:.1} ms after (in process)",
+        before * 1e3,
+        after * 1e3
+    );
+    println!(
+        "jobs/s against the compute bound ({workers} workers / one run): {:.0}% \
+         (between {:.0}% and {:.0}% for the run times before and after)",
+        100.0 * rate * (before + after) / 2.0 / workers,
+        100.0 * rate * fast / workers,
+        100.0 * rate * slow / workers
+    );
+}
+
 #[tokio::main]
 async fn main() {
     let options = options();
@@ -272,6 +344,9 @@ async fn main() {
 
     if options.cancels > 0 {
         cancel_latencies(&client, &options.base, options.cancels).await;
+    }
+    if options.burst > 0 {
+        burst(&client, &options.base, options.burst, workers).await;
     }
     if options.clients == 0 {
         return;

@@ -1,7 +1,8 @@
 //! One `example1` run (50 s at dt = 0.001, samples every 0.01 s) three ways: the built-in
 //! plant with factorised networks, the same with the networks' 49 + 343 centres listed
 //! explicitly (the plain direct sum over nodes, the baseline), and the plant written as
-//! expressions.
+//! expressions; and the values of t alone walked on the grid against their formulas at every
+//! instant (`values_of_t`). Instructions a step: `bash benches/instructions.sh`.
 
 use backstep::sim::{self, presets::preset, Limits};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -62,6 +63,25 @@ fn bench(c: &mut Criterion) {
                 assert_eq!(outcome.status, sim::Status::Completed);
                 outcome.summary.output_index
             })
+        });
+    }
+    group.finish();
+    // The reference and the fault effectiveness walked on the grid (what runs use) against
+    // the same from their formulas at every instant (`simulate_direct`, the baseline), on
+    // the default preset (rk4, control_dt = dt) and on the v1 loop. The effectiveness tables
+    // are built by the first iteration and then shared, as by the members of an ensemble.
+    let mut group = c.benchmark_group("values_of_t");
+    group.sample_size(20);
+    for (name, document) in [
+        ("preset", preset("example1").unwrap()),
+        ("v1", factorised.clone()),
+    ] {
+        let spec = spec(&document);
+        group.bench_function(format!("{name}_walked"), |b| {
+            b.iter(|| sim::simulate(&spec, &mut ()).summary.output_index)
+        });
+        group.bench_function(format!("{name}_direct_baseline"), |b| {
+            b.iter(|| sim::simulate_direct(&spec, &mut ()).summary.output_index)
         });
     }
     group.finish();

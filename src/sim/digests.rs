@@ -8,6 +8,11 @@
 //!     BACKSTEP_RECORD_DIGESTS=1 cargo test --lib sim::digests
 //!
 //! which rewrites the file from the present code; without the variable the test compares.
+//! The digests are those of [`simulate_direct`], which evaluates the reference and the fault
+//! effectiveness from their formulas at every instant as the recorded code did; the walks
+//! and recurrences of [`simulate`] (SPEC 6.1) change the last bits, and
+//! `walked_runs_are_the_direct_runs_to_1e_12` bounds what they change on the same runs.
+//!
 //! A digest is SHA-256 over the f64 bit patterns of every sample of the run in order, then
 //! the summary as JSON (shortest round-trip numbers, so exact; `wall_ms` set to 0), the
 //! final state's bit patterns and the status.
@@ -101,7 +106,7 @@ fn digest(document: &Value) -> String {
     };
     let mut hash = Sha256::new();
     let mut samples = 0u64;
-    let outcome = simulate(&spec, &mut |sample: &[f64]| {
+    let outcome = simulate_direct(&spec, &mut |sample: &[f64]| {
         for value in sample {
             hash.update(value.to_bits().to_le_bytes());
         }
@@ -150,4 +155,92 @@ fn every_bit_of_the_recorded_runs_is_unchanged() {
             "no run ended {status}"
         );
     }
+}
+
+/// The largest difference between two runs of the same spec, each sample column and
+/// summary number relative to the largest magnitude it takes in the direct run (a
+/// column's scale; 1 for a column that stays within 1), and whether the runs ended alike.
+fn worst_difference(spec: &Spec) -> (f64, String) {
+    let (mut walked, mut direct) = (Recorder::default(), Recorder::default());
+    let a = simulate(spec, &mut walked);
+    let b = simulate_direct(spec, &mut direct);
+    assert_eq!(a.status, b.status);
+    assert_eq!(walked.columns.len(), direct.columns.len());
+    let mut worst = 0.0f64;
+    let mut at = String::new();
+    let mut what = String::from("final state");
+    let mut compare = |x: &[f64], y: &[f64], label: &str| {
+        assert_eq!(
+            x.len(),
+            y.len(),
+            "the runs recorded different numbers of samples"
+        );
+        let scale = y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for (x, y) in x.iter().zip(y) {
+            if x.is_nan() && y.is_nan() {
+                continue;
+            }
+            if (x - y).abs() / scale > worst {
+                worst = (x - y).abs() / scale;
+                at = format!("{label}: {x} vs {y} (scale {scale})");
+            }
+        }
+    };
+    for (column, (x, y)) in walked.columns.iter().zip(&direct.columns).enumerate() {
+        what = format!("column {column}");
+        compare(x, y, &what);
+    }
+    what = "final state".into();
+    compare(&a.final_state, &b.final_state, &what);
+    let (mut sa, mut sb) = (a.summary.clone(), b.summary.clone());
+    (sa.wall_ms, sb.wall_ms) = (0.0, 0.0);
+    let numbers = |summary: &result::Summary| {
+        let mut out = Vec::new();
+        fn walk(value: &Value, out: &mut Vec<f64>) {
+            match value {
+                Value::Number(n) => out.push(n.as_f64().unwrap_or(f64::NAN)),
+                Value::Array(items) => items.iter().for_each(|v| walk(v, out)),
+                Value::Object(map) => map.values().for_each(|v| walk(v, out)),
+                _ => {}
+            }
+        }
+        walk(&serde_json::to_value(summary).unwrap(), &mut out);
+        out
+    };
+    for (x, y) in numbers(&sa).iter().zip(&numbers(&sb)) {
+        compare(&[*x], &[*y], "summary");
+    }
+    (worst, at)
+}
+
+/// The walked reference and the recurrence-built effectiveness tables of [`simulate`]
+/// change a run of the recorded set by at most 1e-12 of each quantity's scale against
+/// [`simulate_direct`], sample by sample, with the same status and the same samples. The
+/// loud runs (noise 1.5 and 3, which drive the errors against their barriers, where the
+/// law's z^3 / (kb^4 - z^4) amplifies any change of rounding) are held to the same status
+/// and samples only; their differences are printed.
+#[test]
+fn walked_runs_are_the_direct_runs_to_1e_12() {
+    let mut worst = (0.0f64, String::new());
+    for (name, document) in cases() {
+        let Ok(spec) =
+            parse_document(&document).and_then(|input| validate(input, &Limits::default()))
+        else {
+            continue;
+        };
+        let (difference, at) = worst_difference(&spec);
+        println!("{name}: largest relative difference {difference:e} ({at})");
+        if name.starts_with("loud-") {
+            continue;
+        }
+        assert!(difference <= 1e-12, "{name}: {difference:e}");
+        if difference > worst.0 {
+            worst = (difference, name);
+        }
+    }
+    println!("largest relative difference {:e} ({})", worst.0, worst.1);
+    assert!(
+        worst.0 > 0.0,
+        "the walks changed nothing: the test compares nothing"
+    );
 }

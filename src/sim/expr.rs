@@ -565,6 +565,89 @@ impl Program {
     }
 }
 
+/// An expression of one variable s of the form `offset + scale * exp(rate * s)` (up to the
+/// rounding of its constants): what [`Expression::exp_affine`] finds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExpAffine {
+    pub offset: f64,
+    pub scale: f64,
+    pub rate: f64,
+}
+
+/// The shape of a subexpression in one variable s, as far as [`Expression::exp_affine`]
+/// follows it.
+#[derive(Debug, Clone, Copy)]
+enum Shape {
+    Const(f64),
+    /// p + q s.
+    Linear(f64, f64),
+    /// a + b exp(c s).
+    Exp(f64, f64, f64),
+}
+
+impl Shape {
+    fn shift(self, k: f64) -> Shape {
+        match self {
+            Shape::Const(c) => Shape::Const(c + k),
+            Shape::Linear(p, q) => Shape::Linear(p + k, q),
+            Shape::Exp(a, b, c) => Shape::Exp(a + k, b, c),
+        }
+    }
+
+    fn scale(self, k: f64) -> Shape {
+        match self {
+            Shape::Const(c) => Shape::Const(c * k),
+            Shape::Linear(p, q) => Shape::Linear(p * k, q * k),
+            Shape::Exp(a, b, c) => Shape::Exp(a * k, b * k, c),
+        }
+    }
+
+    fn add(self, other: Shape) -> Option<Shape> {
+        match (self, other) {
+            (Shape::Const(k), shape) | (shape, Shape::Const(k)) => Some(shape.shift(k)),
+            (Shape::Linear(p, q), Shape::Linear(r, s)) => Some(Shape::Linear(p + r, q + s)),
+            _ => None,
+        }
+    }
+
+    fn mul(self, other: Shape) -> Option<Shape> {
+        match (self, other) {
+            (Shape::Const(k), shape) | (shape, Shape::Const(k)) => Some(shape.scale(k)),
+            _ => None,
+        }
+    }
+}
+
+/// The shape of `src` in the variable of environment slot `slot`, or None when it is
+/// none of [`Shape`]'s.
+fn shape_of(steps: &[Step], src: Src, slot: usize) -> Option<Shape> {
+    match src {
+        Src::Const(c) => Some(Shape::Const(c)),
+        Src::Env(s) if s == slot => Some(Shape::Linear(0.0, 1.0)),
+        Src::Env(_) => None,
+        Src::Step(i) => {
+            let of = |src: Src| shape_of(steps, src, slot);
+            match *steps.get(i)? {
+                Step::Neg(a) => Some(of(a)?.scale(-1.0)),
+                Step::Copy(a) => of(a),
+                Step::Exp(a) => match of(a)? {
+                    Shape::Const(c) => Some(Shape::Const(c.exp())),
+                    Shape::Linear(p, q) => Some(Shape::Exp(0.0, p.exp(), q)),
+                    Shape::Exp(..) => None,
+                },
+                Step::Add(a, b) => of(a)?.add(of(b)?),
+                Step::Sub(a, b) => of(a)?.add(of(b)?.scale(-1.0)),
+                Step::Mul(a, b) => of(a)?.mul(of(b)?),
+                Step::Div(a, b) => match of(b)? {
+                    Shape::Const(k) => Some(of(a)?.scale(1.0 / k)),
+                    _ => None,
+                },
+                _ => None,
+            }
+        }
+    }
+}
+
 /// A compiled expression bound to environment slots.
 #[derive(Clone, Debug)]
 pub struct Expression {
@@ -674,6 +757,25 @@ impl Expression {
         })
     }
 
+    /// Some when the expression is `offset + scale * exp(rate * s)` in the variable of
+    /// environment slot `slot` alone (with rate and scale not zero), like the fault
+    /// effectiveness of the presets: such a function on an equally spaced grid follows by
+    /// one multiplication a point (see `numerics::kappa_table`). The constants are those of
+    /// the expression up to rounding.
+    pub fn exp_affine(&self, slot: usize) -> Option<ExpAffine> {
+        let Program::Tree { steps, .. } = &self.program else {
+            return None;
+        };
+        match shape_of(steps, Src::Step(steps.len().checked_sub(1)?), slot)? {
+            Shape::Exp(offset, scale, rate) if scale != 0.0 && rate != 0.0 => Some(ExpAffine {
+                offset,
+                scale,
+                rate,
+            }),
+            _ => None,
+        }
+    }
+
     /// The text as the user wrote it.
     pub fn text(&self) -> &str {
         &self.text
@@ -765,6 +867,42 @@ mod tests {
 
     fn env_names() -> Vec<(&'static str, usize)> {
         vec![("t", 0), ("x1", 1), ("x2", 2), ("u", 3)]
+    }
+
+    /// The shape a + b exp(c t) is found in the forms it is written in, with its
+    /// constants, and nothing else passes for it.
+    #[test]
+    fn exp_affine_shapes_are_found() {
+        let names = env_names();
+        let found = |text: &str| Expression::compile(text, &names).unwrap().exp_affine(0);
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-15 * y.abs().max(1.0);
+        for (text, (a, b, c)) in [
+            ("0.2 + 0.8*exp(-0.2*t)", (0.2, 0.8, -0.2)),
+            ("exp(-t/5)*0.8 + 0.2", (0.2, 0.8, -0.2)),
+            ("1 - 0.5*exp(0.1*t - 1)", (1.0, -0.5 * (-1.0f64).exp(), 0.1)),
+            ("(3 - exp(2*t))/4", (0.75, -0.25, 2.0)),
+            ("-exp(-t)", (0.0, -1.0, -1.0)),
+        ] {
+            let shape = found(text).unwrap_or_else(|| panic!("{text}: not found"));
+            assert!(
+                close(shape.offset, a) && close(shape.scale, b) && close(shape.rate, c),
+                "{text}: {shape:?}"
+            );
+        }
+        for text in [
+            "0.5",
+            "t",
+            "exp(-0.2*t^2)",
+            "t*exp(-t)",
+            "exp(-t) + exp(-2*t)",
+            "exp(exp(t))",
+            "0.2 + 0.8*exp(-0.2*x1)",
+            "exp(-0.2*t) * x1",
+            "0*exp(t)",
+            "exp(0*t)",
+        ] {
+            assert_eq!(found(text), None, "{text}");
+        }
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub mod validate;
 pub use members::BASE;
 pub use result::{column_names, EndedAt, StateViolation, Status, Summary, Warning};
 pub use spec::SpecInput;
-pub use stepper::{member_seed, simulate, Flow, Observer, Outcome, Recorder};
+pub use stepper::{member_seed, simulate, simulate_direct, Flow, Observer, Outcome, Recorder};
 pub use validate::{
     apply_set, parse_document, prepare, prepare_with, resolve_request, validate, validate_with,
     Cancel, Limits, Problem, Resolved, Spec,

@@ -40,6 +40,91 @@ impl Reference {
     }
 }
 
+/// Values between two evaluations by [`Reference::at`] in a [`Walk`].
+pub const WALK_RESYNC: u32 = 32;
+
+/// The reference on an equally spaced grid of instants t_j = j H, visited in order: each
+/// sine's (sin, cos) pair turns by the angle w H with four multiplications (the angle
+/// addition formulas) instead of a call of `sin_cos`, and is taken afresh from
+/// [`Reference::at`] every [`WALK_RESYNC`] instants and whenever an instant is not the next
+/// one. A value differs from [`Reference::at`]'s by at most about 2 WALK_RESYNC ulp of the
+/// amplitudes (SPEC 6.1); at every resynchronisation it is the same bit for bit.
+#[derive(Debug, Clone)]
+pub struct Walk {
+    offset: f64,
+    /// Per sine: (a, w, phi), (sin, cos) at the last instant, (sin, cos) of w H.
+    terms: Vec<WalkTerm>,
+    /// The index of the instant that comes next, and the walks since the last resync.
+    next: Option<u64>,
+    since: u32,
+}
+
+#[derive(Debug, Clone)]
+struct WalkTerm {
+    a: f64,
+    w: f64,
+    phi: f64,
+    s: f64,
+    c: f64,
+    turn_s: f64,
+    turn_c: f64,
+}
+
+impl Walk {
+    /// A walk over instants `spacing` apart.
+    pub fn new(reference: &Reference, spacing: f64) -> Walk {
+        Walk {
+            offset: reference.offset,
+            terms: reference
+                .sines
+                .iter()
+                .map(|&(a, w, phi)| {
+                    let (turn_s, turn_c) = (w * spacing).sin_cos();
+                    WalkTerm {
+                        a,
+                        w,
+                        phi,
+                        s: 0.0,
+                        c: 1.0,
+                        turn_s,
+                        turn_c,
+                    }
+                })
+                .collect(),
+            next: None,
+            since: 0,
+        }
+    }
+
+    /// The reference at instant j, time `t` (= j H as the caller computes it).
+    #[inline]
+    pub fn at(&mut self, j: u64, t: f64) -> ReferenceValue {
+        let walk = self.next == Some(j) && self.since < WALK_RESYNC;
+        self.next = Some(j + 1);
+        self.since = if walk { self.since + 1 } else { 1 };
+        let mut value = ReferenceValue {
+            yd: self.offset,
+            ..Default::default()
+        };
+        for term in &mut self.terms {
+            let (s, c) = if walk {
+                (
+                    term.s * term.turn_c + term.c * term.turn_s,
+                    term.c * term.turn_c - term.s * term.turn_s,
+                )
+            } else {
+                (term.w * t + term.phi).sin_cos()
+            };
+            (term.s, term.c) = (s, c);
+            let a = term.a;
+            value.yd += a * s;
+            value.yd_dot += a * term.w * c;
+            value.yd_ddot -= a * term.w * term.w * s;
+        }
+        value
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +142,32 @@ mod tests {
             assert!(((p.yd_dot - m.yd_dot) / (2.0 * h) - c.yd_ddot).abs() < 1e-8);
         }
         assert!((r.bound() - 1.2).abs() < 1e-15);
+    }
+
+    /// A walk over 200,000 instants stays within 1e-13 of the direct values (a relative
+    /// error of a few ulp of the amplitudes), and is the direct value at every resync.
+    #[test]
+    fn walk_follows_the_direct_values() {
+        let r = Reference {
+            offset: 0.1,
+            sines: vec![(0.6, 0.5, 0.0), (0.5, 1.0, 0.3)],
+        };
+        let dt = 0.001;
+        let mut walk = Walk::new(&r, dt);
+        let mut worst = 0.0f64;
+        for k in 0..200_000u64 {
+            let t = k as f64 * dt;
+            let (a, b) = (walk.at(k, t), r.at(t));
+            if k % WALK_RESYNC as u64 == 0 {
+                assert_eq!(a, b, "k = {k}");
+            }
+            for (x, y) in [(a.yd, b.yd), (a.yd_dot, b.yd_dot), (a.yd_ddot, b.yd_ddot)] {
+                worst = worst.max((x - y).abs());
+            }
+        }
+        assert!(worst < 1e-13, "{worst:e}");
+        assert!(worst > 0.0, "the walk computed nothing of its own");
+        // An instant out of order is taken afresh.
+        assert_eq!(walk.at(7, 7.0 * dt), r.at(7.0 * dt));
     }
 }

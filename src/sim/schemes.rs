@@ -9,8 +9,9 @@
 use super::actuator::ActuatorState;
 use super::controller::{BarrierCrossed, ControlOutput};
 use super::plant::Dynamics;
-use super::reference::ReferenceValue;
+use super::reference::{ReferenceValue, Walk};
 use super::spec::Scheme;
+use super::stepper::Values;
 use super::validate::Spec;
 
 /// What the loop evaluated at t_k = k dt that a step to t_{k+1} uses.
@@ -173,6 +174,23 @@ pub(super) struct Held {
     pub(super) state: ActuatorState,
 }
 
+/// kappa(t_k + dt/2) of step k from the middle table, or (direct) its expression at
+/// `env` = `[t_k + dt/2, ..]`.
+#[inline(always)]
+fn kappa_middle(values: Values, fault: &super::actuator::Fault, k: u64, env: &[f64]) -> f64 {
+    match values {
+        Values::Walked => fault.kappa_middle(k, env),
+        Values::Direct => fault.effectiveness.eval(env),
+    }
+}
+
+/// kappa(t_{k+1}) by its expression at (k + 1) dt, the time of the table entry that the last
+/// stage of a step reads (kappa depends on t alone).
+#[inline(always)]
+fn kappa_next(fault: &super::actuator::Fault, k: u64, dt: f64) -> f64 {
+    fault.effectiveness.eval(&[(k + 1) as f64 * dt])
+}
+
 /// Scratch of the multi-stage schemes.
 pub(super) struct Stages {
     k: [Vec<f64>; 4],
@@ -184,10 +202,15 @@ pub(super) struct Stages {
     pub(super) reference_at_end: Option<(f64, ReferenceValue)>,
     jacobian: Vec<f64>,
     correction: Vec<f64>,
+    values: Values,
+    /// The reference at the control instants, and at the middle stages' t_k + dt/2.
+    walk: Walk,
+    walk_middle: Walk,
 }
 
 impl Stages {
-    pub(super) fn new(n: usize, scheme: Scheme) -> Stages {
+    pub(super) fn new(spec: &Spec, values: Values, control_every: u64) -> Stages {
+        let (n, scheme) = (spec.n, spec.numerics.scheme);
         let size = if scheme == Scheme::Rk4 { n } else { 0 };
         Stages {
             k: std::array::from_fn(|_| vec![0.0; size]),
@@ -198,6 +221,27 @@ impl Stages {
             reference_at_end: None,
             jacobian: vec![0.0; n * n],
             correction: vec![0.0; n],
+            values,
+            walk: Walk::new(&spec.reference, control_every as f64 * spec.dt),
+            walk_middle: Walk::new(&spec.reference, spec.dt),
+        }
+    }
+
+    /// The reference at control instant j (step j m), time t.
+    #[inline(always)]
+    pub(super) fn reference(&mut self, j: u64, t: f64, spec: &Spec) -> ReferenceValue {
+        match self.values {
+            Values::Walked => self.walk.at(j, t),
+            Values::Direct => spec.reference.at(t),
+        }
+    }
+
+    /// The step whose kappa(t_k) the fault's table holds, when the run reads the tables.
+    #[inline(always)]
+    pub(super) fn table_step(&self, k: u64) -> Option<u64> {
+        match self.values {
+            Values::Walked => Some(k),
+            Values::Direct => None,
         }
     }
 
@@ -221,20 +265,33 @@ impl Stages {
         let dt = spec.dt;
         self.k[0].copy_from_slice(drift);
         // Stages 2 and 3 share t_k + dt/2, and kappa there.
-        let mut kappa_middle = None;
+        let (mut kappa_middle_value, values) = (None, self.values);
         for stage in 1..4 {
             let (step, at) = stage_step(stage, t, dt);
             for i in 0..n {
                 self.x[i] = x[i] + step * self.k[stage - 1][i];
             }
             env[0] = at;
-            env[1..=n].copy_from_slice(&self.x);
+            // A loop, not copy_from_slice: for two or three states the call to memcpy
+            // costs more than the copy (and a zip, not indexing: no bounds checks).
+            for (slot, &xi) in env[1..].iter_mut().zip(&self.x) {
+                *slot = xi;
+            }
             let u = if stage == 3 {
-                spec.actuator.output(held.v, held.rho, at, Some(k + 1), env)
+                match values {
+                    Values::Walked => spec.actuator.output(held.v, held.rho, at, Some(k + 1), env),
+                    Values::Direct => {
+                        spec.actuator
+                            .output_with(held.v, held.rho, at, env, |fault| {
+                                kappa_next(fault, k, dt)
+                            })
+                    }
+                }
             } else {
                 spec.actuator
                     .output_with(held.v, held.rho, at, env, |fault| {
-                        *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
+                        *kappa_middle_value
+                            .get_or_insert_with(|| kappa_middle(values, fault, k, env))
                     })
             };
             let (_, after) = self.k.split_at_mut(stage);
@@ -277,8 +334,12 @@ impl Stages {
         self.k[0].copy_from_slice(drift);
         self.k_theta[0].copy_from_slice(&out.theta_dot);
         // Stages 2 and 3 share t_k + dt/2: the reference there, and kappa.
-        let reference_middle = spec.reference.at(t + half);
-        let mut kappa_middle = None;
+        let values = self.values;
+        let reference_middle = match self.values {
+            Values::Walked => self.walk_middle.at(k, t + half),
+            Values::Direct => spec.reference.at(t + half),
+        };
+        let mut kappa_middle_value = None;
         for stage in 1..4 {
             let (step, at) = stage_step(stage, t, dt);
             for i in 0..n {
@@ -286,7 +347,8 @@ impl Stages {
                 self.theta[i] = theta[i] + step * self.k_theta[stage - 1][i];
             }
             let reference = if stage == 3 {
-                spec.reference.at(at)
+                // The next control instant's (continuous: every step is one).
+                self.reference(k + 1, at, spec)
             } else {
                 reference_middle
             };
@@ -301,12 +363,19 @@ impl Stages {
                 .map_err(|crossed| (at, crossed))?;
             let rho = spec.actuator.rho_towards(&held.state, law.v);
             env[0] = at;
-            env[1..=n].copy_from_slice(&self.x);
+            for (slot, &xi) in env[1..].iter_mut().zip(&self.x) {
+                *slot = xi;
+            }
             let u = if stage == 3 {
-                spec.actuator.output(law.v, rho, at, Some(k + 1), env)
+                match values {
+                    Values::Walked => spec.actuator.output(law.v, rho, at, Some(k + 1), env),
+                    Values::Direct => spec
+                        .actuator
+                        .output_with(law.v, rho, at, env, |fault| kappa_next(fault, k, dt)),
+                }
             } else {
                 spec.actuator.output_with(law.v, rho, at, env, |fault| {
-                    *kappa_middle.get_or_insert_with(|| fault.kappa_middle(k, env))
+                    *kappa_middle_value.get_or_insert_with(|| kappa_middle(values, fault, k, env))
                 })
             };
             let (_, after) = self.k.split_at_mut(stage);

@@ -106,10 +106,33 @@ pub fn member_seed(ensemble_seed: u64, member: u64) -> u64 {
 ///    continuous-time).
 ///
 /// With m = 1 and `euler_maruyama` every operation is the v1 loop's, in the same order,
-/// so v1 results are reproduced bit for bit.
+/// except that the reference and the fault effectiveness come from their walks on the
+/// grid (SPEC 6.1): v1 results are reproduced to a relative 1e-12, and bit for bit by
+/// [`simulate_direct`].
 pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
+    simulate_with(spec, observer, Values::Walked)
+}
+
+/// [`simulate`] with every value of t alone from its formula at its own instant: the
+/// reference by [`super::reference::Reference::at`] and the fault effectiveness by its
+/// expression, as every run computed them before the walks and recurrences of SPEC 6.1.
+/// The digests of `sim::digests` are this path's, and [`simulate`] is tested against it.
+pub fn simulate_direct(spec: &Spec, observer: &mut impl Observer) -> Outcome {
+    simulate_with(spec, observer, Values::Direct)
+}
+
+/// How a run gets the values that depend on t alone (the reference, kappa).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Values {
+    /// On the step grid by recurrence (the reference's walk, kappa's tables).
+    Walked,
+    /// From the formula at every instant.
+    Direct,
+}
+
+fn simulate_with(spec: &Spec, observer: &mut impl Observer, values: Values) -> Outcome {
     match &spec.plant {
-        Plant::Example1 => run(spec, &Example1, observer),
+        Plant::Example1 => run(spec, &Example1, observer, values),
         Plant::Manipulator {
             mass,
             length,
@@ -119,6 +142,7 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
             spec,
             &Arm::new(*mass, *length, *gravity, *damping),
             observer,
+            values,
         ),
         Plant::Custom { drift, diffusion } => {
             let plant = Expressions {
@@ -126,15 +150,20 @@ pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
                 diffusion,
                 derivatives: &spec.numerics.derivatives,
             };
-            run(spec, &plant, observer)
+            run(spec, &plant, observer, values)
         }
     }
 }
 
 /// [`simulate`] for one kind of plant.
-fn run<P: Dynamics>(spec: &Spec, plant: &P, observer: &mut impl Observer) -> Outcome {
+fn run<P: Dynamics>(
+    spec: &Spec,
+    plant: &P,
+    observer: &mut impl Observer,
+    values: Values,
+) -> Outcome {
     let started = std::time::Instant::now();
-    let mut run = Loop::new(spec, plant);
+    let mut run = Loop::new(spec, plant, values);
     let mut steps_taken = 0u64;
     let mut ended = None;
     for k in 0..=spec.steps {
@@ -201,7 +230,7 @@ struct Loop<'a, P> {
 }
 
 impl<'a, P: Dynamics> Loop<'a, P> {
-    fn new(spec: &'a Spec, plant: &'a P) -> Self {
+    fn new(spec: &'a Spec, plant: &'a P, values: Values) -> Self {
         let n = spec.n;
         let numerics = &spec.numerics;
         let control_every = match numerics.control {
@@ -234,7 +263,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
             env: vec![0.0; n + 2],
             sample: vec![0.0; 4 * n + 5],
             noise: vec![0.0; n],
-            stages: Stages::new(n, numerics.scheme),
+            stages: Stages::new(spec, values, control_every),
             metrics: Metrics::new(spec),
             until_sample: 0,
             until_check: CHECK_EVERY,
@@ -248,7 +277,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
     #[inline(always)]
     fn step(&mut self, k: u64, observer: &mut impl Observer) -> Result<(), End> {
         let t = k as f64 * self.spec.dt;
-        let control_instant = self.control(t)?;
+        let control_instant = self.control(k, t)?;
         let u = self.actuate(k, t, control_instant)?;
         self.record(t, u, control_instant, observer)?;
         if k == self.spec.steps {
@@ -260,7 +289,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
     /// Step 1, at a control instant: reference, error coordinates and the law at t_k, then the
     /// hysteresis from the previous v to this one. Returns whether t_k is one.
     #[inline(always)]
-    fn control(&mut self, t: f64) -> Result<bool, End> {
+    fn control(&mut self, k: u64, t: f64) -> Result<bool, End> {
         let control_instant = self.until_control == 0;
         self.until_control = if control_instant {
             self.control_every - 1
@@ -273,7 +302,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
             // often t_{k+1} to the bit: its reference is then this one.
             self.reference = match self.stages.reference_at_end.take() {
                 Some((end, value)) if end.to_bits() == t.to_bits() => value,
-                _ => spec.reference.at(t),
+                _ => self.stages.reference(k / self.control_every, t, spec),
             };
             let law =
                 spec.controller
@@ -303,9 +332,13 @@ impl<'a, P: Dynamics> Loop<'a, P> {
                 *slot = xi;
             }
         }
-        let u = spec
-            .actuator
-            .output(self.out.v, self.rho, t, Some(k), &self.env);
+        let u = spec.actuator.output(
+            self.out.v,
+            self.rho,
+            t,
+            self.stages.table_step(k),
+            &self.env,
+        );
         if !u.is_finite() || !self.out.v.is_finite() {
             return Err(End::at(EndedAt::without_channel(t, Status::Diverged)));
         }

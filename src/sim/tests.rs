@@ -885,13 +885,16 @@ fn continuous_time_rk4_reaches_the_noise_free_limits() {
 /// values of the effectiveness expression where the stages evaluate it: runs with the
 /// table and without it agree bit for bit, with a held and a continuous-time
 /// controller, and at a convergence level, whose tables are its own. Validation builds no
-/// table (its cost is bounded by the size of the spec); the first run builds them.
+/// table (its cost is bounded by the size of the spec); the first run builds them. (The
+/// effectiveness is not of the form a + b exp(c t), whose tables follow by recurrence and
+/// hold the expression's values to rounding: `numerics::tests`.)
 #[test]
 fn kappa_tables_hold_the_expression_and_are_built_by_the_run() {
     for control_dt in [json!(0.001), json!(0.0)] {
         let mut document = preset_document("example1");
         document["sim"]["control_dt"] = control_dt;
         document["sim"]["t_end"] = json!(20.0);
+        document["actuator"]["fault"]["effectiveness"] = json!("0.2 + 0.8/(1 + 0.2*t)");
         let spec = build(&document).expect("valid spec");
         for spec in [spec.clone(), spec.at_level(1)] {
             let fault = spec.actuator.fault.as_ref().unwrap();
