@@ -52,13 +52,7 @@ fn main() {
     };
     let time_sweep = || {
         let started = Instant::now();
-        let report = run_sweep(
-            vec!["controller.gamma.0".into()],
-            &points,
-            threads,
-            &(),
-            &cancel,
-        );
+        let report = run_sweep(vec!["controller.gamma.0".into()], &points, threads, &cancel);
         assert_eq!(report.sweep.points.len(), points.len());
         started.elapsed().as_secs_f64()
     };

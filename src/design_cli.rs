@@ -22,7 +22,7 @@ pub fn simulate_design(spec: &Spec, csv: bool, pretty: bool) -> i32 {
     let (status, key, result, table) = if spec.input.sweep.is_some() {
         let points = sweep_points(spec, &limits);
         let axes = crate::sim::validate::sweep::sweep_axes(spec);
-        let report = sweep::run_sweep(axes, &points, threads, &(), &cancel);
+        let report = sweep::run_sweep(axes, &points, threads, &cancel);
         let table = sweep::sweep_csv(&report.sweep);
         (
             report.status,

@@ -14,36 +14,61 @@ use std::time::{Duration, Instant};
 
 use uuid::Uuid;
 
+use super::model::RunResult;
 use super::store::chunks::ClaimedChunk;
 use super::{now_ms, Inner, JobStatus, LiveJob};
 use crate::sim::Spec;
+use crate::study;
 use crate::study::any_plan::AnyPlan;
 use crate::study::design::Design;
 use crate::study::plan::{self, Plan};
-use crate::study::{self, Statistics};
 
-/// The shortest interval between two progress reports of a study.
-const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
 /// How often the holder looks for chunks stored by others while it has none to run.
 const POLL_INTERVAL: Duration = Duration::from_millis(100);
 /// The longest pause between two tries of a database that does not answer.
 const RETRY_MAX: Duration = Duration::from_secs(5);
 
-/// What a chunked study left: the result of every item that ran (in item order), whether
-/// every item ran, and how many items each replica ran.
-pub(super) struct Chunked<T> {
-    pub results: Vec<Option<T>>,
-    pub complete: bool,
-    pub runners: BTreeMap<String, u64>,
-}
-
-/// Told of a study's results so far (in item order) and how many there are.
-pub(super) type Progress<'a, T> = &'a (dyn Fn(&[Option<T>], usize) + Sync);
-
-/// A study job being run by the replica that holds it.
+/// A study job being run by the replica that holds it, on `threads` threads: the executor
+/// ([`plan::Executor`]) of the service's studies. After a complete run, `runners` says how
+/// many items each replica ran.
 pub(super) struct Holder<'a> {
     pub inner: &'a Inner,
     pub job: &'a LiveJob,
+    pub threads: usize,
+    pub runners: Mutex<Option<BTreeMap<String, u64>>>,
+}
+
+impl<'a> Holder<'a> {
+    pub fn new(inner: &'a Inner, job: &'a LiveJob, threads: usize) -> Holder<'a> {
+        Holder {
+            inner,
+            job,
+            threads,
+            runners: Mutex::new(None),
+        }
+    }
+
+    /// How many items each replica ran, once every chunk is done.
+    fn runners(&self) -> Option<BTreeMap<String, u64>> {
+        self.runners.lock().expect("study runners").take()
+    }
+}
+
+impl plan::Executor for Holder<'_> {
+    /// Runs every item of `plan` in chunks; `progress(results, done)` is called at most
+    /// four times a second while results arrive (from this replica or others), and once at
+    /// the end.
+    fn execute<P: Plan>(
+        &self,
+        plan: &P,
+        progress: plan::Progress<'_, P::Item>,
+    ) -> plan::Ran<P::Item> {
+        let (results, complete, runners) = self.run(plan, self.threads, progress);
+        if complete {
+            *self.runners.lock().expect("study runners") = Some(runners);
+        }
+        plan::Ran { results, complete }
+    }
 }
 
 impl Holder<'_> {
@@ -80,21 +105,22 @@ impl Holder<'_> {
         self.job.halt.load(Ordering::Acquire)
     }
 
-    /// Runs every item of `plan` in chunks; `progress(results, done)` is called at most
-    /// four times a second while results arrive, and once at the end.
-    pub fn run<P: Plan>(
+    /// [`plan::Executor::execute`]: the results in item order, whether every chunk is done,
+    /// and how many items each replica ran.
+    #[allow(clippy::type_complexity)]
+    fn run<P: Plan>(
         &self,
         plan: &P,
         threads: usize,
-        progress: Progress<'_, P::Item>,
-    ) -> Chunked<P::Item> {
+        progress: plan::Progress<'_, P::Item>,
+    ) -> (Vec<Option<P::Item>>, bool, BTreeMap<String, u64>) {
         let id = self.job.id();
         let store = &self.inner.store;
         let total = plan.items();
         let results: Mutex<Vec<Option<P::Item>>> = Mutex::new(vec![None; total]);
         let mut last_report = Instant::now();
         let report = |last: &mut Instant, force: bool| {
-            if force || last.elapsed() >= PROGRESS_INTERVAL {
+            if force || last.elapsed() >= plan::PROGRESS_INTERVAL {
                 let results = results.lock().expect("study results");
                 let done = results.iter().filter(|r| r.is_some()).count();
                 progress(&results, done);
@@ -202,117 +228,91 @@ impl Holder<'_> {
             BTreeMap::new()
         };
         report(&mut last_report, true);
-        Chunked {
-            results: results.into_inner().expect("study results"),
+        (
+            results.into_inner().expect("study results"),
             complete,
             runners,
-        }
+        )
     }
+}
+
+/// The status of a study that ran every item or was stopped.
+fn status(complete: bool) -> JobStatus {
+    if complete {
+        JobStatus::Completed
+    } else {
+        JobStatus::Cancelled
+    }
+}
+
+/// Shows a study's progress (`done` of `total` runs) to the job's readers, with `update`
+/// applied to its state.
+fn show_progress(
+    job: &LiveJob,
+    done: usize,
+    total: Option<usize>,
+    update: impl FnOnce(&mut super::live::JobState),
+) {
+    {
+        let mut state = job.state();
+        let total = total.unwrap_or_else(|| state.runs.map_or(0, |(_, runs)| runs));
+        state.runs = Some((done, total));
+        update(&mut state);
+        state.progress_version += 1;
+    }
+    job.samples.notify();
 }
 
 /// An ensemble or comparison (SPEC 5.5) in chunks; its running statistics (without bands)
 /// go to the job's readers.
-pub(super) fn ensemble(
-    holder: &Holder<'_>,
-    spec: &Spec,
-    threads: usize,
-) -> super::model::RunResult {
+pub(super) fn ensemble(holder: &Holder<'_>, spec: &Spec) -> RunResult {
     let plan = study::EnsemblePlan::new(spec);
-    let job = holder.job;
-    let chunked = holder.run(&plan, threads, &|results, done| {
-        let statistics = plan.statistics(results, false);
-        {
-            let mut state = job.state();
-            let runs = state.runs.map_or(0, |(_, runs)| runs);
-            state.runs = Some((done, runs));
-            state.statistics = Some(statistics);
-            state.progress_version += 1;
-        }
-        job.samples.notify();
+    let report = study::run_on(holder, &plan, &|done, statistics| {
+        show_progress(holder.job, done, None, |state| {
+            state.statistics = Some(statistics.clone())
+        })
     });
-    let statistics: Statistics = plan.statistics(&chunked.results, true);
-    super::model::RunResult {
-        status: if chunked.complete {
-            JobStatus::Completed
-        } else {
-            JobStatus::Cancelled
-        },
-        statistics: Some(statistics),
-        runners: chunked.complete.then_some(chunked.runners),
-        ..super::model::RunResult::empty()
+    let complete = report.status == crate::sim::Status::Completed;
+    RunResult {
+        status: status(complete),
+        statistics: Some(report.statistics),
+        runners: holder.runners(),
+        ..RunResult::empty()
     }
 }
 
 /// A convergence study (SPEC 6.3) in chunks; progress (runs done of members times levels)
 /// goes to the job's readers without statistics.
-pub(super) fn convergence(
-    holder: &Holder<'_>,
-    spec: &Spec,
-    threads: usize,
-) -> super::model::RunResult {
+pub(super) fn convergence(holder: &Holder<'_>, spec: &Spec) -> RunResult {
     let levels = spec.numerics.convergence_levels.unwrap_or(1);
     let plan = study::convergence::ConvergencePlan::new(spec, levels);
-    let job = holder.job;
-    let total = plan.items();
-    let chunked = holder.run(&plan, threads, &|_, done| {
-        {
-            let mut state = job.state();
-            state.runs = Some((done, total));
-            state.progress_version += 1;
-        }
-        job.samples.notify();
+    let report = study::convergence::convergence_on(holder, &plan, &|done, total| {
+        show_progress(holder.job, done, Some(total), |_| {})
     });
-    let convergence = chunked
-        .complete
-        .then(|| plan.reduce(&chunked.results))
-        .flatten();
-    super::model::RunResult {
-        status: if convergence.is_some() {
-            JobStatus::Completed
-        } else {
-            JobStatus::Cancelled
-        },
-        convergence,
-        runners: chunked.complete.then_some(chunked.runners),
-        ..super::model::RunResult::empty()
+    RunResult {
+        status: status(report.convergence.is_some()),
+        convergence: report.convergence,
+        runners: holder.runners(),
+        ..RunResult::empty()
     }
 }
 
 /// A sweep (SPEC 6.5) in chunks: progress in member runs, and the points whose members
 /// all have results in the job's state as they complete.
-pub(super) fn sweep(holder: &Holder<'_>, spec: &Spec, threads: usize) -> super::model::RunResult {
+pub(super) fn sweep(holder: &Holder<'_>, spec: &Spec) -> RunResult {
     let plan = study::sweep::SweepPlan::new(spec, &holder.inner.config.limits);
-    let job = holder.job;
-    let total = plan.items();
-    let reported: Mutex<Vec<bool>> = Mutex::new(vec![false; plan.point_count()]);
-    let chunked = holder.run(&plan, threads, &|results, done| {
-        let mut reported = reported.lock().expect("reported points");
-        let mut grew = false;
-        for (p, seen) in reported.iter_mut().enumerate() {
-            if !*seen && results[plan.point_items(p)].iter().all(Option::is_some) {
-                *seen = true;
-                grew = true;
+    let report = study::sweep::sweep_on(holder, &plan, &|done, total, points| {
+        show_progress(holder.job, done, Some(total), |state| {
+            if let Some(points) = points {
+                state.design = Some(Design::Sweep(points));
             }
-        }
-        {
-            let mut state = job.state();
-            state.runs = Some((done, total));
-            state.progress_version += 1;
-            if grew {
-                state.design = Some(Design::Sweep(plan.reduce(results)));
-            }
-        }
-        job.samples.notify();
+        })
     });
-    super::model::RunResult {
-        status: if chunked.complete {
-            JobStatus::Completed
-        } else {
-            JobStatus::Cancelled
-        },
-        design: Some(Design::Sweep(plan.reduce(&chunked.results))),
-        runners: chunked.complete.then_some(chunked.runners),
-        ..super::model::RunResult::empty()
+    RunResult {
+        status: status(report.status == crate::sim::Status::Completed),
+        design: Some(Design::Sweep(report.sweep)),
+        runners: holder.runners(),
+        ..RunResult::empty()
     }
 }
 

@@ -65,10 +65,10 @@ impl Observer for BufferObserver<'_> {
 }
 
 fn execute(inner: &Inner, job: &LiveJob, spec: &Spec, threads: usize) -> RunResult {
-    let holder = chunks::Holder { inner, job };
+    let holder = chunks::Holder::new(inner, job, threads);
     if spec.is_design() {
         if spec.input.tune.is_none() {
-            return chunks::sweep(&holder, spec, threads);
+            return chunks::sweep(&holder, spec);
         }
         // Tuning is sequential: it runs whole here.
         let (status, design) = sweep::tune_run(job, spec, threads, &inner.config.limits);
@@ -79,10 +79,10 @@ fn execute(inner: &Inner, job: &LiveJob, spec: &Spec, threads: usize) -> RunResu
         };
     }
     if spec.is_convergence() {
-        return chunks::convergence(&holder, spec, threads);
+        return chunks::convergence(&holder, spec);
     }
     if spec.is_ensemble() {
-        return chunks::ensemble(&holder, spec, threads);
+        return chunks::ensemble(&holder, spec);
     }
     let mut observer = BufferObserver {
         job,
@@ -117,7 +117,29 @@ pub(super) fn worker(inner: Arc<Inner>) {
     }
 }
 
+/// A job's life on a worker: claim -> execute -> persist. Each step is one store call and
+/// one update of the live job.
 fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
+    let Some(claim) = claim(inner, job) else {
+        return;
+    };
+    let generation = claim.generation;
+    let end = execute_claimed(inner, job, claim);
+    persist(inner, job, generation, end);
+}
+
+/// A job this worker holds: its checked spec (or why it no longer validates) and the
+/// generation of its lease.
+struct Claim {
+    compiled: Result<Arc<Spec>, String>,
+    generation: i64,
+    attempts: u32,
+}
+
+/// Takes the job: queued -> running, in memory and in the store. None when the job is not
+/// this worker's to run (cancelled while queued, a shutdown began, another replica holds
+/// its lease).
+fn claim(inner: &Arc<Inner>, job: &LiveJob) -> Option<Claim> {
     let id = job.id();
     // The spec as its submission checked it. A job queued again from the database (a
     // restart, or a claim of another replica's job) has only its input: it is validated
@@ -139,7 +161,7 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         let mut state = job.state();
         // Cancelled while queued; or taken just as a shutdown began: it stays queued.
         if state.status != JobStatus::Queued || !inner.accepting.load(Ordering::Acquire) {
-            return;
+            return None;
         }
         state.status = JobStatus::Running;
         state.started_at = Some(started_at);
@@ -167,15 +189,25 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
             inner.metrics.run_ended();
             job.samples.close();
             inner.forget(id);
-            return;
+            return None;
         }
         Err(error) => tracing::error!(%id, %error, "storing the start of a run"),
     }
-    // On PostgreSQL, other replicas stream the run from the database (SPEC 6.7).
-    let publisher = relay::publish(inner, id, generation);
     tracing::debug!(%id, attempts, "run started");
+    Some(Claim {
+        compiled,
+        generation,
+        attempts,
+    })
+}
+
+/// Runs a claimed job (streaming it to other replicas on PostgreSQL, SPEC 6.7) and says
+/// how it ended; a panic ends it `failed` with the panic's message.
+fn execute_claimed(inner: &Arc<Inner>, job: &LiveJob, claim: Claim) -> End {
+    let id = job.id();
+    let publisher = relay::publish(inner, id, claim.generation);
     let began = Instant::now();
-    let result = match &compiled {
+    let result = match &claim.compiled {
         Ok(spec) => std::panic::catch_unwind(AssertUnwindSafe(|| {
             execute(inner, job, spec, inner.config.workers.max(1))
         })),
@@ -188,196 +220,199 @@ fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
         }
     };
     // The compiled spec (its tables) leaves memory with the run.
-    drop(compiled);
+    drop(claim.compiled);
     job.checked.lock().expect("checked spec lock").take();
     let seconds = began.elapsed().as_secs_f64();
     inner.metrics.run_ended();
 
     let interrupted = job.stop.load(Ordering::Acquire) == STOP_INTERRUPT;
-    let (status, summary, statistics, convergence, error, runners) = match result {
-        Ok(run) if interrupted && run.status == JobStatus::Cancelled => {
-            (JobStatus::Interrupted, None, None, None, None, None)
-        }
-        Ok(run) => {
-            // A sweep or tuning run keeps what it finished, cancelled or not (SPEC 6.5).
-            job.state().design = run.design;
-            (
-                run.status,
-                run.summary,
-                run.statistics,
-                run.convergence,
-                run.error,
-                run.runners,
-            )
-        }
+    let mut end = match result {
+        // An interruption by a shutdown is not a failed attempt; the job runs again from
+        // its start, so it keeps no result.
+        Ok(run) if interrupted && run.status == JobStatus::Cancelled => End {
+            attempts: claim.attempts - 1,
+            ..End::without_result(JobStatus::Interrupted, None, claim.attempts)
+        },
+        // A sweep or tuning run keeps what it finished, cancelled or not (SPEC 6.5).
+        Ok(run) => End::of_run(run, claim.attempts),
         Err(panic) => {
             // A panic is deterministic for a spec and seed: running again would repeat it.
             let message = format!("internal error: {}", panic_message(&*panic));
             tracing::error!(%id, %message, "run panicked");
-            (JobStatus::Failed, None, None, None, Some(message), None)
+            End::without_result(JobStatus::Failed, Some(message), claim.attempts)
         }
     };
-    if let Some(runners) = &runners {
+    match end.status {
+        JobStatus::Interrupted => end.finished_at = None,
+        // A failed study has no result to keep.
+        JobStatus::Failed => end.design = None,
+        _ => {}
+    }
+    if let Some(runners) = &end.runners {
         // Written before the end, so that the finished job has them (fenced alike).
-        if let Err(error) =
-            inner
-                .runtime
-                .block_on(inner.store.record_runners(id, runners, Some(generation)))
-        {
+        if let Err(error) = inner.runtime.block_on(inner.store.record_runners(
+            id,
+            runners,
+            Some(claim.generation),
+        )) {
             tracing::warn!(%id, %error, "storing which replicas ran a study");
         }
     }
-    let finished_at = now_ms();
-    let attempts = if status == JobStatus::Interrupted {
-        // An interruption by a shutdown is not a failed attempt.
-        attempts - 1
-    } else {
-        attempts
-    };
-    // The job's readers learn of its end once it is stored (or storing it failed): a job
-    // answered as ended is one the database has, for every replica and command.
-    let publish_end = |error: Option<String>| {
-        {
-            let mut state = job.state();
-            state.status = status;
-            state.finished_at = (status != JobStatus::Interrupted).then_some(finished_at);
-            state.summary = summary.clone();
-            state.statistics = statistics.clone();
-            state.convergence = convergence.clone();
-            state.error = error;
-            state.attempts = attempts;
-            state.runners = runners.clone();
-        }
-        job.samples.close();
-    };
-    // An interrupted study runs again from its start; a failed one has no result.
-    let design = {
-        let mut state = job.state();
-        if matches!(status, JobStatus::Interrupted | JobStatus::Failed) {
-            state.design = None;
-        }
-        state.design.clone()
-    };
     if let Some(publisher) = publisher {
         inner.runtime.block_on(publisher.stop());
     }
-    let steps = summary.as_ref().map_or(0, |s| s.steps);
+    let steps = end.summary.as_ref().map_or(0, |s| s.steps);
     inner
         .metrics
-        .finished(status, Some(seconds), steps, job.samples.len() as u64);
-
-    let keep_samples = status != JobStatus::Interrupted && !job.is_study();
-    let trajectory = keep_samples.then(|| job.samples.snapshot());
-    let finish = store::Finish {
-        status,
-        finished_at: (status != JobStatus::Interrupted).then_some(finished_at),
-        summary: summary.as_ref(),
-        statistics: statistics.as_ref(),
-        convergence: convergence.as_ref(),
-        design: design.as_ref(),
-        error: error.as_deref(),
-        attempts,
-        samples: if keep_samples {
-            job.samples.len() as u64
-        } else {
-            0
-        },
-        last_t: if keep_samples {
-            job.samples.last_t()
-        } else {
-            None
-        },
-        trajectory: trajectory.as_ref(),
-    };
-    let stored = inner
-        .runtime
-        .block_on(inner.store.finish_claimed(id, &finish, Some(generation)));
-    if let Ok(false) = stored {
-        // Fencing (SPEC 6.7): this replica's lease lapsed and another claimed the job; its
-        // result (the same, for the same spec and seed) is the one that counts.
-        tracing::warn!(%id, "a job's lease was lost during its run; its result is left to the replica that holds it");
-        publish_end(error.clone());
-        inner.forget(id);
-        return;
-    }
-    if let Err(ref error) = stored {
-        // A full disk, most likely: store how the job ended without its trajectory.
-        tracing::error!(%id, %error, "storing the end of a run; storing it without its trajectory");
-        let note = format!(
-            "{}the trajectory could not be stored ({error})",
-            error_note(finish.error)
-        );
-        let without = finish.without_trajectory(&note);
-        let stored_again =
-            inner
-                .runtime
-                .block_on(inner.store.finish_claimed(id, &without, Some(generation)));
-        publish_end(Some(note.clone()));
-        if let Err(error) = stored_again {
-            // The job stays in memory with its final state (it is not shown `running`),
-            // and its end is stored as soon as there is room again; its row says
-            // `running` until then, so a restart runs it again: nothing is lost.
-            tracing::error!(%id, %error, "storing the end of a run failed again; trying again in the background (a restart runs it again)");
-            let end = StoredEnd {
-                status,
-                finished_at: without.finished_at,
-                summary: summary.clone(),
-                statistics: statistics.clone(),
-                convergence: convergence.clone(),
-                design: design.clone(),
-                error: note,
-                attempts,
-            };
-            inner
-                .runtime
-                .spawn(store_end_later(Arc::clone(inner), id, end));
-            return;
-        }
-    }
-    if stored.is_ok() {
-        publish_end(error.clone());
-    }
-    inner.forget(id);
-    tracing::info!(%id, status = status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");
+        .finished(end.status, Some(seconds), steps, job.samples.len() as u64);
+    tracing::info!(%id, status = end.status.as_str(), wall_ms = seconds * 1e3, steps, "run ended");
+    end
 }
 
-/// The end of a run, without its trajectory, that waits for room in the database.
-struct StoredEnd {
+/// How a run ended, owned: what the store records and the live job shows.
+#[derive(Debug, Clone)]
+struct End {
     status: JobStatus,
     finished_at: Option<i64>,
     summary: Option<Summary>,
     statistics: Option<Statistics>,
     convergence: Option<Convergence>,
     design: Option<study::design::Design>,
-    error: String,
+    error: Option<String>,
     attempts: u32,
+    runners: Option<std::collections::BTreeMap<String, u64>>,
 }
 
-/// Stores `end` once the database takes it (after a gc, a deletion or a freed disk),
-/// trying again with a growing pause up to 30 s; the job leaves memory then. Stops when
-/// the store closes (a shutdown): the row still says `running`, so the next start runs
-/// the job again.
-async fn store_end_later(inner: Arc<Inner>, id: Uuid, end: StoredEnd) {
+impl End {
+    fn of_run(run: RunResult, attempts: u32) -> End {
+        End {
+            status: run.status,
+            finished_at: Some(now_ms()),
+            summary: run.summary,
+            statistics: run.statistics,
+            convergence: run.convergence,
+            design: run.design,
+            error: run.error,
+            attempts,
+            runners: run.runners,
+        }
+    }
+
+    fn without_result(status: JobStatus, error: Option<String>, attempts: u32) -> End {
+        End::of_run(
+            RunResult {
+                status,
+                error,
+                ..RunResult::empty()
+            },
+            attempts,
+        )
+    }
+
+    /// The store's record of this end, with `trajectory` (and its length) when given.
+    fn finish<'a>(&'a self, trajectory: Option<&'a store::Columns>) -> store::Finish<'a> {
+        store::Finish {
+            summary: self.summary.as_ref(),
+            statistics: self.statistics.as_ref(),
+            convergence: self.convergence.as_ref(),
+            design: self.design.as_ref(),
+            samples: trajectory.map_or(0, |t| t.samples() as u64),
+            last_t: trajectory.and_then(|t| t.0.first().and_then(|time| time.last().copied())),
+            trajectory,
+            ..store::Finish::without_result(
+                self.status,
+                self.finished_at,
+                self.error.as_deref(),
+                self.attempts,
+            )
+        }
+    }
+
+    /// Shows the end to the job's readers and closes its stream.
+    fn publish(&self, job: &LiveJob) {
+        {
+            let mut state = job.state();
+            state.status = self.status;
+            state.finished_at = self.finished_at;
+            state.summary = self.summary.clone();
+            state.statistics = self.statistics.clone();
+            state.convergence = self.convergence.clone();
+            state.error = self.error.clone();
+            state.attempts = self.attempts;
+            state.runners = self.runners.clone();
+            state.design = self.design.clone();
+        }
+        job.samples.close();
+    }
+}
+
+/// Stores how the job ended, then lets its readers learn of it: a job answered as ended is
+/// one the database has, for every replica and command. The end is stored with its
+/// trajectory; when that fails (a full disk, most likely) without it, its error saying
+/// why; when that fails too, the job stays in memory with its final state (not shown
+/// `running`) and a background task stores the end once there is room (its row says
+/// `running` until then, so a restart runs it again: nothing is lost).
+fn persist(inner: &Arc<Inner>, job: &LiveJob, generation: i64, end: End) {
+    let id = job.id();
+    let keep_samples = end.status != JobStatus::Interrupted && !job.is_study();
+    let trajectory = keep_samples.then(|| job.samples.snapshot());
+    let store = |end: &End, trajectory: Option<&store::Columns>| {
+        inner.runtime.block_on(inner.store.finish_claimed(
+            id,
+            &end.finish(trajectory),
+            Some(generation),
+        ))
+    };
+    let (end, stored) = match store(&end, trajectory.as_ref()) {
+        Err(error) => {
+            tracing::error!(%id, %error, "storing the end of a run; storing it without its trajectory");
+            let end = End {
+                error: Some(format!(
+                    "{}the trajectory could not be stored ({error})",
+                    error_note(end.error.as_deref())
+                )),
+                ..end
+            };
+            let stored = store(&end, None);
+            (end, stored)
+        }
+        stored => (end, stored),
+    };
+    end.publish(job);
+    match stored {
+        Ok(true) => inner.forget(id),
+        Ok(false) => {
+            // Fencing (SPEC 6.7): this replica's lease lapsed and another claimed the job;
+            // its result (the same, for the same spec and seed) is the one that counts.
+            tracing::warn!(%id, "a job's lease was lost during its run; its result is left to the replica that holds it");
+            inner.forget(id);
+        }
+        Err(error) => {
+            tracing::error!(%id, %error, "storing the end of a run failed again; trying again in the background (a restart runs it again)");
+            inner
+                .runtime
+                .spawn(store_end_later(Arc::clone(inner), id, end));
+        }
+    }
+}
+
+/// Stores `end` (without its trajectory) once the database takes it (after a gc, a
+/// deletion or a freed disk), trying again with a growing pause up to 30 s; the job leaves
+/// memory then. Stops when the store closes (a shutdown): the row still says `running`,
+/// so the next start runs the job again.
+async fn store_end_later(inner: Arc<Inner>, id: Uuid, end: End) {
     let mut pause = Duration::from_millis(500);
     loop {
         tokio::time::sleep(pause).await;
         if inner.store.is_closed() {
             return;
         }
-        let finish = store::Finish {
-            summary: end.summary.as_ref(),
-            statistics: end.statistics.as_ref(),
-            convergence: end.convergence.as_ref(),
-            design: end.design.as_ref(),
-            ..store::Finish::without_result(
-                end.status,
-                end.finished_at,
-                Some(&end.error),
-                end.attempts,
-            )
-        };
         let generation = inner.generation(id);
-        match inner.store.finish_claimed(id, &finish, generation).await {
+        match inner
+            .store
+            .finish_claimed(id, &end.finish(None), generation)
+            .await
+        {
             Ok(false) => {
                 // Another replica claimed the job meanwhile (SPEC 6.7): its end counts.
                 inner.forget(id);

@@ -98,7 +98,6 @@ impl EqualEffort {
             vec!["controller.lambda".into()],
             &sweep_points,
             threads,
-            &(),
             &cancel,
         )
         .sweep;

@@ -14,8 +14,7 @@
 //!   level and the finest of the Euclidean distance between their final states.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -193,9 +192,10 @@ impl super::plan::Plan for ConvergencePlan {
 }
 
 /// Runs the convergence study of `spec` (its `convergence.levels`, or `levels` when given)
-/// on `threads` threads. `progress(done, total)` is told of every member-level run that
-/// finishes; setting `cancel` stops the study (its result is then `cancelled`, without
-/// statistics: a partial study has no finest level to compare with).
+/// on `threads` threads. `progress(done, total)` is told of the member-level runs done, as
+/// a study's progress is ([`super::plan::Progress`]); setting `cancel` stops the study (its
+/// result is then `cancelled`, without statistics: a partial study has no finest level to
+/// compare with).
 pub fn run_convergence(
     spec: &Spec,
     levels: u32,
@@ -203,18 +203,23 @@ pub fn run_convergence(
     cancel: &AtomicBool,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> ConvergenceReport {
+    convergence_on(
+        &super::plan::InProcess { threads, cancel },
+        &ConvergencePlan::new(spec, levels),
+        progress,
+    )
+}
+
+/// [`run_convergence`] on any executor (the service runs studies in chunks).
+pub fn convergence_on<E: super::plan::Executor>(
+    executor: &E,
+    plan: &ConvergencePlan,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> ConvergenceReport {
     use super::plan::Plan;
-    let plan = ConvergencePlan::new(spec, levels);
     let total = plan.items();
-    let results: Mutex<Vec<Option<Run>>> = Mutex::new(vec![None; total]);
-    let done = AtomicUsize::new(0);
-    let complete = super::plan::run_range(&plan, 0..total, threads, cancel, &|index, run| {
-        results.lock().expect("results")[index] = Some(run);
-        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-    });
-    let convergence = complete
-        .then(|| plan.reduce(&results.into_inner().expect("results")))
-        .flatten();
+    let ran = executor.execute(plan, &|_, done| progress(done, total));
+    let convergence = ran.complete.then(|| plan.reduce(&ran.results)).flatten();
     ConvergenceReport {
         status: if convergence.is_some() {
             Status::Completed
@@ -340,12 +345,15 @@ mod tests {
         let input = sim::parse_document(&document).unwrap();
         let spec = sim::validate(input, &sim::Limits::default()).unwrap();
         let cancel = AtomicBool::new(false);
-        let seen = AtomicUsize::new(0);
-        let report = run_convergence(&spec, 4, 2, &cancel, &|_, total| {
+        // Progress only grows, and its last report counts every run.
+        let seen = std::sync::Mutex::new(Vec::new());
+        let report = run_convergence(&spec, 4, 2, &cancel, &|done, total| {
             assert_eq!(total, 5);
-            seen.fetch_add(1, Ordering::Relaxed);
+            seen.lock().unwrap().push(done);
         });
-        assert_eq!(seen.load(Ordering::Relaxed), 5);
+        let seen = seen.into_inner().unwrap();
+        assert!(seen.windows(2).all(|w| w[0] <= w[1]), "{seen:?}");
+        assert_eq!(seen.last(), Some(&5), "{seen:?}");
         let study = report.convergence.unwrap();
         let exact: f64 = (0..=10).map(|k| (-0.2 * k as f64).exp()).sum();
         let order = study.observed_order["output_index"].unwrap();

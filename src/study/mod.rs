@@ -31,9 +31,7 @@ pub mod sweep;
 pub mod tune;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::Value;
 
@@ -59,8 +57,6 @@ pub struct EnsembleReport<S = Statistics> {
 pub const MAX_BAND_POINTS: usize = 1001;
 /// The f32 values the bands of one ensemble may hold (128 MiB).
 const BAND_BUDGET: usize = 32 << 20;
-/// The shortest interval between two progress reports.
-const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
 
 /// The spec of one member of one variant (`base` or a `compare` name), runnable alone:
 /// its noise seed is the member's, and it has no ensemble or comparison of its own.
@@ -121,87 +117,29 @@ pub fn run(
     on_progress: &(dyn Fn(usize, &Statistics) + Sync),
     cancel: &AtomicBool,
 ) -> EnsembleReport {
-    let runs = spec.member_count();
-    let layout = Layout::new(spec);
-    let results: Mutex<Vec<Option<Vec<MemberRun>>>> = Mutex::new(vec![None; runs]);
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let threads = threads.clamp(1, runs.max(1));
-    let active = AtomicUsize::new(threads);
-    let changed = Condvar::new();
+    run_on(
+        &plan::InProcess { threads, cancel },
+        &EnsemblePlan::new(spec),
+        on_progress,
+    )
+}
 
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| {
-                // Leaves the active count even if a member panics, so progress ends.
-                let _leave = Leave {
-                    active: &active,
-                    changed: &changed,
-                    results: &results,
-                };
-                loop {
-                    let member = next.fetch_add(1, Ordering::Relaxed);
-                    if member >= runs || cancel.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let Some(run) = run_member(spec, &layout, member, cancel) else {
-                        break;
-                    };
-                    results.lock().expect("results lock")[member] = Some(run);
-                    done.fetch_add(1, Ordering::Release);
-                    changed.notify_all();
-                }
-            });
-        }
-        // The calling thread reports progress until every worker has left.
-        let mut last_report = Instant::now();
-        let mut last_done = 0;
-        let mut guard = results.lock().expect("results lock");
-        while active.load(Ordering::Acquire) > 0 {
-            let now_done = done.load(Ordering::Acquire);
-            if now_done != last_done && last_report.elapsed() >= PROGRESS_INTERVAL {
-                let running = statistics(&layout, &guard, false);
-                drop(guard);
-                on_progress(now_done, &running);
-                last_report = Instant::now();
-                last_done = now_done;
-                guard = results.lock().expect("results lock");
-            }
-            guard = changed
-                .wait_timeout(guard, PROGRESS_INTERVAL)
-                .expect("results lock")
-                .0;
-        }
+/// [`run`] on any executor (the service runs ensembles in chunks).
+pub fn run_on<E: plan::Executor>(
+    executor: &E,
+    plan: &EnsemblePlan,
+    on_progress: &(dyn Fn(usize, &Statistics) + Sync),
+) -> EnsembleReport {
+    let ran = executor.execute(plan, &|results, done| {
+        on_progress(done, &plan.statistics(results, false))
     });
-
-    let results = results.into_inner().expect("results lock");
-    let done = results.iter().filter(|r| r.is_some()).count();
-    let status = if done == runs {
-        Status::Completed
-    } else {
-        Status::Cancelled
-    };
-    let running = statistics(&layout, &results, false);
-    on_progress(done, &running);
     EnsembleReport {
-        status,
-        statistics: statistics(&layout, &results, true),
-    }
-}
-
-/// Decrements the active-worker count when a worker ends, and wakes the reporter.
-struct Leave<'a> {
-    active: &'a AtomicUsize,
-    changed: &'a Condvar,
-    results: &'a Mutex<Vec<Option<Vec<MemberRun>>>>,
-}
-
-impl Drop for Leave<'_> {
-    fn drop(&mut self) {
-        // Taking the lock orders the decrement with the reporter's check-then-wait.
-        let _guard = self.results.lock();
-        self.active.fetch_sub(1, Ordering::Release);
-        self.changed.notify_all();
+        status: if ran.complete {
+            Status::Completed
+        } else {
+            Status::Cancelled
+        },
+        statistics: plan.statistics(&ran.results, true),
     }
 }
 

@@ -7,11 +7,16 @@
 //! Items are encoded for storage ([`Plan::encode`], [`Plan::decode`]) with every f64 and
 //! f32 as its bit pattern, so a stored result reduces to bit-identical statistics.
 //!
-//! This module knows the checked spec and the simulator; the service's jobs decide
-//! where items run ([`crate::jobs`]), the command line runs them all in one process.
+//! Where items run is an [`Executor`]'s choice: [`InProcess`] runs them all on this
+//! process's threads (the command line, the report, benchmarks); the service's jobs run them
+//! in chunks shared by its replicas (`crate::jobs::chunks::Holder`). Every study (ensemble,
+//! sweep, convergence) is written once against the trait, and reports its progress one way
+//! ([`Progress`]).
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use crate::sim::Status;
 
@@ -27,6 +32,58 @@ pub trait Plan: Sync {
     fn encode(&self, item: &Self::Item, out: &mut Writer);
     /// Reads one item written by [`Plan::encode`]; None when the bytes are not one.
     fn decode(&self, input: &mut Reader<'_>) -> Option<Self::Item>;
+}
+
+/// The shortest interval between two progress reports of a study.
+pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
+
+/// Told of a study's results so far (in item order, None for those not yet run) and how
+/// many there are: at most four times a second while results arrive ([`PROGRESS_INTERVAL`]),
+/// and once at the end with every result.
+pub type Progress<'a, T> = &'a (dyn Fn(&[Option<T>], usize) + Sync);
+
+/// What an executor left: the result of every item that ran, in item order, and whether
+/// every item ran (false when the study was stopped).
+pub struct Ran<T> {
+    pub results: Vec<Option<T>>,
+    pub complete: bool,
+}
+
+/// Where the items of a plan run.
+pub trait Executor {
+    /// Runs every item of `plan`, telling `progress` of the results as they arrive.
+    fn execute<P: Plan>(&self, plan: &P, progress: Progress<'_, P::Item>) -> Ran<P::Item>;
+}
+
+/// Every item on `threads` threads of this process; setting `cancel` stops the study
+/// between samples.
+pub struct InProcess<'a> {
+    pub threads: usize,
+    pub cancel: &'a AtomicBool,
+}
+
+impl Executor for InProcess<'_> {
+    fn execute<P: Plan>(&self, plan: &P, progress: Progress<'_, P::Item>) -> Ran<P::Item> {
+        let total = plan.items();
+        let results: Mutex<Vec<Option<P::Item>>> = Mutex::new(vec![None; total]);
+        let done = AtomicUsize::new(0);
+        let last_report = Mutex::new(Instant::now());
+        let complete = run_range(plan, 0..total, self.threads, self.cancel, &|index, item| {
+            let mut results = results.lock().expect("study results");
+            results[index] = Some(item);
+            let done = done.fetch_add(1, Ordering::Relaxed) + 1;
+            // One thread reports at a time; the others go on running items.
+            if let Ok(mut last) = last_report.try_lock() {
+                if last.elapsed() >= PROGRESS_INTERVAL {
+                    progress(&results, done);
+                    *last = Instant::now();
+                }
+            }
+        });
+        let results = results.into_inner().expect("study results");
+        progress(&results, done.into_inner());
+        Ran { results, complete }
+    }
 }
 
 /// Runs items `range` of `plan` on `threads` threads, calling `done(index, item)` as each

@@ -15,7 +15,7 @@
 //!   objectives, in increasing mean control effort.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
@@ -113,14 +113,6 @@ impl SweepResult {
         }
     }
 }
-
-/// What a running sweep reports: member runs done of all, and each point as it finishes.
-pub trait SweepObserver: Sync {
-    fn runs(&self, _done: usize, _total: usize) {}
-    fn point(&self, _point: &PointResult) {}
-}
-
-impl SweepObserver for () {}
 
 /// The end of a sweep: `completed`, or `cancelled` with the points that finished.
 #[derive(Debug, Clone)]
@@ -230,59 +222,51 @@ impl super::plan::Plan for SweepPlan {
     }
 }
 
-/// The members of one point still running, and their results.
-struct PointRuns {
-    left: usize,
-    results: Vec<Option<Vec<MemberRun>>>,
-}
-
 /// Runs every point's members on `threads` threads (see the module's notes); `axes` names
 /// the swept paths. Setting `cancel` stops the sweep between samples.
 pub fn run_sweep(
     axes: Vec<String>,
     points: &[SweepPoint],
     threads: usize,
-    observer: &dyn SweepObserver,
     cancel: &AtomicBool,
 ) -> SweepReport {
+    sweep_on(
+        &super::plan::InProcess { threads, cancel },
+        &SweepPlan::of(axes, points.to_vec()),
+        &|_, _, _| {},
+    )
+}
+
+/// [`run_sweep`] on any executor (the service runs sweeps in chunks).
+/// `progress(done, total, points)` is told of the member runs done, as a study's progress
+/// is ([`super::plan::Progress`]), with the sweep so far whenever more of its points have
+/// every member run.
+pub fn sweep_on<E: super::plan::Executor>(
+    executor: &E,
+    plan: &SweepPlan,
+    progress: &(dyn Fn(usize, usize, Option<SweepResult>) + Sync),
+) -> SweepReport {
     use super::plan::Plan;
-    let plan = SweepPlan::of(axes, points.to_vec());
     let total = plan.items();
-    let runs: Vec<Mutex<PointRuns>> = (0..plan.point_count())
-        .map(|p| {
-            let n = plan.point_items(p).len();
-            Mutex::new(PointRuns {
-                left: n,
-                results: vec![None; n],
-            })
-        })
-        .collect();
-    let finished: Mutex<Vec<PointResult>> = Mutex::new(Vec::new());
-    let done = AtomicUsize::new(0);
-    super::plan::run_range(&plan, 0..total, threads, cancel, &|index, run| {
-        let (p, member) = plan.locate(index);
-        let complete = {
-            let mut point = runs[p].lock().expect("point lock");
-            point.results[member] = Some(run);
-            point.left -= 1;
-            (point.left == 0).then(|| std::mem::take(&mut point.results))
-        };
-        observer.runs(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-        if let Some(results) = complete {
-            let result = plan.point_result(p, &results);
-            observer.point(&result);
-            finished.lock().expect("finished lock").push(result);
+    let reported = Mutex::new(vec![false; plan.point_count()]);
+    let ran = executor.execute(plan, &|results, done| {
+        let mut reported = reported.lock().expect("reported points");
+        let mut grew = false;
+        for (p, seen) in reported.iter_mut().enumerate() {
+            if !*seen && results[plan.point_items(p)].iter().all(Option::is_some) {
+                *seen = true;
+                grew = true;
+            }
         }
+        progress(done, total, grew.then(|| plan.reduce(results)));
     });
-    let finished = finished.into_inner().expect("finished lock");
-    let status = if finished.len() == plan.point_count() {
-        Status::Completed
-    } else {
-        Status::Cancelled
-    };
     SweepReport {
-        status,
-        sweep: SweepResult::of(plan.axes.clone(), plan.point_count(), finished),
+        status: if ran.complete {
+            Status::Completed
+        } else {
+            Status::Cancelled
+        },
+        sweep: plan.reduce(&ran.results),
     }
 }
 
@@ -437,7 +421,6 @@ mod tests {
             vec!["controller.lambda.0".into()],
             &points,
             2,
-            &(),
             &AtomicBool::new(false),
         );
         assert_eq!(report.status, Status::Completed);
