@@ -1,7 +1,7 @@
 //! The one error type of the API, its JSON shape (docs/wire.md, "Errors"), and the
 //! extractors whose rejections turn into it.
 
-use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
+use axum::extract::rejection::{JsonRejection, QueryRejection};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderValue, StatusCode};
@@ -10,7 +10,6 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 use serde_json::Value;
 use utoipa::ToSchema;
-use uuid::Uuid;
 
 use crate::jobs::SubmitError;
 use crate::sim::Problem;
@@ -254,55 +253,6 @@ impl<S: Send + Sync> FromRequest<S> for JsonBody {
     async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
         let axum::Json(value) = axum::Json::<Value>::from_request(request, state).await?;
         Ok(JsonBody(value))
-    }
-}
-
-/// The `{id}` of a job path, as the handler uses it: percent-decoded by axum's `Path`, then
-/// parsed as a UUID, and only then checked against the caller's scope (SPEC 6.6). This is
-/// the one place that decides which job a request names and whether its caller may see
-/// it, so no spelling of an id (percent-encoded, upper case, braced, without hyphens) can
-/// reach a handler past the check. An id that is not a UUID, or a job outside the caller's
-/// scope, answers 404 as if it did not exist.
-#[derive(Debug, Clone, Copy)]
-pub struct JobId(pub Uuid);
-
-impl FromRequestParts<super::AppState> for JobId {
-    type Rejection = ApiError;
-
-    async fn from_request_parts(
-        parts: &mut Parts,
-        state: &super::AppState,
-    ) -> Result<Self, Self::Rejection> {
-        // A route with more than one parameter names the job first (`{id}`).
-        let params =
-            match axum::extract::Path::<Vec<(String, String)>>::from_request_parts(parts, state)
-                .await
-            {
-                Ok(axum::extract::Path(params)) => params,
-                Err(PathRejection::FailedToDeserializePathParams(e)) => {
-                    return Err(ApiError::bad_request(e.body_text()))
-                }
-                Err(other) => return Err(ApiError::internal(other.body_text())),
-            };
-        let Some((_, text)) = params.into_iter().find(|(name, _)| name == "id") else {
-            return Err(ApiError::internal("a job route without `{id}`"));
-        };
-        let id = Uuid::parse_str(&text).map_err(|_| ApiError::job_not_found(&text))?;
-        let scope = match parts.extensions.get::<super::auth::Caller>() {
-            Some(caller) => caller.scope(),
-            // No caller: the middleware did not authenticate this request; fail closed.
-            None => return Err(ApiError::job_not_found(id)),
-        };
-        if scope != crate::jobs::owners::Scope::All {
-            match state.jobs.owner_of(id).await {
-                Ok(Some(owner)) if !scope.sees(owner.as_ref()) => {
-                    return Err(ApiError::job_not_found(id))
-                }
-                Ok(_) => {}
-                Err(error) => return Err(ApiError::from(error)),
-            }
-        }
-        Ok(JobId(id))
     }
 }
 

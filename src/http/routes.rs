@@ -7,7 +7,8 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
-use super::error::{ApiError, ErrorBody, JobId, JsonBody, QueryParams};
+use super::auth::JobId;
+use super::error::{ApiError, ErrorBody, JsonBody, QueryParams};
 use super::wire::*;
 use super::AppState;
 use crate::jobs::Columns;

@@ -12,7 +12,8 @@ use axum::response::Response;
 use futures::{SinkExt, StreamExt};
 use tokio::sync::watch;
 
-use super::error::{ApiError, ErrorBody, JobId, QueryParams};
+use super::auth::JobId;
+use super::error::{ApiError, ErrorBody, QueryParams};
 use super::wire::{samples_binary, samples_frame, Frame, JobView, StreamFormat, StreamQuery};
 use super::AppState;
 use crate::jobs::Samples;

@@ -1,6 +1,8 @@
 //! The actuator between the controller output v and the plant input u: backlash-like
 //! hysteresis, eqs. (6)–(8), and the actuator fault, eqs. (5)/(83).
 
+use std::sync::Arc;
+
 use super::expr::Expression;
 
 /// Backlash-like hysteresis (Su et al. 2000), eq. (6) with the absolute value restored
@@ -112,10 +114,10 @@ impl KappaTables {
         let grid = self.grid?;
         Some(self.built.get_or_init(|| {
             BuiltTables {
-                steps: crate::sim::numerics::kappa_table(fault, grid.dt, grid.steps),
+                steps: kappa_table(fault, grid.dt, grid.steps),
                 middle: grid
                     .middle
-                    .then(|| crate::sim::numerics::kappa_middle_table(fault, grid.dt, grid.steps)),
+                    .then(|| kappa_middle_table(fault, grid.dt, grid.steps)),
             }
         }))
     }
@@ -254,6 +256,40 @@ impl Actuator {
             Some(fault) => kappa(fault) * rho + fault.bias.eval(env),
         }
     }
+}
+
+/// kappa(t_k) for k = 0..=steps at step dt (NaN before the onset), as the stepper reads it.
+pub fn kappa_table(fault: &Fault, dt: f64, steps: u64) -> Arc<[f64]> {
+    // kappa depends on t alone (slot 0 of the environment).
+    let mut env = [0.0f64; 1];
+    (0..=steps)
+        .map(|k| {
+            let t = k as f64 * dt;
+            if t < fault.onset {
+                return f64::NAN;
+            }
+            env[0] = t;
+            fault.effectiveness.eval(&env)
+        })
+        .collect()
+}
+
+/// kappa(t_k + dt/2) for k = 0..steps (NaN before the onset): the middle stages of `rk4`,
+/// whose time is k dt + 0.5 dt, computed as the stepper computes it.
+pub fn kappa_middle_table(fault: &Fault, dt: f64, steps: u64) -> Arc<[f64]> {
+    // kappa depends on t alone (slot 0 of the environment).
+    let mut env = [0.0f64; 1];
+    let half = 0.5 * dt;
+    (0..steps)
+        .map(|k| {
+            let t = k as f64 * dt + half;
+            if t < fault.onset {
+                return f64::NAN;
+            }
+            env[0] = t;
+            fault.effectiveness.eval(&env)
+        })
+        .collect()
 }
 
 #[cfg(test)]

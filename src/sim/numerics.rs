@@ -7,7 +7,6 @@
 
 use std::sync::Arc;
 
-use super::actuator::Fault;
 use super::plant::PlantDerivatives;
 use super::spec::Scheme;
 
@@ -40,38 +39,4 @@ pub struct Numerics {
     pub convergence_levels: Option<u32>,
     /// Symbolic derivatives of a custom plant (control gain, Milstein's Jacobian).
     pub derivatives: Arc<PlantDerivatives>,
-}
-
-/// kappa(t_k) for k = 0..=steps at step dt (NaN before the onset), as the stepper reads it.
-pub fn kappa_table(fault: &Fault, dt: f64, steps: u64) -> Arc<[f64]> {
-    // kappa depends on t alone (slot 0 of the environment).
-    let mut env = [0.0f64; 1];
-    (0..=steps)
-        .map(|k| {
-            let t = k as f64 * dt;
-            if t < fault.onset {
-                return f64::NAN;
-            }
-            env[0] = t;
-            fault.effectiveness.eval(&env)
-        })
-        .collect()
-}
-
-/// kappa(t_k + dt/2) for k = 0..steps (NaN before the onset): the middle stages of `rk4`,
-/// whose time is k dt + 0.5 dt, computed as the stepper computes it.
-pub fn kappa_middle_table(fault: &Fault, dt: f64, steps: u64) -> Arc<[f64]> {
-    // kappa depends on t alone (slot 0 of the environment).
-    let mut env = [0.0f64; 1];
-    let half = 0.5 * dt;
-    (0..steps)
-        .map(|k| {
-            let t = k as f64 * dt + half;
-            if t < fault.onset {
-                return f64::NAN;
-            }
-            env[0] = t;
-            fault.effectiveness.eval(&env)
-        })
-        .collect()
 }
