@@ -20,6 +20,7 @@ mod problems;
 mod resolve;
 pub mod sweep;
 mod timing;
+mod tune;
 mod variants;
 
 pub use checked::{Limits, Spec, KAPPA_TABLE_STEPS, MAX_NETWORK_INPUTS, MAX_ORDER};
