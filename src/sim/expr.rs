@@ -760,7 +760,7 @@ impl Expression {
     /// Some when the expression is `offset + scale * exp(rate * s)` in the variable of
     /// environment slot `slot` alone (with rate and scale not zero), like the fault
     /// effectiveness of the presets: such a function on an equally spaced grid follows by
-    /// one multiplication a point (see `numerics::kappa_table`). The constants are those of
+    /// one multiplication a point (see `actuator::kappa_table`). The constants are those of
     /// the expression up to rounding.
     pub fn exp_affine(&self, slot: usize) -> Option<ExpAffine> {
         let Program::Tree { steps, .. } = &self.program else {
