@@ -159,7 +159,8 @@ fn every_bit_of_the_recorded_runs_is_unchanged() {
 
 /// The largest difference between two runs of the same spec, each sample column and
 /// summary number relative to the largest magnitude it takes in the direct run (a
-/// column's scale; 1 for a column that stays within 1), and whether the runs ended alike.
+/// column's scale; 1 for a column that stays within 1), and where it is; the runs must end
+/// alike.
 fn worst_difference(spec: &Spec) -> (f64, String) {
     let (mut walked, mut direct) = (Recorder::default(), Recorder::default());
     let a = simulate(spec, &mut walked);
@@ -168,7 +169,6 @@ fn worst_difference(spec: &Spec) -> (f64, String) {
     assert_eq!(walked.columns.len(), direct.columns.len());
     let mut worst = 0.0f64;
     let mut at = String::new();
-    let mut what = String::from("final state");
     let mut compare = |x: &[f64], y: &[f64], label: &str| {
         assert_eq!(
             x.len(),
@@ -187,11 +187,9 @@ fn worst_difference(spec: &Spec) -> (f64, String) {
         }
     };
     for (column, (x, y)) in walked.columns.iter().zip(&direct.columns).enumerate() {
-        what = format!("column {column}");
-        compare(x, y, &what);
+        compare(x, y, &format!("column {column}"));
     }
-    what = "final state".into();
-    compare(&a.final_state, &b.final_state, &what);
+    compare(&a.final_state, &b.final_state, "final state");
     let (mut sa, mut sb) = (a.summary.clone(), b.summary.clone());
     (sa.wall_ms, sb.wall_ms) = (0.0, 0.0);
     let numbers = |summary: &result::Summary| {
