@@ -184,11 +184,17 @@ fn kappa_middle(values: Values, fault: &super::actuator::Fault, k: u64, env: &[f
     }
 }
 
-/// kappa(t_{k+1}) by its expression at (k + 1) dt, the time of the table entry that the last
-/// stage of a step reads (kappa depends on t alone).
+/// kappa at the last stage of step k by its expression, where the tabulated run reads it:
+/// at (k + 1) dt, the time of its table entry, when the run has tables, and at the stage's
+/// own t_k + dt otherwise (kappa depends on t alone).
 #[inline(always)]
-fn kappa_next(fault: &super::actuator::Fault, k: u64, dt: f64) -> f64 {
-    fault.effectiveness.eval(&[(k + 1) as f64 * dt])
+fn kappa_next(fault: &super::actuator::Fault, k: u64, dt: f64, at: f64) -> f64 {
+    let t = if fault.tables.grid().is_some() {
+        (k + 1) as f64 * dt
+    } else {
+        at
+    };
+    fault.effectiveness.eval(&[t])
 }
 
 /// Scratch of the multi-stage schemes.
@@ -283,7 +289,7 @@ impl Stages {
                     Values::Direct => {
                         spec.actuator
                             .output_with(held.v, held.rho, at, env, |fault| {
-                                kappa_next(fault, k, dt)
+                                kappa_next(fault, k, dt, at)
                             })
                     }
                 }
@@ -371,7 +377,7 @@ impl Stages {
                     Values::Walked => spec.actuator.output(law.v, rho, at, Some(k + 1), env),
                     Values::Direct => spec
                         .actuator
-                        .output_with(law.v, rho, at, env, |fault| kappa_next(fault, k, dt)),
+                        .output_with(law.v, rho, at, env, |fault| kappa_next(fault, k, dt, at)),
                 }
             } else {
                 spec.actuator.output_with(law.v, rho, at, env, |fault| {
