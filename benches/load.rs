@@ -19,7 +19,12 @@
 //!    against the compute bound workers / (one run's time), one run's time being the median
 //!    of 5 runs of the same preset in this process (release build), before and after the
 //!    burst. The ratio is what submission, storage and streaming leave of the workers.
-//!    `--burst N --latency 0 --cancel 0 --clients 0` runs it alone.
+//!    `--burst N --latency 0 --cancel 0 --clients 0` runs it alone. On a shared machine the
+//!    wall-clock ratio measures the other builds as much as the service; with
+//!    `--server-pid PID` (the server's process) the tool also prints the server's CPU time
+//!    during the burst (user + system, /proc/PID/stat) per job against one run's thread CPU
+//!    time in this process: the share of the service's CPU that the runs take, which the
+//!    load does not change.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -39,6 +44,7 @@ struct Options {
     seconds: f64,
     cancels: usize,
     burst: usize,
+    server_pid: Option<u32>,
 }
 
 fn options() -> Options {
@@ -50,6 +56,7 @@ fn options() -> Options {
         seconds: 20.0,
         cancels: 20,
         burst: 0,
+        server_pid: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -60,6 +67,7 @@ fn options() -> Options {
             "--seconds" => options.seconds = value().parse().expect("seconds"),
             "--cancel" => options.cancels = value().parse().expect("a count"),
             "--burst" => options.burst = value().parse().expect("a count"),
+            "--server-pid" => options.server_pid = Some(value().parse().expect("a pid")),
             "--bench" => options.bench = true,
             url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
             other => panic!("unknown argument {other}"),
@@ -244,30 +252,62 @@ async fn cancel_latencies(client: &reqwest::Client, base: &str, count: usize) {
     }
 }
 
-/// The median wall time of 5 in-process runs of the default `example1` preset [s].
-fn single_run_seconds() -> f64 {
-    let document = serde_json::json!({"preset": "example1"});
+/// This thread's CPU time [s].
+fn thread_cpu() -> f64 {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `now` is a valid timespec for the call to write.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    assert_eq!(status, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9
+}
+
+/// The user + system CPU time of process `pid` [s], from /proc/PID/stat.
+fn process_cpu(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).expect("the server's stat");
+    // The fields after the command's closing parenthesis; utime and stime are 14 and 15.
+    let rest = &stat[stat.rfind(')').expect("a stat line") + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = fields[11].parse::<f64>().unwrap() + fields[12].parse::<f64>().unwrap();
+    // SAFETY: sysconf has no preconditions.
+    ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
+}
+
+/// The median wall and thread CPU time of 5 in-process runs of the default `example1`
+/// preset [s].
+fn single_run_seconds() -> (f64, f64) {
+    let document = backstep::sim::presets::preset("example1").expect("the preset");
     let input = backstep::sim::parse_document(&document).expect("the preset parses");
     let spec = backstep::sim::validate(input, &backstep::sim::Limits::default())
         .expect("the preset validates");
-    let mut times: Vec<f64> = (0..5)
+    let (mut walls, mut cpus): (Vec<f64>, Vec<f64>) = (0..5)
         .map(|_| {
-            let started = Instant::now();
+            let (started, cpu) = (Instant::now(), thread_cpu());
             let mut recorder = backstep::sim::Recorder::default();
             backstep::sim::simulate(&spec, &mut recorder);
             std::hint::black_box(&recorder);
-            started.elapsed().as_secs_f64()
+            (started.elapsed().as_secs_f64(), thread_cpu() - cpu)
         })
-        .collect();
-    times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    times[2]
+        .unzip();
+    walls.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    cpus.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    (walls[2], cpus[2])
 }
 
 /// Point 4 of the header: `count` jobs at once against the compute bound.
-async fn burst(client: &reqwest::Client, base: &str, count: usize, workers: f64) {
-    let before = tokio::task::spawn_blocking(single_run_seconds)
+async fn burst(
+    client: &reqwest::Client,
+    base: &str,
+    count: usize,
+    workers: f64,
+    server_pid: Option<u32>,
+) {
+    let (before, cpu_before) = tokio::task::spawn_blocking(single_run_seconds)
         .await
         .expect("the single runs");
+    let server_cpu = server_pid.map(process_cpu);
     let started = Instant::now();
     let tasks: Vec<_> = (0..count)
         .map(|_| {
@@ -286,7 +326,8 @@ async fn burst(client: &reqwest::Client, base: &str, count: usize, workers: f64)
         }
     }
     let elapsed = started.elapsed().as_secs_f64();
-    let after = tokio::task::spawn_blocking(single_run_seconds)
+    let server_cpu = server_pid.zip(server_cpu).map(|(pid, was)| process_cpu(pid) - was);
+    let (after, cpu_after) = tokio::task::spawn_blocking(single_run_seconds)
         .await
         .expect("the single runs");
     let rate = completed as f64 / elapsed;
@@ -304,6 +345,18 @@ async fn burst(client: &reqwest::Client, base: &str, count: usize, workers: f64)
         100.0 * rate * fast / workers,
         100.0 * rate * slow / workers
     );
+    if let Some(cpu) = server_cpu {
+        let per_job = cpu / completed.max(1) as f64;
+        let run = (cpu_before + cpu_after) / 2.0;
+        println!(
+            "server CPU {cpu:.2} s for the burst, {:.1} ms a job; one run's thread CPU time \
+             {:.1} ms before, {:.1} ms after: the runs take {:.0}% of the service's CPU",
+            per_job * 1e3,
+            cpu_before * 1e3,
+            cpu_after * 1e3,
+            100.0 * run / per_job
+        );
+    }
 }
 
 #[tokio::main]
@@ -346,7 +399,14 @@ async fn main() {
         cancel_latencies(&client, &options.base, options.cancels).await;
     }
     if options.burst > 0 {
-        burst(&client, &options.base, options.burst, workers).await;
+        burst(
+            &client,
+            &options.base,
+            options.burst,
+            workers,
+            options.server_pid,
+        )
+        .await;
     }
     if options.clients == 0 {
         return;
