@@ -326,7 +326,9 @@ async fn burst(
         }
     }
     let elapsed = started.elapsed().as_secs_f64();
-    let server_cpu = server_pid.zip(server_cpu).map(|(pid, was)| process_cpu(pid) - was);
+    let server_cpu = server_pid
+        .zip(server_cpu)
+        .map(|(pid, was)| process_cpu(pid) - was);
     let (after, cpu_after) = tokio::task::spawn_blocking(single_run_seconds)
         .await
         .expect("the single runs");
