@@ -470,7 +470,7 @@ pub(super) fn stop_helping(inner: &Inner) {
 /// The checked spec of study `id` (on the helper thread), validated once on this replica
 /// and kept by id, as a replica helps with one study chunk after chunk.
 fn study_spec(inner: &Inner, id: Uuid) -> Result<Arc<Spec>, String> {
-    if let Some(spec) = inner.cached_spec(id) {
+    if let Some(spec) = inner.held.cached_spec(id) {
         return Ok(spec);
     }
     let record = inner
@@ -487,6 +487,6 @@ fn study_spec(inner: &Inner, id: Uuid) -> Result<Arc<Spec>, String> {
             )
         })?;
     let spec = Arc::new(spec);
-    inner.cache_spec(id, &spec);
+    inner.held.cache_spec(id, &spec);
     Ok(spec)
 }

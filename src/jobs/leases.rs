@@ -77,16 +77,7 @@ impl Jobs {
             record.status = JobStatus::Queued;
             record.started_at = None;
             let job = Arc::new(LiveJob::new(record));
-            self.inner
-                .leases
-                .lock()
-                .expect("leases lock")
-                .insert(id, generation);
-            self.inner
-                .live
-                .lock()
-                .expect("live lock")
-                .insert(id, Arc::clone(&job));
+            self.inner.held.hold(&job, generation);
             self.inner.queue.push_unbounded(job);
             requeued += 1;
         }

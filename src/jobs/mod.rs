@@ -14,6 +14,7 @@
 mod chunks;
 pub mod clock;
 mod config;
+mod held;
 pub mod housekeeping;
 mod leases;
 pub mod live;
@@ -112,7 +113,8 @@ impl std::fmt::Debug for Jobs {
 struct Inner {
     config: JobsConfig,
     store: Store,
-    live: Mutex<HashMap<Uuid, Arc<LiveJob>>>,
+    /// The jobs this replica holds, live, with their claims; the checked specs lately seen.
+    held: held::Held,
     queue: Queue,
     metrics: Arc<Metrics>,
     accepting: AtomicBool,
@@ -135,42 +137,15 @@ struct Inner {
     runner: String,
     /// This replica's lease owner id: the runner and a random suffix.
     lease_owner: String,
-    /// The generation of this replica's claim on each job it holds (SPEC 6.7).
-    leases: Mutex<HashMap<Uuid, i64>>,
     /// The lease renewal and claim loop (PostgreSQL only).
     lease_task: Mutex<Option<tokio::task::JoinHandle<()>>>,
     /// The chunk of a study held elsewhere that this replica runs, if any (SPEC 6.7).
     helping: Mutex<Option<chunks::Helping>>,
-    /// The checked specs of the last few jobs that are not live here, by id (member
-    /// re-runs of a finished job, the chunks of a study held elsewhere): validated once.
-    checked: Mutex<std::collections::VecDeque<(Uuid, Arc<Spec>)>>,
     /// Mirrors of jobs that run on other replicas, and the listener (PostgreSQL only).
     relay: relay::Relay,
 }
 
-/// Checked specs kept by id ([`Inner::checked`]).
-const CHECKED_SPECS: usize = 8;
-
 impl Inner {
-    /// The checked spec of job `id` when it was validated here lately.
-    fn cached_spec(&self, id: Uuid) -> Option<Arc<Spec>> {
-        let cache = self.checked.lock().expect("checked specs lock");
-        cache
-            .iter()
-            .find(|(cached, _)| *cached == id)
-            .map(|(_, spec)| Arc::clone(spec))
-    }
-
-    /// Keeps the checked spec of job `id` (the oldest of [`CHECKED_SPECS`] goes).
-    fn cache_spec(&self, id: Uuid, spec: &Arc<Spec>) {
-        let mut cache = self.checked.lock().expect("checked specs lock");
-        cache.retain(|(cached, _)| *cached != id);
-        if cache.len() >= CHECKED_SPECS {
-            cache.pop_front();
-        }
-        cache.push_back((id, Arc::clone(spec)));
-    }
-
     /// A lease of this replica from now.
     fn lease(&self) -> store::Lease {
         store::Lease {
@@ -181,13 +156,12 @@ impl Inner {
 
     /// The generation of this replica's claim on `id`.
     fn generation(&self, id: Uuid) -> Option<i64> {
-        self.leases.lock().expect("leases lock").get(&id).copied()
+        self.held.generation(id)
     }
 
     /// A job that left this replica: no longer live, no longer held.
     fn forget(&self, id: Uuid) {
-        self.live.lock().expect("live lock").remove(&id);
-        self.leases.lock().expect("leases lock").remove(&id);
+        self.held.forget(id);
     }
 }
 
@@ -222,7 +196,7 @@ impl Jobs {
                 queue: Queue::new(config.queue_capacity),
                 config,
                 store,
-                live: Mutex::new(HashMap::new()),
+                held: held::Held::default(),
                 metrics: Arc::new(Metrics::default()),
                 accepting: AtomicBool::new(true),
                 runtime: tokio::runtime::Handle::current(),
@@ -235,10 +209,8 @@ impl Jobs {
                 readers: Mutex::new(HashMap::new()),
                 runner: runner.clone(),
                 lease_owner: format!("{runner}:{}", &Uuid::new_v4().simple().to_string()[..8]),
-                leases: Mutex::new(HashMap::new()),
                 lease_task: Mutex::new(None),
                 helping: Mutex::new(None),
-                checked: Mutex::new(std::collections::VecDeque::new()),
                 relay: relay::Relay::default(),
                 exports: Arc::new(tokio::sync::Semaphore::new(1)),
             }),
@@ -413,19 +385,10 @@ impl Jobs {
             }
             return Err(error.into());
         }
-        self.inner
-            .leases
-            .lock()
-            .expect("leases lock")
-            .insert(record.id, 1);
         // The checked spec travels with the job: its worker runs it as it is.
         let job = Arc::new(LiveJob::with_checked(record, Arc::new(spec)));
         let snapshot = job.snapshot(true);
-        self.inner
-            .live
-            .lock()
-            .expect("live lock")
-            .insert(job.id(), Arc::clone(&job));
+        self.inner.held.hold(&job, 1);
         place.push(job);
         self.inner.metrics.submitted();
         tracing::debug!(id = %snapshot.id, "job queued");
@@ -434,7 +397,7 @@ impl Jobs {
 
     /// A job that is queued or running.
     pub fn live(&self, id: Uuid) -> Option<Arc<LiveJob>> {
-        self.inner.live.lock().expect("live lock").get(&id).cloned()
+        self.inner.held.get(id)
     }
 
     /// One job with its spec.
@@ -456,7 +419,7 @@ impl Jobs {
         // The live jobs are taken before the store is read: a job that ends in between
         // has its final row stored before it leaves the live set, so either its live
         // state or its stored row is current, never a stale `running` row.
-        let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.live.lock().expect("live lock").clone();
+        let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.held.all();
         let (mut jobs, total) = self.inner.store.list(scope, limit, offset).await?;
         for record in &mut jobs {
             if let Some(job) = live.get(&record.id) {
@@ -477,7 +440,7 @@ impl Jobs {
         limit: u32,
         before: Option<i64>,
     ) -> sqlx::Result<(Vec<JobRecord>, Option<i64>)> {
-        let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.live.lock().expect("live lock").clone();
+        let live: HashMap<Uuid, Arc<LiveJob>> = self.inner.held.all();
         let (mut jobs, next) = self.inner.store.page(scope, limit, before).await?;
         for record in &mut jobs {
             if let Some(job) = live.get(&record.id) {
@@ -504,7 +467,7 @@ impl Jobs {
                 None => job.input().clone(),
             },
             None => {
-                if let Some(spec) = self.inner.cached_spec(id) {
+                if let Some(spec) = self.inner.held.cached_spec(id) {
                     return Ok(Some(Ok(spec)));
                 }
                 match self.inner.store.get(id).await? {
@@ -518,7 +481,7 @@ impl Jobs {
         };
         let compiled = self.compile(input).await?.map(Arc::new);
         if let Ok(spec) = &compiled {
-            self.inner.cache_spec(id, spec);
+            self.inner.held.cache_spec(id, spec);
         }
         Ok(Some(compiled))
     }
@@ -604,7 +567,7 @@ impl Jobs {
                     )));
                 }
                 // Ended, but its end could not be stored (a full disk): it goes now.
-                self.inner.live.lock().expect("live lock").remove(&id);
+                self.inner.forget(id);
             }
         } else {
             // Running on another replica: it ends there before its row goes.
@@ -625,14 +588,7 @@ impl Jobs {
     /// Deletes every job that ended more than `older_than` ago (never one that is queued,
     /// running or in memory), then compacts the database.
     pub async fn gc(&self, older_than: Duration) -> Result<housekeeping::GcReport, SubmitError> {
-        let keep: std::collections::HashSet<Uuid> = self
-            .inner
-            .live
-            .lock()
-            .expect("live lock")
-            .keys()
-            .copied()
-            .collect();
+        let keep: std::collections::HashSet<Uuid> = self.inner.held.ids();
         let report = self.inner.store.gc(older_than, now_ms(), &keep).await?;
         if report.deleted > 0 {
             // A deleted job's shared copy must not be handed to a new reader: the copies
@@ -689,13 +645,7 @@ impl Jobs {
         }
         inner.queue.close();
         let deadline = Instant::now() + inner.config.grace;
-        let running = || -> Vec<Arc<LiveJob>> {
-            let live = inner.live.lock().expect("live lock");
-            live.values()
-                .filter(|job| job.state().status == JobStatus::Running)
-                .cloned()
-                .collect()
-        };
+        let running = || inner.held.running();
         while !running().is_empty() && Instant::now() < deadline {
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
@@ -727,7 +677,7 @@ impl Jobs {
         {
             tracing::error!("workers did not stop within 30 s");
         }
-        let queued = inner.live.lock().expect("live lock").len();
+        let queued = inner.held.len();
         if queued > 0 {
             tracing::info!(queued, "jobs left queued for the next start");
         }

@@ -429,7 +429,7 @@ pub(super) fn publish(inner: &Arc<Inner>, id: Uuid, generation: i64) -> Option<P
     if inner.store.backend() != Backend::Postgres {
         return None;
     }
-    let job = inner.live.lock().expect("live lock").get(&id).cloned()?;
+    let job = inner.held.get(id)?;
     let (stop, stopped) = oneshot::channel();
     let task = inner
         .runtime
