@@ -509,21 +509,26 @@ impl Jobs {
             }
         };
         if was_queued {
+            // No worker takes it now (its status is no longer `queued`); its end is stored
+            // before its stream closes, as a run's is.
             self.inner.queue.remove(id);
+            let (finished_at, attempts) = {
+                let state = job.state();
+                (state.finished_at, state.attempts)
+            };
+            let finish =
+                store::Finish::without_result(JobStatus::Cancelled, finished_at, None, attempts);
+            let generation = self.inner.generation(id);
+            let stored = self.inner.store.finish_claimed(id, &finish, generation).await;
             job.samples.close();
             self.inner
                 .metrics
                 .finished(JobStatus::Cancelled, None, 0, 0);
-            let finished_at = job.state().finished_at;
-            let attempts = job.state().attempts;
-            let finish =
-                store::Finish::without_result(JobStatus::Cancelled, finished_at, None, attempts);
-            let generation = self.inner.generation(id);
-            self.inner
-                .store
-                .finish_claimed(id, &finish, generation)
-                .await?;
-            self.inner.forget(id);
+            // Unstored (the database failed), it stays in memory as cancelled.
+            if stored.is_ok() {
+                self.inner.forget(id);
+            }
+            stored?;
         } else {
             // The worker stops at its next sample; wait for the final state it sets.
             let mut changes = job.samples.subscribe();
