@@ -3355,6 +3355,15 @@ components:
       - name
       - students
       properties:
+        exercises:
+          type:
+          - array
+          - 'null'
+          items:
+            type: string
+          description: |-
+            The lab exercises (of the server's `--presets`) the workspace offers, by name: its
+            students see and submit only these. Omitted or null: every exercise.
         expires_in_days:
           type:
           - number
@@ -3389,6 +3398,13 @@ components:
       properties:
         created_at:
           type: string
+        exercises:
+          type:
+          - array
+          - 'null'
+          items:
+            type: string
+          description: 'The lab exercises it offers; null: every exercise of the server.'
         expires_at:
           type:
           - string

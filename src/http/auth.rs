@@ -356,6 +356,10 @@ pub struct WorkspaceRequest {
     /// Days after which the tokens stop working; omitted: never.
     #[serde(default)]
     pub expires_in_days: Option<f64>,
+    /// The lab exercises (of the server's `--presets`) the workspace offers, by name: its
+    /// students see and submit only these. Omitted or null: every exercise.
+    #[serde(default)]
+    pub exercises: Option<Vec<String>>,
 }
 
 /// A workspace.
@@ -369,6 +373,8 @@ pub struct WorkspaceView {
     pub quota: Quota,
     /// `instructor`, then `student-01`, ...
     pub members: Vec<String>,
+    /// The lab exercises it offers; null: every exercise of the server.
+    pub exercises: Option<Vec<String>>,
 }
 
 impl From<Workspace> for WorkspaceView {
@@ -380,6 +386,7 @@ impl From<Workspace> for WorkspaceView {
             expires_at: w.expires_at.map(rfc3339),
             quota: w.quota,
             members: w.members,
+            exercises: w.exercises,
         }
     }
 }
@@ -472,11 +479,39 @@ pub async fn create(
             ))
         }
     };
+    if let Some(names) = &request.exercises {
+        let labs = &state.jobs.config().presets;
+        for (k, name) in names.iter().enumerate() {
+            if !labs.iter().any(|lab| &lab.name == name) {
+                let known: Vec<&str> = labs.iter().map(|lab| lab.name.as_str()).collect();
+                return Err(invalid_field(
+                    &format!("exercises[{k}]"),
+                    if known.is_empty() {
+                        format!("no exercise `{name}`: this server has no --presets folder")
+                    } else {
+                        format!("no exercise `{name}`: one of {}", known.join(", "))
+                    },
+                ));
+            }
+            if names[..k].contains(name) {
+                return Err(invalid_field(
+                    &format!("exercises[{k}]"),
+                    format!("`{name}` is listed twice"),
+                ));
+            }
+        }
+    }
     let quota = request.quota.unwrap_or_default();
     let Some(created) = state
         .jobs
         .store()
-        .create_workspace(&request.name, request.students, &quota, expires_at)
+        .create_workspace(
+            &request.name,
+            request.students,
+            &quota,
+            expires_at,
+            request.exercises.as_deref(),
+        )
         .await?
     else {
         return Err(ApiError::new(

@@ -204,9 +204,11 @@ pub async fn class(
     }
     let presets = std::sync::Arc::clone(&state.jobs.config().presets);
     let table = tokio::task::spawn_blocking(move || {
+        let offered = workspace.exercises.clone();
         let exercises: BTreeMap<String, String> = presets
             .iter()
             .filter(|p| p.goal.is_some())
+            .filter(|p| offered.as_ref().is_none_or(|names| names.contains(&p.name)))
             .map(|p| (p.name.clone(), p.title.clone()))
             .collect();
         let mut by_member: HashMap<String, Vec<JobView>> = HashMap::new();

@@ -37,6 +37,18 @@ pub async fn submit(
     caller: super::auth::Caller,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
+    if let (Some(member), Some(name)) = (caller.member(), body["preset"].as_str()) {
+        let is_exercise = state.jobs.config().presets.get(name).is_some();
+        if is_exercise && !member.offers(name) {
+            return Err(ApiError::invalid(vec![sim::Problem::new(
+                "preset",
+                format!(
+                    "the exercise `{name}` is not offered in workspace `{}`",
+                    member.workspace_name
+                ),
+            )]));
+        }
+    }
     let record = state.jobs.submit(body, caller.member()).await?;
     let location = format!("/api/jobs/{}", record.id);
     Ok((
@@ -448,7 +460,12 @@ fn csv_response(body: Vec<u8>, name: &str) -> Response {
 /// The presets (SPEC 3), then the lab exercises of `--presets` (SPEC 6.6).
 #[utoipa::path(get, path = "/api/presets", tag = "presets",
     responses((status = 200, description = "Every preset", body = PresetList)))]
-pub async fn presets(State(state): State<AppState>) -> Json<PresetList> {
+pub async fn presets(
+    State(state): State<AppState>,
+    caller: super::auth::Caller,
+) -> Json<PresetList> {
+    // A member sees the exercises its workspace offers; the paper's presets are everyone's.
+    let member = caller.member();
     let mut presets: Vec<PresetInfo> = PRESETS
         .iter()
         .map(|preset| PresetInfo {
@@ -457,11 +474,19 @@ pub async fn presets(State(state): State<AppState>) -> Json<PresetList> {
             exercise: None,
         })
         .collect();
-    presets.extend(state.jobs.config().presets.iter().map(|lab| PresetInfo {
-        name: lab.name.clone(),
-        description: lab.title.clone(),
-        exercise: Some(Exercise::from(lab)),
-    }));
+    presets.extend(
+        state
+            .jobs
+            .config()
+            .presets
+            .iter()
+            .filter(|lab| member.is_none_or(|m| m.offers(&lab.name)))
+            .map(|lab| PresetInfo {
+                name: lab.name.clone(),
+                description: lab.title.clone(),
+                exercise: Some(Exercise::from(lab)),
+            }),
+    );
     Json(PresetList { presets })
 }
 
@@ -474,9 +499,15 @@ pub async fn presets(State(state): State<AppState>) -> Json<PresetList> {
     ))]
 pub async fn preset(
     State(state): State<AppState>,
+    caller: super::auth::Caller,
     axum::extract::Path(name): axum::extract::Path<String>,
 ) -> Result<Json<PresetDetail>, ApiError> {
     let labs = &state.jobs.config().presets;
+    if caller.member().is_some_and(|m| !m.offers(&name)) && labs.get(&name).is_some() {
+        return Err(ApiError::not_found(format!(
+            "no preset `{name}` in this workspace"
+        )));
+    }
     let unknown = || {
         let mut names = sim::presets::preset_names();
         for lab in labs.iter() {

@@ -136,6 +136,17 @@ pub struct Member {
     pub workspace_name: String,
     pub role: Role,
     pub quota: Quota,
+    /// The lab exercises the member's workspace offers; None: every one.
+    pub exercises: Option<Vec<String>>,
+}
+
+impl Member {
+    /// Whether the member's workspace offers the lab exercise `name`.
+    pub fn offers(&self, name: &str) -> bool {
+        self.exercises
+            .as_ref()
+            .is_none_or(|names| names.iter().any(|n| n == name))
+    }
 }
 
 /// Which jobs a caller sees.
@@ -182,6 +193,8 @@ pub struct Workspace {
     pub quota: Quota,
     /// Member names: `instructor`, then `student-01`, ...
     pub members: Vec<String>,
+    /// The lab exercises it offers, by name; None: every one.
+    pub exercises: Option<Vec<String>>,
 }
 
 /// A new workspace with its tokens, known this once.

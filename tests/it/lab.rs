@@ -601,3 +601,152 @@ fn a_goal_and_a_solution_are_checked_at_start() {
         Some(json!({"controller": {"lambda": [12, 4]}}))
     );
 }
+
+/// A workspace offers the exercises it was made with (SPEC 6.6): its students list, read and
+/// submit only those, its class table grades only those, another workspace made without a
+/// list offers every exercise, and a name that is no exercise is refused naming its index.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_workspace_offers_only_the_exercises_it_was_made_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let (shipped_dir, exercises) = shipped();
+    let (lab1, file) = exercises[0].clone();
+    std::fs::copy(
+        shipped_dir.join(format!("{lab1}.json")),
+        dir.path().join(format!("{lab1}.json")),
+    )
+    .unwrap();
+    let mut second = file.clone();
+    second["title"] = json!("The same task, a second time");
+    std::fs::write(dir.path().join("again.json"), second.to_string()).unwrap();
+    let folder = dir.path().to_path_buf();
+    let app = spawn_app_with(None, |config| {
+        config.admin_token = Some(ADMIN.to_string());
+        config.presets_dir = Some(folder);
+    })
+    .await;
+    let post = |body: Value| {
+        let app = &app;
+        async move {
+            call(
+                app,
+                reqwest::Method::POST,
+                "/api/workspaces",
+                Some(ADMIN),
+                Some(&body),
+            )
+            .await
+        }
+    };
+    // Names that are not exercises, or listed twice, are refused with their index.
+    for (exercises, path) in [
+        (json!([lab1, "example1"]), "exercises[1]"),
+        (json!(["again", "nope"]), "exercises[1]"),
+        (json!(["again", "again"]), "exercises[1]"),
+    ] {
+        let (status, body) =
+            post(json!({"name": "bad", "students": 1, "exercises": exercises})).await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+        assert_eq!(body["error"]["details"][0]["path"], path, "{body}");
+    }
+    let (status, only) =
+        post(json!({"name": "only-again", "students": 1, "exercises": ["again"]})).await;
+    assert_eq!(status, StatusCode::CREATED, "{only}");
+    assert_eq!(only["exercises"], json!(["again"]));
+    let (_, every) = post(json!({"name": "every", "students": 1})).await;
+    assert_eq!(every["exercises"], Value::Null);
+
+    let names = |list: &Value| -> Vec<String> {
+        list["presets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| !p["exercise"].is_null())
+            .map(|p| p["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let student = only["student_tokens"][0].as_str().unwrap().to_string();
+    let (_, list) = call(
+        &app,
+        reqwest::Method::GET,
+        "/api/presets",
+        Some(&student),
+        None,
+    )
+    .await;
+    assert_eq!(names(&list), vec!["again".to_string()], "{list}");
+    assert!(
+        list["presets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["name"] == "example1"),
+        "the paper's presets stay: {list}"
+    );
+    let (status, _) = call(
+        &app,
+        reqwest::Method::GET,
+        &format!("/api/presets/{lab1}"),
+        Some(&student),
+        None,
+    )
+    .await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let (status, refused) = call(
+        &app,
+        reqwest::Method::POST,
+        "/api/jobs",
+        Some(&student),
+        Some(&json!({"preset": lab1})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{refused}");
+    assert_eq!(
+        refused["error"]["details"][0]["path"], "preset",
+        "{refused}"
+    );
+    // The offered exercise runs, and the class table grades it alone.
+    let solution = file["solution"].clone();
+    let job = finished_as(
+        &app,
+        Some(&student),
+        &json!({"preset": "again", "overrides": solution}),
+    )
+    .await;
+    assert_eq!(job["goal"]["passed"], true, "{job}");
+    let instructor = only["instructor_token"].as_str().unwrap().to_string();
+    let (status, class) = call(
+        &app,
+        reqwest::Method::GET,
+        &format!("/api/workspaces/{}/class", only["id"].as_str().unwrap()),
+        Some(&instructor),
+        None,
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{class}");
+    let graded: Vec<&String> = class["students"][0]["exercises"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .collect();
+    assert_eq!(graded, vec!["again"], "{class}");
+    assert_eq!(
+        class["students"][0]["exercises"]["again"]["passed"], true,
+        "{class}"
+    );
+
+    // A workspace made without a list offers every exercise.
+    let anyone = every["student_tokens"][0].as_str().unwrap().to_string();
+    let (_, list) = call(
+        &app,
+        reqwest::Method::GET,
+        "/api/presets",
+        Some(&anyone),
+        None,
+    )
+    .await;
+    let mut all = names(&list);
+    all.sort();
+    let mut expected = vec!["again".to_string(), lab1.clone()];
+    expected.sort();
+    assert_eq!(all, expected, "{list}");
+}

@@ -16,13 +16,14 @@ impl Store {
         students: u32,
         quota: &Quota,
         expires_at: Option<i64>,
+        exercises: Option<&[String]>,
     ) -> sqlx::Result<Option<NewWorkspace>> {
         let id = Uuid::new_v4().to_string();
         let created_at = crate::jobs::now_ms();
         let mut transaction = self.pool.begin().await?;
         let inserted = sqlx::query(
-            "INSERT INTO workspaces (id, name, created_at, expires_at, quota) \
-             VALUES ($1, $2, $3, $4, $5) \
+            "INSERT INTO workspaces (id, name, created_at, expires_at, quota, exercises) \
+             VALUES ($1, $2, $3, $4, $5, $6) \
              ON CONFLICT (name) DO NOTHING",
         )
         .bind(&id)
@@ -30,6 +31,7 @@ impl Store {
         .bind(created_at)
         .bind(expires_at)
         .bind(serde_json::to_string(quota).expect("a quota serialises"))
+        .bind(exercises.map(|names| serde_json::to_string(names).expect("names serialise")))
         .execute(&mut *transaction)
         .await?;
         if inserted.rows_affected() == 0 {
@@ -64,6 +66,7 @@ impl Store {
                 expires_at,
                 quota: quota.clone(),
                 members: members.into_iter().map(|(member, _)| member).collect(),
+                exercises: exercises.map(<[String]>::to_vec),
             },
             instructor_token,
             student_tokens: tokens,
@@ -74,7 +77,8 @@ impl Store {
     pub async fn workspaces(&self) -> sqlx::Result<Vec<Workspace>> {
         let members = self.backend.workspace_members();
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT w.id, w.name, w.created_at, w.expires_at, w.quota, {members} AS members \
+            "SELECT w.id, w.name, w.created_at, w.expires_at, w.quota, w.exercises, \
+             {members} AS members \
              FROM workspaces w ORDER BY w.created_at, w.name"
         )))
         .fetch_all(&self.pool)
@@ -104,7 +108,8 @@ impl Store {
     /// The member a token belongs to.
     pub async fn lookup_token(&self, token: &str, now: i64) -> sqlx::Result<TokenLookup> {
         let row = sqlx::query(
-            "SELECT t.role, t.member, w.id, w.name, w.expires_at, w.quota FROM tokens t \
+            "SELECT t.role, t.member, w.id, w.name, w.expires_at, w.quota, w.exercises \
+             FROM tokens t \
              JOIN workspaces w ON w.id = t.workspace_id WHERE t.hash = $1",
         )
         .bind(token_hash(token))
@@ -132,6 +137,7 @@ impl Store {
             },
             quota: serde_json::from_str(&quota)
                 .map_err(|e| sqlx::Error::Decode(format!("workspace quota: {e}").into()))?,
+            exercises: exercises(&row)?,
         }))
     }
 
@@ -158,5 +164,16 @@ fn workspace(row: &sqlx::any::AnyRow) -> sqlx::Result<Workspace> {
         expires_at: row.try_get("expires_at")?,
         quota: serde_json::from_str(&quota).map_err(|e| decode("workspace quota", e))?,
         members: serde_json::from_str(&members).map_err(|e| decode("workspace members", e))?,
+        exercises: exercises(row)?,
     })
+}
+
+/// The `exercises` of a workspace row (NULL: every exercise).
+fn exercises(row: &sqlx::any::AnyRow) -> sqlx::Result<Option<Vec<String>>> {
+    let text: Option<String> = row.try_get("exercises")?;
+    text.map(|text| {
+        serde_json::from_str(&text)
+            .map_err(|e| sqlx::Error::Decode(format!("workspace exercises: {e}").into()))
+    })
+    .transpose()
 }
