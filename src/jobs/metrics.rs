@@ -45,6 +45,10 @@ pub struct Gauges {
     /// Finished trajectories, and mirrors of jobs running on other replicas, in memory for
     /// their readers (one copy per job).
     pub trajectories_held: usize,
+    /// Validations holding a place among `--validators` (their client may have left).
+    pub validations_running: usize,
+    /// `--validators`.
+    pub validators: usize,
 }
 
 impl Metrics {
@@ -209,6 +213,20 @@ impl Metrics {
             "gauge",
             "Finished trajectories, and mirrors of jobs running on other replicas, in memory for their readers, one shared copy per job.",
             gauges.trajectories_held.to_string(),
+        );
+        line(
+            &mut out,
+            "backstep_validations_running",
+            "gauge",
+            "Validations holding one of the --validators places, also those whose client left.",
+            gauges.validations_running.to_string(),
+        );
+        line(
+            &mut out,
+            "backstep_validators",
+            "gauge",
+            "Validations that may run at once (--validators).",
+            gauges.validators.to_string(),
         );
         line(
             &mut out,

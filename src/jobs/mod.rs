@@ -624,6 +624,9 @@ impl Jobs {
             workers: self.inner.config.workers,
             trajectories_held: self.inner.config.max_readers.max(1)
                 - self.inner.reader_places.available_permits(),
+            validations_running: self.inner.config.validators.max(1)
+                - self.inner.validations.available_permits(),
+            validators: self.inner.config.validators.max(1),
         };
         Ok(self.inner.metrics.render(&gauges))
     }

@@ -47,8 +47,27 @@ async fn health_answers_while_heavy_validations_run() {
                 .status()
         }));
     }
-    // Let the requests arrive; then health must answer before the last validation ends.
-    tokio::time::sleep(Duration::from_millis(200)).await;
+    // Once a validation holds the one validator place (the gauge says so), health must
+    // answer before the last validation ends.
+    crate::helpers::eventually(
+        "a validation to hold the validator",
+        Duration::from_secs(30),
+        || async {
+            let text = app
+                .client
+                .get(app.url("/metrics"))
+                .send()
+                .await
+                .ok()?
+                .text()
+                .await
+                .ok()?;
+            text.lines()
+                .any(|line| line == "backstep_validations_running 1")
+                .then_some(())
+        },
+    )
+    .await;
     let (status, health) = app.get("/api/health").await;
     assert_eq!(status, StatusCode::OK, "{health}");
     assert!(
