@@ -70,6 +70,25 @@ pub struct Controller {
     channels: Vec<Channel>,
     /// The inputs of every network in order, with their reuse of earlier axis sums.
     axes: Vec<Axis>,
+    /// The barrier Lyapunov function (true) or the quartic z^4/4 (false): SPEC 2.4.
+    barrier: bool,
+    /// theta follows (70) (true) or stays at theta0 (false).
+    adapt: bool,
+    /// The PID baseline in place of the backstepping law, when set.
+    pid: Option<Pid>,
+}
+
+/// The PID baseline of SPEC 2.4: v = sat(-(kp e + ki theta_1 + kd (y - theta_2) / tf)), with
+/// theta_1 the integral of e = y - y_d and theta_2 the first-order filter of y.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pid {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// Time constant of the filter of y [s].
+    pub tf: f64,
+    /// Bound on |v|; infinite for none.
+    pub v_max: f64,
 }
 
 /// Constants of channel i derived once from the gains, with the same rounding as the law
@@ -204,6 +223,74 @@ impl Controller {
             inputs,
             channels,
             axes,
+            barrier: true,
+            adapt: true,
+            pid: None,
+        }
+    }
+
+    /// The same backstepping with the quartic V_i = z_i^4 / 4 instead of the barrier
+    /// (`barrier = false`): every D_i of (30)/(45)/(65)/(70) is 1 (SPEC 2.4).
+    pub fn with_barrier(mut self, barrier: bool) -> Controller {
+        self.barrier = barrier;
+        self
+    }
+
+    /// With `adapt = false`, d theta / dt = 0: theta stays at theta0.
+    pub fn with_adapt(mut self, adapt: bool) -> Controller {
+        self.adapt = adapt;
+        self
+    }
+
+    /// The PID baseline in place of the backstepping law.
+    pub fn with_pid(mut self, pid: Pid) -> Controller {
+        self.pid = Some(pid);
+        self
+    }
+
+    /// Whether |z_i| >= kb_i ends a run: only the barrier law is undefined there.
+    pub fn has_barrier(&self) -> bool {
+        self.barrier && self.pid.is_none()
+    }
+
+    /// The PID law: z_1 = e, alpha_i = 0 (so z_i = x_i), V = 0.
+    #[inline]
+    fn evaluate_pid(
+        &self,
+        pid: &Pid,
+        x: &[f64],
+        theta: &[f64],
+        reference: &ReferenceValue,
+        out: &mut ControlOutput,
+    ) {
+        let n = x.len();
+        let e = x[0] - reference.yd;
+        out.z[0] = e;
+        for i in 1..n {
+            out.alpha[i - 1] = 0.0;
+            out.z[i] = x[i];
+        }
+        for (i, channel) in self.channels.iter().enumerate().take(n) {
+            out.margin[i] = channel.kb - out.z[i].abs();
+        }
+        out.blf = 0.0;
+        // The derivative acts on the measurement y = x1, through its filter theta_2.
+        let filtered_rate = if n >= 2 {
+            (x[0] - theta[1]) / pid.tf
+        } else {
+            0.0
+        };
+        let raw = -(pid.kp * e + pid.ki * theta[0] + pid.kd * filtered_rate);
+        out.v = raw.clamp(-pid.v_max, pid.v_max);
+        // Anti-windup by conditional integration: the integral holds while v is at its bound
+        // and e would push the unbounded law further out (d raw / dt = -ki e).
+        let winding = raw.abs() > pid.v_max && raw * e < 0.0;
+        out.theta_dot[0] = if winding { 0.0 } else { e };
+        if n >= 2 {
+            out.theta_dot[1] = filtered_rate;
+        }
+        for rate in out.theta_dot.iter_mut().skip(2) {
+            *rate = 0.0;
         }
     }
 
@@ -218,6 +305,10 @@ impl Controller {
         out: &mut ControlOutput,
     ) -> Result<(), BarrierCrossed> {
         let n = x.len();
+        if let Some(pid) = &self.pid {
+            self.evaluate_pid(pid, x, theta, reference, out);
+            return Ok(());
+        }
         let finite_power = 4.0 * self.beta - 3.0;
         let barrier_power = 1.0 - self.beta;
         out.z[0] = x[0] - reference.yd;
@@ -233,13 +324,19 @@ impl Controller {
             let z = out.z[i];
             let kb = channel.kb;
             out.margin[i] = kb - z.abs();
-            // NaN counts as crossed too: the law is undefined either way.
-            if z.abs().partial_cmp(&kb) != Some(std::cmp::Ordering::Less) {
+            // NaN counts as crossed too: the law is undefined either way. Without the
+            // barrier the law is defined everywhere; a NaN there diverges the run.
+            if self.barrier && z.abs().partial_cmp(&kb) != Some(std::cmp::Ordering::Less) {
                 return Err(BarrierCrossed { channel: i, z, kb });
             }
             let z2 = z * z;
             let z3 = z2 * z;
-            let d = channel.kb4 - z2 * z2;
+            // D_i = kb_i^4 - z_i^4 of the barrier; 1 for the quartic V_i = z_i^4 / 4.
+            let d = if self.barrier {
+                channel.kb4 - z2 * z2
+            } else {
+                1.0
+            };
             let value_of = |signal: Signal, z: &[f64]| match signal {
                 Signal::X(k) => x[k],
                 Signal::Yd => reference.yd,
@@ -283,9 +380,13 @@ impl Controller {
             // lambda_i pw(z, 4 beta - 3) D^(1 - beta), from logarithms: cheaper than two
             // powers, and ln D serves the D^(1/3) of (30)/(45) too.
             let ln_d = if barrier_power == 0.0 { 0.0 } else { d.ln() };
-            // V_i = (1/4) ln(kb^4 / D), from the ln D the law needs anyway.
-            out.blf +=
-                channel.quarter_ln_kb4 - 0.25 * if barrier_power == 0.0 { d.ln() } else { ln_d };
+            // V_i = (1/4) ln(kb^4 / D), from the ln D the law needs anyway; z^4 / 4 without
+            // the barrier.
+            out.blf += if self.barrier {
+                channel.quarter_ln_kb4 - 0.25 * if barrier_power == 0.0 { d.ln() } else { ln_d }
+            } else {
+                0.25 * z2 * z2
+            };
             let finite_time = if barrier_power == 0.0 {
                 channel.lambda * z
             } else {
@@ -309,7 +410,11 @@ impl Controller {
             }
             // Eq. (70).
             let z6 = z3 * z3;
-            out.theta_dot[i] = -channel.sigma * theta_i + z6 * p / (two_gamma2 * d * d);
+            out.theta_dot[i] = if self.adapt {
+                -channel.sigma * theta_i + z6 * p / (two_gamma2 * d * d)
+            } else {
+                0.0
+            };
         }
         Ok(())
     }

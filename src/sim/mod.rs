@@ -32,6 +32,8 @@ pub use validate::{
 };
 
 #[cfg(test)]
+mod baseline_tests;
+#[cfg(test)]
 mod digests;
 #[cfg(test)]
 mod tests;

@@ -154,10 +154,74 @@ pub struct ControllerInput {
     pub theta0: Option<Vec<f64>>,
     /// RBF network j = 1..n: its inputs Z_j, width and centres.
     pub networks: Vec<NetworkInput>,
+    /// `backstepping`: the paper's law (30)/(45)/(65); `pid`: the PID baseline of
+    /// `controller.pid` on e = y - y_d (SPEC 2.4).
+    #[serde(default)]
+    pub law: LawInput,
+    /// `blf`: the barrier Lyapunov function of the paper; `none`: the same backstepping on the
+    /// quartic function V_i = z_i^4 / 4, with no barrier (SPEC 2.4).
+    #[serde(default)]
+    pub barrier: BarrierInput,
+    /// Adapt theta by (70); false freezes theta at theta0 (the networks' ablation).
+    #[serde(default = "default_adapt")]
+    pub adapt: bool,
+    /// Gains of the PID baseline, required with `law = "pid"` (SPEC 2.4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pid: Option<PidInput>,
 }
 
 fn default_beta() -> f64 {
     PAPER_BETA
+}
+fn default_adapt() -> bool {
+    true
+}
+
+/// The control law.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum LawInput {
+    /// The adaptive neural backstepping of eqs. (30), (45), (65), (70).
+    #[default]
+    Backstepping,
+    /// v = -(kp e + ki int e + kd dy/dt), clamped to v_max with conditional integration.
+    Pid,
+}
+
+/// The Lyapunov function of the backstepping design.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BarrierInput {
+    /// The paper's barrier V_i = (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)).
+    #[default]
+    Blf,
+    /// The quartic V_i = z_i^4 / 4 (the limit kb -> infinity of kb^4 times the barrier):
+    /// no barrier, |z_i| >= kb_i does not end the run.
+    None,
+}
+
+/// The PID baseline on e = y - y_d with the derivative on the measurement (SPEC 2.4).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PidInput {
+    /// Proportional gain kp >= 0.
+    pub kp: f64,
+    /// Integral gain ki >= 0 [1/s].
+    pub ki: f64,
+    /// Derivative gain kd >= 0 [s], on the filtered dy/dt (needs order >= 2: theta2 holds
+    /// the filter).
+    pub kd: f64,
+    /// Time constant tf > 0 [s] of the first-order filter of y for the derivative.
+    #[serde(default = "default_pid_tf")]
+    pub tf: f64,
+    /// Bound v_max > 0 on |v| (units of v); the integrator holds while v is at the bound
+    /// and e would drive it further (anti-windup). Omit for no bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v_max: Option<f64>,
+}
+
+fn default_pid_tf() -> f64 {
+    0.01
 }
 
 /// One Gaussian RBF network P_j(Z_j) with nodes exp(-||Z - c_k||^2 / width^2).

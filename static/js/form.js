@@ -92,6 +92,10 @@ function sections(spec, n) {
   S.push({
     id: 'controller', title: 'Controller',
     fields: [
+      choice('controller.law', 'law', true),
+      ...(spec.controller?.law === 'pid'
+        ? [F('controller.pid.kp', 'kp', ''), F('controller.pid.ki', 'ki', '1/s'), F('controller.pid.kd', 'kd', 's'), F('controller.pid.tf', 'filter tf', 's'), F('controller.pid.v_max', 'v_max', 'v units', 'num', { opt: 1 })]
+        : [choice('controller.barrier', 'barrier'), F('controller.adapt', 'adapt θ', '', 'bool')]),
       F('controller.beta', 'beta β', '', 'num', { presets: [['118/121', paper], ['1 (baseline)', 1]].filter((p) => p[1] != null) }),
       F('controller.lambda', 'lambda λ', '', ...N),
       F('controller.sigma', 'sigma σ', '1/s', ...N),

@@ -1,9 +1,9 @@
 //! Checks of the controller (SPEC 2.4, eqs. (20), (30), (45), (65), (70)): the gains
 //! beta, lambda, sigma, gamma, kb, the initial estimates theta(0) and the RBF networks.
 
-use crate::sim::controller::{Controller, Signal};
+use crate::sim::controller::{Controller, Pid, Signal};
 use crate::sim::rbf::Network;
-use crate::sim::spec::ControllerInput;
+use crate::sim::spec::{BarrierInput, ControllerInput, LawInput};
 
 use super::{short, Checker, Limits, MAX_NETWORK_INPUTS};
 
@@ -17,8 +17,10 @@ pub(super) struct CheckedController {
 }
 
 impl CheckedController {
-    /// The law of eqs. (30), (45), (65) with the adaptive laws (20), (70).
-    pub(super) fn build(self, input: &ControllerInput) -> (Controller, Vec<f64>) {
+    /// The law of eqs. (30), (45), (65) with the adaptive laws (20), (70), or a baseline of
+    /// SPEC 2.4. The PID law's filter starts at the measurement: theta_2(0) = x_1(0).
+    pub(super) fn build(self, input: &ControllerInput, x0: &[f64]) -> (Controller, Vec<f64>) {
+        let mut theta0 = self.theta0;
         let controller = Controller::new(
             input.beta,
             [
@@ -29,8 +31,25 @@ impl CheckedController {
             ],
             self.networks,
             self.network_inputs,
-        );
-        (controller, self.theta0)
+        )
+        .with_barrier(input.barrier == BarrierInput::Blf)
+        .with_adapt(input.adapt);
+        let controller = match (input.law, &input.pid) {
+            (LawInput::Pid, Some(pid)) => {
+                if let (Some(filter), Some(&y0)) = (theta0.get_mut(1), x0.first()) {
+                    *filter = y0;
+                }
+                controller.with_pid(Pid {
+                    kp: pid.kp,
+                    ki: pid.ki,
+                    kd: pid.kd,
+                    tf: pid.tf,
+                    v_max: pid.v_max.unwrap_or(f64::INFINITY),
+                })
+            }
+            _ => controller,
+        };
+        (controller, theta0)
     }
 }
 
@@ -70,6 +89,7 @@ pub(super) fn check_controller(
             }
         }
     }
+    check_pid(ctl, n, c);
     let theta0 = ctl.theta0.clone().unwrap_or_else(|| vec![0.0; n]);
     if c.length("controller.theta0", &theta0, n) {
         c.each_finite("controller.theta0", &theta0);
@@ -182,5 +202,39 @@ pub(super) fn check_controller(
         theta0,
         networks,
         network_inputs,
+    }
+}
+
+/// `controller.pid` is given exactly with `law = "pid"`: kp, ki, kd >= 0, tf > 0, v_max > 0,
+/// and kd = 0 for a plant of order 1 (the derivative's filter is theta_2).
+fn check_pid(ctl: &ControllerInput, n: usize, c: &mut Checker) {
+    match (ctl.law, &ctl.pid) {
+        (LawInput::Pid, None) => c.fail(
+            "controller.pid",
+            "is required with law = \"pid\": give {\"kp\", \"ki\", \"kd\"}",
+        ),
+        (LawInput::Backstepping, Some(_)) => c.fail(
+            "controller.pid",
+            "is used only with law = \"pid\": set controller.law or remove pid",
+        ),
+        (LawInput::Pid, Some(pid)) => {
+            c.non_negative("controller.pid.kp", pid.kp);
+            c.non_negative("controller.pid.ki", pid.ki);
+            c.non_negative("controller.pid.kd", pid.kd);
+            c.positive("controller.pid.tf", pid.tf);
+            if let Some(v_max) = pid.v_max {
+                c.positive("controller.pid.v_max", v_max);
+            }
+            if n < 2 && pid.kd != 0.0 {
+                c.fail(
+                    "controller.pid.kd",
+                    format!(
+                        "must be 0 for a plant of order 1 (got {}): the derivative's filter is theta2",
+                        pid.kd
+                    ),
+                );
+            }
+        }
+        (LawInput::Backstepping, None) => {}
     }
 }

@@ -22,6 +22,17 @@ pub(super) fn check_feasibility(
 ) -> bool {
     let mut out = ControlOutput::new(n);
     let Err(crossed) = controller.evaluate(x0, theta0, &reference.at(0.0), &mut out) else {
+        // A law without a barrier does not stop at a NaN: it must be finite at x(0).
+        if !out.v.is_finite() {
+            c.fail(
+                "sim.x0",
+                format!(
+                    "the law is not finite at t = 0: v(0) = {} (check the gains, network widths and grids)",
+                    out.v
+                ),
+            );
+            return false;
+        }
         return true;
     };
     let i = crossed.channel + 1;

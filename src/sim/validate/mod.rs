@@ -99,7 +99,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         return None;
     }
     let (plant, actuator, numerics) = (plant?, actuator?, numerics?);
-    let (controller, theta0) = controller.build(&input.controller);
+    let (controller, theta0) = controller.build(&input.controller, &input.sim.x0);
 
     let s = &input.sim;
     if !feasibility::check_feasibility(&controller, &s.x0, &theta0, &reference, n, c) {
