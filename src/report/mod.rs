@@ -10,6 +10,8 @@
 
 pub mod figures;
 
+mod baselines;
+mod control_period;
 mod crossing;
 mod document;
 mod equal_effort;
@@ -70,6 +72,13 @@ pub struct ReproduceArgs {
     /// Horizon [s] of the barrier-crossing study (the preset cut at this time).
     #[arg(long, default_value_t = 5.0)]
     pub crossing_horizon: f64,
+    /// Paired paths of the baselines' comparison (the first of the ensemble's paths).
+    #[arg(long, default_value_t = 40)]
+    pub baseline_runs: usize,
+    /// Paired paths of the control-period study (Tc = 2, 1, 0.5, 0.25 ms); its crossing
+    /// test uses --crossing-runs paths and --crossing-horizon.
+    #[arg(long, default_value_t = 20)]
+    pub period_runs: usize,
 }
 
 impl ReproduceArgs {
@@ -77,7 +86,8 @@ impl ReproduceArgs {
     fn command(&self) -> String {
         format!(
             "backstep reproduce --runs {} --seed {} --convergence-runs {} --levels {} \
-             --limit-dt {} --limit-levels {} --crossing-runs {} --crossing-horizon {}",
+             --limit-dt {} --limit-levels {} --crossing-runs {} --crossing-horizon {} \
+             --baseline-runs {} --period-runs {}",
             self.runs,
             self.seed,
             self.convergence_runs,
@@ -85,7 +95,9 @@ impl ReproduceArgs {
             self.limit_dt,
             self.limit_levels,
             self.crossing_runs,
-            self.crossing_horizon
+            self.crossing_horizon,
+            self.baseline_runs,
+            self.period_runs
         )
     }
 
@@ -106,6 +118,12 @@ impl ReproduceArgs {
         }
         if self.convergence_runs < 1 {
             return argument("--convergence-runs", "must be at least 1");
+        }
+        if self.period_runs < 2 {
+            return argument("--period-runs", "must be at least 2 for intervals");
+        }
+        if self.baseline_runs < 2 {
+            return argument("--baseline-runs", "must be at least 2 for intervals");
         }
         if self.crossing_runs < 1 {
             return argument("--crossing-runs", "must be at least 1");
@@ -141,6 +159,11 @@ struct Example {
     /// (output, control effort) of the noise-free continuous-time limit of the finite-time
     /// law as SPEC 6.2 states it, where it does.
     spec_limit: Option<(f64, f64)>,
+    /// The PID baseline's gains, as the tuner found them (SPEC 6.5).
+    pid: baselines::TunedPid,
+    /// The noise intensity of the control period's crossing test: one of the crossing
+    /// study's where crossings are frequent but not certain.
+    period_intensity: f64,
 }
 
 const EXAMPLES: [Example; 2] = [
@@ -154,6 +177,15 @@ const EXAMPLES: [Example; 2] = [
         paper_existing: (8.1984, 1917.3034),
         intensities: [0.1, 0.25, 0.5, 0.75, 1.0],
         spec_limit: Some((12.96043, 6425.40)),
+        pid: baselines::TunedPid {
+            kp: 46.32,
+            ki: 356.6,
+            kd: 3.197,
+            v_max: 10.0,
+            spec: "docs/tune/example1-pid.json",
+            effort_bound: 6180.0,
+        },
+        period_intensity: 1.0,
     },
     Example {
         preset: "example2",
@@ -165,6 +197,15 @@ const EXAMPLES: [Example; 2] = [
         paper_existing: (9.1997, 2630.9075),
         intensities: [1.0, 4.0, 8.0, 12.0, 16.0],
         spec_limit: None,
+        pid: baselines::TunedPid {
+            kp: 5.268,
+            ki: 4.268,
+            kd: 1.928,
+            v_max: 10.0,
+            spec: "docs/tune/example2-pid.json",
+            effort_bound: 18637.0,
+        },
+        period_intensity: 12.0,
     },
 ];
 
@@ -370,6 +411,10 @@ struct Results {
     crossing: CrossingSweep,
     /// Both laws at equal control effort (SPEC 6.5 sweeps).
     equal_effort: equal_effort::EqualEffort,
+    /// The baselines of SPEC 2.4 and the networks' sensitivity.
+    baselines: baselines::Baselines,
+    /// Both laws at four control periods.
+    control_period: control_period::ControlPeriod,
 }
 
 impl Results {
@@ -422,7 +467,11 @@ impl Results {
         )?;
         let crossing = CrossingSweep::run(example, args, V1_DT, threads)?;
         let equal_effort = equal_effort::EqualEffort::run(example, args, threads)?;
+        let baselines = baselines::Baselines::run(example, args, threads)?;
+        let control_period = control_period::ControlPeriod::run(example, args, threads)?;
         Ok(Results {
+            control_period,
+            baselines,
             equal_effort,
             spec,
             sampled,
@@ -708,6 +757,16 @@ fn write_example(
         figure_dir,
         format!("{}-equal-effort.json", example.preset),
         &results.equal_effort,
+    )?;
+    write_json(
+        figure_dir,
+        format!("{}-baselines.json", example.preset),
+        &results.baselines,
+    )?;
+    write_json(
+        figure_dir,
+        format!("{}-control-period.json", example.preset),
+        &results.control_period,
     )?;
 
     document::example_section(

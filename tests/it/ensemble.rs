@@ -336,6 +336,7 @@ fn reproduce_writes_the_report_and_its_figures() {
         .args(["--convergence-runs", "2", "--levels", "2"])
         .args(["--limit-dt", "0.002", "--limit-levels", "2"])
         .args(["--crossing-runs", "3", "--crossing-horizon", "1"])
+        .args(["--baseline-runs", "2", "--period-runs", "2"])
         .output()
         .unwrap();
     assert!(output.status.success(), "{output:?}");
@@ -360,6 +361,29 @@ fn reproduce_writes_the_report_and_its_figures() {
         .path()
         .join("figures/example1-equal-effort.json")
         .exists());
+    // The baselines (SPEC 2.4): every law's row, its verdict sentence and the PID's gains.
+    assert_eq!(report.matches("  - Baselines (section 7").count(), 2);
+    for law in [
+        "| finite-time (paper) |",
+        "| beta = 1 |",
+        "| no barrier (quartic V) |",
+        "| no adaptation |",
+        "| PID (tuned) |",
+        "| width 1 |",
+        "| width 4 |",
+        "| per_axis 5 |",
+        "| per_axis 9 |",
+    ] {
+        assert_eq!(report.matches(law).count(), 2, "{law}");
+    }
+    assert!(report.contains("kp = 46.32, ki = 356.6, kd = 3.197"));
+    assert!(out.path().join("figures/example2-baselines.json").exists());
+    // The control period: a table per example whose first column is Tc, one row per period.
+    for row in ["| 2 | ", "| 1 | ", "| 0.5 | ", "| 0.25 | "] {
+        assert!(report.lines().filter(|l| l.starts_with(row)).count() >= 4, "{row}");
+    }
+    assert!(report.contains("The magnitudes of the indices hold for the chosen Tc"));
+    assert!(report.contains("| Tc [ms] | Crossed | b | c | McNemar p |"));
     // Each example has its five sections, in order.
     for example in ["## Example 1:", "## Example 2:"] {
         let at = report.find(example).unwrap_or_else(|| panic!("{example}"));
@@ -372,6 +396,8 @@ fn reproduce_writes_the_report_and_its_figures() {
             "### 4. The continuous-time deterministic limit",
             "### 5. Barrier crossings against noise intensity",
             "### 6. Equal effort",
+            "### 7. Baselines and sensitivity",
+            "### 8. Control period",
         ] {
             let found = rest[from..]
                 .find(heading)

@@ -64,6 +64,10 @@ pub(super) struct ExampleSection {
     crossing: CrossingSection,
     /// Section 6, the comparison at equal control effort, as its module writes it.
     equal_effort: String,
+    /// Section 7, the baselines, as their module writes them.
+    baselines: String,
+    /// Section 8, the control period, as its module writes it.
+    control_period: String,
 }
 
 #[derive(Debug, Serialize)]
@@ -187,6 +191,8 @@ struct Findings {
     v1: V1Findings,
     crossing: CrossingFindings,
     equal_effort: String,
+    baselines: Vec<String>,
+    control_period: String,
 }
 
 #[derive(Debug, Serialize)]

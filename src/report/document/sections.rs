@@ -48,6 +48,8 @@ pub(in crate::report) fn example_section(
         limit: limit_section(example, results, &verdicts, args),
         crossing: crossing_section(results, figures.crossing),
         equal_effort: results.equal_effort.section(args.runs),
+        baselines: results.baselines.section(example),
+        control_period: results.control_period.section(example),
     })
 }
 
@@ -492,6 +494,8 @@ pub(super) fn findings(
             largest,
         },
         equal_effort: results.equal_effort.sentence(),
+        baselines: results.baselines.sentences(),
+        control_period: results.control_period.sentence(),
     })
 }
 
