@@ -127,7 +127,10 @@ impl Baselines {
                     networks_with(&networks, |n| n["grid"]["per_axis"] = json!(9))}}),
             },
         ];
-        debug_assert_eq!(per_axis, 7, "the sensitivity rows assume the paper's 7 per axis");
+        debug_assert_eq!(
+            per_axis, 7,
+            "the sensitivity rows assume the paper's 7 per axis"
+        );
         let compare: Vec<Value> = laws
             .iter()
             .map(|law| json!({"name": law.name, "overrides": law.overrides}))
@@ -254,7 +257,10 @@ impl Baselines {
             "| Law | Output index | Control effort | Output: law - finite-time | Effort: law - finite-time | max abs z1, worst path | State violation |"
         );
         let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|");
-        let mut rows = vec![(crate::sim::BASE.to_string(), "finite-time (paper)".to_string())];
+        let mut rows = vec![(
+            crate::sim::BASE.to_string(),
+            "finite-time (paper)".to_string(),
+        )];
         rows.extend(self.laws.iter().map(|(n, l, _)| (n.clone(), l.clone())));
         for (name, label) in rows {
             let Some(variant) = self.statistics.variants.get(&name) else {

@@ -124,7 +124,10 @@ impl ControlPeriod {
     }
 
     fn discordance(&self, k: usize) -> Discordance {
-        let (here, preset) = (&self.periods[k].crossed, &self.periods[PRESET_PERIOD].crossed);
+        let (here, preset) = (
+            &self.periods[k].crossed,
+            &self.periods[PRESET_PERIOD].crossed,
+        );
         let here_only = here.iter().zip(preset).filter(|(h, p)| **h && !**p).count();
         let preset_only = here.iter().zip(preset).filter(|(h, p)| !**h && **p).count();
         Discordance {
@@ -184,7 +187,7 @@ impl ControlPeriod {
     }
 
     /// The report's section on the control period.
-    pub(super) fn section(&self, example: &Example) -> String {
+    pub(super) fn section(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "### 8. Control period\n");
         let _ = writeln!(
@@ -251,7 +254,7 @@ impl ControlPeriod {
                 period.crossed.len()
             );
         }
-        let _ = writeln!(s, "\n({})\n", example.short);
+        let _ = writeln!(s);
         s
     }
 }
@@ -301,7 +304,10 @@ mod tests {
             (12, 25, 0.04703102743951604),
         ] {
             let got = mcnemar_exact(b, c);
-            assert!((got - p).abs() <= 1e-13 * p.max(1e-300), "({b}, {c}): {got} vs {p}");
+            assert!(
+                (got - p).abs() <= 1e-13 * p.max(1e-300),
+                "({b}, {c}): {got} vs {p}"
+            );
         }
         // Large counts do not underflow: 600 against 500 is significant, 550 against 550 not.
         assert!(mcnemar_exact(600, 500) < 0.01);

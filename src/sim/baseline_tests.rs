@@ -217,7 +217,10 @@ fn the_barrier_law_scaled_by_kb4_tends_to_the_quartic_law() {
         let q = (z / kb).powi(4);
         let v_ratio = v * kb.powi(4) / v_quartic;
         let rate_ratio = rate * kb.powi(8) / rate_quartic;
-        assert!((v_ratio - 1.0 / (1.0 - q)).abs() < 1e-9, "kb {kb}: {v_ratio}");
+        assert!(
+            (v_ratio - 1.0 / (1.0 - q)).abs() < 1e-9,
+            "kb {kb}: {v_ratio}"
+        );
         assert!(
             (rate_ratio - 1.0 / (1.0 - q).powi(2)).abs() < 1e-9,
             "kb {kb}: {rate_ratio}"

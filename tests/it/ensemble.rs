@@ -380,7 +380,10 @@ fn reproduce_writes_the_report_and_its_figures() {
     assert!(out.path().join("figures/example2-baselines.json").exists());
     // The control period: a table per example whose first column is Tc, one row per period.
     for row in ["| 2 | ", "| 1 | ", "| 0.5 | ", "| 0.25 | "] {
-        assert!(report.lines().filter(|l| l.starts_with(row)).count() >= 4, "{row}");
+        assert!(
+            report.lines().filter(|l| l.starts_with(row)).count() >= 4,
+            "{row}"
+        );
     }
     assert!(report.contains("The magnitudes of the indices hold for the chosen Tc"));
     assert!(report.contains("| Tc [ms] | Crossed | b | c | McNemar p |"));

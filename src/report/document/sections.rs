@@ -49,7 +49,7 @@ pub(in crate::report) fn example_section(
         crossing: crossing_section(results, figures.crossing),
         equal_effort: results.equal_effort.section(args.runs),
         baselines: results.baselines.section(example),
-        control_period: results.control_period.section(example),
+        control_period: results.control_period.section(),
     })
 }
 
@@ -514,7 +514,7 @@ pub(super) fn conclusions(
     for (k, index) in Index::BOTH.into_iter().enumerate() {
         for (model, basis, pick) in [
             (
-                "the converged sampled-data model",
+                "the converged sampled-data model (in dt, at Tc = 1 ms)",
                 Basis::Converged,
                 (|v: &Verdicts, k: usize| v.sampled[k]) as fn(&Verdicts, usize) -> Verdict,
             ),
