@@ -266,9 +266,9 @@ impl Controller {
         let n = x.len();
         let e = x[0] - reference.yd;
         out.z[0] = e;
-        for i in 1..n {
-            out.alpha[i - 1] = 0.0;
-            out.z[i] = x[i];
+        out.z[1..n].copy_from_slice(&x[1..n]);
+        for alpha in out.alpha.iter_mut().take(n - 1) {
+            *alpha = 0.0;
         }
         for (i, channel) in self.channels.iter().enumerate().take(n) {
             out.margin[i] = channel.kb - out.z[i].abs();
