@@ -913,6 +913,12 @@ components:
       additionalProperties:
         $ref: '#/components/schemas/Band'
         description: The state x_i, under the key `xi`.
+    BarrierInput:
+      type: string
+      description: The Lyapunov function of the backstepping design.
+      enum:
+      - blf
+      - none
     Best:
       type: object
       description: The best candidate with its statistics.
@@ -1118,6 +1124,14 @@ components:
       - kb
       - networks
       properties:
+        adapt:
+          type: boolean
+          description: Adapt theta by (70); false freezes theta at theta0 (the networks' ablation).
+        barrier:
+          $ref: '#/components/schemas/BarrierInput'
+          description: |-
+            `blf`: the barrier Lyapunov function of the paper; `none`: the same backstepping on the
+            quartic function V_i = z_i^4 / 4, with no barrier (SPEC 2.4).
         beta:
           type: number
           format: double
@@ -1140,11 +1154,21 @@ components:
             type: number
             format: double
           description: Gains lambda_i > 0 of the finite-time terms.
+        law:
+          $ref: '#/components/schemas/LawInput'
+          description: |-
+            `backstepping`: the paper's law (30)/(45)/(65); `pid`: the PID baseline of
+            `controller.pid` on e = y - y_d (SPEC 2.4).
         networks:
           type: array
           items:
             $ref: '#/components/schemas/NetworkInput'
           description: 'RBF network j = 1..n: its inputs Z_j, width and centres.'
+        pid:
+          oneOf:
+          - $ref: '#/components/schemas/PidInput'
+            description: Gains of the PID baseline, required with `law = "pid"` (SPEC 2.4).
+          - type: 'null'
         sigma:
           type: array
           items:
@@ -2109,6 +2133,12 @@ components:
           items:
             $ref: '#/components/schemas/Warning'
           description: Warnings of the feasibility checks (SPEC 2.7).
+    LawInput:
+      type: string
+      description: The control law.
+      enum:
+      - backstepping
+      - pid
     MetricInfo:
       type: object
       description: One metric of a summary or of ensemble statistics.
@@ -2291,6 +2321,41 @@ components:
         scale:
           $ref: '#/components/schemas/AxisScale'
           description: '`linear` (default) or `log`: the search moves in log space (lo > 0).'
+      additionalProperties: false
+    PidInput:
+      type: object
+      description: The PID baseline on e = y - y_d with the derivative on the measurement (SPEC 2.4).
+      required:
+      - kp
+      - ki
+      - kd
+      properties:
+        kd:
+          type: number
+          format: double
+          description: |-
+            Derivative gain kd >= 0 [s], on the filtered dy/dt (needs order >= 2: theta2 holds
+            the filter).
+        ki:
+          type: number
+          format: double
+          description: Integral gain ki >= 0 [1/s].
+        kp:
+          type: number
+          format: double
+          description: Proportional gain kp >= 0.
+        tf:
+          type: number
+          format: double
+          description: Time constant tf > 0 [s] of the first-order filter of y for the derivative.
+        v_max:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            Bound v_max > 0 on |v| (units of v); the integrator holds while v is at the bound
+            and e would drive it further (anti-windup). Omit for no bound.
       additionalProperties: false
     PlantInput:
       oneOf:
