@@ -22,8 +22,9 @@ pub(super) fn check_feasibility(
 ) -> bool {
     let mut out = ControlOutput::new(n);
     let Err(crossed) = controller.evaluate(x0, theta0, &reference.at(0.0), &mut out) else {
-        // A law without a barrier does not stop at a NaN: it must be finite at x(0).
-        if !out.v.is_finite() {
+        // A law without a barrier does not stop at a NaN: it must be finite at x(0). (The
+        // barrier law stops there itself; a non-finite v later ends its run as diverged.)
+        if !controller.has_barrier() && !out.v.is_finite() {
             c.fail(
                 "sim.x0",
                 format!(
