@@ -374,7 +374,13 @@ fn reproduce_writes_the_report_and_its_figures() {
         "| per_axis 5 |",
         "| per_axis 9 |",
     ] {
-        assert_eq!(report.matches(law).count(), 2, "{law}");
+        let rows = report
+            .split("### 7. Baselines and sensitivity")
+            .skip(1)
+            .map(|section| section.split("### 8.").next().unwrap())
+            .filter(|section| section.lines().any(|l| l.starts_with(law)))
+            .count();
+        assert_eq!(rows, 2, "{law}: a row in both examples' section 7");
     }
     assert!(report.contains("kp = 46.32, ki = 356.6, kd = 3.197"));
     assert!(out.path().join("figures/example2-baselines.json").exists());
