@@ -48,6 +48,8 @@ pub(in crate::report) fn example_section(
         limit: limit_section(example, results, &verdicts, args),
         crossing: crossing_section(results, figures.crossing),
         equal_effort: results.equal_effort.section(args.runs),
+        baselines: results.baselines.section(example),
+        control_period: results.control_period.section(),
     })
 }
 
@@ -492,6 +494,8 @@ pub(super) fn findings(
             largest,
         },
         equal_effort: results.equal_effort.sentence(),
+        baselines: results.baselines.sentences(),
+        control_period: results.control_period.sentence(),
     })
 }
 
@@ -510,7 +514,7 @@ pub(super) fn conclusions(
     for (k, index) in Index::BOTH.into_iter().enumerate() {
         for (model, basis, pick) in [
             (
-                "the converged sampled-data model",
+                "the converged sampled-data model (in dt, at Tc = 1 ms)",
                 Basis::Converged,
                 (|v: &Verdicts, k: usize| v.sampled[k]) as fn(&Verdicts, usize) -> Verdict,
             ),
