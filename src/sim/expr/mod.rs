@@ -25,8 +25,8 @@ use exmex::prelude::*;
 use exmex::{BinOp, FloatOpsFactory, MakeOperators, MatchLiteral, Operator};
 
 mod affine;
-use affine::{shape_of, Shape};
 pub use affine::ExpAffine;
+use affine::{shape_of, Shape};
 
 /// x^b as `^` computes it: small whole exponents by repeated multiplication (x^2 is x*x,
 /// not powf).
