@@ -2,25 +2,13 @@
 // SPEC 6.1–6.4: the new form fields, a study from the form (its progress, its levels table
 // and error plot against GET /api/jobs/ID, its URL and its history row), a rejected
 // control_dt beside its field, and a run that does not settle.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import path from 'node:path';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, finishedJob, waitFinal, outputDir } from './helpers.mjs';
+import { suite, frames, newPage, screenshot, getJSON, openDashboard, finishedJob, waitFinal, outputDir } from './helpers.mjs';
 
-let server;
-let browser;
+const ctx = suite();
 
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
-
-const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 const five = (v) => String(Number(v.toPrecision(6)));
 const noise422 = (page) => page.problems.filter((p) => !/status of 422/.test(p));
 
@@ -78,10 +66,10 @@ async function checkStudy(page, c) {
 }
 
 test('the form offers control_dt, settling_dwell, the schemes and a convergence study, from the constants', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
-  const { body: constants } = await getJSON(`${server.url}/api/constants`);
+  const { body: constants } = await getJSON(`${ctx.server.url}/api/constants`);
   for (const p of ['sim.control_dt', 'sim.settling_dwell', 'convergence.levels']) {
     assert.equal(await page.locator(`[data-path="${p}"]`).count(), 1, p);
     assert.equal(await page.locator(`.field[data-field="${p}"] > .help`).textContent(), constants.fields[p].description, p);
@@ -104,10 +92,10 @@ test('the form offers control_dt, settling_dwell, the schemes and a convergence 
 });
 
 test('a rejected control_dt and levels show the service messages beside their fields', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
-  const { status, body } = await getJSON(`${server.url}/api/validate`, {
+  const { status, body } = await getJSON(`${ctx.server.url}/api/validate`, {
     method: 'POST', headers: { 'content-type': 'application/json' },
     body: JSON.stringify({ preset: 'example1', overrides: { sim: { dt: 0.001, control_dt: 0.003 }, convergence: { levels: 9 } } }),
   });
@@ -124,10 +112,10 @@ test('a rejected control_dt and levels show the service messages beside their fi
     assert.equal(await page.locator(`[data-path="${p}"].invalid`).count(), 1, p);
   }
   // Run starts nothing.
-  const before = (await getJSON(`${server.url}/api/jobs`)).body.total;
+  const before = (await getJSON(`${ctx.server.url}/api/jobs`)).body.total;
   await page.click('#run');
   await page.waitForSelector('#validation .errors');
-  assert.equal((await getJSON(`${server.url}/api/jobs`)).body.total, before);
+  assert.equal((await getJSON(`${ctx.server.url}/api/jobs`)).body.total, before);
   await page.locator('.field[data-field="sim.control_dt"]').evaluate((el) => el.scrollIntoView({ block: 'center' }));
   await screenshot(page, 'c2-rejected-control-dt', { fullPage: false });
   // An allowed period (dt times 4) clears it.
@@ -138,8 +126,8 @@ test('a rejected control_dt and levels show the service messages beside their fi
 });
 
 test('a convergence study from the form streams its runs, then its levels, order and error plot equal the API', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   // 4 members at dt, dt/2, dt/4 and dt/8 of 50 s: 16 runs, a few seconds.
   await page.fill('[data-path="ensemble.runs"]', '4');
@@ -163,7 +151,7 @@ test('a convergence study from the form streams its runs, then its levels, order
   await waitStudy(page);
   const id = await page.evaluate(() => window.__backstep.state.run.id);
   assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'stream');
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${id}`);
   assert.equal(job.status, 'completed');
   assert.deepEqual(job.spec.convergence, { levels: 3 });
   assert.equal(job.progress.runs, 16);
@@ -180,8 +168,8 @@ test('a convergence study from the form streams its runs, then its levels, order
   await page.locator('#summary').screenshot({ path: path.join(outputDir, 'c3c-convergence-tables.png') });
   await page.locator('.plot-card[data-plot="conv"]').screenshot({ path: path.join(outputDir, 'c3d-convergence-plot.png') });
   // Its URL reopens it in a new page, from the stored job, with its spec in the form.
-  const page2 = await newPage(browser);
-  await openDashboard(page2, `${server.url}/#/jobs/${id}`);
+  const page2 = await newPage(ctx.browser);
+  await openDashboard(page2, `${ctx.server.url}/#/jobs/${id}`);
   await waitStudy(page2);
   assert.notEqual(await page2.evaluate(() => window.__backstep.state.run.via), 'stream');
   await checkStudy(page2, c);
@@ -194,11 +182,11 @@ test('a convergence study from the form streams its runs, then its levels, order
 });
 
 test('a one-level study says "finest" where no order could be observed', async () => {
-  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 5 }, convergence: { levels: 1 } } });
+  const job = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 5 }, convergence: { levels: 1 } } });
   const c = job.convergence;
   assert.ok(Object.values(c.extrapolation).every((m) => m === 'finest'), JSON.stringify(c.extrapolation));
-  const page = await newPage(browser);
-  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
   await waitStudy(page);
   await checkStudy(page, c);
   assert.equal(await page.locator('#conv-metrics td[data-k="method"]:has-text("finest")').count(), Object.keys(c.extrapolated).length);
@@ -208,12 +196,12 @@ test('a one-level study says "finest" where no order could be observed', async (
 });
 
 test('example1 does not settle: the summary says so, with max V, the control gain flagged, and V plotted', async () => {
-  const job = await finishedJob(server.url, { preset: 'example1' });
+  const job = await finishedJob(ctx.server.url, { preset: 'example1' });
   const s = job.summary;
   assert.equal(s.settled, false, 'example1 leaves the band near t_end');
   assert.equal(s.settling_time, null);
-  const page = await newPage(browser);
-  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
   await waitFinal(page);
   await frames(page);
   const row = (k) => page.locator(`#summary-table tr[data-metric="${k}"]`);

@@ -1,22 +1,11 @@
 // Browser tests of the dashboard in headless Chromium against the real server.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import path from 'node:path';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, waitDrawn, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
+import { suite, newPage, screenshot, getJSON, openDashboard, waitFinal, waitDrawn, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
 
-let server;
-let browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
+const ctx = suite();
 
 /** Deep equality with numbers equal to 1e-12 relative (the stored spec may round the last digit). */
 function assertClose(actual, expected, where = '') {
@@ -43,9 +32,9 @@ async function runPreset(page, preset) {
 }
 
 test('the page loads with no console errors and offers the presets', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
-  const { body: presets } = await getJSON(`${server.url}/api/presets`);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
+  const { body: presets } = await getJSON(`${ctx.server.url}/api/presets`);
   const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
   const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
   assert.deepEqual(options.sort(), names.sort());
@@ -58,7 +47,7 @@ test('the page loads with no console errors and offers the presets', async () =>
     assert.equal(await page.locator(`[data-path^="${p}["]`).count(), 2, p);
   }
   // Help texts and choices are the service's own (GET /api/constants), not copies.
-  const { body: constants } = await getJSON(`${server.url}/api/constants`);
+  const { body: constants } = await getJSON(`${ctx.server.url}/api/constants`);
   for (const p of ['sim.dt', 'controller.beta', 'noise.intensity', 'controller.kb', 'sim.control_dt', 'sim.settling_dwell', 'sim.settling_band', 'convergence.levels']) {
     assert.equal(await page.locator(`.field[data-field="${p}"] > .help`).textContent(), constants.fields[p].description, p);
   }
@@ -69,7 +58,7 @@ test('the page loads with no console errors and offers the presets', async () =>
   assert.equal(await page.getAttribute('[data-path="sim.dt"]', 'placeholder'), String(constants.fields['sim.dt'].default));
   // The raw JSON view shows the preset's spec.
   const json = JSON.parse(await page.inputValue('#json'));
-  const { body: preset } = await getJSON(`${server.url}/api/presets/example1`);
+  const { body: preset } = await getJSON(`${ctx.server.url}/api/presets/example1`);
   assert.deepEqual(json, preset.spec && !preset.plant ? preset.spec : preset);
   await page.waitForSelector('#validation .ok, #validation .warnings');
   await screenshot(page, '01-start');
@@ -78,10 +67,10 @@ test('the page loads with no console errors and offers the presets', async () =>
 });
 
 test('running example1 draws all five plots with every streamed point and the API metrics', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   const id = await runPreset(page, 'example1');
-  const { status, body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  const { status, body: job } = await getJSON(`${ctx.server.url}/api/jobs/${id}`);
   assert.equal(status, 200);
   assert.ok(job.summary, 'the job has a summary');
   const samples = job.summary.samples ?? 5001;
@@ -111,7 +100,7 @@ test('running example1 draws all five plots with every streamed point and the AP
   assert.ok(oi.length > 0);
   // Downloads: CSV link points at the API, spec JSON and PNG produce files.
   assert.equal(await page.getAttribute('#run-actions a[download$=".csv"]', 'href'), `/api/jobs/${id}/trajectory?format=csv`);
-  const csv = await fetch(`${server.url}/api/jobs/${id}/trajectory?format=csv`).then((r) => r.text());
+  const csv = await fetch(`${ctx.server.url}/api/jobs/${id}/trajectory?format=csv`).then((r) => r.text());
   assert.equal(csv.trim().split('\n').length, samples + 1);
   const [specDl] = await Promise.all([page.waitForEvent('download'), page.click('text=⬇ Spec JSON')]);
   const specText = fs.readFileSync(await specDl.path(), 'utf8');
@@ -163,8 +152,8 @@ async function startSlowRun(page) {
 }
 
 test('the idle page shows the charts of its plant with their bounds; a run of the same plant again takes the charts on the board, cleared and drawn from its own samples; another order makes new ones', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   // Before any run: the nine charts of a plant of order 2, empty, with the form's bounds.
   await page.waitForFunction(() => window.__backstep.board.allCharts().length === 9 && !window.__backstep.board.busy());
@@ -192,7 +181,7 @@ test('the idle page shows the charts of its plant with their bounds; a run of th
   assert.ok(same, 'the same uPlot charts drew the second run');
   assert.equal(await page.locator('.plot-card canvas').count(), 9);
   const id = await page.evaluate(() => window.__backstep.state.run.id);
-  const { body: tr } = await getJSON(`${server.url}/api/jobs/${id}/trajectory`);
+  const { body: tr } = await getJSON(`${ctx.server.url}/api/jobs/${id}/trajectory`);
   const after = await page.evaluate(() => window.__backstep.stats());
   let differ = 0;
   for (const [p, plot] of after.entries()) {
@@ -227,8 +216,8 @@ test('the idle page shows the charts of its plant with their bounds; a run of th
 });
 
 test('a slow run plots live while it streams, and the form stays usable', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await startSlowRun(page);
   const total = SLOW_RUN.sim.t_end / 0.01 + 1;
   const observe = () => page.evaluate(() => {
@@ -240,18 +229,30 @@ test('a slow run plots live while it streams, and the form stays usable', async 
   await page.fill('[data-path="noise.seed"]', '7');
   await page.waitForFunction(() => window.__backstep.state.spec.noise.seed === 7);
   assert.equal((await observe()).final, false, 'the run is still streaming');
-  // Watch until the plots and the progress bar have moved through a few states.
-  const seen = [];
-  for (;;) {
-    const st = await observe();
-    if (st.final) break;
-    seen.push(st);
-    const partial = seen.filter((x) => x.samples > 0 && x.samples < total);
-    if (partial.length >= 5 && new Set(partial.map((x) => x.width)).size >= 3) break;
-    await page.waitForTimeout(100);
-  }
+  // Watch until the plots and the progress bar have moved through a few states: the page
+  // records what it shows each time a card says it has drawn new samples (backstep:drawn)
+  // and each time the bar moves, up to the end of the run or 60 s.
+  const seen = await page.evaluate((total) => new Promise((resolve) => {
+    const seen = [];
+    const plots = document.getElementById('plots');
+    const fill = document.getElementById('progress-fill');
+    const record = () => {
+      const r = window.__backstep.state.run;
+      if (!r || r.final) { finish(); return; }
+      const pts = window.__backstep.stats()[0].charts[0].map((x) => x.points);
+      seen.push({ samples: r.samples, final: r.final, pts, width: fill.style.width });
+      const partial = seen.filter((x) => x.samples > 0 && x.samples < total);
+      if (partial.length >= 5 && new Set(partial.map((x) => x.width)).size >= 3) finish();
+    };
+    const bar = new MutationObserver(record);
+    const timer = setTimeout(() => finish(), 60_000);
+    function finish() { clearTimeout(timer); bar.disconnect(); plots.removeEventListener('backstep:drawn', record); resolve(seen); }
+    plots.addEventListener('backstep:drawn', record);
+    bar.observe(fill, { attributes: true });
+    record();
+  }), total);
   const id = await page.evaluate(() => window.__backstep.state.run.id);
-  await getJSON(`${server.url}/api/jobs/${id}`, { method: 'DELETE' });
+  await getJSON(`${ctx.server.url}/api/jobs/${id}`, { method: 'DELETE' });
   await waitFinal(page);
   const partial = seen.filter((st) => st.samples > 0 && st.samples < total);
   assert.ok(partial.length >= 5, `saw ${partial.length} intermediate states: ${JSON.stringify(seen.map((x) => x.samples))}`);
@@ -266,8 +267,8 @@ test('a slow run plots live while it streams, and the form stays usable', async 
 });
 
 test('a running job can be cancelled from the page', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await startSlowRun(page);
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 50 && !r.final; }, null, { timeout: 60_000 });
   await page.click('#run-actions button:has-text("Cancel")');
@@ -276,7 +277,7 @@ test('a running job can be cancelled from the page', async () => {
   assert.equal(st.status, 'cancelled');
   assert.ok(st.samples < SLOW_RUN.sim.t_end / 0.01 + 1);
   assert.match(await page.innerText('#banner'), /cancelled/);
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${st.id}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${st.id}`);
   assert.equal(job.status, 'cancelled');
   assert.equal(job.summary.samples, st.samples, 'the page shows every sample the server kept');
   assert.deepEqual(page.problems, []);
@@ -284,8 +285,8 @@ test('a running job can be cancelled from the page', async () => {
 });
 
 test('a custom plant sizes every per-state array to its order', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   await page.selectOption('[data-path="plant.model"]', 'custom');
   assert.equal(await page.locator('[data-path^="plant.drift["]').count(), 2);
@@ -301,7 +302,7 @@ test('a custom plant sizes every per-state array to its order', async () => {
   // server takes the spec. Another plant is no longer example1: Run sends the whole spec.
   assert.deepEqual(spec.plant.drift.map((d) => /\bu\b/.test(d)), [false, false, true]);
   assert.equal(spec.plant.drift[1], 'x3');
-  const checked = await getJSON(`${server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(spec) });
+  const checked = await getJSON(`${ctx.server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(spec) });
   assert.equal(checked.status, 200, JSON.stringify(checked.body));
   assert.match(await page.textContent('#request-preview'), /full spec/);
   // Editing the raw JSON updates the form.
@@ -312,7 +313,7 @@ test('a custom plant sizes every per-state array to its order', async () => {
   await page.click('button:has-text("− state")');
   assert.equal(await page.locator('[data-path^="controller.kb["]').count(), 2);
   const two = JSON.parse(await page.inputValue('#json'));
-  assert.equal((await getJSON(`${server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(two) })).status, 200);
+  assert.equal((await getJSON(`${ctx.server.url}/api/validate`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(two) })).status, 200);
   await page.click('#run');
   await page.waitForFunction(() => window.__backstep.state.run?.job?.id);
   assert.match(await page.textContent('#run-title'), /^custom #/);
@@ -323,10 +324,10 @@ test('a custom plant sizes every per-state array to its order', async () => {
 });
 
 test('an invalid field shows the server message beside it', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForSelector('#validation .ok, #validation .warnings');
-  const { status, body } = await getJSON(`${server.url}/api/validate`, {
+  const { status, body } = await getJSON(`${ctx.server.url}/api/validate`, {
     method: 'POST', headers: { 'content-type': 'application/json' },
     body: JSON.stringify({ preset: 'example1', overrides: { controller: { kb: [1.1, -1] } } }),
   });
@@ -341,10 +342,10 @@ test('an invalid field shows the server message beside it', async () => {
   assert.ok(await page.locator('[data-path="controller.kb[1]"].invalid').count() === 1);
   assert.match(await page.inputValue('#json'), /-1/);
   // Pressing Run shows the same problem and starts nothing.
-  const before = (await getJSON(`${server.url}/api/jobs`)).body.total;
+  const before = (await getJSON(`${ctx.server.url}/api/jobs`)).body.total;
   await page.click('#run');
   await page.waitForSelector('#validation .errors');
-  assert.equal((await getJSON(`${server.url}/api/jobs`)).body.total, before);
+  assert.equal((await getJSON(`${ctx.server.url}/api/jobs`)).body.total, before);
   await field.evaluate((el) => el.scrollIntoView({ block: 'center' }));
   await screenshot(page, '04-invalid-field', { fullPage: false });
   // Fixing it clears the message.
@@ -355,14 +356,14 @@ test('an invalid field shows the server message beside it', async () => {
 });
 
 test('a shared run URL reopens that run in a new page', async () => {
-  const runs = { example1: (await finishedJob(server.url, { preset: 'example1' })).id };
-  const page = await newPage(browser);
-  await openDashboard(page, `${server.url}/#/jobs/${runs.example1}`);
+  const runs = { example1: (await finishedJob(ctx.server.url, { preset: 'example1' })).id };
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${runs.example1}`);
   await waitFinal(page);
   const st = await page.evaluate(() => ({ id: window.__backstep.state.run.id, samples: window.__backstep.state.run.samples }));
   assert.equal(st.id, runs.example1);
   assert.equal(await page.evaluate(() => window.__backstep.state.run.via), 'stream', 'a stored run replays over the websocket');
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${runs.example1}`);
   assert.equal(st.samples, job.summary.samples ?? 5001);
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
   for (const s of allSeriesPoints(await page.evaluate(() => window.__backstep.stats()))) assert.equal(s.points, st.samples, s.label);
@@ -371,8 +372,8 @@ test('a shared run URL reopens that run in a new page', async () => {
   // The form shows the run's spec, so it can be tweaked and rerun.
   assert.deepEqual(JSON.parse(await page.inputValue('#json')), job.spec);
   // The ?job= form of the link works too.
-  const page2 = await newPage(browser);
-  await openDashboard(page2, `${server.url}/?job=${runs.example1}`);
+  const page2 = await newPage(ctx.browser);
+  await openDashboard(page2, `${ctx.server.url}/?job=${runs.example1}`);
   await waitFinal(page2);
   assert.equal(await page2.evaluate(() => window.__backstep.state.run.id), runs.example1);
   await screenshot(page, '05-shared-url');
@@ -383,9 +384,9 @@ test('a shared run URL reopens that run in a new page', async () => {
 });
 
 test('two runs overlay on the same plots with metrics side by side', async () => {
-  const runs = { example1: (await finishedJob(server.url, { preset: 'example1' })).id };
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const runs = { example1: (await finishedJob(ctx.server.url, { preset: 'example1' })).id };
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   // The asymptotic baseline: beta = 1.
   await page.click('.field[data-field="controller.beta"] button:has-text("baseline")');
@@ -393,7 +394,7 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   await page.click('#run');
   await page.waitForFunction((prev) => { const r = window.__backstep.state.run; return r && r.id !== prev && r.final; }, runs.example1, { timeout: 120_000 });
   const baseline = await page.evaluate(() => window.__backstep.state.run.id);
-  const { body: jb } = await getJSON(`${server.url}/api/jobs/${baseline}`);
+  const { body: jb } = await getJSON(`${ctx.server.url}/api/jobs/${baseline}`);
   assert.equal(jb.spec.controller.beta, 1);
   // Select both in the history and overlay them.
   await page.waitForSelector(`#history-table tr[data-job="${runs.example1}"]`);
@@ -413,7 +414,7 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   const z1 = stats[1].charts[0];
   assert.equal(z1.length, 2, 'z1 of both runs');
   assert.match(z1[0].label, /z₁/);
-  const { body: ja } = await getJSON(`${server.url}/api/jobs/${runs.example1}`);
+  const { body: ja } = await getJSON(`${ctx.server.url}/api/jobs/${runs.example1}`);
   for (const s of z1) assert.ok(s.points === ja.summary.samples || s.points === jb.summary.samples, `${s.label}: ${s.points}`);
   const heads = await page.$$eval('#compare-table thead th.run-col', (ths) => ths.length);
   assert.equal(heads, 2);
@@ -425,7 +426,7 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
   await screenshot(page, '06-overlay');
   // The comparison has its own URL.
   const url = page.url();
-  const page2 = await newPage(browser);
+  const page2 = await newPage(ctx.browser);
   await openDashboard(page2, url);
   await page2.waitForFunction(() => window.__backstep.state.compare && window.__backstep.state.compare.length === 2);
   assert.deepEqual(page.problems, []);
@@ -435,8 +436,8 @@ test('two runs overlay on the same plots with metrics side by side', async () =>
 });
 
 test('a run that crosses its barrier shows the early-end banner and a marker on every plot', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   // Noise intensity 1 (the model as printed) drives z2 across its barrier for most seeds (SPEC 4.4).
   let job = null;
@@ -448,7 +449,7 @@ test('a run that crosses its barrier shows the early-end banner and a marker on 
     await page.click('#run');
     await page.waitForFunction((p) => { const r = window.__backstep.state.run; return r && r.id !== p && r.final && r.summary; }, prev, { timeout: 120_000 });
     const id = await page.evaluate(() => window.__backstep.state.run.id);
-    job = (await getJSON(`${server.url}/api/jobs/${id}`)).body;
+    job = (await getJSON(`${ctx.server.url}/api/jobs/${id}`)).body;
     if (job.summary && job.summary.ended_at) break;
   }
   assert.ok(job.summary.ended_at, 'one of the seeds ends early');
@@ -470,8 +471,8 @@ test('a run that crosses its barrier shows the early-end banner and a marker on 
 });
 
 test('example2 and the projector view render readably', async () => {
-  const page = await newPage(browser, { width: 1280, height: 800 });
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser, { width: 1280, height: 800 });
+  await openDashboard(page, ctx.server.url);
   const id = await runPreset(page, 'example2');
   assert.ok(id);
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
@@ -488,9 +489,9 @@ test('example2 and the projector view render readably', async () => {
 });
 
 test('the printed example is rejected with the numbers shown beside the field', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
-  const { body: presets } = await getJSON(`${server.url}/api/presets`);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
+  const { body: presets } = await getJSON(`${ctx.server.url}/api/presets`);
   assert.ok(presets.presets.some((p) => p.name === 'example1-printed'), 'the printed preset is served');
   await page.selectOption('#preset', 'example1-printed');
   await page.waitForSelector('#validation .errors');
@@ -540,10 +541,10 @@ test("the page's own JS and CSS stay under 222 KB (222,000 bytes)", () => {
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {
-  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 1 }, controller: { kb: [0.01, 1.74] } } });
+  const job = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 1 }, controller: { kb: [0.01, 1.74] } } });
   assert.equal(job.status, 'barrier_crossed');
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
   const cells = await row.locator('td').allTextContents();
   // output idx, effort idx, settling: no number that could read as the best result.
@@ -554,8 +555,8 @@ test('a run that ended early shows — for its indices in the history, and why i
 });
 
 test('while a run streams the plots off screen wait, and catch up once scrolled into view', async () => {
-  const page = await newPage(browser, { width: 1440, height: 900 });
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser, { width: 1440, height: 900 });
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   for (const [k, v] of Object.entries(SLOW_RUN.sim)) await page.fill(`[data-path="sim.${k}"]`, String(v));
   await page.click('#run');
@@ -576,7 +577,7 @@ test('while a run streams the plots off screen wait, and catch up once scrolled 
   const now = await charts();
   assert.ok(now.some((c) => c.visible), JSON.stringify(now));
   const id = await page.evaluate(() => window.__backstep.state.run.id);
-  await getJSON(`${server.url}/api/jobs/${id}`, { method: 'DELETE' });
+  await getJSON(`${ctx.server.url}/api/jobs/${id}`, { method: 'DELETE' });
   assert.deepEqual(page.problems, []);
   await page.context().close();
 });

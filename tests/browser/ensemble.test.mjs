@@ -1,26 +1,13 @@
 // Browser tests of the ensemble view (SPEC 5.5): a paired ensemble configured in the
 // form, its band plots, the statistics and paired-differences tables, the URL and the history.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, finishedJob, submitJob } from './helpers.mjs';
+import { suite, frames, newPage, screenshot, getJSON, openDashboard, finishedJob, submitJob } from './helpers.mjs';
 
-let server;
-let browser;
+const ctx = suite();
 
 /** The paired ensemble the first test configures through the form, made through the API. */
 const PAIRED = { preset: 'example1', overrides: { sim: { t_end: 5 }, ensemble: { runs: 20, seed: 7 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } };
-
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
-
-const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 
 /** Wait until the ensemble on screen has finished and drawn its bands. */
 async function waitEnsemble(page, timeout = 120_000) {
@@ -47,8 +34,8 @@ async function checkStatRow(page, variant, metric, expected) {
 }
 
 test('a paired ensemble through the form: bands, statistics and differences equal the API', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.selectOption('#preset', 'example1');
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1' && window.__backstep.state.spec);
   await page.fill('[data-path="sim.t_end"]', '5');
@@ -68,7 +55,7 @@ test('a paired ensemble through the form: bands, statistics and differences equa
   await waitEnsemble(page);
   const ensembleId = await page.evaluate(() => window.__backstep.state.run.id);
 
-  const { status, body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
+  const { status, body: job } = await getJSON(`${ctx.server.url}/api/jobs/${ensembleId}`);
   assert.equal(status, 200);
   assert.deepEqual(job.spec.ensemble, { runs: 20, seed: 7 });
   assert.equal(job.spec.compare[0].overrides.controller.beta, 1);
@@ -159,12 +146,11 @@ test('a paired ensemble through the form: bands, statistics and differences equa
 });
 
 test('the job URL reopens the ensemble view', async () => {
-  const ensembleId = (await finishedJob(server.url, PAIRED)).id;
-  const page = await newPage(browser);
-  await page.goto(`${server.url}/#/jobs/${ensembleId}`);
-  await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
+  const ensembleId = (await finishedJob(ctx.server.url, PAIRED)).id;
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${ensembleId}`);
   await waitEnsemble(page);
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${ensembleId}`);
   await checkStatRow(page, 'base', 'output_index', job.statistics.variants.base.output_index);
   assert.equal(await page.locator('#diff-table tr[data-metric="output_index"]').count(), 1);
   const plots = await page.evaluate(() => window.__backstep.stats());
@@ -178,12 +164,11 @@ test('the job URL reopens the ensemble view', async () => {
 });
 
 test('one member opens in the five single-run plots: its trajectory, its CSV, its output index within the ensemble', async () => {
-  const ensembleId = (await finishedJob(server.url, PAIRED)).id;
-  const page = await newPage(browser);
-  await page.goto(`${server.url}/#/jobs/${ensembleId}`);
-  await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
+  const ensembleId = (await finishedJob(ctx.server.url, PAIRED)).id;
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${ensembleId}`);
   await waitEnsemble(page);
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${ensembleId}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${ensembleId}`);
   assert.deepEqual(job.ensemble, { runs: 20, variants: ['base', 'beta_1'] });
   const member = 13;
   const variant = 'beta_1';
@@ -192,7 +177,7 @@ test('one member opens in the five single-run plots: its trajectory, its CSV, it
   await page.click('#open-member');
   await page.waitForFunction(() => { const m = window.__backstep.state.run.member; return m && m.run; }, null, { timeout: 60_000 });
   await frames(page);
-  const { status, body: tr } = await getJSON(`${server.url}/api/jobs/${ensembleId}/trajectory?member=${member}&variant=${variant}`);
+  const { status, body: tr } = await getJSON(`${ctx.server.url}/api/jobs/${ensembleId}/trajectory?member=${member}&variant=${variant}`);
   assert.equal(status, 200);
   const n = tr.columns.t.length;
   assert.ok(n > 1, `the member has ${n} samples`);
@@ -216,7 +201,7 @@ test('one member opens in the five single-run plots: its trajectory, its CSV, it
   // The member's CSV link.
   const href = await page.getAttribute('#member-pick a[download$=".csv"]', 'href');
   assert.equal(href, `/api/jobs/${ensembleId}/trajectory?member=${member}&variant=${variant}&format=csv`);
-  const csv = await fetch(`${server.url}${href}`).then((r) => r.text());
+  const csv = await fetch(`${ctx.server.url}${href}`).then((r) => r.text());
   assert.equal(csv.trim().split('\n').length, n + 1);
   await screenshot(page, 'e8-member-view');
   await page.locator('#runbar').screenshot({ path: 'tests/browser/output/e8b-member-picker.png' });
@@ -236,11 +221,11 @@ test('one member opens in the five single-run plots: its trajectory, its CSV, it
 
 test('a running ensemble shows its members done in the history', async () => {
   // 2 x 4000 members of 20 s: far longer than the test watches it; it is cancelled at the end.
-  const job = await submitJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 20 }, ensemble: { runs: 4000, seed: 5 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } });
+  const job = await submitJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 20 }, ensemble: { runs: 4000, seed: 5 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } });
   assert.deepEqual(job.ensemble, { runs: 4000, variants: ['base', 'beta_1'] });
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   try {
-    await openDashboard(page, server.url);
+    await openDashboard(page, ctx.server.url);
     const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
     await row.waitFor();
     // Marked as an ensemble from the start (queued or running), then its members done.
@@ -250,21 +235,21 @@ test('a running ensemble shows its members done in the history', async () => {
       return m && /^ *[1-9]\d*\/4000 members$/.test(m.textContent);
     }, job.id, { timeout: 60_000 });
     const text = await row.locator('.members').innerText();
-    const { body: now } = await getJSON(`${server.url}/api/jobs/${job.id}`);
+    const { body: now } = await getJSON(`${ctx.server.url}/api/jobs/${job.id}`);
     assert.equal(now.progress.runs, 4000);
     assert.ok(Number(text.trim().split('/')[0]) <= now.progress.runs_done, `${text} vs ${now.progress.runs_done}`);
     await row.scrollIntoViewIfNeeded();
     await screenshot(page, 'e10-history-running-ensemble', { fullPage: false });
     assert.deepEqual(page.problems, []);
   } finally {
-    await getJSON(`${server.url}/api/jobs/${job.id}`, { method: 'DELETE' });
+    await getJSON(`${ctx.server.url}/api/jobs/${job.id}`, { method: 'DELETE' });
     await page.context().close();
   }
 });
 
 test('the ensemble streams its progress and running statistics, and can be cancelled from the page', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   // 4000 members of 20 s take far longer than the test watches: progress frames arrive
   // well before the end, and the test cancels the rest.
   const runs = 4000;
@@ -273,22 +258,29 @@ test('the ensemble streams its progress and running statistics, and can be cance
   await page.waitForFunction((n) => window.__backstep.state.spec.ensemble && window.__backstep.state.spec.ensemble.runs === n, runs);
   await page.click('#run');
   await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
-  const seen = [];
   // The status line and its bar follow the stream a few times a second (run.js), the
-  // statistics table at every frame: watch until both have moved, for at most 60 s.
-  const moving = (x) => x.rows === 1 && x.w !== '0%' && x.w !== '100%';
-  const until = Date.now() + 60_000;
-  while (Date.now() < until) {
-    const s = await page.evaluate(() => {
+  // statistics table at every frame: the page records what it shows at each change of the
+  // bar or the summary box until both have moved, the run has ended, or 60 s have passed.
+  const seen = await page.evaluate((runs) => new Promise((resolve) => {
+    const seen = [];
+    const moving = (x) => x.rows === 1 && x.w !== '0%' && x.w !== '100%';
+    const record = () => {
       const r = window.__backstep.state.run;
-      return r && { done: r.ensemble && r.ensemble.done, final: r.final, rows: document.querySelectorAll('#stats-table tr[data-metric="output_index"]').length, w: document.querySelector('#progress-fill').style.width };
-    });
-    if (s) seen.push(s);
-    if (!s || s.final) break;
-    const partial = seen.filter((x) => x.done > 0 && x.done < runs && x.rows === 1);
-    if (new Set(partial.map((x) => x.done)).size >= 2 && partial.some(moving)) break;
-    await page.waitForTimeout(50);
-  }
+      const s = r && { done: r.ensemble && r.ensemble.done, final: r.final, rows: document.querySelectorAll('#stats-table tr[data-metric="output_index"]').length, w: document.querySelector('#progress-fill').style.width };
+      if (s) seen.push(s);
+      if (s?.final) { finish(); return; }
+      const partial = seen.filter((x) => x.done > 0 && x.done < runs && x.rows === 1);
+      if (new Set(partial.map((x) => x.done)).size >= 2 && partial.some(moving)) finish();
+    };
+    const changes = new MutationObserver(record);
+    const timer = setTimeout(() => finish(), 60_000);
+    function finish() { clearTimeout(timer); changes.disconnect(); resolve(seen); }
+    changes.observe(document.querySelector('#progress-fill'), { attributes: true });
+    changes.observe(document.querySelector('#summary'), { childList: true, subtree: true });
+    changes.observe(document.querySelector('#status-line'), { childList: true, subtree: true, characterData: true });
+    record();
+  }), runs);
+  const moving = (x) => x.rows === 1 && x.w !== '0%' && x.w !== '100%';
   const partial = seen.filter((s) => !s.final && s.done > 0 && s.done < runs);
   assert.ok(partial.length > 0, `progress before the end: ${JSON.stringify(seen.slice(-3))}`);
   assert.ok(new Set(partial.map((s) => s.done)).size >= 2, 'the members done go up while it runs');
@@ -296,7 +288,7 @@ test('the ensemble streams its progress and running statistics, and can be cance
   await page.click('#run-actions button:has-text("Cancel")');
   await page.waitForFunction(() => window.__backstep.state.run.final, null, { timeout: 60_000 });
   const id = await page.evaluate(() => window.__backstep.state.run.id);
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${id}`);
   assert.equal(job.status, 'cancelled');
   assert.equal(await page.evaluate(() => window.__backstep.state.run.status), 'cancelled');
   assert.ok(job.progress.runs_done < runs, `${job.progress.runs_done} of ${runs} members ran`);
@@ -305,9 +297,9 @@ test('the ensemble streams its progress and running statistics, and can be cance
 });
 
 test('an ensemble of one variant shows its statistics and no differences', async () => {
-  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 2 }, ensemble: { runs: 10, seed: 3 } } });
-  const page = await newPage(browser);
-  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
+  const job = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 2 }, ensemble: { runs: 10, seed: 3 } } });
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
   await waitEnsemble(page);
   const row = page.locator('#stats-table tr[data-variant="base"][data-metric="output_index"]');
   assert.equal(JSON.parse(await row.locator('td[data-mean]').getAttribute('data-mean')), job.statistics.variants.base.output_index.mean);
@@ -319,8 +311,8 @@ test('an ensemble of one variant shows its statistics and no differences', async
 });
 
 test('variants editor: add, edit, remove; a bad patch is flagged and a server problem shows beside it', async () => {
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   await page.click('button:has-text("+ variant")');
   await page.waitForSelector('[data-path="compare[0].overrides"]');
   await page.fill('[data-path="compare[0].overrides"]', '{"controller": {');
@@ -344,12 +336,12 @@ test('variants editor: add, edit, remove; a bad patch is flagged and a server pr
 });
 
 test('a comparison without an ensemble is one paired member: no intervals, no errors', async () => {
-  const job = await submitJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 2 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } });
-  const page = await newPage(browser);
-  await page.goto(`${server.url}/#/jobs/${job.id}`);
+  const job = await submitJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 2 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } });
+  const page = await newPage(ctx.browser);
+  await page.goto(`${ctx.server.url}/#/jobs/${job.id}`);
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true);
   await waitEnsemble(page);
-  const { body: done } = await getJSON(`${server.url}/api/jobs/${job.id}`);
+  const { body: done } = await getJSON(`${ctx.server.url}/api/jobs/${job.id}`);
   const row = page.locator('#stats-table tr[data-variant="beta_1"][data-metric="output_index"]');
   assert.equal(JSON.parse(await row.locator('td[data-mean]').getAttribute('data-mean')), done.statistics.variants.beta_1.output_index.mean);
   assert.equal(await page.locator('#diff-table tr[data-metric="output_index"]').count(), 1);

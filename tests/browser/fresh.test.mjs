@@ -1,33 +1,22 @@
 // A fresh install: the server binary started from an empty folder (no static/, no
 // node_modules/ beside it) serves a dashboard that loads uPlot and draws a run's plots,
 // from the files embedded in the binary.
-import { test, before, after } from 'node:test';
+import { test, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
-import { startServer, launchBrowser, newPage, openDashboard, waitFinal } from './helpers.mjs';
+import { suite, newPage, openDashboard, waitFinal } from './helpers.mjs';
 
-let server;
-let browser;
-let empty;
+const empty = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-fresh-'));
+const ctx = suite({ cwd: empty });
 
-before(async () => {
-  empty = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-fresh-'));
-  server = await startServer({ cwd: empty });
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-  if (empty) fs.rmSync(empty, { recursive: true, force: true });
-});
+after(() => fs.rmSync(empty, { recursive: true, force: true }));
 
 test('from an empty folder the dashboard loads uPlot and draws every plot of a run', async () => {
   assert.deepEqual(fs.readdirSync(empty), [], 'nothing beside the server');
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   assert.equal(await page.evaluate(() => typeof window.uPlot), 'function', 'uPlot is loaded');
   await page.selectOption('#preset', 'example1');
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1' && window.__backstep.state.spec);

@@ -26,7 +26,30 @@ export function freePort() {
   });
 }
 
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+/**
+ * Wait until `cond()` (sync or async) answers something truthy and answer it: asked every
+ * `every` ms, up to `timeout` ms, then an error that says what was awaited (`what`, and the
+ * last answer or error); an error with `fatal` set ends the wait at once. The tests' one way to wait on something outside a page.
+ */
+export async function until(cond, { timeout = 60_000, every = 50, what = 'a condition' } = {}) {
+  const deadline = Date.now() + timeout;
+  let last;
+  for (;;) {
+    try {
+      const v = await cond();
+      if (v) return v;
+      last = v;
+    } catch (e) {
+      if (e.fatal) throw e;
+      last = e;
+    }
+    if (Date.now() > deadline) throw new Error(`waited ${timeout} ms for ${what}; last: ${last instanceof Error ? last.message : JSON.stringify(last)}`);
+    await new Promise((r) => { setTimeout(r, every); });
+  }
+}
+
+/** Two animation frames in the page: what it changed has been laid out and painted. */
+export const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 
 /**
  * Start `backstep serve` (BACKSTEP_BIN, default target/debug/backstep) on a free port with a
@@ -50,33 +73,38 @@ export async function startServer(opts = {}) {
   child.stdout.on('data', (d) => { log += d; });
   child.stderr.on('data', (d) => { log += d; });
   let exited = null;
-  child.on('exit', (code, sig) => { exited = { code, sig }; });
+  const exit = new Promise((resolve) => child.on('exit', (code, sig) => { exited = { code, sig }; resolve(exited); }));
+  /** The process's exit ({code, sig}), or null if it is still running after `ms`. */
+  const exitWithin = (ms) => Promise.race([exit, new Promise((r) => { setTimeout(() => r(null), ms).unref(); })]);
   const url = `http://127.0.0.1:${port}`;
-  const deadline = Date.now() + 60_000;
-  for (;;) {
-    if (exited) throw new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`);
-    try {
-      const res = await fetch(`${url}/api/health`);
-      if (res.status === 200) break;
-    } catch { /* not up yet */ }
-    if (Date.now() > deadline) { child.kill('SIGKILL'); throw new Error(`server did not answer /api/health within 60 s:\n${log}`); }
-    await sleep(100);
+  try {
+    await until(async () => {
+      if (exited) throw Object.assign(new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`), { fatal: true });
+      return (await fetch(`${url}/api/health`).catch(() => null))?.status === 200;
+    }, { timeout: 60_000, every: 100, what: `GET ${url}/api/health to answer 200` });
+  } catch (e) {
+    child.kill('SIGKILL');
+    throw exited ? new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`) : new Error(`${e.message}\n${log}`);
   }
-  const stop = async () => {
+  /**
+   * SIGTERM, what `docker stop` sends: the server shuts down gracefully (SIGKILL after 10 s).
+   * The data folder goes with it unless `keepData` (to start it again with restart()).
+   */
+  const stop = async ({ keepData = opts.keepData } = {}) => {
     if (!exited) {
       child.kill('SIGTERM');
-      for (let i = 0; i < 50 && !exited; i++) await sleep(100);
-      if (!exited) child.kill('SIGKILL');
+      if (!await exitWithin(10_000)) { child.kill('SIGKILL'); await exit; }
     }
-    if (!opts.keepData) fs.rmSync(data, { recursive: true, force: true });
+    if (!keepData) fs.rmSync(data, { recursive: true, force: true });
+    return exited;
   };
   /** Kill the process as a crash would (SIGKILL): nothing is flushed or handed over. */
   const crash = async () => {
     child.kill('SIGKILL');
-    for (let i = 0; i < 100 && !exited; i++) await sleep(50);
+    await exit;
   };
-  /** The same server again: same port, same data folder. */
-  const restart = () => startServer({ ...opts, own: true, port, data });
+  /** The same server again: same port, same data folder (removed by its own stop()). */
+  const restart = () => startServer({ ...opts, own: true, port, data, keepData: false });
   return { url, port, data, stop, crash, restart, log: () => log };
 }
 
@@ -145,17 +173,17 @@ export async function submitJob(url, body) {
   return job;
 }
 
-/** Poll a job until its status is final by the service's own constants; answer the job. */
-export async function waitJobFinal(url, id, timeout = 120_000) {
-  const { body: constants } = await getJSON(`${url}/api/constants`);
+/**
+ * Ask for a job until its status is final by the service's own constants; answer the job.
+ * `get` is the fetch to ask with (asToken(token) on a server with --auth).
+ */
+export async function waitJobFinal(url, id, timeout = 120_000, get = getJSON) {
+  const { body: constants } = await get(`${url}/api/constants`);
   const final = new Set(constants.statuses.filter((s) => s.final).map((s) => s.name));
-  const deadline = Date.now() + timeout;
-  for (;;) {
-    const { body: job } = await getJSON(`${url}/api/jobs/${id}`);
-    if (final.has(job.status)) return job;
-    if (Date.now() > deadline) throw new Error(`job ${id} still ${job.status} after ${timeout} ms`);
-    await sleep(50);
-  }
+  return until(async () => {
+    const { body: job } = await get(`${url}/api/jobs/${id}`);
+    return final.has(job.status) && job;
+  }, { timeout, what: `job ${id} to end` });
 }
 
 /** Submit a job and wait until it has ended: what a test needs before it opens the page. */
@@ -187,19 +215,27 @@ export async function axeProblems(page) {
 /**
  * One server and one browser for a test file: registers the `before` and `after` hooks of
  * node:test and answers an object whose `server` and `browser` are set once they are up.
- * `opts` go to startServer.
+ * `opts` go to startServer; `opts.servers` ({name: opts, ...}) starts several instead, each
+ * as ctx[name].
  */
 export function suite(opts = {}) {
   const ctx = { server: null, browser: null };
+  const servers = opts.servers || { server: opts };
   before(async () => {
-    ctx.server = await startServer(opts);
+    for (const [name, o] of Object.entries(servers)) ctx[name] = await startServer(o);
     ctx.browser = await launchBrowser();
   });
   after(async () => {
     if (ctx.browser) await ctx.browser.close();
-    if (ctx.server) await ctx.server.stop();
+    for (const name of Object.keys(servers)) if (ctx[name]) await ctx[name].stop({ keepData: false });
   });
   return ctx;
+}
+
+/** Open the page signed in with `token` (a join link, #token=...) and wait until it is ready. */
+export async function signIn(page, url, token) {
+  await page.goto(`${url}/#token=${token}`);
+  await page.waitForFunction(() => window.__backstep?.ready === true, null, { timeout: 30_000 });
 }
 
 /**

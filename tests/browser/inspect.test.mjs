@@ -2,42 +2,30 @@
 // cursors with Δt and Δy, y fit per plot, the settling band, XY plots, the difference of two
 // runs, named runs, SVG and high-resolution PNG, type errors in plain words, a failure with
 // one sample, and the convergence study's CSV.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal, finishedJob } from './helpers.mjs';
+import { suite, frames, newPage, screenshot, getJSON, openDashboard, waitFinal, finishedJob } from './helpers.mjs';
 
-let server;
-let browser;
+const ctx = suite();
 
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
-
-const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 const five = (v) => Number(v.toPrecision(5));
 const num = (s) => Number(s.replace('−', '-'));
 
 async function openRun(page, id) {
-  await openDashboard(page, `${server.url}/#/jobs/${id}`);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${id}`);
   await waitFinal(page);
   await frames(page);
 }
 
 test('a barrier crossed before the first plotted sample: its one sample, the point and why', async () => {
   // kb1 = 0.01: alpha1 has z1^3 / (2 (kb1^4 - z1^4)) in it and blows up at once.
-  const job = await finishedJob(server.url, { preset: 'example1', overrides: { controller: { kb: [0.01, 1.74] } } });
+  const job = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { controller: { kb: [0.01, 1.74] } } });
   const e = job.summary.ended_at;
   assert.equal(e.reason, 'barrier_crossed');
   assert.equal(e.channel, 2);
   assert.equal(job.summary.samples, 1);
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   await openRun(page, job.id);
   const banner = await page.innerText('#banner');
   assert.doesNotMatch(banner, /\|[xz]\S* = [-−]/, 'an absolute value is never negative');
@@ -65,9 +53,9 @@ test('a barrier crossed before the first plotted sample: its one sample, the poi
 });
 
 test('two cursors read t, y and their differences; Fit y; the settling band on z1', async () => {
-  const job = await finishedJob(server.url, { preset: 'example1' });
-  const { body: tr } = await getJSON(`${server.url}/api/jobs/${job.id}/trajectory`);
-  const page = await newPage(browser, { width: 1440, height: 1000 });
+  const job = await finishedJob(ctx.server.url, { preset: 'example1' });
+  const { body: tr } = await getJSON(`${ctx.server.url}/api/jobs/${job.id}/trajectory`);
+  const page = await newPage(ctx.browser, { width: 1440, height: 1000 });
   await openRun(page, job.id);
   const over = page.locator('.plot-card[data-plot="y"] .u-over');
   await over.scrollIntoViewIfNeeded();
@@ -90,7 +78,7 @@ test('two cursors read t, y and their differences; Fit y; the settling band on z
   assert.match(await page.textContent('.plot-card[data-plot="u"] .readout'), /u \(after fault \+ hysteresis\): /);
   // z1 on the ±kb1 scale, with the settling band; Fit y fits it to z1 alone.
   const kb1 = job.spec.controller.kb[0];
-  const band = job.spec.sim.settling_band ?? (await getJSON(`${server.url}/api/constants`)).body.fields['sim.settling_band'].default;
+  const band = job.spec.sim.settling_band ?? (await getJSON(`${ctx.server.url}/api/constants`)).body.fields['sim.settling_band'].default;
   const z1 = () => page.evaluate(() => { const c = window.__backstep.board.cards[1].charts[0]; return { max: c.u.scales.y.max, bounds: c.bounds().map((x) => [x.v, x.label]), marks: c.vmarks().map((x) => [x.kind, x.t]) }; });
   const before = await z1();
   assert.ok(before.max >= kb1);
@@ -118,9 +106,9 @@ test('two cursors read t, y and their differences; Fit y; the settling band on z
 });
 
 test('the phase plane and the hysteresis loop draw every run; two runs show their difference', async () => {
-  const a = await finishedJob(server.url, { preset: 'example1' });
-  const b = await finishedJob(server.url, { preset: 'example1', overrides: { controller: { beta: 1 } } });
-  const page = await newPage(browser);
+  const a = await finishedJob(ctx.server.url, { preset: 'example1' });
+  const b = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { controller: { beta: 1 } } });
+  const page = await newPage(ctx.browser);
   await openRun(page, a.id);
   for (const id of ['phase', 'loop']) {
     // Plots off screen are drawn once they come into view (plots.js): bring each there.
@@ -130,13 +118,13 @@ test('the phase plane and the hysteresis loop draw every run; two runs show thei
     const d = await svg.locator('path').first().getAttribute('d');
     assert.ok(d.split('L').length > 1000, `${id}: a line through the samples`);
   }
-  await openDashboard(page, `${server.url}/#/compare/${a.id},${b.id}`);
+  await openDashboard(page, `${ctx.server.url}/#/compare/${a.id},${b.id}`);
   await page.waitForFunction(() => window.__backstep.state.compare?.length === 2);
   await page.locator('.plot-card[data-plot="phase"]').scrollIntoViewIfNeeded();
   await frames(page);
   await page.waitForFunction(() => document.querySelectorAll('.plot-card[data-plot="phase"] svg path').length === 2, null, { timeout: 10_000 }).catch(() => {});
   assert.equal(await page.locator('.plot-card[data-plot="phase"] svg path').count(), 2);
-  const [ta, tb] = await Promise.all([a.id, b.id].map(async (id) => (await getJSON(`${server.url}/api/jobs/${id}/trajectory`)).body.columns));
+  const [ta, tb] = await Promise.all([a.id, b.id].map(async (id) => (await getJSON(`${ctx.server.url}/api/jobs/${id}/trajectory`)).body.columns));
   const diff = await page.evaluate(() => window.__backstep.board.cards.find((c) => c.id === 'diff').charts.map((c) => c.series[0].src.y));
   // Same sample times: b − a sample by sample.
   for (const k of [0, 100, 2500, 5000]) {
@@ -149,8 +137,8 @@ test('the phase plane and the hysteresis loop draw every run; two runs show thei
 });
 
 test('a run keeps its name and notes; type errors are all listed in plain words', async () => {
-  const job = await finishedJob(server.url, { preset: 'example1' });
-  const page = await newPage(browser);
+  const job = await finishedJob(ctx.server.url, { preset: 'example1' });
+  const page = await newPage(ctx.browser);
   await openRun(page, job.id);
   await page.click('#run-notes summary');
   await page.fill('#run-name', 'kb halved');
@@ -174,9 +162,9 @@ test('a run keeps its name and notes; type errors are all listed in plain words'
 });
 
 test("a convergence study's levels table downloads as CSV with the API's numbers", async () => {
-  const job = await finishedJob(server.url, { preset: 'example1', overrides: { sim: { t_end: 5 }, convergence: { levels: 3 } } });
-  const page = await newPage(browser);
-  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
+  const job = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 5 }, convergence: { levels: 3 } } });
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
   await page.waitForSelector('#conv-levels');
   const [dl] = await Promise.all([page.waitForEvent('download'), page.click('button:has-text("Levels CSV")')]);
   const rows = fs.readFileSync(await dl.path(), 'utf8').trim().split('\n').map((l) => l.split(','));

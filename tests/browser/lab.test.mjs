@@ -6,7 +6,7 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import { suite, newPage, waitFinal, asToken, getJSON } from './helpers.mjs';
+import { suite, newPage, waitFinal, asToken, getJSON, waitJobFinal, signIn } from './helpers.mjs';
 
 const ADMIN = 'browser-lab-admin-token-0123456789';
 const ctx = suite({ args: ['--auth', '--presets', 'presets'], env: { BACKSTEP_ADMIN_TOKEN: ADMIN } });
@@ -24,8 +24,7 @@ test('an admin creates a class on #/lab, a student passes the goal, the class ta
   const solution = JSON.parse(fs.readFileSync(new URL('../../presets/lab1.json', import.meta.url))).solution;
   const page = await newPage(browser, { width: 1366, height: 768 });
   page.on('dialog', (d) => d.accept());
-  await page.goto(`${server.url}/#token=${ADMIN}`);
-  await page.waitForFunction(() => window.__backstep?.ready === true, null, { timeout: 30_000 });
+  await signIn(page, server.url, ADMIN);
   await page.waitForSelector('#lab-link:not([hidden])');
   await page.click('#lab-link');
   const lab = page.locator('#lab-view');
@@ -82,8 +81,7 @@ test('an admin creates a class on #/lab, a student passes the goal, the class ta
 
   // The instructor's own link opens the same class, without the admin token.
   const instructor = await newPage(browser);
-  await instructor.goto(`${server.url}/#token=${tokens.instructor}`);
-  await instructor.waitForFunction(() => window.__backstep?.ready === true, null, { timeout: 30_000 });
+  await signIn(instructor, server.url, tokens.instructor);
   await instructor.goto(`${server.url}/#/lab`);
   await instructor.waitForSelector('#class-table tr[data-member="student-01"] td[data-passed="true"]');
   assert.match(await instructor.textContent('#lab-view h2'), /Class physics-101/);
@@ -108,12 +106,9 @@ test('the history names what each run changed and offers same-plant runs to comp
   const run = (overrides) => admin(`${server.url}/api/jobs`, { method: 'POST', body: JSON.stringify({ preset: 'example1', overrides: { sim: { t_end: 2 }, ...overrides } }) });
   const { body: a } = await run({ controller: { lambda: [12, 4] } });
   const { body: b } = await run({});
-  for (const id of [a.id, b.id]) {
-    for (;;) { const { body } = await admin(`${server.url}/api/jobs/${id}`); if (body.status === 'completed') break; await new Promise((r) => setTimeout(r, 50)); }
-  }
+  for (const id of [a.id, b.id]) assert.equal((await waitJobFinal(server.url, id, 120_000, admin)).status, 'completed');
   const page = await newPage(browser);
-  await page.goto(`${server.url}/#token=${ADMIN}`);
-  await page.waitForFunction(() => window.__backstep?.ready === true, null, { timeout: 30_000 });
+  await signIn(page, server.url, ADMIN);
   await page.goto(`${server.url}/#/jobs/${b.id}`);
   await waitFinal(page);
   assert.match(await page.textContent('#run-title'), /t_end = 2/);

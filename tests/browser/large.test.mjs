@@ -2,35 +2,22 @@
 // plots draw at most two points per pixel column with the true extremes, and zooming in
 // draws every sample of the range. Timings (long tasks, typing) are printed by
 // tests/browser/bench/dashboard.mjs, not asserted here.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, openDashboard, waitFinal, finishedJob, getJSON } from './helpers.mjs';
+import { suite, frames, newPage, openDashboard, waitFinal, finishedJob, getJSON } from './helpers.mjs';
 
-let server;
-let browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
+const ctx = suite();
 
 export const LARGE = { preset: 'example1', overrides: { sim: { t_end: 200, sample_dt: 0.001 } } };
-const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
-
 test('a 200,001-sample run streams in binary, draws decimated with its true extremes, and in full on zoom', async () => {
-  const job = await finishedJob(server.url, LARGE);
+  const job = await finishedJob(ctx.server.url, LARGE);
   assert.equal(job.summary.samples, 200_001);
-  const page = await newPage(browser, { width: 1440, height: 900 });
+  const page = await newPage(ctx.browser, { width: 1440, height: 900 });
   const kinds = { binary: 0, text: 0, samplesText: 0 };
   page.on('websocket', (ws) => ws.on('framereceived', (f) => {
     if (typeof f.payload === 'string') { kinds.text++; if (f.payload.startsWith('{"type":"samples"')) kinds.samplesText++; } else kinds.binary++;
   }));
-  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
   await waitFinal(page, 180_000);
   await frames(page);
   assert.equal(await page.evaluate(() => window.__backstep.state.run.samples), 200_001);
@@ -70,8 +57,8 @@ test('a 200,001-sample run streams in binary, draws decimated with its true extr
 
 test('the plots keep their place while a large run streams: from its first chart to its final frame no card grows or shrinks', async () => {
   // Opened at the job's address, the page makes its charts while the run streams in.
-  const { body: job } = await getJSON(`${server.url}/api/jobs`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(LARGE) });
-  const page = await newPage(browser, { width: 1440, height: 900 });
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(LARGE) });
+  const page = await newPage(ctx.browser, { width: 1440, height: 900 });
   // In every animation frame from the first chart made: the height of the plots and how
   // many charts there are. A chart that changed its height as it was made or drawn would
   // move every card below it, and have the page laid out and painted again.
@@ -85,7 +72,7 @@ test('the plots keep their place while a large run streams: from its first chart
     };
     requestAnimationFrame(tick);
   });
-  await openDashboard(page, `${server.url}/#/jobs/${job.id}`);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
   await waitFinal(page, 180_000);
   const seen = await page.evaluate(() => window.__seen);
   const charts = await page.evaluate(() => window.__backstep.board.allCharts().length);

@@ -1,31 +1,20 @@
 // A server that dies mid-run and comes back (the real process, killed with SIGKILL and
 // started again on the same port and data folder): the page says so, retries with a growing
 // delay, resumes the run's stream from the last sample it had, and clears stale errors.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, waitFinal } from './helpers.mjs';
+import { suite, newPage, screenshot, getJSON, openDashboard, waitFinal } from './helpers.mjs';
 
-let server;
-let browser;
-
-before(async () => {
-  server = await startServer({ own: true, keepData: true });
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) { server.keepData = false; await server.stop(); }
-});
+const ctx = suite({ own: true, keepData: true });
 
 // 100 s at dt = 1e-5: ten million steps, some seconds of work, so the crash comes mid-run.
 const LONG = { t_end: 100, dt: 0.00001, control_dt: 0.00001 };
 
 test('after a crash and a restart the page resumes the run and clears its stale errors', async () => {
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   const sockets = [];
   page.on('websocket', (ws) => sockets.push(ws.url()));
-  await openDashboard(page, server.url);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   for (const [k, v] of Object.entries(LONG)) await page.fill(`[data-path="sim.${k}"]`, String(v));
   await page.waitForFunction((sim) => Object.entries(sim).every(([k, v]) => window.__backstep.state.spec.sim[k] === v), LONG);
@@ -33,7 +22,7 @@ test('after a crash and a restart the page resumes the run and clears its stale 
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 50 && !r.final; }, null, { timeout: 60_000 });
   const id = await page.evaluate(() => window.__backstep.state.run.id);
 
-  await server.crash();
+  await ctx.server.crash();
   // The page notices, says so, and keeps trying.
   await page.waitForSelector('#conn:not([hidden])', { timeout: 20_000 });
   assert.match(await page.innerText('#conn'), /not answering.*Trying again in [\d.]+ s \(attempt \d+\)/);
@@ -48,16 +37,16 @@ test('after a crash and a restart the page resumes the run and clears its stale 
   await page.waitForFunction(() => /attempt [3-9]/.test(document.querySelector('#conn').textContent), null, { timeout: 20_000 });
   await screenshot(page, 'recovery-1-server-away', { fullPage: false });
 
-  server = await server.restart();
+  ctx.server = await ctx.server.restart();
   await waitFinal(page, 180_000);
-  const job = (await getJSON(`${server.url}/api/jobs/${id}`)).body;
+  const job = (await getJSON(`${ctx.server.url}/api/jobs/${id}`)).body;
   assert.equal(job.status, 'completed', 'the restarted server ran the job again');
   // The page resumed where it was: a later socket asked for the samples from a point > 0 on.
   const resumed = sockets.map((u) => Number(new URL(u).searchParams.get('from'))).filter((k) => k > 0);
   assert.ok(resumed.length >= 1 && resumed.every((k) => k >= had), `sockets: ${sockets.join(' ')}`);
   const run = await page.evaluate(() => ({ samples: window.__backstep.state.run.samples, t: Array.from(window.__backstep.state.run.cols.t), x1: Array.from(window.__backstep.state.run.cols.x1) }));
   assert.equal(run.samples, job.summary.samples);
-  const { body: tr } = await getJSON(`${server.url}/api/jobs/${id}/trajectory`);
+  const { body: tr } = await getJSON(`${ctx.server.url}/api/jobs/${id}/trajectory`);
   assert.deepEqual(run.t, tr.columns.t, 'every sample once, in order');
   assert.deepEqual(run.x1, tr.columns.x1, 'the samples before the crash and after it are the same run');
   // Stale errors are gone once the server answers.

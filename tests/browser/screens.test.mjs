@@ -1,38 +1,29 @@
 // Every view on every screen (issue: phones to 4K, projectors): axe-core finds no critical or
 // serious violation, nothing overlaps or overflows sideways, and the screenshots at 390x844,
 // 1280x720 and 1920x1080 land in tests/browser/output/ for review.
-import { test, before, after } from 'node:test';
+import { test, before } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser, newPage, screenshot, openDashboard, finishedJob, waitFinal, axeProblems } from './helpers.mjs';
+import { suite, frames, newPage, screenshot, openDashboard, finishedJob, waitFinal, axeProblems } from './helpers.mjs';
 
-let server;
-let browser;
 const jobs = {};
 
+const ctx = suite();
+
 before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
   const short = { sim: { t_end: 5 } };
-  jobs.run = (await finishedJob(server.url, { preset: 'example1' })).id;
-  jobs.baseline = (await finishedJob(server.url, { preset: 'example1', overrides: { controller: { beta: 1 } } })).id;
+  jobs.run = (await finishedJob(ctx.server.url, { preset: 'example1' })).id;
+  jobs.baseline = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { controller: { beta: 1 } } })).id;
   // kb1 = 0.01 makes alpha1 so large that z2 crosses its barrier within a few steps.
-  jobs.early = (await finishedJob(server.url, { preset: 'example1', overrides: { controller: { kb: [0.01, 1.74] } } })).id;
-  jobs.ensemble = (await finishedJob(server.url, { preset: 'example1', overrides: { ...short, ensemble: { runs: 6, seed: 7 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } })).id;
-  jobs.conv = (await finishedJob(server.url, { preset: 'example1', overrides: { ...short, convergence: { levels: 3 } } })).id;
+  jobs.early = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { controller: { kb: [0.01, 1.74] } } })).id;
+  jobs.ensemble = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { ...short, ensemble: { runs: 6, seed: 7 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } })).id;
+  jobs.conv = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { ...short, convergence: { levels: 3 } } })).id;
 });
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
-
-const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 
 /** Open a view by its URL and wait until it has drawn. */
 async function openView(page, view) {
   const hash = { idle: '', run: `#/jobs/${jobs.run}`, early: `#/jobs/${jobs.early}`, ensemble: `#/jobs/${jobs.ensemble}`,
     conv: `#/jobs/${jobs.conv}`, compare: `#/compare/${jobs.run},${jobs.baseline}` }[view];
-  await openDashboard(page, `${server.url}/${hash}`);
+  await openDashboard(page, `${ctx.server.url}/${hash}`);
   if (view === 'compare') await page.waitForFunction(() => window.__backstep.state.compare?.length === 2);
   else if (view === 'conv') await page.waitForSelector('#conv-levels');
   else if (view === 'ensemble') await page.waitForSelector('#stats-table');
@@ -70,7 +61,7 @@ const VIEWS = ['idle', 'run', 'early', 'compare', 'ensemble', 'conv'];
 
 for (const [width, height] of SIZES) {
   test(`every view at ${width}x${height}: no axe violation, nothing overlaps or overflows`, async () => {
-    const page = await newPage(browser, { width, height });
+    const page = await newPage(ctx.browser, { width, height });
     for (const view of VIEWS) {
       await openView(page, view);
       assert.deepEqual(await axeProblems(page), [], `${view} at ${width}x${height}`);
@@ -95,7 +86,7 @@ for (const [width, height] of SIZES) {
 }
 
 test('from 360 px to 4K the page never overflows sideways, and the form and plots never overlap', async () => {
-  const page = await newPage(browser, { width: 360, height: 740 });
+  const page = await newPage(ctx.browser, { width: 360, height: 740 });
   await openView(page, 'run');
   for (const [w, h] of [[360, 740], [600, 900], [900, 1000], [1000, 800], [1440, 900], [2560, 1440], [3840, 2160]]) {
     await page.setViewportSize({ width: w, height: h });
@@ -116,7 +107,7 @@ test('from 360 px to 4K the page never overflows sideways, and the form and plot
 });
 
 test('on a phone, Run brings the plots into view', async () => {
-  const page = await newPage(browser, { width: 390, height: 844 });
+  const page = await newPage(ctx.browser, { width: 390, height: 844 });
   await openView(page, 'idle');
   await page.locator('#run').scrollIntoViewIfNeeded();
   await page.click('#run');
@@ -133,7 +124,7 @@ test('on a phone, Run brings the plots into view', async () => {
 });
 
 test('projector mode scales every text by at least 1.4 and fits two plots at 1280x720', async () => {
-  const page = await newPage(browser, { width: 1280, height: 720 });
+  const page = await newPage(ctx.browser, { width: 1280, height: 720 });
   await openView(page, 'run');
   // Font sizes of text the audience reads: the body, headings, legends, buttons, tables.
   const sizes = () => page.evaluate(() => Object.fromEntries(['#status-line', '.card-head h3', '.u-legend .u-label', '#run', '#summary-table td', '.flabel', '.help']

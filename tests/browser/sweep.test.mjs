@@ -3,40 +3,29 @@
 // match the API's fronts) and a click on a point opening that point's runs; a tuning run's
 // progress plot of the best so far; the sweep and tuning forms submitting the study they
 // show, a running sweep named as one in the history, and axe-core over the new views.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import { startServer, launchBrowser, newPage, screenshot, getJSON, openDashboard, finishedJob, submitJob, axeProblems, SLOW_RUN } from './helpers.mjs';
+import { suite, newPage, screenshot, getJSON, openDashboard, finishedJob, submitJob, axeProblems, SLOW_RUN } from './helpers.mjs';
 
-let server;
-let browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-});
-
-after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
-});
+const ctx = suite();
 
 const example1 = (overrides) => ({ preset: 'example1', overrides: { sim: { t_end: 1.0 }, ...overrides } });
 
 async function openView(page, id, selector) {
-  await openDashboard(page, server.url);
+  await openDashboard(page, ctx.server.url);
   await page.evaluate((id) => { location.hash = `#/jobs/${id}`; }, id);
   await page.waitForSelector(selector, { timeout: 60_000 });
 }
 
 test('a one-axis sweep shows its points, bands and fronts; a point opens its runs', async () => {
-  const job = await finishedJob(server.url, example1({
+  const job = await finishedJob(ctx.server.url, example1({
     ensemble: { runs: 3, seed: 2 },
     compare: [{ name: 'beta1', overrides: { controller: { beta: 1 } } }],
     sweep: { axes: [{ path: 'controller.lambda.0', lo: 3, hi: 12, points: 4, scale: 'log' }] },
   }));
   assert.equal(job.status, 'completed');
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   await openView(page, job.id, '#sweep-points');
   assert.equal(await page.locator('#sweep-points tbody tr').count(), 4 * 2);
   // One band and one mean line per variant.
@@ -56,7 +45,7 @@ test('a one-axis sweep shows its points, bands and fronts; a point opens its run
   await page.locator(`#sweep-pareto circle[data-variant="base"][data-index="${index}"]`).dispatchEvent("click");
   await page.waitForFunction((old) => /#\/jobs\//.test(location.hash) && !location.hash.includes(old), job.id, { timeout: 30_000 });
   const opened = await page.evaluate(() => location.hash.split('/').pop());
-  const { body: point } = await getJSON(`${server.url}/api/jobs/${opened}`);
+  const { body: point } = await getJSON(`${ctx.server.url}/api/jobs/${opened}`);
   assert.equal(point.spec.sweep, undefined);
   assert.equal(point.spec.controller.lambda[0], job.sweep.points[index].values['controller.lambda.0']);
   assert.equal(point.ensemble.runs, 3);
@@ -65,10 +54,10 @@ test('a one-axis sweep shows its points, bands and fronts; a point opens its run
 });
 
 test('a two-axis sweep shows a heat map with one cell per point', async () => {
-  const job = await finishedJob(server.url, example1({
+  const job = await finishedJob(ctx.server.url, example1({
     sweep: { axes: [{ path: 'controller.lambda.0', values: [4, 6, 8] }, { path: 'controller.gamma.1', values: [0.2, 0.4] }] },
   }));
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   await openView(page, job.id, '#sweep-heat');
   const cells = page.locator('#sweep-heat rect.cell');
   assert.equal(await cells.count(), 6);
@@ -95,12 +84,12 @@ test('a two-axis sweep shows a heat map with one cell per point', async () => {
 });
 
 test('a tuning run shows the best feasible objective so far against the evaluations', async () => {
-  const job = await finishedJob(server.url, example1({
+  const job = await finishedJob(ctx.server.url, example1({
     ensemble: { runs: 2, seed: 4 },
     tune: { parameters: [{ path: 'controller.lambda.0', lo: 2, hi: 12, scale: 'log' }], minimize: 'output_index', budget: 5 },
   }));
   assert.equal(job.status, 'completed');
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   await openView(page, job.id, '#tune-progress');
   assert.equal(await page.locator('#tune-progress circle.evaluation').count(), job.tune.evaluations.length);
   assert.equal(await page.locator('#tune-progress polyline.best').count(), 1);
@@ -110,7 +99,7 @@ test('a tuning run shows the best feasible objective so far against the evaluati
 
 /** The dashboard on example1 over 1 s, with the study form set to `kind`. */
 async function studyForm(page, kind) {
-  await openDashboard(page, server.url);
+  await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
   await page.fill('[data-path="sim.t_end"]', '1');
   await page.selectOption('[data-path="study.kind"]', kind);
@@ -121,7 +110,7 @@ const submitted = (page) => page.waitForFunction(() => /#\/jobs\//.test(location
   .then(() => page.evaluate(() => location.hash.split('/').pop()));
 
 test('the sweep form submits the sweep it shows; the view has no empty run plots and passes axe-core', async () => {
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   await studyForm(page, 'sweep');
   // The field list holds array elements by index and whole arrays, and no refused fields.
   const paths = await page.locator('#study [data-path="sweep.axes[0].path"] option').evaluateAll((os) => os.map((o) => o.value));
@@ -145,7 +134,7 @@ test('the sweep form submits the sweep it shows; the view has no empty run plots
   await page.waitForSelector('#validation .ok, #validation .warnings');
   await page.click('#run');
   const id = await submitted(page);
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${id}`);
   assert.deepEqual(job.spec.sweep.axes, [
     { path: 'controller.gamma.1', lo: 0.15, hi: 0.6, points: 3, scale: 'log' },
     { path: 'controller.lambda.0', lo: 4, hi: 8, points: 2, scale: 'linear' },
@@ -166,19 +155,19 @@ test('the sweep form submits the sweep it shows; the view has no empty run plots
 });
 
 test('a running sweep is a sweep in the history, not a convergence study', async () => {
-  const job = await submitJob(server.url, { preset: 'example1', overrides: { ...SLOW_RUN, sweep: { axes: [{ path: 'controller.lambda.0', values: [4, 8] }] } } });
-  const page = await newPage(browser);
-  await openDashboard(page, server.url);
+  const job = await submitJob(ctx.server.url, { preset: 'example1', overrides: { ...SLOW_RUN, sweep: { axes: [{ path: 'controller.lambda.0', values: [4, 8] }] } } });
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
   const row = page.locator(`#history-table tr[data-job="${job.id}"]`);
   await row.locator('.badge.design').waitFor({ timeout: 30_000 });
   assert.equal(await row.locator('.badge.conv').count(), 0);
   assert.equal(await row.locator('.badge.design').textContent(), 'sweep');
-  await getJSON(`${server.url}/api/jobs/${job.id}`, { method: 'DELETE' });
+  await getJSON(`${ctx.server.url}/api/jobs/${job.id}`, { method: 'DELETE' });
   await page.close();
 });
 
 test('the tuning form submits a tuning run and shows its progress', async () => {
-  const page = await newPage(browser);
+  const page = await newPage(ctx.browser);
   await studyForm(page, 'tune');
   await page.selectOption('#study [data-path="tune.parameters[0].path"]', 'controller.lambda.0');
   await page.fill('#study [data-path="tune.parameters[0].lo"]', '2');
@@ -190,7 +179,7 @@ test('the tuning form submits a tuning run and shows its progress', async () => 
   await page.waitForSelector('#validation .ok, #validation .warnings');
   await page.click('#run');
   const id = await submitted(page);
-  const { body: job } = await getJSON(`${server.url}/api/jobs/${id}`);
+  const { body: job } = await getJSON(`${ctx.server.url}/api/jobs/${id}`);
   assert.deepEqual(job.spec.tune.parameters, [{ path: 'controller.lambda.0', lo: 2, hi: 12, scale: 'log' }]);
   assert.deepEqual(job.spec.tune.subject_to, [{ metric: 'control_effort_index', max: 900 }]);
   assert.equal(job.spec.tune.budget, 4);
