@@ -17,23 +17,31 @@ export class NetError extends Error {
   constructor() { super('the server did not answer'); this.net = true; }
 }
 
+/**
+ * An answer that says the server is away rather than that the request was wrong: a proxy in
+ * front of it with no server behind (502, 504), or the server shutting down (503
+ * `shutting_down`). A read waits for it as for no answer at all.
+ */
+const away = (res, data) => res.status === 502 || res.status === 504 || data?.error?.code === 'shutting_down';
+
 async function call(method, path, body) {
-  let res;
   for (;;) {
+    let res;
     try {
       res = await fetch(path, body === undefined ? { method } : { method, headers: { 'content-type': 'application/json' }, body: JSON.stringify(body) });
-      break;
     } catch {
       markLost();
       if (method !== 'GET') throw new NetError();
       await back();
+      continue;
     }
+    const text = await res.text();
+    let data = null;
+    try { data = text ? JSON.parse(text) : null; } catch { data = text; }
+    if (method === 'GET' && away(res, data)) { markLost(); await back(); continue; }
+    if (!res.ok) throw new ApiError(res.status, data);
+    return data;
   }
-  const text = await res.text();
-  let data = null;
-  try { data = text ? JSON.parse(text) : null; } catch { data = text; }
-  if (!res.ok) throw new ApiError(res.status, data);
-  return data;
 }
 
 const job = (id) => `/api/jobs/${encodeURIComponent(id)}`;

@@ -9,7 +9,7 @@ import { validateFrom, showGeneral } from './validation.js';
 import { openJob, showIdle, hooks, drawConv } from './run.js';
 import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
-import { whenBack } from './net.js';
+import { whenBack, backoff } from './net.js';
 import { loadExercises } from './exercise.js';
 
 // The instructor's page is loaded only when it is opened (#/lab): students never fetch it.
@@ -48,10 +48,20 @@ async function main() {
   // Back after an outage: the history may have moved on.
   whenBack(() => loadHistory());
 
-  try {
-    await loadConstants();
-  } catch (e) {
-    showGeneral(`Could not load the service's constants (statuses, presets, field help): ${e.message}`);
+  // The page may come up while the server is away or failing (a restart behind a proxy):
+  // without the constants it has no presets and no field help, so it asks again until it
+  // has them (a read that gets no answer waits for the server by itself, api.js).
+  for (let attempt = 0, shown = null; ; attempt++) {
+    try {
+      await loadConstants();
+      shown?.remove();
+      break;
+    } catch (e) {
+      const wait = backoff(attempt);
+      shown?.remove();
+      shown = showGeneral(`Could not load the service's constants (statuses, presets, field help): ${e.message}. Trying again in ${(wait / 1000).toFixed(1)} s.`);
+      await new Promise((r) => { setTimeout(r, wait); });
+    }
   }
   loadPresets();
   await loadExercises();

@@ -146,7 +146,9 @@ export function follow(run, on, attempt = 0) {
     // The socket went away before the final frame: try again, later each time, and resume.
     if (!answered || ev.code !== 1000) markLost();
     const wait = backoff(attempt);
-    on.text(`Lost the stream at sample ${run.samples}; reconnecting in ${(wait / 1000).toFixed(1)} s (attempt ${attempt + 1})…`);
+    // Interrupted by a shutdown: still so until the server is back and runs it again.
+    const why = run.status === 'interrupted' ? `Interrupted by a server restart at t = ${run.interrupted.t == null ? '?' : run.interrupted.t.toFixed(1)} s; waiting for the server to run it again` : `Lost the stream at sample ${run.samples}`;
+    on.text(`${why}; reconnecting in ${(wait / 1000).toFixed(1)} s (attempt ${attempt + 1})…`);
     clearTimeout(S.retryTimer);
     S.retryTimer = setTimeout(() => { if (S.run === run && !run.final) follow(run, on, attempt + 1); }, wait);
   };

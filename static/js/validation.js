@@ -131,5 +131,7 @@ export function focusPath(path) {
 /** A message above Run; `net`: it only says the server was away, and goes once it is back. */
 export function showGeneral(msg, net = false) {
   for (const el of document.querySelectorAll('#validation .net-error')) el.remove();
-  $('#validation').prepend(h('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg));
+  const el = h('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg);
+  $('#validation').prepend(el);
+  return el;
 }
