@@ -73,6 +73,8 @@ async function main() {
   await loadHistory();
   $('#lab-link').hidden = !['admin', 'instructor'].includes(S.me?.role);
   await route(views);
+  // A shared run link on a phone: the plots are below the whole form, so go to them.
+  if (routedJob() && matchMedia('(max-width: 1000px)').matches) $('#runbar').scrollIntoView({ block: 'start' });
   if (!S.spec) await pickFirst();
   (window.requestIdleCallback || setTimeout)(() => board.warm());
   window.__backstep.ready = true;

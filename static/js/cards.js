@@ -61,8 +61,9 @@ export function defineCards(runs) {
     id: 'y', title: 'Output y and reference y_d', fig: 'figs. 2, 7',
     charts: [{
       ylabel: 'y',
-      series: [S(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [6, 4], width: 1.4 }),
-        ...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), c(r, 0), { width: 2 }))],
+      // y_d after y: drawn over it, dark and dashed, so the reference shows where y tracks it.
+      series: [...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), c(r, 0), { width: 2 })),
+        S(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [5, 4], width: 1.6 })],
       bounds: none, vmarks: earlyMarks,
     }],
   });

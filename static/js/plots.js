@@ -14,7 +14,7 @@ export class PlotBoard {
   constructor(root, { big = false } = {}) {
     // zoom: the shared [min, max] of t, null for the full range; cursors: times A and B.
     // later: the tasks that the end of a run still has to run (run.js).
-    Object.assign(this, { root, big, legendRow: big ? 33 : 26, rowKnown: false, cards: [], runs: [], zoom: null, applying: false, pending: false, later: 0, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0 });
+    Object.assign(this, { root, big, legendRow: big ? 33 : 26, rowKnown: false, cards: [], runs: [], zoom: null, applying: false, pending: false, later: 0, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0, showGhost: localStorage.getItem('backstep.ghost') !== '0' });
     new ResizeObserver(() => this.resize()).observe(root);
     // While a run streams only the charts on screen are drawn; one scrolled into view catches up.
     this.seen = new IntersectionObserver((entries) => {
@@ -226,6 +226,7 @@ export class PlotBoard {
         })),
       ],
       hooks: {
+        drawClear: [(u) => board.drawGhost(u, chart)],
         draw: [(u) => board.drawMarks(u, chart)],
         setScale: [(u, key) => board.onScale(u, key)],
       },
@@ -245,7 +246,7 @@ export class PlotBoard {
   yRange(chart, min, max) {
     let lo = min;
     let hi = max;
-    const extra = [...(chart.fit ? [] : chart.bounds()), ...(chart.pmarks ? chart.pmarks() : [])];
+    const extra = [...(chart.fit ? [] : chart.bounds()), ...(chart.pmarks ? chart.pmarks() : []), ...this.ghostExtent(chart)];
     for (const b of extra) {
       lo = lo == null ? b.v : Math.min(lo, b.v);
       hi = hi == null ? b.v : Math.max(hi, b.v);
@@ -520,6 +521,68 @@ export class PlotBoard {
 
   cursorMarks() {
     return Object.entries(this.cursors).filter(([, t]) => t != null).map(([k, t]) => ({ t, stroke: '#0b7285', width: 1.5, dash: [], label: `${k.toUpperCase()} ${fmt(t, 4)} s`, kind: 'cursor' }));
+  }
+
+  /** The previous run of the same plant under a single run (run.ghost, run.js), when shown. */
+  ghost() { return this.showGhost && this.runs.length === 1 ? this.runs[0].ghost || null : null; }
+
+  /** The ghost's series of a chart: those of the run's own columns it has (not y_d, the same reference). */
+  ghostSeries(chart, g = this.ghost()) { return g ? chart.series.filter((s) => s.r === 0 && s.col && s.col !== 'yd' && g.cols[s.col]) : []; }
+
+  /** The ghost's extremes on a chart, as bounds: its trace stays inside the y axis. */
+  ghostExtent(chart) {
+    const g = this.ghost();
+    return this.ghostSeries(chart, g).flatMap((s) => g.ext[s.col].map((v) => ({ v })));
+  }
+
+  /**
+   * The ghost as faint lines in the series' own colours, drawn before the grid and the run's
+   * series (uPlot's drawClear): under the new run. chart.ghostDrawn counts the points drawn.
+   */
+  drawGhost(u, chart) {
+    chart.ghostDrawn = 0;
+    const g = this.ghost();
+    const series = this.ghostSeries(chart, g);
+    if (!series.length) return;
+    const ctx = u.ctx;
+    const { left, top, width, height } = u.bbox;
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(left, top, width, height);
+    ctx.clip();
+    ctx.globalAlpha = 0.28;
+    ctx.lineWidth = (this.big ? 3 : 2.2) * uPlot.pxRatio;
+    ctx.lineJoin = 'round';
+    ctx.setLineDash([]);
+    for (const s of series) {
+      const ys = g.cols[s.col];
+      ctx.strokeStyle = s.stroke.slice(0, 7);
+      ctx.beginPath();
+      let pen = false;
+      for (let i = 0; i < g.t.length; i++) {
+        const v = ys[i];
+        if (v == null) { pen = false; continue; }
+        const x = u.valToPos(g.t[i], 'x', true);
+        const y = u.valToPos(v, 'y', true);
+        if (pen) ctx.lineTo(x, y); else { ctx.moveTo(x, y); pen = true; }
+        chart.ghostDrawn++;
+      }
+      ctx.stroke();
+    }
+    ctx.restore();
+  }
+
+  /** Show or hide the ghost (remembered on this browser). */
+  setGhost(on) {
+    this.showGhost = on;
+    localStorage.setItem('backstep.ghost', on ? '1' : '0');
+    this.redrawNow();
+  }
+
+  /** Per chart made, for the tests: the ghost's id, the columns it shows and the points it drew last. */
+  ghostStats() {
+    const g = this.ghost();
+    return this.cards.flatMap((card) => (card.charts || []).filter((c) => c.u).map((c) => ({ plot: card.id, ylabel: c.ylabel, id: g?.id ?? null, cols: this.ghostSeries(c, g).map((x) => x.col), drawn: c.ghostDrawn || 0 })));
   }
 
   drawMarks(u, chart) {

@@ -16,6 +16,7 @@ import { follow, closeStream } from './stream.js';
 import { explainEnd } from './explain.js';
 import { noteOf, setNote } from './notes.js';
 import { levelsCsv } from './convergence.js';
+import { decimate } from './decimate.js';
 import { changesText, changesTitle, gradeBox } from './lab.js';
 
 /** Set by app.js: called when a run on screen has ended (the history reloads). */
@@ -76,6 +77,7 @@ export async function openJob(id) {
     setSpec(clone(job.spec));
   }
   const run = newRun(job);
+  if (!run.ens && !run.conv && !run.design) run.ghost = ghostOf(S.run, job);
   S.run = run;
   renderPicker(run);
   setRunHeader(run);
@@ -89,6 +91,31 @@ export async function openJob(id) {
     run.final = false; board.wait(); stream(run);
   }
   updateStatus(run);
+}
+
+/** What a job's plant is: its preset or closest built-in, and the plant fields it changed. */
+const plantKey = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;
+
+/**
+ * The ghost of a new single run (issue 22, as Simulink's Data Inspector keeps the last run):
+ * the run this page showed before it, if it was a single run of the same plant, its columns
+ * min/max-decimated once to 1000 buckets (the drawn extremes are its true extremes). The same
+ * run opened again keeps its ghost.
+ */
+function ghostOf(prev, job) {
+  if (!prev) return null;
+  if (prev.id === job.id) return prev.ghost || null;
+  if (prev.ens || prev.conv || prev.design || prev.member || !prev.job || prev.samples < 2 || plantKey(prev.job) !== plantKey(job)) return null;
+  const names = (prev.names || Object.keys(prev.cols)).filter((n) => n !== 't' && n !== 'yd' && prev.cols[n]?.length);
+  const d = decimate([prev.cols.t, ...names.map((n) => prev.cols[n])], 0, prev.samples, 1000);
+  const cols = Object.fromEntries(names.map((n, i) => [n, d[i + 1]]));
+  const ext = Object.fromEntries(names.map((n) => {
+    let lo = Infinity;
+    let hi = -Infinity;
+    for (const v of cols[n]) if (v != null && Number.isFinite(v)) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
+    return [n, lo <= hi ? [lo, hi] : []];
+  }));
+  return { id: prev.id, label: prev.label, t: d[0], cols, ext };
 }
 
 function stream(run) {
@@ -170,11 +197,6 @@ function updateStatus(run) {
   } else if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
   else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
   if (run.final && run.summary?.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
-  if (board.redrawTimes.length > 2 && !run.final && !run.ens && !run.conv) {
-    const tt = board.redrawTimes;
-    const span = (tt[tt.length - 1] - tt[0]) / 1000;
-    if (span > 0) parts.push(` · ${Math.round((tt.length - 1) / span)} redraws/s`);
-  }
   $('#status-line').replaceChildren(...parts);
 }
 
@@ -277,8 +299,15 @@ export function setRunHeader(run) {
     h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   ].flat());
+  // The previous run of the same plant under this one, with a switch (board.drawGhost).
+  if (run.ghost) {
+    const box = h('input', { type: 'checkbox', id: 'ghost-toggle', checked: board.showGhost });
+    box.onchange = () => board.setGhost(box.checked);
+    actions.append(h('label', { class: 'btn ghost-toggle', title: `The run shown before this one, as a faint trace under it: ${run.ghost.label}` },
+      box, ` Previous run #${shortId(run.ghost.id)} as a ghost`));
+  }
   // Compare with: the finished single runs of the same plant (same preset, plant unchanged).
-  const plantOf = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;
+  const plantOf = plantKey;
   const peers = !run.ens && !run.conv && !run.design
     ? S.history.filter((j) => j.id !== run.id && j.status === 'completed' && !j.ensemble && !isConv(j) && !isDesign(j) && plantOf(j) === plantOf(run.job)).slice(0, 20) : [];
   if (peers.length) {

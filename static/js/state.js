@@ -27,6 +27,7 @@ window.__backstep = {
   state: S,
   board,
   stats: () => board.stats(),
+  ghost: () => board.ghostStats(),
   redraws: () => board.redraws,
   bench: (frames) => board.bench(frames),
   ready: false,

@@ -3,7 +3,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import path from 'node:path';
-import { suite, newPage, screenshot, getJSON, openDashboard, waitFinal, waitDrawn, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
+import { suite, setSim, newPage, screenshot, getJSON, openDashboard, waitFinal, waitDrawn, repoRoot, finishedJob, SLOW_RUN } from './helpers.mjs';
 
 const ctx = suite();
 
@@ -143,10 +143,7 @@ test('running example1 draws all five plots with every streamed point and the AP
 /** Fill the form with the slow run of helpers.mjs and start it. */
 async function startSlowRun(page) {
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
-  await page.fill('[data-path="sim.t_end"]', String(SLOW_RUN.sim.t_end));
-  await page.fill('[data-path="sim.dt"]', String(SLOW_RUN.sim.dt));
-  await page.fill('[data-path="sim.control_dt"]', String(SLOW_RUN.sim.control_dt));
-  await page.waitForFunction((sim) => ['dt', 'control_dt', 't_end'].every((k) => window.__backstep.state.spec.sim[k] === sim[k]), SLOW_RUN.sim);
+  await setSim(page, SLOW_RUN.sim);
   await page.click('#run');
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 0; }, null, { timeout: 60_000 });
 }
@@ -240,7 +237,7 @@ test('a slow run plots live while it streams, and the form stays usable', async 
       const r = window.__backstep.state.run;
       if (!r || r.final) { finish(); return; }
       const pts = window.__backstep.stats()[0].charts[0].map((x) => x.points);
-      seen.push({ samples: r.samples, final: r.final, pts, width: fill.style.width });
+      seen.push({ samples: r.samples, final: r.final, pts, width: fill.style.width, status: document.getElementById('status-line').textContent });
       const partial = seen.filter((x) => x.samples > 0 && x.samples < total);
       if (partial.length >= 5 && new Set(partial.map((x) => x.width)).size >= 3) finish();
     };
@@ -260,9 +257,80 @@ test('a slow run plots live while it streams, and the form stays usable', async 
   assert.ok(partial.every((st) => st.pts.every((p) => p <= st.samples)));
   assert.ok(partial.some((st) => st.pts.every((p) => p > 0)), 'the plots draw while the run streams');
   assert.ok(partial.some((st) => st.width !== '0%' && st.width !== '100%'), 'the progress bar moves');
+  // The status line speaks of the run, not of the page's drawing.
+  assert.ok(partial.every((st) => /t = [\d.]+ \/ 200 s/.test(st.status) && !/redraws/.test(st.status)), partial.at(-1).status);
   const redraws = await page.evaluate(() => window.__backstep.redraws());
   assert.ok(redraws >= 2, `redraws ${redraws}`);
   assert.deepEqual(page.problems, []);
+  await page.context().close();
+});
+
+test('the previous run of the same plant stays under the new one as a ghost, with a switch', async () => {
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, ctx.server.url);
+  await page.selectOption('#preset', 'example1');
+  await page.waitForFunction(() => window.__backstep.state.presetName === 'example1' && window.__backstep.state.spec);
+  await page.fill('[data-path="sim.t_end"]', '4');
+  await page.waitForFunction(() => window.__backstep.state.spec.sim.t_end === 4);
+  await page.click('#run');
+  await page.waitForFunction(() => /^#\/jobs\//.test(location.hash));
+  await waitFinal(page);
+  const first = await page.evaluate(() => window.__backstep.state.run.id);
+  // The first run has nothing under it.
+  assert.equal(await page.locator('#ghost-toggle').count(), 0);
+  assert.ok((await page.evaluate(() => window.__backstep.ghost())).every((c) => c.id === null && c.drawn === 0));
+  await page.fill('[data-path="controller.lambda[0]"]', '12');
+  await page.waitForFunction(() => window.__backstep.state.spec.controller.lambda[0] === 12);
+  await page.click('#run');
+  await page.waitForFunction((id) => { const r = window.__backstep.state.run; return r && r.id !== id; }, first);
+  await waitFinal(page);
+  const second = await page.evaluate(() => window.__backstep.state.run.id);
+  await waitDrawn(page, await page.evaluate(() => window.__backstep.state.run.samples));
+  // Every chart of the run's own signals draws the first run under the second.
+  const ghosts = await page.evaluate(() => window.__backstep.ghost());
+  const of = (plot) => ghosts.filter((g) => g.plot === plot);
+  assert.deepEqual(of('y').map((g) => g.cols), [['x1']], 'y only: y_d is the same reference');
+  assert.deepEqual(of('z1').map((g) => g.cols), [['z1'], ['z2'], ['V']]);
+  assert.deepEqual(of('x').map((g) => g.cols), [['x1'], ['x2']]);
+  for (const g of ghosts) {
+    assert.equal(g.id, first, `${g.plot} ${g.ylabel}`);
+    assert.ok(g.drawn > 0, `${g.plot} ${g.ylabel} draws the ghost`);
+  }
+  // The ghost is the first run's trajectory: its extremes are the stored run's own, and
+  // the y axis takes them in.
+  const { body: tr } = await getJSON(`${ctx.server.url}/api/jobs/${first}/trajectory`);
+  const ghost = await page.evaluate(() => { const g = window.__backstep.state.run.ghost; return { t: [g.t[0], g.t.at(-1)], ext: g.ext }; });
+  assert.deepEqual(ghost.t, [tr.columns.t[0], tr.columns.t.at(-1)]);
+  for (const col of ['x1', 'x2', 'z1', 'u']) {
+    const ys = tr.columns[col].filter((v) => v != null);
+    assert.deepEqual(ghost.ext[col], [Math.min(...ys), Math.max(...ys)], col);
+  }
+  const yScale = await page.evaluate(() => { const c = window.__backstep.board.cards.find((k) => k.id === 'u').charts[0].u.scales.y; return [c.min, c.max]; });
+  assert.ok(yScale[0] <= ghost.ext.u[0] && yScale[1] >= ghost.ext.u[1], `u axis ${yScale} holds the ghost ${ghost.ext.u}`);
+  // The switch: labelled, reached with the keyboard, remembered; off draws no ghost.
+  const toggle = page.getByLabel(/Previous run #\w+ as a ghost/);
+  assert.equal(await toggle.getAttribute('id'), 'ghost-toggle');
+  assert.match(await page.textContent('label.ghost-toggle'), new RegExp(`#${first.slice(0, 8)}`));
+  assert.equal(await toggle.isChecked(), true);
+  await toggle.focus();
+  await page.keyboard.press('Space');
+  assert.equal(await toggle.isChecked(), false);
+  await page.waitForFunction(() => window.__backstep.ghost().every((g) => g.drawn === 0 && g.id === null));
+  assert.equal(await page.evaluate(() => localStorage.getItem('backstep.ghost')), '0');
+  await page.keyboard.press('Space');
+  await page.waitForFunction((id) => window.__backstep.ghost().every((g) => g.drawn > 0 && g.id === id), first);
+  await screenshot(page, '02d-ghost');
+  // y_d is drawn after y (over it), dark and dashed.
+  const series = (await page.evaluate(() => window.__backstep.stats()))[0].charts[0].map((x) => x.label);
+  assert.deepEqual(series, ['y = x₁', 'y_d (reference)']);
+  // A new page opened on the second run has no earlier run of its own: no ghost.
+  const fresh = await newPage(ctx.browser);
+  await openDashboard(fresh, `${ctx.server.url}/#/jobs/${second}`);
+  await waitFinal(fresh);
+  assert.equal(await fresh.locator('#ghost-toggle').count(), 0);
+  assert.deepEqual(page.problems, []);
+  assert.deepEqual(fresh.problems, []);
+  await fresh.context().close();
   await page.context().close();
 });
 
@@ -558,7 +626,7 @@ test('while a run streams the plots off screen wait, and catch up once scrolled 
   const page = await newPage(ctx.browser, { width: 1440, height: 900 });
   await openDashboard(page, ctx.server.url);
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
-  for (const [k, v] of Object.entries(SLOW_RUN.sim)) await page.fill(`[data-path="sim.${k}"]`, String(v));
+  await setSim(page, SLOW_RUN.sim);
   await page.click('#run');
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 200 && !window.__backstep.board.busy(); }, null, { timeout: 60_000 });
   // The last drawn time of each chart, and whether it is on screen.

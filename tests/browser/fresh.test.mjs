@@ -1,7 +1,7 @@
 // A fresh install: the server binary started from an empty folder (no static/, no
 // node_modules/ beside it) serves a dashboard that loads uPlot and draws a run's plots,
 // from the files embedded in the binary.
-import { test, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import os from 'node:os';
@@ -9,9 +9,7 @@ import path from 'node:path';
 import { suite, newPage, openDashboard, waitFinal } from './helpers.mjs';
 
 const empty = fs.mkdtempSync(path.join(os.tmpdir(), 'backstep-fresh-'));
-const ctx = suite({ cwd: empty });
-
-after(() => fs.rmSync(empty, { recursive: true, force: true }));
+const ctx = suite({ cwd: empty }, { teardown: () => fs.rmSync(empty, { recursive: true, force: true }) });
 
 test('from an empty folder the dashboard loads uPlot and draws every plot of a run', async () => {
   assert.deepEqual(fs.readdirSync(empty), [], 'nothing beside the server');

@@ -2,6 +2,7 @@
 // data folder, launch Debian's headless Chromium through playwright-core, collect console
 // problems, and save screenshots under tests/browser/output/.
 import { spawn } from 'node:child_process';
+import http from 'node:http';
 import fs from 'node:fs';
 import net from 'node:net';
 import os from 'node:os';
@@ -108,6 +109,48 @@ export async function startServer(opts = {}) {
   return { url, port, data, stop, crash, restart, log: () => log };
 }
 
+/**
+ * A reverse proxy in front of a server, as docs/LAB.md puts one (Caddy, nginx): requests and
+ * websocket upgrades go on to `target` (a URL, or a function answering one, read at each
+ * request, so that it follows a restarted server); while nothing listens there it answers
+ * 502 Bad Gateway, as those proxies do. Answers {url, close}.
+ */
+export async function startProxy(target) {
+  const upstream = () => new URL(typeof target === 'function' ? target() : target);
+  const server = http.createServer((req, res) => {
+    const up = upstream();
+    const fwd = http.request({ host: up.hostname, port: up.port, method: req.method, path: req.url, headers: req.headers }, (r) => {
+      res.writeHead(r.statusCode, r.headers);
+      r.pipe(res);
+    });
+    fwd.on('error', () => {
+      if (!res.headersSent) res.writeHead(502, { 'content-type': 'text/plain' });
+      res.end('502 Bad Gateway');
+    });
+    req.pipe(fwd);
+  });
+  server.on('upgrade', (req, socket, head) => {
+    const up = upstream();
+    const conn = net.connect(Number(up.port), up.hostname, () => {
+      conn.write(`${req.method} ${req.url} HTTP/1.1\r\n${Object.entries(req.headers).map(([k, v]) => `${k}: ${v}`).join('\r\n')}\r\n\r\n`);
+      conn.write(head);
+      conn.pipe(socket);
+      socket.pipe(conn);
+    });
+    const drop = () => { socket.destroy(); conn.destroy(); };
+    conn.on('error', () => { socket.end('HTTP/1.1 502 Bad Gateway\r\n\r\n'); });
+    socket.on('error', drop);
+    conn.on('close', () => socket.destroy());
+    socket.on('close', () => conn.destroy());
+  });
+  const port = await freePort();
+  await new Promise((r) => server.listen(port, '127.0.0.1', r));
+  return {
+    url: `http://127.0.0.1:${port}`,
+    close: () => new Promise((r) => { server.closeAllConnections?.(); server.close(() => r()); }),
+  };
+}
+
 export async function launchBrowser() {
   const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
   return chromium.launch({
@@ -154,6 +197,19 @@ export async function getJSON(url, init) {
 export async function openDashboard(page, url) {
   await page.goto(url);
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true, null, { timeout: 30_000 });
+}
+
+/**
+ * Set several `sim` fields of the spec being edited at once, through the raw JSON view: one
+ * edit, one validation. Filled one field at a time (dt, then control_dt) the form would pass
+ * through specs the server rightly refuses (control_dt / dt not a power of two), and a 422
+ * of the live validation would land among the page's console errors if it fired between.
+ */
+export async function setSim(page, sim) {
+  if (!await page.locator('#rawjson').evaluate((d) => d.open)) await page.click('#rawjson summary');
+  const spec = await page.evaluate(() => window.__backstep.state.spec);
+  await page.fill('#json', JSON.stringify({ ...spec, sim: { ...spec.sim, ...sim } }, null, 2));
+  await page.waitForFunction((want) => Object.entries(want).every(([k, v]) => window.__backstep.state.spec.sim[k] === v), sim);
 }
 
 /** Wait for the run on screen to reach a final status and the page to have drawn it all. */
@@ -216,18 +272,21 @@ export async function axeProblems(page) {
  * One server and one browser for a test file: registers the `before` and `after` hooks of
  * node:test and answers an object whose `server` and `browser` are set once they are up.
  * `opts` go to startServer; `opts.servers` ({name: opts, ...}) starts several instead, each
- * as ctx[name].
+ * as ctx[name]. `setup(ctx)` runs once they are up, `teardown(ctx)` after they have
+ * stopped: inside the same hooks, since node 20 runs a file's several `before` hooks at once.
  */
-export function suite(opts = {}) {
+export function suite(opts = {}, { setup, teardown } = {}) {
   const ctx = { server: null, browser: null };
   const servers = opts.servers || { server: opts };
   before(async () => {
     for (const [name, o] of Object.entries(servers)) ctx[name] = await startServer(o);
     ctx.browser = await launchBrowser();
+    if (setup) await setup(ctx);
   });
   after(async () => {
     if (ctx.browser) await ctx.browser.close();
     for (const name of Object.keys(servers)) if (ctx[name]) await ctx[name].stop({ keepData: false });
+    if (teardown) await teardown(ctx);
   });
   return ctx;
 }

@@ -1,7 +1,7 @@
 // Housekeeping and lab exercises in the dashboard (SPEC 6.6): the history's delete button
 // (with a confirmation) and export links, a lab preset's task text and locked fields, and
 // the instructor's view of the workspace's runs by student.
-import { test, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import os from 'node:os';
@@ -17,9 +17,8 @@ fs.writeFileSync(path.join(presets, 'lab1.json'), JSON.stringify({
   overrides: { sim: { t_end: 2 } },
   locked: ['controller.kb', 'sim.t_end'],
 }));
-const ctx = suite({ servers: { open: { args: ['--presets', presets] }, lab: { args: ['--auth'], env: { BACKSTEP_ADMIN_TOKEN: ADMIN } } } });
-
-after(() => fs.rmSync(presets, { recursive: true, force: true }));
+const ctx = suite({ servers: { open: { args: ['--presets', presets] }, lab: { args: ['--auth'], env: { BACKSTEP_ADMIN_TOKEN: ADMIN } } } },
+  { teardown: () => fs.rmSync(presets, { recursive: true, force: true }) });
 
 test('the delete button asks, then deletes the run and its trajectory; the exports are linked', async () => {
   const short = { preset: 'example1', overrides: { sim: { t_end: 1 } } };

@@ -5,7 +5,7 @@
 // through its re-run; a page that came up while the server was away asks until it answers.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { suite, newPage, screenshot, getJSON, openDashboard, waitFinal, finishedJob } from './helpers.mjs';
+import { suite, setSim, newPage, screenshot, getJSON, openDashboard, waitFinal, finishedJob, startProxy } from './helpers.mjs';
 
 // A grace of 0.2 s: a shutdown interrupts the long run below rather than waiting for it.
 const ctx = suite({ own: true, keepData: true, args: ['--grace', '0.2'] });
@@ -16,8 +16,7 @@ const outageOnly = (problems) => problems.filter((p) => !/ERR_CONNECTION_REFUSED
 /** Start a LONG run from the form and wait until it streams. */
 async function startLong(page) {
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
-  for (const [k, v] of Object.entries(LONG)) await page.fill(`[data-path="sim.${k}"]`, String(v));
-  await page.waitForFunction((sim) => Object.entries(sim).every(([k, v]) => window.__backstep.state.spec.sim[k] === v), LONG);
+  await setSim(page, LONG);
   await page.click('#run');
   await page.waitForFunction(() => { const r = window.__backstep.state.run; return r && r.samples > 50 && !r.final; }, null, { timeout: 60_000 });
   return page.evaluate(() => window.__backstep.state.run.id);
@@ -106,40 +105,47 @@ test('a run interrupted by SIGTERM shows "interrupted", then the re-run after th
   await page.context().close();
 });
 
-test('a page that comes up while the server is away asks until it answers, then shows its presets and the run', async () => {
+test('a page that comes up while the server is away, behind a proxy, asks until it answers, then shows its presets and the run', async () => {
   const done = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 2 } } });
   const { body: presets } = await getJSON(`${ctx.server.url}/api/presets`);
+  // The reverse proxy of docs/LAB.md in front: 502 while the server is away.
+  const proxy = await startProxy(() => ctx.server.url);
   const page = await newPage(ctx.browser);
-  // The page and its scripts load; its first API request is held until the server has
-  // stopped (SIGTERM), and then goes on to it: it finds nobody there.
-  let away;
-  const gone = new Promise((r) => { away = r; });
-  let asked;
-  const held = new Promise((r) => { asked = r; });
-  await page.route((u) => u.pathname.startsWith('/api/'), async (route) => {
-    asked();
-    await gone;
-    await route.continue().catch(() => {});
-  });
-  await page.goto(`${ctx.server.url}/#/jobs/${done.id}`);
-  await held;
-  await ctx.server.stop({ keepData: true });
-  away();
-  await page.waitForSelector('#conn:not([hidden])', { timeout: 20_000 });
-  assert.match(await page.innerText('#conn'), /not answering/);
-  await page.waitForFunction(() => /attempt [2-9]/.test(document.querySelector('#conn').textContent), null, { timeout: 20_000 });
-  assert.equal(await page.evaluate(() => window.__backstep.ready), false, 'the page waits for the server');
+  try {
+    // The page and its scripts load; its first API request is held until the server has
+    // stopped (SIGTERM), and then goes on to the proxy: it finds nobody behind it.
+    let away;
+    const gone = new Promise((r) => { away = r; });
+    let asked;
+    const held = new Promise((r) => { asked = r; });
+    await page.route((u) => u.pathname.startsWith('/api/'), async (route) => {
+      asked();
+      await gone;
+      await route.continue().catch(() => {});
+    });
+    await page.goto(`${proxy.url}/#/jobs/${done.id}`);
+    await held;
+    await ctx.server.stop({ keepData: true });
+    assert.equal((await getJSON(`${proxy.url}/api/constants`)).status, 502, 'the proxy answers 502 meanwhile');
+    away();
+    await page.waitForSelector('#conn:not([hidden])', { timeout: 20_000 });
+    assert.match(await page.innerText('#conn'), /not answering/);
+    await page.waitForFunction(() => /attempt [2-9]/.test(document.querySelector('#conn').textContent), null, { timeout: 20_000 });
+    assert.equal(await page.evaluate(() => window.__backstep.ready), false, 'the page waits for the server');
 
-  ctx.server = await ctx.server.restart();
-  await page.waitForFunction(() => window.__backstep.ready === true, null, { timeout: 60_000 });
-  const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
-  const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
-  assert.deepEqual(options.sort(), names.sort(), 'the presets, not an empty list');
-  await waitFinal(page);
-  assert.equal(await page.evaluate(() => window.__backstep.state.run.id), done.id);
-  assert.match(await page.innerText('#run-title'), new RegExp(done.id.slice(0, 8)));
-  await page.waitForSelector('#conn', { state: 'hidden' });
-  assert.equal(await page.locator('#validation .errors').count(), 0, 'no error left behind');
-  assert.deepEqual(outageOnly(page.problems), []);
-  await page.context().close();
+    ctx.server = await ctx.server.restart();
+    await page.waitForFunction(() => window.__backstep.ready === true, null, { timeout: 60_000 });
+    const names = (Array.isArray(presets) ? presets : presets.presets || []).map((p) => (typeof p === 'string' ? p : p.name));
+    const options = await page.$$eval('#preset option', (os) => os.map((o) => o.value).filter(Boolean));
+    assert.deepEqual(options.sort(), names.sort(), 'the presets, not an empty list');
+    await waitFinal(page);
+    assert.equal(await page.evaluate(() => window.__backstep.state.run.id), done.id);
+    assert.match(await page.innerText('#run-title'), new RegExp(done.id.slice(0, 8)));
+    await page.waitForSelector('#conn', { state: 'hidden' });
+    assert.equal(await page.locator('#validation .errors').count(), 0, 'no error left behind');
+    assert.deepEqual(outageOnly(page.problems).filter((p) => !/502/.test(p)), []);
+  } finally {
+    await page.context().close();
+    await proxy.close();
+  }
 });

@@ -1,15 +1,13 @@
 // Every view on every screen (issue: phones to 4K, projectors): axe-core finds no critical or
 // serious violation, nothing overlaps or overflows sideways, and the screenshots at 390x844,
 // 1280x720 and 1920x1080 land in tests/browser/output/ for review.
-import { test, before } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { suite, frames, newPage, screenshot, openDashboard, finishedJob, waitFinal, axeProblems } from './helpers.mjs';
 
 const jobs = {};
 
-const ctx = suite();
-
-before(async () => {
+const ctx = suite({}, { setup: async () => {
   const short = { sim: { t_end: 5 } };
   jobs.run = (await finishedJob(ctx.server.url, { preset: 'example1' })).id;
   jobs.baseline = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { controller: { beta: 1 } } })).id;
@@ -17,7 +15,7 @@ before(async () => {
   jobs.early = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { controller: { kb: [0.01, 1.74] } } })).id;
   jobs.ensemble = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { ...short, ensemble: { runs: 6, seed: 7 }, compare: [{ name: 'beta_1', overrides: { controller: { beta: 1 } } }] } })).id;
   jobs.conv = (await finishedJob(ctx.server.url, { preset: 'example1', overrides: { ...short, convergence: { levels: 3 } } })).id;
-});
+} });
 
 /** Open a view by its URL and wait until it has drawn. */
 async function openView(page, view) {
