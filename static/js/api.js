@@ -39,6 +39,9 @@ async function call(method, path, body) {
     let data = null;
     try { data = text ? JSON.parse(text) : null; } catch { data = text; }
     if (method === 'GET' && away(res, data)) { markLost(); await back(); continue; }
+    // Not signed in: auth.js asks for a token and reloads the page with it. A read waits for
+    // that rather than filling the page behind the dialog with "unauthorized".
+    if (method === 'GET' && res.status === 401) await new Promise(() => {});
     if (!res.ok) throw new ApiError(res.status, data);
     return data;
   }

@@ -32,9 +32,11 @@
       init = { ...init, headers };
     }
     const res = await plainFetch(input, init);
+    // In plain words: a student never needs the API's own explanation of its header.
     if (res.status === 401 && isApi(u)) {
-      const body = await res.clone().json().catch(() => null);
-      signIn(body?.error?.message || 'This server needs a token.');
+      signIn(token
+        ? 'The token kept in this browser is not valid any more: it may have been replaced, or the lab has ended. Paste the new one from your instructor.'
+        : 'This lab needs a token: open the join link your instructor gave you, or paste its token here.');
     }
     return res;
   };
@@ -55,9 +57,12 @@
     const box = document.createElement('div');
     box.id = 'signin';
     box.setAttribute('role', 'dialog');
+    box.setAttribute('aria-modal', 'true');
+    box.setAttribute('aria-labelledby', 'signin-title');
+    box.setAttribute('aria-describedby', 'signin-reason');
     box.style.cssText = 'position:fixed;inset:0;background:rgba(0,0,0,.45);display:flex;align-items:center;justify-content:center;z-index:1000';
     box.innerHTML = '<form style="background:#fff;color:#111;padding:1.5em;border-radius:8px;max-width:28em;font:inherit">'
-      + '<h2 style="margin-top:0">Sign in to this lab</h2><p class="reason"></p>'
+      + '<h2 id="signin-title" style="margin-top:0">Sign in to this lab</h2><p class="reason" id="signin-reason"></p>'
       + '<label>Token <input name="token" autocomplete="off" style="width:100%" required></label>'
       + '<p><button type="submit" class="btn">Sign in</button></p>'
       + '<p class="small">Your instructor gave you a token or a join link. It is kept in this browser only.</p></form>';

@@ -161,7 +161,7 @@ function classTable(cls, id, created, error) {
           e.passed ? '✔ passed' : '✘ not yet',
           h('span', { class: 'muted small' }, ` best #${e.best.job.slice(0, 8)}${first ? ` · ${first.metric} ${first.value == null ? '—' : fmt(first.value, 4)}` : ''} · ${e.graded} graded`));
       }),
-      h('td', null, button('btn small', { class: 'btn small revoke', 'aria-label': `revoke the token of ${s.member}`, onclick: async (ev) => {
+      h('td', null, button('btn small', { class: 'btn small revoke', 'aria-label': `Revoke token of ${s.member}`, onclick: async (ev) => {
         if (!confirm(`Revoke the token of ${s.member}? Its join link stops working; a new one is made.`)) return;
         try {
           const fresh = await call('POST', `/api/workspaces/${encodeURIComponent(id)}/members/${encodeURIComponent(s.member)}/token`);

@@ -62,6 +62,7 @@ async function validate() {
   } catch (e) {
     if (mine !== seq) return;
     if (e.status === 422) showProblems(e.details, [], e.body?.error?.message);
+    else if (e.status === 401) showProblems([], [], null, 'The spec is checked once you are signed in.');
     else if (e.status === 404) showProblems([], [], null, 'This server has no /api/validate; problems show when you press Run.');
     else if (e.net) { showProblems([], []); showGeneral('Could not check the spec: the server is not answering. It is checked again once the server is back.', true); }
     else { showProblems([], []); showGeneral(`Could not check the spec: ${e.message}`); }

@@ -2,7 +2,7 @@
 // page says who is signed in, and the student's runs draw; without a token the page asks.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { suite, signIn, newPage, getJSON } from './helpers.mjs';
+import { suite, signIn, newPage, getJSON, axeProblems } from './helpers.mjs';
 
 const ADMIN = 'browser-admin-token-0123456789';
 const ctx = suite({ args: ['--auth'], env: { BACKSTEP_ADMIN_TOKEN: ADMIN } });
@@ -17,12 +17,24 @@ test('a join link signs the student in and its run streams; no token asks for on
   const anonymous = await newPage(ctx.browser);
   await anonymous.goto(ctx.server.url);
   await anonymous.waitForSelector('#signin', { timeout: 30_000 });
-  assert.match(await anonymous.textContent('#signin'), /needs a token/);
+  // The dialog speaks plain words, has a name, and nothing behind it speaks of the API.
+  const dialog = anonymous.getByRole('dialog', { name: 'Sign in to this lab' });
+  assert.match(await dialog.textContent(), /needs a token: open the join link your instructor gave you/);
+  assert.doesNotMatch(await dialog.textContent(), /Authorization|Bearer|unauthorized|401/i);
+  assert.equal(await anonymous.evaluate(() => document.activeElement.name), 'token', 'the token field has the focus');
+  await anonymous.waitForLoadState('networkidle');
+  const behind = await anonymous.evaluate(() => document.body.innerText);
+  assert.doesNotMatch(behind, /unauthorized/i);
+  assert.doesNotMatch(behind, /Spec is valid/);
+  assert.deepEqual(await axeProblems(anonymous), [], 'axe-core on the sign-in dialog');
 
   const page = await newPage(ctx.browser);
   await signIn(page, ctx.server.url, lab.student_tokens[1]);
   await page.waitForSelector('#who');
   assert.equal(await page.textContent('#who'), 'Signed in as student-02 (student, lab1)');
+  // Signed in, axe-core finds no serious or critical problem (the "Signed in as" contrast).
+  await page.waitForSelector('#validation .ok, #validation .warnings');
+  assert.deepEqual(await axeProblems(page), [], 'axe-core on the signed-in page');
   assert.ok(!(await page.evaluate(() => location.hash.includes('token'))), 'the token leaves the address bar');
   await page.selectOption('#preset', 'example1');
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1' && window.__backstep.state.spec);

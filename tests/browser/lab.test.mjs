@@ -6,7 +6,7 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import { suite, newPage, waitFinal, asToken, getJSON, waitJobFinal, signIn } from './helpers.mjs';
+import { suite, newPage, waitFinal, asToken, getJSON, waitJobFinal, signIn, axeProblems } from './helpers.mjs';
 
 const ADMIN = 'browser-lab-admin-token-0123456789';
 const ctx = suite({ args: ['--auth', '--presets', 'presets'], env: { BACKSTEP_ADMIN_TOKEN: ADMIN } });
@@ -35,6 +35,8 @@ test('an admin creates a class on #/lab, a student passes the goal, the class ta
   const rows = await page.$$eval('#class-table tbody tr', (trs) => trs.map((tr) => tr.dataset.member));
   assert.deepEqual(rows, ['student-01', 'student-02', 'student-03'], 'every student, none started');
   assert.match(await page.textContent('#class-table tr[data-member="student-01"]'), /not started/);
+  // The instructor's page, signed in as the admin: no serious or critical axe-core problem.
+  assert.deepEqual(await axeProblems(page), [], 'axe-core on #/lab');
 
   // The join links as CSV: one row per member with its token and link.
   const [dl] = await Promise.all([page.waitForEvent('download'), page.getByRole('button', { name: 'Download join links (CSV)' }).click()]);
