@@ -168,7 +168,12 @@ async fn follow(
         if buffer.len() > cursor {
             continue;
         }
+        // A job that ended as the server shut down (interrupted, or done within the grace)
+        // closes its samples before the shutdown is signalled: its final frame goes first.
         if *shutdown.borrow_and_update() {
+            if buffer.is_closed() {
+                continue;
+            }
             return going_away(&mut sink).await;
         }
         tokio::select! {
@@ -181,7 +186,12 @@ async fn follow(
                 None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return Err("the client closed"),
                 Some(Ok(_)) => {}
             },
-            _ = shutdown.changed() => return going_away(&mut sink).await,
+            // Both may be ready at once: the loop's check above decides, the end first.
+            changed = shutdown.changed() => {
+                if changed.is_err() {
+                    return going_away(&mut sink).await;
+                }
+            }
         }
     }
 }

@@ -6,7 +6,7 @@ import { loadConstants } from './api.js';
 import { S, board, big } from './state.js';
 import { loadPresets, choosePreset, setSpec, syncJson, onJsonInput, requestBody, runJob } from './editor.js';
 import { validateFrom, showGeneral } from './validation.js';
-import { openJob, showIdle, hooks, drawConv } from './run.js';
+import { openJob, showIdle, hooks, drawConv, renderSummaryBox } from './run.js';
 import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
 import { whenBack, backoff } from './net.js';
@@ -35,6 +35,7 @@ async function main() {
     document.documentElement.classList.toggle('big', on);
     localStorage.setItem('backstep.big', on ? '1' : '0');
     if (board.runs.length) board.setRuns(board.runs); else if (S.run?.conv) drawConv(S.run);
+    if (S.run?.design) renderSummaryBox(S.run);
   };
   const setCfg = (hidden) => {
     document.body.classList.toggle('cfg-hidden', hidden);

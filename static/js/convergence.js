@@ -1,5 +1,6 @@
 // Convergence studies (SPEC 6.3): the levels table, the observed order, the extrapolated
 // limit and the error estimate per metric, and |M(dt) − M∞| against dt on log-log axes.
+import { logTicks, axisLabel } from './studyplot.js';
 import { h, fmt } from './util.js';
 import { metrics } from './tables.js';
 import { color } from './plots.js';
@@ -71,7 +72,8 @@ export function errorPlot(root, c, big) {
   return new window.uPlot({
     width: Math.min(640, Math.max(320, root.clientWidth - 34)), height: big ? 320 : 240,
     scales: { x: { time: false, distr: 3 }, y: { distr: 3 } },
-    axes: [{ ...axis, label: 'dt (s)' }, { ...axis, label: '|M(dt) − M∞|', size: big ? 84 : 66 }],
+    // Five ticks an axis (uPlot's own log ticks are the decades: one over a short range).
+    axes: [{ ...axis, label: axisLabel('dt (s)', true), splits: logTicks }, { ...axis, label: axisLabel('|M(dt) − M∞|', true), size: big ? 84 : 66, splits: logTicks }],
     series: [{ label: 'dt', value: (u, v) => (v == null ? '—' : `${fmt(v, 4)} s`) },
       ...keys.map((k, i) => {
         const p = c.observed_order[k];

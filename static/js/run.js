@@ -6,7 +6,7 @@ import { api, isFinal, endsEarly, isConv, isDesign } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
 import { renderConvergence, errorPlot } from './convergence.js';
-import { renderSweep, renderTune, sweepCsv, tuneCsv } from './sweep.js';
+import { renderSweep, renderTune, sweepCsv, tuneCsv, tuneEnd, sweepEnd } from './sweep.js';
 import { S, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
@@ -160,7 +160,7 @@ function ended(run) {
     if (job.summary) run.summary = job.summary;
     showGrade(run);
     if (same && !run.design && !run.ens && !run.conv) return;
-    if (run.design) setRunHeader(run);
+    if (run.design) { setRunHeader(run); updateStatus(run); }
     if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
     if (run.conv && job.convergence && !run.convergence) { run.convergence = job.convergence; drawConv(run); }
     renderSummaryBox(run);
@@ -186,11 +186,16 @@ function updateStatus(run) {
   const e = run.ensemble || {};
   const N = e.runs || run.job.ensemble?.runs || run.job.progress?.runs || 1;
   const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
-  progress(run.ens || run.conv || run.design ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+  // A finished study's bar is full (a tuning run may stop before its budget: the status says why).
+  progress(run.design && run.final ? 1 : run.ens || run.conv || run.design ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
     run.final ? (endsEarly(run.status) ? 'early' : 'done') : 'live');
   const parts = [badge(run.status)];
   const m = run.member?.run;
-  if (run.design) parts.push(run.final ? '' : h('span', { id: 'members' }, ` ${done} / ${N} member runs done`), run.job.sweep ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '');
+  if (run.design) {
+    parts.push(run.final ? '' : h('span', { id: 'members' }, ` ${done} / ${N} member runs done`), run.job.sweep && !run.final ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '');
+    const why = run.final && (run.job.tune ? tuneEnd(run.job.tune, run.status) : run.job.sweep ? sweepEnd(run.job.sweep, run.status) : '');
+    if (why) parts.push(h('span', { id: 'study-why' }, ` · ${why}`));
+  }
   else if (run.conv) {
     const members = getPath(run.spec, 'ensemble.runs') || 1;
     parts.push(h('span', { id: 'conv-runs' }, ` ${done} / ${N} runs done`), ` (${members} member${members > 1 ? 's' : ''} × ${N / members} step sizes)`);
@@ -344,7 +349,8 @@ export function renderSummaryBox(run) {
   // A sweep or a tuning run (SPEC 6.5): its points or evaluations so far.
   const design = run?.job?.sweep || run?.job?.tune;
   if (design) {
-    box.replaceChildren(h('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point)) : renderTune(run.job.tune));
+    const ended = run.final ? run.status : null;
+    box.replaceChildren(h('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point), run.spec?.sweep || run.job.spec?.sweep, ended) : renderTune(run.job.tune, ended));
     return;
   }
   box.replaceChildren(...(!run ? [] : run.conv ? [h('h2', null, 'Convergence study'), run.convergence ? renderConvergence(run.convergence, run.spec)

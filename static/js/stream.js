@@ -147,7 +147,9 @@ export function follow(run, on, attempt = 0) {
     if (!answered || ev.code !== 1000) markLost();
     const wait = backoff(attempt);
     // Interrupted by a shutdown: still so until the server is back and runs it again.
-    const why = run.status === 'interrupted' ? `Interrupted by a server restart at t = ${run.interrupted.t == null ? '?' : run.interrupted.t.toFixed(1)} s; waiting for the server to run it again` : `Lost the stream at sample ${run.samples}`;
+    const at = (t) => (t == null ? '?' : t.toFixed(1));
+    const why = run.status === 'interrupted' ? `Interrupted by a server restart at t = ${at(run.interrupted.t)} s; waiting for the server to run it again`
+      : ev.code === 1001 ? `The server is shutting down (at t = ${at(run.cols?.t?.at(-1))} s); this page follows the run once it is back` : `Lost the stream at sample ${run.samples}`;
     on.text(`${why}; reconnecting in ${(wait / 1000).toFixed(1)} s (attempt ${attempt + 1})…`);
     clearTimeout(S.retryTimer);
     S.retryTimer = setTimeout(() => { if (S.run === run && !run.final) follow(run, on, attempt + 1); }, wait);

@@ -1,8 +1,10 @@
 // Sweeps (SPEC 6.5): the points table, the mean output index against one axis with its 95 %
 // band (a heat map of it for two axes), and each variant's Pareto front of mean output index
 // against mean control effort, whose points open that point's runs when clicked.
-import { h, fmt } from './util.js';
+import { h, fmt, words } from './util.js';
 import { color } from './plots.js';
+import { metrics } from './tables.js';
+import { studyChart, studyWidth } from './studyplot.js';
 
 const SVG = 'http://www.w3.org/2000/svg';
 const W = 420;
@@ -22,48 +24,30 @@ export const metricAt = (point, variant, key) => point.statistics.variants[varia
 /** A scalar axis value, or the first element of an array value (its scale moves them all). */
 const axisNumber = (v) => (Array.isArray(v) ? v[0] : v);
 
-/** A linear map of [lo, hi] onto [a, b], padded when lo = hi. */
-function scale(values, a, b) {
-  const finite = values.filter(Number.isFinite);
-  let lo = Math.min(...finite);
-  let hi = Math.max(...finite);
-  if (!finite.length) { lo = 0; hi = 1; }
-  if (lo === hi) { lo -= 1; hi += 1; }
-  const f = (v) => a + ((v - lo) / (hi - lo)) * (b - a);
-  f.lo = lo; f.hi = hi;
-  return f;
+/** A metric's axis label: its display name and the service's unit. */
+function metricLabel(key) {
+  const m = metrics().find((x) => x[0] === key);
+  return m ? `${m[1]}${typeof m[3] === 'string' && m[3] ? ` (${m[3]})` : ''}` : key.replace(/_/g, ' ');
 }
 
-function axes(x, y, xLabel, yLabel) {
-  const g = svg('g', { class: 'axes' });
-  g.append(svg('line', { x1: PAD.l, y1: H - PAD.b, x2: W - PAD.r, y2: H - PAD.b, stroke: '#888' }),
-    svg('line', { x1: PAD.l, y1: PAD.t, x2: PAD.l, y2: H - PAD.b, stroke: '#888' }));
-  for (const v of [x.lo, (x.lo + x.hi) / 2, x.hi]) g.append(svg('text', { x: x(v), y: H - PAD.b + 14, 'text-anchor': 'middle', 'font-size': 10 }, fmt(v, 3)));
-  for (const v of [y.lo, (y.lo + y.hi) / 2, y.hi]) g.append(svg('text', { x: PAD.l - 4, y: y(v) + 3, 'text-anchor': 'end', 'font-size': 10 }, fmt(v, 3)));
-  g.append(svg('text', { x: (PAD.l + W - PAD.r) / 2, y: H - 4, 'text-anchor': 'middle', 'font-size': 11 }, xLabel),
-    svg('text', { x: 12, y: (PAD.t + H - PAD.b) / 2, 'text-anchor': 'middle', 'font-size': 11, transform: `rotate(-90 12 ${(PAD.t + H - PAD.b) / 2})` }, yLabel));
-  return g;
-}
-
-/** Mean output index against the one axis, a line per variant with its 95 % band. */
-function linePlot(sweep, variants) {
+/** Mean output index against the one axis, a line per variant with its 95 % band (uPlot). */
+function linePlot(sweep, variants, log) {
   const axis = sweep.axes[0];
-  const xs = sweep.points.map((p) => axisNumber(p.values[axis]));
-  const ys = sweep.points.flatMap((p) => variants.flatMap((v) => { const m = metricAt(p, v, 'output_index'); return [m.mean, ...(m.ci95 || [])]; }));
-  const x = scale(xs, PAD.l, W - PAD.r);
-  const y = scale(ys, H - PAD.b, PAD.t);
-  const root = svg('svg', { id: 'sweep-line', width: W, height: H, viewBox: `0 0 ${W} ${H}` }, axes(x, y, axis, 'mean output index'));
+  const rows = sweep.points.map((p) => [axisNumber(p.values[axis]), p]).filter(([v]) => Number.isFinite(v)).sort((a, b) => a[0] - b[0]);
+  const x = rows.map(([v]) => v);
+  const series = [];
+  const bands = [];
   variants.forEach((v, k) => {
-    const rows = sweep.points.map((p) => [axisNumber(p.values[axis]), metricAt(p, v, 'output_index')]).sort((a, b) => a[0] - b[0]);
-    const band = rows.filter(([, m]) => m.ci95);
-    if (band.length > 1) {
-      const upper = band.map(([xv, m]) => `${x(xv)},${y(m.ci95[1])}`);
-      const lower = band.reverse().map(([xv, m]) => `${x(xv)},${y(m.ci95[0])}`);
-      root.append(svg('polygon', { points: [...upper, ...lower].join(' '), fill: color(k), 'fill-opacity': 0.15, stroke: 'none', class: 'band', 'data-variant': v }));
+    const m = rows.map(([, p]) => metricAt(p, v, 'output_index'));
+    series.push({ label: `mean (${v})`, ys: m.map((q) => q.mean ?? null), stroke: color(k), points: 'filled' });
+    if (m.some((q) => q.ci95)) {
+      series.push({ label: `95 % upper (${v})`, ys: m.map((q) => q.ci95?.[1] ?? null), stroke: `${color(k)}66`, width: 1, dash: [4, 3] },
+        { label: `95 % lower (${v})`, ys: m.map((q) => q.ci95?.[0] ?? null), stroke: `${color(k)}66`, width: 1, dash: [4, 3] });
+      bands.push([series.length - 1, series.length, `${color(k)}26`]);
     }
-    root.append(svg('polyline', { points: rows.filter(([, m]) => m.mean != null).map(([xv, m]) => `${x(xv)},${y(m.mean)}`).join(' '), fill: 'none', stroke: color(k), 'stroke-width': 2, class: 'mean', 'data-variant': v }));
   });
-  return root;
+  return studyChart({ id: 'sweep-line', title: `${metricLabel('output_index')} against ${axis}`, note: 'means with their 95 % intervals',
+    xlabel: axis, ylabel: `mean ${metricLabel('output_index')}`, xlog: log, x, series, bands, width: studyWidth() });
 }
 
 /** A cell's colour: light for the smallest mean output index (t = 0), dark for the largest. */
@@ -80,7 +64,7 @@ function heatMap(sweep) {
   const R = 84; // the colour bar's room on the right
   const cw = (W - PAD.l - R) / Math.max(xs.length, 1);
   const ch = (H - PAD.t - PAD.b) / Math.max(ys.length, 1);
-  const root = svg('svg', { id: 'sweep-heat', width: W, height: H, viewBox: `0 0 ${W} ${H}` });
+  const root = svg('svg', { id: 'sweep-heat', class: 'study-svg', viewBox: `0 0 ${W} ${H}`, role: 'img', 'aria-label': `mean output index over ${ax} and ${ay}` });
   for (const p of sweep.points) {
     const m = metricAt(p, 'base', 'output_index').mean;
     const i = xs.indexOf(axisNumber(p.values[ax]));
@@ -104,32 +88,46 @@ function heatMap(sweep) {
   return root;
 }
 
-/** Every point of every variant by mean effort and mean output index; the fronts joined. */
+/**
+ * Every point of every variant by mean effort and mean output index, the points on a front
+ * filled and the fronts joined (uPlot); a click near a point opens its runs.
+ */
 function paretoPlot(sweep, variants, onPoint) {
-  const pts = sweep.points.flatMap((p) => variants.map((v) => [p, v, metricAt(p, v, 'control_effort_index').mean, metricAt(p, v, 'output_index').mean]))
-    .filter(([, , e, o]) => Number.isFinite(e) && Number.isFinite(o));
-  const x = scale(pts.map((q) => q[2]), PAD.l, W - PAD.r);
-  const y = scale(pts.map((q) => q[3]), H - PAD.b, PAD.t);
-  const root = svg('svg', { id: 'sweep-pareto', width: W, height: H, viewBox: `0 0 ${W} ${H}` }, axes(x, y, 'mean control effort index', 'mean output index'));
-  variants.forEach((v, k) => {
-    const front = (sweep.fronts?.[v] || []).map((f) => `${x(f.control_effort_index.mean)},${y(f.output_index.mean)}`);
-    if (front.length > 1) root.append(svg('polyline', { points: front.join(' '), fill: 'none', stroke: color(k), 'stroke-dasharray': '4 3', class: 'front', 'data-variant': v }));
-  });
-  for (const [p, v, e, o] of pts) {
-    const k = variants.indexOf(v);
-    const on = (sweep.pareto?.[v] || []).includes(p.index);
-    const dot = svg('circle', { cx: x(e), cy: y(o), r: on ? 5 : 3.5, fill: on ? color(k) : '#fff', stroke: color(k), 'stroke-width': 1.5, class: `point${on ? ' on-front' : ''}`, 'data-index': p.index, 'data-variant': v, style: 'cursor: pointer' },
-      svg('title', {}, `point ${p.index} (${v}): ${Object.entries(p.values).map(([a, b]) => `${a} = ${JSON.stringify(b)}`).join(', ')}; effort ${fmt(e)}, output ${fmt(o)}${on ? ' — on the front' : ''}`));
-    dot.addEventListener('click', () => onPoint?.(p, v));
-    root.append(dot);
+  const pts = sweep.points.flatMap((p) => variants.map((v) => ({ point: p, index: p.index, variant: v, x: metricAt(p, v, 'control_effort_index').mean, y: metricAt(p, v, 'output_index').mean })))
+    .filter((q) => Number.isFinite(q.x) && Number.isFinite(q.y));
+  for (const q of pts) q.front = (sweep.pareto?.[q.variant] || []).includes(q.index);
+  const x = [...new Set(pts.map((q) => q.x))].sort((a, b) => a - b);
+  const column = (keep) => x.map((xv) => pts.find((q) => q.x === xv && keep(q))?.y ?? null);
+  const series = variants.flatMap((v, k) => [
+    { label: `${v}: on the front`, ys: column((q) => q.variant === v && q.front), stroke: color(k), points: 'filled', line: false },
+    { label: `${v}: other points`, ys: column((q) => q.variant === v && !q.front), stroke: color(k), points: 'hollow', line: false },
+    { label: `${v}: front`, ys: x.map((xv) => ((sweep.fronts?.[v] || []).find((f) => f.control_effort_index.mean === xv)?.output_index.mean ?? null)), stroke: color(k), width: 1.5, dash: [4, 3] },
+  ]);
+  const card = studyChart({ id: 'sweep-pareto', title: 'Pareto plot', note: 'filled: on the front; click a point to open its runs',
+    xlabel: `mean ${metricLabel('control_effort_index')}`, ylabel: `mean ${metricLabel('output_index')}`, x, series, width: studyWidth(),
+    onClick: (u, ev) => {
+      const near = nearestPoint(u, pts, ev.offsetX, ev.offsetY);
+      if (near) onPoint?.(near.point, near.variant);
+    } });
+  card.points = pts.map(({ index, variant, x: px, y: py, front }) => ({ index, variant, x: px, y: py, front }));
+  return card;
+}
+
+/** The point drawn nearest to (px, py) on the plotting area, within 14 CSS pixels. */
+function nearestPoint(u, pts, px, py) {
+  let best = null;
+  let dist = 14;
+  for (const q of pts) {
+    const d = Math.hypot(u.valToPos(q.x, 'x') - px, u.valToPos(q.y, 'y') - py);
+    if (d <= dist) { dist = d; best = q; }
   }
-  return root;
+  return best;
 }
 
 const cell = (m) => (m?.mean == null ? '—' : `${fmt(m.mean)}${m.ci95 ? ` [${fmt(m.ci95[0])}, ${fmt(m.ci95[1])}]` : ''}`);
 
 /** The sweep's view: plots and the points table. `onPoint(point, variant)` opens its runs. */
-export function renderSweep(sweep, onPoint) {
+export function renderSweep(sweep, onPoint, spec, status) {
   const variants = Object.keys(sweep.points[0]?.statistics.variants || { base: 1 });
   const rows = sweep.points.flatMap((p) => variants.map((v) => h('tr', { dataset: { index: p.index, variant: v } },
     h('td', { class: 'num' }, p.index), ...sweep.axes.map((a) => h('td', { class: 'num' }, [p.values[a]].flat().map((x) => fmt(x, 6)).join(', '))), h('td', null, v),
@@ -141,9 +139,10 @@ export function renderSweep(sweep, onPoint) {
     h('thead', null, h('tr', null, ['point', ...sweep.axes, 'variant', 'output index', 'control effort', 'P(barrier)', 'front'].map((x) => h('th', null, x)))),
     h('tbody', null, rows));
   const numeric = sweep.points.length > 0;
-  const shape = sweep.axes.length === 1 && numeric ? linePlot(sweep, variants) : sweep.axes.length === 2 && numeric ? heatMap(sweep) : null;
+  const log = (spec?.axes || []).find((a) => a.path === sweep.axes[0])?.scale === 'log';
+  const shape = sweep.axes.length === 1 && numeric ? linePlot(sweep, variants, log) : sweep.axes.length === 2 && numeric ? heatMap(sweep) : null;
   return h('div', { class: 'sweep' },
-    h('p', { class: 'muted' }, `${sweep.points.length} of ${sweep.requested_points} points finished. Click a point of the Pareto plot to open its runs.`),
+    h('p', { class: 'muted' }, status ? h('strong', { id: 'study-end' }, `${sweepEnd(sweep, status)}. `) : `${sweep.points.length} of ${sweep.requested_points} points finished. `, 'Click a point of the Pareto plot to open its runs.'),
     h('div', { class: 'sweep-plots' }, shape, numeric ? paretoPlot(sweep, variants, onPoint) : null),
     table);
 }
@@ -157,21 +156,39 @@ export function bestSoFar(evaluations) {
   });
 }
 
-/** A tuning run's view: best so far against evaluations, the best and its validation. */
-export function renderTune(tune) {
+/**
+ * Why a finished tuning run ended (SPEC 6.5): it was cancelled, it used its budget, or it
+ * stopped early when its simplex had shrunk below 1e-6 (the search converged).
+ */
+export function tuneEnd(tune, status) {
+  const n = tune.evaluations.length;
+  if (status === 'cancelled') return `cancelled after ${n} of ${tune.budget} evaluations`;
+  if (status !== 'completed') return `${words(status)} after ${n} of ${tune.budget} evaluations`;
+  return n >= tune.budget ? `budget reached: ${n} of ${tune.budget} evaluations`
+    : `stopped early after ${n} of ${tune.budget} evaluations: the search had converged (its simplex narrower than 1e-6)`;
+}
+
+/** Why a finished sweep ended: all its points, or cancelled with those finished. */
+export function sweepEnd(sweep, status) {
+  const n = sweep.points.length;
+  return status === 'completed' ? `all ${n} points finished` : `${words(status)}: ${n} of ${sweep.requested_points} points finished`;
+}
+
+/** A tuning run's view: its evaluations and the best so far against them (uPlot), the best and its validation. */
+export function renderTune(tune, status) {
   const best = bestSoFar(tune.evaluations);
-  const all = tune.evaluations.map((e) => e.objective).filter(Number.isFinite);
-  const x = scale(tune.evaluations.map((_, i) => i), PAD.l, W - PAD.r);
-  const y = scale([...all, ...best.filter(Number.isFinite)], H - PAD.b, PAD.t);
-  const plot = svg('svg', { id: 'tune-progress', width: W, height: H, viewBox: `0 0 ${W} ${H}` }, axes(x, y, 'evaluation', `${tune.minimize} (best feasible so far)`));
-  tune.evaluations.forEach((e, i) => {
-    if (e.objective != null) plot.append(svg('circle', { cx: x(i), cy: y(e.objective), r: 3, fill: e.feasible ? '#2b8a3e' : '#c92a2a', class: 'evaluation' }));
-  });
-  const line = best.map((b, i) => (b == null ? null : `${x(i)},${y(b)}`)).filter(Boolean);
-  if (line.length) plot.append(svg('polyline', { points: line.join(' '), fill: 'none', stroke: '#1f6fd1', 'stroke-width': 2, class: 'best' }));
+  const x = tune.evaluations.map((_, i) => i);
+  const objective = (feasible) => tune.evaluations.map((e) => (e.feasible === feasible && Number.isFinite(e.objective) ? e.objective : null));
+  const plot = studyChart({ id: 'tune-progress', title: 'Tuning progress', note: `${tune.minimize} of each evaluation; the line: best feasible so far`,
+    xlabel: 'evaluation', ylabel: metricLabel(tune.minimize), x, width: studyWidth(), series: [
+      { label: 'feasible', ys: objective(true), stroke: '#2b8a3e', points: 'filled', line: false },
+      { label: 'infeasible', ys: objective(false), stroke: '#c92a2a', points: 'hollow', line: false },
+      { label: 'best feasible so far', ys: best.map((b) => b ?? null), stroke: '#1f6fd1', width: 2 },
+    ] });
+  plot.best = best;
   const v = tune.validation;
   return h('div', { class: 'tune' },
-    h('p', null, `${tune.evaluations.length} of ${tune.budget} evaluations.`,
+    h('p', null, status ? h('strong', { id: 'study-end' }, `${tuneEnd(tune, status)}.`) : `${tune.evaluations.length} of ${tune.budget} evaluations.`,
       tune.best ? ` Best: evaluation ${tune.best.evaluation}, ${tune.minimize} = ${fmt(tune.best.objective)}${tune.best.feasible ? '' : ' (infeasible)'}, ${Object.entries(tune.best.values).map(([a, b]) => `${a} = ${fmt(b)}`).join(', ')}.` : '',
       v ? ` On fresh paths (seed ${v.seed}): ${fmt(v.objective)}; the constraints ${v.constraints_hold ? 'still hold' : 'do not hold'}.` : ''),
     plot);

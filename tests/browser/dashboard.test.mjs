@@ -593,7 +593,11 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // 203,000 until the lab (SPEC 6.6): its instructor page (labpage.js, about 11 KB, loaded
 // only when #/lab is opened, so a student's page does not fetch it), the goal and change
 // words (lab.js, 3 KB) and their styles added 19 KB.
-test("the page's own JS and CSS stay under 222 KB (222,000 bytes)", () => {
+// 222,000 until issue 22's rest (13 KB): the ghost of the previous run (plots.js, run.js,
+// 4 KB), the study views drawn with uPlot (studyplot.js and its callers, 5.5 KB, the SVG
+// axes they replace removed), the page that survives a restart and plain sign-in (api.js,
+// app.js, auth.js, stream.js, 2.5 KB).
+test("the page's own JS and CSS stay under 236 KB (236,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -605,7 +609,7 @@ test("the page's own JS and CSS stay under 222 KB (222,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 222_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 236_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

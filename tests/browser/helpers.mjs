@@ -106,7 +106,7 @@ export async function startServer(opts = {}) {
   };
   /** The same server again: same port, same data folder (removed by its own stop()). */
   const restart = () => startServer({ ...opts, own: true, port, data, keepData: false });
-  return { url, port, data, stop, crash, restart, log: () => log };
+  return { url, port, data, stop, crash, restart, running: () => !exited, log: () => log };
 }
 
 /**

@@ -13,6 +13,11 @@ const ctx = suite({ own: true, keepData: true, args: ['--grace', '0.2'] });
 /** What the outage itself logs in the page: refused requests and sockets, nothing else. */
 const outageOnly = (problems) => problems.filter((p) => !/ERR_CONNECTION_REFUSED|WebSocket|Failed to load resource|ERR_EMPTY_RESPONSE|ERR_CONNECTION_RESET/.test(p));
 
+/** The server up again if a test before this one left it stopped (each test stands alone). */
+async function serverUp() {
+  if (!ctx.server.running()) ctx.server = await ctx.server.restart();
+}
+
 /** Start a LONG run from the form and wait until it streams. */
 async function startLong(page) {
   await page.waitForFunction(() => window.__backstep.state.presetName === 'example1');
@@ -75,13 +80,17 @@ test('after a crash and a restart the page resumes the run and clears its stale 
 });
 
 test('a run interrupted by SIGTERM shows "interrupted", then the re-run after the restart, to its end', async () => {
+  await serverUp();
   const page = await newPage(ctx.browser);
   await openDashboard(page, ctx.server.url);
   const id = await startLong(page);
   // What `docker stop` sends: the server ends the run as interrupted and exits.
   const exit = await ctx.server.stop({ keepData: true });
   assert.equal(exit.code, 0, `a graceful exit: ${JSON.stringify(exit)}`);
-  await page.waitForFunction(() => window.__backstep.state.run.status === 'interrupted', null, { timeout: 20_000 });
+  await page.waitForFunction(() => window.__backstep.state.run.status === 'interrupted', null, { timeout: 20_000 }).catch(async (e) => {
+    const seen = await page.evaluate(() => ({ status: window.__backstep.state.run.status, line: document.querySelector('#status-line').textContent }));
+    throw new Error(`${e.message}: the page shows ${JSON.stringify(seen)}`);
+  });
   // Not final: the page says what happened and where, with the bar where the run stopped.
   assert.equal(await page.evaluate(() => window.__backstep.state.run.final), false);
   await page.waitForFunction(() => /Interrupted by a server restart at t = [\d.]+ s/.test(document.querySelector('#status-line').textContent));
@@ -106,6 +115,7 @@ test('a run interrupted by SIGTERM shows "interrupted", then the re-run after th
 });
 
 test('a page that comes up while the server is away, behind a proxy, asks until it answers, then shows its presets and the run', async () => {
+  await serverUp();
   const done = await finishedJob(ctx.server.url, { preset: 'example1', overrides: { sim: { t_end: 2 } } });
   const { body: presets } = await getJSON(`${ctx.server.url}/api/presets`);
   // The reverse proxy of docs/LAB.md in front: 502 while the server is away.

@@ -12,6 +12,32 @@ const ctx = suite();
 
 const example1 = (overrides) => ({ preset: 'example1', overrides: { sim: { t_end: 1.0 }, ...overrides } });
 
+/** A study chart's uPlot as data: x, each series by label, bands, tick labels per axis, the x scale. */
+function chartOf(page, selector) {
+  return page.evaluate((sel) => {
+    const card = document.querySelector(sel);
+    const u = card.uplot;
+    return {
+      x: Array.from(u.data[0]), bands: (u.bands || []).length, xdistr: u.scales.x.distr, xlabel: u.axes[0].label,
+      series: Object.fromEntries(u.series.slice(1).map((s, i) => [s.label, Array.from(u.data[i + 1])])),
+      ticks: u.axes.map((a) => (a._values || []).map(String)), points: card.points || [],
+      width: card.getBoundingClientRect().width, height: u.height,
+    };
+  }, selector);
+}
+
+/** Click, with the mouse, where a point of the Pareto plot is drawn. */
+async function clickPoint(page, selector, index, variant) {
+  const card = page.locator(selector);
+  await card.scrollIntoViewIfNeeded();
+  const at = await card.evaluate((el, [i, v]) => {
+    const q = el.points.find((p) => p.index === i && p.variant === v);
+    const box = el.uplot.over.getBoundingClientRect();
+    return { x: box.left + el.uplot.valToPos(q.x, 'x'), y: box.top + el.uplot.valToPos(q.y, 'y') };
+  }, [index, variant]);
+  await page.mouse.click(at.x, at.y);
+}
+
 async function openView(page, id, selector) {
   await openDashboard(page, ctx.server.url);
   await page.evaluate((id) => { location.hash = `#/jobs/${id}`; }, id);
@@ -28,21 +54,37 @@ test('a one-axis sweep shows its points, bands and fronts; a point opens its run
   const page = await newPage(ctx.browser);
   await openView(page, job.id, '#sweep-points');
   assert.equal(await page.locator('#sweep-points tbody tr').count(), 4 * 2);
-  // One band and one mean line per variant.
-  assert.equal(await page.locator('#sweep-line polygon.band').count(), 2);
-  assert.equal(await page.locator('#sweep-line polyline.mean').count(), 2);
-  // The filled points of the Pareto plot are the API's fronts.
+  // uPlot, as the run views: one mean line and one 95 % band per variant, the means those
+  // of the API in the axis' order; a log axis spaced and labelled as one, with at least
+  // four labelled ticks an axis.
+  const line = await chartOf(page, '#sweep-line');
+  assert.equal(line.bands, 2);
+  const byValue = [...job.sweep.points].sort((a, b) => a.values['controller.lambda.0'] - b.values['controller.lambda.0']);
+  assert.deepEqual(line.x, byValue.map((p) => p.values['controller.lambda.0']));
   for (const v of ['base', 'beta1']) {
-    const shown = await page.locator(`#sweep-pareto circle.on-front[data-variant="${v}"]`).evaluateAll((els) => els.map((e) => Number(e.dataset.index)).sort());
-    assert.deepEqual(shown, [...job.sweep.pareto[v]].sort());
+    assert.deepEqual(line.series[`mean (${v})`], byValue.map((p) => p.statistics.variants[v].output_index.mean), v);
+    assert.deepEqual(line.series[`95 % lower (${v})`], byValue.map((p) => p.statistics.variants[v].output_index.ci95[0]), v);
   }
+  assert.equal(line.xdistr, 3, 'the log axis is a log scale');
+  assert.match(line.xlabel, /controller\.lambda\.0 \(log scale\)/);
+  for (const [axis, ticks] of line.ticks.entries()) assert.ok(ticks.filter(Boolean).length >= 4, `axis ${axis}: ${ticks}`);
+  // The filled points of the Pareto plot are the API's fronts, at the API's means.
+  const pareto = await chartOf(page, '#sweep-pareto');
+  for (const v of ['base', 'beta1']) {
+    const shown = pareto.points.filter((q) => q.variant === v && q.front).map((q) => q.index).sort();
+    assert.deepEqual(shown, [...job.sweep.pareto[v]].sort());
+    const filled = pareto.series[`${v}: on the front`].filter((y) => y != null).sort((a, b) => a - b);
+    assert.deepEqual(filled, job.sweep.pareto[v].map((i) => job.sweep.points[i].statistics.variants[v].output_index.mean).sort((a, b) => a - b), v);
+  }
+  for (const [axis, ticks] of pareto.ticks.entries()) assert.ok(ticks.filter(Boolean).length >= 4, `pareto axis ${axis}: ${ticks}`);
+  assert.match(await page.innerText('#study-end'), /all 4 points finished/);
   const first = job.sweep.points[0];
   const shownMean = await page.locator('#sweep-points tbody tr[data-index="0"][data-variant="base"] td[data-k="output_index"]').textContent();
   assert.ok(shownMean.length > 0);
   await screenshot(page, 'sweep-one-axis');
   // A click on a point submits its spec as an ensemble job and opens it: the same numbers.
   const index = job.sweep.pareto.base[0];
-  await page.locator(`#sweep-pareto circle[data-variant="base"][data-index="${index}"]`).dispatchEvent("click");
+  await clickPoint(page, '#sweep-pareto', index, 'base');
   await page.waitForFunction((old) => /#\/jobs\//.test(location.hash) && !location.hash.includes(old), job.id, { timeout: 30_000 });
   const opened = await page.evaluate(() => location.hash.split('/').pop());
   const { body: point } = await getJSON(`${ctx.server.url}/api/jobs/${opened}`);
@@ -91,10 +133,52 @@ test('a tuning run shows the best feasible objective so far against the evaluati
   assert.equal(job.status, 'completed');
   const page = await newPage(ctx.browser);
   await openView(page, job.id, '#tune-progress');
-  assert.equal(await page.locator('#tune-progress circle.evaluation').count(), job.tune.evaluations.length);
-  assert.equal(await page.locator('#tune-progress polyline.best').count(), 1);
+  const chart = await chartOf(page, '#tune-progress');
+  const objectives = chart.series.feasible.map((y, i) => y ?? chart.series.infeasible[i]);
+  assert.deepEqual(objectives, job.tune.evaluations.map((e) => e.objective));
+  // The best feasible objective so far, computed here from the API's evaluations.
+  let best = null;
+  const want = job.tune.evaluations.map((e) => { if (e.feasible && e.objective != null && (best == null || e.objective < best)) best = e.objective; return best; });
+  assert.deepEqual(chart.series['best feasible so far'], want);
+  for (const [axis, ticks] of chart.ticks.entries()) assert.ok(ticks.filter(Boolean).length >= 4, `tune axis ${axis}: ${ticks}`);
+  // Ended: a full bar, and the reason, as the API's evaluations and budget say.
+  const n = job.tune.evaluations.length;
+  const why = n >= 5 ? /budget reached: 5 of 5 evaluations/ : new RegExp(`stopped early after ${n} of 5 evaluations: the search had converged`);
+  assert.match(await page.innerText('#study-end'), why);
+  assert.match(await page.innerText('#status-line'), why);
+  assert.equal(await page.evaluate(() => document.querySelector('#progress-fill').style.width), '100%');
   await screenshot(page, 'tune-progress');
   await page.close();
+});
+
+test('the study views fit a 390 px phone and grow in projector mode', async () => {
+  const job = await finishedJob(ctx.server.url, example1({
+    ensemble: { runs: 2, seed: 2 },
+    sweep: { axes: [{ path: 'controller.lambda.0', lo: 3, hi: 12, points: 3 }] },
+  }));
+  const phone = await newPage(ctx.browser, { width: 390, height: 844 });
+  await openView(phone, job.id, '#sweep-pareto');
+  for (const sel of ['#sweep-line', '#sweep-pareto']) {
+    const c = await chartOf(phone, sel);
+    assert.ok(c.width <= 390, `${sel} is ${c.width} px wide on a 390 px screen`);
+    assert.match(c.xlabel, /^(controller\.lambda\.0|mean control effort)/);
+    assert.doesNotMatch(c.xlabel, /log scale/, 'a linear axis is not labelled as log');
+  }
+  assert.ok(await phone.evaluate(() => document.documentElement.scrollWidth <= 390), 'nothing overflows sideways');
+  await screenshot(phone, 'sweep-phone');
+  const desk = await newPage(ctx.browser, { width: 1280, height: 720 });
+  await openView(desk, job.id, '#sweep-pareto');
+  const before = await chartOf(desk, '#sweep-pareto');
+  await desk.check('#big');
+  await desk.waitForFunction((h) => document.querySelector('#sweep-pareto')?.uplot.height > h, before.height);
+  const after = await chartOf(desk, '#sweep-pareto');
+  assert.ok(after.height > before.height, `${before.height} -> ${after.height}`);
+  assert.ok(await desk.evaluate(() => parseFloat(document.querySelector('#sweep-pareto').uplot.axes[0].font[0]) >= 17), 'projector fonts');
+  await desk.uncheck('#big');
+  assert.deepEqual(phone.problems, []);
+  assert.deepEqual(desk.problems, []);
+  await phone.close();
+  await desk.close();
 });
 
 /** The dashboard on example1 over 1 s, with the study form set to `kind`. */
@@ -183,7 +267,7 @@ test('the tuning form submits a tuning run and shows its progress', async () => 
   assert.deepEqual(job.spec.tune.parameters, [{ path: 'controller.lambda.0', lo: 2, hi: 12, scale: 'log' }]);
   assert.deepEqual(job.spec.tune.subject_to, [{ metric: 'control_effort_index', max: 900 }]);
   assert.equal(job.spec.tune.budget, 4);
-  await page.waitForSelector('#tune-progress polyline.best', { timeout: 120_000 });
+  await page.waitForFunction(() => document.querySelector('#tune-progress')?.uplot && document.querySelector('#study-end'), null, { timeout: 120_000 });
   assert.equal(await page.locator('#plots .uplot').count(), 0);
   assert.deepEqual(await axeProblems(page), []);
   await screenshot(page, 'tune-form-and-progress');

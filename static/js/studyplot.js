@@ -1,0 +1,81 @@
+// The study views' charts (SPEC 6.5: a sweep's mean against its axis, its Pareto plot, a
+// tuning run's progress), drawn with uPlot as the run views are: labelled ticks (at least
+// four an axis, log axes spaced and labelled as such), axis labels with units, a cursor
+// with a live legend, sized to the box they are in and larger in projector mode.
+import { h, fmt } from './util.js';
+import { board } from './state.js';
+
+/** Five ticks spread evenly over [min, max] of a log axis (uPlot's own are decades only). */
+export function logTicks(u, axis, min, max) {
+  if (!(min > 0) || !(max > min)) return [min, max].filter((v) => v > 0);
+  const [a, b] = [Math.log10(min), Math.log10(max)];
+  return Array.from({ length: 5 }, (_, i) => 10 ** (a + ((b - a) * i) / 4));
+}
+
+/** A log scale's range: the data's, padded by a twentieth of its decades on each side. */
+function logRange(u, min, max) {
+  if (!(min > 0)) return [1, 10];
+  if (!(max > min)) return [min / 1.5, min * 1.5];
+  const pad = (Math.log10(max) - Math.log10(min)) / 20;
+  return [min / 10 ** pad, max * 10 ** pad];
+}
+
+/** A linear scale's range: the data's, padded by 8 %. */
+function linRange(u, min, max) {
+  if (min == null || max == null) return [0, 1];
+  if (max - min < 1e-12 * Math.max(1, Math.abs(max))) { const a = Math.abs(max) || 1; return [min - 0.1 * a, max + 0.1 * a]; }
+  const pad = (max - min) * 0.08;
+  return [min - pad, max + pad];
+}
+
+/** An axis label, "(log scale)" added for a log axis. */
+export const axisLabel = (text, log) => (log ? `${text} (log scale)` : text);
+
+/**
+ * A card with one uPlot chart: `x` the sorted x values, `series` [{label, ys, stroke, width,
+ * dash, points: 'filled' | 'hollow' | false, line}], `bands` [[upper, lower, fill]] (series
+ * indexes from 1). The card's element carries the chart as `.uplot` (for the tests and a
+ * click handler, `onClick(u, ev)`).
+ */
+export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog = false, x, series, bands = [], onClick, width }) {
+  const big = board.big;
+  const body = h('div', { class: 'card-body' });
+  const card = h('section', { class: 'card plot-card study-chart', id, dataset: { plot: id } },
+    h('header', { class: 'card-head' }, h('h3', null, title), note ? h('span', { class: 'fig' }, note) : null), body);
+  const font = `${big ? 17 : 12}px system-ui, sans-serif`;
+  const labelFont = `600 ${big ? 18 : 13}px system-ui, sans-serif`;
+  const axis = { stroke: '#343a40', font, labelFont, grid: { stroke: '#e9ecef', width: 1 }, ticks: { stroke: '#ced4da', width: 1 } };
+  const values = (u, vs) => vs.map((v) => (v == null ? '' : fmt(v, 3)));
+  const w = Math.max(260, Math.min(big ? 1100 : 720, width));
+  const opts = {
+    width: w,
+    height: big ? 360 : Math.round(Math.min(280, Math.max(200, w * 0.6))),
+    cursor: { points: { size: big ? 9 : 6 }, drag: { x: false, y: false } },
+    legend: { live: true },
+    scales: {
+      x: { time: false, distr: xlog ? 3 : 1, log: 10, range: xlog ? logRange : linRange },
+      y: { distr: ylog ? 3 : 1, log: 10, range: ylog ? logRange : linRange },
+    },
+    axes: [
+      { ...axis, label: axisLabel(xlabel, xlog), size: big ? 60 : 46, space: big ? 70 : 55, values, ...(xlog ? { splits: logTicks } : {}) },
+      { ...axis, label: axisLabel(ylabel, ylog), size: big ? 96 : 74, space: big ? 40 : 30, values, ...(ylog ? { splits: logTicks } : {}) },
+    ],
+    bands: bands.map(([a, b, fill]) => ({ series: [a, b], fill })),
+    series: [
+      { label: xlabel, value: (u, v) => (v == null ? '—' : fmt(v, 5)) },
+      ...series.map((s) => ({
+        label: s.label, stroke: s.stroke, width: (s.width ?? 2) * (big ? 1.4 : 1), dash: s.dash, spanGaps: true,
+        paths: s.line === false ? () => null : undefined,
+        points: s.points ? { show: true, size: (s.points === 'filled' ? 9 : 8) * (big ? 1.3 : 1), width: 1.5, fill: s.points === 'filled' ? s.stroke : '#fff', stroke: s.stroke } : { show: false },
+        value: (u, v) => (v == null ? '—' : fmt(v, 5)),
+      })),
+    ],
+  };
+  const u = new window.uPlot(opts, [x, ...series.map((s) => s.ys)], body);
+  card.uplot = u;
+  if (onClick) u.over.addEventListener('click', (ev) => onClick(u, ev));
+  return card;
+}
+
+/** The width a study chart gets: that of the summary box it is shown in. */
+export const studyWidth = () => (document.getElementById('summary')?.clientWidth || 480) - 40;
