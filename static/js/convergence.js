@@ -73,7 +73,7 @@ export function errorPlot(root, c, big) {
     width: Math.min(640, Math.max(320, root.clientWidth - 34)), height: big ? 320 : 240,
     scales: { x: { time: false, distr: 3 }, y: { distr: 3 } },
     // Five ticks an axis (uPlot's own log ticks are the decades: one over a short range).
-    axes: [{ ...axis, label: axisLabel('dt (s)', true), splits: logTicks }, { ...axis, label: axisLabel('|M(dt) − M∞|', true), size: big ? 84 : 66, splits: logTicks }],
+    axes: [{ ...axis, label: axisLabel('dt (s)', true), splits: logTicks, filter: (u, splits) => splits }, { ...axis, label: axisLabel('|M(dt) − M∞|', true), size: big ? 84 : 66, splits: logTicks, filter: (u, splits) => splits }],
     series: [{ label: 'dt', value: (u, v) => (v == null ? '—' : `${fmt(v, 4)} s`) },
       ...keys.map((k, i) => {
         const p = c.observed_order[k];

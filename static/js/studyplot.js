@@ -12,6 +12,21 @@ export function logTicks(u, axis, min, max) {
   return Array.from({ length: 5 }, (_, i) => 10 ** (a + ((b - a) * i) / 4));
 }
 
+/**
+ * Four to nine ticks at round steps over [min, max] of a linear axis (uPlot's own, spaced by
+ * pixels, give three on a low chart); whole numbers only when `whole`.
+ */
+export function linTicks(u, axis, min, max, whole = false) {
+  if (!(max > min)) return [min];
+  const raw = (max - min) / 8;
+  const mag = 10 ** Math.floor(Math.log10(raw));
+  let step = [1, 2, 2.5, 5, 10].map((m) => m * mag).find((x) => x >= raw);
+  if (whole) step = Math.max(1, Math.round(step));
+  const out = [];
+  for (let v = Math.ceil(min / step) * step; v <= max + step * 1e-9; v += step) out.push(Math.abs(v) < step * 1e-9 ? 0 : v);
+  return out;
+}
+
 /** A log scale's range: the data's, padded by a twentieth of its decades on each side. */
 function logRange(u, min, max) {
   if (!(min > 0)) return [1, 10];
@@ -28,6 +43,9 @@ function linRange(u, min, max) {
   return [min - pad, max + pad];
 }
 
+/** An axis' ticks: ours, every one labelled (uPlot's log axes label only some). */
+const ticksOf = (log, whole) => ({ splits: log ? logTicks : (u, axis, min, max) => linTicks(u, axis, min, max, whole), filter: (u, splits) => splits });
+
 /** An axis label, "(log scale)" added for a log axis. */
 export const axisLabel = (text, log) => (log ? `${text} (log scale)` : text);
 
@@ -37,7 +55,7 @@ export const axisLabel = (text, log) => (log ? `${text} (log scale)` : text);
  * indexes from 1). The card's element carries the chart as `.uplot` (for the tests and a
  * click handler, `onClick(u, ev)`).
  */
-export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog = false, x, series, bands = [], onClick, width }) {
+export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog = false, xwhole = false, x, series, bands = [], onClick, width }) {
   const big = board.big;
   const body = h('div', { class: 'card-body' });
   const card = h('section', { class: 'card plot-card study-chart', id, dataset: { plot: id } },
@@ -57,8 +75,8 @@ export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog
       y: { distr: ylog ? 3 : 1, log: 10, range: ylog ? logRange : linRange },
     },
     axes: [
-      { ...axis, label: axisLabel(xlabel, xlog), size: big ? 60 : 46, space: big ? 70 : 55, values, ...(xlog ? { splits: logTicks } : {}) },
-      { ...axis, label: axisLabel(ylabel, ylog), size: big ? 96 : 74, space: big ? 40 : 30, values, ...(ylog ? { splits: logTicks } : {}) },
+      { ...axis, label: axisLabel(xlabel, xlog), size: big ? 60 : 46, values, ...ticksOf(xlog, xwhole) },
+      { ...axis, label: axisLabel(ylabel, ylog), size: big ? 96 : 74, values, ...ticksOf(ylog, false) },
     ],
     bands: bands.map(([a, b, fill]) => ({ series: [a, b], fill })),
     series: [

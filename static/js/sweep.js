@@ -47,7 +47,7 @@ function linePlot(sweep, variants, log) {
     }
   });
   return studyChart({ id: 'sweep-line', title: `${metricLabel('output_index')} against ${axis}`, note: 'means with their 95 % intervals',
-    xlabel: axis, ylabel: `mean ${metricLabel('output_index')}`, xlog: log, x, series, bands, width: studyWidth() });
+    xlabel: axis, ylabel: `${metricLabel('output_index')}, mean`, xlog: log, x, series, bands, width: studyWidth() });
 }
 
 /** A cell's colour: light for the smallest mean output index (t = 0), dark for the largest. */
@@ -104,7 +104,7 @@ function paretoPlot(sweep, variants, onPoint) {
     { label: `${v}: front`, ys: x.map((xv) => ((sweep.fronts?.[v] || []).find((f) => f.control_effort_index.mean === xv)?.output_index.mean ?? null)), stroke: color(k), width: 1.5, dash: [4, 3] },
   ]);
   const card = studyChart({ id: 'sweep-pareto', title: 'Pareto plot', note: 'filled: on the front; click a point to open its runs',
-    xlabel: `mean ${metricLabel('control_effort_index')}`, ylabel: `mean ${metricLabel('output_index')}`, x, series, width: studyWidth(),
+    xlabel: `${metricLabel('control_effort_index')}, mean`, ylabel: `${metricLabel('output_index')}, mean`, x, series, width: studyWidth(),
     onClick: (u, ev) => {
       const near = nearestPoint(u, pts, ev.offsetX, ev.offsetY);
       if (near) onPoint?.(near.point, near.variant);
@@ -144,7 +144,8 @@ export function renderSweep(sweep, onPoint, spec, status) {
   return h('div', { class: 'sweep' },
     h('p', { class: 'muted' }, status ? h('strong', { id: 'study-end' }, `${sweepEnd(sweep, status)}. `) : `${sweep.points.length} of ${sweep.requested_points} points finished. `, 'Click a point of the Pareto plot to open its runs.'),
     h('div', { class: 'sweep-plots' }, shape, numeric ? paretoPlot(sweep, variants, onPoint) : null),
-    table);
+    // Scrolls sideways on a phone rather than widening the page.
+    h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'sweep points' }, table));
 }
 
 /** The best objective so far against the evaluations (feasible ones only). */
@@ -180,7 +181,7 @@ export function renderTune(tune, status) {
   const x = tune.evaluations.map((_, i) => i);
   const objective = (feasible) => tune.evaluations.map((e) => (e.feasible === feasible && Number.isFinite(e.objective) ? e.objective : null));
   const plot = studyChart({ id: 'tune-progress', title: 'Tuning progress', note: `${tune.minimize} of each evaluation; the line: best feasible so far`,
-    xlabel: 'evaluation', ylabel: metricLabel(tune.minimize), x, width: studyWidth(), series: [
+    xlabel: 'evaluation', ylabel: metricLabel(tune.minimize), xwhole: true, x, width: studyWidth(), series: [
       { label: 'feasible', ys: objective(true), stroke: '#2b8a3e', points: 'filled', line: false },
       { label: 'infeasible', ys: objective(false), stroke: '#c92a2a', points: 'hollow', line: false },
       { label: 'best feasible so far', ys: best.map((b) => b ?? null), stroke: '#1f6fd1', width: 2 },

@@ -161,7 +161,7 @@ test('the study views fit a 390 px phone and grow in projector mode', async () =
   for (const sel of ['#sweep-line', '#sweep-pareto']) {
     const c = await chartOf(phone, sel);
     assert.ok(c.width <= 390, `${sel} is ${c.width} px wide on a 390 px screen`);
-    assert.match(c.xlabel, /^(controller\.lambda\.0|mean control effort)/);
+    assert.match(c.xlabel, /^(controller\.lambda\.0$|Control effort .*, mean$)/);
     assert.doesNotMatch(c.xlabel, /log scale/, 'a linear axis is not labelled as log');
   }
   assert.ok(await phone.evaluate(() => document.documentElement.scrollWidth <= 390), 'nothing overflows sideways');
