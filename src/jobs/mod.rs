@@ -519,7 +519,11 @@ impl Jobs {
             let finish =
                 store::Finish::without_result(JobStatus::Cancelled, finished_at, None, attempts);
             let generation = self.inner.generation(id);
-            let stored = self.inner.store.finish_claimed(id, &finish, generation).await;
+            let stored = self
+                .inner
+                .store
+                .finish_claimed(id, &finish, generation)
+                .await;
             job.samples.close();
             self.inner
                 .metrics
