@@ -126,20 +126,28 @@ async function showClass(box, id, me) {
   if (me.role === 'admin') {
     actions.append(button('btn danger', { id: 'lab-delete', onclick: async () => {
       if (!confirm('Delete this workspace? Every token of it stops at once; its runs stay, for the admin.')) return;
-      try { await call('DELETE', `/api/workspaces/${encodeURIComponent(id)}`); sheets.delete(id); location.hash = '#/lab'; } catch (e) { error.textContent = e.message; }
+      // The refresh stops first, and one under way ends: neither asks for the deleted class.
+      stopped = true;
+      clearTimeout(timer);
+      await inflight;
+      try { await call('DELETE', `/api/workspaces/${encodeURIComponent(id)}`); sheets.delete(id); location.hash = '#/lab'; } catch (e) { stopped = false; error.textContent = e.message; }
     } }, 'Delete workspace'));
   }
   box.replaceChildren(head, actions, error, table);
+  let stopped = false;
+  let inflight = null;
   const draw = async () => {
-    if (!box.isConnected) return;
+    if (!box.isConnected || stopped) return;
+    let done;
+    inflight = new Promise((r) => { done = r; });
     try {
       const cls = await call('GET', `/api/workspaces/${encodeURIComponent(id)}/class`);
       head.replaceChildren(h('h2', { id: me.role === 'admin' ? null : 'lab-title' }, `Class ${cls.name}`),
         h('p', { class: 'muted small' }, `${cls.students.length} students · refreshed ${new Date().toLocaleTimeString()} (every ${REFRESH_MS / 1000} s)`));
       table.replaceChildren(classTable(cls, id, created, error));
       table.dataset.refreshed = String(Date.now());
-    } catch (e) { error.textContent = e.status === 404 ? 'No such workspace (or not yours).' : e.message; return; }
-    timer = setTimeout(draw, REFRESH_MS);
+    } catch (e) { error.textContent = e.status === 404 ? 'No such workspace (or not yours).' : e.message; return; } finally { done(); }
+    if (!stopped) timer = setTimeout(draw, REFRESH_MS);
   };
   await draw();
 }

@@ -1,7 +1,6 @@
-// The study views' charts (SPEC 6.5: a sweep's mean against its axis, its Pareto plot, a
-// tuning run's progress), drawn with uPlot as the run views are: labelled ticks (at least
-// four an axis, log axes spaced and labelled as such), axis labels with units, a cursor
-// with a live legend, sized to the box they are in and larger in projector mode.
+// The study views' charts (SPEC 6.5), drawn with uPlot as the run views are: four or more
+// labelled ticks an axis (log axes labelled as such), units, a cursor with a live legend,
+// as wide as their box and larger in projector mode.
 import { h, fmt } from './util.js';
 import { board } from './state.js';
 
@@ -50,10 +49,9 @@ const ticksOf = (log, whole) => ({ splits: log ? logTicks : (u, axis, min, max) 
 export const axisLabel = (text, log) => (log ? `${text} (log scale)` : text);
 
 /**
- * A card with one uPlot chart: `x` the sorted x values, `series` [{label, ys, stroke, width,
- * dash, points: 'filled' | 'hollow' | false, line}], `bands` [[upper, lower, fill]] (series
- * indexes from 1). The card's element carries the chart as `.uplot` (for the tests and a
- * click handler, `onClick(u, ev)`).
+ * A card with one uPlot chart: `x` sorted, `series` [{label, ys, stroke, width, dash,
+ * points: 'filled' | 'hollow' | false, line}], `bands` [[upper, lower, fill]] (series from
+ * 1). The card carries the chart as `.uplot`; `onClick(u, ev)` on a click.
  */
 export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog = false, xwhole = false, x, series, bands = [], onClick, width }) {
   const big = board.big;
