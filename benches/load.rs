@@ -2,6 +2,7 @@
 //!
 //!   backstep serve --addr 127.0.0.1:8080 --data /tmp/load-data &
 //!   cargo bench --bench load -- [URL] [--latency N] [--clients C] [--seconds S] [--cancel N]
+//!                                  [--burst N]
 //!
 //! 1. Latency: N jobs one after another; for each, the time from sending `POST /api/jobs`
 //!    to the first websocket frame (`hello`) and to the first `samples` frame.
@@ -13,6 +14,17 @@
 //!    answer with the job `cancelled`, for a job that records a sample every 0.01 s and for
 //!    one that records a sample only at each end (the stepper's checks between samples).
 //!    The integration tests check that a cancel stops the run; how fast is measured here.
+//! 4. Burst (`--burst N`, issue 25): N default `example1` jobs posted at once, each followed
+//!    to its final frame; jobs per second from the first POST to the last final frame,
+//!    against the compute bound workers / (one run's time), one run's time being the median
+//!    of 5 runs of the same preset in this process (release build), before and after the
+//!    burst. The ratio is what submission, storage and streaming leave of the workers.
+//!    `--burst N --latency 0 --cancel 0 --clients 0` runs it alone. On a shared machine the
+//!    wall-clock ratio measures the other builds as much as the service; with
+//!    `--server-pid PID` (the server's process) the tool also prints the server's CPU time
+//!    during the burst (user + system, /proc/PID/stat) per job against one run's thread CPU
+//!    time in this process: the share of the service's CPU that the runs take, which the
+//!    load does not change.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -31,6 +43,8 @@ struct Options {
     clients: usize,
     seconds: f64,
     cancels: usize,
+    burst: usize,
+    server_pid: Option<u32>,
 }
 
 fn options() -> Options {
@@ -41,6 +55,8 @@ fn options() -> Options {
         clients: 50,
         seconds: 20.0,
         cancels: 20,
+        burst: 0,
+        server_pid: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -50,6 +66,8 @@ fn options() -> Options {
             "--clients" => options.clients = value().parse().expect("a count"),
             "--seconds" => options.seconds = value().parse().expect("seconds"),
             "--cancel" => options.cancels = value().parse().expect("a count"),
+            "--burst" => options.burst = value().parse().expect("a count"),
+            "--server-pid" => options.server_pid = Some(value().parse().expect("a pid")),
             "--bench" => options.bench = true,
             url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
             other => panic!("unknown argument {other}"),
@@ -234,6 +252,115 @@ async fn cancel_latencies(client: &reqwest::Client, base: &str, count: usize) {
     }
 }
 
+/// This thread's CPU time [s].
+fn thread_cpu() -> f64 {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `now` is a valid timespec for the call to write.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    assert_eq!(status, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9
+}
+
+/// The user + system CPU time of process `pid` [s], from /proc/PID/stat.
+fn process_cpu(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).expect("the server's stat");
+    // The fields after the command's closing parenthesis; utime and stime are 14 and 15.
+    let rest = &stat[stat.rfind(')').expect("a stat line") + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = fields[11].parse::<f64>().unwrap() + fields[12].parse::<f64>().unwrap();
+    // SAFETY: sysconf has no preconditions.
+    ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
+}
+
+/// The median wall and thread CPU time of 5 in-process runs of the default `example1`
+/// preset [s].
+fn single_run_seconds() -> (f64, f64) {
+    let document = backstep::sim::presets::preset("example1").expect("the preset");
+    let input = backstep::sim::parse_document(&document).expect("the preset parses");
+    let spec = backstep::sim::validate(input, &backstep::sim::Limits::default())
+        .expect("the preset validates");
+    let (mut walls, mut cpus): (Vec<f64>, Vec<f64>) = (0..5)
+        .map(|_| {
+            let (started, cpu) = (Instant::now(), thread_cpu());
+            let mut recorder = backstep::sim::Recorder::default();
+            backstep::sim::simulate(&spec, &mut recorder);
+            std::hint::black_box(&recorder);
+            (started.elapsed().as_secs_f64(), thread_cpu() - cpu)
+        })
+        .unzip();
+    walls.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    cpus.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    (walls[2], cpus[2])
+}
+
+/// Point 4 of the header: `count` jobs at once against the compute bound.
+async fn burst(
+    client: &reqwest::Client,
+    base: &str,
+    count: usize,
+    workers: f64,
+    server_pid: Option<u32>,
+) {
+    let (before, cpu_before) = tokio::task::spawn_blocking(single_run_seconds)
+        .await
+        .expect("the single runs");
+    let server_cpu = server_pid.map(process_cpu);
+    let started = Instant::now();
+    let tasks: Vec<_> = (0..count)
+        .map(|_| {
+            let (client, base) = (client.clone(), base.to_string());
+            tokio::spawn(async move { submit_and_follow(&client, &base).await })
+        })
+        .collect();
+    let (mut completed, mut failed) = (0usize, 0usize);
+    for task in tasks {
+        match task.await.expect("a burst task") {
+            Ok(_) => completed += 1,
+            Err(failure) => {
+                failed += 1;
+                eprintln!("burst job failed: {failure:?}");
+            }
+        }
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let server_cpu = server_pid
+        .zip(server_cpu)
+        .map(|(pid, was)| process_cpu(pid) - was);
+    let (after, cpu_after) = tokio::task::spawn_blocking(single_run_seconds)
+        .await
+        .expect("the single runs");
+    let rate = completed as f64 / elapsed;
+    let (fast, slow) = (before.min(after), before.max(after));
+    println!(
+        "burst of {count} example1 jobs: {completed} completed, {failed} failed in {elapsed:.2} s \
+         ({rate:.2} jobs/s); one run {:.1} ms before, {:.1} ms after (in process)",
+        before * 1e3,
+        after * 1e3
+    );
+    println!(
+        "jobs/s against the compute bound ({workers} workers / one run): {:.0}% \
+         (between {:.0}% and {:.0}% for the run times before and after)",
+        100.0 * rate * (before + after) / 2.0 / workers,
+        100.0 * rate * fast / workers,
+        100.0 * rate * slow / workers
+    );
+    if let Some(cpu) = server_cpu {
+        let per_job = cpu / completed.max(1) as f64;
+        let run = (cpu_before + cpu_after) / 2.0;
+        println!(
+            "server CPU {cpu:.2} s for the burst, {:.1} ms a job; one run's thread CPU time \
+             {:.1} ms before, {:.1} ms after: the runs take {:.0}% of the service's CPU",
+            per_job * 1e3,
+            cpu_before * 1e3,
+            cpu_after * 1e3,
+            100.0 * run / per_job
+        );
+    }
+}
+
 #[tokio::main]
 async fn main() {
     let options = options();
@@ -272,6 +399,16 @@ async fn main() {
 
     if options.cancels > 0 {
         cancel_latencies(&client, &options.base, options.cancels).await;
+    }
+    if options.burst > 0 {
+        burst(
+            &client,
+            &options.base,
+            options.burst,
+            workers,
+            options.server_pid,
+        )
+        .await;
     }
     if options.clients == 0 {
         return;
