@@ -6,10 +6,10 @@ import { loadConstants } from './api.js';
 import { S, board, big } from './state.js';
 import { loadPresets, choosePreset, setSpec, syncJson, onJsonInput, requestBody, runJob } from './editor.js';
 import { validateFrom, showGeneral } from './validation.js';
-import { openJob, showIdle, hooks, drawConv } from './run.js';
+import { openJob, showIdle, hooks, drawConv, renderSummaryBox } from './run.js';
 import { loadHistory, openCompare, overlaySelected } from './history.js';
 import { route, routedJob } from './routing.js';
-import { whenBack } from './net.js';
+import { whenBack, backoff } from './net.js';
 import { loadExercises } from './exercise.js';
 
 // The instructor's page is loaded only when it is opened (#/lab): students never fetch it.
@@ -35,6 +35,7 @@ async function main() {
     document.documentElement.classList.toggle('big', on);
     localStorage.setItem('backstep.big', on ? '1' : '0');
     if (board.runs.length) board.setRuns(board.runs); else if (S.run?.conv) drawConv(S.run);
+    if (S.run?.design) renderSummaryBox(S.run);
   };
   const setCfg = (hidden) => {
     document.body.classList.toggle('cfg-hidden', hidden);
@@ -48,10 +49,20 @@ async function main() {
   // Back after an outage: the history may have moved on.
   whenBack(() => loadHistory());
 
-  try {
-    await loadConstants();
-  } catch (e) {
-    showGeneral(`Could not load the service's constants (statuses, presets, field help): ${e.message}`);
+  // The page may come up while the server is away or failing (a restart behind a proxy):
+  // without the constants it has no presets and no field help, so it asks again until it
+  // has them (a read that gets no answer waits for the server by itself, api.js).
+  for (let attempt = 0, shown = null; ; attempt++) {
+    try {
+      await loadConstants();
+      shown?.remove();
+      break;
+    } catch (e) {
+      const wait = backoff(attempt);
+      shown?.remove();
+      shown = showGeneral(`Could not load the service's constants (statuses, presets, field help): ${e.message}. Trying again in ${(wait / 1000).toFixed(1)} s.`);
+      await new Promise((r) => { setTimeout(r, wait); });
+    }
   }
   loadPresets();
   await loadExercises();
@@ -63,6 +74,8 @@ async function main() {
   await loadHistory();
   $('#lab-link').hidden = !['admin', 'instructor'].includes(S.me?.role);
   await route(views);
+  // A shared run link on a phone: the plots are below the whole form, so go to them.
+  if (routedJob() && matchMedia('(max-width: 1000px)').matches) $('#runbar').scrollIntoView({ block: 'start' });
   if (!S.spec) await pickFirst();
   (window.requestIdleCallback || setTimeout)(() => board.warm());
   window.__backstep.ready = true;

@@ -6,7 +6,7 @@ import { api, isFinal, endsEarly, isConv, isDesign } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
 import { renderConvergence, errorPlot } from './convergence.js';
-import { renderSweep, renderTune, sweepCsv, tuneCsv } from './sweep.js';
+import { renderSweep, renderTune, sweepCsv, tuneCsv, tuneEnd, sweepEnd } from './sweep.js';
 import { S, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
@@ -16,6 +16,7 @@ import { follow, closeStream } from './stream.js';
 import { explainEnd } from './explain.js';
 import { noteOf, setNote } from './notes.js';
 import { levelsCsv } from './convergence.js';
+import { decimate } from './decimate.js';
 import { changesText, changesTitle, gradeBox } from './lab.js';
 
 /** Set by app.js: called when a run on screen has ended (the history reloads). */
@@ -76,6 +77,7 @@ export async function openJob(id) {
     setSpec(clone(job.spec));
   }
   const run = newRun(job);
+  if (!run.ens && !run.conv && !run.design) run.ghost = ghostOf(S.run, job);
   S.run = run;
   renderPicker(run);
   setRunHeader(run);
@@ -89,6 +91,31 @@ export async function openJob(id) {
     run.final = false; board.wait(); stream(run);
   }
   updateStatus(run);
+}
+
+/** What a job's plant is: its preset or closest built-in, and the plant fields it changed. */
+const plantKey = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;
+
+/**
+ * The ghost of a new single run (issue 22, as Simulink's Data Inspector keeps the last run):
+ * the run this page showed before it, if it was a single run of the same plant, its columns
+ * min/max-decimated once to 1000 buckets (the drawn extremes are its true extremes). The same
+ * run opened again keeps its ghost.
+ */
+function ghostOf(prev, job) {
+  if (!prev) return null;
+  if (prev.id === job.id) return prev.ghost || null;
+  if (prev.ens || prev.conv || prev.design || prev.member || !prev.job || prev.samples < 2 || plantKey(prev.job) !== plantKey(job)) return null;
+  const names = (prev.names || Object.keys(prev.cols)).filter((n) => n !== 't' && n !== 'yd' && prev.cols[n]?.length);
+  const d = decimate([prev.cols.t, ...names.map((n) => prev.cols[n])], 0, prev.samples, 1000);
+  const cols = Object.fromEntries(names.map((n, i) => [n, d[i + 1]]));
+  const ext = Object.fromEntries(names.map((n) => {
+    let lo = Infinity;
+    let hi = -Infinity;
+    for (const v of cols[n]) if (v != null && Number.isFinite(v)) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
+    return [n, lo <= hi ? [lo, hi] : []];
+  }));
+  return { id: prev.id, label: prev.label, t: d[0], cols, ext };
 }
 
 function stream(run) {
@@ -133,7 +160,7 @@ function ended(run) {
     if (job.summary) run.summary = job.summary;
     showGrade(run);
     if (same && !run.design && !run.ens && !run.conv) return;
-    if (run.design) setRunHeader(run);
+    if (run.design) { setRunHeader(run); updateStatus(run); }
     if (run.ens && job.statistics && !run.stats?.bands) { run.stats = job.statistics; drawBands(run); }
     if (run.conv && job.convergence && !run.convergence) { run.convergence = job.convergence; drawConv(run); }
     renderSummaryBox(run);
@@ -159,22 +186,22 @@ function updateStatus(run) {
   const e = run.ensemble || {};
   const N = e.runs || run.job.ensemble?.runs || run.job.progress?.runs || 1;
   const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
-  progress(run.ens || run.conv || run.design ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+  // A finished study's bar is full (a tuning run may stop before its budget: the status says why).
+  progress(run.design && run.final ? 1 : run.ens || run.conv || run.design ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
     run.final ? (endsEarly(run.status) ? 'early' : 'done') : 'live');
   const parts = [badge(run.status)];
   const m = run.member?.run;
-  if (run.design) parts.push(run.final ? '' : h('span', { id: 'members' }, ` ${done} / ${N} member runs done`), run.job.sweep ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '');
+  if (run.design) {
+    parts.push(run.final ? '' : h('span', { id: 'members' }, ` ${done} / ${N} member runs done`), run.job.sweep && !run.final ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '');
+    const why = run.final && (run.job.tune ? tuneEnd(run.job.tune, run.status) : run.job.sweep ? sweepEnd(run.job.sweep, run.status) : '');
+    if (why) parts.push(h('span', { id: 'study-why' }, ` · ${why}`));
+  }
   else if (run.conv) {
     const members = getPath(run.spec, 'ensemble.runs') || 1;
     parts.push(h('span', { id: 'conv-runs' }, ` ${done} / ${N} runs done`), ` (${members} member${members > 1 ? 's' : ''} × ${N / members} step sizes)`);
   } else if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
   else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
   if (run.final && run.summary?.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
-  if (board.redrawTimes.length > 2 && !run.final && !run.ens && !run.conv) {
-    const tt = board.redrawTimes;
-    const span = (tt[tt.length - 1] - tt[0]) / 1000;
-    if (span > 0) parts.push(` · ${Math.round((tt.length - 1) / span)} redraws/s`);
-  }
   $('#status-line').replaceChildren(...parts);
 }
 
@@ -277,8 +304,15 @@ export function setRunHeader(run) {
     h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   ].flat());
+  // The previous run of the same plant under this one, with a switch (board.drawGhost).
+  if (run.ghost) {
+    const box = h('input', { type: 'checkbox', id: 'ghost-toggle', checked: board.showGhost });
+    box.onchange = () => board.setGhost(box.checked);
+    actions.append(h('label', { class: 'btn ghost-toggle', title: `The run shown before this one, as a faint trace under it: ${run.ghost.label}` },
+      box, ` Previous run #${shortId(run.ghost.id)} as a ghost`));
+  }
   // Compare with: the finished single runs of the same plant (same preset, plant unchanged).
-  const plantOf = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;
+  const plantOf = plantKey;
   const peers = !run.ens && !run.conv && !run.design
     ? S.history.filter((j) => j.id !== run.id && j.status === 'completed' && !j.ensemble && !isConv(j) && !isDesign(j) && plantOf(j) === plantOf(run.job)).slice(0, 20) : [];
   if (peers.length) {
@@ -315,7 +349,8 @@ export function renderSummaryBox(run) {
   // A sweep or a tuning run (SPEC 6.5): its points or evaluations so far.
   const design = run?.job?.sweep || run?.job?.tune;
   if (design) {
-    box.replaceChildren(h('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point)) : renderTune(run.job.tune));
+    const ended = run.final ? run.status : null;
+    box.replaceChildren(h('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point), run.spec?.sweep || run.job.spec?.sweep, ended) : renderTune(run.job.tune, ended));
     return;
   }
   box.replaceChildren(...(!run ? [] : run.conv ? [h('h2', null, 'Convergence study'), run.convergence ? renderConvergence(run.convergence, run.spec)

@@ -62,6 +62,7 @@ async function validate() {
   } catch (e) {
     if (mine !== seq) return;
     if (e.status === 422) showProblems(e.details, [], e.body?.error?.message);
+    else if (e.status === 401) showProblems([], [], null, 'The spec is checked once you are signed in.');
     else if (e.status === 404) showProblems([], [], null, 'This server has no /api/validate; problems show when you press Run.');
     else if (e.net) { showProblems([], []); showGeneral('Could not check the spec: the server is not answering. It is checked again once the server is back.', true); }
     else { showProblems([], []); showGeneral(`Could not check the spec: ${e.message}`); }
@@ -131,5 +132,7 @@ export function focusPath(path) {
 /** A message above Run; `net`: it only says the server was away, and goes once it is back. */
 export function showGeneral(msg, net = false) {
   for (const el of document.querySelectorAll('#validation .net-error')) el.remove();
-  $('#validation').prepend(h('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg));
+  const el = h('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg);
+  $('#validation').prepend(el);
+  return el;
 }

@@ -2,6 +2,7 @@
 // data folder, launch Debian's headless Chromium through playwright-core, collect console
 // problems, and save screenshots under tests/browser/output/.
 import { spawn } from 'node:child_process';
+import http from 'node:http';
 import fs from 'node:fs';
 import net from 'node:net';
 import os from 'node:os';
@@ -26,7 +27,30 @@ export function freePort() {
   });
 }
 
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+/**
+ * Wait until `cond()` (sync or async) answers something truthy and answer it: asked every
+ * `every` ms, up to `timeout` ms, then an error that says what was awaited (`what`, and the
+ * last answer or error); an error with `fatal` set ends the wait at once. The tests' one way to wait on something outside a page.
+ */
+export async function until(cond, { timeout = 60_000, every = 50, what = 'a condition' } = {}) {
+  const deadline = Date.now() + timeout;
+  let last;
+  for (;;) {
+    try {
+      const v = await cond();
+      if (v) return v;
+      last = v;
+    } catch (e) {
+      if (e.fatal) throw e;
+      last = e;
+    }
+    if (Date.now() > deadline) throw new Error(`waited ${timeout} ms for ${what}; last: ${last instanceof Error ? last.message : JSON.stringify(last)}`);
+    await new Promise((r) => { setTimeout(r, every); });
+  }
+}
+
+/** Two animation frames in the page: what it changed has been laid out and painted. */
+export const frames = (page) => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 
 /**
  * Start `backstep serve` (BACKSTEP_BIN, default target/debug/backstep) on a free port with a
@@ -50,34 +74,81 @@ export async function startServer(opts = {}) {
   child.stdout.on('data', (d) => { log += d; });
   child.stderr.on('data', (d) => { log += d; });
   let exited = null;
-  child.on('exit', (code, sig) => { exited = { code, sig }; });
+  const exit = new Promise((resolve) => child.on('exit', (code, sig) => { exited = { code, sig }; resolve(exited); }));
+  /** The process's exit ({code, sig}), or null if it is still running after `ms`. */
+  const exitWithin = (ms) => Promise.race([exit, new Promise((r) => { setTimeout(() => r(null), ms).unref(); })]);
   const url = `http://127.0.0.1:${port}`;
-  const deadline = Date.now() + 60_000;
-  for (;;) {
-    if (exited) throw new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`);
-    try {
-      const res = await fetch(`${url}/api/health`);
-      if (res.status === 200) break;
-    } catch { /* not up yet */ }
-    if (Date.now() > deadline) { child.kill('SIGKILL'); throw new Error(`server did not answer /api/health within 60 s:\n${log}`); }
-    await sleep(100);
+  try {
+    await until(async () => {
+      if (exited) throw Object.assign(new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`), { fatal: true });
+      return (await fetch(`${url}/api/health`).catch(() => null))?.status === 200;
+    }, { timeout: 60_000, every: 100, what: `GET ${url}/api/health to answer 200` });
+  } catch (e) {
+    child.kill('SIGKILL');
+    throw exited ? new Error(`server exited early (${JSON.stringify(exited)}):\n${log}`) : new Error(`${e.message}\n${log}`);
   }
-  const stop = async () => {
+  /**
+   * SIGTERM, what `docker stop` sends: the server shuts down gracefully (SIGKILL after 10 s).
+   * The data folder goes with it unless `keepData` (to start it again with restart()).
+   */
+  const stop = async ({ keepData = opts.keepData } = {}) => {
     if (!exited) {
       child.kill('SIGTERM');
-      for (let i = 0; i < 50 && !exited; i++) await sleep(100);
-      if (!exited) child.kill('SIGKILL');
+      if (!await exitWithin(10_000)) { child.kill('SIGKILL'); await exit; }
     }
-    if (!opts.keepData) fs.rmSync(data, { recursive: true, force: true });
+    if (!keepData) fs.rmSync(data, { recursive: true, force: true });
+    return exited;
   };
   /** Kill the process as a crash would (SIGKILL): nothing is flushed or handed over. */
   const crash = async () => {
     child.kill('SIGKILL');
-    for (let i = 0; i < 100 && !exited; i++) await sleep(50);
+    await exit;
   };
-  /** The same server again: same port, same data folder. */
-  const restart = () => startServer({ ...opts, own: true, port, data });
-  return { url, port, data, stop, crash, restart, log: () => log };
+  /** The same server again: same port, same data folder (removed by its own stop()). */
+  const restart = () => startServer({ ...opts, own: true, port, data, keepData: false });
+  return { url, port, data, stop, crash, restart, running: () => !exited, log: () => log };
+}
+
+/**
+ * A reverse proxy in front of a server, as docs/LAB.md puts one (Caddy, nginx): requests and
+ * websocket upgrades go on to `target` (a URL, or a function answering one, read at each
+ * request, so that it follows a restarted server); while nothing listens there it answers
+ * 502 Bad Gateway, as those proxies do. Answers {url, close}.
+ */
+export async function startProxy(target) {
+  const upstream = () => new URL(typeof target === 'function' ? target() : target);
+  const server = http.createServer((req, res) => {
+    const up = upstream();
+    const fwd = http.request({ host: up.hostname, port: up.port, method: req.method, path: req.url, headers: req.headers }, (r) => {
+      res.writeHead(r.statusCode, r.headers);
+      r.pipe(res);
+    });
+    fwd.on('error', () => {
+      if (!res.headersSent) res.writeHead(502, { 'content-type': 'text/plain' });
+      res.end('502 Bad Gateway');
+    });
+    req.pipe(fwd);
+  });
+  server.on('upgrade', (req, socket, head) => {
+    const up = upstream();
+    const conn = net.connect(Number(up.port), up.hostname, () => {
+      conn.write(`${req.method} ${req.url} HTTP/1.1\r\n${Object.entries(req.headers).map(([k, v]) => `${k}: ${v}`).join('\r\n')}\r\n\r\n`);
+      conn.write(head);
+      conn.pipe(socket);
+      socket.pipe(conn);
+    });
+    const drop = () => { socket.destroy(); conn.destroy(); };
+    conn.on('error', () => { socket.end('HTTP/1.1 502 Bad Gateway\r\n\r\n'); });
+    socket.on('error', drop);
+    conn.on('close', () => socket.destroy());
+    socket.on('close', () => conn.destroy());
+  });
+  const port = await freePort();
+  await new Promise((r) => server.listen(port, '127.0.0.1', r));
+  return {
+    url: `http://127.0.0.1:${port}`,
+    close: () => new Promise((r) => { server.closeAllConnections?.(); server.close(() => r()); }),
+  };
 }
 
 export async function launchBrowser() {
@@ -128,6 +199,19 @@ export async function openDashboard(page, url) {
   await page.waitForFunction(() => window.__backstep && window.__backstep.ready === true, null, { timeout: 30_000 });
 }
 
+/**
+ * Set several `sim` fields of the spec being edited at once, through the raw JSON view: one
+ * edit, one validation. Filled one field at a time (dt, then control_dt) the form would pass
+ * through specs the server rightly refuses (control_dt / dt not a power of two), and a 422
+ * of the live validation would land among the page's console errors if it fired between.
+ */
+export async function setSim(page, sim) {
+  if (!await page.locator('#rawjson').evaluate((d) => d.open)) await page.click('#rawjson summary');
+  const spec = await page.evaluate(() => window.__backstep.state.spec);
+  await page.fill('#json', JSON.stringify({ ...spec, sim: { ...spec.sim, ...sim } }, null, 2));
+  await page.waitForFunction((want) => Object.entries(want).every(([k, v]) => window.__backstep.state.spec.sim[k] === v), sim);
+}
+
 /** Wait for the run on screen to reach a final status and the page to have drawn it all. */
 export async function waitFinal(page, timeout = 120_000) {
   await page.waitForFunction(() => {
@@ -145,17 +229,17 @@ export async function submitJob(url, body) {
   return job;
 }
 
-/** Poll a job until its status is final by the service's own constants; answer the job. */
-export async function waitJobFinal(url, id, timeout = 120_000) {
-  const { body: constants } = await getJSON(`${url}/api/constants`);
+/**
+ * Ask for a job until its status is final by the service's own constants; answer the job.
+ * `get` is the fetch to ask with (asToken(token) on a server with --auth).
+ */
+export async function waitJobFinal(url, id, timeout = 120_000, get = getJSON) {
+  const { body: constants } = await get(`${url}/api/constants`);
   const final = new Set(constants.statuses.filter((s) => s.final).map((s) => s.name));
-  const deadline = Date.now() + timeout;
-  for (;;) {
-    const { body: job } = await getJSON(`${url}/api/jobs/${id}`);
-    if (final.has(job.status)) return job;
-    if (Date.now() > deadline) throw new Error(`job ${id} still ${job.status} after ${timeout} ms`);
-    await sleep(50);
-  }
+  return until(async () => {
+    const { body: job } = await get(`${url}/api/jobs/${id}`);
+    return final.has(job.status) && job;
+  }, { timeout, what: `job ${id} to end` });
 }
 
 /** Submit a job and wait until it has ended: what a test needs before it opens the page. */
@@ -187,19 +271,30 @@ export async function axeProblems(page) {
 /**
  * One server and one browser for a test file: registers the `before` and `after` hooks of
  * node:test and answers an object whose `server` and `browser` are set once they are up.
- * `opts` go to startServer.
+ * `opts` go to startServer; `opts.servers` ({name: opts, ...}) starts several instead, each
+ * as ctx[name]. `setup(ctx)` runs once they are up, `teardown(ctx)` after they have
+ * stopped: inside the same hooks, since node 20 runs a file's several `before` hooks at once.
  */
-export function suite(opts = {}) {
+export function suite(opts = {}, { setup, teardown } = {}) {
   const ctx = { server: null, browser: null };
+  const servers = opts.servers || { server: opts };
   before(async () => {
-    ctx.server = await startServer(opts);
+    for (const [name, o] of Object.entries(servers)) ctx[name] = await startServer(o);
     ctx.browser = await launchBrowser();
+    if (setup) await setup(ctx);
   });
   after(async () => {
     if (ctx.browser) await ctx.browser.close();
-    if (ctx.server) await ctx.server.stop();
+    for (const name of Object.keys(servers)) if (ctx[name]) await ctx[name].stop({ keepData: false });
+    if (teardown) await teardown(ctx);
   });
   return ctx;
+}
+
+/** Open the page signed in with `token` (a join link, #token=...) and wait until it is ready. */
+export async function signIn(page, url, token) {
+  await page.goto(`${url}/#token=${token}`);
+  await page.waitForFunction(() => window.__backstep?.ready === true, null, { timeout: 30_000 });
 }
 
 /**
