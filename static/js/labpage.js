@@ -71,7 +71,7 @@ async function showAdmin(box) {
   let presets = [];
   try { presets = (await call('GET', '/api/presets')).presets.filter((p) => p.exercise); } catch { /* none */ }
   const exercises = h('fieldset', { class: 'exercises' }, h('legend', null, 'Exercises'),
-    presets.length ? presets.map((p) => h('label', { class: 'check' }, h('input', { type: 'checkbox', checked: true, value: p.name, disabled: true }), ` ${p.name} — ${p.exercise.title}`))
+    presets.length ? presets.map((p) => h('label', { class: 'check' }, h('input', { type: 'checkbox', checked: true, value: p.name }), ` ${p.name} — ${p.exercise.title}`))
       : h('span', { class: 'muted small' }, 'No exercises: start the server with --presets DIR (presets/ ships lab1).'));
   const form = h('form', { id: 'lab-create', onsubmit: 'return false' },
     field('Name', name), field('Students', students), field('Expires in (days)', days),
@@ -80,10 +80,12 @@ async function showAdmin(box) {
   form.onsubmit = async (ev) => {
     ev.preventDefault();
     error.textContent = '';
+    const picked = [...exercises.querySelectorAll('input:checked')].map((c) => c.value);
     try {
       const created = await call('POST', '/api/workspaces', {
         name: name.value.trim(), students: Number(students.value), expires_in_days: days.value ? Number(days.value) : null,
         quota: { max_running: Number(running.value) || null, max_queued: Number(queued.value) || null },
+        exercises: picked.length < presets.length ? picked : null,
       });
       sheets.set(created.id, created);
       location.hash = `#/lab/${created.id}`;

@@ -596,8 +596,10 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // 222,000 until issue 22's rest (13 KB): the ghost of the previous run (plots.js, run.js,
 // 4 KB), the study views drawn with uPlot (studyplot.js and its callers, 5.5 KB, the SVG
 // axes they replace removed), the page that survives a restart and plain sign-in (api.js,
-// app.js, auth.js, stream.js, 2.5 KB).
-test("the page's own JS and CSS stay under 236 KB (236,000 bytes)", () => {
+// app.js, auth.js, stream.js, 2.5 KB). 236,000 until the form offered the baselines of
+// issue 23 (form.js: the law, barrier, adaptation and PID fields, 0.4 KB) and the #/lab form
+// chose the exercises a workspace offers (labpage.js, 0.14 KB).
+test("the page's own JS and CSS stay under 236.6 KB (236,600 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -609,7 +611,7 @@ test("the page's own JS and CSS stay under 236 KB (236,000 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 236_000, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 236_600, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -121,3 +121,36 @@ test('the history names what each run changed and offers same-plant runs to comp
   const { body: empty } = await getJSON(`${server.url}/api/health`);
   assert.equal(empty.status, 'ok');
 });
+
+test('the #/lab form chooses the exercises a workspace offers, and its students see only those', async () => {
+  const { server, browser } = ctx;
+  const page = await newPage(browser, { width: 1366, height: 768 });
+  await signIn(page, server.url, ADMIN);
+  await page.waitForSelector('#lab-link:not([hidden])');
+  await page.click('#lab-link');
+  const lab = page.locator('#lab-view');
+  await lab.getByLabel('Name', { exact: true }).fill('no-exercises');
+  await lab.getByLabel('Students', { exact: true }).fill('1');
+  // Every exercise is offered until one is unticked (presets/ ships lab1).
+  const box = lab.getByRole('checkbox', { name: /lab1/ });
+  assert.equal(await box.isChecked(), true);
+  await box.uncheck();
+  await lab.getByRole('button', { name: 'Create workspace' }).click();
+  await page.waitForFunction(() => /^#\/lab\/[^/]+/.test(location.hash));
+  const id = decodeURIComponent(await page.evaluate(() => location.hash.split('/')[2]));
+  const { body: workspace } = await admin(`${server.url}/api/workspaces/${id}`);
+  assert.deepEqual(workspace.exercises, [], JSON.stringify(workspace));
+  // Its student lists the paper's presets and no exercise, and cannot submit lab1.
+  const { body: made } = await admin(`${server.url}/api/workspaces`);
+  assert.ok(made.workspaces.some((w) => w.id === id));
+  const { status, body: token } = await admin(`${server.url}/api/workspaces/${id}/members/student-01/token`, { method: 'POST' });
+  assert.equal(status, 200, JSON.stringify(token));
+  const student = asToken(token.token);
+  const { body: list } = await student(`${server.url}/api/presets`);
+  assert.deepEqual(list.presets.filter((p) => p.exercise).map((p) => p.name), []);
+  assert.ok(list.presets.some((p) => p.name === 'example1'));
+  const refused = await student(`${server.url}/api/jobs`, { method: 'POST', body: JSON.stringify({ preset: 'lab1' }) });
+  assert.equal(refused.status, 422);
+  assert.equal(refused.body.error.details[0].path, 'preset');
+  assert.deepEqual(page.problems, []);
+});
