@@ -9,17 +9,8 @@ use super::controller::ControlOutput;
 use super::reference::ReferenceValue;
 use super::*;
 
-fn build(document: &Value) -> Result<Spec, Vec<Problem>> {
-    let input = parse_document(document)?;
-    validate(input, &Limits::default())
-}
-
-fn run(document: &Value) -> (Outcome, Recorder) {
-    let spec = build(document).expect("valid spec");
-    let mut recorder = Recorder::default();
-    let outcome = simulate(&spec, &mut recorder);
-    (outcome, recorder)
-}
+// The same spec helpers as the simulator's own tests.
+use super::tests::{build, run};
 
 fn column<'a>(recorder: &'a Recorder, n: usize, name: &str) -> &'a [f64] {
     let at = column_names(n)

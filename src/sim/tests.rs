@@ -9,12 +9,12 @@ fn preset_document(name: &str) -> Value {
     presets::preset(name).expect("preset exists")
 }
 
-fn build(document: &Value) -> Result<Spec, Vec<Problem>> {
+pub(super) fn build(document: &Value) -> Result<Spec, Vec<Problem>> {
     let input = parse_document(document)?;
     validate(input, &Limits::default())
 }
 
-fn run(document: &Value) -> (Outcome, Recorder) {
+pub(super) fn run(document: &Value) -> (Outcome, Recorder) {
     let spec = build(document).expect("valid spec");
     let mut recorder = Recorder::default();
     let outcome = simulate(&spec, &mut recorder);
