@@ -7,53 +7,41 @@
 //! - The difference of the two laws is followed level by level (finite-time minus beta = 1
 //!   of the level means, which are over the same members), and extrapolated like an index,
 //!   so its error is that of the difference itself, not a sum of the two laws' errors.
-//! - Richardson extrapolation with the observed order of the three finest levels
-//!   ([`extrapolate`]). The error at dt is |M(dt) - limit|; the uncertainty of the limit is
-//!   |M(finest) - limit|. When no order can be observed (two levels, or changes that do not
-//!   shrink), the finest value stands in for the limit and both errors add the last change
-//!   |M(finest) - M(next finest)|, so that they are not zero by construction.
+//! - The limit and its error follow [`extrapolate`] (SPEC 6.3): Richardson only where the
+//!   two finest observed orders agree, its error the correction plus the orders' spread;
+//!   otherwise the finest value, its error twice the larger of the last two changes. The
+//!   error at dt is |M(dt) - limit| plus the limit's error.
 
 use std::sync::atomic::AtomicBool;
 
 use serde_json::Value;
 
 use super::{ms, percent, prepare, significant, Index, ReportError};
-use crate::study::convergence::{extrapolate, run_convergence, Convergence, Extrapolation};
+use crate::study::convergence::{extrapolate, run_convergence, Convergence, Extrapolation, Limit};
 
-/// One quantity followed over the levels of a study: its values, its observed order and
+/// One quantity followed over the levels of a study: its values, its observed orders and
 /// limit, and the errors that follow from them.
 #[derive(Debug, Clone)]
 pub struct Discretisation {
     /// The value at dt, dt/2, ... (level 0 first).
     pub values: Vec<f64>,
-    pub order: Option<f64>,
+    pub estimate: Limit,
     pub limit: f64,
-    pub how: Extrapolation,
 }
 
 impl Discretisation {
     pub fn of(values: Vec<f64>) -> Discretisation {
-        let (order, limit, how) = extrapolate(&values);
+        let estimate = extrapolate(&values);
         Discretisation {
+            limit: estimate.limit,
             values,
-            order,
-            limit,
-            how,
-        }
-    }
-
-    /// The change from the next finest level to the finest, added to the errors when the
-    /// finest value stands in for the limit.
-    fn fallback(&self) -> f64 {
-        match (self.how, self.values.as_slice()) {
-            (Extrapolation::Finest, [.., previous, finest]) => (finest - previous).abs(),
-            _ => 0.0,
+            estimate,
         }
     }
 
     /// The absolute discretisation error of the value at the spec's dt (level 0).
     pub fn error_at_dt(&self) -> f64 {
-        (self.values[0] - self.limit).abs() + self.fallback()
+        self.estimate.error_at(self.values[0])
     }
 
     /// The same relative to the value at dt.
@@ -63,7 +51,7 @@ impl Discretisation {
 
     /// The uncertainty the report gives the limit itself.
     pub fn error_of_limit(&self) -> f64 {
-        (self.values[self.values.len() - 1] - self.limit).abs() + self.fallback()
+        self.estimate.error
     }
 
     /// "limit ± uncertainty", the limit to the decimals of the uncertainty's two
@@ -77,13 +65,28 @@ impl Discretisation {
         format!("{:.decimals$} ± {}", self.limit, significant(error, 2))
     }
 
-    /// "order 1.64, Richardson" or "no order observed, finest level".
+    /// The observed orders, coarsest first ("1.90, 2.82"; "none" where one is not observed).
+    pub fn orders(&self) -> String {
+        let orders: Vec<String> = self
+            .estimate
+            .orders
+            .iter()
+            .map(|p| p.map_or("none".into(), |p| format!("{p:.2}")))
+            .collect();
+        if orders.is_empty() {
+            "none".into()
+        } else {
+            orders.join(", ")
+        }
+    }
+
+    /// "observed order 1.64, Richardson" or why the finest level stands in.
     pub fn method(&self) -> String {
-        match (self.how, self.order) {
+        match (self.estimate.how, self.estimate.order) {
             (Extrapolation::Richardson, Some(order)) => {
-                format!("observed order {order:.2}, Richardson")
+                format!("observed order {order:.2}, stable over four levels: Richardson")
             }
-            _ => "no order observed: finest level plus its last change".into(),
+            _ => "no stable order: finest level, twice its larger last change".into(),
         }
     }
 }
@@ -199,8 +202,10 @@ impl PairedConvergence {
             format!("| {label} | {} | |\n", cells.join(" | "))
         };
         s.push_str(&row("limit dt -> 0", &|d| d.limit_with_uncertainty()));
-        s.push_str(&row("observed order", &|d| {
-            d.order.map_or("none".into(), |p| format!("{p:.2}"))
+        s.push_str(&row("observed orders", &|d| d.orders()));
+        s.push_str(&row("estimate", &|d| match d.estimate.how {
+            Extrapolation::Richardson => "Richardson".into(),
+            Extrapolation::Finest => "finest".into(),
         }));
         let dt = self.dts()[0];
         s.push_str(&row(&format!("error at dt = {} ms", ms(dt)), &|d| {
@@ -223,20 +228,28 @@ impl PairedConvergence {
 mod tests {
     use super::*;
 
-    /// On M(h) = 2 + 3 h^2 at h = 0.4, 0.2, 0.1 the limit is 2 and the error at the first
-    /// step is 3 * 0.16; two values fall back to the finest and count its last change.
+    /// On M(h) = 2 + 3 h^2 at h = 0.4, 0.2, 0.1, 0.05 the orders agree (2, 2): the limit is
+    /// 2, its error the correction 0.0075, the error at the first step 0.48 plus that; three
+    /// values give one order, which is not enough: the finest stands in with twice its
+    /// larger last change (0.36); two values likewise.
     #[test]
     fn the_errors_follow_the_extrapolation() {
-        let d = Discretisation::of(vec![2.48, 2.12, 2.03]);
-        assert_eq!(d.how, Extrapolation::Richardson);
-        assert!((d.order.unwrap() - 2.0).abs() < 1e-9);
+        let d = Discretisation::of(vec![2.48, 2.12, 2.03, 2.0075]);
+        assert_eq!(d.estimate.how, Extrapolation::Richardson);
+        assert!((d.estimate.order.unwrap() - 2.0).abs() < 1e-9);
         assert!((d.limit - 2.0).abs() < 1e-12);
-        assert!((d.error_at_dt() - 0.48).abs() < 1e-12);
-        assert!((d.relative_error_at_dt() - 0.48 / 2.48).abs() < 1e-12);
-        assert!((d.error_of_limit() - 0.03).abs() < 1e-12);
+        assert!((d.error_of_limit() - 0.0075).abs() < 1e-9);
+        assert!((d.error_at_dt() - 0.4875).abs() < 1e-9);
+        assert!((d.relative_error_at_dt() - 0.4875 / 2.48).abs() < 1e-9);
+        assert_eq!(d.orders(), "2.00, 2.00");
+        let three = Discretisation::of(vec![2.48, 2.12, 2.03]);
+        assert_eq!(three.estimate.how, Extrapolation::Finest);
+        assert!((three.limit - 2.03).abs() < 1e-12);
+        assert!((three.error_of_limit() - 0.72).abs() < 1e-12);
+        assert!((three.error_at_dt() - (0.45 + 0.72)).abs() < 1e-12);
         let two = Discretisation::of(vec![2.48, 2.12]);
-        assert_eq!(two.how, Extrapolation::Finest);
-        assert!((two.error_at_dt() - 0.72).abs() < 1e-12);
-        assert!((two.error_of_limit() - 0.36).abs() < 1e-12);
+        assert_eq!(two.estimate.how, Extrapolation::Finest);
+        assert!((two.error_at_dt() - (0.36 + 0.72)).abs() < 1e-12);
+        assert!((two.error_of_limit() - 0.72).abs() < 1e-12);
     }
 }

@@ -6,10 +6,21 @@
 //! What this module decides where SPEC 6.3 is silent:
 //! - The metrics of a level are means over the members (every member counts, as in an
 //!   ensemble); `completed` says how many ran to t_end at that level.
-//! - The observed order of a metric comes from its three finest levels,
-//!   p = log2(|M_{L-2} - M_{L-1}| / |M_{L-1} - M_L|). When it cannot be observed (two
-//!   levels only, a difference of zero, or p not positive and finite) the finest value
-//!   stands in for the limit, and `extrapolation` says `finest` instead of `richardson`.
+//! - Every three consecutive levels give an observed order,
+//!   p_k = log2(|M_k - M_{k+1}| / |M_{k+1} - M_{k+2}|) (none when the two changes differ
+//!   in sign or p is not positive and finite); `observed_order` is the finest of them.
+//! - Richardson extrapolation only where the order is stable: the two finest orders (four
+//!   levels) exist and agree within [`ORDER_AGREEMENT`] of the larger. Then the limit is
+//!   R(p) = M_L + (M_L - M_{L-1}) / (2^p - 1) with the finest order p, and its error
+//!   |M_L - R(p)| + |R(p) - R(q)|, q the other order (the correction plus what the order's
+//!   own wandering moves it). Otherwise the finest value stands in for the limit, with the
+//!   error [`FALLBACK_SAFETY`] x max(|M_L - M_{L-1}|, |M_{L-1} - M_{L-2}|): in the
+//!   asymptotic range of any order >= log2(1.5) = 0.585 the finest level's error is at most
+//!   twice its last change, and the larger of the last two changes guards against a last
+//!   change that a wandering order made small.
+//! - `error_estimate` is (|M_0 - limit| + that error) / |limit|: a bound on the relative
+//!   error of the spec's own dt under those assumptions, not the bare distance to the
+//!   extrapolation.
 //! - The strong error of a level is the RMS over the members that completed at both that
 //!   level and the finest of the Euclidean distance between their final states.
 
@@ -69,12 +80,20 @@ pub struct Convergence {
     /// Observed order of each metric from the three finest levels (null when it cannot be
     /// observed).
     pub observed_order: BTreeMap<String, Option<f64>>,
+    /// The observed order of every three consecutive levels, coarsest first (null where it
+    /// cannot be observed): how stable the order is.
+    #[serde(default)]
+    pub observed_orders: BTreeMap<String, Vec<Option<f64>>>,
     /// The estimated limit of each metric as dt -> 0.
     pub extrapolated: BTreeMap<String, f64>,
-    /// How each limit was estimated.
+    /// How each limit was estimated: Richardson only where the two finest orders agree.
     pub extrapolation: BTreeMap<String, Extrapolation>,
-    /// |value at the spec's dt - extrapolated| / |extrapolated| for each metric: the
-    /// relative discretisation error of the spec's own dt.
+    /// The absolute error of each limit (the module's rule: the Richardson correction plus
+    /// the spread of the orders, or twice the larger of the last two changes).
+    #[serde(default)]
+    pub limit_error: BTreeMap<String, f64>,
+    /// (|value at the spec's dt - extrapolated| + limit_error) / |extrapolated| for each
+    /// metric: the relative discretisation error of the spec's own dt.
     pub error_estimate: BTreeMap<String, f64>,
 }
 
@@ -281,44 +300,132 @@ fn reduce(specs: &[Spec], runs: &[Vec<Run>]) -> Convergence {
         })
         .collect();
     let mut observed_order = BTreeMap::new();
+    let mut observed_orders = BTreeMap::new();
     let mut extrapolated = BTreeMap::new();
     let mut extrapolation = BTreeMap::new();
+    let mut limit_error = BTreeMap::new();
     let mut error_estimate = BTreeMap::new();
     for (name, _) in CONVERGENCE_METRICS {
         let values: Vec<f64> = levels.iter().map(|l| l.metrics[name]).collect();
-        let (order, limit, how) = extrapolate(&values);
-        let error = ((values[0] - limit) / limit).abs();
-        observed_order.insert(name.to_string(), order);
-        extrapolated.insert(name.to_string(), limit);
-        extrapolation.insert(name.to_string(), how);
-        error_estimate.insert(name.to_string(), error);
+        let limit = extrapolate(&values);
+        let name = name.to_string();
+        error_estimate.insert(name.clone(), limit.relative_error_at(values[0]));
+        observed_order.insert(name.clone(), limit.finest_order());
+        observed_orders.insert(name.clone(), limit.orders);
+        extrapolated.insert(name.clone(), limit.limit);
+        extrapolation.insert(name.clone(), limit.how);
+        limit_error.insert(name, limit.error);
     }
     Convergence {
         levels,
         members,
         observed_order,
+        observed_orders,
         extrapolated,
         extrapolation,
+        limit_error,
         error_estimate,
     }
 }
 
-/// The observed order from the three finest values (each level halves dt) and the
-/// Richardson extrapolation M_L + (M_L - M_{L-1}) / (2^p - 1); the finest value when the
-/// order cannot be observed.
-pub fn extrapolate(values: &[f64]) -> (Option<f64>, f64, Extrapolation) {
+/// Two observed orders agree when they differ by at most this fraction of the larger.
+pub const ORDER_AGREEMENT: f64 = 0.25;
+
+/// Where no stable order is observed, the finest level's error is taken as this many times
+/// the larger of its last two changes.
+pub const FALLBACK_SAFETY: f64 = 2.0;
+
+/// A quantity's limit as dt -> 0 estimated from its values at dt, dt/2, ... (the module's
+/// rule), with the error of that limit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limit {
+    /// The observed order of every three consecutive levels, coarsest first.
+    pub orders: Vec<Option<f64>>,
+    /// The order Richardson used (None for the finest value).
+    pub order: Option<f64>,
+    pub limit: f64,
+    pub how: Extrapolation,
+    /// The absolute error of `limit`.
+    pub error: f64,
+}
+
+impl Limit {
+    /// The order of the three finest levels, as observed (whether or not it was used).
+    pub fn finest_order(&self) -> Option<f64> {
+        self.orders.last().copied().flatten()
+    }
+
+    /// The absolute error of a value at some level: its distance to the limit plus the
+    /// limit's error.
+    pub fn error_at(&self, value: f64) -> f64 {
+        (value - self.limit).abs() + self.error
+    }
+
+    /// The same relative to the limit.
+    pub fn relative_error_at(&self, value: f64) -> f64 {
+        self.error_at(value) / self.limit.abs()
+    }
+}
+
+/// The observed order of three consecutive values (each level halves dt): None when the
+/// changes differ in sign or vanish, or the order is not positive and finite.
+pub fn observed_order(a: f64, b: f64, c: f64) -> Option<f64> {
+    let (first, second) = (a - b, b - c);
+    if first * second <= 0.0 {
+        return None;
+    }
+    let order = (first / second).abs().log2();
+    (order.is_finite() && order > 0.0).then_some(order)
+}
+
+/// The limit of `values` (level 0 first, each level halving dt; at least two) by the
+/// module's rule: Richardson with the finest observed order where the two finest orders
+/// agree, else the finest value with [`FALLBACK_SAFETY`] times the larger of the last two
+/// changes as its error.
+pub fn extrapolate(values: &[f64]) -> Limit {
+    let orders: Vec<Option<f64>> = values
+        .windows(3)
+        .map(|w| observed_order(w[0], w[1], w[2]))
+        .collect();
     let last = values.len() - 1;
     let finest = values[last];
-    if values.len() < 3 {
-        return (None, finest, Extrapolation::Finest);
+    if last == 0 {
+        // One level says nothing about the step's error.
+        return Limit {
+            orders,
+            order: None,
+            limit: finest,
+            how: Extrapolation::Finest,
+            error: f64::INFINITY,
+        };
     }
-    let (a, b, c) = (values[last - 2], values[last - 1], values[last]);
-    let order = ((a - b) / (b - c)).abs().log2();
-    if !(order.is_finite() && order > 0.0) || (a - b) * (b - c) < 0.0 {
-        return (None, finest, Extrapolation::Finest);
+    let richardson = |p: f64| finest + (finest - values[last - 1]) / (2f64.powf(p) - 1.0);
+    if let [.., Some(q), Some(p)] = orders[..] {
+        if (p - q).abs() <= ORDER_AGREEMENT * p.max(q) {
+            let limit = richardson(p);
+            let error = (finest - limit).abs() + (limit - richardson(q)).abs();
+            return Limit {
+                orders,
+                order: Some(p),
+                limit,
+                how: Extrapolation::Richardson,
+                error,
+            };
+        }
     }
-    let limit = c + (c - b) / (2f64.powf(order) - 1.0);
-    (Some(order), limit, Extrapolation::Richardson)
+    let change = |k: usize| (values[k] - values[k - 1]).abs();
+    let largest = if last >= 2 {
+        change(last).max(change(last - 1))
+    } else {
+        change(last)
+    };
+    Limit {
+        orders,
+        order: None,
+        limit: finest,
+        how: Extrapolation::Finest,
+        error: FALLBACK_SAFETY * largest,
+    }
 }
 
 #[cfg(test)]
@@ -364,12 +471,14 @@ mod tests {
             (limit - exact).abs() < 0.02 * (at_dt - exact).abs(),
             "{limit} vs {exact}"
         );
+        // The estimate bounds the true error at dt, and by little where the order is clean.
         let true_error = ((at_dt - exact) / exact).abs();
         let estimate = study.error_of("output_index").unwrap();
         assert!(
-            (estimate / true_error - 1.0).abs() < 0.05,
+            estimate >= true_error && estimate < 1.15 * true_error,
             "{estimate} vs {true_error}"
         );
+        assert_eq!(study.observed_orders["output_index"].len(), 3);
         assert_eq!(study.levels[4].dt, 0.01 / 16.0);
         assert_eq!(study.levels[4].steps, 1600);
         // Without noise every level ends at the same state to O(dt): strong errors shrink.
@@ -381,21 +490,160 @@ mod tests {
     }
 
     /// On M(h) = M* + C h^p the observed order is p and Richardson recovers M* exactly (to
-    /// rounding), for several p; non-monotone or two-level data fall back to the finest.
+    /// rounding), for several p; non-monotone or two-level data fall back to the finest
+    /// with twice the larger of the last two changes as the limit's error.
     #[test]
     fn richardson_recovers_a_power_law_limit() {
         for p in [0.5, 1.0, 2.0, 4.0] {
             let values: Vec<f64> = (0..5)
                 .map(|level| 3.0 + 0.7 * (0.1 / f64::from(1 << level)).powf(p))
                 .collect();
-            let (order, limit, how) = extrapolate(&values);
-            assert_eq!(how, Extrapolation::Richardson);
-            assert!((order.unwrap() - p).abs() < 1e-6, "{order:?} vs {p}");
-            assert!((limit - 3.0).abs() < 1e-12, "{limit}");
+            let limit = extrapolate(&values);
+            assert_eq!(limit.how, Extrapolation::Richardson);
+            assert!((limit.order.unwrap() - p).abs() < 1e-6, "{limit:?} vs {p}");
+            assert!((limit.limit - 3.0).abs() < 1e-12, "{limit:?}");
+            // The error is the Richardson correction (the orders agree to rounding).
+            let correction = (values[4] - 3.0).abs();
+            assert!((limit.error / correction - 1.0).abs() < 1e-6, "{limit:?}");
         }
-        let (order, limit, how) = extrapolate(&[1.0, 2.0, 1.5]);
-        assert_eq!((order, limit, how), (None, 1.5, Extrapolation::Finest));
-        let (order, _, how) = extrapolate(&[1.0, 1.2]);
-        assert_eq!((order, how), (None, Extrapolation::Finest));
+        let limit = extrapolate(&[1.0, 2.0, 1.5]);
+        assert_eq!(
+            (limit.order, limit.limit, limit.how, limit.error),
+            (None, 1.5, Extrapolation::Finest, 2.0)
+        );
+        assert_eq!(limit.orders, vec![None]);
+        let limit = extrapolate(&[1.0, 1.2]);
+        assert_eq!((limit.order, limit.how), (None, Extrapolation::Finest));
+        assert!((limit.error - 0.4).abs() < 1e-12);
+        // Three levels give one order: never Richardson, whatever it is.
+        let limit = extrapolate(&[2.48, 2.12, 2.03]);
+        assert_eq!(limit.how, Extrapolation::Finest);
+        assert!((limit.finest_order().unwrap() - 2.0).abs() < 1e-9);
+        assert!((limit.error - 0.72).abs() < 1e-12);
+    }
+
+    /// M(h) = c + a h^p + b h^q at h = h0 / 2^k: the observed order drifts from q towards p
+    /// (or changes sign with it), and the limit's error covers c, at every number of levels
+    /// from 3 to 6 and three starting steps; the error of the coarsest value covers its
+    /// true error. Where the order settles (four or more levels, p and q close in effect),
+    /// Richardson is used and the bound at dt is within 10 % of the true error.
+    #[test]
+    fn the_limit_error_covers_two_term_sequences() {
+        let cases = [
+            (1.0, 1.0, 10.0, 2.0),
+            (1.0, 1.0, -10.0, 2.0),
+            (1.0, 2.0, 5.0, 3.0),
+            (-1.0, 1.0, 3.0, 1.5),
+            (1.0, 1.0, -5.0, 2.0),
+            (1.0, 2.0, -20.0, 4.0),
+            (0.1, 1.0, 1.0, 2.0),
+        ];
+        let c = 2.0;
+        let mut richardson = 0;
+        for (a, p, b, q) in cases {
+            for h0 in [0.05, 0.1, 0.2] {
+                for levels in 3..=6 {
+                    let values: Vec<f64> = (0..levels)
+                        .map(|k| {
+                            let h: f64 = h0 / f64::from(1 << k);
+                            c + a * h.powf(p) + b * h.powf(q)
+                        })
+                        .collect();
+                    let limit = extrapolate(&values);
+                    let what = format!("{a} h^{p} + {b} h^{q}, h0 = {h0}, {levels} levels");
+                    assert!((limit.limit - c).abs() <= limit.error, "{what}: {limit:?}");
+                    let true_error = (values[0] - c).abs();
+                    assert!(limit.error_at(values[0]) >= true_error, "{what}: {limit:?}");
+                    if limit.how == Extrapolation::Richardson {
+                        richardson += 1;
+                        assert!(
+                            limit.error_at(values[0]) <= 1.1 * true_error,
+                            "{what}: {limit:?}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(richardson > 20, "{richardson}");
+    }
+
+    /// A sequence whose observed order wanders, M_k = 2 + h_k (1 + A w_k) with w_k = (-1)^k
+    /// or sin(2k): the orders disagree, so no Richardson, and the finest value's error covers
+    /// the true limit 2. Richardson with the finest observed order alone (the rule this one
+    /// replaced: that order, and |M_L - R| as the limit's error) does not cover it.
+    #[test]
+    fn a_wandering_order_falls_back_to_an_error_that_holds() {
+        let mut old_rule_missed = 0;
+        for amplitude in [0.1, 0.3, 0.5] {
+            let wobbles: [fn(i32) -> f64; 2] = [
+                |k| f64::from(1 - 2 * (k % 2)),
+                |k| (2.0 * f64::from(k)).sin(),
+            ];
+            for wobble in wobbles {
+                let values: Vec<f64> = (0..5)
+                    .map(|k| {
+                        let h = 0.1 / f64::from(1 << k);
+                        2.0 + h * (1.0 + amplitude * wobble(k))
+                    })
+                    .collect();
+                let limit = extrapolate(&values);
+                assert_eq!(limit.how, Extrapolation::Finest, "{amplitude}: {limit:?}");
+                assert!((limit.limit - 2.0).abs() <= limit.error, "{limit:?}");
+                assert!(limit.error_at(values[0]) >= (values[0] - 2.0).abs());
+                if let Some(p) = limit.finest_order() {
+                    let (finest, previous) = (values[4], values[3]);
+                    let old = finest + (finest - previous) / (2f64.powf(p) - 1.0);
+                    if (old - 2.0).abs() > (finest - old).abs() {
+                        old_rule_missed += 1;
+                    }
+                }
+            }
+        }
+        assert!(old_rule_missed >= 2, "{old_rule_missed}");
+    }
+
+    /// The errors against the model itself: Example 1 over 5 s, (a) noise-free with the law
+    /// in the right-hand side (rk4, dt = 2 ms and 3 halvings), (b) the sampled-data preset
+    /// with its noise on 4 paths (dt = 1 ms and 2 halvings). A run four times finer than
+    /// the finest level, on the same Brownian paths (SPEC 6.1), lies within the limit's
+    /// error of the limit, and the error stated for dt covers the distance of dt's value
+    /// from it, for both indices.
+    #[test]
+    fn the_stated_errors_cover_a_run_four_times_finer() {
+        let cases = [
+            (
+                serde_json::json!({"noise": {"intensity": 0.0},
+                    "sim": {"t_end": 5.0, "dt": 0.002, "control_dt": 0.0, "scheme": "rk4"}}),
+                3,
+            ),
+            (
+                serde_json::json!({"sim": {"t_end": 5.0},
+                    "ensemble": {"runs": 4, "seed": 2025}}),
+                2,
+            ),
+        ];
+        for (overrides, levels) in cases {
+            let body = serde_json::json!({"preset": "example1", "overrides": overrides});
+            let (spec, _) = sim::prepare(&body, &sim::Limits::default()).unwrap();
+            let cancel = AtomicBool::new(false);
+            let study = run_convergence(&spec, levels, 2, &cancel, &|_, _| {})
+                .convergence
+                .unwrap();
+            let finer = run_convergence(&spec.at_level(levels + 2), 0, 2, &cancel, &|_, _| {})
+                .convergence
+                .unwrap();
+            for name in ["output_index", "control_effort_index"] {
+                let truth = finer.levels[0].metrics[name];
+                let limit = study.extrapolated[name];
+                let error = study.limit_error[name];
+                let what = format!("{overrides}: {name}: {study:?}");
+                assert!((truth - limit).abs() <= error, "{truth}: {what}");
+                let at_dt = study.levels[0].metrics[name];
+                assert!(
+                    (at_dt - truth).abs() <= study.error_estimate[name] * limit.abs(),
+                    "{truth}: {what}"
+                );
+            }
+        }
     }
 }

@@ -34,14 +34,14 @@ export function renderConvergence(c, spec) {
       return h('tr', { dataset: { metric: k } }, h('th', { title: help }, label),
         num(p == null ? 'not observed' : fmt(p, 3), { k: 'order', value: J(p) }),
         num(fmt(c.extrapolated[k], 7), { k: 'extrapolated', value: J(c.extrapolated[k]) }),
-        h('td', { dataset: { k: 'method', value: c.extrapolation[k] } }, rich ? 'Richardson' : h('span', { class: 'fin' }, 'finest', h('span', { class: 'muted' }, ' (order not observed: the finest level’s value)'))),
+        h('td', { dataset: { k: 'method', value: c.extrapolation[k] } }, rich ? 'Richardson' : h('span', { class: 'fin' }, 'finest', h('span', { class: 'muted' }, ' (no stable order: the finest level’s value)'))),
         num(e == null ? '—' : `${fmt(100 * e, 3)} %`, { k: 'error', value: J(e) }));
     }));
   const m = c.members;
   return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
     h('p', { class: 'muted small' }, `${c.levels.length} step sizes on the same Brownian path${m > 1 ? `s, means over ${m} members` : ''}${cdt != null ? `; control_dt = ${cdt ? `${fmt(cdt)} s held at every level` : '0 (continuous-time)'}` : ''}. Strong error: RMS over members of |x(t_end) − x_finest(t_end)|.`),
     levels, h('h2', null, 'Order, limit and error per metric'),
-    h('p', { class: 'muted small' }, 'Order from the three finest levels; the limit by Richardson extrapolation with that order, else the finest level; the error is |M(dt) − limit| / |limit| at the spec’s dt.'),
+    h('p', { class: 'muted small' }, 'Order from the three finest levels; the limit by Richardson extrapolation with that order where the two finest orders agree, else the finest level; the error is (|M(dt) − limit| + the limit’s error) / |limit| at the spec’s dt (SPEC 6.3).'),
     per);
 }
 
