@@ -14,12 +14,9 @@ use std::sync::atomic::AtomicBool;
 use serde::Serialize;
 use serde_json::{json, Value};
 
+use super::effect::RESOLVING_Z;
 use super::{prepare, significant, with_interval, Estimate, Example, ReportError, ReproduceArgs};
 use crate::study::{self, DifferenceSummary, Metric, Statistics};
-
-/// z_0.975 + z_0.8: a two-sided 5 % test detects a true difference of this many standard
-/// errors with probability 0.8.
-const RESOLVING_Z: f64 = 1.959_963_985 + 0.841_621_234;
 
 /// A PID law the project's tuner found for an example (SPEC 6.5), and how.
 #[derive(Debug, Clone, Copy)]

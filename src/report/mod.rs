@@ -14,10 +14,13 @@ mod baselines;
 mod control_period;
 mod crossing;
 mod document;
+mod effect;
 mod equal_effort;
 mod error;
+mod gain_fronts;
 mod paper_figures;
 mod precision;
+mod transient;
 mod verdict;
 
 use std::path::{Path, PathBuf};
@@ -79,6 +82,14 @@ pub struct ReproduceArgs {
     /// test uses --crossing-runs paths and --crossing-horizon.
     #[arg(long, default_value_t = 20)]
     pub period_runs: usize,
+    /// Paired paths of the finite-time claim's study on the transient presets (both laws,
+    /// lambda scaled by 1/2, 1 and 2).
+    #[arg(long, default_value_t = 20)]
+    pub transient_runs: usize,
+    /// Paired paths of the baselines' Pareto fronts over a gain scale (five laws at five
+    /// scales).
+    #[arg(long, default_value_t = 8)]
+    pub front_runs: usize,
 }
 
 impl ReproduceArgs {
@@ -87,7 +98,7 @@ impl ReproduceArgs {
         format!(
             "backstep reproduce --runs {} --seed {} --convergence-runs {} --levels {} \
              --limit-dt {} --limit-levels {} --crossing-runs {} --crossing-horizon {} \
-             --baseline-runs {} --period-runs {}",
+             --baseline-runs {} --period-runs {} --transient-runs {} --front-runs {}",
             self.runs,
             self.seed,
             self.convergence_runs,
@@ -97,7 +108,9 @@ impl ReproduceArgs {
             self.crossing_runs,
             self.crossing_horizon,
             self.baseline_runs,
-            self.period_runs
+            self.period_runs,
+            self.transient_runs,
+            self.front_runs
         )
     }
 
@@ -121,6 +134,12 @@ impl ReproduceArgs {
         }
         if self.period_runs < 2 {
             return argument("--period-runs", "must be at least 2 for intervals");
+        }
+        if self.front_runs < 2 {
+            return argument("--front-runs", "must be at least 2 for intervals");
+        }
+        if self.transient_runs < 2 {
+            return argument("--transient-runs", "must be at least 2 for intervals");
         }
         if self.baseline_runs < 2 {
             return argument("--baseline-runs", "must be at least 2 for intervals");
@@ -415,6 +434,10 @@ struct Results {
     baselines: baselines::Baselines,
     /// Both laws at four control periods.
     control_period: control_period::ControlPeriod,
+    /// The finite-time claim on the transient presets.
+    transient: transient::Transient,
+    /// The baselines' fronts over a gain scale.
+    gain_fronts: gain_fronts::GainFronts,
 }
 
 impl Results {
@@ -469,7 +492,11 @@ impl Results {
         let equal_effort = equal_effort::EqualEffort::run(example, args, threads)?;
         let baselines = baselines::Baselines::run(example, args, threads)?;
         let control_period = control_period::ControlPeriod::run(example, args, threads)?;
+        let transient = transient::Transient::run(example, args, threads)?;
+        let gain_fronts = gain_fronts::GainFronts::run(example, args, threads)?;
         Ok(Results {
+            gain_fronts,
+            transient,
             control_period,
             baselines,
             equal_effort,
@@ -768,6 +795,20 @@ fn write_example(
         format!("{}-control-period.json", example.preset),
         &results.control_period,
     )?;
+    write_json(
+        figure_dir,
+        format!("{}-transient.json", example.preset),
+        &results.transient,
+    )?;
+    write_json(
+        figure_dir,
+        format!("{}-gain-fronts.json", example.preset),
+        &results.gain_fronts,
+    )?;
+    let fronts_figure = format!("{}-gain-fronts.svg", example.preset);
+    results
+        .gain_fronts
+        .draw(example, &figure_dir.join(&fronts_figure))?;
 
     document::example_section(
         example,
@@ -781,6 +822,7 @@ fn write_example(
         &ExampleFigures {
             paper: &written,
             crossing: &crossing_figure,
+            fronts: &fronts_figure,
         },
     )
 }

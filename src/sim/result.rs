@@ -110,8 +110,10 @@ pub struct Summary {
     pub settling_time: Option<f64>,
     /// Whether the run settled: completed with |z_1| inside the band for the dwell at the end.
     pub settled: bool,
-    /// max over control instants of the barrier Lyapunov function
-    /// V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
+    /// max over control instants of the law's Lyapunov function V: the barrier
+    /// V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) with `controller.barrier = "blf"` (the
+    /// default), the quartic V = sum_i z_i^4 / 4 with `"none"`, 0 with `controller.law =
+    /// "pid"` (SPEC 2.4, 6.4).
     pub max_blf: f64,
     /// min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0
     /// (SPEC 6.4); null when it cannot be derived (a custom drift with abs, sign, min, max).

@@ -100,7 +100,7 @@ metrics! {
     MaxAbsX "max_abs_x" PerState "max |x_i| over every step, i = 1..n." |s, _, i| s.max_abs_x.get(i).copied();
     MinBarrierMargin "min_barrier_margin" PerState "min (kb_i - |z_i|) over every step, i = 1..n." |s, _, i| s.min_barrier_margin.get(i).copied();
     MaxAbsAlpha "max_abs_alpha" PerVirtualControl "Observed max |alpha_i| over every step, i = 1..n-1 (SPEC 2.7)." |s, _, i| s.max_abs_alpha.get(i).copied();
-    MaxBlf "max_blf" Scalar "max over control instants of the barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4)." |s, _, _| Some(s.max_blf);
+    MaxBlf "max_blf" Scalar "max over control instants of the law's Lyapunov function V: the barrier V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) with controller.barrier = \"blf\" (the default), the quartic V = sum_i z_i^4 / 4 with \"none\", 0 with controller.law = \"pid\" (SPEC 2.4, 6.4)." |s, _, _| Some(s.max_blf);
     MinControlGain "min_control_gain" Scalar "min over steps of the control gain d f_n / d u, which Assumption 1 needs > 0 (SPEC 6.4)." |s, _, _| s.min_control_gain;
 }
 

@@ -337,6 +337,7 @@ fn reproduce_writes_the_report_and_its_figures() {
         .args(["--limit-dt", "0.002", "--limit-levels", "2"])
         .args(["--crossing-runs", "3", "--crossing-horizon", "1"])
         .args(["--baseline-runs", "2", "--period-runs", "2"])
+        .args(["--transient-runs", "2", "--front-runs", "2"])
         .output()
         .unwrap();
     assert!(output.status.success(), "{output:?}");
@@ -393,6 +394,29 @@ fn reproduce_writes_the_report_and_its_figures() {
     }
     assert!(report.contains("The magnitudes of the indices hold for the chosen Tc"));
     assert!(report.contains("| Tc [ms] | Crossed | b | c | McNemar p |"));
+    // Effect sizes (each verdict's difference over beta = 1's mean, what the paths resolve)
+    // and the finite-time claim on the transient presets with Lemma 4's bound.
+    assert!(report.contains("| Size of the difference |"));
+    assert!(report.contains("of beta = 1's mean; 3 paths resolve"));
+    assert!(report.contains("of beta = 1's limit"));
+    assert_eq!(
+        report
+            .matches("  - The finite-time claim (section 9")
+            .count(),
+        2
+    );
+    assert!(report.contains("| s | Law | Settled | Settling time [s] |"));
+    assert!(report.contains("**Lemma 4's reaching-time bound.**"));
+    assert!(out.path().join("figures/example1-transient.json").exists());
+    assert!(report.contains("| Law | s | Output index | Control effort | On the law's front |"));
+    for law in [
+        "| finite-time (paper) | 0.5 |",
+        "| PID (tuned) | 2 |",
+        "| no barrier (quartic V) | 1.414 |",
+    ] {
+        assert_eq!(report.matches(law).count(), 2, "{law}");
+    }
+    assert!(out.path().join("figures/example2-gain-fronts.svg").exists());
     // Each example has its five sections, in order.
     for example in ["## Example 1:", "## Example 2:"] {
         let at = report.find(example).unwrap_or_else(|| panic!("{example}"));
@@ -407,6 +431,8 @@ fn reproduce_writes_the_report_and_its_figures() {
             "### 6. Equal effort",
             "### 7. Baselines and sensitivity",
             "### 8. Control period",
+            "### 9. The finite-time claim",
+            "### 10. The baselines' Pareto fronts over a gain scale",
         ] {
             let found = rest[from..]
                 .find(heading)
@@ -424,7 +450,8 @@ fn reproduce_writes_the_report_and_its_figures() {
     for text in [
         "| dt [ms] | Output, finite-time | Output, beta = 1 | Output, difference",
         "| limit dt -> 0 |",
-        "| observed order |",
+        "| observed orders |",
+        "| estimate |",
         "| error at dt = 1 ms |",
         "| error at dt = 2 ms |",
         "`sim.control_dt = sim.dt = 0.001`",

@@ -50,6 +50,8 @@ struct IndexRow {
     base: String,
     baseline: String,
     difference: String,
+    /// The difference's size against beta = 1's mean and what the paths resolve.
+    size: String,
     verdict: String,
 }
 
@@ -68,6 +70,8 @@ pub(super) struct ExampleSection {
     baselines: String,
     /// Section 8, the control period, as its module writes it.
     control_period: String,
+    transient: String,
+    gain_fronts: String,
 }
 
 #[derive(Debug, Serialize)]
@@ -163,6 +167,7 @@ struct SpecLimit {
 struct LimitDifference {
     label: String,
     difference: String,
+    size: String,
     verdict: String,
 }
 
@@ -193,6 +198,7 @@ struct Findings {
     equal_effort: String,
     baselines: Vec<String>,
     control_period: String,
+    transient: String,
 }
 
 #[derive(Debug, Serialize)]
@@ -214,6 +220,7 @@ struct SampledFinding {
     difference: String,
     difference_error: String,
     method: String,
+    size: String,
     verdict: String,
     reason: String,
 }
@@ -224,6 +231,7 @@ struct LimitFinding {
     base: String,
     baseline: String,
     difference: String,
+    size: String,
     verdict: String,
     reason: String,
 }

@@ -8,7 +8,9 @@ use super::{
     SpecLimit, V1Finding, V1Findings, V1Section,
 };
 use crate::report::crossing::{self, CrossingRow};
+use crate::report::effect::{self, Size};
 use crate::report::precision::Discretisation;
+use crate::report::precision::PairedConvergence;
 use crate::report::verdict::{Basis, StepDependence, Verdict};
 use crate::report::{
     digits, halvings, ms, probability, significant, with_error, with_interval, with_n, Compared,
@@ -21,6 +23,7 @@ use crate::study::{Metric, Proportion, VariantStatistics};
 pub(in crate::report) struct ExampleFigures<'a> {
     pub paper: &'a [(String, String)],
     pub crossing: &'a str,
+    pub fronts: &'a str,
 }
 
 /// The representative path of an example's sampled-data model: the member whose
@@ -50,6 +53,8 @@ pub(in crate::report) fn example_section(
         equal_effort: results.equal_effort.section(args.runs),
         baselines: results.baselines.section(example),
         control_period: results.control_period.section(),
+        transient: results.transient.section(),
+        gain_fronts: results.gain_fronts.section(figures.fronts),
     })
 }
 
@@ -59,6 +64,7 @@ fn index_rows(
     compared: &Compared,
     verdicts: &[Verdict; 2],
     basis: Basis,
+    tracking: Option<f64>,
     cells: impl Fn(Index, [Option<Estimate>; 3]) -> [String; 3],
 ) -> Vec<IndexRow> {
     Index::BOTH
@@ -74,10 +80,59 @@ fn index_rows(
                 base,
                 baseline,
                 difference,
+                size: size_text(compared, index, tracking),
                 verdict: verdict.cell(index.paper_difference(example), basis),
             }
         })
         .collect()
+}
+
+/// The size of the paired difference of `index` against beta = 1's mean, what the paths
+/// resolve, and for a small difference in control effort what perfect tracking alone costs
+/// (`tracking`, the effort index of SPEC 2.6 of the input that makes y = y_d).
+fn size_text(compared: &Compared, index: Index, tracking: Option<f64>) -> String {
+    let metric = index.metric();
+    let difference = compared
+        .difference
+        .and_then(|d| d.metric(metric))
+        .and_then(|m| m.scalar());
+    let baseline = compared.baseline.metric(metric).and_then(|m| m.scalar());
+    let Some(size) = difference.zip(baseline).and_then(|(d, b)| Size::of(d, b)) else {
+        return "n/a".into();
+    };
+    let mut text = size.text("beta = 1's mean");
+    if size.is_small() {
+        let base = compared.base.metric(metric).and_then(|m| m.scalar()?.mean);
+        match (index, tracking, base) {
+            (Index::Effort, Some(tracking), Some(base)) => text.push_str(&format!(
+                "; small: perfect tracking of y_d alone needs an effort index of {} ({} % of \
+                 the finite-time law's), so the index is mostly what the reference costs and \
+                 the laws differ in the remaining {}",
+                digits(tracking),
+                significant(100.0 * tracking / base, 3),
+                digits(base - tracking)
+            )),
+            _ => text.push_str(&format!(
+                "; small: under {} % of the index",
+                significant(100.0 * effect::SMALL, 1)
+            )),
+        }
+    }
+    text
+}
+
+/// The size of the deterministic limit's difference against beta = 1's limit.
+fn limit_size(study: &PairedConvergence, index: Index) -> String {
+    let difference = study.of_difference(index);
+    let baseline = study.of_baseline(index);
+    let relative = difference.limit / baseline.limit;
+    let error = (difference.error_of_limit() + relative.abs() * baseline.error_of_limit())
+        / baseline.limit.abs();
+    format!(
+        "{} % ± {} % of beta = 1's limit (one noise-free run per level: no paths to resolve)",
+        significant(100.0 * relative, 3),
+        significant(100.0 * error, 2)
+    )
 }
 
 /// The converged sampled-data model: Table 1/2 with intervals and discretisation errors,
@@ -98,6 +153,7 @@ fn sampled_section(
         &compared,
         &verdicts.sampled,
         Basis::Converged,
+        effect::tracking_effort(spec),
         |index, [base, baseline, difference]| {
             let relative = |d: Discretisation| d.relative_error_at_dt();
             let base_error =
@@ -262,6 +318,7 @@ fn v1_section(
         &compared,
         &verdicts.v1,
         Basis::AtOwnStep,
+        effect::tracking_effort(&results.spec),
         |_, cells| cells.map(with_interval),
     );
     let refinement = &results.v1_convergence;
@@ -320,6 +377,7 @@ fn limit_section(
             .map(|(index, verdict)| LimitDifference {
                 label: index.label().to_string(),
                 difference: study.of_difference(index).limit_with_uncertainty(),
+                size: limit_size(study, index),
                 verdict: verdict.cell(index.paper_difference(example), Basis::Deterministic),
             })
             .collect(),
@@ -380,6 +438,7 @@ pub(super) fn findings(
                 difference: with_interval(difference),
                 difference_error: significant(difference_error.error_at_dt(), 2),
                 method: difference_error.method(),
+                size: size_text(&sampled, index, effect::tracking_effort(&results.spec)),
                 verdict: verdict.word().to_string(),
                 reason: verdict.reason(Basis::Converged).to_string(),
             }
@@ -396,6 +455,7 @@ pub(super) fn findings(
             base: results.limit.of_base(index).limit_with_uncertainty(),
             baseline: results.limit.of_baseline(index).limit_with_uncertainty(),
             difference: results.limit.of_difference(index).limit_with_uncertainty(),
+            size: limit_size(&results.limit, index),
             verdict: verdict.word().to_string(),
             reason: verdict.reason(Basis::Deterministic).to_string(),
         })
@@ -496,6 +556,7 @@ pub(super) fn findings(
         equal_effort: results.equal_effort.sentence(),
         baselines: results.baselines.sentences(),
         control_period: results.control_period.sentence(),
+        transient: results.transient.sentence(),
     })
 }
 
