@@ -168,11 +168,12 @@ mod tests {
 
     /// The tracking input makes the noise-free plant follow y_d: each plant's drift
     /// integrated by rk4 (dt = 1e-3 s, u*(t) at every stage) from x(0) = (y_d(0), x2*(0))
-    /// stays on y_d to 1e-6 over 10 s, and the arm's input is the closed form
+    /// stays on y_d to 1e-6, over 10 s for Example 1 and 2 s for the arm (open loop the arm
+    /// is unstable where gravity pulls it away, so rounding grows there like exp(5 t)), and the arm's input is the closed form
     /// -I sin t + m g l cos(sin t) for y_d = sin t.
     #[test]
     fn the_tracking_input_makes_each_plant_follow_the_reference() {
-        for name in ["example1", "example2"] {
+        for (name, horizon) in [("example1", 10_000), ("example2", 2_000)] {
             let spec = preset(name);
             let drift = |t: f64, x: [f64; 2]| -> [f64; 2] {
                 let u = tracking_input(&spec, t).unwrap();
@@ -201,7 +202,7 @@ mod tests {
             };
             let (mut x, dt) = ([yd, x2], 1e-3);
             let mut worst: f64 = 0.0;
-            for k in 0..10_000 {
+            for k in 0..horizon {
                 let t = k as f64 * dt;
                 let add = |x: [f64; 2], k: [f64; 2], h: f64| [x[0] + h * k[0], x[1] + h * k[1]];
                 let k1 = drift(t, x);

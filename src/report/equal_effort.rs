@@ -221,7 +221,18 @@ impl EqualEffort {
         let Some(difference) = self.difference() else {
             return "The comparison at equal effort has no paired difference.".into();
         };
-        let shown = with_interval(Some(Estimate::from(difference)));
+        let baseline = self
+            .statistics
+            .as_ref()
+            .and_then(|s| s.variants.get(EQUAL))
+            .and_then(|v| v.metric(Metric::OutputIndex))
+            .and_then(|m| m.scalar());
+        let size = baseline
+            .and_then(|b| super::effect::Size::of(difference, b))
+            .map_or(String::new(), |size| {
+                format!("; {}", size.text("beta = 1's mean at equal effort"))
+            });
+        let shown = format!("{}{size}", with_interval(Some(Estimate::from(difference))));
         match difference.ci95 {
             Some([_, upper]) if upper < 0.0 => format!(
                 "The paper's advantage survives at equal effort: with lambda scaled by {scale:.3} \

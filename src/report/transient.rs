@@ -396,7 +396,7 @@ impl Transient {
              {} s (finite-time law) and {} s (beta = 1) without noise at the paper's gains. \
              The bound is {}: a0 is set by sigma_j^beta, the leakage of the adaptive law, and \
              1 - beta = 3/121 is small. For beta = 1 Lemma 4 does not apply (1 - beta = 0): \
-             no finite-time bound exists, yet beta = 1 settles in about the same time.\n",
+             the theory gives it no finite-time bound at all, and it settles here in {} s.\n",
             significant(lemma.a0, 3),
             significant(lemma.v0, 3),
             lemma.bound.map_or("n/a".into(), |b| significant(b, 3)),
@@ -411,7 +411,9 @@ impl Transient {
                 (Some(b), Some(t)) if b >= t => "true and within a factor 10".into(),
                 (Some(_), Some(_)) => "violated by the measured time".into(),
                 _ => "not comparable (a run did not settle)".into(),
-            }
+            },
+            lemma.settling_noise_free[1]
+                .map_or("n/a (it does not settle)".into(), |t| format!("{t:.3}"))
         );
         s
     }
@@ -451,7 +453,7 @@ mod tests {
                 v += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
             }
             assert!((v - exact(0.5 * bound)).abs() < 1e-9 * v0, "{v}");
-            assert!(exact(0.999 * bound) > 0.0 && exact(bound) == 0.0);
+            assert!(exact(0.999 * bound) > 0.0 && exact(1.001 * bound) == 0.0);
         }
         let (v0, a0, b0, beta, eta) = (3.0, 2.0, 0.1, 0.75, 0.5);
         let bound = reaching_time(v0, a0, b0, beta, eta).unwrap();

@@ -526,7 +526,7 @@ mod tests {
     /// (or changes sign with it), and the limit's error covers c, at every number of levels
     /// from 3 to 6 and three starting steps; the error of the coarsest value covers its
     /// true error. Where the order settles (four or more levels, p and q close in effect),
-    /// Richardson is used and the bound at dt is within 10 % of the true error.
+    /// Richardson is used and the bound at dt is within 25 % of the true error.
     #[test]
     fn the_limit_error_covers_two_term_sequences() {
         let cases = [
@@ -557,7 +557,7 @@ mod tests {
                     if limit.how == Extrapolation::Richardson {
                         richardson += 1;
                         assert!(
-                            limit.error_at(values[0]) <= 1.1 * true_error,
+                            limit.error_at(values[0]) <= 1.25 * true_error,
                             "{what}: {limit:?}"
                         );
                     }

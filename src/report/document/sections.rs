@@ -106,11 +106,12 @@ fn size_text(compared: &Compared, index: Index, tracking: Option<f64>) -> String
         match (index, tracking, base) {
             (Index::Effort, Some(tracking), Some(base)) => text.push_str(&format!(
                 "; small: perfect tracking of y_d alone needs an effort index of {} ({} % of \
-                 the finite-time law's), so the index is mostly what the reference costs and \
-                 the laws differ in the remaining {}",
+                 the finite-time law's), so the index is mostly what the reference costs; \
+                 beyond it the finite-time law spends {}, and the difference is {} % of that",
                 digits(tracking),
                 significant(100.0 * tracking / base, 3),
-                digits(base - tracking)
+                digits(base - tracking),
+                significant(100.0 * size.relative * size.baseline / (base - tracking), 2)
             )),
             _ => text.push_str(&format!(
                 "; small: under {} % of the index",
@@ -121,18 +122,34 @@ fn size_text(compared: &Compared, index: Index, tracking: Option<f64>) -> String
     text
 }
 
-/// The size of the deterministic limit's difference against beta = 1's limit.
-fn limit_size(study: &PairedConvergence, index: Index) -> String {
+/// The size of the deterministic limit's difference against beta = 1's limit; for a small
+/// difference in control effort, beside what perfect tracking alone costs (`tracking`).
+fn limit_size(study: &PairedConvergence, index: Index, tracking: Option<f64>) -> String {
     let difference = study.of_difference(index);
     let baseline = study.of_baseline(index);
     let relative = difference.limit / baseline.limit;
     let error = (difference.error_of_limit() + relative.abs() * baseline.error_of_limit())
         / baseline.limit.abs();
-    format!(
-        "{} % ± {} % of beta = 1's limit (one noise-free run per level: no paths to resolve)",
+    let mut text = format!(
+        "{} % ± {} % of beta = 1's limit; one noise-free run per level, so no paths to resolve",
         significant(100.0 * relative, 3),
         significant(100.0 * error, 2)
-    )
+    );
+    if relative.abs() < effect::SMALL {
+        if let (Index::Effort, Some(tracking)) = (index, tracking) {
+            let base = study.of_base(index).limit;
+            text.push_str(&format!(
+                "; small: perfect tracking of y_d alone needs {} ({} % of the finite-time \
+                 law's limit); beyond it the finite-time law spends {}, and the difference is \
+                 {} % of that",
+                digits(tracking),
+                significant(100.0 * tracking / base, 3),
+                digits(base - tracking),
+                significant(100.0 * difference.limit / (base - tracking), 2)
+            ));
+        }
+    }
+    text
 }
 
 /// The converged sampled-data model: Table 1/2 with intervals and discretisation errors,
@@ -377,7 +394,7 @@ fn limit_section(
             .map(|(index, verdict)| LimitDifference {
                 label: index.label().to_string(),
                 difference: study.of_difference(index).limit_with_uncertainty(),
-                size: limit_size(study, index),
+                size: limit_size(study, index, effect::tracking_effort(&results.spec)),
                 verdict: verdict.cell(index.paper_difference(example), Basis::Deterministic),
             })
             .collect(),
@@ -455,7 +472,11 @@ pub(super) fn findings(
             base: results.limit.of_base(index).limit_with_uncertainty(),
             baseline: results.limit.of_baseline(index).limit_with_uncertainty(),
             difference: results.limit.of_difference(index).limit_with_uncertainty(),
-            size: limit_size(&results.limit, index),
+            size: limit_size(
+                &results.limit,
+                index,
+                effect::tracking_effort(&results.spec),
+            ),
             verdict: verdict.word().to_string(),
             reason: verdict.reason(Basis::Deterministic).to_string(),
         })
