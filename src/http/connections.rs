@@ -5,16 +5,24 @@
 //! head within `header_timeout` (idle keep-alive time included) is closed; a write that
 //! makes no progress for `send_timeout` (a client that stopped reading) fails and closes
 //! the connection. The body timeout is a layer of the router ([`super::app`]).
+//!
+//! A response sent before its request's body was read to the end (a 413, a 415, a 401 to a
+//! POST) says `Connection: close`, and the connection closes after it: the unread rest of the
+//! body would otherwise be taken for the next request, and a client that pooled the
+//! connection would send its next request into a socket the server is closing.
 
 use std::future::Future;
 use std::io;
 use std::pin::Pin;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Duration;
 
-use axum::body::Body;
+use axum::body::{Body, Bytes};
+use axum::http::{header, HeaderValue};
 use axum::Router;
+use http_body::{Body as HttpBody, Frame, SizeHint};
 use hyper::body::Incoming;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
@@ -99,12 +107,28 @@ pub async fn serve(
         let io = TokioIo::new(Bounded::new(stream, limits.send_timeout, place));
         let router = router.clone();
         let service = hyper::service::service_fn(move |request: hyper::Request<Incoming>| {
-            let mut request = request.map(Body::new);
+            let read = Arc::new(AtomicBool::new(request.body().is_end_stream()));
+            let tracked = Arc::clone(&read);
+            let mut request = request.map(|inner| {
+                Body::new(Tracked {
+                    inner,
+                    read: tracked,
+                })
+            });
             // The client's address, for the wrong-token throttle.
             request
                 .extensions_mut()
                 .insert(axum::extract::ConnectInfo(peer));
-            router.clone().oneshot(request)
+            let response = router.clone().oneshot(request);
+            async move {
+                let mut response = response.await?;
+                if !read.load(Ordering::Acquire) {
+                    response
+                        .headers_mut()
+                        .insert(header::CONNECTION, HeaderValue::from_static("close"));
+                }
+                Ok::<_, std::convert::Infallible>(response)
+            }
         });
         let mut connection = Box::pin(builder.serve_connection(io, service).with_upgrades());
         let mut stop = stop.clone();
@@ -133,6 +157,36 @@ pub async fn serve(
         tracing::warn!("open connections did not close within 5 s");
     }
     Ok(())
+}
+
+/// A request body that records when it has been read to its end.
+struct Tracked {
+    inner: Incoming,
+    read: Arc<AtomicBool>,
+}
+
+impl HttpBody for Tracked {
+    type Data = Bytes;
+    type Error = hyper::Error;
+
+    fn poll_frame(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<Frame<Bytes>, hyper::Error>>> {
+        let poll = Pin::new(&mut self.inner).poll_frame(cx);
+        if matches!(poll, Poll::Ready(None)) || self.inner.is_end_stream() {
+            self.read.store(true, Ordering::Release);
+        }
+        poll
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.inner.is_end_stream()
+    }
+
+    fn size_hint(&self) -> SizeHint {
+        self.inner.size_hint()
+    }
 }
 
 /// A TCP stream that holds a connection place until it is dropped, and fails a write that

@@ -338,6 +338,85 @@ async fn slow_and_idle_connections_are_closed() {
     assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
 }
 
+/// A response sent before the request's body was read (413 over the body limit, 415 for a
+/// body not declared JSON) says `Connection: close` and the connection closes after it, so a
+/// client never sends its next request into a connection the server is closing; a request
+/// whose body was read keeps its connection (two answers on one socket).
+#[tokio::test]
+async fn an_answer_before_the_body_was_read_closes_its_connection() {
+    use tokio::io::AsyncWriteExt;
+    let app = spawn_app().await;
+    let head_of = |answer: &str| answer.split("\r\n\r\n").next().unwrap_or("").to_lowercase();
+
+    // Over the 256 KiB limit: only the head and a little of the body are sent.
+    let mut big = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    big.write_all(
+        b"POST /api/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
+          Content-Length: 300000\r\n\r\n{\"preset\": \"example1\", \"pad\": \"xxxx",
+    )
+    .await
+    .unwrap();
+    let answer = read_until_closed(&mut big).await;
+    assert!(answer.starts_with("HTTP/1.1 413"), "{answer}");
+    assert!(head_of(&answer).contains("connection: close"), "{answer}");
+
+    // A whole body of the wrong type, never read.
+    let mut plain = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    plain
+        .write_all(
+            b"POST /api/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: text/plain\r\n\
+              Content-Length: 2\r\n\r\n{}",
+        )
+        .await
+        .unwrap();
+    let answer = read_until_closed(&mut plain).await;
+    assert!(answer.starts_with("HTTP/1.1 415"), "{answer}");
+    assert!(head_of(&answer).contains("connection: close"), "{answer}");
+
+    // A body that was read (a 422 names the field): the connection serves a second request.
+    let mut kept = tokio::net::TcpStream::connect(app.addr).await.unwrap();
+    let body = br#"{"preset": "example1", "overrides": {"sim": {"dt": -1}}}"#;
+    let mut request = format!(
+        "POST /api/validate HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
+         Content-Length: {}\r\n\r\n",
+        body.len()
+    )
+    .into_bytes();
+    request.extend_from_slice(body);
+    request.extend_from_slice(b"GET /api/health HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    kept.write_all(&request).await.unwrap();
+    let answer = read_until_closed(&mut kept).await;
+    assert!(answer.starts_with("HTTP/1.1 422"), "{answer}");
+    assert!(!head_of(&answer).contains("connection: close"), "{answer}");
+    assert!(
+        answer.contains("HTTP/1.1 200"),
+        "the second request was answered: {answer}"
+    );
+
+    // The same through a pooling client, many times: every request is answered.
+    for _ in 0..20 {
+        let response = app
+            .client
+            .post(app.url("/api/jobs"))
+            .header("content-type", "application/json")
+            .body(vec![b' '; 300 * 1024])
+            .send()
+            .await
+            .expect("POST");
+        assert_eq!(response.status(), StatusCode::PAYLOAD_TOO_LARGE);
+        let response = app
+            .client
+            .post(app.url("/api/jobs"))
+            .body("{}")
+            .send()
+            .await
+            .expect("POST");
+        assert_eq!(response.status(), StatusCode::UNSUPPORTED_MEDIA_TYPE);
+        let (status, _) = app.get("/api/nothing").await;
+        assert_eq!(status, StatusCode::NOT_FOUND);
+    }
+}
+
 /// At most `max_connections` are open: one more waits until one closes, then is served.
 #[tokio::test]
 async fn connections_past_the_cap_wait_for_a_place() {
