@@ -1692,6 +1692,41 @@ components:
             enum:
             - ensemble_progress
       - type: object
+        description: |-
+          Tuning studies, after each evaluation (after its `ensemble_progress`): the
+          evaluations numbered `from`, `from + 1`, ... not sent before on this socket (a late
+          joiner gets them all, from 0) and the best so far.
+        required:
+        - from
+        - evaluations
+        - budget
+        - type
+        properties:
+          best:
+            oneOf:
+            - $ref: '#/components/schemas/Best'
+              description: |-
+                The best candidate so far by the rule of the final `tune.best`; null before the
+                first that ran.
+            - type: 'null'
+          budget:
+            type: integer
+            description: Evaluations allowed.
+            minimum: 0
+          evaluations:
+            type: array
+            items:
+              $ref: '#/components/schemas/Evaluation'
+            description: The evaluations `from`, `from + 1`, ..., as in the final `tune.evaluations`.
+          from:
+            type: integer
+            description: The number of the first evaluation of the frame.
+            minimum: 0
+          type:
+            type: string
+            enum:
+            - tune_progress
+      - type: object
         description: 'Once, last: how the job ended.'
         required:
         - status

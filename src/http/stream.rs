@@ -109,6 +109,8 @@ async fn follow(
 
     let mut cursor = from;
     let mut progress_seen = 0;
+    // A tuning study's evaluations sent so far on this socket.
+    let mut tune_sent = 0;
     if let Some(record) = source.stored_record() {
         // A late joiner of an ensemble gets its last progress, as it would have live.
         if let (Some((done, runs)), Some(statistics)) = (record.runs, &record.statistics) {
@@ -142,6 +144,18 @@ async fn follow(
                 statistics: statistics.as_ref(),
             };
             send(&mut sink, frame.to_json()).await?;
+            if let Some(tune) = source.tune_so_far() {
+                if tune.evaluations.len() > tune_sent {
+                    let frame = Frame::TuneProgress {
+                        from: tune_sent,
+                        evaluations: &tune.evaluations[tune_sent..],
+                        best: tune.best.as_ref(),
+                        budget: tune.budget,
+                    };
+                    send(&mut sink, frame.to_json()).await?;
+                    tune_sent = tune.evaluations.len();
+                }
+            }
         }
         if closed {
             let record = source.record();

@@ -10,7 +10,7 @@ use crate::jobs::{EnsembleInfo, JobRecord, JobStatus};
 use crate::sim::{SpecInput, Summary, Warning};
 use crate::study::convergence::Convergence;
 use crate::study::sweep::SweepResult;
-use crate::study::tune::TuneResult;
+use crate::study::tune::{Best, Evaluation, TuneResult};
 use crate::study::Statistics;
 
 /// A job: its spec, state, progress and, once it ended, its summary.
@@ -367,6 +367,20 @@ pub enum Frame<'a> {
         runs: usize,
         /// The statistics over the members done.
         statistics: Option<&'a Statistics>,
+    },
+    /// Tuning studies, after each evaluation (after its `ensemble_progress`): the
+    /// evaluations numbered `from`, `from + 1`, ... not sent before on this socket (a late
+    /// joiner gets them all, from 0) and the best so far.
+    TuneProgress {
+        /// The number of the first evaluation of the frame.
+        from: usize,
+        /// The evaluations `from`, `from + 1`, ..., as in the final `tune.evaluations`.
+        evaluations: &'a [Evaluation],
+        /// The best candidate so far by the rule of the final `tune.best`; null before the
+        /// first that ran.
+        best: Option<&'a Best>,
+        /// Evaluations allowed.
+        budget: usize,
     },
     /// Once, last: how the job ended.
     Final {

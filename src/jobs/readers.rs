@@ -75,6 +75,18 @@ impl Samples {
     }
 }
 
+impl Samples {
+    /// A running tuning study's evaluations so far (SPEC 6.5); None for other jobs, a
+    /// stored job, and a job followed on another replica (whose relay carries its ensemble
+    /// progress only).
+    pub fn tune_so_far(&self) -> Option<crate::study::tune::TuneResult> {
+        match self {
+            Samples::Live(job) => job.state().design.as_ref()?.tune().cloned(),
+            Samples::Mirror(_) | Samples::Stored(_) => None,
+        }
+    }
+}
+
 impl Jobs {
     /// The samples of a job to read from: its live buffer, or the one shared copy of its
     /// stored trajectory, loaded by the first reader (who waits up to

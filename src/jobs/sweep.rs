@@ -4,11 +4,13 @@
 
 use crate::sim::{Limits, Spec};
 use crate::study::design::Design;
-use crate::study::tune::{run_tune, Evaluation, TuneObserver};
+use crate::study::tune::{run_tune, TuneObserver, TuneResult};
 
 use super::{JobStatus, LiveJob};
 
-/// Feeds a running tuning study's progress into its job.
+/// Feeds a running tuning study's progress into its job: the member runs done of all (as
+/// ensemble progress) and the study so far, which `GET` shows as `tune` and the stream
+/// sends as `tune_progress` frames.
 struct Progress<'a> {
     job: &'a LiveJob,
     /// Member runs per evaluation.
@@ -16,11 +18,15 @@ struct Progress<'a> {
 }
 
 impl TuneObserver for Progress<'_> {
-    fn evaluation(&self, index: usize, _evaluation: &Evaluation, budget: usize) {
+    fn evaluation(&self, so_far: &TuneResult) {
         {
             let mut state = self.job.state();
             // The validation is one more ensemble after the budget.
-            state.runs = Some(((index + 1) * self.members, (budget + 1) * self.members));
+            state.runs = Some((
+                so_far.evaluations.len() * self.members,
+                (so_far.budget + 1) * self.members,
+            ));
+            state.design = Some(Design::Tune(so_far.clone()));
             state.progress_version += 1;
         }
         self.job.samples.notify();

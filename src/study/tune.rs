@@ -96,9 +96,10 @@ pub struct TuneResult {
     pub validation: Option<Validation>,
 }
 
-/// What a running tuning run reports: each evaluation as it finishes.
+/// What a running tuning run reports: after each evaluation, the study so far (its
+/// evaluations, the best so far by the rule of the final `best`, no validation yet).
 pub trait TuneObserver: Sync {
-    fn evaluation(&self, _index: usize, _evaluation: &Evaluation, _budget: usize) {}
+    fn evaluation(&self, _so_far: &TuneResult) {}
 }
 
 impl TuneObserver for () {}
@@ -352,6 +353,28 @@ pub fn run_tune(
     let mut evaluations: Vec<Evaluation> = Vec::new();
     let mut statistics_of: Vec<Option<Statistics>> = Vec::new();
     let mut cancelled = false;
+    // The best evaluation so far: a later one replaces it only when strictly better.
+    let mut best_index: Option<usize> = None;
+    let seed = crate::sim::validate::sweep::evaluation_seed(spec);
+    let result = |evaluations: Vec<Evaluation>, best: Option<Best>, validation| TuneResult {
+        method: "nelder_mead".into(),
+        minimize: tune.minimize.clone(),
+        subject_to: tune.subject_to.clone(),
+        budget: tune.budget,
+        seed,
+        evaluations,
+        best,
+        validation,
+    };
+    let best_of = |i: usize, evaluations: &[Evaluation], statistics_of: &[Option<Statistics>]| {
+        Some(Best {
+            evaluation: i,
+            values: evaluations[i].values.clone(),
+            objective: evaluations[i].objective,
+            feasible: evaluations[i].feasible,
+            statistics: statistics_of[i].clone()?,
+        })
+    };
     {
         let mut objective = |u: &[f64]| -> Option<Rank> {
             let values = values_at(u);
@@ -386,27 +409,18 @@ pub fn run_tune(
                 }
             };
             let rank = rank_of(&evaluation);
-            observer.evaluation(evaluations.len(), &evaluation, tune.budget);
+            if best_index.is_none_or(|b| better(rank, rank_of(&evaluations[b]))) {
+                best_index = Some(evaluations.len());
+            }
             evaluations.push(evaluation);
             statistics_of.push(statistics);
+            let best = best_index.and_then(|i| best_of(i, &evaluations, &statistics_of));
+            observer.evaluation(&result(evaluations.clone(), best, None));
             Some(rank)
         };
         nelder_mead(&mut objective, &start, 0.1, tune.budget, 1e-6);
     }
-    let best_index = (0..evaluations.len()).fold(None, |best: Option<usize>, i| match best {
-        Some(b) if !better(rank_of(&evaluations[i]), rank_of(&evaluations[b])) => Some(b),
-        _ => Some(i),
-    });
-    let best = best_index.and_then(|i| {
-        Some(Best {
-            evaluation: i,
-            values: evaluations[i].values.clone(),
-            objective: evaluations[i].objective,
-            feasible: evaluations[i].feasible,
-            statistics: statistics_of[i].clone()?,
-        })
-    });
-    let seed = crate::sim::validate::sweep::evaluation_seed(spec);
+    let best = best_index.and_then(|i| best_of(i, &evaluations, &statistics_of));
     let validation = match (&best, cancelled) {
         (Some(best), false) => {
             let fresh = validation_seed(spec);
@@ -434,16 +448,7 @@ pub fn run_tune(
     };
     TuneReport {
         status,
-        tune: TuneResult {
-            method: "nelder_mead".into(),
-            minimize: tune.minimize.clone(),
-            subject_to: tune.subject_to.clone(),
-            budget: tune.budget,
-            seed,
-            evaluations,
-            best,
-            validation,
-        },
+        tune: result(evaluations, best, validation),
     }
 }
 

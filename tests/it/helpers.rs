@@ -265,6 +265,8 @@ pub struct Streamed {
     pub samples: usize,
     pub frames: usize,
     pub progress: Vec<Value>,
+    /// A tuning job's `tune_progress` frames.
+    pub tune: Vec<Value>,
     pub last: Value,
 }
 
@@ -322,6 +324,7 @@ pub async fn stream_all(url: &str) -> Streamed {
                 streamed.samples += length.unwrap_or(0);
             }
             Some("ensemble_progress") => streamed.progress.push(frame),
+            Some("tune_progress") => streamed.tune.push(frame),
             Some("final") => {
                 streamed.frames += 1;
                 streamed.last = frame;

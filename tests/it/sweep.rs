@@ -268,6 +268,69 @@ async fn a_tuning_job_equals_the_command_line() {
     assert_eq!(printed["tune"], *tune);
 }
 
+/// A running tune shows its evaluations and the best so far: `GET` carries `tune` without
+/// a validation, and the stream sends each evaluation once, numbered, in order, so that the
+/// frames put together are the final evaluations and the last best so far is the final best.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_running_tune_shows_its_evaluations_and_best_so_far_live() {
+    let app = spawn_app().await;
+    let body = example1(json!({
+        "sim": {"t_end": 20.0},
+        "ensemble": {"runs": 4, "seed": 3},
+        "tune": {"parameters": [{"path": "controller.lambda.0", "lo": 2.0, "hi": 12.0},
+                                {"path": "controller.gamma.1", "lo": 0.05, "hi": 1.0}],
+                 "minimize": "output_index", "budget": 8, "seed": 5}
+    }));
+    let job = app.submit(&body).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let url = app.ws_url(&id);
+    let stream = tokio::spawn(async move { crate::helpers::stream_all(&url).await });
+    let running = app
+        .wait_until(&id, |job| {
+            job["status"] != "running"
+                || job["tune"]["evaluations"]
+                    .as_array()
+                    .is_some_and(|e| !e.is_empty())
+        })
+        .await;
+    let streamed = stream.await.unwrap();
+    let done = app.wait_finished(&id).await;
+    assert_eq!(done["status"], "completed", "{done}");
+    let tune = &done["tune"];
+    let evaluations = tune["evaluations"].as_array().unwrap();
+    if running["status"] == "running" {
+        let so_far = &running["tune"];
+        assert!(so_far["validation"].is_null(), "{so_far}");
+        let seen = so_far["evaluations"].as_array().unwrap();
+        assert_eq!(
+            seen[..],
+            evaluations[..seen.len()],
+            "a prefix of the final ones"
+        );
+    }
+    assert!(
+        !streamed.tune.is_empty(),
+        "no tune_progress frame: {:?}",
+        streamed.last
+    );
+    let mut joined = Vec::new();
+    for frame in &streamed.tune {
+        assert_eq!(frame["from"], joined.len(), "no gap, no repeat: {frame}");
+        assert_eq!(frame["budget"], 8);
+        let batch = frame["evaluations"].as_array().unwrap();
+        assert!(!batch.is_empty(), "{frame}");
+        joined.extend(batch.iter().cloned());
+    }
+    assert_eq!(
+        joined[..],
+        evaluations[..],
+        "the frames are the evaluations"
+    );
+    assert_eq!(streamed.tune.last().unwrap()["best"], tune["best"]);
+    assert!(streamed.last["tune"]["validation"].is_object());
+    app.shutdown().await;
+}
+
 /// A study's cost (SPEC 2.7: points x variants x (members + fault tables) x time points)
 /// counts against the service's own
 /// job cost limit (`--max-job-steps`), and the 422 names that limit and how to raise it.
