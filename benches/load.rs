@@ -24,7 +24,8 @@
 //!    `--server-pid PID` (the server's process) the tool also prints the server's CPU time
 //!    during the burst (user + system, /proc/PID/stat) per job against one run's thread CPU
 //!    time in this process: the share of the service's CPU that the runs take, which the
-//!    load does not change.
+//!    load does not change. `--format json` follows the streams in JSON `samples` frames
+//!    instead of binary ones (`format=binary`, what the dashboard asks for: the default).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -45,6 +46,8 @@ struct Options {
     cancels: usize,
     burst: usize,
     server_pid: Option<u32>,
+    /// Binary sample frames (the dashboard's), or JSON ones.
+    binary: bool,
 }
 
 fn options() -> Options {
@@ -57,6 +60,7 @@ fn options() -> Options {
         cancels: 20,
         burst: 0,
         server_pid: None,
+        binary: true,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -68,6 +72,13 @@ fn options() -> Options {
             "--cancel" => options.cancels = value().parse().expect("a count"),
             "--burst" => options.burst = value().parse().expect("a count"),
             "--server-pid" => options.server_pid = Some(value().parse().expect("a pid")),
+            "--format" => {
+                options.binary = match value().as_str() {
+                    "binary" => true,
+                    "json" => false,
+                    other => panic!("--format binary or json, not {other}"),
+                }
+            }
             "--bench" => options.bench = true,
             url if url.starts_with("http") => options.base = url.trim_end_matches('/').into(),
             other => panic!("unknown argument {other}"),
@@ -113,7 +124,11 @@ enum Failure {
 const TIMEOUT: Duration = Duration::from_secs(60);
 
 /// Submits example1 and follows its stream to the final frame.
-async fn submit_and_follow(client: &reqwest::Client, base: &str) -> Result<Followed, Failure> {
+async fn submit_and_follow(
+    client: &reqwest::Client,
+    base: &str,
+    binary: bool,
+) -> Result<Followed, Failure> {
     let started = Instant::now();
     let response = client
         .post(format!("{base}/api/jobs"))
@@ -136,7 +151,11 @@ async fn submit_and_follow(client: &reqwest::Client, base: &str) -> Result<Follo
         .await
         .map_err(|e| Failure::Other(format!("POST body: {e}")))?;
     let id = job["id"].as_str().ok_or(Failure::Other("no id".into()))?;
-    let url = format!("{}/api/jobs/{id}/stream", base.replacen("http", "ws", 1));
+    let format = if binary { "?format=binary" } else { "" };
+    let url = format!(
+        "{}/api/jobs/{id}/stream{format}",
+        base.replacen("http", "ws", 1)
+    );
     let (mut socket, _) = tokio::time::timeout(TIMEOUT, tokio_tungstenite::connect_async(url))
         .await
         .map_err(|_| Failure::Other("websocket connect timed out".into()))?
@@ -153,8 +172,20 @@ async fn submit_and_follow(client: &reqwest::Client, base: &str) -> Result<Follo
             .map_err(|_| Failure::Other("no frame for 60 s".into()))?
             .ok_or(Failure::Other("closed before the final frame".into()))?
             .map_err(|e| Failure::Other(format!("websocket: {e}")))?;
-        let Message::Text(text) = message else {
-            continue;
+        let text = match message {
+            Message::Text(text) => text,
+            Message::Binary(frame) => {
+                // `BSS1`, start, count, columns (docs/wire.md).
+                followed
+                    .to_samples_ms
+                    .get_or_insert(started.elapsed().as_secs_f64() * 1e3);
+                let count = frame
+                    .get(8..12)
+                    .ok_or(Failure::Other("short frame".into()))?;
+                followed.samples += u64::from(u32::from_le_bytes(count.try_into().unwrap()));
+                continue;
+            }
+            _ => continue,
         };
         let frame: Value =
             serde_json::from_str(&text).map_err(|e| Failure::Other(format!("frame: {e}")))?;
@@ -303,6 +334,7 @@ async fn burst(
     count: usize,
     workers: f64,
     server_pid: Option<u32>,
+    binary: bool,
 ) {
     let (before, cpu_before) = tokio::task::spawn_blocking(single_run_seconds)
         .await
@@ -312,7 +344,7 @@ async fn burst(
     let tasks: Vec<_> = (0..count)
         .map(|_| {
             let (client, base) = (client.clone(), base.to_string());
-            tokio::spawn(async move { submit_and_follow(&client, &base).await })
+            tokio::spawn(async move { submit_and_follow(&client, &base, binary).await })
         })
         .collect();
     let (mut completed, mut failed) = (0usize, 0usize);
@@ -335,8 +367,9 @@ async fn burst(
     let rate = completed as f64 / elapsed;
     let (fast, slow) = (before.min(after), before.max(after));
     println!(
-        "burst of {count} example1 jobs: {completed} completed, {failed} failed in {elapsed:.2} s \
+        "burst of {count} example1 jobs ({} sample frames): {completed} completed, {failed} failed in {elapsed:.2} s \
          ({rate:.2} jobs/s); one run {:.1} ms before, {:.1} ms after (in process)",
+        if binary { "binary" } else { "JSON" },
         before * 1e3,
         after * 1e3
     );
@@ -383,7 +416,7 @@ async fn main() {
     let mut to_hello = Vec::new();
     let mut to_samples = Vec::new();
     for _ in 0..options.latency_jobs {
-        match submit_and_follow(&client, &options.base).await {
+        match submit_and_follow(&client, &options.base, options.binary).await {
             Ok(followed) => {
                 to_hello.push(followed.to_hello_ms);
                 to_samples.extend(followed.to_samples_ms);
@@ -407,6 +440,7 @@ async fn main() {
             options.burst,
             workers,
             options.server_pid,
+            options.binary,
         )
         .await;
     }
@@ -421,13 +455,14 @@ async fn main() {
     let mut tasks = Vec::new();
     for _ in 0..options.clients {
         let (client, base) = (client.clone(), options.base.clone());
+        let binary = options.binary;
         let (done, queue_full, failed) = (done.clone(), queue_full.clone(), failed.clone());
         tasks.push(tokio::spawn(async move {
             let mut per_job = Vec::new();
             let mut wall = 0.0;
             while Instant::now() < deadline {
                 let began = Instant::now();
-                match submit_and_follow(&client, &base).await {
+                match submit_and_follow(&client, &base, binary).await {
                     Ok(followed) => {
                         done.fetch_add(1, Ordering::Relaxed);
                         wall += followed.wall_ms;
