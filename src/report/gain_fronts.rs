@@ -128,11 +128,24 @@ impl GainFronts {
             .map(Estimate::from)
     }
 
-    /// The (mean output, mean effort) of a law at every scale.
+    /// The paths of a law at a scale on which some |x_i| reached kc_i, and the paths.
+    fn violations(statistics: &Statistics, variant: &str) -> (usize, usize) {
+        statistics
+            .variants
+            .get(variant)
+            .map_or((0, 0), |v| (v.p_state_violation.k, v.p_state_violation.n))
+    }
+
+    /// The (mean output, mean effort) of a law at every scale; NaN (left off the front and
+    /// the figure) where some path violated the state constraints: such a point has left
+    /// the problem's constraints, and its means can be astronomically large.
     fn points(&self, variant: &str) -> Vec<(f64, f64)> {
         self.scales
             .iter()
             .map(|(_, statistics)| {
+                if Self::violations(statistics, variant).0 > 0 {
+                    return (f64::NAN, f64::NAN);
+                }
                 let mean =
                     |metric| Estimate::mean_or_nan(Self::estimate(statistics, variant, metric));
                 (mean(Metric::OutputIndex), mean(Metric::ControlEffortIndex))
@@ -206,24 +219,32 @@ impl GainFronts {
              keep `backstep reproduce` within minutes; the intervals say what that allows). A \
              scale is on its law's front when no other scale of the same law has both a \
              smaller mean output index and a smaller mean control effort. s = 1 is section 7's \
-             gains on fewer paths.\n",
+             gains on fewer paths. A scale on which some path violated the state constraints \
+             (|x_i| >= kc_i) is left off the front and the figure (its row says how many).\n",
             SCALES, self.runs
         );
         let _ = writeln!(
             s,
-            "| Law | s | Output index | Control effort | On the law's front |"
+            "| Law | s | Output index | Control effort | State violation | On the law's front |"
         );
-        let _ = writeln!(s, "|---|---:|---:|---:|---|");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---|");
         for (name, label) in &self.laws {
             let front = self.front(name);
             for (k, (scale, statistics)) in self.scales.iter().enumerate() {
                 let cell = |metric| with_interval(Self::estimate(statistics, name, metric));
+                let (violated, paths) = Self::violations(statistics, name);
+                let on_front = if violated > 0 {
+                    "left off (constraints violated)"
+                } else if front.contains(&k) {
+                    "yes"
+                } else {
+                    "no"
+                };
                 let _ = writeln!(
                     s,
-                    "| {label} | {scale} | {} | {} | {} |",
+                    "| {label} | {scale} | {} | {} | {violated} of {paths} | {on_front} |",
                     cell(Metric::OutputIndex),
                     cell(Metric::ControlEffortIndex),
-                    if front.contains(&k) { "yes" } else { "no" }
                 );
             }
         }

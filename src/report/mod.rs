@@ -664,7 +664,9 @@ fn with_n(estimate: Option<Estimate>) -> String {
 
 fn digits(value: f64) -> String {
     let magnitude = value.abs();
-    if magnitude >= 100.0 {
+    if magnitude >= 1e7 && magnitude.is_finite() {
+        format!("{value:.3e}")
+    } else if magnitude >= 100.0 {
         format!("{value:.1}")
     } else if magnitude >= 1.0 {
         format!("{value:.3}")

@@ -408,7 +408,9 @@ fn reproduce_writes_the_report_and_its_figures() {
     assert!(report.contains("| s | Law | Settled | Settling time [s] |"));
     assert!(report.contains("**Lemma 4's reaching-time bound.**"));
     assert!(out.path().join("figures/example1-transient.json").exists());
-    assert!(report.contains("| Law | s | Output index | Control effort | On the law's front |"));
+    assert!(report.contains(
+        "| Law | s | Output index | Control effort | State violation | On the law's front |"
+    ));
     for law in [
         "| finite-time (paper) | 0.5 |",
         "| PID (tuned) | 2 |",
