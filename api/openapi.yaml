@@ -1198,8 +1198,8 @@ components:
         error_estimate:
           type: object
           description: |-
-            |value at the spec's dt - extrapolated| / |extrapolated| for each metric: the
-            relative discretisation error of the spec's own dt.
+            (|value at the spec's dt - extrapolated| + limit_error) / |extrapolated| for each
+            metric: the relative discretisation error of the spec's own dt.
           additionalProperties:
             type: number
             format: double
@@ -1215,7 +1215,7 @@ components:
             type: string
         extrapolation:
           type: object
-          description: How each limit was estimated.
+          description: 'How each limit was estimated: Richardson only where the two finest orders agree.'
           additionalProperties:
             $ref: '#/components/schemas/Extrapolation'
           propertyNames:
@@ -1225,6 +1225,16 @@ components:
           items:
             $ref: '#/components/schemas/ConvergenceLevel'
           description: The levels from the spec's dt (level 0) to the finest.
+        limit_error:
+          type: object
+          description: |-
+            The absolute error of each limit (the module's rule: the Richardson correction plus
+            the spread of the orders, or twice the larger of the last two changes).
+          additionalProperties:
+            type: number
+            format: double
+          propertyNames:
+            type: string
         members:
           type: integer
           description: Members run at every level (1 without an ensemble).
@@ -1239,6 +1249,20 @@ components:
             - number
             - 'null'
             format: double
+          propertyNames:
+            type: string
+        observed_orders:
+          type: object
+          description: |-
+            The observed order of every three consecutive levels, coarsest first (null where it
+            cannot be observed): how stable the order is.
+          additionalProperties:
+            type: array
+            items:
+              type:
+              - number
+              - 'null'
+              format: double
           propertyNames:
             type: string
     ConvergenceInput:
@@ -1348,7 +1372,7 @@ components:
           description: max |z_i| over every step, i = 1..n. One entry per channel.
         max_blf:
           $ref: '#/components/schemas/DifferenceSummary'
-          description: max over control instants of the barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
+          description: 'max over control instants of the law''s Lyapunov function V: the barrier V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) with controller.barrier = "blf" (the default), the quartic V = sum_i z_i^4 / 4 with "none", 0 with controller.law = "pid" (SPEC 2.4, 6.4).'
         min_barrier_margin:
           type: array
           items:
@@ -2990,8 +3014,10 @@ components:
           type: number
           format: double
           description: |-
-            max over control instants of the barrier Lyapunov function
-            V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
+            max over control instants of the law's Lyapunov function V: the barrier
+            V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) with `controller.barrier = "blf"` (the
+            default), the quartic V = sum_i z_i^4 / 4 with `"none"`, 0 with `controller.law =
+            "pid"` (SPEC 2.4, 6.4).
         min_barrier_margin:
           type: array
           items:
@@ -3336,7 +3362,7 @@ components:
           description: max |z_i| over every step, i = 1..n. One entry per channel.
         max_blf:
           $ref: '#/components/schemas/MetricSummary'
-          description: max over control instants of the barrier Lyapunov function V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) (SPEC 6.4).
+          description: 'max over control instants of the law''s Lyapunov function V: the barrier V = sum_i (1/4) ln(kb_i^4 / (kb_i^4 - z_i^4)) with controller.barrier = "blf" (the default), the quartic V = sum_i z_i^4 / 4 with "none", 0 with controller.law = "pid" (SPEC 2.4, 6.4).'
         min_barrier_margin:
           type: array
           items:
