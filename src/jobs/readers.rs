@@ -76,13 +76,14 @@ impl Samples {
 }
 
 impl Samples {
-    /// A running tuning study's evaluations so far (SPEC 6.5); None for other jobs, a
-    /// stored job, and a job followed on another replica (whose relay carries its ensemble
-    /// progress only).
+    /// A running tuning study's evaluations so far (SPEC 6.5), also of one that runs on
+    /// another replica (as its replica last published them); None for other jobs and for
+    /// a stored job.
     pub fn tune_so_far(&self) -> Option<crate::study::tune::TuneResult> {
         match self {
             Samples::Live(job) => job.state().design.as_ref()?.tune().cloned(),
-            Samples::Mirror(_) | Samples::Stored(_) => None,
+            Samples::Mirror(mirror) => mirror.tune_so_far(),
+            Samples::Stored(_) => None,
         }
     }
 }

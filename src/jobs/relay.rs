@@ -166,6 +166,15 @@ impl Mirror {
         Some((progress.runs.unwrap_or((0, 0)), progress.statistics.clone()))
     }
 
+    /// A tuning study's evaluations so far, as its replica last published them.
+    pub fn tune_so_far(&self) -> Option<crate::study::tune::TuneResult> {
+        let state = self.state.lock().expect("mirror lock");
+        if state.ended {
+            return None;
+        }
+        state.progress.as_ref()?.design.as_ref()?.tune().cloned()
+    }
+
     /// True for ensembles and comparisons.
     pub fn is_ensemble(&self) -> bool {
         self.state

@@ -50,6 +50,8 @@ struct Received {
     /// `samples` frames received while the job's own replica still said `running`.
     while_running: usize,
     progress: Vec<Value>,
+    /// A tuning job's `tune_progress` frames.
+    tune: Vec<Value>,
     last: Value,
     /// When each samples frame came, with the sample count after it.
     arrivals: Vec<(usize, Instant)>,
@@ -146,6 +148,7 @@ async fn receive_counting(
                         );
                     }
                     Some("ensemble_progress") => received.progress.push(frame),
+                    Some("tune_progress") => received.tune.push(frame),
                     Some("final") => {
                         received.last = frame;
                         break;
@@ -441,6 +444,44 @@ async fn an_ensemble_on_another_replica_streams_its_progress() {
         received.sample_frames, 0,
         "an ensemble has no samples of its own"
     );
+}
+
+/// A tune that runs on B, followed on A: A's stream sends its evaluations as B publishes
+/// them, numbered without gap or repeat, and they add up to the final evaluations.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_tune_on_another_replica_streams_its_evaluations() {
+    let Some(backend) = Backend::postgres().await else {
+        eprintln!("skipped: BACKSTEP_TEST_POSTGRES is unset");
+        return;
+    };
+    let folders = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    let [(_a, base_a), (_b, base_b)] = two_replicas(&backend, &folders);
+    let body = json!({"preset": "example1", "overrides": {
+        "sim": {"t_end": 40.0, "sample_dt": 1.0}, "ensemble": {"runs": 4, "seed": 3},
+        "tune": {"parameters": [{"path": "controller.lambda.0", "lo": 2.0, "hi": 12.0}],
+                 "minimize": "output_index", "budget": 6, "seed": 5}}});
+    let id = submit(&base_b, &body).await;
+    wait_until(&base_b, &id, |job| job["status"] == "running").await;
+    let url = format!(
+        "{}/api/jobs/{id}/stream",
+        base_a.replacen("http://", "ws://", 1)
+    );
+    let received = receive(&url, 0, Some((&base_b, &id))).await;
+    let job = wait_until(&base_b, &id, |job| job["status"] != "running").await;
+    assert_eq!(job["status"], "completed", "{job}");
+    let evaluations = job["tune"]["evaluations"].as_array().unwrap();
+    assert!(!received.tune.is_empty(), "tune_progress frames on A");
+    let mut joined = Vec::new();
+    for frame in &received.tune {
+        assert_eq!(frame["from"], joined.len(), "no gap, no repeat: {frame}");
+        joined.extend(frame["evaluations"].as_array().unwrap().iter().cloned());
+    }
+    assert_eq!(
+        joined[..],
+        evaluations[..joined.len()],
+        "a prefix of the final ones"
+    );
+    assert_eq!(received.last["tune"], job["tune"]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
