@@ -1480,11 +1480,28 @@ components:
       - path
       - reason
       properties:
+        expected:
+          oneOf:
+          - $ref: '#/components/schemas/Expected'
+            description: |-
+              What the field should hold, where it is known: a JSON kind (`number`, `integer`,
+              `unsigned integer`, `boolean`, `string`, `array`, `object`), or the names allowed
+              there (an object's fields for an unknown field, an enum's variants, the presets; for
+              a missing field, its name).
+          - type: 'null'
         path:
           type: string
           description: 'Field path: dotted fields with bracketed 0-based indexes, e.g. `controller.kb[1]`.'
         reason:
           type: string
+        received:
+          type:
+          - string
+          - 'null'
+          description: |-
+            What the field held, where it is known: a JSON kind (`number`, `boolean`, `string`,
+            `array`, `object`, `null`), `unknown field`, `unknown variant` or `missing field`.
+          example: string
     ErrorInfo:
       type: object
       description: What went wrong.
@@ -1568,6 +1585,19 @@ components:
           description: Plain text, shown on the dashboard.
         title:
           type: string
+    Expected:
+      oneOf:
+      - type: string
+        description: |-
+          A JSON kind: `number`, `integer`, `unsigned integer`, `boolean`, `string`, `array`,
+          `object`.
+      - type: array
+        items:
+          type: string
+        description: |-
+          The names allowed: an object's fields, an enum's variants (for a missing field, the
+          one that is missing).
+      description: 'What a field should hold: a JSON kind, or the names allowed there.'
     Extrapolation:
       type: string
       description: How a metric's limit as dt -> 0 was estimated.

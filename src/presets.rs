@@ -18,6 +18,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
+use crate::sim::validate::Expected;
 use crate::sim::{self, Limits, Problem};
 
 /// One lab exercise.
@@ -105,18 +106,27 @@ impl LabPresets {
         let mut problems = Vec::new();
         for key in object.keys() {
             if key != "preset" && key != "overrides" {
-                problems.push(Problem::new(
-                    key.clone(),
-                    "unknown field: a preset job has only `preset` and `overrides`",
-                ));
+                problems.push(
+                    Problem::new(
+                        key.clone(),
+                        "unknown field: a preset job has only `preset` and `overrides`",
+                    )
+                    .with_kinds(
+                        Some(Expected::OneOf(vec!["preset".into(), "overrides".into()])),
+                        Some("unknown field"),
+                    ),
+                );
             }
         }
         let overrides = object.get("overrides").cloned().unwrap_or(Value::Null);
         if !(overrides.is_object() || overrides.is_null()) {
-            problems.push(Problem::new(
-                "overrides",
-                "must be an object (a JSON merge patch of the spec)",
-            ));
+            problems.push(
+                Problem::new(
+                    "overrides",
+                    "must be an object (a JSON merge patch of the spec)",
+                )
+                .with_kinds(Some(Expected::Kind("object".into())), None),
+            );
         }
         if !problems.is_empty() {
             return Some(Err(problems));

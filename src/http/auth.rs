@@ -17,6 +17,8 @@ use super::error::{ApiError, ErrorBody, JsonBody};
 use super::wire::rfc3339;
 use super::AppState;
 use crate::jobs::owners::{Member, Quota, Role, Scope, TokenLookup, Workspace};
+use crate::sim::validate::deserialisation_problem;
+use crate::sim::Problem;
 
 /// Who is calling, as its token says.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -408,15 +410,18 @@ pub struct WorkspaceList {
 }
 
 fn invalid_field(path: &str, reason: String) -> ApiError {
+    invalid_detail(Problem::new(path, reason))
+}
+
+/// [`invalid_field`] with the kinds a problem names.
+fn invalid_detail(problem: Problem) -> ApiError {
+    let (path, reason) = (problem.path.clone(), problem.reason.clone());
     let mut error = ApiError::new(
         StatusCode::UNPROCESSABLE_ENTITY,
         "invalid_workspace",
         format!("the workspace was rejected: {path}: {reason}"),
     );
-    error.details.push(super::error::ErrorDetail {
-        path: path.to_string(),
-        reason,
-    });
+    error.details.push(problem.into());
     error
 }
 
@@ -442,10 +447,10 @@ pub async fn create(
     require_auth(&state)?;
     let request: WorkspaceRequest = serde_path_to_error::deserialize(&body).map_err(|e| {
         let path = e.path().to_string();
-        invalid_field(
+        invalid_detail(deserialisation_problem(
             if path == "." { "(body)" } else { &path },
             e.into_inner().to_string(),
-        )
+        ))
     })?;
     let name_ok = (1..=64).contains(&request.name.len())
         && request

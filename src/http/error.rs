@@ -12,6 +12,7 @@ use serde_json::Value;
 use utoipa::ToSchema;
 
 use crate::jobs::SubmitError;
+use crate::sim::validate::Expected;
 use crate::sim::Problem;
 
 /// The body of every error answer.
@@ -39,6 +40,35 @@ pub struct ErrorDetail {
     /// Field path: dotted fields with bracketed 0-based indexes, e.g. `controller.kb[1]`.
     pub path: String,
     pub reason: String,
+    /// What the field should hold, where it is known: a JSON kind (`number`, `integer`,
+    /// `unsigned integer`, `boolean`, `string`, `array`, `object`), or the names allowed
+    /// there (an object's fields for an unknown field, an enum's variants, the presets; for
+    /// a missing field, its name).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expected: Option<Expected>,
+    /// What the field held, where it is known: a JSON kind (`number`, `boolean`, `string`,
+    /// `array`, `object`, `null`), `unknown field`, `unknown variant` or `missing field`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "string")]
+    pub received: Option<String>,
+}
+
+impl ErrorDetail {
+    /// A problem without kinds: its path and reason.
+    pub fn new(path: impl Into<String>, reason: impl Into<String>) -> ErrorDetail {
+        ErrorDetail::from(Problem::new(path, reason))
+    }
+}
+
+impl From<Problem> for ErrorDetail {
+    fn from(problem: Problem) -> ErrorDetail {
+        ErrorDetail {
+            path: problem.path,
+            reason: problem.reason,
+            expected: problem.expected,
+            received: problem.received,
+        }
+    }
 }
 
 /// An error answer of the API.
@@ -100,13 +130,7 @@ impl ApiError {
             _ => format!("{lead}: {} problems", problems.len()),
         };
         ApiError {
-            details: problems
-                .into_iter()
-                .map(|p| ErrorDetail {
-                    path: p.path,
-                    reason: p.reason,
-                })
-                .collect(),
+            details: problems.into_iter().map(ErrorDetail::from).collect(),
             ..ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, code, message)
         }
     }
@@ -203,10 +227,10 @@ impl From<SubmitError> for ApiError {
                     "quota_exceeded",
                     exceeded.to_string(),
                 );
-                error.details.push(ErrorDetail {
-                    path: exceeded.limit.to_string(),
-                    reason: format!("at most {}, asked {}", exceeded.allowed, exceeded.asked),
-                });
+                error.details.push(ErrorDetail::new(
+                    exceeded.limit,
+                    format!("at most {}, asked {}", exceeded.allowed, exceeded.asked),
+                ));
                 // Waiting helps only when the member's queue is full.
                 if exceeded.limit == "max_queued" {
                     error.retry_after = Some(10);

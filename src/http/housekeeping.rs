@@ -12,11 +12,12 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::auth::Caller;
-use super::error::{ApiError, ErrorBody, ErrorDetail, JsonBody};
+use super::error::{ApiError, ErrorBody, JsonBody};
 use super::wire::JobView;
 use super::AppState;
 use crate::jobs::housekeeping::{parse_duration, GcReport};
 use crate::jobs::owners::Scope;
+use crate::sim::validate::deserialisation_problem;
 
 /// What `POST /api/admin/gc` deletes.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -33,10 +34,9 @@ fn invalid(path: &str, reason: String) -> ApiError {
         "invalid_request",
         format!("{path}: {reason}"),
     );
-    error.details.push(ErrorDetail {
-        path: path.to_string(),
-        reason,
-    });
+    error
+        .details
+        .push(deserialisation_problem(path, reason).into());
     error
 }
 

@@ -73,12 +73,12 @@ export const api = {
  * The service's constants document (GET /api/constants, docs/wire.md): statuses, metrics,
  * presets, and each spec field's help, default and allowed values. Filled once at start.
  */
-export const K = { statuses: [], metrics: [], ensemble_metrics: [], presets: [], fields: {}, examples: {} };
+export const constants = { statuses: [], metrics: [], ensemble_metrics: [], presets: [], fields: {}, examples: {} };
 const byStatus = new Map();
 
 export async function loadConstants() {
-  Object.assign(K, await api.constants());
-  for (const s of K.statuses) byStatus.set(s.name, s);
+  Object.assign(constants, await api.constants());
+  for (const s of constants.statuses) byStatus.set(s.name, s);
 }
 
 /** A job with this status will not change any more. */
@@ -101,8 +101,8 @@ export const isConv = (job) => !isDesign(job) && (kinds.get(job.id) === 'converg
 /** A sweep or a tuning run (SPEC 6.5): its result or its spec says so, or it was seen in full. */
 export const isDesign = (job) => !!(job.sweep || job.tune || job.spec?.sweep || job.spec?.tune || ['sweep', 'tune'].includes(kinds.get(job.id)));
 /** A spec field's {description, default, values}, by path ("controller.kb[1]" works). */
-export const field = (path) => K.fields[path.replace(/\[\d+\]/g, '')] || {};
+export const field = (path) => constants.fields[path.replace(/\[\d+\]/g, '')] || {};
 /** The defaults under a path prefix, as an object: defaultsUnder('plant') → {mass, ...}. */
-export const defaultsUnder = (prefix) => Object.fromEntries(Object.entries(K.fields)
+export const defaultsUnder = (prefix) => Object.fromEntries(Object.entries(constants.fields)
   .filter(([p, f]) => 'default' in f && p.startsWith(`${prefix}.`) && !p.slice(prefix.length + 1).includes('.'))
   .map(([p, f]) => [p.slice(prefix.length + 1), f.default]));

@@ -1,13 +1,15 @@
 // backstep dashboard: configure a job, run it, watch it stream, compare runs. This module
 // wires the others together: editor (presets, form, Run), validation, run (the run view and
-// its stream), history (and the overlay view) and routing (a URL per view).
+// its stream), history, compare (the overlay view) and routing (a URL per view); the page's
+// state is one store, state.js.
 import { $ } from './util.js';
 import { loadConstants } from './api.js';
-import { S, board, big } from './state.js';
+import { state, board, big } from './state.js';
 import { loadPresets, choosePreset, setSpec, syncJson, onJsonInput, requestBody, runJob } from './editor.js';
 import { validateFrom, showGeneral } from './validation.js';
-import { openJob, showIdle, hooks, drawConv, renderSummaryBox } from './run.js';
-import { loadHistory, openCompare, overlaySelected } from './history.js';
+import { openJob, showIdle, drawConv, renderSummaryBox } from './run.js';
+import { loadHistory, overlaySelected } from './history.js';
+import { openCompare } from './compare.js';
 import { route, routedJob } from './routing.js';
 import { whenBack, backoff } from './net.js';
 import { loadExercises } from './exercise.js';
@@ -20,9 +22,8 @@ const views = { job: leaving(openJob), compare: leaving(openCompare), idle: leav
 
 async function main() {
   validateFrom(requestBody);
-  hooks.ended = loadHistory;
   $('#preset').onchange = (ev) => choosePreset(ev.target.value);
-  $('#reset').onclick = () => choosePreset(S.presetName);
+  $('#reset').onclick = () => choosePreset(state.presetName);
   $('#json').oninput = onJsonInput;
   $('#json').onblur = syncJson;
   $('#run').onclick = runJob;
@@ -34,8 +35,8 @@ async function main() {
     document.body.classList.toggle('big', on);
     document.documentElement.classList.toggle('big', on);
     localStorage.setItem('backstep.big', on ? '1' : '0');
-    if (board.runs.length) board.setRuns(board.runs); else if (S.run?.conv) drawConv(S.run);
-    if (S.run?.design) renderSummaryBox(S.run);
+    if (board.runs.length) board.setRuns(board.runs); else if (state.run?.conv) drawConv(state.run);
+    if (state.run?.design) renderSummaryBox(state.run);
   };
   const setCfg = (hidden) => {
     document.body.classList.toggle('cfg-hidden', hidden);
@@ -67,16 +68,16 @@ async function main() {
   loadPresets();
   await loadExercises();
   const pickFirst = async () => {
-    const first = S.presets.find((p) => p.name === 'example1') || S.presets[0];
+    const first = state.presets.find((p) => p.name === 'example1') || state.presets[0];
     if (first) await choosePreset(first.name); else setSpec({});
   };
   if (!routedJob()) await pickFirst();
   await loadHistory();
-  $('#lab-link').hidden = !['admin', 'instructor'].includes(S.me?.role);
+  $('#lab-link').hidden = !['admin', 'instructor'].includes(state.me?.role);
   await route(views);
   // A shared run link on a phone: the plots are below the whole form, so go to them.
   if (routedJob() && matchMedia('(max-width: 1000px)').matches) $('#runbar').scrollIntoView({ block: 'start' });
-  if (!S.spec) await pickFirst();
+  if (!state.spec) await pickFirst();
   (window.requestIdleCallback || setTimeout)(() => board.warm());
   window.__backstep.ready = true;
   document.body.dataset.ready = '1';

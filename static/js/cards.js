@@ -3,7 +3,7 @@
 // their difference. A chart lists its series (a run's column, or `src` arrays), its bounds
 // (horizontal lines), vmarks (vertical lines) and pmarks (points, such as a failure).
 import { fmt, sub, words, getPath } from './util.js';
-import { K } from './api.js';
+import { constants } from './api.js';
 
 export const PALETTE = ['#1f6fd1', '#d9480f', '#2b8a3e', '#7048e8', '#c2255c', '#0c8599', '#8d6e00', '#495057'];
 export const color = (k) => PALETTE[k % PALETTE.length];
@@ -24,7 +24,7 @@ export function defineCards(runs) {
   // Run r's colour when several overlay, else the colour of signal k.
   const c = (r, k) => (multi ? rc(r) : color(k));
   const lab = (run, s) => (multi ? `${s} · ${run.label}` : s);
-  const S = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
+  const line = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
   const spec = (run) => run.spec || {};
   const earlyMarks = () => runs.flatMap((run, r) => {
     const e = run.summary?.ended_at;
@@ -45,7 +45,7 @@ export function defineCards(runs) {
   };
   const none = () => [];
   // The settling band ±b of SPEC 6.4 on z₁ and the settling time, when there is one run.
-  const band = getPath(spec(runs[0]), 'sim.settling_band') ?? K.fields['sim.settling_band']?.default;
+  const band = getPath(spec(runs[0]), 'sim.settling_band') ?? constants.fields['sim.settling_band']?.default;
   // One label for the pair: the two lines are close together on the ±kb₁ scale.
   const settleBand = () => (multi || typeof band !== 'number' ? [] : boundPair(band, 'settling band', '#237032').map((b, k) => ({ ...b, dash: [3, 3], label: k ? '' : `settling band ±${fmt(band)}` })));
   const settleMarks = () => runs.flatMap((run, r) => (run.summary?.settling_time == null ? [] : [{ t: run.summary.settling_time, stroke: multi ? rc(r) : '#237032', width: 1.5, dash: [3, 3], label: `settled t = ${fmt(run.summary.settling_time, 4)} s`, kind: 'settle' }]));
@@ -62,8 +62,8 @@ export function defineCards(runs) {
     charts: [{
       ylabel: 'y',
       // y_d after y: drawn over it, dark and dashed, so the reference shows where y tracks it.
-      series: [...runs.map((run, r) => S(r, 'x1', lab(run, 'y = x₁'), c(r, 0), { width: 2 })),
-        S(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [5, 4], width: 1.6 })],
+      series: [...runs.map((run, r) => line(r, 'x1', lab(run, 'y = x₁'), c(r, 0), { width: 2 })),
+        line(0, 'yd', multi ? 'y_d' : 'y_d (reference)', '#212529', { dash: [5, 4], width: 1.6 })],
       bounds: none, vmarks: earlyMarks,
     }],
   });
@@ -71,7 +71,7 @@ export function defineCards(runs) {
     id: 'z1', title: 'Tracking error z₁ and barrier ±kb₁', fig: `figs. 3, 8; below: z₂…zₙ${withV.length ? ', V' : ''}`,
     charts: [...Array.from({ length: n }, (_, i) => ({
       ylabel: `z${sub(i + 1)}`,
-      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `z${i + 1}`, lab(run, i ? `z${sub(i + 1)} = x${sub(i + 1)} − α${sub(i)}` : 'z₁ = y − y_d'),
+      series: runs.filter((run) => orderOf(run) > i).map((run) => line(runs.indexOf(run), `z${i + 1}`, lab(run, i ? `z${sub(i + 1)} = x${sub(i + 1)} − α${sub(i)}` : 'z₁ = y − y_d'),
         c(runs.indexOf(run), i), { width: i ? 1.6 : 2 })),
       bounds: i ? bound(`controller.kb[${i}]`, `kb${sub(i + 1)}`) : () => [...bound('controller.kb[0]', 'kb₁')(), ...settleBand()],
       vmarks: i ? earlyMarks : () => [...earlyMarks(), ...settleMarks()], pmarks: failAt('barrier_crossed', i + 1, 'z'),
@@ -79,14 +79,14 @@ export function defineCards(runs) {
     })), ...(withV.length ? [{
       // The barrier Lyapunov function of SPEC 6.4: it grows without bound as some |z_i| → kb_i.
       ylabel: 'V', minor: true, bounds: none, vmarks: earlyMarks,
-      series: withV.map((run) => S(runs.indexOf(run), 'V', lab(run, 'V = Σ ¼ ln(kb⁴/(kb⁴ − z⁴))'), multi ? rc(runs.indexOf(run)) : '#5f3dc4')),
+      series: withV.map((run) => line(runs.indexOf(run), 'V', lab(run, 'V = Σ ¼ ln(kb⁴/(kb⁴ − z⁴))'), multi ? rc(runs.indexOf(run)) : '#5f3dc4')),
     }] : [])],
   });
   cards.push({
     id: 'x', title: 'States x_i and constraints ±kc_i', fig: 'figs. 4, 9',
     charts: Array.from({ length: n }, (_, i) => ({
       ylabel: `x${sub(i + 1)}`,
-      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `x${i + 1}`, lab(run, `x${sub(i + 1)}`), c(runs.indexOf(run), i), { width: 2 })),
+      series: runs.filter((run) => orderOf(run) > i).map((run) => line(runs.indexOf(run), `x${i + 1}`, lab(run, `x${sub(i + 1)}`), c(runs.indexOf(run), i), { width: 2 })),
       bounds: bound(`constraints.kc[${i}]`, `kc${sub(i + 1)}`), pmarks: failAt('state_violation', i + 1, 'x'),
       vmarks: () => [...earlyMarks(), ...runs.flatMap((run, r) => {
         const v = run.summary?.state_violation;
@@ -100,7 +100,7 @@ export function defineCards(runs) {
     // One axis per θ_i: their scales differ by orders of magnitude (θ₁ ~ 1e-5 beside θ₂ ~ 1).
     charts: Array.from({ length: n }, (_, i) => ({
       ylabel: `θ${sub(i + 1)}`,
-      series: runs.filter((run) => orderOf(run) > i).map((run) => S(runs.indexOf(run), `theta${i + 1}`, lab(run, `θ${sub(i + 1)}`),
+      series: runs.filter((run) => orderOf(run) > i).map((run) => line(runs.indexOf(run), `theta${i + 1}`, lab(run, `θ${sub(i + 1)}`),
         c(runs.indexOf(run), i), { dash: multi ? DASHES[runs.indexOf(run) % DASHES.length] : [], width: 1.8 })),
       bounds: none, vmarks: earlyMarks,
     })),
@@ -110,9 +110,9 @@ export function defineCards(runs) {
     charts: [{
       ylabel: 'v, u',
       series: runs.flatMap((run, r) => [
-        S(r, 'v', lab(run, 'v (controller)'), c(r, 0), { dash: multi ? [6, 3] : [], width: 1.4, show: !multi }),
-        S(r, 'u', lab(run, 'u (after fault + hysteresis)'), c(r, 1), { width: 1.6 }),
-        S(r, 'rho', lab(run, 'ρ (hysteresis output)'), c(r, 2), { dash: [2, 3], width: 1.2, show: false }),
+        line(r, 'v', lab(run, 'v (controller)'), c(r, 0), { dash: multi ? [6, 3] : [], width: 1.4, show: !multi }),
+        line(r, 'u', lab(run, 'u (after fault + hysteresis)'), c(r, 1), { width: 1.6 }),
+        line(r, 'rho', lab(run, 'ρ (hysteresis output)'), c(r, 2), { dash: [2, 3], width: 1.2, show: false }),
       ]),
       bounds: none,
       vmarks: () => [...runs.flatMap((run, r) => {

@@ -1,13 +1,13 @@
 // Convergence studies (SPEC 6.3): the levels table, the observed order, the extrapolated
 // limit and the error estimate per metric, and |M(dt) − M∞| against dt on log-log axes.
-import { logTicks, axisLabel } from './studyplot.js';
-import { h, fmt } from './util.js';
+import { logTicks, axisLabel, followWidth } from './studyplot.js';
+import { element, fmt } from './util.js';
 import { metrics } from './tables.js';
 import { color } from './plots.js';
 
 const J = (v) => JSON.stringify(v ?? null);
-const num = (text, data) => h('td', { class: 'num', dataset: data }, text);
-const table = (id, head, body) => h('table', { class: 'metrics stats', id }, h('thead', null, h('tr', null, head.map((x) => h('th', null, x)))), h('tbody', null, body));
+const num = (text, data) => element('td', { class: 'num', dataset: data }, text);
+const table = (id, head, body) => element('table', { class: 'metrics stats', id }, element('thead', null, element('tr', null, head.map((x) => element('th', null, x)))), element('tbody', null, body));
 
 /** The study's metrics, in the service's display order, with their labels and help. */
 function metricsOf(c) {
@@ -21,8 +21,8 @@ export function renderConvergence(c, spec) {
   const ms = metricsOf(c);
   const dt = spec?.sim?.dt ?? c.levels[0]?.dt;
   const cdt = spec?.sim?.control_dt;
-  const levels = table('conv-levels', ['level', 'dt (s)', 'steps', ...ms.map((m) => h('span', { title: m[2] }, m[1])), 'strong error', 'completed'],
-    c.levels.map((l, i) => h('tr', { dataset: { level: i, dt: J(l.dt) } }, num(i), num(fmt(l.dt, 6), { k: 'dt' }), num(l.steps, { k: 'steps' }),
+  const levels = table('conv-levels', ['level', 'dt (s)', 'steps', ...ms.map((m) => element('span', { title: m[2] }, m[1])), 'strong error', 'completed'],
+    c.levels.map((l, i) => element('tr', { dataset: { level: i, dt: J(l.dt) } }, num(i), num(fmt(l.dt, 6), { k: 'dt' }), num(l.steps, { k: 'steps' }),
       ms.map(([k]) => num(fmt(l.metrics[k], 6), { k, value: J(l.metrics[k]) })),
       num(l.strong_error == null ? '— (reference)' : fmt(l.strong_error, 4), { k: 'strong_error', value: J(l.strong_error) }),
       num(`${l.completed} / ${c.members}`, { k: 'completed', value: J(l.completed) }))));
@@ -31,17 +31,17 @@ export function renderConvergence(c, spec) {
       const p = c.observed_order[k];
       const rich = c.extrapolation[k] === 'richardson';
       const e = c.error_estimate[k];
-      return h('tr', { dataset: { metric: k } }, h('th', { title: help }, label),
+      return element('tr', { dataset: { metric: k } }, element('th', { title: help }, label),
         num(p == null ? 'not observed' : fmt(p, 3), { k: 'order', value: J(p) }),
         num(fmt(c.extrapolated[k], 7), { k: 'extrapolated', value: J(c.extrapolated[k]) }),
-        h('td', { dataset: { k: 'method', value: c.extrapolation[k] } }, rich ? 'Richardson' : h('span', { class: 'fin' }, 'finest', h('span', { class: 'muted' }, ' (order not observed: the finest level’s value)'))),
+        element('td', { dataset: { k: 'method', value: c.extrapolation[k] } }, rich ? 'Richardson' : element('span', { class: 'fin' }, 'finest', element('span', { class: 'muted' }, ' (order not observed: the finest level’s value)'))),
         num(e == null ? '—' : `${fmt(100 * e, 3)} %`, { k: 'error', value: J(e) }));
     }));
   const m = c.members;
-  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
-    h('p', { class: 'muted small' }, `${c.levels.length} step sizes on the same Brownian path${m > 1 ? `s, means over ${m} members` : ''}${cdt != null ? `; control_dt = ${cdt ? `${fmt(cdt)} s held at every level` : '0 (continuous-time)'}` : ''}. Strong error: RMS over members of |x(t_end) − x_finest(t_end)|.`),
-    levels, h('h2', null, 'Order, limit and error per metric'),
-    h('p', { class: 'muted small' }, 'Order from the three finest levels; the limit by Richardson extrapolation with that order, else the finest level; the error is |M(dt) − limit| / |limit| at the spec’s dt.'),
+  return element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
+    element('p', { class: 'muted small' }, `${c.levels.length} step sizes on the same Brownian path${m > 1 ? `s, means over ${m} members` : ''}${cdt != null ? `; control_dt = ${cdt ? `${fmt(cdt)} s held at every level` : '0 (continuous-time)'}` : ''}. Strong error: RMS over members of |x(t_end) − x_finest(t_end)|.`),
+    levels, element('h2', null, 'Order, limit and error per metric'),
+    element('p', { class: 'muted small' }, 'Order from the three finest levels; the limit by Richardson extrapolation with that order, else the finest level; the error is |M(dt) − limit| / |limit| at the spec’s dt.'),
     per);
 }
 
@@ -60,17 +60,19 @@ export function errorPlot(root, c, big) {
   const lv = [...c.levels].sort((a, b) => a.dt - b.dt);
   const err = (l, k) => { const d = Math.abs(l.metrics[k] - c.extrapolated[k]); return d > 0 && Number.isFinite(d) ? d : null; };
   const data = [lv.map((l) => l.dt), ...keys.map((k) => lv.map((l) => err(l, k)))];
-  const body = h('div', { class: 'card-body' });
-  root.append(h('section', { class: 'card plot-card conv-plot', dataset: { plot: 'conv' } },
-    h('header', { class: 'card-head' }, h('h3', null, '|M(dt) − M∞| against dt'), h('span', { class: 'fig' }, 'log-log; M∞ the extrapolated limit')), body));
+  const body = element('div', { class: 'card-body' });
+  const card = element('section', { class: 'card plot-card conv-plot', dataset: { plot: 'conv' } },
+    element('header', { class: 'card-head' }, element('h3', null, '|M(dt) − M∞| against dt'), element('span', { class: 'fig' }, 'log-log; M∞ the extrapolated limit')), body);
+  root.append(card);
   if (!data.slice(1).some((s) => s.some((v) => v != null))) {
-    body.append(h('p', { class: 'muted' }, 'Every level equals the limit: nothing to draw on log axes.'));
+    body.append(element('p', { class: 'muted' }, 'Every level equals the limit: nothing to draw on log axes.'));
     return null;
   }
   const font = `${big ? 17 : 12}px system-ui, sans-serif`;
   const axis = { stroke: '#343a40', font, labelFont: `600 ${font}`, grid: { stroke: '#e9ecef', width: 1 }, values: (u, vs) => vs.map((v) => (v == null ? '' : fmt(v, 2))) };
-  return new window.uPlot({
-    width: Math.min(640, Math.max(320, root.clientWidth - 34)), height: big ? 320 : 240,
+  const size = (room) => ({ width: Math.min(640, Math.max(320, room)), height: big ? 320 : 240 });
+  const u = new window.uPlot({
+    ...size(root.clientWidth - 34),
     scales: { x: { time: false, distr: 3 }, y: { distr: 3 } },
     // Five ticks an axis (uPlot's own log ticks are the decades: one over a short range).
     axes: [{ ...axis, label: axisLabel('dt (s)', true), splits: logTicks, filter: (u, splits) => splits }, { ...axis, label: axisLabel('|M(dt) − M∞|', true), size: big ? 84 : 66, splits: logTicks, filter: (u, splits) => splits }],
@@ -80,4 +82,6 @@ export function errorPlot(root, c, big) {
         return { label: `${label[k] || k}${p == null ? ' (finest)' : ` (p = ${fmt(p, 3)})`}`, stroke: color(i), width: 2, spanGaps: true, points: { show: true, size: 7 }, value: (u, v) => fmt(v, 4) };
       })],
   }, data, body);
+  followWidth(card, u, size);
+  return u;
 }

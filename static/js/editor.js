@@ -1,59 +1,60 @@
 // The job being edited: presets, the form, the raw JSON view in sync with it, the request
 // that Run sends (a preset and a merge patch where that expresses the edit), and Run itself.
-import { h, $, clone, mergePatch, patchHasNull, isObj } from './util.js';
-import { api, K } from './api.js';
+import { element, $, clone, mergePatch, patchHasNull, isObj } from './util.js';
+import { api, constants } from './api.js';
 import { renderForm, structureKey } from './form.js';
-import { S } from './state.js';
+import { state } from './state.js';
 import { applyExercise, lockFields } from './exercise.js';
 import { jobHash } from './routing.js';
+import { schedulePreview } from './preview.js';
 import { validateSoon, cancelValidation, showProblems, focusPath, showGeneral } from './validation.js';
 
 export function loadPresets() {
-  S.presets = K.presets;
-  $('#preset').replaceChildren(h('option', { value: '' }, '— custom (no preset) —'),
-    ...S.presets.map((p) => h('option', { value: p.name, title: p.description }, p.description ? `${p.name} — ${p.description}` : p.name)));
+  state.presets = constants.presets;
+  $('#preset').replaceChildren(element('option', { value: '' }, '— custom (no preset) —'),
+    ...state.presets.map((p) => element('option', { value: p.name, title: p.description }, p.description ? `${p.name} — ${p.description}` : p.name)));
 }
 
 export async function choosePreset(name, { keepSpec = false } = {}) {
-  S.presetName = name || null;
+  state.presetName = name || null;
   $('#preset').value = name || '';
-  if (!name) { S.presetSpec = null; applyExercise(); if (!keepSpec) setSpec(S.spec || {}); return; }
+  if (!name) { state.presetSpec = null; applyExercise(); if (!keepSpec) setSpec(state.spec || {}); return; }
   try {
-    S.presetSpec = (await api.preset(name)).spec;
+    state.presetSpec = (await api.preset(name)).spec;
   } catch (e) {
     showGeneral(`Could not load preset ${name}: ${e.message}`);
     return;
   }
-  $('#preset-desc').textContent = S.presets.find((x) => x.name === name)?.description || '';
-  if (!keepSpec) setSpec(clone(S.presetSpec));
+  $('#preset-desc').textContent = state.presets.find((x) => x.name === name)?.description || '';
+  if (!keepSpec) setSpec(clone(state.presetSpec));
   else updateRequestPreview();
   applyExercise();
 }
 
-/** Build the form anew, so every input edits S.spec (a new object, or a new structure). */
+/** Build the form anew, so every input edits state.spec (a new object, or a new structure). */
 function rebuild() {
-  S.structure = structureKey(S.spec);
-  renderForm($('#form'), S.spec, onFormChange);
+  state.structure = structureKey(state.spec);
+  renderForm($('#form'), state.spec, onFormChange);
   lockFields();
 }
 
 export function setSpec(spec) {
-  S.spec = spec;
+  state.spec = spec;
   rebuild();
   syncJson();
   validateSoon(0);
 }
 
 function onFormChange(structural) {
-  if (structural || structureKey(S.spec) !== S.structure) rebuild();
+  if (structural || structureKey(state.spec) !== state.structure) rebuild();
   syncJson();
   validateSoon();
 }
 
 export function syncJson() {
   const ta = $('#json');
-  S.specChanged?.();
-  if (document.activeElement !== ta) ta.value = JSON.stringify(S.spec, null, 2);
+  schedulePreview();
+  if (document.activeElement !== ta) ta.value = JSON.stringify(state.spec, null, 2);
   $('#json-error').textContent = '';
   updateRequestPreview();
 }
@@ -69,7 +70,7 @@ export function onJsonInput() {
   }
   msg.textContent = isObj(parsed) ? '' : 'The spec must be a JSON object';
   if (msg.textContent) return;
-  S.spec = parsed;
+  state.spec = parsed;
   rebuild();
   updateRequestPreview();
   validateSoon();
@@ -78,12 +79,12 @@ export function onJsonInput() {
 /** What Run sends: the preset plus a merge patch when that expresses the edit, else the full spec. */
 export function requestBody() {
   // Another plant is no longer that preset: the job goes as a custom spec, named so.
-  if (S.presetName && S.presetSpec && (!S.spec || S.spec.plant?.model === S.presetSpec.plant?.model)) {
-    const patch = mergePatch(S.presetSpec, S.spec);
-    if (!patch) return { preset: S.presetName };
-    if (!patchHasNull(patch)) return { preset: S.presetName, overrides: patch };
+  if (state.presetName && state.presetSpec && (!state.spec || state.spec.plant?.model === state.presetSpec.plant?.model)) {
+    const patch = mergePatch(state.presetSpec, state.spec);
+    if (!patch) return { preset: state.presetName };
+    if (!patchHasNull(patch)) return { preset: state.presetName, overrides: patch };
   }
-  return clone(S.spec);
+  return clone(state.spec);
 }
 
 function updateRequestPreview() {
@@ -101,8 +102,8 @@ export async function runJob() {
   cancelValidation();
   try {
     const job = await api.submit(requestBody());
-    S.submittedId = job.id;
-    S.submittedJob = job;
+    state.submittedId = job.id;
+    state.submittedJob = job;
     showProblems([], job.warnings || []);
     location.hash = jobHash(job.id);
     // In one column the plots are below the whole form: bring the run into view.

@@ -1,8 +1,8 @@
 // Ensembles and paired comparisons (SPEC 5.5): band plots, statistics and paired differences.
-import { h, fmt, sub, getPath, words } from './util.js';
+import { element, fmt, sub, getPath, words } from './util.js';
 import { color, faultMark, boundPair } from './plots.js';
 import { metrics } from './tables.js';
-import { K } from './api.js';
+import { constants } from './api.js';
 
 /** A pseudo run for PlotBoard: a column per variant, signal and quantile, and its own cards. */
 export function bandRun(run) {
@@ -39,7 +39,7 @@ function bandCards(vs, spec, n) {
 
 // ---- tables ------------------------------------------------------------------------------
 
-const probs = () => K.ensemble_metrics.map((m) => m.name).filter((k) => k.startsWith('p_'));
+const probs = () => constants.ensemble_metrics.map((m) => m.name).filter((k) => k.startsWith('p_'));
 
 /** [key, label, help, getter] for every metric in `obj`, in METRICS order, channels split. */
 function metricRows(obj) {
@@ -56,17 +56,17 @@ function metricRows(obj) {
 
 const ci = (c) => (Array.isArray(c) ? `[${fmt(c[0], 5)}, ${fmt(c[1], 5)}]` : '—');
 const J = (v) => JSON.stringify(v ?? null);
-const num = (text, data) => h('td', { class: 'num', dataset: data }, text);
-const table = (id, note, head, body) => h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': note }, h('p', { class: 'muted small' }, note),
-  h('table', { class: 'metrics stats', id }, h('thead', null, h('tr', null, head.map((x) => h('th', null, x)))), h('tbody', null, body)));
+const num = (text, data) => element('td', { class: 'num', dataset: data }, text);
+const table = (id, note, head, body) => element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': note }, element('p', { class: 'muted small' }, note),
+  element('table', { class: 'metrics stats', id }, element('thead', null, element('tr', null, head.map((x) => element('th', null, x)))), element('tbody', null, body)));
 
 /** Per variant and metric: mean ± sd, 95% CI, min, max, n; the probabilities with Wilson intervals. */
 export function renderStatistics(st, vs) {
   const base = st.variants[vs[0]] || {};
   const body = [];
-  const group = (key, label, help, cells) => vs.forEach((v, k) => body.push(h('tr', { class: k ? null : 'first', dataset: { variant: v, metric: key } },
-    k ? null : h('th', { rowspan: vs.length, title: help }, label, h('div', { class: 'help' }, help)),
-    h('td', { class: 'var' }, h('span', { class: 'swatch', style: `background:${color(k)}` }), v), cells(st.variants[v] || {}))));
+  const group = (key, label, help, cells) => vs.forEach((v, k) => body.push(element('tr', { class: k ? null : 'first', dataset: { variant: v, metric: key } },
+    k ? null : element('th', { rowspan: vs.length, title: help }, label, element('div', { class: 'help' }, help)),
+    element('td', { class: 'var' }, element('span', { class: 'swatch', style: `background:${color(k)}` }), v), cells(st.variants[v] || {}))));
   const done = st.runs;
   for (const [key, label, help, get] of metricRows(base)) {
     group(key, label, help, (o) => {
@@ -74,11 +74,11 @@ export function renderStatistics(st, vs) {
       // A metric only some members have (the settling time of those that settled) says so.
       const some = s.n != null && s.n < done;
       return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)),
-        h('td', { class: `num${some ? ' flag' : ''}`, dataset: { n: s.n }, title: some ? `only the ${s.n} of ${done} members that have it${key === 'settling_time' ? ` (the others did not settle: see P(settled))` : ''}` : null }, some ? `${s.n} of ${done}` : s.n)];
+        element('td', { class: `num${some ? ' flag' : ''}`, dataset: { n: s.n }, title: some ? `only the ${s.n} of ${done} members that have it${key === 'settling_time' ? ` (the others did not settle: see P(settled))` : ''}` : null }, some ? `${s.n} of ${done}` : s.n)];
     });
   }
   for (const key of probs()) {
-    if (key in base) group(key, `P(${words(key.slice(2))})`, K.ensemble_metrics.find((m) => m.name === key).description, (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), h('td'), h('td'), num(p.n)]; });
+    if (key in base) group(key, `P(${words(key.slice(2))})`, constants.ensemble_metrics.find((m) => m.name === key).description, (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), element('td'), element('td'), num(p.n)]; });
   }
   return table('stats-table', `Over ${done}${st.requested_runs > done ? ` of ${st.requested_runs}` : ''} member(s) per variant, all variants on the same noise paths. 95% CI: Student's t for means, Wilson for probabilities.`,
     ['Metric', 'Variant', 'mean ± sd', '95% CI', 'min', 'max', 'n'], body);
@@ -87,15 +87,15 @@ export function renderStatistics(st, vs) {
 /** Paired differences a − b with their 95% CI; bold where the CI excludes 0. */
 export function renderDifferences(st) {
   const ds = st.differences || [];
-  if (!ds.length) return h('p', { class: 'muted' }, 'One variant only: add a variant to see paired differences.');
+  if (!ds.length) return element('p', { class: 'muted' }, 'One variant only: add a variant to see paired differences.');
   const body = ds.flatMap((d) => metricRows(d).map(([key, label, help, get], i, rows) => {
     const s = get(d) || {};
     const c = s.ci95;
     const sig = Array.isArray(c) && (c[0] > 0 || c[1] < 0);
-    return h('tr', { class: `${sig ? 'sig' : ''}${i ? '' : ' first'}`, dataset: { a: d.a, b: d.b, metric: key, mean: J(s.mean), ci: J(c), excludes0: sig } },
-      i ? null : h('th', { rowspan: rows.length }, `${d.a} − ${d.b}`),
-      h('td', { title: help }, label), num(fmt(s.mean, 5)), num(ci(c)),
-      h('td', null, !c ? '—' : sig ? `✔ excludes 0: ${d.a} ${c[1] < 0 ? 'lower' : 'higher'}` : 'includes 0'));
+    return element('tr', { class: `${sig ? 'sig' : ''}${i ? '' : ' first'}`, dataset: { a: d.a, b: d.b, metric: key, mean: J(s.mean), ci: J(c), excludes0: sig } },
+      i ? null : element('th', { rowspan: rows.length }, `${d.a} − ${d.b}`),
+      element('td', { title: help }, label), num(fmt(s.mean, 5)), num(ci(c)),
+      element('td', null, !c ? '—' : sig ? `✔ excludes 0: ${d.a} ${c[1] < 0 ? 'lower' : 'higher'}` : 'includes 0'));
   }));
   return table('diff-table', 'Member by member on the same noise path, a minus b. Bold: the 95% interval excludes 0.', ['a − b', 'Metric', 'mean', '95% CI', 'CI vs 0'], body);
 }

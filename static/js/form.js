@@ -2,8 +2,8 @@
 // truth; every input carries data-path (e.g. "controller.kb[1]") so server problems can be
 // shown beside the field they name. Help texts, defaults and choices are the service's
 // (GET /api/constants); labels and units are the form's own.
-import { h, button, getPath, setPath, sub, clone } from './util.js';
-import { K, field, defaultsUnder } from './api.js';
+import { element, button, getPath, setPath, sub, clone } from './util.js';
+import { constants, field, defaultsUnder } from './api.js';
 import { renderStudy } from './study.js';
 
 /** A new plant of this model: the built-in ones with the service's defaults, custom as eq. (82). */
@@ -62,20 +62,20 @@ export function resizeToOrder(spec, n) {
 
 // ---- field descriptors -------------------------------------------------------------------
 // type: num | int | text | expr | select | bool | list (comma-separated names)
-const F = (key, label, unit, type = 'num', extra = {}) => ({ key, label, unit, type, ...extra });
+const entry = (key, label, unit, type = 'num', extra = {}) => ({ key, label, unit, type, ...extra });
 /** A select of the values the service allows for this field. */
-const choice = (key, label, structural) => F(key, label, '', 'select', { options: field(key).values || [], structural });
+const choice = (key, label, structural) => entry(key, label, '', 'select', { options: field(key).values || [], structural });
 
 function sections(spec, n) {
   const plant = spec.plant || {};
   const hyst = spec.actuator?.hysteresis || {};
   const fault = spec.actuator ? spec.actuator.fault : null;
-  const S = [];
-  const N = ['num', { array: n }]; // a number per state
+  const out = [];
+  const perState = ['num', { array: n }]; // a number per state
 
   const plantFields = [choice('plant.model', 'model', true)];
   if (plant.model === 'manipulator') {
-    plantFields.push(F('plant.mass', 'mass m', 'kg'), F('plant.length', 'length l', 'm'), F('plant.gravity', 'gravity g', 'm/s²'), F('plant.damping', 'damping d', 'N·m·s/rad'));
+    plantFields.push(entry('plant.mass', 'mass m', 'kg'), entry('plant.length', 'length l', 'm'), entry('plant.gravity', 'gravity g', 'm/s²'), entry('plant.damping', 'damping d', 'N·m·s/rad'));
   } else if (plant.model === 'custom') {
     plantFields.push(
       { key: 'plant.drift', label: 'drift f_i', unit: 'expr', type: 'exprs', count: n, names: (i) => `f${sub(i + 1)}` },
@@ -83,33 +83,33 @@ function sections(spec, n) {
       { key: '_order', label: 'order n', unit: '', help: 'Number of states; every per-state array follows', type: 'order', value: n },
     );
   }
-  S.push({ id: 'plant', title: 'Plant', fields: plantFields });
-  S.push({ id: 'reference', title: 'Reference', fields: [F('reference.offset', 'offset', 'y units'), { key: 'reference.sines', label: 'sines', unit: '', type: 'sines' }] });
-  S.push({ id: 'constraints', title: 'Constraints', fields: [F('constraints.kc', 'kc', 'state units', ...N)] });
+  out.push({ id: 'plant', title: 'Plant', fields: plantFields });
+  out.push({ id: 'reference', title: 'Reference', fields: [entry('reference.offset', 'offset', 'y units'), { key: 'reference.sines', label: 'sines', unit: '', type: 'sines' }] });
+  out.push({ id: 'constraints', title: 'Constraints', fields: [entry('constraints.kc', 'kc', 'state units', ...perState)] });
 
   const nets = spec.controller?.networks || [];
   const paper = field('controller.beta').default;
-  S.push({
+  out.push({
     id: 'controller', title: 'Controller',
     fields: [
       choice('controller.law', 'law', true),
       ...(spec.controller?.law === 'pid'
-        ? [F('controller.pid.kp', 'kp', ''), F('controller.pid.ki', 'ki', '1/s'), F('controller.pid.kd', 'kd', 's'), F('controller.pid.tf', 'filter tf', 's'), F('controller.pid.v_max', 'v_max', 'v units', 'num', { opt: 1 })]
-        : [choice('controller.barrier', 'barrier'), F('controller.adapt', 'adapt θ', '', 'bool')]),
-      F('controller.beta', 'beta β', '', 'num', { presets: [['118/121', paper], ['1 (baseline)', 1]].filter((p) => p[1] != null) }),
-      F('controller.lambda', 'lambda λ', '', ...N),
-      F('controller.sigma', 'sigma σ', '1/s', ...N),
-      F('controller.gamma', 'gamma γ', '', ...N),
-      F('controller.kb', 'kb', 'z units', ...N),
-      F('controller.theta0', 'theta(0)', '', ...N),
+        ? [entry('controller.pid.kp', 'kp', ''), entry('controller.pid.ki', 'ki', '1/s'), entry('controller.pid.kd', 'kd', 's'), entry('controller.pid.tf', 'filter tf', 's'), entry('controller.pid.v_max', 'v_max', 'v units', 'num', { opt: 1 })]
+        : [choice('controller.barrier', 'barrier'), entry('controller.adapt', 'adapt θ', '', 'bool')]),
+      entry('controller.beta', 'beta β', '', 'num', { presets: [['118/121', paper], ['1 (baseline)', 1]].filter((p) => p[1] != null) }),
+      entry('controller.lambda', 'lambda λ', '', ...perState),
+      entry('controller.sigma', 'sigma σ', '1/s', ...perState),
+      entry('controller.gamma', 'gamma γ', '', ...perState),
+      entry('controller.kb', 'kb', 'z units', ...perState),
+      entry('controller.theta0', 'theta(0)', '', ...perState),
       ...nets.flatMap((net, j) => [
         { key: `controller.networks[${j}]`, type: 'heading', label: `RBF network ${j + 1} (for θ${sub(j + 1)})` },
-        F(`controller.networks[${j}].inputs`, 'inputs Z', 'signals', 'list'),
-        F(`controller.networks[${j}].width`, 'width η', ''),
+        entry(`controller.networks[${j}].inputs`, 'inputs Z', 'signals', 'list'),
+        entry(`controller.networks[${j}].width`, 'width η', ''),
         ...(net.grid ? [
-          F(`controller.networks[${j}].grid.lo`, 'grid lo', ''),
-          F(`controller.networks[${j}].grid.hi`, 'grid hi', ''),
-          F(`controller.networks[${j}].grid.per_axis`, 'per axis', 'nodes', 'int'),
+          entry(`controller.networks[${j}].grid.lo`, 'grid lo', ''),
+          entry(`controller.networks[${j}].grid.hi`, 'grid hi', ''),
+          entry(`controller.networks[${j}].grid.per_axis`, 'per axis', 'nodes', 'int'),
         ] : [{ key: `controller.networks[${j}]`, type: 'note', label: 'explicit centres: edit them in the raw JSON view' }]),
       ]),
     ],
@@ -117,34 +117,34 @@ function sections(spec, n) {
 
   const actFields = [choice('actuator.hysteresis.model', 'hysteresis', true)];
   if (hyst.model !== 'none') {
-    actFields.push(F('actuator.hysteresis.alpha', 'alpha α', ''), F('actuator.hysteresis.c', 'c', ''), F('actuator.hysteresis.b1', 'B1', ''), F('actuator.hysteresis.rho0', 'rho(0)', ''));
+    actFields.push(entry('actuator.hysteresis.alpha', 'alpha α', ''), entry('actuator.hysteresis.c', 'c', ''), entry('actuator.hysteresis.b1', 'B1', ''), entry('actuator.hysteresis.rho0', 'rho(0)', ''));
   }
   actFields.push({ key: 'actuator.fault', label: 'fault', unit: '', type: 'toggle' });
   if (fault) {
     actFields.push(
-      F('actuator.fault.onset', 'onset t_f', 's'),
-      F('actuator.fault.effectiveness', 'effectiveness κ(t)', 'expr', 'expr'),
-      F('actuator.fault.bias', 'bias ω(t, x)', 'expr', 'expr'),
-      F('actuator.fault.hysteresis_before_onset', 'hysteresis before onset', '', 'bool'),
+      entry('actuator.fault.onset', 'onset t_f', 's'),
+      entry('actuator.fault.effectiveness', 'effectiveness κ(t)', 'expr', 'expr'),
+      entry('actuator.fault.bias', 'bias ω(t, x)', 'expr', 'expr'),
+      entry('actuator.fault.hysteresis_before_onset', 'hysteresis before onset', '', 'bool'),
     );
   }
-  S.push({ id: 'actuator', title: 'Actuator', fields: actFields });
-  S.push({ id: 'noise', title: 'Noise', fields: [F('noise.intensity', 'intensity', ''), F('noise.seed', 'seed', '', 'int'), choice('noise.channels', 'channels')] });
-  S.push({
+  out.push({ id: 'actuator', title: 'Actuator', fields: actFields });
+  out.push({ id: 'noise', title: 'Noise', fields: [entry('noise.intensity', 'intensity', ''), entry('noise.seed', 'seed', '', 'int'), choice('noise.channels', 'channels')] });
+  out.push({
     id: 'sim', title: 'Simulation',
     fields: [
-      F('sim.t_end', 't_end', 's'),
-      F('sim.dt', 'dt', 's'),
-      F('sim.control_dt', 'control_dt', 's', 'num', { opt: 1 }),
-      F('sim.sample_dt', 'sample_dt', 's'),
-      F('sim.x0', 'x(0)', 'state units', ...N),
+      entry('sim.t_end', 't_end', 's'),
+      entry('sim.dt', 'dt', 's'),
+      entry('sim.control_dt', 'control_dt', 's', 'num', { opt: 1 }),
+      entry('sim.sample_dt', 'sample_dt', 's'),
+      entry('sim.x0', 'x(0)', 'state units', ...perState),
       choice('sim.scheme', 'scheme'),
       choice('sim.on_state_violation', 'on state violation'),
-      F('sim.settling_band', 'settling band', 'z₁ units'),
-      F('sim.settling_dwell', 'settling dwell', 's', 'num', { opt: 1 }),
+      entry('sim.settling_band', 'settling band', 'z₁ units'),
+      entry('sim.settling_dwell', 'settling dwell', 's', 'num', { opt: 1 }),
     ],
   });
-  S.push({
+  out.push({
     id: 'ensemble', title: 'Ensemble',
     fields: [
       { key: 'ensemble', label: 'runs N, seed S', help: `${field('ensemble.runs').description || ''} ${field('ensemble.seed').description || ''} Runs empty: a single run.`, type: 'ensemble' },
@@ -152,11 +152,11 @@ function sections(spec, n) {
     ],
   });
   // Empty levels: no study (the whole `convergence` object goes).
-  S.push({ id: 'convergence', title: 'Convergence study', fields: [F('convergence.levels', 'levels L', 'halvings of dt', 'int', { opt: 'convergence' })] });
+  out.push({ id: 'convergence', title: 'Convergence study', fields: [entry('convergence.levels', 'levels L', 'halvings of dt', 'int', { opt: 'convergence' })] });
   // A sweep or a tuning run (SPEC 6.5); its problems land under `sweep` or `tune`.
-  S.push({ id: 'study', title: 'Sweep or tuning', fields: [{ key: spec.sweep ? 'sweep' : spec.tune ? 'tune' : 'study', label: 'design study', unit: '', type: 'study',
+  out.push({ id: 'study', title: 'Sweep or tuning', fields: [{ key: spec.sweep ? 'sweep' : spec.tune ? 'tune' : 'study', label: 'design study', unit: '', type: 'study',
     help: 'Run the spec at many values of its fields (a grid or a Latin hypercube), or tune fields to minimise a metric under bounds on others.' }] });
-  return S;
+  return out;
 }
 
 /** The help line of a field: the service's text, and for a choice what the chosen value means. */
@@ -193,15 +193,15 @@ export function renderForm(root, spec, onChange) {
   const open = new Set([...root.querySelectorAll('details.section')].filter((d) => !d.open).map((d) => d.dataset.section));
   root.replaceChildren();
   for (const sec of sections(spec, n)) {
-    const det = h('details', { class: 'section', dataset: { section: sec.id }, open: !open.has(sec.id) },
-      h('summary', null, h('span', { class: 'sec-title' }, sec.title), h('span', { class: 'sec-help' }, field(sec.id).description || '')));
+    const det = element('details', { class: 'section', dataset: { section: sec.id }, open: !open.has(sec.id) },
+      element('summary', null, element('span', { class: 'sec-title' }, sec.title), element('span', { class: 'sec-help' }, field(sec.id).description || '')));
     for (const f of sec.fields) det.append(renderField({ ...f, help: helpOf(f, spec) }, spec, n, onChange));
     root.append(det);
   }
 }
 
 function input(path, type, value, onInput, attrs = {}) {
-  const el = h('input', {
+  const el = element('input', {
     type: 'text', value: show(value), spellcheck: 'false', autocomplete: 'off',
     inputmode: type === 'num' ? 'decimal' : type === 'int' ? 'numeric' : null,
     class: `in in-${type}`, dataset: { path }, placeholder: field(path).default ?? null, ...attrs,
@@ -216,12 +216,12 @@ function fieldShell(f, ...controls) {
   // cells and rows carry their own aria-label.
   const first = controls.find((c) => c instanceof Element && c.matches('input, select, textarea') && !c.hasAttribute('aria-label'));
   if (first) first.id ||= `field-${++fieldIds}`;
-  return h('div', { class: `field field-${f.type}`, dataset: { field: f.key } },
-    h(first ? 'label' : 'span', { class: 'flabel', title: f.help, for: first?.id }, f.label, f.unit ? h('span', { class: 'unit' }, f.unit) : null),
-    h('div', { class: 'controls' }, ...controls),
-    f.help ? h('div', { class: 'help' }, f.help) : null,
-    h('div', { class: 'field-warn', role: 'status' }),
-    h('div', { class: 'field-error', role: 'alert' }));
+  return element('div', { class: `field field-${f.type}`, dataset: { field: f.key } },
+    element(first ? 'label' : 'span', { class: 'flabel', title: f.help, for: first?.id }, f.label, f.unit ? element('span', { class: 'unit' }, f.unit) : null),
+    element('div', { class: 'controls' }, ...controls),
+    f.help ? element('div', { class: 'help' }, f.help) : null,
+    element('div', { class: 'field-warn', role: 'status' }),
+    element('div', { class: 'field-error', role: 'alert' }));
 }
 
 function renderField(f, spec, n, onChange) {
@@ -235,20 +235,20 @@ function renderField(f, spec, n, onChange) {
     onChange(false);
   };
   switch (f.type) {
-    case 'heading': return h('div', { class: 'subhead', dataset: { field: f.key } }, f.label, h('div', { class: 'field-error', role: 'alert' }));
-    case 'note': return h('div', { class: 'note' }, f.label);
+    case 'heading': return element('div', { class: 'subhead', dataset: { field: f.key } }, f.label, element('div', { class: 'field-error', role: 'alert' }));
+    case 'note': return element('div', { class: 'note' }, f.label);
     case 'study': return fieldShell(f, renderStudy(spec, onChange, parseValue));
     case 'select': {
       const cur = getPath(spec, f.key);
       const opts = [...f.options];
       if (cur != null && !opts.includes(cur)) opts.push(cur);
-      const sel = h('select', { class: 'in', dataset: { path: f.key } }, opts.map((o) => h('option', { selected: o === cur }, o)));
+      const sel = element('select', { class: 'in', dataset: { path: f.key } }, opts.map((o) => element('option', { selected: o === cur }, o)));
       sel.onchange = () => {
         if (f.key === 'plant.model') {
           spec.plant = newPlant(sel.value);
           resizeToOrder(spec, plantOrder(spec));
         } else if (f.key === 'actuator.hysteresis.model') {
-          const paper = K.examples['actuator.hysteresis'];
+          const paper = constants.examples['actuator.hysteresis'];
           spec.actuator.hysteresis = sel.value === paper?.model ? clone(paper) : { model: sel.value };
         } else setPath(spec, f.key, sel.value);
         onChange(!!f.structural);
@@ -256,43 +256,43 @@ function renderField(f, spec, n, onChange) {
       return fieldShell(f, sel);
     }
     case 'bool': {
-      const cb = h('input', { type: 'checkbox', class: 'in', checked: !!getPath(spec, f.key), dataset: { path: f.key } });
+      const cb = element('input', { type: 'checkbox', class: 'in', checked: !!getPath(spec, f.key), dataset: { path: f.key } });
       cb.onchange = () => { setPath(spec, f.key, cb.checked); onChange(false); };
       return fieldShell(f, cb);
     }
     case 'toggle': {
       const on = getPath(spec, f.key) != null;
-      const cb = h('input', { type: 'checkbox', class: 'in', checked: on, dataset: { path: f.key } });
+      const cb = element('input', { type: 'checkbox', class: 'in', checked: on, dataset: { path: f.key } });
       cb.onchange = () => {
         spec.actuator ||= {};
-        spec.actuator.fault = cb.checked ? clone(K.examples['actuator.fault']) : null;
+        spec.actuator.fault = cb.checked ? clone(constants.examples['actuator.fault']) : null;
         onChange(true);
       };
-      return fieldShell(f, h('label', { class: 'inline' }, cb, on ? ' enabled' : ' off (u = v)'));
+      return fieldShell(f, element('label', { class: 'inline' }, cb, on ? ' enabled' : ' off (u = v)'));
     }
     case 'order': {
       const minus = button('small', { disabled: n <= 1, onclick: () => { resizeToOrder(spec, n - 1); onChange(true); } }, '− state');
       const plus = button('small', { disabled: n >= 6, onclick: () => { resizeToOrder(spec, n + 1); onChange(true); } }, '+ state');
-      return fieldShell(f, h('span', { class: 'order' }, `n = ${n}`), minus, plus);
+      return fieldShell(f, element('span', { class: 'order' }, `n = ${n}`), minus, plus);
     }
     case 'exprs': {
       const arr = getPath(spec, f.key) || [];
-      const rows = Array.from({ length: f.count }, (_, i) => h('div', { class: 'expr-row' },
-        h('span', { class: 'idx' }, f.names(i)),
+      const rows = Array.from({ length: f.count }, (_, i) => element('div', { class: 'expr-row' },
+        element('span', { class: 'idx' }, f.names(i)),
         input(`${f.key}[${i}]`, 'expr', arr[i], set(`${f.key}[${i}]`, 'expr'), { class: 'in in-expr' })));
-      return fieldShell(f, h('div', { class: 'exprs' }, rows));
+      return fieldShell(f, element('div', { class: 'exprs' }, rows));
     }
     case 'sines': {
       const sines = getPath(spec, f.key) || [];
-      const rows = sines.map((s, k) => h('div', { class: 'sine-row' },
-        h('span', { class: 'idx' }, `k=${k + 1}`),
-        ...[['amplitude', 'a'], ['frequency', 'ω rad/s'], ['phase', 'φ rad']].map(([key, lab]) => h('label', { class: 'mini' },
-          h('span', null, lab), input(`${f.key}[${k}].${key}`, 'num', s[key], set(`${f.key}[${k}].${key}`, 'num')))),
+      const rows = sines.map((s, k) => element('div', { class: 'sine-row' },
+        element('span', { class: 'idx' }, `k=${k + 1}`),
+        ...[['amplitude', 'a'], ['frequency', 'ω rad/s'], ['phase', 'φ rad']].map(([key, lab]) => element('label', { class: 'mini' },
+          element('span', null, lab), input(`${f.key}[${k}].${key}`, 'num', s[key], set(`${f.key}[${k}].${key}`, 'num')))),
         button('small', { title: 'Remove this sine', onclick: () => { sines.splice(k, 1); onChange(true); } }, '×')));
       const add = button('small', { onclick: () => {
         setPath(spec, f.key, [...sines, { amplitude: 0.5, frequency: 1.0, phase: 0.0 }]); onChange(true);
       } }, '+ sine');
-      return fieldShell(f, h('div', { class: 'sines' }, rows, add));
+      return fieldShell(f, element('div', { class: 'sines' }, rows, add));
     }
     case 'ensemble': {
       const upd = () => {
@@ -301,24 +301,24 @@ function renderField(f, spec, n, onChange) {
         onChange(false);
       };
       const els = ['runs', 'seed'].map((k) => input(`ensemble.${k}`, 'int', (spec.ensemble || {})[k], upd, { placeholder: k === 'runs' ? 'none' : 'seed', 'aria-label': `ensemble ${k}` }));
-      return fieldShell(f, h('div', { class: 'cells' }, els.map((el, i) => h('label', { class: 'cell' }, h('span', { class: 'idx' }, 'NS'[i]), el))));
+      return fieldShell(f, element('div', { class: 'cells' }, els.map((el, i) => element('label', { class: 'cell' }, element('span', { class: 'idx' }, 'NS'[i]), el))));
     }
     case 'variants': {
       const list = spec.compare || [];
       const set = (v) => { if (v.length) spec.compare = v; else delete spec.compare; onChange(true); };
       const rows = list.map((v, k) => {
-        const ta = h('textarea', { class: 'in in-patch', rows: 2, spellcheck: 'false', dataset: { path: `compare[${k}].overrides` }, 'aria-label': `variant ${k + 1} patch` });
+        const ta = element('textarea', { class: 'in in-patch', rows: 2, spellcheck: 'false', dataset: { path: `compare[${k}].overrides` }, 'aria-label': `variant ${k + 1} patch` });
         ta.value = JSON.stringify(v.overrides ?? {});
-        const msg = h('div', { class: 'patch-error' });
+        const msg = element('div', { class: 'patch-error' });
         ta.oninput = () => {
           try { v.overrides = JSON.parse(ta.value); msg.textContent = ''; onChange(false); } catch (err) { msg.textContent = `Not valid JSON yet: ${err.message}`; }
           ta.classList.toggle('invalid', !!msg.textContent);
         };
-        return h('div', { class: 'variant' }, h('div', { class: 'expr-row' },
+        return element('div', { class: 'variant' }, element('div', { class: 'expr-row' },
           input(`compare[${k}].name`, 'text', v.name, (el) => { v.name = el.value; onChange(false); }, { 'aria-label': `variant ${k + 1} name` }),
           button('small', { title: 'Remove this variant', onclick: () => set(list.filter((x) => x !== v)) }, '×')), ta, msg);
       });
-      return fieldShell(f, h('div', { class: 'variants' }, rows, h('div', null,
+      return fieldShell(f, element('div', { class: 'variants' }, rows, element('div', null,
         button('small', { onclick: () => set([...list, { name: `variant${list.length + 1}`, overrides: {} }]) }, '+ variant'), ' ',
         button('small', { title: 'This spec against controller.beta = 1 on paired paths', onclick: () => {
           if (!spec.ensemble) spec.ensemble = { runs: 20, seed: 1 };
@@ -328,15 +328,15 @@ function renderField(f, spec, n, onChange) {
     default: {
       if (f.array) {
         const arr = getPath(spec, f.key);
-        const cells = Array.from({ length: f.array }, (_, i) => h('label', { class: 'cell' },
-          h('span', { class: 'idx' }, `${sub(i + 1)}`),
+        const cells = Array.from({ length: f.array }, (_, i) => element('label', { class: 'cell' },
+          element('span', { class: 'idx' }, `${sub(i + 1)}`),
           input(`${f.key}[${i}]`, f.type, Array.isArray(arr) ? arr[i] : undefined, (el) => {
             let a = getPath(spec, f.key);
             if (!Array.isArray(a)) { a = Array(f.array).fill(null); setPath(spec, f.key, a); }
             a[i] = parseValue(f.type, el.value);
             onChange(false);
           }, { 'aria-label': `${f.label} ${i + 1}` })));
-        return fieldShell(f, h('div', { class: 'cells' }, cells));
+        return fieldShell(f, element('div', { class: 'cells' }, cells));
       }
       const el = input(f.key, f.type, getPath(spec, f.key), set(f.key, f.type), { 'aria-label': f.label, ...(f.opt && { placeholder: f.opt === 1 ? 'default' : 'none' }) });
       const extra = (f.presets || []).map(([lab, v]) => button('small', { title: `Set ${f.label} = ${v}`, onclick: () => { setPath(spec, f.key, v); el.value = String(v); onChange(false); } }, lab));

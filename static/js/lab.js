@@ -1,6 +1,6 @@
 // The lab's words on the page (SPEC 6.6): what a run changed against its preset ("λ₁ = 12")
 // and how it meets its exercise's goal (a passed badge with each check).
-import { h, fmt } from './util.js';
+import { element, fmt } from './util.js';
 
 const sub = (k) => String(k + 1).replace(/\d/g, (d) => '₀₁₂₃₄₅₆₇₈₉'[d]);
 const GREEK = { lambda: 'λ', beta: 'β', gamma: 'γ', sigma: 'σ', theta0: 'θ⁰' };
@@ -50,9 +50,12 @@ function checkText(c) {
 /** The grade of a finished run: a badge and each check with the run's value. */
 export function gradeBox(grade) {
   if (!grade) return null;
-  if (!grade.graded) return h('div', { class: 'grade not-graded', id: 'grade', role: 'status' }, h('span', { class: 'badge' }, 'not graded'), ` ${grade.reason}`);
-  return h('div', { class: `grade ${grade.passed ? 'passed' : 'failed'}`, id: 'grade', role: 'status' },
-    h('span', { class: `badge ${grade.passed ? 'ok' : 'bad'}` }, grade.passed ? '✔ Goal passed' : '✘ Goal not met'),
-    h('ul', { class: 'checks' }, grade.checks.map((c) => h('li', { class: c.ok ? 'ok' : 'bad', dataset: { metric: c.metric } },
+  if (!grade.graded) return element('div', { class: 'grade not-graded', id: 'grade', role: 'status' }, element('span', { class: 'badge' }, 'not graded'), ` ${grade.reason}`);
+  return element('div', { class: `grade ${grade.passed ? 'passed' : 'failed'}`, id: 'grade', role: 'status' },
+    element('span', { class: `badge ${grade.passed ? 'ok' : 'bad'}` }, grade.passed ? '✔ Goal passed' : '✘ Goal not met'),
+    element('ul', { class: 'checks' }, grade.checks.map((c) => element('li', { class: c.ok ? 'ok' : 'bad', dataset: { metric: c.metric } },
       `${c.ok ? '✔' : '✘'} ${checkText(c)}: ${c.value == null ? 'none' : fmt(c.value, 4)}`))));
 }
+
+/** What a job's plant is: its preset or closest built-in, and the plant fields it changed. */
+export const plantKey = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;

@@ -3,8 +3,8 @@
 // once a workspace is chosen), the class table: every student with runs, last activity and,
 // for each exercise with a goal, passed or not and the best result, refreshed while the
 // page is open. A student's token can be revoked (a new one is made), a workspace deleted.
-import { h, button, $, download, timeAgo, fmt } from './util.js';
-import { S } from './state.js';
+import { element, button, $, download, timeAgo, fmt } from './util.js';
+import { state } from './state.js';
 
 const REFRESH_MS = 5000;
 let timer = null;
@@ -27,7 +27,7 @@ async function call(method, path, body) {
 function view() {
   let box = $('#lab-view');
   if (!box) {
-    box = h('section', { id: 'lab-view', class: 'card', 'aria-labelledby': 'lab-title' });
+    box = element('section', { id: 'lab-view', class: 'card', 'aria-labelledby': 'lab-title' });
     $('main.view').prepend(box);
   }
   return box;
@@ -44,36 +44,36 @@ export async function openLab() {
   document.body.dataset.view = 'lab';
   clearTimeout(timer);
   const box = view();
-  box.replaceChildren(h('h2', { id: 'lab-title' }, 'Lab'), h('p', { class: 'muted' }, 'Loading…'));
+  box.replaceChildren(element('h2', { id: 'lab-title' }, 'Lab'), element('p', { class: 'muted' }, 'Loading…'));
   let me;
-  try { me = await call('GET', '/api/whoami'); } catch (e) { box.replaceChildren(h('h2', { id: 'lab-title' }, 'Lab'), h('p', { role: 'alert' }, `Could not tell who is signed in: ${e.message}`)); return; }
-  S.me = me;
+  try { me = await call('GET', '/api/whoami'); } catch (e) { box.replaceChildren(element('h2', { id: 'lab-title' }, 'Lab'), element('p', { role: 'alert' }, `Could not tell who is signed in: ${e.message}`)); return; }
+  state.me = me;
   if (!me.auth) {
-    box.replaceChildren(h('h2', { id: 'lab-title' }, 'Lab'), h('p', null, 'This server runs without workspaces (start it with --auth and BACKSTEP_ADMIN_TOKEN to run a lab; see docs/LAB.md).'));
+    box.replaceChildren(element('h2', { id: 'lab-title' }, 'Lab'), element('p', null, 'This server runs without workspaces (start it with --auth and BACKSTEP_ADMIN_TOKEN to run a lab; see docs/LAB.md).'));
     return;
   }
   if (me.role === 'instructor') return showClass(box, me.workspace, me);
   if (me.role !== 'admin') {
-    box.replaceChildren(h('h2', { id: 'lab-title' }, 'Lab'), h('p', null, 'This page is for the lab\'s instructor. Your runs are on the main page.'), h('a', { class: 'btn', href: '#/' }, 'Back to my runs'));
+    box.replaceChildren(element('h2', { id: 'lab-title' }, 'Lab'), element('p', null, 'This page is for the lab\'s instructor. Your runs are on the main page.'), element('a', { class: 'btn', href: '#/' }, 'Back to my runs'));
     return;
   }
   return showAdmin(box);
 }
 
 async function showAdmin(box) {
-  const field = (label, input) => h('label', null, label, input);
-  const name = h('input', { class: 'in', name: 'name', required: true, pattern: '[A-Za-z0-9_\\-]{1,64}', placeholder: 'lab1' });
-  const students = h('input', { class: 'in', name: 'students', type: 'number', min: 1, max: 500, value: 30, required: true });
-  const days = h('input', { class: 'in', name: 'expires_in_days', type: 'number', min: 1, max: 3650, value: 120 });
-  const running = h('input', { class: 'in', name: 'max_running', type: 'number', min: 1, value: 1 });
-  const queued = h('input', { class: 'in', name: 'max_queued', type: 'number', min: 1, value: 4 });
-  const error = h('p', { class: 'field-error', role: 'alert', id: 'lab-error' });
+  const field = (label, input) => element('label', null, label, input);
+  const name = element('input', { class: 'in', name: 'name', required: true, pattern: '[A-Za-z0-9_\\-]{1,64}', placeholder: 'lab1' });
+  const students = element('input', { class: 'in', name: 'students', type: 'number', min: 1, max: 500, value: 30, required: true });
+  const days = element('input', { class: 'in', name: 'expires_in_days', type: 'number', min: 1, max: 3650, value: 120 });
+  const running = element('input', { class: 'in', name: 'max_running', type: 'number', min: 1, value: 1 });
+  const queued = element('input', { class: 'in', name: 'max_queued', type: 'number', min: 1, value: 4 });
+  const error = element('p', { class: 'field-error', role: 'alert', id: 'lab-error' });
   let presets = [];
   try { presets = (await call('GET', '/api/presets')).presets.filter((p) => p.exercise); } catch { /* none */ }
-  const exercises = h('fieldset', { class: 'exercises' }, h('legend', null, 'Exercises'),
-    presets.length ? presets.map((p) => h('label', { class: 'check' }, h('input', { type: 'checkbox', checked: true, value: p.name }), ` ${p.name} — ${p.exercise.title}`))
-      : h('span', { class: 'muted small' }, 'No exercises: start the server with --presets DIR (presets/ ships lab1).'));
-  const form = h('form', { id: 'lab-create', onsubmit: 'return false' },
+  const exercises = element('fieldset', { class: 'exercises' }, element('legend', null, 'Exercises'),
+    presets.length ? presets.map((p) => element('label', { class: 'check' }, element('input', { type: 'checkbox', checked: true, value: p.name }), ` ${p.name} — ${p.exercise.title}`))
+      : element('span', { class: 'muted small' }, 'No exercises: start the server with --presets DIR (presets/ ships lab1).'));
+  const form = element('form', { id: 'lab-create', onsubmit: 'return false' },
     field('Name', name), field('Students', students), field('Expires in (days)', days),
     field('Runs at once per student', running), field('Queued per student', queued), exercises,
     button('primary', { type: 'submit', id: 'lab-create-btn' }, 'Create workspace'));
@@ -94,11 +94,11 @@ async function showAdmin(box) {
   let list = [];
   try { list = (await call('GET', '/api/workspaces')).workspaces; } catch (e) { error.textContent = e.message; }
   const chosen = location.hash.match(/^#\/lab\/([^/?#]+)/)?.[1];
-  box.replaceChildren(h('h2', { id: 'lab-title' }, 'Lab: workspaces'), form, error,
-    h('h3', null, 'Workspaces'),
-    list.length ? h('ul', { id: 'lab-workspaces' }, list.map((w) => h('li', null, h('a', { href: `#/lab/${w.id}` }, w.name), h('span', { class: 'muted small' }, ` ${w.members.length - 1} students${w.expires_at ? ` · expires ${new Date(w.expires_at).toLocaleDateString()}` : ''}`))))
-      : h('p', { class: 'muted' }, 'None yet.'),
-    h('div', { id: 'lab-class' }));
+  box.replaceChildren(element('h2', { id: 'lab-title' }, 'Lab: workspaces'), form, error,
+    element('h3', null, 'Workspaces'),
+    list.length ? element('ul', { id: 'lab-workspaces' }, list.map((w) => element('li', null, element('a', { href: `#/lab/${w.id}` }, w.name), element('span', { class: 'muted small' }, ` ${w.members.length - 1} students${w.expires_at ? ` · expires ${new Date(w.expires_at).toLocaleDateString()}` : ''}`))))
+      : element('p', { class: 'muted' }, 'None yet.'),
+    element('div', { id: 'lab-class' }));
   if (chosen) await showClass($('#lab-class'), decodeURIComponent(chosen), { role: 'admin' });
 }
 
@@ -117,10 +117,10 @@ function sheetCsv(created) {
 async function showClass(box, id, me) {
   clearTimeout(timer);
   const created = sheets.get(id);
-  const head = h('div', { class: 'lab-head' });
-  const table = h('div', { id: 'class-body', 'aria-live': 'polite' });
-  const error = h('p', { class: 'field-error', role: 'alert' });
-  const actions = h('div', { class: 'actions' });
+  const head = element('div', { class: 'lab-head' });
+  const table = element('div', { id: 'class-body', 'aria-live': 'polite' });
+  const error = element('p', { class: 'field-error', role: 'alert' });
+  const actions = element('div', { class: 'actions' });
   if (created) {
     actions.append(button('btn primary', { id: 'join-csv', onclick: () => download(`backstep-${created.name}-join-links.csv`, new Blob([sheetCsv(created)], { type: 'text/csv' })) }, '⬇ Download join links (CSV)'),
       button('btn', { id: 'join-print', onclick: () => printSheet(created) }, 'Printable sheet'));
@@ -144,8 +144,8 @@ async function showClass(box, id, me) {
     inflight = new Promise((r) => { done = r; });
     try {
       const cls = await call('GET', `/api/workspaces/${encodeURIComponent(id)}/class`);
-      head.replaceChildren(h('h2', { id: me.role === 'admin' ? null : 'lab-title' }, `Class ${cls.name}`),
-        h('p', { class: 'muted small' }, `${cls.students.length} students · refreshed ${new Date().toLocaleTimeString()} (every ${REFRESH_MS / 1000} s)`));
+      head.replaceChildren(element('h2', { id: me.role === 'admin' ? null : 'lab-title' }, `Class ${cls.name}`),
+        element('p', { class: 'muted small' }, `${cls.students.length} students · refreshed ${new Date().toLocaleTimeString()} (every ${REFRESH_MS / 1000} s)`));
       table.replaceChildren(classTable(cls, id, created, error));
       table.dataset.refreshed = String(Date.now());
     } catch (e) { error.textContent = e.status === 404 ? 'No such workspace (or not yours).' : e.message; return; } finally { done(); }
@@ -157,21 +157,21 @@ async function showClass(box, id, me) {
 function classTable(cls, id, created, error) {
   const names = Object.keys(cls.exercises);
   const tokens = created ? Object.fromEntries(created.members.map((m, k) => [m, [created.instructor_token, ...created.student_tokens][k]])) : {};
-  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'class table' }, h('table', { id: 'class-table' },
-    h('thead', null, h('tr', null, ['student', 'runs', 'last active', ...names.map((n) => `${n}: ${cls.exercises[n]}`), ''].map((x) => h('th', null, x)))),
-    h('tbody', null, cls.students.map((s) => h('tr', { dataset: { member: s.member } },
-      h('th', { scope: 'row' }, s.member),
-      h('td', { class: 'num' }, String(s.runs)),
-      h('td', { class: 'muted' }, s.last_active ? timeAgo(s.last_active) : 'not started'),
+  return element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'class table' }, element('table', { id: 'class-table' },
+    element('thead', null, element('tr', null, ['student', 'runs', 'last active', ...names.map((n) => `${n}: ${cls.exercises[n]}`), ''].map((x) => element('th', null, x)))),
+    element('tbody', null, cls.students.map((s) => element('tr', { dataset: { member: s.member } },
+      element('th', { scope: 'row' }, s.member),
+      element('td', { class: 'num' }, String(s.runs)),
+      element('td', { class: 'muted' }, s.last_active ? timeAgo(s.last_active) : 'not started'),
       ...names.map((n) => {
         const e = s.exercises[n];
-        if (!e?.best) return h('td', { class: 'muted', dataset: { exercise: n } }, '—');
+        if (!e?.best) return element('td', { class: 'muted', dataset: { exercise: n } }, '—');
         const first = e.best.grade.checks[0];
-        return h('td', { class: e.passed ? 'passed' : 'failed', dataset: { exercise: n, passed: String(e.passed) } },
+        return element('td', { class: e.passed ? 'passed' : 'failed', dataset: { exercise: n, passed: String(e.passed) } },
           e.passed ? '✔ passed' : '✘ not yet',
-          h('span', { class: 'muted small' }, ` best #${e.best.job.slice(0, 8)}${first ? ` · ${first.metric} ${first.value == null ? '—' : fmt(first.value, 4)}` : ''} · ${e.graded} graded`));
+          element('span', { class: 'muted small' }, ` best #${e.best.job.slice(0, 8)}${first ? ` · ${first.metric} ${first.value == null ? '—' : fmt(first.value, 4)}` : ''} · ${e.graded} graded`));
       }),
-      h('td', null, button('btn small', { class: 'btn small revoke', 'aria-label': `Revoke token of ${s.member}`, onclick: async (ev) => {
+      element('td', null, button('btn small', { class: 'btn small revoke', 'aria-label': `Revoke token of ${s.member}`, onclick: async (ev) => {
         if (!confirm(`Revoke the token of ${s.member}? Its join link stops working; a new one is made.`)) return;
         try {
           const fresh = await call('POST', `/api/workspaces/${encodeURIComponent(id)}/members/${encodeURIComponent(s.member)}/token`);
@@ -179,9 +179,9 @@ function classTable(cls, id, created, error) {
             const k = created.members.indexOf(s.member);
             if (k === 0) created.instructor_token = fresh.token; else if (k > 0) created.student_tokens[k - 1] = fresh.token;
           }
-          ev.target.replaceWith(h('span', { class: 'new-token small', dataset: { member: s.member } }, 'new link: ', h('code', null, joinLink(fresh.token))));
+          ev.target.replaceWith(element('span', { class: 'new-token small', dataset: { member: s.member } }, 'new link: ', element('code', null, joinLink(fresh.token))));
         } catch (e) { error.textContent = e.message; }
-      } }, 'Revoke token'), tokens[s.member] ? h('a', { class: 'small join', href: joinLink(tokens[s.member]) }, ' join link') : null))))));
+      } }, 'Revoke token'), tokens[s.member] ? element('a', { class: 'small join', href: joinLink(tokens[s.member]) }, ' join link') : null))))));
 }
 
 function printSheet(created) {

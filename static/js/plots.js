@@ -1,7 +1,7 @@
 // The board of plots, drawn with uPlot (window.uPlot, loaded from /vendor/uplot): one or more
 // runs (several overlay), min/max decimation to the pixel columns with full resolution on
 // zoom, per-plot y fit, two measurement cursors, XY cards, and SVG / high-resolution PNG export.
-import { h, button, fmt, download } from './util.js';
+import { element, button, fmt, download } from './util.js';
 import { defineCards } from './cards.js';
 import { decimate, indexRange, nearest, Decimator } from './decimate.js';
 import { cardSvg, svgToPng, xySvg, extent } from './svg.js';
@@ -43,7 +43,7 @@ export class PlotBoard {
     const t = Array.from({ length: 400 }, (_, i) => i / 100);
     const chart = { ylabel: 'y', series: [{ label: 'y', stroke: '#000', width: 1 }], bounds: () => [], vmarks: () => [] };
     this.applying = true;
-    try { const u = new uPlot(this.options(chart, 600, 200), [t, t.map(Math.sin)], h('div')); u.batch(() => {}); u.destroy(); } finally { this.settle(); }
+    try { const u = new uPlot(this.options(chart, 600, 200), [t, t.map(Math.sin)], element('div')); u.batch(() => {}); u.destroy(); } finally { this.settle(); }
   }
 
   destroy() {
@@ -92,14 +92,14 @@ export class PlotBoard {
     const width = this.chartWidth();
     const make = [];
     for (const card of this.cards) {
-      const body = h('div', { class: 'card-body' });
+      const body = element('div', { class: 'card-body' });
       const tools = [
         card.kind === 'xy' ? null : button('small', { title: 'Fit the y axis to the data (or show the bounds again)', 'aria-pressed': String(!!card.charts?.[0]?.fit), onclick: (ev) => this.toggleFit(card, ev.currentTarget) }, 'Fit y'),
         button('small', { title: 'Save this plot as PNG at three times the screen resolution', onclick: () => this.save(card, 'png') }, 'PNG'),
         button('small', { title: 'Save this plot as SVG (vector)', onclick: () => this.save(card, 'svg') }, 'SVG'),
       ];
-      card.el = h('section', { class: 'card plot-card', dataset: { plot: card.id } },
-        h('header', { class: 'card-head' }, h('h3', null, card.title), h('span', { class: 'fig' }, card.fig), h('span', { class: 'tools' }, tools)),
+      card.el = element('section', { class: 'card plot-card', dataset: { plot: card.id } },
+        element('header', { class: 'card-head' }, element('h3', null, card.title), element('span', { class: 'fig' }, card.fig), element('span', { class: 'tools' }, tools)),
         body);
       this.root.append(card.el);
       if (card.kind === 'xy') {
@@ -109,11 +109,11 @@ export class PlotBoard {
         continue;
       }
       for (const chart of card.charts) {
-        chart.el = h('div', { class: 'chart' });
+        chart.el = element('div', { class: 'chart' });
         chart.el.chart = chart;
         chart.visible = true;
         this.seen.observe(chart.el);
-        chart.readout = h('div', { class: 'readout small', 'aria-live': 'polite' });
+        chart.readout = element('div', { class: 'readout small', 'aria-live': 'polite' });
         body.append(chart.el, chart.readout);
         chart.static = null;
         chart.u = null;
@@ -512,10 +512,10 @@ export class PlotBoard {
       const rows = c.series.filter((s, i) => c.u.series[i + 1].show).map((s) => {
         const ya = a == null ? null : this.valueAt(s, a);
         const yb = b == null ? null : this.valueAt(s, b);
-        return h('li', null, h('span', { class: 'swatch', style: `background:${s.stroke}` }), `${s.label}: `, fmt(ya, 5), b != null ? [' → ', fmt(yb, 5)] : '',
-          ya != null && yb != null ? h('strong', null, `, Δy = ${fmt(yb - ya, 5)}`) : '');
+        return element('li', null, element('span', { class: 'swatch', style: `background:${s.stroke}` }), `${s.label}: `, fmt(ya, 5), b != null ? [' → ', fmt(yb, 5)] : '',
+          ya != null && yb != null ? element('strong', null, `, Δy = ${fmt(yb - ya, 5)}`) : '');
       });
-      c.readout.replaceChildren(h('div', null, parts.join(' · '), ' ', button('small', { onclick: () => this.clearCursors() }, 'Clear cursors')), h('ul', { class: 'tight' }, rows));
+      c.readout.replaceChildren(element('div', null, parts.join(' · '), ' ', button('small', { onclick: () => this.clearCursors() }, 'Clear cursors')), element('ul', { class: 'tight' }, rows));
     }
   }
 

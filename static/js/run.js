@@ -1,36 +1,35 @@
 // The run view: one job (a single run, an ensemble or a convergence study) from its URL,
 // streamed while it runs or loaded when it has ended, with its header, progress, banner,
 // summary and member picker.
-import { h, button, $, fmt, clone, applyPatch, download, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
+import { element, button, $, fmt, clone, applyPatch, download, downloadJSON, shortId, timeAgo, sub, badge, getPath, words } from './util.js';
 import { api, isFinal, endsEarly, isConv, isDesign } from './api.js';
 import { renderSummary, endedText } from './tables.js';
 import { bandRun, renderStatistics, renderDifferences } from './ensemble.js';
 import { renderConvergence, errorPlot } from './convergence.js';
 import { renderSweep, renderTune, sweepCsv, tuneCsv, tuneEnd, sweepEnd } from './sweep.js';
-import { S, board } from './state.js';
+import { state, board } from './state.js';
 import { jobHash, compareHash } from './routing.js';
 import { choosePreset, setSpec } from './editor.js';
-import { plantOrder } from './form.js';
 import { showGeneral } from './validation.js';
 import { follow, closeStream } from './stream.js';
 import { explainEnd } from './explain.js';
 import { noteOf, setNote } from './notes.js';
 import { levelsCsv } from './convergence.js';
 import { decimate } from './decimate.js';
-import { changesText, changesTitle, gradeBox } from './lab.js';
+import { changesText, changesTitle, gradeBox, plantKey } from './lab.js';
+import { loadHistory, renderComparePicker } from './history.js';
+import { schedulePreview } from './preview.js';
 
-/** Set by app.js: called when a run on screen has ended (the history reloads). */
-export const hooks = { ended: () => {} };
 
 // In the ensemble view: pick one member of one variant and plot its own trajectory.
-let picker = $('#runbar').appendChild(h('div'));
+let picker = $('#runbar').appendChild(element('div'));
 
 function runLabel(job) {
   const beta = getPath(job.spec, 'controller.beta');
-  const e = job.ensemble;
-  const k = e && e.variants.length;
-  const L = getPath(job.spec, 'convergence.levels');
-  const m = getPath(job.spec, 'ensemble.runs');
+  const ensemble = job.ensemble;
+  const variants = ensemble && ensemble.variants.length;
+  const levels = getPath(job.spec, 'convergence.levels');
+  const members = getPath(job.spec, 'ensemble.runs');
   const name = noteOf(job.id).name;
   const sw = job.spec?.sweep;
   const study = sw ? ` · sweep of ${sw.axes.map((a) => a.path).join(' × ')}` : job.spec?.tune ? ` · tuning ${job.spec.tune.parameters.map((p) => p.path).join(', ')}` : '';
@@ -38,7 +37,7 @@ function runLabel(job) {
   const changed = name || (!job.preset && (job.changes || []).some((c) => c.path.startsWith('plant'))) ? '' : changesText(job);
   const what = changed ? ` ${changed}` : job.changes && !name ? ' (as given)' : typeof beta === 'number' && !job.changes ? ` β=${fmt(beta, 4)}` : '';
   const plantChanged = (job.changes || []).some((c) => c.path.startsWith('plant'));
-  return `${name ? `“${name}” · ` : ''}${job.preset || (!plantChanged && job.changes_against) || 'custom'} #${shortId(job.id)}${what}${e ? ` · ensemble ×${e.runs}${k > 1 ? `, ${k} variants` : ''}` : ''}${L ? ` · convergence L = ${L}${m > 1 ? `, ${m} members` : ''}` : ''}${study}`;
+  return `${name ? `“${name}” · ` : ''}${job.preset || (!plantChanged && job.changes_against) || 'custom'} #${shortId(job.id)}${what}${ensemble ? ` · ensemble ×${ensemble.runs}${variants > 1 ? `, ${variants} variants` : ''}` : ''}${levels ? ` · convergence L = ${levels}${members > 1 ? `, ${members} members` : ''}` : ''}${study}`;
 }
 
 export function newRun(job) {
@@ -59,26 +58,26 @@ export function setTraj(run, tr) {
 
 export async function openJob(id) {
   closeStream();
-  S.compare = null;
+  state.compare = null;
   document.body.dataset.view = 'run';
   let job;
   try {
-    job = S.submittedJob?.id === id ? S.submittedJob : await api.job(id);
+    job = state.submittedJob?.id === id ? state.submittedJob : await api.job(id);
   } catch (e) {
     setRunHeader(null);
     $('#status-line').textContent = e.status === 404 ? `No job with id ${id} on this server.` : `Could not load job ${id}: ${e.message}`;
     return;
   }
-  const own = S.submittedId === id;
-  S.submittedJob = null;
+  const own = state.submittedId === id;
+  state.submittedJob = null;
   if (!own && job.spec) {
     // Reopened from a URL or the history: show its configuration so it can be tweaked and rerun.
     await choosePreset(job.preset, { keepSpec: true });
     setSpec(clone(job.spec));
   }
   const run = newRun(job);
-  if (!run.ens && !run.conv && !run.design) run.ghost = ghostOf(S.run, job);
-  S.run = run;
+  if (!run.ens && !run.conv && !run.design) run.ghost = ghostOf(state.run, job);
+  state.run = run;
   renderPicker(run);
   setRunHeader(run);
   renderBanner(run);
@@ -93,8 +92,6 @@ export async function openJob(id) {
   updateStatus(run);
 }
 
-/** What a job's plant is: its preset or closest built-in, and the plant fields it changed. */
-const plantKey = (j) => `${j.changes_against || j.preset || ''}|${(j.changes || []).filter((c) => c.path.startsWith('plant')).map((c) => JSON.stringify(c.to)).join()}`;
 
 /**
  * The ghost of a new single run (issue 22, as Simulink's Data Inspector keeps the last run):
@@ -123,6 +120,7 @@ function stream(run) {
     reset: () => board.setRuns([run]),
     data: () => { if (!run.ens && !run.conv && !run.design) board.dirty(); scheduleStatus(run); },
     stats: () => (isDesign(run.job) ? refreshDesign(run) : renderSummaryBox(run)),
+    tune: () => scheduleTune(run),
     final: () => finishRun(run),
     text: (msg) => { if (msg == null) updateStatus(run); else $('#status-line').textContent = msg; },
   });
@@ -143,17 +141,17 @@ function finishRun(run) {
   const steps = [() => { setRunHeader(run); updateStatus(run); renderBanner(run); }, () => renderSummaryBox(run), () => ended(run)];
   board.later++;
   const next = () => {
-    if (S.run === run) steps.shift()();
-    if (steps.length && S.run === run) setTimeout(next, 0); else board.later--;
+    if (state.run === run) steps.shift()();
+    if (steps.length && state.run === run) setTimeout(next, 0); else board.later--;
   };
   setTimeout(next, 0);
 }
 
 function ended(run) {
-  hooks.ended();
+  loadHistory();
   // The job object after the end carries the authoritative summary and timestamps.
   api.job(run.id).then((job) => {
-    if (S.run !== run) return;
+    if (state.run !== run) return;
     // Most often the job says what the final frame said: nothing to render again.
     const same = job.status === run.status && (job.error ?? null) === (run.error ?? null) && JSON.stringify(job.summary) === JSON.stringify(run.summary);
     run.job = job;
@@ -183,23 +181,25 @@ function updateStatus(run) {
   const tEnd = run.spec?.sim?.t_end;
   const t = run.cols.t?.at(-1) ?? 0;
   // An ensemble counts members done; a single run its simulated time.
-  const e = run.ensemble || {};
-  const N = e.runs || run.job.ensemble?.runs || run.job.progress?.runs || 1;
-  const done = e.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
+  const counted = run.ensemble || {};
+  const all = counted.runs || run.job.ensemble?.runs || run.job.progress?.runs || 1;
+  const done = counted.done ?? run.job.progress?.runs_done ?? run.stats?.runs ?? 0;
   // A finished study's bar is full (a tuning run may stop before its budget: the status says why).
-  progress(run.design && run.final ? 1 : run.ens || run.conv || run.design ? done / N : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
+  const tune = run.job.tune;
+  progress(run.design && run.final ? 1 : tune?.budget ? Math.min(1, tune.evaluations.length / tune.budget) : run.ens || run.conv || run.design ? done / all : run.final && !run.summary?.ended_at ? 1 : tEnd ? Math.min(1, t / tEnd) : 0,
     run.final ? (endsEarly(run.status) ? 'early' : 'done') : 'live');
   const parts = [badge(run.status)];
-  const m = run.member?.run;
+  const member = run.member?.run;
   if (run.design) {
-    parts.push(run.final ? '' : h('span', { id: 'members' }, ` ${done} / ${N} member runs done`), run.job.sweep && !run.final ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '');
+    parts.push(run.final ? '' : element('span', { id: 'members' }, ` ${done} / ${all} member runs done`), run.job.sweep && !run.final ? ` · ${run.job.sweep.points.length} of ${run.job.sweep.requested_points} points` : '',
+      tune && !run.final ? element('span', { id: 'evaluations' }, ` · ${tune.evaluations.length} of ${tune.budget} evaluations`) : '');
     const why = run.final && (run.job.tune ? tuneEnd(run.job.tune, run.status) : run.job.sweep ? sweepEnd(run.job.sweep, run.status) : '');
-    if (why) parts.push(h('span', { id: 'study-why' }, ` · ${why}`));
+    if (why) parts.push(element('span', { id: 'study-why' }, ` · ${why}`));
   }
   else if (run.conv) {
     const members = getPath(run.spec, 'ensemble.runs') || 1;
-    parts.push(h('span', { id: 'conv-runs' }, ` ${done} / ${N} runs done`), ` (${members} member${members > 1 ? 's' : ''} × ${N / members} step sizes)`);
-  } else if (run.ens) parts.push(h('span', { id: 'members' }, ` ${done} / ${N} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, m ? ` · plotted: ${m.label.replace(/.* · /, '')}, ${m.samples} samples` : '');
+    parts.push(element('span', { id: 'conv-runs' }, ` ${done} / ${all} runs done`), ` (${members} member${members > 1 ? 's' : ''} × ${all / members} step sizes)`);
+  } else if (run.ens) parts.push(element('span', { id: 'members' }, ` ${done} / ${all} members done`), ` · variants: ${run.job.ensemble.variants.join(', ')}`, member ? ` · plotted: ${member.label.replace(/.* · /, '')}, ${member.samples} samples` : '');
   else parts.push(` t = ${t.toFixed(2)}${tEnd ? ` / ${fmt(tEnd)}` : ''} s · ${run.samples} samples`);
   if (run.final && run.summary?.wall_ms != null) parts.push(` · simulated in ${fmt(run.summary.wall_ms, 3)} ms`);
   $('#status-line').replaceChildren(...parts);
@@ -213,22 +213,22 @@ export function progress(frac, cls = '') {
 }
 
 export function renderPicker(run, err) {
-  const el = h('div', { id: 'member-pick', hidden: true });
-  picker.replaceWith(el);
-  picker = el;
+  const box = element('div', { id: 'member-pick', hidden: true });
+  picker.replaceWith(box);
+  picker = box;
   if (!run?.ens) return;
-  el.hidden = false;
-  const e = run.job.ensemble;
-  const m = run.member;
-  const p = run.pick || {}; // the last member asked for, shown or not
-  const k = h('input', { type: 'number', class: 'in', id: 'member-k', min: 0, max: e.runs - 1, value: p.k ?? 0, 'aria-label': 'member index' });
-  const v = h('select', { id: 'member-variant', 'aria-label': 'variant' }, e.variants.map((x) => h('option', { selected: x === p.v }, x)));
-  el.append(...[h('span', { class: 'muted small' }, `One member's trajectory (0 … ${e.runs - 1}):`), ' member ', k, ' of ', v,
-    button('btn', { id: 'open-member', onclick: () => openMember(run, k.value.trim(), v.value) }, 'Open member'),
-    m?.run ? [h('a', { class: 'btn', href: api.csvUrl(run.id, m.q), download: `backstep-${shortId(run.id)}-${m.v}-${m.k}.csv`, title: "This member's trajectory as CSV" }, '⬇ Member CSV'),
+  box.hidden = false;
+  const ensemble = run.job.ensemble;
+  const shown = run.member;
+  const asked = run.pick || {}; // the last member asked for, shown or not
+  const index = element('input', { type: 'number', class: 'in', id: 'member-k', min: 0, max: ensemble.runs - 1, value: asked.k ?? 0, 'aria-label': 'member index' });
+  const variant = element('select', { id: 'member-variant', 'aria-label': 'variant' }, ensemble.variants.map((name) => element('option', { selected: name === asked.v }, name)));
+  box.append(...[element('span', { class: 'muted small' }, `One member's trajectory (0 … ${ensemble.runs - 1}):`), ' member ', index, ' of ', variant,
+    button('btn', { id: 'open-member', onclick: () => openMember(run, index.value.trim(), variant.value) }, 'Open member'),
+    shown?.run ? [element('a', { class: 'btn', href: api.csvUrl(run.id, shown.q), download: `backstep-${shortId(run.id)}-${shown.v}-${shown.k}.csv`, title: "This member's trajectory as CSV" }, '⬇ Member CSV'),
       button('btn', { onclick: () => { run.member = null; drawBands(run); renderPicker(run); updateStatus(run); } }, 'Back to bands')] : [],
-    m && !m.run && !err ? h('span', { class: 'muted' }, ' running it again…') : '',
-    err ? h('span', { class: 'error' }, ` ${err}`) : ''].flat());
+    shown && !shown.run && !err ? element('span', { class: 'muted' }, ' running it again…') : '',
+    err ? element('span', { class: 'error' }, ` ${err}`) : ''].flat());
 }
 
 /** Re-run member k of variant v (GET …/trajectory?member=k&variant=v) into the five single-run plots. */
@@ -238,7 +238,7 @@ async function openMember(run, k, v) {
   renderPicker(run);
   try {
     const tr = await api.trajectory(run.id, m.q);
-    if (S.run !== run || run.member !== m) return;
+    if (state.run !== run || run.member !== m) return;
     const over = ((run.spec.compare || []).find((c) => c.name === v) || {}).overrides;
     m.run = setTraj({ id: run.id, label: `${run.label} · ${v} member ${k}`, spec: v === 'base' ? run.spec : applyPatch(run.spec, over || {}), final: true }, tr);
     board.setRuns([m.run]);
@@ -255,18 +255,18 @@ async function openMember(run, k, v) {
 const redraw = (run) => (run.conv ? drawConv(run) : drawBands(run));
 
 export function drawConv(run) {
-  if (S.run !== run) return;
+  if (state.run !== run) return;
   board.destroy();
   board.runs = [];
   if (run.convergence) board.extra = errorPlot($('#plots'), run.convergence, board.big);
-  else $('#plots').append(h('div', { class: 'card empty' }, run.final ? 'This study has no result to plot.' : 'The runs go on in the background; the levels table and |M(dt) − M∞| against dt appear when the study ends.'));
+  else $('#plots').append(element('div', { class: 'card empty' }, run.final ? 'This study has no result to plot.' : 'The runs go on in the background; the levels table and |M(dt) − M∞| against dt appear when the study ends.'));
 }
 
 function drawBands(run) {
-  if (S.run !== run || run.member) return;
+  if (state.run !== run || run.member) return;
   if (run.stats?.bands) { board.setRuns([bandRun(run)]); return; }
   board.destroy();
-  $('#plots').append(h('div', { class: 'card empty' }, run.final ? 'This ensemble has no bands.' : 'The statistics fill in as members finish; the bands of y − y_d, x_i and u appear at the end.'));
+  $('#plots').append(element('div', { class: 'card empty' }, run.final ? 'This ensemble has no bands.' : 'The statistics fill in as members finish; the bands of y − y_d, x_i and u appear at the end.'));
 }
 
 export function setRunHeader(run) {
@@ -285,8 +285,8 @@ export function setRunHeader(run) {
     run.label = runLabel(run.job);
     title.firstChild.textContent = run.label;
   };
-  nameIn.onchange = () => hooks.ended();
-  title.replaceChildren(h('span', { title: changesTitle(run.job) || null }, run.label), h('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
+  nameIn.onchange = () => loadHistory();
+  title.replaceChildren(element('span', { title: changesTitle(run.job) || null }, run.label), element('span', { class: 'muted small' }, ` ${timeAgo(run.job.created_at)}`));
   showGrade(run);
   const link = `${location.origin}${location.pathname}${jobHash(run.id)}`;
   const sw = run.job.sweep;
@@ -299,29 +299,21 @@ export function setRunHeader(run) {
       button('btn', { disabled: !run.convergence, title: 'The levels table as CSV: dt, steps, every metric, strong error', onclick: () => download(`backstep-convergence-${shortId(run.id)}.csv`, new Blob([levelsCsv(run.convergence)], { type: 'text/csv' })) }, '⬇ Levels CSV')]
     : run.ens
     ? button('btn', { onclick: () => downloadJSON(`backstep-statistics-${shortId(run.id)}.json`, run.stats, 1) }, '⬇ Statistics JSON')
-    : h('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
+    : element('a', { class: 'btn', href: api.csvUrl(run.id), download: `backstep-${shortId(run.id)}.csv`, title: 'Trajectory as CSV (every sample, every column)' }, '⬇ CSV'),
     button('btn', { title: 'The full resolved spec as JSON', onclick: () => downloadJSON(`backstep-spec-${shortId(run.id)}.json`, run.spec || run.job.spec, 2) }, '⬇ Spec JSON'),
-    h('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
+    element('a', { class: 'btn', href: jobHash(run.id), id: 'permalink', title: 'Link that reopens this run' }, 'Link'),
     button('btn', { title: 'Copy the run link', onclick: (ev) => copyText(link, ev.currentTarget) }, 'Copy link'),
   ].flat());
   // The previous run of the same plant under this one, with a switch (board.drawGhost).
   if (run.ghost) {
-    const box = h('input', { type: 'checkbox', id: 'ghost-toggle', checked: board.showGhost });
+    const box = element('input', { type: 'checkbox', id: 'ghost-toggle', checked: board.showGhost });
     box.onchange = () => board.setGhost(box.checked);
-    actions.append(h('label', { class: 'btn ghost-toggle', title: `The run shown before this one, as a faint trace under it: ${run.ghost.label}` },
+    actions.append(element('label', { class: 'btn ghost-toggle', title: `The run shown before this one, as a faint trace under it: ${run.ghost.label}` },
       box, ` Previous run #${shortId(run.ghost.id)} as a ghost`));
   }
-  // Compare with: the finished single runs of the same plant (same preset, plant unchanged).
-  const plantOf = plantKey;
-  const peers = !run.ens && !run.conv && !run.design
-    ? S.history.filter((j) => j.id !== run.id && j.status === 'completed' && !j.ensemble && !isConv(j) && !isDesign(j) && plantOf(j) === plantOf(run.job)).slice(0, 20) : [];
-  if (peers.length) {
-    const pick = h('select', { id: 'compare-with', 'aria-label': 'Compare with', title: 'Overlay this run with another finished run of the same plant' },
-      h('option', { value: '' }, 'Compare with…'),
-      peers.map((j) => h('option', { value: j.id }, `#${shortId(j.id)} ${noteOf(j.id).name ? `“${noteOf(j.id).name}”` : changesText(j) || '(as given)'}`)));
-    pick.onchange = () => { if (pick.value) location.hash = compareHash([pick.value, run.id]); };
-    actions.append(pick);
-  }
+  // Compare with: the finished single runs of the same plant in the history (history.js).
+  actions.append(element('span', { id: 'compare-slot' }));
+  renderComparePicker(run);
   if (!run.final) actions.append(button('btn danger', { onclick: () => api.cancel(run.id).catch((e) => showGeneral(e.message)) }, '■ Cancel'));
 }
 
@@ -337,27 +329,39 @@ function renderBanner(run) {
   b.hidden = !early && !sv;
   b.className = early ? 'banner bad' : 'banner warn';
   const why = early && explainEnd(run.summary, run.spec);
-  b.replaceChildren(...(early ? [h('strong', null, `Run ended early: ${words(run.status)}`), ' — ', endedText(run.summary?.ended_at, run.error)] : []),
-    why ? h('div', { id: 'explain' }, why) : '',
-    sv ? h('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(Math.abs(sv.value))} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`) : '');
+  b.replaceChildren(...(early ? [element('strong', null, `Run ended early: ${words(run.status)}`), ' — ', endedText(run.summary?.ended_at, run.error)] : []),
+    why ? element('div', { id: 'explain' }, why) : '',
+    sv ? element('div', null, `⚠ State constraint violated: |x${sub(sv.channel)}| reached ${fmt(Math.abs(sv.value))} ≥ kc${sub(sv.channel)} = ${fmt(sv.bound)} at t = ${fmt(sv.time)} s, outside for ${fmt(sv.duration)} s.`) : '');
 }
 
 export function renderSummaryBox(run) {
   const box = $('#summary');
-  const muted = (text) => h('p', { class: 'muted' }, text);
+  const muted = (text) => element('p', { class: 'muted' }, text);
   box.hidden = !run;
   // A sweep or a tuning run (SPEC 6.5): its points or evaluations so far.
   const design = run?.job?.sweep || run?.job?.tune;
   if (design) {
     const ended = run.final ? run.status : null;
-    box.replaceChildren(h('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point), run.spec?.sweep || run.job.spec?.sweep, ended) : renderTune(run.job.tune, ended));
+    box.replaceChildren(element('h2', null, run.job.sweep ? 'Sweep' : 'Tuning'), run.job.sweep ? renderSweep(run.job.sweep, (point) => openPoint(run, point), run.spec?.sweep || run.job.spec?.sweep, ended) : renderTune(run.job.tune, ended));
     return;
   }
-  box.replaceChildren(...(!run ? [] : run.conv ? [h('h2', null, 'Convergence study'), run.convergence ? renderConvergence(run.convergence, run.spec)
-    : muted(run.final ? 'This study has no result.' : 'The levels table, the order and the extrapolated limits appear when the study ends.')] : run.ens ? [h('h2', null, 'Ensemble statistics'), ...(run.stats
-    ? [renderStatistics(run.stats, run.job.ensemble.variants), h('h2', null, 'Paired differences'), renderDifferences(run.stats)]
+  box.replaceChildren(...(!run ? [] : run.conv ? [element('h2', null, 'Convergence study'), run.convergence ? renderConvergence(run.convergence, run.spec)
+    : muted(run.final ? 'This study has no result.' : 'The levels table, the order and the extrapolated limits appear when the study ends.')] : run.ens ? [element('h2', null, 'Ensemble statistics'), ...(run.stats
+    ? [renderStatistics(run.stats, run.job.ensemble.variants), element('h2', null, 'Paired differences'), renderDifferences(run.stats)]
     : [muted('The statistics appear as members finish.')])]
-    : [h('h2', null, 'Summary'), run.summary ? renderSummary(run.summary, run.spec) : muted(run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')]));
+    : [element('h2', null, 'Summary'), run.summary ? renderSummary(run.summary, run.spec) : muted(run.final ? 'This run has no summary.' : 'The metrics appear when the run ends.')]));
+}
+
+/** A running tuning run's view again, its evaluations so far from the stream: at most four times a second. */
+function scheduleTune(run) {
+  if (run.tunePending) return;
+  run.tunePending = true;
+  setTimeout(() => board.inFrame(() => {
+    run.tunePending = false;
+    if (state.run !== run || run.final) return;
+    renderSummaryBox(run);
+    updateStatus(run);
+  }), 250);
 }
 
 /** A running sweep's points (a tuning run's evaluations) so far, at most once a second. */
@@ -366,7 +370,7 @@ function refreshDesign(run) {
   run.designPending = true;
   setTimeout(() => api.job(run.id).then((job) => {
     run.designPending = false;
-    if (S.run !== run || run.final) return;
+    if (state.run !== run || run.final) return;
     run.job = { ...run.job, ...job };
     renderSummaryBox(run);
   }).catch(() => { run.designPending = false; }), 1000);
@@ -390,8 +394,8 @@ async function openPoint(run, point) {
 /** The view of a new run: the empty plots and a hint. */
 export function showIdle() {
   closeStream();
-  S.run = null;
-  S.compare = null;
+  state.run = null;
+  state.compare = null;
   document.body.dataset.view = 'idle';
   setRunHeader(null);
   $('#banner').hidden = true;
@@ -403,19 +407,3 @@ export function showIdle() {
   renderSummaryBox(null);
   schedulePreview();
 }
-
-// The idle view's plots: the charts of the form's plant with its bounds and no samples (the
-// columns of SPEC 5.2 follow from the plant's order), made while the page is idle and
-// redrawn as the form changes; a run of that plant takes them as they are (PlotBoard.reuse).
-let previewTimer = 0;
-function schedulePreview() {
-  clearTimeout(previewTimer);
-  previewTimer = setTimeout(() => (window.requestIdleCallback || setTimeout)(() => {
-    if (S.run || !S.spec || document.body.dataset.view !== 'idle') return;
-    const n = plantOrder(S.spec);
-    const seq = (p, k) => Array.from({ length: k }, (_, i) => `${p}${i + 1}`);
-    const names = ['t', 'yd', ...seq('x', n), ...seq('z', n), ...seq('alpha', n - 1), ...seq('theta', n), 'V', 'v', 'rho', 'u'];
-    board.setRuns([{ id: null, label: S.presetName || 'preview', spec: S.spec, names, cols: Object.fromEntries(names.map((k) => [k, []])), samples: 0, final: true }]);
-  }), 150);
-}
-S.specChanged = schedulePreview;

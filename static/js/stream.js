@@ -3,12 +3,16 @@
 // closes early the page reconnects with a growing delay and resumes from the last sample it
 // has (`?from=`), also after the server was restarted and ran the job again.
 import { api, isFinal } from './api.js';
-import { S } from './state.js';
+import { state } from './state.js';
 import { markLost, backoff } from './net.js';
 
+/** The socket of the run on screen, and the timer of its next reconnection. */
+let socket = null;
+let retryTimer = 0;
+
 export function closeStream() {
-  clearTimeout(S.retryTimer);
-  if (S.ws) { S.ws.tick?.port1.close(); S.ws.onclose = null; S.ws.onmessage = null; S.ws.onerror = null; try { S.ws.close(); } catch { /* closed */ } S.ws = null; }
+  clearTimeout(retryTimer);
+  if (socket) { socket.tick?.port1.close(); socket.onclose = null; socket.onmessage = null; socket.onerror = null; try { socket.close(); } catch { /* closed */ } socket = null; }
 }
 
 /** Append a samples frame ({start, columns}) to run.cols; samples before run.samples are not repeated. */
@@ -70,16 +74,29 @@ export function appendBinary(run, buf) {
 }
 
 /**
+ * A `tune_progress` frame into the run's tuning result (docs/wire.md): the evaluations
+ * numbered `from` on (a new socket sends them all again from 0), the best so far, the budget.
+ */
+export function mergeTune(run, msg) {
+  const spec = run.spec?.tune || {};
+  const tune = (run.job.tune ||= { minimize: spec.minimize, budget: msg.budget, evaluations: [], best: null, validation: null });
+  const from = Math.min(msg.from ?? tune.evaluations.length, tune.evaluations.length);
+  tune.evaluations.splice(from, msg.evaluations?.length || 0, ...(msg.evaluations || []));
+  tune.best = msg.best ?? tune.best;
+  if (msg.budget != null) tune.budget = msg.budget;
+}
+
+/**
  * Follow run's stream into the run object. on.reset(): the columns start anew (hello);
- * on.data(): samples or progress arrived; on.stats(): running statistics; on.final(): the job
- * ended; on.text(msg): a line for the user (null: clear the last one).
+ * on.data(): samples or progress arrived; on.stats(): running statistics; on.tune(): a tuning
+ * run's evaluations so far (run.job.tune); on.final(): the job ended; on.text(msg): a line for the user (null: clear the last one).
  */
 export function follow(run, on, attempt = 0) {
   run.via = 'stream';
   const resume = run.samples > 0 && !run.ens && !run.conv && !run.design;
   const ws = new WebSocket(api.streamUrl(run.id, resume ? run.samples : 0));
   ws.binaryType = 'arraybuffer';
-  S.ws = ws;
+  socket = ws;
   let answered = false;
   // Chromium hands over all the frames that have arrived in one task: they are queued here
   // and read in tasks of at most ~4 ms, in order (the close after them too), so that a
@@ -88,15 +105,15 @@ export function follow(run, on, attempt = 0) {
   const tick = new MessageChannel();
   tick.port1.onmessage = () => {
     const t0 = performance.now();
-    while (queue.length && S.ws === ws && performance.now() - t0 < 4) { const x = queue.shift(); if (x.code != null) closed(x); else read(x.data); }
-    if (queue.length && S.ws === ws) tick.port2.postMessage(0);
-    else if (S.ws !== ws) { queue.length = 0; tick.port1.close(); }
+    while (queue.length && socket === ws && performance.now() - t0 < 4) { const x = queue.shift(); if (x.code != null) closed(x); else read(x.data); }
+    if (queue.length && socket === ws) tick.port2.postMessage(0);
+    else if (socket !== ws) { queue.length = 0; tick.port1.close(); }
   };
   ws.tick = tick;
   const push = (x) => { if (queue.push(x) === 1) tick.port2.postMessage(0); };
   ws.onmessage = push;
   const read = (data) => {
-    if (S.run !== run) return;
+    if (state.run !== run) return;
     if (!answered) { answered = true; attempt = 0; on.text(null); }
     if (typeof data !== 'string') {
       appendBinary(run, data);
@@ -119,12 +136,16 @@ export function follow(run, on, attempt = 0) {
       run.samples = 0;
       on.reset();
     } else if (msg.type === 'samples') appendSamples(run, msg);
+    else if (msg.type === 'tune_progress') {
+      mergeTune(run, msg);
+      on.tune?.();
+    }
     else if (msg.type === 'ensemble_progress') {
       run.ensemble = { done: msg.done, runs: msg.runs };
       run.stats = msg.statistics || run.stats;
       on.stats();
     }
-    if (msg.type === 'samples' || msg.type === 'ensemble_progress') {
+    if (msg.type === 'samples' || msg.type === 'ensemble_progress' || msg.type === 'tune_progress') {
       if (run.status === 'queued') run.status = 'running';
       on.data();
     } else if (msg.type === 'final' && !isFinal(msg.status) && msg.status === 'interrupted') {
@@ -141,8 +162,8 @@ export function follow(run, on, attempt = 0) {
   };
   ws.onclose = push;
   const closed = (ev) => {
-    if (S.ws === ws) S.ws = null;
-    if (run.final || S.run !== run) return;
+    if (socket === ws) socket = null;
+    if (run.final || state.run !== run) return;
     // The socket went away before the final frame: try again, later each time, and resume.
     if (!answered || ev.code !== 1000) markLost();
     const wait = backoff(attempt);
@@ -151,7 +172,7 @@ export function follow(run, on, attempt = 0) {
     const why = run.status === 'interrupted' ? `Interrupted by a server restart at t = ${at(run.interrupted.t)} s; waiting for the server to run it again`
       : ev.code === 1001 ? `The server is shutting down (at t = ${at(run.cols?.t?.at(-1))} s); this page follows the run once it is back` : `Lost the stream at sample ${run.samples}`;
     on.text(`${why}; reconnecting in ${(wait / 1000).toFixed(1)} s (attempt ${attempt + 1})…`);
-    clearTimeout(S.retryTimer);
-    S.retryTimer = setTimeout(() => { if (S.run === run && !run.final) follow(run, on, attempt + 1); }, wait);
+    clearTimeout(retryTimer);
+    retryTimer = setTimeout(() => { if (state.run === run && !run.final) follow(run, on, attempt + 1); }, wait);
   };
 }

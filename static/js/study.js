@@ -2,7 +2,7 @@
 // fields of the spec (dotted paths with array indexes), their ranges and the points, or the
 // parameters, the metric to minimise and its constraints. They edit `spec.sweep` or
 // `spec.tune` like any other field, so the raw JSON view, validation and Run follow.
-import { h, button, getPath, fmt } from './util.js';
+import { element, button, getPath, fmt } from './util.js';
 
 /** Fields a study may not move (the server refuses them: they decide which paths run). */
 const REFUSED = /^(ensemble|compare|convergence|sweep|tune)(\.|$)|^noise\.seed$/;
@@ -44,18 +44,18 @@ export function pointCount(sweep) {
 
 let ids = 0;
 const numIn = (path, value, onValue, label, type = 'num') => {
-  const el = h('input', { type: 'text', class: `in in-${type}`, value: value ?? '', spellcheck: 'false', autocomplete: 'off',
+  const el = element('input', { type: 'text', class: `in in-${type}`, value: value ?? '', spellcheck: 'false', autocomplete: 'off',
     inputmode: type === 'int' ? 'numeric' : 'decimal', dataset: { path }, 'aria-label': label, id: `study-${++ids}` });
   el.oninput = () => onValue(el.value);
   return el;
 };
 const select = (path, options, cur, onPick, label) => {
   const opts = cur != null && !options.includes(cur) ? [cur, ...options] : options;
-  const el = h('select', { class: 'in', dataset: { path }, 'aria-label': label }, opts.map((o) => h('option', { value: o, selected: o === cur }, o)));
+  const el = element('select', { class: 'in', dataset: { path }, 'aria-label': label }, opts.map((o) => element('option', { value: o, selected: o === cur }, o)));
   el.onchange = () => onPick(el.value);
   return el;
 };
-const mini = (label, control) => h('label', { class: 'mini' }, h('span', null, label), control);
+const mini = (label, control) => element('label', { class: 'mini' }, element('span', null, label), control);
 
 /**
  * The Study field: `none`, a sweep or a tuning run. `parse(type, text)` reads a number as the
@@ -87,8 +87,8 @@ export function renderStudy(spec, changed, parse) {
     if (same) same.value = text;
     onChange(false);
   }, 'ensemble members per point', 'int'));
-  size = kind === 'none' ? null : h('p', { class: 'muted small', id: 'study-size' }, studySize(spec));
-  return h('div', { class: 'study', id: 'study' }, h('div', { class: 'study-row' }, mini('study', pick), members), body, size);
+  size = kind === 'none' ? null : element('p', { class: 'muted small', id: 'study-size' }, studySize(spec));
+  return element('div', { class: 'study', id: 'study' }, element('div', { class: 'study-row' }, mini('study', pick), members), body, size);
 }
 
 /** "12 points × 20 members × 2 variants = 480 runs of 5,000 steps". */
@@ -114,8 +114,8 @@ function sweepForm(spec, onChange, num) {
   const rows = (sw.axes || []).map((a, i) => {
     const at = `sweep.axes[${i}]`;
     const values = Array.isArray(a.values);
-    return h('div', { class: 'axis-row' },
-      h('span', { class: 'idx' }, `axis ${i + 1}`),
+    return element('div', { class: 'axis-row' },
+      element('span', { class: 'idx' }, `axis ${i + 1}`),
       select(`${at}.path`, paths, a.path, (p) => { const r = rangeAround(spec, p); Object.assign(a, { path: p }); if (!values) Object.assign(a, { lo: r.lo, hi: r.hi, scale: r.scale }); onChange(true); }, `axis ${i + 1} field`),
       values
         ? mini('values', numIn(`${at}.values`, a.values.map((v) => JSON.stringify(v)).join(', '), (text) => {
@@ -136,11 +136,11 @@ function sweepForm(spec, onChange, num) {
     sw.axes.push(latin ? rangeAround(spec, p) : { ...rangeAround(spec, p), points: 3 });
     onChange(true);
   } }, '+ axis');
-  return [h('div', { class: 'study-row' }, mini('mode', mode),
+  return [element('div', { class: 'study-row' }, mini('mode', mode),
     latin ? [mini('samples', numIn('sweep.samples', sw.samples, num(sw, 'samples', 'int'), 'Latin hypercube samples', 'int')),
       mini('seed', numIn('sweep.seed', sw.seed, num(sw, 'seed', 'int', true), 'Latin hypercube seed', 'int'))] : null),
-  h('div', { class: 'axes' }, rows, add),
-  h('p', { class: 'muted small' }, latin ? 'A Latin hypercube: each axis range is cut into “samples” strata, one point in each.'
+  element('div', { class: 'axes' }, rows, add),
+  element('p', { class: 'muted small' }, latin ? 'A Latin hypercube: each axis range is cut into “samples” strata, one point in each.'
     : 'A grid: every combination of the axes’ points, both ends included; a log axis spaces them evenly in ln.')];
 }
 
@@ -149,8 +149,8 @@ function tuneForm(spec, onChange, num) {
   const paths = numericPaths(spec, false);
   const rows = tu.parameters.map((p, i) => {
     const at = `tune.parameters[${i}]`;
-    return h('div', { class: 'axis-row' },
-      h('span', { class: 'idx' }, `parameter ${i + 1}`),
+    return element('div', { class: 'axis-row' },
+      element('span', { class: 'idx' }, `parameter ${i + 1}`),
       select(`${at}.path`, paths, p.path, (x) => { Object.assign(p, rangeAround(spec, x)); onChange(true); }, `parameter ${i + 1} field`),
       mini('lo', numIn(`${at}.lo`, p.lo, num(p, 'lo'), `parameter ${i + 1} lo`)),
       mini('hi', numIn(`${at}.hi`, p.hi, num(p, 'hi'), `parameter ${i + 1} hi`)),
@@ -161,21 +161,21 @@ function tuneForm(spec, onChange, num) {
   const cons = (tu.subject_to || []).map((c, i) => {
     const at = `tune.subject_to[${i}]`;
     const side = 'min' in c && !('max' in c) ? 'min' : 'max';
-    return h('div', { class: 'axis-row' },
-      h('span', { class: 'idx' }, 'subject to'),
+    return element('div', { class: 'axis-row' },
+      element('span', { class: 'idx' }, 'subject to'),
       select(`${at}.metric`, TUNE_METRICS, c.metric, (m) => { c.metric = m; onChange(false); }, `constraint ${i + 1} metric`),
       select(`${at}.side`, ['max', 'min'], side, (s) => { c[s] = c[side]; delete c[side]; onChange(true); }, `constraint ${i + 1} bound`),
       numIn(`${at}.${side}`, c[side], num(c, side), `constraint ${i + 1} value`),
       button('small', { 'aria-label': `remove constraint ${i + 1}`, onclick: () => { tu.subject_to.splice(i, 1); if (!tu.subject_to.length) delete tu.subject_to; onChange(true); } }, '×'),
     );
   });
-  return [h('div', { class: 'study-row' },
+  return [element('div', { class: 'study-row' },
     mini('minimise', select('tune.minimize', TUNE_METRICS, tu.minimize, (m) => { tu.minimize = m; onChange(false); }, 'metric to minimise')),
     mini('budget', numIn('tune.budget', tu.budget, num(tu, 'budget', 'int'), 'evaluations budget', 'int')),
     mini('validation seed', numIn('tune.seed', tu.seed, num(tu, 'seed', 'int', true), 'validation seed', 'int'))),
-  h('div', { class: 'axes' }, rows,
+  element('div', { class: 'axes' }, rows,
     button('small', { id: 'add-parameter', disabled: tu.parameters.length >= 6, onclick: () => { tu.parameters.push(rangeAround(spec, paths.find((x) => !tu.parameters.some((q) => q.path === x)) || paths[0])); onChange(true); } }, '+ parameter')),
-  h('div', { class: 'axes' }, cons,
+  element('div', { class: 'axes' }, cons,
     button('small', { id: 'add-constraint', onclick: () => { (tu.subject_to ||= []).push({ metric: 'control_effort_index', max: 500 }); onChange(true); } }, '+ constraint')),
-  h('p', { class: 'muted small' }, `Nelder–Mead from the spec's own values (${tu.parameters.map((p) => `${p.path} = ${fmt(getPath(spec, p.path))}`).join(', ')}); every candidate an ensemble on the same paths, the best re-run on fresh paths.`)];
+  element('p', { class: 'muted small' }, `Nelder–Mead from the spec's own values (${tu.parameters.map((p) => `${p.path} = ${fmt(getPath(spec, p.path))}`).join(', ')}); every candidate an ensemble on the same paths, the best re-run on fresh paths.`)];
 }

@@ -1,7 +1,7 @@
 // The study views' charts (SPEC 6.5), drawn with uPlot as the run views are: four or more
 // labelled ticks an axis (log axes labelled as such), units, a cursor with a live legend,
 // as wide as their box and larger in projector mode.
-import { h, fmt } from './util.js';
+import { element, fmt } from './util.js';
 import { board } from './state.js';
 
 /** Five ticks spread evenly over [min, max] of a log axis (uPlot's own are decades only). */
@@ -48,29 +48,59 @@ const ticksOf = (log, whole) => ({ splits: log ? logTicks : (u, axis, min, max) 
 /** An axis label, "(log scale)" added for a log axis. */
 export const axisLabel = (text, log) => (log ? `${text} (log scale)` : text);
 
+/** A study chart's size for a box `width` wide: wider in projector mode, never under 260 px. */
+function chartSize(width, big) {
+  const w = Math.max(260, Math.min(big ? 1100 : 720, width));
+  return { width: w, height: big ? 360 : Math.round(Math.min(280, Math.max(200, w * 0.6))) };
+}
+
+/**
+ * Keeps a chart as wide as its card's body: on a resize of it (the window, a phone turned,
+ * projector mode), debounced, the chart takes the body's width (`size(width)` gives
+ * {width, height}). The card says the chart's width in `data-width` once it has it.
+ */
+export function followWidth(card, u, size) {
+  const body = card.querySelector('.card-body');
+  let timer = 0;
+  let shown = false; // once on the page, a card taken off it is done with
+  const observer = new ResizeObserver(() => { clearTimeout(timer); timer = setTimeout(fit, 120); });
+  function fit() {
+    if (!card.isConnected) { if (shown) observer.disconnect(); return; }
+    shown = true;
+    const room = body.clientWidth;
+    if (!room) return;
+    const want = size(room);
+    if (Math.abs(want.width - u.width) > 1 || want.height !== u.height) u.setSize(want);
+    card.dataset.width = String(Math.round(u.width));
+  }
+  observer.observe(body);
+  card.dataset.width = String(Math.round(u.width));
+}
+
 /**
  * A card with one uPlot chart: `x` sorted, `series` [{label, ys, stroke, width, dash,
  * points: 'filled' | 'hollow' | false, line}], `bands` [[upper, lower, fill]] (series from
- * 1). The card carries the chart as `.uplot`; `onClick(u, ev)` on a click.
+ * 1). The card carries the chart as `.uplot`; `onClick(u, ev)` on a click. A heat map gives
+ * fixed `xrange` and `yrange`, paints its cells in `draw(u)` and names the cell under the
+ * cursor in `onCursor(u)`, without a legend (`legend: false`).
  */
-export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog = false, xwhole = false, x, series, bands = [], onClick, width }) {
+export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog = false, xwhole = false, x, series, bands = [], onClick, width, xrange, yrange, draw, onCursor, legend = true }) {
   const big = board.big;
-  const body = h('div', { class: 'card-body' });
-  const card = h('section', { class: 'card plot-card study-chart', id, dataset: { plot: id } },
-    h('header', { class: 'card-head' }, h('h3', null, title), note ? h('span', { class: 'fig' }, note) : null), body);
+  const body = element('div', { class: 'card-body' });
+  const card = element('section', { class: 'card plot-card study-chart', id, dataset: { plot: id } },
+    element('header', { class: 'card-head' }, element('h3', null, title), note ? element('span', { class: 'fig' }, note) : null), body);
   const font = `${big ? 17 : 12}px system-ui, sans-serif`;
   const labelFont = `600 ${big ? 18 : 13}px system-ui, sans-serif`;
   const axis = { stroke: '#343a40', font, labelFont, grid: { stroke: '#e9ecef', width: 1 }, ticks: { stroke: '#ced4da', width: 1 } };
   const values = (u, vs) => vs.map((v) => (v == null ? '' : fmt(v, 3)));
-  const w = Math.max(260, Math.min(big ? 1100 : 720, width));
+  const fixed = (r) => (r ? () => r : null);
   const opts = {
-    width: w,
-    height: big ? 360 : Math.round(Math.min(280, Math.max(200, w * 0.6))),
+    ...chartSize(width, big),
     cursor: { points: { size: big ? 9 : 6 }, drag: { x: false, y: false } },
-    legend: { live: true },
+    legend: { show: legend, live: true },
     scales: {
-      x: { time: false, distr: xlog ? 3 : 1, log: 10, range: xlog ? logRange : linRange },
-      y: { distr: ylog ? 3 : 1, log: 10, range: ylog ? logRange : linRange },
+      x: { time: false, distr: xlog ? 3 : 1, log: 10, range: fixed(xrange) || (xlog ? logRange : linRange) },
+      y: { distr: ylog ? 3 : 1, log: 10, range: fixed(yrange) || (ylog ? logRange : linRange) },
     },
     axes: [
       { ...axis, label: axisLabel(xlabel, xlog), size: big ? 60 : 46, values, ...ticksOf(xlog, xwhole) },
@@ -86,10 +116,12 @@ export function studyChart({ id, title, note, xlabel, ylabel, xlog = false, ylog
         value: (u, v) => (v == null ? '—' : fmt(v, 5)),
       })),
     ],
+    hooks: { drawClear: draw ? [draw] : [], setCursor: onCursor ? [onCursor] : [] },
   };
   const u = new window.uPlot(opts, [x, ...series.map((s) => s.ys)], body);
   card.uplot = u;
   if (onClick) u.over.addEventListener('click', (ev) => onClick(u, ev));
+  followWidth(card, u, (w) => chartSize(w, big));
   return card;
 }
 

@@ -1,21 +1,19 @@
 // Sweeps (SPEC 6.5): the points table, the mean output index against one axis with its 95 %
 // band (a heat map of it for two axes), and each variant's Pareto front of mean output index
 // against mean control effort, whose points open that point's runs when clicked.
-import { h, fmt, words } from './util.js';
+import { element, fmt, words } from './util.js';
 import { color } from './plots.js';
 import { metrics } from './tables.js';
 import { studyChart, studyWidth } from './studyplot.js';
 
 const SVG = 'http://www.w3.org/2000/svg';
-const W = 420;
-const H = 260;
-const PAD = { l: 56, r: 12, t: 12, b: 36 };
 
+/** An SVG element (the heat map's colour bar). */
 function svg(tag, attrs = {}, ...children) {
-  const el = document.createElementNS(SVG, tag);
-  for (const [k, v] of Object.entries(attrs)) if (v != null) el.setAttribute(k, v);
-  for (const c of children.flat()) if (c != null) el.append(c);
-  return el;
+  const node = document.createElementNS(SVG, tag);
+  for (const [name, value] of Object.entries(attrs)) if (value != null) node.setAttribute(name, value);
+  for (const child of children.flat()) if (child != null) node.append(child);
+  return node;
 }
 
 /** The mean and interval of a metric of a variant at a point. */
@@ -53,39 +51,84 @@ function linePlot(sweep, variants, log) {
 /** A cell's colour: light for the smallest mean output index (t = 0), dark for the largest. */
 const shade = (t) => `hsl(215 70% ${Math.round(92 - 60 * t)}%)`;
 
-/** Mean output index of the base over two axes, one cell per point, darker for larger; a colour bar. */
-function heatMap(sweep) {
+/**
+ * The edges of the cells around sorted centres: halfway between neighbours, the outer ones as
+ * far out as the next inner one (in log10 on a log axis, so that cells look even there).
+ */
+function cellEdges(centres, log) {
+  const t = centres.map((v) => (log ? Math.log10(v) : v));
+  const n = t.length;
+  const half = n > 1 ? (t[1] - t[0]) / 2 : log ? 0.1 : Math.abs(t[0]) / 10 || 0.5;
+  const halfEnd = n > 1 ? (t[n - 1] - t[n - 2]) / 2 : half;
+  const edges = [t[0] - half, ...t.slice(1).map((v, i) => (v + t[i]) / 2), t[n - 1] + halfEnd];
+  return log ? edges.map((e) => 10 ** e) : edges;
+}
+
+/**
+ * Mean output index of the base over two axes (uPlot): one cell per point painted on the
+ * chart's canvas under its grid, darker for larger, uPlot's axes (log axes as log), a colour
+ * bar with its scale beside it, and the cell under the cursor named with its values.
+ */
+function heatMap(sweep, spec) {
   const [ax, ay] = sweep.axes;
-  const xs = [...new Set(sweep.points.map((p) => axisNumber(p.values[ax])))].sort((a, b) => a - b);
-  const ys = [...new Set(sweep.points.map((p) => axisNumber(p.values[ay])))].sort((a, b) => a - b);
-  const values = sweep.points.map((p) => metricAt(p, 'base', 'output_index').mean).filter(Number.isFinite);
-  const lo = Math.min(...values);
-  const hi = Math.max(...values);
-  const R = 84; // the colour bar's room on the right
-  const cw = (W - PAD.l - R) / Math.max(xs.length, 1);
-  const ch = (H - PAD.t - PAD.b) / Math.max(ys.length, 1);
-  const root = svg('svg', { id: 'sweep-heat', class: 'study-svg', viewBox: `0 0 ${W} ${H}`, role: 'img', 'aria-label': `mean output index over ${ax} and ${ay}` });
-  for (const p of sweep.points) {
-    const m = metricAt(p, 'base', 'output_index').mean;
-    const i = xs.indexOf(axisNumber(p.values[ax]));
-    const j = ys.indexOf(axisNumber(p.values[ay]));
-    const t = Number.isFinite(m) && hi > lo ? (m - lo) / (hi - lo) : 0.5;
-    root.append(svg('rect', { x: PAD.l + i * cw, y: H - PAD.b - (j + 1) * ch, width: cw, height: ch, fill: shade(t), class: 'cell', 'data-index': p.index, 'data-value': m },
-      svg('title', {}, `${ax} = ${fmt(axisNumber(p.values[ax]))}, ${ay} = ${fmt(axisNumber(p.values[ay]))}: output index ${fmt(m)}`)));
-  }
-  // The colour bar: largest at the top, its values in words at the top, middle and bottom.
-  const [y0, y1, bx] = [PAD.t, H - PAD.b, W - R + 10];
-  const grad = svg('linearGradient', { id: 'sweep-heat-scale', x1: 0, y1: 1, x2: 0, y2: 0 },
-    [0, 0.25, 0.5, 0.75, 1].map((t) => svg('stop', { offset: t, 'stop-color': shade(hi > lo ? t : 0.5) })));
-  const ticks = hi > lo ? [[lo, y1], [(lo + hi) / 2, (y0 + y1) / 2], [hi, y0]] : values.length ? [[lo, (y0 + y1) / 2]] : [];
-  root.append(svg('defs', {}, grad),
-    svg('g', { class: 'colour-bar', 'data-lo': lo, 'data-hi': hi },
-      svg('rect', { x: bx, y: y0, width: 12, height: y1 - y0, fill: 'url(#sweep-heat-scale)', stroke: '#495057' }, svg('title', {}, `colour scale: mean output index, ${fmt(lo)} (light) to ${fmt(hi)} (dark)`)),
-      ticks.map(([v, ty]) => svg('text', { x: bx + 16, y: ty, 'dominant-baseline': 'middle', 'font-size': 11, fill: '#212529', class: 'tick' }, fmt(v, 3))),
-      svg('text', { x: W - 6, y: (y0 + y1) / 2, 'text-anchor': 'middle', 'font-size': 11, fill: '#212529', transform: `rotate(-90 ${W - 6} ${(y0 + y1) / 2})` }, 'mean output index')));
-  root.append(svg('text', { x: (PAD.l + W - R) / 2, y: H - 4, 'text-anchor': 'middle', 'font-size': 11 }, `${ax} (${fmt(xs[0], 3)} … ${fmt(xs[xs.length - 1], 3)})`),
-    svg('text', { x: 12, y: (PAD.t + H - PAD.b) / 2, 'text-anchor': 'middle', 'font-size': 11, transform: `rotate(-90 12 ${(PAD.t + H - PAD.b) / 2})` }, `${ay} (${fmt(ys[0], 3)} … ${fmt(ys[ys.length - 1], 3)})`));
-  return root;
+  const logOf = (path) => (spec?.axes || []).find((a) => a.path === path)?.scale === 'log';
+  const [xlog, ylog] = [logOf(ax), logOf(ay)];
+  const xs = [...new Set(sweep.points.map((p) => axisNumber(p.values[ax])))].filter(Number.isFinite).sort((a, b) => a - b);
+  const ys = [...new Set(sweep.points.map((p) => axisNumber(p.values[ay])))].filter(Number.isFinite).sort((a, b) => a - b);
+  const means = sweep.points.map((p) => metricAt(p, 'base', 'output_index').mean).filter(Number.isFinite);
+  const [lo, hi] = [Math.min(...means), Math.max(...means)];
+  const [xe, ye] = [cellEdges(xs, xlog), cellEdges(ys, ylog)];
+  const cells = sweep.points.map((p) => {
+    const [i, j] = [xs.indexOf(axisNumber(p.values[ax])), ys.indexOf(axisNumber(p.values[ay]))];
+    const value = metricAt(p, 'base', 'output_index').mean;
+    const t = Number.isFinite(value) && hi > lo ? (value - lo) / (hi - lo) : 0.5;
+    return { index: p.index, x: xs[i], y: ys[j], x0: xe[i], x1: xe[i + 1], y0: ye[j], y1: ye[j + 1], value, fill: Number.isFinite(value) ? shade(t) : '#f1f3f5' };
+  }).filter((c) => c.x != null && c.y != null);
+  const readout = element('p', { class: 'heat-readout small', 'aria-live': 'polite' }, 'Point at a cell for its values.');
+  const paint = (u) => {
+    const { ctx } = u;
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(u.bbox.left, u.bbox.top, u.bbox.width, u.bbox.height);
+    ctx.clip();
+    for (const c of cells) {
+      const [px0, px1] = [u.valToPos(c.x0, 'x', true), u.valToPos(c.x1, 'x', true)];
+      const [py0, py1] = [u.valToPos(c.y0, 'y', true), u.valToPos(c.y1, 'y', true)];
+      ctx.fillStyle = c.fill;
+      ctx.fillRect(Math.min(px0, px1), Math.min(py0, py1), Math.abs(px1 - px0), Math.abs(py1 - py0));
+    }
+    ctx.restore();
+  };
+  const card = studyChart({ id: 'sweep-heat', title: `${metricLabel('output_index')} over ${ax} and ${ay}`, note: 'base variant, mean; darker is larger',
+    xlabel: ax, ylabel: ay, xlog, ylog, x: xs, series: [{ label: 'cells', ys: xs.map(() => null), stroke: 'transparent', line: false }],
+    xrange: [xe[0], xe.at(-1)], yrange: [ye[0], ye.at(-1)], width: studyWidth() - 90, legend: false, draw: paint,
+    onCursor: (u) => {
+      const { left, top } = u.cursor;
+      const [vx, vy] = left >= 0 ? [u.posToVal(left, 'x'), u.posToVal(top, 'y')] : [NaN, NaN];
+      const c = cells.find((q) => vx >= Math.min(q.x0, q.x1) && vx <= Math.max(q.x0, q.x1) && vy >= Math.min(q.y0, q.y1) && vy <= Math.max(q.y0, q.y1));
+      card.dataset.cell = c ? String(c.index) : '';
+      readout.textContent = c ? `point ${c.index}: ${ax} = ${fmt(c.x)}, ${ay} = ${fmt(c.y)}: mean output index ${fmt(c.value)}` : 'Point at a cell for its values.';
+    } });
+  card.cells = cells;
+  card.classList.add('heat-card');
+  const body = card.querySelector('.card-body');
+  body.classList.add('heat-body');
+  body.after(readout);
+  body.parentNode.insertBefore(element('div', { class: 'heat-row' }, body, colourBar(lo, hi, means.length > 0)), readout);
+  return card;
+}
+
+/** The colour bar: the smallest mean at the bottom, the largest at the top, five labelled ticks. */
+function colourBar(lo, hi, any) {
+  const [W, H, top, bottom, x] = [84, 240, 10, 230, 8];
+  const stops = [0, 0.25, 0.5, 0.75, 1];
+  const ticks = !any ? [] : hi > lo ? stops.map((t) => [lo + t * (hi - lo), bottom - t * (bottom - top)]) : [[lo, (top + bottom) / 2]];
+  return svg('svg', { class: 'colour-bar', viewBox: `0 0 ${W} ${H}`, width: W, height: H, role: 'img', 'aria-label': `colour scale: mean output index from ${fmt(lo)} (light) to ${fmt(hi)} (dark)`, 'data-lo': lo, 'data-hi': hi },
+    svg('defs', {}, svg('linearGradient', { id: 'sweep-heat-scale', x1: 0, y1: 1, x2: 0, y2: 0 }, stops.map((t) => svg('stop', { offset: t, 'stop-color': shade(hi > lo ? t : 0.5) })))),
+    svg('rect', { x, y: top, width: 12, height: bottom - top, fill: 'url(#sweep-heat-scale)', stroke: '#495057' }),
+    ticks.map(([v, ty]) => [svg('line', { x1: x + 12, x2: x + 16, y1: ty, y2: ty, stroke: '#495057' }),
+      svg('text', { x: x + 19, y: ty, 'dominant-baseline': 'middle', 'font-size': 11, fill: '#212529', class: 'tick' }, fmt(v, 3))]),
+    svg('text', { x: W - 6, y: (top + bottom) / 2, 'text-anchor': 'middle', 'font-size': 11, fill: '#212529', transform: `rotate(-90 ${W - 6} ${(top + bottom) / 2})` }, 'mean output index'));
 }
 
 /**
@@ -129,23 +172,23 @@ const cell = (m) => (m?.mean == null ? '—' : `${fmt(m.mean)}${m.ci95 ? ` [${fm
 /** The sweep's view: plots and the points table. `onPoint(point, variant)` opens its runs. */
 export function renderSweep(sweep, onPoint, spec, status) {
   const variants = Object.keys(sweep.points[0]?.statistics.variants || { base: 1 });
-  const rows = sweep.points.flatMap((p) => variants.map((v) => h('tr', { dataset: { index: p.index, variant: v } },
-    h('td', { class: 'num' }, p.index), ...sweep.axes.map((a) => h('td', { class: 'num' }, [p.values[a]].flat().map((x) => fmt(x, 6)).join(', '))), h('td', null, v),
-    h('td', { class: 'num', dataset: { k: 'output_index' } }, cell(metricAt(p, v, 'output_index'))),
-    h('td', { class: 'num', dataset: { k: 'control_effort_index' } }, cell(metricAt(p, v, 'control_effort_index'))),
-    h('td', { class: 'num' }, fmt(metricAt(p, v, 'p_barrier_crossed').p)),
-    h('td', null, (sweep.pareto?.[v] || []).includes(p.index) ? 'yes' : ''))));
-  const table = h('table', { class: 'metrics stats', id: 'sweep-points' },
-    h('thead', null, h('tr', null, ['point', ...sweep.axes, 'variant', 'output index', 'control effort', 'P(barrier)', 'front'].map((x) => h('th', null, x)))),
-    h('tbody', null, rows));
+  const rows = sweep.points.flatMap((p) => variants.map((v) => element('tr', { dataset: { index: p.index, variant: v } },
+    element('td', { class: 'num' }, p.index), ...sweep.axes.map((a) => element('td', { class: 'num' }, [p.values[a]].flat().map((x) => fmt(x, 6)).join(', '))), element('td', null, v),
+    element('td', { class: 'num', dataset: { k: 'output_index' } }, cell(metricAt(p, v, 'output_index'))),
+    element('td', { class: 'num', dataset: { k: 'control_effort_index' } }, cell(metricAt(p, v, 'control_effort_index'))),
+    element('td', { class: 'num' }, fmt(metricAt(p, v, 'p_barrier_crossed').p)),
+    element('td', null, (sweep.pareto?.[v] || []).includes(p.index) ? 'yes' : ''))));
+  const table = element('table', { class: 'metrics stats', id: 'sweep-points' },
+    element('thead', null, element('tr', null, ['point', ...sweep.axes, 'variant', 'output index', 'control effort', 'P(barrier)', 'front'].map((x) => element('th', null, x)))),
+    element('tbody', null, rows));
   const numeric = sweep.points.length > 0;
   const log = (spec?.axes || []).find((a) => a.path === sweep.axes[0])?.scale === 'log';
-  const shape = sweep.axes.length === 1 && numeric ? linePlot(sweep, variants, log) : sweep.axes.length === 2 && numeric ? heatMap(sweep) : null;
-  return h('div', { class: 'sweep' },
-    h('p', { class: 'muted' }, status ? h('strong', { id: 'study-end' }, `${sweepEnd(sweep, status)}. `) : `${sweep.points.length} of ${sweep.requested_points} points finished. `, 'Click a point of the Pareto plot to open its runs.'),
-    h('div', { class: 'sweep-plots' }, shape, numeric ? paretoPlot(sweep, variants, onPoint) : null),
+  const shape = sweep.axes.length === 1 && numeric ? linePlot(sweep, variants, log) : sweep.axes.length === 2 && numeric ? heatMap(sweep, spec) : null;
+  return element('div', { class: 'sweep' },
+    element('p', { class: 'muted' }, status ? element('strong', { id: 'study-end' }, `${sweepEnd(sweep, status)}. `) : `${sweep.points.length} of ${sweep.requested_points} points finished. `, 'Click a point of the Pareto plot to open its runs.'),
+    element('div', { class: 'sweep-plots' }, shape, numeric ? paretoPlot(sweep, variants, onPoint) : null),
     // Scrolls sideways on a phone rather than widening the page.
-    h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'sweep points' }, table));
+    element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'sweep points' }, table));
 }
 
 /** The best objective so far against the evaluations (feasible ones only). */
@@ -188,11 +231,17 @@ export function renderTune(tune, status) {
     ] });
   plot.best = best;
   const v = tune.validation;
-  return h('div', { class: 'tune' },
-    h('p', null, status ? h('strong', { id: 'study-end' }, `${tuneEnd(tune, status)}.`) : `${tune.evaluations.length} of ${tune.budget} evaluations.`,
+  const names = Object.keys(tune.evaluations[0]?.values || {});
+  const table = element('table', { class: 'metrics stats', id: 'tune-evaluations' },
+    element('thead', null, element('tr', null, ['evaluation', ...names, tune.minimize, 'feasible', 'best so far'].map((x) => element('th', null, x)))),
+    element('tbody', null, tune.evaluations.map((e, i) => element('tr', { dataset: { evaluation: i } }, element('td', { class: 'num' }, i),
+      names.map((n) => element('td', { class: 'num' }, fmt(e.values[n], 5))), element('td', { class: 'num' }, fmt(e.objective)),
+      element('td', null, e.feasible ? 'yes' : 'no'), element('td', { class: 'num' }, fmt(best[i]))))));
+  return element('div', { class: 'tune' },
+    element('p', null, status ? element('strong', { id: 'study-end' }, `${tuneEnd(tune, status)}.`) : `${tune.evaluations.length} of ${tune.budget} evaluations.`,
       tune.best ? ` Best: evaluation ${tune.best.evaluation}, ${tune.minimize} = ${fmt(tune.best.objective)}${tune.best.feasible ? '' : ' (infeasible)'}, ${Object.entries(tune.best.values).map(([a, b]) => `${a} = ${fmt(b)}`).join(', ')}.` : '',
       v ? ` On fresh paths (seed ${v.seed}): ${fmt(v.objective)}; the constraints ${v.constraints_hold ? 'still hold' : 'do not hold'}.` : ''),
-    plot);
+    plot, element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'tuning evaluations' }, table));
 }
 
 /** A sweep as CSV, one row per point and variant (the columns of `backstep simulate --format csv`, fewer metrics). */

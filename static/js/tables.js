@@ -1,6 +1,6 @@
 // Summary table (SPEC 2.6 / wire.md), side-by-side comparison and the run history.
-import { h, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
-import { K, isFinal, isConv, isDesign, endsEarly, kinds } from './api.js';
+import { element, fmt, sub, shortId, timeAgo, words, badge, getPath } from './util.js';
+import { constants, isFinal, isConv, isDesign, endsEarly, kinds } from './api.js';
 import { noteOf } from './notes.js';
 import { changesText, changesTitle } from './lab.js';
 
@@ -17,7 +17,7 @@ const SYMBOL = { z: 'z', x: 'x', alpha: 'α' };
 
 /** Metrics in display order: key, label, help, unit or per-channel naming, lower-is-better. */
 export function metrics() {
-  return [...K.metrics, ...K.ensemble_metrics].map((m) => [m.name, LABELS[m.name] || m.name, m.description,
+  return [...constants.metrics, ...constants.ensemble_metrics].map((m) => [m.name, LABELS[m.name] || m.name, m.description,
     m.per_channel ? (i) => `${SYMBOL[m.per_channel] || m.per_channel}${sub(i + 1)}` : m.unit, m.better ? m.better === 'lower' : null]);
 }
 
@@ -35,19 +35,19 @@ export function endedText(e, error) {
 const violationText = (v) => (v ? `x${sub(v.channel)} at t = ${fmt(v.time)} s: |x| = ${fmt(Math.abs(v.value))} ≥ kc = ${fmt(v.bound)}, outside ${fmt(v.duration)} s` : 'none');
 
 function cellValue(key, v, per, sm) {
-  if (key === 'settling_time' && (v == null || sm.settled === false)) return h('span', { class: 'flag' }, 'not settled');
-  if (key === 'settled' && v === false) return h('span', { class: 'flag' }, 'no');
+  if (key === 'settling_time' && (v == null || sm.settled === false)) return element('span', { class: 'flag' }, 'not settled');
+  if (key === 'settled' && v === false) return element('span', { class: 'flag' }, 'no');
   if (key === 'min_control_gain') {
     return v == null ? 'not derivable for this drift' : [`${fmt(v, 6)} at t = ${fmt(sm.min_control_gain_time, 5)} s`,
-      v <= 0 ? h('div', { class: 'flag' }, '⚠ ≤ 0: Assumption 1 (a positive control gain) fails here') : ''];
+      v <= 0 ? element('div', { class: 'flag' }, '⚠ ≤ 0: Assumption 1 (a positive control gain) fails here') : ''];
   }
   if (key === 'state_violation') return violationText(v);
   if (key === 'ended_at') return v ? endedText(v) : 'no (ran to t_end)';
-  if (key === 'warnings') return Array.isArray(v) && v.length ? h('ul', { class: 'tight' }, v.map((w) => h('li', null, w.path ? h('code', null, w.path) : null, ' ', w.message))) : 'none';
+  if (key === 'warnings') return Array.isArray(v) && v.length ? element('ul', { class: 'tight' }, v.map((w) => element('li', null, w.path ? element('code', null, w.path) : null, ' ', w.message))) : 'none';
   if (Array.isArray(v)) {
-    return v.length ? h('span', { class: 'chans' }, v.map((x, i) => h('span', { class: 'chan' }, h('span', { class: 'muted' }, typeof per === 'function' ? per(i) : `[${i}]`), ' ', fmt(x, 5)))) : '—';
+    return v.length ? element('span', { class: 'chans' }, v.map((x, i) => element('span', { class: 'chan' }, element('span', { class: 'muted' }, typeof per === 'function' ? per(i) : `[${i}]`), ' ', fmt(x, 5)))) : '—';
   }
-  if (v && typeof v === 'object') return h('code', null, JSON.stringify(v));
+  if (v && typeof v === 'object') return element('code', null, JSON.stringify(v));
   return `${fmt(v, 6)}${typeof per === 'string' && v != null ? ` ${per}` : ''}`;
 }
 
@@ -56,14 +56,14 @@ export function renderSummary(summary, spec) {
   const METRICS = metrics();
   const keys = METRICS.map((m) => m[0]);
   const rows = [...METRICS.filter((m) => m[0] in summary), ...Object.keys(summary).filter((k) => !keys.includes(k)).map((k) => [k, k])]
-    .map(([key, label, help, per]) => h('tr', { dataset: { metric: key, value: JSON.stringify(summary[key]) }, class: key === 'min_control_gain' && summary[key] <= 0 && summary[key] != null ? 'flagged' : null },
-      h('th', { title: help }, label, help ? h('div', { class: 'help' }, help) : null),
-      h('td', null, cellValue(key, summary[key], per, summary))));
+    .map(([key, label, help, per]) => element('tr', { dataset: { metric: key, value: JSON.stringify(summary[key]) }, class: key === 'min_control_gain' && summary[key] <= 0 && summary[key] != null ? 'flagged' : null },
+      element('th', { title: help }, label, help ? element('div', { class: 'help' }, help) : null),
+      element('td', null, cellValue(key, summary[key], per, summary))));
   const kb = spec?.controller?.kb;
   const kc = spec?.constraints?.kc;
   const list = (a) => (a || []).map((x) => fmt(x)).join(', ');
-  return h('div', null, h('table', { class: 'metrics', id: 'summary-table' }, h('tbody', null, rows)),
-    kb || kc ? h('p', { class: 'muted small' }, `Bounds: kb = (${list(kb)}), kc = (${list(kc)}).`) : null);
+  return element('div', null, element('table', { class: 'metrics', id: 'summary-table' }, element('tbody', null, rows)),
+    kb || kc ? element('p', { class: 'muted small' }, `Bounds: kb = (${list(kb)}), kc = (${list(kc)}).`) : null);
 }
 
 /** Flatten numbers of a summary for side-by-side: [{key, label, lower}] and value getters. */
@@ -98,31 +98,31 @@ function specDiff(runs) {
 }
 
 export function renderCompareTable(runs) {
-  const head = h('tr', null, h('th', null, 'Metric'), runs.map((r) => h('th', { class: 'run-col' },
-    h('span', { class: 'swatch', style: `background:${r.color}` }), h('a', { href: `#/jobs/${r.id}` }, r.label),
-    h('div', { class: 'muted small' }, words(r.status)))),
-  runs.length === 2 ? h('th', { title: 'second minus first' }, 'Δ (2nd − 1st)') : null);
+  const head = element('tr', null, element('th', null, 'Metric'), runs.map((r) => element('th', { class: 'run-col' },
+    element('span', { class: 'swatch', style: `background:${r.color}` }), element('a', { href: `#/jobs/${r.id}` }, r.label),
+    element('div', { class: 'muted small' }, words(r.status)))),
+  runs.length === 2 ? element('th', { title: 'second minus first' }, 'Δ (2nd − 1st)') : null);
   const body = [];
   const diffs = specDiff(runs);
   for (const p of diffs.slice(0, 12)) {
-    body.push(h('tr', { class: 'spec-diff' }, h('th', null, h('code', null, p)), runs.map((r) => {
+    body.push(element('tr', { class: 'spec-diff' }, element('th', null, element('code', null, p)), runs.map((r) => {
       const v = getPath(r.spec, p);
-      return h('td', null, typeof v === 'number' ? fmt(v, 6) : JSON.stringify(v));
-    }), runs.length === 2 ? h('td') : null));
+      return element('td', null, typeof v === 'number' ? fmt(v, 6) : JSON.stringify(v));
+    }), runs.length === 2 ? element('td') : null));
   }
   for (const row of flatRows(runs)) {
     const nums = row.vals.filter((v) => typeof v === 'number');
     const best = row.lower != null && nums.length > 1 ? (row.lower ? Math.min(...nums) : Math.max(...nums)) : null;
-    const cells = row.vals.map((v) => h('td', { class: best != null && v === best ? 'best' : null, dataset: { value: JSON.stringify(v ?? null) } },
+    const cells = row.vals.map((v) => element('td', { class: best != null && v === best ? 'best' : null, dataset: { value: JSON.stringify(v ?? null) } },
       row.text ? v : v == null ? (row.key === 'settling_time' ? 'not settled' : '—') : `${fmt(v, 6)}${row.unit ? ` ${row.unit}` : ''}`));
     const [a, b] = row.vals;
-    const delta = runs.length === 2 && h('td', { class: 'delta' }, typeof a === 'number' && typeof b === 'number'
+    const delta = runs.length === 2 && element('td', { class: 'delta' }, typeof a === 'number' && typeof b === 'number'
       ? `${b - a >= 0 ? '+' : ''}${fmt(b - a, 4)}${a !== 0 ? ` (${(((b - a) / Math.abs(a)) * 100).toFixed(1)}%)` : ''}` : '');
-    body.push(h('tr', { dataset: { metric: row.key } }, h('th', { title: row.help }, row.label), cells, delta));
+    body.push(element('tr', { dataset: { metric: row.key } }, element('th', { title: row.help }, row.label), cells, delta));
   }
-  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
-    h('p', { class: 'muted small' }, diffs.length ? `Rows in italics are the spec fields that differ${diffs.length > 12 ? ` (first 12 of ${diffs.length})` : ''}` : 'The specs are identical', '; bold marks the better value.'),
-    h('table', { class: 'metrics compare', id: 'compare-table' }, h('thead', null, head), h('tbody', null, body)));
+  return element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },
+    element('p', { class: 'muted small' }, diffs.length ? `Rows in italics are the spec fields that differ${diffs.length > 12 ? ` (first 12 of ${diffs.length})` : ''}` : 'The specs are identical', '; bold marks the better value.'),
+    element('table', { class: 'metrics compare', id: 'compare-table' }, element('thead', null, head), element('tbody', null, body)));
 }
 
 // The history rows by job id and what they show: a reload rebuilds only the changed ones.
@@ -130,7 +130,7 @@ const rowCache = new Map();
 let toggle = null;
 
 export function renderHistory(jobs, selected, onToggle, currentId) {
-  if (!jobs.length) return h('p', { class: 'muted' }, 'No runs yet.');
+  if (!jobs.length) return element('p', { class: 'muted' }, 'No runs yet.');
   toggle = onToggle;
   if (rowCache.size > 1000) rowCache.clear();
   const rows = jobs.map((j) => {
@@ -142,9 +142,9 @@ export function renderHistory(jobs, selected, onToggle, currentId) {
     rowCache.set(j.id, { key, tr });
     return tr;
   });
-  return h('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, h('table', { class: 'history', id: 'history-table' },
-    h('thead', null, h('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => h('th', null, x)))),
-    h('tbody', null, rows)));
+  return element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' }, element('table', { class: 'history', id: 'history-table' },
+    element('thead', null, element('tr', null, ['', 'run', 'created', 'status', 'preset', 'output idx', 'effort idx', 'settling', 'notes', ''].map((x) => element('th', null, x)))),
+    element('tbody', null, rows)));
 }
 
 function historyRow(j, selected, currentId) {
@@ -160,23 +160,23 @@ function historyRow(j, selected, currentId) {
   // A run that ended early has indices over [0, its end] only: no rank against full runs,
   // so they show as "—" with the failure beside them (the partial value in the tooltip).
   const early = !ens && !conv && !design && (endsEarly(j.status) || s.ended_at);
-  const cb = h('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv || !!design, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
+  const cb = element('input', { type: 'checkbox', checked: selected.has(j.id), disabled: !done || !!ens || conv || !!design, title: 'Select for overlay', 'aria-label': `select ${j.id}` });
   cb.onchange = () => toggle(j.id, cb.checked);
   const k = ens && ens.variants.length;
   const x = conv ? (j.convergence ? 'lim ' : '') : b ? 'x̄ ' : '';
-  return h('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
-    h('td', null, cb),
-    h('td', null, h('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
-    h('td', { class: 'muted' }, timeAgo(j.created_at)),
-    h('td', null, badge(j.status), done ? '' : ens || conv || design ? h('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv || design ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
-    h('td', null, noteOf(j.id).name ? h('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || h('span', { class: 'muted' }, 'custom'),
-      changesText(j) ? h('span', { class: 'changes', title: changesTitle(j) }, ` ${changesText(j)}`) : null,
-      j.goal?.graded ? h('span', { class: `badge ${j.goal.passed ? 'ok' : 'bad'}`, title: 'the exercise\'s goal' }, j.goal.passed ? ' ✔ passed' : ' ✘ not met') : null, ens ? h('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
-      design ? h('span', { class: 'badge ens design' }, design === 'sweep' ? 'sweep' : 'tuning')
-        : conv ? h('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
+  return element('tr', { dataset: { job: j.id }, class: j.id === currentId ? 'current' : null },
+    element('td', null, cb),
+    element('td', null, element('a', { href: `#/jobs/${j.id}` }, `#${shortId(j.id)}`)),
+    element('td', { class: 'muted' }, timeAgo(j.created_at)),
+    element('td', null, badge(j.status), done ? '' : ens || conv || design ? element('span', { class: 'members' }, ` ${pr.runs_done || 0}/${pr.runs || ens?.runs} ${conv || design ? 'runs' : 'members'}`) : pr.t_end ? ` ${Math.round((100 * pr.t) / pr.t_end)}%` : ''),
+    element('td', null, noteOf(j.id).name ? element('strong', { class: 'run-name' }, `“${noteOf(j.id).name}” `) : null, j.preset || element('span', { class: 'muted' }, 'custom'),
+      changesText(j) ? element('span', { class: 'changes', title: changesTitle(j) }, ` ${changesText(j)}`) : null,
+      j.goal?.graded ? element('span', { class: `badge ${j.goal.passed ? 'ok' : 'bad'}`, title: 'the exercise\'s goal' }, j.goal.passed ? ' ✔ passed' : ' ✘ not met') : null, ens ? element('span', { class: 'badge ens', title: ens.variants.join(', ') }, `ensemble ×${ens.runs}${k > 1 ? ` · ${k} variants` : ''}`) : null,
+      design ? element('span', { class: 'badge ens design' }, design === 'sweep' ? 'sweep' : 'tuning')
+        : conv ? element('span', { class: 'badge ens conv', title: 'lim: the extrapolated limits' }, 'convergence') : null),
     // A run that ended early has indices over [0, t_end of its own]: no rank against full runs.
-    ...['output_index', 'control_effort_index'].map((k) => h('td', { class: 'num', title: early && s[k] != null ? `ended early${s.ended_at ? ` at t = ${fmt(s.ended_at.time)} s` : ''}: the index covers only that part (${fmt(s[k])})` : null }, early || design ? '—' : [x, fmt(s[k])])),
-    h('td', { class: 'num' }, early || design ? '—' : s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
-    h('td', { class: early ? 'flag' : null }, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : early ? (j.error ? `${words(j.status)}: ${j.error}` : words(j.status)) : ''),
-    h('td', null, done && !ens && !conv && !design ? h('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
+    ...['output_index', 'control_effort_index'].map((k) => element('td', { class: 'num', title: early && s[k] != null ? `ended early${s.ended_at ? ` at t = ${fmt(s.ended_at.time)} s` : ''}: the index covers only that part (${fmt(s[k])})` : null }, early || design ? '—' : [x, fmt(s[k])])),
+    element('td', { class: 'num' }, early || design ? '—' : s.settling_time != null ? `${fmt(s.settling_time)} s` : j.summary || b ? 'not settled' : '—'),
+    element('td', { class: early ? 'flag' : null }, pb ? `P(barrier crossed) ${pb.k}/${pb.n}` : s.ended_at ? `${words(s.ended_at.reason)} @ ${fmt(s.ended_at.time)} s` : s.state_violation ? `x${sub(s.state_violation.channel)} > kc @ ${fmt(s.state_violation.time)} s` : early ? (j.error ? `${words(j.status)}: ${j.error}` : words(j.status)) : ''),
+    element('td', null, done && !ens && !conv && !design ? element('a', { href: `/api/jobs/${j.id}/trajectory?format=csv`, download: `backstep-${shortId(j.id)}.csv` }, 'CSV') : ''));
 }

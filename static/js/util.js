@@ -1,7 +1,7 @@
 // Small helpers shared by the dashboard modules: DOM building, formatting, paths, JSON.
 
-/** Create an element: h('div', {class: 'x', onclick: fn}, child, 'text', ...) */
-export function h(tag, attrs, ...children) {
+/** Create an element: element('div', {class: 'x', onclick: fn}, child, 'text', ...) */
+export function element(tag, attrs, ...children) {
   const el = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs || {})) {
     if (v == null || v === false) continue;
@@ -15,12 +15,12 @@ export function h(tag, attrs, ...children) {
   return el;
 }
 
-export const button = (cls, attrs, ...children) => h('button', { type: 'button', class: cls, ...attrs }, ...children);
+export const button = (cls, attrs, ...children) => element('button', { type: 'button', class: cls, ...attrs }, ...children);
 export const $ = (sel) => document.querySelector(sel);
 
 /** A status or reason for people: "barrier_crossed" → "barrier crossed". */
 export const words = (s) => String(s).replace(/_/g, ' ');
-export const badge = (status) => h('span', { class: `badge st-${status}` }, words(status));
+export const badge = (status) => element('span', { class: `badge st-${status}` }, words(status));
 
 /** Number formatting with a few significant digits; exact value stays available elsewhere. */
 export function fmt(v, digits = 4) {
@@ -91,7 +91,7 @@ export const patchHasNull = (p) => p === null || (isObj(p) && Object.values(p).s
 
 export function download(filename, blob) {
   const url = URL.createObjectURL(blob);
-  const a = h('a', { href: url, download: filename, style: 'display:none' });
+  const a = element('a', { href: url, download: filename, style: 'display:none' });
   document.body.append(a);
   a.click();
   a.remove();

@@ -1,27 +1,40 @@
 // Validation while editing (POST /api/validate) and the problems and warnings shown beside
 // the fields they name, with a summary above the Run button.
-import { h, $, parentPath } from './util.js';
+import { element, $, parentPath, getPath } from './util.js';
+import { state } from './state.js';
 import { api } from './api.js';
 import { whenBack } from './net.js';
 
 whenBack(() => validateSoon(0));
 
-const KIND = { f64: 'a number', f32: 'a number', u64: 'a whole number ≥ 0', u32: 'a whole number ≥ 0', usize: 'a whole number ≥ 0', u8: 'a whole number ≥ 0',
-  i64: 'a whole number', i32: 'a whole number', bool: 'true or false', 'a string': 'text', 'a sequence': 'a list [...]', 'a map': 'an object {...}', 'a boolean': 'true or false' };
-const kind = (k) => KIND[k.trim()] || KIND[k.replace(/^struct \w+$/, 'a map')] || k.replace(/`/g, '');
-const what = (v) => v.replace(/^string (.*)$/, 'the text $1').replace(/^(?:integer|floating point|boolean) `(.*)`$/, '$1').replace(/^sequence$/, 'a list').replace(/^map$/, 'an object');
+// The kinds a problem names (docs/wire.md, "Errors"), in words.
+const KIND = { number: 'a number', integer: 'a whole number', 'unsigned integer': 'a whole number ≥ 0', boolean: 'true or false',
+  string: 'text', array: 'a list [...]', object: 'an object {...}', null: 'null' };
+const kindWords = (kind) => KIND[kind] || kind;
+const list = (names) => names.join(', ');
 
-/** The deserialiser's wording ("invalid type: string "abc", expected f64") in plain words. */
-export function plainReason(r) {
-  let m = r.match(/^invalid type: (.+?), expected (.+)$/);
-  if (m) return `must be ${kind(m[2])}, not ${what(m[1])}`;
-  m = r.match(/^invalid value: (.+?), expected (.+)$/);
-  if (m) return `must be ${kind(m[2])} (got ${what(m[1])})`;
-  m = r.match(/^unknown (field|variant) `(.+?)`, expected (?:one of )?(.+)$/);
-  if (m) return m[1] === 'field' ? `unknown field “${m[2]}”; the fields here are ${m[3].replace(/`/g, '')}` : `“${m[2]}” is not one of ${m[3].replace(/`/g, '')}`;
-  m = r.match(/^missing field `(.+?)`$/);
-  if (m) return `the field “${m[1]}” is required`;
-  return r;
+/** A value the user wrote, as the problem shows it: `the text "abc"`, `1.5`, `a list`. */
+function written(value, received) {
+  if (typeof value === 'string') return `the text ${JSON.stringify(value)}`;
+  if (typeof value === 'number' || typeof value === 'boolean' || value === null) return String(value);
+  if (Array.isArray(value)) return 'a list';
+  if (value && typeof value === 'object') return 'an object';
+  return kindWords(received);
+}
+
+/**
+ * A problem in plain words, from the kinds the server names (`expected`, `received`) and the
+ * value at its path in the spec being edited; a problem without kinds keeps its reason.
+ */
+export function plainReason(problem, spec = state.spec) {
+  const { expected, received, path = '' } = problem;
+  const name = path.replace(/^.*\./, '').replace(/\[\d+\]$/, '');
+  const value = spec ? getPath(spec, path) : undefined;
+  if (received === 'unknown field') return `unknown field “${name}”${expected?.length ? `; the fields here are ${list(expected)}` : ''}`;
+  if (received === 'unknown variant' && value !== undefined) return `“${value}” is not one of ${list(expected || [])}`;
+  if (received === 'missing field') return `the field “${(expected || [name])[0]}” is required`;
+  if (typeof expected === 'string' && received) return `must be ${kindWords(expected)}, not ${written(value, received)}`;
+  return problem.reason || '';
 }
 
 /**
@@ -84,7 +97,7 @@ function locate(path) {
 
 export function showProblems(serverErrors, warnings, message, note) {
   // Plain words, and every type error of the form (the server names only the first).
-  const errors = serverErrors.map((d) => ({ ...d, reason: plainReason(d.reason || '') }));
+  const errors = serverErrors.map((d) => ({ ...d, reason: plainReason(d) }));
   if (errors.length) for (const d of typeProblems()) if (!errors.some((x) => x.path === d.path)) errors.push(d);
   for (const el of document.querySelectorAll('#form .has-error, #form .has-warn, #form .invalid')) el.classList.remove('has-error', 'has-warn', 'invalid');
   for (const el of document.querySelectorAll('#form .field-error, #form .field-warn')) el.replaceChildren();
@@ -94,7 +107,7 @@ export function showProblems(serverErrors, warnings, message, note) {
     if (!loc?.field) { general.push(d); continue; }
     loc.field.classList.add('has-error');
     if (loc.input) loc.input.classList.add('invalid');
-    loc.field.querySelector('.field-error').append(h('div', { class: 'problem', dataset: { path: d.path } }, h('code', null, d.path), ' ', d.reason));
+    loc.field.querySelector('.field-error').append(element('div', { class: 'problem', dataset: { path: d.path } }, element('code', null, d.path), ' ', d.reason));
     const sec = loc.field.closest('details');
     if (sec) sec.open = true;
   }
@@ -102,24 +115,24 @@ export function showProblems(serverErrors, warnings, message, note) {
     const loc = w.path && locate(w.path);
     if (loc?.field) {
       loc.field.classList.add('has-warn');
-      loc.field.querySelector('.field-warn').append(h('div', { class: 'problem' }, '⚠ ', w.message));
+      loc.field.querySelector('.field-warn').append(element('div', { class: 'problem' }, '⚠ ', w.message));
     }
   }
   const box = $('#validation');
   const count = (a, what) => `${a.length} ${what}${a.length > 1 ? 's' : ''}`;
   box.replaceChildren();
   if (errors.length) {
-    box.append(h('div', { class: 'errors' },
-      h('strong', null, `✖ ${count(errors, 'problem')} — the run cannot start`),
-      h('ul', null, errors.map((d) => h('li', null, h('a', { href: '#', onclick: (ev) => { ev.preventDefault(); focusPath(d.path); } }, h('code', null, d.path || '(spec)')), ' ', d.reason)))));
-  } else if (message) box.append(h('div', { class: 'errors' }, plainReason(message.replace(/^the spec is invalid: [^:]+: /, ''))));
+    box.append(element('div', { class: 'errors' },
+      element('strong', null, `✖ ${count(errors, 'problem')} — the run cannot start`),
+      element('ul', null, errors.map((d) => element('li', null, element('a', { href: '#', onclick: (ev) => { ev.preventDefault(); focusPath(d.path); } }, element('code', null, d.path || '(spec)')), ' ', d.reason)))));
+  } else if (message) box.append(element('div', { class: 'errors' }, message));
   if (warnings.length) {
-    box.append(h('div', { class: 'warnings' }, h('strong', null, `⚠ ${count(warnings, 'warning')} (the run can start)`),
-      h('ul', null, warnings.map((w) => h('li', null, w.path ? h('code', null, w.path) : null, ' ', w.message)))));
+    box.append(element('div', { class: 'warnings' }, element('strong', null, `⚠ ${count(warnings, 'warning')} (the run can start)`),
+      element('ul', null, warnings.map((w) => element('li', null, w.path ? element('code', null, w.path) : null, ' ', w.message)))));
   }
-  if (!errors.length && !warnings.length && !message) box.append(h('div', { class: 'ok' }, note || '✔ Spec is valid'));
+  if (!errors.length && !warnings.length && !message) box.append(element('div', { class: 'ok' }, note || '✔ Spec is valid'));
   $('#run').disabled = false;
-  if (general.length) box.prepend(h('div', { class: 'errors general' }, general.map((d) => h('div', null, h('code', null, d.path || '(spec)'), ' ', d.reason))));
+  if (general.length) box.prepend(element('div', { class: 'errors general' }, general.map((d) => element('div', null, element('code', null, d.path || '(spec)'), ' ', d.reason))));
 }
 
 export function focusPath(path) {
@@ -132,7 +145,7 @@ export function focusPath(path) {
 /** A message above Run; `net`: it only says the server was away, and goes once it is back. */
 export function showGeneral(msg, net = false) {
   for (const el of document.querySelectorAll('#validation .net-error')) el.remove();
-  const el = h('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg);
+  const el = element('div', { class: `errors general${net ? ' net-error' : ''}`, role: 'alert' }, msg);
   $('#validation').prepend(el);
   return el;
 }

@@ -44,6 +44,39 @@ async function openView(page, id, selector) {
   await page.waitForSelector(selector, { timeout: 60_000 });
 }
 
+test('a running tune shows its evaluations and the best so far live, from its stream', async () => {
+  // Two parameters, a budget of 8, two members of 10 s at dt = 1e-5: an evaluation takes a
+  // while, so the page sees the tune part-way.
+  const job = await submitJob(ctx.server.url, { preset: 'example1', overrides: {
+    sim: { t_end: 10, dt: 0.00001, control_dt: 0.00001 }, ensemble: { runs: 2, seed: 5 },
+    tune: { parameters: [{ path: 'controller.lambda.0', lo: 2, hi: 12, scale: 'log' }, { path: 'controller.gamma.1', lo: 0.1, hi: 0.8, scale: 'log' }], minimize: 'output_index', budget: 8 },
+  } });
+  const page = await newPage(ctx.browser);
+  await openDashboard(page, `${ctx.server.url}/#/jobs/${job.id}`);
+  // Before the job ends: the best-so-far line has points, the table rows, and the bar says
+  // "k of 8 evaluations", all at one moment (the end before that fails the test).
+  const first = await (await page.waitForFunction(() => {
+    const card = document.querySelector('#tune-progress');
+    const final = !!window.__backstep.state.run?.final;
+    const best = card?.uplot ? Array.from(card.uplot.data[3]).filter((v) => v != null).length : 0;
+    const rows = document.querySelectorAll('#tune-evaluations tbody tr').length;
+    const bar = document.querySelector('#evaluations')?.textContent || '';
+    const fill = Number(document.querySelector('#progress').getAttribute('aria-valuenow'));
+    return final || (best >= 1 && bar === ` · ${rows} of 8 evaluations`) ? { final, best, rows, bar, fill } : null;
+  }, null, { timeout: 120_000 })).jsonValue();
+  assert.ok(!first.final && first.best >= 1 && first.rows >= 1, `the best so far is drawn before the end: ${JSON.stringify(first)}`);
+  assert.ok(first.fill > 0 && first.fill < 100, `the bar part-way: ${first.fill}`);
+  // More evaluations arrive while it runs (or it ends), each frame adding rows.
+  await page.waitForFunction((k) => document.querySelectorAll('#tune-evaluations tbody tr').length > k || window.__backstep.state.run.final, first.rows, { timeout: 120_000 });
+  await page.waitForFunction(() => window.__backstep.state.run.final && document.querySelector('#study-end'), null, { timeout: 180_000 });
+  const { body: done } = await getJSON(`${ctx.server.url}/api/jobs/${job.id}`);
+  assert.equal(await page.locator('#tune-evaluations tbody tr').count(), done.tune.evaluations.length);
+  const chart = await chartOf(page, '#tune-progress');
+  let best = null;
+  assert.deepEqual(chart.series['best feasible so far'], done.tune.evaluations.map((e) => { if (e.feasible && e.objective != null && (best == null || e.objective < best)) best = e.objective; return best; }));
+  await page.close();
+});
+
 test('a one-axis sweep shows its points, bands and fronts; a point opens its runs', async () => {
   const job = await finishedJob(ctx.server.url, example1({
     ensemble: { runs: 3, seed: 2 },
@@ -95,33 +128,100 @@ test('a one-axis sweep shows its points, bands and fronts; a point opens its run
   await page.close();
 });
 
-test('a two-axis sweep shows a heat map with one cell per point', async () => {
+test('a two-axis sweep shows a heat map with one cell per point, drawn by uPlot', async () => {
   const job = await finishedJob(ctx.server.url, example1({
-    sweep: { axes: [{ path: 'controller.lambda.0', values: [4, 6, 8] }, { path: 'controller.gamma.1', values: [0.2, 0.4] }] },
+    sweep: { axes: [{ path: 'controller.lambda.0', lo: 3, hi: 12, points: 3, scale: 'log' }, { path: 'controller.gamma.1', values: [0.2, 0.4] }] },
   }));
   const page = await newPage(ctx.browser);
   await openView(page, job.id, '#sweep-heat');
-  const cells = page.locator('#sweep-heat rect.cell');
-  assert.equal(await cells.count(), 6);
-  const values = await cells.evaluateAll((els) => els.map((e) => Number(e.dataset.value)));
+  const heat = await page.evaluate(() => {
+    const card = document.querySelector('#sweep-heat');
+    const u = card.uplot;
+    return { cells: card.cells.map(({ index, x, y, value, fill }) => ({ index, x, y, value, fill })), xdistr: u.scales.x.distr, ydistr: u.scales.y.distr,
+      labels: u.axes.map((a) => a.label), ticks: u.axes.map((a) => (a._values || []).map(String)), canvas: !!card.querySelector('canvas') };
+  });
+  // One cell per point at the API's axis values, with the API's mean.
+  assert.equal(heat.cells.length, 6);
+  assert.ok(heat.canvas, 'painted on the chart canvas');
+  for (const p of job.sweep.points) {
+    const c = heat.cells.find((q) => q.index === p.index);
+    assert.equal(c.x, p.values['controller.lambda.0']);
+    assert.equal(c.y, p.values['controller.gamma.1']);
+    assert.equal(c.value, p.statistics.variants.base.output_index.mean);
+  }
+  // uPlot's axes: the log axis spaced and labelled as log, the linear one as linear, at
+  // least four labelled ticks each.
+  assert.equal(heat.xdistr, 3);
+  assert.equal(heat.ydistr, 1);
+  assert.match(heat.labels[0], /controller\.lambda\.0 \(log scale\)/);
+  assert.doesNotMatch(heat.labels[1], /log/);
+  for (const [axis, ticks] of heat.ticks.entries()) assert.ok(ticks.filter(Boolean).length >= 4, `axis ${axis}: ${ticks}`);
+  // The colour bar: five ticks from the smallest mean (bottom) to the largest (top), and the
+  // colours of its ends those of the cells with the smallest and largest means.
   const api = job.sweep.points.map((p) => p.statistics.variants.base.output_index.mean);
-  assert.deepEqual(values.sort(), [...api].sort());
-  // The colour bar: the smallest, middle and largest mean in words, the largest at the top,
-  // and the colours of its ends those of the cells with the smallest and largest means.
   const [lo, hi] = [Math.min(...api), Math.max(...api)];
   const ticks = await page.locator('#sweep-heat .colour-bar text.tick').evaluateAll((els) => els.map((e) => ({ v: Number(e.textContent), y: Number(e.getAttribute('y')) })));
-  assert.equal(ticks.length, 3);
-  ticks.sort((a, b) => a.y - b.y);
-  for (const [tick, want] of ticks.map((t, i) => [t.v, [hi, (lo + hi) / 2, lo][i]])) {
-    assert.ok(Math.abs(tick - want) <= 5e-3 * Math.abs(want), `tick ${tick} stands for ${want}`);
-  }
+  assert.equal(ticks.length, 5);
+  ticks.sort((a, b) => b.y - a.y);
+  ticks.forEach((t, i) => {
+    const want = lo + (i / 4) * (hi - lo);
+    assert.ok(Math.abs(t.v - want) <= 5e-3 * Math.abs(want), `tick ${t.v} stands for ${want}`);
+  });
   const stops = await page.locator('#sweep-heat-scale stop').evaluateAll((els) => els.map((e) => [Number(e.getAttribute('offset')), e.getAttribute('stop-color')]));
-  const fillOf = (v) => cells.evaluateAll((els, v) => els.find((e) => Number(e.dataset.value) === v).getAttribute('fill'), v);
-  assert.equal(await fillOf(lo), stops.find(([o]) => o === 0)[1], 'the bottom of the bar is the smallest mean');
-  assert.equal(await fillOf(hi), stops.find(([o]) => o === 1)[1], 'the top of the bar is the largest mean');
+  const fillOf = (v) => heat.cells.find((c) => c.value === v).fill;
+  assert.equal(fillOf(lo), stops.find(([o]) => o === 0)[1], 'the bottom of the bar is the smallest mean');
+  assert.equal(fillOf(hi), stops.find(([o]) => o === 1)[1], 'the top of the bar is the largest mean');
   assert.notEqual(stops[0][1], stops.at(-1)[1]);
   assert.match(await page.locator('#sweep-heat .colour-bar').textContent(), /mean output index/);
+  // The cursor names the cell it is on: the middle of point 4's cell.
+  const target = job.sweep.points[4];
+  const at = await page.evaluate((p) => {
+    const card = document.querySelector('#sweep-heat');
+    const c = card.cells.find((q) => q.index === p);
+    const u = card.uplot;
+    const box = u.over.getBoundingClientRect();
+    return { x: box.left + u.valToPos(c.x, 'x'), y: box.top + u.valToPos(c.y, 'y') };
+  }, target.index);
+  await page.locator('#sweep-heat').scrollIntoViewIfNeeded();
+  await page.mouse.move(at.x, at.y);
+  await page.waitForFunction((i) => document.querySelector('#sweep-heat').dataset.cell === String(i), target.index);
+  const readout = await page.innerText('#sweep-heat .heat-readout');
+  const four = (v) => String(Number(v.toPrecision(4)));
+  assert.ok(readout.includes(`point ${target.index}: controller.lambda.0 = ${four(target.values['controller.lambda.0'])}, controller.gamma.1 = ${four(target.values['controller.gamma.1'])}: mean output index ${four(target.statistics.variants.base.output_index.mean)}`), readout);
   await screenshot(page, 'sweep-heat-map');
+  // On a 390 px phone the heat map and its colour bar fit the screen.
+  await page.setViewportSize({ width: 390, height: 844 });
+  await page.waitForFunction(() => { const c = document.querySelector('#sweep-heat'); return c && Number(c.dataset.width) <= 300; });
+  const fit = await page.evaluate(() => ({ page: document.documentElement.scrollWidth, bar: document.querySelector('#sweep-heat .colour-bar').getBoundingClientRect().right }));
+  assert.ok(fit.page <= 390 && fit.bar <= 390, JSON.stringify(fit));
+  await screenshot(page, 'sweep-heat-map-phone', { fullPage: false });
+  await page.close();
+});
+
+test('the study charts follow their card when the window is resized', async () => {
+  const job = await finishedJob(ctx.server.url, example1({
+    ensemble: { runs: 2, seed: 2 },
+    sweep: { axes: [{ path: 'controller.lambda.0', values: [4, 6, 8, 10] }] },
+  }));
+  const page = await newPage(ctx.browser);
+  await page.setViewportSize({ width: 1366, height: 768 });
+  await openView(page, job.id, '#sweep-line');
+  const widths = () => page.evaluate(() => ['#sweep-line', '#sweep-pareto'].map((s) => {
+    const card = document.querySelector(s);
+    return { canvas: card.querySelector('canvas').getBoundingClientRect().width, body: card.querySelector('.card-body').clientWidth };
+  }));
+  const wide = await widths();
+  await page.setViewportSize({ width: 700, height: 768 });
+  // Each chart takes its card's new width (debounced): the canvas follows the card.
+  await page.waitForFunction((before) => ['#sweep-line', '#sweep-pareto'].every((s, i) => {
+    const card = document.querySelector(s);
+    const w = card.querySelector('canvas').getBoundingClientRect().width;
+    return w < before[i].canvas - 20 && Math.abs(w - Math.max(260, Math.min(720, card.querySelector('.card-body').clientWidth))) <= 2;
+  }), wide);
+  const narrow = await widths();
+  await page.setViewportSize({ width: 1366, height: 768 });
+  await page.waitForFunction((before) => ['#sweep-line', '#sweep-pareto'].every((s, i) => document.querySelector(s).querySelector('canvas').getBoundingClientRect().width > before[i].canvas + 20), narrow);
+  for (const [i, w] of (await widths()).entries()) assert.ok(Math.abs(w.canvas - wide[i].canvas) <= 2, `${w.canvas} back to ${wide[i].canvas}`);
   await page.close();
 });
 
@@ -224,7 +324,7 @@ test('the sweep form submits the sweep it shows; the view has no empty run plots
     { path: 'controller.lambda.0', lo: 4, hi: 8, points: 2, scale: 'linear' },
   ]);
   assert.equal(job.spec.ensemble.runs, 2);
-  await page.waitForFunction(() => document.querySelectorAll('#sweep-heat rect.cell').length === 6, null, { timeout: 120_000 });
+  await page.waitForFunction(() => document.querySelector('#sweep-heat')?.cells?.length === 6, null, { timeout: 120_000 });
   assert.equal(await page.locator('#plots .uplot').count(), 0, 'no single-run plots above a sweep');
   assert.equal(await page.locator(`#history-table tr[data-job="${id}"] .badge.design`).textContent(), 'sweep');
   const [csv] = await Promise.all([page.waitForEvent('download'), page.click('#design-csv')]);

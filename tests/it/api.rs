@@ -263,6 +263,103 @@ async fn every_kind_of_bad_input_gets_its_status_code_and_field_path() {
     app.shutdown().await;
 }
 
+/// Each problem of a deserialisation names what the field should hold and what it held, as
+/// fields (docs/wire.md, "Errors"), so that a client words them without reading serde's text.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_problems_carry_the_kinds_expected_and_received() {
+    let app = spawn_app().await;
+    let detail = |error: &Value| -> Value { error["error"]["details"][0].clone() };
+    // (body, path, expected, received): a JSON kind, or the allowed names (a subset here).
+    let table = [
+        (
+            example1(json!({"controller": {"kb": ["abc", 1.74]}})),
+            "controller.kb[0]",
+            json!("number"),
+            "string",
+        ),
+        (
+            example1(json!({"sim": {"dt": true}})),
+            "sim.dt",
+            json!("number"),
+            "boolean",
+        ),
+        (
+            example1(json!({"ensemble": {"runs": 2.5}})),
+            "ensemble.runs",
+            json!("unsigned integer"),
+            "number",
+        ),
+        (
+            example1(json!({"sim": {"x0": 0.1}})),
+            "sim.x0",
+            json!("array"),
+            "number",
+        ),
+        (
+            example1(json!({"sim": {"t_stop": 3}})),
+            "sim.t_stop",
+            json!(["t_end", "dt"]),
+            "unknown field",
+        ),
+        (
+            example1(json!({"sim": {"scheme": "rk9"}})),
+            "sim.scheme",
+            json!(["euler_maruyama", "milstein"]),
+            "unknown variant",
+        ),
+        (
+            json!({"preset": "example9"}),
+            "preset",
+            json!(["example1"]),
+            "unknown variant",
+        ),
+        (
+            json!({"preset": "example1", "colour": 1}),
+            "colour",
+            json!(["preset", "overrides"]),
+            "unknown field",
+        ),
+    ];
+    for (body, path, expected, received) in table {
+        let response = app.post("/api/validate", &body).await;
+        assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+        let error: Value = response.json().await.unwrap();
+        let d = detail(&error);
+        assert_eq!(d["path"], path, "{error}");
+        assert_eq!(d["received"], received, "{error}");
+        match expected {
+            Value::Array(names) => {
+                let allowed = d["expected"].as_array().expect("a list of names");
+                for name in names {
+                    assert!(allowed.contains(&name), "{name} in {error}");
+                }
+            }
+            kind => assert_eq!(d["expected"], kind, "{error}"),
+        }
+    }
+    // A missing field: its name is what was expected.
+    let mut spec = app.get("/api/presets/example1").await.1["spec"].clone();
+    spec.as_object_mut().unwrap().remove("plant");
+    let error: Value = app.post("/api/validate", &spec).await.json().await.unwrap();
+    assert_eq!(detail(&error)["path"], "plant", "{error}");
+    assert_eq!(detail(&error)["received"], "missing field", "{error}");
+    assert_eq!(detail(&error)["expected"], json!(["plant"]), "{error}");
+    // A value out of range has neither: its reason says it all.
+    let error: Value = app
+        .post(
+            "/api/validate",
+            &example1(json!({"controller": {"kb": [1.1, -1.0]}})),
+        )
+        .await
+        .json()
+        .await
+        .unwrap();
+    let d = detail(&error);
+    assert_eq!(d["path"], "controller.kb[1]", "{error}");
+    assert!(d.get("expected").is_none() && d.get("received").is_none(), "{error}");
+    app.shutdown().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn validate_resolves_a_job_without_running_it() {
     let app = spawn_app().await;

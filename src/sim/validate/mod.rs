@@ -12,6 +12,7 @@ mod actuator;
 mod checked;
 mod controller;
 pub mod cost;
+mod deserialise;
 mod feasibility;
 mod levels;
 mod numerics;
@@ -24,7 +25,8 @@ mod tune;
 mod variants;
 
 pub use checked::{Limits, Spec, KAPPA_TABLE_STEPS, MAX_NETWORK_INPUTS, MAX_ORDER};
-pub use problems::{short, Cancel, Problem, CANCELLED};
+pub use problems::{short, Cancel, Expected, Problem, CANCELLED};
+pub use deserialise::deserialisation_problem;
 pub use resolve::{apply_set, parse_document, prepare, prepare_with, resolve_request, Resolved};
 
 use super::actuator::Actuator;

@@ -35,9 +35,30 @@ pub struct Problem {
     pub path: String,
     /// What is wrong, with the numbers.
     pub reason: String,
+    /// What the field should hold, where it is known (docs/wire.md, "Errors"): a JSON kind
+    /// (`number`, `integer`, `unsigned integer`, `boolean`, `string`, `array`, `object`) or the
+    /// names allowed there (an object's fields, an enum's variants, the presets).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expected: Option<Expected>,
+    /// What the field held, where it is known: a JSON kind (`number`, `boolean`, `string`,
+    /// `array`, `object`, `null`), or `unknown field`, `unknown variant`, `missing field`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub received: Option<String>,
     /// True when the problem is a service limit rather than an invalid value.
     #[serde(skip)]
     pub limit: bool,
+}
+
+/// What a field should hold: a JSON kind, or the names allowed there.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
+#[serde(untagged)]
+pub enum Expected {
+    /// A JSON kind: `number`, `integer`, `unsigned integer`, `boolean`, `string`, `array`,
+    /// `object`.
+    Kind(String),
+    /// The names allowed: an object's fields, an enum's variants (for a missing field, the
+    /// one that is missing).
+    OneOf(Vec<String>),
 }
 
 impl Problem {
@@ -45,7 +66,18 @@ impl Problem {
         Problem {
             path: path.into(),
             reason: reason.into(),
+            expected: None,
+            received: None,
             limit: false,
+        }
+    }
+
+    /// This problem with the kinds it names: what the field should hold and what it held.
+    pub fn with_kinds(self, expected: Option<Expected>, received: Option<&str>) -> Problem {
+        Problem {
+            expected,
+            received: received.map(str::to_string),
+            ..self
         }
     }
 

@@ -3,10 +3,11 @@
 
 use serde_json::Value;
 
-use crate::sim::presets::{preset, preset_names};
+use crate::sim::presets::{preset, preset_names, PRESETS};
 use crate::sim::spec::SpecInput;
 
-use super::{Limits, Problem, Spec};
+use super::deserialise::deserialisation_problem;
+use super::{Expected, Limits, Problem, Spec};
 
 /// A request resolved to a full spec document.
 #[derive(Debug, Clone)]
@@ -35,16 +36,25 @@ pub fn resolve_request(body: &Value) -> Result<Resolved, Vec<Problem>> {
     let mut problems = Vec::new();
     for key in object.keys() {
         if key != "preset" && key != "overrides" {
-            problems.push(Problem::new(
-                written_key(key),
-                "unknown field: a preset job has only `preset` and `overrides`",
-            ));
+            problems.push(
+                Problem::new(
+                    written_key(key),
+                    "unknown field: a preset job has only `preset` and `overrides`",
+                )
+                .with_kinds(
+                    Some(Expected::OneOf(vec!["preset".into(), "overrides".into()])),
+                    Some("unknown field"),
+                ),
+            );
         }
     }
     let name = match object.get("preset") {
         Some(Value::String(name)) => Some(name.clone()),
         _ => {
-            problems.push(Problem::new("preset", "must be a preset name (a string)"));
+            problems.push(
+                Problem::new("preset", "must be a preset name (a string)")
+                    .with_kinds(Some(Expected::Kind("string".into())), None),
+            );
             None
         }
     };
@@ -52,18 +62,29 @@ pub fn resolve_request(body: &Value) -> Result<Resolved, Vec<Problem>> {
     if let Some(name) = &name {
         match preset(name) {
             Some(spec) => document = Some(spec),
-            None => problems.push(Problem::new(
-                "preset",
-                format!("unknown preset `{name}`: one of {}", preset_names()),
-            )),
+            None => problems.push(
+                Problem::new(
+                    "preset",
+                    format!("unknown preset `{name}`: one of {}", preset_names()),
+                )
+                .with_kinds(
+                    Some(Expected::OneOf(
+                        PRESETS.iter().map(|p| p.name.to_string()).collect(),
+                    )),
+                    Some("unknown variant"),
+                ),
+            ),
         }
     }
     let overrides = object.get("overrides").cloned().unwrap_or(Value::Null);
     if !(overrides.is_object() || overrides.is_null()) {
-        problems.push(Problem::new(
-            "overrides",
-            "must be an object (a JSON merge patch of the spec)",
-        ));
+        problems.push(
+            Problem::new(
+                "overrides",
+                "must be an object (a JSON merge patch of the spec)",
+            )
+            .with_kinds(Some(Expected::Kind("object".into())), None),
+        );
     }
     if !problems.is_empty() {
         return Err(problems);
@@ -142,7 +163,7 @@ pub fn parse_document(document: &Value) -> Result<SpecInput, Vec<Problem>> {
         } else {
             path
         };
-        vec![Problem::new(path, reason)]
+        vec![deserialisation_problem(path, reason)]
     })
 }
 
