@@ -4,11 +4,11 @@ import { markLost, back } from './net.js';
 
 export class ApiError extends Error {
   constructor(status, body) {
-    const e = body?.error;
-    super(e ? `${e.code}: ${e.message}` : `HTTP ${status}`);
+    const error = body?.error;
+    super(error ? `${error.code}: ${error.message}` : `HTTP ${status}`);
     this.status = status;
     this.body = body;
-    this.details = e?.details || [];
+    this.details = error?.details || [];
   }
 }
 

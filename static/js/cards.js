@@ -27,10 +27,10 @@ export function defineCards(runs) {
   const line = (r, col, label, stroke, extra = {}) => ({ r, col, label, stroke, width: 1.6, ...extra });
   const spec = (run) => run.spec || {};
   const earlyMarks = () => runs.flatMap((run, r) => {
-    const e = run.summary?.ended_at;
-    if (!e || e.time == null) return [];
-    const ch = e.channel != null ? ` (${e.reason === 'barrier_crossed' ? 'z' : 'x'}${sub(e.channel)})` : '';
-    return [{ t: e.time, stroke: multi ? rc(r) : '#c92a2a', width: 2, dash: [], label: `${words(e.reason || 'ended')}${ch} t=${fmt(e.time, 4)} s`, kind: 'early' }];
+    const ended = run.summary?.ended_at;
+    if (!ended || ended.time == null) return [];
+    const ch = ended.channel != null ? ` (${ended.reason === 'barrier_crossed' ? 'z' : 'x'}${sub(ended.channel)})` : '';
+    return [{ t: ended.time, stroke: multi ? rc(r) : '#c92a2a', width: 2, dash: [], label: `${words(ended.reason || 'ended')}${ch} t=${fmt(ended.time, 4)} s`, kind: 'early' }];
   });
   const bound = (path, name) => () => {
     const out = [];
@@ -51,8 +51,8 @@ export function defineCards(runs) {
   const settleMarks = () => runs.flatMap((run, r) => (run.summary?.settling_time == null ? [] : [{ t: run.summary.settling_time, stroke: multi ? rc(r) : '#237032', width: 1.5, dash: [3, 3], label: `settled t = ${fmt(run.summary.settling_time, 4)} s`, kind: 'settle' }]));
   // Where a run failed: the value that crossed its bound, on that signal's chart.
   const failAt = (reason, ch, sym) => () => runs.flatMap((run, r) => {
-    const e = run.summary?.ended_at;
-    return e && e.reason === reason && e.channel === ch && e.value != null ? [{ t: e.time, v: e.value, stroke: multi ? rc(r) : '#c92a2a', label: `${sym}${sub(ch)} = ${fmt(e.value, 4)}` }] : [];
+    const ended = run.summary?.ended_at;
+    return ended && ended.reason === reason && ended.channel === ch && ended.value != null ? [{ t: ended.time, v: ended.value, stroke: multi ? rc(r) : '#c92a2a', label: `${sym}${sub(ch)} = ${fmt(ended.value, 4)}` }] : [];
   });
   const withV = runs.filter((run) => (run.names || Object.keys(run.cols || {})).includes('V'));
 

@@ -5,7 +5,7 @@ import { element, fmt } from './util.js';
 import { metrics } from './tables.js';
 import { color } from './plots.js';
 
-const J = (v) => JSON.stringify(v ?? null);
+const json = (v) => JSON.stringify(v ?? null);
 const num = (text, data) => element('td', { class: 'num', dataset: data }, text);
 const table = (id, head, body) => element('table', { class: 'metrics stats', id }, element('thead', null, element('tr', null, head.map((x) => element('th', null, x)))), element('tbody', null, body));
 
@@ -22,20 +22,20 @@ export function renderConvergence(c, spec) {
   const dt = spec?.sim?.dt ?? c.levels[0]?.dt;
   const cdt = spec?.sim?.control_dt;
   const levels = table('conv-levels', ['level', 'dt (s)', 'steps', ...ms.map((m) => element('span', { title: m[2] }, m[1])), 'strong error', 'completed'],
-    c.levels.map((l, i) => element('tr', { dataset: { level: i, dt: J(l.dt) } }, num(i), num(fmt(l.dt, 6), { k: 'dt' }), num(l.steps, { k: 'steps' }),
-      ms.map(([k]) => num(fmt(l.metrics[k], 6), { k, value: J(l.metrics[k]) })),
-      num(l.strong_error == null ? '— (reference)' : fmt(l.strong_error, 4), { k: 'strong_error', value: J(l.strong_error) }),
-      num(`${l.completed} / ${c.members}`, { k: 'completed', value: J(l.completed) }))));
+    c.levels.map((l, i) => element('tr', { dataset: { level: i, dt: json(l.dt) } }, num(i), num(fmt(l.dt, 6), { k: 'dt' }), num(l.steps, { k: 'steps' }),
+      ms.map(([k]) => num(fmt(l.metrics[k], 6), { k, value: json(l.metrics[k]) })),
+      num(l.strong_error == null ? '— (reference)' : fmt(l.strong_error, 4), { k: 'strong_error', value: json(l.strong_error) }),
+      num(`${l.completed} / ${c.members}`, { k: 'completed', value: json(l.completed) }))));
   const per = table('conv-metrics', ['Metric', 'observed order p', 'extrapolated limit', 'from', `error estimate at dt = ${fmt(dt)}`],
     ms.map(([k, label, help]) => {
       const p = c.observed_order[k];
       const rich = c.extrapolation[k] === 'richardson';
-      const e = c.error_estimate[k];
+      const estimate = c.error_estimate[k];
       return element('tr', { dataset: { metric: k } }, element('th', { title: help }, label),
-        num(p == null ? 'not observed' : fmt(p, 3), { k: 'order', value: J(p) }),
-        num(fmt(c.extrapolated[k], 7), { k: 'extrapolated', value: J(c.extrapolated[k]) }),
+        num(p == null ? 'not observed' : fmt(p, 3), { k: 'order', value: json(p) }),
+        num(fmt(c.extrapolated[k], 7), { k: 'extrapolated', value: json(c.extrapolated[k]) }),
         element('td', { dataset: { k: 'method', value: c.extrapolation[k] } }, rich ? 'Richardson' : element('span', { class: 'fin' }, 'finest', element('span', { class: 'muted' }, ' (order not observed: the finest level’s value)'))),
-        num(e == null ? '—' : `${fmt(100 * e, 3)} %`, { k: 'error', value: J(e) }));
+        num(estimate == null ? '—' : `${fmt(100 * estimate, 3)} %`, { k: 'error', value: json(estimate) }));
     }));
   const m = c.members;
   return element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': 'table' },

@@ -55,7 +55,7 @@ function metricRows(obj) {
 }
 
 const ci = (c) => (Array.isArray(c) ? `[${fmt(c[0], 5)}, ${fmt(c[1], 5)}]` : '—');
-const J = (v) => JSON.stringify(v ?? null);
+const json = (v) => JSON.stringify(v ?? null);
 const num = (text, data) => element('td', { class: 'num', dataset: data }, text);
 const table = (id, note, head, body) => element('div', { class: 'table-wrap', tabindex: 0, role: 'region', 'aria-label': note }, element('p', { class: 'muted small' }, note),
   element('table', { class: 'metrics stats', id }, element('thead', null, element('tr', null, head.map((x) => element('th', null, x)))), element('tbody', null, body)));
@@ -73,12 +73,12 @@ export function renderStatistics(st, vs) {
       const s = get(o) || {};
       // A metric only some members have (the settling time of those that settled) says so.
       const some = s.n != null && s.n < done;
-      return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: J(s.mean) }), num(ci(s.ci95), { ci: J(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)),
+      return [num(s.mean == null ? '—' : `${fmt(s.mean, 5)} ± ${fmt(s.sd, 3)}`, { mean: json(s.mean) }), num(ci(s.ci95), { ci: json(s.ci95) }), num(fmt(s.min, 5)), num(fmt(s.max, 5)),
         element('td', { class: `num${some ? ' flag' : ''}`, dataset: { n: s.n }, title: some ? `only the ${s.n} of ${done} members that have it${key === 'settling_time' ? ` (the others did not settle: see P(settled))` : ''}` : null }, some ? `${s.n} of ${done}` : s.n)];
     });
   }
   for (const key of probs()) {
-    if (key in base) group(key, `P(${words(key.slice(2))})`, constants.ensemble_metrics.find((m) => m.name === key).description, (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: J(p.p) }), num(ci(p.ci95), { ci: J(p.ci95) }), element('td'), element('td'), num(p.n)]; });
+    if (key in base) group(key, `P(${words(key.slice(2))})`, constants.ensemble_metrics.find((m) => m.name === key).description, (o) => { const p = o[key] || {}; return [num(p.p == null ? '—' : `${fmt(p.p, 4)} (${p.k}/${p.n})`, { mean: json(p.p) }), num(ci(p.ci95), { ci: json(p.ci95) }), element('td'), element('td'), num(p.n)]; });
   }
   return table('stats-table', `Over ${done}${st.requested_runs > done ? ` of ${st.requested_runs}` : ''} member(s) per variant, all variants on the same noise paths. 95% CI: Student's t for means, Wilson for probabilities.`,
     ['Metric', 'Variant', 'mean ± sd', '95% CI', 'min', 'max', 'n'], body);
@@ -92,7 +92,7 @@ export function renderDifferences(st) {
     const s = get(d) || {};
     const c = s.ci95;
     const sig = Array.isArray(c) && (c[0] > 0 || c[1] < 0);
-    return element('tr', { class: `${sig ? 'sig' : ''}${i ? '' : ' first'}`, dataset: { a: d.a, b: d.b, metric: key, mean: J(s.mean), ci: J(c), excludes0: sig } },
+    return element('tr', { class: `${sig ? 'sig' : ''}${i ? '' : ' first'}`, dataset: { a: d.a, b: d.b, metric: key, mean: json(s.mean), ci: json(c), excludes0: sig } },
       i ? null : element('th', { rowspan: rows.length }, `${d.a} − ${d.b}`),
       element('td', { title: help }, label), num(fmt(s.mean, 5)), num(ci(c)),
       element('td', null, !c ? '—' : sig ? `✔ excludes 0: ${d.a} ${c[1] < 0 ? 'lower' : 'higher'}` : 'includes 0'));

@@ -12,7 +12,7 @@ const SVG = 'http://www.w3.org/2000/svg';
 function svg(tag, attrs = {}, ...children) {
   const node = document.createElementNS(SVG, tag);
   for (const [name, value] of Object.entries(attrs)) if (value != null) node.setAttribute(name, value);
-  for (const child of children.flat()) if (child != null) node.append(child);
+  for (const child of children.flat(Infinity)) if (child != null) node.append(child);
   return node;
 }
 

@@ -598,8 +598,14 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // axes they replace removed), the page that survives a restart and plain sign-in (api.js,
 // app.js, auth.js, stream.js, 2.5 KB). 236,000 until the form offered the baselines of
 // issue 23 (form.js: the law, barrier, adaptation and PID fields, 0.4 KB) and the #/lab form
-// chose the exercises a workspace offers (labpage.js, 0.14 KB).
-test("the page's own JS and CSS stay under 236.6 KB (236,600 bytes)", () => {
+// chose the exercises a workspace offers (labpage.js, 0.14 KB). 236,600 until issue 24's
+// point 7 and issue 22's study views (12.8 KB): names that say what they hold (`element`
+// for `h`, `state`, `constants`: 2.6 KB over 400 call sites), the documented store
+// (state.js, 1.4 KB) and the modules that replaced the hooks (compare.js, preview.js, 0.8 KB
+// of headers and imports), the heat map drawn by uPlot with its colour bar, cursor readout
+// and the tuning table (sweep.js, 3.2 KB), charts that follow their card (studyplot.js,
+// 1.6 KB), a tune's progress from its stream (stream.js, run.js, 1.2 KB).
+test("the page's own JS and CSS stay under 250 KB (250,000 bytes)", () => {
   const dir = path.join(repoRoot, 'static');
   let total = 0;
   const walk = (d) => {
@@ -611,7 +617,7 @@ test("the page's own JS and CSS stay under 236.6 KB (236,600 bytes)", () => {
     }
   };
   walk(dir);
-  assert.ok(total < 236_600, `static JS+CSS is ${total} bytes`);
+  assert.ok(total < 250_000, `static JS+CSS is ${total} bytes`);
 });
 
 test('a run that ended early shows — for its indices in the history, and why it ended', async () => {

@@ -322,7 +322,11 @@ async fn bad_input_problems_carry_the_kinds_expected_and_received() {
     ];
     for (body, path, expected, received) in table {
         let response = app.post("/api/validate", &body).await;
-        assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+        assert_eq!(
+            response.status(),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{body}"
+        );
         let error: Value = response.json().await.unwrap();
         let d = detail(&error);
         assert_eq!(d["path"], path, "{error}");
@@ -356,7 +360,10 @@ async fn bad_input_problems_carry_the_kinds_expected_and_received() {
         .unwrap();
     let d = detail(&error);
     assert_eq!(d["path"], "controller.kb[1]", "{error}");
-    assert!(d.get("expected").is_none() && d.get("received").is_none(), "{error}");
+    assert!(
+        d.get("expected").is_none() && d.get("received").is_none(),
+        "{error}"
+    );
     app.shutdown().await;
 }
 

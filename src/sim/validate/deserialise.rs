@@ -142,7 +142,10 @@ mod tests {
         } else {
             fields.retain(|(k, _)| *k != change);
         }
-        let body: Vec<String> = fields.iter().map(|(k, v)| format!("\"{k}\": {v}")).collect();
+        let body: Vec<String> = fields
+            .iter()
+            .map(|(k, v)| format!("\"{k}\": {v}"))
+            .collect();
         format!("{{{}}}", body.join(", "))
     }
 
@@ -157,7 +160,12 @@ mod tests {
     #[test]
     fn type_mismatches_name_the_kind_expected_and_the_kind_received() {
         for (change, path, expected, received) in [
-            (r#"gains=["abc, expected f64"]"#, "gains[0]", "number", "string"),
+            (
+                r#"gains=["abc, expected f64"]"#,
+                "gains[0]",
+                "number",
+                "string",
+            ),
             ("gains=[null]", "gains[0]", "number", "null"),
             ("gains=[true]", "gains[0]", "number", "boolean"),
             ("gains=[{}]", "gains[0]", "number", "object"),
@@ -172,7 +180,12 @@ mod tests {
             let p = problem(&part(change));
             assert_eq!(p.path, path, "{change}: {}", p.reason);
             assert_eq!(p.expected, kind(expected), "{change}: {}", p.reason);
-            assert_eq!(p.received.as_deref(), Some(received), "{change}: {}", p.reason);
+            assert_eq!(
+                p.received.as_deref(),
+                Some(received),
+                "{change}: {}",
+                p.reason
+            );
         }
     }
 

@@ -25,8 +25,8 @@ mod tune;
 mod variants;
 
 pub use checked::{Limits, Spec, KAPPA_TABLE_STEPS, MAX_NETWORK_INPUTS, MAX_ORDER};
-pub use problems::{short, Cancel, Expected, Problem, CANCELLED};
 pub use deserialise::deserialisation_problem;
+pub use problems::{short, Cancel, Expected, Problem, CANCELLED};
 pub use resolve::{apply_set, parse_document, prepare, prepare_with, resolve_request, Resolved};
 
 use super::actuator::Actuator;
