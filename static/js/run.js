@@ -371,8 +371,12 @@ function refreshDesign(run) {
   setTimeout(() => api.job(run.id).then((job) => {
     run.designPending = false;
     if (state.run !== run || run.final) return;
-    run.job = { ...run.job, ...job };
+    // A tune's evaluations so far: the stream's may be ahead of this answer (stream.js mergeTune).
+    const mine = run.job.tune;
+    const tune = mine && !(job.tune?.evaluations.length >= mine.evaluations.length) ? mine : job.tune;
+    run.job = { ...run.job, ...job, tune };
     renderSummaryBox(run);
+    updateStatus(run);
   }).catch(() => { run.designPending = false; }), 1000);
 }
 
