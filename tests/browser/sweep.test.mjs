@@ -189,6 +189,15 @@ test('a two-axis sweep shows a heat map with one cell per point, drawn by uPlot'
   const four = (v) => String(Number(v.toPrecision(4)));
   assert.ok(readout.includes(`point ${target.index}: controller.lambda.0 = ${four(target.values['controller.lambda.0'])}, controller.gamma.1 = ${four(target.values['controller.gamma.1'])}: mean output index ${four(target.statistics.variants.base.output_index.mean)}`), readout);
   await screenshot(page, 'sweep-heat-map');
+  // Projector mode: a taller chart, larger fonts and a larger colour bar.
+  const size = () => page.evaluate(() => { const c = document.querySelector('#sweep-heat'); return { height: c.uplot.height, font: parseFloat(c.uplot.axes[0].font[0]), bar: c.querySelector('.colour-bar').getBoundingClientRect().height }; });
+  const small = await size();
+  await page.check('#big');
+  await page.waitForFunction((h) => document.querySelector('#sweep-heat')?.uplot?.height > h, small.height);
+  const big = await size();
+  assert.ok(big.font >= 17 && big.bar > small.bar, `${JSON.stringify(small)} -> ${JSON.stringify(big)}`);
+  await page.uncheck('#big');
+  await page.waitForFunction((h) => document.querySelector('#sweep-heat')?.uplot?.height === h, small.height);
   // On a 390 px phone the heat map and its colour bar fit the screen.
   await page.setViewportSize({ width: 390, height: 844 });
   await page.waitForFunction(() => { const c = document.querySelector('#sweep-heat'); return c && Number(c.dataset.width) <= 300; });
