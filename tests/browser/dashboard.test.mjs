@@ -599,7 +599,7 @@ test('the printed example is rejected with the numbers shown beside the field', 
 // app.js, auth.js, stream.js, 2.5 KB). 236,000 until the form offered the baselines of
 // issue 23 (form.js: the law, barrier, adaptation and PID fields, 0.4 KB) and the #/lab form
 // chose the exercises a workspace offers (labpage.js, 0.14 KB). 236,600 until issue 24's
-// point 7 and issue 22's study views (12.8 KB): names that say what they hold (`element`
+// point 7 and issue 22's study views (13.3 KB): names that say what they hold (`element`
 // for `h`, `state`, `constants`: 2.6 KB over 400 call sites), the documented store
 // (state.js, 1.4 KB) and the modules that replaced the hooks (compare.js, preview.js, 0.8 KB
 // of headers and imports), the heat map drawn by uPlot with its colour bar, cursor readout
