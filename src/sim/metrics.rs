@@ -45,6 +45,10 @@ pub(super) struct Metrics {
     last_outside_band: Option<f64>,
     violation: Option<StateViolation>,
     violation_steps: u64,
+    /// Under step-size control (`dopri5`): the next point after the last one with
+    /// |z1| >= band, and the time spent outside the state constraints, step by step.
+    outside_until: Option<f64>,
+    violation_time: Option<f64>,
     max_blf: f64,
     /// The smallest control gain d f_n / d u seen, and its time.
     min_gain: Option<(f64, f64)>,
@@ -67,6 +71,8 @@ impl Metrics {
             last_outside_band: None,
             violation: None,
             violation_steps: 0,
+            outside_until: None,
+            violation_time: None,
             max_blf: 0.0,
             min_gain: None,
         }
@@ -80,6 +86,22 @@ impl Metrics {
             self.last_outside_band = Some(t);
         }
         self.max_blf = larger(self.max_blf, out.blf);
+    }
+
+    /// [`Metrics::control`] at a point t of a run under step-size control whose next point
+    /// is `until`: |z1| outside the band holds until then.
+    #[inline]
+    pub(super) fn control_until(&mut self, t: f64, until: f64, out: &ControlOutput) {
+        self.control(t, out);
+        if self.last_outside_band == Some(t) {
+            self.outside_until = Some(until);
+        }
+    }
+
+    /// Under step-size control: the state constraints were violated over a step of `h`.
+    #[inline]
+    pub(super) fn violated_for(&mut self, h: f64) {
+        *self.violation_time.get_or_insert(0.0) += h;
     }
 
     /// The smallest control gain seen so far, if any: a gain that cannot be below it need
@@ -190,6 +212,9 @@ impl Metrics {
         };
         let entered = match (status, self.last_outside_band) {
             (Status::Completed, None) => Some(0.0),
+            (Status::Completed, Some(t)) if self.outside_until.is_some() && t < spec.t_end => {
+                self.outside_until
+            }
             (Status::Completed, Some(t)) if t < spec.t_end - 0.5 * spec.dt => Some(t + period),
             _ => None,
         };
@@ -227,7 +252,9 @@ impl Metrics {
             }
         }
         let violation = self.violation.map(|mut v| {
-            v.duration = self.violation_steps as f64 * spec.dt;
+            v.duration = self
+                .violation_time
+                .unwrap_or(self.violation_steps as f64 * spec.dt);
             v
         });
         let alpha_bound = (1..spec.n)

@@ -5,6 +5,7 @@
 //! steps it deterministically for its seed, and reports samples to an [`Observer`].
 
 pub mod actuator;
+mod adaptive;
 pub mod brownian;
 pub mod controller;
 pub mod design;
@@ -31,6 +32,8 @@ pub use validate::{
     Cancel, Limits, Problem, Resolved, Spec,
 };
 
+#[cfg(test)]
+mod adaptive_tests;
 #[cfg(test)]
 mod baseline_tests;
 #[cfg(test)]

@@ -39,4 +39,8 @@ pub struct Numerics {
     pub convergence_levels: Option<u32>,
     /// Symbolic derivatives of a custom plant (control gain, Milstein's Jacobian).
     pub derivatives: Arc<PlantDerivatives>,
+    /// The relative and absolute tolerance of `dopri5`'s step-size control (SPEC 6.2);
+    /// the defaults, unused, under the fixed-step schemes.
+    pub rtol: f64,
+    pub atol: f64,
 }

@@ -56,6 +56,9 @@ impl Stages {
                 Ok(())
             }
             Scheme::Rk4 => self.rk4(spec, plant, now, x, theta, out, env),
+            // Step-size control has a loop of its own (`sim::adaptive`), which the stepper
+            // chooses before it builds this one.
+            Scheme::Dopri5 => unreachable!("dopri5 is stepped by sim::adaptive"),
         }
     }
 

@@ -377,7 +377,20 @@ pub struct SimInput {
     /// settled (SPEC 6.4). Default: 10 % of t_end.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settling_dwell: Option<f64>,
+    /// Relative tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
+    /// Default 1e-6.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
+    /// Default 1e-6.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub atol: Option<f64>,
 }
+
+/// The default relative tolerance of `dopri5`.
+pub const DEFAULT_RTOL: f64 = 1e-6;
+/// The default absolute tolerance of `dopri5`.
+pub const DEFAULT_ATOL: f64 = 1e-6;
 
 fn default_t_end() -> f64 {
     50.0
@@ -405,6 +418,9 @@ pub enum Scheme {
     /// Classical four-stage Runge–Kutta on the drift, u re-evaluated at every stage, plus
     /// psi(x_k) dW_k (SPEC 6.2): order 4 without noise where the loop is smooth.
     Rk4,
+    /// The Dormand–Prince 5(4) pair with step-size control (SPEC 6.2): noise-free specs
+    /// with the continuous-time controller; `sim.dt` is the largest step.
+    Dopri5,
 }
 
 impl Scheme {
@@ -414,6 +430,7 @@ impl Scheme {
             Scheme::EulerMaruyama => "euler_maruyama",
             Scheme::Milstein => "milstein",
             Scheme::Rk4 => "rk4",
+            Scheme::Dopri5 => "dopri5",
         }
     }
 }

@@ -3,6 +3,7 @@
 //! run's Brownian path, reporting samples to an [`Observer`] that can stop the run.
 
 use super::actuator::ActuatorState;
+use super::adaptive;
 use super::brownian::BrownianPath;
 use super::controller::{BarrierCrossed, ControlOutput};
 use super::metrics::Metrics;
@@ -11,7 +12,7 @@ use super::plant::{self, Arm, Dynamics, Example1, Expressions, Plant};
 use super::reference::ReferenceValue;
 use super::result::{EndedAt, Status, Summary};
 use super::schemes::{Held, Instant, Stages};
-use super::spec::OnStateViolation;
+use super::spec::{OnStateViolation, Scheme};
 use super::validate::Spec;
 
 /// What an observer tells the simulator after a sample.
@@ -131,6 +132,30 @@ pub(super) enum Values {
 }
 
 fn simulate_with(spec: &Spec, observer: &mut impl Observer, values: Values) -> Outcome {
+    if spec.numerics.scheme == Scheme::Dopri5 {
+        // Step-size control has no grid: its values of t are their formulas' (SPEC 6.2).
+        return match &spec.plant {
+            Plant::Example1 => adaptive::run(spec, &Example1, observer),
+            Plant::Manipulator {
+                mass,
+                length,
+                gravity,
+                damping,
+            } => adaptive::run(
+                spec,
+                &Arm::new(*mass, *length, *gravity, *damping),
+                observer,
+            ),
+            Plant::Custom { drift, diffusion } => {
+                let plant = Expressions {
+                    drift,
+                    diffusion,
+                    derivatives: &spec.numerics.derivatives,
+                };
+                adaptive::run(spec, &plant, observer)
+            }
+        };
+    }
     match &spec.plant {
         Plant::Example1 => run(spec, &Example1, observer, values),
         Plant::Manipulator {
@@ -499,7 +524,7 @@ impl<'a, P: Dynamics> Loop<'a, P> {
 }
 
 /// The end of a run whose law met its barrier (or a non-finite error) at `time`.
-fn barrier_end(time: f64, crossed: &BarrierCrossed) -> EndedAt {
+pub(super) fn barrier_end(time: f64, crossed: &BarrierCrossed) -> EndedAt {
     let finite = crossed.z.is_finite();
     EndedAt {
         time,

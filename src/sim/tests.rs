@@ -23,7 +23,7 @@ pub(super) fn run(document: &Value) -> (Outcome, Recorder) {
 
 /// A test spec whose plant is given by expressions and whose controller cannot reach a
 /// barrier (kb far away): the stepper alone is under test.
-fn open_loop(drift: &[&str], diffusion: &[&str], t_end: f64, dt: f64) -> Value {
+pub(super) fn open_loop(drift: &[&str], diffusion: &[&str], t_end: f64, dt: f64) -> Value {
     let n = drift.len();
     json!({
         "plant": {"model": "custom", "drift": drift, "diffusion": diffusion},
@@ -323,7 +323,7 @@ fn general_order_runs() {
 // ---------------------------------------------------------------------------------------
 // Validation: every rule rejects a spec that breaks it, naming the field.
 
-fn rejected_at(document: &Value, path: &str) -> String {
+pub(super) fn rejected_at(document: &Value, path: &str) -> String {
     let problems = build(document).expect_err("the spec should be rejected");
     problems
         .iter()
@@ -332,7 +332,7 @@ fn rejected_at(document: &Value, path: &str) -> String {
         .unwrap_or_else(|| panic!("no problem at `{path}`; got {problems:?}"))
 }
 
-fn with(base: &Value, pointer: &str, value: Value) -> Value {
+pub(super) fn with(base: &Value, pointer: &str, value: Value) -> Value {
     let mut document = base.clone();
     *document
         .pointer_mut(pointer)

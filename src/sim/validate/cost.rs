@@ -96,7 +96,7 @@ impl RunCost {
 
 /// The fault effectiveness tables of one run grid (see [`crate::sim::actuator::KappaTables`]).
 fn tables(fault: bool, steps: u64, scheme: Scheme) -> u64 {
-    if !fault || steps > KAPPA_TABLE_STEPS {
+    if !fault || steps > KAPPA_TABLE_STEPS || scheme == Scheme::Dopri5 {
         0
     } else if scheme == Scheme::Rk4 {
         2

@@ -8,8 +8,9 @@ use crate::sim::numerics::Control;
 use crate::sim::spec::Scheme;
 
 /// The grid of a run's effectiveness tables: runs of up to [`KAPPA_TABLE_STEPS`] steps.
+/// `dopri5` evaluates kappa at its own times, so it has none.
 pub(super) fn kappa_grid(dt: f64, steps: u64, scheme: Scheme) -> Option<KappaGrid> {
-    (steps <= KAPPA_TABLE_STEPS).then_some(KappaGrid {
+    (steps <= KAPPA_TABLE_STEPS && scheme != Scheme::Dopri5).then_some(KappaGrid {
         dt,
         steps,
         middle: scheme == Scheme::Rk4,

@@ -94,7 +94,13 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         true,
     ) = (&mut actuator, c.is_clean())
     {
-        actuator::check_effectiveness(fault, &stepping, input.sim.dt, input.sim.scheme, c);
+        // Under dopri5 the run's nominal grid is the sample grid (`timing::Stepping`).
+        let grid_dt = if input.sim.scheme == crate::sim::spec::Scheme::Dopri5 {
+            input.sim.sample_dt
+        } else {
+            input.sim.dt
+        };
+        actuator::check_effectiveness(fault, &stepping, grid_dt, input.sim.scheme, c);
     }
     if !c.is_clean() {
         return None;

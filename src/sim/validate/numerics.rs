@@ -16,7 +16,7 @@ use crate::sim::brownian::MAX_LEVELS;
 use crate::sim::numerics::{Control, Numerics, MAX_CONVERGENCE_LEVELS};
 use crate::sim::plant::{Plant, PlantDerivatives};
 use crate::sim::result::Warning;
-use crate::sim::spec::{NoiseChannels, Scheme, SpecInput};
+use crate::sim::spec::{NoiseChannels, Scheme, SpecInput, DEFAULT_ATOL, DEFAULT_RTOL};
 
 /// Checks the numerical fields of `input` for a plant of order `n` stepped at `dt` for
 /// `steps` steps, and derives what the stepper needs. Problems go to `problems`, warnings
@@ -37,7 +37,15 @@ pub(super) fn check_numerics(
     let mut path_interval = dt;
     let mut path_levels = 0;
     let grid_ok = dt.is_finite() && dt > 0.0;
+    let adaptive = s.scheme == Scheme::Dopri5;
+    let (rtol, atol) = check_tolerances(input, problems);
+    if adaptive {
+        check_adaptive(input, problems);
+        control = Control::Continuous;
+        control_dt = 0.0;
+    }
     match s.control_dt {
+        _ if adaptive => {}
         None => {}
         Some(c) if !c.is_finite() || c < 0.0 => problems.push(Problem::new(
             "sim.control_dt",
@@ -180,5 +188,76 @@ pub(super) fn check_numerics(
         settling_dwell,
         convergence_levels,
         derivatives: Arc::new(derivatives),
+        rtol,
+        atol,
     })
+}
+
+/// What `dopri5` (SPEC 6.2) needs of the rest of the spec: no noise, the continuous-time
+/// controller (`control_dt` absent or 0), and no convergence study (its steps are its own).
+fn check_adaptive(input: &SpecInput, problems: &mut Vec<Problem>) {
+    let intensity = input.noise.intensity;
+    if intensity != 0.0 {
+        problems.push(Problem::new(
+            "noise.intensity",
+            format!(
+                "must be 0 with sim.scheme = \"dopri5\" (got {}): step-size control needs a noise-free right-hand side; with noise use euler_maruyama, milstein or rk4",
+                short(intensity)
+            ),
+        ));
+    }
+    if let Some(c) = input.sim.control_dt {
+        if c != 0.0 {
+            problems.push(Problem::new(
+                "sim.control_dt",
+                format!(
+                    "must be 0 or absent with sim.scheme = \"dopri5\" (got {}): dopri5 evaluates the law continuously; a sampled-data controller needs a fixed-step scheme (euler_maruyama, milstein or rk4)",
+                    short(c)
+                ),
+            ));
+        }
+    }
+    if input.convergence.is_some() {
+        problems.push(Problem::new(
+            "convergence",
+            "a convergence study halves a fixed step: use euler_maruyama, milstein or rk4 (dopri5 chooses its steps by sim.rtol and sim.atol)",
+        ));
+    }
+}
+
+/// `sim.rtol` and `sim.atol`: only under `dopri5`; rtol in [1e-12, 0.1], atol finite and
+/// > 0 (the error norm divides by atol + rtol |y|, SPEC 6.2). The values to step by, or
+/// the defaults.
+fn check_tolerances(input: &SpecInput, problems: &mut Vec<Problem>) -> (f64, f64) {
+    let s = &input.sim;
+    let adaptive = s.scheme == Scheme::Dopri5;
+    for (path, value) in [("sim.rtol", s.rtol), ("sim.atol", s.atol)] {
+        if value.is_some() && !adaptive {
+            problems.push(Problem::new(
+                path,
+                format!(
+                    "is the tolerance of the step-size control of sim.scheme = \"dopri5\"; {} steps at the fixed sim.dt (leave {path} out)",
+                    s.scheme.as_str()
+                ),
+            ));
+        }
+    }
+    let rtol = s.rtol.unwrap_or(DEFAULT_RTOL);
+    if !(rtol.is_finite() && (1e-12..=0.1).contains(&rtol)) {
+        problems.push(Problem::new(
+            "sim.rtol",
+            format!("must lie in [1e-12, 0.1] (got {})", short(rtol)),
+        ));
+    }
+    let atol = s.atol.unwrap_or(DEFAULT_ATOL);
+    if !(atol.is_finite() && atol > 0.0) {
+        problems.push(Problem::new(
+            "sim.atol",
+            format!(
+                "must be a finite number > 0 (got {}): the error norm divides by atol + rtol |y|",
+                short(atol)
+            ),
+        ));
+    }
+    (rtol, atol)
 }

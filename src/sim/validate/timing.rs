@@ -1,12 +1,14 @@
 //! Checks of how a run is stepped and repeated: the noise intensity (SPEC 2.1), the time
 //! grid t_k = k dt with its samples and x(0) (SPEC 2.5), and the ensemble (SPEC 5.5).
 
-use crate::sim::spec::{EnsembleInput, NoiseInput, SimInput, SpecInput};
+use crate::sim::spec::{EnsembleInput, NoiseInput, Scheme, SimInput, SpecInput};
 
 use super::{short, Checker, Limits};
 
 /// The step counts that time stepping compiled: zero steps and every step when t_end, dt
-/// or sample_dt are unusable (a problem is reported then).
+/// or sample_dt are unusable (a problem is reported then). Under `dopri5` (SPEC 6.2) the
+/// steps are the sample intervals and every point is a sample: its own steps are chosen
+/// as it runs.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Stepping {
     /// N = round(t_end / dt).
@@ -52,7 +54,35 @@ pub(super) fn check_stepping(
         } else {
             steps = ratio.round() as u64;
         }
-        if c.finite("sim.sample_dt", s.sample_dt) {
+        if c.finite("sim.sample_dt", s.sample_dt) && s.scheme == Scheme::Dopri5 {
+            // Step-size control (SPEC 6.2): dt is the largest step, and the samples come
+            // from the dense output: sample_dt need not be a multiple of dt. The run's
+            // nominal grid is the sample grid, one sample a point.
+            if s.sample_dt <= 0.0 {
+                c.fail(
+                    "sim.sample_dt",
+                    format!("must be > 0 (got {})", s.sample_dt),
+                );
+            } else if ratio <= limits.max_steps as f64 {
+                let intervals = s.t_end / s.sample_dt;
+                if intervals.round() < 1.0
+                    || (intervals - intervals.round()).abs() > 1e-9 * intervals
+                {
+                    c.fail(
+                        "sim.sample_dt",
+                        format!(
+                            "must divide t_end = {} (t_end / sample_dt = {}): the last sample is at t_end",
+                            short(s.t_end),
+                            short(intervals)
+                        ),
+                    );
+                } else {
+                    steps = intervals.round() as u64;
+                    sample_every = 1;
+                    check_sample_grid(s, steps, sample_every, limits, c);
+                }
+            }
+        } else if c.finite("sim.sample_dt", s.sample_dt) {
             let every = s.sample_dt / s.dt;
             if s.sample_dt <= 0.0 {
                 c.fail(
