@@ -23,7 +23,15 @@
 //!    thread CPU time and its ratio to v1 with the quartiles of the per-round ratio: CPU
 //!    time leaves out the waits for a core that wall time counts on a shared machine.
 //!
-//! `BACKSTEP_BENCH=held` (or `=precision`) runs one of the two parts only.
+//! 3. Step-size control (`dopri5`, SPEC 6.2, largest step dt = 0.1) at the tolerances
+//!    rtol = atol = 1e-5 .. 1e-7 against the same reference: its steps (accepted points),
+//!    thread CPU time (the median of interleaved rounds) and the error of each index,
+//!    beside `rk4` at dt = 0.01 and 0.005 (the fixed step that reaches 0.1 % on both) timed
+//!    in the same rounds, with the ratio of each run's time to rk4 at 0.005 (median of the
+//!    rounds' ratios, with their quartiles).
+//!
+//! `BACKSTEP_BENCH=held` (or `=precision`, `=adaptive`) runs one of the parts only;
+//! `=adaptive` computes the reference with `rk4` alone (no other sweep).
 //!
 //! `cargo test --all-targets` runs this binary without `--bench`: then it only checks
 //! that the runs it would time complete, at the coarsest step.
@@ -520,6 +528,85 @@ fn held(criterion: &mut Criterion) {
     }
 }
 
+/// Noise-free Example 1 under `dopri5` at rtol = atol = `tolerance`, steps of at most 0.1.
+fn adaptive_spec(tolerance: f64) -> sim::Spec {
+    let mut document = preset("example1").unwrap();
+    document["noise"]["intensity"] = json!(0.0);
+    document["sim"]["scheme"] = json!("dopri5");
+    document["sim"]["control_dt"] = json!(0.0);
+    document["sim"]["dt"] = json!(0.1);
+    document["sim"]["rtol"] = json!(tolerance);
+    document["sim"]["atol"] = json!(tolerance);
+    checked(&document)
+}
+
+/// Part 3: step-size control against fixed-step rk4, in interleaved rounds.
+fn adaptive() {
+    eprintln!(
+        "reference: rk4 with the continuous-time controller, dt = 0.01 / 2^0..{REFERENCE_LEVELS}"
+    );
+    let levels = sweep(METHODS[3], None, REFERENCE_LEVELS);
+    let output = reference(&levels.iter().map(|l| l.output).collect::<Vec<_>>());
+    let effort = reference(&levels.iter().map(|l| l.effort).collect::<Vec<_>>());
+    let mut runs: Vec<(String, sim::Spec)> = vec![
+        ("rk4 dt = 0.005".into(), noise_free(METHODS[3], 0.005)),
+        ("rk4 dt = 0.01".into(), noise_free(METHODS[3], 0.01)),
+    ];
+    for tolerance in [1e-5, 3e-6, 1e-6, 3e-7, 1e-7] {
+        runs.push((
+            format!("dopri5 tol = {tolerance:e}"),
+            adaptive_spec(tolerance),
+        ));
+    }
+    let rounds: usize = std::env::var("BACKSTEP_BENCH_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(30);
+    let outcomes: Vec<sim::Outcome> = runs.iter().map(|(_, spec)| run(spec).0).collect();
+    let mut cpu = vec![Vec::new(); runs.len()];
+    for _ in 0..rounds {
+        for (k, (_, spec)) in runs.iter().enumerate() {
+            cpu[k].push(timed(spec).1);
+        }
+    }
+    let sorted = |values: &[f64]| {
+        let mut sorted = values.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        sorted
+    };
+    println!();
+    println!(
+        "Step-size control against fixed steps, noise-free example1 (reference: output {:.9}, effort {:.6}; {rounds} interleaved rounds, thread CPU time):",
+        output.value, effort.value
+    );
+    println!("| run | steps | output index | error | control effort | error | CPU median (ms) [quartiles] | ratio to rk4 dt = 0.005 (median [quartiles]) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (k, ((name, _), outcome)) in runs.iter().zip(&outcomes).enumerate() {
+        let s = &outcome.summary;
+        let times = sorted(&cpu[k]);
+        let ratios = sorted(
+            &(0..rounds)
+                .map(|r| cpu[k][r] / cpu[0][r])
+                .collect::<Vec<_>>(),
+        );
+        let quartile = |values: &[f64], q: usize| values[(q * (values.len() - 1)) / 4];
+        println!(
+            "| {name} | {} | {:.9} | {:.2e} | {:.6} | {:.2e} | {:.2} [{:.2}, {:.2}] | {:.3} [{:.3}, {:.3}] |",
+            s.steps,
+            s.output_index,
+            relative(s.output_index, output.value),
+            s.control_effort_index,
+            relative(s.control_effort_index, effort.value),
+            quartile(&times, 2) * 1e3,
+            quartile(&times, 1) * 1e3,
+            quartile(&times, 3) * 1e3,
+            quartile(&ratios, 2),
+            quartile(&ratios, 1),
+            quartile(&ratios, 3),
+        );
+    }
+}
+
 /// Under `cargo test --all-targets`: the coarsest runs complete, nothing is timed.
 fn smoke() {
     for method in METHODS {
@@ -527,6 +614,8 @@ fn smoke() {
         assert!(outcome.summary.output_index.is_finite());
     }
     let (outcome, _) = run(&held_spec("euler_maruyama", 2));
+    assert!(outcome.summary.output_index.is_finite());
+    let (outcome, _) = run(&adaptive_spec(1e-5));
     assert!(outcome.summary.output_index.is_finite());
 }
 
@@ -538,13 +627,16 @@ fn main() {
         return;
     }
     let mut criterion = Criterion::default().configure_from_args();
-    // BACKSTEP_BENCH=held or =precision runs one part only.
+    // BACKSTEP_BENCH=held, =precision or =adaptive runs one part only.
     let only = std::env::var("BACKSTEP_BENCH").unwrap_or_default();
-    if only != "held" {
+    if only.is_empty() || only == "precision" {
         precision(&mut criterion);
     }
-    if only != "precision" {
+    if only.is_empty() || only == "held" {
         held(&mut criterion);
+    }
+    if only.is_empty() || only == "adaptive" {
+        adaptive();
     }
     criterion.final_summary();
 }

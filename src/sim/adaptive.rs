@@ -335,8 +335,6 @@ struct Stepping<'a, 't, P> {
     points: u64,
     attempts: u64,
     floored: u64,
-    /// Step attempts with a turn of v, evaluated twice.
-    turns: u64,
     /// Whether the current point violates a state constraint.
     violating: bool,
 }
@@ -385,7 +383,6 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
             points: 0,
             attempts: 0,
             floored: 0,
-            turns: 0,
             violating: false,
         }
     }
@@ -608,22 +605,29 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
     /// One step attempt from (t, y) of length h to t_new.
     fn attempt(&mut self, t: f64, h: f64, t_new: f64, left: bool) -> Attempt {
         self.rhs.turn = None;
-        if let Err(failed) = self.stages(t, h, t_new, left) {
+        if let Err(failed) = self.stages(1, t, h, t_new, left) {
             return failed;
         }
         // A turn of v within the step: the exact update of the hysteresis assumes v
-        // monotone, so the stages are evaluated again with rho moved through v's extremum.
-        let hysteretic = !matches!(
-            self.spec.actuator.hysteresis,
-            super::actuator::Hysteresis::None
-        );
+        // monotone, so the stages after the turn are evaluated again with rho moved
+        // through v's extremum, unless that moves rho at the new point by less than a
+        // tenth of its tolerance.
+        let actuator = &self.spec.actuator;
+        let hysteretic = !matches!(actuator.hysteresis, super::actuator::Hysteresis::None);
         if let Some((fraction, extremum)) = turning_point(&self.v).filter(|_| hysteretic) {
             let mut state = self.rhs.state;
-            self.spec.actuator.advance(&mut state, extremum);
-            self.rhs.turn = Some((t + fraction * h, state));
-            self.turns += 1;
-            if let Err(failed) = self.stages(t, h, t_new, left) {
-                return failed;
+            actuator.advance(&mut state, extremum);
+            let direct = actuator.rho_towards(&self.rhs.state, self.v[6]);
+            let through = actuator.rho_towards(&state, self.v[6]);
+            let numerics = &self.spec.numerics;
+            let weight = numerics.atol + numerics.rtol * direct.abs();
+            if (through - direct).abs() > 0.1 * weight {
+                let at = t + fraction * h;
+                self.rhs.turn = Some((at, state));
+                let after = (1..7).find(|&s| t + C[s] * h > at).unwrap_or(6);
+                if let Err(failed) = self.stages(after, t, h, t_new, left) {
+                    return failed;
+                }
             }
         }
         let m = self.y.len();
@@ -651,11 +655,19 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
         }
     }
 
-    /// Stages 2 to 7 of a step from (t, y) of length h to t_new, and v at every stage.
-    fn stages(&mut self, t: f64, h: f64, t_new: f64, left: bool) -> Result<(), Attempt> {
+    /// Stages `from` + 1 to 7 (0-based `from` >= 1) of a step from (t, y) of length h to
+    /// t_new, and v at each.
+    fn stages(
+        &mut self,
+        from: usize,
+        t: f64,
+        h: f64,
+        t_new: f64,
+        left: bool,
+    ) -> Result<(), Attempt> {
         let m = self.y.len();
         self.v[0] = self.point.v;
-        for s in 1..7 {
+        for s in from..7 {
             let row = &A[s];
             let target = if s == 6 {
                 &mut self.y_new
