@@ -75,6 +75,19 @@ impl Samples {
     }
 }
 
+impl Samples {
+    /// A running tuning study's evaluations so far (SPEC 6.5), also of one that runs on
+    /// another replica (as its replica last published them); None for other jobs and for
+    /// a stored job.
+    pub fn tune_so_far(&self) -> Option<crate::study::tune::TuneResult> {
+        match self {
+            Samples::Live(job) => job.state().design.as_ref()?.tune().cloned(),
+            Samples::Mirror(mirror) => mirror.tune_so_far(),
+            Samples::Stored(_) => None,
+        }
+    }
+}
+
 impl Jobs {
     /// The samples of a job to read from: its live buffer, or the one shared copy of its
     /// stored trajectory, loaded by the first reader (who waits up to
