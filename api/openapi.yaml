@@ -2676,12 +2676,21 @@ components:
       - euler_maruyama
       - milstein
       - rk4
+      - dopri5
     SimInput:
       type: object
       description: Time stepping (SPEC 2.5).
       required:
       - x0
       properties:
+        atol:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            Absolute tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
+            Default 1e-6.
         control_dt:
           type:
           - number
@@ -2699,6 +2708,14 @@ components:
         on_state_violation:
           $ref: '#/components/schemas/OnStateViolation'
           description: 'What a state-constraint violation |x_i| >= kc_i does: `record` it or `stop` the run.'
+        rtol:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            Relative tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
+            Default 1e-6.
         sample_dt:
           type: number
           format: double
