@@ -226,8 +226,8 @@ fn check_adaptive(input: &SpecInput, problems: &mut Vec<Problem>) {
 }
 
 /// `sim.rtol` and `sim.atol`: only under `dopri5`; rtol in [1e-12, 0.1], atol finite and
-/// > 0 (the error norm divides by atol + rtol |y|, SPEC 6.2). The values to step by, or
-/// the defaults.
+/// positive (the error norm divides by atol + rtol |y|, SPEC 6.2). The values to step by,
+/// or the defaults.
 fn check_tolerances(input: &SpecInput, problems: &mut Vec<Problem>) -> (f64, f64) {
     let s = &input.sim;
     let adaptive = s.scheme == Scheme::Dopri5;
