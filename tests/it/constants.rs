@@ -218,7 +218,12 @@ async fn every_listed_choice_is_accepted_and_others_are_not() {
         assert!(!values.is_empty(), "{path}");
         let (section, key) = path.split_once('.').unwrap();
         for value in values {
-            let body = json!({"preset": "example1", "overrides": {section: {key: value}}});
+            let mut body = json!({"preset": "example1", "overrides": {section: {key: value}}});
+            if value == "dopri5" {
+                // Step-size control is for noise-free continuous-time runs (SPEC 6.2).
+                body["overrides"]["noise"] = json!({"intensity": 0.0});
+                body["overrides"]["sim"]["control_dt"] = json!(0.0);
+            }
             let (status, answer) = validate(&app, &body).await;
             assert_eq!(status, StatusCode::OK, "{path} = {value}: {answer}");
         }
