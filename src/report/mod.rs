@@ -17,6 +17,7 @@ mod document;
 mod effect;
 mod equal_effort;
 mod error;
+mod format;
 mod gain_fronts;
 mod paper_figures;
 mod precision;
@@ -31,12 +32,15 @@ use serde_json::{json, Value};
 
 use crate::sim::{self, Limits, Recorder, Spec};
 use crate::study::{
-    self, member_spec, Channels, Difference, DifferenceSummary, Metric, MetricSummary, Proportion,
-    Statistics, VariantStatistics,
+    self, member_spec, Channels, Difference, Metric, Statistics, VariantStatistics,
 };
 use crossing::CrossingSweep;
 use document::{Document, ExampleFigures, ExampleSection, Representative};
 pub use error::ReportError;
+use format::{
+    digits, halvings, ms, percent, probability, significant, with_error, with_interval, with_n,
+    Estimate,
+};
 use precision::PairedConvergence;
 use verdict::Verdict;
 
@@ -587,130 +591,6 @@ fn pick<T>(statistics: Option<&Channels<T>>, channel: Option<usize>) -> Option<&
     match channel {
         None => statistics?.scalar(),
         Some(i) => statistics?.channel(i),
-    }
-}
-
-/// What a cell of the report shows of a statistic: the mean, its 95% interval and the
-/// count it was taken over.
-#[derive(Debug, Clone, Copy)]
-struct Estimate {
-    mean: Option<f64>,
-    ci95: Option<[f64; 2]>,
-    n: usize,
-}
-
-impl Estimate {
-    fn mean_or_nan(estimate: Option<Estimate>) -> f64 {
-        estimate.and_then(|e| e.mean).unwrap_or(f64::NAN)
-    }
-}
-
-impl From<&MetricSummary> for Estimate {
-    fn from(summary: &MetricSummary) -> Estimate {
-        Estimate {
-            mean: summary.mean,
-            ci95: summary.ci95,
-            n: summary.n,
-        }
-    }
-}
-
-impl From<&DifferenceSummary> for Estimate {
-    fn from(summary: &DifferenceSummary) -> Estimate {
-        Estimate {
-            mean: summary.mean,
-            ci95: summary.ci95,
-            n: summary.n,
-        }
-    }
-}
-
-/// "mean [lo, hi]" of a statistic with a sensible number of digits.
-fn with_interval(estimate: Option<Estimate>) -> String {
-    match estimate.map(|e| (e.mean, e.ci95)) {
-        Some((Some(mean), Some([lo, hi]))) => {
-            format!("{} [{}, {}]", digits(mean), digits(lo), digits(hi))
-        }
-        Some((Some(mean), None)) => digits(mean),
-        _ => "n/a".into(),
-    }
-}
-
-/// "mean [lo, hi] ± error", with a note when the discretisation error is larger than the
-/// interval's half-width (the interval then understates how well the value is known).
-fn with_error(estimate: Option<Estimate>, error: f64) -> String {
-    let half_width = estimate
-        .and_then(|e| e.ci95)
-        .map_or(f64::NAN, |[lo, hi]| (hi - lo) / 2.0);
-    let note = if error > half_width {
-        " (error > interval)"
-    } else {
-        ""
-    };
-    format!(
-        "{} ± {}{note}",
-        with_interval(estimate),
-        significant(error, 2)
-    )
-}
-
-/// "mean [lo, hi] (n = N)"; "n/a" for a statistic the study does not have.
-fn with_n(estimate: Option<Estimate>) -> String {
-    match estimate {
-        Some(e) => format!("{} (n = {})", with_interval(estimate), e.n),
-        None => "n/a".into(),
-    }
-}
-
-fn digits(value: f64) -> String {
-    let magnitude = value.abs();
-    if magnitude >= 1e7 && magnitude.is_finite() {
-        format!("{value:.3e}")
-    } else if magnitude >= 100.0 {
-        format!("{value:.1}")
-    } else if magnitude >= 1.0 {
-        format!("{value:.3}")
-    } else {
-        format!("{value:.4}")
-    }
-}
-
-/// `value` with `figures` significant digits (no exponent; at most 12 decimals).
-fn significant(value: f64, figures: i32) -> String {
-    if value == 0.0 || !value.is_finite() {
-        return format!("{value}");
-    }
-    let exponent = value.abs().log10().floor() as i32;
-    let decimals = (figures - 1 - exponent).clamp(0, 12) as usize;
-    format!("{value:.decimals$}")
-}
-
-/// A step in seconds as milliseconds, without trailing zeros ("1", "0.125").
-fn ms(seconds: f64) -> String {
-    format!("{}", (seconds * 1e9).round() / 1e6)
-}
-
-/// "1 halving", "3 halvings".
-fn halvings(levels: u32) -> String {
-    if levels == 1 {
-        "1 halving".into()
-    } else {
-        format!("{levels} halvings")
-    }
-}
-
-/// A relative error as a percentage with two significant digits.
-fn percent(relative: f64) -> String {
-    format!("{} %", significant(relative * 100.0, 2))
-}
-
-fn probability(proportion: &Proportion) -> String {
-    match (proportion.p, proportion.ci95) {
-        (Some(p), Some([lo, hi])) => format!(
-            "{p:.3} [{lo:.3}, {hi:.3}] ({} of {})",
-            proportion.k, proportion.n
-        ),
-        _ => "n/a".into(),
     }
 }
 

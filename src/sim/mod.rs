@@ -9,6 +9,7 @@ mod adaptive;
 pub mod brownian;
 pub mod controller;
 pub mod design;
+mod dopri5;
 pub mod expr;
 pub mod members;
 mod metrics;
