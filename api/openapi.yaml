@@ -2762,6 +2762,17 @@ components:
         on_state_violation:
           $ref: '#/components/schemas/OnStateViolation'
           description: 'What a state-constraint violation |x_i| >= kc_i does: `record` it or `stop` the run.'
+        path_dt:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            Interval H [s] of the Brownian path (SPEC 6.1): the path is drawn interval by
+            interval and bisected down to dt, so runs with the same H and seed share one path
+            whatever their dt and control period. dt times a power of two. Default: the control
+            period (dt for a continuous-time controller). Set it to compare control periods on
+            one path.
         rtol:
           type:
           - number

@@ -5,8 +5,8 @@
 //!
 //! Each comparison states its paired difference with its 95% interval, its size relative to
 //! the finite-time law's index, and the smallest difference its number of paths resolves:
-//! (z_0.975 + z_0.8) sd / sqrt(n), the true difference a two-sided 5 % test detects with
-//! 80 % power.
+//! (t_{0.975, n-1} + t_{0.8, n-1}) sd / sqrt(n), the true difference a two-sided 5 % paired
+//! t-test detects with about 80 % power (`effect::resolution`).
 
 use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
@@ -14,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use super::effect::RESOLVING_Z;
+use super::effect::resolution;
 use super::{prepare, significant, with_interval, Estimate, Example, ReportError, ReproduceArgs};
 use crate::study::{self, DifferenceSummary, Metric, Statistics};
 
@@ -186,7 +186,7 @@ impl Baselines {
         Some(Contrast {
             mean: -d.mean?,
             ci95: d.ci95.map(|[lo, hi]| [-hi, -lo]),
-            resolves: RESOLVING_Z * d.sd? / (d.n as f64).sqrt(),
+            resolves: resolution(d.sd?, d.n),
             base,
         })
     }
@@ -244,7 +244,7 @@ impl Baselines {
             s,
             "Differences are the law minus the finite-time law, path by path, with their 95% \
              interval and their size relative to the finite-time law's mean; \"resolves\" is the \
-             smallest true difference these {} paths detect with 80 % power (2.80 sd / sqrt(n)). \
+             smallest true difference these {} paths detect with 80 % power ((t_0.975 + t_0.8) sd / sqrt(n), t with n - 1 degrees of freedom). \
              A baseline without a barrier is not stopped at kb1 = {}: the column max |z1| gives \
              the worst path's largest error against it.\n",
             self.runs, self.kb1

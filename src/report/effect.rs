@@ -7,9 +7,11 @@
 //!   divides the difference's 95% interval by the baseline mean's 95% interval (interval
 //!   arithmetic: the extreme quotients), which is conservative: both intervals are taken in
 //!   full at once.
-//! - The minimum detectable effect is (z_0.975 + z_0.8) sd / sqrt(n) = 2.80 sd / sqrt(n),
-//!   sd the standard deviation of the per-path differences: the true difference a two-sided
-//!   5 % test on n paired paths detects with 80 % power (normal approximation).
+//! - The minimum detectable effect is (t_{0.975, n-1} + t_{0.8, n-1}) sd / sqrt(n), sd the
+//!   standard deviation of the per-path differences: the true difference a two-sided 5 %
+//!   paired t-test on n paths detects with about 80 % power (the central t's quantiles in
+//!   place of the noncentral t's power, the usual approximation; 2.80 sd / sqrt(n) for large
+//!   n, 2.95 at n = 20), in step with the report's Student-t intervals.
 //! - A difference is small when it is under [`SMALL`] of the baseline's mean; the report
 //!   then says what dominates the index.
 
@@ -19,9 +21,22 @@ use crate::study::{DifferenceSummary, MetricSummary};
 
 use super::significant;
 
-/// z_0.975 + z_0.8: a two-sided 5 % test detects a true difference of this many standard
-/// errors with probability 0.8.
-pub(super) const RESOLVING_Z: f64 = 1.959_963_985 + 0.841_621_234;
+/// t_{0.975, n-1} + t_{0.8, n-1}: a two-sided 5 % paired t-test on n paths detects a true
+/// difference of this many standard errors with probability about 0.8 (NaN for n < 2).
+pub(super) fn resolving_factor(n: usize) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if n < 2 {
+        return f64::NAN;
+    }
+    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).expect("df > 0");
+    t.inverse_cdf(0.975) + t.inverse_cdf(0.8)
+}
+
+/// The smallest true difference `n` paired paths with per-path standard deviation `sd`
+/// resolve (5 % two-sided, 80 % power).
+pub(super) fn resolution(sd: f64, n: usize) -> f64 {
+    resolving_factor(n) * sd / (n as f64).sqrt()
+}
 
 /// A relative difference under this is "small".
 pub(super) const SMALL: f64 = 0.05;
@@ -68,7 +83,7 @@ impl Size {
         Some(Size {
             relative: mean / base,
             relative_ci,
-            resolves: RESOLVING_Z * difference.sd? / (difference.n as f64).sqrt(),
+            resolves: resolution(difference.sd?, difference.n),
             baseline: base,
             n: difference.n,
         })
@@ -227,7 +242,7 @@ mod tests {
 
     /// The relative size and its interval: -2 [-3, -1] over 10 [8, 12] is -20 % within
     /// [-37.5 %, -8.3 %]; a baseline interval through 0 gives none; the resolution of n = 16
-    /// paths with sd 4 is 2.80 sd / 4 = 2.80.
+    /// paths with sd 4 is (t_{0.975, 15} + t_{0.8, 15}) sd / 4 = 2.131450 + 0.866245.
     #[test]
     fn the_size_of_a_difference_follows_its_intervals() {
         let [lo, hi] = quotient_interval([-3.0, -1.0], [8.0, 12.0]).unwrap();
@@ -241,11 +256,33 @@ mod tests {
         .unwrap();
         let size = Size::of(&difference, &baseline).unwrap();
         assert!((size.relative + 0.2).abs() < 1e-12);
-        assert!((size.resolves - RESOLVING_Z).abs() < 1e-12);
+        assert!((size.resolves - (2.131_450 + 0.866_245)).abs() < 2e-6);
         assert!(!size.is_small());
         assert_eq!(
             size.text("beta = 1's mean"),
-            "-20 % [-38, -8.3] of beta = 1's mean; 16 paths resolve 2.8 (28 %)"
+            "-20 % [-38, -8.3] of beta = 1's mean; 16 paths resolve 3.0 (30 %)"
         );
+    }
+
+    /// The resolving factor against closed forms and tables of Student's t: with one degree
+    /// of freedom t_p = tan(pi (p - 1/2)), with two t_p = (2p - 1) / sqrt(2 p (1 - p)); the
+    /// 97.5 % quantile agrees with the table of the study's intervals at every df to 30 and
+    /// past it; for large n the factor tends to z_0.975 + z_0.8.
+    #[test]
+    fn the_resolving_factor_is_the_sum_of_two_t_quantiles() {
+        use crate::study::student_t_975;
+        use std::f64::consts::PI;
+        let t1 = |p: f64| (PI * (p - 0.5)).tan();
+        let t2 = |p: f64| (2.0 * p - 1.0) / (2.0 * p * (1.0 - p)).sqrt();
+        assert!((resolving_factor(2) - (t1(0.975) + t1(0.8))).abs() < 1e-6);
+        assert!((resolving_factor(3) - (t2(0.975) + t2(0.8))).abs() < 1e-8);
+        for df in [3usize, 10, 19, 30, 31, 60, 199] {
+            let t80 = resolving_factor(df + 1) - student_t_975(df);
+            // t_0.8 falls with df towards z_0.8 = 0.841621 and lies between it and df 3's.
+            assert!((0.841_621..0.978_5).contains(&t80), "{df}: {t80}");
+        }
+        assert!((resolving_factor(20) - (2.093_024 + 0.860_951)).abs() < 2e-6);
+        assert!((resolving_factor(100_000) - (1.959_964 + 0.841_621)).abs() < 1e-4);
+        assert!(resolving_factor(1).is_nan());
     }
 }

@@ -40,4 +40,6 @@ mod baseline_tests;
 #[cfg(test)]
 mod digests;
 #[cfg(test)]
+mod path_tests;
+#[cfg(test)]
 mod tests;

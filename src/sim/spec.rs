@@ -359,6 +359,13 @@ pub struct SimInput {
     /// the right-hand side at every step and stage). Default: dt.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control_dt: Option<f64>,
+    /// Interval H [s] of the Brownian path (SPEC 6.1): the path is drawn interval by
+    /// interval and bisected down to dt, so runs with the same H and seed share one path
+    /// whatever their dt and control period. dt times a power of two. Default: the control
+    /// period (dt for a continuous-time controller). Set it to compare control periods on
+    /// one path.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_dt: Option<f64>,
     /// Interval between recorded samples [s], a multiple of dt.
     #[serde(default = "default_sample_dt")]
     pub sample_dt: f64,

@@ -393,7 +393,20 @@ fn reproduce_writes_the_report_and_its_figures() {
         );
     }
     assert!(report.contains("The magnitudes of the indices hold for the chosen Tc"));
-    assert!(report.contains("| Tc [ms] | Crossed | b | c | McNemar p |"));
+    assert!(report.contains("| Tc [ms] | Crossed | b | c | McNemar p | Difference; resolves |"));
+    // Section 8 gives each law's difference against Tc = 1 ms, and every difference there
+    // carries its size and what the paths resolve.
+    assert!(report.contains(
+        "| Tc [ms] | Output, finite-time | Output, beta = 1 | Effort, finite-time | Effort, beta = 1 |"
+    ));
+    for section in report.split("### 8. Control period").skip(1) {
+        let section = section.split("### 9.").next().unwrap();
+        let rows = section
+            .lines()
+            .filter(|l| l.starts_with("| 0.5 | ") && l.contains("; resolves "))
+            .count();
+        assert_eq!(rows, 3, "{section}");
+    }
     // Effect sizes (each verdict's difference over beta = 1's mean, what the paths resolve)
     // and the finite-time claim on the transient presets with Lemma 4's bound.
     assert!(report.contains("| Size of the difference |"));

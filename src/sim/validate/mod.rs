@@ -123,6 +123,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         n,
     ));
     let variants = variants::check_variants(input, limits, c)?;
+    warnings.extend(variants::path_warnings(&variants, &numerics, input));
 
     let mut spec = Spec {
         input: input.clone(),

@@ -97,6 +97,10 @@ pub(super) fn check_numerics(
         }
         Some(_) => {}
     }
+    if let Some((interval, levels)) = check_path_dt(s.path_dt, dt, grid_ok, adaptive, problems) {
+        path_interval = interval;
+        path_levels = levels;
+    }
 
     // Schemes (SPEC 6.2): Milstein needs d psi / d x, symbolic for custom plants.
     let mut derivatives = PlantDerivatives::default();
@@ -156,7 +160,7 @@ pub(super) fn check_numerics(
             problems.push(Problem::new(
                 "convergence.levels",
                 format!(
-                    "control_dt / dt = 2^{path_levels} leaves room for at most {} halvings",
+                    "the Brownian path's interval / dt (control_dt or path_dt over dt) = 2^{path_levels} leaves room for at most {} halvings",
                     MAX_LEVELS - path_levels
                 ),
             ));
@@ -191,6 +195,49 @@ pub(super) fn check_numerics(
         rtol,
         atol,
     })
+}
+
+/// `sim.path_dt` (SPEC 6.1): the Brownian path's interval H and its bisections
+/// log2(H / dt), or None when it is absent (H is then the control period) or wrong (with a
+/// problem).
+fn check_path_dt(
+    path_dt: Option<f64>,
+    dt: f64,
+    grid_ok: bool,
+    adaptive: bool,
+    problems: &mut Vec<Problem>,
+) -> Option<(f64, u32)> {
+    let h = path_dt?;
+    if adaptive {
+        problems.push(Problem::new(
+            "sim.path_dt",
+            "dopri5 runs without noise and has no Brownian path: leave sim.path_dt out",
+        ));
+        return None;
+    }
+    if !h.is_finite() || h <= 0.0 {
+        problems.push(Problem::new(
+            "sim.path_dt",
+            format!("must be a finite number > 0 (got {})", short(h)),
+        ));
+        return None;
+    }
+    if !grid_ok {
+        return None;
+    }
+    let m = h / dt;
+    let k = m.log2().round();
+    if m < 1.0 - 1e-9 || (m - 2f64.powf(k)).abs() > 1e-9 * m || k > f64::from(MAX_LEVELS) {
+        problems.push(Problem::new(
+            "sim.path_dt",
+            format!(
+                "must be dt times a power of two, at most 2^{MAX_LEVELS} (path_dt / dt = {})",
+                short(m)
+            ),
+        ));
+        return None;
+    }
+    Some((h, k as u32))
 }
 
 /// What `dopri5` (SPEC 6.2) needs of the rest of the spec: no noise, the continuous-time

@@ -1,6 +1,8 @@
 //! Checks of a comparison (SPEC 5.5): each variant is the base spec with a merge patch,
 //! checked as a whole spec, on the base's ensemble and noise paths.
 
+use crate::sim::numerics::Numerics;
+use crate::sim::result::Warning;
 use crate::sim::spec::SpecInput;
 
 use super::{parse_document, Checker, Limits, Problem, Spec};
@@ -93,4 +95,30 @@ pub(super) fn check_variants(
         }
     }
     c.is_clean().then_some(checked)
+}
+
+/// A warning for each variant whose Brownian path is not the base's (SPEC 5.5, 6.1): with
+/// noise, a variant that changes the control period (or dt past the path's interval) without
+/// `sim.path_dt` draws its path on other intervals, so its members are not paired with the
+/// base's path by path.
+pub(super) fn path_warnings(
+    variants: &[(String, Spec)],
+    base: &Numerics,
+    input: &SpecInput,
+) -> Vec<Warning> {
+    variants
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, v))| {
+            (input.noise.intensity > 0.0 || v.intensity > 0.0)
+                && v.numerics.path_interval != base.path_interval
+        })
+        .map(|(k, (name, v))| Warning {
+            path: format!("compare[{k}].overrides.sim"),
+            message: format!(
+                "variant `{name}` draws its Brownian path on intervals of {} s against the base's {} s, so its paths are not the base's: set the same sim.path_dt in the base and the variant to pair them",
+                v.numerics.path_interval, base.path_interval
+            ),
+        })
+        .collect()
 }
