@@ -9,7 +9,6 @@
 //! path, since the paths are shared.
 
 use std::fmt::Write as _;
-use std::sync::Mutex;
 
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -20,7 +19,7 @@ use super::{
     BASELINE,
 };
 use crate::sim::{self, Status};
-use crate::study::{member_spec, DifferenceSummary, MetricSummary, Statistics};
+use crate::study::{DifferenceSummary, MetricSummary, Statistics};
 
 /// The control periods compared [s], the preset's (1 ms) second.
 pub(super) const PERIODS: [f64; 4] = [0.002, 0.001, 0.0005, 0.00025];
@@ -394,27 +393,9 @@ impl ControlPeriod {
 
 /// Runs members 0..runs of `spec` (its base variant) and says which crossed a barrier.
 fn crossed_by_path(spec: &sim::Spec, runs: usize, threads: usize) -> Vec<bool> {
-    let next = Mutex::new(0usize);
-    let out = Mutex::new(vec![false; runs]);
-    std::thread::scope(|scope| {
-        for _ in 0..threads.max(1) {
-            scope.spawn(|| loop {
-                let k = {
-                    let mut next = next.lock().expect("counter");
-                    let k = *next;
-                    *next += 1;
-                    k
-                };
-                if k >= runs {
-                    break;
-                }
-                let member = member_spec(spec, sim::BASE, k).expect("member");
-                let status = sim::simulate(&member, &mut ()).status;
-                out.lock().expect("results")[k] = status == Status::BarrierCrossed;
-            });
-        }
-    });
-    out.into_inner().expect("results")
+    super::by_member(spec, sim::BASE, runs, threads, |member| {
+        sim::simulate(member, &mut ()).status == Status::BarrierCrossed
+    })
 }
 
 #[cfg(test)]

@@ -405,6 +405,33 @@ fn paired_spec(preset: &str, sim: Value, runs: usize, seed: u64) -> Result<Spec,
     )
 }
 
+/// `f` of members 0..runs of `variant` of `spec`, each run alone (`member_spec`), on
+/// `threads` threads taking the next member as they finish; the results in member order.
+fn by_member<T: Send + Clone + Default>(
+    spec: &Spec,
+    variant: &str,
+    runs: usize,
+    threads: usize,
+    f: impl Fn(&Spec) -> T + Sync,
+) -> Vec<T> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out = std::sync::Mutex::new(vec![T::default(); runs]);
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if k >= runs {
+                    break;
+                }
+                let member = member_spec(spec, variant, k).expect("member");
+                let value = f(&member);
+                out.lock().expect("results")[k] = value;
+            });
+        }
+    });
+    out.into_inner().expect("results")
+}
+
 /// Runs an ensemble, telling stderr how far it is.
 fn run_study(spec: &Spec, threads: usize, what: &str) -> Statistics {
     let cancel = AtomicBool::new(false);

@@ -26,14 +26,13 @@
 
 use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
-use std::sync::Mutex;
 
 use serde::Serialize;
 use serde_json::json;
 
 use super::{prepare, significant, with_interval, Estimate, Example, ReportError, ReproduceArgs};
 use crate::sim::{self, Recorder, Status};
-use crate::study::{self, member_spec, Metric, MetricSummary, Statistics};
+use crate::study::{self, Metric, MetricSummary, Statistics};
 
 /// The lambda scales compared.
 pub(super) const SCALES: [f64; 3] = [0.5, 1.0, 2.0];
@@ -130,27 +129,7 @@ fn bounds_by_path(
     runs: usize,
     threads: usize,
 ) -> Vec<Option<f64>> {
-    let next = Mutex::new(0usize);
-    let out = Mutex::new(vec![None; runs]);
-    std::thread::scope(|scope| {
-        for _ in 0..threads.max(1) {
-            scope.spawn(|| loop {
-                let k = {
-                    let mut next = next.lock().expect("counter");
-                    let k = *next;
-                    *next += 1;
-                    k
-                };
-                if k >= runs {
-                    break;
-                }
-                let member = member_spec(spec, variant, k).expect("member");
-                let bound = trajectory_bound(&member);
-                out.lock().expect("results")[k] = bound;
-            });
-        }
-    });
-    out.into_inner().expect("results")
+    super::by_member(spec, variant, runs, threads, trajectory_bound)
 }
 
 /// The ultimate bound of one run (None when it ended early).
@@ -422,6 +401,7 @@ impl Transient {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::member_spec;
 
     /// dV/dt = -c V^g reaches 0 at V0^(1-g) / (c (1-g)) exactly: rk4 on the closed form's
     /// ODE stays on V(t) = (V0^(1-g) - c (1-g) t)^(1/(1-g)) and is still positive just
