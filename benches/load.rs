@@ -24,7 +24,11 @@
 //!    `--server-pid PID` (the server's process) the tool also prints the server's CPU time
 //!    during the burst (user + system, /proc/PID/stat) per job against one run's thread CPU
 //!    time in this process: the share of the service's CPU that the runs take, which the
-//!    load does not change. `--format json` follows the streams in JSON `samples` frames
+//!    load does not change; and, from the server's `/metrics`
+//!    (`backstep_run_cpu_seconds_total`), its worker threads' CPU time in the runs against
+//!    the server's CPU: the same split measured inside the one process; and one run's
+//!    thread CPU time while as many runs as the server has workers go at once in this
+//!    process (what a run costs when runs share the caches, as the workers' do). `--format json` follows the streams in JSON `samples` frames
 //!    instead of binary ones (`format=binary`, what the dashboard asks for: the default).
 
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -306,6 +310,23 @@ fn process_cpu(pid: u32) -> f64 {
     ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
 }
 
+/// The server's `backstep_run_cpu_seconds_total` (its worker threads' CPU time in runs)
+/// [s]; None from a server that does not count it.
+async fn server_run_cpu(client: &reqwest::Client, base: &str) -> Option<f64> {
+    let text = client
+        .get(format!("{base}/metrics"))
+        .timeout(TIMEOUT)
+        .send()
+        .await
+        .ok()?
+        .text()
+        .await
+        .ok()?;
+    text.lines()
+        .find_map(|line| line.strip_prefix("backstep_run_cpu_seconds_total "))
+        .and_then(|value| value.trim().parse().ok())
+}
+
 /// The median wall and thread CPU time of 5 in-process runs of the default `example1`
 /// preset [s].
 fn single_run_seconds() -> (f64, f64) {
@@ -327,6 +348,39 @@ fn single_run_seconds() -> (f64, f64) {
     (walls[2], cpus[2])
 }
 
+/// The median thread CPU time [s] of one run of the default `example1` preset while
+/// `threads` such runs go at once (3 each), as the server's workers run them: what one run
+/// costs when the runs share the machine's caches and memory.
+fn concurrent_run_cpu(threads: usize) -> f64 {
+    let mut cpus: Vec<f64> = std::thread::scope(|scope| {
+        let runs: Vec<_> = (0..threads.max(1))
+            .map(|_| {
+                scope.spawn(|| {
+                    let document = backstep::sim::presets::preset("example1").expect("preset");
+                    let input = backstep::sim::parse_document(&document).expect("it parses");
+                    let spec =
+                        backstep::sim::validate(input, &backstep::sim::Limits::default())
+                            .expect("it validates");
+                    (0..3)
+                        .map(|_| {
+                            let cpu = thread_cpu();
+                            let mut recorder = backstep::sim::Recorder::default();
+                            backstep::sim::simulate(&spec, &mut recorder);
+                            std::hint::black_box(&recorder);
+                            thread_cpu() - cpu
+                        })
+                        .collect::<Vec<f64>>()
+                })
+            })
+            .collect();
+        runs.into_iter()
+            .flat_map(|run| run.join().expect("a run thread"))
+            .collect()
+    });
+    cpus.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    cpus[cpus.len() / 2]
+}
+
 /// Point 4 of the header: `count` jobs at once against the compute bound.
 async fn burst(
     client: &reqwest::Client,
@@ -340,6 +394,7 @@ async fn burst(
         .await
         .expect("the single runs");
     let server_cpu = server_pid.map(process_cpu);
+    let run_cpu = server_run_cpu(client, base).await;
     let started = Instant::now();
     let tasks: Vec<_> = (0..count)
         .map(|_| {
@@ -361,9 +416,17 @@ async fn burst(
     let server_cpu = server_pid
         .zip(server_cpu)
         .map(|(pid, was)| process_cpu(pid) - was);
+    let run_cpu = match (run_cpu, server_run_cpu(client, base).await) {
+        (Some(was), Some(now)) => Some(now - was),
+        _ => None,
+    };
     let (after, cpu_after) = tokio::task::spawn_blocking(single_run_seconds)
         .await
         .expect("the single runs");
+    let threads = workers as usize;
+    let concurrent = tokio::task::spawn_blocking(move || concurrent_run_cpu(threads))
+        .await
+        .expect("the concurrent runs");
     let rate = completed as f64 / elapsed;
     let (fast, slow) = (before.min(after), before.max(after));
     println!(
@@ -391,6 +454,23 @@ async fn burst(
             cpu_after * 1e3,
             100.0 * run / per_job
         );
+        println!(
+            "one run's thread CPU time while {workers} run at once (as the workers do): \
+             {:.1} ms; against it the runs take {:.0}% of the service's CPU",
+            concurrent * 1e3,
+            100.0 * concurrent / per_job
+        );
+        if let Some(runs) = run_cpu {
+            // Both in the server's process, under the same load: the split that the load
+            // changes least.
+            println!(
+                "inside the server, the runs' thread CPU time {:.1} ms a job: {:.0}% of the \
+                 server's CPU; the rest, {:.1} ms a job, is submission, storage and streaming",
+                runs / completed.max(1) as f64 * 1e3,
+                100.0 * runs / cpu,
+                (cpu - runs) / completed.max(1) as f64 * 1e3
+            );
+        }
     }
 }
 

@@ -22,7 +22,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use backstep::jobs::store::{Database, Finish, Lease, Store};
+use backstep::jobs::store::{Blob, Database, Finish, Lease, Store};
 use backstep::jobs::{Columns, JobRecord, JobStatus};
 use backstep::sim::{self, Limits};
 use backstep::study::plan::{self, Plan};
@@ -76,10 +76,12 @@ async fn measure(
             .mark_running(job.id, now_ms(), 1, "bench:1", 1)
             .await
             .unwrap());
+        // Encoding the trajectory is part of the store's work for a job.
+        let blob = Blob::of(&columns.0);
         let finish = Finish {
             samples: columns.samples() as u64,
             last_t: Some(50.0),
-            trajectory: Some(columns),
+            trajectory: Some(&blob),
             ..Finish::without_result(JobStatus::Completed, Some(now_ms()), None, 1)
         };
         assert!(store

@@ -470,8 +470,27 @@ fn init_logging(format: LogFormat) {
     };
 }
 
+/// Keeps the memory that a job's buffers free (its samples, their encodings for the store
+/// and the websockets, the database driver's copies: hundreds of kilobytes each) for the
+/// next job, where glibc would hand it back to the kernel after each and take it again as
+/// fresh, zeroed pages: in a burst of preset jobs, about a third of what the service spent
+/// beside the runs (docs/PERFORMANCE.md, "The service and its store"). Blocks of 4 MiB and more are still mapped for themselves and returned
+/// when freed; an arena keeps at most 16 MiB free at its top. Left alone when the malloc
+/// tunables are set in `GLIBC_TUNABLES`.
+fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if !std::env::var("GLIBC_TUNABLES").is_ok_and(|tunables| tunables.contains("glibc.malloc.")) {
+        // SAFETY: mallopt only sets parameters of the allocator, before any thread starts.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 4 << 20);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 16 << 20);
+        }
+    }
+}
+
 /// `backstep serve`: runs until SIGTERM or ctrl-c, then shuts down gracefully.
 pub fn serve_blocking(args: ServeArgs) -> i32 {
+    tune_allocator();
     init_logging(args.log_format);
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -129,10 +129,17 @@ async fn follow(
         let len = buffer.len();
         while cursor < len {
             let end = len.min(cursor + MAX_BATCH);
-            let columns = buffer.read(cursor, end);
             let frame = match format {
-                StreamFormat::Json => Message::Text(samples_frame(cursor, &names, &columns).into()),
-                StreamFormat::Binary => Message::Binary(samples_binary(cursor, &columns).into()),
+                StreamFormat::Json => {
+                    let columns = buffer.read(cursor, end);
+                    Message::Text(samples_frame(cursor, &names, &columns).into())
+                }
+                // Encoded from the buffer in place: one copy of the samples.
+                StreamFormat::Binary => Message::Binary(
+                    buffer
+                        .with_range(cursor, end, |columns| samples_binary(cursor, columns))
+                        .into(),
+                ),
             };
             send(&mut sink, frame).await?;
             cursor = end;

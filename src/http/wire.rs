@@ -215,8 +215,8 @@ pub const BINARY_MAGIC: [u8; 4] = *b"BSS1";
 /// the order of the hello frame's names), then the columns one after the other, `count`
 /// little-endian f64 each (non-finite values as they are). The 16-byte header keeps the
 /// values 8-byte aligned, so a browser reads them as one `Float64Array` without copying.
-pub fn samples_binary(start: usize, columns: &[Vec<f64>]) -> Vec<u8> {
-    let count = columns.first().map_or(0, Vec::len);
+pub fn samples_binary<S: AsRef<[f64]>>(start: usize, columns: &[S]) -> Vec<u8> {
+    let count = columns.first().map_or(0, |c| c.as_ref().len());
     let word = |n: usize| u32::try_from(n).unwrap_or(u32::MAX).to_le_bytes();
     let mut out = Vec::with_capacity(16 + 8 * count * columns.len());
     out.extend_from_slice(&BINARY_MAGIC);
@@ -224,9 +224,7 @@ pub fn samples_binary(start: usize, columns: &[Vec<f64>]) -> Vec<u8> {
     out.extend_from_slice(&word(count));
     out.extend_from_slice(&word(columns.len()));
     for column in columns {
-        for value in column {
-            out.extend_from_slice(&value.to_le_bytes());
-        }
+        crate::jobs::model::put_f64s(&mut out, column.as_ref());
     }
     out
 }

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex, RwLock};
 use tokio::sync::watch;
 use uuid::Uuid;
 
-use super::model::{Columns, JobRecord};
+use super::model::{Blob, Columns, JobRecord};
 use super::status::JobStatus;
 use crate::sim::{Spec, SpecInput, Summary};
 use crate::study::convergence::Convergence;
@@ -104,8 +104,23 @@ impl SampleBuffer {
 
     /// Copies samples `from..to` of every column.
     pub fn read(&self, from: usize, to: usize) -> Vec<Vec<f64>> {
+        self.with_range(from, to, |columns| {
+            columns.iter().map(|c| c.to_vec()).collect()
+        })
+    }
+
+    /// Calls `f` with samples `from..to` of every column, in place: under the buffer's
+    /// read lock, which holds up the run's next publication, so `f` should only copy
+    /// (into a frame, a blob), never wait.
+    pub fn with_range<R>(&self, from: usize, to: usize, f: impl FnOnce(&[&[f64]]) -> R) -> R {
         let columns = self.columns.read().expect("sample buffer lock");
-        columns.iter().map(|c| c[from..to].to_vec()).collect()
+        let slices: Vec<&[f64]> = columns.iter().map(|c| &c[from..to]).collect();
+        f(&slices)
+    }
+
+    /// Every published sample, encoded for the store.
+    pub fn blob(&self) -> Blob {
+        self.with_range(0, self.len(), |columns| Blob::of(columns))
     }
 
     /// Copies samples `from..to` of column `column`.

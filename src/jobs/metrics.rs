@@ -28,6 +28,8 @@ pub struct Metrics {
     durations: Mutex<Histogram>,
     steps: AtomicU64,
     samples: AtomicU64,
+    /// The worker threads' CPU time in runs [ns].
+    run_cpu_ns: AtomicU64,
     running: AtomicUsize,
     member_runs: AtomicUsize,
     member_runs_stopped: AtomicU64,
@@ -103,6 +105,12 @@ impl Metrics {
 
     pub fn running(&self) -> usize {
         self.running.load(Ordering::Relaxed)
+    }
+
+    /// Counts `seconds` of a worker thread's CPU time spent in a run.
+    pub fn run_cpu(&self, seconds: f64) {
+        self.run_cpu_ns
+            .fetch_add((seconds.max(0.0) * 1e9) as u64, Ordering::Relaxed);
     }
 
     /// Records a run that ended: its status, wall time [s], steps and samples.
@@ -199,6 +207,13 @@ impl Metrics {
             "counter",
             "Time steps simulated since start.",
             self.steps.load(Ordering::Relaxed).to_string(),
+        );
+        line(
+            &mut out,
+            "backstep_run_cpu_seconds_total",
+            "counter",
+            "CPU time of the worker threads in their runs since start (a study's members on other threads not counted): against the process's CPU time, the share that goes to simulating.",
+            format!("{:.6}", self.run_cpu_ns.load(Ordering::Relaxed) as f64 * 1e-9),
         );
         line(
             &mut out,

@@ -25,6 +25,7 @@ pub mod owners;
 pub mod queue;
 mod readers;
 pub mod relay;
+mod shared;
 pub mod status;
 pub mod store;
 pub mod sweep;
@@ -115,6 +116,8 @@ struct Inner {
     store: Store,
     /// The jobs this replica holds, live, with their claims; the checked specs lately seen.
     held: held::Held,
+    /// One compiled spec for the held jobs of one input.
+    shared: shared::SharedSpecs,
     queue: Queue,
     metrics: Arc<Metrics>,
     accepting: AtomicBool,
@@ -197,6 +200,7 @@ impl Jobs {
                 config,
                 store,
                 held: held::Held::default(),
+                shared: shared::SharedSpecs::default(),
                 metrics: Arc::new(Metrics::default()),
                 accepting: AtomicBool::new(true),
                 runtime: tokio::runtime::Handle::current(),
@@ -385,8 +389,9 @@ impl Jobs {
             }
             return Err(error.into());
         }
-        // The checked spec travels with the job: its worker runs it as it is.
-        let job = Arc::new(LiveJob::with_checked(record, Arc::new(spec)));
+        // The checked spec travels with the job: its worker runs it as it is. Held jobs of
+        // the same input share one (and the tables its first run builds).
+        let job = Arc::new(LiveJob::with_checked(record, self.inner.shared.share(spec)));
         let snapshot = job.snapshot(true);
         self.inner.held.hold(&job, 1);
         place.push(job);

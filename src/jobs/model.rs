@@ -122,29 +122,70 @@ impl Columns {
 
     /// Column after column, little-endian f64.
     pub fn encode(&self) -> Vec<u8> {
-        let mut bytes = Vec::with_capacity(self.0.len() * self.samples() * 8);
-        for column in &self.0 {
-            for value in column {
-                bytes.extend_from_slice(&value.to_le_bytes());
-            }
-        }
-        bytes
+        Blob::of(&self.0).bytes
     }
 
     pub fn decode(columns: usize, samples: usize, bytes: &[u8]) -> Option<Columns> {
         if bytes.len() != columns * samples * 8 {
             return None;
         }
-        let values: Vec<f64> = bytes
-            .chunks_exact(8)
-            .map(|chunk| f64::from_le_bytes(chunk.try_into().expect("8 bytes")))
-            .collect();
         if samples == 0 {
             return Some(Columns(vec![Vec::new(); columns]));
         }
+        let column = |bytes: &[u8]| -> Vec<f64> {
+            bytes
+                .chunks_exact(8)
+                .map(|value| f64::from_le_bytes(value.try_into().expect("8 bytes")))
+                .collect()
+        };
         Some(Columns(
-            values.chunks(samples).map(<[f64]>::to_vec).collect(),
+            bytes.chunks_exact(samples * 8).map(column).collect(),
         ))
+    }
+}
+
+/// Appends `values` to `out` as little-endian f64: one copy on a little-endian machine.
+pub fn put_f64s(out: &mut Vec<u8>, values: &[f64]) {
+    #[cfg(target_endian = "little")]
+    {
+        // SAFETY: f64 has no padding and every bit pattern is a valid u8; the slice covers
+        // exactly the bytes of `values`, which outlive it; u8 needs no alignment.
+        let bytes = unsafe {
+            std::slice::from_raw_parts(values.as_ptr().cast::<u8>(), std::mem::size_of_val(values))
+        };
+        out.extend_from_slice(bytes);
+    }
+    #[cfg(not(target_endian = "little"))]
+    for value in values {
+        out.extend_from_slice(&value.to_le_bytes());
+    }
+}
+
+/// A trajectory encoded as the store keeps it (the `trajectories.data` BLOB): `columns`
+/// columns of `samples` samples, column after column, little-endian f64.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blob {
+    pub columns: usize,
+    pub samples: usize,
+    /// The time of the last sample (column 0 is t).
+    pub last_t: Option<f64>,
+    pub bytes: Vec<u8>,
+}
+
+impl Blob {
+    /// The blob of `columns`, of equal lengths.
+    pub fn of<S: AsRef<[f64]>>(columns: &[S]) -> Blob {
+        let samples = columns.first().map_or(0, |c| c.as_ref().len());
+        let mut bytes = Vec::with_capacity(columns.len() * samples * 8);
+        for column in columns {
+            put_f64s(&mut bytes, column.as_ref());
+        }
+        Blob {
+            columns: columns.len(),
+            samples,
+            last_t: columns.first().and_then(|t| t.as_ref().last().copied()),
+            bytes,
+        }
     }
 }
 
@@ -162,7 +203,7 @@ pub struct Finish<'a> {
     pub samples: u64,
     pub last_t: Option<f64>,
     /// Stored when present; an interrupted job keeps none, since it will run again.
-    pub trajectory: Option<&'a Columns>,
+    pub trajectory: Option<&'a Blob>,
 }
 
 impl<'a> Finish<'a> {

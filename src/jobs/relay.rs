@@ -508,7 +508,9 @@ async fn publish_turn(
     let len = job.samples.len();
     while *cursor < len {
         let end = len.min(*cursor + FRAME_SAMPLES);
-        let data = Columns(job.samples.read(*cursor, end)).encode();
+        let data = job.samples.with_range(*cursor, end, |columns| {
+            super::model::Blob::of(columns).bytes
+        });
         inner
             .store
             .insert_frame(id, generation, *cursor, end - *cursor, data)

@@ -17,8 +17,10 @@ use crate::sim::{self, Flow, Observer, Spec, Summary};
 use crate::study::convergence::Convergence;
 use crate::study::{self, Statistics};
 
-/// Samples are published to readers in batches of at most this many...
-const FLUSH_SAMPLES: usize = 256;
+/// Samples are published to readers in batches of at most this many (a websocket frame's
+/// worth, `http::stream::MAX_BATCH`: each publication wakes the readers and costs each a
+/// frame)...
+const FLUSH_SAMPLES: usize = 1000;
 /// ...or at least this often, whichever comes first. The first sample goes at once.
 const FLUSH_INTERVAL: Duration = Duration::from_millis(4);
 
@@ -97,6 +99,19 @@ fn execute(inner: &Inner, job: &LiveJob, spec: &Spec, threads: usize) -> RunResu
         summary: Some(outcome.summary),
         ..RunResult::empty()
     }
+}
+
+/// This thread's CPU time [s] (0 where the clock is not available).
+fn thread_cpu_seconds() -> f64 {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `now` is a valid timespec for the call to write.
+    if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) } != 0 {
+        return 0.0;
+    }
+    now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9
 }
 
 fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
@@ -207,6 +222,7 @@ fn execute_claimed(inner: &Arc<Inner>, job: &LiveJob, claim: Claim) -> End {
     let id = job.id();
     let publisher = relay::publish(inner, id, claim.generation);
     let began = Instant::now();
+    let cpu = thread_cpu_seconds();
     let result = match &claim.compiled {
         Ok(spec) => std::panic::catch_unwind(AssertUnwindSafe(|| {
             execute(inner, job, spec, inner.config.workers.max(1))
@@ -223,6 +239,7 @@ fn execute_claimed(inner: &Arc<Inner>, job: &LiveJob, claim: Claim) -> End {
     drop(claim.compiled);
     job.checked.lock().expect("checked spec lock").take();
     let seconds = began.elapsed().as_secs_f64();
+    inner.metrics.run_cpu(thread_cpu_seconds() - cpu);
     inner.metrics.run_ended();
 
     let interrupted = job.stop.load(Ordering::Acquire) == STOP_INTERRUPT;
@@ -310,14 +327,14 @@ impl End {
     }
 
     /// The store's record of this end, with `trajectory` (and its length) when given.
-    fn finish<'a>(&'a self, trajectory: Option<&'a store::Columns>) -> store::Finish<'a> {
+    fn finish<'a>(&'a self, trajectory: Option<&'a store::Blob>) -> store::Finish<'a> {
         store::Finish {
             summary: self.summary.as_ref(),
             statistics: self.statistics.as_ref(),
             convergence: self.convergence.as_ref(),
             design: self.design.as_ref(),
-            samples: trajectory.map_or(0, |t| t.samples() as u64),
-            last_t: trajectory.and_then(|t| t.0.first().and_then(|time| time.last().copied())),
+            samples: trajectory.map_or(0, |t| t.samples as u64),
+            last_t: trajectory.and_then(|t| t.last_t),
             trajectory,
             ..store::Finish::without_result(
                 self.status,
@@ -355,8 +372,9 @@ impl End {
 fn persist(inner: &Arc<Inner>, job: &LiveJob, generation: i64, end: End) {
     let id = job.id();
     let keep_samples = end.status != JobStatus::Interrupted && !job.is_study();
-    let trajectory = keep_samples.then(|| job.samples.snapshot());
-    let store = |end: &End, trajectory: Option<&store::Columns>| {
+    // Encoded straight from the live buffer: the one copy of the samples the store needs.
+    let trajectory = keep_samples.then(|| job.samples.blob());
+    let store = |end: &End, trajectory: Option<&store::Blob>| {
         inner.runtime.block_on(inner.store.finish_claimed(
             id,
             &end.finish(trajectory),

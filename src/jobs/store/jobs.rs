@@ -131,16 +131,16 @@ impl Store {
                 .execute(&mut *transaction)
                 .await?;
         }
-        if let Some(columns) = finish.trajectory {
+        if let Some(blob) = finish.trajectory {
             sqlx::query(
                 "INSERT INTO trajectories (job_id, columns, samples, data) \
                  VALUES ($1, $2, $3, $4) ON CONFLICT (job_id) DO UPDATE SET \
                  columns = excluded.columns, samples = excluded.samples, data = excluded.data",
             )
             .bind(id.to_string())
-            .bind(columns.0.len() as i64)
-            .bind(columns.samples() as i64)
-            .bind(columns.encode())
+            .bind(blob.columns as i64)
+            .bind(blob.samples as i64)
+            .bind(blob.bytes.as_slice())
             .execute(&mut *transaction)
             .await?;
         }

@@ -24,7 +24,7 @@ mod lab;
 mod leases;
 mod workspaces;
 
-pub use super::model::{Columns, EnsembleInfo, Finish, JobRecord};
+pub use super::model::{Blob, Columns, EnsembleInfo, Finish, JobRecord};
 
 /// Where the jobs are stored (`--database`).
 #[derive(Debug, Clone, PartialEq, Eq)]
