@@ -358,9 +358,8 @@ fn concurrent_run_cpu(threads: usize) -> f64 {
                 scope.spawn(|| {
                     let document = backstep::sim::presets::preset("example1").expect("preset");
                     let input = backstep::sim::parse_document(&document).expect("it parses");
-                    let spec =
-                        backstep::sim::validate(input, &backstep::sim::Limits::default())
-                            .expect("it validates");
+                    let spec = backstep::sim::validate(input, &backstep::sim::Limits::default())
+                        .expect("it validates");
                     (0..3)
                         .map(|_| {
                             let cpu = thread_cpu();
