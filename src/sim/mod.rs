@@ -11,6 +11,7 @@ pub mod controller;
 pub mod design;
 mod dopri5;
 pub mod expr;
+pub mod math;
 pub mod members;
 mod metrics;
 pub mod numerics;
