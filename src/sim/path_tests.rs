@@ -102,3 +102,33 @@ fn a_wrong_path_dt_is_refused_with_its_reason() {
         );
     }
 }
+
+/// A sweep over the control period warns that its points are on other paths than the base's,
+/// unless a common path_dt pairs them.
+#[test]
+fn a_sweep_over_the_control_period_is_warned_about_unless_paths_are_pinned() {
+    let with = |path_dt: Option<f64>| {
+        let mut document = brownian(0.001, path_dt);
+        document["ensemble"] = json!({"runs": 2, "seed": 3});
+        document["sweep"] = json!({"axes": [{"path": "sim.control_dt",
+                                             "values": [0.0005, 0.001, 0.002]}]});
+        build(&document).expect("valid")
+    };
+    let unpaired = with(None);
+    let warning = unpaired
+        .warnings
+        .iter()
+        .find(|w| w.path == "sweep")
+        .expect("warned");
+    assert!(
+        warning.message.starts_with("2 points"),
+        "{}",
+        warning.message
+    );
+    let paired = with(Some(0.002));
+    assert!(
+        paired.warnings.iter().all(|w| w.path != "sweep"),
+        "{:?}",
+        paired.warnings
+    );
+}

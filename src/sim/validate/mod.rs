@@ -154,6 +154,8 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
     // A sweep's points or a tune's parameters (SPEC 6.5), against the whole base spec; the
     // job's cost is the design's when it has one.
     let runs = cost::RunCost::of(&spec).total().unwrap_or(u64::MAX);
-    spec.cost = sweep::check_design(&spec, limits, c).unwrap_or(runs);
+    let mut design_warnings = Vec::new();
+    spec.cost = sweep::check_design(&spec, limits, c, &mut design_warnings).unwrap_or(runs);
+    spec.warnings.extend(design_warnings);
     c.is_clean().then_some(spec)
 }

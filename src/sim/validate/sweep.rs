@@ -579,8 +579,15 @@ pub(super) fn work(spec: &Spec) -> u64 {
 }
 
 /// Checks the spec's `sweep` or `tune` against the checked base spec; answers the
-/// design's cost (the job's, [`super::cost`]), None for a spec without one.
-pub(super) fn check_design(spec: &Spec, limits: &Limits, c: &mut Checker) -> Option<u64> {
+/// design's cost (the job's, [`super::cost`]), None for a spec without one. A sweep whose
+/// points draw their Brownian paths on other intervals than the base's (an axis moves the
+/// control period or dt and no common `sim.path_dt` is set) adds a warning at `sweep`.
+pub(super) fn check_design(
+    spec: &Spec,
+    limits: &Limits,
+    c: &mut Checker,
+    warnings: &mut Vec<crate::sim::result::Warning>,
+) -> Option<u64> {
     let input = &spec.input;
     if input.sweep.is_none() && input.tune.is_none() {
         return None;
@@ -598,7 +605,18 @@ pub(super) fn check_design(spec: &Spec, limits: &Limits, c: &mut Checker) -> Opt
     }
     let base = base_document(input);
     if let Some(sweep) = &input.sweep {
-        return check_sweep(sweep, spec, &base, limits, c);
+        let mut other_paths = 0;
+        let cost = check_sweep(sweep, spec, &base, limits, c, &mut other_paths);
+        if other_paths > 0 && spec.intensity > 0.0 {
+            warnings.push(crate::sim::result::Warning {
+                path: "sweep".into(),
+                message: format!(
+                    "{other_paths} points draw their Brownian paths on other intervals than the base's {} s (the sweep moves the control period or dt), so their members are not on the base's paths: set sim.path_dt to a common interval to pair them",
+                    spec.numerics.path_interval
+                ),
+            });
+        }
+        return cost;
     }
     input
         .tune
@@ -612,6 +630,7 @@ fn check_sweep(
     base: &Value,
     limits: &Limits,
     c: &mut Checker,
+    other_paths: &mut usize,
 ) -> Option<u64> {
     let axes = check_axes(sweep, base, c)?;
     let count = point_count(sweep, &axes);
@@ -638,7 +657,12 @@ fn check_sweep(
             return None;
         }
         match with_values_in(base, values, limits, c.inner()) {
-            Ok(point) => total = total.saturating_add(work(&point)),
+            Ok(point) => {
+                total = total.saturating_add(work(&point));
+                if point.numerics.path_interval != spec.numerics.path_interval {
+                    *other_paths += 1;
+                }
+            }
             Err(problems) => {
                 bad += 1;
                 if bad <= 3 {
