@@ -529,6 +529,7 @@ async fn health_and_metrics_report_jobs_queue_durations_and_steps() {
     assert_eq!(health["status"], "ok");
     assert_eq!(health["workers"], 2);
 
+    let submitted = Instant::now();
     let job = app.submit(&example1(json!({"sim": {"t_end": 1.0}}))).await;
     app.wait_finished(job["id"].as_str().unwrap()).await;
     // The job counts come from the database, which may lag the job's end by a moment; the
@@ -553,6 +554,18 @@ async fn health_and_metrics_report_jobs_queue_durations_and_steps() {
         .filter(|line| !text.lines().any(|l| l == *line))
         .collect();
         if missing.is_empty() {
+            // The worker's CPU time in the run: some, and no more than the time since the
+            // job was submitted (one run on one thread).
+            let run_cpu: f64 = text
+                .lines()
+                .find_map(|l| l.strip_prefix("backstep_run_cpu_seconds_total "))
+                .and_then(|v| v.trim().parse().ok())
+                .unwrap_or_else(|| panic!("no backstep_run_cpu_seconds_total in\n{text}"));
+            let elapsed = submitted.elapsed().as_secs_f64();
+            assert!(
+                run_cpu > 0.0 && run_cpu <= elapsed,
+                "{run_cpu} s in {elapsed} s"
+            );
             break;
         }
         assert!(Instant::now() < deadline, "no {missing:?} in\n{text}");
