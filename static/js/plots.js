@@ -15,7 +15,8 @@ export class PlotBoard {
     // zoom: the shared [min, max] of t, null for the full range; cursors: times A and B.
     // later: the tasks that the end of a run still has to run (run.js).
     Object.assign(this, { root, big, legendRow: big ? 33 : 26, rowKnown: false, cards: [], runs: [], zoom: null, applying: false, pending: false, later: 0, perFrame: 1, redraws: 0, redrawTimes: [], cursors: { a: null, b: null }, lastMs: 0, lastAt: 0, lastXY: 0, showGhost: localStorage.getItem('backstep.ghost') !== '0' });
-    new ResizeObserver(() => this.resize()).observe(root);
+    // The root and each card body (one laid out anew by content-visibility changes width alone).
+    (this.sized = new ResizeObserver(() => this.resize())).observe(root);
     // While a run streams only the charts on screen are drawn; one scrolled into view catches up.
     this.seen = new IntersectionObserver((entries) => {
       for (const e of entries) {
@@ -51,6 +52,8 @@ export class PlotBoard {
     this.making = 0;
     this.root.classList.remove('waiting');
     this.seen.disconnect();
+    this.sized.disconnect();
+    this.sized.observe(this.root);
     for (const c of this.allCharts()) c.u.destroy();
     this.extra?.destroy(); // a chart of another kind (convergence.js)
     this.extra = null;
@@ -93,6 +96,7 @@ export class PlotBoard {
     const make = [];
     for (const card of this.cards) {
       const body = element('div', { class: 'card-body' });
+      this.sized.observe(body);
       const tools = [
         card.kind === 'xy' ? null : button('small', { title: 'Fit the y axis to the data (or show the bounds again)', 'aria-pressed': String(!!card.charts?.[0]?.fit), onclick: (ev) => this.toggleFit(card, ev.currentTarget) }, 'Fit y'),
         button('small', { title: 'Save this plot as PNG at three times the screen resolution', onclick: () => this.save(card, 'png') }, 'PNG'),
@@ -470,13 +474,15 @@ export class PlotBoard {
       const w = card.el.querySelector('.card-body').clientWidth;
       for (const c of card.charts.filter((x) => x.u)) {
         const height = this.chartHeight(card, c);
-        if (Math.abs(c.u.width - w) > 2 || c.u.height !== height) { c.want = { width: Math.max(300, w), height }; changed = true; }
+        // A size asked for and not yet taken is dropped when the chart fits again.
+        c.want = Math.abs(c.u.width - w) > 2 || c.u.height !== height ? { width: Math.max(300, w), height } : null;
+        changed ||= !!c.want;
       }
     }
     if (changed) this.redrawAll();
   }
 
-  // ---- measurement cursors ----------------------------------------------------------------
+  // Measurement cursors.
 
   /** Click: cursor A; Shift+click: cursor B; each snaps to the nearest sample of the first run. */
   placeCursor(chart, ev) {
