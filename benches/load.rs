@@ -28,8 +28,13 @@
 //!    (`backstep_run_cpu_seconds_total`), its worker threads' CPU time in the runs against
 //!    the server's CPU: the same split measured inside the one process; and one run's
 //!    thread CPU time while as many runs as the server has workers go at once in this
-//!    process (what a run costs when runs share the caches, as the workers' do). `--format json` follows the streams in JSON `samples` frames
-//!    instead of binary ones (`format=binary`, what the dashboard asks for: the default).
+//!    process (what a run costs when runs share the caches, as the workers' do). It also
+//!    prints where the machine's cores went during the burst (/proc/stat: the server, this
+//!    tool's own process, which follows every stream on the same cores, anything else) and
+//!    the jobs per second against the compute bound of the cores the client left to the
+//!    service (min(workers, cores - the client's share) / one run). `--format json` follows
+//!    the streams in JSON `samples` frames instead of binary ones (`format=binary`, what the
+//!    dashboard asks for: the default).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -310,6 +315,25 @@ fn process_cpu(pid: u32) -> f64 {
     ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
 }
 
+/// The machine's busy and total CPU time so far, over every core [s] (the first line of
+/// /proc/stat; idle and iowait count as not busy).
+fn machine_cpu() -> (f64, f64) {
+    let stat = std::fs::read_to_string("/proc/stat").expect("/proc/stat");
+    let ticks: Vec<f64> = stat
+        .lines()
+        .next()
+        .expect("the cpu line")
+        .split_whitespace()
+        .skip(1)
+        .map(|field| field.parse().expect("a tick count"))
+        .collect();
+    let total: f64 = ticks.iter().take(8).sum();
+    let idle = ticks[3] + ticks[4];
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    ((total - idle) / hz, total / hz)
+}
+
 /// The server's `backstep_run_cpu_seconds_total` (its worker threads' CPU time in runs)
 /// [s]; None from a server that does not count it.
 async fn server_run_cpu(client: &reqwest::Client, base: &str) -> Option<f64> {
@@ -394,6 +418,7 @@ async fn burst(
         .expect("the single runs");
     let server_cpu = server_pid.map(process_cpu);
     let run_cpu = server_run_cpu(client, base).await;
+    let (own_cpu, machine) = (process_cpu(std::process::id()), machine_cpu());
     let started = Instant::now();
     let tasks: Vec<_> = (0..count)
         .map(|_| {
@@ -412,6 +437,11 @@ async fn burst(
         }
     }
     let elapsed = started.elapsed().as_secs_f64();
+    let own_cpu = process_cpu(std::process::id()) - own_cpu;
+    let machine = {
+        let now = machine_cpu();
+        (now.0 - machine.0, now.1 - machine.1)
+    };
     let server_cpu = server_pid
         .zip(server_cpu)
         .map(|(pid, was)| process_cpu(pid) - was);
@@ -441,6 +471,30 @@ async fn burst(
         100.0 * rate * (before + after) / 2.0 / workers,
         100.0 * rate * fast / workers,
         100.0 * rate * slow / workers
+    );
+    // Where the machine's cores went during the burst: the server, this tool's client
+    // (posting, following every stream, its sockets' kernel time), anything else, idle.
+    let cores = machine.1 / elapsed;
+    let client_cores = own_cpu / elapsed;
+    println!(
+        "the machine's {cores:.2} cores in the burst: busy {:.0}% (the server {}, this client \
+         {:.0}%, anything else {})",
+        100.0 * machine.0 / machine.1,
+        server_cpu.map_or("unknown".into(), |cpu| format!(
+            "{:.0}%",
+            100.0 * cpu / machine.1
+        )),
+        100.0 * own_cpu / machine.1,
+        server_cpu.map_or("unknown".into(), |cpu| format!(
+            "{:.0}%",
+            100.0 * (machine.0 - cpu - own_cpu).max(0.0) / machine.1
+        )),
+    );
+    let left = workers.min(cores - client_cores);
+    println!(
+        "jobs/s against the compute bound of the cores this client left to the service \
+         ({left:.2} = min(workers, cores - the client's {client_cores:.2}) / one run): {:.0}%",
+        100.0 * rate * (before + after) / 2.0 / left
     );
     if let Some(cpu) = server_cpu {
         let per_job = cpu / completed.max(1) as f64;

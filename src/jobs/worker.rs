@@ -1,6 +1,6 @@
 //! The worker threads: each takes a job from the queue and runs it, claim -> execute ->
-//! persist, never on the async runtime; the end of a run is stored before its readers
-//! learn of it.
+//! persist; the runs never on the async runtime, the end's store call on it (beside the
+//! worker's next run); the end of a run is stored before its readers learn of it.
 
 use std::panic::AssertUnwindSafe;
 use std::sync::atomic::Ordering;
@@ -125,22 +125,60 @@ fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// One worker thread: takes jobs from the queue until it closes.
+///
+/// The end of a run is stored on the runtime while the worker starts its next run: the
+/// store's wait (the database's commit of the trajectory) does not leave the worker's core
+/// idle. At most one such store is under way a worker: the next run's end waits for it,
+/// and so does the worker's own end (a shutdown closes the store only after).
 pub(super) fn worker(inner: Arc<Inner>) {
+    let mut storing = None;
     while let Some(job) = inner.queue.pop() {
-        run_job(&inner, &job);
-        inner.queue.done(&job);
+        run_job(&inner, job, &mut storing);
+    }
+    wait_for(&inner, storing.take());
+}
+
+/// Waits for a store of the end of a run that a worker began.
+fn wait_for(inner: &Inner, storing: Option<tokio::task::JoinHandle<()>>) {
+    if let Some(task) = storing {
+        if let Err(error) = inner.runtime.block_on(task) {
+            tracing::error!(%error, "storing the end of a run did not finish");
+        }
     }
 }
 
 /// A job's life on a worker: claim -> execute -> persist. Each step is one store call and
-/// one update of the live job.
-fn run_job(inner: &Arc<Inner>, job: &LiveJob) {
-    let Some(claim) = claim(inner, job) else {
+/// one update of the live job; the last runs beside the worker's next job (`storing`).
+fn run_job(
+    inner: &Arc<Inner>,
+    job: Arc<LiveJob>,
+    storing: &mut Option<tokio::task::JoinHandle<()>>,
+) {
+    let Some(claim) = claim(inner, &job) else {
+        inner.queue.done(&job);
         return;
     };
     let generation = claim.generation;
-    let end = execute_claimed(inner, job, claim);
-    persist(inner, job, generation, end);
+    let end = execute_claimed(inner, &job, claim);
+    // Encoded here, on the worker: the one copy of the samples the store needs, and the
+    // runtime does not compute.
+    let keep_samples = end.status != JobStatus::Interrupted && !job.is_study();
+    let trajectory = keep_samples.then(|| job.samples.blob());
+    wait_for(inner, storing.take());
+    let done = Done(Arc::clone(inner), job);
+    *storing = Some(inner.runtime.spawn(async move {
+        persist(&done.0, &done.1, generation, end, trajectory).await;
+    }));
+}
+
+/// Gives a job back to the queue when its end is stored, or when the store's task ends
+/// otherwise (a panic, the runtime's end): its owner may run another.
+struct Done(Arc<Inner>, Arc<LiveJob>);
+
+impl Drop for Done {
+    fn drop(&mut self) {
+        self.0.queue.done(&self.1);
+    }
 }
 
 /// A job this worker holds: its checked spec (or why it no longer validates) and the
@@ -369,19 +407,19 @@ impl End {
 /// why; when that fails too, the job stays in memory with its final state (not shown
 /// `running`) and a background task stores the end once there is room (its row says
 /// `running` until then, so a restart runs it again: nothing is lost).
-fn persist(inner: &Arc<Inner>, job: &LiveJob, generation: i64, end: End) {
+async fn persist(
+    inner: &Arc<Inner>,
+    job: &LiveJob,
+    generation: i64,
+    end: End,
+    trajectory: Option<store::Blob>,
+) {
     let id = job.id();
-    let keep_samples = end.status != JobStatus::Interrupted && !job.is_study();
-    // Encoded straight from the live buffer: the one copy of the samples the store needs.
-    let trajectory = keep_samples.then(|| job.samples.blob());
-    let store = |end: &End, trajectory: Option<&store::Blob>| {
-        inner.runtime.block_on(inner.store.finish_claimed(
-            id,
-            &end.finish(trajectory),
-            Some(generation),
-        ))
-    };
-    let (end, stored) = match store(&end, trajectory.as_ref()) {
+    let first = inner
+        .store
+        .finish_claimed(id, &end.finish(trajectory.as_ref()), Some(generation))
+        .await;
+    let (end, stored) = match first {
         Err(error) => {
             tracing::error!(%id, %error, "storing the end of a run; storing it without its trajectory");
             let end = End {
@@ -391,7 +429,10 @@ fn persist(inner: &Arc<Inner>, job: &LiveJob, generation: i64, end: End) {
                 )),
                 ..end
             };
-            let stored = store(&end, None);
+            let stored = inner
+                .store
+                .finish_claimed(id, &end.finish(None), Some(generation))
+                .await;
             (end, stored)
         }
         stored => (end, stored),
@@ -407,9 +448,7 @@ fn persist(inner: &Arc<Inner>, job: &LiveJob, generation: i64, end: End) {
         }
         Err(error) => {
             tracing::error!(%id, %error, "storing the end of a run failed again; trying again in the background (a restart runs it again)");
-            inner
-                .runtime
-                .spawn(store_end_later(Arc::clone(inner), id, end));
+            tokio::spawn(store_end_later(Arc::clone(inner), id, end));
         }
     }
 }

@@ -542,8 +542,17 @@ async fn delete_on_one_replica_cancels_a_job_running_or_queued_on_another() {
     assert_eq!(response.status(), 200);
     let answered: Value = response.json().await.unwrap();
     assert_eq!(answered["status"], "cancelled", "{answered}");
-    let on_b = get(&base_b, &format!("/api/jobs/{running}")).await;
-    assert_eq!(on_b["status"], "cancelled", "{on_b}");
+    // A answers from the database, which B writes before it shows the end in its own
+    // memory: B says so too a moment later.
+    let job_on_b = format!("/api/jobs/{running}");
+    let on_b = eventually("B shows the cancellation", Duration::from_secs(10), || {
+        let (base_b, job_on_b) = (&base_b, &job_on_b);
+        async move {
+            let job = get(base_b, job_on_b).await;
+            (job["status"] == "cancelled").then_some(job)
+        }
+    })
+    .await;
     let kept = on_b["progress"]["samples"].as_u64().unwrap();
     assert!(
         kept > 0 && kept < 20_001,
