@@ -132,3 +132,40 @@ fn a_sweep_over_the_control_period_is_warned_about_unless_paths_are_pinned() {
         paired.warnings
     );
 }
+
+/// Tuning the control period warns that the candidates run on paths of their own, unless a
+/// common path_dt pairs them; tuning dt under a sampled controller (the path on the control
+/// period) does not move the path.
+#[test]
+fn a_tune_over_the_control_period_is_warned_about_unless_paths_are_pinned() {
+    let with = |parameter: &str, path_dt: Option<f64>| {
+        let mut document = brownian(0.001, path_dt);
+        document["ensemble"] = json!({"runs": 2, "seed": 3});
+        let value = document["sim"][parameter.trim_start_matches("sim.")].clone();
+        let value = value.as_f64().expect("a number");
+        document["tune"] = json!({"parameters": [{"path": parameter, "lo": value / 2.0,
+                                                  "hi": value * 2.0}],
+                                  "minimize": "output_index", "budget": 4});
+        build(&document).expect("valid")
+    };
+    let at = "tune.parameters[0].path";
+    let unpaired = with("sim.control_dt", None);
+    let warning = unpaired
+        .warnings
+        .iter()
+        .find(|w| w.path == at)
+        .expect("warned");
+    assert!(
+        warning.message.contains("sim.path_dt") && warning.message.contains("0.001 s"),
+        "{}",
+        warning.message
+    );
+    for (parameter, path_dt) in [("sim.control_dt", Some(0.002)), ("sim.dt", None)] {
+        let quiet = with(parameter, path_dt);
+        assert!(
+            quiet.warnings.iter().all(|w| w.path != at),
+            "{parameter}, path_dt {path_dt:?}: {:?}",
+            quiet.warnings
+        );
+    }
+}

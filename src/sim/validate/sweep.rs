@@ -581,7 +581,8 @@ pub(super) fn work(spec: &Spec) -> u64 {
 /// Checks the spec's `sweep` or `tune` against the checked base spec; answers the
 /// design's cost (the job's, [`super::cost`]), None for a spec without one. A sweep whose
 /// points draw their Brownian paths on other intervals than the base's (an axis moves the
-/// control period or dt and no common `sim.path_dt` is set) adds a warning at `sweep`.
+/// control period or dt and no common `sim.path_dt` is set) adds a warning at `sweep`; a
+/// tuned parameter that moves the path's interval, one at `tune.parameters[j].path`.
 pub(super) fn check_design(
     spec: &Spec,
     limits: &Limits,
@@ -621,7 +622,7 @@ pub(super) fn check_design(
     input
         .tune
         .as_ref()
-        .and_then(|tune| super::tune::check_tune(tune, spec, &base, limits, c))
+        .and_then(|tune| super::tune::check_tune(tune, spec, &base, limits, c, warnings))
 }
 
 fn check_sweep(

@@ -30,6 +30,7 @@ pub(super) fn check_tune(
     base: &Value,
     limits: &Limits,
     c: &mut Checker,
+    warnings: &mut Vec<crate::sim::result::Warning>,
 ) -> Option<u64> {
     if tune.parameters.is_empty() {
         c.fail("tune.parameters", "tuning needs at least one parameter");
@@ -43,6 +44,12 @@ pub(super) fn check_tune(
             continue;
         }
         seen.push(path.clone());
+        if let Some(warning) = path_warning(&path, spec) {
+            warnings.push(crate::sim::result::Warning {
+                path: format!("{at}.path"),
+                message: warning,
+            });
+        }
         let value = match field_kind(base, &parameter.path) {
             Ok(Kind::Number(value)) => value,
             Ok(Kind::Array(_)) => {
@@ -140,6 +147,26 @@ pub(super) fn check_tune(
         );
     }
     cost
+}
+
+/// Why a tuned `path` leaves the candidates on other Brownian paths than the spec's, if it
+/// does (SPEC 6.1, 6.5): with noise and no `sim.path_dt`, the path's interval is the control
+/// period (or dt for a continuous-time controller), so tuning it gives every candidate paths
+/// of its own, and the search compares the candidates' paths as much as their values.
+fn path_warning(path: &str, spec: &Spec) -> Option<String> {
+    let moves_the_path = match path {
+        "sim.control_dt" => true,
+        "sim.dt" => spec.numerics.control == crate::sim::numerics::Control::Continuous,
+        _ => false,
+    };
+    let pinned = spec.input.sim.path_dt.is_some();
+    let has_path = spec.numerics.scheme != crate::sim::spec::Scheme::Dopri5;
+    (moves_the_path && !pinned && has_path && spec.intensity > 0.0).then(|| {
+        format!(
+            "tuning `{path}` moves the interval the Brownian paths are drawn on (now {} s), so every candidate runs on paths of its own and the search compares paths as well as values: set sim.path_dt to a common interval to pair them",
+            spec.numerics.path_interval
+        )
+    })
 }
 
 /// The seed of a tuning run's evaluations: the ensemble's, else the spec's noise seed.
