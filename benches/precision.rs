@@ -24,7 +24,7 @@
 //!    time leaves out the waits for a core that wall time counts on a shared machine.
 //!
 //! 3. Step-size control (`dopri5`, SPEC 6.2, largest step dt = 0.1) at the tolerances
-//!    rtol = atol = 1e-5 .. 1e-7 against the same reference: its steps (accepted points),
+//!    rtol = atol = 1e-3 .. 1e-6 against the same reference: its steps (accepted points),
 //!    thread CPU time (the median of interleaved rounds) and the error of each index,
 //!    beside `rk4` at dt = 0.01 and 0.005 (the fixed step that reaches 0.1 % on both) timed
 //!    in the same rounds, with the ratio of each run's time to rk4 at 0.005 (median of the
@@ -552,7 +552,7 @@ fn adaptive() {
         ("rk4 dt = 0.005".into(), noise_free(METHODS[3], 0.005)),
         ("rk4 dt = 0.01".into(), noise_free(METHODS[3], 0.01)),
     ];
-    for tolerance in [1e-5, 3e-6, 1e-6, 3e-7, 1e-7] {
+    for tolerance in [1e-3, 3e-4, 1e-4, 1e-5, 1e-6] {
         runs.push((
             format!("dopri5 tol = {tolerance:e}"),
             adaptive_spec(tolerance),

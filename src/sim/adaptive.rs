@@ -8,13 +8,18 @@
 //! - the fault onset t_f, where u jumps: a step that would pass it ends on it exactly, its
 //!   stages at t = t_f take u's left limit (the healthy branch), and the first stage of the
 //!   next step is evaluated afresh on the right (no first-same-as-last across t_f);
-//! - |z_i|^(4 beta - 3) at z_i = 0 (Holder continuous with exponent 4 beta - 3 < 1) and
-//!   the turning points of v, where the hysteresis switches branch: the right-hand side is
-//!   continuous there but not smooth, so a step across such a point has a local error of
-//!   lower order; the embedded error estimate sees it and the controller shrinks the step
-//!   until it meets the tolerance. A step floor h_min = [`FLOOR`] t_end ends the shrinking
-//!   should it not: a step at the floor is accepted whatever its estimate, counted, and
-//!   reported as a warning.
+//! - the turns of v, where the hysteresis switches branch (the exact update of SPEC 2.3
+//!   assumes v monotone over a step, and across a turn it misses the excursion, an error of
+//!   first order in it that no error estimate sees): events too. The slope of v at each
+//!   accepted point (a difference quotient along f) and a sign change of it over a step
+//!   mark a turn, located by [`super::turns::locate`] on the dense output; the step is cut
+//!   to end on it (first same as last holds there: the right-hand side is continuous);
+//! - |z_i|^(4 beta - 3) at z_i = 0 (Holder continuous with exponent 4 beta - 3 < 1): the
+//!   right-hand side is continuous there but not smooth, so a step across such a point has
+//!   a local error of lower order; the embedded error estimate sees it and the controller
+//!   shrinks the step until it meets the tolerance. A step floor h_min = [`FLOOR`] t_end
+//!   ends the shrinking should it not: a step at the floor is accepted whatever its
+//!   estimate, counted, and reported as a warning.
 
 // The stages index several equally long vectors by component.
 #![allow(clippy::needless_range_loop)]
@@ -28,7 +33,10 @@ use super::spec::OnStateViolation;
 use super::stepper::{barrier_end, Flow, Observer, Outcome, CHECK_EVERY};
 use super::validate::Spec;
 
-pub(super) use super::dopri5::{A, C, D, E};
+pub(super) use super::dopri5::{Dense, A, C, E};
+
+#[path = "adaptive_events.rs"]
+mod events;
 
 /// The safety factor of the step-size rule.
 pub const SAFETY: f64 = 0.9;
@@ -55,75 +63,54 @@ pub(super) fn error_norm(e: &[f64], y: &[f64], w: &[f64], rtol: f64, atol: f64) 
     (sum / e.len() as f64).sqrt()
 }
 
-/// The next step from an accepted (or rejected) step h with error norm `err` (SPEC 6.2):
-/// h min(FAC_MAX, max(FAC_MIN, SAFETY err^(-1/5))), never larger right after a rejection.
+/// The weight of the last accepted step's error in the step-size rule (Gustafsson's PI
+/// control as in Hairer and Wanner's DOPRI5: beta = 0.04).
+pub const PI_BETA: f64 = 0.04;
+/// The least error norm that the rule remembers of an accepted step.
+pub const ERR_FLOOR: f64 = 1e-4;
+
+/// The next step from an accepted (or rejected) step h with error norm `err`, the last
+/// accepted step's being `err_old` (SPEC 6.2): h min(FAC_MAX, max(FAC_MIN, SAFETY
+/// err^(-(1/5 - 3 beta / 4)) err_old^beta)), never larger right after a rejection.
 #[inline]
-pub(super) fn next_step(h: f64, err: f64, after_rejection: bool) -> f64 {
+pub(super) fn next_step(h: f64, err: f64, err_old: f64, after_rejection: bool) -> f64 {
     let fac = if err == 0.0 {
         FAC_MAX
     } else {
-        (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, FAC_MAX)
+        (SAFETY * err.powf(-(0.2 - 0.75 * PI_BETA)) * err_old.powf(PI_BETA)).clamp(FAC_MIN, FAC_MAX)
     };
     h * if after_rejection { fac.min(1.0) } else { fac }
 }
 
-/// Where v turns within a step, as a fraction of it, and v there, from v at the stages:
-/// the nodes 0, 1/5, 3/10, 4/5, 8/9 of stages 1 to 5 and 1 of stage 7 (at the new point;
-/// stage 6 shares its node) increase, so a sign change of v's consecutive differences is
-/// a turn, and the parabola through the three values around it gives its vertex.
-pub(super) fn turning_point(v: &[f64; 7]) -> Option<(f64, f64)> {
-    let nodes = [C[0], C[1], C[2], C[3], C[4], C[6]];
-    let values = [v[0], v[1], v[2], v[3], v[4], v[6]];
-    (1..5).find_map(|s| {
-        let (c0, c1, c2) = (nodes[s - 1], nodes[s], nodes[s + 1]);
-        let (v0, v1, v2) = (values[s - 1], values[s], values[s + 1]);
-        let (before, after) = (v1 - v0, v2 - v1);
-        if before * after >= 0.0 {
-            return None;
-        }
-        // Newton's divided differences: v = v0 + d01 (c - c0) + q (c - c0) (c - c1).
-        let d01 = before / (c1 - c0);
-        let d12 = after / (c2 - c1);
-        let q = (d12 - d01) / (c2 - c0);
-        let vertex = (0.5 * (c0 + c1) - d01 / (2.0 * q)).clamp(c0, c2);
-        let extremum = v0 + d01 * (vertex - c0) + q * (vertex - c0) * (vertex - c1);
-        (vertex.is_finite() && extremum.is_finite()).then_some((vertex, extremum))
-    })
+/// The difference quotient of v along the solution, relative to the step: v at (t -+ eps,
+/// y -+ eps f) with eps = SLOPE_STEP h.
+pub const SLOPE_STEP: f64 = 1e-6;
+/// A turn is located to this fraction of its step (two successive estimates).
+pub const TURN_TOLERANCE: f64 = 1e-3;
+/// The most evaluations of v (each with its slope) that locating one turn takes.
+pub const TURN_PROBES: usize = 2;
+/// A zero crossing of z_i is located to this fraction of its step, with at most
+/// CROSSING_PROBES evaluations of the law.
+pub const CROSSING_TOLERANCE: f64 = 1e-3;
+pub const CROSSING_PROBES: usize = 4;
+
+/// What a step ends on besides a plain point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Landed {
+    Free,
+    /// The fault onset: the next step's first stage is its own.
+    Onset,
+    /// An event located in an earlier attempt.
+    On(Event),
 }
 
-/// The dense output of an accepted step from (t, y) of length h (y0 + theta (r1 + (1 -
-/// theta) (r2 + theta (r3 + (1 - theta) r4)))).
-struct Dense {
-    r: [Vec<f64>; 5],
-}
-
-impl Dense {
-    fn new(m: usize) -> Dense {
-        Dense {
-            r: std::array::from_fn(|_| vec![0.0; m]),
-        }
-    }
-
-    fn prepare(&mut self, h: f64, y: &[f64], y_new: &[f64], k: &[Vec<f64>; 7]) {
-        for i in 0..y.len() {
-            let difference = y_new[i] - y[i];
-            let spline = h * k[0][i] - difference;
-            self.r[0][i] = y[i];
-            self.r[1][i] = difference;
-            self.r[2][i] = spline;
-            self.r[3][i] = difference - h * k[6][i] - spline;
-            self.r[4][i] = h * (0..7).map(|j| D[j] * k[j][i]).sum::<f64>();
-        }
-    }
-
-    fn at(&self, theta: f64, out: &mut [f64]) {
-        let rest = 1.0 - theta;
-        for i in 0..out.len() {
-            let r = &self.r;
-            out[i] =
-                r[0][i] + theta * (r[1][i] + rest * (r[2][i] + theta * (r[3][i] + rest * r[4][i])));
-        }
-    }
+/// An event inside a step (SPEC 6.2), which the steps land on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// A turn of v.
+    Turn,
+    /// A zero crossing of some z_i.
+    Crossing,
 }
 
 /// The right-hand side of (x, theta): the law from the stage's time, x and theta, rho by
@@ -134,9 +121,6 @@ struct Rhs<'a, P> {
     plant: &'a P,
     /// The hysteresis state at the last accepted point.
     state: ActuatorState,
-    /// A turn of v within the step being tried: its time and the committed state moved
-    /// to v there. Evaluations after it move rho from that state (SPEC 6.2).
-    turn: Option<(f64, ActuatorState)>,
     env: Vec<f64>,
     /// The largest time before the onset: u's left limit at the onset is taken there.
     before_onset: Option<f64>,
@@ -165,19 +149,10 @@ impl<P: Dynamics> Rhs<'_, P> {
         Ok(u)
     }
 
-    /// The state that rho at time t of the step moves from: the committed one, or the one
-    /// at the step's turn of v for a time after it.
-    fn from(&self, t: f64) -> &ActuatorState {
-        match &self.turn {
-            Some((at, state)) if t > *at => state,
-            _ => &self.state,
-        }
-    }
-
     /// u at (t, x) for the law's v, with rho moved from the committed state to v.
     fn output(&mut self, t: f64, x: &[f64], v: f64, left: bool) -> f64 {
         let spec = self.spec;
-        let rho = spec.actuator.rho_towards(self.from(t), v);
+        let rho = spec.actuator.rho_towards(&self.state, v);
         self.env[0] = t;
         self.env[1..=x.len()].copy_from_slice(x);
         let at = match self.before_onset {
@@ -264,8 +239,17 @@ struct Stepping<'a, 't, P> {
     point: ControlOutput,
     trial: ControlOutput,
     scratch: ControlOutput,
-    /// v at the stages of the last attempt (stage 1: the current point).
-    v: [f64; 7],
+    /// Whether the actuator has a hysteresis, whose turns of v are events.
+    hysteretic: bool,
+    /// v's slope dv/dt at the current point (0 on a turn just landed on) and at the trial
+    /// point, and the sign of the direction v moves in from the current point (0 unknown).
+    slope: f64,
+    slope_trial: f64,
+    direction: f64,
+    /// Whether the zero crossings of z_i are events (the law has |z_i|^(4 beta - 3)).
+    crossings: bool,
+    /// A located event ahead, which the steps land on.
+    event: Option<(f64, Event)>,
     /// u at the current point and at the trial point.
     u: f64,
     u_trial: f64,
@@ -302,7 +286,6 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
                 spec,
                 plant,
                 state: spec.actuator.initial_state(),
-                turn: None,
                 env: vec![0.0; n + 2],
                 before_onset,
             },
@@ -316,7 +299,12 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
             point: ControlOutput::new(n),
             trial: ControlOutput::new(n),
             scratch: ControlOutput::new(n),
-            v: [0.0; 7],
+            hysteretic: !matches!(spec.actuator.hysteresis, super::actuator::Hysteresis::None),
+            slope: 0.0,
+            slope_trial: f64::NAN,
+            direction: 0.0,
+            crossings: spec.controller.has_holder_term(),
+            event: None,
             u: 0.0,
             u_trial: 0.0,
             dense: Dense::new(m),
@@ -368,20 +356,31 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
         }
         let mut h = self.initial_step().min(h_max);
         let mut after_rejection = false;
+        let mut err_old = ERR_FLOOR;
         let mut until_check = CHECK_EVERY;
         while self.t < t_end {
             let t = self.t;
-            // Land on the onset and on t_end; stretch a step by up to 1 % to reach them.
-            let target = match onset {
+            // Land on the onset, on a located turn of v and on t_end; stretch a step by up
+            // to 1 % to reach them.
+            let mut target = match onset {
                 Some(onset) if t < onset => onset,
                 _ => t_end,
             };
+            let event = self.event.filter(|&(at, _)| at > t && at < target);
+            if let Some((at, _)) = event {
+                target = at;
+            }
             let landing = t + 1.01 * h >= target;
             if landing {
                 h = target - t;
             }
             let t_new = if landing { target } else { t + h };
-            let left = landing && Some(target) == onset;
+            let landed = match event {
+                Some((at, kind)) if landing && at == target => Landed::On(kind),
+                _ if landing && Some(target) == onset => Landed::Onset,
+                _ => Landed::Free,
+            };
+            let left = landed == Landed::Onset;
             self.attempts += 1;
             if self.attempts > MAX_ATTEMPTS {
                 return Some(EndedAt::without_channel(t, Status::Diverged));
@@ -402,22 +401,53 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
                     continue;
                 }
                 Attempt::Rejected { err } if h > h_min => {
-                    h = next_step(h, err, true).max(h_min);
+                    h = next_step(h, err, err_old, true).max(h_min);
                     after_rejection = true;
                     continue;
                 }
                 Attempt::Rejected { err } => {
                     self.floored += 1;
-                    if let Err(end) = self.accept(t, h, t_new, left, observer) {
+                    self.dense.prepare(h, &self.y, &self.y_new, &self.k);
+                    self.slope_trial = self.end_slope(t_new, h);
+                    if let Err(end) = self.accept(t, h, t_new, landed, observer) {
                         return Some(end);
                     }
-                    h = next_step(h, err, true);
+                    h = next_step(h, err, err_old, true);
+                    err_old = err.max(ERR_FLOOR);
                 }
                 Attempt::Accepted { err } => {
-                    if let Err(end) = self.accept(t, h, t_new, left, observer) {
+                    self.dense.prepare(h, &self.y, &self.y_new, &self.k);
+                    if self.hysteretic && landed != Landed::On(Event::Turn) {
+                        self.slope_trial = self.end_slope(t_new, h);
+                    }
+                    if !matches!(landed, Landed::On(_)) {
+                        let crossing = self
+                            .crossings
+                            .then(|| self.crossing_within(t, h))
+                            .flatten()
+                            .map(|at| (at, Event::Crossing));
+                        let turn = self
+                            .hysteretic
+                            .then(|| self.turn_within(t, h))
+                            .flatten()
+                            .map(|at| (at, Event::Turn));
+                        let first = [crossing, turn]
+                            .into_iter()
+                            .flatten()
+                            .filter(|&(at, _)| at - t >= h_min)
+                            .min_by(|a, b| a.0.total_cmp(&b.0));
+                        if let Some(first) = first {
+                            // Cut the step to end on the event.
+                            self.event = Some(first);
+                            h = first.0 - t;
+                            continue;
+                        }
+                    }
+                    if let Err(end) = self.accept(t, h, t_new, landed, observer) {
                         return Some(end);
                     }
-                    h = next_step(h, err, after_rejection);
+                    h = next_step(h, err, err_old, after_rejection);
+                    err_old = err.max(ERR_FLOOR);
                 }
             }
             after_rejection = false;
@@ -437,7 +467,6 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
     /// onset), then the hysteresis committed at its v: the rho that u used is the
     /// committed one (`advance` is `rho_towards` and a store).
     fn fresh_point(&mut self, t: f64) -> Result<(), EndedAt> {
-        self.rhs.turn = None;
         let law = self
             .rhs
             .eval(t, &self.y, false, &mut self.point, &mut self.k[0]);
@@ -449,16 +478,29 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
             }
         }
         self.commit();
+        // u may jump here (the onset), and v's slope with it: the slope ahead.
+        self.event = None;
+        if self.hysteretic {
+            let eps = SLOPE_STEP * self.spec.dt;
+            for i in 0..self.y.len() {
+                self.stage[i] = self.y[i] + eps * self.k[0][i];
+            }
+            self.slope = self
+                .law_v(t + eps, true)
+                .map_or(0.0, |v| (v - self.point.v) / eps);
+            self.direction = if self.slope.is_finite() {
+                self.slope.signum()
+            } else {
+                0.0
+            };
+        }
         Ok(())
     }
 
-    /// Moves the committed hysteresis state to the current point's v (through the step's
-    /// turn of v, if it had one).
+    /// Moves the committed hysteresis state to the current point's v.
     fn commit(&mut self) {
-        let mut state = *self.rhs.from(self.t);
-        self.spec.actuator.advance(&mut state, self.point.v);
-        self.rhs.state = state;
-        self.rhs.turn = None;
+        let v = self.point.v;
+        self.spec.actuator.advance(&mut self.rhs.state, v);
     }
 
     /// The bookkeeping of the current point: divergence, the control gain, the extremes
@@ -547,31 +589,8 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
 
     /// One step attempt from (t, y) of length h to t_new.
     fn attempt(&mut self, t: f64, h: f64, t_new: f64, left: bool) -> Attempt {
-        self.rhs.turn = None;
         if let Err(failed) = self.stages(1, t, h, t_new, left) {
             return failed;
-        }
-        // A turn of v within the step: the exact update of the hysteresis assumes v
-        // monotone, so the stages after the turn are evaluated again with rho moved
-        // through v's extremum, unless that moves rho at the new point by less than a
-        // tenth of its tolerance.
-        let actuator = &self.spec.actuator;
-        let hysteretic = !matches!(actuator.hysteresis, super::actuator::Hysteresis::None);
-        if let Some((fraction, extremum)) = turning_point(&self.v).filter(|_| hysteretic) {
-            let mut state = self.rhs.state;
-            actuator.advance(&mut state, extremum);
-            let direct = actuator.rho_towards(&self.rhs.state, self.v[6]);
-            let through = actuator.rho_towards(&state, self.v[6]);
-            let numerics = &self.spec.numerics;
-            let weight = numerics.atol + numerics.rtol * direct.abs();
-            if (through - direct).abs() > 0.1 * weight {
-                let at = t + fraction * h;
-                self.rhs.turn = Some((at, state));
-                let after = (1..7).find(|&s| t + C[s] * h > at).unwrap_or(6);
-                if let Err(failed) = self.stages(after, t, h, t_new, left) {
-                    return failed;
-                }
-            }
         }
         let m = self.y.len();
         for i in 0..m {
@@ -599,7 +618,7 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
     }
 
     /// Stages `from` + 1 to 7 (0-based `from` >= 1) of a step from (t, y) of length h to
-    /// t_new, and v at each.
+    /// t_new.
     fn stages(
         &mut self,
         from: usize,
@@ -609,7 +628,6 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
         left: bool,
     ) -> Result<(), Attempt> {
         let m = self.y.len();
-        self.v[0] = self.point.v;
         for s in from..7 {
             let row = &A[s];
             let target = if s == 6 {
@@ -633,7 +651,6 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
             };
             match self.rhs.eval(at, state, left, out, &mut after[0]) {
                 Ok(u) => {
-                    self.v[s] = out.v;
                     if s == 6 {
                         self.u_trial = u;
                     }
@@ -649,21 +666,22 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
         Ok(())
     }
 
-    /// Takes the step to t_new: the metrics of the point left, the samples in (t, t_new]
-    /// from the dense output, then the new point (the hysteresis committed at its v).
+    /// Takes the step to t_new (its dense output prepared): the metrics of the point left,
+    /// the samples in (t, t_new] from the dense output, then the new point (the hysteresis
+    /// committed at its v, and v's slope and direction there: on a turn, the direction
+    /// reverses).
     fn accept(
         &mut self,
         t: f64,
         h: f64,
         t_new: f64,
-        left: bool,
+        landed: Landed,
         observer: &mut impl Observer,
     ) -> Result<(), EndedAt> {
         self.metrics.control_until(t, t_new, &self.point);
         if self.violating {
             self.metrics.violated_for(h);
         }
-        self.dense.prepare(h, &self.y, &self.y_new, &self.k);
         let last = self.spec.steps;
         while self.next_sample <= last {
             let at = self.sample_time(self.next_sample);
@@ -691,7 +709,20 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
         std::mem::swap(&mut self.y, &mut self.y_new);
         std::mem::swap(&mut self.point, &mut self.trial);
         self.t = t_new;
-        if left {
+        if matches!(landed, Landed::On(_)) {
+            self.event = None;
+        }
+        if landed == Landed::On(Event::Turn) {
+            self.slope = 0.0;
+            self.direction = -self.direction;
+        } else if self.slope_trial.is_finite() {
+            self.slope = self.slope_trial;
+            if self.slope != 0.0 {
+                self.direction = self.slope.signum();
+            }
+        }
+        self.slope_trial = f64::NAN;
+        if landed == Landed::Onset {
             // The onset: u jumps, so the first stage of the next step is its own.
             self.fresh_point(t_new)?;
         } else {
@@ -718,8 +749,8 @@ impl<'a, P: Dynamics> Stepping<'a, '_, P> {
         let rho = if self.next_sample == 0 {
             self.rhs.state.rho
         } else {
-            // From the committed state, or through the step's turn of v after it.
-            spec.actuator.rho_towards(self.rhs.from(at), out.v)
+            // From the committed state: no turn of v lies inside a step.
+            spec.actuator.rho_towards(&self.rhs.state, out.v)
         };
         let (x, theta) = y.split_at(n);
         let u = if self.next_sample == 0 {

@@ -5,7 +5,7 @@
 
 use serde_json::{json, Value};
 
-use super::adaptive::{self, turning_point, C};
+use super::adaptive;
 use super::plant::Example1;
 use super::tests::{build, open_loop, rejected_at, run, with};
 use super::*;
@@ -146,10 +146,9 @@ fn steps_land_on_the_onset_and_samples_stay_on_their_grid() {
     }
 }
 
-/// Both indices of noise-free Example 1 within 0.1 % of their continuous limit, taken as
-/// `rk4` at dt = 0.01 / 64 (whose own error is below 1e-5: SPEC 6.2's table).
-#[test]
-fn indices_are_within_a_tenth_of_a_percent_of_fine_rk4() {
+/// Noise-free Example 1 under `rk4` at dt = 0.01 / 64, whose indices are within 1e-6 of
+/// their continuous limits (SPEC 6.2: output 12.9604272, effort 6425.40296).
+fn fine_rk4() -> Summary {
     let mut reference = presets::preset("example1").unwrap();
     reference["noise"]["intensity"] = json!(0.0);
     reference["sim"]["scheme"] = json!("rk4");
@@ -157,30 +156,95 @@ fn indices_are_within_a_tenth_of_a_percent_of_fine_rk4() {
     reference["sim"]["dt"] = json!(0.01 / 64.0);
     let (fine, _) = run(&reference);
     assert_eq!(fine.status, Status::Completed);
-    for tol in [1e-6, 1e-7] {
-        let (outcome, _) = run(&example1(tol, tol));
-        assert_eq!(outcome.status, Status::Completed);
-        let (s, r) = (&outcome.summary, &fine.summary);
-        let output = (s.output_index / r.output_index - 1.0).abs();
-        let effort = (s.control_effort_index / r.control_effort_index - 1.0).abs();
-        assert!(
-            output < 1e-3 && effort < 1e-3,
-            "tol {tol}: {output:e} {effort:e}"
-        );
+    fine.summary
+}
+
+/// The larger relative error of the two indices against the fine reference.
+fn index_error(summary: &Summary, reference: &Summary) -> f64 {
+    let output = (summary.output_index / reference.output_index - 1.0).abs();
+    let effort = (summary.control_effort_index / reference.control_effort_index - 1.0).abs();
+    output.max(effort)
+}
+
+/// Both indices of noise-free Example 1 within 0.1 % of their continuous limit at the
+/// default tolerances (rtol = atol = 1e-5), and the error falls as the tolerance shrinks
+/// (by more than 3 at each of 1e-3, 1e-5, 1e-6).
+#[test]
+fn indices_converge_as_the_tolerance_shrinks() {
+    let fine = fine_rk4();
+    let mut defaults = example1(1e-5, 1e-5);
+    let sim = defaults["sim"].as_object_mut().unwrap();
+    sim.remove("rtol");
+    sim.remove("atol");
+    let (outcome, _) = run(&defaults);
+    assert_eq!(outcome.status, Status::Completed);
+    let at_defaults = index_error(&outcome.summary, &fine);
+    assert!(at_defaults < 1e-3, "at the defaults: {at_defaults:e}");
+    let errors: Vec<f64> = [1e-3, 1e-5, 1e-6]
+        .iter()
+        .map(|&tol| {
+            let (outcome, _) = run(&example1(tol, tol));
+            assert_eq!(outcome.status, Status::Completed);
+            index_error(&outcome.summary, &fine)
+        })
+        .collect();
+    assert_eq!(errors[1], at_defaults);
+    for pair in errors.windows(2) {
+        assert!(pair[1] < pair[0] / 3.0, "{errors:?}");
     }
 }
 
-/// The turn of v between the stages: the vertex of a parabola through them, exactly for
-/// a parabola; none when v is monotone over the stages.
+/// No step straddles an event: between two accepted points z_1 and z_2 keep their sign
+/// at every sample (but within 2e-3 of a step of its ends, the tolerance to which a
+/// crossing is located), and every turn of v that the samples show after the onset (a
+/// sample above or below both neighbours, where the hysteresis acts on u) has an accepted
+/// point between those neighbours. Without the events steps of 0.02 to 0.1 s would cross
+/// z = 0 and v's turns inside.
 #[test]
-fn a_turn_of_v_is_the_vertex_of_the_stages_parabola() {
-    let parabola = |c: f64| 2.0 - 3.0 * (c - 0.5) * (c - 0.5);
-    let v: [f64; 7] = std::array::from_fn(|s| parabola(C[s]));
-    let (vertex, extremum) = turning_point(&v).unwrap();
-    assert!((vertex - 0.5).abs() < 1e-12, "{vertex}");
-    assert!((extremum - 2.0).abs() < 1e-12, "{extremum}");
-    let monotone: [f64; 7] = std::array::from_fn(|s| C[s].powi(3));
-    assert_eq!(turning_point(&monotone), None);
+fn steps_end_on_the_crossings_of_z_and_the_turns_of_v() {
+    let spec = build(&example1(1e-5, 1e-5)).unwrap();
+    let (mut recorder, mut trace) = (Recorder::default(), Vec::new());
+    let outcome = adaptive::run_traced(&spec, &Example1, &mut recorder, Some(&mut trace));
+    assert_eq!(outcome.status, Status::Completed);
+    let times = &recorder.columns[0];
+    let (z1, z2, v) = (
+        &recorder.columns[4],
+        &recorder.columns[5],
+        &recorder.columns[10],
+    );
+    let mut checked = 0;
+    for step in trace.windows(2) {
+        let (a, b) = (step[0], step[1]);
+        let margin = 2e-3 * (b - a);
+        let inside: Vec<usize> = (0..times.len())
+            .filter(|&j| times[j] > a + margin && times[j] < b - margin)
+            .collect();
+        for z in [z1, z2] {
+            let signs: Vec<bool> = inside.iter().map(|&j| z[j] > 0.0).collect();
+            assert!(
+                signs.windows(2).all(|w| w[0] == w[1]),
+                "z changes sign inside the step [{a}, {b}]"
+            );
+        }
+        checked += inside.len();
+    }
+    assert!(checked > 4000, "{checked} samples inside steps");
+    let mut turns = 0;
+    for j in 1..times.len() - 1 {
+        if times[j - 1] <= 10.0 {
+            continue;
+        }
+        let (before, after) = (v[j] - v[j - 1], v[j + 1] - v[j]);
+        if before * after < 0.0 {
+            turns += 1;
+            assert!(
+                trace.iter().any(|&t| t > times[j - 1] && t < times[j + 1]),
+                "no step ends near the turn of v at {}",
+                times[j]
+            );
+        }
+    }
+    assert!(turns > 100, "{turns} turns");
 }
 
 #[test]

@@ -59,3 +59,38 @@ pub(super) const D: [f64; 7] = [
     -1453857185.0 / 822651844.0,
     69997945.0 / 29380423.0,
 ];
+
+/// The dense output of an accepted step from (t, y) of length h (y0 + theta (r1 + (1 -
+/// theta) (r2 + theta (r3 + (1 - theta) r4)))).
+pub(super) struct Dense {
+    r: [Vec<f64>; 5],
+}
+
+impl Dense {
+    pub(super) fn new(m: usize) -> Dense {
+        Dense {
+            r: std::array::from_fn(|_| vec![0.0; m]),
+        }
+    }
+
+    pub(super) fn prepare(&mut self, h: f64, y: &[f64], y_new: &[f64], k: &[Vec<f64>; 7]) {
+        for i in 0..y.len() {
+            let difference = y_new[i] - y[i];
+            let spline = h * k[0][i] - difference;
+            self.r[0][i] = y[i];
+            self.r[1][i] = difference;
+            self.r[2][i] = spline;
+            self.r[3][i] = difference - h * k[6][i] - spline;
+            self.r[4][i] = h * (0..7).map(|j| D[j] * k[j][i]).sum::<f64>();
+        }
+    }
+
+    pub(super) fn at(&self, theta: f64, out: &mut [f64]) {
+        let rest = 1.0 - theta;
+        for i in 0..out.len() {
+            let r = &self.r;
+            out[i] =
+                r[0][i] + theta * (r[1][i] + rest * (r[2][i] + theta * (r[3][i] + rest * r[4][i])));
+        }
+    }
+}

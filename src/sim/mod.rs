@@ -23,6 +23,7 @@ pub mod result;
 mod schemes;
 pub mod spec;
 pub mod stepper;
+mod turns;
 pub mod validate;
 
 pub use members::BASE;

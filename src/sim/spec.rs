@@ -385,19 +385,19 @@ pub struct SimInput {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settling_dwell: Option<f64>,
     /// Relative tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
-    /// Default 1e-6.
+    /// Default 1e-5.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rtol: Option<f64>,
     /// Absolute tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
-    /// Default 1e-6.
+    /// Default 1e-5.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub atol: Option<f64>,
 }
 
 /// The default relative tolerance of `dopri5`.
-pub const DEFAULT_RTOL: f64 = 1e-6;
+pub const DEFAULT_RTOL: f64 = 1e-5;
 /// The default absolute tolerance of `dopri5`.
-pub const DEFAULT_ATOL: f64 = 1e-6;
+pub const DEFAULT_ATOL: f64 = 1e-5;
 
 fn default_t_end() -> f64 {
     50.0
