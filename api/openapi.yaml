@@ -2744,7 +2744,7 @@ components:
           format: double
           description: |-
             Absolute tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
-            Default 1e-6.
+            Default 1e-5.
         control_dt:
           type:
           - number
@@ -2780,7 +2780,7 @@ components:
           format: double
           description: |-
             Relative tolerance of the step-size control of `dopri5` (SPEC 6.2); only with it.
-            Default 1e-6.
+            Default 1e-5.
         sample_dt:
           type: number
           format: double

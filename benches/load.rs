@@ -523,6 +523,15 @@ async fn burst(
                 100.0 * runs / cpu,
                 (cpu - runs) / completed.max(1) as f64 * 1e3
             );
+            // The bound from what a run cost in the burst itself (its worker's thread CPU
+            // time there), not from a run in this process: the share of the workers' wall
+            // time that went to runs, which the in-process run's swings do not move.
+            println!(
+                "jobs/s against the compute bound of the runs' own CPU time in the server \
+                 ({workers} workers / {:.1} ms): {:.0}%",
+                runs / completed.max(1) as f64 * 1e3,
+                100.0 * rate * (runs / completed.max(1) as f64) / workers
+            );
         }
     }
 }
