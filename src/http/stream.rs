@@ -23,6 +23,13 @@ use crate::sim;
 pub const MAX_BATCH: usize = 1000;
 /// A client that does not take a frame within this time is disconnected.
 const SEND_TIMEOUT: Duration = Duration::from_secs(30);
+/// What a stream reads from its client: closes, pings and pongs only (anything else is
+/// ignored). The read buffer is sized for them: the websocket library zero-fills its whole
+/// read buffer at every read attempt (128 KiB by default; one attempt each time the stream
+/// waits for its job's next samples), and a client's message or frame larger than 64 KiB closes the stream instead of
+/// being buffered (the default allows 64 MiB).
+const READ_BUFFER: usize = 4 << 10;
+const MAX_CLIENT_MESSAGE: usize = 64 << 10;
 
 /// Where a stream reads from: a job in memory, or the shared copy of one that ended.
 type Source = Samples;
@@ -65,6 +72,10 @@ pub async fn stream(
     };
     let shutdown = state.jobs.shutdown_signal();
     let presets = std::sync::Arc::clone(&state.jobs.config().presets);
+    let upgrade = upgrade
+        .read_buffer_size(READ_BUFFER)
+        .max_message_size(MAX_CLIENT_MESSAGE)
+        .max_frame_size(MAX_CLIENT_MESSAGE);
     Ok(upgrade.on_upgrade(move |socket| async move {
         let from = query.from.unwrap_or(0);
         let format = query.format.unwrap_or_default();
@@ -205,6 +216,14 @@ async fn follow(
                 }
             }
             message = incoming.next() => match message {
+                Some(Err(error)) if too_large(&error) => {
+                    let frame = CloseFrame {
+                        code: axum::extract::ws::close_code::SIZE,
+                        reason: "a client message on a stream is at most 64 KiB".into(),
+                    };
+                    let _ = sink.send(Message::Close(Some(frame))).await;
+                    return Err("the client sent a message past 64 KiB");
+                }
                 None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return Err("the client closed"),
                 Some(Ok(_)) => {}
             },
@@ -216,6 +235,15 @@ async fn follow(
             }
         }
     }
+}
+
+/// Whether a read failed on a client's message or frame past [`MAX_CLIENT_MESSAGE`] (the
+/// socket is sound then, and the client is told why it is closed).
+fn too_large(error: &axum::Error) -> bool {
+    matches!(
+        std::error::Error::source(error).and_then(|e| e.downcast_ref::<tungstenite::Error>()),
+        Some(tungstenite::Error::Capacity(_))
+    )
 }
 
 async fn going_away(

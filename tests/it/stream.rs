@@ -199,3 +199,45 @@ async fn binary_frames_from_a_sample_carry_the_stored_values_bit_for_bit() {
     }
     app.shutdown().await;
 }
+
+/// A stream reads only closes, pings and pongs from its client: a small message is ignored,
+/// one past 64 KiB closes that stream (as too large: 1009) instead of being buffered, and
+/// the job and its other streams go on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_message_past_64_kib_closes_its_stream_and_nothing_else() {
+    use futures::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
+    use tokio_tungstenite::tungstenite::Message;
+    let app = spawn_app().await;
+    let job = app
+        .submit(&example1(
+            json!({"sim": {"t_end": 400.0}, "noise": {"intensity": 0.0}}),
+        ))
+        .await;
+    let id = job["id"].as_str().unwrap();
+    let (mut loud, _) = tokio_tungstenite::connect_async(app.ws_url(id))
+        .await
+        .unwrap();
+    loud.send(Message::text("hello")).await.unwrap();
+    loud.send(Message::binary(vec![7u8; 65 << 10]))
+        .await
+        .unwrap();
+    let closed = tokio::time::timeout(Duration::from_secs(30), async {
+        while let Some(message) = loud.next().await {
+            match message {
+                Ok(Message::Close(frame)) => return frame.map(|f| f.code),
+                Ok(_) => continue,
+                Err(_) => return None,
+            }
+        }
+        None
+    })
+    .await
+    .expect("the stream closes");
+    assert_eq!(closed, Some(CloseCode::Size), "closed as too large");
+    // The job ran on, and a quiet client gets all of it.
+    let reader = stream_all(&app.ws_url(id)).await;
+    assert_eq!(reader.last["status"], "completed", "{}", reader.last);
+    assert_eq!(reader.samples, 40_001);
+    app.shutdown().await;
+}

@@ -197,6 +197,68 @@ mod size_tests {
         assert!(crate::jobs::is_full(&error), "{error:?}");
     }
 
+    /// A new database takes 16 KiB pages (4 KiB under a limit below 64 MiB); one made with
+    /// 4 KiB pages keeps them, and its page budget under a limit is counted in its own pages.
+    #[tokio::test]
+    async fn new_databases_take_16_kib_pages_and_old_ones_keep_theirs() {
+        let pragma = |store: &Store, name: &'static str| {
+            let pool = store.pool.clone();
+            async move {
+                sqlx::query_scalar::<_, i64>(sqlx::AssertSqlSafe(format!("PRAGMA {name}")))
+                    .fetch_one(&pool)
+                    .await
+                    .unwrap()
+            }
+        };
+        let gib = 1u64 << 30;
+        let wal = 64u64 << 20;
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open_limited(dir.path(), Some(gib)).await.unwrap();
+        assert_eq!(pragma(&store, "page_size").await, 16384);
+        assert_eq!(pragma(&store, "auto_vacuum").await, 2, "incremental");
+        assert_eq!(
+            pragma(&store, "max_page_count").await as u64,
+            (gib - wal) / 16384
+        );
+        store.close().await;
+        let small = tempfile::tempdir().unwrap();
+        let store = Store::open_limited(small.path(), Some(32 << 20))
+            .await
+            .unwrap();
+        assert_eq!(pragma(&store, "page_size").await, 4096);
+        store.close().await;
+        let unlimited = tempfile::tempdir().unwrap();
+        let store = Store::open(unlimited.path()).await.unwrap();
+        assert_eq!(pragma(&store, "page_size").await, 16384);
+        store.close().await;
+
+        // A database made with 4 KiB pages (as before 16 KiB became the default).
+        let old = tempfile::tempdir().unwrap();
+        {
+            use sqlx::ConnectOptions;
+            let mut made = sqlx::sqlite::SqliteConnectOptions::new()
+                .filename(old.path().join("jobs.sqlite"))
+                .create_if_missing(true)
+                .page_size(4096)
+                .journal_mode(sqlx::sqlite::SqliteJournalMode::Wal)
+                .connect()
+                .await
+                .unwrap();
+            sqlx::query("CREATE TABLE scratch (x)")
+                .execute(&mut made)
+                .await
+                .unwrap();
+            sqlx::Connection::close(made).await.unwrap();
+        }
+        let store = Store::open_limited(old.path(), Some(gib)).await.unwrap();
+        assert_eq!(pragma(&store, "page_size").await, 4096);
+        assert_eq!(
+            pragma(&store, "max_page_count").await as u64,
+            (gib - wal) / 4096
+        );
+        store.close().await;
+    }
+
     /// A file that is not a database, or one whose pages are damaged, is refused at once
     /// with the file's name, not after the pool's acquire timeout.
     #[tokio::test]
@@ -229,6 +291,8 @@ mod size_tests {
             .await
             .unwrap();
         assert_eq!(mode, 2, "incremental");
+        // The empty schema: one 16 KiB page a table and index.
+        let empty = store.disk_size();
         let id = Uuid::new_v4();
         sqlx::query(
             "INSERT INTO jobs (id, status, created_at, spec, warnings, t_end) \
@@ -251,7 +315,7 @@ mod size_tests {
         assert!(!store.delete_job(id).await.unwrap());
         store.compact().await.unwrap();
         let after = store.disk_size();
-        assert!(after < 200_000, "{before} -> {after}");
+        assert!(after < empty + 100_000, "{empty}: {before} -> {after}");
         assert_eq!(store.stored_bytes(&scope).await.unwrap(), 0);
     }
 }

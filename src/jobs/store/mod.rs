@@ -286,32 +286,48 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
         .replace('%', "%25")
         .replace('?', "%3F")
         .replace('#', "%23");
-    // auto_vacuum comes before journal_mode: it takes effect on a new, empty database.
-    let mut pragmas = "PRAGMA auto_vacuum = INCREMENTAL; PRAGMA journal_mode = WAL; \
-         PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;"
-        .to_string();
+    // page_size, then auto_vacuum, then journal_mode: the first two take effect on a new,
+    // empty database only (an existing file keeps its own), page_size only before any
+    // other pragma marks the file.
+    let page_size = new_page_size(max_bytes);
+    let base = format!(
+        "PRAGMA page_size = {page_size}; PRAGMA auto_vacuum = INCREMENTAL; \
+         PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON; \
+         PRAGMA busy_timeout = 10000;"
+    );
+    let url = format!("sqlite://{path}?mode=rwc");
+    let opening = |e: sqlx::Error| anyhow::anyhow!("opening the database {}: {e}", file.display());
+    // One connection first, with the pragmas: a damaged file fails here at once.
+    let mut probe = sqlx::AnyConnection::connect(&url).await.map_err(opening)?;
+    probe
+        .execute(sqlx::AssertSqlSafe(base.clone()))
+        .await
+        .map_err(opening)?;
+    let mut pragmas = base;
     if let Some(bytes) = max_bytes {
+        // The file's own page size (an older database keeps the one it was made with).
+        let page: i64 = sqlx::query_scalar("PRAGMA page_size")
+            .fetch_one(&mut probe)
+            .await
+            .map_err(opening)?;
+        let page = page.max(512) as u64;
         // The WAL counts against the limit: a quarter of it (at most 64 MiB) is kept for the
         // WAL, which is checkpointed at half that and truncated back to it afterwards; the
         // rest bounds the database file's pages.
         let wal = wal_budget(bytes);
-        pragmas.push_str(&format!(
+        let limits = format!(
             " PRAGMA max_page_count = {}; PRAGMA journal_size_limit = {wal}; \
              PRAGMA wal_autocheckpoint = {};",
-            ((bytes - wal) / 4096).max(1),
-            (wal / 4096 / 2).max(1)
-        ));
+            ((bytes - wal) / page).max(1),
+            (wal / page / 2).max(1)
+        );
+        probe
+            .execute(sqlx::AssertSqlSafe(limits.clone()))
+            .await
+            .map_err(opening)?;
+        pragmas.push_str(&limits);
     }
     let pragmas: std::sync::Arc<str> = pragmas.into();
-    let url = format!("sqlite://{path}?mode=rwc");
-    // One connection first, with the pragmas: a damaged file fails here at once.
-    let mut probe = sqlx::AnyConnection::connect(&url)
-        .await
-        .map_err(|e| anyhow::anyhow!("opening the database {}: {e}", file.display()))?;
-    probe
-        .execute(sqlx::AssertSqlSafe(pragmas.to_string()))
-        .await
-        .map_err(|e| anyhow::anyhow!("opening the database {}: {e}", file.display()))?;
     let _ = probe.close().await;
     AnyPoolOptions::new()
         .max_connections(4)
@@ -327,6 +343,18 @@ async fn open_sqlite(file: &Path, max_bytes: Option<u64>) -> anyhow::Result<AnyP
         .connect(&url)
         .await
         .map_err(|e| anyhow::anyhow!("opening the database in {}: {e}", folder.display()))
+}
+
+/// The page size of a new SQLite database: 16 KiB, so that a trajectory (about 520 KB for
+/// a preset run) is written in a quarter of the system calls 4 KiB pages take (each page
+/// is written to the log, read back and written to the file at a checkpoint); 4 KiB under
+/// a `--max-db-bytes` below 64 MiB, where the empty schema's pages (one a table and index)
+/// would take a large share of the limit.
+fn new_page_size(max_bytes: Option<u64>) -> u32 {
+    match max_bytes {
+        Some(bytes) if bytes < 64 << 20 => 4096,
+        _ => 16384,
+    }
 }
 
 /// The share of `--max-db-bytes` kept for SQLite's write-ahead log: a quarter, at most
