@@ -32,7 +32,8 @@
 //!    prints where the machine's cores went during the burst (/proc/stat: the server, this
 //!    tool's own process, which follows every stream on the same cores, anything else) and
 //!    the jobs per second against the compute bound of the cores the client left to the
-//!    service (min(workers, cores - the client's share) / one run). `--format json` follows
+//!    service (min(workers, cores - the client's share) / one run), and the server's CPU a
+//!    job by kind of thread (workers, runtime, SQLite's connection threads). `--format json` follows
 //!    the streams in JSON `samples` frames instead of binary ones (`format=binary`, what the
 //!    dashboard asks for: the default).
 
@@ -315,6 +316,42 @@ fn process_cpu(pid: u32) -> f64 {
     ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
 }
 
+/// The user + system CPU time of each kind of thread of process `pid` so far [s], from
+/// /proc/PID/task/*/stat, by thread name: the workers (`backstep-worker-N`), the runtime
+/// (`backstep-http`: HTTP, websockets, validation, the store's async side), SQLite's
+/// connection threads (`sqlx-sqlite-worker-N`, the kernel truncates the name) and the rest.
+fn threads_cpu(pid: u32) -> std::collections::BTreeMap<&'static str, f64> {
+    let mut by_kind = std::collections::BTreeMap::new();
+    // SAFETY: sysconf has no preconditions.
+    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return by_kind;
+    };
+    for task in tasks.flatten() {
+        let Ok(stat) = std::fs::read_to_string(task.path().join("stat")) else {
+            continue;
+        };
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let name = &stat[open + 1..close];
+        let kind = if name.starts_with("backstep-worker") {
+            "workers"
+        } else if name.starts_with("backstep-http") {
+            "runtime"
+        } else if name.starts_with("sqlx-sqlite") {
+            "SQLite"
+        } else {
+            "other"
+        };
+        let fields: Vec<&str> = stat[close + 2..].split_whitespace().collect();
+        let ticks =
+            fields[11].parse::<f64>().unwrap_or(0.0) + fields[12].parse::<f64>().unwrap_or(0.0);
+        *by_kind.entry(kind).or_insert(0.0) += ticks / tick;
+    }
+    by_kind
+}
+
 /// The machine's busy and total CPU time so far, over every core [s] (the first line of
 /// /proc/stat; idle and iowait count as not busy).
 fn machine_cpu() -> (f64, f64) {
@@ -417,6 +454,7 @@ async fn burst(
         .await
         .expect("the single runs");
     let server_cpu = server_pid.map(process_cpu);
+    let threads_before = server_pid.map(threads_cpu);
     let run_cpu = server_run_cpu(client, base).await;
     let (own_cpu, machine) = (process_cpu(std::process::id()), machine_cpu());
     let started = Instant::now();
@@ -445,6 +483,13 @@ async fn burst(
     let server_cpu = server_pid
         .zip(server_cpu)
         .map(|(pid, was)| process_cpu(pid) - was);
+    let threads_during = server_pid.zip(threads_before).map(|(pid, was)| {
+        let mut now = threads_cpu(pid);
+        for (kind, cpu) in now.iter_mut() {
+            *cpu -= was.get(kind).copied().unwrap_or(0.0);
+        }
+        now
+    });
     let run_cpu = match (run_cpu, server_run_cpu(client, base).await) {
         (Some(was), Some(now)) => Some(now - was),
         _ => None,
@@ -513,6 +558,18 @@ async fn burst(
             concurrent * 1e3,
             100.0 * concurrent / per_job
         );
+        if let Some(threads) = &threads_during {
+            // A thread that started and ended within the burst (a blocking thread) is not
+            // in either reading: the kinds may sum to less than the process.
+            let split: Vec<String> = threads
+                .iter()
+                .map(|(kind, cpu)| format!("{kind} {:.2}", cpu / completed.max(1) as f64 * 1e3))
+                .collect();
+            println!(
+                "the server's CPU a job by thread [ms]: {}",
+                split.join(", ")
+            );
+        }
         if let Some(runs) = run_cpu {
             // Both in the server's process, under the same load: the split that the load
             // changes least.
