@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use super::expr::Expression;
+use super::math::{self, F};
 
 /// Backlash-like hysteresis (Su et al. 2000), eq. (6) with the absolute value restored
 /// (SPEC 4.1): d rho/dt = alpha |dv/dt| (c v - rho) + B1 dv/dt, c > B1 > 0.
@@ -40,6 +41,33 @@ impl Backlash {
             w * e + (self.b1 - self.c) * s * (1.0 - e) / self.alpha
         };
         self.c * v + w_next
+    }
+
+    /// [`Backlash::update`] of `L` members at once (a batch, SPEC 6.1), with the own exp
+    /// of `sim::math`: a member's rho is the same bits in every lane at every width.
+    #[inline(always)]
+    pub fn update_lanes<const L: usize>(&self, rho: F<L>, v_prev: F<L>, v: F<L>) -> F<L> {
+        let s = F::<L>::splat;
+        let dv = v - v_prev;
+        let w = rho - s(self.c) * v_prev;
+        let w_next = if self.alpha == 0.0 {
+            w + s(self.b1 - self.c) * dv
+        } else {
+            // The scalar update's sign: 0 for dv = 0 (and NaN).
+            let sign = F(dv.0.map(|dv| {
+                if dv > 0.0 {
+                    1.0
+                } else if dv < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }));
+            let magnitude = dv.0.map(f64::abs);
+            let e = math::exp_lanes(s(-self.alpha) * F(magnitude));
+            w * e + s(self.b1 - self.c) * sign * (s(1.0) - e) / s(self.alpha)
+        };
+        s(self.c) * v + w_next
     }
 }
 

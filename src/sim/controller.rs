@@ -4,6 +4,9 @@
 use super::rbf::Network;
 use super::reference::ReferenceValue;
 
+mod lanes;
+pub use lanes::LawLanes;
+
 /// A named signal feeding a network input (SPEC 5.1). Indexes are 0-based.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Signal {

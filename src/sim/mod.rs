@@ -6,6 +6,7 @@
 
 pub mod actuator;
 mod adaptive;
+pub mod batch;
 pub mod brownian;
 pub mod controller;
 pub mod design;
@@ -25,6 +26,7 @@ pub mod spec;
 pub mod stepper;
 pub mod validate;
 
+pub use batch::simulate_seeds;
 pub use members::BASE;
 pub use result::{column_names, EndedAt, StateViolation, Status, Summary, Warning};
 pub use spec::SpecInput;
@@ -38,6 +40,8 @@ pub use validate::{
 mod adaptive_tests;
 #[cfg(test)]
 mod baseline_tests;
+#[cfg(test)]
+mod batch_tests;
 #[cfg(test)]
 mod digests;
 #[cfg(test)]

@@ -2,6 +2,9 @@
 
 use super::expr::Expression;
 
+mod lanes;
+pub use lanes::{Evaluated, LanePlant};
+
 /// Slot of t in the expression environment `[t, x1, .., xn, u]`.
 pub const SLOT_T: usize = 0;
 

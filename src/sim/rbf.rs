@@ -9,6 +9,8 @@
 //! exact recurrence of consecutive Gaussian terms, so an axis costs two `exp` calls
 //! instead of one per point.
 
+use super::math::{self, F};
+
 /// Centres of a network.
 #[derive(Debug, Clone)]
 pub enum Centres {
@@ -199,17 +201,7 @@ impl GridAxis {
             let d = value - self.lo;
             return self.points as f64 * (neg_a * d * d).exp();
         }
-        let last = self.points - 1;
-        // Index of the nearest grid point; NaN and values below the grid give 0.
-        let position = (value - self.lo) * self.inverse_spacing + 0.5;
-        let nearest = if position.is_nan() || position < 1.0 {
-            0
-        } else if position >= self.last {
-            last
-        } else {
-            // 1 <= position < last: the conversion truncates exactly as `as usize` would.
-            position as i64 as usize
-        };
+        let nearest = self.nearest(value);
         // nodes[k] is lo + k h, the same rounding as computing it here.
         let d = value - self.nodes[nearest];
         let centre = (neg_a * d * d).exp();
@@ -220,6 +212,65 @@ impl GridAxis {
         }
         // 2 a d h, in the order (2 a) d h.
         let ratio = (self.two_a * d * self.spacing).exp();
+        self.walk_out(value, nearest, centre, ratio, f64::exp)
+    }
+
+    /// [`GridAxis::sum`] of `L` values at once (the members of a batch, SPEC 6.1), with
+    /// the own exp of `sim::math` ([`math::exp_lanes`] for the two exponentials of every
+    /// lane): a value's sum is the same bits in every lane at every width.
+    #[inline(always)]
+    pub fn sum_lanes<const L: usize>(&self, value: F<L>) -> F<L> {
+        let neg_a = F::splat(self.neg_a);
+        if self.points == 1 || self.spacing == 0.0 {
+            let d = value - F::splat(self.lo);
+            return F::splat(self.points as f64) * math::exp_lanes(neg_a * d * d);
+        }
+        let mut nearest = [0usize; L];
+        let mut node = [0.0; L];
+        for ((index, node), &value) in nearest.iter_mut().zip(&mut node).zip(&value.0) {
+            *index = self.nearest(value);
+            *node = self.nodes[*index];
+        }
+        let d = value - F(node);
+        let centre = math::exp_lanes(neg_a * d * d);
+        let ratio = math::exp_lanes(F::splat(self.two_a) * d * F::splat(self.spacing));
+        let mut sums = centre.0;
+        for (j, sum) in sums.iter_mut().enumerate() {
+            if *sum != 0.0 && sum.is_finite() {
+                *sum = self.walk_out(value.0[j], nearest[j], *sum, ratio.0[j], math::exp);
+            }
+        }
+        F(sums)
+    }
+
+    /// The index of the grid point nearest to `value`; NaN and values below the grid
+    /// give 0.
+    #[inline(always)]
+    fn nearest(&self, value: f64) -> usize {
+        let position = (value - self.lo) * self.inverse_spacing + 0.5;
+        if position.is_nan() || position < 1.0 {
+            0
+        } else if position >= self.last {
+            self.points - 1
+        } else {
+            // 1 <= position < last: the conversion truncates exactly as `as usize` would.
+            position as i64 as usize
+        }
+    }
+
+    /// The sum from the nearest point's term `centre` (finite, non-zero) outwards by the
+    /// recurrence with `ratio` = exp(2 a d h); `exp` for the plain sum of the fallback.
+    #[inline(always)]
+    fn walk_out(
+        &self,
+        value: f64,
+        nearest: usize,
+        centre: f64,
+        ratio: f64,
+        exp: impl Fn(f64) -> f64,
+    ) -> f64 {
+        let last = self.points - 1;
+        let neg_a = self.neg_a;
         let mut sum = centre;
         let (up, down) = (&self.steps[..last - nearest], &self.steps[..nearest]);
         // Towards higher grid points: term_m = term_{m-1} * ratio * q_m.
@@ -243,7 +294,7 @@ impl GridAxis {
                 .iter()
                 .map(|node| {
                     let d = value - node;
-                    (neg_a * d * d).exp()
+                    exp(neg_a * d * d)
                 })
                 .sum()
         }

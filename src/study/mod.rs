@@ -31,6 +31,7 @@ pub mod sweep;
 pub mod tune;
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde_json::Value;
@@ -254,6 +255,14 @@ impl plan::Plan for EnsemblePlan {
         run_member(&self.spec, &self.layout, index, cancel)
     }
 
+    fn batch(&self) -> usize {
+        sim::batch::LANES
+    }
+
+    fn run_items(&self, range: Range<usize>, cancel: &AtomicBool) -> Vec<Option<Vec<MemberRun>>> {
+        run_members(&self.spec, &self.layout, range, cancel)
+    }
+
     fn encode(&self, item: &Vec<MemberRun>, out: &mut plan::Writer) {
         encode_member(item, out);
     }
@@ -336,32 +345,61 @@ fn run_member(
     member: usize,
     cancel: &AtomicBool,
 ) -> Option<Vec<MemberRun>> {
-    let mut runs = Vec::with_capacity(layout.variants.len());
+    run_members(spec, layout, member..member + 1, cancel)
+        .pop()
+        .flatten()
+}
+
+/// Runs members `range` of every variant, side by side in a batch (SPEC 6.1: each member's
+/// results are those of its run alone); None for a member cancelled mid-run.
+fn run_members(
+    spec: &Spec,
+    layout: &Layout,
+    range: Range<usize>,
+    cancel: &AtomicBool,
+) -> Vec<Option<Vec<MemberRun>>> {
+    let mut runs: Vec<Option<Vec<MemberRun>>> = range
+        .clone()
+        .map(|_| Some(Vec::with_capacity(layout.variants.len())))
+        .collect();
     for (name, _) in &layout.variants {
-        let alone = member_spec(spec, name, member).expect("member in range");
-        let mut observer = BandObserver {
-            grid: &layout.grid,
-            next: 0,
-            index: 0,
-            n: layout.n,
-            values: Vec::with_capacity(layout.grid.len() * layout.columns()),
-            cancel,
-        };
-        let outcome = sim::simulate(&alone, &mut observer);
-        if outcome.status == Status::Cancelled {
-            return None;
+        let alone: Vec<Spec> = range
+            .clone()
+            .map(|member| member_spec(spec, name, member).expect("member in range"))
+            .collect();
+        let seeds: Vec<u64> = alone.iter().map(|member| member.seed).collect();
+        let mut observers: Vec<BandObserver> = alone
+            .iter()
+            .map(|_| BandObserver {
+                grid: &layout.grid,
+                next: 0,
+                index: 0,
+                n: layout.n,
+                values: Vec::with_capacity(layout.grid.len() * layout.columns()),
+                cancel,
+            })
+            .collect();
+        let outcomes = sim::simulate_seeds(&alone[0], &seeds, &mut observers);
+        let results = outcomes.into_iter().zip(observers).zip(&alone);
+        for (slot, ((outcome, observer), alone)) in runs.iter_mut().zip(results) {
+            if outcome.status == Status::Cancelled {
+                *slot = None;
+            }
+            let Some(member_runs) = slot else {
+                continue;
+            };
+            let mut band = observer.values;
+            band.resize(layout.grid.len() * layout.columns(), f32::NAN);
+            member_runs.push(MemberRun {
+                status: outcome.status,
+                violated: outcome.summary.state_violation.is_some(),
+                settled: outcome.summary.settled,
+                metrics: layout.member_metrics(alone, &outcome.summary),
+                band,
+            });
         }
-        let mut band = observer.values;
-        band.resize(layout.grid.len() * layout.columns(), f32::NAN);
-        runs.push(MemberRun {
-            status: outcome.status,
-            violated: outcome.summary.state_violation.is_some(),
-            settled: outcome.summary.settled,
-            metrics: layout.member_metrics(&alone, &outcome.summary),
-            band,
-        });
     }
-    Some(runs)
+    runs
 }
 
 /// The statistics over the finished members, in member order.
@@ -484,6 +522,35 @@ mod tests {
             "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]
         }});
         sim::prepare(&body, &sim::Limits::default()).unwrap().0
+    }
+
+    /// Members in batches (SPEC 6.1): the statistics (with bands) are byte for byte the
+    /// same on one, two and three threads, whose batches hold other members, and the same
+    /// as the members run one at a time, each in a batch of its own.
+    #[test]
+    fn batches_and_threads_do_not_change_the_statistics() {
+        let body = serde_json::json!({"preset": "example1", "overrides": {
+            "sim": {"t_end": 1.5},
+            "ensemble": {"runs": 7, "seed": 5},
+            "compare": [{"name": "beta1", "overrides": {"controller": {"beta": 1.0}}}]
+        }});
+        let spec = sim::prepare(&body, &sim::Limits::default()).unwrap().0;
+        let cancel = AtomicBool::new(false);
+        let on = |threads| {
+            let report = run(&spec, threads, &|_, _| {}, &cancel);
+            serde_json::to_string(&report.statistics).unwrap()
+        };
+        let one = on(1);
+        assert_eq!(one, on(2));
+        assert_eq!(one, on(3));
+        let plan = EnsemblePlan::new(&spec);
+        let alone: Vec<_> = (0..7)
+            .map(|k| plan::Plan::run_item(&plan, k, &cancel))
+            .collect();
+        assert_eq!(
+            one,
+            serde_json::to_string(&plan.statistics(&alone, true)).unwrap()
+        );
     }
 
     /// The mean-square band z1_ms is the mean of e^2 over the members at every grid sample

@@ -28,6 +28,16 @@ pub trait Plan: Sync {
     fn items(&self) -> usize;
     /// Runs item `index`; None when `cancel` stopped it.
     fn run_item(&self, index: usize, cancel: &AtomicBool) -> Option<Self::Item>;
+    /// Consecutive items a thread takes at once ([`Plan::run_items`]): the members that
+    /// step side by side in a batch (SPEC 6.1). 1 unless the plan batches.
+    fn batch(&self) -> usize {
+        1
+    }
+    /// Runs items `range` (at most [`Plan::batch`] of them), each result [`Plan::run_item`]'s;
+    /// None for those `cancel` stopped.
+    fn run_items(&self, range: Range<usize>, cancel: &AtomicBool) -> Vec<Option<Self::Item>> {
+        range.map(|index| self.run_item(index, cancel)).collect()
+    }
     /// Appends `item` to `out`.
     fn encode(&self, item: &Self::Item, out: &mut Writer);
     /// Reads one item written by [`Plan::encode`]; None when the bytes are not one.
@@ -98,21 +108,31 @@ pub fn run_range<P: Plan + ?Sized>(
     let next = AtomicUsize::new(range.start);
     let finished = AtomicUsize::new(0);
     let total = range.len();
+    // Batches, but not so large that a thread would be left without items.
+    let batch = plan.batch().min(total.div_ceil(threads.max(1))).max(1);
     std::thread::scope(|scope| {
         for _ in 0..threads.clamp(1, total.max(1)) {
             scope.spawn(|| loop {
                 if cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                let index = next.fetch_add(1, Ordering::Relaxed);
-                if index >= range.end {
+                let first = next.fetch_add(batch, Ordering::Relaxed);
+                if first >= range.end {
                     return;
                 }
-                let Some(item) = plan.run_item(index, cancel) else {
+                let items = first..(first + batch).min(range.end);
+                let mut stopped = false;
+                for (index, item) in items.clone().zip(plan.run_items(items, cancel)) {
+                    let Some(item) = item else {
+                        stopped = true;
+                        continue;
+                    };
+                    done(index, item);
+                    finished.fetch_add(1, Ordering::Relaxed);
+                }
+                if stopped {
                     return;
-                };
-                done(index, item);
-                finished.fetch_add(1, Ordering::Relaxed);
+                }
             });
         }
     });

@@ -1,0 +1,242 @@
+//! Tests of members in batches (SPEC 6.1): a member's run is the same bits alone and in
+//! any lane of any batch, whatever its neighbours do; and the batched loop agrees with the
+//! scalar loop (the platform's functions) to 1e-12 of each quantity's scale.
+
+use serde_json::{json, Value};
+
+use super::batch::{self, LANES};
+use super::*;
+
+fn spec_of(document: &Value) -> Spec {
+    let input = parse_document(document).expect("parses");
+    validate(input, &Limits::default()).expect("valid")
+}
+
+/// The preset example1 past the fault's onset (rk4, the law every step), short.
+fn example1(t_end: f64) -> Value {
+    let mut document = presets::preset("example1").unwrap();
+    document["sim"]["t_end"] = json!(t_end);
+    document["sim"]["sample_dt"] = json!(0.01);
+    document
+}
+
+/// Records every sample, and stops the run after `stop_after` samples when set.
+#[derive(Default)]
+struct Watch {
+    recorder: Recorder,
+    stop_after: Option<usize>,
+    samples: usize,
+}
+
+impl Observer for Watch {
+    fn sample(&mut self, sample: &[f64]) -> Flow {
+        self.recorder.sample(sample);
+        self.samples += 1;
+        match self.stop_after {
+            Some(limit) if self.samples >= limit => Flow::Stop,
+            _ => Flow::Continue,
+        }
+    }
+}
+
+fn watch(stop_after: Option<usize>) -> Watch {
+    Watch {
+        stop_after,
+        ..Watch::default()
+    }
+}
+
+/// The bits of an outcome (but its wall time) and of every recorded sample.
+fn bits(outcome: &Outcome, watch: &Watch) -> (String, Vec<Vec<u64>>) {
+    let mut outcome = outcome.clone();
+    outcome.summary.wall_ms = 0.0;
+    let samples = watch
+        .recorder
+        .columns
+        .iter()
+        .map(|column| column.iter().map(|v| v.to_bits()).collect())
+        .collect();
+    // Debug prints every f64 exactly (shortest round trip).
+    (format!("{outcome:?}"), samples)
+}
+
+/// Each member run alone by `simulate`, with `stops[i]` for its observer.
+fn alone(spec: &Spec, seeds: &[u64], stops: &[Option<usize>]) -> Vec<(String, Vec<Vec<u64>>)> {
+    seeds
+        .iter()
+        .zip(stops)
+        .map(|(&seed, &stop)| {
+            let mut observer = watch(stop);
+            let outcome = simulate(&spec.with_seed(seed), &mut observer);
+            bits(&outcome, &observer)
+        })
+        .collect()
+}
+
+/// The members in batches of `L` lanes (AVX2 when the processor has it), and by the
+/// default target's code.
+fn batched<const L: usize>(
+    spec: &Spec,
+    seeds: &[u64],
+    stops: &[Option<usize>],
+) -> Vec<Vec<(String, Vec<Vec<u64>>)>> {
+    let mut runs = Vec::new();
+    for portable in [false, true] {
+        let mut observers: Vec<Watch> = stops.iter().map(|&stop| watch(stop)).collect();
+        let outcomes = if portable {
+            batch::portable::<L, _>(spec, seeds, &mut observers)
+        } else {
+            batch::by_plant::<L, _>(spec, seeds, &mut observers)
+        };
+        runs.push(
+            outcomes
+                .iter()
+                .zip(&observers)
+                .map(|(outcome, observer)| bits(outcome, observer))
+                .collect(),
+        );
+    }
+    runs
+}
+
+/// Every member of `seeds` alone = the same member in batches of 1, 2 and LANES lanes,
+/// with its neighbours in the given order and reversed, by either instruction set.
+fn assert_batches_are_alone(spec: &Spec, seeds: &[u64], stops: &[Option<usize>]) {
+    assert!(batch::supports(spec));
+    let expected = alone(spec, seeds, stops);
+    let reversed: (Vec<u64>, Vec<Option<usize>>) = (
+        seeds.iter().rev().copied().collect(),
+        stops.iter().rev().copied().collect(),
+    );
+    let mut expected_reversed = expected.clone();
+    expected_reversed.reverse();
+    for (label, runs) in [
+        ("1 lane", batched::<1>(spec, seeds, stops)),
+        ("2 lanes", batched::<2>(spec, seeds, stops)),
+        ("LANES", batched::<LANES>(spec, seeds, stops)),
+    ] {
+        for run in runs {
+            for (member, (got, want)) in run.iter().zip(&expected).enumerate() {
+                assert!(
+                    got == want,
+                    "{label}, member {member}: {got:?}\nvs alone {want:?}"
+                );
+            }
+        }
+    }
+    let runs = batched::<LANES>(spec, &reversed.0, &reversed.1);
+    for run in runs {
+        assert!(run == expected_reversed, "reversed order");
+    }
+}
+
+/// The preset, six members (so that lanes refill): each member's outcome and every sample
+/// are the bits of its run alone, at every width, in any order.
+#[test]
+fn a_member_alone_is_the_member_in_any_lane_of_any_batch() {
+    let spec = spec_of(&example1(10.5));
+    let seeds: Vec<u64> = (0..6).map(|k| member_seed(7, k)).collect();
+    assert_batches_are_alone(&spec, &seeds, &[None; 6]);
+}
+
+/// Members that end early (a barrier crossed, an observer's stop) leave their lane to the
+/// next member, and the others get the bits of their runs alone.
+#[test]
+fn members_that_end_early_change_nothing_for_the_others() {
+    // Loud noise drives most members through their barrier within a few seconds.
+    let mut document = example1(4.0);
+    document["noise"]["intensity"] = json!(1.0);
+    let spec = spec_of(&document);
+    let seeds: Vec<u64> = (0..9).map(|k| member_seed(3, k)).collect();
+    let mut stops = vec![None; 9];
+    stops[1] = Some(40);
+    stops[6] = Some(150);
+    let ends: Vec<Status> = seeds
+        .iter()
+        .zip(&stops)
+        .map(|(&seed, &stop)| simulate(&spec.with_seed(seed), &mut watch(stop)).status)
+        .collect();
+    assert!(ends.contains(&Status::BarrierCrossed), "{ends:?}");
+    assert!(ends.contains(&Status::Completed), "{ends:?}");
+    assert_eq!(ends[1], Status::Cancelled);
+    assert_batches_are_alone(&spec, &seeds, &stops);
+}
+
+/// The manipulator under Euler–Maruyama with the law every fourth step and the quartic law
+/// without adaptation: lanes that refill run at other phases of the control period, and
+/// their members still get the bits of their runs alone.
+#[test]
+fn other_plants_schemes_and_laws_batch_alike() {
+    let mut document = presets::preset("example2").unwrap();
+    document["sim"]["t_end"] = json!(10.5);
+    document["sim"]["scheme"] = json!("euler_maruyama");
+    document["sim"]["dt"] = json!(0.001);
+    document["sim"]["control_dt"] = json!(0.004);
+    document["sim"]["sample_dt"] = json!(0.004);
+    let spec = spec_of(&document);
+    let seeds: Vec<u64> = (0..5).map(|k| member_seed(11, k)).collect();
+    let mut stops = vec![None; 5];
+    stops[0] = Some(101);
+    assert_batches_are_alone(&spec, &seeds, &stops);
+    let mut quartic = spec.clone();
+    quartic.controller = spec
+        .controller
+        .clone()
+        .with_barrier(false)
+        .with_adapt(false);
+    assert_batches_are_alone(&quartic, &seeds, &stops);
+}
+
+/// What does not batch runs the scalar loop, in `simulate` and in `simulate_seeds`.
+#[test]
+fn unsupported_configurations_run_the_scalar_loop() {
+    for (scheme, control_dt) in [("milstein", 0.001), ("rk4", 0.0), ("dopri5", 0.001)] {
+        let mut document = example1(1.0);
+        document["sim"]["scheme"] = json!(scheme);
+        document["sim"]["control_dt"] = json!(control_dt);
+        let Ok(spec) = parse_document(&document).and_then(|i| validate(i, &Limits::default()))
+        else {
+            continue;
+        };
+        assert!(!batch::supports(&spec), "{scheme}");
+        let mut a = Recorder::default();
+        let one = simulate(&spec, &mut a);
+        let mut b = Recorder::default();
+        let scalar = stepper::simulate_scalar(&spec, &mut b);
+        assert_eq!(one.final_state, scalar.final_state, "{scheme}");
+        assert_eq!(a.columns, b.columns, "{scheme}");
+    }
+    assert!(batch::supports(&spec_of(&example1(1.0))));
+}
+
+/// The batched loop (own exp, ln, sin/cos) against the scalar loop (the platform's) on the
+/// preset: every sample column and the final state within 1e-12 of its scale.
+#[test]
+fn batched_runs_are_the_scalar_runs_to_1e_12() {
+    for document in [example1(10.5), {
+        let mut d = presets::preset("example2").unwrap();
+        d["sim"]["t_end"] = json!(10.5);
+        d
+    }] {
+        let spec = spec_of(&document);
+        let (mut a, mut b) = (Recorder::default(), Recorder::default());
+        let batched = simulate(&spec, &mut a);
+        let scalar = stepper::simulate_scalar(&spec, &mut b);
+        assert_eq!(batched.status, scalar.status);
+        let mut worst = 0.0f64;
+        let mut differ = 0usize;
+        let columns = a.columns.iter().zip(&b.columns);
+        for (x, y) in columns.chain([(&batched.final_state, &scalar.final_state)]) {
+            assert_eq!(x.len(), y.len());
+            let scale = y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            for (x, y) in x.iter().zip(y) {
+                worst = worst.max((x - y).abs() / scale);
+                differ += usize::from(x != y);
+            }
+        }
+        println!("largest relative difference {worst:e}, {differ} values differ");
+        assert!(worst <= 1e-12, "{worst:e}");
+        // The own functions are not the platform's to the bit: the test compares something.
+        assert!(differ > 0);
+    }
+}
