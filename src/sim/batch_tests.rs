@@ -148,8 +148,10 @@ fn members_that_end_early_change_nothing_for_the_others() {
     document["noise"]["intensity"] = json!(1.0);
     let spec = spec_of(&document);
     let seeds: Vec<u64> = (0..9).map(|k| member_seed(3, k)).collect();
+    // Member 1 completes; the others cross their barrier after 0.47 s or later, so
+    // member 2 is stopped by its observer first (0.39 s) and member 6 perhaps.
     let mut stops = vec![None; 9];
-    stops[1] = Some(40);
+    stops[2] = Some(40);
     stops[6] = Some(150);
     let ends: Vec<Status> = seeds
         .iter()
@@ -158,7 +160,7 @@ fn members_that_end_early_change_nothing_for_the_others() {
         .collect();
     assert!(ends.contains(&Status::BarrierCrossed), "{ends:?}");
     assert!(ends.contains(&Status::Completed), "{ends:?}");
-    assert_eq!(ends[1], Status::Cancelled);
+    assert_eq!(ends[2], Status::Cancelled);
     assert_batches_are_alone(&spec, &seeds, &stops);
 }
 
