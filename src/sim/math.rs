@@ -1,16 +1,16 @@
 //! Transcendental functions in lanes: `exp`, `ln`, `sin` and `cos` for several independent
-//! values at once, the groundwork of stepping ensemble members in batches (issue 25, point
-//! 2: the members of a batch in the lanes of one vector).
+//! values at once, with which `sim::batch` steps ensemble members side by side (SPEC 6.1:
+//! the members of a batch in the lanes of one vector).
 //!
-//! Two sets behind one trait, [`Math`]: [`Libm`], the platform's `f64` methods, which every
-//! run uses today, and [`Lanes`], this module's own functions. The stepper does not use
-//! [`Lanes`] yet: for one value at a time the own functions cost what glibc's FMA builds do
-//! (exp 52 instructions against 52, ln 79 against 58, sin_cos 132 against 153 on the
-//! development machine), and they pay only in lanes (four exp 152 against 229 for four
-//! glibc calls, four sin_cos 360 against 614), which only members side by side fill; packing
-//! the values of one member's step into lanes cost the preset 6.6 % more instructions a step
-//! (docs/PERFORMANCE.md). A batched loop must use [`Lanes`] for a member alone too, so that a
-//! member's result does not depend on its batch. The own functions are branch-free
+//! Two sets behind one trait, [`Math`]: [`Libm`], the platform's `f64` methods, and
+//! [`Lanes`], this module's own functions. The scalar loop of `sim::stepper` uses the
+//! platform's; the batched loop uses the lane functions directly, for a member alone too
+//! (one lane), so that a member's result does not depend on its batch. For one value at a
+//! time the own functions cost about the instructions of glibc's FMA builds (exp 52
+//! against 52, ln 79 against 58, sin_cos 132 against 153 on the development machine), and
+//! they pay in lanes (four exp 152 against 229 for four glibc calls, four sin_cos 360
+//! against 614); packing the values of one member's step into lanes cost the preset 6.6 %
+//! more instructions a step (docs/PERFORMANCE.md). The own functions are branch-free
 //! straight-line code on the bits of their argument (the fdlibm algorithms: a Cody–Waite
 //! reduction and a minimax polynomial or rational kernel, each within 1 ulp), written once
 //! for `L` lanes ([`F`], [`I`]: every operation a loop over the lanes, which the compiler
