@@ -4,9 +4,11 @@
 //! the lanes of `sim::math`, everything else member by member as the scalar loop does it.
 //!
 //! Every lane goes through the same operations in the same order, and a member never
-//! reads another's values, so a member's run is the same bits alone ([`simulate`] runs a
-//! supported spec here with one lane), in any lane of a batch and beside any other members,
-//! on any number of threads. Each lane is at its own step: a member that ends (barrier,
+//! reads another's values, so a member's run is the same bits alone ([`super::simulate`]
+//! runs a member of a supported spec, `study::member_spec`, here in a batch of its own), in
+//! any lane of a batch and beside any other members, on any number of threads. A single
+//! run (not a member) runs the scalar loop: a batch of one costs more time than the scalar
+//! loop (docs/PERFORMANCE.md), and differs from it in the last bits only (SPEC 6.1). Each lane is at its own step: a member that ends (barrier,
 //! state violation with `stop`, divergence, its observer's stop) leaves its lane, and the
 //! next member of the batch starts there at t = 0.
 //!
@@ -18,13 +20,13 @@
 // The stages index several equally long vectors by channel.
 #![allow(clippy::needless_range_loop)]
 
-use super::actuator::{ActuatorState, Hysteresis};
+use super::actuator::{ActuatorState, Backlash, Hysteresis};
 use super::brownian::BrownianPath;
-use super::controller::{ControlOutput, LawLanes};
+use super::controller::{ControlOutput, Controller, LawLanes};
 use super::math::F;
 use super::metrics::Metrics;
 use super::numerics::Control;
-use super::plant::{Arm, Example1, LanePlant, Plant};
+use super::plant::{Arm, Evaluated, Example1, LanePlant, Plant};
 use super::reference::{ReferenceValue, Walk};
 use super::result::{EndedAt, Status};
 use super::spec::{OnStateViolation, Scheme};
@@ -47,8 +49,9 @@ pub fn supports(spec: &Spec) -> bool {
 
 /// Runs the members of `spec` with noise seeds `seeds` (member i: `spec.with_seed(seeds[i])`)
 /// [`LANES`] at a time, member i reporting to `observers[i]`; the outcomes in member order.
-/// Each outcome is [`super::simulate`]'s of that member alone, bit for bit but `wall_ms`
-/// (for a spec the batched loop does not support, it is that call).
+/// Each outcome is [`super::simulate`]'s of that member alone (marked as a member,
+/// `study::member_spec`), bit for bit but `wall_ms` (for a spec the batched loop does not
+/// support, it is that call: the scalar loop).
 pub fn simulate_seeds<O: Observer>(
     spec: &Spec,
     seeds: &[u64],
@@ -62,18 +65,15 @@ pub fn simulate_seeds<O: Observer>(
             .map(|(&seed, observer)| super::simulate(&spec.with_seed(seed), observer))
             .collect();
     }
-    if seeds.len() == 1 {
-        by_plant::<1, O>(spec, seeds, observers)
-    } else {
-        by_plant::<LANES, O>(spec, seeds, observers)
-    }
+    by_plant::<LANES, O>(spec, seeds, observers)
 }
 
-/// A supported spec's run alone: one lane ([`super::simulate`]).
+/// A supported member's run alone ([`super::simulate`]): a batch of [`LANES`] lanes with one
+/// member, the same code as a full batch.
 pub(super) fn simulate_alone(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     debug_assert!(supports(spec));
     let observer: &mut dyn Observer = observer;
-    let mut outcomes = by_plant_on::<1>(spec, &[spec.seed], &mut [observer], true);
+    let mut outcomes = by_plant_on::<LANES>(spec, &[spec.seed], &mut [observer], true);
     outcomes.pop().expect("one outcome")
 }
 
@@ -105,15 +105,16 @@ fn as_dyn<O: Observer>(observers: &mut [O]) -> Vec<&mut dyn Observer> {
         .collect()
 }
 
-/// [`by_plant`], with the AVX2 build when `avx2` and the processor has it.
+/// [`by_plant`], with the kernels' AVX2 build when `avx2` and the processor has it.
 fn by_plant_on<const L: usize>(
     spec: &Spec,
     seeds: &[u64],
     observers: &mut [&mut dyn Observer],
     avx2: bool,
 ) -> Vec<Outcome> {
+    let kernels = Kernels::new(avx2);
     match &spec.plant {
-        Plant::Example1 => dispatch::<L, _>(spec, &Example1, seeds, observers, avx2),
+        Plant::Example1 => run::<L, _>(spec, &Example1, seeds, observers, kernels),
         Plant::Manipulator {
             mass,
             length,
@@ -121,41 +122,132 @@ fn by_plant_on<const L: usize>(
             damping,
         } => {
             let arm = Arm::new(*mass, *length, *gravity, *damping);
-            dispatch::<L, _>(spec, &arm, seeds, observers, avx2)
+            run::<L, _>(spec, &arm, seeds, observers, kernels)
         }
         Plant::Custom { .. } => unreachable!("custom plants run the scalar loop"),
     }
 }
 
-/// The batched loop compiled for AVX2 when the processor has it (four doubles a register
-/// instead of two), else for the default target: the same IEEE operations either way (no
-/// fused multiply-add), so the same bits.
-fn dispatch<const L: usize, P: LanePlant>(
-    spec: &Spec,
-    plant: &P,
-    seeds: &[u64],
-    observers: &mut [&mut dyn Observer],
+/// The lane kernels of a step (the law, the hysteresis, the plant), compiled for the
+/// default target and, on x86_64, for AVX2 (four doubles a register instead of two), which
+/// a batch chooses once: the same IEEE operations either way (no fused multiply-add), so
+/// the same bits. The loop around them is compiled once a plant and lane count.
+#[derive(Debug, Clone, Copy)]
+struct Kernels {
+    /// Set only when the processor has AVX2.
     avx2: bool,
-) -> Vec<Outcome> {
-    #[cfg(target_arch = "x86_64")]
-    if avx2 && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2, which is all the function's target feature asks.
-        return unsafe { run_avx2::<L, P>(spec, plant, seeds, observers) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = avx2;
-    run::<L, P>(spec, plant, seeds, observers)
 }
 
+impl Kernels {
+    fn new(avx2: bool) -> Kernels {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = avx2 && std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = {
+            let _ = avx2;
+            false
+        };
+        Kernels { avx2 }
+    }
+
+    /// [`Controller::evaluate_lanes`].
+    fn law<const L: usize>(
+        self,
+        controller: &Controller,
+        x: &[F<L>; 2],
+        theta: &[F<L>; 2],
+        reference: [F<L>; 3],
+        out: &mut LawLanes<L>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the processor has AVX2 (`Kernels::new`).
+            return unsafe { avx2::law(controller, x, theta, reference, out) };
+        }
+        controller.evaluate_lanes(x, theta, reference, out)
+    }
+
+    /// [`Backlash::update_lanes`].
+    fn backlash<const L: usize>(
+        self,
+        backlash: &Backlash,
+        rho: F<L>,
+        v_prev: F<L>,
+        v: F<L>,
+    ) -> F<L> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `law`.
+            return unsafe { avx2::backlash(backlash, rho, v_prev, v) };
+        }
+        backlash.update_lanes(rho, v_prev, v)
+    }
+
+    /// [`LanePlant::evaluate_lanes`].
+    fn plant<const L: usize, P: LanePlant>(self, plant: &P, x: [F<L>; 2], u: F<L>) -> Evaluated<L> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `law`.
+            return unsafe { avx2::plant(plant, x, u) };
+        }
+        plant.evaluate_lanes(x, u)
+    }
+
+    /// [`LanePlant::drift_lanes`].
+    fn drift<const L: usize, P: LanePlant>(self, plant: &P, x: [F<L>; 2], u: F<L>) -> [F<L>; 2] {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `law`.
+            return unsafe { avx2::drift(plant, x, u) };
+        }
+        plant.drift_lanes(x, u)
+    }
+}
+
+/// The kernels of [`Kernels`] compiled for AVX2: each the same inlined body as the default
+/// target's.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn run_avx2<const L: usize, P: LanePlant>(
-    spec: &Spec,
-    plant: &P,
-    seeds: &[u64],
-    observers: &mut [&mut dyn Observer],
-) -> Vec<Outcome> {
-    run::<L, P>(spec, plant, seeds, observers)
+mod avx2 {
+    use super::{Backlash, Controller, Evaluated, LanePlant, LawLanes, F};
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn law<const L: usize>(
+        controller: &Controller,
+        x: &[F<L>; 2],
+        theta: &[F<L>; 2],
+        reference: [F<L>; 3],
+        out: &mut LawLanes<L>,
+    ) {
+        controller.evaluate_lanes(x, theta, reference, out)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn backlash<const L: usize>(
+        backlash: &Backlash,
+        rho: F<L>,
+        v_prev: F<L>,
+        v: F<L>,
+    ) -> F<L> {
+        backlash.update_lanes(rho, v_prev, v)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn plant<const L: usize, P: LanePlant>(
+        plant: &P,
+        x: [F<L>; 2],
+        u: F<L>,
+    ) -> Evaluated<L> {
+        plant.evaluate_lanes(x, u)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn drift<const L: usize, P: LanePlant>(
+        plant: &P,
+        x: [F<L>; 2],
+        u: F<L>,
+    ) -> [F<L>; 2] {
+        plant.drift_lanes(x, u)
+    }
 }
 
 /// One member in its lane: everything of the scalar loop's `Loop` but x and theta's
@@ -255,15 +347,16 @@ struct Batch<'a, 'o, const L: usize, P> {
     next: usize,
     control_every: u64,
     law: LawLanes<L>,
+    kernels: Kernels,
 }
 
 /// The members of `spec` with `seeds`, `L` lanes at a time.
-#[inline(always)]
 fn run<const L: usize, P: LanePlant>(
     spec: &Spec,
     plant: &P,
     seeds: &[u64],
     observers: &mut [&mut dyn Observer],
+    kernels: Kernels,
 ) -> Vec<Outcome> {
     let control_every = match spec.numerics.control {
         Control::Sampled { every } => every,
@@ -279,6 +372,7 @@ fn run<const L: usize, P: LanePlant>(
         next: 0,
         control_every,
         law: LawLanes::<L>::new(&spec.controller, spec.n),
+        kernels,
     };
     loop {
         batch.refill();
@@ -299,7 +393,6 @@ fn run<const L: usize, P: LanePlant>(
 
 impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     /// Empty lanes take the next members.
-    #[inline(always)]
     fn refill(&mut self) {
         for lane in &mut self.lanes {
             if lane.is_none() && self.next < self.seeds.len() {
@@ -324,7 +417,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     }
 
     /// The lanes of one value of every running lane (0 in a free lane).
-    #[inline(always)]
+    #[inline]
     fn gather(&self, value: impl Fn(&Lane) -> f64) -> F<L> {
         F(std::array::from_fn(|j| {
             self.lanes[j].as_ref().map_or(0.0, &value)
@@ -333,7 +426,6 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
 
     /// Step 1 of the scalar loop at every lane's control instant: the reference, the law in
     /// lanes, the barrier, the hysteresis in lanes.
-    #[inline(always)]
     fn control(&mut self) {
         let (spec, every) = (self.spec, self.control_every);
         let mut any = false;
@@ -361,11 +453,12 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             self.gather(|l| l.reference.yd_dot),
             self.gather(|l| l.reference.yd_ddot),
         ];
-        spec.controller
-            .evaluate_lanes(&x, &theta, reference, &mut self.law);
+        let kernels = self.kernels;
+        kernels.law(&spec.controller, &x, &theta, reference, &mut self.law);
         let v = self.law.v;
         let rho = match &spec.actuator.hysteresis {
-            Hysteresis::Backlash(backlash) => backlash.update_lanes(
+            Hysteresis::Backlash(backlash) => kernels.backlash(
+                backlash,
                 self.gather(|l| l.state.rho),
                 self.gather(|l| l.state.v_prev),
                 v,
@@ -395,7 +488,6 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
 
     /// Step 2: u_k by the fault model (member by member: its expressions are scalar), the
     /// plant in lanes, the control gain and the state constraints.
-    #[inline(always)]
     fn actuate(&mut self) {
         let spec = self.spec;
         for j in 0..L {
@@ -419,7 +511,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         }
         let x = [self.gather(|l| l.x[0]), self.gather(|l| l.x[1])];
         let u = self.gather(|l| l.u);
-        let at = self.plant.evaluate_lanes(x, u);
+        let at = self.kernels.plant(self.plant, x, u);
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_mut() else {
                 continue;
@@ -457,7 +549,6 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     }
 
     /// Step 3: a sample when one is due; the end of a lane at k = N.
-    #[inline(always)]
     fn record(&mut self) {
         let spec = self.spec;
         let n = spec.n;
@@ -508,7 +599,6 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
 
     /// Step 4: the observer's check, the Brownian increments, the scheme (the stages'
     /// drift in lanes), divergence; then the next step.
-    #[inline(always)]
     fn advance(&mut self) {
         let spec = self.spec;
         let dt = spec.dt;
@@ -577,7 +667,6 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     /// The classical Runge–Kutta step of the drift with v, rho held (the scalar loop's
     /// sampled `rk4`, SPEC 6.2): u at every stage member by member, the stage's drift in
     /// lanes; then theta by the rate at t_k and x by the diffusion's increment.
-    #[inline(always)]
     fn rk4(&mut self) {
         let spec = self.spec;
         let dt = spec.dt;
@@ -612,7 +701,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             }
             let x = [self.gather(|l| l.stage_x[0]), self.gather(|l| l.stage_x[1])];
             let u = self.gather(|l| l.u);
-            let drift = self.plant.drift_lanes(x, u);
+            let drift = self.kernels.drift(self.plant, x, u);
             for (j, lane) in self.lanes.iter_mut().enumerate() {
                 if let Some(lane) = lane {
                     lane.stages[stage][0] = drift[0].0[j];

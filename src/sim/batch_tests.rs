@@ -1,6 +1,6 @@
 //! Tests of members in batches (SPEC 6.1): a member's run is the same bits alone and in
-//! any lane of any batch, whatever its neighbours do; and the batched loop agrees with the
-//! scalar loop (the platform's functions) to 1e-12 of each quantity's scale.
+//! any lane of any batch, whatever its neighbours do; and a single run (the scalar loop,
+//! the platform's functions) is the member with its seed to 1e-13 of each quantity's scale.
 
 use serde_json::{json, Value};
 
@@ -60,6 +60,13 @@ fn bits(outcome: &Outcome, watch: &Watch) -> (String, Vec<Vec<u64>>) {
     (format!("{outcome:?}"), samples)
 }
 
+/// `spec` with `seed`, marked as a member run alone (what `study::member_spec` gives).
+fn member(spec: &Spec, seed: u64) -> Spec {
+    let mut member = spec.with_seed(seed);
+    member.member = true;
+    member
+}
+
 /// Each member run alone by `simulate`, with `stops[i]` for its observer.
 fn alone(spec: &Spec, seeds: &[u64], stops: &[Option<usize>]) -> Vec<(String, Vec<Vec<u64>>)> {
     seeds
@@ -67,7 +74,7 @@ fn alone(spec: &Spec, seeds: &[u64], stops: &[Option<usize>]) -> Vec<(String, Ve
         .zip(stops)
         .map(|(&seed, &stop)| {
             let mut observer = watch(stop);
-            let outcome = simulate(&spec.with_seed(seed), &mut observer);
+            let outcome = simulate(&member(spec, seed), &mut observer);
             bits(&outcome, &observer)
         })
         .collect()
@@ -99,7 +106,7 @@ fn batched<const L: usize>(
     runs
 }
 
-/// Every member of `seeds` alone = the same member in batches of 1, 2 and LANES lanes,
+/// Every member of `seeds` alone = the same member in batches of 1 and LANES lanes,
 /// with its neighbours in the given order and reversed, by either instruction set.
 fn assert_batches_are_alone(spec: &Spec, seeds: &[u64], stops: &[Option<usize>]) {
     assert!(batch::supports(spec));
@@ -112,7 +119,6 @@ fn assert_batches_are_alone(spec: &Spec, seeds: &[u64], stops: &[Option<usize>])
     expected_reversed.reverse();
     for (label, runs) in [
         ("1 lane", batched::<1>(spec, seeds, stops)),
-        ("2 lanes", batched::<2>(spec, seeds, stops)),
         ("LANES", batched::<LANES>(spec, seeds, stops)),
     ] {
         for run in runs {
@@ -156,7 +162,7 @@ fn members_that_end_early_change_nothing_for_the_others() {
     let ends: Vec<Status> = seeds
         .iter()
         .zip(&stops)
-        .map(|(&seed, &stop)| simulate(&spec.with_seed(seed), &mut watch(stop)).status)
+        .map(|(&seed, &stop)| simulate(&member(&spec, seed), &mut watch(stop)).status)
         .collect();
     assert!(ends.contains(&Status::BarrierCrossed), "{ends:?}");
     assert!(ends.contains(&Status::Completed), "{ends:?}");
@@ -189,9 +195,10 @@ fn other_plants_schemes_and_laws_batch_alike() {
     assert_batches_are_alone(&quartic, &seeds, &stops);
 }
 
-/// What does not batch runs the scalar loop, in `simulate` and in `simulate_seeds`.
+/// What does not batch runs the scalar loop, a member too; a single run of what batches
+/// runs it as well.
 #[test]
-fn unsupported_configurations_run_the_scalar_loop() {
+fn unsupported_configurations_and_single_runs_run_the_scalar_loop() {
     for (scheme, control_dt) in [("milstein", 0.001), ("rk4", 0.0), ("dopri5", 0.001)] {
         let mut document = example1(1.0);
         document["sim"]["scheme"] = json!(scheme);
@@ -202,19 +209,26 @@ fn unsupported_configurations_run_the_scalar_loop() {
         };
         assert!(!batch::supports(&spec), "{scheme}");
         let mut a = Recorder::default();
-        let one = simulate(&spec, &mut a);
+        let one = simulate(&member(&spec, spec.seed), &mut a);
         let mut b = Recorder::default();
         let scalar = stepper::simulate_scalar(&spec, &mut b);
         assert_eq!(one.final_state, scalar.final_state, "{scheme}");
         assert_eq!(a.columns, b.columns, "{scheme}");
     }
-    assert!(batch::supports(&spec_of(&example1(1.0))));
+    let spec = spec_of(&example1(1.0));
+    assert!(batch::supports(&spec) && !spec.member);
+    let (mut a, mut b) = (Recorder::default(), Recorder::default());
+    let single = simulate(&spec, &mut a);
+    let scalar = stepper::simulate_scalar(&spec, &mut b);
+    assert_eq!(single.final_state, scalar.final_state);
+    assert_eq!(a.columns, b.columns);
 }
 
-/// The batched loop (own exp, ln, sin/cos) against the scalar loop (the platform's) on the
-/// preset: every sample column and the final state within 1e-12 of its scale.
+/// A member alone (the batched loop: own exp, ln, sin/cos) against the single run with its
+/// seed (the scalar loop: the platform's) on both presets: every sample column and the
+/// final state within 1e-13 of its scale (SPEC 6.1; measured 4.5e-15 and 1.4e-15).
 #[test]
-fn batched_runs_are_the_scalar_runs_to_1e_12() {
+fn single_runs_are_the_members_to_1e_13() {
     for document in [example1(10.5), {
         let mut d = presets::preset("example2").unwrap();
         d["sim"]["t_end"] = json!(10.5);
@@ -222,8 +236,8 @@ fn batched_runs_are_the_scalar_runs_to_1e_12() {
     }] {
         let spec = spec_of(&document);
         let (mut a, mut b) = (Recorder::default(), Recorder::default());
-        let batched = simulate(&spec, &mut a);
-        let scalar = stepper::simulate_scalar(&spec, &mut b);
+        let batched = simulate(&member(&spec, spec.seed), &mut a);
+        let scalar = simulate(&spec, &mut b);
         assert_eq!(batched.status, scalar.status);
         let mut worst = 0.0f64;
         let mut differ = 0usize;
@@ -237,7 +251,7 @@ fn batched_runs_are_the_scalar_runs_to_1e_12() {
             }
         }
         println!("largest relative difference {worst:e}, {differ} values differ");
-        assert!(worst <= 1e-12, "{worst:e}");
+        assert!(worst <= 1e-13, "{worst:e}");
         // The own functions are not the platform's to the bit: the test compares something.
         assert!(differ > 0);
     }

@@ -111,18 +111,20 @@ pub fn member_seed(ensemble_seed: u64, member: u64) -> u64 {
 /// grid (SPEC 6.1): v1 results are reproduced to a relative 1e-12, and bit for bit by
 /// [`simulate_direct`].
 ///
-/// A spec of the batched loop's configurations (SPEC 6.1, [`super::batch::supports`]) runs
-/// there, in one lane: with the own functions of `sim::math` for the transcendental work,
-/// so that a member gets the same bits alone and in a batch; the rest runs the scalar loop.
+/// A member of an ensemble run alone ([`Spec::member`], `study::member_spec`) of the batched
+/// loop's configurations (SPEC 6.1, [`super::batch::supports`]) runs there, in a batch of its
+/// own: with the own functions of `sim::math` for the transcendental work, so that it is the
+/// bits of the same member in any batch. A single run runs the scalar loop (the platform's
+/// functions), which differs from the member with its seed in the last bits only.
 pub fn simulate(spec: &Spec, observer: &mut impl Observer) -> Outcome {
-    if super::batch::supports(spec) {
+    if spec.member && super::batch::supports(spec) {
         return super::batch::simulate_alone(spec, observer);
     }
     simulate_with(spec, observer, Values::Walked)
 }
 
-/// [`simulate`] by the scalar loop whatever the spec (the platform's functions, the values
-/// of t alone walked): the batched loop is tested against it.
+/// [`simulate`] by the scalar loop whatever the spec, a member too (the platform's
+/// functions, the values of t alone walked): the batched loop is tested against it.
 #[cfg(test)]
 pub(super) fn simulate_scalar(spec: &Spec, observer: &mut impl Observer) -> Outcome {
     simulate_with(spec, observer, Values::Walked)

@@ -60,8 +60,10 @@ pub const MAX_BAND_POINTS: usize = 1001;
 const BAND_BUDGET: usize = 32 << 20;
 
 /// The spec of one member of one variant (`base` or a `compare` name), runnable alone:
-/// its noise seed is the member's, and it has no ensemble or comparison of its own.
-/// None for an unknown variant or a member outside the ensemble.
+/// its noise seed is the member's, it has no ensemble or comparison of its own, and it is
+/// marked as a member ([`Spec::member`]), so that `sim::simulate` runs it as the study's
+/// batches do and it is that member bit for bit (SPEC 6.1). None for an unknown variant or
+/// a member outside the ensemble.
 pub fn member_spec(spec: &Spec, variant: &str, member: usize) -> Option<Spec> {
     let source = spec.variant(variant)?;
     let seed = match &spec.input.ensemble {
@@ -73,6 +75,7 @@ pub fn member_spec(spec: &Spec, variant: &str, member: usize) -> Option<Spec> {
     alone.input.ensemble = None;
     alone.input.compare = None;
     alone.variants.clear();
+    alone.member = true;
     Some(alone)
 }
 

@@ -87,6 +87,11 @@ pub struct Spec {
     /// The job's cost in member-steps ([`super::cost`]): what the job cost limit and a
     /// workspace's `max_steps_per_job` are checked against, a study's points included.
     pub cost: u64,
+    /// A member of an ensemble or study ([`crate::study::member_spec`]), run alone: its
+    /// run goes through the batched loop when that supports the spec (SPEC 6.1), so that it
+    /// is the bits of the same member in a batch. False for a spec as validated (a single
+    /// run: the scalar loop).
+    pub member: bool,
 }
 
 impl Spec {
@@ -95,7 +100,7 @@ impl Spec {
         self.steps / self.sample_every + 1
     }
 
-    /// The same spec with another noise seed (ensemble members).
+    /// The same spec with another noise seed (ensemble members; [`Spec::member`] as it is).
     pub fn with_seed(&self, seed: u64) -> Spec {
         let mut spec = self.clone();
         spec.seed = seed;

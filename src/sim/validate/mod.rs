@@ -149,6 +149,7 @@ fn check_spec(input: &SpecInput, limits: &Limits, c: &mut Checker) -> Option<Spe
         variants,
         numerics,
         cost: 0,
+        member: false,
     };
     spec.input.controller.theta0 = Some(spec.theta0.clone());
     // A sweep's points or a tune's parameters (SPEC 6.5), against the whole base spec; the
