@@ -3,14 +3,14 @@
 //! (the law's ln and exp, the networks' axis sums, the hysteresis, the plant's sines) in
 //! the lanes of `sim::math`, everything else member by member as the scalar loop does it.
 //!
-//! Every lane goes through the same operations in the same order, and a member never
-//! reads another's values, so a member's run is the same bits alone ([`super::simulate`]
-//! runs a member of a supported spec, `study::member_spec`, here in a batch of its own), in
-//! any lane of a batch and beside any other members, on any number of threads. A single
-//! run (not a member) runs the scalar loop: a batch of one costs more time than the scalar
-//! loop (docs/PERFORMANCE.md), and differs from it in the last bits only (SPEC 6.1). Each lane is at its own step: a member that ends (barrier,
-//! state violation with `stop`, divergence, its observer's stop) leaves its lane, and the
-//! next member of the batch starts there at t = 0.
+//! Every lane goes through the same operations in the same order, and a member never reads
+//! another's values, so a member's run is the same bits alone ([`super::simulate`] runs a
+//! member of a supported spec, `study::member_spec`, here in a batch of its own), in any lane
+//! of a batch and beside any other members, on any number of threads. A single run (not a
+//! member) runs the scalar loop: a batch of one costs more time than the scalar loop
+//! (docs/PERFORMANCE.md), and differs from it in the last bits only (SPEC 6.1). Each lane is at
+//! its own step: a member that ends (barrier, state violation with `stop`, divergence, its
+//! observer's stop) leaves its lane, and the next member of the batch starts there at t = 0.
 //!
 //! Supported: the built-in plants (`example1`, `manipulator`), `euler_maruyama` (sampled or
 //! continuous control) and `rk4` with a sampled-data controller, the backstepping law on

@@ -2,23 +2,23 @@
 //! values at once, with which `sim::batch` steps ensemble members side by side (SPEC 6.1:
 //! the members of a batch in the lanes of one vector).
 //!
-//! Two sets behind one trait, [`Math`]: [`Libm`], the platform's `f64` methods, and
-//! [`Lanes`], this module's own functions. The scalar loop of `sim::stepper` uses the
-//! platform's; the batched loop uses the lane functions directly, for a member alone too
-//! (one lane), so that a member's result does not depend on its batch. For one value at a
-//! time the own functions cost about the instructions of glibc's FMA builds (exp 52
-//! against 52, ln 79 against 58, sin_cos 132 against 153 on the development machine), and
-//! they pay in lanes (four exp 152 against 229 for four glibc calls, four sin_cos 360
-//! against 614); packing the values of one member's step into lanes cost the preset 6.6 %
-//! more instructions a step (docs/PERFORMANCE.md). The own functions are branch-free
-//! straight-line code on the bits of their argument (the fdlibm algorithms: a Cody–Waite
-//! reduction and a minimax polynomial or rational kernel, each within 1 ulp), written once
-//! for `L` lanes ([`F`], [`I`]: every operation a loop over the lanes, which the compiler
-//! packs into vector instructions) by [`exp_lanes`], [`ln_lanes`] and [`sin_cos_lanes`]; the
-//! scalar [`exp`], [`ln`] and [`sin_cos`] are one lane of them. Every lane goes through the
-//! same IEEE operations in the same order (no fused multiply-add: Rust never contracts;
-//! special cases by selection, not by branches), so a value's result is the same bits
-//! whatever the width and whichever lane it sits in.
+//! Two sets behind one trait, [`Math`]: [`Libm`], the platform's `f64` methods, and [`Lanes`],
+//! this module's own functions. The scalar loop of `sim::stepper` uses the platform's; the
+//! batched loop uses the lane functions directly, for a member re-run alone too (a batch of its
+//! own), so that a member's result does not depend on its batch. For one value at a time the
+//! own functions cost about the instructions of glibc's FMA builds (exp 52 against 52, ln 79
+//! against 58, sin_cos 132 against 153 on the development machine), and they pay in lanes (four
+//! exp 152 against 229 for four glibc calls, four sin_cos 360 against 614); packing the values
+//! of one member's step into lanes cost the preset 6.6 % more instructions a step
+//! (docs/PERFORMANCE.md). The own functions are branch-free straight-line code on the bits of
+//! their argument (the fdlibm algorithms: a Cody–Waite reduction and a minimax polynomial or
+//! rational kernel, each within 1 ulp), written once for `L` lanes ([`F`], [`I`]: every
+//! operation a loop over the lanes, which the compiler packs into vector instructions) by
+//! [`exp_lanes`], [`ln_lanes`] and [`sin_cos_lanes`]; the scalar [`exp`], [`ln`] and
+//! [`sin_cos`] are one lane of them. Every lane goes through the same IEEE operations in the
+//! same order (no fused multiply-add: Rust never contracts; special cases by selection, not by
+//! branches), so a value's result is the same bits whatever the width and whichever lane it
+//! sits in.
 //!
 //! The one branch: `sin` and `cos` of |x| >= 2^20 pi/2 (about 1.6e6), beyond the reach of
 //! the three-part reduction, and of non-finite x, are the platform's (still a function of

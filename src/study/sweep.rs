@@ -213,6 +213,30 @@ impl super::plan::Plan for SweepPlan {
         super::run_member(&self.points[p].spec, &self.layouts[p], member, cancel)
     }
 
+    fn batch(&self) -> usize {
+        crate::sim::batch::LANES
+    }
+
+    /// The members of one point side by side in a batch (SPEC 6.1: each member's results
+    /// are those of its run alone); a range across points in a batch a point.
+    fn run_items(
+        &self,
+        range: std::ops::Range<usize>,
+        cancel: &AtomicBool,
+    ) -> Vec<Option<Vec<MemberRun>>> {
+        let mut runs = Vec::with_capacity(range.len());
+        let mut index = range.start;
+        while index < range.end {
+            let (p, member) = self.locate(index);
+            let end = self.point_items(p).end.min(range.end);
+            let members = member..member + (end - index);
+            let (spec, layout) = (&self.points[p].spec, &self.layouts[p]);
+            runs.extend(super::run_members(spec, layout, members, cancel));
+            index = end;
+        }
+        runs
+    }
+
     fn encode(&self, item: &Vec<MemberRun>, out: &mut super::plan::Writer) {
         super::encode_member(item, out);
     }
@@ -453,5 +477,22 @@ mod tests {
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 1 + 2 * 2);
         assert!(lines[0].starts_with("point,controller.lambda.0,variant,runs,output_index,"));
+        // A batch across the two points (items 1..5: members 1, 2 of the first, 0, 1 of the
+        // second) is every item run alone, byte for byte (SPEC 6.1).
+        use super::super::plan::{Plan, Writer};
+        let plan = SweepPlan::of(vec!["controller.lambda.0".into()], points);
+        let cancel = AtomicBool::new(false);
+        let bytes = |item: Option<Vec<MemberRun>>| {
+            let mut out = Writer(Vec::new());
+            plan.encode(&item.expect("not cancelled"), &mut out);
+            out.0
+        };
+        let batched: Vec<Vec<u8>> = plan
+            .run_items(1..5, &cancel)
+            .into_iter()
+            .map(bytes)
+            .collect();
+        let alone: Vec<Vec<u8>> = (1..5).map(|k| bytes(plan.run_item(k, &cancel))).collect();
+        assert_eq!(batched, alone);
     }
 }
