@@ -100,7 +100,9 @@ fn an_ensemble_of_a_deterministic_run_has_no_spread() {
                "ensemble": {"runs": 4, "seed": 3}}),
     );
     let (_, statistics) = run(&spec, 2);
-    let alone = sim::simulate(&spec, &mut ()).summary;
+    // Any member run alone (every member is the same deterministic run).
+    let member = member_spec(&spec, sim::BASE, 0).unwrap();
+    let alone = sim::simulate(&member, &mut ()).summary;
     let stats = &statistics["variants"]["base"];
     for (metric, value) in [
         ("output_index", alone.output_index),

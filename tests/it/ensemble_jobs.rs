@@ -27,6 +27,51 @@ fn column(trajectory: &Value, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// A member re-run (the batched loop) against the single run on its seed (the scalar loop):
+/// the same run but for the last bits (SPEC 6.1: within 1e-13 of each column's scale).
+fn assert_same_run(member: &Value, single: &Value) {
+    let columns = |t: &Value| t["columns"].as_object().unwrap().clone();
+    let (a, b) = (columns(member), columns(single));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for name in a.keys() {
+        assert_close(name, &column(member, name), &column(single, name));
+    }
+    let rest = |t: &Value| {
+        let mut t = t.as_object().unwrap().clone();
+        t.remove("columns");
+        t
+    };
+    assert_eq!(rest(member), rest(single));
+}
+
+/// `x` and `y` of the same length, within 1e-13 of y's largest magnitude (or 1).
+fn assert_close(name: &str, x: &[f64], y: &[f64]) {
+    assert_eq!(x.len(), y.len(), "{name}");
+    let scale = y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    for (x, y) in x.iter().zip(y) {
+        assert!((x - y).abs() <= 1e-13 * scale, "{name}: {x} vs {y}");
+    }
+}
+
+/// [`assert_same_run`] for two trajectories as CSV: the same header, every column close.
+fn assert_same_csv(member: &str, single: &str) {
+    let table = |csv: &str| {
+        let mut lines = csv.lines();
+        let header = lines.next().unwrap().to_string();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|line| line.split(',').map(|cell| cell.parse().unwrap()).collect())
+            .collect();
+        (header, rows)
+    };
+    let ((header, a), (single_header, b)) = (table(member), table(single));
+    assert_eq!(header, single_header);
+    assert_eq!(a.len(), b.len());
+    for (j, name) in header.split(',').enumerate() {
+        let of = |rows: &[Vec<f64>]| rows.iter().map(|row| row[j]).collect::<Vec<_>>();
+        assert_close(name, &of(&a), &of(&b));
+    }
+}
+
 /// GET a trajectory as JSON; it must answer 200.
 async fn trajectory(app: &TestApp, id: &str, query: &str) -> Value {
     let (status, body) = app.get(&format!("/api/jobs/{id}/trajectory?{query}")).await;
@@ -195,7 +240,7 @@ async fn an_ensemble_answers_its_bands_and_members_trajectories_on_request() {
         .starts_with("variant,t,members,e_mean,e_q05,e_q50,e_q95,x1_mean"));
     assert_eq!(lines.count(), 2 * 201, "one row per variant and sample");
 
-    // Member k of a variant is the single run on member k's seed.
+    // Member k of a variant is the single run on member k's seed (to the last bits).
     let mut output_indexes = Vec::new();
     for k in 0..3 {
         let member = trajectory(&app, &id, &format!("member={k}")).await;
@@ -215,7 +260,7 @@ async fn an_ensemble_answers_its_bands_and_members_trajectories_on_request() {
                 .await;
             let single_id = single["id"].as_str().unwrap();
             let single_done = app.wait_finished(single_id).await;
-            assert_eq!(member, app.trajectory(single_id).await);
+            assert_same_run(&member, &app.trajectory(single_id).await);
             let reported = single_done["summary"]["output_index"].as_f64().unwrap();
             assert!((output_indexes[1] - reported).abs() <= 1e-9 * reported);
         }
@@ -232,7 +277,8 @@ async fn an_ensemble_answers_its_bands_and_members_trajectories_on_request() {
         );
     }
 
-    // A variant's member: the single run of that variant on the member's seed.
+    // A variant's member: the single run of that variant on the member's seed (to the last
+    // bits).
     let member = trajectory(&app, &id, "member=2&variant=beta1").await;
     let single = app
         .submit(&example1(
@@ -242,7 +288,7 @@ async fn an_ensemble_answers_its_bands_and_members_trajectories_on_request() {
         .await;
     let single_id = single["id"].as_str().unwrap();
     app.wait_finished(single_id).await;
-    assert_eq!(member, app.trajectory(single_id).await);
+    assert_same_run(&member, &app.trajectory(single_id).await);
     let (status, content_type, csv) = get_text(
         &app,
         &format!("/api/jobs/{id}/trajectory?member=2&variant=beta1&format=csv"),
@@ -255,7 +301,7 @@ async fn an_ensemble_answers_its_bands_and_members_trajectories_on_request() {
         &format!("/api/jobs/{single_id}/trajectory?format=csv"),
     )
     .await;
-    assert_eq!(csv, single_csv);
+    assert_same_csv(&csv, &single_csv);
 
     // Members and variants that do not exist, and malformed requests.
     for (query, status, needle) in [
