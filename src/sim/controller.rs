@@ -297,15 +297,15 @@ impl Controller {
         }
     }
 
-    /// Evaluates the whole law at one instant from x, theta and the reference, filling
-    /// `out`. Stops at the first channel whose error has reached its barrier.
-    #[inline]
     /// Whether the law has the non-smooth term |z_i|^(4 beta - 3) (beta < 1, the
     /// backstepping law rather than the PID baseline).
     pub fn has_holder_term(&self) -> bool {
         self.pid.is_none() && self.beta < 1.0
     }
 
+    /// Evaluates the whole law at one instant from x, theta and the reference, filling
+    /// `out`. Stops at the first channel whose error has reached its barrier.
+    #[inline]
     pub fn evaluate(
         &self,
         x: &[f64],
