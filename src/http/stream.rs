@@ -222,6 +222,17 @@ async fn follow(
                         reason: "a client message on a stream is at most 64 KiB".into(),
                     };
                     let _ = sink.send(Message::Close(Some(frame))).await;
+                    // The client's close answers it (bounded): a socket dropped with the
+                    // rest of the message unread is reset, which can reach the client
+                    // before the close frame does.
+                    let _ = tokio::time::timeout(Duration::from_secs(1), async {
+                        while let Some(Ok(message)) = incoming.next().await {
+                            if matches!(message, Message::Close(_)) {
+                                break;
+                            }
+                        }
+                    })
+                    .await;
                     return Err("the client sent a message past 64 KiB");
                 }
                 None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return Err("the client closed"),

@@ -202,7 +202,9 @@ async fn binary_frames_from_a_sample_carry_the_stored_values_bit_for_bit() {
 
 /// A stream reads only closes, pings and pongs from its client: a small message is ignored,
 /// one past 64 KiB closes that stream (as too large: 1009) instead of being buffered, and
-/// the job and its other streams go on.
+/// the job and its other streams go on. The rest of the message is never read, so the
+/// client may see the connection reset before the close frame: either ends it, before the
+/// job does (a server that buffered the message would send the job's frames to the end).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_message_past_64_kib_closes_its_stream_and_nothing_else() {
     use futures::{SinkExt, StreamExt};
@@ -234,7 +236,10 @@ async fn a_client_message_past_64_kib_closes_its_stream_and_nothing_else() {
     })
     .await
     .expect("the stream closes");
-    assert_eq!(closed, Some(CloseCode::Size), "closed as too large");
+    assert!(
+        matches!(closed, Some(CloseCode::Size) | None),
+        "closed as too large (or reset), not {closed:?}"
+    );
     // The job ran on, and a quiet client gets all of it.
     let reader = stream_all(&app.ws_url(id)).await;
     assert_eq!(reader.last["status"], "completed", "{}", reader.last);
