@@ -551,7 +551,6 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     /// Step 3: a sample when one is due; the end of a lane at k = N.
     fn record(&mut self) {
         let spec = self.spec;
-        let n = spec.n;
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_mut() else {
                 continue;
@@ -569,20 +568,16 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 } else {
                     spec.reference.at(t).yd
                 };
-                let (sample, out) = (&mut lane.sample, &lane.out);
-                sample[0] = t;
-                sample[1] = yd;
-                sample[2..2 + n].copy_from_slice(&lane.x);
-                sample[2 + n..2 + 2 * n].copy_from_slice(&out.z);
-                let mut at = 2 + 2 * n;
-                sample[at..at + n - 1].copy_from_slice(&out.alpha);
-                at += n - 1;
-                sample[at..at + n].copy_from_slice(&lane.theta);
-                at += n;
-                sample[at] = out.blf;
-                sample[at + 1] = out.v;
-                sample[at + 2] = lane.rho;
-                sample[at + 3] = lane.u;
+                super::stepper::write_sample(
+                    &mut lane.sample,
+                    t,
+                    yd,
+                    &lane.x,
+                    &lane.out,
+                    &lane.theta,
+                    lane.rho,
+                    lane.u,
+                );
                 lane.metrics.sample(lane.x[0] - yd, lane.u);
                 if self.observers[lane.member].sample(&lane.sample) == Flow::Stop {
                     self.end(j, EndedAt::without_channel(t, Status::Cancelled), None);

@@ -428,26 +428,13 @@ impl<'a, P: Dynamics> Loop<'a, P> {
         if !record {
             return Ok(());
         }
-        let n = self.spec.n;
         let yd = if control_instant {
             self.reference.yd
         } else {
             self.spec.reference.at(t).yd
         };
-        let (sample, out) = (&mut self.sample, &self.out);
-        sample[0] = t;
-        sample[1] = yd;
-        sample[2..2 + n].copy_from_slice(&self.x);
-        sample[2 + n..2 + 2 * n].copy_from_slice(&out.z);
-        let mut at = 2 + 2 * n;
-        sample[at..at + n - 1].copy_from_slice(&out.alpha);
-        at += n - 1;
-        sample[at..at + n].copy_from_slice(&self.theta);
-        at += n;
-        sample[at] = out.blf;
-        sample[at + 1] = out.v;
-        sample[at + 2] = self.rho;
-        sample[at + 3] = u;
+        let sample = &mut self.sample;
+        write_sample(sample, t, yd, &self.x, &self.out, &self.theta, self.rho, u);
         self.metrics.sample(self.x[0] - yd, u);
         if observer.sample(sample) == Flow::Stop {
             return Err(End::at(EndedAt::without_channel(t, Status::Cancelled)));
@@ -553,4 +540,34 @@ pub(super) fn barrier_end(time: f64, crossed: &BarrierCrossed) -> EndedAt {
         value: finite.then_some(crossed.z),
         bound: finite.then_some(crossed.kb),
     }
+}
+
+/// One recorded sample in the column order of `column_names` (SPEC 5.2): t, y_d, x, z,
+/// alpha, theta, V, v, rho, u. The scalar loop and the batched one write it alike.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(super) fn write_sample(
+    sample: &mut [f64],
+    t: f64,
+    yd: f64,
+    x: &[f64],
+    out: &ControlOutput,
+    theta: &[f64],
+    rho: f64,
+    u: f64,
+) {
+    let n = x.len();
+    sample[0] = t;
+    sample[1] = yd;
+    sample[2..2 + n].copy_from_slice(x);
+    sample[2 + n..2 + 2 * n].copy_from_slice(&out.z);
+    let mut at = 2 + 2 * n;
+    sample[at..at + n - 1].copy_from_slice(&out.alpha);
+    at += n - 1;
+    sample[at..at + n].copy_from_slice(theta);
+    at += n;
+    sample[at] = out.blf;
+    sample[at + 1] = out.v;
+    sample[at + 2] = rho;
+    sample[at + 3] = u;
 }
