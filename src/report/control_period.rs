@@ -393,9 +393,14 @@ impl ControlPeriod {
 
 /// Runs members 0..runs of `spec` (its base variant) and says which crossed a barrier.
 fn crossed_by_path(spec: &sim::Spec, runs: usize, threads: usize) -> Vec<bool> {
-    super::by_member(spec, sim::BASE, runs, threads, |member| {
-        sim::simulate(member, &mut ()).status == Status::BarrierCrossed
-    })
+    super::by_member(
+        spec,
+        sim::BASE,
+        runs,
+        threads,
+        || (),
+        |_, outcome, ()| outcome.status == Status::BarrierCrossed,
+    )
 }
 
 #[cfg(test)]

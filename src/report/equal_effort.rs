@@ -6,12 +6,13 @@
 //! - the fronts of both laws over a sweep of lambda scaled by s in [1/2, 2] (7 points, log),
 //!   every point on the same paths;
 //! - the scale s* at which beta = 1 with lambda x s* has the finite-time law's mean control
-//!   effort, by bisection in log s on the same paths: on each side of s = 1 the bracket is
-//!   the first change of sign of the effort gap stepping out (2 then 4, 1/2 then 1/4),
-//!   because the effort need not grow with s; at most 14 steps, or until the efforts agree
-//!   to 0.001 % (a looser match decides the answer where the effort is flat in s, as the
-//!   arm's is near s = 1); where both sides have a crossing, the one where beta = 1 has the smaller
-//!   output index (the strongest test of the claim);
+//!   effort, by Brent's method in log s on the same paths: on each side of s = 1 the bracket
+//!   is the first change of sign of the effort gap stepping out (2 then 4, 1/2 then 1/4),
+//!   because the effort need not grow with s; at most 14 evaluations, or until the efforts
+//!   agree to 0.001 % (a looser match decides the answer where the effort is flat in s, as
+//!   the arm's is near s = 1), answering the scale of the smallest gap evaluated; where both
+//!   sides have a crossing, the one where beta = 1 has the smaller output index (the
+//!   strongest test of the claim). Both laws at s = 1 are the report's sampled-data ensemble;
 //! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
 //!   95% interval, and a sentence on whether the paper's advantage survives.
 
@@ -21,7 +22,9 @@ use std::sync::atomic::AtomicBool;
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use super::{prepare, with_interval, Estimate, Example, ReportError, ReproduceArgs, BASELINE};
+use super::{
+    prepare, root, with_interval, Estimate, Example, ReportError, ReproduceArgs, BASELINE,
+};
 use crate::sim::{validate::sweep::sweep_points, Spec};
 use crate::study::sweep::{run_point, run_sweep, SweepResult};
 use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
@@ -31,10 +34,13 @@ const EQUAL: &str = "beta1_equal_effort";
 /// Scales of lambda swept for the fronts.
 const SWEEP_SCALES: (f64, f64, usize) = (0.5, 2.0, 7);
 /// Doublings (halvings) of s on each side of 1 that seek a bracket, so s in [1/4, 4]; then
-/// bisection steps and the tolerance on the relative effort gap.
+/// the most evaluations of Brent's method in log s, the tolerance on the relative effort
+/// gap, and the width in log s below which a bracket is not narrowed further (a jump of the
+/// effort, not a root).
 const BRACKET_STEPS: usize = 2;
-const BISECTION_STEPS: usize = 14;
+const SEARCH_STEPS: usize = 14;
 const EFFORT_TOLERANCE: f64 = 1e-5;
+const LOG_SCALE_TOLERANCE: f64 = 1e-9;
 
 /// What the comparison found for one example.
 #[derive(Debug, Clone, Serialize)]
@@ -45,8 +51,9 @@ pub(super) struct EqualEffort {
     sweep: SweepResult,
     /// The finite-time law's mean control effort on the paths (the target).
     target: f64,
-    /// Each bisection step: (s, beta = 1's mean control effort).
-    bisection: Vec<(f64, f64)>,
+    /// Each scale of the search in its order: (s, beta = 1's mean control effort, its mean
+    /// output index), s = 1 first.
+    search: Vec<(f64, f64, f64)>,
     /// The equal-effort scale; None when the bracket does not hold the target.
     scale: Option<f64>,
     /// Equal-effort scales on the other side of s = 1, where beta = 1 tracks worse.
@@ -74,6 +81,7 @@ impl EqualEffort {
         example: &Example,
         args: &ReproduceArgs,
         threads: usize,
+        sampled: &Statistics,
     ) -> Result<EqualEffort, ReportError> {
         let preset = example.preset;
         let ensemble = json!({"runs": args.runs, "seed": args.seed});
@@ -101,11 +109,22 @@ impl EqualEffort {
             &cancel,
         )
         .sweep;
-        let finite_time = prepare(preset, &json!({"ensemble": ensemble}))?;
-        let target = run_point(&finite_time, threads, &cancel)
-            .and_then(|s| mean(&s, crate::sim::BASE, Metric::ControlEffortIndex))
+        // The finite-time law and beta = 1 at s = 1 on these paths are the sampled-data
+        // model's ensemble of the report (the same members of the same specs, bit for bit).
+        let at_base = |variant: &str, metric| mean(sampled, variant, metric);
+        let target = at_base(crate::sim::BASE, Metric::ControlEffortIndex)
             .ok_or_else(|| ReportError::study("the finite-time law has no mean control effort"))?;
-        let mut bisection = Vec::new();
+        let mut search = Vec::new();
+        let at_one = (
+            at_base(BASELINE, Metric::ControlEffortIndex)
+                .ok_or_else(|| ReportError::study("beta = 1 has no mean control effort"))?,
+            at_base(BASELINE, Metric::OutputIndex).unwrap_or(f64::INFINITY),
+        );
+        eprintln!(
+            "backstep: {preset}: equal effort: s = 1 (the sampled-data model): effort {:.2} (target {target:.2})",
+            at_one.0
+        );
+        search.push((1.0, at_one.0, at_one.1));
         // beta = 1's mean control effort and output index at lambda x s.
         let mut effort_at = |s: f64| -> Result<(f64, f64), ReportError> {
             let spec: Spec = prepare(
@@ -123,52 +142,56 @@ impl EqualEffort {
                 .ok_or_else(|| ReportError::study("beta = 1 has no mean control effort"))?;
             let output = at(Metric::OutputIndex).unwrap_or(f64::INFINITY);
             eprintln!("backstep: {preset}: equal effort: s = {s:.6}: effort {effort:.2} (target {target:.2})");
-            bisection.push((s, effort));
+            search.push((s, effort, output));
             Ok((effort, output))
         };
         // The effort need not grow with s (the arm's grows again as lambda falls below the
         // preset's), so on each side of s = 1 the bracket is the first change of sign of the
         // gap stepping out (s = 2 then 4, s = 1/2 then 1/4), and each side's crossing is
-        // found by bisection. Where both sides have one, the comparison is made at the
-        // crossing where beta = 1 tracks better: the strongest test of the paper's claim.
-        let gap = |effort: f64| effort - target;
-        let at_one = effort_at(1.0)?;
+        // found by Brent's method in log s. Where both sides have one, the comparison is made
+        // at the crossing where beta = 1 tracks better: the strongest test of the paper's
+        // claim.
+        let gap = |effort: f64| (effort - target) / target;
         let mut crossings: Vec<(f64, f64)> = Vec::new();
         for side in [2.0, 0.5] {
-            let (mut near, mut near_effort) = (1.0, at_one.0);
+            // (ln s, s, effort, output) of every scale evaluated on this side.
+            let mut seen = vec![(0.0, 1.0, at_one.0, at_one.1)];
             let mut bracket = None;
             let mut s = 1.0;
             for _ in 0..BRACKET_STEPS {
                 s *= side;
                 let (effort, output) = effort_at(s)?;
+                seen.push((f64::ln(s), s, effort, output));
                 if gap(effort) == 0.0 {
                     crossings.push((s, output));
                     break;
                 }
-                if gap(effort).signum() != gap(near_effort).signum() {
-                    bracket = Some(((near, near_effort), s));
+                let near = seen[seen.len() - 2];
+                if gap(effort).signum() != gap(near.2).signum() {
+                    bracket = Some((near, seen[seen.len() - 1]));
                     break;
                 }
-                (near, near_effort) = (s, effort);
             }
-            let Some(((mut a, mut a_effort), mut b)) = bracket else {
+            let Some((near, far)) = bracket else {
                 continue;
             };
-            let mut found = None;
-            for _ in 0..BISECTION_STEPS {
-                let middle = f64::sqrt(a * b);
-                let (effort, output) = effort_at(middle)?;
-                found = Some((middle, output));
-                if (gap(effort) / target).abs() < EFFORT_TOLERANCE {
-                    break;
-                }
-                if gap(effort).signum() == gap(a_effort).signum() {
-                    (a, a_effort) = (middle, effort);
-                } else {
-                    b = middle;
-                }
-            }
-            crossings.extend(found);
+            let found = root::brent::<ReportError>(
+                (near.0, gap(near.2)),
+                (far.0, gap(far.2)),
+                LOG_SCALE_TOLERANCE,
+                SEARCH_STEPS,
+                |u| {
+                    let s = u.exp();
+                    let (effort, output) = effort_at(s)?;
+                    seen.push((u, s, effort, output));
+                    Ok((gap(effort), gap(effort).abs() < EFFORT_TOLERANCE))
+                },
+            )?;
+            let (_, s, _, output) = *seen
+                .iter()
+                .find(|point| point.0 == found)
+                .expect("the answer is a scale evaluated");
+            crossings.push((s, output));
         }
         let best = crossings
             .iter()
@@ -197,7 +220,7 @@ impl EqualEffort {
             lambda,
             sweep,
             target,
-            bisection,
+            search,
             scale,
             other_scales,
             statistics,
@@ -232,7 +255,19 @@ impl EqualEffort {
             .map_or(String::new(), |size| {
                 format!("; {}", size.text("beta = 1's mean at equal effort"))
             });
-        let shown = format!("{}{size}", with_interval(Some(Estimate::from(difference))));
+        let tolerance = tolerance_spread(scale, self.target, &self.search).map_or(
+            String::new(),
+            |(_, moves)| {
+                format!(
+                    "; the effort tolerance on s* moves it by about {}",
+                    super::significant(moves, 2)
+                )
+            },
+        );
+        let shown = format!(
+            "{}{size}{tolerance}",
+            with_interval(Some(Estimate::from(difference)))
+        );
         match difference.ci95 {
             Some([_, upper]) if upper < 0.0 => format!(
                 "The paper's advantage survives at equal effort: with lambda scaled by {scale:.3} \
@@ -295,16 +330,32 @@ impl EqualEffort {
         }
         let _ = writeln!(
             s,
-            "\nThe finite-time law at s = 1 spends a mean control effort of {:.2}. Bisection in \
-             log s on the same paths (beta = 1's mean effort at each step):",
+            "\nThe finite-time law at s = 1 spends a mean control effort of {:.2}. beta = 1 at \
+             s = 1, stepping out to a change of sign on each side, then Brent's method in log s \
+             on the same paths (beta = 1's mean effort at each scale, in order):",
             self.target
         );
         let steps: Vec<String> = self
-            .bisection
+            .search
             .iter()
-            .map(|(s, e)| format!("s = {s:.4}: {e:.2}"))
+            .map(|(s, e, _)| format!("s = {s:.4}: {e:.2}"))
             .collect();
         let _ = writeln!(s, "{}.\n", steps.join("; "));
+        if let Some((spread, moves)) = self
+            .scale
+            .and_then(|scale| tolerance_spread(scale, self.target, &self.search))
+        {
+            let _ = writeln!(
+                s,
+                "The search stops where the efforts agree to {} %, which leaves s* uncertain by \
+                 about {} (the effort's slope between s* and the nearest other scale \
+                 evaluated); across that, beta = 1's mean output index moves by about {}, an \
+                 error beside the sampling interval of the difference below.\n",
+                super::significant(EFFORT_TOLERANCE * 100.0, 1),
+                super::significant(spread, 2),
+                super::significant(moves, 2),
+            );
+        }
         if !self.other_scales.is_empty() {
             let others: Vec<String> = self
                 .other_scales
@@ -323,11 +374,44 @@ impl EqualEffort {
     }
 }
 
+/// How far the effort tolerance leaves the equal-effort scale `scale` and beta = 1's mean
+/// output index there: the effort's and the output index's slopes between `scale` and the
+/// scale of `search` (s, effort, output) nearest to it in log s, times the tolerated effort
+/// gap (`EFFORT_TOLERANCE` of `target`). None when `scale` was not evaluated or no other
+/// scale with another effort was.
+fn tolerance_spread(scale: f64, target: f64, search: &[(f64, f64, f64)]) -> Option<(f64, f64)> {
+    let &(_, effort, output) = search.iter().find(|point| point.0 == scale)?;
+    let &(s, e, o) = search
+        .iter()
+        .filter(|point| point.0 != scale && point.1 != effort && point.2.is_finite())
+        .min_by(|a, b| {
+            let distance = |x: f64| (x / scale).ln().abs();
+            distance(a.0).total_cmp(&distance(b.0))
+        })?;
+    let gap = EFFORT_TOLERANCE * target;
+    let per_effort = |d: f64| (d / (e - effort)).abs() * gap;
+    Some((per_effort(s - scale), per_effort(o - output)))
+}
+
 #[cfg(test)]
 mod tests {
     use crate::sim::{self, Limits};
     use crate::study::{self, member_spec, Metric};
     use std::sync::atomic::AtomicBool;
+
+    /// On a linear effort 100 + 50 (s - 1) and output 10 - 20 (s - 1), the tolerated gap
+    /// (1e-5 of the target 100) is 1e-3 of effort: s* moves by 1e-3 / 50 and the output by
+    /// 20 times that, whichever other scale is nearest; without another scale, nothing.
+    #[test]
+    fn the_tolerance_spread_follows_the_slopes() {
+        let point = |s: f64| (s, 100.0 + 50.0 * (s - 1.0), 10.0 - 20.0 * (s - 1.0));
+        let search = [point(1.0), point(2.0), point(1.3), point(1.25)];
+        let (spread, moves) = super::tolerance_spread(1.25, 100.0, &search).unwrap();
+        assert!((spread - 1e-3 / 50.0).abs() < 1e-15, "{spread}");
+        assert!((moves - 20.0 * 1e-3 / 50.0).abs() < 1e-14, "{moves}");
+        assert_eq!(super::tolerance_spread(1.25, 100.0, &search[3..]), None);
+        assert_eq!(super::tolerance_spread(1.7, 100.0, &search), None);
+    }
 
     /// The paired difference of a comparison is the mean of the member-wise differences of
     /// the members run alone, exactly.

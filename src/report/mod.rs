@@ -21,6 +21,7 @@ mod format;
 mod gain_fronts;
 mod paper_figures;
 mod precision;
+mod root;
 mod transient;
 mod verdict;
 
@@ -30,7 +31,7 @@ use std::time::Instant;
 
 use serde_json::{json, Value};
 
-use crate::sim::{self, Limits, Recorder, Spec};
+use crate::sim::{self, Limits, Observer, Recorder, Spec};
 use crate::study::{
     self, member_spec, Channels, Difference, Metric, Statistics, VariantStatistics,
 };
@@ -355,7 +356,7 @@ fn reproduce(args: &ReproduceArgs) -> Result<PathBuf, ReportError> {
     for example in &EXAMPLES {
         let example_started = Instant::now();
         let results = Results::compute(example, args, threads)?;
-        let section = write_example(example, &results, args, &figure_dir)?;
+        let section = write_example(example, &results, args, threads, &figure_dir)?;
         timings.push((example.preset, example_started.elapsed().as_secs_f64()));
         examples.push((example, results, section));
     }
@@ -405,31 +406,57 @@ fn paired_spec(preset: &str, sim: Value, runs: usize, seed: u64) -> Result<Spec,
     )
 }
 
-/// `f` of members 0..runs of `variant` of `spec`, each run alone (`member_spec`), on
-/// `threads` threads taking the next member as they finish; the results in member order.
-fn by_member<T: Send + Clone + Default>(
+/// `f` of members 0..runs of `variant` of `spec`, on `threads` threads taking the next
+/// batch of [`sim::batch::LANES`] members as they finish: the members of a batch run side
+/// by side (`sim::simulate_seeds`), each bit for bit its run alone through `member_spec`
+/// (SPEC 6.1), member k reporting to its own `observer()`; `f` gets the member's spec, its
+/// outcome and its observer. The results in member order.
+fn by_member<T: Send, O: Observer>(
     spec: &Spec,
     variant: &str,
     runs: usize,
     threads: usize,
-    f: impl Fn(&Spec) -> T + Sync,
+    observer: impl Fn() -> O + Sync,
+    f: impl Fn(&Spec, sim::Outcome, O) -> T + Sync,
 ) -> Vec<T> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let out = std::sync::Mutex::new(vec![T::default(); runs]);
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let lanes = sim::batch::LANES;
+    let batches = runs.div_ceil(lanes);
+    let next = AtomicUsize::new(0);
+    let out = std::sync::Mutex::new((0..runs).map(|_| None).collect::<Vec<Option<T>>>());
     std::thread::scope(|scope| {
-        for _ in 0..threads.max(1) {
+        for _ in 0..threads.clamp(1, batches.max(1)) {
             scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if k >= runs {
+                let batch = next.fetch_add(1, Ordering::Relaxed);
+                if batch >= batches {
                     break;
                 }
-                let member = member_spec(spec, variant, k).expect("member");
-                let value = f(&member);
-                out.lock().expect("results")[k] = value;
+                let members = batch * lanes..((batch + 1) * lanes).min(runs);
+                let alone: Vec<Spec> = members
+                    .clone()
+                    .map(|k| member_spec(spec, variant, k).expect("member"))
+                    .collect();
+                let seeds: Vec<u64> = alone.iter().map(|member| member.seed).collect();
+                let mut observers: Vec<O> = alone.iter().map(|_| observer()).collect();
+                let outcomes = sim::simulate_seeds(&alone[0], &seeds, &mut observers);
+                let values: Vec<T> = alone
+                    .iter()
+                    .zip(outcomes)
+                    .zip(observers)
+                    .map(|((member, outcome), observer)| f(member, outcome, observer))
+                    .collect();
+                let mut out = out.lock().expect("results");
+                for (k, value) in members.zip(values) {
+                    out[k] = Some(value);
+                }
             });
         }
     });
-    out.into_inner().expect("results")
+    out.into_inner()
+        .expect("results")
+        .into_iter()
+        .map(|value| value.expect("every member ran"))
+        .collect()
 }
 
 /// Runs an ensemble, telling stderr how far it is.
@@ -520,7 +547,7 @@ impl Results {
             "continuous-time limit",
         )?;
         let crossing = CrossingSweep::run(example, args, V1_DT, threads)?;
-        let equal_effort = equal_effort::EqualEffort::run(example, args, threads)?;
+        let equal_effort = equal_effort::EqualEffort::run(example, args, threads, &sampled)?;
         let baselines = baselines::Baselines::run(example, args, threads)?;
         let control_period = control_period::ControlPeriod::run(example, args, threads)?;
         let transient = transient::Transient::run(example, args, threads)?;
@@ -627,16 +654,22 @@ fn write_example(
     example: &Example,
     results: &Results,
     args: &ReproduceArgs,
+    threads: usize,
     figure_dir: &Path,
 ) -> Result<ExampleSection, ReportError> {
     let spec = &results.spec;
     // The representative path: the member whose finite-time output index is the median.
-    let mut indexed: Vec<(f64, usize)> = (0..args.runs)
-        .map(|k| {
-            let member = member_spec(spec, sim::BASE, k).expect("member");
-            (sim::simulate(&member, &mut ()).summary.output_index, k)
-        })
-        .collect();
+    let mut indexed: Vec<(f64, usize)> = by_member(
+        spec,
+        sim::BASE,
+        args.runs,
+        threads,
+        || (),
+        |_, outcome, ()| outcome.summary.output_index,
+    )
+    .into_iter()
+    .zip(0..)
+    .collect();
     indexed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (median_index, representative) = indexed[(indexed.len() - 1) / 2];
     let record = |variant: &str| {

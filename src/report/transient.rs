@@ -129,13 +129,19 @@ fn bounds_by_path(
     runs: usize,
     threads: usize,
 ) -> Vec<Option<f64>> {
-    super::by_member(spec, variant, runs, threads, trajectory_bound)
+    super::by_member(
+        spec,
+        variant,
+        runs,
+        threads,
+        Recorder::default,
+        trajectory_bound,
+    )
 }
 
-/// The ultimate bound of one run (None when it ended early).
-fn trajectory_bound(spec: &sim::Spec) -> Option<f64> {
-    let mut recorder = Recorder::default();
-    let outcome = sim::simulate(spec, &mut recorder);
+/// The ultimate bound of one run of `spec` from its outcome and its recorded columns
+/// (None when it ended early).
+fn trajectory_bound(spec: &sim::Spec, outcome: sim::Outcome, recorder: Recorder) -> Option<f64> {
     if outcome.status != Status::Completed {
         return None;
     }
@@ -506,6 +512,12 @@ mod tests {
         let statistics = study::run(&spec, 1, &|_, _| {}, &cancel).statistics;
         let ms = statistics.variants[sim::BASE].ms_settling_time.unwrap();
         assert!(ms >= known && ms <= known + 0.01 + 1e-9, "{ms} vs {known}");
-        assert!(trajectory_bound(&member).unwrap() < 0.2 * (-2.0f64 * 1.6).exp() + 1e-9);
+        // Each of the three noise-free members (one batch, two threads asked for) decays
+        // within the closed form's bound.
+        let bounds = bounds_by_path(&spec, sim::BASE, 3, 2);
+        assert_eq!(bounds.len(), 3);
+        for bound in bounds {
+            assert!(bound.unwrap() < 0.2 * (-2.0f64 * 1.6).exp() + 1e-9);
+        }
     }
 }

@@ -356,10 +356,10 @@ fn reproduce_writes_the_report_and_its_figures() {
     ] {
         assert!(report.contains(text), "{text} missing");
     }
-    // The equal-effort comparison (SPEC 6.5): both fronts, the bisection and its verdict.
+    // The equal-effort comparison (SPEC 6.5): both fronts, the root search and its verdict.
     assert_eq!(report.matches("  - Equal effort: ").count(), 2);
     assert!(report.contains("| s | Law | Output index | Control effort | On the front |"));
-    assert!(report.contains("Bisection in log s on the same paths"));
+    assert!(report.contains("then Brent's method in log s on the same paths"));
     assert!(out
         .path()
         .join("figures/example1-equal-effort.json")
