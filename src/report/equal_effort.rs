@@ -12,7 +12,8 @@
 //!   agree to 0.001 % (a looser match decides the answer where the effort is flat in s, as
 //!   the arm's is near s = 1), answering the scale of the smallest gap evaluated; where both
 //!   sides have a crossing, the one where beta = 1 has the smaller output index (the
-//!   strongest test of the claim). Both laws at s = 1 are the report's sampled-data ensemble;
+//!   strongest test of the claim). Both laws at s = 1 are the report's sampled-data ensemble
+//!   and beta = 1 at s = 1/2 and 2 the sweep's ends (the same members, not run again);
 //! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
 //!   95% interval, and a sentence on whether the paper's advantage survives.
 
@@ -126,22 +127,39 @@ impl EqualEffort {
         );
         search.push((1.0, at_one.0, at_one.1));
         // beta = 1's mean control effort and output index at lambda x s.
+        // A sweep point with exactly these lambda (its ends, s = 1/2 and 2) ran beta = 1 on
+        // the same members of the same spec: its means are taken, bit for bit, not re-run.
+        let swept = |s: f64| {
+            let values = scaled(&lambda, s);
+            let point = sweep
+                .points
+                .iter()
+                .find(|point| point.values.get("controller.lambda") == Some(&values))?;
+            let at = |metric| mean(&point.statistics, BASELINE, metric);
+            Some((at(Metric::ControlEffortIndex)?, at(Metric::OutputIndex)))
+        };
         let mut effort_at = |s: f64| -> Result<(f64, f64), ReportError> {
-            let spec: Spec = prepare(
-                preset,
-                &json!({"ensemble": ensemble,
-                        "controller": {"beta": 1.0, "lambda": scaled(&lambda, s)}}),
-            )?;
-            let statistics = run_point(&spec, threads, &cancel);
-            let at = |metric| {
-                statistics
-                    .as_ref()
-                    .and_then(|st| mean(st, crate::sim::BASE, metric))
+            let (effort, output, source) = match swept(s) {
+                Some((effort, output)) => (effort, output, " (the sweep)"),
+                None => {
+                    let spec: Spec = prepare(
+                        preset,
+                        &json!({"ensemble": ensemble,
+                                "controller": {"beta": 1.0, "lambda": scaled(&lambda, s)}}),
+                    )?;
+                    let statistics = run_point(&spec, threads, &cancel);
+                    let at = |metric| {
+                        statistics
+                            .as_ref()
+                            .and_then(|st| mean(st, crate::sim::BASE, metric))
+                    };
+                    let effort = at(Metric::ControlEffortIndex)
+                        .ok_or_else(|| ReportError::study("beta = 1 has no mean control effort"))?;
+                    (effort, at(Metric::OutputIndex), "")
+                }
             };
-            let effort = at(Metric::ControlEffortIndex)
-                .ok_or_else(|| ReportError::study("beta = 1 has no mean control effort"))?;
-            let output = at(Metric::OutputIndex).unwrap_or(f64::INFINITY);
-            eprintln!("backstep: {preset}: equal effort: s = {s:.6}: effort {effort:.2} (target {target:.2})");
+            let output = output.unwrap_or(f64::INFINITY);
+            eprintln!("backstep: {preset}: equal effort: s = {s:.6}{source}: effort {effort:.2} (target {target:.2})");
             search.push((s, effort, output));
             Ok((effort, output))
         };

@@ -658,6 +658,7 @@ fn write_example(
     figure_dir: &Path,
 ) -> Result<ExampleSection, ReportError> {
     let spec = &results.spec;
+    let started = Instant::now();
     // The representative path: the member whose finite-time output index is the median.
     let mut indexed: Vec<(f64, usize)> = by_member(
         spec,
@@ -680,6 +681,13 @@ fn write_example(
     };
     let (base_outcome, base_columns) = record(sim::BASE);
     let (_, baseline_columns) = record(BASELINE);
+    eprintln!(
+        "backstep: {}: representative path: member {representative} of {} ({:.1} s)",
+        example.preset,
+        args.runs,
+        started.elapsed().as_secs_f64()
+    );
+    let started = Instant::now();
     let names = sim::column_names(spec.n);
     let variant_bands = |variant: &str| {
         results.bands.get(variant).ok_or_else(|| {
@@ -752,6 +760,11 @@ fn write_example(
         .gain_fronts
         .draw(example, &figure_dir.join(&fronts_figure))?;
 
+    eprintln!(
+        "backstep: {}: figures and statistics written ({:.1} s)",
+        example.preset,
+        started.elapsed().as_secs_f64()
+    );
     document::example_section(
         example,
         results,
