@@ -27,6 +27,7 @@ use super::{
     prepare, root, with_interval, Estimate, Example, ReportError, ReproduceArgs, BASELINE,
 };
 use crate::sim::{validate::sweep::sweep_points, Spec};
+use crate::study::kept::{pair, run_keeping, Members};
 use crate::study::sweep::{run_point, run_sweep, SweepResult};
 use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
 
@@ -82,7 +83,7 @@ impl EqualEffort {
         example: &Example,
         args: &ReproduceArgs,
         threads: usize,
-        sampled: &Statistics,
+        sampled: (&Statistics, &Members),
     ) -> Result<EqualEffort, ReportError> {
         let preset = example.preset;
         let ensemble = json!({"runs": args.runs, "seed": args.seed});
@@ -112,7 +113,7 @@ impl EqualEffort {
         .sweep;
         // The finite-time law and beta = 1 at s = 1 on these paths are the sampled-data
         // model's ensemble of the report (the same members of the same specs, bit for bit).
-        let at_base = |variant: &str, metric| mean(sampled, variant, metric);
+        let at_base = |variant: &str, metric| mean(sampled.0, variant, metric);
         let target = at_base(crate::sim::BASE, Metric::ControlEffortIndex)
             .ok_or_else(|| ReportError::study("the finite-time law has no mean control effort"))?;
         let mut search = Vec::new();
@@ -138,6 +139,8 @@ impl EqualEffort {
             let at = |metric| mean(&point.statistics, BASELINE, metric);
             Some((at(Metric::ControlEffortIndex)?, at(Metric::OutputIndex)))
         };
+        // The members of each scale run here, for the comparison at s* below.
+        let mut kept: Vec<(f64, Members)> = Vec::new();
         let mut effort_at = |s: f64| -> Result<(f64, f64), ReportError> {
             let (effort, output, source) = match swept(s) {
                 Some((effort, output)) => (effort, output, " (the sweep)"),
@@ -147,12 +150,10 @@ impl EqualEffort {
                         &json!({"ensemble": ensemble,
                                 "controller": {"beta": 1.0, "lambda": scaled(&lambda, s)}}),
                     )?;
-                    let statistics = run_point(&spec, threads, &cancel);
-                    let at = |metric| {
-                        statistics
-                            .as_ref()
-                            .and_then(|st| mean(st, crate::sim::BASE, metric))
-                    };
+                    let (report, members) = run_keeping(&spec, threads, &|_, _| {}, &cancel);
+                    kept.push((s, members));
+                    let statistics = report.statistics;
+                    let at = |metric| mean(&statistics, crate::sim::BASE, metric);
                     let effort = at(Metric::ControlEffortIndex)
                         .ok_or_else(|| ReportError::study("beta = 1 has no mean control effort"))?;
                     (effort, at(Metric::OutputIndex), "")
@@ -222,6 +223,9 @@ impl EqualEffort {
             .filter(|&s| Some(s) != best)
             .collect();
         let scale = best;
+        // Both laws at s* on the same paths: the members already run (the sampled-data
+        // ensemble's finite-time law, beta = 1's at s*), paired again; run afresh only where
+        // s* is a scale not run here (a sweep's end).
         let statistics = match scale {
             None => None,
             Some(s) => {
@@ -231,7 +235,10 @@ impl EqualEffort {
                             "compare": [{"name": EQUAL, "overrides": {"controller":
                                 {"beta": 1.0, "lambda": scaled(&lambda, s)}}}]}),
                 )?;
-                run_point(&spec, threads, &cancel)
+                let at_scale = kept.iter().find(|(scale, _)| *scale == s);
+                at_scale
+                    .and_then(|(_, members)| pair(&spec, &[(sampled.1, 0), (members, 0)]))
+                    .or_else(|| run_point(&spec, threads, &cancel))
             }
         };
         Ok(EqualEffort {

@@ -32,6 +32,7 @@ use std::time::Instant;
 use serde_json::{json, Value};
 
 use crate::sim::{self, Limits, Observer, Recorder, Spec};
+use crate::study::kept::Members;
 use crate::study::{
     self, member_spec, Channels, Difference, Metric, Statistics, VariantStatistics,
 };
@@ -461,14 +462,19 @@ fn by_member<T: Send, O: Observer>(
 
 /// Runs an ensemble, telling stderr how far it is.
 fn run_study(spec: &Spec, threads: usize, what: &str) -> Statistics {
+    run_study_keeping(spec, threads, what).0
+}
+
+/// [`run_study`], keeping the members.
+fn run_study_keeping(spec: &Spec, threads: usize, what: &str) -> (Statistics, Members) {
     let cancel = AtomicBool::new(false);
     let runs = spec.member_count();
     let progress = |done: usize, _: &Statistics| {
         eprint!("\rbackstep: {what}: {done}/{runs} paths");
     };
-    let report = study::run(spec, threads, &progress, &cancel);
+    let (report, members) = study::kept::run_keeping(spec, threads, &progress, &cancel);
     eprintln!();
-    report.statistics
+    (report.statistics, members)
 }
 
 /// Everything the report computes for one example.
@@ -477,6 +483,8 @@ struct Results {
     spec: Spec,
     /// Its statistics (without bands) and its bands.
     sampled: Statistics,
+    /// Its members, for the representative path and the comparison at equal effort.
+    sampled_members: Members,
     bands: std::collections::BTreeMap<String, study::Bands>,
     /// The v1 model at dt = 1 ms.
     v1: Statistics,
@@ -506,7 +514,8 @@ impl Results {
     ) -> Result<Self, ReportError> {
         let preset = example.preset;
         let spec = paired_spec(preset, json!({}), args.runs, args.seed)?;
-        let mut sampled = run_study(&spec, threads, &format!("{preset}: sampled-data model"));
+        let (mut sampled, sampled_members) =
+            run_study_keeping(&spec, threads, &format!("{preset}: sampled-data model"));
         let bands = sampled.bands.take().unwrap_or_default();
         let v1_spec = paired_spec(
             preset,
@@ -547,7 +556,8 @@ impl Results {
             "continuous-time limit",
         )?;
         let crossing = CrossingSweep::run(example, args, V1_DT, threads)?;
-        let equal_effort = equal_effort::EqualEffort::run(example, args, threads, &sampled)?;
+        let equal_effort =
+            equal_effort::EqualEffort::run(example, args, threads, (&sampled, &sampled_members))?;
         let baselines = baselines::Baselines::run(example, args, threads)?;
         let control_period = control_period::ControlPeriod::run(example, args, threads)?;
         let transient = transient::Transient::run(example, args, threads)?;
@@ -560,6 +570,7 @@ impl Results {
             equal_effort,
             spec,
             sampled,
+            sampled_members,
             bands,
             v1,
             sampled_convergence,
@@ -660,17 +671,23 @@ fn write_example(
     let spec = &results.spec;
     let started = Instant::now();
     // The representative path: the member whose finite-time output index is the median.
-    let mut indexed: Vec<(f64, usize)> = by_member(
-        spec,
-        sim::BASE,
-        args.runs,
-        threads,
-        || (),
-        |_, outcome, ()| outcome.summary.output_index,
-    )
-    .into_iter()
-    .zip(0..)
-    .collect();
+    // The sampled-data ensemble's own members (run again only should one be missing).
+    let kept: Option<Vec<f64>> = results
+        .sampled_members
+        .metric(0, study::Metric::OutputIndex)
+        .into_iter()
+        .collect();
+    let outputs = kept.unwrap_or_else(|| {
+        by_member(
+            spec,
+            sim::BASE,
+            args.runs,
+            threads,
+            || (),
+            |_, outcome, ()| outcome.summary.output_index,
+        )
+    });
+    let mut indexed: Vec<(f64, usize)> = outputs.into_iter().zip(0..).collect();
     indexed.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (median_index, representative) = indexed[(indexed.len() - 1) / 2];
     let record = |variant: &str| {

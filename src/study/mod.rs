@@ -23,6 +23,7 @@ pub mod any_plan;
 pub mod bands;
 pub mod convergence;
 pub mod design;
+pub mod kept;
 pub mod metrics;
 pub mod pareto;
 pub mod plan;
