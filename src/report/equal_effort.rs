@@ -7,13 +7,13 @@
 //!   every point on the same paths;
 //! - the scale s* at which beta = 1 with lambda x s* has the finite-time law's mean control
 //!   effort, by Brent's method in log s on the same paths: on each side of s = 1 the bracket
-//!   is the first change of sign of the effort gap stepping out (2 then 4, 1/2 then 1/4),
-//!   because the effort need not grow with s; at most 14 evaluations, or until the efforts
+//!   is the first change of sign of the effort gap stepping out through the sweep's scales,
+//!   then to 4 (1/4), because the effort need not grow with s; at most 14 evaluations, or until the efforts
 //!   agree to 0.001 % (a looser match decides the answer where the effort is flat in s, as
 //!   the arm's is near s = 1), answering the scale of the smallest gap evaluated; where both
 //!   sides have a crossing, the one where beta = 1 has the smaller output index (the
 //!   strongest test of the claim). Both laws at s = 1 are the report's sampled-data ensemble
-//!   and beta = 1 at s = 1/2 and 2 the sweep's ends (the same members, not run again);
+//!   and beta = 1 at the sweep's scales the sweep's (the same members, not run again);
 //! - the paired difference in output index, finite-time law minus beta = 1 at s*, with its
 //!   95% interval, and a sentence on whether the paper's advantage survives.
 
@@ -35,11 +35,11 @@ use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
 const EQUAL: &str = "beta1_equal_effort";
 /// Scales of lambda swept for the fronts.
 const SWEEP_SCALES: (f64, f64, usize) = (0.5, 2.0, 7);
-/// Doublings (halvings) of s on each side of 1 that seek a bracket, so s in [1/4, 4]; then
-/// the most evaluations of Brent's method in log s, the tolerance on the relative effort
-/// gap, and the width in log s below which a bracket is not narrowed further (a jump of the
-/// effort, not a root).
-const BRACKET_STEPS: usize = 2;
+/// The factor beyond the sweep's ends (2 and 1/2) of the last scale that seeks a bracket,
+/// so s in [1/4, 4]; then the most evaluations of Brent's method in log s, the tolerance on
+/// the relative effort gap, and the width in log s below which a bracket is not narrowed
+/// further (a jump of the effort, not a root).
+const BEYOND: f64 = 2.0;
 const SEARCH_STEPS: usize = 14;
 const EFFORT_TOLERANCE: f64 = 1e-5;
 const LOG_SCALE_TOLERANCE: f64 = 1e-9;
@@ -127,22 +127,26 @@ impl EqualEffort {
             at_one.0
         );
         search.push((1.0, at_one.0, at_one.1));
-        // beta = 1's mean control effort and output index at lambda x s.
-        // A sweep point with exactly these lambda (its ends, s = 1/2 and 2) ran beta = 1 on
-        // the same members of the same spec: its means are taken, bit for bit, not re-run.
-        let swept = |s: f64| {
-            let values = scaled(&lambda, s);
-            let point = sweep
-                .points
-                .iter()
-                .find(|point| point.values.get("controller.lambda") == Some(&values))?;
-            let at = |metric| mean(&point.statistics, BASELINE, metric);
-            Some((at(Metric::ControlEffortIndex)?, at(Metric::OutputIndex)))
-        };
+        // beta = 1 at the sweep's scales (s = lambda_1 / the preset's), in increasing s:
+        // the sweep ran it on the same members, so its means are taken, not run again.
+        let mut swept: Vec<(f64, f64, Option<f64>)> = sweep
+            .points
+            .iter()
+            .filter_map(|point| {
+                let s = point.values.get("controller.lambda")?[0].as_f64()? / lambda[0];
+                let at = |metric| mean(&point.statistics, BASELINE, metric);
+                Some((s, at(Metric::ControlEffortIndex)?, at(Metric::OutputIndex)))
+            })
+            .collect();
+        swept.sort_by(|a, b| a.0.total_cmp(&b.0));
         // The members of each scale run here, for the comparison at s* below.
         let mut kept: Vec<(f64, Members)> = Vec::new();
-        let mut effort_at = |s: f64| -> Result<(f64, f64), ReportError> {
-            let (effort, output, source) = match swept(s) {
+        // beta = 1's mean control effort and output index at lambda x s, as `known` (the
+        // sweep's) or run here.
+        let mut effort_at = |s: f64,
+                             known: Option<(f64, Option<f64>)>|
+         -> Result<(f64, f64), ReportError> {
+            let (effort, output, source) = match known {
                 Some((effort, output)) => (effort, output, " (the sweep)"),
                 None => {
                     let spec: Spec = prepare(
@@ -166,20 +170,37 @@ impl EqualEffort {
         };
         // The effort need not grow with s (the arm's grows again as lambda falls below the
         // preset's), so on each side of s = 1 the bracket is the first change of sign of the
-        // gap stepping out (s = 2 then 4, s = 1/2 then 1/4), and each side's crossing is
+        // gap stepping out (the sweep's scales, then 4 or 1/4), and each side's crossing is
         // found by Brent's method in log s. Where both sides have one, the comparison is made
         // at the crossing where beta = 1 tracks better: the strongest test of the paper's
         // claim.
         let gap = |effort: f64| (effort - target) / target;
         let mut crossings: Vec<(f64, f64)> = Vec::new();
-        for side in [2.0, 0.5] {
+        for side in [2.0_f64, 0.5] {
             // (ln s, s, effort, output) of every scale evaluated on this side.
             let mut seen = vec![(0.0, 1.0, at_one.0, at_one.1)];
             let mut bracket = None;
-            let mut s = 1.0;
-            for _ in 0..BRACKET_STEPS {
-                s *= side;
-                let (effort, output) = effort_at(s)?;
+            // Stepping out from s = 1: the sweep's scales on this side, then its end times
+            // (over) BEYOND.
+            let mut steps: Vec<(f64, Option<(f64, Option<f64>)>)> = swept
+                .iter()
+                .filter(|point| (point.0.ln() * side.ln()) > LOG_SCALE_TOLERANCE)
+                .map(|&(s, effort, output)| (s, Some((effort, output))))
+                .collect();
+            if side < 1.0 {
+                steps.reverse();
+            }
+            let end = steps.last().map_or(1.0, |step| step.0);
+            steps.push((
+                if side > 1.0 {
+                    end * BEYOND
+                } else {
+                    end / BEYOND
+                },
+                None,
+            ));
+            for (s, known) in steps {
+                let (effort, output) = effort_at(s, known)?;
                 seen.push((f64::ln(s), s, effort, output));
                 if gap(effort) == 0.0 {
                     crossings.push((s, output));
@@ -201,7 +222,7 @@ impl EqualEffort {
                 SEARCH_STEPS,
                 |u| {
                     let s = u.exp();
-                    let (effort, output) = effort_at(s)?;
+                    let (effort, output) = effort_at(s, None)?;
                     seen.push((u, s, effort, output));
                     Ok((gap(effort), gap(effort).abs() < EFFORT_TOLERANCE))
                 },
@@ -356,8 +377,9 @@ impl EqualEffort {
         let _ = writeln!(
             s,
             "\nThe finite-time law at s = 1 spends a mean control effort of {:.2}. beta = 1 at \
-             s = 1, stepping out to a change of sign on each side, then Brent's method in log s \
-             on the same paths (beta = 1's mean effort at each scale, in order):",
+             s = 1, stepping out through the sweep's scales (then 4 or 1/4) to a change of sign \
+             on each side, then Brent's method in log s on the same paths (beta = 1's mean \
+             effort at each scale, in order):",
             self.target
         );
         let steps: Vec<String> = self

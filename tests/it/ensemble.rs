@@ -360,6 +360,7 @@ fn reproduce_writes_the_report_and_its_figures() {
     assert_eq!(report.matches("  - Equal effort: ").count(), 2);
     assert!(report.contains("| s | Law | Output index | Control effort | On the front |"));
     assert!(report.contains("then Brent's method in log s on the same paths"));
+    assert!(report.contains("stepping out through the sweep's scales"));
     assert!(out
         .path()
         .join("figures/example1-equal-effort.json")
