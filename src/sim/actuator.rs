@@ -284,6 +284,48 @@ impl Actuator {
             Some(fault) => kappa(fault) * rho + fault.bias.eval(env),
         }
     }
+
+    /// [`Actuator::output_with`] of `L` members (the batches of SPEC 6.1), each lane by the
+    /// scalar operations: at times `t` (a free lane's -inf, before any onset), with the
+    /// fault bias's lanes from `bias` (called when a lane is past the onset) and kappa of
+    /// lane j from `kappa(j, fault)` (called only for the lanes past it).
+    #[inline(always)]
+    pub fn output_lanes<const L: usize>(
+        &self,
+        v: F<L>,
+        rho: F<L>,
+        t: [f64; L],
+        bias: impl FnOnce(&Fault) -> F<L>,
+        mut kappa: impl FnMut(usize, &Fault) -> f64,
+    ) -> F<L> {
+        let Some(fault) = &self.fault else {
+            return rho;
+        };
+        // The same test as `output_with`: the fault acts unless t < onset.
+        let mut past = [false; L];
+        for (past, &t) in past.iter_mut().zip(&t) {
+            *past = t.partial_cmp(&fault.onset) != Some(std::cmp::Ordering::Less);
+        }
+        if !past.contains(&true) {
+            return if fault.hysteresis_before_onset {
+                rho
+            } else {
+                v
+            };
+        }
+        let bias = bias(fault);
+        let mut u = if fault.hysteresis_before_onset {
+            rho
+        } else {
+            v
+        };
+        for (j, &past) in past.iter().enumerate() {
+            if past {
+                u.0[j] = kappa(j, fault) * rho.0[j] + bias.0[j];
+            }
+        }
+        u
+    }
 }
 
 /// Points of an effectiveness table between two evaluations of the expression itself when

@@ -1,7 +1,10 @@
 //! Members in batches (SPEC 6.1): the closed loop of [`super::stepper`] for `L` members of
 //! one spec (each with its own noise seed) side by side, the transcendental work of a step
-//! (the law's ln and exp, the networks' axis sums, the hysteresis, the plant's sines) in
-//! the lanes of `sim::math`, everything else member by member as the scalar loop does it.
+//! (the law's ln and exp, the networks' axis sums, the hysteresis, the plant's sines, the
+//! fault bias's expression) in the lanes of `sim::math`, the state and the scheme's
+//! arithmetic in lanes too ([`Values`]: one array a quantity, a lane a member), and the
+//! rest (kappa from its tables, the Brownian path, the metrics, the observers) member by
+//! member as the scalar loop does it.
 //!
 //! Every lane goes through the same operations in the same order, and a member never reads
 //! another's values, so a member's run is the same bits alone ([`super::simulate`] runs a
@@ -20,18 +23,23 @@
 // The stages index several equally long vectors by channel.
 #![allow(clippy::needless_range_loop)]
 
-use super::actuator::{ActuatorState, Backlash, Hysteresis};
+use super::actuator::Hysteresis;
 use super::brownian::BrownianPath;
-use super::controller::{ControlOutput, Controller, LawLanes};
+use super::controller::{ControlOutput, LawLanes};
+use super::expr::Expression;
 use super::math::F;
 use super::metrics::Metrics;
 use super::numerics::Control;
-use super::plant::{Arm, Evaluated, Example1, LanePlant, Plant};
+use super::plant::{Arm, Example1, LanePlant, Plant};
 use super::reference::{ReferenceValue, Walk};
 use super::result::{EndedAt, Status};
 use super::spec::{OnStateViolation, Scheme};
 use super::stepper::{barrier_end, Flow, Observer, Outcome, CHECK_EVERY};
 use super::validate::Spec;
+
+#[path = "batch_kernels.rs"]
+mod kernels;
+use kernels::Kernels;
 
 /// Members a batch steps side by side.
 pub const LANES: usize = 4;
@@ -128,156 +136,20 @@ fn by_plant_on<const L: usize>(
     }
 }
 
-/// The lane kernels of a step (the law, the hysteresis, the plant), compiled for the
-/// default target and, on x86_64, for AVX2 (four doubles a register instead of two), which
-/// a batch chooses once: the same IEEE operations either way (no fused multiply-add), so
-/// the same bits. The loop around them is compiled once a plant and lane count.
-#[derive(Debug, Clone, Copy)]
-struct Kernels {
-    /// Set only when the processor has AVX2.
-    avx2: bool,
-}
-
-impl Kernels {
-    fn new(avx2: bool) -> Kernels {
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = avx2 && std::arch::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = {
-            let _ = avx2;
-            false
-        };
-        Kernels { avx2 }
-    }
-
-    /// [`Controller::evaluate_lanes`].
-    fn law<const L: usize>(
-        self,
-        controller: &Controller,
-        x: &[F<L>; 2],
-        theta: &[F<L>; 2],
-        reference: [F<L>; 3],
-        out: &mut LawLanes<L>,
-    ) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only when the processor has AVX2 (`Kernels::new`).
-            return unsafe { avx2::law(controller, x, theta, reference, out) };
-        }
-        controller.evaluate_lanes(x, theta, reference, out)
-    }
-
-    /// [`Backlash::update_lanes`].
-    fn backlash<const L: usize>(
-        self,
-        backlash: &Backlash,
-        rho: F<L>,
-        v_prev: F<L>,
-        v: F<L>,
-    ) -> F<L> {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: as in `law`.
-            return unsafe { avx2::backlash(backlash, rho, v_prev, v) };
-        }
-        backlash.update_lanes(rho, v_prev, v)
-    }
-
-    /// [`LanePlant::evaluate_lanes`].
-    fn plant<const L: usize, P: LanePlant>(self, plant: &P, x: [F<L>; 2], u: F<L>) -> Evaluated<L> {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: as in `law`.
-            return unsafe { avx2::plant(plant, x, u) };
-        }
-        plant.evaluate_lanes(x, u)
-    }
-
-    /// [`LanePlant::drift_lanes`].
-    fn drift<const L: usize, P: LanePlant>(self, plant: &P, x: [F<L>; 2], u: F<L>) -> [F<L>; 2] {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: as in `law`.
-            return unsafe { avx2::drift(plant, x, u) };
-        }
-        plant.drift_lanes(x, u)
-    }
-}
-
-/// The kernels of [`Kernels`] compiled for AVX2: each the same inlined body as the default
-/// target's.
-#[cfg(target_arch = "x86_64")]
-mod avx2 {
-    use super::{Backlash, Controller, Evaluated, LanePlant, LawLanes, F};
-
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn law<const L: usize>(
-        controller: &Controller,
-        x: &[F<L>; 2],
-        theta: &[F<L>; 2],
-        reference: [F<L>; 3],
-        out: &mut LawLanes<L>,
-    ) {
-        controller.evaluate_lanes(x, theta, reference, out)
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn backlash<const L: usize>(
-        backlash: &Backlash,
-        rho: F<L>,
-        v_prev: F<L>,
-        v: F<L>,
-    ) -> F<L> {
-        backlash.update_lanes(rho, v_prev, v)
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn plant<const L: usize, P: LanePlant>(
-        plant: &P,
-        x: [F<L>; 2],
-        u: F<L>,
-    ) -> Evaluated<L> {
-        plant.evaluate_lanes(x, u)
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn drift<const L: usize, P: LanePlant>(
-        plant: &P,
-        x: [F<L>; 2],
-        u: F<L>,
-    ) -> [F<L>; 2] {
-        plant.drift_lanes(x, u)
-    }
-}
-
-/// One member in its lane: everything of the scalar loop's `Loop` but x and theta's
-/// lanes, which the batch gathers for its kernels.
+/// One member in its lane: the scalar loop's bookkeeping of a member; its values (x,
+/// theta, v, rho, u, ...) live in the batch's lanes ([`Values`]).
 struct Lane {
     /// The member's index in the batch.
     member: usize,
     k: u64,
     started: std::time::Instant,
     path: BrownianPath,
-    x: Vec<f64>,
-    theta: Vec<f64>,
-    state: ActuatorState,
     out: ControlOutput,
-    rho: f64,
     reference: ReferenceValue,
     walk: Walk,
-    drift: Vec<f64>,
-    diffusion: Vec<f64>,
-    env: Vec<f64>,
     sample: Vec<f64>,
-    noise: Vec<f64>,
-    /// rk4: the stage derivatives and the stage's x.
-    stages: [Vec<f64>; 4],
-    stage_x: Vec<f64>,
-    /// kappa(t_k + dt/2) of this step's middle stages, once read.
-    kappa_middle: Option<f64>,
     metrics: Metrics,
     control_instant: bool,
-    u: f64,
     until_sample: u64,
     until_check: u64,
     until_control: u64,
@@ -300,24 +172,12 @@ impl Lane {
                 numerics.path_levels,
                 spec.intensity,
             ),
-            x: spec.x0.clone(),
-            theta: spec.theta0.clone(),
-            state: spec.actuator.initial_state(),
             out: ControlOutput::new(n),
-            rho: 0.0,
             reference: spec.reference.at(0.0),
             walk: Walk::new(&spec.reference, control_every as f64 * spec.dt),
-            drift: vec![0.0; n],
-            diffusion: vec![0.0; n],
-            env: vec![0.0; n + 2],
             sample: vec![0.0; 4 * n + 5],
-            noise: vec![0.0; n],
-            stages: std::array::from_fn(|_| vec![0.0; n]),
-            stage_x: vec![0.0; n],
-            kappa_middle: None,
             metrics: Metrics::new(spec),
             control_instant: false,
-            u: 0.0,
             until_sample: 0,
             until_check: CHECK_EVERY,
             until_control: 0,
@@ -325,14 +185,97 @@ impl Lane {
         }
     }
 
-    /// The member's outcome, ended with `status` after `steps` steps.
-    fn finish(self, spec: &Spec, status: Status, ended: Option<EndedAt>, steps: u64) -> Outcome {
+    /// The member's outcome, ended with `status` after `steps` steps in state `x`.
+    fn finish(
+        self,
+        spec: &Spec,
+        status: Status,
+        ended: Option<EndedAt>,
+        steps: u64,
+        x: [f64; 2],
+    ) -> Outcome {
         let wall_ms = self.started.elapsed().as_secs_f64() * 1e3;
         Outcome {
             status,
             summary: self.metrics.finish(spec, status, ended, steps, wall_ms),
-            final_state: self.x,
+            final_state: x.to_vec(),
         }
+    }
+}
+
+/// The members' values by quantity, one lane a member (0 in a free lane): what the
+/// kernels read and write, and what the scheme updates in lanes.
+#[derive(Debug, Clone, Copy)]
+struct Values<const L: usize> {
+    x: [F<L>; 2],
+    theta: [F<L>; 2],
+    /// theta', v and rho of the member's last control instant (the hysteresis state is
+    /// (v_prev, rho) = (v, rho)).
+    theta_dot: [F<L>; 2],
+    v: F<L>,
+    rho: F<L>,
+    /// y_d, y_d' and y_d'' at the member's last control instant.
+    reference: [F<L>; 3],
+    u: F<L>,
+    drift: [F<L>; 2],
+    diffusion: [F<L>; 2],
+    /// This step's Brownian increments.
+    noise: [F<L>; 2],
+}
+
+impl<const L: usize> Values<L> {
+    fn zero() -> Values<L> {
+        let z = F::splat(0.0);
+        Values {
+            x: [z; 2],
+            theta: [z; 2],
+            theta_dot: [z; 2],
+            v: z,
+            rho: z,
+            reference: [z; 3],
+            u: z,
+            drift: [z; 2],
+            diffusion: [z; 2],
+            noise: [z; 2],
+        }
+    }
+
+    /// Lane `j` to 0 (a free lane).
+    fn clear(&mut self, j: usize) {
+        let Values {
+            x,
+            theta,
+            theta_dot,
+            v,
+            rho,
+            reference,
+            u,
+            drift,
+            diffusion,
+            noise,
+        } = self;
+        let all = x.iter_mut().chain(theta).chain(theta_dot).chain(reference);
+        let all = all.chain(drift).chain(diffusion).chain(noise);
+        for value in all.chain([v, rho, u]) {
+            value.0[j] = 0.0;
+        }
+    }
+
+    /// Lane `j` at the start of a member: x0, theta0 and the actuator's initial state
+    /// (v_prev = 0, rho0).
+    fn start(&mut self, j: usize, spec: &Spec) {
+        self.clear(j);
+        for i in 0..2 {
+            self.x[i].0[j] = spec.x0[i];
+            self.theta[i].0[j] = spec.theta0[i];
+        }
+        let state = spec.actuator.initial_state();
+        self.v.0[j] = state.v_prev;
+        self.rho.0[j] = state.rho;
+    }
+
+    fn x_of(&self, j: usize) -> [f64; 2] {
+        [self.x[0].0[j], self.x[1].0[j]]
     }
 }
 
@@ -344,9 +287,12 @@ struct Batch<'a, 'o, const L: usize, P> {
     observers: &'a mut [&'o mut dyn Observer],
     outcomes: Vec<Option<Outcome>>,
     lanes: [Option<Lane>; L],
+    values: Values<L>,
     next: usize,
     control_every: u64,
     law: LawLanes<L>,
+    /// The fault bias's step values ([`Expression::eval_lanes`]).
+    scratch: Vec<F<L>>,
     kernels: Kernels,
 }
 
@@ -369,9 +315,11 @@ fn run<const L: usize, P: LanePlant>(
         observers,
         outcomes: (0..seeds.len()).map(|_| None).collect(),
         lanes: std::array::from_fn(|_| None),
+        values: Values::zero(),
         next: 0,
         control_every,
         law: LawLanes::<L>::new(&spec.controller, spec.n),
+        scratch: Vec::new(),
         kernels,
     };
     loop {
@@ -391,10 +339,24 @@ fn run<const L: usize, P: LanePlant>(
         .collect()
 }
 
+/// The fault bias of every lane at `t` and state `x` (the environment `[t, x1, x2, u]`,
+/// its u slot unused: 0).
+#[inline(always)]
+fn bias_lanes<const L: usize>(
+    kernels: Kernels,
+    bias: &Expression,
+    t: [f64; L],
+    x: [F<L>; 2],
+    scratch: &mut Vec<F<L>>,
+) -> F<L> {
+    let env = [F(t), x[0], x[1], F::splat(0.0)];
+    kernels.expression(bias, &env, scratch)
+}
+
 impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     /// Empty lanes take the next members.
     fn refill(&mut self) {
-        for lane in &mut self.lanes {
+        for (j, lane) in self.lanes.iter_mut().enumerate() {
             if lane.is_none() && self.next < self.seeds.len() {
                 let member = self.next;
                 *lane = Some(Lane::new(
@@ -403,6 +365,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                     member,
                     self.control_every,
                 ));
+                self.values.start(j, self.spec);
                 self.next += 1;
             }
         }
@@ -412,16 +375,22 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     fn end(&mut self, j: usize, ended: EndedAt, steps: Option<u64>) {
         let lane = self.lanes[j].take().expect("a running lane");
         let steps = steps.unwrap_or(lane.k + 1);
-        let member = lane.member;
-        self.outcomes[member] = Some(lane.finish(self.spec, ended.reason, Some(ended), steps));
+        let (member, x) = (lane.member, self.values.x_of(j));
+        self.values.clear(j);
+        self.outcomes[member] = Some(lane.finish(self.spec, ended.reason, Some(ended), steps, x));
     }
 
-    /// The lanes of one value of every running lane (0 in a free lane).
+    /// t_k of every running lane, -inf in a free lane.
     #[inline]
-    fn gather(&self, value: impl Fn(&Lane) -> f64) -> F<L> {
-        F(std::array::from_fn(|j| {
-            self.lanes[j].as_ref().map_or(0.0, &value)
-        }))
+    fn times(&self) -> [f64; L] {
+        let dt = self.spec.dt;
+        let mut times = [f64::NEG_INFINITY; L];
+        for (time, lane) in times.iter_mut().zip(&self.lanes) {
+            if let Some(lane) = lane {
+                *time = lane.k as f64 * dt;
+            }
+        }
+        times
     }
 
     /// Step 1 of the scalar loop at every lane's control instant: the reference, the law in
@@ -429,7 +398,10 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     fn control(&mut self) {
         let (spec, every) = (self.spec, self.control_every);
         let mut any = false;
-        for lane in self.lanes.iter_mut().flatten() {
+        for (j, lane) in self.lanes.iter_mut().enumerate() {
+            let Some(lane) = lane else {
+                continue;
+            };
             let instant = lane.until_control == 0;
             lane.until_control = if instant {
                 every - 1
@@ -440,29 +412,27 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             if instant {
                 let t = lane.k as f64 * spec.dt;
                 lane.reference = lane.walk.at(lane.k / every, t);
+                let reference = &mut self.values.reference;
+                reference[0].0[j] = lane.reference.yd;
+                reference[1].0[j] = lane.reference.yd_dot;
+                reference[2].0[j] = lane.reference.yd_ddot;
                 any = true;
             }
         }
         if !any {
             return;
         }
-        let x = [self.gather(|l| l.x[0]), self.gather(|l| l.x[1])];
-        let theta = [self.gather(|l| l.theta[0]), self.gather(|l| l.theta[1])];
-        let reference = [
-            self.gather(|l| l.reference.yd),
-            self.gather(|l| l.reference.yd_dot),
-            self.gather(|l| l.reference.yd_ddot),
-        ];
-        let kernels = self.kernels;
-        kernels.law(&spec.controller, &x, &theta, reference, &mut self.law);
+        let (kernels, values) = (self.kernels, &self.values);
+        kernels.law(
+            &spec.controller,
+            &values.x,
+            &values.theta,
+            values.reference,
+            &mut self.law,
+        );
         let v = self.law.v;
         let rho = match &spec.actuator.hysteresis {
-            Hysteresis::Backlash(backlash) => kernels.backlash(
-                backlash,
-                self.gather(|l| l.state.rho),
-                self.gather(|l| l.state.v_prev),
-                v,
-            ),
+            Hysteresis::Backlash(backlash) => kernels.backlash(backlash, values.rho, values.v, v),
             Hysteresis::None => v,
         };
         for j in 0..L {
@@ -479,67 +449,64 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 continue;
             }
             self.law.write_lane(j, &mut lane.out);
-            lane.state.v_prev = v.0[j];
-            lane.state.rho = rho.0[j];
-            lane.rho = rho.0[j];
+            let values = &mut self.values;
+            values.v.0[j] = v.0[j];
+            values.rho.0[j] = rho.0[j];
+            for i in 0..2 {
+                values.theta_dot[i].0[j] = self.law.theta_dot[i].0[j];
+            }
             lane.metrics.control(t, &lane.out);
         }
     }
 
-    /// Step 2: u_k by the fault model (member by member: its expressions are scalar), the
-    /// plant in lanes, the control gain and the state constraints.
+    /// Step 2: u_k by the fault model in lanes (kappa from its tables member by member),
+    /// the plant in lanes, the control gain and the state constraints.
     fn actuate(&mut self) {
         let spec = self.spec;
+        let t = self.times();
+        let (kernels, values) = (self.kernels, &self.values);
+        let (lanes, scratch) = (&self.lanes, &mut self.scratch);
+        let u = spec.actuator.output_lanes(
+            values.v,
+            values.rho,
+            t,
+            |fault| bias_lanes(kernels, &fault.bias, t, values.x, scratch),
+            |j, fault| {
+                let k = lanes[j].as_ref().expect("a running lane").k;
+                let x = values.x_of(j);
+                fault.kappa(Some(k), &[t[j], x[0], x[1], 0.0])
+            },
+        );
         for j in 0..L {
-            let Some(lane) = self.lanes[j].as_mut() else {
-                continue;
-            };
-            let t = lane.k as f64 * spec.dt;
-            if spec.actuator.reads_env(t) {
-                lane.env[0] = t;
-                lane.env[1] = lane.x[0];
-                lane.env[2] = lane.x[1];
+            if self.lanes[j].is_some() && !(u.0[j].is_finite() && self.values.v.0[j].is_finite()) {
+                self.end(j, EndedAt::without_channel(t[j], Status::Diverged), None);
             }
-            let u = spec
-                .actuator
-                .output(lane.out.v, lane.rho, t, Some(lane.k), &lane.env);
-            if !u.is_finite() || !lane.out.v.is_finite() {
-                self.end(j, EndedAt::without_channel(t, Status::Diverged), None);
-                continue;
-            }
-            lane.u = u;
         }
-        let x = [self.gather(|l| l.x[0]), self.gather(|l| l.x[1])];
-        let u = self.gather(|l| l.u);
-        let at = self.kernels.plant(self.plant, x, u);
+        self.values.u = u;
+        let at = kernels.plant(self.plant, self.values.x, self.values.u);
+        self.values.drift = at.drift;
+        self.values.diffusion = at.diffusion;
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_mut() else {
                 continue;
             };
-            let t = lane.k as f64 * spec.dt;
-            for i in 0..2 {
-                lane.drift[i] = at.drift[i].0[j];
-                lane.diffusion[i] = at.diffusion[i].0[j];
-            }
             let least = lane.metrics.least_gain();
             let skipped = matches!(
-                (least, self.plant.gain_floor(lane.u)),
+                (least, self.plant.gain_floor(u.0[j])),
                 (Some(least), Some(floor)) if floor >= least
             );
             if !skipped {
-                lane.metrics.control_gain(t, at.gain.0[j]);
+                lane.metrics.control_gain(t[j], at.gain.0[j]);
             }
-            let violation = lane
-                .metrics
-                .step(t, &lane.x, &lane.out, lane.control_instant);
+            let x = self.values.x_of(j);
+            let violation = lane.metrics.step(t[j], &x, &lane.out, lane.control_instant);
             if let Some((channel, bound)) = violation {
                 if spec.on_state_violation == OnStateViolation::Stop {
-                    let value = lane.x[channel];
                     let ended = EndedAt {
-                        time: t,
+                        time: t[j],
                         reason: Status::StateViolation,
                         channel: Some(channel + 1),
-                        value: Some(value),
+                        value: Some(x[channel]),
                         bound: Some(bound),
                     };
                     self.end(j, ended, None);
@@ -562,38 +529,48 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             } else {
                 lane.until_sample - 1
             };
+            let values = &self.values;
             if record {
                 let yd = if lane.control_instant {
                     lane.reference.yd
                 } else {
                     spec.reference.at(t).yd
                 };
+                let (x, theta) = (values.x_of(j), [values.theta[0].0[j], values.theta[1].0[j]]);
+                let (rho, u) = (values.rho.0[j], values.u.0[j]);
                 super::stepper::write_sample(
                     &mut lane.sample,
                     t,
                     yd,
-                    &lane.x,
+                    &x,
                     &lane.out,
-                    &lane.theta,
-                    lane.rho,
-                    lane.u,
+                    &theta,
+                    rho,
+                    u,
                 );
-                lane.metrics.sample(lane.x[0] - yd, lane.u);
+                lane.metrics.sample(x[0] - yd, u);
                 if self.observers[lane.member].sample(&lane.sample) == Flow::Stop {
                     self.end(j, EndedAt::without_channel(t, Status::Cancelled), None);
                     continue;
                 }
             }
             if lane.k == spec.steps {
-                let lane = self.lanes[j].take().expect("a running lane");
-                let (member, steps) = (lane.member, lane.k + 1);
-                self.outcomes[member] = Some(lane.finish(spec, Status::Completed, None, steps));
+                let steps = lane.k + 1;
+                self.end_completed(j, steps);
             }
         }
     }
 
-    /// Step 4: the observer's check, the Brownian increments, the scheme (the stages'
-    /// drift in lanes), divergence; then the next step.
+    /// Lane `j` completed its `steps` steps.
+    fn end_completed(&mut self, j: usize, steps: u64) {
+        let lane = self.lanes[j].take().expect("a running lane");
+        let (member, x) = (lane.member, self.values.x_of(j));
+        self.values.clear(j);
+        self.outcomes[member] = Some(lane.finish(self.spec, Status::Completed, None, steps, x));
+    }
+
+    /// Step 4: the observer's check, the Brownian increments, the scheme in lanes,
+    /// divergence; then the next step.
     fn advance(&mut self) {
         let spec = self.spec;
         let dt = spec.dt;
@@ -619,31 +596,37 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             } else {
                 lane.substep + 1
             };
+            let noise = &mut self.values.noise;
             if lane.path.motions() == 1 {
-                lane.noise.fill(lane.path.increment(0, within));
+                let increment = lane.path.increment(0, within);
+                noise[0].0[j] = increment;
+                noise[1].0[j] = increment;
             } else {
-                for (channel, value) in lane.noise.iter_mut().enumerate() {
-                    *value = lane.path.increment(channel, within);
+                for (channel, value) in noise.iter_mut().enumerate() {
+                    value.0[j] = lane.path.increment(channel, within);
                 }
             }
         }
         match spec.numerics.scheme {
             Scheme::Rk4 => self.rk4(),
             _ => {
-                for lane in self.lanes.iter_mut().flatten() {
-                    for i in 0..2 {
-                        lane.x[i] += lane.drift[i] * dt + lane.diffusion[i] * lane.noise[i];
-                        lane.theta[i] += lane.out.theta_dot[i] * dt;
-                    }
+                let s = F::<L>::splat;
+                let v = &mut self.values;
+                for i in 0..2 {
+                    v.x[i] = v.x[i] + (v.drift[i] * s(dt) + v.diffusion[i] * v.noise[i]);
+                    v.theta[i] = v.theta[i] + v.theta_dot[i] * s(dt);
                 }
             }
         }
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_mut() else {
+                // A free lane's values stay 0 (the scheme moved them).
+                self.values.clear(j);
                 continue;
             };
-            let (x, theta) = (&lane.x, &lane.theta);
-            if let Some(i) = (0..2).find(|&i| !(x[i].is_finite() && theta[i].is_finite())) {
+            let (x, theta) = (self.values.x, self.values.theta);
+            if let Some(i) = (0..2).find(|&i| !(x[i].0[j].is_finite() && theta[i].0[j].is_finite()))
+            {
                 let ended = EndedAt {
                     time: lane.k as f64 * dt + dt,
                     reason: Status::Diverged,
@@ -660,61 +643,57 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     }
 
     /// The classical Runge–Kutta step of the drift with v, rho held (the scalar loop's
-    /// sampled `rk4`, SPEC 6.2): u at every stage member by member, the stage's drift in
-    /// lanes; then theta by the rate at t_k and x by the diffusion's increment.
+    /// sampled `rk4`, SPEC 6.2), in lanes: u at every stage by the fault model in lanes,
+    /// the stage's drift; then theta by the rate at t_k and x by the diffusion's increment.
     fn rk4(&mut self) {
         let spec = self.spec;
         let dt = spec.dt;
         let half = 0.5 * dt;
-        for lane in self.lanes.iter_mut().flatten() {
-            lane.stages[0].copy_from_slice(&lane.drift);
-            lane.kappa_middle = None;
-        }
+        let s = F::<L>::splat;
+        let t = self.times();
+        let (kernels, values) = (self.kernels, &self.values);
+        let (lanes, scratch) = (&self.lanes, &mut self.scratch);
+        let mut stages = [values.drift; 4];
+        // kappa(t_k + dt/2) of the two middle stages, read once.
+        let mut kappa_middle: [Option<f64>; L] = [None; L];
         for stage in 1..4 {
-            for lane in self.lanes.iter_mut().flatten() {
-                let t = lane.k as f64 * dt;
-                let (step, at) = match stage {
-                    1 | 2 => (half, t + half),
-                    _ => (dt, t + dt),
-                };
-                for i in 0..2 {
-                    lane.stage_x[i] = lane.x[i] + step * lane.stages[stage - 1][i];
-                }
-                lane.env[0] = at;
-                lane.env[1] = lane.stage_x[0];
-                lane.env[2] = lane.stage_x[1];
-                let (v, rho, k) = (lane.out.v, lane.rho, lane.k);
-                let env = &lane.env;
-                lane.u = if stage == 3 {
-                    spec.actuator.output(v, rho, at, Some(k + 1), env)
-                } else {
-                    let middle = &mut lane.kappa_middle;
-                    spec.actuator.output_with(v, rho, at, env, |fault| {
-                        *middle.get_or_insert_with(|| fault.kappa_middle(k, env))
-                    })
-                };
+            let step = if stage == 3 { dt } else { half };
+            let mut at = t;
+            for at in &mut at {
+                *at += step;
             }
-            let x = [self.gather(|l| l.stage_x[0]), self.gather(|l| l.stage_x[1])];
-            let u = self.gather(|l| l.u);
-            let drift = self.kernels.drift(self.plant, x, u);
-            for (j, lane) in self.lanes.iter_mut().enumerate() {
-                if let Some(lane) = lane {
-                    lane.stages[stage][0] = drift[0].0[j];
-                    lane.stages[stage][1] = drift[1].0[j];
-                }
-            }
+            let x = [
+                values.x[0] + s(step) * stages[stage - 1][0],
+                values.x[1] + s(step) * stages[stage - 1][1],
+            ];
+            let u = spec.actuator.output_lanes(
+                values.v,
+                values.rho,
+                at,
+                |fault| bias_lanes(kernels, &fault.bias, at, x, scratch),
+                |j, fault| {
+                    let k = lanes[j].as_ref().expect("a running lane").k;
+                    let env = [at[j], x[0].0[j], x[1].0[j], 0.0];
+                    if stage == 3 {
+                        fault.kappa(Some(k + 1), &env)
+                    } else {
+                        *kappa_middle[j].get_or_insert_with(|| fault.kappa_middle(k, &env))
+                    }
+                },
+            );
+            stages[stage] = kernels.drift(self.plant, x, u);
         }
-        for lane in self.lanes.iter_mut().flatten() {
-            let k = &lane.stages;
-            for i in 0..2 {
-                lane.x[i] += dt / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-            }
-            for i in 0..2 {
-                lane.theta[i] += lane.out.theta_dot[i] * dt;
-            }
-            for i in 0..2 {
-                lane.x[i] += lane.diffusion[i] * lane.noise[i];
-            }
+        let v = &mut self.values;
+        let k = &stages;
+        for i in 0..2 {
+            v.x[i] =
+                v.x[i] + s(dt / 6.0) * (k[0][i] + s(2.0) * k[1][i] + s(2.0) * k[2][i] + k[3][i]);
+        }
+        for i in 0..2 {
+            v.theta[i] = v.theta[i] + v.theta_dot[i] * s(dt);
+        }
+        for i in 0..2 {
+            v.x[i] = v.x[i] + v.diffusion[i] * v.noise[i];
         }
     }
 }

@@ -226,7 +226,7 @@ fn unsupported_configurations_and_single_runs_run_the_scalar_loop() {
 
 /// A member alone (the batched loop: own exp, ln, sin/cos) against the single run with its
 /// seed (the scalar loop: the platform's) on both presets: every sample column and the
-/// final state within 1e-13 of its scale (SPEC 6.1; measured 4.5e-15 and 1.4e-15).
+/// final state within 1e-13 of its scale (SPEC 6.1; measured 4.54e-15 and 1.43e-15).
 #[test]
 fn single_runs_are_the_members_to_1e_13() {
     for document in [example1(10.5), {

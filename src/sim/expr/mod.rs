@@ -25,6 +25,7 @@ use exmex::prelude::*;
 use exmex::{BinOp, FloatOpsFactory, MakeOperators, MatchLiteral, Operator};
 
 mod affine;
+mod lanes;
 pub use affine::ExpAffine;
 use affine::{shape_of, Shape};
 

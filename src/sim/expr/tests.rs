@@ -1,7 +1,7 @@
 //! The expression compiler against exmex, bit for bit, and the shapes it recognises.
 use super::*;
 
-fn env_names() -> Vec<(&'static str, usize)> {
+pub(super) fn env_names() -> Vec<(&'static str, usize)> {
     vec![("t", 0), ("x1", 1), ("x2", 2), ("u", 3)]
 }
 
@@ -111,8 +111,8 @@ fn scientific_notation() {
 
 /// Random expressions in the grammar of SPEC 5.1, without and with parentheses,
 /// spanning every operator.
-struct Generator {
-    rng: rand_pcg::Pcg64,
+pub(super) struct Generator {
+    pub(super) rng: rand_pcg::Pcg64,
 }
 
 impl Generator {
@@ -163,7 +163,7 @@ impl Generator {
         format!("{f}({inner})")
     }
 
-    fn expression(&mut self, depth: u32) -> String {
+    pub(super) fn expression(&mut self, depth: u32) -> String {
         let mut text = self.term(depth);
         let more = if self.chance(0.5) { 1 } else { 3 };
         for _ in 0..more {
