@@ -219,6 +219,8 @@ impl GridAxis {
     /// the own exp of `sim::math` ([`math::exp_lanes`] for the two exponentials of every
     /// lane): a value's sum is the same bits in every lane at every width.
     #[inline(always)]
+    // The walk's passes index the lanes of several arrays.
+    #[allow(clippy::needless_range_loop)]
     pub fn sum_lanes<const L: usize>(&self, value: F<L>) -> F<L> {
         let neg_a = F::splat(self.neg_a);
         if self.points == 1 || self.spacing == 0.0 {
@@ -234,13 +236,40 @@ impl GridAxis {
         let d = value - F(node);
         let centre = math::exp_lanes(neg_a * d * d);
         let ratio = math::exp_lanes(F::splat(self.two_a) * d * F::splat(self.spacing));
-        let mut sums = centre.0;
-        for (j, sum) in sums.iter_mut().enumerate() {
-            if *sum != 0.0 && sum.is_finite() {
-                *sum = self.walk_out(value.0[j], nearest[j], *sum, ratio.0[j], math::exp);
+        // [`GridAxis::walk_out`] in lanes: every lane walks the longest way, a term counting
+        // where the lane's own walk reaches it (the same operations in the same order as a
+        // lane's walk alone).
+        let last = self.points - 1;
+        let steps = &self.steps[..last];
+        let mut sum = centre;
+        let mut term = centre;
+        for (m, &step) in steps.iter().enumerate() {
+            term = term * (ratio * F::splat(step));
+            for j in 0..L {
+                if m < last - nearest[j] {
+                    sum.0[j] += term.0[j];
+                }
             }
         }
-        F(sums)
+        let inverse = F::splat(1.0) / ratio;
+        let mut term = centre;
+        for (m, &step) in steps.iter().enumerate() {
+            term = term * (inverse * F::splat(step));
+            for j in 0..L {
+                if m < nearest[j] {
+                    sum.0[j] += term.0[j];
+                }
+            }
+        }
+        for j in 0..L {
+            let centre = centre.0[j];
+            if !(centre != 0.0 && centre.is_finite()) {
+                sum.0[j] = centre;
+            } else if !sum.0[j].is_finite() {
+                sum.0[j] = self.plain_sum(value.0[j], math::exp);
+            }
+        }
+        sum
     }
 
     /// The index of the grid point nearest to `value`; NaN and values below the grid
@@ -270,7 +299,6 @@ impl GridAxis {
         exp: impl Fn(f64) -> f64,
     ) -> f64 {
         let last = self.points - 1;
-        let neg_a = self.neg_a;
         let mut sum = centre;
         let (up, down) = (&self.steps[..last - nearest], &self.steps[..nearest]);
         // Towards higher grid points: term_m = term_{m-1} * ratio * q_m.
@@ -290,14 +318,21 @@ impl GridAxis {
             sum
         } else {
             // Spacing far wider than the width: fall back to the plain sum on this axis.
-            self.nodes
-                .iter()
-                .map(|node| {
-                    let d = value - node;
-                    exp(neg_a * d * d)
-                })
-                .sum()
+            self.plain_sum(value, exp)
         }
+    }
+
+    /// The sum over the axis's nodes term by term.
+    #[inline(always)]
+    fn plain_sum(&self, value: f64, exp: impl Fn(f64) -> f64) -> f64 {
+        let neg_a = self.neg_a;
+        self.nodes
+            .iter()
+            .map(|node| {
+                let d = value - node;
+                exp(neg_a * d * d)
+            })
+            .sum()
     }
 }
 
@@ -355,6 +390,59 @@ mod tests {
             let (a, b) = (grid.norm_sq(&z), list.norm_sq(&z));
             assert!((a - b).abs() <= 1e-12 * b, "{a} vs {b}");
         }
+    }
+
+    /// [`GridAxis::sum_lanes`] (the walk in lanes) is, in every lane at widths 1 and 4,
+    /// the scalar walk of [`GridAxis::sum`] with the own exp of `sim::math`, bit for bit: on
+    /// values inside, near and far outside the grid, NaN, and a spacing far wider than the
+    /// width (the plain sum's fallback).
+    #[test]
+    fn the_walk_in_lanes_is_the_scalar_walk() {
+        use crate::sim::math::{self, F};
+        let scalar = |g: &GridAxis, value: f64| {
+            if g.points == 1 || g.spacing == 0.0 {
+                let d = value - g.lo;
+                return g.points as f64 * math::exp(g.neg_a * d * d);
+            }
+            let nearest = g.nearest(value);
+            let d = value - g.nodes[nearest];
+            let centre = math::exp(g.neg_a * d * d);
+            if centre == 0.0 || !centre.is_finite() {
+                return centre;
+            }
+            let ratio = math::exp(g.two_a * d * g.spacing);
+            g.walk_out(value, nearest, centre, ratio, math::exp)
+        };
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(24);
+        let (mut walked, mut fallback) = (0, 0);
+        for (per_axis, width) in [(7, 2.0), (5, 0.7), (1, 1.0), (9, 0.05), (2, 3.0)] {
+            let net = Network::grid(1, -5.0, 5.0, per_axis, width);
+            let g = net.grid_axis().unwrap();
+            for _ in 0..500 {
+                let values: [f64; 4] = std::array::from_fn(|_| match rng.random_range(0..6) {
+                    0 => f64::NAN,
+                    1 => rng.random_range(-60.0..60.0),
+                    _ => rng.random_range(-6.0..6.0),
+                });
+                let lanes = g.sum_lanes(F(values));
+                for (j, &value) in values.iter().enumerate() {
+                    let want = scalar(g, value);
+                    let one = g.sum_lanes(F([value])).0[0];
+                    assert_eq!(lanes.0[j].to_bits(), want.to_bits(), "{per_axis}, {value}");
+                    assert_eq!(one.to_bits(), want.to_bits(), "{per_axis}, {value}: 1 lane");
+                    walked += usize::from(want.is_finite() && want != 0.0);
+                    // The ratio overflowed (or its inverse): the walk's sum is not finite
+                    // where it has steps that way, and the plain sum stands in.
+                    if g.points > 1 && want > 0.0 {
+                        let d = value - g.nodes[g.nearest(value)];
+                        let ratio = math::exp(g.two_a * d * g.spacing);
+                        fallback += usize::from(ratio.is_infinite() || ratio == 0.0);
+                    }
+                }
+            }
+        }
+        assert!(walked > 5000, "{walked}");
+        assert!(fallback > 0, "{fallback}");
     }
 
     #[test]
