@@ -31,6 +31,9 @@ use crate::study::kept::{pair, run_keeping, Members};
 use crate::study::sweep::{run_point, run_sweep, SweepResult};
 use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
 
+/// beta = 1's mean control effort and mean output index at a scale the sweep ran.
+type Known = (f64, Option<f64>);
+
 /// The name of beta = 1 at the equal-effort scale.
 const EQUAL: &str = "beta1_equal_effort";
 /// Scales of lambda swept for the fronts.
@@ -143,9 +146,7 @@ impl EqualEffort {
         let mut kept: Vec<(f64, Members)> = Vec::new();
         // beta = 1's mean control effort and output index at lambda x s, as `known` (the
         // sweep's) or run here.
-        let mut effort_at = |s: f64,
-                             known: Option<(f64, Option<f64>)>|
-         -> Result<(f64, f64), ReportError> {
+        let mut effort_at = |s: f64, known: Option<Known>| -> Result<(f64, f64), ReportError> {
             let (effort, output, source) = match known {
                 Some((effort, output)) => (effort, output, " (the sweep)"),
                 None => {
@@ -182,7 +183,7 @@ impl EqualEffort {
             let mut bracket = None;
             // Stepping out from s = 1: the sweep's scales on this side, then its end times
             // (over) BEYOND.
-            let mut steps: Vec<(f64, Option<(f64, Option<f64>)>)> = swept
+            let mut steps: Vec<(f64, Option<Known>)> = swept
                 .iter()
                 .filter(|point| (point.0.ln() * side.ln()) > LOG_SCALE_TOLERANCE)
                 .map(|&(s, effort, output)| (s, Some((effort, output))))

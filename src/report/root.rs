@@ -113,7 +113,8 @@ mod tests {
     /// evaluations than the 40 that bisection takes from a bracket of width 1 or more.
     #[test]
     fn finds_known_roots_in_few_evaluations() {
-        let cases: [(fn(f64) -> f64, f64, f64, f64); 3] = [
+        type Case = (fn(f64) -> f64, f64, f64, f64);
+        let cases: [Case; 3] = [
             (
                 |x| x * x * x - 2.0 * x - 5.0,
                 2.0,
