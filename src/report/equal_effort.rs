@@ -4,7 +4,8 @@
 //! For each example, on the report's paired paths (its `--runs` and `--seed`), in the
 //! sampled-data model of the presets:
 //! - the fronts of both laws over a sweep of lambda scaled by s in [1/2, 2] (7 points, log),
-//!   every point on the same paths;
+//!   every point on the same paths, the middle one (s = 1, the preset's lambda exactly) the
+//!   report's sampled-data ensemble;
 //! - the scale s* at which beta = 1 with lambda x s* has the finite-time law's mean control
 //!   effort, by Brent's method in log s on the same paths: on each side of s = 1 the bracket
 //!   is the first change of sign of the effort gap stepping out through the sweep's scales,
@@ -26,9 +27,10 @@ use serde_json::{json, Value};
 use super::{
     prepare, root, with_interval, Estimate, Example, ReportError, ReproduceArgs, BASELINE,
 };
-use crate::sim::{validate::sweep::sweep_points, Spec};
+use crate::sim::validate::sweep::{base_document, sweep_points, with_values};
+use crate::sim::Spec;
 use crate::study::kept::{pair, run_keeping, Members};
-use crate::study::sweep::{run_point, run_sweep, SweepResult};
+use crate::study::sweep::{run_point, run_sweep, PointResult, SweepResult};
 use crate::study::{DifferenceSummary, Metric, MetricSummary, Statistics};
 
 /// beta = 1's mean control effort and mean output index at a scale the sweep ran.
@@ -103,17 +105,47 @@ impl EqualEffort {
                                     "hi": scaled(&lambda, hi), "points": points, "scale": "log"}]}
             }),
         )?;
-        let sweep_points = sweep_points(&sweep_spec, &super::report_limits());
+        let mut sweep_points = sweep_points(&sweep_spec, &super::report_limits());
         eprintln!(
             "backstep: {preset}: equal effort: sweep of lambda x [{lo}, {hi}], {points} points"
         );
-        let sweep = run_sweep(
-            vec!["controller.lambda".into()],
-            &sweep_points,
-            threads,
-            &cancel,
+        let axes = vec!["controller.lambda".to_string()];
+        // The middle scale is s = 1, the preset's lambda itself (the log axis gives it to
+        // within an ulp): both laws there are the sampled-data ensemble's members, paired
+        // again, so the sweep runs the other points only.
+        let middle = points / 2;
+        let values = std::collections::BTreeMap::from([(axes[0].clone(), json!(lambda))]);
+        let at_one = with_values(
+            &base_document(&sweep_spec.input),
+            &values,
+            &super::report_limits(),
         )
-        .sweep;
+        .map_err(|_| ReportError::study("the sweep's point s = 1 does not validate"))?;
+        let paired = pair(&at_one, &[(sampled.1, 0), (sampled.1, 1)]).map(|statistics| {
+            PointResult {
+                index: middle,
+                values,
+                statistics,
+            }
+        });
+        if paired.is_some() {
+            sweep_points.remove(middle);
+        }
+        let mut swept = run_sweep(axes.clone(), &sweep_points, threads, &cancel)
+            .sweep
+            .points;
+        let sweep = match paired {
+            Some(point) => {
+                for other in &mut swept {
+                    if other.index >= middle {
+                        other.index += 1;
+                    }
+                }
+                swept.push(point);
+                SweepResult::of(axes, points, swept)
+            }
+            None => SweepResult::of(axes, points, swept),
+        };
         // The finite-time law and beta = 1 at s = 1 on these paths are the sampled-data
         // model's ensemble of the report (the same members of the same specs, bit for bit).
         let at_base = |variant: &str, metric| mean(sampled.0, variant, metric);

@@ -361,10 +361,27 @@ fn reproduce_writes_the_report_and_its_figures() {
     assert!(report.contains("| s | Law | Output index | Control effort | On the front |"));
     assert!(report.contains("then Brent's method in log s on the same paths"));
     assert!(report.contains("stepping out through the sweep's scales"));
-    assert!(out
-        .path()
-        .join("figures/example1-equal-effort.json")
-        .exists());
+    // The sweep's middle point is s = 1 (the preset's lambda exactly) and, for both laws,
+    // the sampled-data ensemble of section 1 itself: the same means to the last bit.
+    let read = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.path().join(name)).unwrap()).unwrap()
+    };
+    for example in ["example1", "example2"] {
+        let equal = read(&format!("figures/{example}-equal-effort.json"));
+        let sampled = read(&format!("figures/{example}-statistics.json"));
+        let middle = &equal["sweep"]["points"][3];
+        assert_eq!(middle["values"]["controller.lambda"], equal["lambda"]);
+        for variant in ["base", "beta1"] {
+            for metric in ["output_index", "control_effort_index"] {
+                let mean = &middle["statistics"]["variants"][variant][metric]["mean"];
+                assert!(mean.is_f64(), "{example} {variant} {metric}: {mean}");
+                assert_eq!(
+                    mean, &sampled["variants"][variant][metric]["mean"],
+                    "{example} {variant} {metric}"
+                );
+            }
+        }
+    }
     // The baselines (SPEC 2.4): every law's row, its verdict sentence and the PID's gains.
     assert_eq!(report.matches("  - Baselines (section 7").count(), 2);
     for law in [
