@@ -121,31 +121,27 @@ impl EqualEffort {
             &super::report_limits(),
         )
         .map_err(|_| ReportError::study("the sweep's point s = 1 does not validate"))?;
-        let paired = pair(&at_one, &[(sampled.1, 0), (sampled.1, 1)]).map(|statistics| {
-            PointResult {
+        let paired =
+            pair(&at_one, &[(sampled.1, 0), (sampled.1, 1)]).map(|statistics| PointResult {
                 index: middle,
                 values,
                 statistics,
-            }
-        });
+            });
         if paired.is_some() {
             sweep_points.remove(middle);
         }
         let mut swept = run_sweep(axes.clone(), &sweep_points, threads, &cancel)
             .sweep
             .points;
-        let sweep = match paired {
-            Some(point) => {
-                for other in &mut swept {
-                    if other.index >= middle {
-                        other.index += 1;
-                    }
+        if let Some(point) = paired {
+            for other in &mut swept {
+                if other.index >= middle {
+                    other.index += 1;
                 }
-                swept.push(point);
-                SweepResult::of(axes, points, swept)
             }
-            None => SweepResult::of(axes, points, swept),
-        };
+            swept.push(point);
+        }
+        let sweep = SweepResult::of(axes, points, swept);
         // The finite-time law and beta = 1 at s = 1 on these paths are the sampled-data
         // model's ensemble of the report (the same members of the same specs, bit for bit).
         let at_base = |variant: &str, metric| mean(sampled.0, variant, metric);
