@@ -89,7 +89,7 @@ impl Expression {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::expr::tests::{env_names, Generator};
+    use crate::sim::expr::tests::{bits, env_names, Generator};
     use rand::{Rng, SeedableRng};
 
     /// A step's scalar operation on its operands' values.
@@ -214,15 +214,6 @@ mod tests {
                 let errors: Vec<f64> = operands.iter().map(|o| o.1).collect();
                 exact_only(f(&args), &errors)
             }
-        }
-    }
-
-    /// Bits of a value, with every NaN alike.
-    fn bits(value: f64) -> u64 {
-        if value.is_nan() {
-            f64::NAN.to_bits()
-        } else {
-            value.to_bits()
         }
     }
 

@@ -184,7 +184,7 @@ impl Generator {
 }
 
 /// Bits of a value, with every NaN alike.
-fn bits(value: f64) -> u64 {
+pub(super) fn bits(value: f64) -> u64 {
     if value.is_nan() {
         f64::NAN.to_bits()
     } else {
