@@ -25,10 +25,10 @@
 
 use super::actuator::Hysteresis;
 use super::brownian::BrownianPath;
-use super::controller::{ControlOutput, LawLanes};
+use super::controller::{BarrierCrossed, ControlOutput, LawLanes};
 use super::expr::Expression;
 use super::math::F;
-use super::metrics::Metrics;
+use super::metrics::{LaneExtremes, Metrics};
 use super::numerics::Control;
 use super::plant::{Arm, Example1, LanePlant, Plant};
 use super::reference::{ReferenceValue, Walk};
@@ -122,7 +122,7 @@ fn by_plant_on<const L: usize>(
 ) -> Vec<Outcome> {
     let kernels = Kernels::new(avx2);
     match &spec.plant {
-        Plant::Example1 => run::<L, _>(spec, &Example1, seeds, observers, kernels),
+        Plant::Example1 => run_on::<L, _>(spec, &Example1, seeds, observers, kernels),
         Plant::Manipulator {
             mass,
             length,
@@ -130,10 +130,41 @@ fn by_plant_on<const L: usize>(
             damping,
         } => {
             let arm = Arm::new(*mass, *length, *gravity, *damping);
-            run::<L, _>(spec, &arm, seeds, observers, kernels)
+            run_on::<L, _>(spec, &arm, seeds, observers, kernels)
         }
         Plant::Custom { .. } => unreachable!("custom plants run the scalar loop"),
     }
+}
+
+/// [`run`], the whole loop compiled for AVX2 when the kernels are (`Kernels::avx2`): the
+/// lanes' arithmetic of the loop (the stages, the scheme, the gathering of lanes) then
+/// takes one register where the default target takes two, and the kernels inline into it.
+/// The same IEEE operations either way (no fused multiply-add), so the same bits.
+fn run_on<const L: usize, P: LanePlant>(
+    spec: &Spec,
+    plant: &P,
+    seeds: &[u64],
+    observers: &mut [&mut dyn Observer],
+    kernels: Kernels,
+) -> Vec<Outcome> {
+    #[cfg(target_arch = "x86_64")]
+    if kernels.avx2() {
+        // SAFETY: `Kernels::avx2` holds only when the processor has AVX2 (`Kernels::new`).
+        return unsafe { run_avx2::<L, P>(spec, plant, seeds, observers, kernels) };
+    }
+    run::<L, P>(spec, plant, seeds, observers, kernels)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_avx2<const L: usize, P: LanePlant>(
+    spec: &Spec,
+    plant: &P,
+    seeds: &[u64],
+    observers: &mut [&mut dyn Observer],
+    kernels: Kernels,
+) -> Vec<Outcome> {
+    run::<L, P>(spec, plant, seeds, observers, kernels)
 }
 
 /// One member in its lane: the scalar loop's bookkeeping of a member; its values (x,
@@ -291,12 +322,58 @@ struct Batch<'a, 'o, const L: usize, P> {
     next: usize,
     control_every: u64,
     law: LawLanes<L>,
+    /// The law's output at each lane's last control instant.
+    held: Held<L>,
+    /// The members' running extremes ([`Metrics`] folds the rest member by member).
+    extremes: LaneExtremes<L>,
     /// The fault bias's step values ([`Expression::eval_lanes`]).
     scratch: Vec<F<L>>,
     kernels: Kernels,
 }
 
-/// The members of `spec` with `seeds`, `L` lanes at a time.
+/// What the law gave at each lane's last control instant beside v and theta' (which
+/// [`Values`] holds): z, alpha, the barrier margins and V, written into a member's
+/// [`ControlOutput`] only when a sample needs it.
+#[derive(Debug, Clone, Copy)]
+struct Held<const L: usize> {
+    z: [F<L>; 2],
+    alpha: F<L>,
+    margin: [F<L>; 2],
+    blf: F<L>,
+}
+
+impl<const L: usize> Held<L> {
+    /// The law's values in the lanes of `mask`.
+    #[inline(always)]
+    fn take(&mut self, mask: [bool; L], law: &LawLanes<L>) {
+        for j in 0..L {
+            if mask[j] {
+                for i in 0..2 {
+                    self.z[i].0[j] = law.z[i].0[j];
+                    self.margin[i].0[j] = law.margin[i].0[j];
+                }
+                self.alpha.0[j] = law.alpha[0].0[j];
+                self.blf.0[j] = law.blf.0[j];
+            }
+        }
+    }
+
+    /// Lane `j` (with its v and theta' from `values`) into a member's output.
+    fn write_lane(&self, j: usize, values: &Values<L>, out: &mut ControlOutput) {
+        for i in 0..2 {
+            out.z[i] = self.z[i].0[j];
+            out.margin[i] = self.margin[i].0[j];
+            out.theta_dot[i] = values.theta_dot[i].0[j];
+        }
+        out.alpha[0] = self.alpha.0[j];
+        out.v = values.v.0[j];
+        out.blf = self.blf.0[j];
+    }
+}
+
+/// The members of `spec` with `seeds`, `L` lanes at a time (inlined into [`run_on`]'s two
+/// builds, as are the steps below).
+#[inline(always)]
 fn run<const L: usize, P: LanePlant>(
     spec: &Spec,
     plant: &P,
@@ -319,6 +396,13 @@ fn run<const L: usize, P: LanePlant>(
         next: 0,
         control_every,
         law: LawLanes::<L>::new(&spec.controller, spec.n),
+        held: Held {
+            z: [F::splat(0.0); 2],
+            alpha: F::splat(0.0),
+            margin: [F::splat(0.0); 2],
+            blf: F::splat(0.0),
+        },
+        extremes: LaneExtremes::new(),
         scratch: Vec::new(),
         kernels,
     };
@@ -355,6 +439,7 @@ fn bias_lanes<const L: usize>(
 
 impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     /// Empty lanes take the next members.
+    #[inline(always)]
     fn refill(&mut self) {
         for (j, lane) in self.lanes.iter_mut().enumerate() {
             if lane.is_none() && self.next < self.seeds.len() {
@@ -366,6 +451,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                     self.control_every,
                 ));
                 self.values.start(j, self.spec);
+                self.extremes.start(j);
                 self.next += 1;
             }
         }
@@ -373,11 +459,29 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
 
     /// Lane `j` ends with `status`: its outcome is kept and the lane is free.
     fn end(&mut self, j: usize, ended: EndedAt, steps: Option<u64>) {
-        let lane = self.lanes[j].take().expect("a running lane");
+        self.end_lane(j, ended.reason, Some(ended), steps, None);
+    }
+
+    /// Lane `j` ends with `status` (after `steps` steps, or k + 1), its law having met
+    /// the barrier `crossed` if given: the lane's extremes join its member's metrics, the
+    /// outcome is kept and the lane is free.
+    fn end_lane(
+        &mut self,
+        j: usize,
+        status: Status,
+        ended: Option<EndedAt>,
+        steps: Option<u64>,
+        crossed: Option<&BarrierCrossed>,
+    ) {
+        let mut lane = self.lanes[j].take().expect("a running lane");
         let steps = steps.unwrap_or(lane.k + 1);
+        self.extremes.hand_over(j, &mut lane.metrics);
+        if let Some(crossed) = crossed {
+            lane.metrics.crossed(crossed);
+        }
         let (member, x) = (lane.member, self.values.x_of(j));
         self.values.clear(j);
-        self.outcomes[member] = Some(lane.finish(self.spec, ended.reason, Some(ended), steps, x));
+        self.outcomes[member] = Some(lane.finish(self.spec, status, ended, steps, x));
     }
 
     /// t_k of every running lane, -inf in a free lane.
@@ -395,6 +499,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
 
     /// Step 1 of the scalar loop at every lane's control instant: the reference, the law in
     /// lanes, the barrier, the hysteresis in lanes.
+    #[inline(always)]
     fn control(&mut self) {
         let (spec, every) = (self.spec, self.control_every);
         let mut any = false;
@@ -435,32 +540,42 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             Hysteresis::Backlash(backlash) => kernels.backlash(backlash, values.rho, values.v, v),
             Hysteresis::None => v,
         };
+        let t = self.times();
+        let mut taken = [false; L];
         for j in 0..L {
-            let Some(lane) = self.lanes[j].as_mut() else {
+            let Some(lane) = self.lanes[j].as_ref() else {
                 continue;
             };
             if !lane.control_instant {
                 continue;
             }
-            let t = lane.k as f64 * spec.dt;
             if let Some(crossed) = self.law.crossed[j] {
-                lane.metrics.crossed(&crossed);
-                self.end(j, barrier_end(t, &crossed), None);
+                let ended = barrier_end(t[j], &crossed);
+                self.end_lane(j, ended.reason, Some(ended), None, Some(&crossed));
                 continue;
             }
-            self.law.write_lane(j, &mut lane.out);
-            let values = &mut self.values;
-            values.v.0[j] = v.0[j];
-            values.rho.0[j] = rho.0[j];
-            for i in 0..2 {
-                values.theta_dot[i].0[j] = self.law.theta_dot[i].0[j];
-            }
-            lane.metrics.control(t, &lane.out);
+            taken[j] = true;
         }
+        let values = &mut self.values;
+        for j in 0..L {
+            if taken[j] {
+                values.v.0[j] = v.0[j];
+                values.rho.0[j] = rho.0[j];
+                for i in 0..2 {
+                    values.theta_dot[i].0[j] = self.law.theta_dot[i].0[j];
+                }
+            }
+        }
+        self.held.take(taken, &self.law);
+        let held = &self.held;
+        let band = spec.settling_band;
+        self.extremes
+            .control(taken, F(t), held.z[0], held.blf, band);
     }
 
     /// Step 2: u_k by the fault model in lanes (kappa from its tables member by member),
     /// the plant in lanes, the control gain and the state constraints.
+    #[inline(always)]
     fn actuate(&mut self) {
         let spec = self.spec;
         let t = self.times();
@@ -486,20 +601,37 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         let at = kernels.plant(self.plant, self.values.x, self.values.u);
         self.values.drift = at.drift;
         self.values.diffusion = at.diffusion;
+        // Metrics::step and control_gain in lanes (a gain the scalar loop skips by its
+        // floor cannot be below the least one: folding it changes nothing).
+        let (mut running, mut instant) = ([false; L], [false; L]);
+        for j in 0..L {
+            if let Some(lane) = &self.lanes[j] {
+                running[j] = true;
+                instant[j] = lane.control_instant;
+            }
+        }
+        let held = &self.held;
+        let extremes = &mut self.extremes;
+        extremes.instant(instant, held.z, held.margin, held.alpha);
+        extremes.control_gain(running, F(t), at.gain);
+        extremes.state(running, self.values.x);
+        let Some(kc) = spec.kc.as_deref() else {
+            return;
+        };
+        let mut any = false;
+        for j in 0..L {
+            let x = self.values.x_of(j);
+            any |= running[j] && (x[0].abs() >= kc[0] || x[1].abs() >= kc[1]);
+        }
+        if !any {
+            return;
+        }
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_mut() else {
                 continue;
             };
-            let least = lane.metrics.least_gain();
-            let skipped = matches!(
-                (least, self.plant.gain_floor(u.0[j])),
-                (Some(least), Some(floor)) if floor >= least
-            );
-            if !skipped {
-                lane.metrics.control_gain(t[j], at.gain.0[j]);
-            }
             let x = self.values.x_of(j);
-            let violation = lane.metrics.step(t[j], &x, &lane.out, lane.control_instant);
+            let violation = lane.metrics.constraints(t[j], &x);
             if let Some((channel, bound)) = violation {
                 if spec.on_state_violation == OnStateViolation::Stop {
                     let ended = EndedAt {
@@ -516,6 +648,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     }
 
     /// Step 3: a sample when one is due; the end of a lane at k = N.
+    #[inline(always)]
     fn record(&mut self) {
         let spec = self.spec;
         for j in 0..L {
@@ -538,6 +671,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 };
                 let (x, theta) = (values.x_of(j), [values.theta[0].0[j], values.theta[1].0[j]]);
                 let (rho, u) = (values.rho.0[j], values.u.0[j]);
+                self.held.write_lane(j, values, &mut lane.out);
                 super::stepper::write_sample(
                     &mut lane.sample,
                     t,
@@ -563,14 +697,12 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
 
     /// Lane `j` completed its `steps` steps.
     fn end_completed(&mut self, j: usize, steps: u64) {
-        let lane = self.lanes[j].take().expect("a running lane");
-        let (member, x) = (lane.member, self.values.x_of(j));
-        self.values.clear(j);
-        self.outcomes[member] = Some(lane.finish(self.spec, Status::Completed, None, steps, x));
+        self.end_lane(j, Status::Completed, None, Some(steps), None);
     }
 
     /// Step 4: the observer's check, the Brownian increments, the scheme in lanes,
     /// divergence; then the next step.
+    #[inline(always)]
     fn advance(&mut self) {
         let spec = self.spec;
         let dt = spec.dt;
@@ -645,6 +777,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     /// The classical Runge–Kutta step of the drift with v, rho held (the scalar loop's
     /// sampled `rk4`, SPEC 6.2), in lanes: u at every stage by the fault model in lanes,
     /// the stage's drift; then theta by the rate at t_k and x by the diffusion's increment.
+    #[inline(always)]
     fn rk4(&mut self) {
         let spec = self.spec;
         let dt = spec.dt;

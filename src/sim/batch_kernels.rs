@@ -29,6 +29,12 @@ impl Kernels {
         Kernels { avx2 }
     }
 
+    /// Whether the kernels are AVX2's (only when the processor has it).
+    #[inline(always)]
+    pub(super) fn avx2(self) -> bool {
+        self.avx2
+    }
+
     /// [`Controller::evaluate_lanes`].
     pub(super) fn law<const L: usize>(
         self,

@@ -5,6 +5,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::controller::{BarrierCrossed, ControlOutput};
+use super::math::F;
 use super::numerics::Control;
 use super::result::{EndedAt, StateViolation, Status, Summary, Warning};
 use super::validate::Spec;
@@ -286,5 +287,187 @@ impl Metrics {
             warnings,
             ended_at,
         }
+    }
+}
+
+/// `then` in the lanes of `mask`, `otherwise` in the others (a select, which the compiler
+/// packs into vector instructions).
+#[inline(always)]
+fn select<const L: usize>(mask: [bool; L], then: F<L>, otherwise: F<L>) -> F<L> {
+    let mut out = otherwise.0;
+    for j in 0..L {
+        out[j] = if mask[j] { then.0[j] } else { out[j] };
+    }
+    F(out)
+}
+
+/// |x| lane by lane.
+#[inline(always)]
+fn abs<const L: usize>(x: F<L>) -> F<L> {
+    F(x.0.map(f64::abs))
+}
+
+/// The running extremes of [`Metrics`] for the `L` members of a batch (`sim::batch`, SPEC
+/// 6.1), for a plant of order 2: what [`Metrics::control`], [`Metrics::control_gain`] and
+/// [`Metrics::step`] fold step by step, folded in lanes with the same comparisons (a lane
+/// the same bits as those calls for its member alone), and handed to the member's
+/// [`Metrics`] when its lane ends ([`LaneExtremes::hand_over`]). A lane of a mask that is
+/// false is left as it was.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LaneExtremes<const L: usize> {
+    max_abs_z: [F<L>; 2],
+    max_abs_x: [F<L>; 2],
+    min_margin: [F<L>; 2],
+    max_abs_alpha: F<L>,
+    max_blf: F<L>,
+    /// The time of the last control instant with |z1| >= band; -inf for none.
+    last_outside_band: F<L>,
+    /// The smallest control gain and its time; NaN for none (a NaN gain is never kept).
+    min_gain: F<L>,
+    min_gain_time: F<L>,
+}
+
+impl<const L: usize> LaneExtremes<L> {
+    pub(super) fn new() -> LaneExtremes<L> {
+        let mut lanes = LaneExtremes {
+            max_abs_z: [F::splat(0.0); 2],
+            max_abs_x: [F::splat(0.0); 2],
+            min_margin: [F::splat(0.0); 2],
+            max_abs_alpha: F::splat(0.0),
+            max_blf: F::splat(0.0),
+            last_outside_band: F::splat(0.0),
+            min_gain: F::splat(0.0),
+            min_gain_time: F::splat(0.0),
+        };
+        for j in 0..L {
+            lanes.start(j);
+        }
+        lanes
+    }
+
+    /// Lane `j` as [`Metrics::new`] starts a member.
+    pub(super) fn start(&mut self, j: usize) {
+        for i in 0..2 {
+            self.max_abs_z[i].0[j] = 0.0;
+            self.max_abs_x[i].0[j] = 0.0;
+            self.min_margin[i].0[j] = f64::INFINITY;
+        }
+        self.max_abs_alpha.0[j] = 0.0;
+        self.max_blf.0[j] = 0.0;
+        self.last_outside_band.0[j] = f64::NEG_INFINITY;
+        self.min_gain.0[j] = f64::NAN;
+        self.min_gain_time.0[j] = 0.0;
+    }
+
+    /// [`Metrics::control`] in the lanes of `mask`, at times `t`, with z1 and the barrier
+    /// Lyapunov function of the instant.
+    #[inline(always)]
+    pub(super) fn control(&mut self, mask: [bool; L], t: F<L>, z1: F<L>, blf: F<L>, band: f64) {
+        let abs_z1 = abs(z1);
+        let mut outside = mask;
+        for j in 0..L {
+            outside[j] = mask[j] && abs_z1.0[j] >= band;
+        }
+        self.last_outside_band = select(outside, t, self.last_outside_band);
+        self.max_blf = select(mask, larger_lanes(self.max_blf, blf), self.max_blf);
+    }
+
+    /// The control instant's part of [`Metrics::step`] in the lanes of `mask`: the extremes
+    /// of z, the barrier margin and alpha.
+    #[inline(always)]
+    pub(super) fn instant(
+        &mut self,
+        mask: [bool; L],
+        z: [F<L>; 2],
+        margin: [F<L>; 2],
+        alpha: F<L>,
+    ) {
+        for i in 0..2 {
+            let max = larger_lanes(self.max_abs_z[i], abs(z[i]));
+            self.max_abs_z[i] = select(mask, max, self.max_abs_z[i]);
+            let min = smaller_lanes(self.min_margin[i], margin[i]);
+            self.min_margin[i] = select(mask, min, self.min_margin[i]);
+        }
+        let max = larger_lanes(self.max_abs_alpha, abs(alpha));
+        self.max_abs_alpha = select(mask, max, self.max_abs_alpha);
+    }
+
+    /// [`Metrics::control_gain`] in the lanes of `mask`.
+    #[inline(always)]
+    pub(super) fn control_gain(&mut self, mask: [bool; L], t: F<L>, gain: F<L>) {
+        let mut smaller = mask;
+        for j in 0..L {
+            let (gain, least) = (gain.0[j], self.min_gain.0[j]);
+            // None (NaN) takes any gain that is not NaN; Some(least) one below it.
+            smaller[j] = mask[j] && !gain.is_nan() && !(gain >= least);
+        }
+        self.min_gain = select(smaller, gain, self.min_gain);
+        self.min_gain_time = select(smaller, t, self.min_gain_time);
+    }
+
+    /// The extremes of x of [`Metrics::step`] in the lanes of `mask`.
+    #[inline(always)]
+    pub(super) fn state(&mut self, mask: [bool; L], x: [F<L>; 2]) {
+        for i in 0..2 {
+            let max = larger_lanes(self.max_abs_x[i], abs(x[i]));
+            self.max_abs_x[i] = select(mask, max, self.max_abs_x[i]);
+        }
+    }
+
+    /// Lane `j`'s extremes into its member's `metrics`, which folded none of them.
+    pub(super) fn hand_over(&self, j: usize, metrics: &mut Metrics) {
+        for i in 0..2 {
+            metrics.max_abs_z[i] = self.max_abs_z[i].0[j];
+            metrics.max_abs_x[i] = self.max_abs_x[i].0[j];
+            metrics.min_margin[i] = self.min_margin[i].0[j];
+        }
+        metrics.max_abs_alpha[0] = self.max_abs_alpha.0[j];
+        metrics.max_blf = self.max_blf.0[j];
+        let last = self.last_outside_band.0[j];
+        metrics.last_outside_band = (last != f64::NEG_INFINITY).then_some(last);
+        let gain = self.min_gain.0[j];
+        metrics.min_gain = (!gain.is_nan()).then_some((gain, self.min_gain_time.0[j]));
+    }
+}
+
+/// [`larger`] lane by lane.
+#[inline(always)]
+fn larger_lanes<const L: usize>(extreme: F<L>, value: F<L>) -> F<L> {
+    let mut out = extreme.0;
+    for j in 0..L {
+        out[j] = larger(out[j], value.0[j]);
+    }
+    F(out)
+}
+
+/// [`smaller`] lane by lane.
+#[inline(always)]
+fn smaller_lanes<const L: usize>(extreme: F<L>, value: F<L>) -> F<L> {
+    let mut out = extreme.0;
+    for j in 0..L {
+        out[j] = smaller(out[j], value.0[j]);
+    }
+    F(out)
+}
+
+impl Metrics {
+    /// The state constraints of [`Metrics::step`] at (t, x), without its extremes (which
+    /// [`LaneExtremes::state`] folds): the first violated channel and its bound, if any.
+    #[inline]
+    pub(super) fn constraints(&mut self, t: f64, x: &[f64]) -> Option<(usize, f64)> {
+        let kc = self.kc.as_deref()?;
+        let i = (0..x.len()).find(|&i| x[i].abs() >= kc[i])?;
+        let bound = kc[i];
+        self.violation_steps += 1;
+        if self.violation.is_none() {
+            self.violation = Some(StateViolation {
+                time: t,
+                channel: i + 1,
+                value: x[i],
+                bound,
+                duration: 0.0,
+            });
+        }
+        Some((i, bound))
     }
 }

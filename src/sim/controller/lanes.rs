@@ -7,10 +7,10 @@
 
 use std::cmp::Ordering;
 
-use super::{BarrierCrossed, ControlOutput, Controller, Signal};
+use super::{BarrierCrossed, Controller, Signal};
 use crate::sim::math::{self, F};
 
-/// The law of `L` members at one instant each: what [`ControlOutput`] holds, by lanes,
+/// The law of `L` members at one instant each: what [`super::ControlOutput`] holds, by lanes,
 /// and the axis sums of the last evaluation (kept while an axis's inputs repeat).
 #[derive(Debug, Clone)]
 pub struct LawLanes<const L: usize> {
@@ -40,26 +40,6 @@ impl<const L: usize> LawLanes<L> {
             sums: vec![zero; controller.axes.len()],
             inputs: vec![None; controller.axes.len()],
         }
-    }
-
-    /// Lane `lane` into a member's [`ControlOutput`] (its axis sums are not the scalar
-    /// law's cache and stay as they are).
-    #[inline(always)]
-    pub fn write_lane(&self, lane: usize, out: &mut ControlOutput) {
-        for (to, from) in out.z.iter_mut().zip(&self.z) {
-            *to = from.0[lane];
-        }
-        for (to, from) in out.alpha.iter_mut().zip(&self.alpha) {
-            *to = from.0[lane];
-        }
-        out.v = self.v.0[lane];
-        for (to, from) in out.theta_dot.iter_mut().zip(&self.theta_dot) {
-            *to = from.0[lane];
-        }
-        for (to, from) in out.margin.iter_mut().zip(&self.margin) {
-            *to = from.0[lane];
-        }
-        out.blf = self.blf.0[lane];
     }
 }
 
