@@ -227,49 +227,73 @@ impl GridAxis {
             let d = value - F::splat(self.lo);
             return F::splat(self.points as f64) * math::exp_lanes(neg_a * d * d);
         }
-        let mut nearest = [0usize; L];
-        let mut node = [0.0; L];
-        for ((index, node), &value) in nearest.iter_mut().zip(&mut node).zip(&value.0) {
-            *index = self.nearest(value);
-            *node = self.nodes[*index];
+        // The nearest grid point of every lane as a float index, by [`GridAxis::nearest`]'s
+        // comparisons (NaN and values below the grid give 0), and the node lo + k h by the
+        // operations that made `nodes`: no lane leaves the registers.
+        let s = F::<L>::splat;
+        let position = (value - s(self.lo)) * s(self.inverse_spacing) + s(0.5);
+        let mut nearest = [0.0; L];
+        for (index, &position) in nearest.iter_mut().zip(&position.0) {
+            *index = if position >= 1.0 {
+                if position >= self.last {
+                    self.last
+                } else {
+                    position.trunc()
+                }
+            } else {
+                0.0
+            };
         }
-        let d = value - F(node);
+        let nearest = F(nearest);
+        let node = s(self.lo) + nearest * s(self.spacing);
+        let d = value - node;
         let centre = math::exp_lanes(neg_a * d * d);
-        let ratio = math::exp_lanes(F::splat(self.two_a) * d * F::splat(self.spacing));
+        let ratio = math::exp_lanes(s(self.two_a) * d * s(self.spacing));
         // [`GridAxis::walk_out`] in lanes: every lane walks the longest way, a term counting
         // where the lane's own walk reaches it (the same operations in the same order as a
-        // lane's walk alone).
+        // lane's walk alone; a term left out adds +0, which leaves the positive sum as it
+        // is).
         let last = self.points - 1;
         let steps = &self.steps[..last];
+        let up = s(self.last) - nearest;
         let mut sum = centre;
         let mut term = centre;
         for (m, &step) in steps.iter().enumerate() {
-            term = term * (ratio * F::splat(step));
-            for j in 0..L {
-                if m < last - nearest[j] {
-                    sum.0[j] += term.0[j];
-                }
-            }
+            term = term * (ratio * s(step));
+            sum = sum + where_below(m as f64, up, term);
         }
-        let inverse = F::splat(1.0) / ratio;
+        let inverse = s(1.0) / ratio;
         let mut term = centre;
         for (m, &step) in steps.iter().enumerate() {
-            term = term * (inverse * F::splat(step));
-            for j in 0..L {
-                if m < nearest[j] {
-                    sum.0[j] += term.0[j];
-                }
-            }
+            term = term * (inverse * s(step));
+            sum = sum + where_below(m as f64, nearest, term);
         }
+        // A centre term of 0 (or not finite) is the sum; a sum that overflowed takes the
+        // plain sum (rare: both as in [`GridAxis::sum`]).
+        let mut rare = false;
         for j in 0..L {
             let centre = centre.0[j];
-            if !(centre != 0.0 && centre.is_finite()) {
-                sum.0[j] = centre;
-            } else if !sum.0[j].is_finite() {
+            let plain = centre != 0.0 && centre.is_finite();
+            sum.0[j] = if plain { sum.0[j] } else { centre };
+            rare |= plain && !sum.0[j].is_finite();
+        }
+        if rare {
+            self.overflowed(value, centre, &mut sum);
+        }
+        sum
+    }
+
+    /// The lanes of [`GridAxis::sum_lanes`] whose recurrence overflowed: the plain sum.
+    #[cold]
+    #[inline(never)]
+    #[allow(clippy::needless_range_loop)]
+    fn overflowed<const L: usize>(&self, value: F<L>, centre: F<L>, sum: &mut F<L>) {
+        for j in 0..L {
+            let centre = centre.0[j];
+            if centre != 0.0 && centre.is_finite() && !sum.0[j].is_finite() {
                 sum.0[j] = self.plain_sum(value.0[j], math::exp);
             }
         }
-        sum
     }
 
     /// The index of the grid point nearest to `value`; NaN and values below the grid
@@ -451,4 +475,14 @@ mod tests {
         // P^2 = exp(-2 (z - c)^2 / eta^2) = exp(-2 * 4 / 4) at z = 3.
         assert!((net.norm_sq(&[3.0]) - (-2.0f64).exp()).abs() < 1e-15);
     }
+}
+
+/// `term` in the lanes where m < limit, +0 in the others (a select, not a branch).
+#[inline(always)]
+fn where_below<const L: usize>(m: f64, limit: F<L>, term: F<L>) -> F<L> {
+    let mut out = [0.0; L];
+    for ((out, &limit), &term) in out.iter_mut().zip(&limit.0).zip(&term.0) {
+        *out = if m < limit { term } else { 0.0 };
+    }
+    F(out)
 }
