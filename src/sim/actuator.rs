@@ -151,7 +151,47 @@ impl KappaTables {
     }
 }
 
+/// A fault's effectiveness tables resolved once ([`Fault::tables_now`]): what
+/// [`Fault::kappa`] and [`Fault::kappa_middle`] read, without finding the tables again at
+/// every read (the batches of SPEC 6.1 read kappa a lane and a stage at a time).
+#[derive(Debug, Clone, Copy)]
+pub struct ResolvedTables<'a> {
+    fault: &'a Fault,
+    steps: Option<&'a [f64]>,
+    middle: Option<&'a [f64]>,
+}
+
+impl ResolvedTables<'_> {
+    /// [`Fault::kappa`].
+    #[inline(always)]
+    pub fn kappa(&self, step: Option<u64>, env: &[f64]) -> f64 {
+        match (self.steps, step) {
+            (Some(steps), Some(step)) => steps[step as usize],
+            _ => self.fault.effectiveness.eval(env),
+        }
+    }
+
+    /// [`Fault::kappa_middle`].
+    #[inline(always)]
+    pub fn kappa_middle(&self, step: u64, env: &[f64]) -> f64 {
+        match self.middle {
+            Some(table) => table[step as usize],
+            None => self.fault.effectiveness.eval(env),
+        }
+    }
+}
+
 impl Fault {
+    /// The tables (built now if they are not yet) for reads by [`ResolvedTables`].
+    pub fn tables_now(&self) -> ResolvedTables<'_> {
+        let tables = self.tables.get(self);
+        ResolvedTables {
+            fault: self,
+            steps: tables.map(|tables| &tables.steps[..]),
+            middle: tables.and_then(|tables| tables.middle.as_deref()),
+        }
+    }
+
     /// kappa(t) with `env` = `[t, ..]`: from the table when `step` is Some(k) and t = t_k on
     /// the run's own grid, otherwise by the expression.
     #[inline]

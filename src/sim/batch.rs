@@ -23,7 +23,7 @@
 // The stages index several equally long vectors by channel.
 #![allow(clippy::needless_range_loop)]
 
-use super::actuator::Hysteresis;
+use super::actuator::{Hysteresis, ResolvedTables};
 use super::brownian::BrownianPath;
 use super::controller::{BarrierCrossed, ControlOutput, LawLanes};
 use super::expr::Expression;
@@ -326,6 +326,8 @@ struct Batch<'a, 'o, const L: usize, P> {
     held: Held<L>,
     /// The members' running extremes ([`Metrics`] folds the rest member by member).
     extremes: LaneExtremes<L>,
+    /// The fault's effectiveness tables, resolved when a lane first reads kappa.
+    tables: Option<ResolvedTables<'a>>,
     /// The fault bias's step values ([`Expression::eval_lanes`]).
     scratch: Vec<F<L>>,
     kernels: Kernels,
@@ -403,6 +405,7 @@ fn run<const L: usize, P: LanePlant>(
             blf: F::splat(0.0),
         },
         extremes: LaneExtremes::new(),
+        tables: None,
         scratch: Vec::new(),
         kernels,
     };
@@ -421,6 +424,15 @@ fn run<const L: usize, P: LanePlant>(
         .into_iter()
         .map(|outcome| outcome.expect("every member ran"))
         .collect()
+}
+
+/// The fault's tables, resolved at the first read of kappa (a lane past the onset).
+#[inline(always)]
+fn resolved<'a>(tables: &mut Option<ResolvedTables<'a>>, spec: &'a Spec) -> ResolvedTables<'a> {
+    *tables.get_or_insert_with(|| {
+        let fault = spec.actuator.fault.as_ref();
+        fault.expect("kappa is read past a fault's onset").tables_now()
+    })
 }
 
 /// The fault bias of every lane at `t` and state `x` (the environment `[t, x1, x2, u]`,
@@ -581,15 +593,16 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         let t = self.times();
         let (kernels, values) = (self.kernels, &self.values);
         let (lanes, scratch) = (&self.lanes, &mut self.scratch);
+        let tables = &mut self.tables;
         let u = spec.actuator.output_lanes(
             values.v,
             values.rho,
             t,
             |fault| bias_lanes(kernels, &fault.bias, t, values.x, scratch),
-            |j, fault| {
+            |j, _| {
                 let k = lanes[j].as_ref().expect("a running lane").k;
                 let x = values.x_of(j);
-                fault.kappa(Some(k), &[t[j], x[0], x[1], 0.0])
+                resolved(tables, spec).kappa(Some(k), &[t[j], x[0], x[1], 0.0])
             },
         );
         for j in 0..L {
@@ -786,6 +799,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         let t = self.times();
         let (kernels, values) = (self.kernels, &self.values);
         let (lanes, scratch) = (&self.lanes, &mut self.scratch);
+        let tables = &mut self.tables;
         let mut stages = [values.drift; 4];
         // kappa(t_k + dt/2) of the two middle stages, read once.
         let mut kappa_middle: [Option<f64>; L] = [None; L];
@@ -804,13 +818,14 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 values.rho,
                 at,
                 |fault| bias_lanes(kernels, &fault.bias, at, x, scratch),
-                |j, fault| {
+                |j, _| {
                     let k = lanes[j].as_ref().expect("a running lane").k;
                     let env = [at[j], x[0].0[j], x[1].0[j], 0.0];
+                    let tables = resolved(tables, spec);
                     if stage == 3 {
-                        fault.kappa(Some(k + 1), &env)
+                        tables.kappa(Some(k + 1), &env)
                     } else {
-                        *kappa_middle[j].get_or_insert_with(|| fault.kappa_middle(k, &env))
+                        *kappa_middle[j].get_or_insert_with(|| tables.kappa_middle(k, &env))
                     }
                 },
             );
