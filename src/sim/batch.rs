@@ -431,7 +431,9 @@ fn run<const L: usize, P: LanePlant>(
 fn resolved<'a>(tables: &mut Option<ResolvedTables<'a>>, spec: &'a Spec) -> ResolvedTables<'a> {
     *tables.get_or_insert_with(|| {
         let fault = spec.actuator.fault.as_ref();
-        fault.expect("kappa is read past a fault's onset").tables_now()
+        fault
+            .expect("kappa is read past a fault's onset")
+            .tables_now()
     })
 }
 
@@ -515,8 +517,13 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     fn control(&mut self) {
         let (spec, every) = (self.spec, self.control_every);
         let mut any = false;
-        for (j, lane) in self.lanes.iter_mut().enumerate() {
-            let Some(lane) = lane else {
+        // The lane that walked the reference to its instant this step, by k: a walk's
+        // state is a function of the instants it walked, which for every member are all
+        // of them from 0, so a lane at the same k follows it instead of walking again.
+        let mut walked: Option<(u64, usize)> = None;
+        for j in 0..L {
+            let (done, rest) = self.lanes.split_at_mut(j);
+            let Some(lane) = rest[0].as_mut() else {
                 continue;
             };
             let instant = lane.until_control == 0;
@@ -527,8 +534,18 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             };
             lane.control_instant = instant;
             if instant {
-                let t = lane.k as f64 * spec.dt;
-                lane.reference = lane.walk.at(lane.k / every, t);
+                match walked {
+                    Some((k, i)) if k == lane.k => {
+                        let leader = done[i].as_ref().expect("the lane that walked");
+                        lane.walk.follow(&leader.walk);
+                        lane.reference = leader.reference;
+                    }
+                    _ => {
+                        let t = lane.k as f64 * spec.dt;
+                        lane.reference = lane.walk.at(lane.k / every, t);
+                        walked = Some((lane.k, j));
+                    }
+                }
                 let reference = &mut self.values.reference;
                 reference[0].0[j] = lane.reference.yd;
                 reference[1].0[j] = lane.reference.yd_dot;
@@ -763,15 +780,20 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 }
             }
         }
+        let (x, theta) = (self.values.x, self.values.theta);
+        let mut finite = [[true; 2]; L];
+        for j in 0..L {
+            for i in 0..2 {
+                finite[j][i] = x[i].0[j].is_finite() && theta[i].0[j].is_finite();
+            }
+        }
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_mut() else {
                 // A free lane's values stay 0 (the scheme moved them).
                 self.values.clear(j);
                 continue;
             };
-            let (x, theta) = (self.values.x, self.values.theta);
-            if let Some(i) = (0..2).find(|&i| !(x[i].0[j].is_finite() && theta[i].0[j].is_finite()))
-            {
+            if let Some(i) = (0..2).find(|&i| !finite[j][i]) {
                 let ended = EndedAt {
                     time: lane.k as f64 * dt + dt,
                     reason: Status::Diverged,

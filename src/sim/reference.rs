@@ -96,6 +96,17 @@ impl Walk {
         }
     }
 
+    /// Takes the state of `other`, a walk over the same reference and spacing: after
+    /// `other.at(j, t)`, this walk is where its own `at(j, t)` would have left it if both
+    /// had walked the same instants (a batch's members at one instant, SPEC 6.1).
+    #[inline]
+    pub fn follow(&mut self, other: &Walk) {
+        for (term, from) in self.terms.iter_mut().zip(&other.terms) {
+            (term.s, term.c) = (from.s, from.c);
+        }
+        (self.next, self.since) = (other.next, other.since);
+    }
+
     /// The reference at instant j, time `t` (= j H as the caller computes it).
     #[inline]
     pub fn at(&mut self, j: u64, t: f64) -> ReferenceValue {
