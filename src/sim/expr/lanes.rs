@@ -64,6 +64,9 @@ fn step_lanes<const L: usize>(step: Step, env: &[F<L>], values: &[F<L>]) -> F<L>
     }
 }
 
+/// The longest program [`Expression::eval_lanes`] evaluates without its scratch space.
+const SHORT: usize = 8;
+
 impl Expression {
     /// The expression of `L` environments at once: `env[slot]` holds slot `slot` of every
     /// lane (the layout of [`Expression::eval`]'s environment). `values` is scratch space
@@ -73,6 +76,14 @@ impl Expression {
         match &self.program {
             Program::Const(c) => F::splat(*c),
             Program::Slot(slot) => env[*slot],
+            Program::Tree { steps, .. } if steps.len() <= SHORT => {
+                // A short program's values stay on the stack (a fault's bias is a few steps).
+                let mut short = [F::splat(0.0); SHORT];
+                for (at, &step) in steps.iter().enumerate() {
+                    short[at] = step_lanes(step, env, &short[..at]);
+                }
+                short[steps.len() - 1]
+            }
             Program::Tree { steps, .. } => {
                 values.clear();
                 for &step in steps.iter() {
