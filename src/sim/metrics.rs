@@ -399,7 +399,7 @@ impl<const L: usize> LaneExtremes<L> {
         for j in 0..L {
             let (gain, least) = (gain.0[j], self.min_gain.0[j]);
             // None (NaN) takes any gain that is not NaN; Some(least) one below it.
-            smaller[j] = mask[j] && !gain.is_nan() && !(gain >= least);
+            smaller[j] = mask[j] && !gain.is_nan() && (least.is_nan() || gain < least);
         }
         self.min_gain = select(smaller, gain, self.min_gain);
         self.min_gain_time = select(smaller, t, self.min_gain_time);

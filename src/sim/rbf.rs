@@ -370,6 +370,16 @@ fn direct_sum(a: f64, dims: usize, values: &[f64], z: &[f64]) -> f64 {
         .sum()
 }
 
+/// `term` in the lanes where m < limit, +0 in the others (a select, not a branch).
+#[inline(always)]
+fn where_below<const L: usize>(m: f64, limit: F<L>, term: F<L>) -> F<L> {
+    let mut out = [0.0; L];
+    for ((out, &limit), &term) in out.iter_mut().zip(&limit.0).zip(&term.0) {
+        *out = if m < limit { term } else { 0.0 };
+    }
+    F(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -475,14 +485,4 @@ mod tests {
         // P^2 = exp(-2 (z - c)^2 / eta^2) = exp(-2 * 4 / 4) at z = 3.
         assert!((net.norm_sq(&[3.0]) - (-2.0f64).exp()).abs() < 1e-15);
     }
-}
-
-/// `term` in the lanes where m < limit, +0 in the others (a select, not a branch).
-#[inline(always)]
-fn where_below<const L: usize>(m: f64, limit: F<L>, term: F<L>) -> F<L> {
-    let mut out = [0.0; L];
-    for ((out, &limit), &term) in out.iter_mut().zip(&limit.0).zip(&term.0) {
-        *out = if m < limit { term } else { 0.0 };
-    }
-    F(out)
 }
