@@ -2,9 +2,11 @@
 //! one spec (each with its own noise seed) side by side, the transcendental work of a step
 //! (the law's ln and exp, the networks' axis sums, the hysteresis, the plant's sines, the
 //! fault bias's expression) in the lanes of `sim::math`, the state and the scheme's
-//! arithmetic in lanes too ([`Values`]: one array a quantity, a lane a member), and the
-//! rest (kappa from its tables, the Brownian path, the metrics, the observers) member by
-//! member as the scalar loop does it.
+//! arithmetic in lanes too ([`Values`]: one array a quantity, a lane a member), the
+//! running extremes of the metrics ([`LaneExtremes`]) and the law's held output
+//! ([`Held`]) too, and the rest (kappa from its tables, the Brownian path, the sample sums,
+//! the observers) member by member as the scalar loop does it. The whole loop is compiled
+//! for AVX2 when the kernels are ([`run_on`]).
 //!
 //! Every lane goes through the same operations in the same order, and a member never reads
 //! another's values, so a member's run is the same bits alone ([`super::simulate`] runs a

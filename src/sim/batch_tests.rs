@@ -256,3 +256,95 @@ fn single_runs_are_the_members_to_1e_13() {
         assert!(differ > 0);
     }
 }
+
+/// The summary of a member alone (the batched loop: the extremes folded in lanes, SPEC 6.1)
+/// against the single run with its seed (the scalar loop's `Metrics` step by step): the
+/// extremes, the indices and the least gain within 1e-13 of their scale, the times of the
+/// settling band, the least gain and a state violation the same.
+fn assert_summaries_agree(batched: &Summary, scalar: &Summary, case: &str) {
+    let close = |x: f64, y: f64, what: &str| {
+        let scale = y.abs().max(1.0);
+        assert!(
+            (x - y).abs() <= 1e-13 * scale,
+            "{case}: {what} {x:e} against {y:e}"
+        );
+    };
+    for (what, x, y) in [
+        ("max_abs_z", &batched.max_abs_z, &scalar.max_abs_z),
+        ("max_abs_x", &batched.max_abs_x, &scalar.max_abs_x),
+        (
+            "min_barrier_margin",
+            &batched.min_barrier_margin,
+            &scalar.min_barrier_margin,
+        ),
+        (
+            "max_abs_alpha",
+            &batched.max_abs_alpha,
+            &scalar.max_abs_alpha,
+        ),
+    ] {
+        assert_eq!(x.len(), y.len(), "{case}: {what}");
+        for (&x, &y) in x.iter().zip(y) {
+            close(x, y, what);
+        }
+    }
+    close(batched.max_blf, scalar.max_blf, "max_blf");
+    close(batched.output_index, scalar.output_index, "output_index");
+    close(
+        batched.control_effort_index,
+        scalar.control_effort_index,
+        "control_effort_index",
+    );
+    let gain = (batched.min_control_gain, scalar.min_control_gain);
+    let (Some(x), Some(y)) = gain else {
+        panic!("{case}: a least control gain in both: {gain:?}");
+    };
+    close(x, y, "min_control_gain");
+    assert_eq!(
+        batched.min_control_gain_time, scalar.min_control_gain_time,
+        "{case}"
+    );
+    assert_eq!(batched.settling_time, scalar.settling_time, "{case}");
+    assert_eq!(batched.steps, scalar.steps, "{case}");
+    match (&batched.state_violation, &scalar.state_violation) {
+        (None, None) => {}
+        (Some(x), Some(y)) => {
+            assert_eq!(
+                (x.time, x.channel, x.bound),
+                (y.time, y.channel, y.bound),
+                "{case}"
+            );
+            assert_eq!(x.duration, y.duration, "{case}");
+            close(x.value, y.value, "state_violation.value");
+        }
+        other => panic!("{case}: a state violation in one only: {other:?}"),
+    }
+}
+
+/// The members' metrics, folded in lanes, are the scalar loop's: both presets, and
+/// Example 1 with state constraints it violates (the run going on, and stopping).
+#[test]
+fn members_metrics_are_the_single_runs() {
+    let mut tight = example1(10.5);
+    tight["constraints"]["kc"] = json!([1.02, 0.5]);
+    let mut stop = tight.clone();
+    stop["sim"]["on_state_violation"] = json!("stop");
+    let mut example2 = presets::preset("example2").unwrap();
+    example2["sim"]["t_end"] = json!(10.5);
+    for (case, document) in [
+        ("example1", example1(10.5)),
+        ("example2", example2),
+        ("violated", tight),
+        ("stopped", stop),
+    ] {
+        let spec = spec_of(&document);
+        let batched = simulate(&member(&spec, spec.seed), &mut Recorder::default());
+        let scalar = simulate(&spec, &mut Recorder::default());
+        assert_eq!(batched.status, scalar.status, "{case}");
+        assert_summaries_agree(&batched.summary, &scalar.summary, case);
+        if case != "example1" && case != "example2" {
+            let violation = scalar.summary.state_violation.as_ref();
+            assert!(violation.is_some(), "{case}: the constraints are violated");
+        }
+    }
+}
