@@ -173,8 +173,14 @@ impl Metrics {
                 violated = Some(i);
             }
         }
-        let i = violated?;
-        let bound = kc[i];
+        Some(self.violated(t, x, violated?))
+    }
+
+    /// Channel `i` of x violates its bound at t: counted, the first violation kept; the
+    /// channel and its bound.
+    #[inline]
+    fn violated(&mut self, t: f64, x: &[f64], i: usize) -> (usize, f64) {
+        let bound = self.kc.as_deref().expect("state constraints")[i];
         self.violation_steps += 1;
         if self.violation.is_none() {
             self.violation = Some(StateViolation {
@@ -185,7 +191,7 @@ impl Metrics {
                 duration: 0.0,
             });
         }
-        Some((i, bound))
+        (i, bound)
     }
 
     #[inline]
@@ -457,17 +463,6 @@ impl Metrics {
     pub(super) fn constraints(&mut self, t: f64, x: &[f64]) -> Option<(usize, f64)> {
         let kc = self.kc.as_deref()?;
         let i = (0..x.len()).find(|&i| x[i].abs() >= kc[i])?;
-        let bound = kc[i];
-        self.violation_steps += 1;
-        if self.violation.is_none() {
-            self.violation = Some(StateViolation {
-                time: t,
-                channel: i + 1,
-                value: x[i],
-                bound,
-                duration: 0.0,
-            });
-        }
-        Some((i, bound))
+        Some(self.violated(t, x, i))
     }
 }
