@@ -375,7 +375,7 @@ impl<const L: usize> LaneExtremes<L> {
             outside[j] = mask[j] && abs_z1.0[j] >= band;
         }
         self.last_outside_band = select(outside, t, self.last_outside_band);
-        self.max_blf = select(mask, larger_lanes(self.max_blf, blf), self.max_blf);
+        self.max_blf = select(mask, fold_lanes(self.max_blf, blf, larger), self.max_blf);
     }
 
     /// The control instant's part of [`Metrics::step`] in the lanes of `mask`: the extremes
@@ -389,12 +389,12 @@ impl<const L: usize> LaneExtremes<L> {
         alpha: F<L>,
     ) {
         for i in 0..2 {
-            let max = larger_lanes(self.max_abs_z[i], abs(z[i]));
+            let max = fold_lanes(self.max_abs_z[i], abs(z[i]), larger);
             self.max_abs_z[i] = select(mask, max, self.max_abs_z[i]);
-            let min = smaller_lanes(self.min_margin[i], margin[i]);
+            let min = fold_lanes(self.min_margin[i], margin[i], smaller);
             self.min_margin[i] = select(mask, min, self.min_margin[i]);
         }
-        let max = larger_lanes(self.max_abs_alpha, abs(alpha));
+        let max = fold_lanes(self.max_abs_alpha, abs(alpha), larger);
         self.max_abs_alpha = select(mask, max, self.max_abs_alpha);
     }
 
@@ -415,7 +415,7 @@ impl<const L: usize> LaneExtremes<L> {
     #[inline(always)]
     pub(super) fn state(&mut self, mask: [bool; L], x: [F<L>; 2]) {
         for i in 0..2 {
-            let max = larger_lanes(self.max_abs_x[i], abs(x[i]));
+            let max = fold_lanes(self.max_abs_x[i], abs(x[i]), larger);
             self.max_abs_x[i] = select(mask, max, self.max_abs_x[i]);
         }
     }
@@ -436,22 +436,12 @@ impl<const L: usize> LaneExtremes<L> {
     }
 }
 
-/// [`larger`] lane by lane.
+/// `fold` ([`larger`] or [`smaller`]) of the extremes and the values, lane by lane.
 #[inline(always)]
-fn larger_lanes<const L: usize>(extreme: F<L>, value: F<L>) -> F<L> {
+fn fold_lanes<const L: usize>(extreme: F<L>, value: F<L>, fold: impl Fn(f64, f64) -> f64) -> F<L> {
     let mut out = extreme.0;
-    for j in 0..L {
-        out[j] = larger(out[j], value.0[j]);
-    }
-    F(out)
-}
-
-/// [`smaller`] lane by lane.
-#[inline(always)]
-fn smaller_lanes<const L: usize>(extreme: F<L>, value: F<L>) -> F<L> {
-    let mut out = extreme.0;
-    for j in 0..L {
-        out[j] = smaller(out[j], value.0[j]);
+    for (out, &value) in out.iter_mut().zip(&value.0) {
+        *out = fold(*out, value);
     }
     F(out)
 }
