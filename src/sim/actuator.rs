@@ -179,6 +179,19 @@ impl ResolvedTables<'_> {
             None => self.fault.effectiveness.eval(env),
         }
     }
+
+    /// kappa(t_k) for k = 0..=steps, when the fault has that table ([`kappa_table`]).
+    #[inline(always)]
+    pub fn steps(&self) -> Option<&[f64]> {
+        self.steps
+    }
+
+    /// kappa(t_k + dt/2) for k = 0..steps, when the fault has that table
+    /// ([`kappa_middle_table`]).
+    #[inline(always)]
+    pub fn middle(&self) -> Option<&[f64]> {
+        self.middle
+    }
 }
 
 impl Fault {
@@ -327,8 +340,8 @@ impl Actuator {
 
     /// [`Actuator::output_with`] of `L` members (the batches of SPEC 6.1), each lane by the
     /// scalar operations: at times `t` (a free lane's -inf, before any onset), with the
-    /// fault bias's lanes from `bias` (called when a lane is past the onset) and kappa of
-    /// lane j from `kappa(j, fault)` (called only for the lanes past it).
+    /// fault bias's lanes from `bias` and kappa's from `kappa(fault, past)` (both called
+    /// when a lane is past the onset; kappa need only be right in the lanes of `past`).
     #[inline(always)]
     pub fn output_lanes<const L: usize>(
         &self,
@@ -336,7 +349,7 @@ impl Actuator {
         rho: F<L>,
         t: [f64; L],
         bias: impl FnOnce(&Fault) -> F<L>,
-        mut kappa: impl FnMut(usize, &Fault) -> f64,
+        kappa: impl FnOnce(&Fault, [bool; L]) -> F<L>,
     ) -> F<L> {
         let Some(fault) = &self.fault else {
             return rho;
@@ -346,23 +359,20 @@ impl Actuator {
         for (past, &t) in past.iter_mut().zip(&t) {
             *past = t.partial_cmp(&fault.onset) != Some(std::cmp::Ordering::Less);
         }
-        if !past.contains(&true) {
-            return if fault.hysteresis_before_onset {
-                rho
-            } else {
-                v
-            };
-        }
-        let bias = bias(fault);
-        let mut u = if fault.hysteresis_before_onset {
+        let before = if fault.hysteresis_before_onset {
             rho
         } else {
             v
         };
-        for (j, &past) in past.iter().enumerate() {
-            if past {
-                u.0[j] = kappa(j, fault) * rho.0[j] + bias.0[j];
-            }
+        if !past.contains(&true) {
+            return before;
+        }
+        let bias = bias(fault);
+        // kappa * rho + bias in every lane (the scalar operations), taken where past.
+        let acting = kappa(fault, past) * rho + bias;
+        let mut u = before;
+        for ((u, &past), acting) in u.0.iter_mut().zip(&past).zip(acting.0) {
+            *u = if past { acting } else { *u };
         }
         u
     }

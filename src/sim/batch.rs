@@ -320,6 +320,8 @@ struct Batch<'a, 'o, const L: usize, P> {
     observers: &'a mut [&'o mut dyn Observer],
     outcomes: Vec<Option<Outcome>>,
     lanes: [Option<Lane>; L],
+    /// t_k of every running lane, -inf in a free lane.
+    t: [f64; L],
     values: Values<L>,
     next: usize,
     control_every: u64,
@@ -330,6 +332,8 @@ struct Batch<'a, 'o, const L: usize, P> {
     extremes: LaneExtremes<L>,
     /// The fault's effectiveness tables, resolved when a lane first reads kappa.
     tables: Option<ResolvedTables<'a>>,
+    /// This step's kappa from those tables (read in `actuate`, for it and the stages).
+    kappa: StepKappa<L>,
     /// The fault bias's step values ([`Expression::eval_lanes`]).
     scratch: Vec<F<L>>,
     kernels: Kernels,
@@ -350,16 +354,12 @@ impl<const L: usize> Held<L> {
     /// The law's values in the lanes of `mask`.
     #[inline(always)]
     fn take(&mut self, mask: [bool; L], law: &LawLanes<L>) {
-        for j in 0..L {
-            if mask[j] {
-                for i in 0..2 {
-                    self.z[i].0[j] = law.z[i].0[j];
-                    self.margin[i].0[j] = law.margin[i].0[j];
-                }
-                self.alpha.0[j] = law.alpha[0].0[j];
-                self.blf.0[j] = law.blf.0[j];
-            }
+        for i in 0..2 {
+            self.z[i] = self.z[i].or_where(mask, law.z[i]);
+            self.margin[i] = self.margin[i].or_where(mask, law.margin[i]);
         }
+        self.alpha = self.alpha.or_where(mask, law.alpha[0]);
+        self.blf = self.blf.or_where(mask, law.blf);
     }
 
     /// Lane `j` (with its v and theta' from `values`) into a member's output.
@@ -373,6 +373,25 @@ impl<const L: usize> Held<L> {
         out.v = values.v.0[j];
         out.blf = self.blf.0[j];
     }
+}
+
+/// kappa of every running lane's step from the fault's tables (NaN in a free lane, and
+/// before the onset): at t_k, t_k + dt/2 (`rk4`'s middle stages) and t_k + dt (its last).
+/// None where the fault has no such table (kappa then comes from the expression, lane by
+/// lane), or when no lane reaches the onset by t_k + dt.
+#[derive(Debug, Clone, Copy)]
+struct StepKappa<const L: usize> {
+    now: Option<F<L>>,
+    middle: Option<F<L>>,
+    end: Option<F<L>>,
+}
+
+impl<const L: usize> StepKappa<L> {
+    const NONE: StepKappa<L> = StepKappa {
+        now: None,
+        middle: None,
+        end: None,
+    };
 }
 
 /// The members of `spec` with `seeds`, `L` lanes at a time (inlined into [`run_on`]'s two
@@ -396,6 +415,7 @@ fn run<const L: usize, P: LanePlant>(
         observers,
         outcomes: (0..seeds.len()).map(|_| None).collect(),
         lanes: std::array::from_fn(|_| None),
+        t: [f64::NEG_INFINITY; L],
         values: Values::zero(),
         next: 0,
         control_every,
@@ -408,6 +428,7 @@ fn run<const L: usize, P: LanePlant>(
         },
         extremes: LaneExtremes::new(),
         tables: None,
+        kappa: StepKappa::NONE,
         scratch: Vec::new(),
         kernels,
     };
@@ -439,6 +460,18 @@ fn resolved<'a>(tables: &mut Option<ResolvedTables<'a>>, spec: &'a Spec) -> Reso
     })
 }
 
+/// `f(j)` in every lane j of `past`, NaN in the others.
+#[inline(always)]
+fn each_past<const L: usize>(past: [bool; L], mut f: impl FnMut(usize) -> f64) -> F<L> {
+    let mut out = F::splat(f64::NAN);
+    for j in 0..L {
+        if past[j] {
+            out.0[j] = f(j);
+        }
+    }
+    out
+}
+
 /// The fault bias of every lane at `t` and state `x` (the environment `[t, x1, x2, u]`,
 /// its u slot unused: 0).
 #[inline(always)]
@@ -466,6 +499,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                     member,
                     self.control_every,
                 ));
+                self.t[j] = 0.0;
                 self.values.start(j, self.spec);
                 self.extremes.start(j);
                 self.next += 1;
@@ -490,6 +524,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         crossed: Option<&BarrierCrossed>,
     ) {
         let mut lane = self.lanes[j].take().expect("a running lane");
+        self.t[j] = f64::NEG_INFINITY;
         let steps = steps.unwrap_or(lane.k + 1);
         self.extremes.hand_over(j, &mut lane.metrics);
         if let Some(crossed) = crossed {
@@ -500,17 +535,41 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         self.outcomes[member] = Some(lane.finish(self.spec, status, ended, steps, x));
     }
 
-    /// t_k of every running lane, -inf in a free lane.
-    #[inline]
-    fn times(&self) -> [f64; L] {
-        let dt = self.spec.dt;
-        let mut times = [f64::NEG_INFINITY; L];
-        for (time, lane) in times.iter_mut().zip(&self.lanes) {
-            if let Some(lane) = lane {
-                *time = lane.k as f64 * dt;
+    /// kappa of this step from the fault's tables ([`StepKappa`]), the tables resolved now
+    /// if a lane reaches the onset by t_k + dt.
+    #[inline(always)]
+    fn step_kappa(&mut self) -> StepKappa<L> {
+        let spec = self.spec;
+        let Some(fault) = &spec.actuator.fault else {
+            return StepKappa::NONE;
+        };
+        let dt = spec.dt;
+        // The latest instant a step reads kappa at: rk4's last stage, t_k + dt.
+        if self.t.iter().all(|&t| t + dt < fault.onset) {
+            return StepKappa::NONE;
+        }
+        let tables = resolved(&mut self.tables, spec);
+        let mut k = [0usize; L];
+        let mut running = [false; L];
+        for j in 0..L {
+            if let Some(lane) = &self.lanes[j] {
+                (k[j], running[j]) = (lane.k as usize, true);
             }
         }
-        times
+        let read = |table: Option<&[f64]>, ahead: usize| {
+            table.map(|table| {
+                F(std::array::from_fn(|j| match running[j] {
+                    true => table.get(k[j] + ahead).copied().unwrap_or(f64::NAN),
+                    false => f64::NAN,
+                }))
+            })
+        };
+        let rk4 = spec.numerics.scheme == Scheme::Rk4;
+        StepKappa {
+            now: read(tables.steps(), 0),
+            middle: read(tables.middle().filter(|_| rk4), 0),
+            end: read(tables.steps().filter(|_| rk4), 1),
+        }
     }
 
     /// Step 1 of the scalar loop at every lane's control instant: the reference, the law in
@@ -543,8 +602,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                         lane.reference = leader.reference;
                     }
                     _ => {
-                        let t = lane.k as f64 * spec.dt;
-                        lane.reference = lane.walk.at(lane.k / every, t);
+                        lane.reference = lane.walk.at(lane.k / every, self.t[j]);
                         walked = Some((lane.k, j));
                     }
                 }
@@ -571,7 +629,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             Hysteresis::Backlash(backlash) => kernels.backlash(backlash, values.rho, values.v, v),
             Hysteresis::None => v,
         };
-        let t = self.times();
+        let t = self.t;
         let mut taken = [false; L];
         for j in 0..L {
             let Some(lane) = self.lanes[j].as_ref() else {
@@ -588,14 +646,10 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             taken[j] = true;
         }
         let values = &mut self.values;
-        for j in 0..L {
-            if taken[j] {
-                values.v.0[j] = v.0[j];
-                values.rho.0[j] = rho.0[j];
-                for i in 0..2 {
-                    values.theta_dot[i].0[j] = self.law.theta_dot[i].0[j];
-                }
-            }
+        values.v = values.v.or_where(taken, v);
+        values.rho = values.rho.or_where(taken, rho);
+        for i in 0..2 {
+            values.theta_dot[i] = values.theta_dot[i].or_where(taken, self.law.theta_dot[i]);
         }
         self.held.take(taken, &self.law);
         let held = &self.held;
@@ -609,24 +663,33 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     #[inline(always)]
     fn actuate(&mut self) {
         let spec = self.spec;
-        let t = self.times();
+        let t = self.t;
+        self.kappa = self.step_kappa();
         let (kernels, values) = (self.kernels, &self.values);
         let (lanes, scratch) = (&self.lanes, &mut self.scratch);
-        let tables = &mut self.tables;
+        let (tables, now) = (&mut self.tables, self.kappa.now);
         let u = spec.actuator.output_lanes(
             values.v,
             values.rho,
             t,
             |fault| bias_lanes(kernels, &fault.bias, t, values.x, scratch),
-            |j, _| {
-                let k = lanes[j].as_ref().expect("a running lane").k;
-                let x = values.x_of(j);
-                resolved(tables, spec).kappa(Some(k), &[t[j], x[0], x[1], 0.0])
+            |_, past| {
+                now.unwrap_or_else(|| {
+                    each_past(past, |j| {
+                        let k = lanes[j].as_ref().expect("a running lane").k;
+                        let x = values.x_of(j);
+                        resolved(tables, spec).kappa(Some(k), &[t[j], x[0], x[1], 0.0])
+                    })
+                })
             },
         );
-        for j in 0..L {
-            if self.lanes[j].is_some() && !(u.0[j].is_finite() && self.values.v.0[j].is_finite()) {
-                self.end(j, EndedAt::without_channel(t[j], Status::Diverged), None);
+        let v = self.values.v;
+        let finite: [bool; L] = std::array::from_fn(|j| u.0[j].is_finite() && v.0[j].is_finite());
+        if finite.contains(&false) {
+            for j in 0..L {
+                if self.lanes[j].is_some() && !finite[j] {
+                    self.end(j, EndedAt::without_channel(t[j], Status::Diverged), None);
+                }
             }
         }
         self.values.u = u;
@@ -687,7 +750,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             let Some(lane) = self.lanes[j].as_mut() else {
                 continue;
             };
-            let t = lane.k as f64 * spec.dt;
+            let t = self.t[j];
             let record = lane.until_sample == 0;
             lane.until_sample = if record {
                 spec.sample_every - 1
@@ -808,6 +871,7 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 continue;
             }
             lane.k += 1;
+            self.t[j] = lane.k as f64 * dt;
         }
     }
 
@@ -820,10 +884,10 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         let dt = spec.dt;
         let half = 0.5 * dt;
         let s = F::<L>::splat;
-        let t = self.times();
+        let t = self.t;
         let (kernels, values) = (self.kernels, &self.values);
         let (lanes, scratch) = (&self.lanes, &mut self.scratch);
-        let tables = &mut self.tables;
+        let (tables, kappa) = (&mut self.tables, self.kappa);
         let mut stages = [values.drift; 4];
         // kappa(t_k + dt/2) of the two middle stages, read once.
         let mut kappa_middle: [Option<f64>; L] = [None; L];
@@ -842,15 +906,19 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 values.rho,
                 at,
                 |fault| bias_lanes(kernels, &fault.bias, at, x, scratch),
-                |j, _| {
-                    let k = lanes[j].as_ref().expect("a running lane").k;
-                    let env = [at[j], x[0].0[j], x[1].0[j], 0.0];
-                    let tables = resolved(tables, spec);
-                    if stage == 3 {
-                        tables.kappa(Some(k + 1), &env)
-                    } else {
-                        *kappa_middle[j].get_or_insert_with(|| tables.kappa_middle(k, &env))
-                    }
+                |_, past| match (stage == 3, kappa.end, kappa.middle) {
+                    (true, Some(end), _) => end,
+                    (false, _, Some(middle)) => middle,
+                    _ => each_past(past, |j| {
+                        let k = lanes[j].as_ref().expect("a running lane").k;
+                        let env = [at[j], x[0].0[j], x[1].0[j], 0.0];
+                        let tables = resolved(tables, spec);
+                        if stage == 3 {
+                            tables.kappa(Some(k + 1), &env)
+                        } else {
+                            *kappa_middle[j].get_or_insert_with(|| tables.kappa_middle(k, &env))
+                        }
+                    }),
                 },
             );
             stages[stage] = kernels.drift(self.plant, x, u);

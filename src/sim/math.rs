@@ -190,7 +190,7 @@ impl<const L: usize> F<L> {
 
     /// `a` in the lanes of `mask`, `self` in the others (a select, not a branch).
     #[inline(always)]
-    fn or_where(self, mask: [bool; L], a: F<L>) -> F<L> {
+    pub fn or_where(self, mask: [bool; L], a: F<L>) -> F<L> {
         let mut out = self.0;
         for ((v, m), a) in out.iter_mut().zip(mask).zip(a.0) {
             *v = if m { a } else { *v };

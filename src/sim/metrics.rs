@@ -300,11 +300,7 @@ impl Metrics {
 /// packs into vector instructions).
 #[inline(always)]
 fn select<const L: usize>(mask: [bool; L], then: F<L>, otherwise: F<L>) -> F<L> {
-    let mut out = otherwise.0;
-    for j in 0..L {
-        out[j] = if mask[j] { then.0[j] } else { out[j] };
-    }
-    F(out)
+    otherwise.or_where(mask, then)
 }
 
 /// |x| lane by lane.
