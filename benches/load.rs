@@ -374,6 +374,11 @@ fn machine_cpu() -> (f64, f64) {
 /// The server's `backstep_run_cpu_seconds_total` (its worker threads' CPU time in runs)
 /// [s]; None from a server that does not count it.
 async fn server_run_cpu(client: &reqwest::Client, base: &str) -> Option<f64> {
+    server_counter(client, base, "backstep_run_cpu_seconds_total").await
+}
+
+/// The server's counter `name` from `/metrics`; None from a server that does not count it.
+async fn server_counter(client: &reqwest::Client, base: &str, name: &str) -> Option<f64> {
     let text = client
         .get(format!("{base}/metrics"))
         .timeout(TIMEOUT)
@@ -384,7 +389,7 @@ async fn server_run_cpu(client: &reqwest::Client, base: &str) -> Option<f64> {
         .await
         .ok()?;
     text.lines()
-        .find_map(|line| line.strip_prefix("backstep_run_cpu_seconds_total "))
+        .find_map(|line| line.strip_prefix(name)?.strip_prefix(' '))
         .and_then(|value| value.trim().parse().ok())
 }
 
@@ -441,6 +446,9 @@ fn concurrent_run_cpu(threads: usize) -> f64 {
     cpus[cpus.len() / 2]
 }
 
+/// The server's counter of its workers' waits for the store.
+const STORE_WAIT: &str = "backstep_worker_store_wait_seconds_total";
+
 /// Point 4 of the header: `count` jobs at once against the compute bound.
 async fn burst(
     client: &reqwest::Client,
@@ -456,6 +464,7 @@ async fn burst(
     let server_cpu = server_pid.map(process_cpu);
     let threads_before = server_pid.map(threads_cpu);
     let run_cpu = server_run_cpu(client, base).await;
+    let waits = server_counter(client, base, STORE_WAIT).await;
     let (own_cpu, machine) = (process_cpu(std::process::id()), machine_cpu());
     let started = Instant::now();
     let tasks: Vec<_> = (0..count)
@@ -491,6 +500,10 @@ async fn burst(
         now
     });
     let run_cpu = match (run_cpu, server_run_cpu(client, base).await) {
+        (Some(was), Some(now)) => Some(now - was),
+        _ => None,
+    };
+    let waits = match (waits, server_counter(client, base, STORE_WAIT).await) {
         (Some(was), Some(now)) => Some(now - was),
         _ => None,
     };
@@ -568,6 +581,14 @@ async fn burst(
             println!(
                 "the server's CPU a job by thread [ms]: {}",
                 split.join(", ")
+            );
+        }
+        if let Some(waits) = waits {
+            println!(
+                "the workers' waits for the store: {:.2} ms a job, {:.1}% of the workers' \
+                 wall time in the burst",
+                waits / completed.max(1) as f64 * 1e3,
+                100.0 * waits / (workers * elapsed)
             );
         }
         if let Some(runs) = run_cpu {

@@ -30,6 +30,8 @@ pub struct Metrics {
     samples: AtomicU64,
     /// The worker threads' CPU time in runs [ns].
     run_cpu_ns: AtomicU64,
+    /// The worker threads' wall time waiting for the store [ns].
+    store_wait_ns: AtomicU64,
     running: AtomicUsize,
     member_runs: AtomicUsize,
     member_runs_stopped: AtomicU64,
@@ -110,6 +112,13 @@ impl Metrics {
     /// Counts `seconds` of a worker thread's CPU time spent in a run.
     pub fn run_cpu(&self, seconds: f64) {
         self.run_cpu_ns
+            .fetch_add((seconds.max(0.0) * 1e9) as u64, Ordering::Relaxed);
+    }
+
+    /// Counts `seconds` a worker thread waited for the store (a run's start to be stored,
+    /// the end of its previous run).
+    pub fn store_wait(&self, seconds: f64) {
+        self.store_wait_ns
             .fetch_add((seconds.max(0.0) * 1e9) as u64, Ordering::Relaxed);
     }
 
@@ -214,6 +223,13 @@ impl Metrics {
             "counter",
             "CPU time of the worker threads in their runs since start (a study's members on other threads not counted): against the process's CPU time, the share that goes to simulating.",
             format!("{:.6}", self.run_cpu_ns.load(Ordering::Relaxed) as f64 * 1e-9),
+        );
+        line(
+            &mut out,
+            "backstep_worker_store_wait_seconds_total",
+            "counter",
+            "Wall time the worker threads spent waiting for the store since start (a run's start to be stored, the end of their previous run): time a worker's core may stand idle; against the workers' wall time, how much the database holds them back.",
+            format!("{:.6}", self.store_wait_ns.load(Ordering::Relaxed) as f64 * 1e-9),
         );
         line(
             &mut out,

@@ -141,7 +141,10 @@ pub(super) fn worker(inner: Arc<Inner>) {
 /// Waits for a store of the end of a run that a worker began.
 fn wait_for(inner: &Inner, storing: Option<tokio::task::JoinHandle<()>>) {
     if let Some(task) = storing {
-        if let Err(error) = inner.runtime.block_on(task) {
+        let began = Instant::now();
+        let stored = inner.runtime.block_on(task);
+        inner.metrics.store_wait(began.elapsed().as_secs_f64());
+        if let Err(error) = stored {
             tracing::error!(%error, "storing the end of a run did not finish");
         }
     }
@@ -228,13 +231,16 @@ fn claim(inner: &Arc<Inner>, job: &LiveJob) -> Option<Claim> {
     }
     job.samples.notify();
     inner.metrics.run_started();
-    match inner.runtime.block_on(inner.store.mark_running(
+    let began = Instant::now();
+    let marked = inner.runtime.block_on(inner.store.mark_running(
         id,
         started_at,
         attempts,
         &inner.runner,
         generation,
-    )) {
+    ));
+    inner.metrics.store_wait(began.elapsed().as_secs_f64());
+    match marked {
         Ok(true) => {}
         Ok(false) => {
             // Another replica claimed the job after this one's lease lapsed: it is theirs.
