@@ -39,6 +39,22 @@ impl Slots {
         self.depth += 1;
     }
 
+    /// The job of the owner whose turn it is ([`Slots::next_owner`]), counted running.
+    fn take(&mut self) -> Option<Arc<LiveJob>> {
+        let key = self.next_owner()?;
+        let jobs = self.jobs.get_mut(&key).expect("the owner has jobs");
+        let (_, job) = jobs.pop_front().expect("a queued job");
+        if jobs.is_empty() {
+            self.jobs.remove(&key);
+        }
+        self.depth -= 1;
+        self.next_seq += 1;
+        let now = self.next_seq;
+        self.served.insert(key.clone(), now);
+        *self.running.entry(key).or_default() += 1;
+        Some(job)
+    }
+
     /// The owner whose turn it is: of those with a queued job and below their running
     /// limit, the one served longest ago; among never-served owners, the earliest job.
     fn next_owner(&self) -> Option<String> {
@@ -186,21 +202,21 @@ impl Queue {
             if slots.closed {
                 return None;
             }
-            if let Some(key) = slots.next_owner() {
-                let jobs = slots.jobs.get_mut(&key).expect("the owner has jobs");
-                let (_, job) = jobs.pop_front().expect("a queued job");
-                if jobs.is_empty() {
-                    slots.jobs.remove(&key);
-                }
-                slots.depth -= 1;
-                slots.next_seq += 1;
-                let now = slots.next_seq;
-                slots.served.insert(key.clone(), now);
-                *slots.running.entry(key).or_default() += 1;
+            if let Some(job) = slots.take() {
                 return Some(job);
             }
             slots = self.available.wait(slots).expect("queue lock");
         }
+    }
+
+    /// [`Queue::pop`] without waiting: None when no job may be taken now (or the queue is
+    /// closed).
+    pub fn try_pop(&self) -> Option<Arc<LiveJob>> {
+        let mut slots = self.lock();
+        if slots.closed {
+            return None;
+        }
+        slots.take()
     }
 
     /// A job taken by [`Queue::pop`] has ended (or was not run): its owner may run another.

@@ -128,12 +128,45 @@ fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
 ///
 /// The end of a run is stored on the runtime while the worker starts its next run: the
 /// store's wait (the database's commit of the trajectory) does not leave the worker's core
-/// idle. At most one such store is under way a worker: the next run's end waits for it,
-/// and so does the worker's own end (a shutdown closes the store only after).
+/// idle. When the next job can be taken at once, its start is stored first (a one-row
+/// update), then the end is handed to the store: the start would otherwise wait for the
+/// end's write (SQLite has one writer), and the run is not begun before its start (its
+/// attempt) is stored. At most one store of an end is under way a worker: the next run's
+/// end waits for it, and so does the worker's own end (a shutdown closes the store only
+/// after).
 pub(super) fn worker(inner: Arc<Inner>) {
     let mut storing = None;
-    while let Some(job) = inner.queue.pop() {
-        run_job(&inner, job, &mut storing);
+    let mut ended: Option<Ended> = None;
+    loop {
+        // With an end to store, only a job that can be taken now and was checked at its
+        // submission (a claim that validates could take long) is claimed before it.
+        let next = match &ended {
+            Some(_) => inner.queue.try_pop(),
+            None => None,
+        };
+        let next = match next {
+            Some(job) if job.checked_spec().is_some() => Some(job),
+            next => {
+                if let Some(end) = ended.take() {
+                    store_end(&inner, end, &mut storing);
+                }
+                next.or_else(|| inner.queue.pop())
+            }
+        };
+        let Some(job) = next else {
+            break;
+        };
+        let claimed = claim(&inner, &job);
+        if let Some(end) = ended.take() {
+            store_end(&inner, end, &mut storing);
+        }
+        match claimed {
+            Some(claim) => ended = Some(run_claimed(&inner, job, claim)),
+            None => inner.queue.done(&job),
+        }
+    }
+    if let Some(end) = ended.take() {
+        store_end(&inner, end, &mut storing);
     }
     wait_for(&inner, storing.take());
 }
@@ -150,24 +183,42 @@ fn wait_for(inner: &Inner, storing: Option<tokio::task::JoinHandle<()>>) {
     }
 }
 
-/// A job's life on a worker: claim -> execute -> persist. Each step is one store call and
-/// one update of the live job; the last runs beside the worker's next job (`storing`).
-fn run_job(
-    inner: &Arc<Inner>,
+/// A run's end that the worker has yet to hand to the store.
+struct Ended {
     job: Arc<LiveJob>,
-    storing: &mut Option<tokio::task::JoinHandle<()>>,
-) {
-    let Some(claim) = claim(inner, &job) else {
-        inner.queue.done(&job);
-        return;
-    };
+    generation: i64,
+    end: End,
+    trajectory: Option<store::Blob>,
+}
+
+/// A job's life on a worker: claim -> execute -> persist. Each step is one store call and
+/// one update of the live job; the last runs beside the worker's next job
+/// ([`store_end`]). This is the execute: the run of a claimed job, and its end.
+fn run_claimed(inner: &Arc<Inner>, job: Arc<LiveJob>, claim: Claim) -> Ended {
     let generation = claim.generation;
     let end = execute_claimed(inner, &job, claim);
     // Encoded here, on the worker: the one copy of the samples the store needs, and the
     // runtime does not compute.
     let keep_samples = end.status != JobStatus::Interrupted && !job.is_study();
     let trajectory = keep_samples.then(|| job.samples.blob());
+    Ended {
+        job,
+        generation,
+        end,
+        trajectory,
+    }
+}
+
+/// The persist: hands a run's end to the store on the runtime, after the worker's last
+/// one was stored.
+fn store_end(inner: &Arc<Inner>, ended: Ended, storing: &mut Option<tokio::task::JoinHandle<()>>) {
     wait_for(inner, storing.take());
+    let Ended {
+        job,
+        generation,
+        end,
+        trajectory,
+    } = ended;
     let done = Done(Arc::clone(inner), job);
     *storing = Some(inner.runtime.spawn(async move {
         persist(&done.0, &done.1, generation, end, trajectory).await;
