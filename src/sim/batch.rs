@@ -4,8 +4,9 @@
 //! fault bias's expression) in the lanes of `sim::math`, the state and the scheme's
 //! arithmetic in lanes too ([`Values`]: one array a quantity, a lane a member), the
 //! running extremes of the metrics ([`LaneExtremes`]) and the law's held output
-//! ([`Held`]) too, and the rest (kappa from its tables, the Brownian path, the sample sums,
-//! the observers) member by member as the scalar loop does it. The whole loop is compiled
+//! ([`Held`]) and the fault's kappa of each lane's step from its tables ([`StepKappa`]) too,
+//! and the rest (the Brownian path, the sample sums, the observers) member by member as
+//! the scalar loop does it. The whole loop is compiled
 //! for AVX2 when the kernels are ([`run_on`]).
 //!
 //! Every lane goes through the same operations in the same order, and a member never reads
