@@ -566,6 +566,19 @@ async fn health_and_metrics_report_jobs_queue_durations_and_steps() {
                 run_cpu > 0.0 && run_cpu <= elapsed,
                 "{run_cpu} s in {elapsed} s"
             );
+            // The workers' waits for the store: the job's start was stored while its
+            // worker waited, and two workers cannot have waited longer than the test ran.
+            let waits: f64 = text
+                .lines()
+                .find_map(|l| l.strip_prefix("backstep_worker_store_wait_seconds_total "))
+                .and_then(|v| v.trim().parse().ok())
+                .unwrap_or_else(|| {
+                    panic!("no backstep_worker_store_wait_seconds_total in\n{text}")
+                });
+            assert!(
+                waits > 0.0 && waits <= 2.0 * elapsed,
+                "{waits} s of waits in {elapsed} s"
+            );
             break;
         }
         assert!(Instant::now() < deadline, "no {missing:?} in\n{text}");
