@@ -174,13 +174,19 @@ pub(super) fn worker(inner: Arc<Inner>) {
 /// Waits for a store of the end of a run that a worker began.
 fn wait_for(inner: &Inner, storing: Option<tokio::task::JoinHandle<()>>) {
     if let Some(task) = storing {
-        let began = Instant::now();
-        let stored = inner.runtime.block_on(task);
-        inner.metrics.store_wait(began.elapsed().as_secs_f64());
-        if let Err(error) = stored {
+        if let Err(error) = wait_on_store(inner, task) {
             tracing::error!(%error, "storing the end of a run did not finish");
         }
     }
+}
+
+/// Blocks the worker on a store call, the wait counted
+/// (`backstep_worker_store_wait_seconds_total`).
+fn wait_on_store<T>(inner: &Inner, call: impl std::future::Future<Output = T>) -> T {
+    let began = Instant::now();
+    let answer = inner.runtime.block_on(call);
+    inner.metrics.store_wait(began.elapsed().as_secs_f64());
+    answer
 }
 
 /// A run's end that the worker has yet to hand to the store.
@@ -282,15 +288,12 @@ fn claim(inner: &Arc<Inner>, job: &LiveJob) -> Option<Claim> {
     }
     job.samples.notify();
     inner.metrics.run_started();
-    let began = Instant::now();
-    let marked = inner.runtime.block_on(inner.store.mark_running(
-        id,
-        started_at,
-        attempts,
-        &inner.runner,
-        generation,
-    ));
-    inner.metrics.store_wait(began.elapsed().as_secs_f64());
+    let marked = wait_on_store(
+        inner,
+        inner
+            .store
+            .mark_running(id, started_at, attempts, &inner.runner, generation),
+    );
     match marked {
         Ok(true) => {}
         Ok(false) => {

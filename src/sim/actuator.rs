@@ -369,12 +369,7 @@ impl Actuator {
         }
         let bias = bias(fault);
         // kappa * rho + bias in every lane (the scalar operations), taken where past.
-        let acting = kappa(fault, past) * rho + bias;
-        let mut u = before;
-        for ((u, &past), acting) in u.0.iter_mut().zip(&past).zip(acting.0) {
-            *u = if past { acting } else { *u };
-        }
-        u
+        before.or_where(past, kappa(fault, past) * rho + bias)
     }
 }
 
