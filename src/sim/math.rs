@@ -17,8 +17,8 @@
 //! [`exp_lanes`], [`ln_lanes`] and [`sin_cos_lanes`]; the scalar [`exp`], [`ln`] and
 //! [`sin_cos`] are one lane of them. Every lane goes through the same IEEE operations in the
 //! same order (no fused multiply-add: Rust never contracts; special cases by selection, not by
-//! branches), so a value's result is the same bits whatever the width and whichever lane it
-//! sits in.
+//! branches, but for `ln`, whose selects are left out when no lane needs them), so a value's
+//! result is the same bits whatever the width and whichever lane it sits in.
 //!
 //! The one branch: `sin` and `cos` of |x| >= 2^20 pi/2 (about 1.6e6), beyond the reach of
 //! the three-part reduction, and of non-finite x, are the platform's (still a function of
@@ -165,6 +165,7 @@ lanewise!(Sub, F, sub);
 lanewise!(Mul, F, mul);
 lanewise!(Div, F, div);
 lanewise!(BitAnd, I, bitand);
+lanewise!(BitOr, I, bitor);
 lanewise!(BitXor, I, bitxor);
 
 impl<const L: usize> F<L> {
@@ -197,9 +198,52 @@ impl<const L: usize> F<L> {
         }
         F(out)
     }
+
+    /// The lanes where `f(self, other)` holds, as a mask of 64-bit lanes (all ones where it
+    /// holds, zeros elsewhere). Unlike [`F::compare`]'s bools, such a mask stays in the
+    /// vector registers with the comparisons that make it and the selects that use it
+    /// ([`F::select`], [`I::any`]); bools are unpacked lane by lane.
+    #[inline(always)]
+    pub fn mask(self, other: F<L>, f: impl Fn(f64, f64) -> bool) -> I<L> {
+        let mut out = [0i64; L];
+        for ((m, a), b) in out.iter_mut().zip(self.0).zip(other.0) {
+            *m = -i64::from(f(a, b));
+        }
+        I(out)
+    }
+
+    /// `a` in the lanes of `mask` (all ones), `self` in the others: [`F::or_where`] by a
+    /// mask of [`F::mask`], bit by bit.
+    #[inline(always)]
+    pub fn select(self, mask: I<L>, a: F<L>) -> F<L> {
+        let mut out = self.0;
+        for ((v, m), a) in out.iter_mut().zip(mask.0).zip(a.0) {
+            let m = m as u64;
+            *v = f64::from_bits((a.to_bits() & m) | (v.to_bits() & !m));
+        }
+        F(out)
+    }
+
+    /// The largest lane (lanes that are NaN left out; -inf for none).
+    #[inline(always)]
+    pub fn max_lane(self) -> f64 {
+        self.0.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v))
+    }
 }
 
 impl<const L: usize> I<L> {
+    /// Whether some lane of a mask ([`F::mask`]) is set.
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        self.0.iter().fold(0, |acc, &m| acc | m) != 0
+    }
+
+    /// Whether every lane of a mask ([`F::mask`]) is set.
+    #[inline(always)]
+    pub fn all(self) -> bool {
+        self.0.iter().fold(-1, |acc, &m| acc & m) == -1
+    }
+
     #[inline(always)]
     fn splat(value: i64) -> I<L> {
         I([value; L])
@@ -303,8 +347,43 @@ pub fn exp_lanes<const L: usize>(x: F<L>) -> F<L> {
 /// sqrt(2)/2 <= 1 + f < sqrt(2), s = f / (2 + f), and a degree-14 minimax polynomial in s);
 /// subnormal x is scaled by 2^54 first; ln 0 = -inf, ln of a negative number or NaN is NaN,
 /// ln +inf = +inf.
+///
+/// When every lane is a positive normal number (the law's every call), the scaling and the
+/// special values are selects that choose nothing: they are left out, which gives the same
+/// bits ([`ln_special`] is the whole of it).
 #[inline(always)]
 pub fn ln_lanes<const L: usize>(x: F<L>) -> F<L> {
+    let s = F::<L>::splat;
+    let normal =
+        x.mask(s(f64::MIN_POSITIVE), |a, b| a >= b) & x.mask(s(f64::INFINITY), |a, b| a < b);
+    if normal.all() {
+        // 2^k (1 + f) of x itself, k not offset.
+        return ln_reduced(x, s(0.0));
+    }
+    ln_special(x)
+}
+
+/// [`ln_lanes`] with some lane zero, negative, subnormal, infinite or NaN, out of line.
+#[cold]
+#[inline(never)]
+fn ln_special<const L: usize>(x: F<L>) -> F<L> {
+    const TWO_54: f64 = 18_014_398_509_481_984.0;
+    let s = F::<L>::splat;
+    let subnormal = x.compare(s(f64::MIN_POSITIVE), |a, b| a < b);
+    let scaled = x.or_where(subnormal, x * s(TWO_54));
+    let value = ln_reduced(scaled, F::splat(0.0).or_where(subnormal, s(54.0)));
+    // 0 < x < inf takes the value; otherwise -inf at 0, x at +inf, NaN below 0 or at NaN.
+    let ordinary = x.compare(s(f64::INFINITY), |a, b| a > 0.0 && a < b);
+    let special = s(f64::NAN)
+        .or_where(x.compare(s(0.0), |a, b| a == b), s(f64::NEG_INFINITY))
+        .or_where(x.compare(s(f64::INFINITY), |a, b| a == b), x);
+    special.or_where(ordinary, value)
+}
+
+/// The polynomial of [`ln_lanes`] at `scaled` (x, or x 2^54 where x is subnormal), whose
+/// exponent less `offset` (0, or 54) is k.
+#[inline(always)]
+fn ln_reduced<const L: usize>(scaled: F<L>, offset: F<L>) -> F<L> {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
     const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
     const LG1: f64 = 6.666_666_666_666_735_130e-01;
@@ -314,10 +393,7 @@ pub fn ln_lanes<const L: usize>(x: F<L>) -> F<L> {
     const LG5: f64 = 1.818_357_216_161_805_012e-01;
     const LG6: f64 = 1.531_383_769_920_937_332e-01;
     const LG7: f64 = 1.479_819_860_511_658_591e-01;
-    const TWO_54: f64 = 18_014_398_509_481_984.0;
     let s = F::<L>::splat;
-    let subnormal = x.compare(s(f64::MIN_POSITIVE), |a, b| a < b);
-    let scaled = x.or_where(subnormal, x * s(TWO_54));
     // Shift the binade boundary to sqrt(2)/2 (high word 0x3fe6a09e), then read k off the
     // exponent field and put the mantissa back into [sqrt(2)/2, sqrt(2)).
     let bits = scaled
@@ -335,14 +411,8 @@ pub fn ln_lanes<const L: usize>(x: F<L>) -> F<L> {
     let t1 = w * (s(LG2) + w * (s(LG4) + w * s(LG6)));
     let t2 = z * (s(LG1) + w * (s(LG3) + w * (s(LG5) + w * s(LG7))));
     let r = t2 + t1;
-    let dk = k.to_f64() - F::splat(0.0).or_where(subnormal, s(54.0));
-    let value = q * (hfsq + r) + dk * s(LN2_LO) - hfsq + f + dk * s(LN2_HI);
-    // 0 < x < inf takes the value; otherwise -inf at 0, x at +inf, NaN below 0 or at NaN.
-    let ordinary = x.compare(s(f64::INFINITY), |a, b| a > 0.0 && a < b);
-    let special = s(f64::NAN)
-        .or_where(x.compare(s(0.0), |a, b| a == b), s(f64::NEG_INFINITY))
-        .or_where(x.compare(s(f64::INFINITY), |a, b| a == b), x);
-    special.or_where(ordinary, value)
+    let dk = k.to_f64() - offset;
+    q * (hfsq + r) + dk * s(LN2_LO) - hfsq + f + dk * s(LN2_HI)
 }
 
 /// sin on [-pi/4, pi/4] of the head x and tail y of a reduced argument (fdlibm's

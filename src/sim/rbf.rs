@@ -229,54 +229,54 @@ impl GridAxis {
         }
         // The nearest grid point of every lane as a float index, by [`GridAxis::nearest`]'s
         // comparisons (NaN and values below the grid give 0), and the node lo + k h by the
-        // operations that made `nodes`: no lane leaves the registers.
+        // operations that made `nodes`: no lane leaves the registers (masks and selects).
         let s = F::<L>::splat;
         let position = (value - s(self.lo)) * s(self.inverse_spacing) + s(0.5);
-        let mut nearest = [0.0; L];
-        for (index, &position) in nearest.iter_mut().zip(&position.0) {
-            *index = if position >= 1.0 {
-                if position >= self.last {
-                    self.last
-                } else {
-                    position.trunc()
-                }
-            } else {
-                0.0
-            };
-        }
-        let nearest = F(nearest);
+        let below_last = s(self.last).select(
+            position.mask(s(self.last), |a, b| a < b),
+            F(position.0.map(f64::trunc)),
+        );
+        let nearest = s(0.0).select(position.mask(s(1.0), |a, b| a >= b), below_last);
         let node = s(self.lo) + nearest * s(self.spacing);
         let d = value - node;
         let centre = math::exp_lanes(neg_a * d * d);
         let ratio = math::exp_lanes(s(self.two_a) * d * s(self.spacing));
-        // [`GridAxis::walk_out`] in lanes: every lane walks the longest way, a term counting
-        // where the lane's own walk reaches it (the same operations in the same order as a
-        // lane's walk alone; a term left out adds +0, which leaves the positive sum as it
-        // is).
-        let last = self.points - 1;
-        let steps = &self.steps[..last];
+        // [`GridAxis::walk_out`] in lanes: every lane walks as far as the farthest lane of the
+        // batch, a term counting where the lane's own walk reaches it (the same operations in
+        // the same order as a lane's walk alone; a term left out adds +0, which leaves the
+        // positive sum as it is, so the walk stops where no lane's reaches).
         let up = s(self.last) - nearest;
+        let (up_steps, down_steps) = (up.max_lane(), nearest.max_lane());
+        let steps = &self.steps[..self.points - 1];
         let mut sum = centre;
         let mut term = centre;
-        for (m, &step) in steps.iter().enumerate() {
+        let mut m = 0.0;
+        for &step in steps {
+            if m >= up_steps {
+                break;
+            }
             term = term * (ratio * s(step));
-            sum = sum + where_below(m as f64, up, term);
+            sum = sum + where_below(m, up, term);
+            m += 1.0;
         }
         let inverse = s(1.0) / ratio;
         let mut term = centre;
-        for (m, &step) in steps.iter().enumerate() {
+        let mut m = 0.0;
+        for &step in steps {
+            if m >= down_steps {
+                break;
+            }
             term = term * (inverse * s(step));
-            sum = sum + where_below(m as f64, nearest, term);
+            sum = sum + where_below(m, nearest, term);
+            m += 1.0;
         }
         // A centre term of 0 (or not finite) is the sum; a sum that overflowed takes the
-        // plain sum (rare: both as in [`GridAxis::sum`]).
-        let mut rare = false;
-        for j in 0..L {
-            let centre = centre.0[j];
-            let plain = centre != 0.0 && centre.is_finite();
-            sum.0[j] = if plain { sum.0[j] } else { centre };
-            rare |= plain && !sum.0[j].is_finite();
-        }
+        // plain sum (rare: both as in [`GridAxis::sum`]). The centre is positive, +0, +inf
+        // or NaN, so "not 0 and finite" is 0 < centre < inf, and a sum is finite below inf.
+        let plain = centre.mask(s(0.0), |a, b| a > b) & centre.mask(s(f64::INFINITY), |a, b| a < b);
+        let sum = centre.select(plain, sum);
+        let rare = (plain & sum.mask(s(f64::INFINITY), |a, b| !(a < b))).any();
+        let mut sum = sum;
         if rare {
             self.overflowed(value, centre, &mut sum);
         }

@@ -84,7 +84,8 @@ impl Controller {
             let kb = channel.kb;
             let abs_z = F(z.0.map(f64::abs));
             out.margin[i] = s(kb) - abs_z;
-            if self.barrier {
+            // Lane by lane only where some lane reached its barrier (or is NaN).
+            if self.barrier && abs_z.mask(s(kb), |a, b| !(a < b)).any() {
                 for (lane, crossed) in out.crossed.iter_mut().enumerate() {
                     let (z, abs_z) = (z.0[lane], abs_z.0[lane]);
                     if crossed.is_none() && abs_z.partial_cmp(&kb) != Some(Ordering::Less) {
@@ -120,7 +121,10 @@ impl Controller {
                         // The sum is a function of the input alone: the same bits in
                         // every lane give the same sums.
                         let bits = value.0.map(f64::to_bits);
-                        if out.inputs[at] != Some(bits) {
+                        let same = out.inputs[at].is_some_and(|last| {
+                            last.iter().zip(bits).fold(0, |acc, (a, b)| acc | (a ^ b)) == 0
+                        });
+                        if !same {
                             out.inputs[at] = Some(bits);
                             out.sums[at] = grid.sum_lanes(value);
                         }
@@ -153,14 +157,7 @@ impl Controller {
                 let magnitude = math::exp_lanes(
                     s(finite_power) * math::ln_lanes(abs_z) + s(barrier_power) * ln_d,
                 );
-                let signed = F(std::array::from_fn(|lane| {
-                    let m = magnitude.0[lane];
-                    if z.0[lane] < 0.0 {
-                        -m
-                    } else {
-                        m
-                    }
-                }));
+                let signed = magnitude.select(z.mask(s(0.0), |a, b| a < b), neg(magnitude));
                 s(channel.lambda) * signed
             };
             let theta_i = theta[i];
