@@ -272,10 +272,10 @@ impl GridAxis {
         }
         // A centre term of 0 (or not finite) is the sum; a sum that overflowed takes the
         // plain sum (rare: both as in [`GridAxis::sum`]). The centre is positive, +0, +inf
-        // or NaN, so "not 0 and finite" is 0 < centre < inf, and a sum is finite below inf.
+        // or NaN, so "not 0 and finite" is 0 < centre < inf.
         let plain = centre.mask(s(0.0), |a, b| a > b) & centre.mask(s(f64::INFINITY), |a, b| a < b);
         let sum = centre.select(plain, sum);
-        let rare = (plain & sum.mask(s(f64::INFINITY), |a, b| !(a < b))).any();
+        let rare = (plain & sum.mask(sum, |a, _| !a.is_finite())).any();
         let mut sum = sum;
         if rare {
             self.overflowed(value, centre, &mut sum);

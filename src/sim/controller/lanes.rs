@@ -85,7 +85,11 @@ impl Controller {
             let abs_z = F(z.0.map(f64::abs));
             out.margin[i] = s(kb) - abs_z;
             // Lane by lane only where some lane reached its barrier (or is NaN).
-            if self.barrier && abs_z.mask(s(kb), |a, b| !(a < b)).any() {
+            if self.barrier
+                && abs_z
+                    .mask(s(kb), |a, b| a.partial_cmp(&b) != Some(Ordering::Less))
+                    .any()
+            {
                 for (lane, crossed) in out.crossed.iter_mut().enumerate() {
                     let (z, abs_z) = (z.0[lane], abs_z.0[lane]);
                     if crossed.is_none() && abs_z.partial_cmp(&kb) != Some(Ordering::Less) {
