@@ -232,6 +232,16 @@ impl<const L: usize> F<L> {
 }
 
 impl<const L: usize> I<L> {
+    /// The lanes where `self > other` (as signed integers), as a mask ([`F::mask`]).
+    #[inline(always)]
+    pub fn greater(self, other: I<L>) -> I<L> {
+        let mut out = [0i64; L];
+        for ((m, a), b) in out.iter_mut().zip(self.0).zip(other.0) {
+            *m = -i64::from(a > b);
+        }
+        I(out)
+    }
+
     /// Whether some lane of a mask ([`F::mask`]) is set.
     #[inline(always)]
     pub fn any(self) -> bool {
@@ -353,12 +363,15 @@ pub fn exp_lanes<const L: usize>(x: F<L>) -> F<L> {
 /// bits ([`ln_special`] is the whole of it).
 #[inline(always)]
 pub fn ln_lanes<const L: usize>(x: F<L>) -> F<L> {
-    let s = F::<L>::splat;
-    let normal =
-        x.mask(s(f64::MIN_POSITIVE), |a, b| a >= b) & x.mask(s(f64::INFINITY), |a, b| a < b);
+    // x is a positive normal number when its bits, as a signed integer, lie in
+    // [bits(MIN_POSITIVE), bits(inf)): tested on the integers, which stay in the vector
+    // registers (the same two tests on the doubles become a classification lane by lane).
+    let bits = x.bits();
+    let least = I::splat(f64::MIN_POSITIVE.to_bits() as i64 - 1);
+    let normal = bits.greater(least) & I::splat(f64::INFINITY.to_bits() as i64).greater(bits);
     if normal.all() {
         // 2^k (1 + f) of x itself, k not offset.
-        return ln_reduced(x, s(0.0));
+        return ln_reduced(x, F::splat(0.0));
     }
     ln_special(x)
 }

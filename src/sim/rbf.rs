@@ -271,11 +271,15 @@ impl GridAxis {
             m += 1.0;
         }
         // A centre term of 0 (or not finite) is the sum; a sum that overflowed takes the
-        // plain sum (rare: both as in [`GridAxis::sum`]). The centre is positive, +0, +inf
-        // or NaN, so "not 0 and finite" is 0 < centre < inf.
-        let plain = centre.mask(s(0.0), |a, b| a > b) & centre.mask(s(f64::INFINITY), |a, b| a < b);
+        // plain sum (rare: both as in [`GridAxis::sum`]). The centre is exp of -a d^2 <= 0
+        // (or NaN), so in [0, 1] or NaN: "not 0 and finite" is centre > 0 (one comparison:
+        // two on one double become a classification lane by lane). A sum of such a
+        // centre's positive terms is finite below inf.
+        debug_assert!(self.neg_a <= 0.0);
+        let plain = centre.mask(s(0.0), |a, b| a > b);
         let sum = centre.select(plain, sum);
-        let rare = (plain & sum.mask(sum, |a, _| !a.is_finite())).any();
+        let not_below = |a: f64, b: f64| a.partial_cmp(&b) != Some(std::cmp::Ordering::Less);
+        let rare = (plain & sum.mask(s(f64::INFINITY), not_below)).any();
         let mut sum = sum;
         if rare {
             self.overflowed(value, centre, &mut sum);
