@@ -473,6 +473,16 @@ fn each_past<const L: usize>(past: [bool; L], mut f: impl FnMut(usize) -> f64) -
     out
 }
 
+/// Whether every lane of every value is finite: x * 0 is +-0 for a finite x and NaN for an
+/// infinite or NaN one, so the sum of the products is 0 exactly when all are finite (vector
+/// arithmetic and one comparison, where `is_finite` lane by lane classifies each lane).
+#[inline(always)]
+fn all_finite<const L: usize>(values: &[F<L>]) -> bool {
+    let zero = F::splat(0.0);
+    let sum = values.iter().fold(zero, |sum, &value| sum + value * zero);
+    sum.mask(zero, |a, b| a == b).all()
+}
+
 /// The fault bias of every lane at `t` and state `x` (the environment `[t, x1, x2, u]`,
 /// its u slot unused: 0).
 #[inline(always)]
@@ -685,8 +695,9 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             },
         );
         let v = self.values.v;
-        let finite: [bool; L] = std::array::from_fn(|j| u.0[j].is_finite() && v.0[j].is_finite());
-        if finite.contains(&false) {
+        if !all_finite(&[u, v]) {
+            let finite: [bool; L] =
+                std::array::from_fn(|j| u.0[j].is_finite() && v.0[j].is_finite());
             for j in 0..L {
                 if self.lanes[j].is_some() && !finite[j] {
                     self.end(j, EndedAt::without_channel(t[j], Status::Diverged), None);
@@ -848,9 +859,11 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
         }
         let (x, theta) = (self.values.x, self.values.theta);
         let mut finite = [[true; 2]; L];
-        for j in 0..L {
-            for i in 0..2 {
-                finite[j][i] = x[i].0[j].is_finite() && theta[i].0[j].is_finite();
+        if !all_finite(&[x[0], x[1], theta[0], theta[1]]) {
+            for j in 0..L {
+                for i in 0..2 {
+                    finite[j][i] = x[i].0[j].is_finite() && theta[i].0[j].is_finite();
+                }
             }
         }
         for j in 0..L {
