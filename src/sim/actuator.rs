@@ -1,6 +1,7 @@
 //! The actuator between the controller output v and the plant input u: backlash-like
 //! hysteresis, eqs. (6)–(8), and the actuator fault, eqs. (5)/(83).
 
+use std::cmp::Ordering;
 use std::sync::Arc;
 
 use super::expr::Expression;
@@ -355,21 +356,27 @@ impl Actuator {
             return rho;
         };
         // The same test as `output_with`: the fault acts unless t < onset.
-        let mut past = [false; L];
-        for (past, &t) in past.iter_mut().zip(&t) {
-            *past = t.partial_cmp(&fault.onset) != Some(std::cmp::Ordering::Less);
-        }
+        let onset = F::splat(fault.onset);
+        let past = F(t).mask(onset, |t, onset| {
+            t.partial_cmp(&onset) != Some(Ordering::Less)
+        });
         let before = if fault.hysteresis_before_onset {
             rho
         } else {
             v
         };
-        if !past.contains(&true) {
+        if past.all() {
+            // Every lane past the onset (members in step after it): no select.
+            let bias = bias(fault);
+            return kappa(fault, [true; L]) * rho + bias;
+        }
+        if !past.any() {
             return before;
         }
         let bias = bias(fault);
+        let past_lanes = past.lanes();
         // kappa * rho + bias in every lane (the scalar operations), taken where past.
-        before.or_where(past, kappa(fault, past) * rho + bias)
+        before.select(past, kappa(fault, past_lanes) * rho + bias)
     }
 }
 

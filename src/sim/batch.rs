@@ -181,6 +181,9 @@ struct Lane {
     out: ControlOutput,
     reference: ReferenceValue,
     walk: Walk,
+    /// The lane took its references from another lane's walk since its own last walked:
+    /// [`Walk::seek`] brings it up to date.
+    walk_behind: bool,
     sample: Vec<f64>,
     metrics: Metrics,
     control_instant: bool,
@@ -209,6 +212,7 @@ impl Lane {
             out: ControlOutput::new(n),
             reference: spec.reference.at(0.0),
             walk: Walk::new(&spec.reference, control_every as f64 * spec.dt),
+            walk_behind: false,
             sample: vec![0.0; 4 * n + 5],
             metrics: Metrics::new(spec),
             control_instant: false,
@@ -361,6 +365,13 @@ impl<const L: usize> Held<L> {
         }
         self.alpha = self.alpha.or_where(mask, law.alpha[0]);
         self.blf = self.blf.or_where(mask, law.blf);
+    }
+
+    /// The law's values in every lane ([`Held::take`] with every lane in its mask).
+    #[inline(always)]
+    fn take_all(&mut self, law: &LawLanes<L>) {
+        (self.z, self.margin) = ([law.z[0], law.z[1]], [law.margin[0], law.margin[1]]);
+        (self.alpha, self.blf) = (law.alpha[0], law.blf);
     }
 
     /// Lane `j` (with its v and theta' from `values`) into a member's output.
@@ -589,13 +600,14 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
     fn control(&mut self) {
         let (spec, every) = (self.spec, self.control_every);
         let mut any = false;
-        // The lane that walked the reference to its instant this step, by k: a walk's
-        // state is a function of the instants it walked, which for every member are all
-        // of them from 0, so a lane at the same k follows it instead of walking again.
-        let mut walked: Option<(u64, usize)> = None;
+        // The reference that a lane walked to its instant this step, by k: a walk's state
+        // is a function of the instants it walked, which for every member are all of them
+        // from 0, so a lane at the same k takes its value and leaves its own walk behind
+        // (brought up to date by `Walk::seek` when it next walks itself).
+        let mut walked: Option<(u64, ReferenceValue)> = None;
+        let dt = spec.dt;
         for j in 0..L {
-            let (done, rest) = self.lanes.split_at_mut(j);
-            let Some(lane) = rest[0].as_mut() else {
+            let Some(lane) = self.lanes[j].as_mut() else {
                 continue;
             };
             let instant = lane.until_control == 0;
@@ -607,14 +619,18 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             lane.control_instant = instant;
             if instant {
                 match walked {
-                    Some((k, i)) if k == lane.k => {
-                        let leader = done[i].as_ref().expect("the lane that walked");
-                        lane.walk.follow(&leader.walk);
-                        lane.reference = leader.reference;
+                    Some((k, reference)) if k == lane.k => {
+                        lane.reference = reference;
+                        lane.walk_behind = true;
                     }
                     _ => {
-                        lane.reference = lane.walk.at(lane.k / every, self.t[j]);
-                        walked = Some((lane.k, j));
+                        let instant = lane.k / every;
+                        if lane.walk_behind {
+                            lane.walk.seek(instant, |i| (i * every) as f64 * dt);
+                            lane.walk_behind = false;
+                        }
+                        lane.reference = lane.walk.at(instant, self.t[j]);
+                        walked = Some((lane.k, lane.reference));
                     }
                 }
                 let reference = &mut self.values.reference;
@@ -657,12 +673,21 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
             taken[j] = true;
         }
         let values = &mut self.values;
-        values.v = values.v.or_where(taken, v);
-        values.rho = values.rho.or_where(taken, rho);
-        for i in 0..2 {
-            values.theta_dot[i] = values.theta_dot[i].or_where(taken, self.law.theta_dot[i]);
+        if taken == [true; L] {
+            // Every lane took the law (members in step, none at its barrier): the law's
+            // lanes as they are, without a select a lane.
+            let theta_dot = &self.law.theta_dot;
+            (values.v, values.rho) = (v, rho);
+            values.theta_dot = [theta_dot[0], theta_dot[1]];
+            self.held.take_all(&self.law);
+        } else {
+            values.v = values.v.or_where(taken, v);
+            values.rho = values.rho.or_where(taken, rho);
+            for i in 0..2 {
+                values.theta_dot[i] = values.theta_dot[i].or_where(taken, self.law.theta_dot[i]);
+            }
+            self.held.take(taken, &self.law);
         }
-        self.held.take(taken, &self.law);
         let held = &self.held;
         let band = spec.settling_band;
         self.extremes

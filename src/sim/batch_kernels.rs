@@ -102,7 +102,7 @@ impl Kernels {
     pub(super) fn expression<const L: usize>(
         self,
         expression: &Expression,
-        env: &[F<L>],
+        env: &[F<L>; 4],
         values: &mut Vec<F<L>>,
     ) -> F<L> {
         #[cfg(target_arch = "x86_64")]
@@ -162,7 +162,7 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn expression<const L: usize>(
         expression: &Expression,
-        env: &[F<L>],
+        env: &[F<L>; 4],
         values: &mut Vec<F<L>>,
     ) -> F<L> {
         expression.eval_lanes(env, values)

@@ -254,6 +254,12 @@ impl<const L: usize> I<L> {
         self.0.iter().fold(-1, |acc, &m| acc & m) == -1
     }
 
+    /// A mask's lanes as bools (for per-lane work; bools leave the vector registers).
+    #[inline(always)]
+    pub fn lanes(self) -> [bool; L] {
+        self.0.map(|m| m != 0)
+    }
+
     #[inline(always)]
     fn splat(value: i64) -> I<L> {
         I([value; L])

@@ -96,15 +96,23 @@ impl Walk {
         }
     }
 
-    /// Takes the state of `other`, a walk over the same reference and spacing: after
-    /// `other.at(j, t)`, this walk is where its own `at(j, t)` would have left it if both
-    /// had walked the same instants (a batch's members at one instant, SPEC 6.1).
-    #[inline]
-    pub fn follow(&mut self, other: &Walk) {
-        for (term, from) in self.terms.iter_mut().zip(&other.terms) {
-            (term.s, term.c) = (from.s, from.c);
+    /// Brings a walk that visited every instant from 0 up to some instant before `j` (or
+    /// none) to where visiting every instant before `j` leaves it, so that `at(j, ...)`
+    /// gives what a walk over all of them gives, bit for bit: from the resynchronisation
+    /// at the last multiple of [`WALK_RESYNC`] below j, walked on from there. `time(i)` is
+    /// the time of instant i as the caller computes it (it matters at the
+    /// resynchronisation). The members of a batch take the reference of the lane that
+    /// walked to their instant (SPEC 6.1), and walk again themselves only when that lane
+    /// has ended: at most WALK_RESYNC - 1 walks then.
+    pub fn seek(&mut self, j: u64, time: impl Fn(u64) -> f64) {
+        self.next = None;
+        let Some(last) = j.checked_sub(1) else {
+            return;
+        };
+        let from = last - last % u64::from(WALK_RESYNC);
+        for i in from..=last {
+            self.at(i, time(i));
         }
-        (self.next, self.since) = (other.next, other.since);
     }
 
     /// The reference at instant j, time `t` (= j H as the caller computes it).
@@ -180,5 +188,52 @@ mod tests {
         assert!(worst > 0.0, "the walk computed nothing of its own");
         // An instant out of order is taken afresh.
         assert_eq!(walk.at(7, 7.0 * dt), r.at(7.0 * dt));
+    }
+
+    /// A walk left behind at any instant (or never walked) and brought to instant j by
+    /// `seek` gives, from j on, the bits of a walk over every instant from 0: across
+    /// resynchronisations, right at and after them.
+    #[test]
+    fn a_walk_sought_to_an_instant_is_the_walk_over_all_instants() {
+        let r = Reference {
+            offset: 0.1,
+            sines: vec![(0.6, 0.5, 0.0), (0.5, 1.0, 0.3)],
+        };
+        let dt = 0.004;
+        let time = |i: u64| (i * 2) as f64 * dt;
+        let mut all = Walk::new(&r, 2.0 * dt);
+        let values: Vec<ReferenceValue> = (0..200u64).map(|i| all.at(i, time(i))).collect();
+        let r32 = u64::from(WALK_RESYNC);
+        for j in [
+            0,
+            1,
+            2,
+            r32 - 1,
+            r32,
+            r32 + 1,
+            2 * r32 - 1,
+            2 * r32 + 5,
+            150,
+        ] {
+            for behind in [None, Some(0), Some(j / 2), j.checked_sub(1)] {
+                let mut walk = Walk::new(&r, 2.0 * dt);
+                if let Some(to) = behind {
+                    for i in 0..=to.min(j.saturating_sub(1)) {
+                        walk.at(i, time(i));
+                    }
+                }
+                walk.seek(j, time);
+                for i in j..(j + 40).min(200) {
+                    assert_eq!(
+                        walk.at(i, time(i)),
+                        values[i as usize],
+                        "j {j}, {behind:?}: {i}"
+                    );
+                }
+            }
+        }
+        // Walked values between resynchronisations are not the direct ones: the test would
+        // see a seek that resynchronised at j itself.
+        assert_ne!(values[r32 as usize + 5], r.at(time(r32 + 5)));
     }
 }

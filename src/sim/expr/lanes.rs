@@ -1,6 +1,6 @@
 //! An expression's traced program for `L` independent environments at once (the members
-//! of a batch, SPEC 6.1): the steps of [`Program::Tree`] in order, each on the lanes of its
-//! operands. Arithmetic is the f64 operation lane by lane (the scalar program's bits);
+//! of a batch, SPEC 6.1): the steps of [`Program::Tree`] in order ([`LaneProgram`]), each on
+//! the lanes of its operands. Arithmetic is the f64 operation lane by lane (the scalar program's bits);
 //! sin, cos, exp and ln are `sim::math`'s lane functions (each within 1 ulp, as the
 //! platform's are, so within 2 ulp of [`Expression::eval`]'s call); every other operator is
 //! its scalar function lane by lane. A lane's value is a function of its own environment
@@ -9,13 +9,158 @@
 use super::{power, sign, Expression, Program, Src, Step};
 use crate::sim::math::{self, F};
 
-/// The lanes of an operand: an environment slot, an earlier step's value or a constant.
-#[inline(always)]
-fn read<const L: usize>(src: Src, env: &[F<L>], values: &[F<L>]) -> F<L> {
-    match src {
-        Src::Env(slot) => env[slot],
-        Src::Step(step) => values[step],
-        Src::Const(c) => F::splat(c),
+/// A traced program for lanes: every operand an index into one array of lanes that holds
+/// the program's constants, then the values of its steps in order, then the environment's
+/// slots. A step reads its operands without asking where they live (a [`Src`]'s kind cost a
+/// test and a branch an operand), and nothing is zeroed before a call: the array is the
+/// caller's scratch space, written before it is read.
+#[derive(Clone, Debug)]
+pub(super) struct LaneProgram {
+    /// The environment slots the program reads lie below this.
+    slots: usize,
+    consts: Box<[f64]>,
+    ops: Box<[Op]>,
+}
+
+/// A [`Step`] on indices into the lanes of a [`LaneProgram`].
+#[derive(Clone, Copy, Debug)]
+enum Op {
+    Neg(u32),
+    Copy(u32),
+    Sin(u32),
+    Cos(u32),
+    Exp(u32),
+    Ln(u32),
+    Sqrt(u32),
+    Abs(u32),
+    Tanh(u32),
+    Sign(u32),
+    Unary(fn(f64) -> f64, u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Min(u32, u32),
+    Max(u32, u32),
+    Square(u32),
+    Powi(u32, i32),
+    /// The exponent is the constant at the second index.
+    Powf(u32, u32),
+    Pow(u32, u32),
+    Binary(fn(f64, f64) -> f64, u32, u32),
+}
+
+impl LaneProgram {
+    /// The steps of a traced program (each operand an earlier step, a slot or a constant).
+    pub(super) fn new(steps: &[Step]) -> LaneProgram {
+        let mut slots = 0;
+        let mut consts: Vec<f64> = Vec::new();
+        let operands = |step: &Step| -> Vec<Src> {
+            match *step {
+                Step::Neg(a)
+                | Step::Copy(a)
+                | Step::Sin(a)
+                | Step::Cos(a)
+                | Step::Exp(a)
+                | Step::Ln(a)
+                | Step::Sqrt(a)
+                | Step::Abs(a)
+                | Step::Tanh(a)
+                | Step::Sign(a)
+                | Step::Unary(_, a)
+                | Step::Square(a)
+                | Step::Powi(a, _) => vec![a],
+                Step::Powf(a, e) => vec![a, Src::Const(e)],
+                Step::Add(a, b)
+                | Step::Sub(a, b)
+                | Step::Mul(a, b)
+                | Step::Div(a, b)
+                | Step::Min(a, b)
+                | Step::Max(a, b)
+                | Step::Pow(a, b)
+                | Step::Binary(_, a, b) => vec![a, b],
+            }
+        };
+        for src in steps.iter().flat_map(operands) {
+            match src {
+                Src::Env(slot) => slots = slots.max(slot + 1),
+                Src::Const(c) if !consts.iter().any(|k| k.to_bits() == c.to_bits()) => {
+                    consts.push(c)
+                }
+                _ => {}
+            }
+        }
+        let env = consts.len() + steps.len();
+        let index = |src: Src| -> u32 {
+            let at = match src {
+                Src::Const(c) => consts
+                    .iter()
+                    .position(|k| k.to_bits() == c.to_bits())
+                    .expect("listed"),
+                Src::Step(step) => consts.len() + step,
+                Src::Env(slot) => env + slot,
+            };
+            u32::try_from(at).expect("a program of fewer than 2^32 values")
+        };
+        let ops = steps
+            .iter()
+            .map(|&step| match step {
+                Step::Neg(a) => Op::Neg(index(a)),
+                Step::Copy(a) => Op::Copy(index(a)),
+                Step::Sin(a) => Op::Sin(index(a)),
+                Step::Cos(a) => Op::Cos(index(a)),
+                Step::Exp(a) => Op::Exp(index(a)),
+                Step::Ln(a) => Op::Ln(index(a)),
+                Step::Sqrt(a) => Op::Sqrt(index(a)),
+                Step::Abs(a) => Op::Abs(index(a)),
+                Step::Tanh(a) => Op::Tanh(index(a)),
+                Step::Sign(a) => Op::Sign(index(a)),
+                Step::Unary(f, a) => Op::Unary(f, index(a)),
+                Step::Add(a, b) => Op::Add(index(a), index(b)),
+                Step::Sub(a, b) => Op::Sub(index(a), index(b)),
+                Step::Mul(a, b) => Op::Mul(index(a), index(b)),
+                Step::Div(a, b) => Op::Div(index(a), index(b)),
+                Step::Min(a, b) => Op::Min(index(a), index(b)),
+                Step::Max(a, b) => Op::Max(index(a), index(b)),
+                Step::Square(a) => Op::Square(index(a)),
+                Step::Powi(a, e) => Op::Powi(index(a), e),
+                Step::Powf(a, e) => Op::Powf(index(a), index(Src::Const(e))),
+                Step::Pow(a, b) => Op::Pow(index(a), index(b)),
+                Step::Binary(f, a, b) => Op::Binary(f, index(a), index(b)),
+            })
+            .collect();
+        LaneProgram {
+            slots,
+            consts: consts.into_boxed_slice(),
+            ops,
+        }
+    }
+
+    /// The program on the `N` slots of `env`'s lanes, `values` its scratch space (kept
+    /// between calls so that it is allocated once).
+    #[inline(always)]
+    fn eval<const L: usize, const N: usize>(
+        &self,
+        env: &[F<L>; N],
+        values: &mut Vec<F<L>>,
+    ) -> F<L> {
+        assert!(self.slots <= N, "the environment has the program's slots");
+        let steps = self.consts.len() + self.ops.len();
+        if values.len() < steps + N {
+            values.resize(steps + N, F::splat(0.0));
+        }
+        let values = &mut values[..steps + N];
+        values[steps..].copy_from_slice(env);
+        for (value, &c) in values.iter_mut().zip(self.consts.iter()) {
+            *value = F::splat(c);
+        }
+        let base = self.consts.len();
+        for (at, &op) in self.ops.iter().enumerate() {
+            // The operands of step `at` are constants, earlier steps or slots.
+            values[base + at] = op_lanes(op, values);
+        }
+        // A tree has at least one step, its root the last.
+        values[steps - 1]
     }
 }
 
@@ -31,68 +176,57 @@ fn zip<const L: usize>(a: F<L>, b: F<L>, f: impl Fn(f64, f64) -> f64) -> F<L> {
     F(std::array::from_fn(|lane| f(a.0[lane], b.0[lane])))
 }
 
-/// The value of one step on its operands' lanes.
+/// The value of one step on the lanes of its operands (the scalar program's f64
+/// operations, lane by lane; sin, cos, exp and ln `sim::math`'s lane functions).
 #[inline(always)]
-fn step_lanes<const L: usize>(step: Step, env: &[F<L>], values: &[F<L>]) -> F<L> {
-    let read = |src: Src| read(src, env, values);
-    match step {
-        Step::Neg(a) => map(read(a), |a| -a),
-        Step::Copy(a) => read(a),
-        Step::Sin(a) => math::sin_cos_lanes(read(a)).0,
-        Step::Cos(a) => math::sin_cos_lanes(read(a)).1,
-        Step::Exp(a) => math::exp_lanes(read(a)),
-        Step::Ln(a) => math::ln_lanes(read(a)),
-        Step::Sqrt(a) => map(read(a), f64::sqrt),
-        Step::Abs(a) => map(read(a), f64::abs),
-        Step::Tanh(a) => map(read(a), f64::tanh),
-        Step::Sign(a) => map(read(a), sign),
-        Step::Unary(f, a) => map(read(a), f),
-        Step::Add(a, b) => read(a) + read(b),
-        Step::Sub(a, b) => read(a) - read(b),
-        Step::Mul(a, b) => read(a) * read(b),
-        Step::Div(a, b) => read(a) / read(b),
-        Step::Min(a, b) => zip(read(a), read(b), f64::min),
-        Step::Max(a, b) => zip(read(a), read(b), f64::max),
-        Step::Square(a) => {
+fn op_lanes<const L: usize>(op: Op, values: &[F<L>]) -> F<L> {
+    let read = |at: u32| values[at as usize];
+    match op {
+        Op::Neg(a) => map(read(a), |a| -a),
+        Op::Copy(a) => read(a),
+        Op::Sin(a) => math::sin_cos_lanes(read(a)).0,
+        Op::Cos(a) => math::sin_cos_lanes(read(a)).1,
+        Op::Exp(a) => math::exp_lanes(read(a)),
+        Op::Ln(a) => math::ln_lanes(read(a)),
+        Op::Sqrt(a) => map(read(a), f64::sqrt),
+        Op::Abs(a) => map(read(a), f64::abs),
+        Op::Tanh(a) => map(read(a), f64::tanh),
+        Op::Sign(a) => map(read(a), sign),
+        Op::Unary(f, a) => map(read(a), f),
+        Op::Add(a, b) => read(a) + read(b),
+        Op::Sub(a, b) => read(a) - read(b),
+        Op::Mul(a, b) => read(a) * read(b),
+        Op::Div(a, b) => read(a) / read(b),
+        Op::Min(a, b) => zip(read(a), read(b), f64::min),
+        Op::Max(a, b) => zip(read(a), read(b), f64::max),
+        Op::Square(a) => {
             let a = read(a);
             a * a
         }
-        Step::Powi(a, e) => map(read(a), |a| a.powi(e)),
-        Step::Powf(a, e) => map(read(a), |a| a.powf(e)),
-        Step::Pow(a, b) => zip(read(a), read(b), power),
-        Step::Binary(f, a, b) => zip(read(a), read(b), f),
+        Op::Powi(a, e) => map(read(a), |a| a.powi(e)),
+        Op::Powf(a, e) => {
+            let e = read(e).0[0];
+            map(read(a), |a| a.powf(e))
+        }
+        Op::Pow(a, b) => zip(read(a), read(b), power),
+        Op::Binary(f, a, b) => zip(read(a), read(b), f),
     }
 }
-
-/// The longest program [`Expression::eval_lanes`] evaluates without its scratch space.
-const SHORT: usize = 8;
 
 impl Expression {
     /// The expression of `L` environments at once: `env[slot]` holds slot `slot` of every
     /// lane (the layout of [`Expression::eval`]'s environment). `values` is scratch space
-    /// (one entry a step; kept between calls so that it is allocated once).
+    /// (kept between calls so that it is allocated once).
     #[inline(always)]
-    pub fn eval_lanes<const L: usize>(&self, env: &[F<L>], values: &mut Vec<F<L>>) -> F<L> {
+    pub fn eval_lanes<const L: usize, const N: usize>(
+        &self,
+        env: &[F<L>; N],
+        values: &mut Vec<F<L>>,
+    ) -> F<L> {
         match &self.program {
             Program::Const(c) => F::splat(*c),
             Program::Slot(slot) => env[*slot],
-            Program::Tree { steps, .. } if steps.len() <= SHORT => {
-                // A short program's values stay on the stack (a fault's bias is a few steps).
-                let mut short = [F::splat(0.0); SHORT];
-                for (at, &step) in steps.iter().enumerate() {
-                    short[at] = step_lanes(step, env, &short[..at]);
-                }
-                short[steps.len() - 1]
-            }
-            Program::Tree { steps, .. } => {
-                values.clear();
-                for &step in steps.iter() {
-                    let value = step_lanes(step, env, values);
-                    values.push(value);
-                }
-                // A tree has at least one step, its root the last.
-                values[steps.len() - 1]
-            }
+            Program::Tree { lanes, .. } => lanes.eval(env, values),
         }
     }
 }
@@ -243,6 +377,7 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(25);
         let (mut compared, mut bounded_inexact, mut exact, mut differ) = (0, 0, 0, 0);
         let mut worst = 0.0f64;
+        let mut scratch = Vec::new();
         for _ in 0..1500 {
             let text = generator.expression(3);
             let Ok(e) = Expression::compile(&text, &names) else {
@@ -250,14 +385,15 @@ mod tests {
             };
             let points: [[f64; 4]; 4] =
                 std::array::from_fn(|_| std::array::from_fn(|_| rng.random_range(-3.0..3.0)));
-            let env4: Vec<F<4>> = (0..4)
-                .map(|slot| F(std::array::from_fn(|lane| points[lane][slot])))
-                .collect();
-            let got4 = e.eval_lanes(&env4, &mut Vec::new());
+            let env4: [F<4>; 4] =
+                std::array::from_fn(|slot| F(std::array::from_fn(|lane| points[lane][slot])));
+            // One scratch space for every program (as a batch keeps its own between calls):
+            // what an earlier, longer program left in it is never read.
+            let got4 = e.eval_lanes(&env4, &mut scratch);
             for (lane, point) in points.iter().enumerate() {
-                let env1: Vec<F<1>> = point.iter().map(|&v| F([v])).collect();
+                let env1: [F<1>; 4] = point.map(|v| F([v]));
                 let got1 = e.eval_lanes(&env1, &mut Vec::new()).0[0];
-                let env2: Vec<F<2>> = point.iter().map(|&v| F([1.5, v])).collect();
+                let env2: [F<2>; 4] = point.map(|v| F([1.5, v]));
                 let got2 = e.eval_lanes(&env2, &mut Vec::new()).0[1];
                 let got = got4.0[lane];
                 assert_eq!(bits(got), bits(got1), "{text} at {point:?}: lane {lane}");
@@ -314,14 +450,12 @@ mod tests {
         for _ in 0..2000 {
             let x: [[f64; 2]; 4] =
                 std::array::from_fn(|_| [rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0)]);
-            let env: Vec<F<4>> = (0..4)
-                .map(|slot| {
-                    F(std::array::from_fn(|lane| match slot {
-                        1 | 2 => x[lane][slot - 1],
-                        _ => 0.0,
-                    }))
-                })
-                .collect();
+            let env: [F<4>; 4] = std::array::from_fn(|slot| {
+                F(std::array::from_fn(|lane| match slot {
+                    1 | 2 => x[lane][slot - 1],
+                    _ => 0.0,
+                }))
+            });
             let got = e.eval_lanes(&env, &mut Vec::new());
             for lane in 0..4 {
                 let want = e.eval(&[0.0, x[lane][0], x[lane][1], 0.0]);

@@ -480,7 +480,12 @@ enum Program {
     /// the operand of exactly one later step (exmex consumes each number once), so the
     /// steps form a tree whose root is the last step. Each closure computes its operands
     /// and then its operation: the same f64 operation on the same operands as the step.
-    Tree { steps: Box<[Step]>, root: Node },
+    /// `lanes` is the same steps for lanes ([`lanes::LaneProgram`]).
+    Tree {
+        steps: Box<[Step]>,
+        root: Node,
+        lanes: lanes::LaneProgram,
+    },
 }
 
 impl std::fmt::Debug for Program {
@@ -554,6 +559,7 @@ impl Program {
             // Every recorded operation feeds the result, so the last one is the result.
             Trace::Op(k) if k + 1 == steps.len() => Program::Tree {
                 root: build(&steps)?,
+                lanes: lanes::LaneProgram::new(&steps),
                 steps: steps.into_boxed_slice(),
             },
             Trace::Op(_) => return Err("the trace did not end with its result".into()),
