@@ -578,12 +578,15 @@ impl<const L: usize, P: LanePlant> Batch<'_, '_, L, P> {
                 (k[j], running[j]) = (lane.k as usize, true);
             }
         }
+        // Members in step (every lane running, at one k) read one entry a table.
+        let in_step = running == [true; L] && k.iter().all(|&kj| kj == k[0]);
         let read = |table: Option<&[f64]>, ahead: usize| {
-            table.map(|table| {
-                F(std::array::from_fn(|j| match running[j] {
+            table.map(|table| match in_step {
+                true => F::splat(table.get(k[0] + ahead).copied().unwrap_or(f64::NAN)),
+                false => F(std::array::from_fn(|j| match running[j] {
                     true => table.get(k[j] + ahead).copied().unwrap_or(f64::NAN),
                     false => f64::NAN,
-                }))
+                })),
             })
         };
         let rk4 = spec.numerics.scheme == Scheme::Rk4;
